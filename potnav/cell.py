@@ -1,0 +1,389 @@
+r"""A cell's pulled-back potential and its vector fields with exact Jacobians (MATH.md sections 3-4).
+
+Notation
+--------
+================  ==================================================================
+symbol            meaning
+================  ==================================================================
+``q``             point of the cell, ``(..., 2)``
+``phi``           the map cell -> disk (:class:`potnav.diskmap.DiskMap`)
+``gamma_d``       disk potential: outlet step (:class:`~potnav.potential.OutletPotential`)
+                  or goal Moebius potential ``F`` (:class:`~potnav.potential.GoalPotential`)
+``gamma``         pullback :math:`\gamma = \gamma_d\circ\varphi`
+``X``             field; ``DX[..., i, a]`` :math:`= \partial X_i/\partial q_a`
+``V_b``           inlet boundary value of ``gamma_d``
+``alpha``         exit angles :math:`(\alpha_0, \alpha_1)` (outlet cells)
+``v``             speed profile (:mod:`potnav.speed`)
+``S``             goal shaping :math:`S = D^2/(D^2 + a)`, ``D = |q - goal|``, ``a = goal_a``
+================  ==================================================================
+
+Field kinds (``kind=``):
+
+* ``"gradient"``: :math:`X = -D\varphi^T\nabla\gamma_d(\varphi)`, with
+  :math:`DX = -(D\varphi^T\nabla^2\gamma_d D\varphi + \sum_k \partial_k\gamma_d\,\nabla^2\varphi_k)`;
+* ``"unit"``: :math:`m\hat X` with :math:`\hat X = X/|X|` and ``m = 1`` (outlet cell) or
+  ``m = S`` (goal cell);
+* ``"speed"``: the same with ``m = v`` (outlet cell) or ``m = v S`` (goal cell).
+
+For the last two, :math:`D(m\hat X) = \hat X\nabla m^T + m(I - \hat X\hat X^T)DX/|X|`.
+Where ``X = 0`` (the goal itself; vertices other than the exit vertices) the
+``unit``/``speed`` fields and their Jacobians are defined as 0.  At the goal this is the
+true limit: ``S = O(D^2)`` and ``X-hat`` is bounded, so the field is ``O(D^2)`` there.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from potnav.diskmap import DiskMap, as_points, chunked_apply
+from potnav.errors import InputError
+from potnav.potential import GoalPotential, OutletPotential
+from potnav.speed import ConstantSpeed, SpeedProfile
+
+__all__ = ["FIELD_KINDS", "Cell"]
+
+logger = logging.getLogger(__name__)
+
+#: The field variants accepted by ``kind=``.
+FIELD_KINDS = ("gradient", "unit", "speed")
+
+
+def _scaled_unit(X0, X1, J, m, mx, my):
+    r"""``m X/|X|`` and its Jacobian from ``X``, ``DX`` (``J`` = (d00, d01, d10, d11)), ``m``, ``grad m``."""
+    n2 = X0 * X0 + X1 * X1
+    inv = np.divide(1.0, np.sqrt(n2), out=np.zeros_like(n2), where=n2 > 0)
+    u0 = X0 * inv
+    u1 = X1 * inv
+    if J is None:
+        return m * u0, m * u1, None
+    d00, d01, d10, d11 = J
+    c0 = u0 * d00 + u1 * d10  # (X-hat^T DX)[0]
+    c1 = u0 * d01 + u1 * d11
+    mi = m * inv
+    return (
+        m * u0,
+        m * u1,
+        (
+            u0 * mx + mi * (d00 - u0 * c0),
+            u0 * my + mi * (d01 - u0 * c1),
+            u1 * mx + mi * (d10 - u1 * c0),
+            u1 * my + mi * (d11 - u1 * c1),
+        ),
+    )
+
+
+def _positive(name: str, value) -> float:
+    try:
+        out = float(value)
+    except (TypeError, ValueError) as exc:
+        raise InputError(f"{name} must be a real number") from exc
+    if not (math.isfinite(out) and out > 0):
+        raise InputError(f"{name} must be positive and finite, got {value!r}")
+    return out
+
+
+@dataclass(frozen=True)
+class Cell:
+    r"""A convex cell with its map to the disk, its potential and its fields.
+
+    Build with :meth:`build`.  Every evaluation method broadcasts over ``(..., 2)``.
+
+    Attributes
+    ----------
+    vertices : numpy.ndarray, shape (n, 2)
+        CCW vertices (read-only).
+    outlet : int or None
+        Outlet face index (face ``i`` is ``vertices[i] -> vertices[(i+1) % n]``).
+    goal : numpy.ndarray, shape (2,), or None
+        Goal point (goal cell only).
+    V_b : float
+        Inlet value of the outlet potential (unused by the goal potential).
+    goal_a : float
+        Shaping constant ``a`` of :math:`S = D^2/(D^2 + a)` (goal cell).
+    diskmap : DiskMap
+    disk_potential : OutletPotential or GoalPotential
+    alpha : tuple of float or None
+        Exit angles :math:`(\alpha_0, \alpha_1)`, ``None`` for the goal cell.
+    speed_profile : SpeedProfile
+        Used by ``kind="speed"``.
+
+    Examples
+    --------
+    >>> cell = Cell.build([[0, 0], [1, 0], [1, 1], [0, 1]], outlet=2)
+    >>> float(cell.potential([0.5, 0.5]))
+    0.75
+    >>> X = cell.field([0.5, 0.5])
+    >>> bool(X[1] > 0 and abs(X[0]) < 1e-12)  # points at the outlet (top edge)
+    True
+    """
+
+    vertices: np.ndarray
+    outlet: int | None
+    goal: np.ndarray | None
+    V_b: float
+    goal_a: float
+    diskmap: DiskMap
+    disk_potential: OutletPotential | GoalPotential
+    alpha: tuple[float, float] | None
+    speed_profile: SpeedProfile
+
+    @classmethod
+    def build(
+        cls,
+        vertices,
+        *,
+        outlet: int | None = None,
+        goal=None,
+        V_b: float = 1.0,
+        eps_frac: float = 0.5,
+        goal_a: float = 0.25,
+        speed_profile: SpeedProfile | None = None,
+        collinear_tol: float = 1e-9,
+        center_tol: float = 1e-12,
+        center_max_iter: int = 100,
+    ) -> Cell:
+        r"""Build an outlet cell (``outlet=``) or the goal cell (``goal=``); exactly one.
+
+        Parameters
+        ----------
+        vertices : array_like, shape (n, 2)
+            CCW convex cell; consecutive collinear vertices allowed.
+        outlet : int or None
+            Outlet face index.
+        goal : array_like, shape (2,), or None
+            Goal strictly inside the cell.
+        V_b : float
+            Positive inlet value.
+        eps_frac : float
+            Centre blend radius as a fraction of :math:`\min_i d_i(q_x)`, in (0, 1).
+        goal_a : float
+            Positive shaping constant of the goal field.
+        speed_profile : SpeedProfile or None
+            Speed for ``kind="speed"``; default ``ConstantSpeed(1.0)``.
+        collinear_tol, center_tol, center_max_iter
+            Passed to :meth:`DiskMap.from_cell`.
+
+        Returns
+        -------
+        Cell
+
+        Raises
+        ------
+        InputError, GeometryError, NumericalError
+
+        Examples
+        --------
+        >>> cell = Cell.build([[0, 0], [2, 0], [2, 1], [0, 1]], goal=[1.5, 0.5])
+        >>> cell.is_goal, cell.alpha
+        (True, None)
+        >>> bool(np.all(cell.field([1.5, 0.5], kind="unit") == 0))  # zero at the goal
+        True
+        """
+        if (outlet is None) == (goal is None):
+            raise InputError("give exactly one of outlet= (a face index) or goal= (a point)")
+        V_b = _positive("V_b", V_b)
+        goal_a = _positive("goal_a", goal_a)
+        if speed_profile is None:
+            speed_profile = ConstantSpeed()
+        elif not isinstance(speed_profile, SpeedProfile):
+            raise InputError("speed_profile must provide value, gradient and evaluate")
+        dm = DiskMap.from_cell(
+            vertices,
+            outlet=outlet,
+            eps_frac=eps_frac,
+            collinear_tol=collinear_tol,
+            center_tol=center_tol,
+            center_max_iter=center_max_iter,
+        )
+        alpha = dm.exit_angles
+        if goal is None:
+            potential = OutletPotential(alpha[0], alpha[1], V_b)
+            if not (alpha[0] < -math.pi / 2 and alpha[1] > math.pi / 2):
+                logger.info("exit angles %s outside the paper's intervals (fine for the formula)", alpha)
+        else:
+            g = as_points(goal, name="goal")
+            if g.shape != (2,) or not np.all(np.isfinite(g)):
+                raise InputError(f"goal must be a finite point of shape (2,), got shape {g.shape}")
+            if not np.all(dm.distances(g) > 0):
+                raise InputError(f"goal {g.tolist()} is not strictly inside the cell")
+            goal = g.copy()
+            goal.setflags(write=False)
+            potential = GoalPotential(dm.phi(goal))
+        return cls(
+            vertices=dm.vertices,
+            outlet=dm.outlet,
+            goal=goal,
+            V_b=V_b,
+            goal_a=goal_a,
+            diskmap=dm,
+            disk_potential=potential,
+            alpha=alpha,
+            speed_profile=speed_profile,
+        )
+
+    # --------------------------------------------------------- delegation
+    @property
+    def is_goal(self) -> bool:
+        """Whether this is the goal cell."""
+        return self.goal is not None
+
+    @property
+    def normals(self) -> np.ndarray:
+        """Unit inward normals of the supporting lines, ``(L, 2)``."""
+        return self.diskmap.normals
+
+    @property
+    def offsets(self) -> np.ndarray:
+        """Line offsets, ``d_i(q) = normals[i] @ q - offsets[i]``, ``(L,)``."""
+        return self.diskmap.offsets
+
+    @property
+    def face_line(self) -> np.ndarray:
+        """Supporting-line index of each face, ``(n,)``."""
+        return self.diskmap.face_line
+
+    def distances(self, q) -> np.ndarray:
+        """Signed distances to the supporting lines, ``(..., L)``, positive inside."""
+        return self.diskmap.distances(q)
+
+    def contains(self, q, *, tol: float = 0.0) -> np.ndarray:
+        """Whether ``q`` ``(..., 2)`` lies in the closed cell grown by ``tol``; shape ``(...,)``.
+
+        Examples
+        --------
+        >>> cell = Cell.build([[0, 0], [1, 0], [1, 1], [0, 1]], outlet=0)
+        >>> cell.contains([[0.5, 0.5], [1.0, 0.5], [1.1, 0.5]]).tolist()
+        [True, True, False]
+        """
+        return np.all(self.distances(q) >= -tol, axis=-1)
+
+    def phi(self, q) -> np.ndarray:
+        r""":math:`\varphi(q)`, shape ``(..., 2)``."""
+        return self.diskmap.phi(q)
+
+    def phi_jacobian(self, q) -> np.ndarray:
+        r""":math:`D_q\varphi`, shape ``(..., 2, 2)``, row ``k`` the gradient of :math:`\varphi_k`."""
+        return self.diskmap.jacobian(q)
+
+    def potential(self, q) -> np.ndarray:
+        r"""Pullback potential :math:`\gamma_d(\varphi(q))` (``F(phi(q))`` in the goal cell), ``(...,)``."""
+        return self.disk_potential.value(self.diskmap.phi(q))
+
+    def potential_gradient(self, q) -> np.ndarray:
+        r"""Gradient of the pullback potential, ``(..., 2)`` (``= -field(q, kind="gradient")``)."""
+        return -self.field(q, kind="gradient")
+
+    # ------------------------------------------------------------- fields
+    def _multiplier(self, x, y, kind):
+        """``m`` and ``grad m`` of the ``unit``/``speed`` fields (see the module notes)."""
+        if kind == "speed":
+            v, gv = self.speed_profile.evaluate(np.stack([x, y], axis=-1))
+            m, mx, my = v, gv[:, 0], gv[:, 1]
+        else:
+            m, mx, my = 1.0, 0.0, 0.0
+        if not self.is_goal:
+            return m, mx, my
+        dx = x - self.goal[0]
+        dy = y - self.goal[1]
+        d2 = dx * dx + dy * dy
+        inv = 1.0 / (d2 + self.goal_a)
+        S = d2 * inv
+        k = 1.0 * self.goal_a * inv * inv
+        return m * S, mx * S + m * k * dx, my * S + m * k * dy
+
+    def _kernel(self, x, y, kind, order):
+        """Field components ``X0, X1`` and Jacobian entries ``(d00, d01, d10, d11)`` or ``None``."""
+        c = self.diskmap.components(x, y, order=order)
+        gx, gy, hxx, hxy, hyy = self.disk_potential.derivatives(*c.phi, order=order)
+        (j00, j01), (j10, j11) = c.jac
+        X0 = -(j00 * gx + j10 * gy)
+        X1 = -(j01 * gx + j11 * gy)
+        J = None
+        if order == 2:
+            a00 = hxx * j00 + hxy * j10  # (Hess(gamma_d) Dphi)[k, a]
+            a01 = hxx * j01 + hxy * j11
+            a10 = hxy * j00 + hyy * j10
+            a11 = hxy * j01 + hyy * j11
+            (h0_00, h0_01, h0_11), (h1_00, h1_01, h1_11) = c.hess
+            d00 = -(j00 * a00 + j10 * a10 + gx * h0_00 + gy * h1_00)
+            d01 = -(j00 * a01 + j10 * a11 + gx * h0_01 + gy * h1_01)
+            d11 = -(j01 * a01 + j11 * a11 + gx * h0_11 + gy * h1_11)
+            J = (d00, d01, d01, d11)
+        if kind == "gradient":
+            return X0, X1, J
+        return _scaled_unit(X0, X1, J, *self._multiplier(x, y, kind))
+
+    def _run(self, q, kind, order):
+        if kind not in FIELD_KINDS:
+            raise InputError(f"kind must be one of {FIELD_KINDS}, got {kind!r}")
+        q = as_points(q)
+
+        def kernel(x, y, outs):
+            X0, X1, J = self._kernel(x, y, kind, order)
+            outs[0][:, 0] = X0
+            outs[0][:, 1] = X1
+            if J is not None:
+                jac = outs[1]
+                jac[:, 0, 0], jac[:, 0, 1], jac[:, 1, 0], jac[:, 1, 1] = J
+
+        return chunked_apply(q, kernel, [(2,), (2, 2)][:order])
+
+    def field(self, q, *, kind: str = "gradient") -> np.ndarray:
+        """The field ``X(q)``.
+
+        Parameters
+        ----------
+        q : array_like, shape (..., 2)
+        kind : {"gradient", "unit", "speed"}
+
+        Returns
+        -------
+        numpy.ndarray, shape (..., 2)
+
+        Examples
+        --------
+        >>> cell = Cell.build([[0, 0], [1, 0], [1, 1], [0, 1]], outlet=2)
+        >>> (cell.field([[0.5, 0.5]], kind="unit").round(12) + 0.0).tolist()
+        [[0.0, 1.0]]
+        """
+        return self._run(q, kind, 1)[0]
+
+    def field_and_jacobian(self, q, *, kind: str = "gradient") -> tuple[np.ndarray, np.ndarray]:
+        """The field and its exact Jacobian, sharing all work (the hot path).
+
+        Parameters
+        ----------
+        q : array_like, shape (..., 2)
+        kind : {"gradient", "unit", "speed"}
+
+        Returns
+        -------
+        X : numpy.ndarray, shape (..., 2)
+        DX : numpy.ndarray, shape (..., 2, 2)
+            ``DX[..., i, a]`` = derivative of ``X_i`` along ``q_a`` (row ``i`` = gradient of ``X_i``).
+
+        Examples
+        --------
+        >>> cell = Cell.build([[0, 0], [1, 0], [1, 1], [0, 1]], outlet=2)
+        >>> X, DX = cell.field_and_jacobian(np.zeros((4, 3, 2)) + 0.5)
+        >>> X.shape, DX.shape
+        ((4, 3, 2), (4, 3, 2, 2))
+        """
+        X, DX = self._run(q, kind, 2)
+        return X, DX
+
+    def field_jacobian(self, q, *, kind: str = "gradient") -> np.ndarray:
+        """Exact Jacobian of :meth:`field`, shape ``(..., 2, 2)``, row ``i`` the gradient of ``X_i``.
+
+        Examples
+        --------
+        >>> cell = Cell.build([[0, 0], [1, 0], [1, 1], [0, 1]], outlet=2)
+        >>> DX = cell.field_jacobian([0.3, 0.4])
+        >>> bool(np.allclose(DX, DX.T))  # minus a Hessian: symmetric
+        True
+        """
+        return self._run(q, kind, 2)[1]

@@ -1,0 +1,561 @@
+r"""Adjacency, order and outlets: from convex cells to a control-policy deployment.
+
+A *deployment* (paper §II-A) assigns to every cell of the goal's connected
+component a target cell (its successor toward the goal) and an outlet face
+(the segment it shares with that target). The goal cell gets the converging
+policy of MATH §4 instead.
+
+Notation
+--------
+==============  ==========================================================
+``P_i``         cell ``i``, open convex polygon, CCW vertices ``(n_i, 2)``
+face ``f``      segment ``vertices[f] -> vertices[(f + 1) % n_i]``
+``succ(i)``     target cell of ``i`` (``None`` for the goal cell)
+outlet          face of ``P_i`` shared with ``P_succ(i)``
+``q_goal``      the goal; ``q*`` the attractor used by the goal cell
+==============  ==========================================================
+
+T-junctions (a vertex of one cell lying inside an edge of another) are split
+first, so that afterwards every contact between two cells is one whole face of
+each. Collinear pieces of one edge keep one supporting line (one factor in
+:math:`\beta`); see :mod:`potnav.diskmap`.
+"""
+
+from __future__ import annotations
+
+import heapq
+import logging
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+import shapely
+from scipy.spatial import cKDTree
+
+from potnav.cell import Cell
+from potnav.decompose import decompose
+from potnav.errors import DeploymentError, InputError, OutsideFreeSpaceError
+from potnav.geometry import FreeSpace
+
+__all__ = [
+    "Deployment",
+    "deploy",
+    "split_t_junctions",
+    "face_adjacency",
+    "order_toward",
+    "build_cells",
+]
+
+log = logging.getLogger(__name__)
+
+_WEIGHTS = ("midpoint", "centroid")
+
+
+def _readonly(a: Any, dtype=float) -> np.ndarray:
+    out = np.array(a, dtype=dtype, copy=True)
+    out.setflags(write=False)
+    return out
+
+
+def split_t_junctions(polygons, *, tol: float = 1e-9) -> tuple[np.ndarray, ...]:
+    r"""Insert into each polygon's edges the vertices of other polygons lying on them.
+
+    Parameters
+    ----------
+    polygons : sequence of array_like, each (n_i, 2)
+        CCW convex polygons.
+    tol : float, keyword-only
+        Absolute distance below which a vertex counts as lying on an edge,
+        relative to the extent of the whole set (``tol * extent``).
+
+    Returns
+    -------
+    tuple of ndarray (m_i, 2)
+        The polygons with the extra (collinear) vertices, still CCW.
+
+    Examples
+    --------
+    >>> big = [[0, 0], [2, 0], [2, 1], [0, 1]]
+    >>> a = [[0, 1], [1, 1], [1, 2], [0, 2]]
+    >>> b = [[1, 1], [2, 1], [2, 2], [1, 2]]
+    >>> out = split_t_junctions([big, a, b])
+    >>> out[0].tolist()
+    [[0.0, 0.0], [2.0, 0.0], [2.0, 1.0], [1.0, 1.0], [0.0, 1.0]]
+    """
+    polys = [np.asarray(p, dtype=float) for p in polygons]
+    if not polys:
+        return ()
+    allv = np.concatenate(polys)
+    extent = float(np.ptp(allv, axis=0).max()) or 1.0
+    atol = tol * extent
+    tree = shapely.STRtree([shapely.Polygon(p) for p in polys])
+    out = []
+    for i, p in enumerate(polys):
+        near = tree.query(shapely.Polygon(p).buffer(atol))
+        cand = np.concatenate([polys[j] for j in near if j != i]) if len(near) > 1 else np.zeros((0, 2))
+        n = len(p)
+        pieces = []
+        for f in range(n):
+            a, b = p[f], p[(f + 1) % n]
+            pieces.append(a[None])
+            if len(cand) == 0:
+                continue
+            e = b - a
+            L2 = float(e @ e)
+            s = ((cand - a) @ e) / L2
+            dist = np.abs(np.cross(e, cand - a)) / np.sqrt(L2)
+            L = np.sqrt(L2)
+            on = (dist <= atol) & (s * L > atol) & ((1 - s) * L > atol)
+            if on.any():
+                _, idx = np.unique(np.round(s[on] * L / atol).astype(np.int64), return_index=True)
+                pts = cand[on][idx]
+                order = np.argsort(s[on][idx], kind="stable")
+                pieces.append(pts[order])
+        out.append(_readonly(np.concatenate(pieces)))
+    return tuple(out)
+
+
+def _vertex_ids(polys, atol: float) -> list[np.ndarray]:
+    """Give vertices closer than ``atol`` one shared integer id."""
+    allv = np.concatenate(polys)
+    tree = cKDTree(allv)
+    pairs = tree.query_pairs(atol, output_type="ndarray")
+    parent = np.arange(len(allv))
+
+    def find(x):
+        while parent[x] != x:
+            parent[x] = parent[parent[x]]
+            x = parent[x]
+        return x
+
+    for a, b in pairs:
+        ra, rb = find(a), find(b)
+        if ra != rb:
+            parent[max(ra, rb)] = min(ra, rb)
+    ids = np.array([find(k) for k in range(len(allv))])
+    splits = np.cumsum([len(p) for p in polys])[:-1]
+    return np.split(ids, splits)
+
+
+def face_adjacency(polygons, *, tol: float = 1e-9):
+    r"""Match whole faces shared by two polygons.
+
+    Parameters
+    ----------
+    polygons : sequence of ndarray (n_i, 2)
+        CCW polygons whose T-junctions are already split.
+    tol : float, keyword-only
+        Vertex-merge distance relative to the extent of the set.
+
+    Returns
+    -------
+    neighbor : tuple of ndarray (n_i,) int
+        ``neighbor[i][f]`` is the cell across face ``f`` of cell ``i``, or -1.
+    across : tuple of ndarray (n_i,) int
+        The index of the same face in the neighbouring cell, or -1.
+
+    Raises
+    ------
+    DeploymentError
+        If a face is claimed by more than two cells (overlapping cells).
+
+    Examples
+    --------
+    >>> sq = [[[0, 0], [1, 0], [1, 1], [0, 1]], [[1, 0], [2, 0], [2, 1], [1, 1]]]
+    >>> nb, ac = face_adjacency([np.array(p, float) for p in sq])
+    >>> nb[0].tolist(), ac[0].tolist()
+    ([-1, 1, -1, -1], [-1, 3, -1, -1])
+    """
+    polys = [np.asarray(p, dtype=float) for p in polygons]
+    allv = np.concatenate(polys)
+    extent = float(np.ptp(allv, axis=0).max()) or 1.0
+    ids = _vertex_ids(polys, tol * extent)
+    owner: dict[tuple[int, int], list[tuple[int, int]]] = {}
+    for i, vid in enumerate(ids):
+        nxt = np.roll(vid, -1)
+        for f, (a, b) in enumerate(zip(vid.tolist(), nxt.tolist())):
+            owner.setdefault((min(a, b), max(a, b)), []).append((i, f))
+    neighbor = [np.full(len(p), -1, dtype=np.int64) for p in polys]
+    across = [np.full(len(p), -1, dtype=np.int64) for p in polys]
+    for key, users in owner.items():
+        if len(users) > 2:
+            cells = sorted({u[0] for u in users})
+            raise DeploymentError(f"face {key} is shared by more than two cells {cells}: cells overlap")
+        if len(users) == 2:
+            (i, f), (j, g) = users
+            if i == j:
+                raise DeploymentError(f"cell {i} has a repeated face; it is degenerate")
+            neighbor[i][f], across[i][f] = j, g
+            neighbor[j][g], across[j][g] = i, f
+    for arr in (*neighbor, *across):
+        arr.setflags(write=False)
+    return tuple(neighbor), tuple(across)
+
+
+def order_toward(goal_cell: int, neighbor, centroids, midpoints, *, weights: str = "midpoint"):
+    r"""Dijkstra toward the goal cell on the face-adjacency graph.
+
+    Parameters
+    ----------
+    goal_cell : int
+    neighbor : sequence of ndarray (n_i,) int
+        From :func:`face_adjacency`.
+    centroids : ndarray (N, 2)
+    midpoints : sequence of ndarray (n_i, 2)
+        Face midpoints per cell.
+    weights : {"midpoint", "centroid"}, keyword-only
+        Edge weight ``|c_i - m_ij| + |m_ij - c_j|`` or ``|c_i - c_j|``.
+
+    Returns
+    -------
+    dist : ndarray (N,)
+        Path length to the goal cell (``inf`` if unreachable).
+    successor : list of int or None
+        Next cell on a shortest path (ties broken by the smallest index).
+    outlet : list of int or None
+        Face of cell ``i`` shared with its successor.
+
+    Examples
+    --------
+    >>> nb = [np.array([-1, 1, -1, -1]), np.array([-1, -1, -1, 0])]
+    >>> c = np.array([[0.5, 0.5], [1.5, 0.5]])
+    >>> m = [np.array([[.5, 0], [1, .5], [.5, 1], [0, .5]])] * 2
+    >>> d, s, o = order_toward(0, nb, c, m)
+    >>> s, o
+    ([None, 0], [None, 3])
+    """
+    if weights not in _WEIGHTS:
+        raise InputError(f"weights must be one of {_WEIGHTS}, got {weights!r}")
+    N = len(neighbor)
+    dist = np.full(N, np.inf)
+    succ: list[int | None] = [None] * N
+    outlet: list[int | None] = [None] * N
+    dist[goal_cell] = 0.0
+    heap = [(0.0, goal_cell)]
+    done = np.zeros(N, bool)
+    while heap:
+        dj, j = heapq.heappop(heap)
+        if done[j]:
+            continue
+        done[j] = True
+        for g, i in enumerate(neighbor[j].tolist()):
+            if i < 0 or done[i]:
+                continue
+            if weights == "midpoint":
+                m = midpoints[j][g]
+                w = float(np.hypot(*(centroids[i] - m)) + np.hypot(*(m - centroids[j])))
+            else:
+                w = float(np.hypot(*(centroids[i] - centroids[j])))
+            nd = dj + w
+            if nd < dist[i] - 1e-15 * max(1.0, nd) or (
+                np.isclose(nd, dist[i], rtol=1e-12, atol=0) and succ[i] is not None and j < succ[i]
+            ):
+                dist[i] = nd
+                succ[i] = j
+                heapq.heappush(heap, (nd, i))
+    for i in range(N):
+        if succ[i] is not None:
+            outlet[i] = int(np.flatnonzero(np.asarray(neighbor[i]) == succ[i])[0])
+    return dist, succ, outlet
+
+
+def _centroids(polys) -> np.ndarray:
+    return np.array([np.asarray(shapely.Polygon(p).centroid.coords[0]) for p in polys])
+
+
+def _goal_attractor(poly: np.ndarray, goal: np.ndarray, *, margin: float) -> np.ndarray:
+    """Return ``goal`` if it is at least ``margin`` inside ``poly``, else a point moved inward."""
+    e = np.roll(poly, -1, axis=0) - poly
+    n = np.stack([-e[:, 1], e[:, 0]], axis=-1) / np.hypot(e[:, 0], e[:, 1])[:, None]
+    d = np.einsum("fk,fk->f", n, goal - poly)
+    if d.min() >= margin:
+        return goal
+    # Move toward the cell's centroid until every face is at least `margin` away.
+    c = np.asarray(shapely.Polygon(poly).centroid.coords[0])
+    dc = np.einsum("fk,fk->f", n, c - poly)
+    if dc.min() <= margin:
+        raise DeploymentError("goal cell is too thin for the goal radius; reduce goal_radius")
+    # d(t) = (1 - t) d + t dc is linear in t; find the smallest t with all >= margin.
+    need = np.where(d < margin, (margin - d) / (dc - d), 0.0)
+    t = float(need.max())
+    return goal + t * (c - goal)
+
+
+@dataclass(frozen=True, eq=False)
+class Deployment:
+    r"""A control-policy deployment over the goal's connected component.
+
+    Attributes
+    ----------
+    free_space : FreeSpace
+    goal : ndarray (2,)
+        The goal the user asked for.
+    attractor : ndarray (2,)
+        The point the goal cell's policy converges to: ``goal`` itself, or a
+        point within ``goal_radius / 2`` of it when the goal lies on (or too
+        near) a face of its cell.
+    goal_radius : float
+        Radius of the goal ball; reaching it counts as reaching the goal.
+    cells : tuple of Cell
+        The cells of the goal's component, T-junctions split.
+    successor : tuple of (int or None)
+        Target of each cell; the goal cell's is ``None``.
+    goal_cell : int
+    neighbor, across : tuple of ndarray (n_i,) int
+        Cell across each face (-1 on the free-space boundary) and the face
+        index on the other side.
+    distance : ndarray (N,)
+        Dijkstra path length to the goal cell.
+    unreachable : tuple of ndarray (m, 2)
+        Cells of the free space that are not connected to the goal cell.
+    method : str
+        How the cells were obtained ("hm", "optimal", "triangles", "given").
+    parameters : dict
+        Field parameters (V_b, eps_frac, goal_a, weights, tol).
+
+    Examples
+    --------
+    >>> fs = FreeSpace.from_vertices([[0, 0], [3, 0], [3, 1], [1, 1], [1, 3], [0, 3]])
+    >>> dep = deploy(fs, (0.5, 2.5))
+    >>> dep.successor[dep.goal_cell] is None
+    True
+    >>> sorted(s is None for s in dep.successor).count(True)
+    1
+    """
+
+    free_space: FreeSpace
+    goal: np.ndarray
+    attractor: np.ndarray
+    goal_radius: float
+    cells: tuple
+    successor: tuple
+    goal_cell: int
+    neighbor: tuple
+    across: tuple
+    distance: np.ndarray
+    unreachable: tuple
+    method: str
+    parameters: dict = field(default_factory=dict)
+
+    @property
+    def outlets(self) -> tuple:
+        """Outlet face index of every cell (``None`` for the goal cell)."""
+        return tuple(c.outlet for c in self.cells)
+
+    def __len__(self) -> int:
+        return len(self.cells)
+
+    def outlet_segment(self, i: int) -> np.ndarray:
+        """Endpoints ``(2, 2)`` of cell ``i``'s outlet face."""
+        c = self.cells[i]
+        if c.outlet is None:
+            raise InputError(f"cell {i} is the goal cell and has no outlet")
+        v = c.vertices
+        return np.stack([v[c.outlet], v[(c.outlet + 1) % len(v)]])
+
+    def locate(self, q, *, tol: float = 0.0) -> np.ndarray:
+        """Index of a cell whose closure (grown by ``tol``) holds each point, or -1.
+
+        Parameters
+        ----------
+        q : array_like (..., 2)
+
+        Returns
+        -------
+        ndarray (...,) int
+            The smallest such index; -1 outside every deployed cell.
+        """
+        q = _points(q)
+        flat = q.reshape(-1, 2)
+        out = np.full(len(flat), -1, dtype=np.int64)
+        tree = self._tree
+        pts = shapely.points(flat)
+        idx_p, idx_c = tree.query(pts, predicate="dwithin", distance=max(tol, 0.0)) if tol > 0 else tree.query(
+            pts, predicate="intersects"
+        )
+        if len(idx_p):
+            order = np.lexsort((idx_c, idx_p))
+            idx_p, idx_c = idx_p[order], idx_c[order]
+            first = np.r_[True, idx_p[1:] != idx_p[:-1]]
+            out[idx_p[first]] = idx_c[first]
+        return out.reshape(q.shape[:-1])
+
+    def candidates(self, q, *, tol: float = 0.0) -> np.ndarray:
+        """Sorted indices of the cells whose closure is within ``tol`` of one point ``q`` (2,)."""
+        p = shapely.Point(*np.asarray(q, dtype=float))
+        if tol > 0:
+            return np.sort(self._tree.query(p, predicate="dwithin", distance=tol))
+        return np.sort(self._tree.query(p, predicate="intersects"))
+
+    @property
+    def _tree(self) -> shapely.STRtree:
+        t = self.__dict__.get("_strtree")
+        if t is None:
+            t = shapely.STRtree([shapely.Polygon(c.vertices) for c in self.cells])
+            object.__setattr__(self, "_strtree", t)
+        return t
+
+
+def _points(q) -> np.ndarray:
+    q = np.asarray(q, dtype=float)
+    if q.ndim == 0 or q.shape[-1] != 2:
+        raise InputError(f"points must have shape (..., 2), got {q.shape}")
+    if not np.all(np.isfinite(q)):
+        raise InputError("points must be finite (no NaN or infinity)")
+    return q
+
+
+def build_cells(polys, successor, outlet, goal_cell, attractor, *, V_b, eps_frac, goal_a, collinear_tol):
+    """Build the :class:`~potnav.cell.Cell` objects of a deployment."""
+    cells = []
+    for i, p in enumerate(polys):
+        if i == goal_cell:
+            cells.append(Cell.build(p, goal=attractor, V_b=V_b, eps_frac=eps_frac, goal_a=goal_a,
+                                    collinear_tol=collinear_tol))
+        else:
+            cells.append(Cell.build(p, outlet=outlet[i], V_b=V_b, eps_frac=eps_frac,
+                                    collinear_tol=collinear_tol))
+    return tuple(cells)
+
+
+def deploy(
+    free_space: FreeSpace,
+    goal,
+    *,
+    method: str = "auto",
+    V_b: float = 1.0,
+    eps_frac: float = 0.5,
+    goal_a: float = 0.25,
+    goal_radius: float | None = None,
+    weights: str = "midpoint",
+    tol: float = 1e-9,
+) -> Deployment:
+    r"""Decompose, order and build the per-cell policies of a free space.
+
+    Parameters
+    ----------
+    free_space : FreeSpace
+    goal : array_like (2,)
+        Must lie in the free space (not in a hole, not on its boundary).
+    method : {"auto", "given", "hm", "optimal", "triangles"}, keyword-only
+        "auto" uses the free space's own cells when it has them (a mesh),
+        otherwise "hm" (constrained Delaunay + Hertel-Mehlhorn).
+    V_b : float, keyword-only
+        Inlet boundary potential of every cell.
+    eps_frac : float, keyword-only
+        Centre-blend radius as a fraction of the centre's distance to the boundary.
+    goal_a : float, keyword-only
+        Speed-shaping constant of the goal field, ``S = D^2/(D^2 + a)``.
+    goal_radius : float, optional, keyword-only
+        Radius of the goal ball (default: 1e-3 of the free space's extent).
+    weights : {"midpoint", "centroid"}, keyword-only
+        Dijkstra edge weights.
+    tol : float, keyword-only
+        Relative geometric tolerance (vertex merging, T-junction detection).
+
+    Returns
+    -------
+    Deployment
+
+    Raises
+    ------
+    OutsideFreeSpaceError
+        If the goal is not in the free space.
+    DeploymentError
+        If the cells do not fit together (overlap, gaps).
+
+    Examples
+    --------
+    >>> fs = FreeSpace.from_vertices([[0, 0], [4, 0], [4, 1], [0, 1]])
+    >>> dep = deploy(fs, (3.5, 0.5), method="triangles")
+    >>> len(dep.cells), dep.goal_cell == dep.locate((3.5, 0.5))
+    (2, np.True_)
+    """
+    g = _points(goal)
+    if g.shape != (2,):
+        raise InputError(f"goal must be one point (x, y), got shape {g.shape}")
+    free_space.require_inside(g, name="goal")
+    if method == "auto":
+        method = "given" if free_space.cells is not None else "hm"
+    if method == "given":
+        if free_space.cells is None:
+            raise InputError("method 'given' needs a free space with cells (a mesh)")
+        raw = free_space.cells
+    else:
+        raw = decompose(free_space.geometry, method=method)
+    if not raw:
+        raise DeploymentError("the decomposition produced no cells")
+    x0, y0, x1, y1 = free_space.geometry.bounds
+    extent = max(x1 - x0, y1 - y0)
+    if goal_radius is None:
+        goal_radius = 1e-3 * extent
+    if not (np.isfinite(goal_radius) and goal_radius > 0):
+        raise InputError(f"goal_radius must be positive and finite, got {goal_radius}")
+
+    polys = split_t_junctions(raw, tol=tol)
+    neighbor, across = face_adjacency(polys, tol=tol)
+    _check_boundary_faces(free_space, polys, neighbor, tol * extent)
+
+    tree = shapely.STRtree([shapely.Polygon(p) for p in polys])
+    hits = np.sort(tree.query(shapely.Point(g), predicate="intersects"))
+    if len(hits) == 0:
+        raise OutsideFreeSpaceError(f"goal {tuple(g.tolist())} is in no cell of the decomposition")
+    goal_cell_all = int(hits[0])
+
+    centroids = _centroids(polys)
+    mids = [0.5 * (p + np.roll(p, -1, axis=0)) for p in polys]
+    dist, succ, outlet = order_toward(goal_cell_all, neighbor, centroids, mids, weights=weights)
+    keep = np.flatnonzero(np.isfinite(dist))
+    remap = np.full(len(polys), -1, dtype=np.int64)
+    remap[keep] = np.arange(len(keep))
+    unreachable = tuple(polys[i] for i in np.flatnonzero(~np.isfinite(dist)))
+    if unreachable:
+        log.info("%d cells are not connected to the goal cell", len(unreachable))
+
+    kpolys = [polys[i] for i in keep]
+    ksucc = [None if succ[i] is None else int(remap[succ[i]]) for i in keep]
+    koutlet = [outlet[i] for i in keep]
+    kgoal = int(remap[goal_cell_all])
+    knb = tuple(_readonly(np.where(neighbor[i] >= 0, remap[np.maximum(neighbor[i], 0)], -1), np.int64)
+                for i in keep)
+    kac = tuple(across[i] for i in keep)
+
+    attractor = _goal_attractor(kpolys[kgoal], g, margin=min(0.5 * goal_radius, 1e-3 * extent))
+    if not np.array_equal(attractor, g):
+        log.info("goal lies on a face of its cell; the goal policy converges to %s (within %.3g)",
+                 attractor, np.hypot(*(attractor - g)))
+    cells = build_cells(kpolys, ksucc, koutlet, kgoal, attractor, V_b=V_b, eps_frac=eps_frac,
+                        goal_a=goal_a, collinear_tol=tol)
+    return Deployment(
+        free_space=free_space,
+        goal=_readonly(g),
+        attractor=_readonly(attractor),
+        goal_radius=float(goal_radius),
+        cells=cells,
+        successor=tuple(ksucc),
+        goal_cell=kgoal,
+        neighbor=knb,
+        across=kac,
+        distance=_readonly(dist[keep]),
+        unreachable=unreachable,
+        method=method,
+        parameters={"V_b": V_b, "eps_frac": eps_frac, "goal_a": goal_a, "weights": weights, "tol": tol},
+    )
+
+
+def _check_boundary_faces(free_space: FreeSpace, polys, neighbor, atol: float) -> None:
+    """Faces with no neighbour must lie on the free-space boundary (no gaps)."""
+    boundary = free_space.geometry.boundary
+    for i, (p, nb) in enumerate(zip(polys, neighbor)):
+        free = np.flatnonzero(nb < 0)
+        if len(free) == 0:
+            continue
+        mids = 0.5 * (p[free] + np.roll(p, -1, axis=0)[free])
+        d = shapely.distance(shapely.points(mids), boundary)
+        bad = free[d > max(atol, 1e-12) * 10]
+        if len(bad):
+            f = int(bad[0])
+            raise DeploymentError(
+                f"face {f} of cell {i} is neither shared with another cell nor on the free-space "
+                "boundary: the cells leave a gap or overlap"
+            )

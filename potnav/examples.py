@@ -1,0 +1,57 @@
+r"""Built-in example free spaces.
+
+Notation
+--------
+==========  ===============================================
+``maze``    a maze-like polygon with two walls and two holes
+``goal``    default goal point ``(2,)``
+``starts``  default start points ``(k, 2)``
+==========  ===============================================
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from potnav.geometry import FreeSpace
+
+__all__ = ["Example", "maze"]
+
+
+@dataclass(frozen=True, eq=False)
+class Example:
+    """A named free space with a default goal and default starts."""
+
+    name: str
+    free_space: FreeSpace
+    goal: np.ndarray
+    starts: np.ndarray
+
+
+def maze() -> Example:
+    r"""The maze of the demo: a 10 x 8 room, two walls, two pillars.
+
+    Examples
+    --------
+    >>> ex = maze()
+    >>> round(ex.free_space.geometry.area, 6)
+    64.0
+    >>> bool(ex.free_space.contains(ex.goal))
+    True
+    """
+    shell = [
+        (0, 0), (3, 0), (3, 5.5), (3.5, 5.5), (3.5, 0), (10, 0),
+        (10, 8), (7, 8), (7, 2.5), (6.5, 2.5), (6.5, 8), (0, 8),
+    ]
+    holes = [
+        [(1, 2.5), (1, 3.5), (2, 3.5), (2, 2.5)],
+        [(8, 4.5), (8, 5.5), (9, 5.5), (9, 4.5)],
+    ]
+    fs = FreeSpace.from_vertices(shell, holes=holes)
+    goal = np.array([9.0, 7.0])
+    starts = np.array([[0.7, 0.7], [2.2, 1.0], [0.5, 5.0], [1.5, 7.2], [2.4, 4.6]])
+    for a in (goal, starts):
+        a.setflags(write=False)
+    return Example("maze", fs, goal, starts)

@@ -1,0 +1,142 @@
+r"""Figures rendered from plain data (arrays and lists), in the spirit of the paper.
+
+Nothing here imports potnav or verify: callers pass arrays.
+
+Notation
+--------
+============  ==========================================================
+``comps``     free-space components, each ``[exterior, *holes]`` rings ``(k, 2)``
+``cells``     convex cells, list of ``(n, 2)`` arrays
+``paths``     trajectories, list of ``(k, 2)`` arrays
+``gamma``     potential sampled on a grid ``(ny, nx)`` (NaN outside)
+============  ==========================================================
+"""
+
+from __future__ import annotations
+
+import io
+
+import numpy as np
+from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.figure import Figure
+from matplotlib.patches import Circle, Polygon
+
+from reports.io import atomic_write_bytes
+
+__all__ = ["new_figure", "save_png", "draw_free_space", "plot_cell_levels", "plot_paths"]
+
+_PNG_META = {"Software": None}
+
+
+def new_figure(ncols: int = 1, *, size=(6.4, 4.8)):
+    """A figure and its axes, without pyplot's global state."""
+    fig = Figure(figsize=(size[0] * ncols, size[1]), dpi=100)
+    FigureCanvasAgg(fig)
+    axes = fig.subplots(1, ncols, squeeze=False)[0]
+    return fig, list(axes)
+
+
+def save_png(fig, path) -> None:
+    """Render ``fig`` to PNG bytes (no timestamp) and write them atomically."""
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", metadata=_PNG_META)
+    atomic_write_bytes(path, buf.getvalue())
+
+
+def draw_free_space(ax, components, cells=(), *, cell_style=":", obstacle_color="0.25") -> None:
+    """Obstacles dark, free space white, cell edges dotted (paper Fig. 3).
+
+    ``components`` is a list of polygons, each a list ``[exterior, *holes]``
+    of ``(k, 2)`` rings.
+    """
+    comps = [[np.asarray(r, dtype=float) for r in comp] for comp in components]
+    allv = np.concatenate([c[0] for c in comps])
+    lo, hi = allv.min(0), allv.max(0)
+    pad = 0.03 * float((hi - lo).max())
+    ax.add_patch(Polygon([[lo[0] - pad, lo[1] - pad], [hi[0] + pad, lo[1] - pad],
+                          [hi[0] + pad, hi[1] + pad], [lo[0] - pad, hi[1] + pad]],
+                         closed=True, color=obstacle_color, zorder=0))
+    for comp in comps:
+        ax.add_patch(Polygon(comp[0], closed=True, facecolor="white", edgecolor="none", zorder=0.5))
+        for hole in comp[1:]:
+            ax.add_patch(Polygon(hole, closed=True, facecolor=obstacle_color, edgecolor="none", zorder=0.6))
+    for c in cells:
+        c = np.asarray(c, dtype=float)
+        cc = np.vstack([c, c[:1]])
+        ax.plot(cc[:, 0], cc[:, 1], cell_style, color="0.45", lw=0.8, zorder=1)
+    ax.set_xlim(lo[0] - pad, hi[0] + pad)
+    ax.set_ylim(lo[1] - pad, hi[1] + pad)
+    ax.set_aspect("equal")
+
+
+def plot_cell_levels(vertices, grid_x, grid_y, gamma, disk_x, disk_y, gamma_d, *, outlet, path,
+                     levels: int = 20, title: str = "") -> None:
+    r"""Paper Fig. 2: level sets of :math:`\gamma_d\circ\varphi` on a cell beside :math:`\gamma_d`.
+
+    Parameters
+    ----------
+    vertices : array_like (n, 2)
+    grid_x, grid_y, gamma : ndarray (ny, nx)
+        Grid over the cell and the pulled-back potential (NaN outside).
+    disk_x, disk_y, gamma_d : ndarray (my, mx)
+        Grid over the disk and the disk potential (NaN outside).
+    outlet : int
+        Outlet face index (drawn thick).
+    path : path-like
+        PNG output.
+    """
+    v = np.asarray(vertices, dtype=float)
+    fig, (a0, a1) = new_figure(2, size=(5.0, 4.6))
+    vv = np.vstack([v, v[:1]])
+    a0.contour(grid_x, grid_y, gamma, levels=levels, cmap="viridis", linewidths=0.9)
+    a0.plot(vv[:, 0], vv[:, 1], "k-", lw=1.2)
+    o = [v[outlet], v[(outlet + 1) % len(v)]]
+    a0.plot([o[0][0], o[1][0]], [o[0][1], o[1][1]], "-", color="tab:red", lw=3, label="outlet")
+    a0.legend(loc="best", fontsize=8)
+    a0.set_aspect("equal")
+    a0.set_title(r"$\gamma_d\circ\varphi$ on the cell")
+    a1.contour(disk_x, disk_y, gamma_d, levels=levels, cmap="viridis", linewidths=0.9)
+    a1.add_patch(Circle((0, 0), 1.0, fill=False, color="k", lw=1.2))
+    a1.set_xlim(-1.08, 1.08)
+    a1.set_ylim(-1.08, 1.08)
+    a1.set_aspect("equal")
+    a1.set_title(r"$\gamma_d$ on the unit disk")
+    if title:
+        fig.suptitle(title)
+    save_png(fig, path)
+
+
+def plot_paths(components, cells, paths, *, starts=(), goal=None, background=(), path, title: str = "",
+               path_color="k", background_color="0.75") -> None:
+    """Paper Figs. 3 and 4: trajectories over the decomposition.
+
+    Parameters
+    ----------
+    components : list of list of (k, 2) arrays
+        Per free-space component, its exterior ring then its holes.
+    cells : list of (n, 2) arrays
+    paths : list of (k, 2) arrays
+        Dark trajectories.
+    starts : (m, 2) array_like
+        Marked "o".
+    goal : (2,) array_like, optional
+        Marked "x".
+    background : list of (k, 2) arrays
+        Light curves (integral curves of the field).
+    """
+    fig, (ax,) = new_figure(1, size=(7.0, 5.8))
+    draw_free_space(ax, components, cells)
+    for b in background:
+        b = np.asarray(b)
+        ax.plot(b[:, 0], b[:, 1], "-", color=background_color, lw=0.6, zorder=2)
+    for p in paths:
+        p = np.asarray(p)
+        ax.plot(p[:, 0], p[:, 1], "-", color=path_color, lw=1.6, zorder=3)
+    st = np.asarray(starts, dtype=float).reshape(-1, 2)
+    if len(st):
+        ax.plot(st[:, 0], st[:, 1], "o", mfc="none", mec="tab:blue", ms=8, mew=1.6, zorder=4)
+    if goal is not None:
+        ax.plot([goal[0]], [goal[1]], "x", color="tab:red", ms=10, mew=2.2, zorder=4)
+    if title:
+        ax.set_title(title)
+    save_png(fig, path)

@@ -1,0 +1,243 @@
+"""Tests of potnav.cell: pulled-back potentials, the three field kinds and their Jacobians."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from hypothesis import given
+from hypothesis import strategies as st
+from strategies import (
+    assert_close_per_point,
+    cell_length,
+    central_diff,
+    convex_cells,
+    face_points,
+    interior_points,
+    outlet_cells,
+)
+
+from potnav.cell import FIELD_KINDS, Cell
+from potnav.errors import GeometryError, InputError
+from potnav.potential import GoalPotential, OutletPotential
+from potnav.speed import ConstantSpeed, CornerSlowdown
+
+PENTAGON = np.array([(0, 0), (2.5, -0.5), (4, 1), (3, 2.5), (0, 2)], dtype=float)
+SQUARE = np.array([(0, 0), (1, 0), (1, 1), (0, 1)], dtype=float)
+
+
+def slowdown(v):
+    """A corner slow-down scaled to the cell."""
+    return CornerSlowdown(v_max=2.0, radius=0.3 * cell_length(v), vertices=v)
+
+
+@st.composite
+def cells(draw, *, goal=None):
+    """Outlet cells and goal cells (``goal=None``: either), with a corner slow-down."""
+    v, outlet = draw(outlet_cells())
+    ell = cell_length(v)
+    is_goal = draw(st.booleans()) if goal is None else goal
+    common = {"V_b": draw(st.floats(0.1, 10.0)), "eps_frac": draw(st.floats(0.05, 0.95)),
+              "speed_profile": slowdown(v)}
+    if is_goal:
+        g = draw(interior_points(v, min_size=1, max_size=1, margin=0.1))[0]
+        return Cell.build(v, goal=g, goal_a=(0.3 * ell) ** 2, **common)
+    return Cell.build(v, outlet=outlet, **common)
+
+
+# ----------------------------------------------------------------- regression
+@pytest.mark.parametrize("eps_frac", [0.01, 0.5, 0.99])
+def test_regression_potential_at_centre(eps_frac):
+    cell = Cell.build(PENTAGON, outlet=3, eps_frac=eps_frac)
+    assert float(cell.potential(cell.diskmap.center)) == pytest.approx(0.711310, abs=1e-6)
+    a0, a1 = cell.alpha
+    assert (a0, a1) == (pytest.approx(-2.238504, abs=1e-6), pytest.approx(2.230786, abs=1e-6))
+    assert isinstance(cell.disk_potential, OutletPotential) and not cell.is_goal
+    sq = Cell.build(SQUARE, outlet=2, eps_frac=eps_frac, V_b=2.0)
+    assert float(sq.potential([0.5, 0.5])) == pytest.approx(1.5)
+    np.testing.assert_allclose(sq.alpha, [-3 * math.pi / 4, 3 * math.pi / 4])
+
+
+def test_square_field_points_to_outlet_by_symmetry():
+    cell = Cell.build(SQUARE, outlet=2)
+    q = np.array([[0.5, 0.1], [0.5, 0.5], [0.5, 0.9]])
+    X = cell.field(q)
+    np.testing.assert_allclose(X[:, 0], 0.0, atol=1e-14)
+    assert np.all(X[:, 1] > 0)
+    # mirror symmetry x -> 1 - x
+    p = np.array([[0.2, 0.3], [0.8, 0.3]])
+    Xp = cell.field(p)
+    np.testing.assert_allclose(Xp[0] * [-1, 1], Xp[1], rtol=1e-12)
+
+
+# ------------------------------------------------------------- boundary behaviour
+@given(st.data())
+def test_field_orthogonal_to_faces_inward_on_inlet_outward_on_outlet(data):
+    v, outlet = data.draw(outlet_cells())
+    cell = Cell.build(v, outlet=outlet, V_b=data.draw(st.floats(0.1, 10.0)),
+                      eps_frac=data.draw(st.floats(0.05, 0.95)))
+    faces, pts = data.draw(face_points(v))
+    X = cell.field(pts)
+    n = cell.normals[cell.face_line[faces]]
+    along = np.einsum("ki,ki->k", X, n)
+    across = X[:, 0] * n[:, 1] - X[:, 1] * n[:, 0]
+    assert np.all(np.abs(across) <= 1e-7 * np.abs(along))
+    inlet = faces != outlet
+    assert np.all(along[inlet] > 0)
+    assert np.all(along[~inlet] < 0)
+    # and the potential takes the boundary data: V_b on the inlet, 0 on the outlet
+    gamma = cell.potential(pts)
+    np.testing.assert_allclose(gamma[inlet], cell.V_b, atol=1e-6 * cell.V_b)
+    np.testing.assert_allclose(gamma[~inlet], 0.0, atol=1e-6 * cell.V_b)
+
+
+@given(st.data())
+def test_outlet_field_nonzero_and_potential_in_range_inside(data):
+    v, outlet = data.draw(outlet_cells())
+    cell = Cell.build(v, outlet=outlet, speed_profile=slowdown(v))
+    q = data.draw(interior_points(v, margin=1e-3))
+    X = cell.field(q)
+    assert np.all(np.linalg.norm(X, axis=-1) > 0)
+    gamma = cell.potential(q)
+    assert np.all((gamma > 0) & (gamma < cell.V_b))
+    np.testing.assert_allclose(np.linalg.norm(cell.field(q, kind="unit"), axis=-1), 1.0, rtol=1e-12)
+    np.testing.assert_allclose(np.linalg.norm(cell.field(q, kind="speed"), axis=-1),
+                               cell.speed_profile.value(q), rtol=1e-12)
+
+
+# ------------------------------------------------------------------ Jacobians
+@given(st.data())
+def test_field_jacobians_match_finite_differences(data):
+    cell = data.draw(cells())
+    v = cell.vertices
+    ell = cell_length(v)
+    q = np.vstack([data.draw(interior_points(v, margin=0.05)), cell.diskmap.center])
+    if cell.is_goal:  # the unit/speed goal fields are O(D^2) but only C1 at the goal itself
+        q = q[np.linalg.norm(q - cell.goal, axis=-1) > 1e-2 * ell]
+    h = 1e-5 * ell
+    for kind in FIELD_KINDS:
+        X, DX = cell.field_and_jacobian(q, kind=kind)
+        np.testing.assert_array_equal(X, cell.field(q, kind=kind))
+        np.testing.assert_array_equal(DX, cell.field_jacobian(q, kind=kind))
+        scale = np.abs(X).max() / ell
+        fd = central_diff(lambda p, kind=kind: cell.field(p, kind=kind), q, h)
+        assert_close_per_point(DX, fd, 1e-5, 1e-6 * scale)
+        if kind == "gradient":  # minus a Hessian
+            np.testing.assert_allclose(DX[:, 0, 1], DX[:, 1, 0], rtol=1e-9, atol=1e-12 * scale)
+
+
+@given(st.data())
+def test_potential_gradient_is_minus_gradient_field(data):
+    cell = data.draw(cells())
+    q = data.draw(interior_points(cell.vertices, margin=0.05))
+    grad = cell.potential_gradient(q)
+    np.testing.assert_array_equal(grad, -cell.field(q))
+    ell = cell_length(cell.vertices)
+    assert_close_per_point(grad, central_diff(cell.potential, q, 1e-5 * ell), 1e-6, 1e-8 / ell)
+
+
+# ------------------------------------------------------------------- goal cell
+@given(st.data())
+def test_goal_gradient_descent_converges_to_goal(data):
+    v = data.draw(convex_cells())
+    ell = cell_length(v)
+    goal = data.draw(interior_points(v, min_size=1, max_size=1, margin=0.1))[0]
+    cell = Cell.build(v, goal=goal)
+    assert isinstance(cell.disk_potential, GoalPotential)
+    np.testing.assert_array_equal(cell.diskmap.rotation, np.eye(2))
+    q = data.draw(interior_points(v, margin=0.02, max_size=6))
+    step = np.full(len(q), ell**2)
+    value = cell.potential(q)
+    for _ in range(400):
+        X = cell.field(q)
+        trial = q + step[:, None] * X
+        tval = cell.potential(trial)
+        ok = cell.contains(trial) & (tval <= value - 0.25 * step * np.einsum("ki,ki->k", X, X))
+        q = np.where(ok[:, None], trial, q)
+        value = np.where(ok, tval, value)
+        step = np.where(ok, 2.0 * step, 0.5 * step)
+        if np.all(np.linalg.norm(q - goal, axis=-1) < 1e-6 * ell):
+            break
+    np.testing.assert_allclose(q, np.broadcast_to(goal, q.shape), atol=1e-6 * ell)
+    assert float(cell.potential(goal)) == 0.0
+
+
+@given(st.data())
+def test_goal_fields_decrease_potential_and_vanish_at_goal(data):
+    cell = data.draw(cells(goal=True))
+    q = data.draw(interior_points(cell.vertices, margin=1e-3))
+    q = q[np.linalg.norm(q - cell.goal, axis=-1) > 1e-6 * cell_length(cell.vertices)]
+    grad = cell.potential_gradient(q)
+    for kind in FIELD_KINDS:
+        assert np.all(np.einsum("ki,ki->k", cell.field(q, kind=kind), grad) < 0)
+        X, DX = cell.field_and_jacobian(cell.goal, kind=kind)
+        assert np.all(X == 0)
+        if kind != "gradient":
+            assert np.all(DX == 0)
+    d2 = np.sum((q - cell.goal) ** 2, axis=-1)
+    S = d2 / (d2 + cell.goal_a)
+    np.testing.assert_allclose(np.linalg.norm(cell.field(q, kind="unit"), axis=-1), S, rtol=1e-12)
+
+
+# ---------------------------------------------------------------- API details
+def test_validation():
+    with pytest.raises(InputError):
+        Cell.build(SQUARE)  # neither outlet nor goal
+    with pytest.raises(InputError):
+        Cell.build(SQUARE, outlet=0, goal=[0.5, 0.5])
+    for kwargs in ({"goal": [1.0, 0.5]}, {"goal": [2.0, 0.5]}, {"goal": [0.5]}, {"goal": [np.nan, 0.5]},
+                   {"outlet": 0, "V_b": 0.0}, {"outlet": 0, "V_b": np.inf}, {"outlet": 0, "goal_a": -1.0},
+                   {"outlet": 4}, {"outlet": 0, "eps_frac": 1.5}, {"outlet": 0, "speed_profile": 3.0}):
+        with pytest.raises(InputError):
+            Cell.build(SQUARE, **kwargs)
+    with pytest.raises(GeometryError):
+        Cell.build(SQUARE[::-1], outlet=0)
+    cell = Cell.build(SQUARE, outlet=0)
+    with pytest.raises(InputError):
+        cell.field([0.5, 0.5], kind="fast")
+    with pytest.raises(InputError):
+        cell.field_and_jacobian(np.zeros((2, 3)))
+
+
+def test_immutable_and_delegated():
+    cell = Cell.build(PENTAGON, goal=[1.0, 1.0])
+    with pytest.raises(AttributeError):
+        cell.V_b = 2.0
+    for arr in (cell.vertices, cell.goal, cell.normals, cell.offsets, cell.face_line):
+        with pytest.raises(ValueError):
+            arr[0] = 0
+    assert cell.is_goal and cell.alpha is None and cell.outlet is None
+    assert isinstance(cell.speed_profile, ConstantSpeed)
+    np.testing.assert_array_equal(cell.distances([1.0, 1.0]), cell.diskmap.distances([1.0, 1.0]))
+    np.testing.assert_array_equal(cell.phi_jacobian([1.0, 1.0]), cell.diskmap.jacobian([1.0, 1.0]))
+
+
+def test_contains_with_tolerance():
+    cell = Cell.build(PENTAGON, outlet=3)
+    q = np.array([[1.0, 1.0], [1.25, -0.25], [1.25, -0.3], [-0.05, 1.0]])
+    assert cell.contains(q).tolist() == [True, True, False, False]
+    assert cell.contains(q, tol=0.1).tolist() == [True, True, True, True]
+
+
+def test_shapes_blocks_and_default_speed():
+    cell = Cell.build(PENTAGON, outlet=3)
+    q = np.random.default_rng(0).uniform([0.5, 0.5], [2.5, 1.5], (5, 9000, 2))  # several blocks
+    X, DX = cell.field_and_jacobian(q, kind="speed")
+    assert X.shape == (5, 9000, 2) and DX.shape == (5, 9000, 2, 2)
+    Xu, DXu = cell.field_and_jacobian(q[3, -7:], kind="unit")
+    np.testing.assert_allclose(X[3, -7:], Xu, rtol=1e-15)  # ConstantSpeed(1) == unit
+    np.testing.assert_allclose(DX[3, -7:], DXu, rtol=1e-15)
+    assert cell.potential(q).shape == (5, 9000)
+    assert cell.field(np.zeros((0, 2))).shape == (0, 2)
+
+
+def test_field_finite_on_faces_and_vanishes_at_other_vertices():
+    cell = Cell.build(PENTAGON, outlet=3)
+    mids = 0.5 * (PENTAGON + np.roll(PENTAGON, -1, axis=0))
+    X, DX = cell.field_and_jacobian(mids)
+    assert np.all(np.isfinite(X)) and np.all(np.isfinite(DX))
+    # approaching a vertex that is not an exit vertex, the field vanishes
+    t = np.array([1e-2, 1e-3, 1e-4])[:, None]
+    norms = np.linalg.norm(cell.field(PENTAGON[1] + t * (cell.diskmap.center - PENTAGON[1])), axis=-1)
+    assert np.all(np.diff(norms) < 0) and norms[-1] < 2e-2 * norms[0]  # linear decay

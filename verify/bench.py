@@ -1,0 +1,202 @@
+r"""``potnav bench``: speed measured as ratios against baselines run alongside.
+
+Three benchmarks (issue targets in brackets):
+
+1. field ``X`` and Jacobian ``DX`` at ``10^6`` points of one cell, vectorized,
+   against a pointwise Python loop [under 1 s];
+2. batched simulation of ``10^4`` trajectories against
+   ``scipy.integrate.solve_ivp`` (RK45, same tolerances, terminal face events)
+   per trajectory, with the agreement of the arrival times reported [>= 50x];
+3. decomposition (CDT + Hertel-Mehlhorn) of a ``10^4``-vertex free space with
+   holes, against the bare constrained Delaunay triangulation [under 2 s].
+
+The baselines of 1 and 2 are timed on a sample and scaled to the full size
+(stated in the output).
+
+Notation
+--------
+=========  ==========================================
+``M``      number of trajectories
+``n``      number of field evaluation points
+=========  ==========================================
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from pathlib import Path
+
+import numpy as np
+import shapely
+from scipy.integrate import solve_ivp
+
+from potnav.decompose import decompose
+from potnav.deployment import deploy
+from potnav.examples import maze
+from potnav.geometry import FreeSpace
+from potnav.simulate import simulate
+from reports.io import atomic_write_text
+
+__all__ = ["run_bench", "bench_field", "bench_simulation", "bench_decomposition", "holey_free_space",
+           "solve_ivp_trajectory"]
+
+
+def _best(fn, repeat: int = 3) -> float:
+    best = np.inf
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        fn()
+        best = min(best, time.perf_counter() - t0)
+    return best
+
+
+def bench_field(n: int = 1_000_000, n_loop: int = 2000, *, seed: int = 0) -> dict:
+    """Vectorized ``field_and_jacobian`` at ``n`` points vs a per-point loop."""
+    dep = deploy(maze().free_space, maze().goal)
+    i = max(range(len(dep.cells)), key=lambda k: (len(dep.cells[k].vertices), -k) if k != dep.goal_cell else (-1, 0))
+    cell = dep.cells[i]
+    rng = np.random.default_rng(seed)
+    w = rng.dirichlet(np.ones(len(cell.vertices)), size=n)
+    q = w @ cell.vertices
+    t_vec = _best(lambda: cell.field_and_jacobian(q, kind="gradient"))
+    qs = q[:n_loop]
+
+    def loop():
+        for p in qs:
+            cell.field_and_jacobian(p, kind="gradient")
+
+    t_loop = _best(loop, repeat=1) * (n / n_loop)
+    return {"name": "field X+DX", "points": n, "cell_vertices": len(cell.vertices), "seconds": t_vec,
+            "baseline_seconds_scaled": t_loop, "baseline": f"Python loop over {n_loop} points, scaled",
+            "ratio": t_loop / t_vec, "target": "under 1 s", "met": t_vec < 1.0}
+
+
+def _faces(cell):
+    v = cell.vertices
+    e = np.roll(v, -1, axis=0) - v
+    n = np.stack([-e[:, 1], e[:, 0]], axis=-1) / np.hypot(e[:, 0], e[:, 1])[:, None]
+    return n, np.einsum("fk,fk->f", n, v)
+
+
+def solve_ivp_trajectory(dep, q0, *, kind: str, rtol: float, atol: float, t_max: float,
+                         max_switches: int = 10_000) -> tuple[str, float]:
+    """One kinematic trajectory with ``solve_ivp`` and terminal face/goal events.
+
+    Returns the status and the end time (the reference for the batched run).
+    """
+    q = np.asarray(q0, dtype=float)
+    c = int(dep.locate(q))
+    t = 0.0
+    goal, r = np.asarray(dep.goal), dep.goal_radius
+    extent = float(np.ptp(np.concatenate([cc.vertices for cc in dep.cells]), axis=0).max())
+    etol = 1e-10 * extent
+    for _ in range(max_switches):
+        cell = dep.cells[c]
+        n, o = _faces(cell)
+
+        def f(_t, y, cell=cell):
+            return cell.field(y, kind=kind)
+
+        events = []
+        for k in range(len(o)):
+            def ev(_t, y, k=k, n=n, o=o):
+                return n[k] @ y - o[k] + etol
+            ev.terminal, ev.direction = True, -1
+            events.append(ev)
+        if c == dep.goal_cell:
+            def evg(_t, y):
+                return np.hypot(*(y - goal)) - r
+            evg.terminal, evg.direction = True, -1
+            events.append(evg)
+        sol = solve_ivp(f, (t, t_max), q, method="RK45", rtol=rtol, atol=atol, events=events)
+        t, q = float(sol.t[-1]), sol.y[:, -1]
+        if sol.status == 0:
+            return "timed_out", t
+        if c == dep.goal_cell and len(sol.t_events[-1]):
+            return "reached_goal", t
+        k = int(np.argmin(n @ q - o))
+        j = int(dep.neighbor[c][k])
+        if j < 0:
+            return "left_free_space", t
+        c = j
+    return "timed_out", t
+
+
+def bench_simulation(M: int = 10_000, n_ref: int = 20, *, rtol: float = 1e-6, atol: float = 1e-9,
+                     seed: int = 0) -> dict:
+    """Batched kinematic simulation of ``M`` trajectories vs per-trajectory ``solve_ivp``."""
+    ex = maze()
+    dep = deploy(ex.free_space, ex.goal)
+    rng = np.random.default_rng(seed)
+    starts = []
+    per = int(np.ceil(M / len(dep.cells)))
+    for c in dep.cells:
+        starts.append(rng.dirichlet(np.ones(len(c.vertices)), size=per) @ c.vertices)
+    starts = np.concatenate(starts)[:M]
+    t_max = 200.0
+    t0 = time.perf_counter()
+    res = simulate(dep, starts, kind="unit", rtol=rtol, atol=atol, t_max=t_max, record=False)
+    t_batch = time.perf_counter() - t0
+    ref_idx = rng.choice(M, size=min(n_ref, M), replace=False)
+    t0 = time.perf_counter()
+    ref = [solve_ivp_trajectory(dep, starts[k], kind="unit", rtol=rtol, atol=atol, t_max=t_max) for k in ref_idx]
+    t_ref = (time.perf_counter() - t0) * (M / len(ref_idx))
+    agree = [s == res.status[k] for (s, _), k in zip(ref, ref_idx)]
+    dt = [abs(tt - res.time[k]) / max(tt, 1e-12) for (_, tt), k in zip(ref, ref_idx)]
+    return {"name": "batched simulation", "trajectories": M, "seconds": t_batch,
+            "baseline_seconds_scaled": t_ref,
+            "baseline": f"solve_ivp RK45 per trajectory on {len(ref_idx)} trajectories, scaled",
+            "ratio": t_ref / t_batch, "status_agreement": float(np.mean(agree)),
+            "max_rel_arrival_time_difference": float(np.max(dt)), "counts": res.counts(),
+            "target": ">= 50x", "met": t_ref / t_batch >= 50}
+
+
+def holey_free_space(n_vertices: int = 10_000, *, n_holes: int = 48, seed: int = 0) -> FreeSpace:
+    """A wiggly star-shaped outer boundary with a grid of polygonal holes, ``n_vertices`` in all."""
+    rng = np.random.default_rng(seed)
+    per_hole = 12
+    n_outer = n_vertices - n_holes * per_hole
+    ang = np.linspace(0, 2 * np.pi, n_outer, endpoint=False)
+    rad = 100 * (1 + 0.03 * np.sin(7 * ang) + 0.01 * rng.standard_normal(n_outer).clip(-2, 2))
+    shell = np.c_[rad * np.cos(ang), rad * np.sin(ang)]
+    holes = []
+    side = int(np.ceil(np.sqrt(n_holes)))
+    xs = np.linspace(-55, 55, side)
+    a = np.linspace(0, 2 * np.pi, per_hole, endpoint=False)
+    for k in range(n_holes):
+        cx, cy = xs[k % side], xs[k // side]
+        r = 4 * (1 + 0.2 * rng.random(per_hole))
+        holes.append(np.c_[cx + r * np.cos(a), cy + r * np.sin(a)][::-1])
+    return FreeSpace.from_vertices(shell, holes=holes)
+
+
+def bench_decomposition(n_vertices: int = 10_000) -> dict:
+    """CDT + Hertel-Mehlhorn on ``n_vertices`` vertices with holes vs the bare CDT."""
+    fs = holey_free_space(n_vertices)
+    t_hm = _best(lambda: decompose(fs.geometry, method="hm"), repeat=2)
+    t_cdt = _best(lambda: shapely.constrained_delaunay_triangles(fs.geometry), repeat=2)
+    cells = decompose(fs.geometry, method="hm")
+    return {"name": "decomposition", "vertices": n_vertices, "holes": len(fs.geometry.interiors),
+            "cells": len(cells), "seconds": t_hm, "baseline_seconds_scaled": t_cdt,
+            "baseline": "shapely constrained_delaunay_triangles alone", "ratio": t_hm / t_cdt,
+            "target": "under 2 s", "met": t_hm < 2.0}
+
+
+def run_bench(*, quick: bool = False, out: Path | None = None) -> int:
+    """Run the three benchmarks, print one line each, optionally write ``bench.json``."""
+    if quick:
+        results = [bench_field(20_000, 200), bench_simulation(200, 4), bench_decomposition(2_000)]
+    else:
+        results = [bench_field(), bench_simulation(), bench_decomposition()]
+    for r in results:
+        extra = ""
+        if "max_rel_arrival_time_difference" in r:
+            extra = (f"; status agreement {r['status_agreement']:.0%}, max rel. arrival-time difference "
+                     f"{r['max_rel_arrival_time_difference']:.1e}")
+        print(f"{r['name']}: {r['seconds']:.3f} s; baseline {r['baseline_seconds_scaled']:.3f} s "
+              f"({r['baseline']}); ratio {r['ratio']:.1f}; target {r['target']}: "
+              f"{'met' if r['met'] else 'NOT met'}{extra}")
+    if out is not None:
+        atomic_write_text(Path(out) / "bench.json", json.dumps(results, indent=1, sort_keys=True) + "\n")
+    return 0

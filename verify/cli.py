@@ -1,0 +1,175 @@
+r"""The ``potnav`` command.
+
+Subcommands
+-----------
+``demo``      the built-in maze: deployment, kinematic and dynamic runs, paper figures
+``simulate``  simulate a deployment of a user's free space from given starts
+``bench``     benchmarks, each printed as a ratio against a baseline run alongside
+
+Exit codes: 0 success, 1 a run that completed but did not succeed (e.g. a
+start that did not reach the goal), 2 bad input (one-line message on stderr).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import logging
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from potnav.errors import PotnavError
+
+__all__ = ["main", "build_parser", "parse_point"]
+
+log = logging.getLogger("potnav")
+
+
+def parse_point(text: str) -> tuple[float, float]:
+    """Parse ``"X,Y"`` into two finite floats.
+
+    Examples
+    --------
+    >>> parse_point("1.5,-2")
+    (1.5, -2.0)
+    """
+    parts = text.replace(" ", "").split(",")
+    if len(parts) != 2:
+        raise argparse.ArgumentTypeError(f"expected X,Y but got {text!r}")
+    try:
+        x, y = float(parts[0]), float(parts[1])
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected two numbers X,Y but got {text!r}") from None
+    if not (np.isfinite(x) and np.isfinite(y)):
+        raise argparse.ArgumentTypeError(f"coordinates must be finite, got {text!r}")
+    return x, y
+
+
+def _positive(text: str) -> float:
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
+    if not (np.isfinite(v) and v > 0):
+        raise argparse.ArgumentTypeError(f"expected a positive finite number, got {text!r}")
+    return v
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message: str):  # one line, exit 2
+        self.exit(2, f"potnav: error: {message}\n")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The argument parser of the ``potnav`` command."""
+    p = _Parser(prog="potnav", description="Build and verify composed local potential-field controllers.")
+    p.add_argument("-v", "--verbose", action="count", default=0, help="more log output")
+    sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
+
+    d = sub.add_parser("demo", help="built-in maze example: deploy, simulate, write the paper's figures")
+    d.add_argument("--out", type=Path, default=Path("demo-out"), help="output folder (default demo-out)")
+    d.add_argument("--K", type=_positive, default=20.0, help="velocity-regulation gain (default 20)")
+
+    s = sub.add_parser("simulate", help="simulate a deployment of a free space")
+    s.add_argument("map", type=Path, help="free space: .wkt, .geojson/.json, .mesh, or vertex list .txt/.csv")
+    s.add_argument("--goal", type=parse_point, required=True, metavar="X,Y")
+    s.add_argument("--start", type=parse_point, action="append", default=[], metavar="X,Y",
+                   help="start position (repeatable)")
+    s.add_argument("--velocity", type=parse_point, action="append", default=[], metavar="VX,VY",
+                   help="initial velocity per start (dynamic; repeatable, default at rest)")
+    s.add_argument("--dynamic", action="store_true", help="double integrator under eq. (3)")
+    s.add_argument("--K", type=_positive, default=20.0, help="velocity-regulation gain (default 20)")
+    s.add_argument("--kind", choices=("gradient", "unit", "speed"), default="unit", help="field variant")
+    s.add_argument("--method", choices=("auto", "given", "hm", "optimal", "triangles"), default="auto",
+                   help="decomposition (auto: the mesh's own cells, else hm)")
+    s.add_argument("--t-max", type=_positive, default=None, help="time limit per trajectory")
+    s.add_argument("--out", type=Path, default=None, help="write trajectories.json and simulation.png here")
+
+    b = sub.add_parser("bench", help="benchmarks (ratios against baselines run alongside)")
+    b.add_argument("--quick", action="store_true", help="smaller sizes (a smoke run)")
+    b.add_argument("--out", type=Path, default=None, help="also write bench.json here")
+    return p
+
+
+def main(argv=None) -> int:
+    """Run the ``potnav`` command; return its exit code."""
+    args = build_parser().parse_args(argv)
+    logging.basicConfig(level=logging.WARNING - 10 * min(args.verbose, 2), format="%(levelname)s %(name)s: %(message)s")
+    try:
+        if args.command == "demo":
+            from verify.demo import run_demo
+
+            return run_demo(out=args.out, K=args.K)
+        if args.command == "simulate":
+            return _cmd_simulate(args)
+        if args.command == "bench":
+            from verify.bench import run_bench
+
+            return run_bench(quick=args.quick, out=args.out)
+    except PotnavError as exc:
+        print(f"potnav: error: {exc}", file=sys.stderr)
+        return 2
+    except OSError as exc:
+        print(f"potnav: error: {exc.strerror or exc}: {exc.filename or ''}".rstrip(": "), file=sys.stderr)
+        return 2
+    raise AssertionError(f"unhandled command {args.command}")  # pragma: no cover
+
+
+def _cmd_simulate(args) -> int:
+    from potnav.deployment import deploy
+    from potnav.geometry import FreeSpace
+    from potnav.simulate import simulate
+    from verify.progress import Progress
+    from verify.render import free_space_rings
+    from reports.figures import plot_paths
+    from reports.io import atomic_write_text
+
+    fs = FreeSpace.load(args.map)
+    dep = deploy(fs, args.goal, method=args.method)
+    starts = np.array(args.start, dtype=float).reshape(-1, 2)
+    if len(starts) == 0:
+        print("potnav: error: give at least one --start X,Y", file=sys.stderr)
+        return 2
+    vel = None
+    if args.velocity:
+        if not args.dynamic:
+            print("potnav: error: --velocity needs --dynamic", file=sys.stderr)
+            return 2
+        if len(args.velocity) != len(starts):
+            print("potnav: error: give one --velocity per --start", file=sys.stderr)
+            return 2
+        vel = np.array(args.velocity, dtype=float)
+    with Progress("simulate", total=len(starts)) as bar:
+        res = simulate(dep, starts, velocities=vel, dynamic=args.dynamic, K=args.K, kind=args.kind,
+                       t_max=args.t_max, progress=bar.update)
+    print(f"{len(dep.cells)} cells ({dep.method}), goal cell {dep.goal_cell}, "
+          f"{len(dep.unreachable)} cells not connected to the goal")
+    for k, st in enumerate(starts):
+        print(f"start ({st[0]:g}, {st[1]:g}): {res.status[k]} at t={res.time[k]:.4g} "
+              f"through cells {list(res.cells[k])}")
+    if args.out is not None:
+        doc = {
+            "map": str(args.map),
+            "goal": list(map(float, args.goal)),
+            "dynamic": bool(args.dynamic),
+            "K": args.K if args.dynamic else None,
+            "kind": args.kind,
+            "trajectories": [
+                {"start": starts[k].tolist(), "status": str(res.status[k]), "time": float(res.time[k]),
+                 "cells": list(res.cells[k]), "t": res.t[k].tolist(), "states": res.states[k].tolist()}
+                for k in range(len(starts))
+            ],
+        }
+        atomic_write_text(args.out / "trajectories.json", json.dumps(doc, indent=1, sort_keys=True) + "\n")
+        plot_paths(free_space_rings(fs), [c.vertices for c in dep.cells], [s[:, :2] for s in res.states],
+                   starts=starts, goal=dep.goal, path=args.out / "simulation.png",
+                   title=f"{'dynamic, K=%g' % args.K if args.dynamic else 'kinematic'} ({args.kind} field)")
+        print(f"wrote {args.out / 'trajectories.json'} and {args.out / 'simulation.png'}")
+    return 0 if np.all(res.status[res.status != "unreachable"] == "reached_goal") and not np.any(
+        res.status == "unreachable") else 1
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

@@ -1,0 +1,62 @@
+"""A small progress bar on stderr for long work.
+
+On a terminal it redraws one line; elsewhere (logs, CI) it prints a line at
+each tenth of the work, so a long run still shows that it advances.
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+
+__all__ = ["Progress"]
+
+
+class Progress:
+    """Context manager; call :meth:`update` with ``(done, total)``.
+
+    Examples
+    --------
+    >>> import io
+    >>> buf = io.StringIO()
+    >>> with Progress("work", total=4, stream=buf) as p:
+    ...     p.update(4, 4)
+    >>> "work" in buf.getvalue()
+    True
+    """
+
+    def __init__(self, label: str, *, total: int, stream=None, enabled: bool = True) -> None:
+        self.label = label
+        self.total = max(int(total), 1)
+        self.stream = sys.stderr if stream is None else stream
+        self.enabled = enabled
+        self.tty = bool(getattr(self.stream, "isatty", lambda: False)())
+        self._last_decile = -1
+        self._t0 = time.monotonic()
+        self._done = 0
+
+    def __enter__(self) -> "Progress":
+        return self
+
+    def update(self, done: int, total: int | None = None) -> None:
+        """Record that ``done`` of ``total`` units are finished."""
+        if total is not None:
+            self.total = max(int(total), 1)
+        self._done = int(done)
+        if not self.enabled:
+            return
+        frac = min(self._done / self.total, 1.0)
+        if self.tty:
+            bar = "#" * int(30 * frac)
+            self.stream.write(f"\r{self.label} [{bar:<30}] {self._done}/{self.total}")
+            self.stream.flush()
+        else:
+            dec = int(10 * frac)
+            if dec > self._last_decile:
+                self._last_decile = dec
+                self.stream.write(f"{self.label}: {self._done}/{self.total} ({time.monotonic() - self._t0:.1f} s)\n")
+
+    def __exit__(self, *exc) -> None:
+        if self.enabled and self.tty:
+            self.stream.write("\n")
+            self.stream.flush()

@@ -39,7 +39,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from potnav.diskmap import DiskMap, as_points, chunked_apply
+from potnav.diskmap import DiskMap, as_points, as_real, chunked_apply
 from potnav.errors import InputError
 from potnav.potential import GoalPotential, OutletPotential
 from potnav.speed import ConstantSpeed, SpeedProfile
@@ -74,16 +74,6 @@ def _scaled_unit(X0, X1, J, m, mx, my):
             u1 * my + mi * (d11 - u1 * c1),
         ),
     )
-
-
-def _positive(name: str, value) -> float:
-    try:
-        out = float(value)
-    except (TypeError, ValueError) as exc:
-        raise InputError(f"{name} must be a real number") from exc
-    if not (math.isfinite(out) and out > 0):
-        raise InputError(f"{name} must be positive and finite, got {value!r}")
-    return out
 
 
 @dataclass(frozen=True)
@@ -185,8 +175,8 @@ class Cell:
         """
         if (outlet is None) == (goal is None):
             raise InputError("give exactly one of outlet= (a face index) or goal= (a point)")
-        V_b = _positive("V_b", V_b)
-        goal_a = _positive("goal_a", goal_a)
+        V_b = as_real(V_b, name="V_b", positive=True)
+        goal_a = as_real(goal_a, name="goal_a", positive=True)
         if speed_profile is None:
             speed_profile = ConstantSpeed()
         elif not isinstance(speed_profile, SpeedProfile):
@@ -292,7 +282,7 @@ class Cell:
         d2 = dx * dx + dy * dy
         inv = 1.0 / (d2 + self.goal_a)
         S = d2 * inv
-        k = 1.0 * self.goal_a * inv * inv
+        k = 2.0 * self.goal_a * inv * inv
         return m * S, mx * S + m * k * dx, my * S + m * k * dy
 
     def _kernel(self, x, y, kind, order):

@@ -310,7 +310,7 @@ def _optimal(polygonal: Polygon | MultiPolygon, tol: float) -> tuple[np.ndarray,
             ts = np.arange(i + 1, j)
             ts = ts[(valid[i, ts] | [(i, t) in chords.straight for t in ts.tolist()]) & valid[ts, j]]
             e1, e2 = xy[ts] - xy[i], xy[j] - xy[i]
-            cross = e1[:, 0] * e2[:, 1] - e1[:, 1] * e2[:, 0]
+            cross = e1[:, 0] * e2[1] - e1[:, 1] * e2[0]
             tri_i, tri_j, tri_t = _angle(xy, i, ts, j), _angle(xy, j, i, ts), _angle(xy, ts, i, j)
             options: list[tuple[int, float, float, int, int]] = []
             for t, c, ai, aj, at in zip(ts.tolist(), cross.tolist(), tri_i.tolist(), tri_j.tolist(), tri_t.tolist()):

@@ -103,7 +103,8 @@ def split_t_junctions(polygons, *, tol: float = 1e-9) -> tuple[np.ndarray, ...]:
             e = b - a
             L2 = float(e @ e)
             s = ((cand - a) @ e) / L2
-            dist = np.abs(np.cross(e, cand - a)) / np.sqrt(L2)
+            r = cand - a
+            dist = np.abs(e[0] * r[:, 1] - e[1] * r[:, 0]) / np.sqrt(L2)
             L = np.sqrt(L2)
             on = (dist <= atol) & (s * L > atol) & ((1 - s) * L > atol)
             if on.any():
@@ -263,22 +264,29 @@ def _centroids(polys) -> np.ndarray:
     return np.array([np.asarray(shapely.Polygon(p).centroid.coords[0]) for p in polys])
 
 
-def _goal_attractor(poly: np.ndarray, goal: np.ndarray, *, margin: float) -> np.ndarray:
-    """Return ``goal`` if it is at least ``margin`` inside ``poly``, else a point moved inward."""
+def _goal_attractor(poly: np.ndarray, goal: np.ndarray, *, margin: float, max_move: float) -> np.ndarray:
+    """``goal`` if it is at least ``margin`` inside ``poly``; else a point moved toward the centroid.
+
+    The move is at most ``max_move`` long and ends strictly inside the cell.
+    """
     e = np.roll(poly, -1, axis=0) - poly
     n = np.stack([-e[:, 1], e[:, 0]], axis=-1) / np.hypot(e[:, 0], e[:, 1])[:, None]
     d = np.einsum("fk,fk->f", n, goal - poly)
     if d.min() >= margin:
         return goal
-    # Move toward the cell's centroid until every face is at least `margin` away.
     c = np.asarray(shapely.Polygon(poly).centroid.coords[0])
     dc = np.einsum("fk,fk->f", n, c - poly)
-    if dc.min() <= margin:
-        raise DeploymentError("goal cell is too thin for the goal radius; reduce goal_radius")
-    # d(t) = (1 - t) d + t dc is linear in t; find the smallest t with all >= margin.
-    need = np.where(d < margin, (margin - d) / (dc - d), 0.0)
-    t = float(need.max())
-    return goal + t * (c - goal)
+    # Along g + t (c - g), d(t) = (1 - t) d + t dc is linear in t; take the smallest t giving
+    # every face `margin`, capped so that the move stays within `max_move`.
+    low = d < margin
+    t_need = float(np.max((margin - d[low]) / np.maximum(dc[low] - d[low], 1e-300)))
+    t_cap = max_move / max(float(np.hypot(*(c - goal))), 1e-300)
+    t = min(t_need, t_cap, 1.0)
+    att = goal + t * (c - goal)
+    if np.einsum("fk,fk->f", n, att - poly).min() <= 0:
+        raise DeploymentError("the goal is too close to a vertex of its cell for the goal radius; "
+                              "increase goal_radius or move the goal")
+    return att
 
 
 @dataclass(frozen=True, eq=False)
@@ -520,7 +528,8 @@ def deploy(
                 for i in keep)
     kac = tuple(across[i] for i in keep)
 
-    attractor = _goal_attractor(kpolys[kgoal], g, margin=min(0.5 * goal_radius, 1e-3 * extent))
+    attractor = _goal_attractor(kpolys[kgoal], g, margin=min(0.5 * goal_radius, 1e-3 * extent),
+                                 max_move=0.5 * goal_radius)
     if not np.array_equal(attractor, g):
         log.info("goal lies on a face of its cell; the goal policy converges to %s (within %.3g)",
                  attractor, np.hypot(*(attractor - g)))

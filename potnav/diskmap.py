@@ -51,6 +51,7 @@ __all__ = [
     "DiskMap",
     "MapComponents",
     "as_points",
+    "as_real",
     "chunked_apply",
     "rho_eps",
     "validate_cell_vertices",
@@ -98,6 +99,45 @@ def as_points(q, *, name: str = "q") -> np.ndarray:
     if arr.ndim == 0 or arr.shape[-1] != 2:
         raise InputError(f"{name} must have shape (..., 2), got {arr.shape}")
     return arr
+
+
+def as_real(value, *, name: str, positive: bool = False) -> float:
+    """Convert ``value`` to a finite float (positive if asked).
+
+    Parameters
+    ----------
+    value : object
+        A real number.
+    name : str
+        Name used in the error message.
+    positive : bool
+        Require ``value > 0``.
+
+    Returns
+    -------
+    float
+
+    Raises
+    ------
+    InputError
+        If ``value`` is not a finite real number (or not positive).
+
+    Examples
+    --------
+    >>> as_real("2.5", name="V_b", positive=True)
+    2.5
+    >>> as_real(0, name="V_b", positive=True)
+    Traceback (most recent call last):
+    ...
+    potnav.errors.InputError: V_b must be positive and finite, got 0
+    """
+    try:
+        out = float(value)
+    except (TypeError, ValueError) as exc:
+        raise InputError(f"{name} must be a real number, got {value!r}") from exc
+    if not math.isfinite(out) or (positive and out <= 0):
+        raise InputError(f"{name} must be {'positive and ' if positive else ''}finite, got {value!r}")
+    return out
 
 
 def chunked_apply(
@@ -233,7 +273,8 @@ def validate_cell_vertices(vertices, *, collinear_tol: float = 1e-9) -> np.ndarr
     ...
     potnav.errors.GeometryError: cell vertices are clockwise; expected counter-clockwise
     """
-    if not (math.isfinite(collinear_tol) and 0.0 <= collinear_tol < 1.0):
+    collinear_tol = as_real(collinear_tol, name="collinear_tol")
+    if not 0.0 <= collinear_tol < 1.0:
         raise InputError(f"collinear_tol must be in [0, 1), got {collinear_tol}")
     try:
         v = np.array(vertices, dtype=float)
@@ -413,7 +454,7 @@ class DiskMap:
         center_tol: float = 1e-12,
         center_max_iter: int = 100,
     ) -> DiskMap:
-        """Build the map of a convex cell.
+        r"""Build the map of a convex cell.
 
         Parameters
         ----------
@@ -422,7 +463,7 @@ class DiskMap:
         outlet : int or None
             Outlet face index; ``None`` (goal cell) makes the rotation the identity.
         eps_frac : float
-            Blend radius as a fraction of :math:`\\min_i d_i(q_x)`, in (0, 1).
+            Blend radius as a fraction of :math:`\min_i d_i(q_x)`, in (0, 1).
         collinear_tol : float
             Relative tolerance for collinear turns and duplicate vertices.
         center_tol : float
@@ -449,10 +490,10 @@ class DiskMap:
         """
         v = validate_cell_vertices(vertices, collinear_tol=collinear_tol)
         n = v.shape[0]
-        if not (math.isfinite(eps_frac) and 0.0 < eps_frac < 1.0):
+        eps_frac = as_real(eps_frac, name="eps_frac")
+        if not 0.0 < eps_frac < 1.0:
             raise InputError(f"eps_frac must be in (0, 1), got {eps_frac}")
-        if not (center_tol > 0 and math.isfinite(center_tol)):
-            raise InputError(f"center_tol must be positive, got {center_tol}")
+        center_tol = as_real(center_tol, name="center_tol", positive=True)
         if outlet is not None:
             if isinstance(outlet, bool) or not isinstance(outlet, (int, np.integer)):
                 raise InputError(f"outlet must be a face index or None, got {outlet!r}")
@@ -705,10 +746,10 @@ class DiskMap:
         return self.evaluate(q, order=2)[2]
 
     def angle_of(self, point) -> np.ndarray:
-        """Polar angle, in the rotated frame, of ``point`` seen from the centre.
+        r"""Polar angle, in the rotated frame, of ``point`` seen from the centre.
 
-        Because :math:`\\varphi` keeps rays from :math:`q_x`, this is also the angle of
-        :math:`\\varphi(` ``point`` :math:`)`.
+        Because :math:`\varphi` keeps rays from :math:`q_x`, this is also the angle of
+        :math:`\varphi(` ``point`` :math:`)`.
 
         Parameters
         ----------

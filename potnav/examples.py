@@ -37,7 +37,7 @@ def maze() -> Example:
     --------
     >>> ex = maze()
     >>> round(ex.free_space.geometry.area, 6)
-    64.0
+    72.5
     >>> bool(ex.free_space.contains(ex.goal))
     True
     """

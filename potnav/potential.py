@@ -28,7 +28,7 @@ from typing import Protocol, runtime_checkable
 
 import numpy as np
 
-from potnav.diskmap import as_points
+from potnav.diskmap import as_points, as_real
 from potnav.errors import InputError
 
 __all__ = ["DiskPotential", "GoalPotential", "OutletPotential"]
@@ -36,7 +36,13 @@ __all__ = ["DiskPotential", "GoalPotential", "OutletPotential"]
 
 @runtime_checkable
 class DiskPotential(Protocol):
-    """What :class:`potnav.cell.Cell` needs from a disk potential."""
+    """What :class:`potnav.cell.Cell` needs from a disk potential.
+
+    Examples
+    --------
+    >>> isinstance(GoalPotential([0.0, 0.0]), DiskPotential)
+    True
+    """
 
     def value(self, p) -> np.ndarray:  # pragma: no cover - protocol
         """Potential at ``p`` ``(..., 2)``, shape ``(...,)``."""
@@ -86,16 +92,6 @@ class _PointMethods:
         return self.evaluate(p, order=2)[2]
 
 
-def _finite(name: str, value) -> float:
-    try:
-        out = float(value)
-    except (TypeError, ValueError) as exc:
-        raise InputError(f"{name} must be a real number") from exc
-    if not math.isfinite(out):
-        raise InputError(f"{name} must be finite, got {out}")
-    return out
-
-
 @dataclass(frozen=True)
 class OutletPotential(_PointMethods):
     r"""Harmonic potential on the disk with boundary value ``V_b`` on :math:`[\alpha_0, \alpha_1]`.
@@ -133,16 +129,16 @@ class OutletPotential(_PointMethods):
     V_b: float = 1.0
 
     def __post_init__(self):
-        a0, a1, vb = (_finite(k, getattr(self, k)) for k in ("alpha0", "alpha1", "V_b"))
+        a0 = as_real(self.alpha0, name="alpha0")
+        a1 = as_real(self.alpha1, name="alpha1")
+        vb = as_real(self.V_b, name="V_b", positive=True)
         if not -math.pi < a0 < a1 < math.pi:
             raise InputError(f"need -pi < alpha0 < alpha1 < pi, got alpha0={a0}, alpha1={a1}")
-        if vb <= 0:
-            raise InputError(f"V_b must be positive, got {vb}")
         for k, val in (("alpha0", a0), ("alpha1", a1), ("V_b", vb)):
             object.__setattr__(self, k, val)
 
     def value(self, p) -> np.ndarray:
-        """Potential :math:`\\gamma_d(p)`, shape ``(...,)``.
+        r"""Potential :math:`\gamma_d(p)`, shape ``(...,)``.
 
         Parameters
         ----------

@@ -25,13 +25,12 @@ by factor, so it is exact and finite at the corners too.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 from typing import Protocol, runtime_checkable
 
 import numpy as np
 
-from potnav.diskmap import as_points
+from potnav.diskmap import as_points, as_real
 from potnav.errors import InputError
 
 __all__ = ["ConstantSpeed", "CornerSlowdown", "SpeedProfile"]
@@ -39,7 +38,13 @@ __all__ = ["ConstantSpeed", "CornerSlowdown", "SpeedProfile"]
 
 @runtime_checkable
 class SpeedProfile(Protocol):
-    """A scalar speed field with its exact gradient; all methods broadcast over ``(..., 2)``."""
+    """A scalar speed field with its exact gradient; all methods broadcast over ``(..., 2)``.
+
+    Examples
+    --------
+    >>> isinstance(ConstantSpeed(), SpeedProfile)
+    True
+    """
 
     def value(self, q) -> np.ndarray:  # pragma: no cover - protocol
         """Speed, shape ``(...,)``."""
@@ -49,16 +54,6 @@ class SpeedProfile(Protocol):
 
     def evaluate(self, q) -> tuple[np.ndarray, np.ndarray]:  # pragma: no cover - protocol
         """``(value, gradient)`` in one pass."""
-
-
-def _positive(name: str, value) -> float:
-    try:
-        out = float(value)
-    except (TypeError, ValueError) as exc:
-        raise InputError(f"{name} must be a real number") from exc
-    if not (math.isfinite(out) and out > 0):
-        raise InputError(f"{name} must be positive and finite, got {value!r}")
-    return out
 
 
 class _FromEvaluate:
@@ -92,7 +87,7 @@ class ConstantSpeed(_FromEvaluate):
     v: float = 1.0
 
     def __post_init__(self):
-        object.__setattr__(self, "v", _positive("v", self.v))
+        object.__setattr__(self, "v", as_real(self.v, name="v", positive=True))
 
     def evaluate(self, q) -> tuple[np.ndarray, np.ndarray]:
         """Speed ``(...,)`` and gradient ``(..., 2)`` at ``q`` ``(..., 2)``."""
@@ -126,8 +121,8 @@ class CornerSlowdown(_FromEvaluate):
     vertices: np.ndarray
 
     def __post_init__(self):
-        object.__setattr__(self, "v_max", _positive("v_max", self.v_max))
-        object.__setattr__(self, "radius", _positive("radius", self.radius))
+        object.__setattr__(self, "v_max", as_real(self.v_max, name="v_max", positive=True))
+        object.__setattr__(self, "radius", as_real(self.radius, name="radius", positive=True))
         try:
             v = np.array(self.vertices, dtype=float)
         except (TypeError, ValueError) as exc:

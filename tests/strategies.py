@@ -39,12 +39,18 @@ _unit = st.floats(0.0, 1.0, allow_nan=False, allow_infinity=False)
 
 
 def central_diff(f, q: np.ndarray, h: float) -> np.ndarray:
-    """Central differences of ``f`` at points ``q`` ``(k, 2)``; the derivative axis is appended last."""
+    """Fourth-order central differences of ``f`` at points ``q`` ``(k, 2)``.
+
+    The derivative axis is appended last.  The stencil reaches ``2 h`` from each point and
+    the truncation error is ``O(h**4)``: it needs ``f`` to be C5 on the stencil.
+    """
     cols = []
     for a in range(2):
         e = np.zeros(2)
         e[a] = h
-        cols.append((f(q + e) - f(q - e)) / (2 * h))
+        near = f(q + e) - f(q - e)
+        far = f(q + 2 * e) - f(q - 2 * e)
+        cols.append((8 * near - far) / (12 * h))
     return np.stack(cols, axis=-1)
 
 

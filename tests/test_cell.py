@@ -112,17 +112,19 @@ def test_field_jacobians_match_finite_differences(data):
     cell = data.draw(cells())
     v = cell.vertices
     ell = cell_length(v)
-    q = np.vstack([data.draw(interior_points(v, margin=0.05)), cell.diskmap.center])
-    if cell.is_goal:  # the unit/speed goal fields are O(D^2) but only C1 at the goal itself
+    q = np.vstack([data.draw(interior_points(v, margin=0.05)), cell.diskmap.center, 0.5 * (v[0] + v.mean(axis=0))])
+    h = 1e-4 * ell
+    # phi is C2 but not C3 on |q - q_x| = eps; the unit/speed goal fields are only C1 at the goal
+    q = q[np.abs(np.linalg.norm(q - cell.diskmap.center, axis=-1) - cell.diskmap.epsilon) > 3 * h]
+    if cell.is_goal:
         q = q[np.linalg.norm(q - cell.goal, axis=-1) > 1e-2 * ell]
-    h = 1e-5 * ell
     for kind in FIELD_KINDS:
         X, DX = cell.field_and_jacobian(q, kind=kind)
         np.testing.assert_array_equal(X, cell.field(q, kind=kind))
         np.testing.assert_array_equal(DX, cell.field_jacobian(q, kind=kind))
         scale = np.abs(X).max() / ell
         fd = central_diff(lambda p, kind=kind: cell.field(p, kind=kind), q, h)
-        assert_close_per_point(DX, fd, 1e-5, 1e-6 * scale)
+        assert_close_per_point(DX, fd, 1e-6, 1e-7 * scale)
         if kind == "gradient":  # minus a Hessian
             np.testing.assert_allclose(DX[:, 0, 1], DX[:, 1, 0], rtol=1e-9, atol=1e-12 * scale)
 
@@ -134,7 +136,7 @@ def test_potential_gradient_is_minus_gradient_field(data):
     grad = cell.potential_gradient(q)
     np.testing.assert_array_equal(grad, -cell.field(q))
     ell = cell_length(cell.vertices)
-    assert_close_per_point(grad, central_diff(cell.potential, q, 1e-5 * ell), 1e-6, 1e-8 / ell)
+    assert_close_per_point(grad, central_diff(cell.potential, q, 1e-4 * ell), 1e-6, 1e-8 * cell.V_b / ell)
 
 
 # ------------------------------------------------------------------- goal cell
@@ -149,7 +151,7 @@ def test_goal_gradient_descent_converges_to_goal(data):
     q = data.draw(interior_points(v, margin=0.02, max_size=6))
     step = np.full(len(q), ell**2)
     value = cell.potential(q)
-    for _ in range(400):
+    for _ in range(5000):  # linear rate; a goal near a vertex is ill-conditioned (kappa ~ 50)
         X = cell.field(q)
         trial = q + step[:, None] * X
         tval = cell.potential(trial)

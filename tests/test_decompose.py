@@ -56,11 +56,29 @@ def boxes_with_holes(draw) -> Polygon:
     return Polygon(shell, holes)
 
 
+@st.composite
+def skylines(draw, max_columns: int = 3) -> Polygon:
+    """Rectilinear polygon over unit columns with integer top and bottom profiles.
+
+    Equal neighbouring heights leave collinear vertices in the boundary, and the
+    grid makes diagonals collinear with edges: the degenerate cases.
+    """
+    tops = draw(st.lists(st.integers(1, 3), min_size=1, max_size=max_columns))
+    bottoms = draw(st.lists(st.integers(-2, 0), min_size=len(tops), max_size=len(tops)))
+    ring = [p for c, y in enumerate(bottoms) for p in ((c, y), (c + 1, y))]
+    ring += [p for c, y in reversed(list(enumerate(tops))) for p in ((c + 1, y), (c, y))]
+    return Polygon([p for k, p in enumerate(ring) if p != ring[k - 1]])
+
+
 # --------------------------------------------------------------------- oracles
 
 
 def vertex_set(geometry) -> set[tuple[float, float]]:
     return {tuple(p) for p in shapely.get_coordinates(geometry).tolist()}
+
+
+def cell_vertex_set(cells) -> set[tuple[float, float]]:
+    return {tuple(p) for cell in cells for p in cell.tolist()}
 
 
 def is_convex(polygon: Polygon) -> bool:
@@ -136,7 +154,7 @@ def test_triangles_are_an_exact_cdt(polygon):
     n = len(shapely.get_coordinates(polygon)) - 1 - len(polygon.interiors)
     assert len(cells) == n + 2 * len(polygon.interiors) - 2  # Euler, no added vertices
     assert all(len(c) == 3 for c in cells)
-    assert vertex_set(np.concatenate(cells)) == vertex_set(polygon)
+    assert cell_vertex_set(cells) == vertex_set(polygon)
     assert check_exact(polygon, cells).ok
 
 
@@ -147,7 +165,7 @@ def test_hm_is_exact_and_maximal(polygon):
     assert report.ok, report.messages
     assert_convex_ccw(cells)
     assert len(cells) <= len(decompose(polygon, method="triangles"))
-    assert vertex_set(np.concatenate(cells)) == vertex_set(polygon)
+    assert cell_vertex_set(cells) == vertex_set(polygon)
     pieces = [Polygon(c) for c in cells]
     for a, b in itertools.combinations(pieces, 2):
         if a.intersection(b).length > 0:  # neighbours: their union must not be convex
@@ -162,6 +180,14 @@ def test_optimal_equals_brute_force(polygon):
     assert len(optimal) <= len(hm) <= 4 * len(optimal)
     assert check_exact(polygon, optimal).ok
     assert_convex_ccw(optimal)
+
+
+@given(skylines())
+def test_optimal_equals_brute_force_with_collinear_vertices(polygon):
+    optimal = decompose(polygon, method="optimal")
+    assert len(optimal) == brute_force_min_convex(polygon)
+    assert len(optimal) <= len(decompose(polygon, method="hm"))
+    assert check_exact(polygon, optimal).ok
 
 
 @given(star_polygons(min_n=10, max_n=40))
@@ -261,13 +287,13 @@ def test_t_junction_is_reported_and_a_collinear_vertex_fixes_it():
 
 def test_overlap_gap_outside_and_nonconvex_are_reported():
     overlap = check_exact(SQUARE, [[[0, 0], [1.5, 0], [1.5, 2], [0, 2]], RIGHT])
-    assert overlap.overlaps == ((0, 1),) and overlap.coverage_error == pytest.approx(1.0)
+    assert overlap.overlaps == ((0, 1),) and overlap.coverage_error == 0.0  # the union is still exact
     gap = check_exact(SQUARE, [LEFT])
     assert gap.coverage_error == pytest.approx(2.0) and any("miss area 2" in m for m in gap.messages)
     outside = check_exact(box(0, 0, 1, 2), [LEFT, RIGHT])
     assert outside.coverage_error == pytest.approx(2.0) and any("outside" in m for m in outside.messages)
-    dart = [[1, 0], [2, 0], [2, 2], [1.5, 1]]
-    nonconvex = check_exact(SQUARE, [LEFT, dart, [[1, 0], [1.5, 1], [2, 2], [1, 2]]])
+    dart = [[1, 0], [2, 0], [2, 2], [1.7, 1]]
+    nonconvex = check_exact(SQUARE, [LEFT, dart, [[1, 0], [1.7, 1], [2, 2], [1, 2]]])
     assert nonconvex.nonconvex == (1,) and any("cell 1 has a reflex angle" in m for m in nonconvex.messages)
     clockwise = check_exact(SQUARE, [LEFT, RIGHT[::-1]])
     assert clockwise.nonconvex == (1,) and not clockwise.ok
@@ -275,7 +301,9 @@ def test_overlap_gap_outside_and_nonconvex_are_reported():
         assert not report.ok and report.messages and all("\n" not in m for m in report.messages)
 
 
-def test_inexact_shared_vertex_breaks_coverage_validity():
-    shifted = [[1 + 1e-12, 0], [2, 0], [2, 2], [1, 2]]
-    report = check_exact(SQUARE, [LEFT, shifted])
-    assert not report.coverage_valid and not report.ok
+@pytest.mark.parametrize(("shift", "ok"), [(1e-12, True), (1e-3, False)])
+def test_a_gap_counts_only_above_the_tolerance(shift, ok):
+    moved = [[1 + shift, 0], [2, 0], [2, 2], [1, 2]]  # leaves a sliver of area shift
+    report = check_exact(SQUARE, [LEFT, moved], tol=1e-9)
+    assert report.ok is ok
+    assert report.coverage_error == pytest.approx(shift, rel=1e-3)

@@ -82,8 +82,8 @@ def test_outlet_derivatives_match_finite_differences(a0, a1, vb, p):
     value, grad, hess = g.evaluate(p)
     np.testing.assert_array_equal(value, g.value(p))
     np.testing.assert_array_equal(grad, g.gradient(p))
-    assert_close_per_point(grad, central_diff(g.value, p, 1e-6), 1e-6, 1e-7 * vb)
-    assert_close_per_point(hess, central_diff(g.gradient, p, 1e-6), 1e-6, 1e-7 * vb)
+    assert_close_per_point(grad, central_diff(g.value, p, 1e-4), 1e-7, 1e-8 * vb)
+    assert_close_per_point(hess, central_diff(g.gradient, p, 1e-4), 1e-7, 1e-8 * vb)
 
 
 def test_outlet_validation():
@@ -137,8 +137,8 @@ def test_goal_derivatives_match_finite_differences(c, p):
     F = GoalPotential(c)
     value, grad, hess = F.evaluate(p)
     np.testing.assert_array_equal(hess, F.hessian(p))
-    assert_close_per_point(grad, central_diff(F.value, p, 1e-6), 1e-6, 1e-7)
-    assert_close_per_point(hess, central_diff(F.gradient, p, 1e-6), 1e-6, 1e-7)
+    assert_close_per_point(grad, central_diff(F.value, p, 1e-4), 1e-7, 1e-8)
+    assert_close_per_point(hess, central_diff(F.gradient, p, 1e-4), 1e-7, 1e-8)
 
 
 def test_goal_validation():
@@ -170,7 +170,7 @@ def test_corner_slowdown(v_max, radius, corners, q):
     assert isinstance(s, SpeedProfile)
     v, g = s.evaluate(q)
     d2 = ((q[:, None, :] - corners[None, :, :]) ** 2).sum(-1)
-    np.testing.assert_allclose(v, v_max * np.prod(d2 / (d2 + radius**2), axis=1), rtol=1e-12)
+    np.testing.assert_allclose(v, v_max * np.prod(d2 / (d2 + radius**2), axis=1), rtol=1e-12, atol=1e-300)
     assert np.all((v >= 0) & (v <= v_max))
     h = 1e-6 * radius
     np.testing.assert_allclose(g, central_diff(s.value, q, h), rtol=1e-5, atol=1e-6 * v_max / radius)

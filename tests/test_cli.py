@@ -1,0 +1,78 @@
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from verify.cli import main
+
+WKT = "POLYGON ((0 0, 4 0, 4 1, 2 1, 2 3, 0 3, 0 0))"
+
+
+@pytest.fixture
+def wkt_file(tmp_path):
+    p = tmp_path / "ell.wkt"
+    p.write_text(WKT)
+    return p
+
+
+def test_simulate_writes_outputs_deterministically(wkt_file, tmp_path, capsys):
+    args = ["simulate", str(wkt_file), "--goal", "3.5,0.5", "--start", "0.5,2.5", "--start", "1.5,0.5"]
+    assert main(args + ["--out", str(tmp_path / "a")]) == 0
+    out = capsys.readouterr().out
+    assert out.count("reached_goal") == 2
+    assert main(args + ["--out", str(tmp_path / "b"), "--dynamic", "--K", "10"]) == 0
+    assert main(args + ["--out", str(tmp_path / "c")]) == 0
+    doc = json.loads((tmp_path / "a" / "trajectories.json").read_text())
+    assert [t["status"] for t in doc["trajectories"]] == ["reached_goal"] * 2
+    end = np.array(doc["trajectories"][0]["states"][-1])
+    assert np.hypot(*(end - [3.5, 0.5])) <= 1e-3 * 4 + 1e-12
+    for name in ("trajectories.json", "simulation.png"):
+        assert (tmp_path / "a" / name).read_bytes() == (tmp_path / "c" / name).read_bytes()
+
+
+@pytest.mark.parametrize(
+    "content, args, message",
+    [
+        ("POLYGON ((0 0, 2 2, 2 0, 0 2, 0 0))", ["--goal", "0.5,0.4", "--start", "0.1,0.05"], "self-intersects"),
+        (WKT, ["--goal", "9,9", "--start", "0.5,0.5"], "outside"),
+        (WKT, ["--goal", "3.5,0.5", "--start", "3,2"], "outside"),
+        ("POLYGON ((0 0, 1 0", ["--goal", "0.5,0.5", "--start", "0.5,0.5"], "WKT"),
+        (WKT, ["--goal", "nan,1", "--start", "0.5,0.5"], "finite"),
+        (WKT, ["--goal", "1", "--start", "0.5,0.5"], "X,Y"),
+        (WKT, ["--goal", "3.5,0.5"], "start"),
+    ],
+)
+def test_bad_input_is_one_line_and_exit_2(tmp_path, capsys, content, args, message):
+    p = tmp_path / "m.wkt"
+    p.write_text(content)
+    assert main(["simulate", str(p), *args]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1, err
+    assert message.lower() in err.lower()
+    assert "Traceback" not in err
+
+
+def test_missing_file_exit_2(tmp_path, capsys):
+    assert main(["simulate", str(tmp_path / "nope.wkt"), "--goal", "1,1", "--start", "0,0"]) == 2
+    err = capsys.readouterr().err
+    assert "nope.wkt" in err and len(err.strip().splitlines()) == 1
+
+
+def test_console_script_demo(tmp_path):
+    """The README's main job, through the installed entry point's module."""
+    r = subprocess.run([sys.executable, "-m", "verify.cli", "demo", "--out", str(tmp_path)],
+                       capture_output=True, text=True, timeout=600)
+    assert r.returncode == 0, r.stderr
+    for name in ("fig2_cell_potential.png", "fig3_kinematic.png", "fig4_dynamic.png", "summary.json"):
+        assert (tmp_path / name).stat().st_size > 1000 or name == "summary.json"
+    summary = json.loads((tmp_path / "summary.json").read_text())
+    assert summary["kinematic"]["status"] == ["reached_goal"]
+    assert set(summary["dynamic"]["status"]) == {"reached_goal"}
+
+
+def test_bench_quick_runs(capsys):
+    assert main(["bench", "--quick"]) == 0
+    out = capsys.readouterr().out
+    assert "field X+DX" in out and "batched simulation" in out and "decomposition" in out

@@ -14,9 +14,12 @@ Three methods, none of which adds a vertex (no Steiner points):
     The minimum number of convex pieces for a *simple* polygon (no holes), by
     dynamic programming over the sub-polygons cut off by diagonals, keeping
     for each the Pareto front of the two end angles of the piece on the
-    diagonal (Greene 1983; Keil 1985). :math:`O(n^3 \log n)` time; meant
-    for polygons of up to a few hundred vertices. With holes the problem is
-    NP-hard and a :class:`~potnav.errors.DecompositionError` is raised.
+    diagonal (after Greene 1983 and Keil 1985). Straight angles (collinear
+    vertices, common in rectilinear maps) are allowed in a piece, as in
+    "hm", so the optimum never has more pieces than "hm". :math:`O(n^3 \log n)`
+    time; about 1.5 s for 200 vertices in convex position, meant for polygons
+    of up to a few hundred vertices. With holes the problem is NP-hard and a
+    :class:`~potnav.errors.DecompositionError` is raised.
 
 Notation
 --------
@@ -313,7 +316,8 @@ def _optimal(polygonal: Polygon | MultiPolygon, tol: float) -> tuple[np.ndarray,
             cross = e1[:, 0] * e2[1] - e1[:, 1] * e2[0]
             tri_i, tri_j, tri_t = _angle(xy, i, ts, j), _angle(xy, j, i, ts), _angle(xy, ts, i, j)
             options: list[tuple[int, float, float, int, int]] = []
-            for t, c, ai, aj, at in zip(ts.tolist(), cross.tolist(), tri_i.tolist(), tri_j.tolist(), tri_t.tolist()):
+            columns = (ts, cross, tri_i, tri_j, tri_t)
+            for t, c, ai, aj, at in zip(*(column.tolist() for column in columns)):
                 if c < 0:
                     continue
                 if valid[i, t] and t > i + 1:
@@ -489,7 +493,9 @@ def check_exact(geometry: Any, cells: Sequence[Any], *, tol: float = 1e-9) -> Ex
         messages.append(f"the cells cover area {extra:g} outside the free space")
     pairs, areas = intersecting_pairs(polygons)
     overlapping = areas > area_tol
-    messages += [f"cells {i} and {j} overlap (area {a:g})" for (i, j), a in zip(pairs[overlapping], areas[overlapping])]
+    messages += [
+        f"cells {i} and {j} overlap (area {a:g})" for (i, j), a in zip(pairs[overlapping], areas[overlapping])
+    ]
     partial = _partial_contacts(arrays, polygons, pairs, length_tol) & ~overlapping
     messages += [
         f"cells {i} and {j} meet along a segment that is not a whole edge of both (T-junction)"
@@ -500,7 +506,9 @@ def check_exact(geometry: Any, cells: Sequence[Any], *, tol: float = 1e-9) -> Ex
     except shapely.errors.ShapelyError:
         coverage_valid = False
     if not coverage_valid:
-        messages.append("shapely.coverage_is_valid is False: edges of neighbouring cells do not match exactly")
+        messages.append(
+            "shapely.coverage_is_valid is False: edges of neighbouring cells do not match exactly"
+        )
     return ExactnessReport(
         ok=not messages,
         coverage_error=missing + extra,

@@ -139,8 +139,13 @@ def _polygon(shell: Any, holes: Iterable[Any], what: str) -> Polygon:
     outer = _ring(shell, f"{what}shell")
     inner = [_ring(h, f"{what}hole {k}") for k, h in enumerate(holes)]
     region = Polygon(outer)
-    for k, hole in enumerate(inner):
-        if not region.covers(Polygon(hole)):
+    rings = [(region, f"{what}shell")] + [(Polygon(h), f"{what}hole {k}") for k, h in enumerate(inner)]
+    for ring, name in rings:  # each ring alone first: shapely predicates need valid input
+        problem = _invalid_message(ring, name)
+        if problem:
+            raise GeometryError(problem)
+    for k, (hole, _) in enumerate(rings[1:]):
+        if not region.covers(hole):
             raise GeometryError(f"{what}hole {k} is not inside the shell (it lies outside or crosses it)")
     polygon = Polygon(outer, inner)
     problem = _invalid_message(polygon, (what or "polygon ").rstrip())
@@ -340,7 +345,7 @@ def _ring_data(cells: Sequence[np.ndarray]):
     dot = (e_in * edge).sum(axis=1)
     turn = np.arctan2(cross, dot)
     twice_area = np.add.reduceat(xy[:, 0] * xy[following, 1] - xy[following, 0] * xy[:, 1], start)
-    return start, local, edge, turn, twice_area
+    return start, edge, turn, twice_area
 
 
 def convexity_defects(
@@ -384,7 +389,7 @@ def convexity_defects(
             arrays.append((k, array))
     if arrays:
         ids = [k for k, _ in arrays]
-        start, local, edge, turn, twice_area = _ring_data([a for _, a in arrays])
+        start, edge, turn, twice_area = _ring_data([a for _, a in arrays])
         short = np.add.reduceat((edge == 0).all(axis=1).astype(int), start)
         reflex = np.minimum.reduceat(turn, start)
         spike = np.maximum.reduceat(turn, start)
@@ -396,7 +401,7 @@ def convexity_defects(
             elif twice_area[m] <= 0:
                 result[k] = "is clockwise or has zero area"
             elif reflex[m] < -collinear_tol:
-                result[k] = f"has a reflex angle at vertex {int(local[lo + np.argmin(turn[lo:hi])])}"
+                result[k] = f"has a reflex angle at vertex {int(np.argmin(turn[lo:hi]))}"
             elif spike[m] > math.pi - collinear_tol:
                 result[k] = f"has a spike (its boundary reverses) at vertex {int(np.argmax(turn[lo:hi]))}"
             elif total[m] > 3 * math.pi:
@@ -637,7 +642,8 @@ class FreeSpace:
         Parameters
         ----------
         mesh : str or path-like
-            A path, or the mesh text itself (a str whose first token is ``mesh``).
+            A path, or the mesh text itself: a str whose first whitespace-separated
+            token is ``mesh`` is read as text.
         tol : float, keyword-only
             Turns within ``tol`` radians of straight count as collinear; two
             polygons overlap when their intersection exceeds ``tol`` times the
@@ -665,7 +671,7 @@ class FreeSpace:
         >>> X.area, len(X.cells)
         (2.25, 2)
         """
-        if isinstance(mesh, str) and mesh.lstrip()[:4] == "mesh":
+        if isinstance(mesh, str) and mesh.split(maxsplit=1)[:1] == ["mesh"]:
             parsed, where = parse_mesh(mesh), "mesh text"
         elif isinstance(mesh, (str, os.PathLike)):
             parsed, where = read_mesh(mesh), f"mesh file {os.fspath(mesh)}"

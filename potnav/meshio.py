@@ -171,7 +171,7 @@ def vertex_neighbours(
     return tuple(result)
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class Mesh:
     r"""A polyanya navigation mesh (version 2), structurally valid.
 
@@ -249,8 +249,6 @@ class Mesh:
             and _same_lists(self.polygon_neighbours, other.polygon_neighbours)
             and _same_lists(self.vertex_neighbours, other.vertex_neighbours)
         )
-
-    __hash__ = None  # type: ignore[assignment]
 
     @classmethod
     def from_cells(cls, cells: Iterable[np.ndarray]) -> Mesh:
@@ -397,11 +395,9 @@ def parse_mesh(text: str, *, check_neighbours: bool = True) -> Mesh:
         raise FormatError(f"line {tokens.line}: unsupported mesh version {version}; only version 2 is read")
     n_vertices = tokens.integer("the vertex count V", minimum=0)
     n_polygons = tokens.integer("the polygon count P", minimum=0)
-    xy = np.empty((n_vertices, 2))
-    v_nbrs = []
+    xy, v_nbrs = [], []
     for i in range(n_vertices):
-        xy[i, 0] = tokens.number(f"vertex {i}'s x")
-        xy[i, 1] = tokens.number(f"vertex {i}'s y")
+        xy.append((tokens.number(f"vertex {i}'s x"), tokens.number(f"vertex {i}'s y")))
         count = tokens.integer(f"vertex {i}'s neighbour count", minimum=0)
         v_nbrs.append(tokens.integers(count, f"vertex {i}'s neighbours"))
     polygons, p_nbrs = [], []
@@ -412,7 +408,7 @@ def parse_mesh(text: str, *, check_neighbours: bool = True) -> Mesh:
     extra = tokens.rest()
     if extra is not None:
         raise FormatError(f"line {extra[1]}: unexpected token {extra[0]!r} after the last polygon")
-    mesh = Mesh(xy, tuple(polygons), tuple(p_nbrs), tuple(v_nbrs))
+    mesh = Mesh(np.array(xy, dtype=float).reshape(-1, 2), tuple(polygons), tuple(p_nbrs), tuple(v_nbrs))
     if check_neighbours:
         _check_neighbours(mesh)
     return mesh

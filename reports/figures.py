@@ -93,6 +93,7 @@ def plot_cell_levels(vertices, grid_x, grid_y, gamma, disk_x, disk_y, gamma_d, *
     o = [v[outlet], v[(outlet + 1) % len(v)]]
     a0.plot([o[0][0], o[1][0]], [o[0][1], o[1][1]], "-", color="tab:red", lw=3, label="outlet")
     a0.legend(loc="best", fontsize=8)
+    a0.margins(0.06)
     a0.set_aspect("equal")
     a0.set_title(r"$\gamma_d\circ\varphi$ on the cell")
     a1.contour(disk_x, disk_y, gamma_d, levels=levels, cmap="viridis", linewidths=0.9)

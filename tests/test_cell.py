@@ -113,7 +113,7 @@ def test_field_jacobians_match_finite_differences(data):
     v = cell.vertices
     ell = cell_length(v)
     q = np.vstack([data.draw(interior_points(v, margin=0.05)), cell.diskmap.center, 0.5 * (v[0] + v.mean(axis=0))])
-    h = 1e-4 * ell
+    h = 2e-5 * ell
     # phi is C2 but not C3 on |q - q_x| = eps; the unit/speed goal fields are only C1 at the goal
     q = q[np.abs(np.linalg.norm(q - cell.diskmap.center, axis=-1) - cell.diskmap.epsilon) > 3 * h]
     if cell.is_goal:
@@ -136,7 +136,7 @@ def test_potential_gradient_is_minus_gradient_field(data):
     grad = cell.potential_gradient(q)
     np.testing.assert_array_equal(grad, -cell.field(q))
     ell = cell_length(cell.vertices)
-    assert_close_per_point(grad, central_diff(cell.potential, q, 1e-4 * ell), 1e-6, 1e-8 * cell.V_b / ell)
+    assert_close_per_point(grad, central_diff(cell.potential, q, 2e-5 * ell), 1e-6, 1e-8 * cell.V_b / ell)
 
 
 # ------------------------------------------------------------------- goal cell

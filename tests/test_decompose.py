@@ -224,7 +224,7 @@ def test_multipolygon_decomposes_each_component():
     [
         (lambda: decompose(L_SHAPE, method="keil"), InputError, "unknown decomposition method 'keil'"),
         (lambda: decompose("POLYGON ((0 0, 1 0, 0 1, 0 0))"), InputError, "expected a FreeSpace"),
-        (lambda: decompose(Polygon([(0, 0), (2, 2), (2, 0), (0, 2)])), GeometryError, r"self-intersects at \(1, 1\)"),
+        (lambda: decompose(Polygon([(0, 0), (2, 2), (2, 0), (0, 2)])), GeometryError, r"shell self-intersects at \(1, 1\)"),
         (lambda: check_exact(L_SHAPE, [[[0, 0], [1, 0]]]), InputError, "cell 0 must have shape"),
     ],
 )

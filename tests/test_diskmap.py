@@ -207,7 +207,7 @@ def test_jacobian_and_hessian_match_finite_differences(data):
     dm = DiskMap.from_cell(v, outlet=outlet, eps_frac=data.draw(st.floats(0.05, 0.95)))
     q = data.draw(interior_points(v, margin=0.05))
     q = np.vstack([q, dm.center, dm.center + 0.3 * dm.epsilon])  # include the blend region
-    h = 1e-4 * cell_length(v)
+    h = 2e-5 * cell_length(v)
     # phi is C2 but not C3 on the circle |q - q_x| = eps: keep the stencils off it
     q = q[np.abs(np.linalg.norm(q - dm.center, axis=-1) - dm.epsilon) > 3 * h]
     p, J, H = dm.evaluate(q)

@@ -118,7 +118,8 @@ BOX = [(0, 0), (4, 0), (4, 4), (0, 4)]
 @pytest.mark.parametrize(
     ("shell", "holes", "error", "match"),
     [
-        ([(0, 0), (2, 2), (2, 0), (0, 2)], [], GeometryError, r"polygon self-intersects at \(1, 1\)"),
+        ([(0, 0), (2, 2), (2, 0), (0, 2)], [], GeometryError, r"^shell self-intersects at \(1, 1\)$"),
+        (BOX, [[(1, 1), (3, 3), (3, 1), (1, 3)]], GeometryError, r"^hole 0 self-intersects at \(2, 2\)$"),
         ([(0, 0), (1, 1), (2, 2)], [], GeometryError, "shell has zero area"),
         ([(0, 0), (np.nan, 0), (1, 1)], [], GeometryError, r"shell has a non-finite coordinate at vertex 1"),
         ([(0, 0), (np.inf, 0), (1, 1)], [], GeometryError, "non-finite"),

@@ -142,13 +142,19 @@ def bench_simulation(M: int = 10_000, n_ref: int = 20, *, rtol: float = 1e-6, at
     t0 = time.perf_counter()
     ref = [solve_ivp_trajectory(dep, starts[k], kind="unit", rtol=rtol, atol=atol, t_max=t_max) for k in ref_idx]
     t_ref = (time.perf_counter() - t0) * (M / len(ref_idx))
+    # accuracy: both against a tight-tolerance reference (not timed)
+    exact = [solve_ivp_trajectory(dep, starts[k], kind="unit", rtol=1e-11, atol=1e-13, t_max=t_max)[1]
+             for k in ref_idx]
     agree = [s == res.status[k] for (s, _), k in zip(ref, ref_idx)]
     dt = [abs(tt - res.time[k]) / max(tt, 1e-12) for (_, tt), k in zip(ref, ref_idx)]
+    err_batch = max(abs(res.time[k] - te) / te for k, te in zip(ref_idx, exact))
+    err_ivp = max(abs(tt - te) / te for (_, tt), te in zip(ref, exact))
     return {"name": "batched simulation", "trajectories": M, "seconds": t_batch,
             "baseline_seconds_scaled": t_ref,
             "baseline": f"solve_ivp RK45 per trajectory on {len(ref_idx)} trajectories, scaled",
             "ratio": t_ref / t_batch, "status_agreement": float(np.mean(agree)),
             "max_rel_arrival_time_difference": float(np.max(dt)), "counts": res.counts(),
+            "max_rel_error_batched": float(err_batch), "max_rel_error_solve_ivp": float(err_ivp),
             "target": ">= 50x", "met": t_ref / t_batch >= 50}
 
 
@@ -179,7 +185,8 @@ def bench_decomposition(n_vertices: int = 10_000) -> dict:
     cells = decompose(fs.geometry, method="hm")
     return {"name": "decomposition", "vertices": n_vertices, "holes": len(fs.geometry.interiors),
             "cells": len(cells), "seconds": t_hm, "baseline_seconds_scaled": t_cdt,
-            "baseline": "shapely constrained_delaunay_triangles alone", "ratio": t_hm / t_cdt,
+            "baseline": "shapely constrained_delaunay_triangles alone (ratio = our time / baseline)",
+            "ratio": t_hm / t_cdt,
             "target": "under 2 s", "met": t_hm < 2.0}
 
 
@@ -192,8 +199,9 @@ def run_bench(*, quick: bool = False, out: Path | None = None) -> int:
     for r in results:
         extra = ""
         if "max_rel_arrival_time_difference" in r:
-            extra = (f"; status agreement {r['status_agreement']:.0%}, max rel. arrival-time difference "
-                     f"{r['max_rel_arrival_time_difference']:.1e}")
+            extra = (f"; status agreement {r['status_agreement']:.0%}; arrival-time error vs a 1e-11 "
+                     f"reference: batched {r['max_rel_error_batched']:.1e}, solve_ivp "
+                     f"{r['max_rel_error_solve_ivp']:.1e}")
         print(f"{r['name']}: {r['seconds']:.3f} s; baseline {r['baseline_seconds_scaled']:.3f} s "
               f"({r['baseline']}); ratio {r['ratio']:.1f}; target {r['target']}: "
               f"{'met' if r['met'] else 'NOT met'}{extra}")

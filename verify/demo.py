@@ -15,6 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
+from potnav.cell import Cell
 from potnav.deployment import deploy
 from potnav.examples import maze
 from potnav.simulate import simulate
@@ -23,7 +24,10 @@ from reports.io import atomic_write_text
 from verify.progress import Progress
 from verify.render import free_space_rings
 
-__all__ = ["run_demo", "figure2_data", "demo_initial_velocities"]
+__all__ = ["run_demo", "figure2_data", "demo_initial_velocities", "PENTAGON"]
+
+#: The regression pentagon of MATH §2 (CCW); its outlet is face 3, (3, 2.5) -> (0, 2).
+PENTAGON = ((0.0, 0.0), (2.5, -0.5), (4.0, 1.0), (3.0, 2.5), (0.0, 2.0))
 
 
 def figure2_data(cell, *, n: int = 160):
@@ -84,12 +88,10 @@ def run_demo(*, out: Path, K: float = 20.0) -> int:
     polys = [c.vertices for c in dep.cells]
     print(f"maze: {len(dep.cells)} convex cells ({dep.method}), goal cell {dep.goal_cell}")
 
-    i = int(dep.locate(ex.starts[0]))
-    if i == dep.goal_cell:  # pragma: no cover - not the case for the maze
-        i = 0 if dep.goal_cell else 1
-    cell = dep.cells[i]
+    # Fig. 2 on the pentagon of MATH §2 (the paper shows a pentagon too)
+    cell = Cell.build(PENTAGON, outlet=3)
     plot_cell_levels(cell.vertices, *figure2_data(cell), outlet=cell.outlet, path=out / "fig2_cell_potential.png",
-                     title=f"cell {i}: pullback of the disk potential")
+                     title="pentagon, outlet (3, 2.5)-(0, 2): pullback of the disk potential")
 
     with Progress("kinematic", total=1) as bar:
         kin = simulate(dep, ex.starts[:1], kind="unit", progress=bar.update)

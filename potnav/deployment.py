@@ -433,7 +433,7 @@ def deploy(
     method: str = "auto",
     V_b: float = 1.0,
     eps_frac: float = 0.5,
-    goal_a: float = 0.25,
+    goal_a: float | None = None,
     goal_radius: float | None = None,
     weights: str = "midpoint",
     tol: float = 1e-9,
@@ -452,8 +452,12 @@ def deploy(
         Inlet boundary potential of every cell.
     eps_frac : float, keyword-only
         Centre-blend radius as a fraction of the centre's distance to the boundary.
-    goal_a : float, keyword-only
-        Speed-shaping constant of the goal field, ``S = D^2/(D^2 + a)``.
+    goal_a : float, optional, keyword-only
+        Speed-shaping constant of the goal field, ``S = D^2/(D^2 + a)`` (units of
+        length squared). Default ``(0.1 L)^2`` with ``L`` the square root of the
+        goal cell's area: near the goal ``|q - q_goal|`` shrinks like ``a / t``,
+        so the port's absolute ``a = 0.25`` makes small goal cells take very long
+        to reach the goal ball.
     goal_radius : float, optional, keyword-only
         Radius of the goal ball (default: 1e-3 of the free space's extent).
     weights : {"midpoint", "centroid"}, keyword-only
@@ -533,6 +537,8 @@ def deploy(
     if not np.array_equal(attractor, g):
         log.info("goal lies on a face of its cell; the goal policy converges to %s (within %.3g)",
                  attractor, np.hypot(*(attractor - g)))
+    if goal_a is None:
+        goal_a = 0.01 * float(shapely.Polygon(kpolys[kgoal]).area)
     cells = build_cells(kpolys, ksucc, koutlet, kgoal, attractor, V_b=V_b, eps_frac=eps_frac,
                         goal_a=goal_a, collinear_tol=tol)
     return Deployment(

@@ -113,9 +113,17 @@ def default_t_max(deployment, *, kind: str = "unit", factor: float = 20.0) -> fl
         v = cell.vertices
         diam = float(np.max(np.hypot(*(v[:, None, :] - v[None, :, :]).transpose(2, 0, 1))))
         c = v.mean(axis=0)
-        speed = float(np.hypot(*cell.field(c, kind=kind)))
-        total += diam / max(speed, 1e-9 * diam)
+        probe = np.vstack([c, c + 0.5 * (v - c)])
+        speeds = np.hypot(*cell.field(probe, kind=kind).T)
+        speeds = speeds[np.isfinite(speeds) & (speeds > 0)]
+        speed = float(np.median(speeds)) if len(speeds) else 0.0
+        total += diam / max(speed, 1e-6 * diam)
     return factor * total
+
+
+def _area(v) -> float:
+    r = v - v.mean(axis=0)
+    return 0.5 * abs(float(np.sum(r[:, 0] * np.roll(r[:, 1], -1) - r[:, 1] * np.roll(r[:, 0], -1))))
 
 
 def _faces(cell):
@@ -265,20 +273,24 @@ def simulate(
         return gmin
 
     active = np.flatnonzero(status == _RUNNING)
-    # initial step sizes (Hairer's first guess, vectorized)
+    # initial step sizes: 1% of the start cell's size at the start speed (or from rest, at the
+    # start acceleration); the controller adapts from there
     h = np.zeros(M)
     k1 = np.zeros_like(y)
     if len(active):
         k1[active] = rhs(y[active], cell[active])
-        sc = atol + rtol * np.abs(y[active])
-        d0 = np.sqrt(np.mean((y[active] / sc) ** 2, axis=1))
-        d1 = np.sqrt(np.mean((k1[active] / sc) ** 2, axis=1))
-        h[active] = np.where((d0 < 1e-5) | (d1 < 1e-5), 1e-6 * max(t_max, 1.0), 0.01 * d0 / np.maximum(d1, 1e-300))
-        h[active] = np.minimum(h[active], 0.01 * t_max)
+        size = np.array([np.sqrt(_area(cells[c].vertices)) for c in cell[active]])
+        speed = np.hypot(*k1[active, :2].T)
+        with np.errstate(divide="ignore"):
+            h0 = np.where(speed > 0, 0.01 * size / speed, np.inf)
+            if dim == 4:
+                acc = np.hypot(*k1[active, 2:].T)
+                h0 = np.minimum(h0, np.where(acc > 0, 0.1 * np.sqrt(size / acc), np.inf))
+        h[active] = np.minimum(np.where(np.isfinite(h0), h0, 1e-3 * t_max), 0.01 * t_max)
+    hmin = 1e-12 * h
     rec_i: list[np.ndarray] = [np.arange(M)]
     rec_t: list[np.ndarray] = [t.copy()]
     rec_y: list[np.ndarray] = [y.copy()]
-    hmin = 1e-14 * t_max
     while len(active):
         ya, ca, ha, ta = y[active], cell[active], np.minimum(h[active], t_max - t[active]), t[active]
         ks = [k1[active]]
@@ -292,13 +304,13 @@ def simulate(
         finite = np.all(np.isfinite(y1), axis=1) & np.isfinite(err) & np.all(np.isfinite(ks[6]), axis=1)
         err = np.where(finite, err, np.inf)
         ok = err <= 1.0
-        fac = np.where(err > 0, 0.9 * np.power(np.where(np.isfinite(err), err, 1e10), -0.2), 5.0)
+        fac = 0.9 * np.power(np.clip(err, 1e-10, 1e10), -0.2)
         h_new = ha * np.clip(fac, 0.2, 5.0)
         # rejected steps: shrink and retry
         rej = active[~ok]
         h[rej] = h_new[~ok]
-        if np.any(h[rej] < hmin):
-            bad = rej[h[rej] < hmin]
+        if np.any(h[rej] < hmin[rej]):
+            bad = rej[h[rej] < hmin[rej]]
             raise NumericalError(
                 f"step size underflow for trajectory {int(bad[0])} at t={t[bad[0]]:.6g} in cell "
                 f"{int(cell[bad[0]])}: the field is not finite or too stiff there"

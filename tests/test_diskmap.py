@@ -184,12 +184,17 @@ def test_interior_maps_inside_with_positive_jacobian(data):
     np.testing.assert_allclose(dm.phi(dm.center), 0.0, atol=1e-15)
 
 
-@given(st.data())
-def test_rays_keep_direction_and_radius_increases(data):
-    v, outlet = data.draw(outlet_cells())
-    dm = DiskMap.from_cell(v, outlet=outlet, eps_frac=data.draw(st.floats(0.05, 0.95)))
-    theta = data.draw(st.floats(-math.pi, math.pi))
-    u = np.array([math.cos(theta), math.sin(theta)])
+@st.composite
+def maps_and_directions(draw, eps_fracs=st.floats(0.05, 0.95)):
+    """A DiskMap of a random outlet cell and a unit direction ``(2,)``."""
+    v, outlet = draw(outlet_cells())
+    theta = draw(st.floats(-math.pi, math.pi))
+    return DiskMap.from_cell(v, outlet=outlet, eps_frac=draw(eps_fracs)), np.array([math.cos(theta), math.sin(theta)])
+
+
+@given(maps_and_directions())
+def test_rays_keep_direction_and_radius_increases(map_and_direction):
+    dm, u = map_and_direction
     nu = dm.normals @ u
     t_max = float(np.min(dm.center_distances[nu < 0] / -nu[nu < 0]))
     t = t_max * np.linspace(0.0, 0.999, 400)
@@ -260,12 +265,9 @@ def test_rho_blend_is_c2_at_eps():
     assert np.all(tt * sl - val <= 1e-15)
 
 
-@given(st.data())
-def test_phi_second_derivative_continuous_across_blend_radius(data):
-    v, outlet = data.draw(outlet_cells())
-    dm = DiskMap.from_cell(v, outlet=outlet, eps_frac=data.draw(st.floats(0.1, 0.9)))
-    theta = data.draw(st.floats(-math.pi, math.pi))
-    u = np.array([math.cos(theta), math.sin(theta)])
+@given(maps_and_directions(eps_fracs=st.floats(0.1, 0.9)))
+def test_phi_second_derivative_continuous_across_blend_radius(map_and_direction):
+    dm, u = map_and_direction
     eps = dm.epsilon
     inside, outside = dm.center + eps * (1 - 1e-7) * u, dm.center + eps * (1 + 1e-7) * u
     h_in, h_out = dm.hessian(inside), dm.hessian(outside)

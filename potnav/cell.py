@@ -39,7 +39,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from potnav.diskmap import DiskMap, as_points, as_real, chunked_apply
+from potnav.arrays import as_points, as_real, chunked_apply
+from potnav.diskmap import DiskMap
 from potnav.errors import InputError
 from potnav.potential import GoalPotential, OutletPotential
 from potnav.speed import ConstantSpeed, SpeedProfile

@@ -32,6 +32,7 @@ import numpy as np
 import shapely
 from scipy.spatial import cKDTree
 
+from potnav.arrays import as_finite_points, readonly
 from potnav.cell import Cell
 from potnav.decompose import decompose
 from potnav.errors import DeploymentError, InputError, OutsideFreeSpaceError
@@ -49,12 +50,6 @@ __all__ = [
 log = logging.getLogger(__name__)
 
 _WEIGHTS = ("midpoint", "centroid")
-
-
-def _readonly(a: Any, dtype=float) -> np.ndarray:
-    out = np.array(a, dtype=dtype, copy=True)
-    out.setflags(write=False)
-    return out
 
 
 def split_t_junctions(polygons, *, tol: float = 1e-9) -> tuple[np.ndarray, ...]:
@@ -112,7 +107,7 @@ def split_t_junctions(polygons, *, tol: float = 1e-9) -> tuple[np.ndarray, ...]:
                 pts = cand[on][idx]
                 order = np.argsort(s[on][idx], kind="stable")
                 pieces.append(pts[order])
-        out.append(_readonly(np.concatenate(pieces)))
+        out.append(readonly(np.concatenate(pieces)))
     return tuple(out)
 
 
@@ -373,7 +368,7 @@ class Deployment:
         ndarray (...,) int
             The smallest such index; -1 outside every deployed cell.
         """
-        q = _points(q)
+        q = as_finite_points(q)
         flat = q.reshape(-1, 2)
         out = np.full(len(flat), -1, dtype=np.int64)
         tree = self._tree
@@ -402,15 +397,6 @@ class Deployment:
             t = shapely.STRtree([shapely.Polygon(c.vertices) for c in self.cells])
             object.__setattr__(self, "_strtree", t)
         return t
-
-
-def _points(q) -> np.ndarray:
-    q = np.asarray(q, dtype=float)
-    if q.ndim == 0 or q.shape[-1] != 2:
-        raise InputError(f"points must have shape (..., 2), got {q.shape}")
-    if not np.all(np.isfinite(q)):
-        raise InputError("points must be finite (no NaN or infinity)")
-    return q
 
 
 def build_cells(polys, successor, outlet, goal_cell, attractor, *, V_b, eps_frac, goal_a, collinear_tol):
@@ -483,7 +469,7 @@ def deploy(
     >>> len(dep.cells), dep.goal_cell == dep.locate((3.5, 0.5))
     (2, np.True_)
     """
-    g = _points(goal)
+    g = as_finite_points(goal)
     if g.shape != (2,):
         raise InputError(f"goal must be one point (x, y), got shape {g.shape}")
     free_space.require_inside(g, name="goal")
@@ -528,7 +514,7 @@ def deploy(
     ksucc = [None if succ[i] is None else int(remap[succ[i]]) for i in keep]
     koutlet = [outlet[i] for i in keep]
     kgoal = int(remap[goal_cell_all])
-    knb = tuple(_readonly(np.where(neighbor[i] >= 0, remap[np.maximum(neighbor[i], 0)], -1), np.int64)
+    knb = tuple(readonly(np.where(neighbor[i] >= 0, remap[np.maximum(neighbor[i], 0)], -1), np.int64)
                 for i in keep)
     kac = tuple(across[i] for i in keep)
 
@@ -543,15 +529,15 @@ def deploy(
                         goal_a=goal_a, collinear_tol=tol)
     return Deployment(
         free_space=free_space,
-        goal=_readonly(g),
-        attractor=_readonly(attractor),
+        goal=readonly(g),
+        attractor=readonly(attractor),
         goal_radius=float(goal_radius),
         cells=cells,
         successor=tuple(ksucc),
         goal_cell=kgoal,
         neighbor=knb,
         across=kac,
-        distance=_readonly(dist[keep]),
+        distance=readonly(dist[keep]),
         unreachable=unreachable,
         method=method,
         parameters={"V_b": V_b, "eps_frac": eps_frac, "goal_a": goal_a, "weights": weights, "tol": tol},

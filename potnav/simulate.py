@@ -31,6 +31,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from potnav.arrays import readonly
 from potnav.errors import InputError, NumericalError
 from potnav.policies import GoalPolicy, KinematicPolicy, NominalPolicy
 
@@ -56,12 +57,6 @@ _A = [
 _B = np.array(_A[6] + [0.0])
 _BSTAR = np.array([5179 / 57600, 0.0, 7571 / 16695, 393 / 640, -92097 / 339200, 187 / 2100, 1 / 40])
 _E = _B - _BSTAR
-
-
-def _ro(a, dtype=None) -> np.ndarray:
-    out = np.array(a, dtype=dtype, copy=True)
-    out.setflags(write=False)
-    return out
 
 
 @dataclass(frozen=True, eq=False)
@@ -352,16 +347,16 @@ def simulate(
         yy = np.concatenate(rec_y)
         o = np.argsort(ii, kind="stable")
         splits = np.cumsum(np.bincount(ii, minlength=M))[:-1]
-        ts = tuple(_ro(a) for a in np.split(tt[o], splits))
-        ys = tuple(_ro(a) for a in np.split(yy[o], splits))
+        ts = tuple(readonly(a) for a in np.split(tt[o], splits))
+        ys = tuple(readonly(a) for a in np.split(yy[o], splits))
     else:
         ts = ys = None
     return SimulationResult(
-        status=_ro(names),
-        time=_ro(t),
-        final=_ro(y),
+        status=readonly(names),
+        time=readonly(t),
+        final=readonly(y),
         cells=tuple(tuple(s) for s in seqs),
-        n_steps=_ro(nsteps),
+        n_steps=readonly(nsteps),
         t=ts,
         states=ys,
     )

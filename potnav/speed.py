@@ -30,7 +30,7 @@ from typing import Protocol, runtime_checkable
 
 import numpy as np
 
-from potnav.diskmap import as_points, as_real
+from potnav.arrays import as_points, as_real
 from potnav.errors import InputError
 
 __all__ = ["ConstantSpeed", "CornerSlowdown", "SpeedProfile"]

@@ -81,8 +81,8 @@ def cell_vertex_set(cells) -> set[tuple[float, float]]:
     return {tuple(p) for cell in cells for p in cell.tolist()}
 
 
-def is_convex(polygon: Polygon) -> bool:
-    return polygon.convex_hull.area - polygon.area <= 1e-9 * polygon.area
+def is_convex(polygon: Polygon, rtol: float = 1e-9) -> bool:
+    return polygon.convex_hull.area - polygon.area <= rtol * polygon.area
 
 
 def assert_convex_ccw(cells) -> None:
@@ -169,7 +169,8 @@ def test_hm_is_exact_and_maximal(polygon):
     pieces = [Polygon(c) for c in cells]
     for a, b in itertools.combinations(pieces, 2):
         if a.intersection(b).length > 0:  # neighbours: their union must not be convex
-            assert not is_convex(a.union(b))
+            # strict oracle: a dent HM rejected (reflex beyond collinear_tol) may be tiny in area
+            assert not is_convex(a.union(b), rtol=1e-14)
 
 
 @given(star_polygons(max_n=9))

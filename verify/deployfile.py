@@ -1,0 +1,237 @@
+r"""Deployment files: a deployment as plain data, so one built elsewhere can be checked.
+
+The JSON document::
+
+    {
+      "format": "potnav-deployment",
+      "version": 1,
+      "goal": [x, y],
+      "goal_cell": k,
+      "free_space": "POLYGON ((...))",        # optional WKT; default: union of the cells
+      "cells": [
+        {"vertices": [[x, y], ...], "successor": j or null, "outlet": f or null},
+        ...
+      ],
+      "parameters": {"V_b": 1.0, "eps_frac": 0.5, "goal_a": 0.01, "goal_radius": 0.001}
+    }
+
+Face ``f`` of a cell is ``vertices[f] -> vertices[(f + 1) % n]``; vertices are
+counter-clockwise. Loading checks types, shapes and ranges (one-line
+:class:`~potnav.errors.FormatError`), not the geometry or the order: those are
+what :mod:`verify.order` checks and reports.
+
+Notation
+--------
+=============  ===============================================
+``cells[i]``   vertices ``(n_i, 2)`` of cell ``i``
+``succ[i]``    its target cell (``None`` for the goal cell)
+``outlet[i]``  its outlet face index (``None`` for the goal cell)
+=============  ===============================================
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import shapely
+
+from potnav.errors import FormatError, GeometryError
+from potnav.geometry import FreeSpace
+from verify.result import plain
+
+__all__ = ["DeploymentSpec", "FORMAT", "VERSION", "looks_like_deployment_file"]
+
+FORMAT = "potnav-deployment"
+VERSION = 1
+_PARAMS = ("V_b", "eps_frac", "goal_a", "goal_radius")
+
+
+def _point(value: Any, where: str) -> np.ndarray:
+    if (not isinstance(value, (list, tuple)) or len(value) != 2
+            or not all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in value)):
+        raise FormatError(f"{where} must be a pair of numbers [x, y]")
+    p = np.array(value, dtype=float)
+    if not np.all(np.isfinite(p)):
+        raise FormatError(f"{where} must be finite")
+    return p
+
+
+def _index_or_null(value: Any, where: str, upper: int) -> int | None:
+    if value is None:
+        return None
+    if not isinstance(value, int) or isinstance(value, bool):
+        raise FormatError(f"{where} must be an integer or null, got {value!r}")
+    if not 0 <= value < upper:
+        raise FormatError(f"{where} = {value} is out of range [0, {upper})")
+    return int(value)
+
+
+@dataclass(frozen=True, eq=False)
+class DeploymentSpec:
+    r"""A deployment as plain data (cells, order, outlets, goal).
+
+    Attributes
+    ----------
+    cells : tuple of ndarray (n_i, 2)
+    successor : tuple of (int or None)
+    outlet : tuple of (int or None)
+    goal : ndarray (2,)
+    goal_cell : int
+    free_space : shapely Polygon or MultiPolygon
+    parameters : dict
+
+    Examples
+    --------
+    >>> sq = [[[0, 0], [1, 0], [1, 1], [0, 1]], [[1, 0], [2, 0], [2, 1], [1, 1]]]
+    >>> spec = DeploymentSpec.from_parts(sq, successor=[1, None], outlet=[1, None], goal=(1.5, 0.5),
+    ...                                  goal_cell=1)
+    >>> DeploymentSpec.from_json(spec.to_json()).to_json() == spec.to_json()
+    True
+    """
+
+    cells: tuple
+    successor: tuple
+    outlet: tuple
+    goal: np.ndarray
+    goal_cell: int
+    free_space: Any
+    parameters: dict = field(default_factory=dict)
+
+    @classmethod
+    def from_parts(cls, cells, *, successor, outlet, goal, goal_cell, free_space=None, parameters=None):
+        """Build from Python data, validating as :meth:`from_json` does."""
+        doc = {
+            "format": FORMAT,
+            "version": VERSION,
+            "goal": [float(v) for v in goal],
+            "goal_cell": goal_cell,
+            "cells": [{"vertices": np.asarray(c, dtype=float).tolist(), "successor": s, "outlet": o}
+                      for c, s, o in zip(cells, successor, outlet)],
+            "parameters": dict(parameters or {}),
+        }
+        if free_space is not None:
+            doc["free_space"] = shapely.to_wkt(free_space, rounding_precision=-1)
+        return cls.from_dict(doc)
+
+    @classmethod
+    def from_deployment(cls, dep) -> DeploymentSpec:
+        """The plain-data form of a :class:`potnav.deployment.Deployment`."""
+        params = {k: dep.parameters[k] for k in ("V_b", "eps_frac") if k in dep.parameters}
+        params["goal_radius"] = dep.goal_radius
+        params["goal_a"] = dep.cells[dep.goal_cell].goal_a
+        return cls.from_parts(
+            [c.vertices for c in dep.cells],
+            successor=list(dep.successor),
+            outlet=[c.outlet for c in dep.cells],
+            goal=dep.goal,
+            goal_cell=dep.goal_cell,
+            free_space=dep.free_space.geometry,
+            parameters=params,
+        )
+
+    @classmethod
+    def from_json(cls, text: str) -> DeploymentSpec:
+        """Parse and validate a deployment document."""
+        try:
+            doc = json.loads(text)
+        except json.JSONDecodeError as exc:
+            raise FormatError(f"deployment file is not valid JSON: {exc.msg} at line {exc.lineno}") from None
+        return cls.from_dict(doc)
+
+    @classmethod
+    def load(cls, path) -> DeploymentSpec:
+        """Read a deployment file."""
+        return cls.from_json(Path(path).read_text(encoding="utf-8"))
+
+    @classmethod
+    def from_dict(cls, doc: Any) -> DeploymentSpec:
+        """Validate a parsed document (types, shapes, ranges)."""
+        if not isinstance(doc, dict):
+            raise FormatError("deployment document must be a JSON object")
+        if doc.get("format") != FORMAT:
+            raise FormatError(f"deployment document must have \"format\": \"{FORMAT}\"")
+        if doc.get("version") != VERSION:
+            raise FormatError(f"unsupported deployment version {doc.get('version')!r} (expected {VERSION})")
+        for key in ("goal", "goal_cell", "cells"):
+            if key not in doc:
+                raise FormatError(f"deployment document lacks \"{key}\"")
+        unknown = set(doc) - {"format", "version", "goal", "goal_cell", "cells", "free_space", "parameters"}
+        if unknown:
+            raise FormatError(f"unknown key(s) in deployment document: {sorted(unknown)}")
+        raw = doc["cells"]
+        if not isinstance(raw, list) or not raw:
+            raise FormatError("\"cells\" must be a non-empty list")
+        N = len(raw)
+        cells, succ, outl = [], [], []
+        for i, c in enumerate(raw):
+            where = f"cells[{i}]"
+            if not isinstance(c, dict) or set(c) - {"vertices", "successor", "outlet"} or "vertices" not in c:
+                raise FormatError(f"{where} must be an object with \"vertices\", \"successor\", \"outlet\"")
+            v = c["vertices"]
+            if not isinstance(v, list) or len(v) < 3:
+                raise FormatError(f"{where}.vertices must be a list of at least 3 points")
+            arr = np.array([_point(p, f"{where}.vertices[{k}]") for k, p in enumerate(v)])
+            arr.setflags(write=False)
+            cells.append(arr)
+            succ.append(_index_or_null(c.get("successor"), f"{where}.successor", N))
+            outl.append(_index_or_null(c.get("outlet"), f"{where}.outlet", len(arr)))
+        goal = _point(doc["goal"], "goal")
+        goal.setflags(write=False)
+        gc = _index_or_null(doc["goal_cell"], "goal_cell", N)
+        if gc is None:
+            raise FormatError("goal_cell must be a cell index")
+        params = doc.get("parameters", {})
+        if not isinstance(params, dict):
+            raise FormatError("\"parameters\" must be an object")
+        for k, val in params.items():
+            if k not in _PARAMS:
+                raise FormatError(f"unknown parameter {k!r} (known: {', '.join(_PARAMS)})")
+            if not isinstance(val, (int, float)) or isinstance(val, bool) or not math.isfinite(val) or val <= 0:
+                raise FormatError(f"parameter {k} must be a positive finite number, got {val!r}")
+        if "free_space" in doc:
+            if not isinstance(doc["free_space"], str):
+                raise FormatError("\"free_space\" must be a WKT string")
+            try:
+                fs = FreeSpace.from_wkt(doc["free_space"]).geometry
+            except GeometryError as exc:
+                raise FormatError(f"free_space: {exc}") from None
+        else:
+            try:
+                fs = shapely.union_all([shapely.Polygon(c) for c in cells])
+            except shapely.errors.GEOSException as exc:  # pragma: no cover - defensive
+                raise FormatError(f"cannot form the union of the cells: {exc}") from None
+        return cls(tuple(cells), tuple(succ), tuple(outl), goal, gc, fs, {k: float(v) for k, v in params.items()})
+
+    def to_dict(self) -> dict:
+        """The JSON document as plain data."""
+        return {
+            "format": FORMAT,
+            "version": VERSION,
+            "goal": plain(self.goal),
+            "goal_cell": self.goal_cell,
+            "free_space": shapely.to_wkt(shapely.normalize(self.free_space), rounding_precision=-1),
+            "cells": [{"vertices": plain(c), "successor": s, "outlet": o}
+                      for c, s, o in zip(self.cells, self.successor, self.outlet)],
+            "parameters": dict(sorted(self.parameters.items())),
+        }
+
+    def to_json(self) -> str:
+        """Canonical JSON text (sorted keys, repr floats), newline-terminated."""
+        return json.dumps(self.to_dict(), sort_keys=True, indent=1) + "\n"
+
+
+def looks_like_deployment_file(path) -> bool:
+    """True when ``path`` is a JSON file whose ``format`` is a potnav deployment."""
+    p = Path(path)
+    if p.suffix.lower() != ".json":
+        return False
+    try:
+        head = json.loads(p.read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError):
+        return False
+    return isinstance(head, dict) and head.get("format") == FORMAT

@@ -1,0 +1,123 @@
+r"""Results of checks: what was claimed, how, with which numbers, and its status.
+
+A failed verification is a returned :class:`CheckResult` with status
+``falsified`` (and its counterexample in ``evidence``), never an exception.
+
+Statuses
+--------
+=============  =============================================================
+``proven``     a sound computation shows the property (exact, or a bound)
+``estimated``  sampling supports it; ``evidence`` states the confidence
+``falsified``  a counterexample was found; ``evidence`` holds it
+``failed``     the check could not be carried out (solver failure, ...)
+``unknown``    neither proven nor falsified
+=============  =============================================================
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import dataclass, field
+from types import MappingProxyType
+from typing import Any
+
+import numpy as np
+
+from potnav.errors import InputError
+
+__all__ = ["STATUSES", "CheckResult", "plain"]
+
+STATUSES = ("proven", "estimated", "falsified", "failed", "unknown")
+
+
+def plain(value: Any) -> Any:
+    """Convert numpy scalars/arrays, tuples and mappings to JSON-ready plain data.
+
+    Non-finite floats become the strings ``"inf"``, ``"-inf"`` and ``"nan"``.
+
+    Examples
+    --------
+    >>> plain({"a": np.float64(1.5), "b": (np.int64(2), np.array([3.0, np.inf]))})
+    {'a': 1.5, 'b': [2, [3.0, 'inf']]}
+    """
+    if isinstance(value, (MappingProxyType, dict)):
+        return {str(k): plain(v) for k, v in value.items()}
+    if isinstance(value, np.ndarray):
+        return plain(value.tolist())
+    if isinstance(value, (list, tuple)):
+        return [plain(v) for v in value]
+    if isinstance(value, (np.bool_, bool)):
+        return bool(value)
+    if isinstance(value, (np.integer, int)):
+        return int(value)
+    if isinstance(value, (np.floating, float)):
+        v = float(value)
+        if math.isfinite(v):
+            return v
+        return "nan" if math.isnan(v) else ("inf" if v > 0 else "-inf")
+    if value is None or isinstance(value, str):
+        return value
+    raise InputError(f"cannot serialise {type(value).__name__} in a check result")
+
+
+@dataclass(frozen=True)
+class CheckResult:
+    r"""One check's outcome.
+
+    Attributes
+    ----------
+    name : str
+        Stable identifier, e.g. ``"order.in_tree"``.
+    status : str
+        One of :data:`STATUSES`.
+    method : str
+        How it was decided.
+    message : str
+        One line for people.
+    evidence : mapping
+        Plain data (numbers, lists, strings): the numbers behind the status,
+        the counterexample when falsified.
+    cells : tuple of int
+        Cells the result is about (empty for global checks).
+
+    Examples
+    --------
+    >>> r = CheckResult("order.acyclic", "falsified", "networkx.find_cycle", "cycle 0 -> 1 -> 0",
+    ...                 {"cycle": [0, 1]}, cells=(0, 1))
+    >>> r.holds, r.to_dict()["evidence"]
+    (False, {'cycle': [0, 1]})
+    """
+
+    name: str
+    status: str
+    method: str
+    message: str
+    evidence: Any = field(default_factory=dict)
+    cells: tuple = ()
+
+    def __post_init__(self) -> None:
+        if self.status not in STATUSES:
+            raise InputError(f"status must be one of {STATUSES}, got {self.status!r}")
+        object.__setattr__(self, "evidence", MappingProxyType(plain(dict(self.evidence))))
+        object.__setattr__(self, "cells", tuple(int(c) for c in self.cells))
+
+    @property
+    def holds(self) -> bool:
+        """True when the property is proven or (for estimates) supported."""
+        return self.status in ("proven", "estimated")
+
+    def to_dict(self) -> dict:
+        """Plain-data form (for ``certificate.json``)."""
+        return {
+            "name": self.name,
+            "status": self.status,
+            "method": self.method,
+            "message": self.message,
+            "cells": list(self.cells),
+            "evidence": plain(self.evidence),
+        }
+
+    def to_json(self) -> str:
+        """Canonical JSON (sorted keys)."""
+        return json.dumps(self.to_dict(), sort_keys=True)

@@ -5,9 +5,12 @@ Subcommands
 ``demo``      the built-in maze: deployment, kinematic and dynamic runs, paper figures
 ``simulate``  simulate a deployment of a user's free space from given starts
 ``bench``     benchmarks, each printed as a ratio against a baseline run alongside
+``certify``   build or load a deployment, run every check, write the certificate and report
+``report``    re-render a certificate's report from ``certificate.json``
 
-Exit codes: 0 success, 1 a run that completed but did not succeed (e.g. a
-start that did not reach the goal), 2 bad input (one-line message on stderr).
+Exit codes: 0 success, 1 a run that completed but did not succeed (a check
+that does not hold, a start that did not reach the goal), 2 bad input
+(one-line message on stderr).
 """
 
 from __future__ import annotations
@@ -87,6 +90,17 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--t-max", type=_positive, default=None, help="time limit per trajectory")
     s.add_argument("--out", type=Path, default=None, help="write trajectories.json and simulation.png here")
 
+    c = sub.add_parser("certify", help="run every check on a free space or deployment file; write the certificate")
+    c.add_argument("input", type=Path, help="free space (.wkt/.geojson/.json/.mesh/.txt) or deployment file (.json)")
+    c.add_argument("--goal", type=parse_point, default=None, metavar="X,Y", help="goal (needed for a free space)")
+    c.add_argument("--method", choices=("auto", "given", "hm", "optimal", "triangles"), default="auto")
+    c.add_argument("--out", type=Path, default=Path("certificate-out"), help="output folder")
+    c.add_argument("--jobs", type=int, default=None, help="worker processes for per-cell checks")
+
+    r = sub.add_parser("report", help="re-render report.md, report.html and figures from certificate.json")
+    r.add_argument("certificate", type=Path)
+    r.add_argument("--out", type=Path, default=None, help="output folder (default: beside the certificate)")
+
     b = sub.add_parser("bench", help="benchmarks (ratios against baselines run alongside)")
     b.add_argument("--quick", action="store_true", help="smaller sizes (a smoke run)")
     b.add_argument("--out", type=Path, default=None, help="also write bench.json here")
@@ -107,6 +121,10 @@ def main(argv=None) -> int:
             return run_demo(out=args.out, K=args.K)
         if args.command == "simulate":
             return _cmd_simulate(args)
+        if args.command == "certify":
+            return _cmd_certify(args)
+        if args.command == "report":
+            return _cmd_report(args)
         if args.command == "bench":
             from verify.bench import run_bench
 
@@ -118,6 +136,41 @@ def main(argv=None) -> int:
         print(f"potnav: error: {exc.strerror or exc}: {exc.filename or ''}".rstrip(": "), file=sys.stderr)
         return 2
     raise AssertionError(f"unhandled command {args.command}")  # pragma: no cover
+
+
+def _cmd_certify(args) -> int:
+    from reports.certificate import render_all
+    from verify.certify import certify, write_certificate
+    from verify.progress import Progress
+
+    if args.jobs is not None and args.jobs < 1:
+        print("potnav: error: --jobs must be at least 1", file=sys.stderr)
+        return 2
+    with Progress("per-cell checks", total=1) as bar:
+        doc = certify(args.input, goal=args.goal, method=args.method, jobs=args.jobs, progress=bar.update)
+    write_certificate(doc, args.out)
+    render_all(doc, args.out)
+    for c in doc["checks"]:
+        print(f"{c['status']:>9}  {c['name']}: {c['message']}")
+    verdict = "every check holds" if doc["summary"]["holds"] else "NOT every check holds"
+    print(f"{len(doc['cells'])} cells; {verdict}; wrote {args.out}/certificate.json, report.md, report.html")
+    return 0 if doc["summary"]["holds"] else 1
+
+
+def _cmd_report(args) -> int:
+    from potnav.errors import FormatError
+    from reports.certificate import render_all
+
+    try:
+        doc = json.loads(args.certificate.read_text(encoding="utf-8"))
+    except json.JSONDecodeError as exc:
+        raise FormatError(f"{args.certificate} is not valid JSON: {exc.msg} at line {exc.lineno}") from None
+    if not isinstance(doc, dict) or doc.get("format") != "potnav-certificate":
+        raise FormatError(f"{args.certificate} is not a potnav certificate")
+    out = args.out or args.certificate.parent
+    render_all(doc, out)
+    print(f"wrote {out}/report.md, report.html, decomposition.png, cell_status.png")
+    return 0
 
 
 def _cmd_simulate(args) -> int:

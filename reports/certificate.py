@@ -1,0 +1,151 @@
+r"""Render a certificate document (plain data) to Markdown, HTML and figures.
+
+Only the document is read: a certificate made elsewhere renders the same.
+
+Notation
+--------
+============  ===================================================
+``doc``       the certificate (``certificate.json`` parsed)
+``status``    proven / estimated / falsified / failed / unknown
+============  ===================================================
+"""
+
+from __future__ import annotations
+
+import html
+from pathlib import Path
+
+import numpy as np
+from matplotlib.patches import FancyArrowPatch, Polygon
+
+from reports.figures import new_figure, save_png
+from reports.io import atomic_write_text
+
+__all__ = ["render_markdown", "render_html", "render_figures", "render_all", "STATUS_COLORS"]
+
+STATUS_COLORS = {"proven": "#4daf4a", "estimated": "#a6d96a", "falsified": "#e41a1c", "failed": "#984ea3",
+                 "unknown": "#bdbdbd"}
+_RANK = {"falsified": 0, "failed": 1, "unknown": 2, "estimated": 3, "proven": 4}
+
+
+def _cell_status(cell: dict) -> str:
+    checks = cell.get("checks", [])
+    if not checks:
+        return "unknown"
+    return min((c["status"] for c in checks), key=_RANK.__getitem__)
+
+
+def render_markdown(doc: dict) -> str:
+    """The certificate as Markdown (checks table, per-cell table, figures).
+
+    Examples
+    --------
+    >>> doc = {"inputs": {"path": "m.wkt", "sha256": "ab", "kind": "free space"}, "parameters": {},
+    ...        "cells": [], "goal_cell": 0, "checks": [], "summary": {"holds": True, "counts": {}}}
+    >>> render_markdown(doc).splitlines()[0]
+    '# potnav certificate: m.wkt'
+    """
+    inp = doc["inputs"]
+    lines = [f"# potnav certificate: {inp['path']}", ""]
+    verdict = "every check holds" if doc["summary"]["holds"] else "NOT every check holds"
+    lines += [f"**Verdict: {verdict}.** Input `{inp['path']}` ({inp['kind']}), sha256 `{inp['sha256']}`.", ""]
+    counts = doc["summary"].get("counts", {})
+    if counts:
+        lines += ["Statuses: " + ", ".join(f"{k} {counts[k]}" for k in STATUS_COLORS if counts.get(k)), ""]
+    if doc.get("parameters"):
+        lines += ["Parameters: " + ", ".join(f"{k} = {v:g}" for k, v in sorted(doc["parameters"].items())), ""]
+    lines += ["## Checks", "", "| check | status | method | result |", "| --- | --- | --- | --- |"]
+    for c in doc["checks"]:
+        lines.append(f"| `{c['name']}` | **{c['status']}** | {c['method']} | {c['message']} |")
+    lines += ["", "Statuses: *proven* = a sound computation; *estimated* = supported by samples, not proven; "
+              "*falsified* = a counterexample is in the evidence of `certificate.json`.", ""]
+    lines += ["## Cells", "", "| cell | vertices | target | outlet | status |", "| --- | --- | --- | --- | --- |"]
+    for cell in doc["cells"]:
+        tgt = "goal" if cell["id"] == doc["goal_cell"] else cell["target"]
+        lines.append(f"| {cell['id']} | {len(cell['vertices'])} | {tgt} | {cell['outlet']} | {_cell_status(cell)} |")
+    lines += ["", "## Figures", "", "![decomposition and order](decomposition.png)", "",
+              "![per-cell status](cell_status.png)", ""]
+    return "\n".join(lines)
+
+
+def render_html(doc: dict) -> str:
+    """The certificate as a standalone HTML page."""
+    e = html.escape
+    inp = doc["inputs"]
+    verdict = "every check holds" if doc["summary"]["holds"] else "NOT every check holds"
+    rows = "".join(
+        f"<tr><td><code>{e(c['name'])}</code></td><td style='background:{STATUS_COLORS[c['status']]}'>"
+        f"{e(c['status'])}</td><td>{e(c['method'])}</td><td>{e(c['message'])}</td></tr>"
+        for c in doc["checks"])
+    cells = "".join(
+        f"<tr><td>{cell['id']}</td><td>{len(cell['vertices'])}</td>"
+        f"<td>{'goal' if cell['id'] == doc['goal_cell'] else cell['target']}</td><td>{cell['outlet']}</td>"
+        f"<td style='background:{STATUS_COLORS[_cell_status(cell)]}'>{_cell_status(cell)}</td></tr>"
+        for cell in doc["cells"])
+    return (
+        "<!DOCTYPE html>\n<html><head><meta charset='utf-8'>"
+        f"<title>potnav certificate: {e(inp['path'])}</title>"
+        "<style>body{font-family:sans-serif;max-width:70em;margin:auto}table{border-collapse:collapse}"
+        "td,th{border:1px solid #999;padding:2px 6px}</style></head><body>\n"
+        f"<h1>potnav certificate: {e(inp['path'])}</h1>\n<p><b>Verdict: {e(verdict)}.</b> "
+        f"Input <code>{e(inp['path'])}</code> ({e(inp['kind'])}), sha256 <code>{e(inp['sha256'])}</code>.</p>\n"
+        "<h2>Checks</h2>\n<table><tr><th>check</th><th>status</th><th>method</th><th>result</th></tr>"
+        f"{rows}</table>\n<h2>Cells</h2>\n<table><tr><th>cell</th><th>vertices</th><th>target</th>"
+        f"<th>outlet</th><th>status</th></tr>{cells}</table>\n<h2>Figures</h2>\n"
+        "<img src='decomposition.png' alt='decomposition and order'>\n"
+        "<img src='cell_status.png' alt='per-cell status'>\n</body></html>\n"
+    )
+
+
+def _cells_axes(doc, ax, *, colors=None):
+    for cell in doc["cells"]:
+        v = np.asarray(cell["vertices"], dtype=float)
+        fc = "none" if colors is None else colors[cell["id"]]
+        ax.add_patch(Polygon(v, closed=True, facecolor=fc, edgecolor="0.4", lw=0.6, alpha=0.85))
+    allv = np.concatenate([np.asarray(c["vertices"], float) for c in doc["cells"]])
+    lo, hi = allv.min(0), allv.max(0)
+    pad = 0.03 * float((hi - lo).max())
+    ax.set_xlim(lo[0] - pad, hi[0] + pad)
+    ax.set_ylim(lo[1] - pad, hi[1] + pad)
+    ax.set_aspect("equal")
+
+
+def render_figures(doc: dict, out: Path) -> list[Path]:
+    """``decomposition.png`` (order arrows, outlet faces) and ``cell_status.png``."""
+    out = Path(out)
+    paths = []
+    fig, (ax,) = new_figure(1, size=(7.0, 6.0))
+    _cells_axes(doc, ax)
+    cents = {c["id"]: np.asarray(c["vertices"], float).mean(axis=0) for c in doc["cells"]}
+    for cell in doc["cells"]:
+        v = np.asarray(cell["vertices"], dtype=float)
+        if cell["outlet"] is not None:
+            f = cell["outlet"]
+            a, b = v[f], v[(f + 1) % len(v)]
+            ax.plot([a[0], b[0]], [a[1], b[1]], "-", color="tab:red", lw=2.0)
+        if cell["target"] is not None and cell["target"] in cents:
+            ax.add_patch(FancyArrowPatch(cents[cell["id"]], cents[cell["target"]], arrowstyle="-|>",
+                                         mutation_scale=8, color="tab:blue", lw=0.8))
+    g = doc["inputs"].get("goal")
+    if g is not None:
+        ax.plot([g[0]], [g[1]], "x", color="k", ms=9, mew=2)
+    ax.set_title("cells, order (arrows to targets) and outlet faces (red)")
+    save_png(fig, out / "decomposition.png")
+    paths.append(out / "decomposition.png")
+    fig, (ax,) = new_figure(1, size=(7.0, 6.0))
+    _cells_axes(doc, ax, colors={c["id"]: STATUS_COLORS[_cell_status(c)] for c in doc["cells"]})
+    ax.set_title("per-cell status (worst check of the cell)")
+    for s, col in STATUS_COLORS.items():
+        ax.plot([], [], "s", color=col, label=s)
+    ax.legend(loc="upper right", fontsize=8)
+    save_png(fig, out / "cell_status.png")
+    paths.append(out / "cell_status.png")
+    return paths
+
+
+def render_all(doc: dict, out: Path) -> list[Path]:
+    """Write ``report.md``, ``report.html`` and the figures into ``out``."""
+    out = Path(out)
+    files = [atomic_write_text(out / "report.md", render_markdown(doc)),
+             atomic_write_text(out / "report.html", render_html(doc))]
+    return files + render_figures(doc, out)

@@ -1,0 +1,82 @@
+import json
+from concurrent.futures import ThreadPoolExecutor
+
+import pytest
+import shapely
+
+from potnav.examples import maze
+from helpers import DATA
+from verify.certify import certify
+from verify.cli import main
+from verify.deployfile import DeploymentSpec
+
+SQ = [
+    [[0, 0], [1, 0], [1, 1], [0, 1]],
+    [[1, 0], [2, 0], [2, 1], [1, 1]],
+    [[2, 0], [3, 0], [3, 1], [2, 1]],
+]
+
+
+@pytest.fixture
+def maze_wkt(tmp_path):
+    p = tmp_path / "maze.wkt"
+    p.write_text(shapely.to_wkt(maze().free_space.geometry))
+    return p
+
+
+def test_certify_maze_twice_gives_identical_bytes(maze_wkt, tmp_path, capsys):
+    for d in ("a", "b"):
+        assert main(["certify", str(maze_wkt), "--goal", "9,7", "--out", str(tmp_path / d), "--jobs", "2"]) == 0
+    out = capsys.readouterr().out
+    assert "every check holds" in out
+    for name in ("certificate.json", "report.md", "report.html", "decomposition.png", "cell_status.png"):
+        assert (tmp_path / "a" / name).read_bytes() == (tmp_path / "b" / name).read_bytes(), name
+    doc = json.loads((tmp_path / "a" / "certificate.json").read_text())
+    assert doc["format"] == "potnav-certificate" and doc["summary"]["holds"]
+    assert len(doc["inputs"]["sha256"]) == 64
+    names = [c["name"] for c in doc["checks"]]
+    assert {"order.in_tree", "order.complete", "order.outlets", "geometry.decomposition", "geometry.goal"} <= set(names)
+    for cell in doc["cells"]:
+        assert set(cell) >= {"id", "vertices", "outlet", "target", "checks"}
+    # report re-renders the same bytes from the certificate alone
+    assert main(["report", str(tmp_path / "a" / "certificate.json"), "--out", str(tmp_path / "c")]) == 0
+    assert (tmp_path / "c" / "report.md").read_bytes() == (tmp_path / "a" / "report.md").read_bytes()
+
+
+def test_certify_arena_mesh(tmp_path):
+    doc = certify(DATA / "arena.mesh", goal=(24.5, 24.5), executor=ThreadPoolExecutor(2))
+    assert doc["summary"]["holds"], [c["message"] for c in doc["checks"] if c["status"] not in ("proven", "estimated")]
+    assert len(doc["cells"]) == 120
+
+
+@pytest.mark.parametrize(
+    "successor, outlet, goal, word",
+    [
+        ((1, 0, None), (1, 3, None), (2.5, 0.5), "cycle"),
+        ((1, 2, None), (0, 1, None), (2.5, 0.5), "not the shared segment"),
+        ((1, 2, None), (1, 1, None), (7.0, 0.5), "outside"),
+    ],
+)
+def test_broken_deployment_files_exit_1_with_the_reason(tmp_path, capsys, successor, outlet, goal, word):
+    spec = DeploymentSpec.from_parts(SQ, successor=list(successor), outlet=list(outlet), goal=goal, goal_cell=2)
+    p = tmp_path / "dep.json"
+    p.write_text(spec.to_json())
+    assert main(["certify", str(p), "--out", str(tmp_path / "o")]) == 1
+    out = capsys.readouterr().out
+    assert word in out and "NOT every check holds" in out
+    doc = json.loads((tmp_path / "o" / "certificate.json").read_text())
+    assert any(c["status"] == "falsified" for c in doc["checks"])
+
+
+def test_malformed_inputs_exit_2(tmp_path, capsys):
+    p = tmp_path / "dep.json"
+    p.write_text('{"format": "potnav-deployment", "version": 1, "goal": [0, 0], "goal_cell": 0, "cells": []}')
+    assert main(["certify", str(p)]) == 2
+    assert "non-empty" in capsys.readouterr().err
+    q = tmp_path / "m.wkt"
+    q.write_text("POLYGON ((0 0, 1 0, 1 1, 0 1, 0 0))")
+    assert main(["certify", str(q)]) == 2  # a free space needs a goal
+    assert "--goal" in capsys.readouterr().err
+    r = tmp_path / "c.json"
+    r.write_text("[1, 2]")
+    assert main(["report", str(r)]) == 2

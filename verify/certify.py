@@ -1,0 +1,207 @@
+r"""``potnav certify``: build or load a deployment, run every check, write the certificate.
+
+Per-cell work goes through a :class:`concurrent.futures.Executor` (a process
+pool by default). Any executor works, a ``dask.distributed`` client's
+included::
+
+    from dask.distributed import Client
+    from verify.certify import certify
+    with Client(n_workers=4) as client:
+        cert = certify("map.mesh", goal=(1.5, 2.5), executor=client.get_executor())
+
+Workers receive plain data (vertices, outlet, goal, parameters) and rebuild
+their cell, so nothing but numbers crosses process boundaries.
+
+Notation
+--------
+==============  =====================================================
+``spec``        the deployment as plain data (:mod:`verify.deployfile`)
+``checks``      :class:`~verify.result.CheckResult` list
+``doc``         the certificate document (plain data, JSON)
+==============  =====================================================
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import logging
+from concurrent.futures import Executor, ProcessPoolExecutor
+from pathlib import Path
+
+import numpy as np
+
+from potnav.cell import Cell
+from potnav.deployment import deploy
+from potnav.geometry import FreeSpace
+from reports.io import atomic_write_text
+from verify.deployfile import DeploymentSpec, looks_like_deployment_file
+from verify.order import run_order_checks
+from verify.result import STATUSES, CheckResult, plain
+
+__all__ = ["certify", "cell_field_checks", "CERTIFICATE_FORMAT", "load_input"]
+
+log = logging.getLogger(__name__)
+
+CERTIFICATE_FORMAT = "potnav-certificate"
+
+
+def _sha256(path: Path) -> str:
+    return hashlib.sha256(path.read_bytes()).hexdigest()
+
+
+def load_input(path, *, goal=None, method: str = "auto") -> tuple[DeploymentSpec, str]:
+    """A deployment spec from a deployment file, or built from a free space and a goal."""
+    path = Path(path)
+    if looks_like_deployment_file(path):
+        return DeploymentSpec.load(path), "deployment file"
+    if goal is None:
+        from potnav.errors import InputError
+
+        raise InputError("a free-space INPUT needs --goal X,Y (a deployment file carries its goal)")
+    dep = deploy(FreeSpace.load(path), goal, method=method)
+    return DeploymentSpec.from_deployment(dep), f"free space ({dep.method} decomposition)"
+
+
+def cell_field_checks(vertices, outlet, goal, params: dict, *, n_samples: int = 256, seed: int = 0) -> list[dict]:
+    r"""Sampled construction checks of one cell's field (run in a worker).
+
+    * ``field.boundary_orthogonal``: on points of every face (away from vertices)
+      :math:`X` is parallel to the face normal, inward on inlets and outward on
+      the outlet;
+    * ``field.no_critical_point``: :math:`X \ne 0` at interior samples.
+
+    Both are *estimated*: a finite sample supports them, it proves nothing.
+
+    Returns plain dicts (picklable, JSON-ready).
+    """
+    v = np.asarray(vertices, dtype=float)
+    kw = {k: params[k] for k in ("V_b", "eps_frac") if k in params}
+    if outlet is None:
+        cell = Cell.build(v, goal=np.asarray(goal, dtype=float), goal_a=params.get("goal_a", 0.25), **kw)
+    else:
+        cell = Cell.build(v, outlet=int(outlet), **kw)
+    rng = np.random.default_rng(seed)
+    n = len(v)
+    w = np.roll(v, -1, axis=0)
+    fr = rng.uniform(0.05, 0.95, size=(n_samples // n + 1, n))
+    pts = v[None] + fr[..., None] * (w - v)[None]
+    e = w - v
+    nin = np.stack([-e[:, 1], e[:, 0]], axis=-1) / np.hypot(e[:, 0], e[:, 1])[:, None]
+    X = cell.field(pts, kind="gradient")
+    X = X / np.linalg.norm(X, axis=-1, keepdims=True)
+    dots = np.einsum("kfi,fi->kf", X, nin)
+    sign = np.ones(n)
+    if outlet is not None:
+        sign[int(outlet)] = -1.0
+    align = (dots * sign[None])  # 1 when exactly along the expected normal
+    worst = float(align.min())
+    res = []
+    tol = 1e-6
+    ok = worst >= 1 - tol
+    res.append({"name": "field.boundary_orthogonal", "status": "estimated" if ok else "falsified",
+                "method": f"{pts.shape[0] * n} face samples, direction of X vs face normals",
+                "message": ("X is orthogonal to every face, inward on inlets, outward on the outlet"
+                            if ok else f"X deviates from the face normal: min alignment {worst:.6g}"),
+                "evidence": {"samples": int(pts.shape[0] * n), "min_alignment": worst, "tolerance": tol}})
+    bary = rng.dirichlet(np.ones(n), size=n_samples)
+    inner = bary @ v
+    if outlet is None:  # the goal itself is the field's zero
+        inner = inner[np.hypot(*(inner - goal).T) > 1e-6 * np.sqrt(_area(v))]
+    speed = np.hypot(*cell.field(inner, kind="gradient").T)
+    smin = float(speed.min())
+    ok = smin > 0 and np.all(np.isfinite(speed))
+    res.append({"name": "field.no_critical_point", "status": "estimated" if ok else "falsified",
+                "method": f"{len(inner)} interior samples of the gradient field",
+                "message": "no zero of X found inside" if ok else "X vanishes or is not finite inside",
+                "evidence": {"samples": int(len(inner)), "min_speed": smin}})
+    return res
+
+
+def _area(v) -> float:
+    r = v - v.mean(axis=0)
+    return 0.5 * abs(float(np.sum(r[:, 0] * np.roll(r[:, 1], -1) - r[:, 1] * np.roll(r[:, 0], -1))))
+
+
+def _run_cells(spec, executor: Executor, progress=None) -> list[list[CheckResult]]:
+    futures = [
+        executor.submit(cell_field_checks, c.tolist(), o, spec.goal.tolist(), dict(spec.parameters), seed=i)
+        for i, (c, o) in enumerate(zip(spec.cells, spec.outlet))
+    ]
+    out = []
+    for i, f in enumerate(futures):
+        out.append([CheckResult(d["name"], d["status"], d["method"], d["message"], d["evidence"], cells=(i,))
+                    for d in f.result()])
+        if progress is not None:
+            progress(i + 1, len(futures))
+    return out
+
+
+def _merge_cell_checks(per_cell: list[list[CheckResult]]) -> list[CheckResult]:
+    """One result per check name over all cells: the worst status wins."""
+    rank = {"falsified": 0, "failed": 1, "unknown": 2, "estimated": 3, "proven": 4}
+    merged = []
+    for name in sorted({r.name for rs in per_cell for r in rs}):
+        rs = [r for rs_ in per_cell for r in rs_ if r.name == name]
+        worst = min(rs, key=lambda r: rank[r.status])
+        bad = [r.cells[0] for r in rs if not r.holds]
+        msg = worst.message if bad else f"{rs[0].message} (all {len(rs)} cells)"
+        merged.append(CheckResult(name, worst.status, rs[0].method, msg,
+                                  {"per_cell": {str(r.cells[0]): dict(r.evidence) for r in rs}, "failing": bad},
+                                  cells=bad))
+    return merged
+
+
+def certify(path, *, goal=None, method: str = "auto", executor: Executor | None = None, jobs: int | None = None,
+            progress=None) -> dict:
+    r"""Run every check on ``path`` and return the certificate document (plain data).
+
+    Parameters
+    ----------
+    path : path-like
+        A free space (any format of :meth:`potnav.geometry.FreeSpace.load`)
+        or a deployment file (:mod:`verify.deployfile`).
+    goal : (2,) array_like, optional
+        Required for a free space.
+    executor : concurrent.futures.Executor, optional
+        Runs the per-cell checks (default: a process pool of ``jobs`` workers).
+    progress : callable, optional
+        ``progress(done, total)`` after every cell.
+    """
+    path = Path(path)
+    spec, kind = load_input(path, goal=goal, method=method)
+    checks = list(run_order_checks(spec))
+    structural_ok = all(r.holds for r in checks)
+    per_cell: list[list[CheckResult]] = [[] for _ in spec.cells]
+    if structural_ok:
+        if executor is None:
+            with ProcessPoolExecutor(max_workers=jobs) as pool:
+                per_cell = _run_cells(spec, pool, progress)
+        else:
+            per_cell = _run_cells(spec, executor, progress)
+        checks += _merge_cell_checks(per_cell)
+    else:
+        checks.append(CheckResult("field.construction", "unknown", "skipped",
+                                  "per-cell field checks skipped: the deployment's structure is not valid", {}))
+    counts = {s: sum(r.status == s for r in checks) for s in STATUSES}
+    doc = {
+        "format": CERTIFICATE_FORMAT,
+        "version": 1,
+        "inputs": {"path": path.name, "sha256": _sha256(path), "kind": kind,
+                   "goal": plain(spec.goal)},
+        "parameters": dict(sorted(spec.parameters.items())),
+        "cells": [
+            {"id": i, "vertices": plain(c), "outlet": o, "target": s,
+             "checks": [r.to_dict() for r in per_cell[i]]}
+            for i, (c, o, s) in enumerate(zip(spec.cells, spec.outlet, spec.successor))
+        ],
+        "goal_cell": spec.goal_cell,
+        "checks": [r.to_dict() for r in checks],
+        "summary": {"holds": all(r.holds for r in checks), "counts": counts},
+    }
+    return doc
+
+
+def write_certificate(doc: dict, out: Path) -> Path:
+    """Write ``certificate.json`` (canonical, atomic)."""
+    return atomic_write_text(Path(out) / "certificate.json", json.dumps(doc, indent=1, sort_keys=True) + "\n")

@@ -80,3 +80,18 @@ def test_malformed_inputs_exit_2(tmp_path, capsys):
     r = tmp_path / "c.json"
     r.write_text("[1, 2]")
     assert main(["report", str(r)]) == 2
+
+
+def test_certify_builtin_example(tmp_path, capsys):
+    assert main(["certify", "--example", "--out", str(tmp_path)]) == 0
+    assert (tmp_path / "maze.wkt").exists() and (tmp_path / "report.html").exists()
+    assert main(["certify"]) == 2
+
+
+def test_certify_through_a_dask_executor():
+    distributed = pytest.importorskip("distributed")
+    with distributed.LocalCluster(n_workers=1, threads_per_worker=2, processes=False,
+                                  dashboard_address=None) as cluster, distributed.Client(cluster) as client:
+        doc = certify(DATA / "arena.mesh", goal=(24.5, 24.5), executor=client.get_executor())
+    local = certify(DATA / "arena.mesh", goal=(24.5, 24.5), executor=ThreadPoolExecutor(1))
+    assert doc == local and doc["summary"]["holds"]

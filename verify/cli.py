@@ -91,7 +91,9 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--out", type=Path, default=None, help="write trajectories.json and simulation.png here")
 
     c = sub.add_parser("certify", help="run every check on a free space or deployment file; write the certificate")
-    c.add_argument("input", type=Path, help="free space (.wkt/.geojson/.json/.mesh/.txt) or deployment file (.json)")
+    c.add_argument("input", type=Path, nargs="?", default=None,
+                   help="free space (.wkt/.geojson/.json/.mesh/.txt) or deployment file (.json)")
+    c.add_argument("--example", action="store_true", help="certify the built-in maze (no INPUT needed)")
     c.add_argument("--goal", type=parse_point, default=None, metavar="X,Y", help="goal (needed for a free space)")
     c.add_argument("--method", choices=("auto", "given", "hm", "optimal", "triangles"), default="auto")
     c.add_argument("--out", type=Path, default=Path("certificate-out"), help="output folder")
@@ -146,6 +148,18 @@ def _cmd_certify(args) -> int:
     if args.jobs is not None and args.jobs < 1:
         print("potnav: error: --jobs must be at least 1", file=sys.stderr)
         return 2
+    if (args.input is None) == (not args.example):
+        print("potnav: error: give either INPUT or --example", file=sys.stderr)
+        return 2
+    if args.example:
+        import shapely
+
+        from potnav.examples import maze
+        from reports.io import atomic_write_text
+
+        ex = maze()
+        args.input = atomic_write_text(args.out / "maze.wkt", shapely.to_wkt(ex.free_space.geometry) + "\n")
+        args.goal = args.goal or tuple(ex.goal.tolist())
     with Progress("per-cell checks", total=1) as bar:
         doc = certify(args.input, goal=args.goal, method=args.method, jobs=args.jobs, progress=bar.update)
     write_certificate(doc, args.out)

@@ -422,6 +422,8 @@ def deploy(
     goal_a: float | None = None,
     goal_radius: float | None = None,
     weights: str = "midpoint",
+    order=None,
+    goal_cell: int | None = None,
     tol: float = 1e-9,
 ) -> Deployment:
     r"""Decompose, order and build the per-cell policies of a free space.
@@ -448,6 +450,14 @@ def deploy(
         Radius of the goal ball (default: 1e-3 of the free space's extent).
     weights : {"midpoint", "centroid"}, keyword-only
         Dijkstra edge weights.
+    order : (successor, outlet), optional, keyword-only
+        A given order (with ``method="given"``): per cell its target (``None``
+        for the goal cell) and its outlet face index in the given cells'
+        numbering. Used instead of Dijkstra, after checking that every outlet
+        is a face shared with the target (a deployment made elsewhere).
+    goal_cell : int, optional, keyword-only
+        With ``order``: the goal cell's index (default: the first cell holding
+        the goal).
     tol : float, keyword-only
         Relative geometric tolerance (vertex merging, T-junction detection).
 
@@ -502,7 +512,16 @@ def deploy(
 
     centroids = _centroids(polys)
     mids = [0.5 * (p + np.roll(p, -1, axis=0)) for p in polys]
-    dist, succ, outlet = order_toward(goal_cell_all, neighbor, centroids, mids, weights=weights)
+    if order is None:
+        dist, succ, outlet = order_toward(goal_cell_all, neighbor, centroids, mids, weights=weights)
+    else:
+        if method != "given":
+            raise InputError("a given order needs method='given' (cells numbered as given)")
+        if goal_cell is not None:
+            if not 0 <= goal_cell < len(polys) or goal_cell not in hits.tolist():
+                raise DeploymentError(f"goal cell {goal_cell} does not hold the goal")
+            goal_cell_all = int(goal_cell)
+        dist, succ, outlet = _given_order(raw, polys, neighbor, goal_cell_all, *order)
     keep = np.flatnonzero(np.isfinite(dist))
     remap = np.full(len(polys), -1, dtype=np.int64)
     remap[keep] = np.arange(len(keep))
@@ -542,6 +561,40 @@ def deploy(
         method=method,
         parameters={"V_b": V_b, "eps_frac": eps_frac, "goal_a": goal_a, "weights": weights, "tol": tol},
     )
+
+
+def _given_order(raw, polys, neighbor, goal_cell: int, successor, outlet):
+    """Check and translate a given order to the split cells; distances count hops."""
+    N = len(polys)
+    if len(successor) != N or len(outlet) != N:
+        raise DeploymentError(f"the order must give a successor and an outlet for each of the {N} cells")
+    succ: list[int | None] = []
+    out: list[int | None] = []
+    for i in range(N):
+        s, f = successor[i], outlet[i]
+        if (s is None) != (f is None) or (s is None) != (i == goal_cell):
+            raise DeploymentError(f"cell {i}: only the goal cell {goal_cell} may lack a target and an outlet")
+        if s is None:
+            succ.append(None)
+            out.append(None)
+            continue
+        a = np.asarray(raw[i][f], dtype=float)
+        new_f = int(np.argmin(np.hypot(*(polys[i] - a).T)))
+        if int(neighbor[i][new_f]) != s:
+            raise DeploymentError(f"cell {i}: outlet face {f} is not a whole face shared with its target {s}")
+        succ.append(int(s))
+        out.append(new_f)
+    dist = np.full(N, np.inf)
+    for i in range(N):
+        j, hops = i, 0
+        while j is not None and hops <= N:
+            if j == goal_cell:
+                dist[i] = hops
+                break
+            j, hops = succ[j], hops + 1
+        if not np.isfinite(dist[i]):
+            raise DeploymentError(f"cell {i} does not reach the goal cell along its successors")
+    return dist, succ, out
 
 
 def _check_boundary_faces(free_space: FreeSpace, polys, neighbor, atol: float) -> None:

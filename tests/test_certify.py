@@ -95,3 +95,30 @@ def test_certify_through_a_dask_executor():
         doc = certify(DATA / "arena.mesh", goal=(24.5, 24.5), executor=client.get_executor())
     local = certify(DATA / "arena.mesh", goal=(24.5, 24.5), executor=ThreadPoolExecutor(1))
     assert doc == local and doc["summary"]["holds"]
+
+
+def test_certificate_validates_against_its_schema_and_bad_ones_do_not(maze_wkt, tmp_path, capsys):
+    from potnav.errors import FormatError
+    from verify.certificate_schema import validate_certificate
+
+    doc = certify(maze_wkt, goal=(9, 7), executor=ThreadPoolExecutor(2), out=tmp_path)
+    on_disk = json.loads((tmp_path / "certificate.json").read_text())
+    validate_certificate(on_disk)
+    assert json.loads((tmp_path / "certificate.schema.json").read_text())["title"] == "potnav certificate"
+    broken = [
+        (lambda d: d.pop("summary"), "missing required key 'summary'"),
+        (lambda d: d["checks"][0].update(status="maybe"), "is not one of"),
+        (lambda d: d["cells"][0].update(outlet=-1), "not >= 0"),
+        (lambda d: d["inputs"].update(sha256="xyz"), "does not match"),
+    ]
+    for mutate, msg in broken:
+        d = json.loads(json.dumps(doc))
+        mutate(d)
+        with pytest.raises(FormatError, match=msg):
+            validate_certificate(d)
+    bad = tmp_path / "bad.json"
+    d = json.loads(json.dumps(doc))
+    d["checks"][0]["status"] = "maybe"
+    bad.write_text(json.dumps(d))
+    assert main(["report", str(bad)]) == 2
+    assert "is not one of" in capsys.readouterr().err

@@ -112,3 +112,21 @@ def test_deployment_file_round_trip_and_errors(tmp_path):
             DeploymentSpec.from_json(t)
     with pytest.raises(FormatError, match="finite"):
         DeploymentSpec.from_parts(SQ, successor=[1, 2, None], outlet=[1, 1, None], goal=(np.nan, 0), goal_cell=2)
+
+
+def test_spec_to_deployment_keeps_the_given_order():
+    # an outlet must be a whole shared segment: the file splits the big cell's top edge itself
+    big = [[0, 0], [2, 0], [2, 1], [1, 1], [0, 1]]
+    a = [[0, 1], [1, 1], [1, 2], [0, 2]]
+    b = [[1, 1], [2, 1], [2, 2], [1, 2]]
+    s = DeploymentSpec.from_parts([big, a, b], successor=[2, 2, None], outlet=[2, 1, None], goal=(1.5, 1.5),
+                                  goal_cell=2)
+    assert all(r.status == "proven" for r in run_order_checks(s)), [r.message for r in run_order_checks(s)]
+    dep = s.to_deployment()
+    assert dep.successor == (2, 2, None)
+    # Dijkstra would send cell 0 to either neighbour; the given order is kept
+    assert np.allclose(dep.outlet_segment(0), [[2, 1], [1, 1]])
+    unsplit = DeploymentSpec.from_parts([[[0, 0], [2, 0], [2, 1], [0, 1]], a, b], successor=[2, 2, None],
+                                        outlet=[2, 1, None], goal=(1.5, 1.5), goal_cell=2)
+    r = {x.name: x for x in run_order_checks(unsplit)}["order.outlets"]
+    assert r.status == "falsified" and r.cells == (0,)

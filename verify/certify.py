@@ -35,8 +35,11 @@ from potnav.cell import Cell
 from potnav.deployment import deploy
 from potnav.geometry import FreeSpace
 from reports.io import atomic_write_text
+from verify.certificate_schema import validate_certificate, write_certificate_schema
 from verify.deployfile import DeploymentSpec, looks_like_deployment_file
-from verify.order import run_order_checks
+from verify.automaton import automaton_to_json, build_automaton, write_schema
+from verify.order import check_guards, check_mode_order, run_order_checks
+from verify.spaceex import write_spaceex
 from verify.result import STATUSES, CheckResult, plain
 
 __all__ = ["certify", "cell_field_checks", "CERTIFICATE_FORMAT", "load_input"]
@@ -152,8 +155,9 @@ def _merge_cell_checks(per_cell: list[list[CheckResult]]) -> list[CheckResult]:
     return merged
 
 
-def certify(path, *, goal=None, method: str = "auto", executor: Executor | None = None, jobs: int | None = None,
-            progress=None) -> dict:
+def certify(path, *, goal=None, method: str = "auto", K: float = 20.0, V_max: float | None = None,
+            U_max: float | None = None, field_kind: str = "unit", executor: Executor | None = None,
+            jobs: int | None = None, out=None, progress=None) -> dict:
     r"""Run every check on ``path`` and return the certificate document (plain data).
 
     Parameters
@@ -165,6 +169,16 @@ def certify(path, *, goal=None, method: str = "auto", executor: Executor | None 
         Required for a free space.
     executor : concurrent.futures.Executor, optional
         Runs the per-cell checks (default: a process pool of ``jobs`` workers).
+    K : float, keyword-only
+        Velocity-regulation gain of the nominal modes.
+    V_max, U_max : float, optional, keyword-only
+        Speed and acceleration limits (both or neither): Save and
+        intermediate modes in the automaton.
+    field_kind : {"gradient", "unit", "speed"}, keyword-only
+    out : path-like, optional, keyword-only
+        If given, ``certificate.json``, ``automaton.json`` (with
+        ``automaton.schema.json``) and the SpaceEx export
+        ``automaton.xml``/``automaton.cfg`` are written there.
     progress : callable, optional
         ``progress(done, total)`` after every cell.
     """
@@ -173,7 +187,10 @@ def certify(path, *, goal=None, method: str = "auto", executor: Executor | None 
     checks = list(run_order_checks(spec))
     structural_ok = all(r.holds for r in checks)
     per_cell: list[list[CheckResult]] = [[] for _ in spec.cells]
+    automaton = None
     if structural_ok:
+        automaton = build_automaton(spec.to_deployment(), K=K, V_max=V_max, U_max=U_max, field_kind=field_kind)
+        checks += [check_mode_order(automaton), check_guards(automaton, spec)]
         if executor is None:
             with ProcessPoolExecutor(max_workers=jobs) as pool:
                 per_cell = _run_cells(spec, pool, progress)
@@ -199,6 +216,19 @@ def certify(path, *, goal=None, method: str = "auto", executor: Executor | None 
         "checks": [r.to_dict() for r in checks],
         "summary": {"holds": all(r.holds for r in checks), "counts": counts},
     }
+    if automaton is not None:
+        doc["automaton"] = {"modes": len(automaton.modes), "transitions": len(automaton.transitions),
+                            "flow_classes": list(automaton.flow_classes), "analyses": list(automaton.analyses),
+                            "files": ["automaton.json", "automaton.xml", "automaton.cfg"]}
+    validate_certificate(doc)
+    if out is not None:
+        out = Path(out)
+        write_certificate(doc, out)
+        write_certificate_schema(out / "certificate.schema.json")
+        if automaton is not None:
+            atomic_write_text(out / "automaton.json", automaton_to_json(automaton))
+            write_schema(out / "automaton.schema.json")
+            write_spaceex(automaton, out / "automaton")
     return doc
 
 

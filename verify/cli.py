@@ -98,6 +98,10 @@ def build_parser() -> argparse.ArgumentParser:
     c.add_argument("--method", choices=("auto", "given", "hm", "optimal", "triangles"), default="auto")
     c.add_argument("--out", type=Path, default=Path("certificate-out"), help="output folder")
     c.add_argument("--jobs", type=int, default=None, help="worker processes for per-cell checks")
+    c.add_argument("--K", type=_positive, default=20.0, help="velocity-regulation gain (default 20)")
+    c.add_argument("--V-max", type=_positive, default=None, help="speed limit (with --U-max)")
+    c.add_argument("--U-max", type=_positive, default=None, help="acceleration limit (with --V-max)")
+    c.add_argument("--kind", choices=("gradient", "unit", "speed"), default="unit", help="field variant")
 
     r = sub.add_parser("report", help="re-render report.md, report.html and figures from certificate.json")
     r.add_argument("certificate", type=Path)
@@ -142,7 +146,7 @@ def main(argv=None) -> int:
 
 def _cmd_certify(args) -> int:
     from reports.certificate import render_all
-    from verify.certify import certify, write_certificate
+    from verify.certify import certify
     from verify.progress import Progress
 
     if args.jobs is not None and args.jobs < 1:
@@ -161,8 +165,8 @@ def _cmd_certify(args) -> int:
         args.input = atomic_write_text(args.out / "maze.wkt", shapely.to_wkt(ex.free_space.geometry) + "\n")
         args.goal = args.goal or tuple(ex.goal.tolist())
     with Progress("per-cell checks", total=1) as bar:
-        doc = certify(args.input, goal=args.goal, method=args.method, jobs=args.jobs, progress=bar.update)
-    write_certificate(doc, args.out)
+        doc = certify(args.input, goal=args.goal, method=args.method, K=args.K, V_max=args.V_max,
+                      U_max=args.U_max, field_kind=args.kind, jobs=args.jobs, out=args.out, progress=bar.update)
     render_all(doc, args.out)
     for c in doc["checks"]:
         print(f"{c['status']:>9}  {c['name']}: {c['message']}")
@@ -179,8 +183,9 @@ def _cmd_report(args) -> int:
         doc = json.loads(args.certificate.read_text(encoding="utf-8"))
     except json.JSONDecodeError as exc:
         raise FormatError(f"{args.certificate} is not valid JSON: {exc.msg} at line {exc.lineno}") from None
-    if not isinstance(doc, dict) or doc.get("format") != "potnav-certificate":
-        raise FormatError(f"{args.certificate} is not a potnav certificate")
+    from verify.certificate_schema import validate_certificate
+
+    validate_certificate(doc, name=str(args.certificate))
     out = args.out or args.certificate.parent
     render_all(doc, out)
     print(f"wrote {out}/report.md, report.html, decomposition.png, cell_status.png")

@@ -220,6 +220,18 @@ class DeploymentSpec:
             "parameters": dict(sorted(self.parameters.items())),
         }
 
+    def to_deployment(self, *, tol: float = 1e-9):
+        """Build the :class:`potnav.deployment.Deployment` with exactly this order.
+
+        Call it only after :func:`verify.order.run_order_checks` hold.
+        """
+        from potnav.deployment import deploy
+
+        params = {k: self.parameters[k] for k in ("V_b", "eps_frac", "goal_a", "goal_radius") if k in self.parameters}
+        fs = FreeSpace(self.free_space, cells=self.cells)
+        return deploy(fs, self.goal, method="given", order=(self.successor, self.outlet), goal_cell=self.goal_cell,
+                      tol=tol, **params)
+
     def to_json(self) -> str:
         """Canonical JSON text (sorted keys, repr floats), newline-terminated."""
         return json.dumps(self.to_dict(), sort_keys=True, indent=1) + "\n"

@@ -1,0 +1,99 @@
+r"""Benchmark of the savable-set estimator: labelling rates and SOS time per cell and degree.
+
+Notation
+--------
+==========  ===================================================================
+``U_max``   acceleration limit of the Save policy
+``V_max``   speed limit (states are sampled in the cell times the speed disk)
+``p``       the SOS inner-estimate polynomial, of degree ``d``
+``g_i``     face functions of the SOS program (:mod:`verify.savable`)
+``Q``       Gram matrices (one per face line, plus the speed disk)
+==========  ===================================================================
+
+Measured: states labelled per second by the closed form and by batched simulation
+(:func:`verify.savable.label_by_simulation`), and for every cell of a deployment the time
+of the SOS step at each degree, with its status and fresh-sample numbers.
+"""
+
+from __future__ import annotations
+
+import logging
+import time
+
+import numpy as np
+
+from potnav.errors import InputError
+from verify.savable import estimate_savable, label_by_simulation, label_closed_form, sample_states
+
+__all__ = ["bench_savable"]
+
+log = logging.getLogger(__name__)
+
+
+def bench_savable(deployment, *, U_max: float, V_max: float, degrees=(4, 6), n_label: int = 20000,
+                  n_simulate: int = 200, n_train: int = 1000, n_fresh: int = 4000, seed: int = 0,
+                  solver: str = "CLARABEL", label_margin: float = 0.0, cells=None) -> dict:
+    r"""Time the estimator on the cells of ``deployment``.
+
+    Parameters
+    ----------
+    deployment : Deployment
+    U_max, V_max : float, keyword-only
+    degrees : sequence of int, keyword-only
+        SOS degrees to time.
+    n_label, n_simulate : int, keyword-only
+        States labelled by the closed form and by simulation (first cell only).
+    n_train, n_fresh : int, keyword-only
+        Per SOS fit (:func:`verify.savable.estimate_savable`).
+    seed : int, keyword-only
+    solver : str, keyword-only
+    label_margin : float, keyword-only
+        Training-label buffer (:func:`verify.savable.estimate_savable`).
+    cells : sequence of int, optional, keyword-only
+        Cells to fit (default all).
+
+    Returns
+    -------
+    dict
+        ``closed_form_per_s``, ``simulation_per_s`` and ``sos``: a list of
+        ``{cell, degree, status, seconds, fp_upper, coverage, false_positives}``.
+
+    Examples
+    --------
+    >>> from potnav.geometry import FreeSpace
+    >>> from potnav.deployment import deploy
+    >>> dep = deploy(FreeSpace.from_vertices([[0, 0], [1, 0], [1, 1], [0, 1]]), (0.5, 0.5))
+    >>> out = bench_savable(dep, U_max=1.0, V_max=1.0, degrees=(2,), n_label=1000, n_simulate=10,
+    ...                     n_train=50, n_fresh=200)
+    >>> out["sos"][0]["status"], out["closed_form_per_s"] > 0
+    ('certified', True)
+    """
+    if not len(deployment.cells):
+        raise InputError("the deployment has no cells")
+    rng = np.random.default_rng(seed)
+    cell0 = deployment.cells[0]
+    q, v = sample_states(cell0, n_label, V_max=V_max, rng=rng)
+    t0 = time.perf_counter()
+    label_closed_form(cell0, q, v, U_max=U_max)
+    cf = n_label / max(time.perf_counter() - t0, 1e-12)
+    q, v = sample_states(cell0, n_simulate, V_max=V_max, rng=rng)
+    t0 = time.perf_counter()
+    label_by_simulation(cell0, q, v, U_max=U_max)
+    sim = n_simulate / max(time.perf_counter() - t0, 1e-12)
+    rows = []
+    idx = range(len(deployment.cells)) if cells is None else cells
+    for i in idx:
+        for d in degrees:
+            rep = estimate_savable(deployment.cells[i], U_max=U_max, V_max=V_max, degree=int(d),
+                                   n_train=n_train, n_fresh=n_fresh, seed=seed + int(i), solver=solver,
+                                   label_margin=label_margin)
+            val = rep.validation
+            rows.append({
+                "cell": int(i), "degree": int(d), "status": rep.estimate.status,
+                "solver_status": rep.estimate.solver_status, "seconds": rep.estimate.seconds,
+                "false_positives": None if val is None else val.false_positives,
+                "fp_upper": None if val is None else val.fp_upper,
+                "coverage": None if val is None else val.coverage,
+            })
+            log.info("cell %d degree %d: %s in %.2f s", i, d, rep.estimate.status, rep.estimate.seconds)
+    return {"closed_form_per_s": cf, "simulation_per_s": sim, "sos": rows}

@@ -122,3 +122,19 @@ def test_certificate_validates_against_its_schema_and_bad_ones_do_not(maze_wkt, 
     bad.write_text(json.dumps(d))
     assert main(["report", str(bad)]) == 2
     assert "is not one of" in capsys.readouterr().err
+
+
+def test_certify_with_limits_runs_savable_and_handoff_checks(tmp_path):
+    p = tmp_path / "ell.wkt"
+    p.write_text("POLYGON ((0 0, 4 0, 4 1, 2 1, 2 3, 0 3, 0 0))")
+    doc = certify(p, goal=(3.5, 0.5), V_max=1.0, U_max=2.0, executor=ThreadPoolExecutor(2))
+    by = {c["name"]: c for c in doc["checks"]}
+    assert {"savable.sos", "savable.handoff"} <= set(by)
+    assert by["savable.sos"]["status"] in ("estimated", "falsified", "failed")
+    ho = by["savable.handoff"]
+    assert ho["status"] in ("proven", "estimated", "falsified")
+    if ho["status"] == "falsified":
+        assert "face" in ho["message"] and "qdot" in ho["message"]
+    assert doc["automaton"]["modes"] == 3 * len(doc["cells"])
+    with pytest.raises(Exception, match="both"):
+        certify(p, goal=(3.5, 0.5), V_max=1.0)

@@ -33,6 +33,7 @@ import numpy as np
 
 from potnav.cell import Cell
 from potnav.deployment import deploy
+from potnav.errors import InputError
 from potnav.geometry import FreeSpace
 from reports.io import atomic_write_text
 from verify.certificate_schema import validate_certificate, write_certificate_schema
@@ -59,8 +60,6 @@ def load_input(path, *, goal=None, method: str = "auto") -> tuple[DeploymentSpec
     if looks_like_deployment_file(path):
         return DeploymentSpec.load(path), "deployment file"
     if goal is None:
-        from potnav.errors import InputError
-
         raise InputError("a free-space INPUT needs --goal X,Y (a deployment file carries its goal)")
     dep = deploy(FreeSpace.load(path), goal, method=method)
     return DeploymentSpec.from_deployment(dep), f"free space ({dep.method} decomposition)"
@@ -79,11 +78,7 @@ def cell_field_checks(vertices, outlet, goal, params: dict, *, n_samples: int = 
     Returns plain dicts (picklable, JSON-ready).
     """
     v = np.asarray(vertices, dtype=float)
-    kw = {k: params[k] for k in ("V_b", "eps_frac") if k in params}
-    if outlet is None:
-        cell = Cell.build(v, goal=np.asarray(goal, dtype=float), goal_a=params.get("goal_a", 0.25), **kw)
-    else:
-        cell = Cell.build(v, outlet=int(outlet), **kw)
+    cell = _build_cell(v, outlet, goal, params)
     rng = np.random.default_rng(seed)
     n = len(v)
     w = np.roll(v, -1, axis=0)
@@ -121,14 +116,40 @@ def cell_field_checks(vertices, outlet, goal, params: dict, *, n_samples: int = 
     return res
 
 
+def cell_savable_check(vertices, outlet, goal, params: dict, *, U_max: float, V_max: float, degree: int = 4,
+                       seed: int = 0) -> list[dict]:
+    r"""The savable-set estimate of one cell (run in a worker): SOS containment, sampled savability."""
+    from verify.savable import estimate_savable
+
+    cell = _build_cell(vertices, outlet, goal, params)
+    rep = estimate_savable(cell, U_max=U_max, V_max=V_max, degree=degree, n_train=600, n_fresh=2000,
+                           label_margin=0.2, seed=seed)
+    return [rep.check().to_dict()]
+
+
+def _build_cell(vertices, outlet, goal, params: dict):
+    v = np.asarray(vertices, dtype=float)
+    kw = {k: params[k] for k in ("V_b", "eps_frac") if k in params}
+    if outlet is None:
+        return Cell.build(v, goal=np.asarray(goal, dtype=float), goal_a=params.get("goal_a", 0.25), **kw)
+    return Cell.build(v, outlet=int(outlet), **kw)
+
+
+def _cell_task(vertices, outlet, goal, params: dict, seed: int, limits) -> list[dict]:
+    out = cell_field_checks(vertices, outlet, goal, params, seed=seed)
+    if limits is not None:
+        out += cell_savable_check(vertices, outlet, goal, params, U_max=limits[1], V_max=limits[0], seed=seed)
+    return out
+
+
 def _area(v) -> float:
     r = v - v.mean(axis=0)
     return 0.5 * abs(float(np.sum(r[:, 0] * np.roll(r[:, 1], -1) - r[:, 1] * np.roll(r[:, 0], -1))))
 
 
-def _run_cells(spec, executor: Executor, progress=None) -> list[list[CheckResult]]:
+def _run_cells(spec, executor: Executor, progress=None, limits=None) -> list[list[CheckResult]]:
     futures = [
-        executor.submit(cell_field_checks, c.tolist(), o, spec.goal.tolist(), dict(spec.parameters), seed=i)
+        executor.submit(_cell_task, c.tolist(), o, spec.goal.tolist(), dict(spec.parameters), i, limits)
         for i, (c, o) in enumerate(zip(spec.cells, spec.outlet))
     ]
     out = []
@@ -188,15 +209,24 @@ def certify(path, *, goal=None, method: str = "auto", K: float = 20.0, V_max: fl
     structural_ok = all(r.holds for r in checks)
     per_cell: list[list[CheckResult]] = [[] for _ in spec.cells]
     automaton = None
+    limits = None if V_max is None and U_max is None else (V_max, U_max)
+    if limits is not None and None in limits:
+        raise InputError("give both V_max and U_max, or neither")
     if structural_ok:
-        automaton = build_automaton(spec.to_deployment(), K=K, V_max=V_max, U_max=U_max, field_kind=field_kind)
+        dep = spec.to_deployment()
+        automaton = build_automaton(dep, K=K, V_max=V_max, U_max=U_max, field_kind=field_kind)
         checks += [check_mode_order(automaton), check_guards(automaton, spec)]
         if executor is None:
             with ProcessPoolExecutor(max_workers=jobs) as pool:
-                per_cell = _run_cells(spec, pool, progress)
+                per_cell = _run_cells(spec, pool, progress, limits)
         else:
-            per_cell = _run_cells(spec, executor, progress)
+            per_cell = _run_cells(spec, executor, progress, limits)
         checks += _merge_cell_checks(per_cell)
+        if limits is not None:
+            from verify.savable import check_handoffs
+
+            handoffs = check_handoffs(dep, U_max=U_max, V_max=V_max, kind=field_kind)
+            checks += _merge_cell_checks([[r] for r in handoffs])
     else:
         checks.append(CheckResult("field.construction", "unknown", "skipped",
                                   "per-cell field checks skipped: the deployment's structure is not valid", {}))

@@ -1,0 +1,792 @@
+r"""Vectorized interval arithmetic with outward rounding, and enclosures of a cell's field.
+
+An :class:`Interval` holds ``lo`` and ``hi`` arrays of one shape (many boxes at once).
+Every operation rounds outward: after each IEEE operation (correctly rounded to nearest
+for ``+ - * /`` and ``sqrt``, error at most half an ulp) the lower bound moves down by
+:math:`|x|2^{-52} + 2^{-1074}` (at least one ulp, and the smallest subnormal for
+underflow) and the upper bound up, rounding to nearest; after the libm ``sin``/``cos``
+(not guaranteed correctly rounded) by two such steps.  So an enclosure holds the exact
+real value of the formula for every point of its input boxes.  ``nan`` bounds
+(``0 * inf``, ``inf - inf``) widen to the whole line.
+
+:func:`field_pipeline` evaluates the closed-form field of an outlet cell
+(:mod:`potnav.diskmap`, :mod:`potnav.potential`, :mod:`potnav.cell`) on boxes of points;
+:func:`field_pipeline_pair` runs it at box midpoints and, with forward-mode derivative
+enclosures (:class:`GradInterval`), over the boxes, re-enclosing every intermediate
+quantity in mean-value form; :func:`field_enclosure` returns the final enclosures.
+
+Notation
+--------
+==============  ===========================================================================
+symbol          meaning
+==============  ===========================================================================
+``[lo, hi]``    an interval; arrays of shape ``(k,)`` for ``k`` boxes
+``q``           point of the cell; a box is ``[xlo, xhi] x [ylo, yhi]``
+``X, DX``       field and Jacobian, ``DX[i][a]`` encloses :math:`\partial X_i/\partial q_a`
+``eta_u``       :math:`\sin^2\vartheta` (see :mod:`verify.symbolic`), not used here
+``theta``       orientation error, enclosed by :func:`sin_cos` on ``[0, pi/2]``
+``A, B``        :math:`\dot\eta_u = A - KB` (see :mod:`verify.symbolic`)
+``K_min``       the certified gain (see :mod:`verify.gain`)
+``Omega``       certificate domain (see :mod:`verify.gain`)
+``delta``       vertex-neighbourhood radius (see :mod:`verify.gain`)
+==============  ===========================================================================
+
+What the field enclosure covers: the exact-real value of the closed-form field whose
+parameters are the cell's stored floats (centre, rotation entries, ``m_i = n_i/d_i(q_x)``,
+``g = beta(q_x)^{1/L}``, ``epsilon``, ``E_k = (cos alpha_k, sin alpha_k)`` as computed by
+libm, ``V_b/pi``).  That field is the exact gradient of a potential with those
+parameters, and ``DX`` its exact Jacobian; ``Cell.field`` evaluates it in floating point.
+
+Examples
+--------
+>>> a = Interval.of([1.0], [2.0])
+>>> b = a * a - a  # dependency: wider than the true range [0, 2]
+>>> bool(b.lo[0] <= 0.0 and b.hi[0] >= 2.0)
+True
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from potnav.errors import InputError
+
+__all__ = [
+    "FieldEnclosure",
+    "GradInterval",
+    "Interval",
+    "enclose",
+    "field_enclosure",
+    "field_pipeline",
+    "field_pipeline_pair",
+    "mean_value",
+    "sin_cos",
+]
+
+_INF = np.inf
+
+
+_EPS = 2.0**-52  # |x| * _EPS >= one ulp of x
+_TINY = 2.0**-1074  # smallest subnormal: covers underflow
+
+
+def _dn(x):
+    """A float strictly below ``x`` by at least one ulp (``nan`` at ``+inf``; see :func:`_fix`)."""
+    t = np.abs(x)
+    t *= _EPS
+    t += _TINY
+    return x - t
+
+
+def _up(x):
+    """A float strictly above ``x`` by at least one ulp."""
+    t = np.abs(x)
+    t *= _EPS
+    t += _TINY
+    return x + t
+
+
+def _fix(lo, hi):
+    bad = np.isnan(lo) | np.isnan(hi)
+    if np.any(bad):
+        lo = np.where(bad, -_INF, lo)
+        hi = np.where(bad, _INF, hi)
+    return lo, hi
+
+
+@dataclass(frozen=True)
+class Interval:
+    r"""Intervals ``[lo, hi]`` elementwise over arrays of one shape (read-only).
+
+    Supports ``+ - *`` with intervals and floats, ``/`` (an interval divisor containing 0
+    gives the whole line), unary minus, :meth:`square`, :meth:`sqrt`, :meth:`recip`,
+    :meth:`hull`, :meth:`intersect`, :meth:`cube`.
+
+    Attributes
+    ----------
+    lo, hi : numpy.ndarray, shape (k,)
+        Lower and upper bounds, ``lo <= hi``.
+
+    Examples
+    --------
+    >>> x = Interval.of([-1.0], [2.0])
+    >>> float(x.square().lo[0]), float(x.square().hi[0])
+    (0.0, 4.000000000000001)
+    >>> bool((1.0 / x).lo[0] == -np.inf)
+    True
+    """
+
+    lo: np.ndarray
+    hi: np.ndarray
+
+    def __post_init__(self):
+        for name in ("lo", "hi"):
+            a = getattr(self, name)
+            if not isinstance(a, np.ndarray):
+                a = np.asarray(a, dtype=float)
+                object.__setattr__(self, name, a)
+            a.setflags(write=False)
+
+    # ----------------------------------------------------------- builders
+    @classmethod
+    def of(cls, lo, hi) -> Interval:
+        """Interval from bounds (copied; ``lo <= hi`` checked).
+
+        Raises
+        ------
+        InputError
+            Shapes differ or ``lo > hi`` somewhere.
+        """
+        lo = np.array(lo, dtype=float)
+        hi = np.array(hi, dtype=float)
+        if lo.shape != hi.shape or np.any(lo > hi):
+            raise InputError("interval bounds must have one shape and lo <= hi")
+        return cls(lo, hi)
+
+    @classmethod
+    def point(cls, x) -> Interval:
+        """Degenerate interval ``[x, x]`` (exact)."""
+        x = np.array(x, dtype=float)
+        return cls(x, x.copy())
+
+    # ------------------------------------------------------------ helpers
+    @staticmethod
+    def _coerce(other):
+        if isinstance(other, Interval):
+            return other
+
+        x = np.asarray(other, dtype=float)
+        return Interval(x, x)
+
+    @property
+    def mid(self) -> np.ndarray:
+        """Midpoints, shape (k,)."""
+        return 0.5 * self.lo + 0.5 * self.hi
+
+    @property
+    def width(self) -> np.ndarray:
+        """``hi - lo``, shape (k,)."""
+        return self.hi - self.lo
+
+    def contains(self, x, *, slack: float = 0.0) -> np.ndarray:
+        """Whether ``lo - slack <= x <= hi + slack`` elementwise."""
+        x = np.asarray(x, dtype=float)
+        return (self.lo - slack <= x) & (x <= self.hi + slack)
+
+    def take(self, index) -> Interval:
+        """Sub-array of boxes, ``Interval(lo[index], hi[index])``."""
+        return Interval(self.lo[index], self.hi[index])
+
+    # ---------------------------------------------------------- arithmetic
+    def __neg__(self) -> Interval:
+        return Interval(-self.hi, -self.lo)
+
+    def __add__(self, other) -> Interval:
+        if isinstance(other, GradInterval):
+            return NotImplemented
+        o = self._coerce(other)
+        return Interval(*_fix(_dn(self.lo + o.lo), _up(self.hi + o.hi)))
+
+    __radd__ = __add__
+
+    def __sub__(self, other) -> Interval:
+        if isinstance(other, GradInterval):
+            return NotImplemented
+        o = self._coerce(other)
+        return Interval(*_fix(_dn(self.lo - o.hi), _up(self.hi - o.lo)))
+
+    def __rsub__(self, other) -> Interval:
+        if isinstance(other, GradInterval):
+            return NotImplemented
+        return self._coerce(other) - self
+
+    def __mul__(self, other) -> Interval:
+        if isinstance(other, GradInterval):
+            return NotImplemented
+        if not isinstance(other, Interval) and np.ndim(other) == 0:
+            c = float(other)
+            if c >= 0:
+                return Interval(*_fix(_dn(self.lo * c), _up(self.hi * c)))
+            return Interval(*_fix(_dn(self.hi * c), _up(self.lo * c)))
+        o = self._coerce(other)
+        with np.errstate(invalid="ignore", over="ignore"):
+            p1 = self.lo * o.lo
+            p2 = self.lo * o.hi
+            p3 = self.hi * o.lo
+            p4 = self.hi * o.hi
+        lo = np.minimum(np.minimum(p1, p2), np.minimum(p3, p4))
+        hi = np.maximum(np.maximum(p1, p2), np.maximum(p3, p4))
+        return Interval(*_fix(_dn(lo), _up(hi)))
+
+    __rmul__ = __mul__
+
+    def recip(self) -> Interval:
+        """``1/x``; the whole line where the interval meets 0."""
+        ok = (self.lo > 0) | (self.hi < 0)
+        with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+            lo = np.where(ok, _dn(1.0 / self.hi), -_INF)
+            hi = np.where(ok, _up(1.0 / self.lo), _INF)
+        return Interval(*_fix(lo, hi))
+
+    def __truediv__(self, other) -> Interval:
+        if isinstance(other, GradInterval):
+            return NotImplemented
+        if not isinstance(other, Interval) and np.ndim(other) == 0:
+            c = float(other)
+            if c == 0:
+                raise InputError("division of an interval by zero")
+            if c > 0:
+                return Interval(*_fix(_dn(self.lo / c), _up(self.hi / c)))
+            return Interval(*_fix(_dn(self.hi / c), _up(self.lo / c)))
+        return self * self._coerce(other).recip()
+
+    def __rtruediv__(self, other) -> Interval:
+        if isinstance(other, GradInterval):
+            return NotImplemented
+        return self._coerce(other) * self.recip()
+
+    def square(self) -> Interval:
+        """``x**2`` (tight: ``[0, ...]`` when the interval meets 0)."""
+        a = self.lo * self.lo
+        b = self.hi * self.hi
+        lo = np.where(self.lo >= 0, a, np.where(self.hi <= 0, b, 0.0))
+        hi = np.maximum(a, b)
+        return Interval(*_fix(np.where(lo > 0, _dn(lo), lo), _up(hi)))
+
+    def cube(self) -> Interval:
+        """``x**3`` (monotone)."""
+        return self.square() * self
+
+    def sqrt(self) -> Interval:
+        """``sqrt(max(x, 0))``: callers use it only where the exact values are >= 0."""
+        lo = np.maximum(self.lo, 0.0)
+        hi = np.maximum(self.hi, 0.0)
+        return Interval(np.maximum(_dn(np.sqrt(lo)), 0.0), _up(np.sqrt(hi)))
+
+    def hull(self, other: Interval) -> Interval:
+        """Smallest interval holding both."""
+        return Interval(np.minimum(self.lo, other.lo), np.maximum(self.hi, other.hi))
+
+    def intersect(self, other) -> Interval:
+        """Intersection; callers guarantee it is non-empty where it is used."""
+        o = self._coerce(other)
+        lo = np.maximum(self.lo, o.lo)
+        hi = np.minimum(self.hi, o.hi)
+        return Interval(lo, np.maximum(hi, lo))
+
+
+def _const_like(v: Interval, c) -> Interval:
+    c = np.broadcast_to(np.asarray(c, dtype=float), np.broadcast_shapes(np.shape(v.lo), np.shape(c)))
+    return Interval(c, c)
+
+
+@dataclass(frozen=True)
+class GradInterval:
+    r"""An :class:`Interval` value with interval enclosures of its gradient in ``(x, y)``.
+
+    Forward-mode differentiation over boxes: ``v`` encloses :math:`f` and ``d[a]``
+    encloses :math:`\partial f/\partial q_a` over the whole box.  With the value
+    :math:`f(m)` at the box midpoint, the mean-value form
+    :math:`f(\text{box}) \subset f(m) + \sum_a d_a\,([q_a] - m_a)` is much tighter than
+    ``v`` on small boxes (see :func:`mean_value`).  Works for piecewise-C1 continuous
+    functions whose pieces are all enclosed (the hull of their derivatives is used).
+
+    Attributes
+    ----------
+    v : Interval
+    d : tuple of 2 Interval
+
+    Examples
+    --------
+    >>> x = GradInterval.variable(Interval.of([1.0], [2.0]), 0)
+    >>> f = x * x - x
+    >>> lo, hi = float(f.d[0].lo[0]), float(f.d[0].hi[0])  # encloses 2x - 1 over [1, 2]
+    >>> bool(lo <= 1.0 and hi >= 3.0), round(lo, 9), round(hi, 9)
+    (True, 1.0, 3.0)
+    """
+
+    v: Interval
+    d: tuple
+
+    @classmethod
+    def variable(cls, box: Interval, axis: int) -> GradInterval:
+        """Coordinate ``axis`` (0 or 1) over ``box``: derivative 1 along it, 0 along the other."""
+        one = _const_like(box, 1.0)
+        zero = _const_like(box, 0.0)
+        return cls(box, (one, zero) if axis == 0 else (zero, one))
+
+    def _c(self, other) -> GradInterval:
+        if isinstance(other, GradInterval):
+            return other
+        v = other if isinstance(other, Interval) else Interval.point(other)
+        z = _const_like(v, 0.0)
+        return GradInterval(v, (z, z))
+
+    def __neg__(self):
+        return GradInterval(-self.v, (-self.d[0], -self.d[1]))
+
+    def __add__(self, other):
+        o = self._c(other)
+        return GradInterval(self.v + o.v, (self.d[0] + o.d[0], self.d[1] + o.d[1]))
+
+    __radd__ = __add__
+
+    def __sub__(self, other):
+        o = self._c(other)
+        return GradInterval(self.v - o.v, (self.d[0] - o.d[0], self.d[1] - o.d[1]))
+
+    def __rsub__(self, other):
+        return self._c(other) - self
+
+    def __mul__(self, other):
+        if not isinstance(other, (GradInterval, Interval)) and np.ndim(other) == 0:
+            return GradInterval(self.v * other, (self.d[0] * other, self.d[1] * other))
+        o = self._c(other)
+        return GradInterval(
+            self.v * o.v, (self.d[0] * o.v + self.v * o.d[0], self.d[1] * o.v + self.v * o.d[1])
+        )
+
+    __rmul__ = __mul__
+
+    def recip(self):
+        """``1/f``, derivative :math:`-f'/f^2`."""
+        r = self.v.recip()
+        r2 = -(r.square())
+        return GradInterval(r, (self.d[0] * r2, self.d[1] * r2))
+
+    def __truediv__(self, other):
+        if not isinstance(other, (GradInterval, Interval)) and np.ndim(other) == 0:
+            return GradInterval(self.v / other, (self.d[0] / other, self.d[1] / other))
+        return self * self._c(other).recip()
+
+    def __rtruediv__(self, other):
+        return self._c(other) * self.recip()
+
+    def square(self):
+        """``f**2``, derivative :math:`2ff'`."""
+        two_v = self.v * 2.0
+        return GradInterval(self.v.square(), (self.d[0] * two_v, self.d[1] * two_v))
+
+    def cube(self):
+        """``f**3``."""
+        return self.square() * self
+
+    def sqrt(self):
+        r"""``sqrt(f)`` for ``f > 0`` on the box, derivative :math:`f'/(2\sqrt f)`."""
+        t = self.v.sqrt()
+        h = (t * 2.0).recip()
+        return GradInterval(t, (self.d[0] * h, self.d[1] * h))
+
+    def intersect(self, other):
+        """Restrict the value (the derivative enclosure stays valid on any sub-domain)."""
+        return GradInterval(self.v.intersect(other), self.d)
+
+
+def _select(inner, outer, vi, vo):
+    """Hull of two branch enclosures where both branches occur, else the one that does."""
+
+    def pick(a: Interval, b: Interval) -> Interval:
+        lo = np.where(inner & outer, np.minimum(a.lo, b.lo), np.where(inner, a.lo, b.lo))
+        hi = np.where(inner & outer, np.maximum(a.hi, b.hi), np.where(inner, a.hi, b.hi))
+        return Interval(lo, hi)
+
+    if isinstance(vi, GradInterval):
+        return GradInterval(pick(vi.v, vo.v), (pick(vi.d[0], vo.d[0]), pick(vi.d[1], vo.d[1])))
+    return pick(vi, vo)
+
+
+def mean_value(f_mid: Interval, f_box: GradInterval, x: Interval, y: Interval, xm, ym) -> Interval:
+    r"""Mean-value enclosure :math:`f(m) + f_x([x]-x_m) + f_y([y]-y_m)`, intersected with ``f_box.v``.
+
+    Parameters
+    ----------
+    f_mid : Interval, shape (k,)
+        Enclosure of ``f`` at the midpoints ``(xm, ym)`` (also over any other parameter box).
+    f_box : GradInterval, shape (k,)
+        Enclosure of ``f`` and its gradient over the boxes.
+    x, y : Interval, shape (k,)
+        The boxes.
+    xm, ym : numpy.ndarray, shape (k,)
+        Points inside the boxes where ``f_mid`` was evaluated.
+
+    Returns
+    -------
+    Interval, shape (k,)
+
+    Examples
+    --------
+    >>> x = Interval.of([1.0], [1.1]); y = Interval.of([0.0], [0.0])
+    >>> fb = GradInterval.variable(x, 0).square()
+    >>> fm = Interval.point([1.05]).square()
+    >>> e = mean_value(fm, fb, x, y, np.array([1.05]), np.array([0.0]))
+    >>> bool(e.lo[0] <= 1.0 and e.hi[0] >= 1.21 and e.width[0] < fb.v.width[0] + 1e-12)
+    True
+    """
+    mv = f_mid + f_box.d[0] * (x - xm) + f_box.d[1] * (y - ym)
+    lo = np.maximum(mv.lo, f_box.v.lo)
+    hi = np.minimum(mv.hi, f_box.v.hi)
+    return Interval(lo, np.maximum(hi, lo))
+
+
+def sin_cos(theta: Interval) -> tuple[Interval, Interval]:
+    r"""Enclosures of :math:`\sin` and :math:`\cos` on sub-intervals of ``[0, pi/2]``.
+
+    Both are monotone there; libm results are widened by two ulps and clipped to [0, 1].
+
+    Parameters
+    ----------
+    theta : Interval, shape (k,)
+        Angles in ``[0, pi/2]`` (``pi/2`` as the float ``np.pi / 2``).
+
+    Returns
+    -------
+    (Interval, Interval)
+
+    Raises
+    ------
+    InputError
+        Angles outside ``[0, pi/2]``.
+
+    Examples
+    --------
+    >>> s, c = sin_cos(Interval.of([0.5], [0.6]))
+    >>> bool(s.lo[0] <= math.sin(0.55) <= s.hi[0] and c.lo[0] <= math.cos(0.55) <= c.hi[0])
+    True
+    """
+    if np.any(theta.lo < 0) or np.any(theta.hi > np.pi / 2):
+        raise InputError("sin_cos needs angles in [0, pi/2]")
+
+    def widen(lo, hi):
+        return np.clip(_dn(_dn(lo)), 0.0, 1.0), np.clip(_up(_up(hi)), 0.0, 1.0)
+
+    s = Interval(*widen(np.sin(theta.lo), np.sin(theta.hi)))
+    c = Interval(*widen(np.cos(theta.hi), np.cos(theta.lo)))
+    return s, c
+
+
+@dataclass(frozen=True)
+class FieldEnclosure:
+    r"""Enclosures of ``X`` and ``DX`` over boxes.
+
+    Attributes
+    ----------
+    X : tuple of 2 Interval
+        ``X[i]`` encloses :math:`X_i`.
+    DX : tuple of 2 tuples of 2 Interval
+        ``DX[i][a]`` encloses :math:`\partial X_i/\partial q_a`.
+    """
+
+    X: tuple
+    DX: tuple
+
+
+def _blend(u, e: float):
+    r"""Enclosures of ``(rho, a, b)`` of the centre blend over ``u = t**2`` (both branches).
+
+    ``u`` is an :class:`Interval` or a :class:`GradInterval`.  The inner branch (``t < e``)
+    is evaluated on ``u`` intersected with ``[0, e**2]``, the outer one on ``u`` intersected
+    with ``[e**2, inf)``; a box meeting both takes the hull (value and derivative).
+    """
+    uv = u.v if isinstance(u, GradInterval) else u
+    E = Interval.point(e)
+    e2 = E.square()
+    e3 = e2 * E
+    inner = uv.lo < e2.hi
+    outer = uv.hi >= e2.lo
+    ui = u.intersect(Interval(np.zeros_like(uv.lo), np.full_like(uv.lo, e2.hi)))
+    c34 = 3.0 / (4.0 * E)
+    c18 = 1.0 / (8.0 * e3)
+    rho_i = ui * (c34 - ui * c18) + (3.0 / 8.0) * E
+    a_i = 3.0 / (2.0 * E) - ui * (1.0 / (2.0 * e3))
+    b_i = ui * 0.0 - (1.0 / e3)
+    uo = u.intersect(Interval(np.full_like(uv.lo, e2.lo), np.full_like(uv.lo, _INF)))
+    t = uo.sqrt()
+    a_o = t.recip()
+    rho_o, b_o = t, -(a_o.cube())
+    return tuple(_select(inner, outer, vi, vo) for vi, vo in ((rho_i, rho_o), (a_i, a_o), (b_i, b_o)))
+
+
+class _Tape:
+    r"""Checkpoints shared by a midpoint run and a box run of :func:`field_pipeline`.
+
+    The midpoint run (plain intervals) records each checkpoint value; the box run
+    (:class:`GradInterval`) replaces each checkpoint's value by its mean-value enclosure
+    (midpoint value plus gradient enclosure times the box offset) intersected with the
+    direct enclosure.  Both are valid enclosures of the same intermediate quantity over
+    the box, so their intersection is too; the derivative enclosures are unchanged.  This
+    stops dependency blow-up from compounding through the pipeline.
+    """
+
+    def __init__(self):
+        self.values = []
+        self.box = None
+        self.index = 0
+
+    def __call__(self, v):
+        if self.box is None:
+            self.values.append(v)
+            return v
+        mid = self.values[self.index]
+        self.index += 1
+        if not isinstance(v, GradInterval):
+            return v
+        x, y, xm, ym = self.box
+        return GradInterval(mean_value(mid, v, x, y, xm, ym), v.d)
+
+
+def _no_tape(v):
+    return v
+
+
+_NO_TAPE = _no_tape
+
+
+def field_pipeline_pair(cell, x: Interval, y: Interval, xm, ym, *, kind: str = "gradient"):
+    r"""Run :func:`field_pipeline` at the points ``(xm, ym)`` and, tightened, over the boxes.
+
+    Parameters
+    ----------
+    cell : potnav.cell.Cell
+    x, y : Interval, shape (k,)
+        Boxes.
+    xm, ym : numpy.ndarray, shape (k,)
+        Points inside the boxes.
+    kind : {"gradient", "unit"}
+
+    Returns
+    -------
+    box : tuple
+        ``(X, DX)`` as :class:`GradInterval` over the boxes.
+    mid : tuple
+        ``(X, DX)`` as :class:`Interval` at the points.
+
+    Examples
+    --------
+    >>> from potnav.cell import Cell
+    >>> cell = Cell.build([[0, 0], [1, 0], [1, 1], [0, 1]], outlet=2)
+    >>> x, y = Interval.of([0.4], [0.41]), Interval.of([0.3], [0.31])
+    >>> box, mid = field_pipeline_pair(cell, x, y, np.array([0.405]), np.array([0.305]))
+    >>> bool(box[0][0].v.contains(cell.field([0.401, 0.309])[0])[0])
+    True
+    """
+    tape = _Tape()
+    mid = field_pipeline(cell, Interval.point(xm), Interval.point(ym), kind=kind, _tape=tape)
+    tape.box = (x, y, xm, ym)
+    box = field_pipeline(cell, GradInterval.variable(x, 0), GradInterval.variable(y, 1), kind=kind, _tape=tape)
+    return box, mid
+
+
+@np.errstate(over="ignore", divide="ignore", invalid="ignore")
+def field_pipeline(cell, x, y, *, kind: str = "gradient", _tape=None):
+    r"""The closed-form field of an outlet cell on a generic interval type.
+
+    Mirrors :meth:`potnav.diskmap.DiskMap.components`,
+    :meth:`potnav.potential.OutletPotential.derivatives` and ``Cell._kernel`` operation by
+    operation.
+
+    Parameters
+    ----------
+    cell : potnav.cell.Cell
+        An outlet cell.
+    x, y : Interval or GradInterval, shape (k,)
+        Box coordinates (``GradInterval.variable(box, 0 / 1)`` to get derivatives).
+    kind : {"gradient", "unit"}
+
+    Returns
+    -------
+    X : tuple of 2
+    DX : tuple of 2 tuples of 2
+        Same type as ``x``.
+
+    Raises
+    ------
+    InputError
+        Goal cell or unsupported kind.
+
+    Examples
+    --------
+    >>> from potnav.cell import Cell
+    >>> cell = Cell.build([[0, 0], [1, 0], [1, 1], [0, 1]], outlet=2)
+    >>> X, DX = field_pipeline(cell, Interval.point([0.3]), Interval.point([0.4]))
+    >>> bool(X[1].contains(cell.field([0.3, 0.4])[1], slack=1e-12)[0])
+    True
+    """
+    if cell.is_goal:
+        raise InputError("the interval field supports outlet cells only")
+    T = _tape if _tape is not None else _NO_TAPE
+    if kind not in ("gradient", "unit"):
+        raise InputError(f"kind must be 'gradient' or 'unit', got {kind!r}")
+    dm = cell.diskmap
+    rx = x - float(dm.center[0])
+    ry = y - float(dm.center[1])
+    (r00, r01), (r10, r11) = dm.rotation.tolist()
+    sx = rx * r00 + ry * r01
+    sy = rx * r10 + ry * r11
+    m = dm.normals / dm.center_distances[:, None]
+    g = math.exp(float(np.mean(np.log(dm.center_distances))))
+    f = (rx * float(m[0, 0]) + ry * float(m[0, 1]) + 1.0) * g
+    zero = x * 0.0
+    gx = zero + g * float(m[0, 0])
+    gy = zero + g * float(m[0, 1])
+    hxx = hxy = hyy = zero
+    for mx, my in m[1:].tolist():
+        d = rx * mx + ry * my + 1.0
+        hxx = hxx * d + gx * (2.0 * mx)
+        hxy = hxy * d + gx * my + gy * mx
+        hyy = hyy * d + gy * (2.0 * my)
+        gx = gx * d + f * mx
+        gy = gy * d + f * my
+        f = f * d
+        f, gx, gy, hxx, hxy, hyy = (T(v) for v in (f, gx, gy, hxx, hxy, hyy))
+    u = rx.square() + ry.square()
+    rho, a, b = (T(v) for v in _blend(T(u), dm.epsilon))
+    inv_w = T((f + rho).recip())
+    p0 = T(sx * inv_w)
+    p1 = T(sy * inv_w)
+    wx = a * rx + gx
+    wy = a * ry + gy
+    j00 = (r00 - p0 * wx) * inv_w
+    j01 = (r01 - p0 * wy) * inv_w
+    j10 = (r10 - p1 * wx) * inv_w
+    j11 = (r11 - p1 * wy) * inv_w
+    j00, j01, j10, j11 = (T(v) for v in (j00, j01, j10, j11))
+    brx = b * rx
+    wxx = a + brx * rx + hxx
+    wxy = brx * ry + hxy
+    wyy = a + b * ry.square() + hyy
+    wx, wy, wxx, wxy, wyy = (T(v) for v in (wx, wy, wxx, wxy, wyy))
+    hess = []
+    for pk, jx, jy in ((p0, j00, j01), (p1, j10, j11)):
+        hess.append(
+            (
+                T(-((jx * wx * 2.0 + pk * wxx) * inv_w)),
+                T(-((jy * wx + jx * wy + pk * wxy) * inv_w)),
+                T(-((jy * wy * 2.0 + pk * wyy) * inv_w)),
+            )
+        )
+    # disk potential (OutletPotential.derivatives)
+    pot = cell.disk_potential
+    kk = pot.V_b / math.pi
+    inv = []
+    for alpha in (pot.alpha0, pot.alpha1):
+        zx = math.cos(alpha) - p0
+        zy = math.sin(alpha) - p1
+        mm = T((zx.square() + zy.square()).recip())
+        inv.append((T(zx * mm), T(-(zy * mm))))
+    (re0, im0), (re1, im1) = inv
+    ggx = (im0 - im1) * kk
+    ggy = (re0 - re1) * kk
+    sq_re = (re0 - im0) * (re0 + im0) - (re1 - im1) * (re1 + im1)
+    sq_im = (re0 * im0 - re1 * im1) * 2.0
+    Hxx = sq_im * kk
+    Hxy = sq_re * kk
+    Hxx, Hxy, ggx, ggy = T(Hxx), T(Hxy), T(ggx), T(ggy)
+    Hyy = -Hxx
+    X0 = -(j00 * ggx + j10 * ggy)
+    X1 = -(j01 * ggx + j11 * ggy)
+    a00 = Hxx * j00 + Hxy * j10
+    a01 = Hxx * j01 + Hxy * j11
+    a10 = Hxy * j00 + Hyy * j10
+    a11 = Hxy * j01 + Hyy * j11
+    a00, a01, a10, a11 = (T(v) for v in (a00, a01, a10, a11))
+    (h0_00, h0_01, h0_11), (h1_00, h1_01, h1_11) = hess
+    d00 = -(j00 * a00 + j10 * a10 + ggx * h0_00 + ggy * h1_00)
+    d01 = -(j00 * a01 + j10 * a11 + ggx * h0_01 + ggy * h1_01)
+    d11 = -(j01 * a01 + j11 * a11 + ggx * h0_11 + ggy * h1_11)
+    X0, X1, d00, d01, d11 = (T(v) for v in (X0, X1, d00, d01, d11))
+    if kind == "gradient":
+        return (X0, X1), ((d00, d01), (d01, d11))
+    inv_n = (X0.square() + X1.square()).sqrt().recip()
+    u0 = X0 * inv_n
+    u1 = X1 * inv_n
+    c0 = u0 * d00 + u1 * d01
+    c1 = u0 * d01 + u1 * d11
+    return (u0, u1), (
+        ((d00 - u0 * c0) * inv_n, (d01 - u0 * c1) * inv_n),
+        ((d01 - u1 * c0) * inv_n, (d11 - u1 * c1) * inv_n),
+    )
+
+
+@np.errstate(over="ignore", divide="ignore", invalid="ignore")
+def enclose(cell, x: Interval, y: Interval, *, kind: str = "gradient", post=None) -> tuple:
+    r"""Mean-value enclosures over boxes of functions of the field.
+
+    Runs :func:`field_pipeline` with :class:`GradInterval` over the boxes and with
+    :class:`Interval` at the box midpoints, maps both through ``post(X, DX)`` and combines
+    them with :func:`mean_value`.
+
+    Parameters
+    ----------
+    cell : potnav.cell.Cell
+        An outlet cell.
+    x, y : Interval, shape (k,)
+        Boxes.
+    kind : {"gradient", "unit"}
+    post : callable or None
+        ``post(X, DX) -> tuple`` of values of the generic type; ``None`` gives the six
+        entries ``(X0, X1, DX00, DX01, DX10, DX11)``.
+
+    Returns
+    -------
+    tuple of Interval, each shape (k,)
+
+    Examples
+    --------
+    >>> from potnav.cell import Cell
+    >>> cell = Cell.build([[0, 0], [1, 0], [1, 1], [0, 1]], outlet=2)
+    >>> x, y = Interval.of([0.40], [0.41]), Interval.of([0.30], [0.31])
+    >>> X0 = enclose(cell, x, y)[0]
+    >>> bool(X0.contains(cell.field([0.405, 0.305])[0])[0])
+    True
+    """
+    if post is None:
+
+        def post(X, DX):
+            return (X[0], X[1], DX[0][0], DX[0][1], DX[1][0], DX[1][1])
+
+    xm = np.clip(x.mid, x.lo, x.hi)
+    ym = np.clip(y.mid, y.lo, y.hi)
+    box, mid = field_pipeline_pair(cell, x, y, xm, ym, kind=kind)
+    box, mid = post(*box), post(*mid)
+    return tuple(mean_value(fm, fb, x, y, xm, ym) for fm, fb in zip(mid, box))
+
+
+def field_enclosure(cell, x: Interval, y: Interval, *, kind: str = "gradient") -> FieldEnclosure:
+    r"""Enclose an outlet cell's field and Jacobian over boxes ``x`` :math:`\times` ``y``.
+
+    Mean-value form (see :func:`enclose`).  The boxes may stick out of the cell: the same
+    closed form is enclosed there too (it is finite wherever the enclosure is).
+
+    Parameters
+    ----------
+    cell : potnav.cell.Cell
+        An outlet cell (not the goal cell).
+    x, y : Interval, shape (k,)
+        Box coordinates.
+    kind : {"gradient", "unit"}
+        Field variant; ``"unit"`` encloses :math:`\hat X` and
+        :math:`(I - \hat X\hat X^T)DX/|X|`.
+
+    Returns
+    -------
+    FieldEnclosure
+
+    Raises
+    ------
+    InputError
+        Goal cell or unsupported kind.
+
+    Examples
+    --------
+    >>> from potnav.cell import Cell
+    >>> cell = Cell.build([[0, 0], [1, 0], [1, 1], [0, 1]], outlet=2)
+    >>> enc = field_enclosure(cell, Interval.of([0.4], [0.41]), Interval.of([0.3], [0.31]))
+    >>> X = cell.field([0.405, 0.305])
+    >>> bool(enc.X[0].contains(X[0])[0] and enc.X[1].contains(X[1])[0])
+    True
+    """
+    X0, X1, d00, d01, d10, d11 = enclose(cell, x, y, kind=kind)
+    return FieldEnclosure((X0, X1), ((d00, d01), (d10, d11)))

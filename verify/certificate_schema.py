@@ -4,9 +4,14 @@ Top level::
 
     format    "potnav-certificate"          version   1
     inputs    {path, sha256, kind, goal}     parameters {name: number}
-    goal_cell integer                        cells     [{id, vertices, outlet, target, checks}]
+    goal_cell integer                        cells     [{id, vertices, outlet, target, checks, gain?}]
     checks    [check]                        summary   {holds, counts}
     automaton {modes, transitions, flow_classes, analyses, files}   (when built)
+
+A cell's ``gain`` (with ``certify --gain``) holds ``K_min`` (sound upper bound on
+the supremum of A/B over the domain), ``K_found`` (the falsifier's value),
+``gap``, ``field``, ``domain`` (``delta``, ``theta_lo``, ``theta_hi`` in radians,
+``speed_ratio`` ``[lo, hi]`` of ``|q_dot|/|X|``), ``method``, ``status``, ``seconds``.
 
 A *check* is ``{name, status, method, message, cells, evidence}`` with
 ``status`` one of proven / estimated / falsified / failed / unknown;
@@ -55,6 +60,31 @@ CERTIFICATE_SCHEMA = {
     "$defs": {
         "point": {"type": "array", "items": {"type": "number"}, "minItems": 2, "maxItems": 2},
         "check": _CHECK,
+        "gain": {
+            "type": "object",
+            "required": ["K_min", "K_found", "gap", "field", "domain", "method", "status", "seconds"],
+            "properties": {
+                "K_min": {"type": ["number", "string"]},
+                "K_found": {"type": ["number", "string"]},
+                "gap": {"type": ["number", "string"]},
+                "field": {"enum": ["gradient", "unit"]},
+                "status": {"enum": ["proven", "unknown", "failed"]},
+                "method": {"type": "string"},
+                "seconds": {"type": "number", "minimum": 0},
+                "domain": {
+                    "type": "object",
+                    "required": ["delta", "theta_lo", "theta_hi"],
+                    "properties": {
+                        "delta": {"type": "number", "minimum": 0},
+                        "theta_lo": {"type": "number", "minimum": 0},
+                        "theta_hi": {"type": "number", "maximum": 3.1416},
+                        "speed_ratio": {"type": "array", "items": {"type": "number"}, "minItems": 2,
+                                        "maxItems": 2},
+                        "speed": {"type": "array", "items": {"type": "number"}, "minItems": 2, "maxItems": 2},
+                    },
+                },
+            },
+        },
     },
     "properties": {
         "format": {"const": "potnav-certificate"},
@@ -80,6 +110,7 @@ CERTIFICATE_SCHEMA = {
                 "required": ["id", "vertices", "outlet", "target", "checks"],
                 "additionalProperties": False,
                 "properties": {
+                    "gain": {"$ref": "#/$defs/gain"},
                     "id": {"type": "integer", "minimum": 0},
                     "vertices": {"type": "array", "minItems": 3, "items": {"$ref": "#/$defs/point"}},
                     "outlet": {"type": ["integer", "null"], "minimum": 0},

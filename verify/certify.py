@@ -43,7 +43,8 @@ from verify.order import check_guards, check_mode_order, run_order_checks
 from verify.spaceex import write_spaceex
 from verify.result import STATUSES, CheckResult, plain
 
-__all__ = ["certify", "cell_field_checks", "CERTIFICATE_FORMAT", "load_input"]
+__all__ = ["certify", "cell_field_checks", "cell_gain", "cell_savable_check", "CERTIFICATE_FORMAT", "GAIN_DEFAULTS",
+           "load_input", "write_certificate"]
 
 log = logging.getLogger(__name__)
 
@@ -135,10 +136,45 @@ def _build_cell(vertices, outlet, goal, params: dict):
     return Cell.build(v, outlet=int(outlet), **kw)
 
 
-def _cell_task(vertices, outlet, goal, params: dict, seed: int, limits) -> list[dict]:
-    out = cell_field_checks(vertices, outlet, goal, params, seed=seed)
+#: Default domain of the gain certificate (Omega of MATH §6): delta as a fraction of the
+#: cell's shortest face, orientation range (radians) and speed ratio |q_dot|/|X|.
+GAIN_DEFAULTS = {"delta_frac": 0.1, "theta_lo": 0.1, "theta_hi": 1.5, "speed_ratio": (0.5, 2.0), "rtol": 0.05,
+                 "max_seconds": 60.0}
+
+
+def cell_gain(vertices, outlet, goal, params: dict, *, kind: str, seed: int = 0, **gain) -> dict | None:
+    r"""The sound minimum gain of one outlet cell (run in a worker), as plain data; ``None`` for the goal cell."""
+    from verify.gain import gain_bound
+
+    if outlet is None:
+        return None
+    cell = _build_cell(vertices, outlet, goal, params)
+    opts = {**GAIN_DEFAULTS, **gain}
+    v = cell.vertices
+    shortest = float(np.min(np.hypot(*(np.roll(v, -1, axis=0) - v).T)))
+    bound = gain_bound(cell, delta=opts["delta_frac"] * shortest, theta_lo=opts["theta_lo"],
+                       theta_hi=opts["theta_hi"], speed_ratio=tuple(opts["speed_ratio"]), kind=kind,
+                       rtol=opts["rtol"], max_seconds=opts["max_seconds"], seed=seed)
+    doc = bound.to_dict()
+    doc["domain"]["delta_frac"] = opts["delta_frac"]
+    return doc
+
+
+def _gain_check(i: int, g: dict) -> CheckResult:
+    status = {"proven": "proven", "unknown": "unknown", "failed": "failed"}.get(g["status"], "unknown")
+    msg = (f"K_min = {g['K_min']:.6g} (falsifier {g['K_found']:.6g}, gap {g['gap']:.2%}) on the stated domain"
+           if isinstance(g["K_min"], float) else g["message"])
+    return CheckResult("gain.orientation", status, g["method"], msg,
+                       {k: g[k] for k in ("K_min", "K_found", "gap", "field", "domain", "seconds")}, cells=(i,))
+
+
+def _cell_task(vertices, outlet, goal, params: dict, seed: int, limits, gain, kind, fields: bool = True) -> dict:
+    out = {"checks": cell_field_checks(vertices, outlet, goal, params, seed=seed) if fields else []}
     if limits is not None:
-        out += cell_savable_check(vertices, outlet, goal, params, U_max=limits[1], V_max=limits[0], seed=seed)
+        out["checks"] += cell_savable_check(vertices, outlet, goal, params, U_max=limits[1], V_max=limits[0],
+                                            seed=seed)
+    if gain is not None:
+        out["gain"] = cell_gain(vertices, outlet, goal, params, kind=kind, seed=seed, **gain)
     return out
 
 
@@ -147,18 +183,26 @@ def _area(v) -> float:
     return 0.5 * abs(float(np.sum(r[:, 0] * np.roll(r[:, 1], -1) - r[:, 1] * np.roll(r[:, 0], -1))))
 
 
-def _run_cells(spec, executor: Executor, progress=None, limits=None) -> list[list[CheckResult]]:
+def _run_cells(spec, executor: Executor, progress=None, limits=None, gain=None, kind="unit", fields=True):
+    """Per-cell tasks through ``executor``; returns (checks per cell, gain entries per cell)."""
     futures = [
-        executor.submit(_cell_task, c.tolist(), o, spec.goal.tolist(), dict(spec.parameters), i, limits)
+        executor.submit(_cell_task, c.tolist(), o, spec.goal.tolist(), dict(spec.parameters), i, limits, gain,
+                        kind, fields)
         for i, (c, o) in enumerate(zip(spec.cells, spec.outlet))
     ]
-    out = []
+    checks, gains = [], []
     for i, f in enumerate(futures):
-        out.append([CheckResult(d["name"], d["status"], d["method"], d["message"], d["evidence"], cells=(i,))
-                    for d in f.result()])
+        res = f.result()
+        cs = [CheckResult(d["name"], d["status"], d["method"], d["message"], d["evidence"], cells=(i,))
+              for d in res["checks"]]
+        g = res.get("gain")
+        if g is not None:
+            cs.append(_gain_check(i, g))
+        checks.append(cs)
+        gains.append(g)
         if progress is not None:
             progress(i + 1, len(futures))
-    return out
+    return checks, gains
 
 
 def _merge_cell_checks(per_cell: list[list[CheckResult]]) -> list[CheckResult]:
@@ -177,8 +221,9 @@ def _merge_cell_checks(per_cell: list[list[CheckResult]]) -> list[CheckResult]:
 
 
 def certify(path, *, goal=None, method: str = "auto", K: float = 20.0, V_max: float | None = None,
-            U_max: float | None = None, field_kind: str = "unit", executor: Executor | None = None,
-            jobs: int | None = None, out=None, progress=None) -> dict:
+            U_max: float | None = None, field_kind: str = "unit", gain: dict | None = None,
+            fields: bool = True, executor: Executor | None = None, jobs: int | None = None, out=None,
+            progress=None) -> dict:
     r"""Run every check on ``path`` and return the certificate document (plain data).
 
     Parameters
@@ -196,6 +241,13 @@ def certify(path, *, goal=None, method: str = "auto", K: float = 20.0, V_max: fl
         Speed and acceleration limits (both or neither): Save and
         intermediate modes in the automaton.
     field_kind : {"gradient", "unit", "speed"}, keyword-only
+    gain : dict, optional, keyword-only
+        If given, the sound minimum gain of every outlet cell (Lemma 3.3's
+        orientation error decreases on the domain Omega) is certified with
+        these options over :data:`GAIN_DEFAULTS`; each cell's entry gets
+        ``"gain"`` (``K_min``, ``K_found``, ``field``, ``domain``...).
+    fields : bool, keyword-only
+        Run the sampled field checks (``False`` for a gain-only report).
     out : path-like, optional, keyword-only
         If given, ``certificate.json``, ``automaton.json`` (with
         ``automaton.schema.json``) and the SpaceEx export
@@ -208,6 +260,7 @@ def certify(path, *, goal=None, method: str = "auto", K: float = 20.0, V_max: fl
     checks = list(run_order_checks(spec))
     structural_ok = all(r.holds for r in checks)
     per_cell: list[list[CheckResult]] = [[] for _ in spec.cells]
+    gains: list = [None] * len(spec.cells)
     automaton = None
     limits = None if V_max is None and U_max is None else (V_max, U_max)
     if limits is not None and None in limits:
@@ -216,11 +269,12 @@ def certify(path, *, goal=None, method: str = "auto", K: float = 20.0, V_max: fl
         dep = spec.to_deployment()
         automaton = build_automaton(dep, K=K, V_max=V_max, U_max=U_max, field_kind=field_kind)
         checks += [check_mode_order(automaton), check_guards(automaton, spec)]
+        run = dict(progress=progress, limits=limits, gain=gain, kind=field_kind, fields=fields)
         if executor is None:
             with ProcessPoolExecutor(max_workers=jobs) as pool:
-                per_cell = _run_cells(spec, pool, progress, limits)
+                per_cell, gains = _run_cells(spec, pool, **run)
         else:
-            per_cell = _run_cells(spec, executor, progress, limits)
+            per_cell, gains = _run_cells(spec, executor, **run)
         checks += _merge_cell_checks(per_cell)
         if limits is not None:
             from verify.savable import check_handoffs
@@ -239,7 +293,7 @@ def certify(path, *, goal=None, method: str = "auto", K: float = 20.0, V_max: fl
         "parameters": dict(sorted(spec.parameters.items())),
         "cells": [
             {"id": i, "vertices": plain(c), "outlet": o, "target": s,
-             "checks": [r.to_dict() for r in per_cell[i]]}
+             "checks": [r.to_dict() for r in per_cell[i]], **({"gain": gains[i]} if gains[i] else {})}
             for i, (c, o, s) in enumerate(zip(spec.cells, spec.outlet, spec.successor))
         ],
         "goal_cell": spec.goal_cell,

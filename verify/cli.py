@@ -7,6 +7,7 @@ Subcommands
 ``bench``     benchmarks, each printed as a ratio against a baseline run alongside
 ``certify``   build or load a deployment, run every check, write the certificate and report
 ``report``    re-render a certificate's report from ``certificate.json``
+``fuzz``      search the paper's lemmas and our construction claims for counterexamples
 
 Exit codes: 0 success, 1 a run that completed but did not succeed (a check
 that does not hold, a start that did not reach the goal), 2 bad input
@@ -23,7 +24,7 @@ from pathlib import Path
 
 import numpy as np
 
-from potnav.errors import PotnavError
+from potnav.errors import InputError, PotnavError
 
 __all__ = ["main", "build_parser", "parse_point"]
 
@@ -103,9 +104,31 @@ def build_parser() -> argparse.ArgumentParser:
     c.add_argument("--U-max", type=_positive, default=None, help="acceleration limit (with --V-max)")
     c.add_argument("--kind", choices=("gradient", "unit", "speed"), default="unit", help="field variant")
 
+    k = sub.add_parser("kbounds", help="per-cell sound minimum gain K (Lemma 3.3 domain); writes the K-bounds report")
+    k.add_argument("input", type=Path, nargs="?", default=None, help="free space or deployment file")
+    k.add_argument("--example", action="store_true", help="the built-in maze")
+    k.add_argument("--goal", type=parse_point, default=None, metavar="X,Y")
+    k.add_argument("--method", choices=("auto", "given", "hm", "optimal", "triangles"), default="auto")
+    k.add_argument("--out", type=Path, default=Path("kbounds-out"), help="output folder")
+    k.add_argument("--jobs", type=int, default=None, help="worker processes")
+    k.add_argument("--kind", choices=("gradient", "unit"), default="gradient", help="field variant (default: paper's)")
+    for p_ in (c, k):
+        p_.add_argument("--delta-frac", type=_positive, default=0.1,
+                        help="excluded vertex neighbourhood, fraction of the cell's shortest face (default 0.1)")
+        p_.add_argument("--theta-lo", type=_positive, default=0.1, help="orientation range low end, radians")
+        p_.add_argument("--theta-hi", type=_positive, default=1.5, help="orientation range high end, radians")
+        p_.add_argument("--speed-ratio", type=parse_point, default=(0.5, 2.0), metavar="LO,HI",
+                        help="range of |q_dot|/|X| (default 0.5,2)")
+        p_.add_argument("--gain-rtol", type=_positive, default=0.05, help="target gap K_min vs falsifier")
+    c.add_argument("--gain", action="store_true", help="also certify the minimum gain K of every outlet cell")
+
     r = sub.add_parser("report", help="re-render report.md, report.html and figures from certificate.json")
     r.add_argument("certificate", type=Path)
     r.add_argument("--out", type=Path, default=None, help="output folder (default: beside the certificate)")
+
+    from verify import fuzz_cli
+
+    fuzz_cli.add_parser(sub)
 
     b = sub.add_parser("bench", help="benchmarks (ratios against baselines run alongside)")
     b.add_argument("--quick", action="store_true", help="smaller sizes (a smoke run)")
@@ -129,8 +152,14 @@ def main(argv=None) -> int:
             return _cmd_simulate(args)
         if args.command == "certify":
             return _cmd_certify(args)
+        if args.command == "kbounds":
+            return _cmd_certify(args, kbounds=True)
         if args.command == "report":
             return _cmd_report(args)
+        if args.command == "fuzz":
+            from verify import fuzz_cli
+
+            return fuzz_cli.run(args)
         if args.command == "bench":
             from verify.bench import run_bench
 
@@ -144,7 +173,17 @@ def main(argv=None) -> int:
     raise AssertionError(f"unhandled command {args.command}")  # pragma: no cover
 
 
-def _cmd_certify(args) -> int:
+def _gain_options(args) -> dict:
+    if not args.theta_lo < args.theta_hi <= np.pi / 2:
+        raise InputError("need 0 < --theta-lo < --theta-hi <= pi/2")
+    lo, hi = args.speed_ratio
+    if not 0 < lo <= hi:
+        raise InputError("need 0 < LO <= HI in --speed-ratio")
+    return {"delta_frac": args.delta_frac, "theta_lo": args.theta_lo, "theta_hi": args.theta_hi,
+            "speed_ratio": (lo, hi), "rtol": args.gain_rtol}
+
+
+def _cmd_certify(args, *, kbounds: bool = False) -> int:
     from reports.certificate import render_all
     from verify.certify import certify
     from verify.progress import Progress
@@ -164,15 +203,51 @@ def _cmd_certify(args) -> int:
         ex = maze()
         args.input = atomic_write_text(args.out / "maze.wkt", shapely.to_wkt(ex.free_space.geometry) + "\n")
         args.goal = args.goal or tuple(ex.goal.tolist())
+    gain = _gain_options(args) if kbounds or args.gain else None
+    opts = dict(field_kind=args.kind, gain=gain, jobs=args.jobs, out=args.out)
+    if not kbounds:
+        opts.update(K=args.K, V_max=args.V_max, U_max=args.U_max)
     with Progress("per-cell checks", total=1) as bar:
-        doc = certify(args.input, goal=args.goal, method=args.method, K=args.K, V_max=args.V_max,
-                      U_max=args.U_max, field_kind=args.kind, jobs=args.jobs, out=args.out, progress=bar.update)
+        doc = certify(args.input, goal=args.goal, method=args.method, fields=not kbounds, progress=bar.update,
+                      **opts)
+    if gain is not None:
+        from reports.kbounds import render_kbounds
+
+        render_kbounds(doc, args.out, gain_map=_worst_gain_map(doc, gain, args.kind))
+    if kbounds:
+        for cell in doc["cells"]:
+            g = cell.get("gain")
+            if g is not None:
+                print(f"cell {cell['id']:>3}: K_min {g['K_min']:.6g}  K_found {g['K_found']:.6g}  "
+                      f"{g['status']}  {g['seconds']:.1f} s")
+        bad = [c for c in doc["checks"] if not c["status"] in ("proven", "estimated")]
+        print(f"wrote {args.out}/kbounds.md, kmin_cells.png, gain_map.png, certificate.json")
+        return 0 if not bad else 1
     render_all(doc, args.out)
     for c in doc["checks"]:
         print(f"{c['status']:>9}  {c['name']}: {c['message']}")
     verdict = "every check holds" if doc["summary"]["holds"] else "NOT every check holds"
     print(f"{len(doc['cells'])} cells; {verdict}; wrote {args.out}/certificate.json, report.md, report.html")
     return 0 if doc["summary"]["holds"] else 1
+
+
+def _worst_gain_map(doc, gain: dict, kind: str):
+    """Heat-map data for the outlet cell with the largest K_min (plain arrays for reports)."""
+    from verify.certify import _build_cell
+    from verify.gain import required_gain_map
+
+    cells = [c for c in doc["cells"] if c.get("gain") and isinstance(c["gain"]["K_min"], float)]
+    if not cells:
+        return None
+    worst = max(cells, key=lambda c: c["gain"]["K_min"])
+    g = worst["gain"]
+    cell = _build_cell(worst["vertices"], worst["outlet"], doc["inputs"]["goal"], doc["parameters"])
+    d = g["domain"]
+    m = required_gain_map(cell, delta=d["delta"], theta_lo=d["theta_lo"], theta_hi=d["theta_hi"],
+                          speed_ratio=tuple(d["speed_ratio"]), kind=kind, n=48, n_theta=24)
+    return {"vertices": worst["vertices"], "x": m.x, "y": m.y, "K": m.K,
+            "worst": (g["worst_state"]["q"], g["worst_state"]["q_dot"]),
+            "title": f"cell {worst['id']}: required K (estimate); K_min = {g['K_min']:.4g}"}
 
 
 def _cmd_report(args) -> int:

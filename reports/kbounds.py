@@ -1,0 +1,119 @@
+r"""Render the per-cell K-bounds report from certificate data (plain data only).
+
+Notation
+--------
+===========  ===========================================================
+``K_min``    sound upper bound on sup A/B over the cell's domain Omega
+``K_found``  largest A/B a falsifier found (never above ``K_min``)
+``gap``      ``(K_min - K_found) / K_found``
+===========  ===========================================================
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+from matplotlib.colors import LogNorm
+from matplotlib.patches import Polygon
+
+from reports.figures import new_figure, save_png
+from reports.io import atomic_write_text
+
+__all__ = ["render_kbounds_markdown", "render_kbounds", "plot_gain_map", "plot_kmin_cells"]
+
+
+def _num(v) -> str:
+    return v if isinstance(v, str) else f"{v:.6g}"
+
+
+def render_kbounds_markdown(doc: dict) -> str:
+    """Per-cell table: K_min, falsifier value, gap, domain, method, status, time.
+
+    Examples
+    --------
+    >>> doc = {"inputs": {"path": "m.wkt"}, "cells": [{"id": 0, "gain": {"K_min": 2.0, "K_found": 1.9,
+    ...        "gap": 0.05, "field": "unit", "status": "proven", "method": "bb", "seconds": 1.0,
+    ...        "domain": {"delta": 0.1, "theta_lo": 0.1, "theta_hi": 1.5, "speed_ratio": [0.5, 2]}}}]}
+    >>> "| 0 | 2 | 1.9 | 5.00% |" in render_kbounds_markdown(doc)
+    True
+    """
+    lines = [f"# Minimum gain K per cell: {doc['inputs']['path']}", "",
+             "K_min is a sound upper bound on the supremum of A/B (eta_u_dot = A - K B) over the stated "
+             "domain Omega: for K > K_min the orientation error decreases at every state of Omega. "
+             "K_found is the largest value a falsifier found; it can never exceed K_min.", "",
+             "| cell | K_min | K_found | gap | status | field | delta | theta (rad) | speed ratio | seconds |",
+             "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
+    for cell in doc["cells"]:
+        g = cell.get("gain")
+        if g is None:
+            lines.append(f"| {cell['id']} | goal cell: not covered | | | | | | | | |")
+            continue
+        d = g["domain"]
+        sr = d.get("speed_ratio", d.get("speed"))
+        gap = g["gap"] if isinstance(g["gap"], str) else f"{g['gap']:.2%}"
+        lines.append(f"| {cell['id']} | {_num(g['K_min'])} | {_num(g['K_found'])} | {gap} | {g['status']} | "
+                     f"{g['field']} | {d['delta']:.4g} | [{d['theta_lo']:.3g}, {d['theta_hi']:.3g}] | "
+                     f"[{sr[0]:g}, {sr[1]:g}] | {g['seconds']:.2f} |")
+    lines += ["", "Method: " + next((c["gain"]["method"] for c in doc["cells"] if c.get("gain")), "none"), "",
+              "![K_min per cell](kmin_cells.png)", "", "![required K, worst cell](gain_map.png)", ""]
+    return "\n".join(lines)
+
+
+def plot_kmin_cells(doc: dict, path) -> None:
+    """Cells coloured by K_min (log scale); the goal cell hatched."""
+    fig, (ax,) = new_figure(1, size=(7.0, 6.0))
+    vals = [c["gain"]["K_min"] for c in doc["cells"] if c.get("gain") and isinstance(c["gain"]["K_min"], float)]
+    norm = LogNorm(vmin=max(min(vals), 1e-12), vmax=max(max(vals), min(vals) * 1.0001)) if vals else None
+    import matplotlib as mpl
+
+    cmap = mpl.colormaps["magma_r"]
+    for cell in doc["cells"]:
+        v = np.asarray(cell["vertices"], float)
+        g = cell.get("gain")
+        if g and isinstance(g["K_min"], float) and norm is not None:
+            ax.add_patch(Polygon(v, closed=True, facecolor=cmap(norm(g["K_min"])), edgecolor="0.3", lw=0.5))
+        else:
+            ax.add_patch(Polygon(v, closed=True, facecolor="white", edgecolor="0.3", lw=0.5, hatch="//"))
+    allv = np.concatenate([np.asarray(c["vertices"], float) for c in doc["cells"]])
+    ax.set_xlim(allv[:, 0].min(), allv[:, 0].max())
+    ax.set_ylim(allv[:, 1].min(), allv[:, 1].max())
+    ax.set_aspect("equal")
+    if norm is not None:
+        sm = mpl.cm.ScalarMappable(norm=norm, cmap=cmap)
+        fig.colorbar(sm, ax=ax, label="K_min (log scale)")
+    ax.set_title("sound minimum gain per cell (hatched: not covered)")
+    save_png(fig, path)
+
+
+def plot_gain_map(vertices, x, y, K, *, worst=None, path, title: str = "") -> None:
+    """Heat map of the pointwise required gain (an estimate) over one cell, with the worst state."""
+    fig, (ax,) = new_figure(1, size=(6.4, 5.4))
+    Km = np.ma.masked_invalid(np.asarray(K, float))
+    pos = Km.compressed()
+    norm = LogNorm(vmin=max(float(pos[pos > 0].min()), 1e-12), vmax=float(pos.max())) if np.any(pos > 0) else None
+    im = ax.pcolormesh(x, y, Km, shading="auto", norm=norm, cmap="magma_r")
+    fig.colorbar(im, ax=ax, label="required K (sampled estimate)")
+    v = np.asarray(vertices, float)
+    vv = np.vstack([v, v[:1]])
+    ax.plot(vv[:, 0], vv[:, 1], "k-", lw=1)
+    if worst is not None:
+        q, qd = np.asarray(worst[0], float), np.asarray(worst[1], float)
+        ax.plot([q[0]], [q[1]], "o", color="tab:cyan", ms=6)
+        scale = 0.1 * float(np.ptp(v, axis=0).max()) / max(float(np.hypot(*qd)), 1e-300)
+        ax.annotate("", xy=q + scale * qd, xytext=q, arrowprops={"arrowstyle": "->", "color": "tab:cyan"})
+    ax.set_aspect("equal")
+    ax.set_title(title or "pointwise required gain")
+    save_png(fig, path)
+
+
+def render_kbounds(doc: dict, out: Path, *, gain_map=None) -> list[Path]:
+    """Write ``kbounds.md`` and ``kmin_cells.png`` (and ``gain_map.png`` from ``gain_map`` data)."""
+    out = Path(out)
+    paths = [atomic_write_text(out / "kbounds.md", render_kbounds_markdown(doc))]
+    plot_kmin_cells(doc, out / "kmin_cells.png")
+    paths.append(out / "kmin_cells.png")
+    if gain_map is not None:
+        plot_gain_map(**gain_map, path=out / "gain_map.png")
+        paths.append(out / "gain_map.png")
+    return paths

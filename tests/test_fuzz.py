@@ -1,0 +1,106 @@
+"""Mutation tests: deliberately broken constructions must come out FALSIFIED, and the
+``potnav fuzz`` command (reports, determinism, exit codes)."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+
+import numpy as np
+from hypothesis import strategies as st
+
+from potnav.policies import velocity_reference
+from verify import fuzz_cli
+from verify.lemmas import CLAIMS, MUTANTS, PAPER, Case, case_strategy, check_lemma_3_3_K, run_claim
+
+SLIVER = ((-0.4999999999999998, 0.017320508075688773), (-0.5000000137034909, 1.7349869889913858e-18),
+          (-0.5000000000000004, -0.01732050807568877), (0.25000000685174517, -0.008660847416401518),
+          (1.0, -4.898587196589413e-18), (0.2500000068517455, 0.008660847416401517))
+
+
+def test_no_feedforward_falsifies_lemma_3_2():
+    rep = run_claim("lemma-3.2", examples=6, seed=0, construction=MUTANTS["no-feedforward"], shrink=False)
+    assert rep.falsified
+    r = rep.result.numbers
+    assert abs(r["worst_error"] - r["expected_error"]) > 1e-3 * r["expected_error"]
+
+
+def test_wrong_outlet_angle_falsifies_orthogonality():
+    rep = run_claim("boundary-orthogonal", examples=40, seed=0, construction=MUTANTS["wrong-outlet-angle"],
+                    shrink_calls=20)
+    assert rep.falsified
+    assert rep.result.numbers["error"] > 1.0  # X points the wrong way through a face
+
+
+def test_folded_phi_falsifies_diffeomorphism():
+    rep = run_claim("phi-diffeomorphism", examples=40, seed=0, construction=MUTANTS["folded-phi"], shrink_calls=20)
+    assert rep.falsified
+    n = rep.result.numbers
+    assert n["min_ray_increment"] < 0 or n["det_Dphi"] <= 0
+
+
+def test_gain_below_a_working_one_falsifies_lemma_3_3_K():
+    base = Case(vertices=SLIVER, outlet=0, point=("interior", 0, 0.0, 0.0, -6.0), velocity=(0.5, 0.3), k=200.0)
+    good = check_lemma_3_3_K(base, max_steps=1000)
+    assert good.valid and good.holds
+    bad = check_lemma_3_3_K(dataclasses.replace(base, k=0.01), max_steps=1000)
+    assert bad.valid and not bad.holds and bad.numbers["max_increase"] > 0.1
+    # and the fuzzer finds a failure when every drawn gain is tiny
+    tiny = dataclasses.replace(
+        CLAIMS["lemma-3.3-K"],
+        strategy=lambda pool: case_strategy(pool, point=st.just(("interior", 0, 0.3, 0.3, -1.0)),
+                                            velocity=st.tuples(st.just(0.5), st.floats(0.2, 1.2)),
+                                            gain=st.just(0.01)))
+    rep = run_claim(tiny, examples=10, seed=0, shrink=False)
+    assert rep.falsified
+
+
+def test_paper_error_rate_matches_eq_3():
+    """The (q, e) coordinates of the integrator: e' = u - DX qdot = -K e for eq. 3."""
+    rng = np.random.default_rng(0)
+    for _ in range(20):
+        X, DX, v = rng.normal(size=2), rng.normal(size=(2, 2)), rng.normal(size=2)
+        u = velocity_reference(X, DX, v, K=3.0)
+        np.testing.assert_allclose(PAPER.error_rate(X, DX, v - X, K=3.0), u - DX @ v, atol=1e-12)
+        np.testing.assert_allclose(MUTANTS["no-feedforward"].error_rate(X, DX, v - X, K=3.0),
+                                   3.0 * (X - v) - DX @ v, atol=1e-12)
+
+
+def _args(*argv):
+    import argparse
+
+    p = argparse.ArgumentParser(prog="potnav")
+    sub = p.add_subparsers(dest="command")
+    fuzz_cli.add_parser(sub)
+    return p.parse_args(["fuzz", *argv])
+
+
+def test_cli_reports_deterministic(tmp_path, capsys):
+    argv = ["--lemma", "alpha-intervals", "--lemma", "harmonic", "--examples", "20", "--seed", "3", "--quiet"]
+    assert fuzz_cli.run(_args(*argv, "--out", str(tmp_path / "a"))) == 1  # alpha-intervals falsified
+    out = capsys.readouterr().out
+    assert "alpha-intervals: FALSIFIED" in out and "harmonic: no counterexample in 20 examples" in out
+    assert fuzz_cli.run(_args(*argv, "--out", str(tmp_path / "b"))) == 1
+    for name in ("fuzz.json", "fuzz.md", "fuzz-alpha-intervals.png"):
+        assert (tmp_path / "a" / name).read_bytes() == (tmp_path / "b" / name).read_bytes()
+    data = json.loads((tmp_path / "a" / "fuzz.json").read_text())
+    e = {c["id"]: c for c in data["claims"]}
+    a0, a1 = e["alpha-intervals"]["numbers"]["alpha0"], e["alpha-intervals"]["numbers"]["alpha1"]
+    assert not (-math.pi < a0 < -math.pi / 2 and math.pi / 2 < a1 < math.pi)
+    assert e["harmonic"]["falsified"] is False
+
+
+def test_cli_expected_variant_exit_0_and_bad_input(capsys):
+    assert fuzz_cli.run(_args("--lemma", "no-critical-point", "--examples", "5", "--quiet")) == 0
+    assert fuzz_cli.run(_args("--lemma", "nope", "--quiet")) == 2
+    assert fuzz_cli.run(_args("--mutant", "nope", "--quiet")) == 2
+    assert "unknown" in capsys.readouterr().err
+
+
+def test_cli_cell_from_map(tmp_path, capsys):
+    m = tmp_path / "room.txt"
+    m.write_text("0 0\n4 0\n4 1\n2 1\n2 3\n0 3\n")
+    assert fuzz_cli.run(_args("--lemma", "boundary-orthogonal", "--examples", "15", "--cell-from", str(m),
+                              "--quiet")) == 0
+    assert fuzz_cli.run(_args("--cell-from", str(tmp_path / "missing.txt"), "--quiet")) == 2

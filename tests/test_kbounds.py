@@ -1,0 +1,26 @@
+import json
+
+from verify.cli import main
+
+
+def test_kbounds_writes_the_per_cell_report(tmp_path, capsys):
+    p = tmp_path / "ell.wkt"
+    p.write_text("POLYGON ((0 0, 4 0, 4 1, 2 1, 2 3, 0 3, 0 0))")
+    args = ["kbounds", str(p), "--goal", "3.5,0.5", "--out", str(tmp_path / "o"), "--jobs", "1",
+            "--delta-frac", "0.25", "--theta-lo", "0.2", "--theta-hi", "1.4", "--speed-ratio", "0.8,1.25"]
+    assert main(args) == 0
+    out = capsys.readouterr().out
+    assert "K_min" in out
+    doc = json.loads((tmp_path / "o" / "certificate.json").read_text())
+    gains = [c["gain"] for c in doc["cells"] if "gain" in c]
+    assert gains and all(c.get("gain") is None for c in doc["cells"] if c["id"] == doc["goal_cell"])
+    for g in gains:
+        assert g["K_found"] <= g["K_min"] and g["status"] == "proven"
+        assert g["field"] == "gradient"
+        d = g["domain"]
+        assert (d["theta_lo"], d["theta_hi"], d["speed_ratio"]) == (0.2, 1.4, [0.8, 1.25])
+        assert d["delta"] > 0
+    md = (tmp_path / "o" / "kbounds.md").read_text()
+    assert "| cell | K_min | K_found | gap |" in md
+    assert (tmp_path / "o" / "gain_map.png").stat().st_size > 1000
+    assert main(["kbounds", str(p), "--goal", "3.5,0.5", "--theta-lo", "1.5", "--theta-hi", "1.0"]) == 2

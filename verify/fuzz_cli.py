@@ -1,0 +1,172 @@
+r"""The ``potnav fuzz`` subcommand: search for counterexamples to the paper's lemmas.
+
+Wire it into :mod:`verify.cli` with ``fuzz_cli.add_parser(sub)`` and dispatch
+``args.command == "fuzz"`` to :func:`run`.
+
+Exit status: ``0`` when the run completed and no claim was falsified except the
+variants marked expected-to-fail (``lemma-3.3-K``, ``lemma-3.4-K``); ``1`` when some other
+claim was FALSIFIED (a paper claim or a construction property); ``2`` for bad input
+(unknown claim, unreadable map: :class:`potnav.errors.PotnavError`).
+
+Notation
+--------
+========  ===============================================
+``N``     valid examples per claim (``--examples``)
+``S``     seed; the same seed gives the same bytes
+========  ===============================================
+
+Examples
+--------
+>>> import argparse
+>>> p = argparse.ArgumentParser(prog="potnav")
+>>> sub = p.add_subparsers(dest="command")
+>>> add_parser(sub)
+>>> args = p.parse_args(["fuzz", "--lemma", "harmonic", "--examples", "3", "--quiet"])
+>>> args.lemma, args.examples, args.seed
+(['harmonic'], 3, 0)
+"""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import sys
+from pathlib import Path
+
+from potnav.errors import InputError, PotnavError
+
+__all__ = ["add_parser", "run", "fuzz"]
+
+log = logging.getLogger(__name__)
+
+
+def _positive_int(text: str) -> int:
+    try:
+        v = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not an integer: {text!r}") from None
+    if v <= 0:
+        raise argparse.ArgumentTypeError(f"must be positive, got {v}")
+    return v
+
+
+def add_parser(subparsers) -> None:
+    """Add the ``fuzz`` subparser (with its options) to ``subparsers``."""
+    f = subparsers.add_parser("fuzz", help="fuzz the paper's lemmas with hypothesis; report counterexamples")
+    f.add_argument("--lemma", action="append", default=None, metavar="ID",
+                   help="claim id (repeatable; default: all). See --list")
+    f.add_argument("--examples", type=_positive_int, default=None, metavar="N",
+                   help="valid examples per claim (default: each claim's own)")
+    f.add_argument("--seed", type=int, default=0, metavar="S", help="seed (default 0)")
+    f.add_argument("--out", type=Path, default=None, metavar="DIR", help="write fuzz.json, fuzz.md, figures")
+    f.add_argument("--cell-from", type=Path, default=None, metavar="MAP",
+                   help="draw cells from the deployment of this free-space file")
+    f.add_argument("--mutant", default=None, metavar="NAME",
+                   help="fuzz a deliberately broken construction (no-feedforward, wrong-outlet-angle, folded-phi)")
+    f.add_argument("--shrink-calls", type=_positive_int, default=200, metavar="C",
+                   help="predicate calls allowed for shrinking a counterexample (default 200)")
+    f.add_argument("--list", action="store_true", help="list the claims and exit")
+    f.add_argument("--quiet", action="store_true", help="no progress on stderr")
+
+
+def fuzz(*, lemmas=None, examples=None, seed: int = 0, cell_from=None, mutant=None,
+         shrink_calls: int = 200, quiet: bool = True, stream=None) -> dict:
+    """Run the claims and return the plain-data report (see :mod:`reports.fuzz`).
+
+    Parameters
+    ----------
+    lemmas : list of str, optional
+        Claim ids (default: all).
+    examples : int, optional
+    seed : int
+    cell_from : path-like, optional
+    mutant : str, optional
+        A :data:`verify.lemmas.MUTANTS` key.
+    shrink_calls : int
+    quiet : bool
+        No progress bar.
+    stream : file, optional
+        Progress stream (default stderr).
+
+    Returns
+    -------
+    dict
+        ``{"command", "seed", "construction", "claims": [entry, ...]}``; entries keep
+        their ``trace`` for the figures.
+
+    Raises
+    ------
+    InputError
+        Unknown claim or mutant; map errors from :func:`verify.fuzz.cells_from_map`.
+
+    Examples
+    --------
+    >>> rep = fuzz(lemmas=["harmonic"], examples=3)
+    >>> rep["claims"][0]["falsified"], rep["claims"][0]["examples"]
+    (False, 3)
+    """
+    from verify.fuzz import cells_from_map
+    from verify.lemmas import CLAIMS, MUTANTS, PAPER, run_claim
+    from verify.progress import Progress
+
+    ids = list(lemmas) if lemmas else list(CLAIMS)
+    unknown = [i for i in ids if i not in CLAIMS]
+    if unknown:
+        raise InputError(f"unknown claim(s) {', '.join(unknown)}; known: {', '.join(CLAIMS)}")
+    if mutant is not None and mutant not in MUTANTS:
+        raise InputError(f"unknown mutant {mutant!r}; known: {', '.join(MUTANTS)}")
+    construction = PAPER if mutant is None else MUTANTS[mutant]
+    pool = cells_from_map(cell_from) if cell_from is not None else None
+    entries = []
+    for cid in ids:
+        n = examples if examples is not None else CLAIMS[cid].examples
+        with Progress(f"fuzz {cid}", total=n, stream=stream, enabled=not quiet) as bar:
+            rep = run_claim(cid, examples=n, seed=seed, construction=construction, pool=pool,
+                            shrink_calls=shrink_calls, progress=bar.update)
+        res = rep.result
+        entries.append({
+            "id": rep.id, "statement": rep.statement, "original": rep.original,
+            "expected_to_fail": rep.expected_to_fail, "falsified": rep.falsified, "examples": rep.examples,
+            "inconclusive": rep.inconclusive, "counterexample": rep.counterexample,
+            "numbers": None if res is None else res.numbers, "trace": None if res is None else res.trace,
+            "summary": rep.summary(),
+        })
+    cmd = ["potnav", "fuzz", "--seed", str(seed)]
+    for cid in (lemmas or []):
+        cmd += ["--lemma", cid]
+    if examples is not None:
+        cmd += ["--examples", str(examples)]
+    if cell_from is not None:
+        cmd += ["--cell-from", str(cell_from)]
+    if mutant is not None:
+        cmd += ["--mutant", mutant]
+    return {"command": " ".join(cmd), "seed": int(seed), "construction": construction.name, "claims": entries}
+
+
+def run(args) -> int:
+    """Execute ``potnav fuzz``; return the exit status (see the module docstring)."""
+    from reports.fuzz import write_fuzz_report
+    from verify.lemmas import CLAIMS
+
+    if args.list:
+        for c in CLAIMS.values():
+            tag = "paper" if c.original else ("variant, expected to fail" if c.expected_to_fail else "construction")
+            print(f"{c.id:22s} [{tag}] {c.statement}")
+        return 0
+    try:
+        report = fuzz(lemmas=args.lemma, examples=args.examples, seed=args.seed, cell_from=args.cell_from,
+                      mutant=args.mutant, shrink_calls=args.shrink_calls, quiet=args.quiet)
+        if args.out is not None:
+            write_fuzz_report(report, args.out)
+    except PotnavError as exc:
+        print(f"potnav: error: {exc}", file=sys.stderr)
+        return 2
+    bad = False
+    for e in report["claims"]:
+        print(e["summary"])
+        if e["falsified"] and not e["expected_to_fail"]:
+            bad = True
+    n_f = sum(e["falsified"] for e in report["claims"])
+    print(f"{len(report['claims'])} claims, {n_f} falsified"
+          + (f"; report in {args.out}" if args.out is not None else ""))
+    return 1 if bad else 0

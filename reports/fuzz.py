@@ -66,10 +66,13 @@ def render_counterexample(entry: dict, path) -> None:
     for pt, vec in tr.get("arrows", []):
         ax.annotate("", xy=(pt[0] + vec[0], pt[1] + vec[1]), xytext=(pt[0], pt[1]),
                     arrowprops={"arrowstyle": "->", "color": "tab:blue"})
-    ax.set_aspect("equal")
+    ext = np.ptp(v, axis=0)
+    thin = float(ext.min()) < 0.1 * float(ext.max())
+    if not thin:
+        ax.set_aspect("equal")  # slivers are stretched so that the trajectory can be seen
     ax.autoscale_view()
     ax.legend(loc="best", fontsize=7)
-    ax.set_title(f"{entry['id']}: counterexample", fontsize=9)
+    ax.set_title(f"{entry['id']}: counterexample" + (" (axes not to scale)" if thin else ""), fontsize=9)
     if series:
         a2 = axes[1]
         a2.plot(np.asarray(tr["x"], float), np.asarray(tr["y"], float), color="tab:red")

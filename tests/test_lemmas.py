@@ -62,3 +62,21 @@ def test_integrator_exits_square_through_outlet():
 def test_every_claim_has_statement_and_strategy():
     for c in CLAIMS.values():
         assert c.statement and callable(c.strategy) and callable(c.check)
+
+
+def test_certified_variant_of_lemma_3_3_holds_and_catches_a_gain_below_K_min():
+    """The corrected Lemma 3.3 on the MATH pentagon: at K = 1.01 K_min no state of Omega has
+    eta_u_dot >= 0 (finite differences along the closed loop); below the certified bound the
+    falsifier's worst state must break it."""
+    from verify.lemmas import _certified_gain, _eta_fd, check_lemma_3_3_certified
+
+    pentagon = [[0.0, 0.0], [2.5, -0.5], [4.0, 1.0], [3.0, 2.5], [0.0, 2.0]]
+    rep = run_claim("lemma-3.3-certified", examples=20, seed=0, pool=[(np.array(pentagon), 3)])
+    assert not rep.falsified, rep.summary()
+    assert rep.examples >= 20
+    cell, delta, b = _certified_gain(tuple(map(tuple, pentagon)), 3, "gradient")
+    assert b.status == "proven" and b.K_found <= b.K_min
+    q, qd = np.asarray(b.worst_state[0]), np.asarray(b.worst_state[1])
+    # below the falsifier's value the worst state really has eta_u_dot > 0 (an independent check)
+    assert _eta_fd(cell, q, qd, K=0.9 * b.K_found, h=1e-4 / b.K_found, kind="gradient") > 0
+    assert check_lemma_3_3_certified.__doc__

@@ -38,6 +38,7 @@ large gain ``k_big`` (stated in the result).
 from __future__ import annotations
 
 import dataclasses
+import functools
 import logging
 import math
 import random
@@ -607,6 +608,87 @@ def check_lemma_3_4_K(case: Case, *, construction: Construction = PAPER, t_facto
     return _exit_run(case, construction, case.k, t_factor=t_factor, max_steps=max_steps)
 
 
+#: Domain Omega of the certified variant of Lemma 3.3 (``verify.gain``): delta as a fraction of
+#: the cell's shortest face, the orientation range (radians), the speed ratio |q_dot|/|X|.
+CERTIFIED_DOMAIN = {"delta_frac": 0.25, "theta_lo": 0.2, "theta_hi": 1.4, "speed_ratio": (0.8, 1.25)}
+
+
+@functools.lru_cache(maxsize=64)
+def _certified_gain(vertices: tuple, outlet: int, kind: str):
+    from verify.gain import gain_bound
+
+    cell = Cell.build(np.array(vertices, dtype=float), outlet=outlet)
+    v = cell.vertices
+    delta = CERTIFIED_DOMAIN["delta_frac"] * float(np.min(np.hypot(*(np.roll(v, -1, axis=0) - v).T)))
+    b = gain_bound(cell, delta=delta, theta_lo=CERTIFIED_DOMAIN["theta_lo"], theta_hi=CERTIFIED_DOMAIN["theta_hi"],
+                   speed_ratio=CERTIFIED_DOMAIN["speed_ratio"], kind=kind, rtol=0.3, max_seconds=20.0,
+                   falsifier_starts=2)
+    return cell, delta, b
+
+
+def _eta_fd(cell, q, qd, *, K: float, h: float, kind: str) -> float:
+    """Central difference of sin^2(theta) along the exact closed loop (RK4 steps of -h and +h)."""
+    def f(y):
+        X, DX = cell.field_and_jacobian(y[:2], kind=kind)
+        u = K * (X - y[2:]) + DX @ y[2:]
+        return np.r_[y[2:], u]
+
+    def step(y, dt):
+        k1 = f(y)
+        k2 = f(y + 0.5 * dt * k1)
+        k3 = f(y + 0.5 * dt * k2)
+        k4 = f(y + dt * k3)
+        return y + dt / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+
+    def eta(y):
+        X = cell.field(y[:2], kind=kind)
+        c = (y[2:] @ X) ** 2 / ((y[2:] @ y[2:]) * (X @ X))
+        return 1.0 - c
+
+    y0 = np.r_[q, qd]
+    return (eta(step(y0, h)) - eta(step(y0, -h))) / (2 * h)
+
+
+def check_lemma_3_3_certified(case: Case, *, construction: Construction = PAPER, margin: float = 1.01,
+                              kind: str = "gradient") -> ClaimResult:
+    r"""Corrected Lemma 3.3 (certified by :mod:`verify.gain`): for :math:`K > K_{min}(\Omega)`,
+    :math:`\dot\eta_u < 0` at every state of :math:`\Omega`.
+
+    The state (``case.point``; ``case.extra = (theta_frac, s_frac, sigma)``) is placed in
+    :math:`\Omega`; :math:`\dot\eta_u` is a central finite difference of
+    :math:`\sin^2artheta` along RK4 steps of the exact closed loop at
+    ``K = margin * K_min`` (independent of the symbolic formula). Cells whose bound is not
+    proven within the budget are inconclusive.
+    """
+    if construction is not PAPER:
+        return _invalid("the certified variant is checked on the paper's construction")
+    try:
+        cell, delta, b = _certified_gain(tuple(map(tuple, case.vertices)), int(case.outlet), kind)
+    except PotnavError as exc:
+        return _invalid(str(exc))
+    if b.status != "proven":
+        return _invalid(f"gain bound {b.status} within the budget")
+    from verify.gain import omega_contains
+
+    q = place_point(cell.vertices, case.point)
+    if case.point[0] == "face" or not bool(omega_contains(cell, q, delta=delta)) or not np.all(cell.distances(q) > 0):
+        return _invalid("state not in Omega")
+    tf, sf, sigma = case.extra
+    D = CERTIFIED_DOMAIN
+    theta = D["theta_lo"] + tf * (D["theta_hi"] - D["theta_lo"])
+    s = D["speed_ratio"][0] + sf * (D["speed_ratio"][1] - D["speed_ratio"][0])
+    X = cell.field(q, kind=kind)
+    qd = s * _rot(X, sigma * theta)
+    K = margin * float(b.K_min)
+    T = cell_length(cell.vertices) / float(np.hypot(*X))
+    eta_dot = _eta_fd(cell, q, qd, K=K, h=1e-4 / K, kind=kind)
+    B = 2.0 / s * math.cos(theta) * math.sin(theta) ** 2
+    nums = {"K_min": float(b.K_min), "K_found": float(b.K_found), "K": K, "theta": theta, "s": s,
+            "sigma": sigma, "eta_dot_fd": eta_dot, "bound_margin": -(margin - 1) * float(b.K_min) * B,
+            "q": q.tolist(), "qdot": qd.tolist(), "T": T}
+    return ClaimResult(holds=bool(eta_dot < 0), numbers=nums)
+
+
 def check_phi_diffeomorphism(case: Case, *, construction: Construction = PAPER, n_ray: int = 64,
                              unit_tol: float = 1e-9, ray_tol: float = 1e-9, det_tol: float = 1e-12) -> ClaimResult:
     r""":math:`\varphi` maps the cell diffeomorphically onto the disk.
@@ -833,6 +915,7 @@ class Claim:
 
 
 _VEL = velocity_params()
+_unit01 = st.floats(0.0, 1.0, allow_nan=False)
 CLAIMS: dict[str, Claim] = {c.id: c for c in [
     Claim("lemma-3.1",
           "Lemma 3.1: the integral curves of X = -D_q gamma^T (qdot = X) go from any inlet or interior "
@@ -861,6 +944,14 @@ CLAIMS: dict[str, Claim] = {c.id: c for c in [
           "Variant of Lemma 3.4 for the drawn gain K = k/T, k in [0.01, 100].",
           lambda pool: case_strategy(pool, point=_interior(), velocity=_VEL, gain=gains()),
           check_lemma_3_4_K, original=False, expected_to_fail=True, examples=25),
+    Claim("lemma-3.3-certified",
+          "Corrected Lemma 3.3 (what potnav certifies): on Omega = cell minus delta-discs at the vertices, "
+          "theta in [0.2, 1.4], |qdot|/|X| in [0.8, 1.25], every K > K_min(Omega) (verify.gain) gives "
+          "eta_u_dot < 0 (finite differences of sin^2 theta along the closed loop).",
+          lambda pool: case_strategy(pool, point=_interior(),
+                                     extra=st.tuples(_unit01, _unit01, st.sampled_from([-1.0, 1.0])),
+                                     cell_options={"max_vertices": 6, "min_aspect": 0.3}),
+          check_lemma_3_3_certified, original=False, examples=12),
     Claim("phi-diffeomorphism",
           "phi is a diffeomorphism onto the disk: |phi| < 1 inside, = 1 on the faces, det D phi > 0, "
           "injective (rays from the centre map monotonically onto rays).",

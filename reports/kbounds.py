@@ -20,7 +20,7 @@ from matplotlib.patches import Polygon
 from reports.figures import new_figure, save_png
 from reports.io import atomic_write_text
 
-__all__ = ["render_kbounds_markdown", "render_kbounds", "plot_gain_map", "plot_kmin_cells"]
+__all__ = ["render_kbounds_markdown", "render_kbounds", "plot_gain_map", "plot_kmin_cells", "plot_gain_curves"]
 
 
 def _num(v) -> str:
@@ -107,10 +107,41 @@ def plot_gain_map(vertices, x, y, K, *, worst=None, path, title: str = "") -> No
     save_png(fig, path)
 
 
-def render_kbounds(doc: dict, out: Path, *, gain_map=None) -> list[Path]:
-    """Write ``kbounds.md`` and ``kmin_cells.png`` (and ``gain_map.png`` from ``gain_map`` data)."""
+def plot_gain_curves(curves: list, *, path, title: str = "") -> None:
+    """``K_min`` (and ``K_found``) against each shrinking domain limit, log-log, with the fitted rate.
+
+    ``curves`` is a list of dicts ``{limit, values, K_min, K_found, rate, unbounded}``.
+    """
+    fig, axes = new_figure(len(curves), size=(5.0, 4.2))
+    for ax, c in zip(axes, curves):
+        x = np.asarray(c["values"], float)
+        ax.loglog(x, np.asarray(c["K_min"], float), "o-", color="tab:red", label="K_min (sound bound)")
+        ax.loglog(x, np.asarray(c["K_found"], float), "s--", color="tab:blue", label="K_found (falsifier)")
+        verdict = "grows without bound" if c["unbounded"] else "bounded so far"
+        ax.set_title(f"{c['limit']}: rate {c['rate']:.2f} ({verdict})", fontsize=9)
+        ax.set_xlabel(c["limit"])
+        ax.set_ylabel("K")
+        ax.legend(fontsize=7)
+    if title:
+        fig.suptitle(title)
+    save_png(fig, path)
+
+
+def render_kbounds(doc: dict, out: Path, *, gain_map=None, curves=None) -> list[Path]:
+    """Write ``kbounds.md`` and ``kmin_cells.png`` (and ``gain_map.png``, ``gain_curves.png`` from data)."""
     out = Path(out)
-    paths = [atomic_write_text(out / "kbounds.md", render_kbounds_markdown(doc))]
+    md = render_kbounds_markdown(doc)
+    if curves is not None:
+        md += "\n## K_min as a domain limit shrinks (worst cell)\n\n"
+        for c in curves["curves"]:
+            vals = ", ".join(f"{v:.4g}: {k:.4g}" for v, k in zip(c["values"], c["K_min"]))
+            md += (f"- {c['limit']} -> K_min: {vals}; fitted rate {c['rate']:.2f} "
+                   f"({'grows without bound' if c['unbounded'] else 'bounded so far'})\n")
+        md += "\n![K_min curves](gain_curves.png)\n"
+    paths = [atomic_write_text(out / "kbounds.md", md)]
+    if curves is not None:
+        plot_gain_curves(curves["curves"], path=out / "gain_curves.png", title=curves.get("title", ""))
+        paths.append(out / "gain_curves.png")
     plot_kmin_cells(doc, out / "kmin_cells.png")
     paths.append(out / "kmin_cells.png")
     if gain_map is not None:

@@ -7,7 +7,8 @@ def test_kbounds_writes_the_per_cell_report(tmp_path, capsys):
     p = tmp_path / "ell.wkt"
     p.write_text("POLYGON ((0 0, 4 0, 4 1, 2 1, 2 3, 0 3, 0 0))")
     args = ["kbounds", str(p), "--goal", "3.5,0.5", "--out", str(tmp_path / "o"), "--jobs", "1",
-            "--delta-frac", "0.25", "--theta-lo", "0.2", "--theta-hi", "1.4", "--speed-ratio", "0.8,1.25"]
+            "--delta-frac", "0.25", "--theta-lo", "0.2", "--theta-hi", "1.4", "--speed-ratio", "0.8,1.25",
+            "--curves"]
     assert main(args) == 0
     out = capsys.readouterr().out
     assert "K_min" in out
@@ -23,4 +24,6 @@ def test_kbounds_writes_the_per_cell_report(tmp_path, capsys):
     md = (tmp_path / "o" / "kbounds.md").read_text()
     assert "| cell | K_min | K_found | gap |" in md
     assert (tmp_path / "o" / "gain_map.png").stat().st_size > 1000
+    assert (tmp_path / "o" / "gain_curves.png").stat().st_size > 1000
+    assert "theta_lo -> K_min" in md and "delta -> K_min" in md
     assert main(["kbounds", str(p), "--goal", "3.5,0.5", "--theta-lo", "1.5", "--theta-hi", "1.0"]) == 2

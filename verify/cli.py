@@ -112,6 +112,8 @@ def build_parser() -> argparse.ArgumentParser:
     k.add_argument("--out", type=Path, default=Path("kbounds-out"), help="output folder")
     k.add_argument("--jobs", type=int, default=None, help="worker processes")
     k.add_argument("--kind", choices=("gradient", "unit"), default="gradient", help="field variant (default: paper's)")
+    k.add_argument("--curves", action="store_true",
+                   help="also K_min(delta) and K_min(theta_lo) for the worst cell (3 more bounds each)")
     for p_ in (c, k):
         p_.add_argument("--delta-frac", type=_positive, default=0.1,
                         help="excluded vertex neighbourhood, fraction of the cell's shortest face (default 0.1)")
@@ -213,7 +215,8 @@ def _cmd_certify(args, *, kbounds: bool = False) -> int:
     if gain is not None:
         from reports.kbounds import render_kbounds
 
-        render_kbounds(doc, args.out, gain_map=_worst_gain_map(doc, gain, args.kind))
+        curves = _worst_gain_curves(doc, args.kind) if getattr(args, "curves", False) else None
+        render_kbounds(doc, args.out, gain_map=_worst_gain_map(doc, gain, args.kind), curves=curves)
     if kbounds:
         for cell in doc["cells"]:
             g = cell.get("gain")
@@ -231,17 +234,42 @@ def _cmd_certify(args, *, kbounds: bool = False) -> int:
     return 0 if doc["summary"]["holds"] else 1
 
 
-def _worst_gain_map(doc, gain: dict, kind: str):
-    """Heat-map data for the outlet cell with the largest K_min (plain arrays for reports)."""
+def _worst_cell(doc):
     from verify.certify import _build_cell
-    from verify.gain import required_gain_map
 
     cells = [c for c in doc["cells"] if c.get("gain") and isinstance(c["gain"]["K_min"], float)]
     if not cells:
-        return None
+        return None, None
     worst = max(cells, key=lambda c: c["gain"]["K_min"])
+    return worst, _build_cell(worst["vertices"], worst["outlet"], doc["inputs"]["goal"], doc["parameters"])
+
+
+def _worst_gain_curves(doc, kind: str):
+    """K_min(delta) and K_min(theta_lo) on the worst cell, halving each limit twice."""
+    from verify.gain import gain_curve_delta, gain_curve_theta
+
+    worst, cell = _worst_cell(doc)
+    if worst is None:
+        return None
+    d = worst["gain"]["domain"]
+    common = dict(theta_hi=d["theta_hi"], speed_ratio=tuple(d["speed_ratio"]), kind=kind, rtol=0.2,
+                  max_seconds=30.0, falsifier_starts=2)
+    cd = gain_curve_delta(cell, [d["delta"], d["delta"] / 2, d["delta"] / 4], theta_lo=d["theta_lo"], **common)
+    ct = gain_curve_theta(cell, [d["theta_lo"], d["theta_lo"] / 2, d["theta_lo"] / 4], delta=d["delta"], **common)
+    as_dict = [{"limit": c.limit, "values": c.values.tolist(), "K_min": c.K_min.tolist(),
+                "K_found": c.K_found.tolist(), "rate": float(c.rate), "unbounded": bool(c.unbounded)}
+               for c in (cd, ct)]
+    return {"curves": as_dict, "title": f"cell {worst['id']}"}
+
+
+def _worst_gain_map(doc, gain: dict, kind: str):
+    """Heat-map data for the outlet cell with the largest K_min (plain arrays for reports)."""
+    from verify.gain import required_gain_map
+
+    worst, cell = _worst_cell(doc)
+    if worst is None:
+        return None
     g = worst["gain"]
-    cell = _build_cell(worst["vertices"], worst["outlet"], doc["inputs"]["goal"], doc["parameters"])
     d = g["domain"]
     m = required_gain_map(cell, delta=d["delta"], theta_lo=d["theta_lo"], theta_hi=d["theta_hi"],
                           speed_ratio=tuple(d["speed_ratio"]), kind=kind, n=48, n_theta=24)

@@ -77,10 +77,11 @@ def _args(*argv):
 
 
 def test_cli_reports_deterministic(tmp_path, capsys):
-    argv = ["--lemma", "alpha-intervals", "--lemma", "harmonic", "--examples", "20", "--seed", "3", "--quiet"]
+    # ~3% of random cells violate the intervals: 400 examples miss them with probability ~1e-6
+    argv = ["--lemma", "alpha-intervals", "--lemma", "harmonic", "--examples", "400", "--seed", "3", "--quiet"]
     assert fuzz_cli.run(_args(*argv, "--out", str(tmp_path / "a"))) == 1  # alpha-intervals falsified
     out = capsys.readouterr().out
-    assert "alpha-intervals: FALSIFIED" in out and "harmonic: no counterexample in 20 examples" in out
+    assert "alpha-intervals: FALSIFIED" in out and "harmonic: no counterexample in 400 examples" in out
     assert fuzz_cli.run(_args(*argv, "--out", str(tmp_path / "b"))) == 1
     for name in ("fuzz.json", "fuzz.md", "fuzz-alpha-intervals.png"):
         assert (tmp_path / "a" / name).read_bytes() == (tmp_path / "b" / name).read_bytes()

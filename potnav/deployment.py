@@ -37,6 +37,7 @@ from potnav.cell import Cell
 from potnav.decompose import decompose
 from potnav.errors import DeploymentError, InputError, OutsideFreeSpaceError
 from potnav.geometry import FreeSpace
+from potnav.polygon import face_frame
 
 __all__ = [
     "Deployment",
@@ -264,13 +265,12 @@ def _goal_attractor(poly: np.ndarray, goal: np.ndarray, *, margin: float, max_mo
 
     The move is at most ``max_move`` long and ends strictly inside the cell.
     """
-    e = np.roll(poly, -1, axis=0) - poly
-    n = np.stack([-e[:, 1], e[:, 0]], axis=-1) / np.hypot(e[:, 0], e[:, 1])[:, None]
-    d = np.einsum("fk,fk->f", n, goal - poly)
+    n, o, _, _ = face_frame(poly)
+    d = n @ goal - o
     if d.min() >= margin:
         return goal
     c = np.asarray(shapely.Polygon(poly).centroid.coords[0])
-    dc = np.einsum("fk,fk->f", n, c - poly)
+    dc = n @ c - o
     # Along g + t (c - g), d(t) = (1 - t) d + t dc is linear in t; take the smallest t giving
     # every face `margin`, capped so that the move stays within `max_move`.
     low = d < margin
@@ -278,7 +278,7 @@ def _goal_attractor(poly: np.ndarray, goal: np.ndarray, *, margin: float, max_mo
     t_cap = max_move / max(float(np.hypot(*(c - goal))), 1e-300)
     t = min(t_need, t_cap, 1.0)
     att = goal + t * (c - goal)
-    if np.einsum("fk,fk->f", n, att - poly).min() <= 0:
+    if (n @ att - o).min() <= 0:
         raise DeploymentError("the goal is too close to a vertex of its cell for the goal radius; "
                               "increase goal_radius or move the goal")
     return att

@@ -34,6 +34,7 @@ import numpy as np
 from potnav.arrays import readonly
 from potnav.errors import InputError, NumericalError
 from potnav.policies import GoalPolicy, KinematicPolicy, NominalPolicy
+from potnav.polygon import face_frame, polygon_area
 
 __all__ = ["STATUSES", "SimulationResult", "simulate", "default_t_max"]
 
@@ -116,18 +117,9 @@ def default_t_max(deployment, *, kind: str = "unit", factor: float = 20.0) -> fl
     return factor * total
 
 
-def _area(v) -> float:
-    r = v - v.mean(axis=0)
-    return 0.5 * abs(float(np.sum(r[:, 0] * np.roll(r[:, 1], -1) - r[:, 1] * np.roll(r[:, 0], -1))))
-
-
 def _faces(cell):
-    v = cell.vertices
-    w = np.roll(v, -1, axis=0)
-    e = w - v
-    L = np.hypot(e[:, 0], e[:, 1])
-    n = np.stack([-e[:, 1], e[:, 0]], axis=-1) / L[:, None]
-    return n, np.einsum("fk,fk->f", n, v), v, e, L
+    n, o, e, L = face_frame(cell.vertices)
+    return n, o, cell.vertices, e, L
 
 
 def simulate(
@@ -274,7 +266,7 @@ def simulate(
     k1 = np.zeros_like(y)
     if len(active):
         k1[active] = rhs(y[active], cell[active])
-        size = np.array([np.sqrt(_area(cells[c].vertices)) for c in cell[active]])
+        size = np.array([np.sqrt(polygon_area(cells[c].vertices)) for c in cell[active]])
         speed = np.hypot(*k1[active, :2].T)
         with np.errstate(divide="ignore"):
             h0 = np.where(speed > 0, 0.01 * size / speed, np.inf)

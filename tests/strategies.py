@@ -25,6 +25,8 @@ import math
 import numpy as np
 from hypothesis import strategies as st
 
+from potnav.polygon import polygon_area
+
 __all__ = [
     "assert_close_per_point",
     "cell_length",
@@ -68,10 +70,7 @@ def assert_close_per_point(analytic: np.ndarray, approx: np.ndarray, rtol: float
 
 def cell_length(vertices: np.ndarray) -> float:
     """Square root of the polygon's area (shoelace), a length scale for tolerances."""
-    v = np.asarray(vertices, dtype=float)
-    r = v - v.mean(axis=0)
-    area = 0.5 * abs(float(np.sum(r[:, 0] * np.roll(r[:, 1], -1) - r[:, 1] * np.roll(r[:, 0], -1))))
-    return math.sqrt(area)
+    return math.sqrt(polygon_area(vertices))
 
 
 @st.composite

@@ -35,6 +35,7 @@ from potnav.decompose import decompose
 from potnav.deployment import deploy
 from potnav.examples import maze
 from potnav.geometry import FreeSpace
+from potnav.polygon import face_frame
 from potnav.simulate import simulate
 from reports.io import atomic_write_text
 
@@ -72,13 +73,6 @@ def bench_field(n: int = 1_000_000, n_loop: int = 2000, *, seed: int = 0) -> dic
             "ratio": t_loop / t_vec, "target": "under 1 s", "met": t_vec < 1.0}
 
 
-def _faces(cell):
-    v = cell.vertices
-    e = np.roll(v, -1, axis=0) - v
-    n = np.stack([-e[:, 1], e[:, 0]], axis=-1) / np.hypot(e[:, 0], e[:, 1])[:, None]
-    return n, np.einsum("fk,fk->f", n, v)
-
-
 def solve_ivp_trajectory(dep, q0, *, kind: str, rtol: float, atol: float, t_max: float,
                          max_switches: int = 10_000) -> tuple[str, float]:
     """One kinematic trajectory with ``solve_ivp`` and terminal face/goal events.
@@ -93,7 +87,7 @@ def solve_ivp_trajectory(dep, q0, *, kind: str, rtol: float, atol: float, t_max:
     etol = 1e-10 * extent
     for _ in range(max_switches):
         cell = dep.cells[c]
-        n, o = _faces(cell)
+        n, o, _, _ = face_frame(cell.vertices)
 
         def f(_t, y, cell=cell):
             return cell.field(y, kind=kind)

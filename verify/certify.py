@@ -35,6 +35,7 @@ from potnav.cell import Cell
 from potnav.deployment import deploy
 from potnav.errors import InputError
 from potnav.geometry import FreeSpace
+from potnav.polygon import face_frame, polygon_area
 from reports.io import atomic_write_text
 from verify.certificate_schema import validate_certificate, write_certificate_schema
 from verify.deployfile import DeploymentSpec, looks_like_deployment_file
@@ -82,11 +83,9 @@ def cell_field_checks(vertices, outlet, goal, params: dict, *, n_samples: int = 
     cell = _build_cell(v, outlet, goal, params)
     rng = np.random.default_rng(seed)
     n = len(v)
-    w = np.roll(v, -1, axis=0)
+    nin, _, e, _ = face_frame(v)
     fr = rng.uniform(0.05, 0.95, size=(n_samples // n + 1, n))
-    pts = v[None] + fr[..., None] * (w - v)[None]
-    e = w - v
-    nin = np.stack([-e[:, 1], e[:, 0]], axis=-1) / np.hypot(e[:, 0], e[:, 1])[:, None]
+    pts = v[None] + fr[..., None] * e[None]
     X = cell.field(pts, kind="gradient")
     X = X / np.linalg.norm(X, axis=-1, keepdims=True)
     dots = np.einsum("kfi,fi->kf", X, nin)
@@ -106,7 +105,7 @@ def cell_field_checks(vertices, outlet, goal, params: dict, *, n_samples: int = 
     bary = rng.dirichlet(np.ones(n), size=n_samples)
     inner = bary @ v
     if outlet is None:  # the goal itself is the field's zero
-        inner = inner[np.hypot(*(inner - goal).T) > 1e-6 * np.sqrt(_area(v))]
+        inner = inner[np.hypot(*(inner - goal).T) > 1e-6 * np.sqrt(polygon_area(v))]
     speed = np.hypot(*cell.field(inner, kind="gradient").T)
     smin = float(speed.min())
     ok = smin > 0 and np.all(np.isfinite(speed))
@@ -176,11 +175,6 @@ def _cell_task(vertices, outlet, goal, params: dict, seed: int, limits, gain, ki
     if gain is not None:
         out["gain"] = cell_gain(vertices, outlet, goal, params, kind=kind, seed=seed, **gain)
     return out
-
-
-def _area(v) -> float:
-    r = v - v.mean(axis=0)
-    return 0.5 * abs(float(np.sum(r[:, 0] * np.roll(r[:, 1], -1) - r[:, 1] * np.roll(r[:, 0], -1))))
 
 
 def _run_cells(spec, executor: Executor, progress=None, limits=None, gain=None, kind="unit", fields=True):

@@ -37,6 +37,7 @@ import math
 import numpy as np
 from hypothesis import strategies as st
 
+from potnav.polygon import polygon_area
 from potnav.errors import InputError
 
 __all__ = [
@@ -61,10 +62,7 @@ def cell_length(vertices) -> float:
     >>> cell_length([[0, 0], [2, 0], [2, 2], [0, 2]])
     2.0
     """
-    v = np.asarray(vertices, dtype=float)
-    r = v - v.mean(axis=0)
-    area = 0.5 * abs(float(np.sum(r[:, 0] * np.roll(r[:, 1], -1) - r[:, 1] * np.roll(r[:, 0], -1))))
-    return math.sqrt(area)
+    return math.sqrt(polygon_area(vertices))
 
 
 @st.composite

@@ -27,6 +27,12 @@ def _num(v) -> str:
     return v if isinstance(v, str) else f"{v:.6g}"
 
 
+def _short_method(g: dict) -> str:
+    m = g.get("method", "")
+    name = "interval B&B" if "branch and bound" in m else (m.split(",")[0][:40] or "?")
+    return f"{name}, {g['boxes']} boxes" if "boxes" in g else name
+
+
 def render_kbounds_markdown(doc: dict) -> str:
     """Per-cell table: K_min, falsifier value, gap, domain, method, status, time.
 
@@ -42,21 +48,22 @@ def render_kbounds_markdown(doc: dict) -> str:
              "K_min is a sound upper bound on the supremum of A/B (eta_u_dot = A - K B) over the stated "
              "domain Omega: for K > K_min the orientation error decreases at every state of Omega. "
              "K_found is the largest value a falsifier found; it can never exceed K_min.", "",
-             "| cell | K_min | K_found | gap | status | field | delta | theta (rad) | speed ratio | seconds |",
-             "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
+             "| cell | K_min | K_found | gap | status | field | delta | theta (rad) | speed ratio | method | seconds |",
+             "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
     for cell in doc["cells"]:
         g = cell.get("gain")
         if g is None:
-            lines.append(f"| {cell['id']} | goal cell: not covered | | | | | | | | |")
+            lines.append(f"| {cell['id']} | not covered | | | | | | | | | |")
             continue
         d = g["domain"]
         sr = d.get("speed_ratio", d.get("speed"))
         gap = g["gap"] if isinstance(g["gap"], str) else f"{g['gap']:.2%}"
         lines.append(f"| {cell['id']} | {_num(g['K_min'])} | {_num(g['K_found'])} | {gap} | {g['status']} | "
                      f"{g['field']} | {d['delta']:.4g} | [{d['theta_lo']:.3g}, {d['theta_hi']:.3g}] | "
-                     f"[{sr[0]:g}, {sr[1]:g}] | {g['seconds']:.2f} |")
-    lines += ["", "Method: " + next((c["gain"]["method"] for c in doc["cells"] if c.get("gain")), "none"), "",
-              "![K_min per cell](kmin_cells.png)", "", "![required K, worst cell](gain_map.png)", ""]
+                     f"[{sr[0]:g}, {sr[1]:g}] | {_short_method(g)} | {g['seconds']:.2f} |")
+    methods = sorted({c["gain"]["method"] for c in doc["cells"] if c.get("gain")})
+    lines += ["", *(f"Method: {m}" for m in methods or ["none"]), "",
+              "![K_min per cell](kmin_cells.png)", ""]
     return "\n".join(lines)
 
 
@@ -127,24 +134,42 @@ def plot_gain_curves(curves: list, *, path, title: str = "") -> None:
     save_png(fig, path)
 
 
-def render_kbounds(doc: dict, out: Path, *, gain_map=None, curves=None) -> list[Path]:
-    """Write ``kbounds.md`` and ``kmin_cells.png`` (and ``gain_map.png``, ``gain_curves.png`` from data)."""
+def render_kbounds(doc: dict, out: Path, *, gain_maps=(), curves=()) -> list[Path]:
+    """Write ``kbounds.md``, ``kmin_cells.png``, one heat map per entry of ``gain_maps`` and one curve figure per ``curves``.
+
+    ``gain_maps`` are dicts with ``cell, vertices, x, y, K, worst, title``; ``curves`` dicts with
+    ``cell, title, curves`` (see :func:`plot_gain_curves`).  Figures are named
+    ``gain_map_c{cell}.png`` and ``gain_curves_c{cell}.png``.
+    """
     out = Path(out)
     md = render_kbounds_markdown(doc)
-    if curves is not None:
-        md += "\n## K_min as a domain limit shrinks (worst cell)\n\n"
-        for c in curves["curves"]:
-            vals = ", ".join(f"{v:.4g}: {k:.4g}" for v, k in zip(c["values"], c["K_min"]))
-            md += (f"- {c['limit']} -> K_min: {vals}; fitted rate {c['rate']:.2f} "
-                   f"({'grows without bound' if c['unbounded'] else 'bounded so far'})\n")
-        md += "\n![K_min curves](gain_curves.png)\n"
-    paths = [atomic_write_text(out / "kbounds.md", md)]
-    if curves is not None:
-        plot_gain_curves(curves["curves"], path=out / "gain_curves.png", title=curves.get("title", ""))
-        paths.append(out / "gain_curves.png")
+    n_gain = sum(1 for c in doc["cells"] if c.get("gain"))
+    paths = []
+    if gain_maps:
+        md += "\n## Required gain over each cell\n\n"
+        md += ("Heat maps of the pointwise required gain (the largest A/B over the orientation and speed "
+               "ranges at each grid point: a sampled estimate, below K_min), with the falsifier's worst state "
+               "(dot and velocity arrow)")
+        md += (f"; the {len(gain_maps)} cells with the largest K_min of {n_gain}.\n\n"
+               if len(gain_maps) < n_gain else ".\n\n")
+        for m in gain_maps:
+            name = f"gain_map_c{m['cell']}.png"
+            md += f"![cell {m['cell']}]({name})\n"
+            plot_gain_map(m["vertices"], m["x"], m["y"], m["K"], worst=m["worst"], path=out / name, title=m["title"])
+            paths.append(out / name)
+    if curves:
+        md += "\n## K_min as a domain limit shrinks\n\n"
+        for cc in curves:
+            md += f"### cell {cc['cell']}\n\n"
+            for c in cc["curves"]:
+                vals = ", ".join(f"{v:.4g}: {k:.4g}" for v, k in zip(c["values"], c["K_min"]))
+                md += (f"- {c['limit']} -> K_min: {vals}; fitted rate {c['rate']:.2f} "
+                       f"({'grows without bound' if c['unbounded'] else 'bounded so far'})\n")
+            name = f"gain_curves_c{cc['cell']}.png"
+            md += f"\n![K_min curves, cell {cc['cell']}]({name})\n\n"
+            plot_gain_curves(cc["curves"], path=out / name, title=cc.get("title", ""))
+            paths.append(out / name)
+    paths.insert(0, atomic_write_text(out / "kbounds.md", md))
     plot_kmin_cells(doc, out / "kmin_cells.png")
     paths.append(out / "kmin_cells.png")
-    if gain_map is not None:
-        plot_gain_map(**gain_map, path=out / "gain_map.png")
-        paths.append(out / "gain_map.png")
     return paths

@@ -23,7 +23,11 @@ def test_kbounds_writes_the_per_cell_report(tmp_path, capsys):
         assert d["delta"] > 0
     md = (tmp_path / "o" / "kbounds.md").read_text()
     assert "| cell | K_min | K_found | gap |" in md
-    assert (tmp_path / "o" / "gain_map.png").stat().st_size > 1000
-    assert (tmp_path / "o" / "gain_curves.png").stat().st_size > 1000
+    worst = max((c for c in doc["cells"] if "gain" in c), key=lambda c: c["gain"]["K_min"])
+    for c in doc["cells"]:  # one heat map per outlet cell (fewer than --maps), curves for the worst one only
+        assert (tmp_path / "o" / f"gain_map_c{c['id']}.png").exists() == ("gain" in c)
+        assert (tmp_path / "o" / f"gain_curves_c{c['id']}.png").exists() == (c is worst)
+    assert (tmp_path / "o" / f"gain_curves_c{worst['id']}.png").stat().st_size > 1000
+    assert f"![cell {worst['id']}](gain_map_c{worst['id']}.png)" in md
     assert "theta_lo -> K_min" in md and "delta -> K_min" in md
     assert main(["kbounds", str(p), "--goal", "3.5,0.5", "--theta-lo", "1.5", "--theta-hi", "1.0"]) == 2

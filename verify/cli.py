@@ -51,6 +51,16 @@ def parse_point(text: str) -> tuple[float, float]:
     return x, y
 
 
+def _count(text: str) -> int:
+    try:
+        v = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a whole number, got {text!r}") from None
+    if v < 0:
+        raise argparse.ArgumentTypeError(f"expected a number >= 0, got {text!r}")
+    return v
+
+
 def _positive(text: str) -> float:
     try:
         v = float(text)
@@ -112,8 +122,11 @@ def build_parser() -> argparse.ArgumentParser:
     k.add_argument("--out", type=Path, default=Path("kbounds-out"), help="output folder")
     k.add_argument("--jobs", type=int, default=None, help="worker processes")
     k.add_argument("--kind", choices=("gradient", "unit"), default="gradient", help="field variant (default: paper's)")
-    k.add_argument("--curves", action="store_true",
-                   help="also K_min(delta) and K_min(theta_lo) for the worst cell (3 more bounds each)")
+    k.add_argument("--curves", type=_count, nargs="?", const=1, default=0, metavar="N",
+                   help="also K_min(delta) and K_min(theta_lo) for the N cells of largest K_min (default N=1; "
+                        "4 more bounds per cell)")
+    k.add_argument("--maps", type=_count, default=24, metavar="N",
+                   help="heat maps of the required gain for the N cells of largest K_min (default 24; 0: none)")
     for p_ in (c, k):
         p_.add_argument("--delta-frac", type=_positive, default=0.1,
                         help="excluded vertex neighbourhood, fraction of the cell's shortest face (default 0.1)")
@@ -215,8 +228,14 @@ def _cmd_certify(args, *, kbounds: bool = False) -> int:
     if gain is not None:
         from reports.kbounds import render_kbounds
 
-        curves = _worst_gain_curves(doc, args.kind) if getattr(args, "curves", False) else None
-        render_kbounds(doc, args.out, gain_map=_worst_gain_map(doc, gain, args.kind), curves=curves)
+        from verify.kbounds import gain_curves, gain_maps
+
+        n_curves = getattr(args, "curves", 0)
+        n_maps = getattr(args, "maps", 1)
+        curves = gain_curves(doc, max_cells=n_curves) if n_curves else ()
+        with Progress("heat maps", total=max(n_maps, 1)) as bar:
+            maps = gain_maps(doc, max_cells=n_maps, progress=bar.update) if n_maps else ()
+        written = render_kbounds(doc, args.out, gain_maps=maps, curves=curves)
     if kbounds:
         for cell in doc["cells"]:
             g = cell.get("gain")
@@ -224,7 +243,8 @@ def _cmd_certify(args, *, kbounds: bool = False) -> int:
                 print(f"cell {cell['id']:>3}: K_min {g['K_min']:.6g}  K_found {g['K_found']:.6g}  "
                       f"{g['status']}  {g['seconds']:.1f} s")
         bad = [c for c in doc["checks"] if not c["status"] in ("proven", "estimated")]
-        print(f"wrote {args.out}/kbounds.md, kmin_cells.png, gain_map.png, certificate.json")
+        print(f"wrote {args.out}/certificate.json and {len(written)} report files: "
+              f"{', '.join(p.name for p in written[:4])}{', ...' if len(written) > 4 else ''}")
         return 0 if not bad else 1
     render_all(doc, args.out)
     for c in doc["checks"]:
@@ -232,50 +252,6 @@ def _cmd_certify(args, *, kbounds: bool = False) -> int:
     verdict = "every check holds" if doc["summary"]["holds"] else "NOT every check holds"
     print(f"{len(doc['cells'])} cells; {verdict}; wrote {args.out}/certificate.json, report.md, report.html")
     return 0 if doc["summary"]["holds"] else 1
-
-
-def _worst_cell(doc):
-    from verify.certify import _build_cell
-
-    cells = [c for c in doc["cells"] if c.get("gain") and isinstance(c["gain"]["K_min"], float)]
-    if not cells:
-        return None, None
-    worst = max(cells, key=lambda c: c["gain"]["K_min"])
-    return worst, _build_cell(worst["vertices"], worst["outlet"], doc["inputs"]["goal"], doc["parameters"])
-
-
-def _worst_gain_curves(doc, kind: str):
-    """K_min(delta) and K_min(theta_lo) on the worst cell, halving each limit twice."""
-    from verify.gain import gain_curve_delta, gain_curve_theta
-
-    worst, cell = _worst_cell(doc)
-    if worst is None:
-        return None
-    d = worst["gain"]["domain"]
-    common = dict(theta_hi=d["theta_hi"], speed_ratio=tuple(d["speed_ratio"]), kind=kind, rtol=0.2,
-                  max_seconds=30.0, falsifier_starts=2)
-    cd = gain_curve_delta(cell, [d["delta"], d["delta"] / 2, d["delta"] / 4], theta_lo=d["theta_lo"], **common)
-    ct = gain_curve_theta(cell, [d["theta_lo"], d["theta_lo"] / 2, d["theta_lo"] / 4], delta=d["delta"], **common)
-    as_dict = [{"limit": c.limit, "values": c.values.tolist(), "K_min": c.K_min.tolist(),
-                "K_found": c.K_found.tolist(), "rate": float(c.rate), "unbounded": bool(c.unbounded)}
-               for c in (cd, ct)]
-    return {"curves": as_dict, "title": f"cell {worst['id']}"}
-
-
-def _worst_gain_map(doc, gain: dict, kind: str):
-    """Heat-map data for the outlet cell with the largest K_min (plain arrays for reports)."""
-    from verify.gain import required_gain_map
-
-    worst, cell = _worst_cell(doc)
-    if worst is None:
-        return None
-    g = worst["gain"]
-    d = g["domain"]
-    m = required_gain_map(cell, delta=d["delta"], theta_lo=d["theta_lo"], theta_hi=d["theta_hi"],
-                          speed_ratio=tuple(d["speed_ratio"]), kind=kind, n=48, n_theta=24)
-    return {"vertices": worst["vertices"], "x": m.x, "y": m.y, "K": m.K,
-            "worst": (g["worst_state"]["q"], g["worst_state"]["q_dot"]),
-            "title": f"cell {worst['id']}: required K (estimate); K_min = {g['K_min']:.4g}"}
 
 
 def _cmd_report(args) -> int:

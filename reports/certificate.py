@@ -35,6 +35,125 @@ def _cell_status(cell: dict) -> str:
     return min((c["status"] for c in checks), key=_RANK.__getitem__)
 
 
+def _num(x, fmt: str = ".3g") -> str:
+    """A number of the document (non-finite ones are strings there; ``None`` is a dash)."""
+    if x is None:
+        return "-"
+    if isinstance(x, str):
+        return x
+    return format(x, fmt)
+
+
+def _pct(x) -> str:
+    return "-" if x is None else f"{100 * x:.1f}%"
+
+
+def _state(s) -> str:
+    if not s:
+        return "-"
+    q, v = s["q"], s["qdot"]
+    return f"q=({q[0]:.4g}, {q[1]:.4g}) qdot=({v[0]:.4g}, {v[1]:.4g})"
+
+
+_SAVABLE_HEAD = ("cell", "status", "savable (labels)", "exact braking", "set B", "SOS degree", "solver / status",
+                 "tolerances (eig / res)", "min Gram eig", "max residual", "covered", "false pos. / inside",
+                 "FP bound")
+
+
+def _finite(values) -> list:
+    return [v for v in values if not isinstance(v, str)]
+
+
+def _savable_row(cell: dict, sv: dict) -> tuple:
+    """A cell's ``savable`` entry as strings, in :data:`_SAVABLE_HEAD` order."""
+    eigs, res = _finite(sv["min_eigs"]), _finite(sv["residuals"])
+    fp = "-" if sv["false_positives"] is None else f"{sv['false_positives']} / {sv['n_inside']}"
+    bound = "-" if sv["fp_upper"] is None else f"{_num(sv['fp_upper'])} ({_pct(sv['confidence'])})"
+    return (str(cell["id"]), sv["status"], _pct(sv["savable_fraction"]), _pct(sv["exact_fraction"]),
+            _pct(sv["braking_fraction"]), str(sv["degree"]), f"{sv['solver']} / {sv['solver_status']} "
+            f"({sv['sos_status']})", f"{_num(sv['eig_tol'])} / {_num(sv['res_tol'])}",
+            _num(min(eigs)) if eigs else "nan", _num(max(res)) if res else "nan",
+            _pct(sv["coverage"]), fp, bound)
+
+
+def _rows(doc: dict, key: str, row) -> list[tuple]:
+    """``row(cell, entry)`` for every cell with an entry ``key``."""
+    return [row(cell, cell[key]) for cell in doc["cells"] if cell.get(key) is not None]
+
+
+_HANDOFF_HEAD = ("cell -> target", "face", "status", "save", "intermediate", "nominal", "landing (none / save / "
+                 "intermediate / nominal)", "miss bound (S)", "failing state (not in S)")
+
+
+def _handoff_row(cell: dict, h: dict) -> tuple:
+    """An outlet cell's ``handoff`` entry as strings, in :data:`_HANDOFF_HEAD` order."""
+    d, land = h["domains"], h["landing"]
+    dom = [f"{d[k]['status']} ({d[k]['hits']}/{d[k]['hits'] + d[k]['misses']})"
+           for k in ("save", "intermediate", "nominal")]
+    return (f"{cell['id']} -> {h['target']}", str(h["face"]), h["status"], *dom,
+            " / ".join(str(land[k]) for k in ("none", "save", "intermediate", "nominal")),
+            f"{_num(h['miss_upper'])} ({_pct(h['confidence'])})", _state(h["state"]))
+
+
+def _limits_intro(lim: dict) -> str:
+    return (f"V_max = {lim['V_max']:g}, U_max = {lim['U_max']:g}, K = {lim['K']:g}, field `{lim['field_kind']}`. "
+            "Per cell: the savable fraction of the training samples (labels at the training deceleration), of the "
+            "exact braking savable set and of the MATH §5 set B (at U_max); the SOS inner estimate {p >= level} "
+            "(containment proven when the solver is optimal and every Gram matrix rechecks: smallest eigenvalue "
+            ">= -eig tol, coefficient residual <= res tol); its coverage of the savable fresh samples and its false "
+            "positives with a Clopper-Pearson bound. Per outlet: where the exit states land among the target's "
+            "domains (save = braking set S only, intermediate = S and |v| <= V_max, nominal = that and "
+            "|u_nom| <= U_max); the hand-off holds when they land in S. Save and intermediate are proven where the "
+            "separable worst case over outlet x direction arc x speed holds, else sampled; nominal is only sampled. "
+            "Every sampled count carries a Clopper-Pearson bound on the miss rate; JSON holds the per-constraint "
+            "Gram eigenvalues and residuals and a state for every falsified domain.")
+
+
+def _markdown_limits(doc: dict) -> list[str]:
+    lim = doc.get("limits")
+    if lim is None:
+        return []
+    lines = ["## Speed and acceleration limits", "", _limits_intro(lim), "", "### Savable sets per cell", ""]
+    lines += _md_table(_SAVABLE_HEAD, _rows(doc, "savable", _savable_row))
+    lines += ["", "### Hand-offs per outlet", ""]
+    lines += _md_table(_HANDOFF_HEAD, _rows(doc, "handoff", _handoff_row))
+    lines += ["", "### Savable-set slices", "", lim["figures_note"] + ".", ""]
+    for cell in doc["cells"]:
+        fig = cell.get("savable", {}).get("figure")
+        if fig:
+            lines += [f"![cell {cell['id']} savable-set slices]({fig})", ""]
+    return lines
+
+
+def _md_table(head, rows) -> list[str]:
+    return ["| " + " | ".join(head) + " |", "| " + " | ".join("---" for _ in head) + " |"] + [
+        "| " + " | ".join(r) + " |" for r in rows]
+
+
+def _html_table(head, rows, status_col: int | None = None) -> str:
+    e = html.escape
+
+    def td(i, x):
+        style = f" style='background:{STATUS_COLORS[x]}'" if i == status_col and x in STATUS_COLORS else ""
+        return f"<td{style}>{e(x)}</td>"
+
+    return ("<table><tr>" + "".join(f"<th>{e(h)}</th>" for h in head) + "</tr>"
+            + "".join("<tr>" + "".join(td(i, x) for i, x in enumerate(r)) + "</tr>" for r in rows) + "</table>\n")
+
+
+def _html_limits(doc: dict) -> str:
+    lim = doc.get("limits")
+    if lim is None:
+        return ""
+    e = html.escape
+    figs = "".join(f"<img src='{e(c['savable']['figure'])}' alt='cell {c['id']} savable-set slices'>\n"
+                   for c in doc["cells"] if c.get("savable", {}).get("figure"))
+    return ("<h2>Speed and acceleration limits</h2>\n" f"<p>{e(_limits_intro(lim))}</p>\n"
+            "<h3>Savable sets per cell</h3>\n" + _html_table(_SAVABLE_HEAD, _rows(doc, "savable", _savable_row), 1)
+            + "<h3>Hand-offs per outlet</h3>\n" + _html_table(_HANDOFF_HEAD, _rows(doc, "handoff", _handoff_row), 2)
+            + f"<h3>Savable-set slices</h3>\n<p>{e(lim['figures_note'])}.</p>\n" + figs)
+
+
 def render_markdown(doc: dict) -> str:
     """The certificate as Markdown (checks table, per-cell table, figures).
 
@@ -63,7 +182,8 @@ def render_markdown(doc: dict) -> str:
     for cell in doc["cells"]:
         tgt = "goal" if cell["id"] == doc["goal_cell"] else cell["target"]
         lines.append(f"| {cell['id']} | {len(cell['vertices'])} | {tgt} | {cell['outlet']} | {_cell_status(cell)} |")
-    lines += ["", "## Figures", "", "![decomposition and order](decomposition.png)", "",
+    lines += [""] + _markdown_limits(doc)
+    lines += ["## Figures", "", "![decomposition and order](decomposition.png)", "",
               "![per-cell status](cell_status.png)", ""]
     return "\n".join(lines)
 
@@ -91,7 +211,7 @@ def render_html(doc: dict) -> str:
         f"Input <code>{e(inp['path'])}</code> ({e(inp['kind'])}), sha256 <code>{e(inp['sha256'])}</code>.</p>\n"
         "<h2>Checks</h2>\n<table><tr><th>check</th><th>status</th><th>method</th><th>result</th></tr>"
         f"{rows}</table>\n<h2>Cells</h2>\n<table><tr><th>cell</th><th>vertices</th><th>target</th>"
-        f"<th>outlet</th><th>status</th></tr>{cells}</table>\n<h2>Figures</h2>\n"
+        f"<th>outlet</th><th>status</th></tr>{cells}</table>\n{_html_limits(doc)}<h2>Figures</h2>\n"
         "<img src='decomposition.png' alt='decomposition and order'>\n"
         "<img src='cell_status.png' alt='per-cell status'>\n</body></html>\n"
     )

@@ -9,6 +9,7 @@ Notation
 ``cells``     convex cells, list of ``(n, 2)`` arrays
 ``paths``     trajectories, list of ``(k, 2)`` arrays
 ``gamma``     potential sampled on a grid ``(ny, nx)`` (NaN outside)
+``slices``    savable-set slices at fixed velocity: bool/float grids ``(ny, nx)``
 ============  ==========================================================
 """
 
@@ -18,22 +19,28 @@ import io
 
 import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.colors import ListedColormap
 from matplotlib.figure import Figure
 from matplotlib.patches import Circle, Polygon
 
 from reports.io import atomic_write_bytes
 
-__all__ = ["new_figure", "save_png", "draw_free_space", "plot_cell_levels", "plot_paths"]
+__all__ = ["new_figure", "save_png", "draw_free_space", "plot_cell_levels", "plot_paths", "plot_savable_slices"]
 
 _PNG_META = {"Software": None}
+_EXACT_CMAP = ListedColormap(["white", "#c7e9c0"])
 
 
-def new_figure(ncols: int = 1, *, size=(6.4, 4.8)):
-    """A figure and its axes, without pyplot's global state."""
-    fig = Figure(figsize=(size[0] * ncols, size[1]), dpi=100)
+def new_figure(ncols: int = 1, *, nrows: int = 1, size=(6.4, 4.8)):
+    """A figure and its axes (row by row, a flat list), without pyplot's global state.
+
+    ``size`` is per subplot; the DPI is fixed (100) so that the bytes do not depend on
+    the machine.
+    """
+    fig = Figure(figsize=(size[0] * ncols, size[1] * nrows), dpi=100)
     FigureCanvasAgg(fig)
-    axes = fig.subplots(1, ncols, squeeze=False)[0]
-    return fig, list(axes)
+    axes = fig.subplots(nrows, ncols, squeeze=False)
+    return fig, [ax for row in axes for ax in row]
 
 
 def save_png(fig, path) -> None:
@@ -140,4 +147,78 @@ def plot_paths(components, cells, paths, *, starts=(), goal=None, background=(),
         ax.plot([goal[0]], [goal[1]], "x", color="tab:red", ms=10, mew=2.2, zorder=4)
     if title:
         ax.set_title(title)
+    save_png(fig, path)
+
+
+def plot_savable_slices(vertices, outlet, slices: dict, *, path, title: str = "") -> None:
+    r"""Savable-set slices at fixed velocity over a cell: exact set, sampled labels, SOS estimate.
+
+    One subplot per panel, a row per heading and a column per speed.  Light green (grid
+    cells, clipped to the polygon): the exact braking savable set; white: the cell outside it;
+    dashed grey: the boundary of the MATH §5 set ``B`` (zero of its margin); black: the
+    zero contour of the SOS estimate (:math:`p - \mathrm{level}`, if certified); dots: the
+    training samples near the slice (filled savable, ``x`` unsavable); the arrow is the slice
+    velocity's direction.
+
+    Parameters
+    ----------
+    vertices : array_like (n, 2)
+    outlet : int or None
+        Outlet face (drawn red).
+    slices : dict
+        ``grid_x``, ``grid_y``, ``inside`` ``(ny, nx)``; ``V_max``; ``panels``, each a dict
+        with ``speed``, ``heading`` (radians), ``exact`` (bool ``(ny, nx)``), ``braking`` (the
+        margin of ``B``, float ``(ny, nx)``), ``sos`` (float ``(ny, nx)`` or ``None``), ``dots``
+        ``(k, 2)``, ``dot_savable`` ``(k,)`` bool.
+    path : path-like
+        PNG output.
+    title : str, keyword-only
+    """
+    v = np.asarray(vertices, dtype=float)
+    panels = slices["panels"]
+    heads = sorted({p["heading"] for p in panels}, key=[p["heading"] for p in panels].index)
+    ncols = len(panels) // len(heads)
+    ext = np.ptp(v, axis=0)
+    aspect = float(np.clip(ext[0] / max(ext[1], 1e-300), 0.4, 2.0))  # subplots follow the cell's shape
+    fig, axes = new_figure(ncols, nrows=len(heads), size=(max(2.6, 0.8 + 2.6 * aspect), 3.4))
+    gx, gy = np.asarray(slices["grid_x"]), np.asarray(slices["grid_y"])
+    inside = np.asarray(slices["inside"], dtype=bool)
+    vv = np.vstack([v, v[:1]])
+    span = float(np.ptp(v, axis=0).max())
+    centre = v.mean(axis=0)
+    for ax, p in zip(axes, panels):
+        ex = np.ma.masked_invalid(np.where(inside, np.asarray(p["exact"], dtype=float), np.nan))
+        mesh = ax.pcolormesh(gx, gy, ex, shading="nearest", cmap=_EXACT_CMAP, vmin=0.0, vmax=1.0)
+        clip = Polygon(v, closed=True, transform=ax.transData)
+        mesh.set_clip_path(clip)
+        br = np.asarray(p["braking"], dtype=float)
+        if np.nanmax(br) > 0 > np.nanmin(br):
+            ax.contour(gx, gy, br, levels=[0.0], colors=["0.35"], linestyles="dashed",
+                       linewidths=0.9).set_clip_path(clip)
+        if p["sos"] is not None:
+            z = np.asarray(p["sos"], dtype=float)
+            if np.nanmax(z) > 0 > np.nanmin(z):
+                ax.contour(gx, gy, z, levels=[0.0], colors=["k"], linewidths=1.2)
+        ax.plot(vv[:, 0], vv[:, 1], "-", color="0.3", lw=1.0)
+        if outlet is not None:
+            a, b = v[outlet], v[(outlet + 1) % len(v)]
+            ax.plot([a[0], b[0]], [a[1], b[1]], "-", color="tab:red", lw=2.5)
+        d = np.asarray(p["dots"], dtype=float).reshape(-1, 2)
+        lab = np.asarray(p["dot_savable"], dtype=bool)
+        ax.plot(d[lab, 0], d[lab, 1], "o", ms=3, color="tab:green", mec="k", mew=0.3)
+        ax.plot(d[~lab, 0], d[~lab, 1], "x", ms=4, color="tab:red", mew=1.0)
+        w = 0.18 * span * np.array([np.cos(p["heading"]), np.sin(p["heading"])])
+        ax.annotate("", xy=centre + w, xytext=centre, arrowprops={"arrowstyle": "-|>", "color": "tab:blue"})
+        ax.set_title(f"|v| = {p['speed']:.3g} = {p['speed'] / slices['V_max']:.2g} V_max\n"
+                     f"heading {np.degrees(p['heading']):.0f}\u00b0", fontsize=8)
+        ax.set_aspect("equal")
+        ax.margins(0.04)
+        ax.tick_params(labelsize=7)
+    if title:
+        fig.suptitle(title + "\ngreen: exact braking savable set; dashed: set B; black: SOS {p >= level};\n"
+                     "dots: training labels near the slice (x unsavable); arrow: heading", fontsize=9)
+    if all(p["sos"] is None for p in panels):
+        axes[0].text(0.02, 0.02, "SOS estimate not certified:\nno contour", transform=axes[0].transAxes,
+                     fontsize=7, color="tab:red")
+    fig.tight_layout(rect=(0, 0, 1, 0.9 if title else 1), h_pad=2.0)
     save_png(fig, path)

@@ -125,9 +125,24 @@ def test_certificate_validates_against_its_schema_and_bad_ones_do_not(maze_wkt, 
 
 
 def test_certify_with_limits_runs_savable_and_handoff_checks(tmp_path):
+    from potnav.save import braking_savable
+    from verify.certificate_schema import validate_certificate
+    from verify.certify import _build_cell
+
     p = tmp_path / "ell.wkt"
     p.write_text("POLYGON ((0 0, 4 0, 4 1, 2 1, 2 3, 0 3, 0 0))")
-    doc = certify(p, goal=(3.5, 0.5), V_max=1.0, U_max=2.0, executor=ThreadPoolExecutor(2))
+    doc = certify(p, goal=(3.5, 0.5), V_max=1.0, U_max=2.0, executor=ThreadPoolExecutor(2), out=tmp_path / "a")
+    # a second run, with too many cells for figures: no figure, a note; otherwise the same certificate
+    few = certify(p, goal=(3.5, 0.5), V_max=1.0, U_max=2.0, executor=ThreadPoolExecutor(2), out=tmp_path / "d",
+                  savable_figures=1)
+    assert few["limits"]["figures"] == [] and "skipped" in few["limits"]["figures_note"]
+    assert not list((tmp_path / "d").glob("savable_cell*.png"))
+    assert all("figure" not in c["savable"] for c in few["cells"])
+    same = json.loads(json.dumps(doc))
+    for c in same["cells"]:
+        c["savable"].pop("figure")
+    same["limits"].update(figures=[], figures_note=few["limits"]["figures_note"])
+    assert same == few
     by = {c["name"]: c for c in doc["checks"]}
     assert {"savable.sos", "savable.handoff"} <= set(by)
     assert by["savable.sos"]["status"] in ("estimated", "falsified", "failed")
@@ -136,5 +151,47 @@ def test_certify_with_limits_runs_savable_and_handoff_checks(tmp_path):
     if ho["status"] == "falsified":
         assert "face" in ho["message"] and "qdot" in ho["message"]
     assert doc["automaton"]["modes"] == 3 * len(doc["cells"])
+    lim = doc["limits"]
+    assert (lim["V_max"], lim["U_max"], lim["K"]) == (1.0, 2.0, 20.0)
+    assert lim["figures"] == [f"savable_cell{i}.png" for i in range(len(doc["cells"]))]
+    for cell in doc["cells"]:
+        sv = cell["savable"]
+        status = next(c["status"] for c in cell["checks"] if c["name"] == "savable.sos")
+        assert sv["status"] == status and sv["degree"] == 4 and sv["solver"] == "CLARABEL"
+        assert sv["braking_fraction"] <= sv["exact_fraction"] and sv["savable_fraction"] <= sv["exact_fraction"]
+        if sv["sos_status"] == "certified":
+            assert max(sv["residuals"]) <= sv["res_tol"] and min(sv["min_eigs"]) >= -sv["eig_tol"]
+            assert 0 <= sv["false_positives"] <= sv["n_inside"] <= sv["n_fresh"]
+        assert (tmp_path / "a" / sv["figure"]).read_bytes()[:4] == b"\x89PNG"
+        if cell["target"] is None:
+            assert "handoff" not in cell
+            continue
+        h = cell["handoff"]
+        assert h["target"] == cell["target"] and h["face"] == cell["outlet"]
+        assert sum(h["landing"].values()) == h["n_samples"]
+        assert h["landing"]["none"] == h["domains"]["save"]["misses"] == h["misses"]
+        assert h["status"] == h["domains"]["save"]["status"]
+        if h["status"] == "falsified":  # the named state is not braking-savable in the target
+            t = doc["cells"][h["target"]]
+            tc = _build_cell(t["vertices"], t["outlet"], doc["inputs"]["goal"], doc["parameters"])
+            assert not braking_savable(tc, h["state"]["q"], h["state"]["qdot"], U_max=2.0)
+    # the report shows the tables and the figures; `potnav report` re-renders the same Markdown
+    from reports.certificate import render_all
+
+    render_all(doc, tmp_path / "a")
+    md = (tmp_path / "a" / "report.md").read_text()
+    assert "### Savable sets per cell" in md and "### Hand-offs per outlet" in md
+    assert md.count("](savable_cell") == len(doc["cells"])
+    assert main(["report", str(tmp_path / "a" / "certificate.json"), "--out", str(tmp_path / "c")]) == 0
+    assert (tmp_path / "c" / "report.md").read_text() == md
+    assert "Savable sets per cell" in (tmp_path / "a" / "report.html").read_text()
+    # schema: the named fields are checked
+    for mutate, msg in [(lambda d: d["cells"][0]["savable"].pop("fp_upper"), "fp_upper"),
+                        (lambda d: d["cells"][0]["handoff"]["landing"].update(none=-1), "not >= 0"),
+                        (lambda d: d["limits"].pop("K"), "'K'")]:
+        d = json.loads(json.dumps(doc))
+        mutate(d)
+        with pytest.raises(Exception, match=msg):
+            validate_certificate(d)
     with pytest.raises(Exception, match="both"):
         certify(p, goal=(3.5, 0.5), V_max=1.0)

@@ -231,3 +231,182 @@ def test_arc_minimum_matches_brute_force():
     brute = np.einsum("ptk,lk->ptl", np.stack([np.cos(th), np.sin(th)], -1), n).min(axis=1)
     exact = _arc_min_cos(n, lo, hi)
     assert np.all(exact <= brute + 1e-12) and np.allclose(exact, brute, atol=1e-6)
+
+
+# ------------------------------------------------------------------ higher domains of the target
+def _automaton_ranks(dep, j, q, v, *, K, U_max, V_max, kind="unit"):
+    """Oracle: the automaton's own domain expressions (parsed text, not numpy code) of cell j."""
+    from verify.automaton import build_automaton, cell_functions, evaluate_condition
+
+    A = build_automaton(dep, K=K, V_max=V_max, U_max=U_max, field_kind=kind)
+    fn = cell_functions(dep.cells[j], kind=kind)
+    state = np.concatenate([q, v], axis=-1)
+    modes = sorted((m for m in A.modes if m.cell == j), key=lambda m: m.rank)
+    ok = np.stack([evaluate_condition(m.domain, state, functions=fn, tol=1e-9) for m in modes], axis=-1)
+    return np.sum(np.cumprod(ok, axis=-1), axis=-1) - 1
+
+
+def test_handoff_domains_agree_with_the_automaton_domains():
+    from verify.savable import handoff_domains
+
+    dep = _two_squares()
+    rng = np.random.default_rng(7)
+    for j in (0, 1):
+        cell = dep.cells[j]
+        q, v = sample_states(cell, 3000, V_max=1.6, rng=rng)  # speeds beyond V_max = 1 too
+        X = cell.field(q, kind="unit")
+        v[::3] = X[::3] * rng.uniform(0.8, 1.2, size=(1000, 1))  # near the field: nominal states exist
+        rank = handoff_domains(cell, q, v, U_max=10.0, V_max=1.0, K=20.0)
+        assert np.array_equal(rank, _automaton_ranks(dep, j, q, v, K=20.0, U_max=10.0, V_max=1.0))
+        assert {-1, 0, 1, 2} <= set(rank.tolist())
+
+
+def test_constructed_states_land_in_the_right_domain():
+    r"""In S but too fast (intermediate fails); in the intermediate domain but |u_nom| > U_max; on the field."""
+    from verify.savable import handoff_domains
+
+    dep = _two_squares()
+    target = dep.cells[1]  # the goal cell [1, 2] x [0, 1], goal (1.5, 0.5)
+    q = np.array([[1.3, 0.5], [1.2, 0.5], [1.2, 0.5], [1.5, 0.5]])
+    X = target.field(q, kind="unit")
+    v = np.array([[-1.2, 0.0],  # |v| > V_max; stops after 1.44/20 = 0.072 < 0.3: in S only
+                  [0.0, 0.9],   # slow enough, but K |X - v| >> U_max
+                  X[2],         # on the field: e = 0, u_nom = DX X
+                  [0.0, -5.0]])  # stops after 25/20 > 0.5: crosses the bottom face
+    assert braking_savable(target, q[:3], v[:3], U_max=10.0).all()
+    assert not braking_savable(target, q[3:], v[3:], U_max=10.0).any()
+    # oracle for u_nom = K (X - v) + DX v: the Jacobian term by central differences of the field
+    h = 1e-6
+    dxv = (target.field(q + h * v, kind="unit") - target.field(q - h * v, kind="unit")) / (2 * h)
+    u = np.hypot(*(20.0 * (X - v) + dxv).T)
+    assert u[1] > 10.0 and u[2] <= 10.0
+    rank = handoff_domains(target, q, v, U_max=10.0, V_max=1.0, K=20.0)
+    assert rank.tolist() == [0, 1, 2, -1]
+
+
+def test_handoff_higher_domains_two_squares():
+    """Straight outlet: S and the intermediate domain proven; the nominal domain falsified at low exit speed."""
+    dep = _two_squares()
+    res = check_handoffs(dep, U_max=10.0, V_max=1.0, K=20.0, n_samples=800, seed=3)
+    (r,) = res
+    ev = r.evidence
+    assert r.status == "proven"
+    assert ev["domains"]["save"]["status"] == "proven" and ev["domains"]["intermediate"]["status"] == "proven"
+    nom = ev["domains"]["nominal"]
+    assert nom["status"] == "falsified" and nom["face"] == dep.cells[0].outlet
+    assert sum(ev["landing"].values()) == 800 and ev["landing"]["none"] == 0
+    assert ev["landing"]["nominal"] == nom["hits"] and ev["landing"]["intermediate"] == nom["misses"]
+    assert nom["miss_upper"] == pytest.approx(clopper_pearson_upper(nom["misses"], 800))
+    # the named state: on the outlet, not in the automaton's nominal domain of the target, in its intermediate one
+    q, v = np.array([nom["state"]["q"]]), np.array([nom["state"]["qdot"]])
+    assert abs(q[0, 0] - 1.0) < 1e-12
+    assert _automaton_ranks(dep, 1, q, v, K=20.0, U_max=10.0, V_max=1.0)[0] == 1
+    # unit fields agree on the shared face: exit velocity s * X, so u_nom ~ K (1 - s) X; the nominal share
+    # of the exit speeds is about the share with K |1 - s| <= U_max, i.e. s >= 1/2
+    assert 0.4 < nom["hits"] / 800 < 0.6
+    # a small gain and slow exits: K |X - v| <= 2 everywhere, yet the nominal domain still misses exit states,
+    # only near the exit vertices, where the target's D_qX is unbounded (finding: no speed > 0 is nominal there)
+    from verify.savable import handoff_domains
+
+    slow = check_handoffs(dep, U_max=10.0, V_max=0.1, K=2.0, n_samples=2000)[0].evidence["domains"]["nominal"]
+    assert 0 < slow["misses"] < 0.05 * 2000 and slow["status"] == "falsified"
+    assert min(slow["state"]["q"][1], 1 - slow["state"]["q"][1]) < 0.01
+    t = np.linspace(1e-4, 1 - 1e-4, 4001)
+    q = np.stack([np.ones_like(t), t], axis=-1)
+    v = 0.1 * dep.cells[0].field(q, kind="unit")
+    miss = handoff_domains(dep.cells[1], q, v, U_max=10.0, V_max=0.1, K=2.0) < 2
+    assert miss.any() and np.all(np.minimum(t, 1 - t)[miss] < 0.02)
+
+
+def test_failing_handoff_names_face_and_state_in_every_domain():
+    dep = deploy(FreeSpace.from_vertices([[0, 0], [4, 0], [4, 1], [0, 1]]), (3.5, 0.5), method="triangles")
+    for r in check_handoffs(dep, U_max=10.0, V_max=1.0, n_samples=500):
+        i, j = r.cells
+        for name, d in r.evidence["domains"].items():
+            if d["status"] != "falsified":
+                continue
+            assert d["face"] == dep.cells[i].outlet
+            q, v = np.array([d["state"]["q"]]), np.array([d["state"]["qdot"]])
+            rank = _automaton_ranks(dep, j, q, v, K=20.0, U_max=10.0, V_max=1.0)[0]
+            assert rank < ("save", "intermediate", "nominal").index(name)
+        if r.status == "falsified":
+            assert r.evidence["domains"]["save"]["status"] == "falsified"
+            assert r.evidence["landing"]["none"] == r.evidence["misses"] > 0
+
+
+# ------------------------------------------------------------------ certificate entry and slices
+def test_entry_named_fields(report4, penta):
+    import json
+
+    from verify.certificate_schema import CERTIFICATE_SCHEMA
+    from verify.result import plain
+    from verify.schema import validate
+
+    e = plain(report4.entry())
+    validate(e, {"$ref": "#/$defs/savable", "$defs": CERTIFICATE_SCHEMA["$defs"]}, name="entry")
+    json.dumps(e)
+    assert e["status"] == report4.check().status == "estimated"
+    q, v = np.asarray(report4.q), np.asarray(report4.qdot)
+    # exact and B fractions recomputed independently of the report
+    assert e["exact_fraction"] == pytest.approx(label_closed_form(penta, q, v, U_max=U).mean())
+    assert e["braking_fraction"] == pytest.approx(braking_savable(penta, q, v, U_max=U).mean())
+    # B is an inner estimate of the exact set; labels at 0.8 U_max are a subset of the exact labels
+    assert e["braking_fraction"] <= e["exact_fraction"] and e["savable_fraction"] <= e["exact_fraction"]
+    assert e["label_agreement"] == 1.0 and e["label_margin"] == 0.2 and e["n_train"] == 1000
+    assert len(e["min_eigs"]) == len(e["residuals"]) == len(penta.offsets) + 1
+    assert max(e["residuals"]) <= e["res_tol"] and min(e["min_eigs"]) >= -e["eig_tol"]
+    assert e["false_positives"] == 0 and e["n_inside"] > 1000 and 0.5 < e["coverage"] < 1
+
+
+def test_simulated_labels_agree_with_the_closed_form(penta):
+    rep = estimate_savable(penta, U_max=U, V_max=V, degree=2, n_train=150, n_fresh=200, seed=8,
+                           label_method="simulation")
+    assert rep.label_agreement >= 0.97  # misses only within integration tolerance of the boundary
+    assert rep.entry()["label_method"] == "simulation"
+
+
+def test_savable_slices_against_the_closed_form():
+    r"""Unit square, outlet on top: heading down at speed s is savable iff y >= s^2/(2U) (exact oracle)."""
+    from verify.savable import savable_slices, slice_headings
+
+    cell = Cell.build([[0, 0], [1, 0], [1, 1], [0, 1]], outlet=2)
+    assert slice_headings(cell) == pytest.approx((np.pi / 2, 3 * np.pi / 2))
+    rep = estimate_savable(cell, U_max=1.0, V_max=1.0, degree=4, n_train=400, n_fresh=1000, seed=2,
+                           label_margin=0.2)
+    sl = savable_slices(cell, rep, speeds=(0.5, 1.0), n_grid=41)
+    gy, inside = sl["grid_y"], sl["inside"]
+    assert np.allclose([(p["heading"], p["speed"]) for p in sl["panels"]],
+                       [(np.pi / 2, 0.5), (np.pi / 2, 1.0), (3 * np.pi / 2, 0.5), (3 * np.pi / 2, 1.0)])
+    interior = np.min(cell.distances(np.stack([sl["grid_x"], gy], axis=-1)), axis=-1) > 1e-9
+    assert np.array_equal(interior, inside & interior) and interior.sum() == 39 * 39
+    for p in sl["panels"]:
+        if p["heading"] < np.pi:  # toward the outlet: every state is savable (stops or leaves through it)
+            assert np.all(p["exact"][interior]) and not np.any(p["exact"][~inside])
+        else:
+            stop = p["speed"] ** 2 / 2.0
+            clear = (np.abs(gy - stop) > 1e-9) & interior
+            assert np.array_equal(p["exact"][clear], (inside & (gy >= stop))[clear])
+            assert np.array_equal(p["braking"][clear] >= 0, (gy - stop)[clear] >= 0)
+        # the SOS estimate lies in the cell; where it says savable the exact set agrees (no false positive)
+        sos_in = np.nan_to_num(p["sos"], nan=-1.0) >= 0
+        assert not np.any(sos_in & ~inside)
+        assert np.mean(sos_in & ~p["exact"]) < 0.01
+        # dots: training samples near the slice velocity, with their labels
+        for d, lab in zip(p["dots"], p["dot_savable"]):
+            k = np.flatnonzero(np.all(rep.q == d, axis=1))[0]
+            assert rep.labels[k] == lab
+            assert abs(np.hypot(*rep.qdot[k]) - p["speed"]) <= 0.125 + 1e-12
+    assert sum(len(p["dots"]) for p in sl["panels"]) > 10
+    assert not np.any(np.nan_to_num(sl["panels"][1]["sos"], nan=-1.0) >= 0)  # {p >= 0} lies in |v| < V_max
+
+
+def test_slice_figure_is_deterministic(tmp_path, penta, report4):
+    from reports.figures import plot_savable_slices
+    from verify.savable import savable_slices
+
+    sl = savable_slices(penta, report4, speeds=(0.5,), n_grid=24)
+    for name in ("a.png", "b.png"):
+        plot_savable_slices(penta.vertices, penta.outlet, sl, path=tmp_path / name, title="penta")
+    data = (tmp_path / "a.png").read_bytes()
+    assert data[:8] == b"\x89PNG\r\n\x1a\n" and data == (tmp_path / "b.png").read_bytes()
+    assert b"Software" not in data and b"matplotlib" not in data.lower()

@@ -4,14 +4,30 @@ Top level::
 
     format    "potnav-certificate"          version   1
     inputs    {path, sha256, kind, goal}     parameters {name: number}
-    goal_cell integer                        cells     [{id, vertices, outlet, target, checks, gain?}]
+    goal_cell integer                        cells     [{id, vertices, outlet, target, checks, gain?,
+                                                         savable?, handoff?}]
     checks    [check]                        summary   {holds, counts}
     automaton {modes, transitions, flow_classes, analyses, files}   (when built)
+    limits    {V_max, U_max, K, field_kind, savable_sampling, figures, figures_note}   (with limits)
 
 A cell's ``gain`` (with ``certify --gain``) holds ``K_min`` (sound upper bound on
 the supremum of A/B over the domain), ``K_found`` (the falsifier's value),
 ``gap``, ``field``, ``domain`` (``delta``, ``theta_lo``, ``theta_hi`` in radians,
 ``speed_ratio`` ``[lo, hi]`` of ``|q_dot|/|X|``), ``method``, ``status``, ``seconds``.
+
+With limits (``certify --V-max --U-max``) every cell has ``savable``: the sampled savable
+fraction (``savable_fraction`` of the training labels, ``exact_fraction`` of the closed-form
+braking labels, ``braking_fraction`` of the MATH §5 set ``B``), the SOS step (``degree``,
+``solver``, ``solver_status``, ``sos_status``, ``eig_tol``, ``res_tol``, the smallest Gram
+eigenvalue ``min_eigs`` and the coefficient residual ``residuals`` of the independent recheck
+per SOS constraint), and the fresh-sample validation (``coverage`` of the savable samples,
+``false_positives`` of ``n_inside`` and the Clopper-Pearson bound ``fp_upper`` at
+``confidence``; ``null`` without a certified estimate); ``figure`` names its slice figure.
+Every outlet cell has ``handoff``: ``status`` (proven / estimated / falsified), ``target``,
+``face``, ``landing`` (exit-state counts by the highest target domain: ``none``, ``save``,
+``intermediate``, ``nominal``), ``domains`` (per domain: ``status``, ``hits``, ``misses``,
+``miss_upper``, and a missing ``state`` with its ``face``) and ``state`` (a failing exit
+state, or ``null``).
 
 A *check* is ``{name, status, method, message, cells, evidence}`` with
 ``status`` one of proven / estimated / falsified / failed / unknown;
@@ -50,6 +66,76 @@ _CHECK = {
     },
 }
 
+_NUM = {"type": ["number", "string"]}  # non-finite numbers are strings
+_OPT_NUM = {"type": ["number", "string", "null"]}
+_STATE = {"type": ["object", "null"], "required": ["q", "qdot"],
+          "properties": {"q": {"$ref": "#/$defs/point"}, "qdot": {"$ref": "#/$defs/point"}}}
+_FRACTION = {"type": "number", "minimum": 0, "maximum": 1}
+_SAVABLE = {
+    "type": "object",
+    "required": ["status", "U_max", "V_max", "label_method", "label_margin", "n_train", "savable_fraction",
+                 "exact_fraction", "braking_fraction", "label_agreement", "degree", "solver", "solver_status",
+                 "sos_status", "eig_tol", "res_tol", "margin", "level", "min_eigs", "residuals",
+                 "n_fresh", "n_inside", "coverage", "coverage_braking", "false_positives", "fp_upper",
+                 "confidence", "counterexample"],
+    "properties": {
+        "status": {"enum": list(STATUSES)},
+        "label_method": {"enum": ["closed_form", "simulation"]},
+        "n_train": {"type": "integer", "minimum": 1},
+        "savable_fraction": _FRACTION, "exact_fraction": _FRACTION, "braking_fraction": _FRACTION,
+        "label_agreement": _FRACTION,
+        "degree": {"type": "integer", "minimum": 2},
+        "solver": {"type": "string"}, "solver_status": {"type": "string"},
+        "sos_status": {"enum": ["certified", "uncertified", "failed"]},
+        "eig_tol": {"type": "number"}, "res_tol": {"type": "number"},
+        "min_eigs": {"type": "array", "items": _NUM, "minItems": 1},
+        "residuals": {"type": "array", "items": _NUM, "minItems": 1},
+        "n_fresh": {"type": ["integer", "null"], "minimum": 0},
+        "n_inside": {"type": ["integer", "null"], "minimum": 0},
+        "false_positives": {"type": ["integer", "null"], "minimum": 0},
+        "coverage": _OPT_NUM, "coverage_braking": _OPT_NUM, "fp_upper": _OPT_NUM, "confidence": _OPT_NUM,
+        "counterexample": _STATE,
+        "figure": {"type": "string"},
+    },
+}
+_DOMAIN = {
+    "type": "object",
+    "required": ["status", "hits", "misses", "miss_upper"],
+    "properties": {
+        "status": {"enum": ["proven", "estimated", "falsified"]},
+        "hits": {"type": "integer", "minimum": 0},
+        "misses": {"type": "integer", "minimum": 0},
+        "miss_upper": {"type": "number", "minimum": 0, "maximum": 1},
+        "state": _STATE,
+        "face": {"type": "integer", "minimum": 0},
+    },
+}
+_HANDOFF = {
+    "type": "object",
+    "required": ["status", "target", "face", "landing", "domains", "n_samples", "misses", "miss_upper", "state"],
+    "properties": {
+        "status": {"enum": ["proven", "estimated", "falsified"]},
+        "target": {"type": "integer", "minimum": 0},
+        "face": {"type": "integer", "minimum": 0},
+        "landing": {
+            "type": "object",
+            "required": ["none", "save", "intermediate", "nominal"],
+            "additionalProperties": False,
+            "properties": {k: {"type": "integer", "minimum": 0} for k in ("none", "save", "intermediate", "nominal")},
+        },
+        "domains": {
+            "type": "object",
+            "required": ["save", "intermediate", "nominal"],
+            "additionalProperties": False,
+            "properties": {k: {"$ref": "#/$defs/domain"} for k in ("save", "intermediate", "nominal")},
+        },
+        "n_samples": {"type": "integer", "minimum": 0},
+        "misses": {"type": "integer", "minimum": 0},
+        "miss_upper": {"type": "number", "minimum": 0, "maximum": 1},
+        "state": _STATE,
+    },
+}
+
 CERTIFICATE_SCHEMA = {
     "$schema": "https://json-schema.org/draft/2020-12/schema",
     "$id": "potnav-certificate-1",
@@ -60,6 +146,9 @@ CERTIFICATE_SCHEMA = {
     "$defs": {
         "point": {"type": "array", "items": {"type": "number"}, "minItems": 2, "maxItems": 2},
         "check": _CHECK,
+        "savable": _SAVABLE,
+        "handoff": _HANDOFF,
+        "domain": _DOMAIN,
         "gain": {
             "type": "object",
             "required": ["K_min", "K_found", "gap", "field", "domain", "method", "status", "seconds"],
@@ -87,6 +176,20 @@ CERTIFICATE_SCHEMA = {
         },
     },
     "properties": {
+        "limits": {
+            "type": "object",
+            "required": ["V_max", "U_max", "K", "field_kind", "savable_sampling", "figures", "figures_note"],
+            "additionalProperties": False,
+            "properties": {
+                "V_max": {"type": "number", "exclusiveMinimum": 0},
+                "U_max": {"type": "number", "exclusiveMinimum": 0},
+                "K": {"type": "number", "exclusiveMinimum": 0},
+                "field_kind": {"type": "string"},
+                "savable_sampling": {"type": "object"},
+                "figures": {"type": "array", "items": {"type": "string"}},
+                "figures_note": {"type": "string"},
+            },
+        },
         "format": {"const": "potnav-certificate"},
         "version": {"const": 1},
         "inputs": {
@@ -111,6 +214,8 @@ CERTIFICATE_SCHEMA = {
                 "additionalProperties": False,
                 "properties": {
                     "gain": {"$ref": "#/$defs/gain"},
+                    "savable": {"$ref": "#/$defs/savable"},
+                    "handoff": {"$ref": "#/$defs/handoff"},
                     "id": {"type": "integer", "minimum": 0},
                     "vertices": {"type": "array", "minItems": 3, "items": {"$ref": "#/$defs/point"}},
                     "outlet": {"type": ["integer", "null"], "minimum": 0},

@@ -45,7 +45,7 @@ from verify.spaceex import write_spaceex
 from verify.result import STATUSES, CheckResult, plain
 
 __all__ = ["certify", "cell_field_checks", "cell_gain", "cell_savable_check", "CERTIFICATE_FORMAT", "GAIN_DEFAULTS",
-           "load_input", "write_certificate"]
+           "SAVABLE_DEFAULTS", "SAVABLE_FIGURES_MAX_CELLS", "load_input", "write_certificate"]
 
 log = logging.getLogger(__name__)
 
@@ -117,14 +117,31 @@ def cell_field_checks(vertices, outlet, goal, params: dict, *, n_samples: int = 
 
 
 def cell_savable_check(vertices, outlet, goal, params: dict, *, U_max: float, V_max: float, degree: int = 4,
-                       seed: int = 0) -> list[dict]:
-    r"""The savable-set estimate of one cell (run in a worker): SOS containment, sampled savability."""
-    from verify.savable import estimate_savable
+                       seed: int = 0, slices: bool = True) -> dict:
+    r"""The savable-set estimate of one cell (run in a worker): SOS containment, sampled savability.
+
+    Returns
+    -------
+    dict
+        ``checks``: ``[savable.sos check]`` (plain dicts); ``savable``: the cell's certificate
+        entry (:meth:`verify.savable.SavableReport.entry`); ``slices``: the slice-figure data
+        (:func:`verify.savable.savable_slices`, numpy arrays) or ``None``.
+    """
+    from verify.savable import estimate_savable, savable_slices
 
     cell = _build_cell(vertices, outlet, goal, params)
-    rep = estimate_savable(cell, U_max=U_max, V_max=V_max, degree=degree, n_train=600, n_fresh=2000,
-                           label_margin=0.2, seed=seed)
-    return [rep.check().to_dict()]
+    rep = estimate_savable(cell, U_max=U_max, V_max=V_max, degree=degree, n_train=SAVABLE_DEFAULTS["n_train"],
+                           n_fresh=SAVABLE_DEFAULTS["n_fresh"], label_margin=SAVABLE_DEFAULTS["label_margin"],
+                           seed=seed)
+    return {"checks": [rep.check().to_dict()], "savable": plain(rep.entry()),
+            "slices": savable_slices(cell, rep) if slices else None}
+
+
+#: Sampling of the per-cell savable estimate: training and fresh samples, training-label buffer.
+SAVABLE_DEFAULTS = {"n_train": 600, "n_fresh": 2000, "label_margin": 0.2}
+
+#: Slice figures (``savable_cell<i>.png``) are written for at most this many cells.
+SAVABLE_FIGURES_MAX_CELLS = 16
 
 
 def _build_cell(vertices, outlet, goal, params: dict):
@@ -167,24 +184,35 @@ def _gain_check(i: int, g: dict) -> CheckResult:
                        {k: g[k] for k in ("K_min", "K_found", "gap", "field", "domain", "seconds")}, cells=(i,))
 
 
-def _cell_task(vertices, outlet, goal, params: dict, seed: int, limits, gain, kind, fields: bool = True) -> dict:
-    out = {"checks": cell_field_checks(vertices, outlet, goal, params, seed=seed) if fields else []}
+def _cell_task(vertices, outlet, goal, params: dict, seed: int, limits, gain, kind, fields: bool = True,
+               slices: bool = False) -> dict:
+    out = {"checks": cell_field_checks(vertices, outlet, goal, params, seed=seed) if fields else [], "entry": {}}
     if limits is not None:
-        out["checks"] += cell_savable_check(vertices, outlet, goal, params, U_max=limits[1], V_max=limits[0],
-                                            seed=seed)
+        sv = cell_savable_check(vertices, outlet, goal, params, U_max=limits[1], V_max=limits[0], seed=seed,
+                                slices=slices)
+        out["checks"] += sv["checks"]
+        out["entry"]["savable"] = sv["savable"]
+        out["slices"] = sv["slices"]
     if gain is not None:
         out["gain"] = cell_gain(vertices, outlet, goal, params, kind=kind, seed=seed, **gain)
+        if out["gain"] is not None:
+            out["entry"]["gain"] = out["gain"]
     return out
 
 
-def _run_cells(spec, executor: Executor, progress=None, limits=None, gain=None, kind="unit", fields=True):
-    """Per-cell tasks through ``executor``; returns (checks per cell, gain entries per cell)."""
+def _run_cells(spec, executor: Executor, progress=None, limits=None, gain=None, kind="unit", fields=True,
+               slices=False):
+    """Per-cell tasks through ``executor``.
+
+    Returns (checks per cell, certificate-entry additions per cell such as ``gain`` and
+    ``savable``, slice-figure data per cell or ``None``).
+    """
     futures = [
         executor.submit(_cell_task, c.tolist(), o, spec.goal.tolist(), dict(spec.parameters), i, limits, gain,
-                        kind, fields)
+                        kind, fields, slices)
         for i, (c, o) in enumerate(zip(spec.cells, spec.outlet))
     ]
-    checks, gains = [], []
+    checks, entries, slice_data = [], [], []
     for i, f in enumerate(futures):
         res = f.result()
         cs = [CheckResult(d["name"], d["status"], d["method"], d["message"], d["evidence"], cells=(i,))
@@ -193,10 +221,40 @@ def _run_cells(spec, executor: Executor, progress=None, limits=None, gain=None, 
         if g is not None:
             cs.append(_gain_check(i, g))
         checks.append(cs)
-        gains.append(g)
+        entries.append(res["entry"])
+        slice_data.append(res.get("slices"))
         if progress is not None:
             progress(i + 1, len(futures))
-    return checks, gains
+    return checks, entries, slice_data
+
+
+def _handoff_entry(r: CheckResult) -> dict:
+    """A cell's ``handoff`` certificate entry from its ``savable.handoff`` result (plain data)."""
+    ev = r.evidence
+    doc = {"status": r.status, "method": r.method, "message": r.message}
+    doc.update({k: ev[k] for k in ("target", "face", "landing", "domains", "n_samples", "misses", "miss_upper",
+                                   "confidence", "worst_margin_product_set", "arc", "speed_bound", "K")})
+    doc["state"] = ev.get("state")
+    return plain(doc)
+
+
+def _write_slice_figures(spec, slice_data, doc: dict, out: Path, *, max_cells: int) -> dict:
+    """Write ``savable_cell<i>.png`` per cell (at most ``max_cells`` cells); the doc's ``limits.figures`` part."""
+    from reports.figures import plot_savable_slices
+
+    n = len(spec.cells)
+    if n > max_cells:
+        return {"figures": [], "figures_note": f"slice figures skipped: {n} cells > {max_cells}"}
+    names = []
+    for i, sl in enumerate(slice_data):
+        if sl is None:
+            continue
+        name = f"savable_cell{i}.png"
+        plot_savable_slices(spec.cells[i], spec.outlet[i], sl, path=out / name,
+                            title=f"cell {i}: savable-set slices (U_max = {sl['U_max']:g}, V_max = {sl['V_max']:g})")
+        doc["cells"][i]["savable"]["figure"] = name
+        names.append(name)
+    return {"figures": names, "figures_note": f"{len(names)} slice figures written"}
 
 
 def _merge_cell_checks(per_cell: list[list[CheckResult]]) -> list[CheckResult]:
@@ -217,7 +275,7 @@ def _merge_cell_checks(per_cell: list[list[CheckResult]]) -> list[CheckResult]:
 def certify(path, *, goal=None, method: str = "auto", K: float = 20.0, V_max: float | None = None,
             U_max: float | None = None, field_kind: str = "unit", gain: dict | None = None,
             fields: bool = True, executor: Executor | None = None, jobs: int | None = None, out=None,
-            progress=None) -> dict:
+            progress=None, savable_figures: int = SAVABLE_FIGURES_MAX_CELLS) -> dict:
     r"""Run every check on ``path`` and return the certificate document (plain data).
 
     Parameters
@@ -233,7 +291,10 @@ def certify(path, *, goal=None, method: str = "auto", K: float = 20.0, V_max: fl
         Velocity-regulation gain of the nominal modes.
     V_max, U_max : float, optional, keyword-only
         Speed and acceleration limits (both or neither): Save and
-        intermediate modes in the automaton.
+        intermediate modes in the automaton; every cell gets a ``savable``
+        entry (SOS inner estimate, :func:`cell_savable_check`) and every
+        outlet cell a ``handoff`` entry (:func:`verify.savable.check_handoffs`,
+        domains of the target with gain ``K``); the document gets ``limits``.
     field_kind : {"gradient", "unit", "speed"}, keyword-only
     gain : dict, optional, keyword-only
         If given, the sound minimum gain of every outlet cell (Lemma 3.3's
@@ -248,13 +309,18 @@ def certify(path, *, goal=None, method: str = "auto", K: float = 20.0, V_max: fl
         ``automaton.xml``/``automaton.cfg`` are written there.
     progress : callable, optional
         ``progress(done, total)`` after every cell.
+    savable_figures : int, keyword-only
+        With limits and ``out``: the slice figures ``savable_cell<i>.png``
+        are written if the deployment has at most this many cells (else a
+        note in ``limits.figures_note``).
     """
     path = Path(path)
     spec, kind = load_input(path, goal=goal, method=method)
     checks = list(run_order_checks(spec))
     structural_ok = all(r.holds for r in checks)
     per_cell: list[list[CheckResult]] = [[] for _ in spec.cells]
-    gains: list = [None] * len(spec.cells)
+    entries: list[dict] = [{} for _ in spec.cells]
+    slice_data: list = [None] * len(spec.cells)
     automaton = None
     limits = None if V_max is None and U_max is None else (V_max, U_max)
     if limits is not None and None in limits:
@@ -263,18 +329,21 @@ def certify(path, *, goal=None, method: str = "auto", K: float = 20.0, V_max: fl
         dep = spec.to_deployment()
         automaton = build_automaton(dep, K=K, V_max=V_max, U_max=U_max, field_kind=field_kind)
         checks += [check_mode_order(automaton), check_guards(automaton, spec)]
-        run = dict(progress=progress, limits=limits, gain=gain, kind=field_kind, fields=fields)
+        run = dict(progress=progress, limits=limits, gain=gain, kind=field_kind, fields=fields,
+                   slices=out is not None and len(spec.cells) <= savable_figures)
         if executor is None:
             with ProcessPoolExecutor(max_workers=jobs) as pool:
-                per_cell, gains = _run_cells(spec, pool, **run)
+                per_cell, entries, slice_data = _run_cells(spec, pool, **run)
         else:
-            per_cell, gains = _run_cells(spec, executor, **run)
+            per_cell, entries, slice_data = _run_cells(spec, executor, **run)
         checks += _merge_cell_checks(per_cell)
         if limits is not None:
             from verify.savable import check_handoffs
 
-            handoffs = check_handoffs(dep, U_max=U_max, V_max=V_max, kind=field_kind)
+            handoffs = check_handoffs(dep, U_max=U_max, V_max=V_max, K=K, kind=field_kind)
             checks += _merge_cell_checks([[r] for r in handoffs])
+            for r in handoffs:
+                entries[r.cells[0]]["handoff"] = _handoff_entry(r)
     else:
         checks.append(CheckResult("field.construction", "unknown", "skipped",
                                   "per-cell field checks skipped: the deployment's structure is not valid", {}))
@@ -287,7 +356,7 @@ def certify(path, *, goal=None, method: str = "auto", K: float = 20.0, V_max: fl
         "parameters": dict(sorted(spec.parameters.items())),
         "cells": [
             {"id": i, "vertices": plain(c), "outlet": o, "target": s,
-             "checks": [r.to_dict() for r in per_cell[i]], **({"gain": gains[i]} if gains[i] else {})}
+             "checks": [r.to_dict() for r in per_cell[i]], **entries[i]}
             for i, (c, o, s) in enumerate(zip(spec.cells, spec.outlet, spec.successor))
         ],
         "goal_cell": spec.goal_cell,
@@ -298,6 +367,12 @@ def certify(path, *, goal=None, method: str = "auto", K: float = 20.0, V_max: fl
         doc["automaton"] = {"modes": len(automaton.modes), "transitions": len(automaton.transitions),
                             "flow_classes": list(automaton.flow_classes), "analyses": list(automaton.analyses),
                             "files": ["automaton.json", "automaton.xml", "automaton.cfg"]}
+    if limits is not None and structural_ok:
+        doc["limits"] = {"V_max": float(V_max), "U_max": float(U_max), "K": float(K), "field_kind": field_kind,
+                         "savable_sampling": dict(SAVABLE_DEFAULTS), "figures": [],
+                         "figures_note": "slice figures are written with an output folder"}
+        if out is not None:
+            doc["limits"].update(_write_slice_figures(spec, slice_data, doc, Path(out), max_cells=savable_figures))
     validate_certificate(doc)
     if out is not None:
         out = Path(out)

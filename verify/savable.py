@@ -18,6 +18,9 @@ symbol          meaning
 ``Q``           Gram matrix of an SOS constraint (:mod:`verify.sos`)
 ``m``           margin: :math:`p \le -m` at the unsavable samples
 ``e``           velocity error :math:`\dot q - X(q)` (goal policy)
+``rank``        highest domain of a target cell holding an exit state (:data:`DOMAINS`:
+                ``-1`` none, ``0`` save, ``1`` intermediate, ``2`` nominal)
+``K``           gain of the nominal policy :math:`u = K(X - \dot q) + DX\,\dot q` (eq. 3)
 ==============  ===========================================================================
 
 Labels
@@ -52,7 +55,7 @@ from scipy.stats import beta as beta_dist
 
 from potnav.arrays import as_real, readonly
 from potnav.errors import InputError
-from potnav.save import INLET, SavePolicy, braking_margin, braking_outcome, inlet_lines
+from potnav.save import INLET, SavePolicy, braking_margin, braking_outcome, inlet_lines, nominal_limits
 from verify.result import CheckResult
 from verify.sos import gram_map, monomial_values, monomials, recheck_gram, solve_problem
 
@@ -67,6 +70,10 @@ __all__ = [
     "validate_estimate",
     "SavableReport",
     "estimate_savable",
+    "slice_headings",
+    "savable_slices",
+    "DOMAINS",
+    "handoff_domains",
     "check_handoffs",
     "goal_safe_error",
 ]
@@ -480,10 +487,23 @@ class SavableReport:
     validation : Validation or None
         ``None`` unless the estimate is certified.
     savable_fraction : float
-        Fraction of the training samples labelled savable.
+        Fraction of the training samples labelled savable (by ``label_method``, at the
+        training deceleration :math:`(1 - \lambda)U_{\max}`).
     label_seconds, samples_per_second : float
         Labelling time and rate of the training samples.
     label_method : str
+    exact_fraction : float
+        Fraction of the training samples savable by braking at :math:`U_{\max}`, closed form
+        (:func:`label_closed_form`, exact for braking).
+    braking_fraction : float
+        Fraction of the training samples in the MATH §5 braking set ``B`` at :math:`U_{\max}`.
+    label_agreement : float
+        Fraction of training labels equal to the closed-form labels at the training
+        deceleration (``1`` for closed-form labels; the accuracy of simulated ones).
+    U_max, label_margin : float
+        The validation deceleration and the training buffer :math:`\lambda`.
+    q, qdot, labels : ndarray (n_train, 2), (n_train, 2), (n_train,)
+        The training samples and labels (read-only).
     """
 
     estimate: SOSEstimate
@@ -492,13 +512,21 @@ class SavableReport:
     label_seconds: float
     samples_per_second: float
     label_method: str
+    exact_fraction: float = math.nan
+    braking_fraction: float = math.nan
+    label_agreement: float = math.nan
+    U_max: float = math.nan
+    label_margin: float = 0.0
+    q: np.ndarray | None = None
+    qdot: np.ndarray | None = None
+    labels: np.ndarray | None = None
 
     def check(self, *, cell_index: int = 0) -> CheckResult:
         """The result as a :class:`verify.result.CheckResult` (``savable.sos``)."""
         est, val = self.estimate, self.validation
         ev = {"degree": est.degree, "solver": est.solver, "solver_status": est.solver_status,
               "min_eigs": est.min_eigs, "residuals": est.residuals, "eig_tol": est.eig_tol,
-              "res_tol": est.res_tol, "seconds": est.seconds, "label_method": self.label_method,
+              "res_tol": est.res_tol, "label_method": self.label_method,
               "level": est.level, "margin": est.margin}
         if est.status != "certified":
             return CheckResult("savable.sos", "failed", "sos+sampling",
@@ -516,6 +544,41 @@ class SavableReport:
                            f"containment proven; unsavable rate <= {val.fp_upper:.3g} at "
                            f"{val.confidence:.0%}; covers {val.coverage:.1%} of savable states",
                            ev, cells=(cell_index,))
+
+    def entry(self) -> dict:
+        r"""The per-cell ``savable`` entry of the certificate (plain data, named fields).
+
+        Keys: ``status`` (of :meth:`check`); the sampling (``U_max``, ``V_max``,
+        ``label_method``, ``label_margin``, ``n_train``, ``savable_fraction``,
+        ``exact_fraction``, ``braking_fraction``, ``label_agreement``);
+        the SOS step (``degree``, ``solver``, ``solver_status``, ``sos_status``, ``eig_tol``,
+        ``res_tol``, ``margin``, ``level``, ``min_eigs`` and ``residuals`` per SOS constraint
+        -- face lines then the speed disk --); the validation (``n_fresh``,
+        ``n_inside``, ``coverage``, ``coverage_braking``, ``false_positives``, ``fp_upper``,
+        ``confidence``, ``counterexample`` ``{q, qdot}``; ``None`` without a certified estimate).
+        No timings (they are in :mod:`verify.savable_bench`): the entry, like :meth:`check`'s
+        evidence, depends only on the inputs and the seed.
+        """
+        est, val = self.estimate, self.validation
+        doc = {"status": self.check().status, "U_max": self.U_max, "V_max": est.V_max,
+               "label_method": self.label_method, "label_margin": self.label_margin,
+               "n_train": est.n_savable + est.n_unsavable, "savable_fraction": self.savable_fraction,
+               "exact_fraction": self.exact_fraction, "braking_fraction": self.braking_fraction,
+               "label_agreement": self.label_agreement,
+               "degree": est.degree, "solver": est.solver, "solver_status": est.solver_status,
+               "sos_status": est.status, "eig_tol": est.eig_tol, "res_tol": est.res_tol,
+               "margin": est.margin, "level": est.level, "min_eigs": est.min_eigs.tolist(),
+               "residuals": est.residuals.tolist()}
+        keys = ("n_fresh", "n_inside", "coverage", "coverage_braking", "false_positives", "fp_upper",
+                "confidence", "counterexample")
+        if val is None:
+            doc.update(dict.fromkeys(keys))
+        else:
+            cex = None if val.counterexample is None else {"q": val.counterexample[0],
+                                                          "qdot": val.counterexample[1]}
+            doc.update(zip(keys, (val.n, val.n_inside, val.coverage, val.coverage_braking,
+                                  val.false_positives, val.fp_upper, val.confidence, cex)))
+        return doc
 
 
 def estimate_savable(cell, *, U_max: float, V_max: float, degree: int = 4, n_train: int = 1000,
@@ -573,11 +636,177 @@ def estimate_savable(cell, *, U_max: float, V_max: float, degree: int = 4, n_tra
     val = None
     if est.certified:
         val = validate_estimate(est, cell, U_max=U_max, n=n_fresh, rng=rng_fresh, confidence=confidence)
-    return SavableReport(est, val, float(lab.mean()), secs, n_train / secs if secs > 0 else math.inf,
-                         label_method)
+    U = float(U_max)
+    return SavableReport(
+        est, val, float(lab.mean()), secs, n_train / secs if secs > 0 else math.inf, label_method,
+        exact_fraction=float(label_closed_form(cell, q, v, U_max=U).mean()),
+        braking_fraction=float((braking_margin(cell, q, v, U_max=U) >= 0).mean()),
+        label_agreement=float((lab == label_closed_form(cell, q, v, U_max=U_train)).mean()),
+        U_max=U, label_margin=float(label_margin), q=readonly(q), qdot=readonly(v), labels=readonly(lab))
+
+
+# ---------------------------------------------------------------------------- slice figures
+def slice_headings(cell) -> tuple[float, float]:
+    r"""Two headings (radians, in :math:`[0, 2\pi)`) for slices: out through the reference face, and back.
+
+    The reference face is the outlet (face 0 in the goal cell); the first heading is its
+    outward normal (toward the outlet), the second the opposite one (toward the inlets).
+
+    Examples
+    --------
+    >>> from potnav.cell import Cell
+    >>> [round(h, 6) for h in slice_headings(Cell.build([[0, 0], [1, 0], [1, 1], [0, 1]], outlet=1))]
+    [0.0, 3.141593]
+    """
+    face = 0 if cell.outlet is None else int(cell.outlet)
+    n = np.asarray(cell.normals, dtype=float)[int(cell.face_line[face])]
+    h = float(np.arctan2(-n[1], -n[0])) % (2 * np.pi)
+    return h, (h + np.pi) % (2 * np.pi)
+
+
+def savable_slices(cell, report: SavableReport, *, speeds=(0.25, 0.5, 0.75, 1.0), headings=None,
+                   n_grid: int = 64, heading_window: float = np.pi / 8, speed_window: float = 0.125) -> dict:
+    r"""Fixed-velocity slices of the savable sets over the cell's q-plane (data for a figure).
+
+    For every heading :math:`h` and speed :math:`s = f\,V_{\max}` (``f`` in ``speeds``) the
+    velocity is :math:`\dot q = s(\cos h, \sin h)` and, on an ``n_grid`` square grid over the
+    cell's bounding box (``nan``/``False`` outside the cell):
+
+    * ``exact``: savable by braking at ``U_max`` (:func:`label_closed_form`, the exact set);
+    * ``braking``: the margin of the MATH §5 set ``B`` (:func:`potnav.save.braking_margin`,
+      ``B`` is where it is ``>= 0``; an inner estimate of the exact set);
+    * ``sos``: :math:`p - \mathrm{level}` of the SOS estimate (``None`` if uncertified), whose
+      zero contour bounds the estimate;
+    * ``dots``/``dot_savable``: the training samples whose heading is within
+      ``heading_window`` and speed within ``speed_window`` :math:`V_{\max}` of the slice, with
+      their labels.
+
+    Parameters
+    ----------
+    cell : Cell
+    report : SavableReport
+        From :func:`estimate_savable` (its training samples and estimate).
+    speeds : sequence of float, keyword-only
+        Fractions of :math:`V_{\max}`.
+    headings : sequence of float, optional, keyword-only
+        Radians; default :func:`slice_headings`.
+    n_grid : int, keyword-only
+    heading_window, speed_window : float, keyword-only
+
+    Returns
+    -------
+    dict
+        ``grid_x``, ``grid_y`` ``(n_grid, n_grid)``, ``inside`` bool, ``U_max``, ``V_max``,
+        ``level`` and ``panels``: a list (headings outer, speeds inner) of dicts ``speed``,
+        ``heading``, ``exact`` (bool grid), ``braking``, ``sos`` (float grids; ``sos`` ``None``
+        if uncertified),
+        ``dots`` ``(k, 2)``, ``dot_savable`` ``(k,)``.
+
+    Examples
+    --------
+    >>> from potnav.cell import Cell
+    >>> cell = Cell.build([[0, 0], [1, 0], [1, 1], [0, 1]], outlet=2)
+    >>> rep = estimate_savable(cell, U_max=1.0, V_max=1.0, degree=2, n_train=100, n_fresh=100)
+    >>> sl = savable_slices(cell, rep, speeds=(1.0,), n_grid=11)
+    >>> len(sl["panels"]), sl["panels"][0]["exact"].shape
+    (2, (11, 11))
+    """
+    est = report.estimate
+    V, U = est.V_max, report.U_max
+    if report.q is None:
+        raise InputError("the report carries no training samples")
+    heads = slice_headings(cell) if headings is None else tuple(float(h) for h in headings)
+    v = np.asarray(cell.vertices, dtype=float)
+    lo, hi = v.min(axis=0), v.max(axis=0)
+    gx, gy = np.meshgrid(np.linspace(lo[0], hi[0], n_grid), np.linspace(lo[1], hi[1], n_grid))
+    g = np.stack([gx, gy], axis=-1)
+    inside = cell.contains(g)
+    sp = np.hypot(*np.asarray(report.qdot).T)
+    ang = np.arctan2(report.qdot[:, 1], report.qdot[:, 0])
+    panels = []
+    for h in heads:
+        w = np.array([np.cos(h), np.sin(h)])
+        near_h = np.abs(np.angle(np.exp(1j * (ang - h)))) <= heading_window
+        for f in speeds:
+            qd = np.broadcast_to(f * V * w, g.shape)
+            sos = None
+            if est.certified:
+                sos = np.where(inside, est.value(g, qd) - max(est.level, 0.0), np.nan)
+            near = near_h & (np.abs(sp - f * V) <= speed_window * V)
+            panels.append({
+                "speed": float(f * V), "heading": float(h),
+                "exact": label_closed_form(cell, g, qd, U_max=U) & inside,
+                "braking": braking_margin(cell, g, qd, U_max=U),
+                "sos": sos, "dots": np.array(report.q[near]), "dot_savable": np.array(report.labels[near]),
+            })
+    return {"grid_x": gx, "grid_y": gy, "inside": inside, "U_max": U, "V_max": V, "level": est.level,
+            "panels": panels}
 
 
 # ------------------------------------------------------------------------------ hand-offs
+#: Domains of a cell's modes, lowest first (MATH §5, :mod:`verify.automaton`): the braking
+#: savable set ``S``; ``intermediate`` = ``S`` and :math:`\|\dot q\| \le V_{\max}`; ``nominal``
+#: = that and :math:`\|u_{nom}\| \le U_{\max}` (eq. 3 with the cell's field and gain ``K``).
+DOMAINS = ("save", "intermediate", "nominal")
+
+
+def _domain_scores(cell, q, qdot, *, U_max, V_max, K, kind):
+    """Per state and domain, how far it is from failing: ``(..., 3)``; ``>= -tol`` holds (lengths/speeds/accels)."""
+    marg = braking_margin(cell, q, qdot, U_max=U_max)
+    lim = nominal_limits(cell, q, qdot, K=K, kind=kind, U_max=U_max, V_max=V_max)
+    speed = np.minimum(marg, V_max - lim.speed)
+    return np.stack([marg, speed, np.minimum(speed, U_max - lim.u_norm)], axis=-1)
+
+
+def handoff_domains(cell, q, qdot, *, U_max: float, V_max: float, K: float, kind: str = "unit",
+                    tol: float = 1e-9) -> np.ndarray:
+    r"""The highest domain of ``cell`` holding each state: rank ``(...,)`` int.
+
+    ``-1``: none (not braking-savable), ``0``: ``save`` only (:math:`S`), ``1``:
+    ``intermediate`` (:math:`S` and :math:`\|\dot q\| \le V_{\max}`), ``2``: ``nominal``
+    (that and :math:`\|K(X - \dot q) + DX\,\dot q\| \le U_{\max}` with ``cell``'s field of
+    ``kind``).  The domains nest, so rank ``r`` means every domain up to :data:`DOMAINS` ``[r]``
+    holds.  ``tol`` is the slack of every inequality (roundoff).
+
+    Examples
+    --------
+    >>> from potnav.cell import Cell
+    >>> cell = Cell.build([[0, 0], [1, 0], [1, 1], [0, 1]], outlet=1)
+    >>> X = cell.field([[0.5, 0.5]], kind="unit")[0]
+    >>> q = [[0.5, 0.5]] * 4
+    >>> v = [X, 0.2 * X, [0.0, 3.0], [0.0, -5.0]]    # on the field; slow; too fast; leaves
+    >>> handoff_domains(cell, q, v, U_max=10.0, V_max=1.0, K=20.0).tolist()
+    [2, 1, 0, -1]
+    """
+    U = as_real(U_max, name="U_max", positive=True)
+    V = as_real(V_max, name="V_max", positive=True)
+    return _rank(_domain_scores(cell, q, qdot, U_max=U, V_max=V, K=K, kind=kind), tol)
+
+
+def _rank(scores, tol):
+    """Highest domain index whose score (and every lower one) is ``>= -tol``; ``-1`` for none."""
+    return np.sum(np.cumprod(scores >= -tol, axis=-1), axis=-1) - 1
+
+
+def _domain_results(scores, qs, qd, *, face, proven, confidence, tol):
+    """Per domain: hits, misses, Clopper-Pearson bound, status and the worst missing state."""
+    n = len(scores)
+    out = {}
+    for r, name in enumerate(DOMAINS):
+        miss = scores[:, r] < -tol
+        k = int(miss.sum())
+        st = "falsified" if k else ("proven" if proven and name != "nominal" else "estimated")
+        e = {"status": st, "hits": n - k, "misses": k,
+             "miss_upper": clopper_pearson_upper(k, n, confidence=confidence),
+             "worst_score": float(scores[:, r].min()) if n else math.inf}
+        if k:
+            j = int(np.argmin(scores[:, r]))
+            e["state"] = {"q": qs[j].tolist(), "qdot": qd[j].tolist()}
+            e["face"] = face
+        out[name] = e
+    return out
+
+
 def _arc_min_cos(normal, lo, hi):
     r""":math:`\min_{\theta \in [lo, hi]} n^T(\cos\theta, \sin\theta)`.
 
@@ -591,7 +820,8 @@ def _arc_min_cos(normal, lo, hi):
     return np.where(inside, -1.0, ends)
 
 
-def check_handoffs(deployment, *, U_max: float, V_max: float, kind: str = "unit", n_samples: int = 2000,
+def check_handoffs(deployment, *, U_max: float, V_max: float, K: float = 20.0, kind: str = "unit",
+                   n_samples: int = 2000,
                    seed: int = 0, confidence: float = 0.99, angle_slack: float = 0.0,
                    n_probe: int = 512, directions: dict | None = None, speed_bound: str = "V_max",
                    n_pieces: int = 16, tol: float = 1e-9) -> list[CheckResult]:
@@ -600,7 +830,12 @@ def check_handoffs(deployment, *, U_max: float, V_max: float, kind: str = "unit"
     For cell ``i`` with target ``j``: the states are ``q`` on the outlet segment
     :math:`[a, b]` and :math:`\dot q = s\,w`, :math:`0 \le s \le V_{\max}`, with direction
     ``w`` that of the nominal field :math:`\hat X_i(q)`.  The test is the MATH §5 set of
-    ``j`` (:func:`potnav.save.braking_savable`; higher domains of ``j`` are not used).
+    ``j`` (:func:`potnav.save.braking_savable`): the hand-off condition "the savable set or a
+    higher domain", the higher domains being subsets of it.  Each exit state is also classified
+    by the highest domain of ``j`` it lands in (:func:`handoff_domains`: ``save`` = braking
+    set only, ``intermediate``, ``nominal`` with ``j``'s field and gain ``K``): counts per
+    domain in ``evidence["landing"]``, and per domain in ``evidence["domains"]`` the misses,
+    their Clopper-Pearson bound, a status and a missing state with the face.
 
     *Proof* (``proven``).  Split the outlet into ``n_pieces`` equal sub-segments; on each, let
     ``W`` be the arc of directions :math:`[\theta_{lo}, \theta_{hi}]` spanned by
@@ -612,7 +847,9 @@ def check_handoffs(deployment, *, U_max: float, V_max: float, kind: str = "unit"
     :math:`\min_{s, w} s^2 n_k^T w = V_{\max}^2 \min(0, \min_W n_k^T w)`, the minimum of a
     cosine over an arc (at an end, or :math:`-1` if the arc holds :math:`-n_k`).  The sum of
     the two minima is the exact worst case over the product set.  The proof covers that
-    explicit set; that ``W`` holds every exit direction is itself sampled (``n_probe``).
+    explicit set; that ``W`` holds every exit direction is itself sampled (``n_probe``).  On
+    the product set :math:`\|\dot q\| \le V_{\max}`, so the same proof covers the
+    ``intermediate`` domain; the ``nominal`` domain is only sampled.
 
     *Sampling* (``estimated``/``falsified``).  ``n_samples`` states with ``q`` uniform on the
     segment, ``s`` uniform in :math:`[0, \bar s(q)]` and :math:`w = \hat X_i(q)`; a miss names
@@ -629,6 +866,8 @@ def check_handoffs(deployment, *, U_max: float, V_max: float, kind: str = "unit"
     ----------
     deployment : Deployment
     U_max, V_max : float, keyword-only
+    K : float, keyword-only
+        Gain of the target's nominal policy (its domain).
     kind : str, keyword-only
         Field kind of the nominal policy.
     n_samples, seed, confidence : keyword-only
@@ -649,7 +888,8 @@ def check_handoffs(deployment, *, U_max: float, V_max: float, kind: str = "unit"
     Returns
     -------
     list of CheckResult
-        One ``savable.handoff`` result per outlet.
+        One ``savable.handoff`` result per outlet; its status is that of the ``save`` domain
+        (the hand-off condition).
 
     Examples
     --------
@@ -658,8 +898,9 @@ def check_handoffs(deployment, *, U_max: float, V_max: float, kind: str = "unit"
     >>> import shapely
     >>> a = np.array([[0, 0], [1, 0], [1, 1], [0, 1.0]])
     >>> fs = FreeSpace(shapely.box(0, 0, 2, 1), cells=(a, a + [1, 0]))
-    >>> [r.status for r in check_handoffs(deploy(fs, (1.5, 0.5)), U_max=10.0, V_max=1.0)]
-    ['proven']
+    >>> r = check_handoffs(deploy(fs, (1.5, 0.5)), U_max=10.0, V_max=1.0)[0]
+    >>> r.status, {k: d["status"] for k, d in r.evidence["domains"].items()}
+    ('proven', {'save': 'proven', 'intermediate': 'proven', 'nominal': 'falsified'})
     >>> tri = deploy(FreeSpace.from_vertices([[0, 0], [4, 0], [4, 1], [0, 1]]), (3.5, 0.5),
     ...              method="triangles")   # diagonal outlet: the vertex (0, 0) fails
     >>> r = check_handoffs(tri, U_max=10.0, V_max=1.0)[0]
@@ -714,8 +955,14 @@ def check_handoffs(deployment, *, U_max: float, V_max: float, kind: str = "unit"
         w = w / np.where(wn > 0, wn, 1.0)[:, None]
         sbar = V if speed_bound == "V_max" else np.minimum(V, wn)
         qd = (sbar * rng.random(n_samples))[:, None] * w
-        marg = braking_margin(target, qs, qd, U_max=U)
+        scores = _domain_scores(target, qs, qd, U_max=U, V_max=V, K=K, kind=kind)
+        marg = scores[:, 0]
         miss = marg < -tol
+        proven = proven and not miss.any()
+        rank = _rank(scores, tol)
+        landing = {name: int(np.sum(rank == r)) for r, name in zip(range(-1, 3), ("none",) + DOMAINS)}
+        domains = _domain_results(scores, qs, qd, face=face, proven=proven, confidence=confidence, tol=tol)
+        counts = ", ".join(f"{k} {v}" for k, v in landing.items())
         ev = {"target": j, "face": face, "arc": [lo, hi], "angle_slack": angle_slack,
               "worst_margin_product_set": float(worst.min()) if worst.size else math.inf,
               "worst_piece": int(np.unravel_index(np.argmin(worst), worst.shape)[0]) if worst.size else -1,
@@ -723,8 +970,8 @@ def check_handoffs(deployment, *, U_max: float, V_max: float, kind: str = "unit"
               "n_samples": n_samples, "misses": int(miss.sum()),
               "min_sampled_margin": float(marg.min()) if n_samples else math.inf,
               "miss_upper": clopper_pearson_upper(int(miss.sum()), n_samples, confidence=confidence),
-              "confidence": confidence, "U_max": U, "V_max": V, "speed_bound": speed_bound,
-              "tol": tol}
+              "confidence": confidence, "U_max": U, "V_max": V, "K": float(K), "kind": kind,
+              "speed_bound": speed_bound, "tol": tol, "landing": landing, "domains": domains}
         if miss.any():
             k = int(np.argmin(marg))
             line = int(np.flatnonzero(mask)[np.argmin(target.distances(
@@ -733,19 +980,22 @@ def check_handoffs(deployment, *, U_max: float, V_max: float, kind: str = "unit"
             out.append(CheckResult(
                 "savable.handoff", "falsified", "sampling",
                 f"cell {i} face {face} -> cell {j}: state q={np.round(qs[k], 6).tolist()}, "
-                f"qdot={np.round(qd[k], 6).tolist()} is not braking-savable in cell {j} (line {line})",
+                f"qdot={np.round(qd[k], 6).tolist()} is not braking-savable in cell {j} (line {line}); "
+                f"exit states land in: {counts}",
                 ev, cells=(i, j)))
         elif proven:
             out.append(CheckResult(
                 "savable.handoff", "proven", "closed-form worst case over segment x arc x speed",
                 f"cell {i} face {face} -> cell {j}: every exit state with direction in "
-                f"[{lo:.4f}, {hi:.4f}] rad and speed <= {V:g} is braking-savable", ev, cells=(i, j)))
+                f"[{lo:.4f}, {hi:.4f}] rad and speed <= {V:g} is braking-savable (and in the intermediate "
+                f"domain); sampled exit states land in: {counts}", ev, cells=(i, j)))
         else:
             out.append(CheckResult(
                 "savable.handoff", "estimated", "sampling",
                 f"cell {i} face {face} -> cell {j}: no miss in {n_samples} samples, miss rate <= "
                 f"{ev['miss_upper']:.3g} at {confidence:.0%} (product-set worst case "
-                f"{ev['worst_margin_product_set']:.3g} < 0)", ev, cells=(i, j)))
+                f"{ev['worst_margin_product_set']:.3g} < 0); exit states land in: {counts}", ev,
+                cells=(i, j)))
     return out
 
 

@@ -25,7 +25,7 @@ import numpy as np
 from potnav.errors import InputError
 from verify.savable import estimate_savable, label_by_simulation, label_closed_form, sample_states
 
-__all__ = ["bench_savable"]
+__all__ = ["bench_savable", "format_bench"]
 
 log = logging.getLogger(__name__)
 
@@ -97,3 +97,48 @@ def bench_savable(deployment, *, U_max: float, V_max: float, degrees=(4, 6), n_l
             })
             log.info("cell %d degree %d: %s in %.2f s", i, d, rep.estimate.status, rep.estimate.seconds)
     return {"closed_form_per_s": cf, "simulation_per_s": sim, "sos": rows}
+
+
+def format_bench(out: dict, *, U_max: float, V_max: float, n_train: int) -> str:
+    """The benchmark as a Markdown section (rates, then per degree the SOS time per cell and outcomes).
+
+    Examples
+    --------
+    >>> out = {"closed_form_per_s": 2e6, "simulation_per_s": 150.0, "sos": [
+    ...     {"cell": 0, "degree": 4, "status": "certified", "seconds": 1.5, "false_positives": 0}]}
+    >>> format_bench(out, U_max=2.0, V_max=1.0, n_train=600).splitlines()[-1]
+    '| 4 | 1.50 | 1.50 | 1.50 | 1/1 | 0 |'
+    """
+    rows = out["sos"]
+    lines = [f"Savable-set estimator ({len({r['cell'] for r in rows})} cells, U_max = {U_max:g}, "
+             f"V_max = {V_max:g}, {n_train} training samples per cell):", "",
+             f"- closed-form braking labels: {out['closed_form_per_s']:.3g} states/s",
+             f"- simulated labels (batched Save-policy simulation): {out['simulation_per_s']:.3g} states/s", "",
+             "| degree | SOS s/cell (mean) | min | max | certified | fresh false positives (total) |",
+             "| --- | --- | --- | --- | --- | --- |"]
+    for d in sorted({r["degree"] for r in rows}):
+        rs = [r for r in rows if r["degree"] == d]
+        t = np.array([r["seconds"] for r in rs])
+        fp = sum(r["false_positives"] or 0 for r in rs)
+        lines.append(f"| {d} | {t.mean():.2f} | {t.min():.2f} | {t.max():.2f} | "
+                     f"{sum(r['status'] == 'certified' for r in rs)}/{len(rs)} | {fp} |")
+    return "\n".join(lines)
+
+
+def main() -> None:  # pragma: no cover - manual benchmark
+    """Print the maze benchmark (``python -m verify.savable_bench``) as a Markdown section."""
+    from potnav.deployment import deploy
+    from potnav.examples import maze
+
+    ex = maze()
+    dep = deploy(ex.free_space, ex.goal)
+    opts = {"U_max": 2.0, "V_max": 1.0, "n_train": 600}
+    out = bench_savable(dep, degrees=(4, 6), n_label=100000, n_simulate=400, n_fresh=2000, label_margin=0.2,
+                        **opts)
+    for r in out["sos"]:
+        print(r)
+    print(format_bench(out, **opts))
+
+
+if __name__ == "__main__":  # pragma: no cover
+    main()

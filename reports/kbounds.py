@@ -20,7 +20,8 @@ from matplotlib.patches import Polygon
 from reports.figures import new_figure, save_png
 from reports.io import atomic_write_text
 
-__all__ = ["render_kbounds_markdown", "render_kbounds", "plot_gain_map", "plot_kmin_cells", "plot_gain_curves"]
+__all__ = ["render_kbounds_markdown", "render_edecay_markdown", "render_kbounds", "plot_gain_map", "plot_kmin_cells",
+           "plot_gain_curves", "plot_edecay"]
 
 
 def _num(v) -> str:
@@ -65,6 +66,93 @@ def render_kbounds_markdown(doc: dict) -> str:
     lines += ["", *(f"Method: {m}" for m in methods or ["none"]), "",
               "![K_min per cell](kmin_cells.png)", ""]
     return "\n".join(lines)
+
+
+def _pct(v) -> str:
+    return "" if v is None else f"{100 * v:.1f}%"
+
+
+def render_edecay_markdown(doc: dict) -> str:
+    """Section comparing the two routes to Lemma 3.4 (velocity-error decay vs orientation error), per cell.
+
+    Examples
+    --------
+    >>> e = {"status": "proven", "K": 20.0, "gap": 0.05, "m_lo": [2.0, 1.0], "m_found": [2.1, 1.05],
+    ...      "domain": {"delta_e": 0.01, "levels": [0.3, 0.6], "V_b": 1.0}, "seconds": 1.0,
+    ...      "comparison": {"rows": [{"K": 20.0, "exit": 0.9, "aligned": 0.1, "aligned_after": 0.8,
+    ...                               "orientation": 0.0, "K_min": 50.0}], "notes": []}}
+    >>> "| 0 | proven | 1 .. 2 | 5.00% | 90.0% | 10.0% | 80.0% | 0.0% (K_min 50) |" in render_edecay_markdown(
+    ...     {"cells": [{"id": 0, "edecay": e}]})
+    True
+    """
+    cells = [c for c in doc["cells"] if c.get("edecay")]
+    if not cells:
+        return ""
+    first = cells[0]["edecay"]
+    lines = ["", "## Lemma 3.4 by the velocity-error route (MATH section 5)", "",
+             "With e = q_dot - X, e decays as exp(-Kt) and gamma(q(t)) <= gamma(q0) + |e0|^2/(8K). "
+             "(a) exit: if that bound stays below V_b the trajectory never reaches an inlet face, so it "
+             "leaves only through the outlet. (b) aligned: if |e0| < m_lo(gamma(q0)), a sound lower bound "
+             "of |X| on the sublevel set, then q_dot.X > 0 up to the exit, for every K. "
+             "The orientation route (Lemma 3.3 above) certifies a state in Omega once K > K_min, and only "
+             "while the state stays in Omega.", "",
+             f"Fractions of {first.get('comparison', {}).get('states', {}).get('n', '?')} random states per cell "
+             "(estimates) at the deployment's gain K:", "",
+             "| cell | status | m_lo (bounds of \\|X\\|) | gap | (a) exit | (b) aligned | aligned after t* | "
+             "orientation route | seconds |",
+             "| --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
+    for c in cells:
+        e = c["edecay"]
+        rows = e.get("comparison", {}).get("rows", [])
+        row = next((r for r in rows if r["K"] == e["K"]), rows[0] if rows else None)
+        m = [v for v in e["m_lo"] if isinstance(v, (int, float))]
+        mr = f"{_num(min(m))} .. {_num(max(m))}" if m else "none"
+        gap = e["gap"] if isinstance(e["gap"], str) else f"{e['gap']:.2%}"
+        if row is None:
+            cols = "| | | |"
+        else:
+            orient = "" if row.get("orientation") is None else f"{_pct(row['orientation'])} (K_min {_num(row['K_min'])})"
+            cols = f"| {_pct(row['exit'])} | {_pct(row['aligned'])} | {_pct(row['aligned_after'])} | {orient} |"
+        lines.append(f"| {c['id']} | {e['status']} | {mr} | {gap} {cols} {e['seconds']:.2f} |")
+    lines += ["", "Not covered by this route: " + ", ".join(first.get("not_covered", [])) + "." if first.get(
+        "not_covered") else "", "", "![the two routes](edecay_routes.png)", ""]
+    return "\n".join(lines)
+
+
+def plot_edecay(doc: dict, path, *, max_cells: int = 8) -> None:
+    """Left: m_lo(c) and m_found(c) per cell; right: certified fractions against K for the cell of largest K_min."""
+    cells = [c for c in doc["cells"] if c.get("edecay")]
+    fig, (a1, a2) = new_figure(2, size=(5.4, 4.2))
+    for c in cells[:max_cells]:
+        e = c["edecay"]
+        lv = np.asarray(e["domain"]["levels"], float) / float(e["domain"].get("V_b", 1.0))
+        lo = np.asarray([v if isinstance(v, (int, float)) else np.nan for v in e["m_lo"]], float)
+        hi = np.asarray([v if isinstance(v, (int, float)) else np.nan for v in e["m_found"]], float)
+        (ln,) = a1.semilogy(lv, lo, "-", lw=1.2, label=f"cell {c['id']}")
+        a1.semilogy(lv, hi, ":", lw=1.0, color=ln.get_color())
+    a1.set_xlabel("level c / V_b")
+    a1.set_ylabel("|X| bound on {gamma <= c}")
+    a1.set_title("m_lo (solid, sound) and m_found (dotted)", fontsize=9)
+    if cells:
+        a1.legend(fontsize=6)
+    with_cmp = [c for c in cells if c["edecay"].get("comparison", {}).get("rows")]
+    if with_cmp:
+        def kmin(c):
+            v = c["edecay"]["comparison"]["rows"][0].get("K_min")
+            return v if isinstance(v, (int, float)) else -1.0
+        c = max(with_cmp, key=lambda c: (kmin(c), -c["id"]))
+        rows = c["edecay"]["comparison"]["rows"]
+        K = np.asarray([r["K"] for r in rows], float)
+        for key, lab, sty in (("exit", "(a) exit through the outlet", "o-"), ("aligned", "(b) aligned throughout", "s-"),
+                              ("aligned_after", "aligned after t*", "^--"), ("orientation", "orientation route", "d-")):
+            if all(r.get(key) is not None for r in rows):
+                a2.semilogx(K, [r[key] for r in rows], sty, ms=4, label=lab)
+        a2.axvline(c["edecay"]["K"], color="0.5", lw=0.8, ls=":")
+        a2.set_ylim(-0.02, 1.02)
+        a2.set_title(f"cell {c['id']}: fraction of sampled states certified", fontsize=9)
+        a2.set_xlabel("K")
+        a2.legend(fontsize=6)
+    save_png(fig, path)
 
 
 def plot_kmin_cells(doc: dict, path) -> None:
@@ -169,6 +257,11 @@ def render_kbounds(doc: dict, out: Path, *, gain_maps=(), curves=()) -> list[Pat
             md += f"\n![K_min curves, cell {cc['cell']}]({name})\n\n"
             plot_gain_curves(cc["curves"], path=out / name, title=cc.get("title", ""))
             paths.append(out / name)
+    ed = render_edecay_markdown(doc)
+    if ed:
+        md += ed
+        plot_edecay(doc, out / "edecay_routes.png")
+        paths.append(out / "edecay_routes.png")
     paths.insert(0, atomic_write_text(out / "kbounds.md", md))
     plot_kmin_cells(doc, out / "kmin_cells.png")
     paths.append(out / "kmin_cells.png")

@@ -30,4 +30,19 @@ def test_kbounds_writes_the_per_cell_report(tmp_path, capsys):
     assert (tmp_path / "o" / f"gain_curves_c{worst['id']}.png").stat().st_size > 1000
     assert f"![cell {worst['id']}](gain_map_c{worst['id']}.png)" in md
     assert "theta_lo -> K_min" in md and "delta -> K_min" in md
+    # Lemma 3.4 by the velocity-error route beside it, compared with the orientation route of the same search
+    for c in doc["cells"]:
+        if "gain" not in c:
+            assert "edecay" not in c
+            continue
+        e = c["edecay"]
+        assert e["status"] == "proven" and e["field"] == "gradient"
+        assert all(lo <= hi for lo, hi in zip(e["m_lo"], e["m_found"]))
+        rows = e["comparison"]["rows"]
+        assert {r["K_min"] for r in rows} == {c["gain"]["K_min"]}  # no second gain search
+        assert all(r["orientation"] == 0.0 for r in rows if r["K"] <= c["gain"]["K_min"])
+        assert [r["exit"] for r in rows] == sorted(r["exit"] for r in rows)  # (a) grows with K
+    assert "## Lemma 3.4 by the velocity-error route" in md
+    assert (tmp_path / "o" / "edecay_routes.png").stat().st_size > 1000
+    assert any(r["name"] == "gain.edecay" and r["status"] == "proven" for r in doc["checks"])
     assert main(["kbounds", str(p), "--goal", "3.5,0.5", "--theta-lo", "1.5", "--theta-hi", "1.0"]) == 2

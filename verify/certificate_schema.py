@@ -214,6 +214,17 @@ CERTIFICATE_SCHEMA = {
                 "additionalProperties": False,
                 "properties": {
                     "gain": {"$ref": "#/$defs/gain"},
+                    "edecay": {
+                        "type": "object",
+                        "required": ["status", "field", "method", "domain", "m_lo", "m_found", "gap", "seconds"],
+                        "properties": {
+                            "status": {"enum": ["proven", "failed"]},
+                            "field": {"const": "gradient"},
+                            "domain": {"type": "object", "required": ["delta_e", "levels"]},
+                            "m_lo": {"type": "array", "items": {"type": ["number", "string"]}},
+                            "m_found": {"type": "array", "items": {"type": ["number", "string"]}},
+                        },
+                    },
                     "savable": {"$ref": "#/$defs/savable"},
                     "handoff": {"$ref": "#/$defs/handoff"},
                     "id": {"type": "integer", "minimum": 0},

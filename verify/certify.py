@@ -185,7 +185,7 @@ def _gain_check(i: int, g: dict) -> CheckResult:
 
 
 def _cell_task(vertices, outlet, goal, params: dict, seed: int, limits, gain, kind, fields: bool = True,
-               slices: bool = False) -> dict:
+               slices: bool = False, edecay=None, K: float = 20.0) -> dict:
     out = {"checks": cell_field_checks(vertices, outlet, goal, params, seed=seed) if fields else [], "entry": {}}
     if limits is not None:
         sv = cell_savable_check(vertices, outlet, goal, params, U_max=limits[1], V_max=limits[0], seed=seed,
@@ -197,11 +197,21 @@ def _cell_task(vertices, outlet, goal, params: dict, seed: int, limits, gain, ki
         out["gain"] = cell_gain(vertices, outlet, goal, params, kind=kind, seed=seed, **gain)
         if out["gain"] is not None:
             out["entry"]["gain"] = out["gain"]
+    if edecay is not None:
+        from verify.edecay import cell_edecay
+
+        opts = dict(edecay)
+        g = out.get("gain")
+        if g is not None and g["field"] == "gradient" and isinstance(g["K_min"], float) and "gain" not in opts:
+            opts["gain_entry"] = g  # compare with the orientation route just certified, no second search
+        out["edecay"] = cell_edecay(vertices, outlet, goal, params, K=K, seed=seed, **opts)
+        if out["edecay"] is not None:
+            out["entry"]["edecay"] = out["edecay"]
     return out
 
 
 def _run_cells(spec, executor: Executor, progress=None, limits=None, gain=None, kind="unit", fields=True,
-               slices=False):
+               slices=False, edecay=None, K=20.0):
     """Per-cell tasks through ``executor``.
 
     Returns (checks per cell, certificate-entry additions per cell such as ``gain`` and
@@ -209,7 +219,7 @@ def _run_cells(spec, executor: Executor, progress=None, limits=None, gain=None, 
     """
     futures = [
         executor.submit(_cell_task, c.tolist(), o, spec.goal.tolist(), dict(spec.parameters), i, limits, gain,
-                        kind, fields, slices)
+                        kind, fields, slices, edecay, K)
         for i, (c, o) in enumerate(zip(spec.cells, spec.outlet))
     ]
     checks, entries, slice_data = [], [], []
@@ -220,6 +230,10 @@ def _run_cells(spec, executor: Executor, progress=None, limits=None, gain=None, 
         g = res.get("gain")
         if g is not None:
             cs.append(_gain_check(i, g))
+        if res.get("edecay") is not None:
+            from verify.edecay import edecay_check
+
+            cs.append(edecay_check(res["edecay"], i))
         checks.append(cs)
         entries.append(res["entry"])
         slice_data.append(res.get("slices"))
@@ -274,8 +288,8 @@ def _merge_cell_checks(per_cell: list[list[CheckResult]]) -> list[CheckResult]:
 
 def certify(path, *, goal=None, method: str = "auto", K: float = 20.0, V_max: float | None = None,
             U_max: float | None = None, field_kind: str = "unit", gain: dict | None = None,
-            fields: bool = True, executor: Executor | None = None, jobs: int | None = None, out=None,
-            progress=None, savable_figures: int = SAVABLE_FIGURES_MAX_CELLS) -> dict:
+            edecay: dict | None = None, fields: bool = True, executor: Executor | None = None,
+            jobs: int | None = None, out=None, progress=None, savable_figures: int = SAVABLE_FIGURES_MAX_CELLS) -> dict:
     r"""Run every check on ``path`` and return the certificate document (plain data).
 
     Parameters
@@ -301,6 +315,11 @@ def certify(path, *, goal=None, method: str = "auto", K: float = 20.0, V_max: fl
         orientation error decreases on the domain Omega) is certified with
         these options over :data:`GAIN_DEFAULTS`; each cell's entry gets
         ``"gain"`` (``K_min``, ``K_found``, ``field``, ``domain``...).
+    edecay : dict, optional, keyword-only
+        If given, Lemma 3.4 by the velocity-error route
+        (:func:`verify.edecay.cell_edecay` with these options and gain ``K``)
+        for every outlet cell: each cell's entry gets ``"edecay"`` and a
+        ``gain.edecay`` check.
     fields : bool, keyword-only
         Run the sampled field checks (``False`` for a gain-only report).
     out : path-like, optional, keyword-only
@@ -330,6 +349,7 @@ def certify(path, *, goal=None, method: str = "auto", K: float = 20.0, V_max: fl
         automaton = build_automaton(dep, K=K, V_max=V_max, U_max=U_max, field_kind=field_kind)
         checks += [check_mode_order(automaton), check_guards(automaton, spec)]
         run = dict(progress=progress, limits=limits, gain=gain, kind=field_kind, fields=fields,
+                   edecay=edecay, K=K,
                    slices=out is not None and len(spec.cells) <= savable_figures)
         if executor is None:
             with ProcessPoolExecutor(max_workers=jobs) as pool:

@@ -125,6 +125,10 @@ def build_parser() -> argparse.ArgumentParser:
     k.add_argument("--curves", type=_count, nargs="?", const=1, default=0, metavar="N",
                    help="also K_min(delta) and K_min(theta_lo) for the N cells of largest K_min (default N=1; "
                         "4 more bounds per cell)")
+    k.add_argument("--K", type=_positive, default=20.0,
+                   help="the deployment's gain, for the comparison of the two Lemma 3.4 routes (default 20)")
+    k.add_argument("--no-edecay", dest="edecay", action="store_false",
+                   help="skip the velocity-error certificate of Lemma 3.4 and its comparison")
     k.add_argument("--maps", type=_count, default=24, metavar="N",
                    help="heat maps of the required gain for the N cells of largest K_min (default 24; 0: none)")
     for p_ in (c, k):
@@ -136,6 +140,8 @@ def build_parser() -> argparse.ArgumentParser:
                         help="range of |q_dot|/|X| (default 0.5,2)")
         p_.add_argument("--gain-rtol", type=_positive, default=0.05, help="target gap K_min vs falsifier")
     c.add_argument("--gain", action="store_true", help="also certify the minimum gain K of every outlet cell")
+    c.add_argument("--edecay", action="store_true",
+                   help="also certify Lemma 3.4 by the velocity-error route (exit only through the outlet)")
 
     r = sub.add_parser("report", help="re-render report.md, report.html and figures from certificate.json")
     r.add_argument("certificate", type=Path)
@@ -219,13 +225,14 @@ def _cmd_certify(args, *, kbounds: bool = False) -> int:
         args.input = atomic_write_text(args.out / "maze.wkt", shapely.to_wkt(ex.free_space.geometry) + "\n")
         args.goal = args.goal or tuple(ex.goal.tolist())
     gain = _gain_options(args) if kbounds or args.gain else None
-    opts = dict(field_kind=args.kind, gain=gain, jobs=args.jobs, out=args.out)
+    opts = dict(field_kind=args.kind, gain=gain, jobs=args.jobs, out=args.out, K=args.K,
+                edecay={} if args.edecay else None)
     if not kbounds:
-        opts.update(K=args.K, V_max=args.V_max, U_max=args.U_max)
+        opts.update(V_max=args.V_max, U_max=args.U_max)
     with Progress("per-cell checks", total=1) as bar:
         doc = certify(args.input, goal=args.goal, method=args.method, fields=not kbounds, progress=bar.update,
                       **opts)
-    if gain is not None:
+    if gain is not None or args.edecay:
         from reports.kbounds import render_kbounds
 
         from verify.kbounds import gain_curves, gain_maps
@@ -242,6 +249,13 @@ def _cmd_certify(args, *, kbounds: bool = False) -> int:
             if g is not None:
                 print(f"cell {cell['id']:>3}: K_min {g['K_min']:.6g}  K_found {g['K_found']:.6g}  "
                       f"{g['status']}  {g['seconds']:.1f} s")
+            e = cell.get("edecay")
+            rows = [r for r in (e or {}).get("comparison", {}).get("rows", []) if r["K"] == args.K]
+            if rows:
+                r = rows[0]
+                print(f"          Lemma 3.4 at K={args.K:g}: e-decay route certifies exit for {r['exit']:.0%} and "
+                      f"q_dot.X > 0 throughout for {r['aligned']:.0%} of sampled states; orientation route "
+                      f"{r['orientation']:.0%}" if r.get("orientation") is not None else "")
         bad = [c for c in doc["checks"] if not c["status"] in ("proven", "estimated")]
         print(f"wrote {args.out}/certificate.json and {len(written)} report files: "
               f"{', '.join(p.name for p in written[:4])}{', ...' if len(written) > 4 else ''}")

@@ -59,8 +59,10 @@ def render_kbounds_markdown(doc: dict) -> str:
         d = g["domain"]
         sr = d.get("speed_ratio", d.get("speed"))
         gap = g["gap"] if isinstance(g["gap"], str) else f"{g['gap']:.2%}"
-        lines.append(f"| {cell['id']} | {_num(g['K_min'])} | {_num(g['K_found'])} | {gap} | {g['status']} | "
-                     f"{g['field']} | {d['delta']:.4g} | [{d['theta_lo']:.3g}, {d['theta_hi']:.3g}] | "
+        ident = f"{cell['id']} (goal)" if cell["id"] == doc.get("goal_cell") else f"{cell['id']}"
+        dl = f"{d['delta']:.4g}" + (f"; goal ball {d['goal_delta']:.4g}" if "goal_delta" in d else "")
+        lines.append(f"| {ident} | {_num(g['K_min'])} | {_num(g['K_found'])} | {gap} | {g['status']} | "
+                     f"{g['field']} | {dl} | [{d['theta_lo']:.3g}, {d['theta_hi']:.3g}] | "
                      f"[{sr[0]:g}, {sr[1]:g}] | {_short_method(g)} | {g['seconds']:.2f} |")
     methods = sorted({c["gain"]["method"] for c in doc["cells"] if c.get("gain")})
     lines += ["", *(f"Method: {m}" for m in methods or ["none"]), "",
@@ -156,7 +158,7 @@ def plot_edecay(doc: dict, path, *, max_cells: int = 8) -> None:
 
 
 def plot_kmin_cells(doc: dict, path) -> None:
-    """Cells coloured by K_min (log scale); the goal cell hatched."""
+    """Cells coloured by K_min (log scale); cells without a numeric bound hatched."""
     fig, (ax,) = new_figure(1, size=(7.0, 6.0))
     vals = [c["gain"]["K_min"] for c in doc["cells"] if c.get("gain") and isinstance(c["gain"]["K_min"], float)]
     norm = LogNorm(vmin=max(min(vals), 1e-12), vmax=max(max(vals), min(vals) * 1.0001)) if vals else None

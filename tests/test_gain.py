@@ -6,15 +6,19 @@ import math
 
 import numpy as np
 import pytest
+from dataclasses import dataclass
+
 from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from potnav.cell import Cell
 from potnav.errors import InputError
+from potnav.speed import ConstantSpeed, CornerSlowdown
 from tests.strategies import outlet_cells
-from tests.test_symbolic import eta_of, fd_eta_dot
+from tests.test_symbolic import fd_eta_dot
 from verify import gain as gm
 from verify.gain import gain_bound, gain_curve_delta, gain_curve_theta, omega_contains, required_gain_map
-from verify.interval import Interval
+from verify.interval import Interval, field_enclosure
 
 SQUARE = [[0, 0], [1, 0], [1, 1], [0, 1]]
 
@@ -181,48 +185,200 @@ def test_delta_curve_reports_growth_rate():
 
 def test_domain_validation():
     cell = Cell.build(SQUARE, outlet=2)
-    for bad in ({"theta_lo": 0.0}, {"theta_lo": 0.5, "theta_hi": 2.0}, {"theta_lo": 0.1, "speed_ratio": (0, 1)}):
+    for bad in ({"theta_lo": 0.0}, {"theta_lo": 0.5, "theta_hi": 2.0}, {"theta_lo": 0.1, "speed_ratio": (0, 1)},
+                {"theta_lo": 0.1, "goal_delta": 0.1}, {"theta_lo": 0.1, "kind": "curl"}):
         with pytest.raises(InputError):
             gain_bound(cell, delta=0.1, **bad)
     goal = Cell.build(SQUARE, goal=[0.5, 0.5])
     with pytest.raises(InputError):
-        gain_bound(goal, delta=0.1, theta_lo=0.1)
+        gain_bound(goal, delta=0.1, goal_delta=-1.0, theta_lo=0.1)
 
 
-def test_box_filter_is_conservative():
-    cell = Cell.build(SQUARE, outlet=2)
-    rng = np.random.default_rng(5)
-    c = rng.uniform(-0.2, 1.2, (500, 2))
-    h = rng.uniform(0.001, 0.1, (500, 1))
-    keep = gm._boxes_meet_omega(cell, Interval.of(c[:, 0], c[:, 0] + h[:, 0]),
-                                Interval.of(c[:, 1], c[:, 1] + h[:, 0]), 0.15)
-    for _ in range(30):
-        q = c + rng.uniform(0, 1, (500, 2)) * h
-        assert not np.any(omega_contains(cell, q, delta=0.15) & ~keep)
-    assert eta_of is not None
+def _omega_points(cell, rng, n, delta, goal_delta=None):
+    lo, hi = cell.vertices.min(axis=0), cell.vertices.max(axis=0)
+    q = rng.uniform(lo, hi, (40 * n, 2))
+    return q[omega_contains(cell, q, delta=delta, goal_delta=goal_delta)][:n]
+
+
+def _in_boxes(search, boxes, q):
+    """Whether each point lies in some box (Cartesian, or polar around its sector centre)."""
+    hit = np.zeros(len(q), dtype=bool)
+    for b in boxes:
+        if b[6] < 0:
+            hit |= (b[0] <= q[:, 0]) & (q[:, 0] <= b[1]) & (b[2] <= q[:, 1]) & (q[:, 1] <= b[3])
+        else:
+            cx, cy = search.sectors[int(b[6]), :2]
+            r = np.hypot(q[:, 0] - cx, q[:, 1] - cy)
+            phi = np.arctan2(q[:, 1] - cy, q[:, 0] - cx)
+            phi = phi + 2 * np.pi * np.ceil((b[2] - phi) / (2 * np.pi))  # the representative >= b[2]
+            hit |= (b[0] <= r) & (r <= b[1]) & (phi <= b[3])
+    return hit
+
+
+@pytest.mark.parametrize("goal", [None, [0.7, 0.3]])
+def test_initial_cover_and_splits_cover_omega(goal):
+    """Every point of Omega lies in a kept box, before and after splitting (polar sectors included)."""
+    V = [[0, 0], [1, -0.2], [1.4, 0.6], [0.8, 1.0], [0.0, 0.9]]
+    cell = Cell.build(V, goal=goal) if goal else Cell.build(V, outlet=2)
+    gd = 0.1 if goal else None
+    rng = np.random.default_rng(4)
+    search = gm._Search(cell, "gradient", 0.5, 2.0, 0.12, 4, gd)
+    boxes = search.initial(6, np.array([0.1, 1.5]))
+    q = _omega_points(cell, rng, 400, 0.12, gd)
+    d = np.hypot(q[:, None, 0] - search.sectors[None, :, 0], q[:, None, 1] - search.sectors[None, :, 1])
+    assert (d < 0.3).any(axis=1).sum() > 30  # the sectors are exercised
+    assert np.all(_in_boxes(search, boxes, q))
+    for dim in (0, 1):  # split every box along one coordinate, filter, and check again
+        a, b = boxes.copy(), boxes.copy()
+        mid = 0.5 * (boxes[:, 2 * dim] + boxes[:, 2 * dim + 1])
+        a[:, 2 * dim + 1] = mid
+        b[:, 2 * dim] = mid
+        kids = np.concatenate([a, b])
+        assert np.all(_in_boxes(search, kids[search.meets_omega(kids)], q))
+    far = np.array([[5.0, 5.1, 5.0, 5.1, 0.1, 1.5, -1.0], [0.2, 0.21, 0.2, 0.21, 0.1, 1.5, -1.0]])
+    assert search.meets_omega(far).tolist() == [False, False]  # outside; inside the vertex-0 sector's disk
+
+
+class KindView:
+    """A cell seen through one field kind (for the finite-difference oracle of tests.test_symbolic)."""
+
+    def __init__(self, cell, kind):
+        self.cell, self.kind = cell, kind
+
+    def field(self, q):
+        return self.cell.field(q, kind=self.kind)
+
+    def field_and_jacobian(self, q):
+        return self.cell.field_and_jacobian(q, kind=self.kind)
+
+
+PENTAGON = [[0, 0], [2.5, -0.5], [4, 1], [3, 2.5], [0, 2]]
+CORNERS = CornerSlowdown(v_max=1.5, radius=0.6, vertices=PENTAGON[1:4])
+
+
+@pytest.mark.parametrize("goal,kind,profile", [
+    ([2.0, 1.0], "gradient", None),
+    ([2.0, 1.0], "unit", None),
+    ([1.0, 0.6], "speed", CORNERS),
+    (None, "speed", CORNERS),
+    (None, "speed", ConstantSpeed(2.0)),
+])
+def test_goal_and_speed_gain_makes_eta_decrease_in_simulation(goal, kind, profile):
+    kw = {"goal": goal} if goal else {"outlet": 2}
+    cell = Cell.build(PENTAGON, speed_profile=profile, **kw)
+    extra = {"goal_delta": 0.3} if goal else {}
+    g = gain_bound(cell, delta=0.5, theta_lo=0.6, theta_hi=1.1, speed_ratio=(0.8, 1.25), kind=kind, rtol=0.25,
+                   max_seconds=20, falsifier_starts=2, **extra)
+    assert g.status == "proven", g.message
+    assert g.field == kind and g.K_found <= g.K_min <= 1.25 * g.K_found + 1e-9
+    assert g.domain.get("goal_delta") == (0.3 if goal else None)
+    view = KindView(cell, kind)
+    rng = np.random.default_rng(1)
+    q = _omega_points(cell, rng, 200, 0.5, extra.get("goal_delta"))
+    theta = rng.uniform(0.6, 1.1, len(q))
+    s = rng.uniform(0.8, 1.25, len(q))
+    sigma = rng.choice([-1.0, 1.0], len(q))
+    X, DX = view.field_and_jacobian(q)
+    qd = gm._velocity(X, theta, s, sigma)
+    K = g.K_min * (1 + 1e-9)
+    T = 1.0 / (np.max(np.linalg.norm(DX, axis=(1, 2))) + K)
+    fd = fd_eta_dot(view, np.concatenate([q, qd], axis=1), K, 1e-3 * T)
+    assert np.all(fd < 0), fd.max()
+    zw = g.worst_state.reshape(1, 4)
+    assert omega_contains(cell, zw[:, :2], delta=0.5, goal_delta=extra.get("goal_delta"))[0]
+    assert fd_eta_dot(view, zw, g.K_found * (1 - 1e-2), 1e-4 * T)[0] > 0
+
+
+def test_speed_frame_is_v_times_unit_frame():
+    """M_pe = v M-hat_pe, M_pp = v M-hat_pp, M_ee = grad v . e: A/B of v X-hat vs X-hat at the same states."""
+    cell_c = Cell.build(PENTAGON, outlet=2, speed_profile=ConstantSpeed(2.5))
+    cell_u = Cell.build(PENTAGON, outlet=2)
+    rng = np.random.default_rng(2)
+    q = _omega_points(cell_u, rng, 100, 0.3)
+    th, s, sg = rng.uniform(0.2, 1.4, len(q)), rng.uniform(0.5, 2.0, len(q)), rng.choice([-1.0, 1.0], len(q))
+    np.testing.assert_allclose(gm.ratio_at(cell_c, q, th, s, sg, kind="speed"),
+                               2.5 * gm.ratio_at(cell_u, q, th, s, sg, kind="unit"), rtol=1e-9)
+    # with a varying speed the frame entries are (grad v . e, grad v . p, v M_pe, v M_pp)
+    cell = Cell.build(PENTAGON, outlet=2, speed_profile=CORNERS)
+    Y, DY = cell.field_and_jacobian(q, kind="speed")
+    M = gm._frame(Y[:, 0], Y[:, 1], DY[:, 0, 0], DY[:, 0, 1], DY[:, 1, 0], DY[:, 1, 1])
+    X, DX = cell.field_and_jacobian(q)
+    v, gv = CORNERS.evaluate(q)
+    M2 = gm._frame(X[:, 0], X[:, 1], DX[:, 0, 0], DX[:, 0, 1], DX[:, 1, 0], DX[:, 1, 1], (v, gv[:, 0], gv[:, 1]))
+    for a, b in zip(M, M2):
+        np.testing.assert_allclose(a, b, rtol=1e-9, atol=1e-12 * np.abs(a).max())
+
+
+@dataclass(frozen=True)
+class WavySpeed:
+    """A speed profile with no interval version."""
+
+    def evaluate(self, q):
+        q = np.asarray(q, dtype=float)
+        v = 1.0 + 0.5 * np.sin(q[..., 0])
+        return v, np.stack([0.5 * np.cos(q[..., 0]), np.zeros_like(v)], -1)
+
+    def value(self, q):
+        return self.evaluate(q)[0]
+
+    def gradient(self, q):
+        return self.evaluate(q)[1]
+
+
+def test_speed_profile_without_interval_version_is_unknown():
+    cell = Cell.build(SQUARE, outlet=2, speed_profile=WavySpeed())
+    g = gain_bound(cell, delta=0.2, theta_lo=0.3, theta_hi=1.2, speed_ratio=(0.8, 1.2), kind="speed",
+                   falsifier_starts=2)
+    assert g.status == "unknown" and g.K_min == np.inf and np.isfinite(g.K_found)
+    assert "no interval version" in g.message and "WavySpeed" in g.message
+    with pytest.raises(InputError, match="no interval version"):
+        field_enclosure(cell, Interval.of([0.4], [0.5]), Interval.of([0.4], [0.5]), kind="speed")
+
+
+def _random_boxes(search, rng, lo, hi, L, k):
+    """Random Cartesian and polar boxes (7 columns) and random points in them."""
+    c = rng.uniform(lo, hi, (k, 2))
+    w = L * rng.uniform(1e-4, 0.05, (k, 2))
+    owner = rng.integers(-1, search.sectors.shape[0], k).astype(float)
+    pol = owner >= 0
+    S = search.sectors[np.maximum(owner, 0).astype(int)]
+    r0 = S[:, 2] + rng.uniform(0, 1, k) * (S[:, 3] - S[:, 2])
+    p0 = S[:, 4] + rng.uniform(0, 1, k) * (S[:, 5] - S[:, 4])
+    a0 = np.where(pol, r0, c[:, 0])
+    b0 = np.where(pol, p0, c[:, 1])
+    wb = np.where(pol, w[:, 1] / L, w[:, 1])
+    tl = rng.uniform(0.05, 1.2, k)
+    th = np.minimum(tl * rng.uniform(1.0, 2.0, k), np.pi / 2)
+    boxes = np.stack([a0, a0 + w[:, 0], b0, b0 + wb, tl, th, owner], -1)
+    pts = []
+    for _ in range(4):
+        u = boxes[:, 0] + rng.uniform(0, 1, k) * w[:, 0]
+        v = boxes[:, 2] + rng.uniform(0, 1, k) * wb
+        q = np.where(pol[:, None], S[:, :2] + u[:, None] * np.stack([np.cos(v), np.sin(v)], -1),
+                     np.stack([u, v], -1))
+        pts.append((q, tl + rng.uniform(0, 1, k) * (th - tl)))
+    return boxes, pts
 
 
 @settings(max_examples=10)
-@given(cv=outlet_cells(max_vertices=6, collinear=True))
-def test_box_bounds_exceed_symbolic_ratio_at_sampled_states(cv):
+@given(cv=outlet_cells(max_vertices=6, collinear=True), goal=st.booleans(), seed=st.integers(0, 2**16))
+def test_box_bounds_exceed_symbolic_ratio_at_sampled_states(cv, goal, seed):
     vertices, outlet = cv
-    cell = Cell.build(vertices, outlet=outlet)
-    rng = np.random.default_rng(11)
+    rng = np.random.default_rng(seed)
     lo, hi = vertices.min(axis=0), vertices.max(axis=0)
     L = float(np.max(hi - lo))
-    for kind in ("gradient", "unit"):
-        search = gm._Search(cell, kind, 0.5, 2.0, 0.05 * L, 16)
-        k = 300
-        c = rng.uniform(lo, hi, (k, 2))
-        w = L * rng.uniform(1e-4, 0.05, (k, 2))
-        tl = rng.uniform(0.05, 1.2, k)
-        th = np.minimum(tl * rng.uniform(1.0, 2.0, k), np.pi / 2)
-        ub, _ = search.bound(c[:, 0], c[:, 0] + w[:, 0], c[:, 1], c[:, 1] + w[:, 1], tl, th)
-        for _ in range(4):
-            q = c + rng.uniform(0, 1, (k, 2)) * w
-            theta = tl + rng.uniform(0, 1, k) * (th - tl)
-            s = rng.uniform(0.5, 2.0, k)
-            sigma = rng.choice([-1.0, 1.0], k)
+    prof = CornerSlowdown(v_max=1.3, radius=0.3 * L, vertices=vertices)
+    if goal:
+        cell = Cell.build(vertices, goal=vertices.mean(axis=0), speed_profile=prof)
+    else:
+        cell = Cell.build(vertices, outlet=outlet, speed_profile=prof)
+    for kind in ("gradient", "unit", "speed"):
+        search = gm._Search(cell, kind, 0.5, 2.0, 0.05 * L, 16, 0.05 * L if goal else None)
+        boxes, pts = _random_boxes(search, rng, lo, hi, L, 300)
+        ub, _ = search.bound(*boxes.T)
+        for q, theta in pts:
+            s = rng.uniform(0.5, 2.0, len(q))
+            sigma = rng.choice([-1.0, 1.0], len(q))
             r = gm.ratio_at(cell, q, theta, s, sigma, kind=kind)
             fine = np.isfinite(r)
             assert np.all(r[fine] <= ub[fine] + 1e-9 * np.abs(r[fine]) + 1e-12)

@@ -14,7 +14,10 @@ def test_kbounds_writes_the_per_cell_report(tmp_path, capsys):
     assert "K_min" in out
     doc = json.loads((tmp_path / "o" / "certificate.json").read_text())
     gains = [c["gain"] for c in doc["cells"] if "gain" in c]
-    assert gains and all(c.get("gain") is None for c in doc["cells"] if c["id"] == doc["goal_cell"])
+    assert gains
+    for c in doc["cells"]:  # the goal cell's entry, once certify covers it, states its goal ball
+        if c["id"] == doc["goal_cell"] and c.get("gain") is not None:
+            assert 0 < c["gain"]["domain"]["goal_delta"]
     for g in gains:
         assert g["K_found"] <= g["K_min"] and g["status"] == "proven"
         assert g["field"] == "gradient"
@@ -32,7 +35,7 @@ def test_kbounds_writes_the_per_cell_report(tmp_path, capsys):
     assert "theta_lo -> K_min" in md and "delta -> K_min" in md
     # Lemma 3.4 by the velocity-error route beside it, compared with the orientation route of the same search
     for c in doc["cells"]:
-        if "gain" not in c:
+        if "gain" not in c or c["id"] == doc["goal_cell"]:
             assert "edecay" not in c
             continue
         e = c["edecay"]

@@ -13,7 +13,8 @@ Top level::
 A cell's ``gain`` (with ``certify --gain``) holds ``K_min`` (sound upper bound on
 the supremum of A/B over the domain), ``K_found`` (the falsifier's value),
 ``gap``, ``field``, ``domain`` (``delta``, ``theta_lo``, ``theta_hi`` in radians,
-``speed_ratio`` ``[lo, hi]`` of ``|q_dot|/|X|``), ``method``, ``status``, ``seconds``.
+``speed_ratio`` ``[lo, hi]`` of ``|q_dot|/|X|``; in the goal cell also ``goal_delta``, the
+radius of the excluded ball around the goal), ``method``, ``status``, ``seconds``.
 
 With limits (``certify --V-max --U-max``) every cell has ``savable``: the sampled savable
 fraction (``savable_fraction`` of the training labels, ``exact_fraction`` of the closed-form
@@ -156,7 +157,7 @@ CERTIFICATE_SCHEMA = {
                 "K_min": {"type": ["number", "string"]},
                 "K_found": {"type": ["number", "string"]},
                 "gap": {"type": ["number", "string"]},
-                "field": {"enum": ["gradient", "unit"]},
+                "field": {"enum": ["gradient", "unit", "speed"]},
                 "status": {"enum": ["proven", "unknown", "failed"]},
                 "method": {"type": "string"},
                 "seconds": {"type": "number", "minimum": 0},
@@ -170,6 +171,7 @@ CERTIFICATE_SCHEMA = {
                         "speed_ratio": {"type": "array", "items": {"type": "number"}, "minItems": 2,
                                         "maxItems": 2},
                         "speed": {"type": "array", "items": {"type": "number"}, "minItems": 2, "maxItems": 2},
+                        "goal_delta": {"type": "number", "exclusiveMinimum": 0},
                     },
                 },
             },

@@ -154,25 +154,30 @@ def _build_cell(vertices, outlet, goal, params: dict):
 
 #: Default domain of the gain certificate (Omega of MATH §6): delta as a fraction of the
 #: cell's shortest face, orientation range (radians) and speed ratio |q_dot|/|X|.
-GAIN_DEFAULTS = {"delta_frac": 0.1, "theta_lo": 0.1, "theta_hi": 1.5, "speed_ratio": (0.5, 2.0), "rtol": 0.05,
-                 "max_seconds": 60.0}
+GAIN_DEFAULTS = {"delta_frac": 0.1, "goal_delta_frac": 0.1, "theta_lo": 0.1, "theta_hi": 1.5,
+                 "speed_ratio": (0.5, 2.0), "rtol": 0.05, "max_seconds": 60.0}
 
 
-def cell_gain(vertices, outlet, goal, params: dict, *, kind: str, seed: int = 0, **gain) -> dict | None:
-    r"""The sound minimum gain of one outlet cell (run in a worker), as plain data; ``None`` for the goal cell."""
+def cell_gain(vertices, outlet, goal, params: dict, *, kind: str, seed: int = 0, **gain) -> dict:
+    r"""The sound minimum gain of one cell (run in a worker), as plain data.
+
+    The goal cell's domain also excludes the ball of radius ``goal_delta_frac`` times the
+    shortest face around the goal (``domain["goal_delta"]``), where its field vanishes.
+    """
     from verify.gain import gain_bound
 
-    if outlet is None:
-        return None
     cell = _build_cell(vertices, outlet, goal, params)
     opts = {**GAIN_DEFAULTS, **gain}
     v = cell.vertices
     shortest = float(np.min(np.hypot(*(np.roll(v, -1, axis=0) - v).T)))
+    extra = {"goal_delta": opts["goal_delta_frac"] * shortest} if cell.is_goal else {}
     bound = gain_bound(cell, delta=opts["delta_frac"] * shortest, theta_lo=opts["theta_lo"],
                        theta_hi=opts["theta_hi"], speed_ratio=tuple(opts["speed_ratio"]), kind=kind,
-                       rtol=opts["rtol"], max_seconds=opts["max_seconds"], seed=seed)
+                       rtol=opts["rtol"], max_seconds=opts["max_seconds"], seed=seed, **extra)
     doc = bound.to_dict()
     doc["domain"]["delta_frac"] = opts["delta_frac"]
+    if cell.is_goal:
+        doc["domain"]["goal_delta_frac"] = opts["goal_delta_frac"]
     return doc
 
 

@@ -134,6 +134,8 @@ def build_parser() -> argparse.ArgumentParser:
     for p_ in (c, k):
         p_.add_argument("--delta-frac", type=_positive, default=0.1,
                         help="excluded vertex neighbourhood, fraction of the cell's shortest face (default 0.1)")
+        p_.add_argument("--goal-delta-frac", type=_positive, default=0.1,
+                        help="excluded ball around the goal (goal cell), fraction of its shortest face (default 0.1)")
         p_.add_argument("--theta-lo", type=_positive, default=0.1, help="orientation range low end, radians")
         p_.add_argument("--theta-hi", type=_positive, default=1.5, help="orientation range high end, radians")
         p_.add_argument("--speed-ratio", type=parse_point, default=(0.5, 2.0), metavar="LO,HI",
@@ -200,7 +202,8 @@ def _gain_options(args) -> dict:
     lo, hi = args.speed_ratio
     if not 0 < lo <= hi:
         raise InputError("need 0 < LO <= HI in --speed-ratio")
-    return {"delta_frac": args.delta_frac, "theta_lo": args.theta_lo, "theta_hi": args.theta_hi,
+    return {"delta_frac": args.delta_frac, "goal_delta_frac": args.goal_delta_frac, "theta_lo": args.theta_lo,
+            "theta_hi": args.theta_hi,
             "speed_ratio": (lo, hi), "rtol": args.gain_rtol}
 
 

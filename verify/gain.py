@@ -16,9 +16,13 @@ symbol          meaning
 ``K_min``       certified upper bound of :math:`\sup_\Omega A/B` (branch and bound)
 ``K_found``     largest :math:`A/B` found at explicit states of ``Omega`` (falsifier)
 ``Omega``       :math:`\{(q,\dot q)\}`: ``q`` in the closed cell with
-                :math:`|q - v_j| \ge \delta` for every vertex, :math:`\vartheta \in
+                :math:`|q - v_j| \ge \delta` for every vertex (and, in the goal cell,
+                :math:`|q - q_{goal}| \ge \delta_g`), :math:`\vartheta \in
                 [\vartheta_{lo}, \vartheta_{hi}]`, :math:`|\dot q|/|X| \in [s_{lo}, s_{hi}]`
 ``delta``       radius of the excluded vertex neighbourhoods (a length)
+``goal_delta``  :math:`\delta_g`, radius of the excluded ball around the goal (goal cell)
+``m``           multiplier of the ``unit``/``speed`` fields :math:`Y = m\hat X` (1, ``v``,
+                ``S`` or ``v S``; ``S`` the goal shaping, ``v`` the speed profile)
 ``s, sigma``    speed ratio and turn sign, :math:`\dot q = s|X|R(\sigma\vartheta)X/|X|`
 ``M_ab``        :math:`a^TDX\,b`, ``a, b`` in ``{e = X/|X|, p = e_perp}``
 ==============  ===========================================================================
@@ -32,29 +36,49 @@ The reduction used (derived and checked by :func:`verify.symbolic.derived_facts`
     Q_\sigma = -\sigma cM_{pe}/\varsigma - M_{pp}
 
 (:math:`c = \cos\vartheta`, :math:`\varsigma = \sin\vartheta`), independent of
-:math:`|X|`.  Hence: the supremum over the speed ratio is the maximum of a quadratic in
+:math:`|X|`.  The derivation takes ``X`` and all four entries of ``DX`` as independent
+symbols, so it holds for any C1 field: the goal cell's, and :math:`Y = m\hat X`, whose
+frame is that of ``X`` (for ``m > 0``) with
+:math:`M_{ee} = \nabla m\cdot e`, :math:`M_{ep} = \nabla m\cdot p`,
+:math:`M_{pe} = m\hat M_{pe}`, :math:`M_{pp} = m\hat M_{pp}` (``M-hat`` of
+:math:`\hat X`, i.e. of ``DX`` divided by ``|X|``), from
+:math:`DY = e\nabla m^T + m(I - ee^T)DX/|X|`.  Hence: the supremum over the speed ratio is the maximum of a quadratic in
 ``s`` (computed exactly per box; it is *not* at the top of the range in general), and as
 :math:`\vartheta_{lo}\to 0` the supremum grows like
 :math:`\max s|1-s|\,|M_{pe}|/\vartheta_{lo}` unless the speed range is ``{1}`` or the flow
 lines are straight.  At :math:`\vartheta = 0` both ``A`` and ``B`` vanish, and the set
 :math:`\vartheta = 0` is invariant only where :math:`s = 1` or :math:`M_{pe} = 0`.
 
-Soundness statement (:func:`gain_bound`): every box of the search is bounded as follows,
+Soundness statement (:func:`gain_bound`): the boxes are Cartesian ``[x] x [y]`` away from
+the excluded balls and polar ``[r] x [phi]`` (``r >= delta``) within ``polar_factor`` radii
+of each vertex (in the cell's interior wedge there) and of the goal, so that no box reaches
+into an excluded ball.  Every box is bounded as follows,
 with outward rounding on every floating-point operation (:mod:`verify.interval`): the
-frame entries ``M`` by a mean-value enclosure in ``q`` (value at the box midpoint plus an
-interval Jacobian of the whole closed-form pipeline over the box, every intermediate
-quantity itself re-enclosed in mean-value form, :func:`verify.interval.field_pipeline_pair`); in :math:`\vartheta`,
+frame entries ``M`` by a mean-value enclosure in the box's coordinates (value at the box
+midpoint plus an interval Jacobian of the whole closed-form pipeline over the box, every
+intermediate quantity itself re-enclosed in mean-value form,
+:func:`verify.interval.field_pipeline_seeded`: outlet potential or goal Moebius potential,
+goal shaping ``S``, speed profiles ``ConstantSpeed`` and ``CornerSlowdown``); in :math:`\vartheta`,
 per slice, by the value at the slice midpoint plus half-width times an enclosure of
 :math:`|\partial_\vartheta(A/B)|` (derivatives checked by sympy); the quadratic in ``s``
-is maximized exactly with rounded interval operations.  Every box of the initial cover
-is either dropped as provably outside ``Omega`` (conservative test), or bounded, split,
+is maximized exactly with rounded interval operations, on each side of ``s = cos(theta)``
+with every ``M`` at the end its coefficient's sign selects (:func:`_value_bound`).  Every
+box of the initial cover is either dropped as provably outside ``Omega`` (conservative test:
+outside a face line, inside one excluded ball: a vertex ball or, in the goal cell, the goal
+ball; or, for a Cartesian box, inside the disk of a polar sector, which covers ``Omega``
+there because the cell is convex), or bounded, split,
 or discarded with its bound recorded; ``K_min`` is the largest bound of all leaves, so it
 bounds the supremum of the exact closed-form field with the cell's stored float
 parameters, whatever the falsifier finds.  The reduction to :math:`sP + s^2Q` and the
 statement ``B > 0`` on ``Omega`` are symbolic facts (:func:`verify.symbolic.derived_facts`).  Not covered: the difference
 between that exact field and its floating-point evaluation in :class:`potnav.cell.Cell`
 (rounding, ~1e-15 relative), libm's ``cos``/``sin`` for the exit-angle constants (taken
-as parameters), and the goal cell (its Moebius potential has no interval version yet).
+as parameters), the points of ``Omega`` where the ``speed`` field vanishes (a zero of the
+profile: no state has a speed ratio there; the bound covers every other point), and speed
+profiles other than ``ConstantSpeed`` and ``CornerSlowdown`` (no interval version: the
+result is ``unknown`` with ``K_min = inf`` and says so).  In the goal cell the ball
+:math:`|q - q_{goal}| < \delta_g` is excluded (``X`` vanishes at the goal, so the frame is
+undefined there); it is part of the stated domain (``domain["goal_delta"]``).
 """
 
 from __future__ import annotations
@@ -69,7 +93,17 @@ import numpy as np
 
 from potnav.arrays import as_real
 from potnav.errors import InputError
-from verify.interval import GradInterval, Interval, field_pipeline_pair, mean_value, sin_cos
+from verify.interval import (
+    GradInterval,
+    Interval,
+    _dn,
+    _up,
+    field_pipeline_seeded,
+    mean_value,
+    sin_cos,
+    sin_cos_any,
+    speed_pipeline,
+)
 from verify.result import plain
 
 __all__ = [
@@ -88,12 +122,15 @@ logger = logging.getLogger(__name__)
 
 
 # ---------------------------------------------------------------- the reduced ratio
-def _frame(X0, X1, D00, D01, D10, D11, *, unit: bool):
-    r"""``(M_ee, M_ep, M_pe, M_pp)`` from the gradient field; ``unit`` gives the unit field's.
+def _frame(X0, X1, D00, D01, D10, D11, mult=None):
+    r"""``(M_ee, M_ep, M_pe, M_pp)`` of the gradient field, or of :math:`Y = m\hat X` given ``mult``.
 
-    For the unit field :math:`\hat X`, :math:`D\hat X = (I - ee^T)DX/|X|`, so
-    :math:`M_{ee} = M_{ep} = 0` exactly and the other two are divided by :math:`|X|`.
-    Works on numpy arrays and on the interval types.
+    With :math:`e = \hat X`, :math:`p = e_\perp` and :math:`DY = e\nabla m^T + m(I - ee^T)DX/|X|`:
+    :math:`M_{ee} = \nabla m\cdot e`, :math:`M_{ep} = \nabla m\cdot p`,
+    :math:`M_{pe} = m\,p^TDX e/|X|`, :math:`M_{pp} = m\,p^TDX p/|X|` (for ``m > 0`` the
+    frame of ``Y`` is the frame of ``X``).  ``mult = (m, m_x, m_y)`` as
+    :func:`verify.interval.multiplier_pipeline` (``m_x = None``: constant ``m``, and then
+    :math:`M_{ee} = M_{ep} = 0` exactly).  Works on numpy arrays and on the interval types.
     """
     n2 = X0 * X0 + X1 * X1
     inv_n = n2.sqrt().recip() if hasattr(n2, "sqrt") else 1.0 / np.sqrt(n2)
@@ -105,9 +142,13 @@ def _frame(X0, X1, D00, D01, D10, D11, *, unit: bool):
     Dp1 = D11 * e0 - D10 * e1
     M_pe = De1 * e0 - De0 * e1
     M_pp = Dp1 * e0 - Dp0 * e1
-    if unit:
-        return 0.0, 0.0, M_pe * inv_n, M_pp * inv_n
-    return e0 * De0 + e1 * De1, e0 * Dp0 + e1 * Dp1, M_pe, M_pp
+    if mult is None:
+        return e0 * De0 + e1 * De1, e0 * Dp0 + e1 * Dp1, M_pe, M_pp
+    m, mx, my = mult
+    f = inv_n * m
+    if mx is None:
+        return 0.0, 0.0, M_pe * f, M_pp * f
+    return mx * e0 + my * e1, my * e0 - mx * e1, M_pe * f, M_pp * f
 
 
 def _up_f(x):
@@ -129,20 +170,75 @@ def _quad_max(P, Q, s_lo: float, s_hi: float) -> np.ndarray:
 
     Since ``s > 0`` the quadratic is increasing in ``P`` and ``Q``; candidates are both
     ends and the vertex :math:`-P^2/(4Q)` when ``Q < 0`` and :math:`-P/(2Q)` is in range.
-    Every candidate is an upper end of a rounded interval evaluation.
+    Every candidate is rounded upward: each IEEE result (at most half an ulp off) is moved
+    up by at least one ulp (:func:`verify.interval._up`), ``s**2`` is taken at the end of
+    its enclosure that the sign of ``Q`` selects, and ``4|Q|`` is exact.
     """
-    Pi, Qi = Interval.point(P), Interval.point(Q)
+    P = np.asarray(P, dtype=float)
+    Q = np.asarray(Q, dtype=float)
+    neg = Q < 0
     with np.errstate(invalid="ignore", over="ignore", divide="ignore"):
-        ends = [(Pi * s + Qi * (Interval.point(s).square().hi)).hi for s in (s_lo, s_hi)]
+        ends = []
+        for s in (s_lo, s_hi):
+            s2 = s * s
+            s2 = np.where(neg, _dn(s2), _up(s2))
+            ends.append(_up(_up(P * s) + _up(Q * s2)))
         ub = np.maximum(ends[0], ends[1])
-        neg = Q < 0
         sv = np.where(neg, -P / np.where(neg, 2.0 * Q, -1.0), -1.0)
         inside = neg & (sv >= s_lo * (1 - 1e-9)) & (sv <= s_hi * (1 + 1e-9))
         if np.any(inside):
-            vert = (Pi.square() / (Qi * (-4.0))).hi
+            vert = _up(_up(P * P) / (-4.0 * Q))  # Q < 0 there
             ub = np.where(inside, np.maximum(ub, vert), ub)
     ub = np.where(np.isnan(ub), np.inf, ub)
     return ub
+
+
+def _value_bound(M, c, sn, sigma: float, s_lo: float, s_hi: float) -> np.ndarray:
+    r"""Upper bound of :math:`\max sP_\sigma + s^2Q_\sigma` over ``s`` in ``[s_lo, s_hi]`` and ``M`` in its intervals.
+
+    In :math:`sP + s^2Q` the coefficient of :math:`M_{ee}` is :math:`-sc \le 0`, of
+    :math:`M_{ep}` :math:`-\sigma\varsigma s`, of :math:`M_{pe}` :math:`\sigma s c(c - s)/\varsigma`
+    and of :math:`M_{pp}` :math:`s(c - s)`: their signs are fixed on ``s <= c`` and on
+    ``s >= c``.  On each side every ``M`` is put at the end its coefficient's sign selects
+    (exact for the linear dependence), then the quadratic in ``s`` is maximized; the sliver
+    ``s`` in ``[c.lo, c.hi]`` (``c`` is a tight enclosure) takes the interval bound.  This
+    keeps the correlation between ``P`` and ``Q`` that bounding them separately loses.
+    """
+    M_ee, M_ep, M_pe, M_pp = M
+    cot = c / sn
+    P, Q = _PQ(M, c, sn, cot, sigma)
+    a, b = np.maximum(c.lo, s_lo), np.minimum(c.hi, s_hi)
+    with np.errstate(invalid="ignore"):
+        out = np.where(a <= b, _quad_max(P.hi, Q.hi, a, b), -np.inf)
+    for below in (True, False):
+        pe = M_pe.hi if (sigma > 0) == below else M_pe.lo
+        pp = M_pp.hi if below else M_pp.lo
+        sel = tuple(Interval.point(v) for v in (M_ee.lo, M_ep.lo if sigma > 0 else M_ep.hi, pe, pp))
+        P, Q = _PQ(sel, c, sn, cot, sigma)
+        a, b = (np.full(c.lo.shape, s_lo), np.minimum(c.lo, s_hi)) if below else (np.maximum(c.hi, s_lo),
+                                                                                   np.full(c.lo.shape, s_hi))
+        with np.errstate(invalid="ignore"):
+            out = np.maximum(out, np.where(a <= b, _quad_max(P.hi, Q.hi, a, b), -np.inf))
+    return out
+
+
+def _dPQ(M, c, sn, inv_sn2, sigma):
+    r""":math:`\partial_\vartheta P_\sigma`, :math:`\partial_\vartheta Q_\sigma` (checked by :func:`verify.symbolic.derived_facts`)."""
+    M_ee, M_ep, M_pe, M_pp = M
+    Pd = -(sn * (M_pp - M_ee)) - (c * ((1.0 + sn.square()) * inv_sn2 * M_pe + M_ep)) * sigma
+    return Pd, M_pe * inv_sn2 * sigma
+
+
+def _slope_bound(M, c, sn, inv_sn2, sigma: float, s_lo: float, s_hi: float) -> np.ndarray:
+    r"""Upper bound (``>= 0``) of :math:`|\partial_\vartheta(sP_\sigma + s^2Q_\sigma)|` over ``s``, ``M`` and the slice.
+
+    Interval bounds of :math:`P'`, :math:`Q'`, each end maximized over ``s`` (splitting at
+    the sign changes as :func:`_value_bound` does was measured slower: this term is
+    multiplied by the slice half-width).
+    """
+    Pd, Qd = _dPQ(M, c, sn, inv_sn2, sigma)
+    D = np.maximum(_quad_max(Pd.hi, Qd.hi, s_lo, s_hi), _quad_max(-Pd.lo, -Qd.lo, s_lo, s_hi))
+    return np.maximum(D, 0.0)
 
 
 def _quad_argmax(P, Q, s_lo: float, s_hi: float):
@@ -169,7 +265,7 @@ def ratio_at(cell, q, theta, s, sigma, *, kind: str = "gradient") -> np.ndarray:
     theta, s, sigma : array_like, shape (...,)
         Orientation error, speed ratio, turn sign (states
         :math:`\dot q = s|X|R(\sigma\vartheta)X/|X|`).
-    kind : {"gradient", "unit"}
+    kind : {"gradient", "unit", "speed"}
 
     Returns
     -------
@@ -201,14 +297,17 @@ def _velocity(X, theta, s, sigma):
 
 
 # ------------------------------------------------------------------- the domain
-def omega_contains(cell, q, *, delta: float) -> np.ndarray:
-    r"""Whether ``q`` lies in the closed cell and at least ``delta`` from every vertex.
+def omega_contains(cell, q, *, delta: float, goal_delta: float | None = None) -> np.ndarray:
+    r"""Whether ``q`` lies in the closed cell, at least ``delta`` from every vertex and, in the
+    goal cell, at least ``goal_delta`` from the goal.
 
     Parameters
     ----------
     cell : potnav.cell.Cell
     q : array_like, shape (..., 2)
     delta : float
+    goal_delta : float or None
+        Radius of the excluded ball around the goal (goal cell only; ``None``: ``delta``).
 
     Returns
     -------
@@ -220,24 +319,18 @@ def omega_contains(cell, q, *, delta: float) -> np.ndarray:
     >>> cell = Cell.build([[0, 0], [1, 0], [1, 1], [0, 1]], outlet=2)
     >>> omega_contains(cell, [[0.5, 0.5], [0.01, 0.01], [0.5, 1.0]], delta=0.1).tolist()
     [True, False, True]
+    >>> goal = Cell.build([[0, 0], [1, 0], [1, 1], [0, 1]], goal=[0.5, 0.5])
+    >>> omega_contains(goal, [[0.5, 0.55], [0.5, 0.7]], delta=0.1, goal_delta=0.1).tolist()
+    [False, True]
     """
     q = np.asarray(q, dtype=float)
     inside = cell.contains(q)
     d2 = np.sum((q[..., None, :] - cell.vertices) ** 2, axis=-1)
-    return inside & np.all(d2 >= delta * delta, axis=-1)
-
-
-def _boxes_meet_omega(cell, x: Interval, y: Interval, delta: float) -> np.ndarray:
-    """Conservative: False only for boxes provably outside the cell or inside a vertex ball."""
-    keep = np.ones(x.lo.shape, dtype=bool)
-    for (nx, ny), off in zip(cell.normals.tolist(), cell.offsets.tolist()):
-        d = x * nx + y * ny - off
-        keep &= d.hi >= 0
-    d2 = np.nextafter(delta * delta, -np.inf)
-    for vx, vy in cell.vertices.tolist():
-        far = ((x - vx).square() + (y - vy).square()).hi
-        keep &= far >= d2
-    return keep
+    ok = inside & np.all(d2 >= delta * delta, axis=-1)
+    if cell.is_goal:
+        r = delta if goal_delta is None else goal_delta
+        ok &= np.sum((q - cell.goal) ** 2, axis=-1) >= r * r
+    return ok
 
 
 # ------------------------------------------------------------------- the result
@@ -252,13 +345,14 @@ class GainBound:
     K_found : float
         Largest :math:`A/B` the falsifier found at a state of ``Omega``.
     field : str
-        ``"gradient"`` or ``"unit"``.
+        ``"gradient"``, ``"unit"`` or ``"speed"``.
     domain : mapping
-        ``delta``, ``theta_lo``, ``theta_hi`` (radians), ``speed_ratio`` ``[lo, hi]``.
+        ``delta``, ``theta_lo``, ``theta_hi`` (radians), ``speed_ratio`` ``[lo, hi]``, and
+        ``goal_delta`` for the goal cell.
     method : str
     status : str
         ``proven`` (closed to tolerance), ``unknown`` (budget ran out; ``K_min`` is the
-        best sound bound so far) or ``failed`` (``K_found > K_min``: the certificate is
+        best sound bound so far; or no interval version of the field: ``K_min = inf``) or ``failed`` (``K_found > K_min``: the certificate is
         wrong).
     boxes : int
         Boxes evaluated.
@@ -320,12 +414,16 @@ class GainBound:
         )
 
 
-def _check_domain(cell, delta, theta_lo, theta_hi, speed_ratio, kind):
-    if cell.is_goal:
-        raise InputError("gain bounds are implemented for outlet cells only (not the goal cell)")
-    if kind not in ("gradient", "unit"):
-        raise InputError(f"kind must be 'gradient' or 'unit', got {kind!r}")
+def _check_domain(cell, delta, theta_lo, theta_hi, speed_ratio, kind, goal_delta=None):
+    """Validated ``(delta, theta_lo, theta_hi, s_lo, s_hi, goal_delta)``; ``goal_delta`` is ``None``
+    for outlet cells and defaults to ``delta`` in the goal cell."""
+    if kind not in ("gradient", "unit", "speed"):
+        raise InputError(f"kind must be 'gradient', 'unit' or 'speed', got {kind!r}")
     delta = as_real(delta, name="delta", positive=True)
+    if cell.is_goal:
+        goal_delta = delta if goal_delta is None else as_real(goal_delta, name="goal_delta", positive=True)
+    elif goal_delta is not None:
+        raise InputError("goal_delta applies to the goal cell only")
     theta_lo = as_real(theta_lo, name="theta_lo", positive=True)
     theta_hi = as_real(theta_hi, name="theta_hi")
     if not theta_lo <= theta_hi <= np.pi / 2:
@@ -336,31 +434,139 @@ def _check_domain(cell, delta, theta_lo, theta_hi, speed_ratio, kind):
         raise InputError("speed_ratio must be a pair (lo, hi)") from exc
     if not (0 < s_lo <= s_hi < np.inf):
         raise InputError(f"need 0 < speed_ratio lo <= hi < inf, got {speed_ratio!r}")
-    return delta, theta_lo, theta_hi, s_lo, s_hi
+    return delta, theta_lo, theta_hi, s_lo, s_hi, goal_delta
+
+
+def _no_interval_reason(cell, kind) -> str:
+    """Why the field of ``kind`` has no interval version ('' if it has one)."""
+    if kind != "speed" or getattr(cell, "interval_pipeline", None) is not None:
+        return ""
+    try:
+        speed_pipeline(cell.speed_profile, Interval.point([0.0]), Interval.point([0.0]))
+    except InputError as exc:
+        return str(exc)
+    return ""
+
+
+def _domain_dict(delta, theta_lo, theta_hi, s_lo, s_hi, goal_delta) -> dict:
+    d = {"delta": delta, "theta_lo": theta_lo, "theta_hi": theta_hi, "speed_ratio": [s_lo, s_hi]}
+    if goal_delta is not None:
+        d["goal_delta"] = goal_delta
+    return d
+
+
+def _sectors(cell, delta, goal_delta, polar_factor):
+    r"""Polar sectors ``(k, 6)``: centre ``(cx, cy)``, radii ``[r_in, R]``, angles ``[phi0, phi1]``.
+
+    One per vertex (the cell's interior wedge there, widened by 1e-9 rad; ``r_in = delta``)
+    and, in the goal cell, one around the goal (all angles; ``r_in = goal_delta``), with
+    ``R = polar_factor * r_in``.  The cell is convex, so its part within ``R`` of a vertex
+    lies in the wedge: the sectors cover ``Omega`` within ``R`` of every centre, and
+    Cartesian boxes within ``R`` of a centre are dropped.
+    """
+    v = cell.vertices
+    n = len(v)
+    rows = []
+    for j in range(n):
+        a = v[(j + 1) % n] - v[j]
+        b = v[j - 1] - v[j]
+        phi0 = math.atan2(a[1], a[0])
+        psi = math.atan2(a[0] * b[1] - a[1] * b[0], a[0] * b[0] + a[1] * b[1])
+        if psi <= 0:  # a collinear vertex whose cross product rounded below 0
+            psi += 2.0 * math.pi
+        rows.append((v[j, 0], v[j, 1], delta, polar_factor * delta, phi0 - 1e-9, phi0 + psi + 1e-9))
+    if cell.is_goal:
+        rows.append((cell.goal[0], cell.goal[1], goal_delta, polar_factor * goal_delta, -math.pi, math.pi))
+    return np.array(rows, dtype=float).reshape(-1, 6)
+
+
+def _iwhere(mask, a: Interval, b: Interval) -> Interval:
+    return Interval(np.where(mask, a.lo, b.lo), np.where(mask, a.hi, b.hi))
 
 
 class _Search:
     r"""Vectorized box bounds and midpoint samples for one cell.
 
-    Per box the field pipeline runs once (mean-value enclosures of the four frame entries
-    ``M``); the box's orientation range is cut into ``n_sub`` geometric slices, each
-    bounded in interval arithmetic, and the quadratic in ``s`` is maximized per slice.
+    A box is ``(a_lo, a_hi, b_lo, b_hi, theta_lo, theta_hi, owner)``: Cartesian
+    ``[x] x [y]`` for ``owner = -1``, else polar ``[r] x [phi]`` around sector ``owner``
+    (:func:`_sectors`), so that no box reaches into an excluded ball.  Per box the field
+    pipeline runs once (mean-value enclosures of the four frame entries ``M`` in the box's
+    own coordinates); the box's orientation range is cut into ``n_sub`` geometric slices,
+    each bounded in interval arithmetic, and the quadratic in ``s`` is maximized per slice.
     """
 
-    def __init__(self, cell, kind, s_lo, s_hi, delta, n_sub):
-        self.cell, self.unit, self.s_lo, self.s_hi, self.delta = cell, kind == "unit", s_lo, s_hi, delta
+    def __init__(self, cell, kind, s_lo, s_hi, delta, n_sub, goal_delta=None, polar_factor=3.0):
+        self.cell, self.kind, self.s_lo, self.s_hi, self.delta = cell, kind, s_lo, s_hi, delta
+        self.goal_delta = goal_delta
         self.n_sub = int(n_sub)
+        self.sectors = _sectors(cell, delta, goal_delta, polar_factor) if polar_factor > 1 else np.zeros((0, 6))
         custom = getattr(cell, "interval_pipeline", None)
         if custom is not None:
+            if kind == "speed":
+                raise InputError("cells with a custom interval_pipeline support kinds 'gradient' and 'unit' only")
+            mult = None if kind == "gradient" else (1.0, None, None)
 
-            def pair(x, y, xm, ym):
-                box = custom(GradInterval.variable(x, 0), GradInterval.variable(y, 1))
-                return box, custom(Interval.point(xm), Interval.point(ym))
+            def pair(xs, ys, xm, ym, coords):
+                return (*custom(xs, ys), mult), (*custom(xm, ym), mult)
 
             self.pipeline = pair
         else:
-            self.pipeline = lambda x, y, xm, ym: field_pipeline_pair(cell, x, y, xm, ym, kind="gradient")
-        self.scale = float(np.max(cell.vertices.max(axis=0) - cell.vertices.min(axis=0)))
+
+            def pair(xs, ys, xm, ym, coords):
+                return field_pipeline_seeded(cell, xs, ys, xm, ym, coords, kind=kind, factored=True)
+
+            self.pipeline = pair
+
+    def initial(self, grid: int, gt) -> np.ndarray:
+        """The initial cover: a Cartesian grid and a polar grid per sector, times the theta pieces ``gt``."""
+        lo_v, hi_v = self.cell.vertices.min(axis=0), self.cell.vertices.max(axis=0)
+        gx = np.linspace(lo_v[0], hi_v[0], grid + 1)
+        gy = np.linspace(lo_v[1], hi_v[1], grid + 1)
+        I, J = (a.ravel() for a in np.meshgrid(np.arange(grid), np.arange(grid), indexing="ij"))
+        planar = [np.stack([gx[I], gx[I + 1], gy[J], gy[J + 1], np.full(I.size, -1.0)], axis=-1)]
+        for k, (_, _, r0, r1, p0, p1) in enumerate(self.sectors.tolist()):
+            gr = np.geomspace(r0, r1, 5)
+            gr[0], gr[-1] = r0, r1
+            gp = np.linspace(p0, p1, 9)
+            gp[0], gp[-1] = p0, p1
+            I, J = (a.ravel() for a in np.meshgrid(np.arange(4), np.arange(8), indexing="ij"))
+            planar.append(np.stack([gr[I], gr[I + 1], gp[J], gp[J + 1], np.full(I.size, float(k))], axis=-1))
+        planar = np.concatenate(planar)
+        T = np.arange(len(gt) - 1)
+        P, T = (a.ravel() for a in np.meshgrid(np.arange(planar.shape[0]), T, indexing="ij"))
+        boxes = np.concatenate([planar[P, :4], np.stack([gt[T], gt[T + 1]], -1), planar[P, 4:]], axis=1)
+        return boxes[self.meets_omega(boxes)]
+
+    def _xy(self, boxes):
+        """Cartesian interval hulls ``(x, y)`` of the boxes and the polar mask."""
+        U, W = Interval(boxes[:, 0], boxes[:, 1]), Interval(boxes[:, 2], boxes[:, 3])
+        owner = boxes[:, 6].astype(np.int64)
+        pol = owner >= 0
+        if not np.any(pol):
+            return U, W, pol, None
+        C = self.sectors[np.maximum(owner, 0)]
+        S, Co = sin_cos_any(_iwhere(pol, W, Interval.point(np.zeros_like(boxes[:, 2]))))
+        x = _iwhere(pol, U * Co + np.where(pol, C[:, 0], 0.0), U)
+        y = _iwhere(pol, U * S + np.where(pol, C[:, 1], 0.0), W)
+        return x, y, pol, (C, S, Co)
+
+    def meets_omega(self, boxes) -> np.ndarray:
+        """Conservative: False only for boxes provably outside ``Omega`` or covered by a sector."""
+        x, y, pol, _ = self._xy(boxes)
+        keep = np.ones(boxes.shape[0], dtype=bool)
+        for (nx, ny), off in zip(self.cell.normals.tolist(), self.cell.offsets.tolist()):
+            d = x * nx + y * ny - off
+            keep &= d.hi >= 0
+        balls = [(vx, vy, self.delta) for vx, vy in self.cell.vertices.tolist()]
+        if self.cell.is_goal:
+            balls.append((float(self.cell.goal[0]), float(self.cell.goal[1]), self.goal_delta))
+        for k, (vx, vy, r) in enumerate(balls):
+            far = ((x - vx).square() + (y - vy).square()).hi
+            keep &= far >= np.nextafter(r * r, -np.inf)
+            if k < self.sectors.shape[0]:  # Cartesian boxes inside the sector's disk are covered by it
+                R = self.sectors[k, 3]
+                keep &= pol | (far > np.nextafter(R * R, np.inf))
+        return keep
 
     def _slices(self, tl, th):
         k = np.arange(self.n_sub + 1) / self.n_sub
@@ -368,36 +574,52 @@ class _Search:
         edges[:, 0], edges[:, -1] = tl, th
         return edges
 
-    def frame_enclosure(self, xl, xh, yl, yh):
-        """Mean-value enclosures of ``(M_ee, M_ep, M_pe, M_pp)`` and ``sum |dM/dq_a|``, ``(k, 2)``."""
-        x, y = Interval(xl, xh), Interval(yl, yh)
-        xm = np.clip(0.5 * (xl + xh), xl, xh)
-        ym = np.clip(0.5 * (yl + yh), yl, yh)
+    def frame_enclosure(self, boxes):
+        """Mean-value enclosures of ``(M_ee, M_ep, M_pe, M_pp)`` and ``sum |dM/du_a|``, ``(k, 2)``."""
+        al, ah, bl, bh = boxes[:, 0], boxes[:, 1], boxes[:, 2], boxes[:, 3]
+        U, W = Interval(al, ah), Interval(bl, bh)
+        um = np.clip(0.5 * (al + ah), al, ah)
+        wm = np.clip(0.5 * (bl + bh), bl, bh)
         with np.errstate(over="ignore", divide="ignore", invalid="ignore"):
-            (Xb, Db), (Xm, Dm) = self.pipeline(x, y, xm, ym)
-            Mb = _frame(*Xb, *Db[0], *Db[1], unit=self.unit)
-            Mm = _frame(*Xm, *Dm[0], *Dm[1], unit=self.unit)
-            M, dsum = [], np.zeros(xl.shape + (2,))
+            x, y, pol, extra = self._xy(boxes)
+            one, zero = Interval.point(np.ones_like(al)), Interval.point(np.zeros_like(al))
+            if extra is None:
+                xs, ys = GradInterval(U, (one, zero)), GradInterval(W, (zero, one))
+                xm, ym = Interval.point(um), Interval.point(wm)
+            else:
+                C, S, Co = extra
+                xs = GradInterval(x, (_iwhere(pol, Co, one), _iwhere(pol, -(U * S), zero)))
+                ys = GradInterval(y, (_iwhere(pol, S, zero), _iwhere(pol, U * Co, one)))
+                Sm, Cm = sin_cos_any(Interval.point(np.where(pol, wm, 0.0)))
+                xm = _iwhere(pol, Interval.point(um) * Cm + np.where(pol, C[:, 0], 0.0), Interval.point(um))
+                ym = _iwhere(pol, Interval.point(um) * Sm + np.where(pol, C[:, 1], 0.0), Interval.point(wm))
+            (Xb, Db, mb), (Xm, Dm, mm) = self.pipeline(xs, ys, xm, ym, (U, W, um, wm))
+            Mb = _frame(*Xb, *Db[0], *Db[1], mb)
+            Mm = _frame(*Xm, *Dm[0], *Dm[1], mm)
+            M, dsum = [], np.zeros(al.shape + (2,))
             for fb, fm in zip(Mb, Mm):
                 if not isinstance(fb, GradInterval):  # exact zeros of the unit field
-                    M.append(Interval.point(np.zeros_like(xl)))
+                    M.append(Interval.point(np.zeros_like(al)))
                     continue
-                M.append(mean_value(fm, fb, x, y, xm, ym))
+                M.append(mean_value(fm, fb, U, W, um, wm))
                 for a in range(2):
                     dsum[:, a] += np.maximum(np.abs(fb.d[a].lo), np.abs(fb.d[a].hi))
         return M, dsum
 
-    def bound(self, xl, xh, yl, yh, tl, th):
+    def bound(self, xl, xh, yl, yh, tl, th, owner=None):
         r"""Upper bounds ``(k,)`` and split scores ``(k, 3)`` (estimated bound widths) of boxes.
 
-        Per orientation slice :math:`[\vartheta_a, \vartheta_b]` with midpoint
-        :math:`\vartheta_m` and half-width ``h``, for every ``s``:
+        ``owner`` (default all ``-1``: Cartesian) as in the class notes.  Per orientation
+        slice :math:`[\vartheta_a, \vartheta_b]` with midpoint :math:`\vartheta_m` and
+        half-width ``h``, for every ``s``:
         :math:`f(\vartheta, s) \le f(\vartheta_m, s) + h \sup|\partial_\vartheta f|`, with
         :math:`\partial_\vartheta f = sP' + s^2Q'`,
         :math:`P' = -\varsigma(M_{pp}-M_{ee}) - \sigma c\,((1+\varsigma^2)M_{pe}/\varsigma^2 + M_{ep})`,
         :math:`Q' = \sigma M_{pe}/\varsigma^2`; both terms are maximized over ``s`` exactly.
         """
-        M, dsum = self.frame_enclosure(xl, xh, yl, yh)
+        owner = np.full(xl.shape, -1.0) if owner is None else np.asarray(owner, dtype=float)
+        boxes = np.stack([xl, xh, yl, yh, tl, th, owner], axis=-1)
+        M, dsum = self.frame_enclosure(boxes)
         edges = self._slices(tl, th)
         ta, tb = edges[:, :-1], edges[:, 1:]
         tm = np.clip(0.5 * (ta + tb), ta, tb)
@@ -412,14 +634,8 @@ class _Search:
             sn, c = sin_cos(T)
             inv_sn2 = sn.square().recip()
             for sigma in (1.0, -1.0):
-                Pm, Qm = _PQ((M_ee, M_ep, M_pe, M_pp), cm, snm, cm / snm, sigma)
-                Pd = -(sn * (M_pp - M_ee)) - (c * ((1.0 + sn.square()) * inv_sn2 * M_pe + M_ep)) * sigma
-                Qd = M_pe * inv_sn2 * sigma
-                F = _quad_max(Pm.hi, Qm.hi, self.s_lo, self.s_hi)
-                D = np.maximum(
-                    _quad_max(Pd.hi, Qd.hi, self.s_lo, self.s_hi), _quad_max(-Pd.lo, -Qd.lo, self.s_lo, self.s_hi)
-                )
-                D = np.maximum(D, 0.0)
+                F = _value_bound((M_ee, M_ep, M_pe, M_pp), cm, snm, sigma, self.s_lo, self.s_hi)
+                D = _slope_bound((M_ee, M_ep, M_pe, M_pp), c, sn, inv_sn2, sigma, self.s_lo, self.s_hi)
                 slice_ub = (Interval.point(F) + Interval.point(D) * Interval.point(hw)).hi
                 slice_ub = np.where(np.isnan(slice_ub), np.inf, slice_ub)
                 ub = np.maximum(ub, slice_ub.max(axis=1))
@@ -428,37 +644,49 @@ class _Search:
         with np.errstate(over="ignore", invalid="ignore"):
             score = np.stack([sens * dsum[:, 0] * (xh - xl), sens * dsum[:, 1] * (yh - yl), 0.5 * tscore], axis=-1)
         # where the bound is not finite, split the widest side (theta alone keeps bounds finite)
-        fallback = np.stack([xh - xl, yh - yl, np.zeros_like(xl)], axis=-1)
+        fallback = np.stack([xh - xl, (yh - yl) * np.where(owner >= 0, xh, 1.0), np.zeros_like(xl)], axis=-1)
         bad = ~(np.all(np.isfinite(score), axis=1) & np.isfinite(ub))
         score[bad] = fallback[bad]
         return ub, score
 
-    def sample(self, xl, xh, yl, yh, tl, th):
+    def sample(self, xl, xh, yl, yh, tl, th, owner=None):
         """Float ``A/B`` at states of ``Omega`` in each box (``-inf`` if none), the points and ``(theta, s, sigma)``.
 
-        Candidates: the box midpoint, its corners, and the midpoint pushed onto the
-        ``delta``-circle of its nearest vertex; orientations at the slice edges.
+        Candidates: the box midpoint, its corners (in the box's coordinates), and the
+        midpoint pushed onto the ``delta``-circle of its nearest vertex (and onto the
+        ``goal_delta``-circle); orientations at the slice edges.
         """
         k = xl.shape[0]
         xm, ym = 0.5 * (xl + xh), 0.5 * (yl + yh)
         cand = [np.stack([xm, ym], -1)] + [np.stack([a, b], -1) for a in (xl, xh) for b in (yl, yh)]
+        if owner is not None and np.any(owner >= 0):
+            pol = owner >= 0
+            C = self.sectors[np.maximum(owner, 0).astype(np.int64)]
+            for c in cand:  # polar (r, phi) -> Cartesian, r nudged outward off the excluded circle
+                r = c[pol, 0] * (1 + 1e-12)
+                c[pol] = C[pol, :2] + r[:, None] * np.stack([np.cos(c[pol, 1]), np.sin(c[pol, 1])], -1)
         mid = cand[0]
         dv = mid[:, None, :] - self.cell.vertices
         nv = np.argmin(np.sum(dv * dv, -1), axis=1)
         r = dv[np.arange(k), nv]
         rn = np.maximum(np.hypot(r[:, 0], r[:, 1]), 1e-300)
         cand.append(self.cell.vertices[nv] + r * (self.delta * (1 + 1e-9) / rn)[:, None])
-        q = np.concatenate(cand)  # (6k, 2)
+        if self.cell.is_goal:  # the midpoint pushed onto the goal_delta-circle
+            r = mid - self.cell.goal
+            rn = np.maximum(np.hypot(r[:, 0], r[:, 1]), 1e-300)
+            cand.append(self.cell.goal + r * (self.goal_delta * (1 + 1e-9) / rn)[:, None])
+        q = np.concatenate(cand)  # (6k or 7k, 2)
         owner = np.tile(np.arange(k), len(cand))
-        ok = omega_contains(self.cell, q, delta=self.delta)
+        ok = omega_contains(self.cell, q, delta=self.delta, goal_delta=self.goal_delta)
         best = np.full(k, -np.inf)
         pts = mid.copy()
         state = np.zeros((k, 3))
         if not np.any(ok):
             return best, pts, state
         q, owner = q[ok], owner[ok]
-        X, DX = self.cell.field_and_jacobian(q, kind="gradient")
-        M = _frame(X[:, 0], X[:, 1], DX[:, 0, 0], DX[:, 0, 1], DX[:, 1, 0], DX[:, 1, 1], unit=self.unit)
+        with np.errstate(all="ignore"):  # Y = 0 (a zero of the speed) gives nan: rejected
+            X, DX = self.cell.field_and_jacobian(q, kind=self.kind)
+            M = _frame(X[:, 0], X[:, 1], DX[:, 0, 0], DX[:, 0, 1], DX[:, 1, 0], DX[:, 1, 1])
         M = [np.broadcast_to(np.asarray(m, dtype=float), owner.shape)[:, None] for m in M]
         theta = self._slices(tl[owner], th[owner])[:, :: max(1, self.n_sub // 4)]
         c, sn = np.cos(theta), np.sin(theta)
@@ -485,7 +713,7 @@ class _Search:
         return best, pts, state
 
 
-def _falsify(cell, kind, seeds, delta, theta_lo, theta_hi, s_lo, s_hi, *, maxiter: int):
+def _falsify(cell, kind, seeds, delta, theta_lo, theta_hi, s_lo, s_hi, *, maxiter: int, goal_delta=None):
     """Local maximization of the symbolic A/B (scipy L-BFGS-B) from seed states.
 
     Returns the best feasible value and its ``(q, theta, s, sigma)``.
@@ -497,29 +725,38 @@ def _falsify(cell, kind, seeds, delta, theta_lo, theta_hi, s_lo, s_hi, *, maxite
     L = float(max(xmax - xmin, ymax - ymin))
     best_val, best_state = -np.inf, None
 
-    def violation(q):
+    def violation(q):  # (m, 2) -> (m,)
         d = cell.distances(q)
-        dv = np.sqrt(np.sum((q - cell.vertices) ** 2, axis=-1))
-        return float(np.sum(np.maximum(-d, 0.0) ** 2) + np.sum(np.maximum(delta - dv, 0.0) ** 2)) / L**2
+        dv = np.sqrt(np.sum((q[:, None, :] - cell.vertices) ** 2, axis=-1))
+        out = np.sum(np.maximum(-d, 0.0) ** 2, axis=-1) + np.sum(np.maximum(delta - dv, 0.0) ** 2, axis=-1)
+        if cell.is_goal:
+            out += np.maximum(goal_delta - np.hypot(*(q - cell.goal).T), 0.0) ** 2
+        return out / L**2
 
+    hi_b = np.array([xmax, ymax, theta_hi, s_hi])
     for x0, y0, t0, sv0, sg in seeds:
         scale = [1.0]
 
         def obj(z, sg=sg):
-            q = z[:2]
-            r = float(ratio_at(cell, q[None], [z[2]], [z[3]], [sg], kind=kind)[0])
-            if not np.isfinite(r):
-                return 1e300
-            return -r / scale[0] + 1e6 * violation(q)
+            """Objective and its forward-difference gradient from one vectorized evaluation of 5 states."""
+            h = 1.5e-8 * np.maximum(1.0, np.abs(z))
+            h = np.where(z + h > hi_b, -h, h)
+            Z = np.vstack([z, z + np.diag(h)])
+            r = ratio_at(cell, Z[:, :2], Z[:, 2], Z[:, 3], np.full(5, sg), kind=kind)
+            f = np.where(np.isfinite(r), -r / scale[0] + 1e6 * violation(Z[:, :2]), 1e300)
+            if not np.isfinite(r[0]):
+                return 1e300, np.zeros(4)
+            g = np.where(np.isfinite(r[1:]), (f[1:] - f[0]) / h, 0.0)
+            return float(f[0]), g
 
         r0 = float(ratio_at(cell, np.array([[x0, y0]]), [t0], [sv0], [sg], kind=kind)[0])
         scale[0] = max(abs(r0), 1e-12) if np.isfinite(r0) else 1.0
         bounds = [(xmin, xmax), (ymin, ymax), (theta_lo, theta_hi), (s_lo, s_hi)]
         z0 = np.clip([x0, y0, t0, sv0], [b[0] for b in bounds], [b[1] for b in bounds])
-        res = minimize(obj, z0, method="L-BFGS-B", bounds=bounds, options={"maxiter": maxiter})
+        res = minimize(obj, z0, method="L-BFGS-B", jac=True, bounds=bounds, options={"maxiter": maxiter})
         for z in (res.x, z0):
             q = np.asarray(z[:2], dtype=float)
-            if not omega_contains(cell, q, delta=delta):
+            if not omega_contains(cell, q, delta=delta, goal_delta=goal_delta):
                 continue
             val = float(ratio_at(cell, q[None], [z[2]], [z[3]], [sg], kind=kind)[0])
             if np.isfinite(val) and val > best_val:
@@ -535,6 +772,7 @@ def gain_bound(
     theta_hi: float = np.pi / 2,
     speed_ratio=(0.5, 2.0),
     kind: str = "gradient",
+    goal_delta: float | None = None,
     rtol: float = 0.05,
     atol: float = 1e-9,
     max_boxes: int = 2_000_000,
@@ -542,6 +780,7 @@ def gain_bound(
     batch: int = 4096,
     grid: int = 8,
     theta_grid: int = 1,
+    polar_factor: float = 3.0,
     theta_slices: int = 16,
     falsifier_starts: int = 12,
     falsifier_maxiter: int = 40,
@@ -561,7 +800,7 @@ def gain_bound(
     Parameters
     ----------
     cell : potnav.cell.Cell
-        An outlet cell.  Any object with ``vertices``, ``normals``, ``offsets``,
+        An outlet cell or the goal cell.  Any object with ``vertices``, ``normals``, ``offsets``,
         ``is_goal``, ``contains``, ``distances``, ``field``, ``field_and_jacobian`` and an
         ``interval_pipeline(x, y) -> (X, DX)`` on the interval types (the gradient field)
         also works (tests use closed-form fields this way).
@@ -571,7 +810,11 @@ def gain_bound(
         Orientation range in radians, ``0 < theta_lo <= theta_hi <= pi/2``.
     speed_ratio : (float, float), keyword-only
         Range of :math:`|\dot q|/|X|`.
-    kind : {"gradient", "unit"}, keyword-only
+    kind : {"gradient", "unit", "speed"}, keyword-only
+        Field variant (``"speed"`` uses ``cell.speed_profile``; a profile without interval
+        version gives status ``unknown``, ``K_min = inf``).
+    goal_delta : float or None, keyword-only
+        Goal cell only: radius of the excluded ball around the goal (default ``delta``).
     rtol, atol : float, keyword-only
         Stop when ``K_min - best <= rtol * |best| + atol``.
     max_boxes : int, keyword-only
@@ -582,6 +825,10 @@ def gain_bound(
         Boxes split per iteration.
     grid, theta_grid : int, keyword-only
         Initial subdivision of the bounding box and of the orientation range (geometric).
+    polar_factor : float, keyword-only
+        Within ``polar_factor * delta`` of each vertex (``polar_factor * goal_delta`` of the
+        goal) boxes are polar, ``[r] x [phi]`` with ``r >= delta``, so that none reaches into
+        an excluded ball; ``<= 1`` turns this off (Cartesian boxes only).
     theta_slices : int, keyword-only
         Geometric slices of each box's orientation range, bounded separately (the field
         enclosure is computed once per box).
@@ -600,7 +847,7 @@ def gain_bound(
     Raises
     ------
     InputError
-        Goal cell, bad domain or options.
+        Bad domain or options (``goal_delta`` given for an outlet cell).
 
     Examples
     --------
@@ -610,28 +857,34 @@ def gain_bound(
     ...                rtol=0.2, falsifier_starts=2)
     >>> g.status, bool(g.K_found <= g.K_min <= 1.2 * g.K_found + 1e-9)
     ('proven', True)
+    >>> goal = Cell.build([[0, 0], [1, 0], [1, 1], [0, 1]], goal=[0.5, 0.5])
+    >>> g = gain_bound(goal, delta=0.3, goal_delta=0.2, theta_lo=0.4, theta_hi=1.2, speed_ratio=(0.8, 1.2),
+    ...                kind="unit", rtol=0.2, falsifier_starts=2)
+    >>> g.status, g.domain["goal_delta"], bool(g.K_found <= g.K_min)
+    ('proven', 0.2, True)
     """
     t0 = time.perf_counter()
-    delta, theta_lo, theta_hi, s_lo, s_hi = _check_domain(cell, delta, theta_lo, theta_hi, speed_ratio, kind)
+    delta, theta_lo, theta_hi, s_lo, s_hi, goal_delta = _check_domain(cell, delta, theta_lo, theta_hi, speed_ratio,
+                                                                      kind, goal_delta)
     rtol = as_real(rtol, name="rtol", positive=True)
     atol = as_real(atol, name="atol")
-    search = _Search(cell, kind, s_lo, s_hi, delta, theta_slices)
+    no_interval = _no_interval_reason(cell, kind)
+    if no_interval:  # no sound bound: say so, and still run the falsifier
+        max_boxes = 0
+    search = _Search(cell, kind, s_lo, s_hi, delta, theta_slices, goal_delta, polar_factor)
     lo_v = cell.vertices.min(axis=0)
     hi_v = cell.vertices.max(axis=0)
-    gx = np.linspace(lo_v[0], hi_v[0], grid + 1)
-    gy = np.linspace(lo_v[1], hi_v[1], grid + 1)
     if theta_hi > theta_lo:
         gt = np.geomspace(theta_lo, theta_hi, theta_grid + 1)
         gt[0], gt[-1] = theta_lo, theta_hi
     else:
         gt = np.array([theta_lo, theta_hi])
-    I, J, T = np.meshgrid(np.arange(grid), np.arange(grid), np.arange(len(gt) - 1), indexing="ij")
-    I, J, T = I.ravel(), J.ravel(), T.ravel()
-    boxes = np.stack([gx[I], gx[I + 1], gy[J], gy[J + 1], gt[T], gt[T + 1]], axis=-1)
-    keep = _boxes_meet_omega(cell, Interval(boxes[:, 0], boxes[:, 1]), Interval(boxes[:, 2], boxes[:, 3]), delta)
-    boxes = boxes[keep]
-    ub, score = search.bound(*boxes.T)
-    n_eval = boxes.shape[0]
+    boxes = search.initial(grid, gt)
+    if no_interval:
+        ub, score = np.full(boxes.shape[0], np.inf), np.zeros((boxes.shape[0], 3))
+    else:
+        ub, score = search.bound(*boxes.T)
+    n_eval = 0 if no_interval else boxes.shape[0]
     best, qs, st = search.sample(*boxes.T)
     k = int(np.argmax(best))
     best_val = float(best[k])
@@ -675,7 +928,7 @@ def gain_bound(
         a[idx, 2 * dim + 1] = mids
         b[idx, 2 * dim] = mids
         kids = np.concatenate([a, b])
-        kids = kids[_boxes_meet_omega(cell, Interval(kids[:, 0], kids[:, 1]), Interval(kids[:, 2], kids[:, 3]), delta)]
+        kids = kids[search.meets_omega(kids)]
         if kids.shape[0]:
             kub, ksc = search.bound(*kids.T)
             n_eval += kids.shape[0]
@@ -698,11 +951,12 @@ def gain_bound(
     seeds.append((best_state[0][0], best_state[0][1], *best_state[1:]))
     n_rand = max(falsifier_starts // 2, 1)
     pts = rng.uniform(lo_v, hi_v, size=(64 * n_rand, 2))
-    pts = pts[omega_contains(cell, pts, delta=delta)][:n_rand]
+    pts = pts[omega_contains(cell, pts, delta=delta, goal_delta=goal_delta)][:n_rand]
     for p in pts:
         seeds.append((p[0], p[1], float(rng.uniform(theta_lo, theta_hi)), float(rng.uniform(s_lo, s_hi)),
                       float(rng.choice([-1.0, 1.0]))))
-    f_val, f_state = _falsify(cell, kind, seeds, delta, theta_lo, theta_hi, s_lo, s_hi, maxiter=falsifier_maxiter)
+    f_val, f_state = _falsify(cell, kind, seeds, delta, theta_lo, theta_hi, s_lo, s_hi, maxiter=falsifier_maxiter,
+                              goal_delta=goal_delta)
     # the B&B samples are float evaluations of the reduced form; re-evaluate symbolically
     q_b, th_b, s_b, sg_b = best_state
     b_val = float(ratio_at(cell, q_b[None], [th_b], [s_b], [sg_b], kind=kind)[0]) if np.isfinite(best_val) else -np.inf
@@ -718,6 +972,8 @@ def gain_bound(
         msg = f"falsifier value {K_found:.17g} exceeds the certified bound {K_min:.17g}: certificate wrong"
     elif status == "proven":
         msg += f", gap closed to rtol={rtol}"
+    elif no_interval:
+        msg = f"no sound bound (K_min = inf): {no_interval}; falsifier K_found={K_found:.6g}"
     else:
         msg += f", budget exhausted ({n_eval} boxes, {bb_seconds:.1f} s): K_min is the best bound so far"
     seconds = time.perf_counter() - t0
@@ -726,7 +982,7 @@ def gain_bound(
         K_min=float(K_min),
         K_found=float(K_found),
         field=kind,
-        domain={"delta": delta, "theta_lo": theta_lo, "theta_hi": theta_hi, "speed_ratio": [s_lo, s_hi]},
+        domain=_domain_dict(delta, theta_lo, theta_hi, s_lo, s_hi, goal_delta),
         method="branch and bound on (q, theta) boxes, mean-value interval enclosures with outward "
         "rounding, exact maximization over speed ratio and sign; falsifier L-BFGS-B on symbolic A/B",
         status=status,
@@ -893,6 +1149,7 @@ def required_gain_map(
     theta_hi: float = np.pi / 2,
     speed_ratio=(0.5, 2.0),
     kind: str = "gradient",
+    goal_delta: float | None = None,
     n: int = 64,
     n_theta: int = 48,
 ) -> GainMap:
@@ -901,7 +1158,7 @@ def required_gain_map(
     Parameters
     ----------
     cell : potnav.cell.Cell
-    delta, theta_lo, theta_hi, speed_ratio, kind : keyword-only
+    delta, theta_lo, theta_hi, speed_ratio, kind, goal_delta : keyword-only
         The domain, as :func:`gain_bound`.
     n : int, keyword-only
         Grid points per axis.
@@ -920,16 +1177,18 @@ def required_gain_map(
     >>> m.K.shape, m.label
     ((8, 8), 'estimate')
     """
-    delta, theta_lo, theta_hi, s_lo, s_hi = _check_domain(cell, delta, theta_lo, theta_hi, speed_ratio, kind)
+    delta, theta_lo, theta_hi, s_lo, s_hi, goal_delta = _check_domain(cell, delta, theta_lo, theta_hi, speed_ratio,
+                                                                      kind, goal_delta)
     lo_v, hi_v = cell.vertices.min(axis=0), cell.vertices.max(axis=0)
     xs = np.linspace(lo_v[0], hi_v[0], n)
     ys = np.linspace(lo_v[1], hi_v[1], n)
     q = np.stack(np.meshgrid(xs, ys, indexing="xy"), axis=-1).reshape(-1, 2)
-    ok = omega_contains(cell, q, delta=delta)
+    ok = omega_contains(cell, q, delta=delta, goal_delta=goal_delta)
     K = np.full(q.shape[0], np.nan)
     if np.any(ok):
-        X, DX = cell.field_and_jacobian(q[ok], kind="gradient")
-        M = _frame(X[:, 0], X[:, 1], DX[:, 0, 0], DX[:, 0, 1], DX[:, 1, 0], DX[:, 1, 1], unit=kind == "unit")
+        with np.errstate(all="ignore"):
+            X, DX = cell.field_and_jacobian(q[ok], kind=kind)
+            M = _frame(X[:, 0], X[:, 1], DX[:, 0, 0], DX[:, 0, 1], DX[:, 1, 0], DX[:, 1, 1])
         M = tuple(np.broadcast_to(np.asarray(m, dtype=float), (ok.sum(),))[:, None] for m in M)
         th = np.geomspace(theta_lo, theta_hi, n_theta)[None, :] if theta_hi > theta_lo else np.array([[theta_lo]])
         c, sn = np.cos(th), np.sin(th)
@@ -939,5 +1198,5 @@ def required_gain_map(
             P, Q = np.broadcast_arrays(P, Q)
             val, _ = _quad_argmax(P.ravel(), Q.ravel(), s_lo, s_hi)
             best = np.maximum(best, val.reshape(P.shape).max(axis=1))
-        K[ok] = best
+        K[ok] = np.where(np.isfinite(best), best, np.nan)  # -inf: no state (a zero of the field)
     return GainMap(xs, ys, K.reshape(n, n))

@@ -2,17 +2,22 @@ r"""Benchmark of :func:`verify.gain.gain_bound`: seconds per cell at a fixed rel
 
 Notation
 --------
-==========  ==================================================================
-symbol      meaning
-==========  ==================================================================
-``eta_u``   :math:`\sin^2\vartheta`, ``A, B``: :math:`\dot\eta_u = A - KB`
-``theta``   orientation error; the domain's range is ``[theta_lo, theta_hi]``
-``K_min``   certified bound of :math:`\sup_\Omega A/B`; ``K_found`` the falsifier's value
-``Omega``   cell minus ``delta``-balls at the vertices, orientation and speed ranges
-``delta``   ``delta_frac`` times the cell's shortest edge
-==========  ==================================================================
+==============  ==================================================================
+symbol          meaning
+==============  ==================================================================
+``eta_u``       :math:`\sin^2\vartheta`, ``A, B``: :math:`\dot\eta_u = A - KB`
+``theta``       orientation error; the domain's range is ``[theta_lo, theta_hi]``
+``K_min``       certified bound of :math:`\sup_\Omega A/B`; ``K_found`` the falsifier's value
+``Omega``       cell minus ``delta``-balls at the vertices (and the ``goal_delta``-ball
+                at the goal), orientation and speed ranges
+``delta``       ``delta_frac`` times the cell's shortest edge; ``goal_delta = delta``
+==============  ==================================================================
 
-Run ``python -m verify.gain_bench`` (minutes; not part of the test suite).
+Run ``python -m verify.gain_bench`` (minutes; not part of the test suite).  The default
+domain is :data:`verify.certify.GAIN_DEFAULTS`; the sympy derivation (once per process)
+is done before the clock starts.  Each row is one cell; the summary gives the per-cell time
+distribution (median, p90, max), the fraction of cells whose gap reached ``rtol`` and
+totals.
 """
 
 from __future__ import annotations
@@ -25,17 +30,18 @@ import numpy as np
 
 from verify.gain import gain_bound
 
-__all__ = ["bench_cells", "bench_deployment", "main"]
+__all__ = ["bench_cells", "bench_deployment", "summarize", "main"]
 
 logger = logging.getLogger(__name__)
 
 ARENA = Path("/work/shared/data/polyanya/arena.mesh")
+ARENA_SCEN = ARENA.with_suffix(".scen")
 
 
 def bench_cells(cells, *, delta_frac: float = 0.1, theta_lo: float = 0.1, theta_hi: float = 1.5,
                 speed_ratio=(0.5, 2.0), kind: str = "gradient", rtol: float = 0.05,
                 max_seconds: float = 30.0, indices=None) -> list[dict]:
-    r"""Run :func:`gain_bound` on outlet cells and collect the numbers.
+    r"""Run :func:`gain_bound` on cells (the goal cell too, with ``goal_delta = delta``).
 
     Parameters
     ----------
@@ -45,12 +51,13 @@ def bench_cells(cells, *, delta_frac: float = 0.1, theta_lo: float = 0.1, theta_
     theta_lo, theta_hi, speed_ratio, kind, rtol, max_seconds : keyword-only
         Passed to :func:`gain_bound`.
     indices : sequence of int or None, keyword-only
-        Cells to run (default: every outlet cell).
+        Cells to run (default: every cell).
 
     Returns
     -------
     list of dict
-        ``GainBound.to_dict()`` of each cell.
+        ``GainBound.to_dict()`` of each cell, plus ``cpu_seconds`` (process CPU time: the
+        one-core cost, whatever else the machine runs).
 
     Examples
     --------
@@ -64,20 +71,57 @@ def bench_cells(cells, *, delta_frac: float = 0.1, theta_lo: float = 0.1, theta_
     idx = range(len(cells)) if indices is None else indices
     for i in idx:
         cell = cells[i]
-        if cell.is_goal:
-            continue
         v = cell.vertices
         edge = float(np.min(np.hypot(*(np.roll(v, -1, axis=0) - v).T)))
+        cpu = time.process_time()
         g = gain_bound(cell, delta=delta_frac * edge, theta_lo=theta_lo, theta_hi=theta_hi,
                        speed_ratio=speed_ratio, kind=kind, rtol=rtol, max_seconds=max_seconds,
                        falsifier_starts=6, falsifier_maxiter=30, cell_index=int(i))
-        rows.append(g.to_dict())
+        rows.append({**g.to_dict(), "cpu_seconds": time.process_time() - cpu})
         logger.info("cell %d: %s %.6g %.6g gap %.3f %.2f s", i, g.status, g.K_min, g.K_found, g.gap, g.seconds)
     return rows
 
 
-def bench_deployment(name: str, *, max_cells: int | None = None, **options) -> dict:
-    """Benchmark the maze (``"maze"``) or the arena mesh (``"arena"``); a summary dict.
+def summarize(rows, *, rtol: float = 0.05) -> dict:
+    """Per-cell seconds (median, p90, max, total; wall and CPU) and the fraction of cells whose gap reached ``rtol``.
+
+    Examples
+    --------
+    >>> s = summarize([{"seconds": 1.0, "cpu_seconds": 0.9, "gap": 0.01, "status": "proven"},
+    ...                {"seconds": 3.0, "cpu_seconds": 2.5, "gap": 0.2, "status": "unknown"}])
+    >>> s["cells"], s["median_s"], s["max_s"], s["cpu_max_s"], s["gap_reached"]
+    (2, 2.0, 3.0, 2.5, 0.5)
+    """
+    secs = np.array([r["seconds"] for r in rows], dtype=float)
+    cpu = np.array([r.get("cpu_seconds", np.nan) for r in rows], dtype=float)
+    gaps = np.array([r["gap"] for r in rows], dtype=float)
+    return {
+        "cells": len(rows),
+        "median_s": float(np.median(secs)),
+        "p90_s": float(np.percentile(secs, 90)),
+        "max_s": float(secs.max()),
+        "total_s": float(secs.sum()),
+        "cpu_median_s": float(np.median(cpu)),
+        "cpu_p90_s": float(np.percentile(cpu, 90)),
+        "cpu_max_s": float(cpu.max()),
+        "cpu_total_s": float(cpu.sum()),
+        "gap_reached": float(np.mean(gaps <= rtol * (1 + 1e-9))),
+        "proven": int(sum(r["status"] == "proven" for r in rows)),
+        "failed": int(sum(r["status"] == "failed" for r in rows)),
+    }
+
+
+def _arena_goal() -> np.ndarray:
+    """The goal of the first scenario of ``arena.scen`` (grid-cell centre)."""
+    line = ARENA_SCEN.read_text().splitlines()[1].split("\t")
+    return np.array([float(line[6]), float(line[7])]) + 0.5
+
+
+def bench_deployment(name: str, *, max_cells: int | None = None, seed: int = 0, **options) -> dict:
+    """Benchmark the maze (``"maze"``) or the arena mesh (``"arena"``); a summary dict with the rows.
+
+    ``max_cells`` picks a fixed random subset (``seed``) of the cells, the goal cell always
+    included.
 
     Examples
     --------
@@ -94,31 +138,45 @@ def bench_deployment(name: str, *, max_cells: int | None = None, **options) -> d
     else:
         from potnav.geometry import FreeSpace
 
-        dep = deploy(FreeSpace.from_mesh(ARENA), (24.5, 24.5))
-    outlet = [i for i, c in enumerate(dep.cells) if not c.is_goal]
-    if max_cells is not None:
-        outlet = outlet[:: max(1, len(outlet) // max_cells)][:max_cells]
+        dep = deploy(FreeSpace.from_mesh(ARENA), _arena_goal())
+    idx = list(range(len(dep.cells)))
+    if max_cells is not None and max_cells < len(idx):
+        goal = [i for i in idx if dep.cells[i].is_goal]
+        rest = [i for i in idx if not dep.cells[i].is_goal]
+        pick = np.random.default_rng(seed).choice(len(rest), size=max_cells - len(goal), replace=False)
+        idx = sorted(goal + [rest[j] for j in pick])
     t0 = time.perf_counter()
-    rows = bench_cells(dep.cells, indices=outlet, **options)
-    secs = np.array([r["seconds"] for r in rows])
-    return {
-        "name": name,
-        "cells": len(rows),
-        "proven": sum(r["status"] == "proven" for r in rows),
-        "seconds_mean": float(secs.mean()),
-        "seconds_max": float(secs.max()),
-        "total_seconds": time.perf_counter() - t0,
-        "rows": rows,
-    }
+    rows = bench_cells(dep.cells, indices=idx, **options)
+    out = {"name": name, "of_cells": len(dep.cells), **summarize(rows, rtol=options.get("rtol", 0.05))}
+    out["wall_s"] = time.perf_counter() - t0
+    out["rows"] = rows
+    return out
 
 
-def main() -> None:  # pragma: no cover - manual benchmark
-    """Print the maze and arena benchmark summaries."""
-    for name, m in (("maze", None), ("arena", 12)):
-        out = bench_deployment(name, max_cells=m)
-        print({k: v for k, v in out.items() if k != "rows"})
-        for r in out["rows"]:
-            print(r["cell"], r["status"], r["K_min"], r["K_found"], r["gap"], round(r["seconds"], 2), r["boxes"])
+def main(argv=None) -> None:  # pragma: no cover - manual benchmark
+    """Print the maze and arena benchmark summaries for kinds unit and gradient.
+
+    ``python -m verify.gain_bench [ARENA_CELLS]`` (default 24: a fixed random subset).
+    """
+    import sys
+
+    from verify.certify import GAIN_DEFAULTS
+    from verify.symbolic import derivation
+
+    argv = sys.argv[1:] if argv is None else argv
+    n_arena = int(argv[0]) if argv else 24
+    derivation()  # once per process, outside the clock
+    opts = {k: GAIN_DEFAULTS[k] for k in ("delta_frac", "theta_lo", "theta_hi", "speed_ratio", "rtol", "max_seconds")}
+    opts["speed_ratio"] = tuple(opts["speed_ratio"])
+    for kind in ("unit", "gradient"):
+        for name, m in (("maze", None), ("arena", n_arena)):
+            out = bench_deployment(name, max_cells=m, kind=kind, **opts)
+            print(kind, {k: (round(v, 3) if isinstance(v, float) else v) for k, v in out.items() if k != "rows"},
+                  flush=True)
+            for r in out["rows"]:
+                print("   cell", r["cell"], r["status"], f"K_min={r['K_min']:.6g}", f"K_found={r['K_found']:.6g}",
+                      f"gap={r['gap']:.4f}", f"{r['seconds']:.2f}s", f"cpu={r['cpu_seconds']:.2f}s",
+                      f"boxes={r['boxes']}", flush=True)
 
 
 if __name__ == "__main__":  # pragma: no cover

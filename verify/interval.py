@@ -9,8 +9,10 @@ underflow) and the upper bound up, rounding to nearest; after the libm ``sin``/`
 real value of the formula for every point of its input boxes.  ``nan`` bounds
 (``0 * inf``, ``inf - inf``) widen to the whole line.
 
-:func:`field_pipeline` evaluates the closed-form field of an outlet cell
-(:mod:`potnav.diskmap`, :mod:`potnav.potential`, :mod:`potnav.cell`) on boxes of points;
+:func:`field_pipeline` evaluates the closed-form field of a cell (outlet potential or the
+goal cell's Moebius potential, the goal shaping ``S`` and the speed profiles
+:class:`~potnav.speed.ConstantSpeed`, :class:`~potnav.speed.CornerSlowdown`;
+:mod:`potnav.diskmap`, :mod:`potnav.potential`, :mod:`potnav.cell`) on boxes of points;
 :func:`field_pipeline_pair` runs it at box midpoints and, with forward-mode derivative
 enclosures (:class:`GradInterval`), over the boxes, re-enclosing every intermediate
 quantity in mean-value form; :func:`field_enclosure` returns the final enclosures.
@@ -29,12 +31,17 @@ symbol          meaning
 ``K_min``       the certified gain (see :mod:`verify.gain`)
 ``Omega``       certificate domain (see :mod:`verify.gain`)
 ``delta``       vertex-neighbourhood radius (see :mod:`verify.gain`)
+``c, M``        goal cell: :math:`c = \varphi(q_{goal})`, :math:`M(p) = (p-c)/(1-\bar cp)`,
+                potential :math:`F = \tfrac12|M|^2`
+``S``           goal shaping :math:`S = D^2/(D^2+a)`, ``D = |q - q_goal|``
+``v``           speed profile (``speed`` kind); ``m`` the multiplier of :math:`m\hat X`
 ==============  ===========================================================================
 
 What the field enclosure covers: the exact-real value of the closed-form field whose
 parameters are the cell's stored floats (centre, rotation entries, ``m_i = n_i/d_i(q_x)``,
 ``g = beta(q_x)^{1/L}``, ``epsilon``, ``E_k = (cos alpha_k, sin alpha_k)`` as computed by
-libm, ``V_b/pi``).  That field is the exact gradient of a potential with those
+libm, ``V_b/pi``; in the goal cell ``c`` as stored, with :math:`1-|c|^2` enclosed from it, the
+goal point and ``a``; the speed profile's ``v``, ``v_max``, ``radius`` and corners).  That field is the exact gradient of a potential with those
 parameters, and ``DX`` its exact Jacobian; ``Cell.field`` evaluates it in floating point.
 
 Examples
@@ -62,8 +69,13 @@ __all__ = [
     "field_enclosure",
     "field_pipeline",
     "field_pipeline_pair",
+    "field_pipeline_seeded",
     "mean_value",
+    "multiplier_pipeline",
+    "scaled_unit",
     "sin_cos",
+    "sin_cos_any",
+    "speed_pipeline",
 ]
 
 _INF = np.inf
@@ -544,7 +556,7 @@ def _no_tape(v):
 _NO_TAPE = _no_tape
 
 
-def field_pipeline_pair(cell, x: Interval, y: Interval, xm, ym, *, kind: str = "gradient"):
+def field_pipeline_pair(cell, x: Interval, y: Interval, xm, ym, *, kind: str = "gradient", factored: bool = False):
     r"""Run :func:`field_pipeline` at the points ``(xm, ym)`` and, tightened, over the boxes.
 
     Parameters
@@ -554,14 +566,16 @@ def field_pipeline_pair(cell, x: Interval, y: Interval, xm, ym, *, kind: str = "
         Boxes.
     xm, ym : numpy.ndarray, shape (k,)
         Points inside the boxes.
-    kind : {"gradient", "unit"}
+    kind : {"gradient", "unit", "speed"}
+    factored : bool, keyword-only
+        Return the gradient field and the multiplier separately (see :func:`field_pipeline`).
 
     Returns
     -------
     box : tuple
-        ``(X, DX)`` as :class:`GradInterval` over the boxes.
+        ``(X, DX)`` (``(X, DX, mult)`` if ``factored``) as :class:`GradInterval` over the boxes.
     mid : tuple
-        ``(X, DX)`` as :class:`Interval` at the points.
+        The same as :class:`Interval` at the points.
 
     Examples
     --------
@@ -572,54 +586,79 @@ def field_pipeline_pair(cell, x: Interval, y: Interval, xm, ym, *, kind: str = "
     >>> bool(box[0][0].v.contains(cell.field([0.401, 0.309])[0])[0])
     True
     """
-    tape = _Tape()
-    mid = field_pipeline(cell, Interval.point(xm), Interval.point(ym), kind=kind, _tape=tape)
-    tape.box = (x, y, xm, ym)
-    box = field_pipeline(cell, GradInterval.variable(x, 0), GradInterval.variable(y, 1), kind=kind, _tape=tape)
-    return box, mid
+    return field_pipeline_seeded(cell, GradInterval.variable(x, 0), GradInterval.variable(y, 1), Interval.point(xm),
+                                 Interval.point(ym), (x, y, xm, ym), kind=kind, factored=factored)
 
 
-@np.errstate(over="ignore", divide="ignore", invalid="ignore")
-def field_pipeline(cell, x, y, *, kind: str = "gradient", _tape=None):
-    r"""The closed-form field of an outlet cell on a generic interval type.
-
-    Mirrors :meth:`potnav.diskmap.DiskMap.components`,
-    :meth:`potnav.potential.OutletPotential.derivatives` and ``Cell._kernel`` operation by
-    operation.
+def field_pipeline_seeded(cell, xs: GradInterval, ys: GradInterval, x_mid: Interval, y_mid: Interval, coords, *,
+                          kind: str = "gradient", factored: bool = False):
+    r"""As :func:`field_pipeline_pair` in any box coordinates ``(u, w)`` (e.g. polar around a vertex).
 
     Parameters
     ----------
     cell : potnav.cell.Cell
-        An outlet cell.
-    x, y : Interval or GradInterval, shape (k,)
-        Box coordinates (``GradInterval.variable(box, 0 / 1)`` to get derivatives).
-    kind : {"gradient", "unit"}
+    xs, ys : GradInterval, shape (k,)
+        Enclosures of ``x(u, w)``, ``y(u, w)`` and of their derivatives in ``(u, w)`` over the boxes.
+    x_mid, y_mid : Interval, shape (k,)
+        Enclosures of ``x``, ``y`` at the points ``(u_m, w_m)``.
+    coords : tuple
+        ``(U, W, u_m, w_m)``: the coordinate boxes (Interval) and points (arrays), for the
+        mean-value re-enclosure of every intermediate quantity.
+    kind, factored : keyword-only
+        As :func:`field_pipeline`.
 
     Returns
     -------
-    X : tuple of 2
-    DX : tuple of 2 tuples of 2
-        Same type as ``x``.
+    box, mid : tuple
+        As :func:`field_pipeline_pair`; derivatives are in ``(u, w)``.
+    """
+    tape = _Tape()
+    run = dict(kind=kind, factored=factored, _tape=tape)
+    mid = field_pipeline(cell, x_mid, y_mid, **run)
+    tape.box = coords
+    box = field_pipeline(cell, xs, ys, **run)
+    return box, mid
 
-    Raises
-    ------
-    InputError
-        Goal cell or unsupported kind.
+
+def sin_cos_any(theta: Interval) -> tuple[Interval, Interval]:
+    r"""Enclosures of :math:`\sin` and :math:`\cos` on any intervals of moderate size (``|theta| <= 8``).
+
+    Endpoint values widened by two ulps; where the interval holds (conservatively, within
+    1e-9) a point where the function has an extremum, the bound is extended to +-1.
+
+    Parameters
+    ----------
+    theta : Interval, shape (k,)
+
+    Returns
+    -------
+    (Interval, Interval)
 
     Examples
     --------
-    >>> from potnav.cell import Cell
-    >>> cell = Cell.build([[0, 0], [1, 0], [1, 1], [0, 1]], outlet=2)
-    >>> X, DX = field_pipeline(cell, Interval.point([0.3]), Interval.point([0.4]))
-    >>> bool(X[1].contains(cell.field([0.3, 0.4])[1], slack=1e-12)[0])
-    True
+    >>> s, c = sin_cos_any(Interval.of([-0.5], [3.5]))
+    >>> float(s.hi[0]), float(c.lo[0])
+    (1.0, -1.0)
     """
-    if cell.is_goal:
-        raise InputError("the interval field supports outlet cells only")
-    T = _tape if _tape is not None else _NO_TAPE
-    if kind not in ("gradient", "unit"):
-        raise InputError(f"kind must be 'gradient' or 'unit', got {kind!r}")
-    dm = cell.diskmap
+    lo, hi = theta.lo, theta.hi
+    tol = 1e-9
+    two_pi = 2.0 * math.pi
+
+    def hits(offset):  # whether offset + 2 k pi lies in [lo - tol, hi + tol] for some k
+        k = np.ceil((lo - tol - offset) / two_pi)
+        return k * two_pi + offset <= hi + tol
+
+    out = []
+    for fn, top, bottom in ((np.sin, 0.5 * math.pi, -0.5 * math.pi), (np.cos, 0.0, math.pi)):
+        a, b = fn(lo), fn(hi)
+        flo = np.where(hits(bottom), -1.0, np.minimum(a, b))
+        fhi = np.where(hits(top), 1.0, np.maximum(a, b))
+        out.append(Interval(np.clip(_dn(_dn(flo)), -1.0, 1.0), np.clip(_up(_up(fhi)), -1.0, 1.0)))
+    return out[0], out[1]
+
+
+def _map_pipeline(dm, x, y, T):
+    r""":math:`\varphi`, :math:`D\varphi` and the Hessians of :math:`\varphi_k` (``DiskMap.components``, order 2)."""
     rx = x - float(dm.center[0])
     ry = y - float(dm.center[1])
     (r00, r01), (r10, r11) = dm.rotation.tolist()
@@ -667,8 +706,11 @@ def field_pipeline(cell, x, y, *, kind: str = "gradient", _tape=None):
                 T(-((jy * wy * 2.0 + pk * wyy) * inv_w)),
             )
         )
-    # disk potential (OutletPotential.derivatives)
-    pot = cell.disk_potential
+    return (p0, p1), (j00, j01, j10, j11), hess
+
+
+def _outlet_derivatives(pot, p0, p1, T):
+    """``(g_x, g_y, h_xx, h_xy)`` of :meth:`potnav.potential.OutletPotential.derivatives` (``h_yy = -h_xx``)."""
     kk = pot.V_b / math.pi
     inv = []
     for alpha in (pot.alpha0, pot.alpha1):
@@ -681,10 +723,215 @@ def field_pipeline(cell, x, y, *, kind: str = "gradient", _tape=None):
     ggy = (re0 - re1) * kk
     sq_re = (re0 - im0) * (re0 + im0) - (re1 - im1) * (re1 + im1)
     sq_im = (re0 * im0 - re1 * im1) * 2.0
-    Hxx = sq_im * kk
-    Hxy = sq_re * kk
-    Hxx, Hxy, ggx, ggy = T(Hxx), T(Hxy), T(ggx), T(ggy)
-    Hyy = -Hxx
+    Hxx, Hxy, ggx, ggy = T(sq_im * kk), T(sq_re * kk), T(ggx), T(ggy)
+    return ggx, ggy, Hxx, Hxy, -Hxx
+
+
+def _cmul(a, b):
+    """Complex product of ``(re, im)`` pairs of interval values."""
+    return a[0] * b[0] - a[1] * b[1], a[0] * b[1] + a[1] * b[0]
+
+
+def _goal_derivatives(pot, p0, p1, T):
+    r"""``(g_x, g_y, h_xx, h_xy, h_yy)`` of :meth:`potnav.potential.GoalPotential.derivatives`.
+
+    :math:`M = (p - c)/(1 - \bar cp)`, :math:`M' = (1-|c|^2)/(1-\bar cp)^2`, gradient
+    :math:`M\overline{M'}`, Hessian from :math:`|M'|^2` and :math:`\bar M\,2\bar c M'/(1-\bar cp)`,
+    with ``c`` the stored float pair and :math:`1 - |c|^2` enclosed from it.
+    """
+    cr, ci = (float(v) for v in pot.c)
+    k = 1.0 - (Interval.point(cr).square() + Interval.point(ci).square())
+    den = (1.0 - (p0 * cr + p1 * ci), -(p1 * cr - p0 * ci))  # 1 - conj(c) p
+    mag = T((den[0].square() + den[1].square()).recip())
+    inv = (T(den[0] * mag), T(-(den[1] * mag)))  # 1 / (1 - conj(c) p)
+    M = tuple(T(v) for v in _cmul((p0 - cr, p1 - ci), inv))
+    inv2 = _cmul(inv, inv)
+    dM = (T(inv2[0] * k), T(inv2[1] * k))
+    gx, gy = _cmul(M, (dM[0], -dM[1]))  # M conj(M')
+    B = _cmul(_cmul((M[0], -M[1]), dM), inv)  # conj(M) M' / (1 - conj(c) p), times 2 conj(c) below
+    Br, Bi = _cmul(B, (2.0 * cr, -2.0 * ci))
+    A = dM[0].square() + dM[1].square()
+    A, Br, Bi, gx, gy = (T(v) for v in (A, Br, Bi, gx, gy))
+    return gx, gy, A + Br, -Bi, A - Br
+
+
+def speed_pipeline(profile, x, y, *, _tape=None):
+    r"""``(v, v_x, v_y)`` of a speed profile on a generic interval type (``v_x = v_y = None``: constant).
+
+    Interval versions exist for :class:`~potnav.speed.ConstantSpeed` and
+    :class:`~potnav.speed.CornerSlowdown` (``f_j = 1 - r^2/(D_j^2 + r^2)``, gradient
+    accumulated factor by factor as in ``CornerSlowdown.evaluate``).
+
+    Parameters
+    ----------
+    profile : potnav.speed.SpeedProfile
+    x, y : Interval or GradInterval, shape (k,)
+
+    Returns
+    -------
+    tuple
+
+    Raises
+    ------
+    InputError
+        Any other profile (it has no interval version).
+
+    Examples
+    --------
+    >>> from potnav.speed import CornerSlowdown
+    >>> s = CornerSlowdown(v_max=1.0, radius=0.5, vertices=[[0.0, 0.0]])
+    >>> v, vx, vy = speed_pipeline(s, Interval.of([0.5], [0.5]), Interval.of([0.0], [0.0]))
+    >>> bool(v.contains(0.5)[0] and vx.contains(1.0)[0] and vy.contains(0.0)[0])
+    True
+    """
+    from potnav.speed import ConstantSpeed, CornerSlowdown
+
+    T = _tape if _tape is not None else _NO_TAPE
+    if type(profile) is ConstantSpeed:
+        return float(profile.v), None, None
+    if type(profile) is not CornerSlowdown:
+        raise InputError(f"speed profile {type(profile).__name__} has no interval version "
+                         "(only ConstantSpeed and CornerSlowdown)")
+    r2 = Interval.point(float(profile.radius)).square()
+    val = x * 0.0 + float(profile.v_max)
+    gx = gy = x * 0.0
+    for vx, vy in profile.vertices.tolist():
+        dx, dy = x - vx, y - vy
+        inv = (dx.square() + dy.square() + r2).recip()
+        f = 1.0 - inv * r2
+        df = inv.square() * (r2 * 2.0)
+        gx = T(gx * f + val * df * dx)
+        gy = T(gy * f + val * df * dy)
+        val = T(val * f)
+    return val, gx, gy
+
+
+def multiplier_pipeline(cell, x, y, *, kind: str, _tape=None):
+    r"""The multiplier ``m`` of the ``unit``/``speed`` fields :math:`m\hat X` and its gradient.
+
+    ``m = 1`` (``unit``) or ``v`` (``speed``) in an outlet cell; times
+    :math:`S = D^2/(D^2+a) = 1 - a/(D^2+a)`, :math:`\nabla S = 2a(q - q_{goal})/(D^2+a)^2`
+    in the goal cell (as ``Cell._multiplier``).
+
+    Parameters
+    ----------
+    cell : potnav.cell.Cell
+    x, y : Interval or GradInterval, shape (k,)
+    kind : {"gradient", "unit", "speed"}, keyword-only
+
+    Returns
+    -------
+    tuple or None
+        ``(m, m_x, m_y)`` (``m_x = m_y = None`` when ``m`` is a constant float); ``None``
+        for ``"gradient"``.
+
+    Raises
+    ------
+    InputError
+        A speed profile without interval version.
+
+    Examples
+    --------
+    >>> from potnav.cell import Cell
+    >>> cell = Cell.build([[0, 0], [2, 0], [2, 1], [0, 1]], goal=[1.5, 0.5])
+    >>> m, mx, my = multiplier_pipeline(cell, Interval.of([1.0], [1.0]), Interval.of([0.5], [0.5]), kind="unit")
+    >>> bool(m.contains(0.5)[0] and mx.contains(-1.0)[0])  # S = 0.25/0.5, dS/dx = 2 a dx/(D^2+a)^2
+    True
+    """
+    T = _tape if _tape is not None else _NO_TAPE
+    if kind == "gradient":
+        return None
+    m, mx, my = speed_pipeline(cell.speed_profile, x, y, _tape=_tape) if kind == "speed" else (1.0, None, None)
+    if not cell.is_goal:
+        return m, mx, my
+    dx = x - float(cell.goal[0])
+    dy = y - float(cell.goal[1])
+    a = float(cell.goal_a)
+    inv = T((dx.square() + dy.square() + a).recip())
+    S = T(1.0 - inv * a)
+    k = T(inv.square() * (2.0 * a))
+    if mx is None:
+        return S * m, k * dx * m, k * dy * m
+    return m * S, mx * S + m * k * dx, my * S + m * k * dy
+
+
+def scaled_unit(X, DX, mult):
+    r""":math:`m\hat X` and :math:`D(m\hat X) = \hat X\nabla m^T + m(I - \hat X\hat X^T)DX/|X|` (as ``Cell``).
+
+    Parameters
+    ----------
+    X : tuple of 2
+    DX : tuple of 2 tuples of 2
+    mult : tuple
+        ``(m, m_x, m_y)`` from :func:`multiplier_pipeline`.
+
+    Returns
+    -------
+    (X, DX) of the scaled unit field, same types.
+    """
+    (X0, X1), ((d00, d01), (d10, d11)) = X, DX
+    m, mx, my = mult
+    inv_n = (X0.square() + X1.square()).sqrt().recip()
+    u0 = X0 * inv_n
+    u1 = X1 * inv_n
+    c0 = u0 * d00 + u1 * d10
+    c1 = u0 * d01 + u1 * d11
+    mi = inv_n * m
+    J = [[(d00 - u0 * c0) * mi, (d01 - u0 * c1) * mi], [(d10 - u1 * c0) * mi, (d11 - u1 * c1) * mi]]
+    if mx is not None:
+        J = [[J[0][0] + u0 * mx, J[0][1] + u0 * my], [J[1][0] + u1 * mx, J[1][1] + u1 * my]]
+    return (u0 * m, u1 * m), (tuple(J[0]), tuple(J[1]))
+
+
+@np.errstate(over="ignore", divide="ignore", invalid="ignore")
+def field_pipeline(cell, x, y, *, kind: str = "gradient", factored: bool = False, _tape=None):
+    r"""The closed-form field of a cell (outlet or goal) on a generic interval type.
+
+    Mirrors :meth:`potnav.diskmap.DiskMap.components`,
+    :meth:`potnav.potential.OutletPotential.derivatives` /
+    :meth:`potnav.potential.GoalPotential.derivatives` and ``Cell._kernel`` operation by
+    operation (up to exact rewritings such as :math:`S = 1 - a/(D^2 + a)`).
+
+    Parameters
+    ----------
+    cell : potnav.cell.Cell
+    x, y : Interval or GradInterval, shape (k,)
+        Box coordinates (``GradInterval.variable(box, 0 / 1)`` to get derivatives).
+    kind : {"gradient", "unit", "speed"}
+    factored : bool, keyword-only
+        Return ``(X, DX, mult)``: the *gradient* field and the multiplier of
+        :func:`multiplier_pipeline` (``None`` for ``"gradient"``), instead of the field of ``kind``.
+
+    Returns
+    -------
+    X : tuple of 2
+    DX : tuple of 2 tuples of 2
+        Same type as ``x``.
+
+    Raises
+    ------
+    InputError
+        Unsupported kind, or a speed profile without interval version.
+
+    Examples
+    --------
+    >>> from potnav.cell import Cell
+    >>> cell = Cell.build([[0, 0], [1, 0], [1, 1], [0, 1]], outlet=2)
+    >>> X, DX = field_pipeline(cell, Interval.point([0.3]), Interval.point([0.4]))
+    >>> bool(X[1].contains(cell.field([0.3, 0.4])[1], slack=1e-12)[0])
+    True
+    >>> goal = Cell.build([[0, 0], [2, 0], [2, 1], [0, 1]], goal=[1.5, 0.5])
+    >>> X, DX = field_pipeline(goal, Interval.point([0.3]), Interval.point([0.4]), kind="unit")
+    >>> bool(X[0].contains(goal.field([0.3, 0.4], kind="unit")[0], slack=1e-12)[0])
+    True
+    """
+    T = _tape if _tape is not None else _NO_TAPE
+    if kind not in ("gradient", "unit", "speed"):
+        raise InputError(f"kind must be 'gradient', 'unit' or 'speed', got {kind!r}")
+    (p0, p1), (j00, j01, j10, j11), ((h0_00, h0_01, h0_11), (h1_00, h1_01, h1_11)) = _map_pipeline(
+        cell.diskmap, x, y, T)
+    derivs = _goal_derivatives if cell.is_goal else _outlet_derivatives
+    ggx, ggy, Hxx, Hxy, Hyy = derivs(cell.disk_potential, p0, p1, T)
     X0 = -(j00 * ggx + j10 * ggy)
     X1 = -(j01 * ggx + j11 * ggy)
     a00 = Hxx * j00 + Hxy * j10
@@ -692,22 +939,17 @@ def field_pipeline(cell, x, y, *, kind: str = "gradient", _tape=None):
     a10 = Hxy * j00 + Hyy * j10
     a11 = Hxy * j01 + Hyy * j11
     a00, a01, a10, a11 = (T(v) for v in (a00, a01, a10, a11))
-    (h0_00, h0_01, h0_11), (h1_00, h1_01, h1_11) = hess
     d00 = -(j00 * a00 + j10 * a10 + ggx * h0_00 + ggy * h1_00)
     d01 = -(j00 * a01 + j10 * a11 + ggx * h0_01 + ggy * h1_01)
     d11 = -(j01 * a01 + j11 * a11 + ggx * h0_11 + ggy * h1_11)
     X0, X1, d00, d01, d11 = (T(v) for v in (X0, X1, d00, d01, d11))
-    if kind == "gradient":
-        return (X0, X1), ((d00, d01), (d01, d11))
-    inv_n = (X0.square() + X1.square()).sqrt().recip()
-    u0 = X0 * inv_n
-    u1 = X1 * inv_n
-    c0 = u0 * d00 + u1 * d01
-    c1 = u0 * d01 + u1 * d11
-    return (u0, u1), (
-        ((d00 - u0 * c0) * inv_n, (d01 - u0 * c1) * inv_n),
-        ((d01 - u1 * c0) * inv_n, (d11 - u1 * c1) * inv_n),
-    )
+    X, DX = (X0, X1), ((d00, d01), (d01, d11))
+    mult = multiplier_pipeline(cell, x, y, kind=kind, _tape=_tape)
+    if factored:
+        return X, DX, mult
+    if mult is None:
+        return X, DX
+    return scaled_unit(X, DX, mult)
 
 
 @np.errstate(over="ignore", divide="ignore", invalid="ignore")
@@ -721,10 +963,10 @@ def enclose(cell, x: Interval, y: Interval, *, kind: str = "gradient", post=None
     Parameters
     ----------
     cell : potnav.cell.Cell
-        An outlet cell.
+        An outlet cell or the goal cell.
     x, y : Interval, shape (k,)
         Boxes.
-    kind : {"gradient", "unit"}
+    kind : {"gradient", "unit", "speed"}
     post : callable or None
         ``post(X, DX) -> tuple`` of values of the generic type; ``None`` gives the six
         entries ``(X0, X1, DX00, DX01, DX10, DX11)``.
@@ -755,7 +997,7 @@ def enclose(cell, x: Interval, y: Interval, *, kind: str = "gradient", post=None
 
 
 def field_enclosure(cell, x: Interval, y: Interval, *, kind: str = "gradient") -> FieldEnclosure:
-    r"""Enclose an outlet cell's field and Jacobian over boxes ``x`` :math:`\times` ``y``.
+    r"""Enclose a cell's field and Jacobian over boxes ``x`` :math:`\times` ``y``.
 
     Mean-value form (see :func:`enclose`).  The boxes may stick out of the cell: the same
     closed form is enclosed there too (it is finite wherever the enclosure is).
@@ -763,12 +1005,12 @@ def field_enclosure(cell, x: Interval, y: Interval, *, kind: str = "gradient") -
     Parameters
     ----------
     cell : potnav.cell.Cell
-        An outlet cell (not the goal cell).
+        An outlet cell or the goal cell.
     x, y : Interval, shape (k,)
         Box coordinates.
-    kind : {"gradient", "unit"}
-        Field variant; ``"unit"`` encloses :math:`\hat X` and
-        :math:`(I - \hat X\hat X^T)DX/|X|`.
+    kind : {"gradient", "unit", "speed"}
+        Field variant; ``"unit"``/``"speed"`` enclose :math:`m\hat X` and
+        :math:`\hat X\nabla m^T + m(I - \hat X\hat X^T)DX/|X|` (:func:`scaled_unit`).
 
     Returns
     -------
@@ -777,7 +1019,7 @@ def field_enclosure(cell, x: Interval, y: Interval, *, kind: str = "gradient") -
     Raises
     ------
     InputError
-        Goal cell or unsupported kind.
+        As :func:`field_pipeline` (kind; speed profile without interval version).
 
     Examples
     --------

@@ -12,6 +12,8 @@ Reusable across the test suite (no ``assume``-heavy filtering):
 * :func:`face_points` -- points on the faces of a given cell, away from the vertices;
 * :func:`cell_length` -- the cell's length scale (square root of its area).
 
+The cell generator is :func:`verify.fuzz.cells` (one generator for the fuzzer and the tests).
+
 and two numerical oracles: :func:`central_diff` (finite differences) and
 :func:`assert_close_per_point` (per-point relative comparison).
 
@@ -20,12 +22,11 @@ Every strategy documents what it guarantees; tests rely on those guarantees.
 
 from __future__ import annotations
 
-import math
 
 import numpy as np
 from hypothesis import strategies as st
 
-from potnav.polygon import polygon_area
+from verify.fuzz import cell_length, cells
 
 __all__ = [
     "assert_close_per_point",
@@ -68,14 +69,7 @@ def assert_close_per_point(analytic: np.ndarray, approx: np.ndarray, rtol: float
     assert np.all(err <= rtol * ref + atol), f"relative error {worst:.3e} > {rtol:.1e}"
 
 
-def cell_length(vertices: np.ndarray) -> float:
-    """Square root of the polygon's area (shoelace), a length scale for tolerances."""
-    return math.sqrt(polygon_area(vertices))
-
-
-@st.composite
 def convex_cells(
-    draw,
     *,
     min_vertices: int = 3,
     max_vertices: int = 8,
@@ -84,8 +78,8 @@ def convex_cells(
     max_offset: float = 10.0,
     collinear: bool = True,
     max_gap_ratio: float = 3.0,
-) -> np.ndarray:
-    """Random convex CCW polygon, shape ``(n, 2)``, float64.
+) -> st.SearchStrategy[np.ndarray]:
+    """Random convex CCW polygon, shape ``(n, 2)``, float64: :func:`verify.fuzz.cells` with test defaults.
 
     Parameters
     ----------
@@ -105,25 +99,9 @@ def convex_cells(
     Guarantees: strictly convex at the corners, counter-clockwise, positive area, no
     duplicate consecutive vertices; inserted vertices lie on their face up to rounding.
     """
-    n = draw(st.integers(min_vertices, max_vertices))
-    weights = np.array(draw(st.lists(st.floats(1.0, max_gap_ratio), min_size=n, max_size=n)))
-    angles = draw(st.floats(0.0, 2 * math.pi)) + 2 * math.pi * np.cumsum(weights) / weights.sum()
-    aspect = draw(st.floats(min_aspect, 1.0))
-    pts = np.column_stack([np.cos(angles), aspect * np.sin(angles)])
-    rot = draw(st.floats(0.0, 2 * math.pi))
-    c, s = math.cos(rot), math.sin(rot)
-    size = 10.0 ** draw(st.floats(*scale_exponents))
-    offset = np.array(draw(st.tuples(*[st.floats(-max_offset, max_offset)] * 2)))
-    pts = size * (pts @ np.array([[c, s], [-s, c]]) + offset)
-    if not collinear:
-        return pts
-    out = []
-    for i in range(n):
-        out.append(pts[i])
-        if draw(st.booleans()) and draw(st.booleans()):
-            frac = draw(st.floats(0.2, 0.8))
-            out.append(pts[i] + frac * (pts[(i + 1) % n] - pts[i]))
-    return np.array(out)
+    return cells(min_vertices=min_vertices, max_vertices=max_vertices, min_aspect=min_aspect,
+                 scale_exponents=scale_exponents, max_offset=max_offset, max_gap_ratio=max_gap_ratio,
+                 splits="collinear" if collinear else "none")
 
 
 @st.composite

@@ -6,13 +6,21 @@ from __future__ import annotations
 import dataclasses
 import json
 import math
+import os
+import subprocess
+import sys
+from pathlib import Path
 
 import numpy as np
+import pytest
+from hypothesis import HealthCheck, Phase, Verbosity, find, given, settings
 from hypothesis import strategies as st
 
+from potnav.errors import InputError
 from potnav.policies import velocity_reference
 from verify import fuzz_cli
-from verify.lemmas import CLAIMS, MUTANTS, PAPER, Case, case_strategy, check_lemma_3_3_K, run_claim
+from verify.fuzz import cell_length, cells, exit_position_params, place_point
+from verify.lemmas import CLAIMS, MUTANTS, PAPER, Case, _targeted, case_strategy, check_lemma_3_3_K, run_claim
 
 SLIVER = ((-0.4999999999999998, 0.017320508075688773), (-0.5000000137034909, 1.7349869889913858e-18),
           (-0.5000000000000004, -0.01732050807568877), (0.25000000685174517, -0.008660847416401518),
@@ -105,3 +113,80 @@ def test_cli_cell_from_map(tmp_path, capsys):
     assert fuzz_cli.run(_args("--lemma", "boundary-orthogonal", "--examples", "15", "--cell-from", str(m),
                               "--quiet")) == 0
     assert fuzz_cli.run(_args("--cell-from", str(tmp_path / "missing.txt"), "--quiet")) == 2
+
+
+# ----------------------------------------------------------------------------- targeted search, determinism
+@given(v=cells(max_vertices=8), o=st.integers(0, 100), p=exit_position_params())
+@settings(suppress_health_check=[HealthCheck.too_slow])
+def test_exit_points_lie_inside_near_an_exit_vertex(v, o, p):
+    """Exit-targeted points are strictly inside, within 0.1 L (+ the offset) of the chosen exit
+    vertex and, for ``exit_inlet``, within 0.1 L of the inlet face next to it."""
+    o = o % len(v)
+    q = place_point(v, p, outlet=o)
+    e = np.roll(v, -1, axis=0) - v
+    n_in = np.column_stack([-e[:, 1], e[:, 0]]) / np.hypot(*e.T)[:, None]
+    d = np.einsum("fk,fk->f", q - v, n_in)
+    L = cell_length(v)
+    assert np.all(d > -1e-12 * L)
+    V = v[(o + p[1]) % len(v)]
+    rho = float(np.hypot(*(q - V)))
+    assert rho <= 0.15 * L
+    if p[0] == "exit_inlet":
+        face = (o - 1) % len(v) if p[1] == 0 else (o + 1) % len(v)
+        assert d[face] <= 0.1 * L * (1 + 1e-9)
+
+
+def test_exit_points_shrink_to_the_exit_vertex():
+    """Hypothesis's simplest targeted start is 1e-6 L from the exit vertex and its inlet face."""
+    sq = np.array([[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [0.0, 1.0]])
+    p = find(_targeted(), lambda p: p[0].startswith("exit"), settings=settings(database=None))
+    assert p[0] == "exit_inlet" and p[2:4] == (0.0, 0.0)
+    q = place_point(sq, p, outlet=2)
+    np.testing.assert_allclose(q, [1.0 - 1e-6, 1.0 - 1e-6], rtol=0, atol=1e-15)
+    with pytest.raises(InputError):
+        place_point(sq, p)
+
+
+def _same(a, b):
+    assert (a.falsified, a.examples, a.inconclusive, a.counterexample) == \
+        (b.falsified, b.examples, b.inconclusive, b.counterexample)
+    assert (a.result is None) == (b.result is None)
+    if a.result is not None:
+        assert json.dumps(a.result.numbers, sort_keys=True) == json.dumps(b.result.numbers, sort_keys=True)
+
+
+@pytest.fixture
+def restore_profile():
+    yield
+    settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "ci"))
+
+
+def test_run_claim_ignores_the_loaded_profile(restore_profile):
+    settings.register_profile("fuzz-test-a", max_examples=5, derandomize=True, deadline=None,
+                              verbosity=Verbosity.quiet, phases=[Phase.generate])
+    settings.register_profile("fuzz-test-b", max_examples=1000, derandomize=False, deadline=1.0,
+                              verbosity=Verbosity.verbose, stateful_step_count=3, print_blob=True)
+    reps = []
+    for name in ("fuzz-test-a", "fuzz-test-b"):
+        settings.load_profile(name)
+        reps.append(run_claim("alpha-intervals", examples=400, seed=3, shrink_calls=10))
+    _same(*reps)
+    assert reps[0].falsified and reps[0].examples < 400
+
+
+def test_cli_json_equals_run_claim_in_another_process(tmp_path):
+    """The ``potnav`` script (a fresh process with other modules imported) and run_claim
+    inside pytest (ci profile, every test module imported) give the same report."""
+    exe = Path(sys.executable).parent / "potnav"
+    argv = [str(exe), "fuzz", "--lemma", "alpha-intervals", "--lemma", "no-critical-point", "--examples", "200",
+            "--seed", "3", "--shrink-calls", "10", "--out", str(tmp_path), "--quiet"]
+    proc = subprocess.run(argv, capture_output=True, text=True, timeout=300)
+    assert proc.returncode in (0, 1), proc.stderr
+    data = {e["id"]: e for e in json.loads((tmp_path / "fuzz.json").read_text())["claims"]}
+    assert data["alpha-intervals"]["falsified"] and not data["no-critical-point"]["falsified"]
+    for cid in ("alpha-intervals", "no-critical-point"):
+        rep = run_claim(cid, examples=200, seed=3, shrink_calls=10)
+        e = data[cid]
+        assert (e["falsified"], e["examples"], e["inconclusive"]) == (rep.falsified, rep.examples, rep.inconclusive)
+        assert e["counterexample"] == json.loads(json.dumps(rep.counterexample))
+        assert e["numbers"] == (None if rep.result is None else json.loads(json.dumps(rep.result.numbers)))

@@ -75,8 +75,87 @@ def test_certified_variant_of_lemma_3_3_holds_and_catches_a_gain_below_K_min():
     assert not rep.falsified, rep.summary()
     assert rep.examples >= 20
     cell, delta, b = _certified_gain(tuple(map(tuple, pentagon)), 3, "gradient")
-    assert b.status == "proven" and b.K_found <= b.K_min
+    # the box budget may end before the gap closes: K_min is then still a sound (looser) bound
+    assert b.status in ("proven", "unknown") and np.isfinite(b.K_min) and b.K_found <= b.K_min
+    assert rep.result is None
     q, qd = np.asarray(b.worst_state[0]), np.asarray(b.worst_state[1])
     # below the falsifier's value the worst state really has eta_u_dot > 0 (an independent check)
     assert _eta_fd(cell, q, qd, K=0.9 * b.K_found, h=1e-4 / b.K_found, kind="gradient") > 0
     assert check_lemma_3_3_certified.__doc__
+
+
+SQUARE = ((0.0, 0.0), (1.0, 0.0), (1.0, 1.0), (0.0, 1.0))
+
+
+def test_lemma_3_4_falsified_near_an_exit_vertex_of_the_square():
+    """Start 1e-4 L from the exit vertex (1, 1) of the unit square (outlet: the top face), on the
+    bisector, with |qdot| = |X| at 1.5 rad from X (qdot^T X > 0): |X| T / L is ~1e7 there, the
+    velocity error over K is ~7e4 L, and the closed loop leaves through the bottom inlet face
+    at K = 200/T, at K t ~ 1e-5.  Independent check: scipy DOP853 on (q, qdot) with eq. 3 verbatim."""
+    from scipy.integrate import solve_ivp
+
+    from verify.lemmas import check_lemma_3_4
+
+    case = Case(vertices=SQUARE, outlet=2, point=("exit_vertex", 0, 0.4, 0.5, 0.0), velocity=(1.0, 1.5))
+    res = check_lemma_3_4(case)
+    assert res.valid and not res.holds
+    n = res.numbers
+    assert n["qdotT_X"] > 0 and n["exit_face"] in (0, 1, 3)
+    assert n["start_exit_vertex_distance_over_L"] == pytest.approx(1e-4, rel=1e-6)
+    assert n["overshoot_e0_over_KL"] > 1e3
+
+    cell = PAPER.cell(np.array(SQUARE), 2)
+    K, q0, v0 = n["K"], np.array(n["q0"]), np.array(n["qdot0"])
+
+    def f(t, y):
+        X, DX = cell.field_and_jacobian(y[:2])
+        return np.r_[y[2:], K * (X - y[2:]) + DX @ y[2:]]
+
+    def leave(t, y):
+        return float(np.min(cell.distances(y[:2])))
+
+    leave.terminal, leave.direction = True, -1
+    sv = np.hypot(*v0)
+    sol = solve_ivp(f, (0.0, 20 * n["T"]), np.r_[q0, v0], method="DOP853", rtol=1e-10,
+                    atol=np.r_[1e-12, 1e-12, 1e-12 * sv, 1e-12 * sv], events=leave)
+    q_exit = sol.y_events[0][0, :2]
+    assert abs(q_exit[1]) < 1e-6 and 0 < q_exit[0] < 1  # on the bottom face, an inlet
+    np.testing.assert_allclose(q_exit, n["exit_point"], atol=1e-5)
+
+
+def test_run_claim_finds_the_exit_vertex_counterexample_of_lemma_3_4():
+    """The fuzzer, restricted to starts near the square's exit vertices (near the bisector),
+    finds an inlet exit of Lemma 3.4 at K = 200/T."""
+    import dataclasses
+
+    from hypothesis import strategies as st
+
+    from verify.fuzz import velocity_params
+    from verify.lemmas import case_strategy
+
+    near = st.tuples(st.just("exit_vertex"), st.integers(0, 1), st.floats(0.3, 0.5), st.floats(0.4, 0.6),
+                     st.just(0.0))
+    claim = dataclasses.replace(CLAIMS["lemma-3.4"], strategy=lambda pool: case_strategy(
+        pool, point=near, velocity=velocity_params()))
+    rep = run_claim(claim, examples=6, seed=0, pool=[(np.array(SQUARE), 2)], shrink=False)
+    assert rep.falsified, rep.summary()
+    n = rep.result.numbers
+    assert n["exit_face"] != 2 and n["qdotT_X"] > 0 and n["start_exit_vertex_distance_over_L"] < 1e-3
+
+
+def test_a_failed_certificate_falsifies_the_certified_variant(monkeypatch):
+    """A gain certificate contradicted by its own falsifier (status "failed") is a
+    counterexample to the certified Lemma 3.3, not an inconclusive case."""
+    import types
+
+    import verify.lemmas as lem
+
+    pentagon = [[0.0, 0.0], [2.5, -0.5], [4.0, 1.0], [3.0, 2.5], [0.0, 2.0]]
+    cell = PAPER.cell(np.array(pentagon), 3)
+    fake = types.SimpleNamespace(status="failed", K_min=1.0, K_found=2.0, boxes=7, message="certificate wrong",
+                                 worst_state=np.zeros((2, 2)))
+    monkeypatch.setattr(lem, "_certified_gain", lambda v, o, k: (cell, 0.1, fake))
+    case = Case(vertices=tuple(map(tuple, pentagon)), outlet=3, point=("interior", 0, 0.0, 0.0, -1.0),
+                extra=((("interior", 0, 0.3, 0.3, -1.0), 0.5, 0.5, 1.0),))
+    res = lem.check_lemma_3_3_certified(case)
+    assert res.valid and not res.holds and res.numbers["bound_status"] == "failed"

@@ -19,8 +19,15 @@ symbol         meaning
 Cell families (:func:`cells`): ``ellipse`` (corners on an ellipse, affine map, aspect
 down to ``min_aspect``: slivers), ``many`` (up to ``max_vertices`` corners), ``collinear``
 (faces split by a vertex pushed outward by a relative ``10**-6 .. 10**-2``: nearly
-collinear edges), all at scales ``10**scale_exponents`` (tiny and huge).  A cell can
-also be drawn from a list of ``(vertices, outlet)`` pairs (:func:`cells_from_map`).
+collinear edges; or, ``splits="collinear"``, by a vertex exactly on the face), all at
+scales ``10**scale_exponents`` (tiny and huge).  A cell can also be drawn from a list of
+``(vertices, outlet)`` pairs (:func:`cells_from_map`).  The test suite's cell strategies
+(``tests/strategies.py``) are this one with other defaults.
+
+Targeted search (:func:`exit_position_params`, :func:`grazing_velocity_params`): points
+within ``10**-6 L .. 10**-1 L`` (log-uniform) of the two exit vertices and of the inlet
+faces next to them, and velocities almost orthogonal to ``X``; the simplest draws (what
+Hypothesis shrinks toward) are the closest ones.
 
 Examples
 --------
@@ -44,7 +51,9 @@ __all__ = [
     "cell_length",
     "cells",
     "cells_from_map",
+    "exit_position_params",
     "gains",
+    "grazing_velocity_params",
     "outlet_cells",
     "position_params",
     "place_point",
@@ -75,6 +84,8 @@ def cells(
     scale_exponents: tuple[float, float] = (-4.0, 4.0),
     max_gap_ratio: float = 6.0,
     bump_exponents: tuple[float, float] = (-6.0, -2.0),
+    max_offset: float = 5.0,
+    splits: str = "bump",
 ) -> np.ndarray:
     r"""A random convex CCW polygon ``(n, 2)``.
 
@@ -90,12 +101,24 @@ def cells(
         Largest ratio of two angular gaps between corners.
     bump_exponents : (float, float)
         A split face gets a vertex pushed outward by ``10**e`` times the face length.
+    max_offset : float
+        Translation, in units of the size, per coordinate in ``[-max_offset, max_offset]``.
+    splits : {"bump", "collinear", "none"}
+        How faces are split: ``"bump"`` (a quarter of the faces, vertex pushed outward),
+        ``"collinear"`` (a quarter of the faces, a vertex *on* the face at a fraction in
+        ``[0.2, 0.8]``, as T-junctions produce) or not at all.
 
     Returns
     -------
     numpy.ndarray, shape (n, 2)
         Convex in exact arithmetic (corners on an ellipse; bumps are smaller than the
-        turning they sit in); :meth:`potnav.cell.Cell.build` may still reject it.
+        turning they sit in), counter-clockwise, no duplicate consecutive vertices;
+        :meth:`potnav.cell.Cell.build` may still reject it.
+
+    Raises
+    ------
+    InputError
+        Unknown ``splits``.
 
     Examples
     --------
@@ -104,6 +127,8 @@ def cells(
     >>> v.ndim, v.shape[1]
     (2, 2)
     """
+    if splits not in ("bump", "collinear", "none"):
+        raise InputError(f"splits must be 'bump', 'collinear' or 'none', got {splits!r}")
     n = draw(st.integers(min_vertices, max_vertices))
     w = np.array(draw(st.lists(st.floats(1.0, max_gap_ratio), min_size=n, max_size=n)))
     ang = draw(st.floats(0.0, 2 * math.pi)) + 2 * math.pi * np.cumsum(w) / w.sum()
@@ -112,13 +137,18 @@ def cells(
     rot = draw(st.floats(0.0, 2 * math.pi))
     c, s = math.cos(rot), math.sin(rot)
     size = 10.0 ** draw(st.floats(*scale_exponents))
-    off = np.array(draw(st.tuples(st.floats(-5.0, 5.0), st.floats(-5.0, 5.0))))
+    off = np.array(draw(st.tuples(st.floats(-max_offset, max_offset), st.floats(-max_offset, max_offset))))
     pts = size * (pts @ np.array([[c, s], [-s, c]]) + off)
+    if splits == "none":
+        return pts
     out = []
     for i in range(n):
         a, b = pts[i], pts[(i + 1) % n]
         out.append(a)
-        if draw(st.integers(0, 3)) == 0:
+        if splits == "collinear":
+            if draw(st.booleans()) and draw(st.booleans()):
+                out.append(a + draw(st.floats(0.2, 0.8)) * (b - a))
+        elif draw(st.integers(0, 3)) == 0:
             e = b - a
             bump = 10.0 ** draw(st.floats(*bump_exponents))
             # outward normal of a CCW face is (e_y, -e_x); keep the bump below the turning
@@ -178,20 +208,81 @@ def position_params() -> st.SearchStrategy[tuple]:
     )
 
 
-def place_point(vertices, params, *, face_margin: float = 0.02) -> np.ndarray:
-    r"""Turn :func:`position_params` into a point ``(2,)`` of the closed cell.
+def exit_position_params() -> st.SearchStrategy[tuple]:
+    r"""Raw parameters ``(kind, side, a, b, c)`` of a point near an exit vertex; see :func:`place_point`.
+
+    ``kind`` is ``"exit_inlet"`` (near the inlet face next to the exit vertex ``side``:
+    ``a`` sets the distance along the face, ``b`` the distance from it) or
+    ``"exit_vertex"`` (polar about the exit vertex: ``a`` the radius, ``b`` the angle as a
+    fraction of the interior angle, from the inlet face).  ``side`` 0 is the outlet's first
+    vertex, 1 its second; ``a, b, c`` are in ``[0, 1]`` and 0 is the closest (Hypothesis
+    shrinks toward it); ``c`` is unused (it keeps the shape of :func:`position_params`).
+    """
+    return st.tuples(st.sampled_from(["exit_inlet", "exit_vertex"]), st.integers(0, 1), _unit, _unit, _unit)
+
+
+def _log_distance(u: float, *, lo: float = -6.0, hi: float = -1.0) -> float:
+    """``10**(lo + (hi - lo) u)``: ``u`` in ``[0, 1]`` to a log-uniform relative distance."""
+    return 10.0 ** (lo + (hi - lo) * float(u))
+
+
+def _ray_length(v: np.ndarray, p: np.ndarray, d: np.ndarray) -> float:
+    """Largest ``t`` with ``p + t d`` in the closed convex CCW polygon ``v`` ``(n, 2)`` (``p`` inside)."""
+    e = np.roll(v, -1, axis=0) - v
+    n_in = np.column_stack([-e[:, 1], e[:, 0]])  # inward normals (unnormalised) of a CCW polygon
+    dist = np.einsum("fk,fk->f", p - v, n_in)
+    rate = n_in @ d
+    with np.errstate(divide="ignore", invalid="ignore"):
+        t = np.where(rate < 0, dist / -rate, np.inf)
+    return float(max(t.min(), 0.0))
+
+
+def _exit_point(v: np.ndarray, outlet: int, params) -> np.ndarray:
+    """A point near an exit vertex of the cell ``v`` (see :func:`exit_position_params`)."""
+    kind, side, a, b, _ = params
+    n = len(v)
+    if side % 2 == 0:  # first outlet vertex; its inlet face comes before the outlet
+        V, W, U = v[outlet % n], v[(outlet - 1) % n], v[(outlet + 1) % n]
+    else:
+        V, W, U = v[(outlet + 1) % n], v[(outlet + 2) % n], v[outlet % n]
+    t_in = (W - V) / np.hypot(*(W - V))  # along the inlet face, away from the vertex
+    t_out = (U - V) / np.hypot(*(U - V))  # along the outlet face
+    L = cell_length(v)
+    if kind == "exit_inlet":
+        foot = V + min(_log_distance(a) * L, 0.5 * float(np.hypot(*(W - V)))) * t_in
+        n_in = t_out - (t_out @ t_in) * t_in  # inward normal of the inlet face
+        n_in = n_in / np.hypot(*n_in)
+        return foot + min(_log_distance(b) * L, 0.5 * _ray_length(v, foot, n_in)) * n_in
+    psi = math.atan2(abs(t_in[0] * t_out[1] - t_in[1] * t_out[0]), float(t_in @ t_out))
+    f = min(max(float(b), 1e-6), 1.0 - 1e-6)
+    c, s = math.cos(f * psi), math.sin(f * psi)
+    sign = 1.0 if t_in[0] * t_out[1] - t_in[1] * t_out[0] > 0 else -1.0
+    d = np.array([c * t_in[0] - sign * s * t_in[1], sign * s * t_in[0] + c * t_in[1]])
+    return V + min(_log_distance(a) * L, 0.5 * _ray_length(v, V, d)) * d
+
+
+def place_point(vertices, params, *, face_margin: float = 0.02, outlet: int | None = None) -> np.ndarray:
+    r"""Turn :func:`position_params` or :func:`exit_position_params` into a point ``(2,)`` of the closed cell.
 
     Parameters
     ----------
     vertices : array_like, shape (n, 2)
     params : tuple
-        ``(kind, face, a, b, margin_exp)``; ``face`` is taken modulo ``n``.
+        ``(kind, face, a, b, margin_exp)``; ``face`` is taken modulo ``n``.  For the exit
+        kinds ``(kind, side, a, b, c)``.
     face_margin : float
         ``"face"`` points sit at a fraction in ``[face_margin, 1 - face_margin]`` of a face.
+    outlet : int, optional
+        The outlet face; needed by the exit kinds.
 
     Returns
     -------
     numpy.ndarray, shape (2,)
+
+    Raises
+    ------
+    InputError
+        An exit kind without ``outlet``.
 
     Examples
     --------
@@ -200,9 +291,16 @@ def place_point(vertices, params, *, face_margin: float = 0.02) -> np.ndarray:
     [0.5, 0.0]
     >>> bool(np.all(np.abs(place_point(sq, ("near_vertex", 1, 0.5, 0.5, -4.0)) - [1, 0]) < 1e-3))
     True
+    >>> q = place_point(sq, ("exit_inlet", 0, 0.0, 0.0, 0.0), outlet=2)  # 1e-6 from (1, 1) and x = 1
+    >>> np.round((1 - q) * 1e6, 6).tolist()
+    [1.0, 1.0]
     """
     v = np.asarray(vertices, dtype=float)
     kind, face, a, b, me = params
+    if kind in ("exit_inlet", "exit_vertex"):
+        if outlet is None:
+            raise InputError(f"a {kind!r} point needs the outlet")
+        return _exit_point(v, int(outlet), params)
     n = len(v)
     i = int(face) % n
     p0, p1 = v[i], v[(i + 1) % n]
@@ -242,6 +340,27 @@ def velocity_params(*, max_angle: float = math.pi / 2, speed_exponents=(-2.0, 1.
         st.floats(*speed_exponents).map(lambda e: 10.0**e),
         st.floats(-lim, lim),
     )
+
+
+def grazing_velocity_params(*, max_angle: float = math.pi / 2, speed_exponents=(-2.0, 1.0)):
+    r"""Velocity parameters ``(s, psi)``, ``|psi| = (1 - 10**-6 .. 10**-1) max_angle``.
+
+    Velocities almost orthogonal to ``X`` that still satisfy :math:`\dot q^T X > 0`
+    (``max_angle = pi/2``); ``u = 0`` (the shrink target) is the farthest from ``max_angle``.
+
+    Examples
+    --------
+    >>> from hypothesis import find, settings
+    >>> s, psi = find(grazing_velocity_params(), lambda p: True, settings=settings(database=None))
+    >>> bool(0.9 * np.pi / 2 <= abs(psi) < np.pi / 2)
+    True
+    """
+    def build(p):
+        s, sign, u = p
+        return s, sign * max_angle * (1.0 - _log_distance(1.0 - u))
+
+    return st.tuples(st.floats(*speed_exponents).map(lambda e: 10.0**e), st.sampled_from([1.0, -1.0]),
+                     _unit).map(build)
 
 
 def gains(*, exponents=(-2.0, 2.0)) -> st.SearchStrategy[float]:

@@ -37,6 +37,7 @@ large gain ``k_big`` (stated in the result).
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import functools
 import logging
@@ -46,14 +47,23 @@ from dataclasses import dataclass, field
 from typing import Callable
 
 import numpy as np
-from hypothesis import HealthCheck, Phase, find, reject, settings
+from hypothesis import HealthCheck, Phase, Verbosity, find, reject, settings
 from hypothesis import strategies as st
 from hypothesis.errors import NoSuchExample
 
 from potnav.cell import Cell
 from potnav.errors import InputError, PotnavError
 from potnav.potential import OutletPotential
-from verify.fuzz import cell_length, gains, outlet_cells, place_point, position_params, velocity_params
+from verify.fuzz import (
+    cell_length,
+    exit_position_params,
+    gains,
+    grazing_velocity_params,
+    outlet_cells,
+    place_point,
+    position_params,
+    velocity_params,
+)
 
 __all__ = [
     "CLAIMS",
@@ -69,6 +79,7 @@ __all__ = [
     "claim_ids",
     "integrate",
     "run_claim",
+    "search_settings",
 ]
 
 log = logging.getLogger(__name__)
@@ -431,6 +442,13 @@ def _nearest_face(vertices: np.ndarray, q: np.ndarray, *, prefer: int, tol: floa
     return int(prefer) if dist[prefer] <= tol else int(np.argmin(dist))
 
 
+def _inlet_distance(cell: Cell, q: np.ndarray) -> float:
+    """Distance from ``q`` ``(2,)`` to the nearest inlet line."""
+    d = cell.distances(q)
+    inlet = np.arange(len(cell.normals)) != cell.face_line[cell.outlet]
+    return float(np.min(d[inlet])) if np.any(inlet) else math.inf
+
+
 def _exit_vertex_distance(cell: Cell, q: np.ndarray) -> float:
     """Distance from ``q`` ``(2,)`` to the nearer outlet end vertex."""
     n = len(cell.vertices)
@@ -470,7 +488,7 @@ def _trace_path(tr: Trajectory, ylabel: str, y) -> dict:
 def _start(case, construction, *, interior: bool):
     """Cell, L, T, start point, field there; raises ``PotnavError`` when out of hypothesis."""
     cell, L, T = _setup(case, construction)
-    q0 = place_point(cell.vertices, case.point)
+    q0 = place_point(cell.vertices, case.point, outlet=cell.outlet)
     if interior and case.point[0] == "face":
         raise InputError("a face point is not interior")
     d = cell.distances(q0)
@@ -508,8 +526,15 @@ def check_lemma_3_1(case: Case, *, construction: Construction = PAPER, t_factor:
                        trace=_trace_path(tr, "min face distance / L", np.min(cell.distances(tr.q), axis=-1) / L))
 
 
+#: Distance (over L) from an exit vertex below which X is not resolvable in double precision
+#: (see :func:`integrate`, ``vertex_tol``); dynamic starts that close are inconclusive.
+EXIT_VERTEX_TOL = 1e-5
+
+
 def _dynamic_start(case, construction):
     cell, L, T, q0, X0 = _start(case, construction, interior=True)
+    if _exit_vertex_distance(cell, q0) <= EXIT_VERTEX_TOL * L:
+        raise InputError(f"start within {EXIT_VERTEX_TOL:g} L of an exit vertex: X not resolvable (inconclusive)")
     s, psi = case.velocity
     v0 = s * _rot(X0, psi)
     return cell, L, T, q0, X0, v0
@@ -590,8 +615,12 @@ def _exit_run(case, construction, k, *, t_factor, max_steps):
         return _invalid(f"{tr.status} (inconclusive)")
     nums = {"K": K, "k": k, "T": T, "exit_face": tr.exit_face, "outlet": int(cell.outlet),
             "exit_vertex_distance_over_L": _exit_vertex_distance(cell, tr.q[-1]) / L,
-            "exit_point": tr.q[-1].tolist(), "t_exit": float(tr.t[-1]), "q0": q0.tolist(), "qdot0": v0.tolist(),
-            "qdotT_X": float(v0 @ X0)}
+            "exit_point": tr.q[-1].tolist(), "t_exit": float(tr.t[-1]), "K_t_exit": float(K * tr.t[-1]),
+            "q0": q0.tolist(), "qdot0": v0.tolist(), "qdotT_X": float(v0 @ X0),
+            "start_exit_vertex_distance_over_L": _exit_vertex_distance(cell, q0) / L,
+            "start_inlet_distance_over_L": _inlet_distance(cell, q0) / L,
+            "X0_times_T_over_L": float(np.hypot(*X0)) * T / L,
+            "overshoot_e0_over_KL": float(np.hypot(*(v0 - X0))) / (K * L)}
     return ClaimResult(holds=bool(tr.outlet_exit), numbers=nums,
                        trace=_trace_path(tr, "min face distance / L", np.min(cell.distances(tr.q), axis=-1) / L))
 
@@ -612,17 +641,24 @@ def check_lemma_3_4_K(case: Case, *, construction: Construction = PAPER, t_facto
 #: the cell's shortest face, the orientation range (radians), the speed ratio |q_dot|/|X|.
 CERTIFIED_DOMAIN = {"delta_frac": 0.25, "theta_lo": 0.2, "theta_hi": 1.4, "speed_ratio": (0.8, 1.25)}
 
+#: Budget of the branch and bound per cell: counted in boxes (deterministic); the time limit
+#: is only a guard (a run that hits it says so in its numbers).
+CERTIFIED_BUDGET = {"rtol": 0.3, "max_boxes": 10_000, "max_seconds": 600.0, "falsifier_starts": 2}
 
-@functools.lru_cache(maxsize=64)
+#: States of Omega checked per cell (one branch and bound serves them all).
+CERTIFIED_STATES = 8
+
+
+@functools.lru_cache(maxsize=256)
 def _certified_gain(vertices: tuple, outlet: int, kind: str):
+    """Cell, delta and :func:`verify.gain.gain_bound` of a cell; cached per (vertices, outlet, kind)."""
     from verify.gain import gain_bound
 
     cell = Cell.build(np.array(vertices, dtype=float), outlet=outlet)
     v = cell.vertices
     delta = CERTIFIED_DOMAIN["delta_frac"] * float(np.min(np.hypot(*(np.roll(v, -1, axis=0) - v).T)))
     b = gain_bound(cell, delta=delta, theta_lo=CERTIFIED_DOMAIN["theta_lo"], theta_hi=CERTIFIED_DOMAIN["theta_hi"],
-                   speed_ratio=CERTIFIED_DOMAIN["speed_ratio"], kind=kind, rtol=0.3, max_seconds=20.0,
-                   falsifier_starts=2)
+                   speed_ratio=CERTIFIED_DOMAIN["speed_ratio"], kind=kind, **CERTIFIED_BUDGET)
     return cell, delta, b
 
 
@@ -654,11 +690,15 @@ def check_lemma_3_3_certified(case: Case, *, construction: Construction = PAPER,
     r"""Corrected Lemma 3.3 (certified by :mod:`verify.gain`): for :math:`K > K_{min}(\Omega)`,
     :math:`\dot\eta_u < 0` at every state of :math:`\Omega`.
 
-    The state (``case.point``; ``case.extra = (theta_frac, s_frac, sigma)``) is placed in
-    :math:`\Omega`; :math:`\dot\eta_u` is a central finite difference of
-    :math:`\sin^2artheta` along RK4 steps of the exact closed loop at
-    ``K = margin * K_min`` (independent of the symbolic formula). Cells whose bound is not
-    proven within the budget are inconclusive.
+    ``case.extra`` holds the states, each ``(point, theta_frac, s_frac, sigma)`` with
+    ``point`` a :func:`verify.fuzz.position_params` tuple; states outside :math:`\Omega`
+    are skipped.  :math:`\dot\eta_u` is a central finite difference of
+    :math:`\sin^2\vartheta` along RK4 steps of the exact closed loop at
+    ``K = margin * K_min`` (independent of the symbolic formula).  ``K_min`` is the sound
+    bound of :func:`verify.gain.gain_bound` with the box budget :data:`CERTIFIED_BUDGET`:
+    ``proven`` (gap closed) or ``unknown`` (budget spent; still a sound upper bound, only
+    looser).  A ``failed`` certificate (a state of Omega above ``K_min``) falsifies the
+    claim; an infinite ``K_min`` is inconclusive.
     """
     if construction is not PAPER:
         return _invalid("the certified variant is checked on the paper's construction")
@@ -666,26 +706,38 @@ def check_lemma_3_3_certified(case: Case, *, construction: Construction = PAPER,
         cell, delta, b = _certified_gain(tuple(map(tuple, case.vertices)), int(case.outlet), kind)
     except PotnavError as exc:
         return _invalid(str(exc))
-    if b.status != "proven":
-        return _invalid(f"gain bound {b.status} within the budget")
+    base = {"K_min": float(b.K_min), "K_found": float(b.K_found), "bound_status": b.status, "boxes": int(b.boxes),
+            "delta": delta}
+    if b.status == "failed":
+        return ClaimResult(holds=False, numbers=dict(base, reason=b.message,
+                                                     worst_state=np.asarray(b.worst_state).tolist()))
+    if not np.isfinite(b.K_min):
+        return _invalid(f"no finite gain bound within the budget ({b.status})")
     from verify.gain import omega_contains
 
-    q = place_point(cell.vertices, case.point)
-    if case.point[0] == "face" or not bool(omega_contains(cell, q, delta=delta)) or not np.all(cell.distances(q) > 0):
-        return _invalid("state not in Omega")
-    tf, sf, sigma = case.extra
     D = CERTIFIED_DOMAIN
-    theta = D["theta_lo"] + tf * (D["theta_hi"] - D["theta_lo"])
-    s = D["speed_ratio"][0] + sf * (D["speed_ratio"][1] - D["speed_ratio"][0])
-    X = cell.field(q, kind=kind)
-    qd = s * _rot(X, sigma * theta)
     K = margin * float(b.K_min)
-    T = cell_length(cell.vertices) / float(np.hypot(*X))
-    eta_dot = _eta_fd(cell, q, qd, K=K, h=1e-4 / K, kind=kind)
+    worst = None
+    n_in = 0
+    for point, tf, sf, sigma in case.extra:
+        q = place_point(cell.vertices, point)
+        if point[0] == "face" or not bool(omega_contains(cell, q, delta=delta)) or not np.all(cell.distances(q) > 0):
+            continue
+        n_in += 1
+        theta = D["theta_lo"] + tf * (D["theta_hi"] - D["theta_lo"])
+        s = D["speed_ratio"][0] + sf * (D["speed_ratio"][1] - D["speed_ratio"][0])
+        X = cell.field(q, kind=kind)
+        qd = s * _rot(X, sigma * theta)
+        eta_dot = _eta_fd(cell, q, qd, K=K, h=1e-4 / K, kind=kind)
+        if worst is None or eta_dot > worst[0]:
+            worst = (eta_dot, theta, s, sigma, q, qd, float(np.hypot(*X)))
+    if worst is None:
+        return _invalid("no state in Omega")
+    eta_dot, theta, s, sigma, q, qd, nX = worst
     B = 2.0 / s * math.cos(theta) * math.sin(theta) ** 2
-    nums = {"K_min": float(b.K_min), "K_found": float(b.K_found), "K": K, "theta": theta, "s": s,
-            "sigma": sigma, "eta_dot_fd": eta_dot, "bound_margin": -(margin - 1) * float(b.K_min) * B,
-            "q": q.tolist(), "qdot": qd.tolist(), "T": T}
+    nums = dict(base, K=K, states_in_omega=n_in, theta=theta, s=s, sigma=sigma, eta_dot_fd=eta_dot,
+                bound_margin=-(margin - 1) * float(b.K_min) * B, q=q.tolist(), qdot=qd.tolist(),
+                T=cell_length(cell.vertices) / nX)
     return ClaimResult(holds=bool(eta_dot < 0), numbers=nums)
 
 
@@ -884,6 +936,16 @@ def _face():
     return position_params().map(lambda p: ("face",) + p[1:])
 
 
+def _targeted():
+    """Interior points, half of them near the exit vertices and their inlet faces (shrinks toward those)."""
+    return st.one_of(exit_position_params(), _interior())
+
+
+def _certified_states():
+    state = st.tuples(_interior(), _unit01, _unit01, st.sampled_from([-1.0, 1.0]))
+    return st.tuples(*[state] * CERTIFIED_STATES)
+
+
 @dataclass(frozen=True)
 class Claim:
     r"""An executable claim.
@@ -915,7 +977,20 @@ class Claim:
 
 
 _VEL = velocity_params()
+_TARGETED_VEL = st.one_of(_VEL, grazing_velocity_params())
 _unit01 = st.floats(0.0, 1.0, allow_nan=False)
+
+
+def _targeted_starts(pool):
+    """Lemmas 3.3/3.4 at ``k_big``: targeted points, velocities with ``qdot^T X > 0``."""
+    return case_strategy(pool, point=_targeted(), velocity=_TARGETED_VEL)
+
+
+def _gain_starts(pool):
+    """The ``-K`` variants: interior points, ``qdot^T X > 0``, drawn gains."""
+    return case_strategy(pool, point=_interior(), velocity=_VEL, gain=gains())
+
+
 CLAIMS: dict[str, Claim] = {c.id: c for c in [
     Claim("lemma-3.1",
           "Lemma 3.1: the integral curves of X = -D_q gamma^T (qdot = X) go from any inlet or interior "
@@ -930,27 +1005,30 @@ CLAIMS: dict[str, Claim] = {c.id: c for c in [
     Claim("lemma-3.3",
           "Lemma 3.3: without acceleration constraints, for qdot^T X > 0 initially, there exists a lower "
           "bound on K such that the orientation error theta monotonically decreases "
-          "(tested at K = 200/T: theta(t) non-increasing until exit).",
-          lambda pool: case_strategy(pool, point=_interior(), velocity=_VEL), check_lemma_3_3, examples=40),
+          "(tested at K = 200/T: theta(t) non-increasing until exit; half the starts near the exit vertices).",
+          _targeted_starts, check_lemma_3_3,
+          examples=40),
     Claim("lemma-3.3-K",
           "Variant of Lemma 3.3 for the drawn gain K = k/T, k in [0.01, 100]: theta(t) non-increasing.",
-          lambda pool: case_strategy(pool, point=_interior(), velocity=_VEL, gain=gains()),
+          _gain_starts,
           check_lemma_3_3_K, original=False, expected_to_fail=True, examples=40),
     Claim("lemma-3.4",
           "Lemma 3.4: without acceleration constraints, with sufficiently large K (tested K = 200/T) and "
-          "qdot^T X > 0 initially, the closed loop leaves the cell only through the exit zone.",
-          lambda pool: case_strategy(pool, point=_interior(), velocity=_VEL), check_lemma_3_4, examples=25),
+          "qdot^T X > 0 initially, the closed loop leaves the cell only through the exit zone "
+          "(half the starts within 1e-6 L .. 0.1 L of an exit vertex or of its inlet face).",
+          _targeted_starts, check_lemma_3_4,
+          examples=25),
     Claim("lemma-3.4-K",
           "Variant of Lemma 3.4 for the drawn gain K = k/T, k in [0.01, 100].",
-          lambda pool: case_strategy(pool, point=_interior(), velocity=_VEL, gain=gains()),
+          _gain_starts,
           check_lemma_3_4_K, original=False, expected_to_fail=True, examples=25),
     Claim("lemma-3.3-certified",
           "Corrected Lemma 3.3 (what potnav certifies): on Omega = cell minus delta-discs at the vertices, "
           "theta in [0.2, 1.4], |qdot|/|X| in [0.8, 1.25], every K > K_min(Omega) (verify.gain) gives "
-          "eta_u_dot < 0 (finite differences of sin^2 theta along the closed loop).",
-          lambda pool: case_strategy(pool, point=_interior(),
-                                     extra=st.tuples(_unit01, _unit01, st.sampled_from([-1.0, 1.0])),
-                                     cell_options={"max_vertices": 6, "min_aspect": 0.3}),
+          "eta_u_dot < 0 (finite differences of sin^2 theta along the closed loop; 8 states per cell).",
+          lambda pool: case_strategy(pool, point=st.just(("interior", 0, 0.0, 0.0, -1.0)),
+                                     extra=_certified_states(),
+                                     cell_options={"max_vertices": 6, "min_aspect": 0.3, "splits": "none"}),
           check_lemma_3_3_certified, original=False, examples=12),
     Claim("phi-diffeomorphism",
           "phi is a diffeomorphism onto the disk: |phi| < 1 inside, = 1 on the faces, det D phi > 0, "
@@ -1027,6 +1105,56 @@ class ClaimReport:
         return f"{self.id}: FALSIFIED{tag} after {self.examples} examples: {nums}"
 
 
+def search_settings(*, max_examples: int, shrink: bool = True) -> settings:
+    """Hypothesis settings of :func:`run_claim`, every setting explicit.
+
+    The parent is Hypothesis's built-in ``default`` profile, not the loaded one; every
+    setting Hypothesis has is also given here, so a profile loaded by the caller (the test
+    suite's ``ci``, with ``derandomize=True``) changes nothing.
+
+    Examples
+    --------
+    >>> s = search_settings(max_examples=7)
+    >>> s.max_examples, s.derandomize, s.database
+    (7, False, None)
+    """
+    phases = (Phase.generate, Phase.shrink) if shrink else (Phase.generate,)
+    return settings(settings.get_profile("default"), max_examples=int(max_examples), derandomize=False,
+                    database=None, verbosity=Verbosity.quiet, phases=phases, stateful_step_count=50,
+                    report_multiple_bugs=False, suppress_health_check=list(HealthCheck), deadline=None,
+                    print_blob=False, backend="hypothesis")
+
+
+@contextlib.contextmanager
+def _without_local_constants():
+    """Generate without Hypothesis's constants harvested from imported local modules.
+
+    Hypothesis (>= 6.131) mixes constants found in the source of imported non-library
+    modules into its draws; which modules are imported differs between callers, so the
+    draws would too.  The pool is swapped for an empty one for the duration (a private
+    hook: if a Hypothesis version lacks it, nothing is changed, and
+    ``tests/test_fuzz.py`` compares the CLI with :func:`run_claim` in another process).
+    """
+    try:
+        from hypothesis.internal.conjecture import providers
+    except ImportError:  # pragma: no cover - other Hypothesis layouts
+        yield
+        return
+    get = getattr(providers, "_get_local_constants", None)
+    cache = getattr(providers, "CONSTANTS_CACHE", None)
+    empty = getattr(providers, "Constants", None)
+    if get is None or cache is None or empty is None:  # pragma: no cover
+        yield
+        return
+    cache.cache.clear()
+    providers._get_local_constants = lambda: empty()
+    try:
+        yield
+    finally:
+        providers._get_local_constants = get
+        cache.cache.clear()
+
+
 def run_claim(
     claim: Claim | str,
     *,
@@ -1040,8 +1168,12 @@ def run_claim(
 ) -> ClaimReport:
     r"""Search for a counterexample to ``claim`` with :func:`hypothesis.find`.
 
-    Deterministic for a seed: no database, a seeded ``random.Random``, and a shrink budget
-    counted in predicate calls (``shrink_calls``), not seconds.
+    Deterministic for a seed, whatever the caller loaded: no database, a seeded
+    ``random.Random``, a shrink budget counted in predicate calls (``shrink_calls``), not
+    seconds, every Hypothesis setting given explicitly (:func:`search_settings`; nothing
+    inherited from the loaded profile) and without Hypothesis's pool of constants
+    collected from the local modules that happen to be imported (which differs between
+    the test suite and the CLI).
 
     Parameters
     ----------
@@ -1107,13 +1239,12 @@ def run_claim(
                 counts["after"] = 0
         return not res.holds
 
-    phases = [Phase.generate, Phase.shrink] if shrink else [Phase.generate]
-    cfg = settings(max_examples=n, database=None, deadline=None, phases=phases,
-                   suppress_health_check=list(HealthCheck), derandomize=False, report_multiple_bugs=False)
+    cfg = search_settings(max_examples=n, shrink=shrink)
     salt = sum((i + 1) * ord(ch) for i, ch in enumerate(claim.id))
     rng = random.Random(int(seed) * 1_000_003 + salt)
     try:
-        case = find(claim.strategy(pool), condition, settings=cfg, random=rng)
+        with _without_local_constants():
+            case = find(claim.strategy(pool), condition, settings=cfg, random=rng)
     except NoSuchExample:
         case = None
     except Exception as exc:  # Hypothesis gives up on over-filtered strategies

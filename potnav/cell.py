@@ -29,10 +29,37 @@ For the last two, :math:`D(m\hat X) = \hat X\nabla m^T + m(I - \hat X\hat X^T)DX
 Where ``X = 0`` (the goal itself; vertices other than the exit vertices) the
 ``unit``/``speed`` fields and their Jacobians are defined as 0.  At the goal this is the
 true limit: ``S = O(D^2)`` and ``X-hat`` is bounded, so the field is ``O(D^2)`` there.
+
+Second derivatives of the fields (:meth:`Cell.field_jet`, :meth:`Cell.field_hessian`,
+``D2X[..., i, a, b]`` :math:`= \partial_{ab}X_i`), from the exact third derivatives of
+:math:`\varphi` and :math:`\gamma_d` (``T`` = :math:`D^3\gamma_d`, ``H`` = :math:`D^2\gamma_d`,
+``g`` = :math:`\nabla\gamma_d`, ``J`` = :math:`D\varphi`):
+
+.. math::
+
+    -\partial_{iab}\gamma = -\Big(T_{klm}J_{ki}J_{la}J_{mb}
+        + \sum_3 H_{kl}\,\partial_{ia}\varphi_k\,J_{lb} + g_k\,\partial_{iab}\varphi_k\Big)
+
+(the sum over the three choices of the index carried by ``J``).  For :math:`\hat X`
+(:func:`unit_jet`), with :math:`n = |X|` and :math:`\nu_c = \hat X_j\,\partial_c X_j`:
+:math:`\partial_c\hat X_i = (\partial_c X_i - \hat X_i\nu_c)/n` and
+
+.. math::
+
+    \partial_{bc}\hat X_i = \big(\partial_{bc}X_i - \partial_b\hat X_i\,\nu_c
+        - \partial_c\hat X_i\,\nu_b - \hat X_i\,\partial_b\nu_c\big)/n, \qquad
+    \partial_b\nu_c = \partial_b\hat X_j\,\partial_c X_j + \hat X_j\,\partial_{bc}X_j ,
+
+and :math:`\partial_{ab}(m\hat X_i) = m_{ab}\hat X_i + m_a\partial_b\hat X_i
++ m_b\partial_a\hat X_i + m\,\partial_{ab}\hat X_i`.  With the goal shaping
+:math:`\nabla S = k\,(q - q_g)`, :math:`k = 2a/(D^2+a)^2`,
+:math:`\nabla^2 S = k I - 8a\,(q-q_g)(q-q_g)^T/(D^2+a)^3`.  ``phi`` is C2 but not C3 on the
+blend circle (:mod:`potnav.diskmap`), so ``D2X`` is one-sided there.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import logging
 import math
 from dataclasses import dataclass
@@ -40,17 +67,61 @@ from dataclasses import dataclass
 import numpy as np
 
 from potnav.arrays import as_points, as_real, chunked_apply
-from potnav.diskmap import DiskMap
+from potnav.diskmap import DiskMap, fill_symmetric3
 from potnav.errors import InputError
 from potnav.potential import GoalPotential, OutletPotential
 from potnav.speed import ConstantSpeed, SpeedProfile
 
-__all__ = ["FIELD_KINDS", "Cell"]
+__all__ = ["FIELD_KINDS", "JET_KINDS", "Cell", "unit_jet"]
 
 logger = logging.getLogger(__name__)
 
 #: The field variants accepted by ``kind=``.
 FIELD_KINDS = ("gradient", "unit", "speed")
+#: The field variants with a second derivative (:meth:`Cell.field_jet`); ``speed`` would
+#: need the profile's Hessian, which :class:`~potnav.speed.SpeedProfile` does not provide.
+JET_KINDS = ("gradient", "unit")
+
+
+def unit_jet(X, DX, D2X):
+    r"""The direction field :math:`\hat X = X/|X|` with its exact first and second derivatives.
+
+    Formulas in the module notes; all three are 0 where ``X = 0``.
+
+    Parameters
+    ----------
+    X : numpy.ndarray, shape (..., 2)
+    DX : numpy.ndarray, shape (..., 2, 2)
+        ``DX[..., i, a]`` :math:`= \partial_a X_i`.
+    D2X : numpy.ndarray, shape (..., 2, 2, 2)
+        ``D2X[..., i, a, b]`` :math:`= \partial_{ab} X_i`.
+
+    Returns
+    -------
+    Xh : numpy.ndarray, shape (..., 2)
+    DXh : numpy.ndarray, shape (..., 2, 2)
+    D2Xh : numpy.ndarray, shape (..., 2, 2, 2)
+
+    Examples
+    --------
+    >>> X = np.array([[3.0, 4.0]])  # the field X(q) = q at q = (3, 4)
+    >>> Xh, DXh, D2Xh = unit_jet(X, np.eye(2)[None], np.zeros((1, 2, 2, 2)))
+    >>> Xh.round(12).tolist(), bool(np.allclose(DXh[0] @ Xh[0], 0))  # radial lines are straight
+    ([[0.6, 0.8]], True)
+    """
+    n = np.hypot(X[..., 0], X[..., 1])
+    inv = np.divide(1.0, n, out=np.zeros_like(n), where=n > 0)
+    Xh = X * inv[..., None]
+    nu = np.einsum("...j,...jc->...c", Xh, DX)
+    DXh = (DX - Xh[..., :, None] * nu[..., None, :]) * inv[..., None, None]
+    dnu = np.einsum("...jb,...jc->...bc", DXh, DX) + np.einsum("...j,...jcb->...bc", Xh, D2X)
+    D2Xh = (
+        D2X
+        - DXh[..., :, :, None] * nu[..., None, None, :]
+        - DXh[..., :, None, :] * nu[..., None, :, None]
+        - Xh[..., :, None, None] * dnu[..., None, :, :]
+    ) * inv[..., None, None, None]
+    return Xh, DXh, D2Xh
 
 
 def _scaled_unit(X0, X1, J, m, mx, my):
@@ -216,6 +287,20 @@ class Cell:
             speed_profile=speed_profile,
         )
 
+    def with_speed_profile(self, speed_profile: SpeedProfile) -> Cell:
+        """The same cell with another speed profile for ``kind="speed"`` (nothing is rebuilt).
+
+        Examples
+        --------
+        >>> cell = Cell.build([[0, 0], [1, 0], [1, 1], [0, 1]], outlet=2)
+        >>> fast = cell.with_speed_profile(ConstantSpeed(3.0))
+        >>> round(float(np.hypot(*fast.field([0.5, 0.5], kind="speed"))), 12), fast.diskmap is cell.diskmap
+        (3.0, True)
+        """
+        if not isinstance(speed_profile, SpeedProfile):
+            raise InputError("speed_profile must provide value, gradient and evaluate")
+        return dataclasses.replace(self, speed_profile=speed_profile)
+
     # --------------------------------------------------------- delegation
     @property
     def is_goal(self) -> bool:
@@ -269,6 +354,14 @@ class Cell:
         return -self.field(q, kind="gradient")
 
     # ------------------------------------------------------------- fields
+    def _shaping(self, x, y):
+        r"""Goal shaping ``S``, ``k`` (:math:`\nabla S = k(q - q_g)`), ``q - q_g`` and ``1/(D^2 + a)``."""
+        dx = x - self.goal[0]
+        dy = y - self.goal[1]
+        d2 = dx * dx + dy * dy
+        inv = 1.0 / (d2 + self.goal_a)
+        return d2 * inv, 2.0 * self.goal_a * inv * inv, dx, dy, inv
+
     def _multiplier(self, x, y, kind):
         """``m`` and ``grad m`` of the ``unit``/``speed`` fields (see the module notes)."""
         if kind == "speed":
@@ -278,12 +371,7 @@ class Cell:
             m, mx, my = 1.0, 0.0, 0.0
         if not self.is_goal:
             return m, mx, my
-        dx = x - self.goal[0]
-        dy = y - self.goal[1]
-        d2 = dx * dx + dy * dy
-        inv = 1.0 / (d2 + self.goal_a)
-        S = d2 * inv
-        k = 2.0 * self.goal_a * inv * inv
+        S, k, dx, dy, _ = self._shaping(x, y)
         return m * S, mx * S + m * k * dx, my * S + m * k * dy
 
     def _kernel(self, x, y, kind, order):
@@ -366,6 +454,101 @@ class Cell:
         """
         X, DX = self._run(q, kind, 2)
         return X, DX
+
+    def _gradient_jet(self, x, y, outs):
+        """Kernel: ``X``, ``DX``, ``D2X`` of the gradient field into ``outs`` (module notes)."""
+        c = self.diskmap.components(x, y, order=3)
+        gx, gy, hxx, hxy, hyy = self.disk_potential.derivatives(*c.phi, order=2)
+        n = x.shape[0]
+        J = np.empty((n, 2, 2))
+        Hp = np.empty((n, 2, 2, 2))
+        Tp = np.empty((n, 2, 2, 2, 2))
+        Tg = np.empty((n, 2, 2, 2))
+        for k in range(2):
+            J[:, k, 0], J[:, k, 1] = c.jac[k]
+            h00, h01, h11 = c.hess[k]
+            Hp[:, k, 0, 0], Hp[:, k, 1, 1] = h00, h11
+            Hp[:, k, 0, 1] = Hp[:, k, 1, 0] = h01
+            fill_symmetric3(Tp[:, k], *c.third[k])
+        fill_symmetric3(Tg, *self.disk_potential.third_derivatives(*c.phi))
+        g = np.stack([gx, gy], axis=-1)
+        Hg = np.stack([np.stack([hxx, hxy], axis=-1), np.stack([hxy, hyy], axis=-1)], axis=-2)
+        outs[0][:] = -np.einsum("nk,nki->ni", g, J)
+        outs[1][:] = -(np.einsum("nkl,nki,nla->nia", Hg, J, J) + np.einsum("nk,nkia->nia", g, Hp))
+        A = np.einsum("nkab,nkc->nabc", Hp, np.einsum("nkl,nlc->nkc", Hg, J))  # pair (a, b) on phi'', c on J
+        outs[2][:] = -(
+            np.einsum("nklm,nki,nla,nmb->niab", Tg, J, J, J, optimize=True)
+            + A + A.swapaxes(2, 3) + np.moveaxis(A, 3, 1)
+            + np.einsum("nk,nkiab->niab", g, Tp)
+        )
+
+    def field_jet(self, q, *, kind: str = "gradient"):
+        r"""The field with its exact first and second derivatives, in one pass.
+
+        Parameters
+        ----------
+        q : array_like, shape (..., 2)
+        kind : {"gradient", "unit"}
+            ``speed`` is not offered (it would need the speed profile's Hessian).
+
+        Returns
+        -------
+        X : numpy.ndarray, shape (..., 2)
+        DX : numpy.ndarray, shape (..., 2, 2)
+            ``DX[..., i, a]`` :math:`= \partial_a X_i`.
+        D2X : numpy.ndarray, shape (..., 2, 2, 2)
+            ``D2X[..., i, a, b]`` :math:`= \partial_{ab} X_i`, symmetric in ``a, b``.
+
+        Raises
+        ------
+        InputError
+            ``kind`` not in :data:`JET_KINDS`.
+
+        Examples
+        --------
+        >>> cell = Cell.build([[0, 0], [1, 0], [1, 1], [0, 1]], outlet=2)
+        >>> X, DX, D2X = cell.field_jet([[0.3, 0.4]])
+        >>> D2X.shape, bool(np.allclose(D2X, D2X.swapaxes(-1, -2)))
+        ((1, 2, 2, 2), True)
+        >>> bool(np.allclose(D2X[0, 0], D2X[0, :, 0]))  # minus third derivatives of gamma
+        True
+        """
+        if kind not in JET_KINDS:
+            raise InputError(f"kind must be one of {JET_KINDS} for second derivatives, got {kind!r}")
+        q = as_points(q)
+        X, DX, D2X = chunked_apply(q, self._gradient_jet, [(2,), (2, 2), (2, 2, 2)])
+        if kind == "gradient":
+            return X, DX, D2X
+        Xh, DXh, D2Xh = unit_jet(X, DX, D2X)
+        if not self.is_goal:
+            return Xh, DXh, D2Xh
+        S, k, dx, dy, inv = self._shaping(q[..., 0], q[..., 1])
+        r = np.stack([dx, dy], axis=-1)
+        gS = k[..., None] * r
+        HS = k[..., None, None] * np.eye(2) - (8.0 * self.goal_a * inv**3)[..., None, None] * (
+            r[..., :, None] * r[..., None, :])
+        Y = S[..., None] * Xh
+        DY = Xh[..., :, None] * gS[..., None, :] + S[..., None, None] * DXh
+        D2Y = (
+            Xh[..., :, None, None] * HS[..., None, :, :]
+            + gS[..., None, :, None] * DXh[..., :, None, :]
+            + gS[..., None, None, :] * DXh[..., :, :, None]
+            + S[..., None, None, None] * D2Xh
+        )
+        return Y, DY, D2Y
+
+    def field_hessian(self, q, *, kind: str = "gradient") -> np.ndarray:
+        r"""Exact second derivatives of :meth:`field`, ``[..., i, a, b]`` :math:`= \partial_{ab}X_i`.
+
+        See :meth:`field_jet`; shape ``(..., 2, 2, 2)``.
+
+        Examples
+        --------
+        >>> cell = Cell.build([[0, 0], [1, 0], [1, 1], [0, 1]], outlet=2)
+        >>> cell.field_hessian(np.full((4, 3, 2), 0.5), kind="unit").shape
+        (4, 3, 2, 2, 2)
+        """
+        return self.field_jet(q, kind=kind)[2]
 
     def field_jacobian(self, q, *, kind: str = "gradient") -> np.ndarray:
         """Exact Jacobian of :meth:`field`, shape ``(..., 2, 2)``, row ``i`` the gradient of ``X_i``.

@@ -34,6 +34,24 @@ Then, with :math:`w_a = \partial_a w`,
     \partial_a\varphi_k = (R_{ka} - \varphi_k w_a)/w, \qquad
     \partial_{ab}\varphi_k = -(\partial_b\varphi_k\, w_a + \partial_a\varphi_k\, w_b
                               + \varphi_k\, w_{ab})/w .
+
+Third derivatives (:meth:`DiskMap.third_derivatives`, ``order=3`` of
+:meth:`DiskMap.components`): differentiating :math:`\varphi_k w = s_k` three times
+(:math:`s` is affine) gives
+
+.. math::
+
+    \partial_{abc}\varphi_k = -\big(\textstyle\sum_{3} \partial_{ab}\varphi_k\, w_c
+        + \sum_{3} \partial_a\varphi_k\, w_{bc} + \varphi_k\, w_{abc}\big)/w ,
+
+the sums over the three ways of splitting ``abc``.  The blend gives
+:math:`\partial_{abc}\rho = b\,(\delta_{ab}r_c + \delta_{ac}r_b + \delta_{bc}r_a)
++ c_3\, r_a r_b r_c` with :math:`c_3 = 3/t^5` for :math:`t \ge \varepsilon` and ``0``
+inside (``b`` is constant there), and :math:`\tilde\beta` gains
+:math:`T' = T d + \sum_3 m_a h_{bc}` per affine factor ``d`` with gradient ``m``.
+:math:`\rho_\varepsilon` is only C2 at ``t = eps`` (:math:`\rho_\varepsilon'''` jumps from
+:math:`-3/\varepsilon^2` to 0), so :math:`D^3\varphi` is exact on each side of the circle
+:math:`|q - q_x| = \varepsilon` and one-sided on it (the outer formula is used there).
 """
 
 from __future__ import annotations
@@ -50,6 +68,7 @@ from potnav.errors import GeometryError, InputError, NumericalError
 __all__ = [
     "DiskMap",
     "MapComponents",
+    "fill_symmetric3",
     "rho_eps",
     "validate_cell_vertices",
 ]
@@ -71,6 +90,38 @@ def _rho_terms(u: np.ndarray, e: float):
     a = np.where(inner, 3.0 / (2.0 * e) - u / (2.0 * e**3), inv_t)
     b = np.where(inner, -1.0 / e**3, -(inv_t * inv_t * inv_t))
     return rho, a, b
+
+
+def _rho_third(u: np.ndarray, e: float) -> np.ndarray:
+    r"""``c3`` of :math:`\partial_{abc}\rho = b\,\mathrm{sym}(\delta r) + c_3 r_a r_b r_c`.
+
+    ``3/t**5`` outside the blend radius, 0 inside (``b`` is constant there).
+    """
+    t = np.maximum(np.sqrt(u), e)
+    return np.where(u < e * e, 0.0, 3.0 / (t * t * t * t * t))
+
+
+def fill_symmetric3(out: np.ndarray, t000, t001, t011, t111) -> None:
+    r"""Fill the symmetric third-order block ``out[..., a, b, c]`` from its four distinct entries.
+
+    Parameters
+    ----------
+    out : numpy.ndarray, shape (..., 2, 2, 2)
+        Written in place.
+    t000, t001, t011, t111 : array_like, broadcastable to ``out.shape[:-3]``
+        :math:`T_{xxx}, T_{xxy}, T_{xyy}, T_{yyy}`.
+
+    Examples
+    --------
+    >>> out = np.empty((2, 2, 2))
+    >>> fill_symmetric3(out, 1.0, 2.0, 3.0, 4.0)
+    >>> out[1, 0, 1], out[0, 1, 1], out[1, 1, 0]
+    (np.float64(3.0), np.float64(3.0), np.float64(3.0))
+    """
+    out[..., 0, 0, 0] = t000
+    out[..., 0, 0, 1] = out[..., 0, 1, 0] = out[..., 1, 0, 0] = t001
+    out[..., 0, 1, 1] = out[..., 1, 0, 1] = out[..., 1, 1, 0] = t011
+    out[..., 1, 1, 1] = t111
 
 
 def rho_eps(t, epsilon: float):
@@ -246,7 +297,10 @@ class MapComponents:
     jac : tuple of 2 tuples of 2 numpy.ndarray, or None
         ``jac[k][a]`` :math:`= \partial\varphi_k/\partial q_a` (order >= 1).
     hess : tuple of 2 tuples of 3 numpy.ndarray, or None
-        ``hess[k] = (h_00, h_01, h_11)``, second derivatives of :math:`\varphi_k` (order 2).
+        ``hess[k] = (h_00, h_01, h_11)``, second derivatives of :math:`\varphi_k` (order >= 2).
+    third : tuple of 2 tuples of 4 numpy.ndarray, or None
+        ``third[k] = (t_000, t_001, t_011, t_111)``, third derivatives of :math:`\varphi_k`
+        (order 3).
 
     Examples
     --------
@@ -259,6 +313,7 @@ class MapComponents:
     phi: tuple
     jac: tuple | None = None
     hess: tuple | None = None
+    third: tuple | None = None
 
 
 @dataclass(frozen=True)
@@ -416,7 +471,7 @@ class DiskMap:
         ----------
         x, y : numpy.ndarray, shape (k,)
             Point coordinates.
-        order : {0, 1, 2}
+        order : {0, 1, 2, 3}
             Highest derivative order.
 
         Returns
@@ -434,8 +489,14 @@ class DiskMap:
         f = g * (1.0 + m[0, 0] * rx + m[0, 1] * ry)
         gx, gy = g * m[0, 0], g * m[0, 1]
         hxx = hxy = hyy = 0.0
+        txxx = txxy = txyy = tyyy = 0.0
         for mx, my in m[1:].tolist():
             d = 1.0 + mx * rx + my * ry
+            if order >= 3:  # (F d)_abc = F_abc d + F_ab m_c + F_ac m_b + F_bc m_a
+                txxx = txxx * d + (3.0 * mx) * hxx
+                txxy = txxy * d + (2.0 * mx) * hxy + my * hxx
+                txyy = txyy * d + mx * hyy + (2.0 * my) * hxy
+                tyyy = tyyy * d + (3.0 * my) * hyy
             if order >= 2:
                 hxx = hxx * d + (2.0 * mx) * gx
                 hxy = hxy * d + my * gx + mx * gy
@@ -472,7 +533,23 @@ class DiskMap:
             )
             for pk, (jx, jy) in ((p0, jac[0]), (p1, jac[1]))
         )
-        return MapComponents(phi=(p0, p1), jac=jac, hess=hess)
+        if order == 2:
+            return MapComponents(phi=(p0, p1), jac=jac, hess=hess)
+        c3 = _rho_third(u, self.epsilon)
+        wxxx = 3.0 * brx + c3 * rx * rx * rx + txxx
+        wxxy = b * ry + c3 * rx * rx * ry + txxy
+        wxyy = brx + c3 * rx * ry * ry + txyy
+        wyyy = 3.0 * b * ry + c3 * ry * ry * ry + tyyy
+        third = tuple(
+            (
+                -(3.0 * (hxx_k * wx + jx * wxx) + pk * wxxx) * inv_w,
+                -(hxx_k * wy + 2.0 * (hxy_k * wx + jx * wxy) + jy * wxx + pk * wxxy) * inv_w,
+                -(hyy_k * wx + 2.0 * (hxy_k * wy + jy * wxy) + jx * wyy + pk * wxyy) * inv_w,
+                -(3.0 * (hyy_k * wy + jy * wyy) + pk * wyyy) * inv_w,
+            )
+            for pk, (jx, jy), (hxx_k, hxy_k, hyy_k) in ((p0, jac[0], hess[0]), (p1, jac[1], hess[1]))
+        )
+        return MapComponents(phi=(p0, p1), jac=jac, hess=hess, third=third)
 
     # ------------------------------------------------------------ public API
     def distances(self, q) -> np.ndarray:
@@ -559,6 +636,36 @@ class DiskMap:
         shapes = [(2,), (2, 2), (2, 2, 2)][: order + 1]
         res = chunked_apply(q, kernel, shapes)
         return tuple(res) + (None,) * (2 - order)
+
+    def third_derivatives(self, q) -> np.ndarray:
+        r"""Exact third derivatives ``[..., k, a, b, c]`` :math:`= \partial_{abc}\varphi_k`.
+
+        Symmetric in ``a, b, c``; one-sided on the blend circle :math:`|q - q_x| = \varepsilon`
+        (module notes).
+
+        Parameters
+        ----------
+        q : array_like, shape (..., 2)
+
+        Returns
+        -------
+        numpy.ndarray, shape (..., 2, 2, 2, 2)
+
+        Examples
+        --------
+        >>> dm = DiskMap.from_cell([[0, 0], [1, 0], [1, 1], [0, 1]])
+        >>> T = dm.third_derivatives([[0.3, 0.6]])
+        >>> T.shape, bool(np.allclose(T, T.transpose(0, 1, 3, 2, 4)))
+        ((1, 2, 2, 2, 2), True)
+        """
+        q = as_points(q)
+
+        def kernel(x, y, outs):
+            c = self.components(x, y, order=3)
+            for k in range(2):
+                fill_symmetric3(outs[0][:, k], *c.third[k])
+
+        return chunked_apply(q, kernel, [(2, 2, 2, 2)])[0]
 
     def phi(self, q) -> np.ndarray:
         r"""The map :math:`\varphi(q)`.

@@ -17,7 +17,9 @@ symbol         meaning
 
 Both potentials expose ``value``, ``gradient``, ``hessian``, ``evaluate`` on point arrays
 and ``derivatives(x, y, order=...)`` on component arrays (the hot path of
-:class:`potnav.cell.Cell`), which returns ``(g_x, g_y, h_xx, h_xy, h_yy)``.
+:class:`potnav.cell.Cell`), which returns ``(g_x, g_y, h_xx, h_xy, h_yy)``; the exact third
+derivatives are ``third_derivatives(x, y)`` ``(t_xxx, t_xxy, t_xyy, t_yyy)`` and
+``third(p)`` ``(..., 2, 2, 2)``.
 """
 
 from __future__ import annotations
@@ -29,6 +31,7 @@ from typing import Protocol, runtime_checkable
 import numpy as np
 
 from potnav.arrays import as_points, as_real
+from potnav.diskmap import fill_symmetric3
 from potnav.errors import InputError
 
 __all__ = ["DiskPotential", "GoalPotential", "OutletPotential"]
@@ -91,6 +94,13 @@ class _PointMethods:
         """Hessian, shape ``(..., 2, 2)``."""
         return self.evaluate(p, order=2)[2]
 
+    def third(self, p) -> np.ndarray:
+        """Third derivatives ``[..., a, b, c]``, shape ``(..., 2, 2, 2)``, symmetric."""
+        p = as_points(p, name="p")
+        out = np.empty(p.shape[:-1] + (2, 2, 2))
+        fill_symmetric3(out, *self.third_derivatives(p[..., 0], p[..., 1]))
+        return out
+
 
 @dataclass(frozen=True)
 class OutletPotential(_PointMethods):
@@ -105,7 +115,11 @@ class OutletPotential(_PointMethods):
     With :math:`f'(p) = 1/(E_0-p) - 1/(E_1-p)` and :math:`f'' = 1/(E_0-p)^2 - 1/(E_1-p)^2`:
     :math:`\nabla\gamma_d = (V_b/\pi)(\operatorname{Im} f', \operatorname{Re} f')` and
     :math:`\nabla^2\gamma_d = (V_b/\pi)\,[[\operatorname{Im} f'', \operatorname{Re} f''],
-    [\operatorname{Re} f'', -\operatorname{Im} f'']]`.
+    [\operatorname{Re} f'', -\operatorname{Im} f'']]`.  So :math:`\gamma_d` is
+    :math:`(V_b/\pi)\operatorname{Im} f` up to a constant, and with
+    :math:`f''' = 2/(E_0-p)^3 - 2/(E_1-p)^3` (each :math:`\partial_y` multiplies by ``i``):
+    :math:`(\gamma_{xxx}, \gamma_{xxy}, \gamma_{xyy}, \gamma_{yyy}) = (V_b/\pi)
+    (\operatorname{Im} f''', \operatorname{Re} f''', -\operatorname{Im} f''', -\operatorname{Re} f''')`.
 
     Parameters
     ----------
@@ -186,6 +200,25 @@ class OutletPotential(_PointMethods):
         hxx = k * sq_im
         return gx, gy, hxx, k * sq_re, -hxx
 
+    def third_derivatives(self, x: np.ndarray, y: np.ndarray) -> tuple:
+        r"""Exact :math:`(\gamma_{xxx}, \gamma_{xxy}, \gamma_{xyy}, \gamma_{yyy})`, from :math:`f'''`.
+
+        ``x, y`` are the disk points' component arrays ``(k,)``; each entry has shape ``(k,)``.
+        Harmonic: :math:`\gamma_{xxx} + \gamma_{xyy} = 0 = \gamma_{xxy} + \gamma_{yyy}`.
+
+        Examples
+        --------
+        >>> g = OutletPotential(-np.pi / 2, np.pi / 2)  # even in y; f'''(0) = -4i
+        >>> [round(float(t[0]) * np.pi, 9) + 0.0 for t in g.third_derivatives(np.zeros(1), np.zeros(1))]
+        [-4.0, 0.0, 4.0, 0.0]
+        """
+        f3 = 0.0
+        for sign, alpha in ((2.0, self.alpha0), (-2.0, self.alpha1)):
+            z = (math.cos(alpha) - x) + 1j * (math.sin(alpha) - y)
+            f3 = f3 + sign / (z * z * z)
+        k = self.V_b / math.pi
+        return k * f3.imag, k * f3.real, -k * f3.imag, -k * f3.real
+
 
 @dataclass(frozen=True)
 class GoalPotential(_PointMethods):
@@ -197,7 +230,12 @@ class GoalPotential(_PointMethods):
     :math:`\partial_x F + i\partial_y F = M\,\overline{M'}`,
     :math:`F_{xx} = |M'|^2 + \operatorname{Re}(\bar M M'')`,
     :math:`F_{yy} = |M'|^2 - \operatorname{Re}(\bar M M'')`,
-    :math:`F_{xy} = -\operatorname{Im}(\bar M M'')`.
+    :math:`F_{xy} = -\operatorname{Im}(\bar M M'')`.  Third derivatives
+    (:meth:`third_derivatives`), with the Wirtinger derivatives
+    :math:`A = F_{zzz} = \tfrac12\bar M M'''`, :math:`B = F_{zz\bar z} = \tfrac12 M''\overline{M'}`
+    and :math:`M''' = 6\bar c^2(1-|c|^2)/(1-\bar c p)^4`:
+    :math:`F_{xxx} = 2\operatorname{Re}(A + 3B)`, :math:`F_{xxy} = -2\operatorname{Im}(A + B)`,
+    :math:`F_{xyy} = -2\operatorname{Re}(A - B)`, :math:`F_{yyy} = 2\operatorname{Im}(A - 3B)`.
 
     Parameters
     ----------
@@ -267,3 +305,25 @@ class GoalPotential(_PointMethods):
         B = M.conjugate() * (2.0 * c.conjugate()) * dM * inv
         A = dM.real**2 + dM.imag**2
         return grad.real, grad.imag, A + B.real, -B.imag, A - B.real
+
+    def third_derivatives(self, x: np.ndarray, y: np.ndarray) -> tuple:
+        r"""Exact :math:`(F_{xxx}, F_{xxy}, F_{xyy}, F_{yyy})` from the Wirtinger derivatives ``A, B``.
+
+        Parameters
+        ----------
+        x, y : numpy.ndarray, shape (k,)
+            Disk points as component arrays; each returned entry has shape ``(k,)``.
+
+        Examples
+        --------
+        >>> F = GoalPotential([0.0, 0.0])  # F = |p|^2 / 2 has no third derivative
+        >>> [abs(float(t[0])) for t in F.third_derivatives(np.full(1, 0.3), np.full(1, -0.2))]
+        [0.0, 0.0, 0.0, 0.0]
+        """
+        M, den, c = self._moebius(x, y)
+        inv = 1.0 / den
+        cb = c.conjugate()
+        dM = (1.0 - abs(c) ** 2) * inv * inv
+        A = 3.0 * cb * cb * dM * inv * inv * M.conjugate()  # F_zzz = M''' conj(M) / 2
+        B = cb * dM * inv * dM.conjugate()  # F_zz zbar = M'' conj(M') / 2
+        return 2.0 * (A + 3.0 * B).real, -2.0 * (A + B).imag, -2.0 * (A - B).real, 2.0 * (A - 3.0 * B).imag

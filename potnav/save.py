@@ -70,6 +70,7 @@ from typing import ClassVar
 import numpy as np
 
 from potnav.arrays import as_points, as_real, readonly
+from potnav.bending import INDICATORS, bending
 from potnav.errors import InputError
 from potnav.policies import FIELD_KINDS, velocity_reference
 
@@ -568,16 +569,31 @@ class CurvatureSpeed:
 
     * the tangential part :math:`v\,\nabla v^T\hat X` is *not* bounded by construction; it
       is small where :math:`\kappa` varies slowly along the curves, and must be checked
-      (:func:`curve_acceleration`) -- it is not a certificate;
-    * the exact :math:`\nabla v` needs :math:`\nabla\kappa`, i.e. third derivatives of the
-      potential, which :mod:`potnav.cell` does not expose; :meth:`evaluate` uses fourth-order
-      central differences of :math:`\kappa` with step ``h`` (the *value* is exact).
+      (:func:`curve_acceleration`) -- it is not a certificate.  No pointwise profile can
+      bound it: near the exit vertices the curves bend sharply right after leaving an inlet
+      face, and the robot must brake *before*; :class:`potnav.envelope.EnvelopeSpeed`
+      anticipates and bounds both parts;
+    * ``grad_method="differences"`` (the default) takes :math:`\nabla\kappa` by fourth-order
+      central differences with step ``h`` (the *value* is exact); ``grad_method="exact"``
+      uses the exact :math:`\nabla\iota` of :func:`potnav.bending.bending`, from the third
+      derivatives of the potential (:meth:`potnav.cell.Cell.field_jet`), so the ``speed``
+      field's Jacobian is exact.  :math:`\kappa` itself is only Lipschitz where the
+      curvature vector vanishes (its gradient jumps there);
+    * ``indicator`` replaces :math:`\kappa` by the smoothed curvature
+      :math:`\sqrt{\kappa^2 + \kappa_0^2}` or the Frobenius norm :math:`|D\hat X|_F \ge \kappa`
+      (both still bound the normal part, since they are :math:`\ge \kappa`);
     * where ``X = 0`` (the goal, non-exit vertices) :math:`\kappa` is undefined and ``v = 0``.
 
     Measured on a pentagon (``U_max = 0.5``, ``V_max = 1``, ``c = 1``): the full
     :math:`\|DY\,Y\| \le U_{\max}` holds at 66% of uniform points, against 34% for the constant
     speed; raising ``c`` does not fix the tangential term where :math:`\kappa \approx 0` and
     :math:`\nabla\kappa` is large (99th percentile of :math:`\|DY\,Y\|/U_{\max}` grows with ``c``).
+    With the exact gradient, 4000 uniform points: ``curvature`` 66% (99th percentile of
+    :math:`\|DY\,Y\|/U_{\max}` 8.0, max 47), ``frobenius`` 87% (4.6, 47), ``smoothed`` with
+    :math:`\kappa_0 = 1` 91% (2.3, 26, but it slows down everywhere: mean speed
+    :math:`0.50 V_{\max}`); on the maze's cells ``frobenius`` reaches 27-92%, ``curvature``
+    14-86%.  :class:`potnav.envelope.EnvelopeSpeed`: 100% (0.56, 0.67), and 99.7-100% on the
+    maze's cells.
 
     Parameters
     ----------
@@ -588,6 +604,12 @@ class CurvatureSpeed:
         Safety factor (``c >= 1`` bounds the normal term by :math:`U_{\max}`).
     h : float or None
         Difference step for :math:`\nabla\kappa` (default ``1e-4`` times the cell's size).
+    indicator : {"curvature", "smoothed", "frobenius"}
+        The bending indicator :math:`\iota` used in place of :math:`\kappa` (:mod:`potnav.bending`).
+    kappa0 : float
+        Floor of the ``smoothed`` indicator (positive for it, unused otherwise).
+    grad_method : {"differences", "exact"}
+        How :math:`\nabla\iota` is obtained.
 
     Examples
     --------
@@ -597,6 +619,9 @@ class CurvatureSpeed:
     >>> prof = CurvatureSpeed(cell=cell, U_max=1.0, V_max=2.0)
     >>> isinstance(prof, SpeedProfile), round(float(prof.value([0.5, 0.5])), 6)
     (True, 2.0)
+    >>> exact = CurvatureSpeed(cell=cell, U_max=1.0, V_max=2.0, grad_method="exact")
+    >>> bool(np.allclose(exact.gradient([[0.3, 0.4]]), prof.gradient([[0.3, 0.4]]), atol=1e-6))
+    True
     """
 
     cell: object
@@ -604,10 +629,20 @@ class CurvatureSpeed:
     V_max: float
     c: float = 1.0
     h: float | None = None
+    indicator: str = "curvature"
+    kappa0: float = 0.0
+    grad_method: str = "differences"
 
     def __post_init__(self) -> None:
         for name in ("U_max", "V_max", "c"):
             object.__setattr__(self, name, as_real(getattr(self, name), name=name, positive=True))
+        if self.grad_method not in ("differences", "exact"):
+            raise InputError(f"grad_method must be 'differences' or 'exact', got {self.grad_method!r}")
+        if self.indicator not in INDICATORS:
+            raise InputError(f"indicator must be one of {INDICATORS}, got {self.indicator!r}")
+        object.__setattr__(self, "kappa0", as_real(self.kappa0, name="kappa0"))
+        if self.indicator == "smoothed" and self.kappa0 <= 0:
+            raise InputError(f"the smoothed curvature needs kappa0 > 0, got {self.kappa0}")
         if self.h is None:
             v = np.asarray(self.cell.vertices)
             object.__setattr__(self, "h", 1e-4 * float(np.ptp(v, axis=0).max()))
@@ -625,28 +660,38 @@ class CurvatureSpeed:
         with np.errstate(invalid="ignore", over="ignore"):
             return self.V_max / np.sqrt(1.0 + self.c * kappa * self.V_max**2 / self.U_max)
 
+    def _indicator(self, q) -> np.ndarray:
+        """The indicator's value ``(...,)`` (``curvature`` through :meth:`curvature`)."""
+        if self.indicator == "curvature":
+            return self.curvature(q)
+        return bending(self.cell, q, indicator=self.indicator, kappa0=self.kappa0)[0]
+
     def value(self, q) -> np.ndarray:
         """Speed ``(...,)``."""
-        return self._value(self.curvature(q))
+        return self._value(self._indicator(as_points(q)))
 
     def gradient(self, q) -> np.ndarray:
-        """Gradient ``(..., 2)`` (differences of :math:`\\kappa`, see the class notes)."""
+        """Gradient ``(..., 2)`` (differences or exact, see ``grad_method``)."""
         return self.evaluate(q)[1]
 
     def evaluate(self, q) -> tuple[np.ndarray, np.ndarray]:
         """Speed ``(...,)`` and gradient ``(..., 2)``."""
         q = as_points(q)
-        kap = self.curvature(q)
+        if self.grad_method == "exact":
+            kap, gk = bending(self.cell, q, indicator=self.indicator, kappa0=self.kappa0)
+        else:
+            kap = self._indicator(q)
+            h = self.h
+            cols = []
+            for a in range(2):
+                e = np.zeros(2)
+                e[a] = h
+                k = [self._indicator(q + s * e) for s in (-2, -1, 1, 2)]
+                cols.append((k[0] - 8 * k[1] + 8 * k[2] - k[3]) / (12 * h))
+            with np.errstate(invalid="ignore"):
+                gk = np.stack(cols, axis=-1)
         v = self._value(kap)
-        h = self.h
-        cols = []
-        for a in range(2):
-            e = np.zeros(2)
-            e[a] = h
-            k = [self.curvature(q + s * e) for s in (-2, -1, 1, 2)]
-            cols.append((k[0] - 8 * k[1] + 8 * k[2] - k[3]) / (12 * h))
         with np.errstate(invalid="ignore"):
-            gk = np.stack(cols, axis=-1)
             s = self.c * self.V_max**2 / self.U_max
             dv = -0.5 * self.V_max * s * (1.0 + s * kap) ** -1.5
             g = dv[..., None] * gk

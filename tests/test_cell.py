@@ -243,3 +243,62 @@ def test_field_finite_on_faces_and_vanishes_at_other_vertices():
     t = np.array([1e-2, 1e-3, 1e-4])[:, None]
     norms = np.linalg.norm(cell.field(PENTAGON[1] + t * (cell.diskmap.center - PENTAGON[1])), axis=-1)
     assert np.all(np.diff(norms) < 0) and norms[-1] < 2e-2 * norms[0]  # linear decay
+
+
+# ------------------------------------------------------------ second derivatives
+@given(st.data())
+def test_field_hessians_match_finite_differences_of_the_exact_jacobian(data):
+    cell = data.draw(cells())
+    v = cell.vertices
+    ell = cell_length(v)
+    q = np.vstack([data.draw(interior_points(v, margin=0.05)), cell.diskmap.center])
+    h = 2e-5 * ell
+    # D2X is one-sided on the blend circle (phi is C2, not C3, there); unit goal fields are C1 at the goal
+    q = q[np.abs(np.linalg.norm(q - cell.diskmap.center, axis=-1) - cell.diskmap.epsilon) > 3 * h]
+    if cell.is_goal:
+        q = q[np.linalg.norm(q - cell.goal, axis=-1) > 1e-2 * ell]
+    for kind in ("gradient", "unit"):
+        X, DX, D2X = cell.field_jet(q, kind=kind)
+        X1, DX1 = cell.field_and_jacobian(q, kind=kind)
+        np.testing.assert_allclose(X, X1, rtol=1e-12, atol=1e-14 * np.abs(X1).max())
+        np.testing.assert_allclose(DX, DX1, rtol=1e-10, atol=1e-12 * np.abs(DX1).max())
+        np.testing.assert_array_equal(D2X, cell.field_hessian(q, kind=kind))
+        scale = np.abs(DX).max() / ell
+        fd = central_diff(lambda p, kind=kind: cell.field_jacobian(p, kind=kind), q, h)
+        assert_close_per_point(D2X, fd, 1e-6, 1e-7 * scale)
+        np.testing.assert_allclose(D2X, D2X.swapaxes(-1, -2), rtol=0, atol=1e-11 * np.abs(D2X).max())
+        if kind == "gradient":  # minus third derivatives of gamma: symmetric in all three indices
+            np.testing.assert_allclose(D2X, D2X.transpose(0, 2, 1, 3), rtol=0, atol=1e-11 * np.abs(D2X).max())
+
+
+def test_unit_field_second_derivative_keeps_unit_length():
+    """|X-hat| = 1, so X-hat . d_ab X-hat = -d_a X-hat . d_b X-hat (differentiate X-hat . X-hat twice)."""
+    cell = Cell.build(PENTAGON, outlet=3)
+    q = np.random.default_rng(2).uniform([0.8, 0.4], [2.8, 1.6], (50, 2))
+    Xh, DXh, D2Xh = cell.field_jet(q, kind="unit")
+    lhs = np.einsum("ni,niab->nab", Xh, D2Xh)
+    rhs = -np.einsum("nia,nib->nab", DXh, DXh)
+    np.testing.assert_allclose(lhs, rhs, rtol=1e-9, atol=1e-12 * np.abs(rhs).max())
+
+
+def test_field_jet_shapes_and_kinds():
+    cell = Cell.build(PENTAGON, outlet=3)
+    q = np.full((3, 4, 2), 1.5)
+    X, DX, D2X = cell.field_jet(q)
+    assert X.shape == (3, 4, 2) and DX.shape == (3, 4, 2, 2) and D2X.shape == (3, 4, 2, 2, 2)
+    with pytest.raises(InputError):
+        cell.field_jet(q, kind="speed")  # would need the speed profile's Hessian
+    with pytest.raises(InputError):
+        cell.field_hessian(q, kind="fast")
+
+
+def test_with_speed_profile_swaps_only_the_profile():
+    cell = Cell.build(PENTAGON, outlet=3)
+    prof = slowdown(PENTAGON)
+    other = cell.with_speed_profile(prof)
+    assert other.speed_profile is prof and other.diskmap is cell.diskmap and cell.speed_profile is not prof
+    q = np.array([[1.0, 1.0], [2.0, 0.5]])
+    rebuilt = Cell.build(PENTAGON, outlet=3, speed_profile=prof)
+    np.testing.assert_array_equal(other.field_jacobian(q, kind="speed"), rebuilt.field_jacobian(q, kind="speed"))
+    with pytest.raises(InputError):
+        cell.with_speed_profile(2.0)

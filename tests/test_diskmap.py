@@ -275,3 +275,53 @@ def test_phi_second_derivative_continuous_across_blend_radius(map_and_direction)
     # each side's Hessian is the derivative of that side's Jacobian
     q = np.array([dm.center + eps * 0.97 * u, dm.center + eps * 1.03 * u])
     assert_close_per_point(dm.hessian(q), central_diff(dm.jacobian, q, 1e-4 * eps), 1e-5)
+
+
+# ------------------------------------------------------------ third derivatives
+@given(st.data())
+def test_third_derivatives_match_finite_differences_of_the_hessian(data):
+    v, outlet = data.draw(outlet_cells())
+    dm = DiskMap.from_cell(v, outlet=outlet, eps_frac=data.draw(st.floats(0.05, 0.95)))
+    q = data.draw(interior_points(v, margin=0.05))
+    q = np.vstack([q, dm.center, dm.center + 0.3 * dm.epsilon])  # both branches of the blend
+    ell = cell_length(v)
+    h = 2e-5 * ell
+    # D3 phi jumps on the blend circle |q - q_x| = eps (rho''' does): keep the stencils off it
+    q = q[np.abs(np.linalg.norm(q - dm.center, axis=-1) - dm.epsilon) > 3 * h]
+    T = dm.third_derivatives(q)
+    assert T.shape == q.shape[:1] + (2, 2, 2, 2)
+    assert_close_per_point(T, central_diff(dm.hessian, q, h), 1e-6, 1e-6 / ell**3)
+    # symmetric in the three differentiation indices
+    for perm in ((0, 1, 3, 2, 4), (0, 1, 2, 4, 3), (0, 1, 4, 3, 2)):
+        np.testing.assert_allclose(T, T.transpose(perm), rtol=0, atol=1e-12 * np.abs(T).max())
+    # the order-3 components leave the lower orders bit for bit unchanged
+    c2 = dm.components(q[:, 0], q[:, 1], order=2)
+    c3 = dm.components(q[:, 0], q[:, 1], order=3)
+    for a, b in ((c2.phi, c3.phi), (c2.jac, c3.jac), (c2.hess, c3.hess)):
+        np.testing.assert_array_equal(np.array(a), np.array(b))
+    assert c2.third is None
+
+
+def test_third_derivatives_jump_on_the_blend_circle_by_rho_third():
+    """Across |q - q_x| = eps, D3 phi jumps exactly as rho''' does: from -3/eps^2 to 0.
+
+    On the ray q_x + t u, the jump of d3/dt3 phi(q_x + t u) is -(phi rho''')/w (every other
+    term is continuous), with rho''' jumping by +3/eps^2.
+    """
+    dm = DiskMap.from_cell(PENTAGON, outlet=3)
+    eps = dm.epsilon
+    u = np.array([0.6, -0.8])
+    t_in, t_out = eps * (1 - 1e-9), eps * (1 + 1e-9)
+    d3 = [np.einsum("kabc,a,b,c->k", dm.third_derivatives(dm.center + t * u), u, u, u) for t in (t_in, t_out)]
+    q = dm.center + eps * u
+    w = eps + dm.scale * float(dm.beta(q))
+    expected = -dm.phi(q) * (3.0 / eps**2) / w
+    np.testing.assert_allclose(d3[1] - d3[0], expected, rtol=1e-5)
+
+
+def test_third_derivatives_finite_and_exact_on_faces():
+    dm = DiskMap.from_cell(PENTAGON, outlet=3)
+    q = np.array([[1.25, -0.25], [3.5, 1.75], [0.0, 1.0]])  # face midpoints
+    T = dm.third_derivatives(q)
+    assert np.all(np.isfinite(T))
+    assert_close_per_point(T, central_diff(dm.hessian, q, 1e-5), 1e-6)

@@ -185,3 +185,36 @@ def test_corner_slowdown_validation():
         CornerSlowdown(radius=1.0, vertices=[0, 0, 0])
     with pytest.raises(TypeError):
         CornerSlowdown(1.0, 1.0, [[0, 0]])  # keyword-only
+
+
+# ------------------------------------------------------------ third derivatives
+@given(alpha0s, alpha1s, st.floats(0.1, 10.0), disk_points(r_max=0.85))
+def test_outlet_third_derivatives_match_differences_and_are_harmonic(a0, a1, V_b, p):
+    g = OutletPotential(a0, a1, V_b)
+    T = g.third(p)
+    h = 1e-5
+    scale = np.abs(T).max() + V_b
+    assert_close_per_point(T, central_diff(g.hessian, p, h), 1e-6, 1e-7 * scale)
+    # gamma_d is harmonic, so is each of its derivatives: Laplacian of the gradient is 0
+    np.testing.assert_allclose(T[:, 0, 0, 0] + T[:, 0, 1, 1], 0.0, atol=1e-12 * scale)
+    np.testing.assert_allclose(T[:, 1, 0, 0] + T[:, 1, 1, 1], 0.0, atol=1e-12 * scale)
+    np.testing.assert_array_equal(T, T.transpose(0, 2, 1, 3))
+    np.testing.assert_array_equal(T, T.transpose(0, 3, 2, 1))
+
+
+def test_outlet_third_derivative_closed_form_at_the_centre():
+    """At p = 0: f''' = 2(E0^-3 - E1^-3), gamma_xxx = (V_b/pi) Im f''', gamma_yyy = -(V_b/pi) Re f'''."""
+    a0, a1, V_b = -2.0, 2.5, 3.0
+    f3 = 2 * (np.exp(-3j * a0) - np.exp(-3j * a1))
+    t = OutletPotential(a0, a1, V_b).third([0.0, 0.0])
+    k = V_b / math.pi
+    np.testing.assert_allclose([t[0, 0, 0], t[0, 0, 1], t[1, 1, 1]], [k * f3.imag, k * f3.real, -k * f3.real],
+                               rtol=1e-13)
+
+
+@given(disk_points(r_max=0.7, min_size=1, max_size=1), disk_points(r_max=0.8))
+def test_goal_third_derivatives_match_differences(c, p):
+    F = GoalPotential(c[0])
+    T = F.third(p)
+    assert_close_per_point(T, central_diff(F.hessian, p, 1e-5), 1e-6, 1e-7 * (np.abs(T).max() + 1.0))
+    np.testing.assert_array_equal(T, T.transpose(0, 2, 1, 3))

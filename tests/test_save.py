@@ -218,3 +218,37 @@ def test_curvature_speed_bounds_normal_acceleration(penta):
     # usable as the cell's speed profile
     cell = Cell.build(PENTA, outlet=2, speed_profile=prof)
     assert np.all(np.isfinite(cell.field(q[:10], kind="speed")))
+
+
+def test_curvature_speed_exact_gradient(penta):
+    """grad_method="exact": the gradient from the third derivatives matches differences of the value,
+    and the difference-based default wherever kappa is smooth; the speed field's Jacobian is then exact."""
+    from strategies import assert_close_per_point, central_diff
+
+    U, V = 0.5, 1.0
+    q, _ = sample_states(penta, 300, V_max=1.0, rng=np.random.default_rng(7))
+    fd_prof = CurvatureSpeed(cell=penta, U_max=U, V_max=V)
+    exact = CurvatureSpeed(cell=penta, U_max=U, V_max=V, grad_method="exact")
+    v, g = exact.evaluate(q)
+    np.testing.assert_allclose(v, fd_prof.value(q), rtol=1e-13)  # same value, up to rounding
+    kap = exact.curvature(q)
+    smooth = kap > 0.05  # kappa = |DXh Xh| is not differentiable where the vector vanishes
+    h = 1e-5
+    assert_close_per_point(g[smooth], central_diff(exact.value, q[smooth], h), 1e-6, 1e-8)
+    assert_close_per_point(g[smooth], fd_prof.gradient(q[smooth]), 1e-5, 1e-7)
+    cell = penta.with_speed_profile(exact)
+    assert_close_per_point(cell.field_jacobian(q[smooth], kind="speed"),
+                           central_diff(lambda p: cell.field(p, kind="speed"), q[smooth], h), 1e-6, 1e-8)
+    # other indicators: smooth everywhere X != 0, larger than kappa, so slower and the normal part still bounded
+    for ind, k0 in (("frobenius", 0.0), ("smoothed", 1.0)):
+        prof = CurvatureSpeed(cell=penta, U_max=U, V_max=V, indicator=ind, kappa0=k0, grad_method="exact")
+        vi, gi = prof.evaluate(q)
+        assert np.all(vi <= v * (1 + 1e-12))
+        assert_close_per_point(gi, central_diff(prof.value, q, h), 1e-6, 1e-8)
+        acc = curve_acceleration(penta, q, vi, gi)
+        Xh = penta.field(q, kind="unit")
+        normal = acc - np.einsum("ij,ij->i", acc, Xh)[:, None] * Xh
+        assert np.all(np.hypot(*normal.T) <= U * (1 + 1e-9))
+    for kwargs in ({"grad_method": "spline"}, {"indicator": "torsion"}, {"indicator": "smoothed"}):
+        with pytest.raises(InputError):
+            CurvatureSpeed(cell=penta, U_max=U, V_max=V, **kwargs)

@@ -6,9 +6,11 @@ back through a map :math:`\varphi` to the unit disk, whose field drives a
 kinematic or a dynamic robot out through one outlet face.
 
 Main entry points: :class:`FreeSpace`, :func:`deploy`, :class:`Deployment`,
-:class:`Cell`, :func:`simulate`.
+:class:`Cell`, :func:`simulate`, :func:`simulate_hybrid` (under speed and acceleration limits).
 """
 
+import sys
+import types
 from importlib import import_module
 
 _WHERE = {
@@ -23,6 +25,8 @@ _WHERE = {
     "NominalPolicy": "potnav.policies",
     "SimulationResult": "potnav.simulate",
     "simulate": "potnav.simulate",
+    "HybridResult": "potnav.hybrid",
+    "simulate_hybrid": "potnav.hybrid",
     **{
         name: "potnav.errors"
         for name in (
@@ -31,6 +35,26 @@ _WHERE = {
         )
     },
 }
+
+
+class _Package(types.ModuleType):
+    """The package's module type: a public function keeps its name when its same-named submodule loads.
+
+    ``potnav.simulate`` and ``potnav.decompose`` are functions living in submodules of the
+    same name.  Loading such a submodule makes the import system bind it on the package,
+    which would shadow the function (``from potnav import simulate`` would then give a
+    module).  Here the binding is redirected to the function; the submodule itself stays
+    importable (``from potnav.simulate import simulate``, ``importlib.import_module``).
+    """
+
+    def __setattr__(self, name, value):
+        if (isinstance(value, types.ModuleType) and _WHERE.get(name) == value.__name__
+                and value.__name__.rpartition(".")[2] == name):
+            value = getattr(value, name)
+        super().__setattr__(name, value)
+
+
+sys.modules[__name__].__class__ = _Package
 
 
 def __getattr__(name: str):
@@ -60,6 +84,8 @@ __all__ = [
     "decompose",
     "deploy",
     "simulate",
+    "HybridResult",
+    "simulate_hybrid",
     "PotnavError",
     "InputError",
     "FormatError",

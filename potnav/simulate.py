@@ -20,8 +20,14 @@ Notation
 Each trajectory ends with one status: ``reached_goal`` (entered the ball of
 radius ``goal_radius`` about the goal), ``left_free_space`` (crossed a face on
 the free-space boundary), ``timed_out`` (``t_max`` or ``max_steps`` reached),
-or ``unreachable`` (it starts in a part of the free space not connected to
-the goal).
+``unreachable`` (it starts in a part of the free space not connected to
+the goal) or ``stalled`` (its step size underflowed: the field is not finite or
+too stiff there, e.g. a dynamic robot driven into a vertex; logged as a warning,
+the other trajectories go on).
+
+The integrator and its event machinery are reusable pieces
+(:func:`integrate_batch`, :func:`dormand_prince_step`, :func:`first_event`,
+:class:`Recorder`, ...), shared with the hybrid simulator :mod:`potnav.hybrid`.
 """
 
 from __future__ import annotations
@@ -36,13 +42,31 @@ from potnav.errors import InputError, NumericalError
 from potnav.policies import GoalPolicy, KinematicPolicy, NominalPolicy
 from potnav.polygon import face_frame, polygon_area
 
-__all__ = ["STATUSES", "SimulationResult", "simulate", "default_t_max"]
+__all__ = [
+    "STATUSES",
+    "SimulationResult",
+    "simulate",
+    "default_t_max",
+    "integrate_batch",
+    "dormand_prince_step",
+    "hermite",
+    "first_event",
+    "Recorder",
+    "groups",
+    "face_frames",
+    "face_margin",
+    "crossed_face",
+    "best_other_cell",
+    "check_starts",
+    "cell_sizes",
+    "event_tolerance",
+]
 
 log = logging.getLogger(__name__)
 
-STATUSES = ("reached_goal", "left_free_space", "timed_out", "unreachable")
+STATUSES = ("reached_goal", "left_free_space", "timed_out", "unreachable", "stalled")
 _RUNNING = -1
-_GOAL, _LEFT, _TIMEOUT, _UNREACH = range(4)
+_GOAL, _LEFT, _TIMEOUT, _UNREACH, _STALLED = range(5)
 
 # Dormand-Prince 5(4) tableau.
 _C = np.array([0.0, 1 / 5, 3 / 10, 4 / 5, 8 / 9, 1.0, 1.0])
@@ -189,13 +213,8 @@ def simulate(
     starts = np.asarray(starts, dtype=float)
     if starts.ndim == 1:
         starts = starts[None]
-    if starts.ndim != 2 or starts.shape[1] != 2:
-        raise InputError(f"starts must have shape (M, 2), got {starts.shape}")
-    if not np.all(np.isfinite(starts)):
-        raise InputError("starts must be finite (no NaN or infinity)")
+    check_starts(deployment, starts)
     M = len(starts)
-    for k in range(M):
-        deployment.free_space.require_inside(starts[k], name=f"start {k}")
     if policy is None:
         policy = NominalPolicy(K=K, kind=kind) if dynamic else KinematicPolicy(kind=kind)
     order = policy.order
@@ -211,15 +230,10 @@ def simulate(
         if velocities is not None:
             raise InputError("velocities are only meaningful for the dynamic system")
         y = starts.copy()
-    dim = y.shape[1]
     cells = deployment.cells
-    x0, y0_, x1, y1_ = deployment.free_space.geometry.bounds
-    extent = max(x1 - x0, y1_ - y0_)
-    etol = 1e-10 * extent if event_tol is None else float(event_tol)
+    etol = event_tolerance(deployment, event_tol)
     if t_max is None:
         t_max = default_t_max(deployment, kind=getattr(policy, "kind", "unit"))
-    if not (np.isfinite(t_max) and t_max > 0):
-        raise InputError(f"t_max must be positive and finite, got {t_max}")
     faces = [_faces(c) for c in cells]
     goal = np.asarray(deployment.goal)
     r_goal = deployment.goal_radius
@@ -227,122 +241,36 @@ def simulate(
     cell = deployment.locate(starts)
     status = np.full(M, _RUNNING)
     status[cell < 0] = _UNREACH
-    t = np.zeros(M)
-    nsteps = np.zeros(M, dtype=np.int64)
     seqs: list[list[int]] = [[int(c)] if c >= 0 else [] for c in cell]
     at_goal = (cell == deployment.goal_cell) & (np.hypot(*(starts - goal).T) <= r_goal)
     status[at_goal] = _GOAL
 
-    def rhs(yy, cc):
+    def rhs(yy, idx):
         out = np.empty_like(yy)
-        order_ = np.argsort(cc, kind="stable")
-        cs = cc[order_]
-        bounds = np.flatnonzero(np.r_[True, cs[1:] != cs[:-1], True])
-        for b0, b1 in zip(bounds[:-1], bounds[1:]):
-            sel = order_[b0:b1]
-            ci = int(cs[b0])
+        for ci, sel in groups(cell[idx]):
             pol = goal_policy if ci == deployment.goal_cell else policy
             with np.errstate(all="ignore"):
                 out[sel] = pol.rhs(cells[ci], yy[sel])
         return out
 
-    def gfun(q, cc):
+    def event(yy, idx):
         """min over faces of d_f, and distance to the goal ball (inside: >= 0)."""
-        gmin = np.full(len(q), np.inf)
-        for ci in np.unique(cc):
-            sel = cc == ci
-            n, o, *_ = faces[ci]
-            d = q[sel] @ n.T - o
-            gm = d.min(axis=1) + etol
-            if ci == deployment.goal_cell:
-                gm = np.minimum(gm, np.hypot(*(q[sel] - goal).T) - r_goal)
-            gmin[sel] = gm
-        return gmin
+        return face_margin(deployment, faces, yy[:, :2], cell[idx], etol=etol)
 
-    active = np.flatnonzero(status == _RUNNING)
-    # initial step sizes: 1% of the start cell's size at the start speed (or from rest, at the
-    # start acceleration); the controller adapts from there
-    h = np.zeros(M)
-    k1 = np.zeros_like(y)
-    if len(active):
-        k1[active] = rhs(y[active], cell[active])
-        size = np.array([np.sqrt(polygon_area(cells[c].vertices)) for c in cell[active]])
-        speed = np.hypot(*k1[active, :2].T)
-        with np.errstate(divide="ignore"):
-            h0 = np.where(speed > 0, 0.01 * size / speed, np.inf)
-            if dim == 4:
-                acc = np.hypot(*k1[active, 2:].T)
-                h0 = np.minimum(h0, np.where(acc > 0, 0.1 * np.sqrt(size / acc), np.inf))
-        h[active] = np.minimum(np.where(np.isfinite(h0), h0, 1e-3 * t_max), 0.01 * t_max)
-    hmin = 1e-12 * h
-    rec_i: list[np.ndarray] = [np.arange(M)]
-    rec_t: list[np.ndarray] = [t.copy()]
-    rec_y: list[np.ndarray] = [y.copy()]
-    while len(active):
-        ya, ca, ha, ta = y[active], cell[active], np.minimum(h[active], t_max - t[active]), t[active]
-        ks = [k1[active]]
-        for s in range(1, 7):
-            acc = ya + ha[:, None] * sum(_A[s][j] * ks[j] for j in range(s) if _A[s][j] != 0.0)
-            ks.append(rhs(acc, ca))
-        y1 = ya + ha[:, None] * sum(_B[j] * ks[j] for j in range(6) if _B[j] != 0.0)
-        err_v = ha[:, None] * sum(_E[j] * ks[j] for j in range(7) if _E[j] != 0.0)
-        sc = atol + rtol * np.maximum(np.abs(ya), np.abs(y1))
-        err = np.sqrt(np.mean((err_v / sc) ** 2, axis=1))
-        finite = np.all(np.isfinite(y1), axis=1) & np.isfinite(err) & np.all(np.isfinite(ks[6]), axis=1)
-        err = np.where(finite, err, np.inf)
-        ok = err <= 1.0
-        fac = 0.9 * np.power(np.clip(err, 1e-10, 1e10), -0.2)
-        h_new = ha * np.clip(fac, 0.2, 5.0)
-        # rejected steps: shrink and retry
-        rej = active[~ok]
-        h[rej] = h_new[~ok]
-        if np.any(h[rej] < hmin[rej]):
-            bad = rej[h[rej] < hmin[rej]]
-            raise NumericalError(
-                f"step size underflow for trajectory {int(bad[0])} at t={t[bad[0]]:.6g} in cell "
-                f"{int(cell[bad[0]])}: the field is not finite or too stiff there"
-            )
-        acc_idx = active[ok]
-        if len(acc_idx):
-            ya_o, y1_o, f0, f1 = ya[ok], y1[ok], ks[0][ok], ks[6][ok]
-            hh, c_o, t_o = ha[ok], ca[ok], ta[ok]
-            # event search on the Hermite interpolant of the step
-            theta, y_ev, hit = _first_event(ya_o, y1_o, f0, f1, hh, c_o, gfun)
-            t_new = t_o + theta * hh
-            y_new = np.where(hit[:, None], y_ev, y1_o)
-            y[acc_idx] = y_new
-            t[acc_idx] = t_new
-            nsteps[acc_idx] += 1
-            h[acc_idx] = h_new[ok]
-            k1[acc_idx] = f1
-            if np.any(hit):
-                _resolve_events(deployment, faces, acc_idx[hit], y, cell, status, seqs, k1, etol,
-                                goal, r_goal)
-                sw = acc_idx[hit][status[acc_idx[hit]] == _RUNNING]
-                if len(sw):
-                    k1[sw] = rhs(y[sw], cell[sw])
-            timeout = acc_idx[(status[acc_idx] == _RUNNING) & ((t[acc_idx] >= t_max * (1 - 1e-12))
-                                                               | (nsteps[acc_idx] >= max_steps))]
-            status[timeout] = _TIMEOUT
-            if record:
-                rec_i.append(acc_idx.copy())
-                rec_t.append(t[acc_idx].copy())
-                rec_y.append(y[acc_idx].copy())
-        active = np.flatnonzero(status == _RUNNING)
-        if progress is not None:
-            progress(M - len(active), M)
+    def resolve(idx, yy, tt):
+        _resolve_events(deployment, faces, idx, yy, cell, status, seqs, etol, goal, r_goal)
 
+    rec = Recorder(M, 2) if record else None
+    if rec is not None:
+        rec.add(np.arange(M), np.zeros(M), y)
+    t, nsteps = integrate_batch(
+        rhs, event, resolve, y, status, t_max=t_max, size=cell_sizes(deployment, cell), rtol=rtol, atol=atol,
+        max_steps=max_steps, timeout=_TIMEOUT, stalled=_STALLED, progress=progress,
+        observe=None if rec is None else (lambda idx, tt, yy, ff: rec.add(idx, tt[idx], yy[idx])),
+        describe=lambda k: f"in cell {int(cell[k])}",
+    )
     names = np.array(STATUSES)[status]
-    if record:
-        ii = np.concatenate(rec_i)
-        tt = np.concatenate(rec_t)
-        yy = np.concatenate(rec_y)
-        o = np.argsort(ii, kind="stable")
-        splits = np.cumsum(np.bincount(ii, minlength=M))[:-1]
-        ts = tuple(readonly(a) for a in np.split(tt[o], splits))
-        ys = tuple(readonly(a) for a in np.split(yy[o], splits))
-    else:
-        ts = ys = None
+    ts, ys = rec.split() if rec is not None else (None, None)
     return SimulationResult(
         status=readonly(names),
         time=readonly(t),
@@ -354,7 +282,267 @@ def simulate(
     )
 
 
-def _hermite(y0, y1, f0, f1, h, theta):
+# ------------------------------------------------------------------ reusable pieces
+def check_starts(deployment, starts: np.ndarray) -> None:
+    """Raise unless ``starts`` is a finite ``(M, 2)`` array of points in the free space."""
+    if starts.ndim != 2 or starts.shape[1] != 2:
+        raise InputError(f"starts must have shape (M, 2), got {starts.shape}")
+    if not np.all(np.isfinite(starts)):
+        raise InputError("starts must be finite (no NaN or infinity)")
+    for k in range(len(starts)):
+        deployment.free_space.require_inside(starts[k], name=f"start {k}")
+
+
+def event_tolerance(deployment, event_tol: float | None) -> float:
+    """How far past a face a crossing is placed: ``event_tol``, default ``1e-10`` times the extent."""
+    x0, y0, x1, y1 = deployment.free_space.geometry.bounds
+    return 1e-10 * max(x1 - x0, y1 - y0) if event_tol is None else float(event_tol)
+
+
+def groups(keys):
+    """Pairs ``(key, rows)`` of the rows of ``keys`` ``(m,)`` sharing one value, sorted by key.
+
+    Examples
+    --------
+    >>> [(int(k), r.tolist()) for k, r in groups(np.array([2, 0, 2]))]
+    [(0, [1]), (2, [0, 2])]
+    """
+    keys = np.asarray(keys)
+    if len(keys) == 0:
+        return []
+    order_ = np.argsort(keys, kind="stable")
+    ks = keys[order_]
+    bounds = np.flatnonzero(np.r_[True, ks[1:] != ks[:-1], True])
+    return [(ks[b0], order_[b0:b1]) for b0, b1 in zip(bounds[:-1], bounds[1:])]
+
+
+def face_frames(deployment) -> list:
+    """Per cell ``(normals, offsets, vertices, edges, lengths)`` of its faces (:func:`face_frame`)."""
+    return [_faces(c) for c in deployment.cells]
+
+
+def face_margin(deployment, faces, q, cc, *, etol: float) -> np.ndarray:
+    r"""Event function of the cell boundary and the goal ball, ``(m,)``.
+
+    :math:`\min_f d_f(q) + \mathrm{etol}` over the faces of each row's cell ``cc``, and in the
+    goal cell also :math:`\|q - q_{goal}\| - r_{goal}`; negative once the position has left
+    the cell (by more than ``etol``) or entered the goal ball.
+    """
+    gmin = np.full(len(q), np.inf)
+    goal = np.asarray(deployment.goal)
+    for ci, sel in groups(cc):
+        n, o, *_ = faces[ci]
+        gm = (q[sel] @ n.T - o).min(axis=1) + etol
+        if ci == deployment.goal_cell:
+            gm = np.minimum(gm, np.hypot(*(q[sel] - goal).T) - deployment.goal_radius)
+        gmin[sel] = gm
+    return gmin
+
+
+class Recorder:
+    """Collects per-step rows of many trajectories and splits them per trajectory.
+
+    Examples
+    --------
+    >>> r = Recorder(2, 1)
+    >>> r.add(np.array([0, 1]), np.array([0.0, 0.0]))
+    >>> r.add(np.array([1]), np.array([0.5]))
+    >>> [a.tolist() for a in r.split()[0]]
+    [[0.0], [0.0, 0.5]]
+    """
+
+    def __init__(self, M: int, n_columns: int) -> None:
+        self.M = M
+        self.rows: list[np.ndarray] = [np.zeros(0, dtype=np.int64)]
+        self.cols: list[tuple] = []
+        self.n_columns = n_columns
+
+    def add(self, idx, *columns) -> None:
+        """Append one row per trajectory in ``idx`` ``(m,)``; ``n_columns`` columns ``(m, ...)`` (copied)."""
+        if len(columns) != self.n_columns:
+            raise InputError(f"expected {self.n_columns} columns, got {len(columns)}")
+        self.rows.append(np.asarray(idx, dtype=np.int64).copy())
+        self.cols.append(tuple(np.array(c, copy=True) for c in columns))
+
+    def split(self) -> tuple:
+        """Per column, a tuple of ``M`` read-only arrays (one per trajectory, in insertion order)."""
+        ii = np.concatenate(self.rows)
+        o = np.argsort(ii, kind="stable")
+        splits = np.cumsum(np.bincount(ii, minlength=self.M))[:-1]
+        out = []
+        for k in range(self.n_columns):
+            col = np.concatenate([c[k] for c in self.cols])[o] if self.cols else np.zeros(0)
+            out.append(tuple(readonly(a) for a in np.split(col, splits)))
+        return tuple(out)
+
+
+def cell_sizes(deployment, cell) -> np.ndarray:
+    """Square root of the area of each trajectory's cell (``nan`` outside), ``(M,)``."""
+    areas = np.array([np.sqrt(polygon_area(c.vertices)) for c in deployment.cells])
+    return np.where(cell >= 0, areas[np.maximum(cell, 0)], np.nan)
+
+
+def integrate_batch(rhs, event, resolve, y, status, *, t_max: float, size, rtol: float, atol: float,
+                    max_steps: int, timeout: int, stalled: int | None = None, observe=None, progress=None,
+                    describe=None, n_grid: int = 8) -> tuple[np.ndarray, np.ndarray]:
+    r"""Dormand-Prince 5(4) with per-trajectory steps and events located on the step.
+
+    The running trajectories are those with ``status == -1``; the callbacks get the global
+    indices ``idx`` of the rows they are given, so that they can look up their own
+    per-trajectory context (cell, mode, ...), which ``resolve`` may change.
+
+    Parameters
+    ----------
+    rhs : callable ``(y (m, d), idx (m,)) -> (m, d)``
+    event : callable ``(y (m, d), idx (m,)) -> (m,)``
+        An event happens where it turns negative; it must be nonnegative at the state each
+        step starts from.  The first such instant on the step's cubic Hermite interpolant is
+        located by a grid of ``n_grid`` points and bisection; the step is cut there.
+    resolve : callable ``(idx (k,), y (M, d), t (M,)) -> None``
+        Called with the trajectories whose accepted step ended on an event; it sets
+        ``status`` (ends them) or changes their context (then their first stage is recomputed).
+    y : ndarray (M, d)
+        Initial states; updated in place to the final states.
+    status : ndarray (M,) int
+        ``-1`` for running; updated in place; ``timeout`` is written at ``t_max`` or
+        ``max_steps``.
+    t_max : float
+    size : ndarray (M,)
+        Length scale of each trajectory's start region (initial step: 1% of it at the start
+        speed, or from rest at the start acceleration).
+    rtol, atol : float
+    max_steps : int
+    timeout : int
+    stalled : int, optional
+        Status written for a trajectory whose step size underflows (below ``1e-12`` times
+        its initial step: a non-finite or too stiff field, e.g. running into a vertex);
+        the others go on.  Without it the underflow raises.
+    observe : callable ``(idx, t, y, f) -> None``, optional
+        Called after every accepted step, before ``resolve``, with the right-hand side ``f``
+        (``(M, d)``; rows ``idx`` valid) at the new states (the start is the caller's to record).
+    progress : callable ``(done, total)``, optional
+    describe : callable ``(k) -> str``, optional
+        Context of trajectory ``k`` for the step-underflow error.
+    n_grid : int
+        Event grid points per step.
+
+    Returns
+    -------
+    t : ndarray (M,)
+        End times.
+    n_steps : ndarray (M,) int
+        Accepted steps.
+
+    Raises
+    ------
+    NumericalError
+        A step size below ``1e-12`` times the initial one, when ``stalled`` is not given.
+    """
+    if not (np.isfinite(t_max) and t_max > 0):
+        raise InputError(f"t_max must be positive and finite, got {t_max}")
+    M, dim = y.shape
+    t = np.zeros(M)
+    nsteps = np.zeros(M, dtype=np.int64)
+    active = np.flatnonzero(status == _RUNNING)
+    h = np.zeros(M)
+    k1 = np.zeros_like(y)
+    if len(active):
+        k1[active] = rhs(y[active], active)
+        speed = np.hypot(*k1[active, :2].T)
+        sz = np.asarray(size, dtype=float)[active]
+        with np.errstate(divide="ignore"):
+            h0 = np.where(speed > 0, 0.01 * sz / speed, np.inf)
+            if dim == 4:
+                acc = np.hypot(*k1[active, 2:].T)
+                h0 = np.minimum(h0, np.where(acc > 0, 0.1 * np.sqrt(sz / acc), np.inf))
+        h[active] = np.minimum(np.where(np.isfinite(h0), h0, 1e-3 * t_max), 0.01 * t_max)
+    hmin = 1e-12 * h
+    while len(active):
+        ya, ha = y[active], np.minimum(h[active], t_max - t[active])
+        y1, f1, err = dormand_prince_step(rhs, ya, k1[active], ha, active, rtol=rtol, atol=atol)
+        ok = err <= 1.0
+        h_new = ha * np.clip(0.9 * np.power(np.clip(err, 1e-10, 1e10), -0.2), 0.2, 5.0)
+        rej = active[~ok]  # rejected steps: shrink and retry
+        h[rej] = h_new[~ok]
+        under = rej[h[rej] < hmin[rej]]
+        for k in under.tolist():
+            where = f" {describe(k)}" if describe is not None else ""
+            msg = f"step size underflow for trajectory {k} at t={t[k]:.6g}{where}: the field is not finite or too stiff there"
+            if stalled is None:
+                raise NumericalError(msg)
+            log.warning("%s; the trajectory ends as stalled", msg)
+            status[k] = stalled
+        acc_idx = active[ok]
+        if len(acc_idx):
+            hh = ha[ok]
+            theta, y_ev, hit = first_event(ya[ok], y1[ok], k1[acc_idx], f1[ok], hh, acc_idx, event,
+                                           n_grid=n_grid)
+            t[acc_idx] += theta * hh
+            y[acc_idx] = np.where(hit[:, None], y_ev, y1[ok])
+            nsteps[acc_idx] += 1
+            h[acc_idx] = h_new[ok]
+            k1[acc_idx] = f1[ok]
+            ev = acc_idx[hit]
+            if len(ev):
+                k1[ev] = rhs(y[ev], ev)
+            if observe is not None:
+                observe(acc_idx, t, y, k1)
+            if len(ev):
+                resolve(ev, y, t)
+                sw = ev[status[ev] == _RUNNING]
+                if len(sw):
+                    k1[sw] = rhs(y[sw], sw)
+            run = acc_idx[status[acc_idx] == _RUNNING]
+            status[run[(t[run] >= t_max * (1 - 1e-12)) | (nsteps[run] >= max_steps)]] = timeout
+        active = np.flatnonzero(status == _RUNNING)
+        if progress is not None:
+            progress(M - len(active), M)
+    return t, nsteps
+
+
+def dormand_prince_step(rhs, y0, f0, h, idx, *, rtol: float, atol: float):
+    r"""One Dormand-Prince 5(4) step of every row, ``y0`` ``(m, d)``, steps ``h`` ``(m,)``.
+
+    Returns
+    -------
+    y1 : ndarray (m, d)
+        Fifth-order solution.
+    f1 : ndarray (m, d)
+        ``rhs`` at ``y1`` (first stage of the next step).
+    err : ndarray (m,)
+        RMS of the embedded error over ``atol + rtol max(|y0|, |y1|)``; ``inf`` where
+        anything is not finite.
+
+    Examples
+    --------
+    >>> f = lambda y, idx: -y
+    >>> y1, f1, err = dormand_prince_step(f, np.ones((1, 1)), -np.ones((1, 1)), np.array([0.1]), None,
+    ...                                   rtol=1e-9, atol=1e-12)
+    >>> bool(abs(y1[0, 0] - np.exp(-0.1)) < 1e-8)
+    True
+    """
+    ks = [f0]
+    for s in range(1, 7):
+        acc = y0 + h[:, None] * sum(_A[s][j] * ks[j] for j in range(s) if _A[s][j] != 0.0)
+        ks.append(rhs(acc, idx))
+    y1 = y0 + h[:, None] * sum(_B[j] * ks[j] for j in range(6) if _B[j] != 0.0)
+    err_v = h[:, None] * sum(_E[j] * ks[j] for j in range(7) if _E[j] != 0.0)
+    sc = atol + rtol * np.maximum(np.abs(y0), np.abs(y1))
+    err = np.sqrt(np.mean((err_v / sc) ** 2, axis=1))
+    finite = np.all(np.isfinite(y1), axis=1) & np.isfinite(err) & np.all(np.isfinite(ks[6]), axis=1)
+    return y1, ks[6], np.where(finite, err, np.inf)
+
+
+def hermite(y0, y1, f0, f1, h, theta):
+    r"""Cubic Hermite interpolant of a step at fractions ``theta`` ``(m,)``; ``(m, d)``.
+
+    Examples
+    --------
+    >>> y = hermite(np.zeros((1, 1)), np.ones((1, 1)), np.ones((1, 1)), np.ones((1, 1)),
+    ...             np.ones(1), np.array([0.5]))
+    >>> y.tolist()
+    [[0.5]]
+    """
     th = theta[:, None]
     h00 = (1 + 2 * th) * (1 - th) ** 2
     h10 = th * (1 - th) ** 2
@@ -363,42 +551,74 @@ def _hermite(y0, y1, f0, f1, h, theta):
     return h00 * y0 + h10 * h[:, None] * f0 + h01 * y1 + h11 * h[:, None] * f1
 
 
-def _first_event(y0, y1, f0, f1, h, cc, gfun, *, n_grid: int = 8, n_bisect: int = 60):
-    """First theta in (0, 1] where ``gfun`` of the interpolated position turns negative."""
+def first_event(y0, y1, f0, f1, h, idx, event, *, n_grid: int = 8, n_split: int = 15, width: float = 1e-15):
+    """First ``theta`` in ``(0, 1]`` where ``event(y, idx)`` of the interpolated state turns negative.
+
+    The event function is evaluated on a grid of ``n_grid`` points of every step at once, then
+    the first bracket is narrowed by ``n_split`` interior points per round (again one call per
+    round) until it is narrower than ``width``.
+
+    Returns ``theta`` ``(m,)``, the interpolated state there ``(m, d)`` (``y1`` without an
+    event) and the event mask ``(m,)``; at the located state the event function is negative.
+
+    Examples
+    --------
+    >>> y0, y1 = np.zeros((2, 1)), np.ones((2, 1))  # y = theta on a unit step
+    >>> ev = lambda y, idx: np.where(idx == 0, 0.3, 2.0) - y[:, 0]
+    >>> th, y_ev, hit = first_event(y0, y1, y1, y1, np.ones(2), np.arange(2), ev)
+    >>> hit.tolist(), bool(abs(th[0] - 0.3) < 1e-14)
+    ([True, False], True)
+    """
     m = len(y0)
-    grid = np.linspace(0.0, 1.0, n_grid + 1)[1:]
-    lo = np.zeros(m)
-    hi = np.ones(m)
-    hit = np.zeros(m, dtype=bool)
-    prev = np.zeros(m)
-    for g in grid:
-        thv = np.full(m, g)
-        val = gfun(_hermite(y0, y1, f0, f1, h, thv)[:, :2], cc)
-        new = (~hit) & (val < 0)
-        lo[new] = prev[new]
-        hi[new] = g
-        hit |= new
-        prev[:] = g
     theta = np.ones(m)
     y_ev = y1.copy()
-    if np.any(hit):
-        idx = np.flatnonzero(hit)
-        a, b = lo[idx], hi[idx]
-        args = (y0[idx], y1[idx], f0[idx], f1[idx], h[idx])
-        for _ in range(n_bisect):
-            mid = 0.5 * (a + b)
-            val = gfun(_hermite(*args, mid)[:, :2], cc[idx])
-            neg = val < 0
-            b = np.where(neg, mid, b)
-            a = np.where(neg, a, mid)
-            if np.all(b - a < 1e-15):
-                break
-        theta[idx] = b
-        y_ev[idx] = _hermite(*args, b)
+    grid = np.linspace(0.0, 1.0, n_grid + 1)
+    neg = _negative_at(y0, y1, f0, f1, h, idx, event, np.broadcast_to(grid[1:], (m, n_grid)))
+    hit = neg.any(axis=1)
+    if not hit.any():
+        return theta, y_ev, hit
+    k = np.flatnonzero(hit)
+    first = np.argmax(neg[k], axis=1)
+    a, b = grid[first], grid[first + 1]
+    args = (y0[k], y1[k], f0[k], f1[k], h[k], idx[k])
+    frac = np.arange(1, n_split + 1) / (n_split + 1)
+    while np.any(b - a >= width):
+        pts = a[:, None] + (b - a)[:, None] * frac
+        neg = _negative_at(*args, event, pts)
+        any_ = neg.any(axis=1)
+        j = np.argmax(neg, axis=1)
+        new_b = np.where(any_, pts[np.arange(len(a)), j], b)
+        new_a = np.where(any_, np.where(j > 0, pts[np.arange(len(a)), np.maximum(j - 1, 0)], a), pts[:, -1])
+        if np.array_equal(new_a, a) and np.array_equal(new_b, b):
+            break  # no representable point left in the bracket
+        a, b = new_a, new_b
+    theta[k] = b
+    y_ev[k] = hermite(*args[:5], b)
     return theta, y_ev, hit
 
 
-def _resolve_events(deployment, faces, idx, y, cell, status, seqs, k1, etol, goal, r_goal):
+def _negative_at(y0, y1, f0, f1, h, idx, event, theta):
+    """Whether ``event`` is negative at the fractions ``theta`` ``(m, p)`` of each step; ``(m, p)``."""
+    m, p = theta.shape
+    rep = np.repeat(np.arange(m), p)
+    ys = hermite(y0[rep], y1[rep], f0[rep], f1[rep], h[rep], theta.reshape(-1))
+    return (event(ys, idx[rep]) < 0).reshape(m, p)
+
+
+def crossed_face(faces, ci: int, q) -> int | None:
+    """The face of cell ``ci`` that ``q`` (just outside it) has crossed, or ``None`` if inside."""
+    n, o, v, e, L = faces[ci]
+    d = n @ q - o
+    s = np.einsum("fk,fk->f", q - v, e) / L**2
+    cand = np.flatnonzero(d < 0)
+    if len(cand) == 0:
+        return None
+    within = cand[(s[cand] >= -1e-9) & (s[cand] <= 1 + 1e-9)]
+    pick = within if len(within) else cand
+    return int(pick[np.argmin(d[pick])])
+
+
+def _resolve_events(deployment, faces, idx, y, cell, status, seqs, etol, goal, r_goal):
     """Decide what each located event is: goal reached, cell switch, or leaving free space."""
     for k in idx.tolist():
         ci = int(cell[k])
@@ -406,15 +626,9 @@ def _resolve_events(deployment, faces, idx, y, cell, status, seqs, k1, etol, goa
         if ci == deployment.goal_cell and np.hypot(*(q - goal)) <= r_goal:
             status[k] = _GOAL
             continue
-        n, o, v, e, L = faces[ci]
-        d = n @ q - o
-        s = np.einsum("fk,fk->f", q - v, e) / L**2
-        cand = np.flatnonzero(d < 0)
-        if len(cand) == 0:  # numerical corner case: the event fired on the goal ball edge
+        f = crossed_face(faces, ci, q)
+        if f is None:  # numerical corner case: the event fired on the goal ball edge
             continue
-        within = cand[(s[cand] >= -1e-9) & (s[cand] <= 1 + 1e-9)]
-        pick = within if len(within) else cand
-        f = int(pick[np.argmin(d[pick])])
         j = int(deployment.neighbor[ci][f])
         if j >= 0:
             nj, oj, *_ = faces[j]
@@ -422,7 +636,7 @@ def _resolve_events(deployment, faces, idx, y, cell, status, seqs, k1, etol, goa
                 j = -1
         if j < 0:
             # crossing at a vertex, or onto the boundary: ask the deployment
-            j = _best_other_cell(deployment, faces, q, ci, 10 * etol)
+            j = best_other_cell(deployment, faces, q, ci, 10 * etol)
         if j < 0:
             status[k] = _LEFT
             continue
@@ -430,7 +644,7 @@ def _resolve_events(deployment, faces, idx, y, cell, status, seqs, k1, etol, goa
         seqs[k].append(j)
 
 
-def _best_other_cell(deployment, faces, q, ci, tol):
+def best_other_cell(deployment, faces, q, ci, tol):
     """The cell other than ``ci`` holding ``q`` most deeply (within ``tol``), or -1."""
     best, depth = -1, -np.inf
     for j in deployment.candidates(q, tol=tol).tolist():

@@ -32,6 +32,25 @@ def test_simulate_writes_outputs_deterministically(wkt_file, tmp_path, capsys):
         assert (tmp_path / "a" / name).read_bytes() == (tmp_path / "c" / name).read_bytes()
 
 
+def test_simulate_under_limits_runs_the_hybrid_automaton(wkt_file, tmp_path, capsys):
+    d = tmp_path / "h"
+    args = ["simulate", str(wkt_file), "--goal", "3.5,0.5", "--start", "0.5,2.5", "--start", "1.5,0.5",
+            "--velocity", "0,0", "--velocity=0,-3", "--K", "4", "--V-max", "1.5", "--U-max", "10", "--out", str(d)]
+    assert main(args) == 0
+    doc = json.loads((d / "trajectories.json").read_text())
+    assert doc["hybrid"] and (doc["V_max"], doc["U_max"]) == (1.5, 10.0)
+    tr = doc["trajectories"]
+    assert [t["status"] for t in tr] == ["reached_goal"] * 2
+    # from rest in the nominal domain; at 3 > V_max toward a wall: Save, then intermediate, then up the chain
+    assert [(s["cell"], s["mode"]) for s in tr[0]["switches"]] == [(0, "nominal"), (1, "goal")]
+    assert [s["mode"] for s in tr[1]["switches"]] == ["save", "intermediate", "goal"]
+    assert all(t["limits_ok"] for t in tr) and [t["u_max"] for t in tr] == pytest.approx([4.0, 10.0])
+    assert (d / "simulation.png").stat().st_size > 1000
+    capsys.readouterr()
+    assert main(["simulate", str(wkt_file), "--goal", "3.5,0.5", "--start", "0.5,2.5", "--U-max", "10"]) == 2
+    assert "V-max" in capsys.readouterr().err
+
+
 @pytest.mark.parametrize(
     "content, args, message",
     [

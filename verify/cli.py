@@ -99,6 +99,12 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--method", choices=("auto", "given", "hm", "optimal", "triangles"), default="auto",
                    help="decomposition (auto: the mesh's own cells, else hm)")
     s.add_argument("--t-max", type=_positive, default=None, help="time limit per trajectory")
+    s.add_argument("--V-max", type=_positive, default=None,
+                   help="speed limit: run the hybrid automaton (Save, intermediate, nominal) under the limits "
+                        "(with --U-max; --K is the nominal gain)")
+    s.add_argument("--U-max", type=_positive, default=None, help="acceleration limit (with --V-max)")
+    s.add_argument("--save", choices=("braking", "steering"), default="braking",
+                   help="Save policy of the hybrid run (default braking)")
     s.add_argument("--out", type=Path, default=None, help="write trajectories.json and simulation.png here")
 
     c = sub.add_parser("certify", help="run every check on a free space or deployment file; write the certificate")
@@ -297,6 +303,10 @@ def _cmd_simulate(args) -> int:
     from reports.figures import plot_paths
     from reports.io import atomic_write_text
 
+    if (args.V_max is None) != (args.U_max is None):
+        print("potnav: error: give --V-max and --U-max together", file=sys.stderr)
+        return 2
+    hybrid = args.V_max is not None
     fs = FreeSpace.load(args.map)
     dep = deploy(fs, args.goal, method=args.method)
     starts = np.array(args.start, dtype=float).reshape(-1, 2)
@@ -305,41 +315,64 @@ def _cmd_simulate(args) -> int:
         return 2
     vel = None
     if args.velocity:
-        if not args.dynamic:
-            print("potnav: error: --velocity needs --dynamic", file=sys.stderr)
+        if not (args.dynamic or hybrid):
+            print("potnav: error: --velocity needs --dynamic or --V-max/--U-max", file=sys.stderr)
             return 2
         if len(args.velocity) != len(starts):
             print("potnav: error: give one --velocity per --start", file=sys.stderr)
             return 2
         vel = np.array(args.velocity, dtype=float)
     with Progress("simulate", total=len(starts)) as bar:
-        res = simulate(dep, starts, velocities=vel, dynamic=args.dynamic, K=args.K, kind=args.kind,
-                       t_max=args.t_max, progress=bar.update)
+        if hybrid:
+            from potnav.hybrid import simulate_hybrid
+
+            res = simulate_hybrid(dep, starts, vel, K=args.K, U_max=args.U_max, V_max=args.V_max, kind=args.kind,
+                                  save=args.save, t_max=args.t_max, progress=bar.update)
+            cells = [[c for n, (c, _, _) in enumerate(s) if n == 0 or c != s[n - 1][0]] for s in res.switches]
+        else:
+            res = simulate(dep, starts, velocities=vel, dynamic=args.dynamic, K=args.K, kind=args.kind,
+                           t_max=args.t_max, progress=bar.update)
+            cells = [list(c) for c in res.cells]
     print(f"{len(dep.cells)} cells ({dep.method}), goal cell {dep.goal_cell}, "
           f"{len(dep.unreachable)} cells not connected to the goal")
     for k, st in enumerate(starts):
-        print(f"start ({st[0]:g}, {st[1]:g}): {res.status[k]} at t={res.time[k]:.4g} "
-              f"through cells {list(res.cells[k])}")
+        print(f"start ({st[0]:g}, {st[1]:g}): {res.status[k]} at t={res.time[k]:.4g} through cells {cells[k]}")
+        if hybrid:
+            modes = " -> ".join(f"c{c}.{p}@{t:.4g}" for c, p, t in res.switches[k]) or "none"
+            print(f"  modes {modes}; max |u| {res.u_max[k]:.4g} (U_max {args.U_max:g}), "
+                  f"max |v| {res.v_max[k]:.4g} (V_max {args.V_max:g})")
+            if res.status[k] != "reached_goal":
+                print(f"  {res.detail[k]}")
     if args.out is not None:
+        trajs = []
+        for k in range(len(starts)):
+            tr = {"start": starts[k].tolist(), "status": str(res.status[k]), "time": float(res.time[k]),
+                  "cells": cells[k], "t": res.t[k].tolist(), "states": res.states[k].tolist()}
+            if hybrid:
+                tr.update(switches=[{"cell": c, "mode": p, "time": t} for c, p, t in res.switches[k]],
+                          detail=res.detail[k], u=res.u[k].tolist(), u_max=float(res.u_max[k]),
+                          v_max=float(res.v_max[k]), limits_ok=bool(res.limits_ok[k]))
+            trajs.append(tr)
         doc = {
             "map": str(args.map),
             "goal": list(map(float, args.goal)),
-            "dynamic": bool(args.dynamic),
-            "K": args.K if args.dynamic else None,
+            "dynamic": bool(args.dynamic or hybrid),
+            "K": args.K if (args.dynamic or hybrid) else None,
             "kind": args.kind,
-            "trajectories": [
-                {"start": starts[k].tolist(), "status": str(res.status[k]), "time": float(res.time[k]),
-                 "cells": list(res.cells[k]), "t": res.t[k].tolist(), "states": res.states[k].tolist()}
-                for k in range(len(starts))
-            ],
+            "trajectories": trajs,
         }
+        if hybrid:
+            doc.update(hybrid=True, V_max=args.V_max, U_max=args.U_max, save=args.save)
         atomic_write_text(args.out / "trajectories.json", json.dumps(doc, indent=1, sort_keys=True) + "\n")
-        plot_paths(free_space_rings(fs), [c.vertices for c in dep.cells], [s[:, :2] for s in res.states],
-                   starts=starts, goal=dep.goal, path=args.out / "simulation.png",
-                   title=f"{'dynamic, K=%g' % args.K if args.dynamic else 'kinematic'} ({args.kind} field)")
+        if hybrid:
+            title = f"hybrid, K={args.K:g}, V_max={args.V_max:g}, U_max={args.U_max:g} ({args.kind} field)"
+        else:
+            title = f"{'dynamic, K=%g' % args.K if args.dynamic else 'kinematic'} ({args.kind} field)"
+        plot_paths(free_space_rings(fs), [c.vertices for c in dep.cells],
+                   [s[:, :2] for s in res.states if len(s)], starts=starts, goal=dep.goal,
+                   path=args.out / "simulation.png", title=title)
         print(f"wrote {args.out / 'trajectories.json'} and {args.out / 'simulation.png'}")
-    return 0 if np.all(res.status[res.status != "unreachable"] == "reached_goal") and not np.any(
-        res.status == "unreachable") else 1
+    return 0 if np.all(res.status == "reached_goal") else 1
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -34,7 +34,7 @@ __all__ = ["bench_cells", "bench_deployment", "summarize", "main"]
 
 logger = logging.getLogger(__name__)
 
-ARENA = Path("/work/shared/data/polyanya/arena.mesh")
+ARENA = Path(__file__).resolve().parents[2] / "shared" / "data" / "polyanya" / "arena.mesh"
 ARENA_SCEN = ARENA.with_suffix(".scen")
 
 

@@ -6,6 +6,7 @@ import shapely
 
 from potnav.examples import maze
 from helpers import DATA
+from potnav.errors import InputError
 from verify.certify import certify
 from verify.cli import main
 from verify.deployfile import DeploymentSpec
@@ -195,3 +196,25 @@ def test_certify_with_limits_runs_savable_and_handoff_checks(tmp_path):
             validate_certificate(d)
     with pytest.raises(Exception, match="both"):
         certify(p, goal=(3.5, 0.5), V_max=1.0)
+
+
+def test_envelope_speed_profile_makes_the_maze_hand_offs_hold(tmp_path):
+    """Unit field: hand-offs fail at the exit vertices; the envelope profile (slow where the flow bends) passes them."""
+    ex = maze()
+    p = tmp_path / "maze.wkt"
+    p.write_text(shapely.to_wkt(ex.free_space.geometry))
+    kw = dict(goal=tuple(ex.goal), V_max=1.0, U_max=2.0, executor=ThreadPoolExecutor(2), fields=False)
+    unit = certify(p, field_kind="unit", **kw)
+    env = certify(p, field_kind="speed", speed_profile="envelope", **kw)
+    hu = [c["handoff"]["status"] for c in unit["cells"] if "handoff" in c]
+    he = [c["handoff"]["status"] for c in env["cells"] if "handoff" in c]
+    assert "falsified" in hu and len(he) == len(hu) == len(unit["cells"]) - 1
+    assert set(he) <= {"proven", "estimated"}
+    assert all(c["handoff"]["speed_bound"] == "field" for c in env["cells"] if "handoff" in c)
+    prof = env["limits"]["speed_profile"]
+    assert prof["name"] == "envelope" and len(prof["cells"]) == len(env["cells"])
+    assert all(c["check_samples"] > 0 and 0 <= c["violation_bound"] < 0.05 for c in prof["cells"])
+    with pytest.raises(InputError, match="speed field"):
+        certify(p, field_kind="unit", speed_profile="envelope", **kw)
+    with pytest.raises(InputError, match="unknown speed profile"):
+        certify(p, field_kind="speed", speed_profile="bogus", **kw)

@@ -190,6 +190,7 @@ CERTIFICATE_SCHEMA = {
                 "savable_sampling": {"type": "object"},
                 "figures": {"type": "array", "items": {"type": "string"}},
                 "figures_note": {"type": "string"},
+                "speed_profile": {"type": "object", "required": ["name", "claim", "handoff_speed", "cells"]},
             },
         },
         "format": {"const": "potnav-certificate"},

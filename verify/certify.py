@@ -23,6 +23,8 @@ Notation
 
 from __future__ import annotations
 
+import dataclasses
+
 import hashlib
 import json
 import logging
@@ -144,12 +146,30 @@ SAVABLE_DEFAULTS = {"n_train": 600, "n_fresh": 2000, "label_margin": 0.2}
 SAVABLE_FIGURES_MAX_CELLS = 16
 
 
+#: Speed profiles of the ``speed`` field that ``certify(speed_profile=...)`` can build per cell.
+SPEED_PROFILES = ("envelope",)
+
+
+def _with_profile(cell, profile):
+    """``cell`` with the speed profile ``profile = (name, U_max, V_max)`` (or unchanged for ``None``)."""
+    if profile is None:
+        return cell
+    name, U_max, V_max = profile
+    if name != "envelope":
+        raise InputError(f"unknown speed profile {name!r}; known: {', '.join(SPEED_PROFILES)}")
+    from potnav.envelope import EnvelopeSpeed
+
+    return cell.with_speed_profile(EnvelopeSpeed.build(cell, U_max=U_max, V_max=V_max))
+
+
 def _build_cell(vertices, outlet, goal, params: dict):
     v = np.asarray(vertices, dtype=float)
     kw = {k: params[k] for k in ("V_b", "eps_frac") if k in params}
     if outlet is None:
-        return Cell.build(v, goal=np.asarray(goal, dtype=float), goal_a=params.get("goal_a", 0.25), **kw)
-    return Cell.build(v, outlet=int(outlet), **kw)
+        cell = Cell.build(v, goal=np.asarray(goal, dtype=float), goal_a=params.get("goal_a", 0.25), **kw)
+    else:
+        cell = Cell.build(v, outlet=int(outlet), **kw)
+    return _with_profile(cell, params.get("speed_profile"))
 
 
 #: Default domain of the gain certificate (Omega of MATH §6): delta as a fraction of the
@@ -216,14 +236,15 @@ def _cell_task(vertices, outlet, goal, params: dict, seed: int, limits, gain, ki
 
 
 def _run_cells(spec, executor: Executor, progress=None, limits=None, gain=None, kind="unit", fields=True,
-               slices=False, edecay=None, K=20.0):
+               slices=False, edecay=None, K=20.0, profile=None):
     """Per-cell tasks through ``executor``.
 
     Returns (checks per cell, certificate-entry additions per cell such as ``gain`` and
     ``savable``, slice-figure data per cell or ``None``).
     """
     futures = [
-        executor.submit(_cell_task, c.tolist(), o, spec.goal.tolist(), dict(spec.parameters), i, limits, gain,
+        executor.submit(_cell_task, c.tolist(), o, spec.goal.tolist(),
+                        {**spec.parameters, **({"speed_profile": profile} if profile else {})}, i, limits, gain,
                         kind, fields, slices, edecay, K)
         for i, (c, o) in enumerate(zip(spec.cells, spec.outlet))
     ]
@@ -245,6 +266,21 @@ def _run_cells(spec, executor: Executor, progress=None, limits=None, gain=None, 
         if progress is not None:
             progress(i + 1, len(futures))
     return checks, entries, slice_data
+
+
+def _profile_entry(dep) -> dict:
+    """The ``limits.speed_profile`` entry: the profile, how it was built, its sampled check per cell."""
+    per = []
+    for i, c in enumerate(dep.cells):
+        p = c.speed_profile
+        per.append({"cell": i, "cones": int(len(p.centers) + len(p.corner_points)), "L": float(p.L), "p": int(p.p),
+                    "check_samples": int(p.check_samples), "check_violations": int(p.check_violations),
+                    "violation_bound": float(p.violation_bound)})
+    return plain({"name": "envelope", "class": "potnav.envelope.EnvelopeSpeed", "seed": 0,
+                  "claim": "|DY Y| <= U_max along the integral curves wherever rho*kappa <= 1 (proven); "
+                           "rho*kappa <= 1 between calibration samples is checked on fresh points (estimated)",
+                  "handoff_speed": "exit states at the field's own speed min(V_max, |X|)",
+                  "cells": per})
 
 
 def _handoff_entry(r: CheckResult) -> dict:
@@ -294,7 +330,8 @@ def _merge_cell_checks(per_cell: list[list[CheckResult]]) -> list[CheckResult]:
 def certify(path, *, goal=None, method: str = "auto", K: float = 20.0, V_max: float | None = None,
             U_max: float | None = None, field_kind: str = "unit", gain: dict | None = None,
             edecay: dict | None = None, fields: bool = True, executor: Executor | None = None,
-            jobs: int | None = None, out=None, progress=None, savable_figures: int = SAVABLE_FIGURES_MAX_CELLS) -> dict:
+            jobs: int | None = None, out=None, progress=None, savable_figures: int = SAVABLE_FIGURES_MAX_CELLS,
+            speed_profile: str | None = None) -> dict:
     r"""Run every check on ``path`` and return the certificate document (plain data).
 
     Parameters
@@ -325,6 +362,11 @@ def certify(path, *, goal=None, method: str = "auto", K: float = 20.0, V_max: fl
         (:func:`verify.edecay.cell_edecay` with these options and gain ``K``)
         for every outlet cell: each cell's entry gets ``"edecay"`` and a
         ``gain.edecay`` check.
+    speed_profile : {"envelope"} or None, keyword-only
+        With ``field_kind="speed"`` and both limits: every cell's speed profile is
+        :class:`potnav.envelope.EnvelopeSpeed` for these limits (it slows down where the
+        flow bends), and the hand-offs are checked at the field's own exit speed; the
+        document's ``limits.speed_profile`` records it.
     fields : bool, keyword-only
         Run the sampled field checks (``False`` for a gain-only report).
     out : path-like, optional, keyword-only
@@ -349,12 +391,21 @@ def certify(path, *, goal=None, method: str = "auto", K: float = 20.0, V_max: fl
     limits = None if V_max is None and U_max is None else (V_max, U_max)
     if limits is not None and None in limits:
         raise InputError("give both V_max and U_max, or neither")
+    profile = None
+    if speed_profile is not None:
+        if speed_profile not in SPEED_PROFILES:
+            raise InputError(f"unknown speed profile {speed_profile!r}; known: {', '.join(SPEED_PROFILES)}")
+        if field_kind != "speed" or limits is None:
+            raise InputError("a speed profile needs the speed field and both limits (--kind speed --V-max --U-max)")
+        profile = (speed_profile, float(U_max), float(V_max))
     if structural_ok:
         dep = spec.to_deployment()
+        if profile is not None:
+            dep = dataclasses.replace(dep, cells=tuple(_with_profile(c, profile) for c in dep.cells))
         automaton = build_automaton(dep, K=K, V_max=V_max, U_max=U_max, field_kind=field_kind)
         checks += [check_mode_order(automaton), check_guards(automaton, spec)]
         run = dict(progress=progress, limits=limits, gain=gain, kind=field_kind, fields=fields,
-                   edecay=edecay, K=K,
+                   edecay=edecay, K=K, profile=profile,
                    slices=out is not None and len(spec.cells) <= savable_figures)
         if executor is None:
             with ProcessPoolExecutor(max_workers=jobs) as pool:
@@ -365,7 +416,9 @@ def certify(path, *, goal=None, method: str = "auto", K: float = 20.0, V_max: fl
         if limits is not None:
             from verify.savable import check_handoffs
 
-            handoffs = check_handoffs(dep, U_max=U_max, V_max=V_max, K=K, kind=field_kind)
+            # with a speed profile the nominal robot leaves at the field's own speed (it slows at the corners)
+            handoffs = check_handoffs(dep, U_max=U_max, V_max=V_max, K=K, kind=field_kind,
+                                      speed_bound="field" if profile is not None else "V_max")
             checks += _merge_cell_checks([[r] for r in handoffs])
             for r in handoffs:
                 entries[r.cells[0]]["handoff"] = _handoff_entry(r)
@@ -396,6 +449,8 @@ def certify(path, *, goal=None, method: str = "auto", K: float = 20.0, V_max: fl
         doc["limits"] = {"V_max": float(V_max), "U_max": float(U_max), "K": float(K), "field_kind": field_kind,
                          "savable_sampling": dict(SAVABLE_DEFAULTS), "figures": [],
                          "figures_note": "slice figures are written with an output folder"}
+        if profile is not None:
+            doc["limits"]["speed_profile"] = _profile_entry(dep)
         if out is not None:
             doc["limits"].update(_write_slice_figures(spec, slice_data, doc, Path(out), max_cells=savable_figures))
     validate_certificate(doc)

@@ -119,6 +119,9 @@ def build_parser() -> argparse.ArgumentParser:
     c.add_argument("--V-max", type=_positive, default=None, help="speed limit (with --U-max)")
     c.add_argument("--U-max", type=_positive, default=None, help="acceleration limit (with --V-max)")
     c.add_argument("--kind", choices=("gradient", "unit", "speed"), default="unit", help="field variant")
+    c.add_argument("--speed-profile", choices=("envelope",), default=None,
+                   help="with --kind speed and the limits: each cell's speed profile slows down where the flow "
+                        "bends so that the along-curve acceleration stays within U_max (potnav.envelope)")
 
     k = sub.add_parser("kbounds", help="per-cell sound minimum gain K (Lemma 3.3 domain); writes the K-bounds report")
     k.add_argument("input", type=Path, nargs="?", default=None, help="free space or deployment file")
@@ -237,7 +240,7 @@ def _cmd_certify(args, *, kbounds: bool = False) -> int:
     opts = dict(field_kind=args.kind, gain=gain, jobs=args.jobs, out=args.out, K=args.K,
                 edecay={} if args.edecay else None)
     if not kbounds:
-        opts.update(V_max=args.V_max, U_max=args.U_max)
+        opts.update(V_max=args.V_max, U_max=args.U_max, speed_profile=args.speed_profile)
     with Progress("per-cell checks", total=1) as bar:
         doc = certify(args.input, goal=args.goal, method=args.method, fields=not kbounds, progress=bar.update,
                       **opts)

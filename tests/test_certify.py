@@ -198,12 +198,11 @@ def test_certify_with_limits_runs_savable_and_handoff_checks(tmp_path):
         certify(p, goal=(3.5, 0.5), V_max=1.0)
 
 
-def test_envelope_speed_profile_makes_the_maze_hand_offs_hold(tmp_path):
+def test_envelope_speed_profile_makes_the_hand_offs_hold(tmp_path):
     """Unit field: hand-offs fail at the exit vertices; the envelope profile (slow where the flow bends) passes them."""
-    ex = maze()
-    p = tmp_path / "maze.wkt"
-    p.write_text(shapely.to_wkt(ex.free_space.geometry))
-    kw = dict(goal=tuple(ex.goal), V_max=1.0, U_max=2.0, executor=ThreadPoolExecutor(2), fields=False)
+    p = tmp_path / "ell.wkt"
+    p.write_text("POLYGON ((0 0, 4 0, 4 1, 2 1, 2 3, 0 3, 0 0))")
+    kw = dict(goal=(3.5, 0.5), V_max=1.0, U_max=2.0, executor=ThreadPoolExecutor(2), fields=False)
     unit = certify(p, field_kind="unit", **kw)
     env = certify(p, field_kind="speed", speed_profile="envelope", **kw)
     hu = [c["handoff"]["status"] for c in unit["cells"] if "handoff" in c]

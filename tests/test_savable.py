@@ -410,3 +410,26 @@ def test_slice_figure_is_deterministic(tmp_path, penta, report4):
     data = (tmp_path / "a.png").read_bytes()
     assert data[:8] == b"\x89PNG\r\n\x1a\n" and data == (tmp_path / "b.png").read_bytes()
     assert b"Software" not in data and b"matplotlib" not in data.lower()
+
+
+def test_a_second_solver_is_tried_when_the_first_is_not_certified(penta, monkeypatch):
+    """A non-optimal first solve is recorded, never certified; the next solver in the list gets its turn."""
+    import dataclasses
+
+    import verify.savable as sv
+
+    real = sv.fit_savable_sos
+
+    def inaccurate_clarabel(*args, solver, **kw):
+        est = real(*args, solver=solver, **kw)
+        return dataclasses.replace(est, status="failed", solver_status="optimal_inaccurate") if solver == "CLARABEL" else est
+
+    monkeypatch.setattr(sv, "fit_savable_sos", inaccurate_clarabel)
+    one = sv.estimate_savable(penta, U_max=2.0, V_max=1.0, degree=2, n_train=200, n_fresh=200, solver="CLARABEL")
+    assert one.attempts == (("CLARABEL", "optimal_inaccurate", "failed"),) and not one.estimate.certified
+    assert one.check().status == "failed" and one.validation is None
+    two = sv.estimate_savable(penta, U_max=2.0, V_max=1.0, degree=2, n_train=200, n_fresh=200,
+                              solver=("CLARABEL", "SCS"))
+    assert [a[0] for a in two.attempts] == ["CLARABEL", "SCS"] and two.estimate.solver == "SCS"
+    assert two.entry()["attempts"][0] == ["CLARABEL", "optimal_inaccurate", "failed"]
+    assert two.check().status in ("estimated", "falsified") if two.estimate.certified else two.validation is None

@@ -132,15 +132,16 @@ def cell_savable_check(vertices, outlet, goal, params: dict, *, U_max: float, V_
     from verify.savable import estimate_savable, savable_slices
 
     cell = _build_cell(vertices, outlet, goal, params)
-    rep = estimate_savable(cell, U_max=U_max, V_max=V_max, degree=degree, n_train=SAVABLE_DEFAULTS["n_train"],
-                           n_fresh=SAVABLE_DEFAULTS["n_fresh"], label_margin=SAVABLE_DEFAULTS["label_margin"],
-                           seed=seed)
+    rep = estimate_savable(cell, U_max=U_max, V_max=V_max, degree=degree, seed=seed,
+                           **{k: (list(v) if isinstance(v, tuple) else v) for k, v in SAVABLE_DEFAULTS.items()})
     return {"checks": [rep.check().to_dict()], "savable": plain(rep.entry()),
             "slices": savable_slices(cell, rep) if slices else None}
 
 
-#: Sampling of the per-cell savable estimate: training and fresh samples, training-label buffer.
-SAVABLE_DEFAULTS = {"n_train": 600, "n_fresh": 2000, "label_margin": 0.2}
+#: Sampling of the per-cell savable estimate: training and fresh samples, training-label buffer,
+#: held-out samples that calibrate the level, and the solvers tried in order.
+SAVABLE_DEFAULTS = {"n_train": 600, "n_fresh": 2000, "label_margin": 0.2, "n_calibrate": 1000,
+                    "solver": ("CLARABEL", "SCS")}
 
 #: Slice figures (``savable_cell<i>.png``) are written for at most this many cells.
 SAVABLE_FIGURES_MAX_CELLS = 16
@@ -447,7 +448,7 @@ def certify(path, *, goal=None, method: str = "auto", K: float = 20.0, V_max: fl
                             "files": ["automaton.json", "automaton.xml", "automaton.cfg"]}
     if limits is not None and structural_ok:
         doc["limits"] = {"V_max": float(V_max), "U_max": float(U_max), "K": float(K), "field_kind": field_kind,
-                         "savable_sampling": dict(SAVABLE_DEFAULTS), "figures": [],
+                         "savable_sampling": plain(dict(SAVABLE_DEFAULTS)), "figures": [],
                          "figures_note": "slice figures are written with an output folder"}
         if profile is not None:
             doc["limits"]["speed_profile"] = _profile_entry(dep)

@@ -504,6 +504,9 @@ class SavableReport:
         The validation deceleration and the training buffer :math:`\lambda`.
     q, qdot, labels : ndarray (n_train, 2), (n_train, 2), (n_train,)
         The training samples and labels (read-only).
+    attempts : tuple of (str, str, str)
+        ``(solver, solver status, SOS status)`` of every solver tried, in order (the
+        estimate is the last one's).
     """
 
     estimate: SOSEstimate
@@ -520,6 +523,7 @@ class SavableReport:
     q: np.ndarray | None = None
     qdot: np.ndarray | None = None
     labels: np.ndarray | None = None
+    attempts: tuple = ()
 
     def check(self, *, cell_index: int = 0) -> CheckResult:
         """The result as a :class:`verify.result.CheckResult` (``savable.sos``)."""
@@ -527,7 +531,7 @@ class SavableReport:
         ev = {"degree": est.degree, "solver": est.solver, "solver_status": est.solver_status,
               "min_eigs": est.min_eigs, "residuals": est.residuals, "eig_tol": est.eig_tol,
               "res_tol": est.res_tol, "label_method": self.label_method,
-              "level": est.level, "margin": est.margin}
+              "level": est.level, "margin": est.margin, "attempts": [list(a) for a in self.attempts]}
         if est.status != "certified":
             return CheckResult("savable.sos", "failed", "sos+sampling",
                                f"SOS inner estimate not certified ({est.status}, solver {est.solver_status})",
@@ -568,7 +572,7 @@ class SavableReport:
                "degree": est.degree, "solver": est.solver, "solver_status": est.solver_status,
                "sos_status": est.status, "eig_tol": est.eig_tol, "res_tol": est.res_tol,
                "margin": est.margin, "level": est.level, "min_eigs": est.min_eigs.tolist(),
-               "residuals": est.residuals.tolist()}
+               "residuals": est.residuals.tolist(), "attempts": [list(a) for a in self.attempts]}
         keys = ("n_fresh", "n_inside", "coverage", "coverage_braking", "false_positives", "fp_upper",
                 "confidence", "counterexample")
         if val is None:
@@ -606,7 +610,11 @@ def estimate_savable(cell, *, U_max: float, V_max: float, degree: int = 4, n_tra
         :math:`(1 - \lambda)U_{\max}`.  Braking paths then are longer and contain the true
         ones as prefixes, so those labels are a subset of the true savable labels (a buffer
         against false positives); validation always uses :math:`U_{\max}`.
-    margin, solver, confidence, eig_tol, res_tol : keyword-only
+    solver : str or sequence of str, keyword-only
+        Solver, or solvers tried in order until one gives a certified estimate (e.g.
+        ``("CLARABEL", "SCS")``: a second solver when the first one's status is not
+        ``optimal`` or its Gram recheck fails); every attempt is in ``attempts``.
+    margin, confidence, eig_tol, res_tol : keyword-only
         As in :func:`fit_savable_sos` and :func:`validate_estimate`.
 
     Returns
@@ -626,8 +634,15 @@ def estimate_savable(cell, *, U_max: float, V_max: float, degree: int = 4, n_tra
     else:
         lab = label_by_simulation(cell, q, v, U_max=U_train)
     secs = time.perf_counter() - t0
-    est = fit_savable_sos(cell, q, v, lab, V_max=V_max, degree=degree, margin=margin, solver=solver,
-                          eig_tol=eig_tol, res_tol=res_tol)
+    attempts = []
+    for s_ in ((solver,) if isinstance(solver, str) else tuple(solver)):
+        est = fit_savable_sos(cell, q, v, lab, V_max=V_max, degree=degree, margin=margin, solver=s_,
+                              eig_tol=eig_tol, res_tol=res_tol)
+        attempts.append((s_, est.solver_status, est.status))
+        if est.certified:
+            break
+    if not attempts:
+        raise InputError("give at least one solver")
     if est.certified and n_calibrate > 0:
         qc, vc = sample_states(cell, n_calibrate, V_max=V_max, rng=rng_cal)
         pc = est.value(qc, vc)[~label_closed_form(cell, qc, vc, U_max=U_train)]
@@ -642,7 +657,8 @@ def estimate_savable(cell, *, U_max: float, V_max: float, degree: int = 4, n_tra
         exact_fraction=float(label_closed_form(cell, q, v, U_max=U).mean()),
         braking_fraction=float((braking_margin(cell, q, v, U_max=U) >= 0).mean()),
         label_agreement=float((lab == label_closed_form(cell, q, v, U_max=U_train)).mean()),
-        U_max=U, label_margin=float(label_margin), q=readonly(q), qdot=readonly(v), labels=readonly(lab))
+        U_max=U, label_margin=float(label_margin), q=readonly(q), qdot=readonly(v), labels=readonly(lab),
+        attempts=tuple(attempts))
 
 
 # ---------------------------------------------------------------------------- slice figures

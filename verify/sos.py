@@ -38,6 +38,7 @@ from __future__ import annotations
 import itertools
 import logging
 import math
+import threading
 import time
 import warnings
 from dataclasses import dataclass
@@ -216,11 +217,17 @@ def recheck_gram(Q, target, A) -> tuple[float, float]:
     return float(np.linalg.eigvalsh(Qs)[0]), res
 
 
+_SOLVE_LOCK = threading.Lock()
+
+
 def solve_problem(problem, *, solver: str = "CLARABEL", **options) -> tuple[str, float]:
     """Solve a cvxpy problem with Clarabel or SCS; ``(status, seconds)``.
 
     Solver errors are reported as status ``"solver_error"`` (never raised).  Warnings from
-    inside the solve are silenced here only (see the module notes).
+    inside the solve are silenced here only (see the module notes).  ``warnings.catch_warnings``
+    changes process-wide state, so solves are serialized by a lock: with several threads (a
+    thread-pool executor) one thread's exit would otherwise restore the filters while another
+    is still solving, and its warning would escape.
     """
     import cvxpy as cp
 
@@ -228,7 +235,7 @@ def solve_problem(problem, *, solver: str = "CLARABEL", **options) -> tuple[str,
     if solver not in SOLVERS:
         raise InputError(f"solver must be one of {SOLVERS}, got {solver!r}")
     t0 = time.perf_counter()
-    with warnings.catch_warnings():
+    with _SOLVE_LOCK, warnings.catch_warnings():
         warnings.simplefilter("ignore")
         try:
             problem.solve(solver=getattr(cp, solver), **options)

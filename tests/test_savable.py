@@ -13,8 +13,8 @@ from potnav.geometry import FreeSpace
 from potnav.policies import GoalPolicy
 from potnav.save import braking_savable
 from potnav.simulate import simulate
+from verify.handoff import check_handoffs
 from verify.savable import (
-    check_handoffs,
     clopper_pearson_upper,
     estimate_savable,
     fit_savable_sos,
@@ -220,7 +220,7 @@ def test_handoff_with_slow_exit_vertices():
 
 
 def test_arc_minimum_matches_brute_force():
-    from verify.savable import _arc_min_cos
+    from verify.handoff import _arc_min_cos
 
     rng = np.random.default_rng(0)
     n = rng.normal(size=(7, 2))
@@ -247,7 +247,7 @@ def _automaton_ranks(dep, j, q, v, *, K, U_max, V_max, kind="unit"):
 
 
 def test_handoff_domains_agree_with_the_automaton_domains():
-    from verify.savable import handoff_domains
+    from verify.handoff import handoff_domains
 
     dep = _two_squares()
     rng = np.random.default_rng(7)
@@ -263,7 +263,7 @@ def test_handoff_domains_agree_with_the_automaton_domains():
 
 def test_constructed_states_land_in_the_right_domain():
     r"""In S but too fast (intermediate fails); in the intermediate domain but |u_nom| > U_max; on the field."""
-    from verify.savable import handoff_domains
+    from verify.handoff import handoff_domains
 
     dep = _two_squares()
     target = dep.cells[1]  # the goal cell [1, 2] x [0, 1], goal (1.5, 0.5)
@@ -306,7 +306,7 @@ def test_handoff_higher_domains_two_squares():
     assert 0.4 < nom["hits"] / 800 < 0.6
     # a small gain and slow exits: K |X - v| <= 2 everywhere, yet the nominal domain still misses exit states,
     # only near the exit vertices, where the target's D_qX is unbounded (finding: no speed > 0 is nominal there)
-    from verify.savable import handoff_domains
+    from verify.handoff import handoff_domains
 
     slow = check_handoffs(dep, U_max=10.0, V_max=0.1, K=2.0, n_samples=2000)[0].evidence["domains"]["nominal"]
     assert 0 < slow["misses"] < 0.05 * 2000 and slow["status"] == "falsified"
@@ -367,7 +367,7 @@ def test_simulated_labels_agree_with_the_closed_form(penta):
 
 def test_savable_slices_against_the_closed_form():
     r"""Unit square, outlet on top: heading down at speed s is savable iff y >= s^2/(2U) (exact oracle)."""
-    from verify.savable import savable_slices, slice_headings
+    from verify.slices import savable_slices, slice_headings
 
     cell = Cell.build([[0, 0], [1, 0], [1, 1], [0, 1]], outlet=2)
     assert slice_headings(cell) == pytest.approx((np.pi / 2, 3 * np.pi / 2))
@@ -402,7 +402,7 @@ def test_savable_slices_against_the_closed_form():
 
 def test_slice_figure_is_deterministic(tmp_path, penta, report4):
     from reports.figures import plot_savable_slices
-    from verify.savable import savable_slices
+    from verify.slices import savable_slices
 
     sl = savable_slices(penta, report4, speeds=(0.5,), n_grid=24)
     for name in ("a.png", "b.png"):

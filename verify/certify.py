@@ -127,9 +127,10 @@ def cell_savable_check(vertices, outlet, goal, params: dict, *, U_max: float, V_
     dict
         ``checks``: ``[savable.sos check]`` (plain dicts); ``savable``: the cell's certificate
         entry (:meth:`verify.savable.SavableReport.entry`); ``slices``: the slice-figure data
-        (:func:`verify.savable.savable_slices`, numpy arrays) or ``None``.
+        (:func:`verify.slices.savable_slices`, numpy arrays) or ``None``.
     """
-    from verify.savable import estimate_savable, savable_slices
+    from verify.savable import estimate_savable
+    from verify.slices import savable_slices
 
     cell = _build_cell(vertices, outlet, goal, params)
     rep = estimate_savable(cell, U_max=U_max, V_max=V_max, degree=degree, seed=seed,
@@ -350,7 +351,7 @@ def certify(path, *, goal=None, method: str = "auto", K: float = 20.0, V_max: fl
         Speed and acceleration limits (both or neither): Save and
         intermediate modes in the automaton; every cell gets a ``savable``
         entry (SOS inner estimate, :func:`cell_savable_check`) and every
-        outlet cell a ``handoff`` entry (:func:`verify.savable.check_handoffs`,
+        outlet cell a ``handoff`` entry (:func:`verify.handoff.check_handoffs`,
         domains of the target with gain ``K``); the document gets ``limits``.
     field_kind : {"gradient", "unit", "speed"}, keyword-only
     gain : dict, optional, keyword-only
@@ -415,7 +416,7 @@ def certify(path, *, goal=None, method: str = "auto", K: float = 20.0, V_max: fl
             per_cell, entries, slice_data = _run_cells(spec, executor, **run)
         checks += _merge_cell_checks(per_cell)
         if limits is not None:
-            from verify.savable import check_handoffs
+            from verify.handoff import check_handoffs
 
             # with a speed profile the nominal robot leaves at the field's own speed (it slows at the corners)
             handoffs = check_handoffs(dep, U_max=U_max, V_max=V_max, K=K, kind=field_kind,

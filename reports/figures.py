@@ -25,7 +25,8 @@ from matplotlib.patches import Circle, Polygon
 
 from reports.io import atomic_write_bytes
 
-__all__ = ["new_figure", "save_png", "draw_free_space", "plot_cell_levels", "plot_paths", "plot_savable_slices"]
+__all__ = ["new_figure", "save_png", "draw_free_space", "plot_cell_levels", "plot_paths", "plot_mode_paths",
+           "plot_savable_slices", "MODE_COLORS", "MODE_NAMES"]
 
 _PNG_META = {"Software": None}
 _EXACT_CMAP = ListedColormap(["white", "#c7e9c0"])
@@ -145,6 +146,53 @@ def plot_paths(components, cells, paths, *, starts=(), goal=None, background=(),
         ax.plot(st[:, 0], st[:, 1], "o", mfc="none", mec="tab:blue", ms=8, mew=1.6, zorder=4)
     if goal is not None:
         ax.plot([goal[0]], [goal[1]], "x", color="tab:red", ms=10, mew=2.2, zorder=4)
+    if title:
+        ax.set_title(title)
+    save_png(fig, path)
+
+
+#: Colours of the hybrid modes by rank: Save, intermediate, nominal (goal in the goal cell).
+MODE_COLORS = ("tab:red", "tab:orange", "tab:green")
+MODE_NAMES = ("save", "intermediate", "nominal / goal")
+
+
+def plot_mode_paths(components, cells, paths, ranks, *, statuses=(), starts=(), goal=None, path,
+                    title: str = "") -> None:
+    """Trajectories of the hybrid automaton, each piece coloured by the mode's rank in force.
+
+    Parameters
+    ----------
+    components, cells : as :func:`plot_paths`
+    paths : list of (k, 2) arrays
+    ranks : list of (k,) int arrays
+        Rank of the mode at each recorded point (0 Save, 1 intermediate, 2 nominal/goal);
+        segment ``i`` takes the rank of its end point ``i + 1``.
+    statuses : list of str
+        End status per trajectory; ends other than ``reached_goal`` are marked and labelled.
+    """
+    from matplotlib.collections import LineCollection
+    from matplotlib.lines import Line2D
+
+    fig, (ax,) = new_figure(1, size=(7.0, 5.8))
+    draw_free_space(ax, components, cells)
+    for p, r in zip(paths, ranks):
+        p, r = np.asarray(p, dtype=float), np.asarray(r, dtype=int)
+        if len(p) < 2:
+            continue
+        segs = np.stack([p[:-1], p[1:]], axis=1)
+        colors = [MODE_COLORS[min(max(int(k), 0), 2)] for k in r[1:]]
+        ax.add_collection(LineCollection(segs, colors=colors, linewidths=1.8, zorder=3))
+    for p, st in zip(paths, statuses):
+        p = np.asarray(p, dtype=float)
+        if len(p) and st != "reached_goal":
+            ax.plot([p[-1, 0]], [p[-1, 1]], "s", color="k", ms=6, zorder=5)
+            ax.annotate(st, p[-1], textcoords="offset points", xytext=(4, 4), fontsize=7, zorder=5)
+    st_ = np.asarray(starts, dtype=float).reshape(-1, 2)
+    if len(st_):
+        ax.plot(st_[:, 0], st_[:, 1], "o", mfc="none", mec="tab:blue", ms=8, mew=1.6, zorder=4)
+    if goal is not None:
+        ax.plot([goal[0]], [goal[1]], "x", color="tab:red", ms=10, mew=2.2, zorder=4)
+    ax.legend([Line2D([0], [0], color=c, lw=2) for c in MODE_COLORS], MODE_NAMES, fontsize=8, loc="best")
     if title:
         ax.set_title(title)
     save_png(fig, path)

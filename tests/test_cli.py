@@ -46,6 +46,10 @@ def test_simulate_under_limits_runs_the_hybrid_automaton(wkt_file, tmp_path, cap
     assert [s["mode"] for s in tr[1]["switches"]] == ["save", "intermediate", "goal"]
     assert all(t["limits_ok"] for t in tr) and [t["u_max"] for t in tr] == pytest.approx([4.0, 10.0])
     assert (d / "simulation.png").stat().st_size > 1000
+    d2 = tmp_path / "h2"  # the rank-coloured figure and the JSON are byte-for-byte reproducible
+    assert main(args[:-1] + [str(d2)]) == 0
+    for name in ("trajectories.json", "simulation.png"):
+        assert (d / name).read_bytes() == (d2 / name).read_bytes()
     capsys.readouterr()
     assert main(["simulate", str(wkt_file), "--goal", "3.5,0.5", "--start", "0.5,2.5", "--U-max", "10"]) == 2
     assert "V-max" in capsys.readouterr().err

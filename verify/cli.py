@@ -371,9 +371,16 @@ def _cmd_simulate(args) -> int:
             title = f"hybrid, K={args.K:g}, V_max={args.V_max:g}, U_max={args.U_max:g} ({args.kind} field)"
         else:
             title = f"{'dynamic, K=%g' % args.K if args.dynamic else 'kinematic'} ({args.kind} field)"
-        plot_paths(free_space_rings(fs), [c.vertices for c in dep.cells],
-                   [s[:, :2] for s in res.states if len(s)], starts=starts, goal=dep.goal,
-                   path=args.out / "simulation.png", title=title)
+        if hybrid:
+            from reports.figures import plot_mode_paths
+
+            plot_mode_paths(free_space_rings(fs), [c.vertices for c in dep.cells], [s[:, :2] for s in res.states],
+                            list(res.ranks), statuses=[str(x) for x in res.status], starts=starts, goal=dep.goal,
+                            path=args.out / "simulation.png", title=title)
+        else:
+            plot_paths(free_space_rings(fs), [c.vertices for c in dep.cells],
+                       [s[:, :2] for s in res.states if len(s)], starts=starts, goal=dep.goal,
+                       path=args.out / "simulation.png", title=title)
         print(f"wrote {args.out / 'trajectories.json'} and {args.out / 'simulation.png'}")
     return 0 if np.all(res.status == "reached_goal") else 1
 

@@ -122,7 +122,15 @@ def _markdown_limits(doc: dict) -> list[str]:
         fig = cell.get("savable", {}).get("figure")
         if fig:
             lines += [f"![cell {cell['id']} savable-set slices]({fig})", ""]
+    if lim.get("hybrid_figure"):
+        lines += ["### The hybrid automaton from random starts", "", _HYBRID_NOTE, "",
+                  f"![hybrid runs]({lim['hybrid_figure']})", ""]
     return lines
+
+
+_HYBRID_NOTE = ("Check hybrid.runs: the whole deployment simulated under the limits (Save, intermediate and "
+                "nominal modes; switches only up a cell's order; hand-offs into the target's highest mode), "
+                "coloured by the mode in force; ends other than reaching the goal are marked with their status.")
 
 
 def _md_table(head, rows) -> list[str]:
@@ -151,7 +159,9 @@ def _html_limits(doc: dict) -> str:
     return ("<h2>Speed and acceleration limits</h2>\n" f"<p>{e(_limits_intro(lim))}</p>\n"
             "<h3>Savable sets per cell</h3>\n" + _html_table(_SAVABLE_HEAD, _rows(doc, "savable", _savable_row), 1)
             + "<h3>Hand-offs per outlet</h3>\n" + _html_table(_HANDOFF_HEAD, _rows(doc, "handoff", _handoff_row), 2)
-            + f"<h3>Savable-set slices</h3>\n<p>{e(lim['figures_note'])}.</p>\n" + figs)
+            + f"<h3>Savable-set slices</h3>\n<p>{e(lim['figures_note'])}.</p>\n" + figs
+            + (f"<h3>The hybrid automaton from random starts</h3>\n<p>{e(_HYBRID_NOTE)}</p>\n"
+               f"<img src='{e(lim['hybrid_figure'])}' alt='hybrid runs'>\n" if lim.get("hybrid_figure") else ""))
 
 
 def render_markdown(doc: dict) -> str:

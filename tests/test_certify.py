@@ -186,6 +186,12 @@ def test_certify_with_limits_runs_savable_and_handoff_checks(tmp_path):
     assert main(["report", str(tmp_path / "a" / "certificate.json"), "--out", str(tmp_path / "c")]) == 0
     assert (tmp_path / "c" / "report.md").read_text() == md
     assert "Savable sets per cell" in (tmp_path / "a" / "report.html").read_text()
+    # the whole automaton simulated from random starts, drawn by mode
+    hyb = [c for c in doc["checks"] if c["name"] == "hybrid.runs"]
+    assert len(hyb) == 1 and hyb[0]["status"] in ("estimated", "falsified")
+    assert sum(hyb[0]["evidence"]["counts"].values()) == 200
+    assert doc["limits"]["hybrid_figure"] == "hybrid_runs.png" and (tmp_path / "a" / "hybrid_runs.png").exists()
+    assert "![hybrid runs](hybrid_runs.png)" in md and "hybrid_runs.png" not in json.dumps(few["checks"])
     # schema: the named fields are checked
     for mutate, msg in [(lambda d: d["cells"][0]["savable"].pop("fp_upper"), "fp_upper"),
                         (lambda d: d["cells"][0]["handoff"]["landing"].update(none=-1), "not >= 0"),

@@ -191,6 +191,7 @@ CERTIFICATE_SCHEMA = {
                 "figures": {"type": "array", "items": {"type": "string"}},
                 "figures_note": {"type": "string"},
                 "speed_profile": {"type": "object", "required": ["name", "claim", "handoff_speed", "cells"]},
+                "hybrid_figure": {"type": "string"},
             },
         },
         "format": {"const": "potnav-certificate"},

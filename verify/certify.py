@@ -333,7 +333,7 @@ def certify(path, *, goal=None, method: str = "auto", K: float = 20.0, V_max: fl
             U_max: float | None = None, field_kind: str = "unit", gain: dict | None = None,
             edecay: dict | None = None, fields: bool = True, executor: Executor | None = None,
             jobs: int | None = None, out=None, progress=None, savable_figures: int = SAVABLE_FIGURES_MAX_CELLS,
-            speed_profile: str | None = None) -> dict:
+            speed_profile: str | None = None, hybrid_runs: int = 200) -> dict:
     r"""Run every check on ``path`` and return the certificate document (plain data).
 
     Parameters
@@ -369,6 +369,10 @@ def certify(path, *, goal=None, method: str = "auto", K: float = 20.0, V_max: fl
         :class:`potnav.envelope.EnvelopeSpeed` for these limits (it slows down where the
         flow bends), and the hand-offs are checked at the field's own exit speed; the
         document's ``limits.speed_profile`` records it.
+    hybrid_runs : int, keyword-only
+        With limits: the ``hybrid.runs`` check simulates the hybrid automaton from this many
+        random starts (:func:`verify.hybrid_check.check_hybrid_runs`; ``0`` skips it); with
+        ``out`` their paths are drawn in ``hybrid_runs.png``.
     fields : bool, keyword-only
         Run the sampled field checks (``False`` for a gain-only report).
     out : path-like, optional, keyword-only
@@ -390,6 +394,7 @@ def certify(path, *, goal=None, method: str = "auto", K: float = 20.0, V_max: fl
     entries: list[dict] = [{} for _ in spec.cells]
     slice_data: list = [None] * len(spec.cells)
     automaton = None
+    hybrid_plot = None
     limits = None if V_max is None and U_max is None else (V_max, U_max)
     if limits is not None and None in limits:
         raise InputError("give both V_max and U_max, or neither")
@@ -424,6 +429,12 @@ def certify(path, *, goal=None, method: str = "auto", K: float = 20.0, V_max: fl
             checks += _merge_cell_checks([[r] for r in handoffs])
             for r in handoffs:
                 entries[r.cells[0]]["handoff"] = _handoff_entry(r)
+            if hybrid_runs:
+                from verify.hybrid_check import check_hybrid_runs
+
+                hyb, hybrid_plot = check_hybrid_runs(dep, K=K, U_max=U_max, V_max=V_max, kind=field_kind,
+                                                     n=int(hybrid_runs))
+                checks.append(hyb)
     else:
         checks.append(CheckResult("field.construction", "unknown", "skipped",
                                   "per-cell field checks skipped: the deployment's structure is not valid", {}))
@@ -455,6 +466,17 @@ def certify(path, *, goal=None, method: str = "auto", K: float = 20.0, V_max: fl
             doc["limits"]["speed_profile"] = _profile_entry(dep)
         if out is not None:
             doc["limits"].update(_write_slice_figures(spec, slice_data, doc, Path(out), max_cells=savable_figures))
+            if hybrid_plot is not None:
+                from reports.figures import plot_mode_paths
+
+                from verify.render import free_space_rings
+
+                plot_mode_paths(free_space_rings(dep.free_space), [c.vertices for c in dep.cells],
+                                hybrid_plot["paths"], hybrid_plot["ranks"], statuses=hybrid_plot["statuses"],
+                                starts=hybrid_plot["starts"], goal=dep.goal, path=Path(out) / "hybrid_runs.png",
+                                title=f"hybrid automaton from {len(hybrid_plot['paths'])} random starts "
+                                      f"(K={K:g}, V_max={V_max:g}, U_max={U_max:g})")
+                doc["limits"]["hybrid_figure"] = "hybrid_runs.png"
     validate_certificate(doc)
     if out is not None:
         out = Path(out)

@@ -119,6 +119,8 @@ def build_parser() -> argparse.ArgumentParser:
     c.add_argument("--V-max", type=_positive, default=None, help="speed limit (with --U-max)")
     c.add_argument("--U-max", type=_positive, default=None, help="acceleration limit (with --V-max)")
     c.add_argument("--kind", choices=("gradient", "unit", "speed"), default="unit", help="field variant")
+    c.add_argument("--hybrid-runs", type=_count, default=200, metavar="N",
+                   help="with the limits: simulate the hybrid automaton from N random starts (default 200; 0: skip)")
     c.add_argument("--speed-profile", choices=("envelope",), default=None,
                    help="with --kind speed and the limits: each cell's speed profile slows down where the flow "
                         "bends so that the along-curve acceleration stays within U_max (potnav.envelope)")
@@ -240,7 +242,8 @@ def _cmd_certify(args, *, kbounds: bool = False) -> int:
     opts = dict(field_kind=args.kind, gain=gain, jobs=args.jobs, out=args.out, K=args.K,
                 edecay={} if args.edecay else None)
     if not kbounds:
-        opts.update(V_max=args.V_max, U_max=args.U_max, speed_profile=args.speed_profile)
+        opts.update(V_max=args.V_max, U_max=args.U_max, speed_profile=args.speed_profile,
+                    hybrid_runs=args.hybrid_runs)
     with Progress("per-cell checks", total=1) as bar:
         doc = certify(args.input, goal=args.goal, method=args.method, fields=not kbounds, progress=bar.update,
                       **opts)

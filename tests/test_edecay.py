@@ -299,3 +299,55 @@ def test_unit_field_variant_in_simulation(certs):
         y = y[: np.argmax(near < cert.delta_e)] if np.any(near < cert.delta_e) else y
         assert np.all(np.einsum("ki,ki->k", y[:, 2:], cell.field(y[:, :2], kind="unit")) > 0)
         assert _on_outlet(cell, sol.y[:2, -1])
+
+
+@settings(max_examples=12)
+@given(outlet_cells(max_vertices=6))
+def test_unit_exit_claim_never_leaves_through_an_inlet_in_simulation(cell_and_outlet):
+    """Claim (a) of the unit field, by the displacement bound: certified starts never cross an inlet face.
+
+    Oracle: the batched simulator on the cell with a target glued on its outlet; a run that ends
+    ``left_free_space`` while still in cell 0 crossed an inlet face of the certified cell.
+    """
+    from helpers import two_cell_free_space
+    from potnav.deployment import deploy
+    from potnav.polygon import polygon_area
+    from potnav.simulate import simulate
+
+    v, f = cell_and_outlet
+    fs, goal = two_cell_free_space(v, f)
+    dep = deploy(fs, goal, method="given")
+    cell = dep.cells[0]
+    L = float(np.sqrt(polygon_area(v)))
+    rng = np.random.default_rng(0)
+    bary = rng.dirichlet(np.ones(len(v)), size=40)
+    q = bary @ v
+    ang = rng.uniform(0, 2 * np.pi, 40)
+    sp = np.exp(rng.uniform(np.log(0.1), np.log(6.0), 40))
+    qd = sp[:, None] * np.stack([np.cos(ang), np.sin(ang)], axis=-1)
+    K = 4.0 / L
+    ok = ed.unit_exit_certified(cell, q, qd, K=K)
+    res = simulate(dep, q, velocities=qd, dynamic=True, K=K, kind="unit", record=False)
+    crossed_inlet = np.array([s == "left_free_space" and tuple(c) == (0,) for s, c in zip(res.status, res.cells)])
+    assert not np.any(ok & crossed_inlet), (q[ok & crossed_inlet], qd[ok & crossed_inlet])
+    # the claim is not vacuous: every slow start (|e0| <= 1 gives r = 0) is certified
+    e0 = np.hypot(*(qd - cell.field(q, kind="unit")).T)
+    assert np.all(ok[e0 < 0.999])
+
+
+def test_unit_exit_claim_rejects_a_start_that_does_cross_an_inlet():
+    """A fast start toward the bottom inlet face of the square: refused, and the simulation crosses it."""
+    from helpers import two_cell_free_space
+    from potnav.deployment import deploy
+    from potnav.simulate import simulate
+
+    v = np.array([[0, 0], [1, 0], [1, 1], [0, 1]], float)
+    fs, goal = two_cell_free_space(v, 2)
+    dep = deploy(fs, goal, method="given")
+    q, qd = np.array([[0.5, 0.2]]), np.array([[0.0, -5.0]])  # e0 = 6: the path dips 0.32 at K = 10
+    assert not ed.unit_exit_certified(dep.cells[0], q, qd, K=10.0)[0]
+    res = simulate(dep, q, velocities=qd, dynamic=True, K=10.0, kind="unit", record=False)
+    assert res.status[0] == "left_free_space" and tuple(res.cells[0]) == (0,)
+    assert ed.unit_exit_certified(dep.cells[0], q, qd, K=40.0)[0]  # r = (ln 6 + 5)/40 < 0.2
+    res = simulate(dep, q, velocities=qd, dynamic=True, K=40.0, kind="unit", record=False)
+    assert res.status[0] == "reached_goal"

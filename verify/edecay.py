@@ -125,6 +125,7 @@ __all__ = [
     "edecay_certificate",
     "edecay_check",
     "sample_states",
+    "unit_exit_certified",
 ]
 
 logger = logging.getLogger(__name__)
@@ -133,6 +134,79 @@ _UP = 1.0 + 2.0**-50  # a few ulps: round a positive float result up
 
 
 # ------------------------------------------------------------------ geometry
+def _inlet_distance(cell, q) -> np.ndarray:
+    """Distance from ``q`` ``(..., 2)`` to the union of the inlet faces (every face but the outlet), ``(...,)``."""
+    v = np.asarray(cell.vertices, dtype=float)
+    a, b = v, np.roll(v, -1, axis=0)
+    keep = np.arange(len(v)) != cell.outlet
+    a, b = a[keep], b[keep]
+    d = b - a
+    w = q[..., None, :] - a
+    t = np.clip(np.einsum("...kj,kj->...k", w, d) / np.einsum("kj,kj->k", d, d), 0.0, 1.0)
+    return np.min(np.linalg.norm(w - t[..., None] * d, axis=-1), axis=-1)
+
+
+def unit_exit_certified(cell, q, qdot, *, K: float, rel_margin: float = 1e-9) -> np.ndarray:
+    r"""Claim (a) for the ``unit`` field: the trajectory leaves the cell only through the outlet face.
+
+    Closed loop :math:`\ddot q = K(\hat X - \dot q) + D\hat X\,\dot q`, so with
+    :math:`e = \dot q - \hat X`, :math:`|e(t)| = |e_0|e^{-Kt}`, and
+    :math:`\dot\gamma = 
+abla\gamma^T\dot q = -|X|(1 + \hat X^Te)` (:math:`
+abla\gamma = -X`).
+    *Proof.*  Let :math:`t_1 = \max(0, \ln|e_0|/K)`.  For :math:`t > t_1`, :math:`|e| < 1`, so
+    :math:`\dot\gamma < 0` wherever :math:`X 
+e 0` (every point of the open cell).  On
+    :math:`[0, t_1]`, :math:`|\dot q| \le 1 + |e_0|e^{-Kt}`, so the path stays within distance
+
+    .. math::
+
+        r = \int_0^{t_1} (1 + |e_0|e^{-Kt})\,dt = rac{\ln|e_0| + |e_0| - 1}{K}
+        \quad (r = 0 	ext{ if } |e_0| \le 1)
+
+    of :math:`q_0`.  If every inlet face is farther than ``r`` from :math:`q_0`, the path meets
+    no inlet face on :math:`[0, t_1]` (it may leave through the outlet: allowed); at
+    :math:`t_1` it is in the open cell, where :math:`\gamma < V_b` (strong maximum principle
+    for :math:`\gamma_d` on the open disk), and :math:`\gamma` decreases afterwards, while it
+    tends to :math:`V_b` at every inlet-face point other than the exit vertices (closed
+    outlet face).  So the path cannot reach an inlet face.  No bound on :math:`|X|` is used.
+
+    Certified: ``q`` in the open cell and :math:`d_{inlet}(q) > r(1 + 	ext{rel\_margin})` (the
+    margin covers float rounding of :math:`\hat X`, ``r`` and the distance).
+
+    Parameters
+    ----------
+    cell : potnav.cell.Cell
+        An outlet cell.
+    q, qdot : array_like (..., 2)
+    K : float, keyword-only
+        Positive gain.
+    rel_margin : float, keyword-only
+
+    Returns
+    -------
+    numpy.ndarray (...,) bool
+
+    Examples
+    --------
+    >>> from potnav.cell import Cell
+    >>> cell = Cell.build([[0, 0], [1, 0], [1, 1], [0, 1]], outlet=2)
+    >>> unit_exit_certified(cell, [[0.5, 0.5]] * 2, [[0, 1], [0, -3]], K=10.0).tolist()  # r = 0, 0.44
+    [True, True]
+    >>> unit_exit_certified(cell, [[0.5, 0.2]], [[0, -3]], K=10.0).tolist()  # bottom face within r
+    [False]
+    """
+    if cell.is_goal:
+        raise InputError("the exit claim needs an outlet cell")
+    K = as_real(K, name="K", positive=True)
+    q, qdot = np.broadcast_arrays(as_points(q, name="q"), as_points(qdot, name="qdot"))
+    with np.errstate(all="ignore"):
+        e0 = np.hypot(*np.moveaxis(qdot - cell.field(q, kind="unit"), -1, 0)) * _UP
+        r = np.where(e0 > 1.0, (np.log(np.maximum(e0, 1.0)) + e0 - 1.0) / K, 0.0) * _UP
+    inside = cell.contains(q) & (np.min(cell.distances(q), axis=-1) > 0)
+    return inside & np.isfinite(e0) & (_inlet_distance(cell, q) > r * (1.0 + rel_margin))
+
+
 def _exit_vertices(cell) -> np.ndarray:
     """The two endpoints of the outlet face, ``(2, 2)``."""
     n = len(cell.vertices)
@@ -421,7 +495,9 @@ class EDecayCertificate:
                     "aligned_after": "q_dot.X > 0 for t > max(0, ln(|e0|/m_lo(c*))/K) while q is in D_e",
                     "exit_time": "outlet reached (or an exit ball entered) by t2 + c/m^2 + min(|e0|, 2m)/(mK)",
                 },
-                "not_covered": ["unit and speed fields", "goal cell", "states in the exit balls",
+                "not_covered": ["speed field (the unit field has its own exit claim, "
+                                "verify.edecay.unit_exit_certified, and the alignment claim |e0| < 1)",
+                                "goal cell", "states in the exit balls",
                                 "float rounding of gamma(q0) beyond gamma_rtol*V_b (assumed)",
                                 "U_max / V_max limits"],
                 "m_lo": self.m_lo,

@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["polygon_area", "face_frame"]
+__all__ = ["polygon_area", "face_frame", "shortest_face"]
 
 
 def polygon_area(vertices) -> float:
@@ -53,3 +53,14 @@ def face_frame(vertices) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray
     L = np.hypot(e[:, 0], e[:, 1])
     n = np.stack([-e[:, 1], e[:, 0]], axis=-1) / L[:, None]
     return n, np.einsum("fk,fk->f", n, v), e, L
+
+
+def shortest_face(vertices) -> float:
+    """Length of the shortest face of a polygon ``(n, 2)``.
+
+    Examples
+    --------
+    >>> shortest_face([[0, 0], [2, 0], [2, 1], [0, 1]])
+    1.0
+    """
+    return float(np.min(face_frame(vertices)[3]))

@@ -37,7 +37,7 @@ from potnav.cell import Cell
 from potnav.deployment import deploy
 from potnav.errors import InputError
 from potnav.geometry import FreeSpace
-from potnav.polygon import face_frame, polygon_area
+from potnav.polygon import face_frame, polygon_area, shortest_face
 from reports.io import atomic_write_text
 from verify.certificate_schema import validate_certificate, write_certificate_schema
 from verify.deployfile import DeploymentSpec, looks_like_deployment_file
@@ -191,7 +191,7 @@ def cell_gain(vertices, outlet, goal, params: dict, *, kind: str, seed: int = 0,
     cell = _build_cell(vertices, outlet, goal, params)
     opts = {**GAIN_DEFAULTS, **gain}
     v = cell.vertices
-    shortest = float(np.min(np.hypot(*(np.roll(v, -1, axis=0) - v).T)))
+    shortest = shortest_face(v)
     extra = {"goal_delta": opts["goal_delta_frac"] * shortest} if cell.is_goal else {}
     bound = gain_bound(cell, delta=opts["delta_frac"] * shortest, theta_lo=opts["theta_lo"],
                        theta_hi=opts["theta_hi"], speed_ratio=tuple(opts["speed_ratio"]), kind=kind,

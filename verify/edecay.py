@@ -115,6 +115,7 @@ import numpy as np
 
 from potnav.arrays import as_points, as_real, readonly
 from potnav.errors import InputError
+from potnav.polygon import shortest_face
 from verify.interval import Interval, enclose
 from verify.result import plain
 
@@ -134,16 +135,18 @@ _UP = 1.0 + 2.0**-50  # a few ulps: round a positive float result up
 
 
 # ------------------------------------------------------------------ geometry
+def _segment_feet(p, a, e) -> np.ndarray:
+    """Nearest points to ``p`` ``(..., 2)`` on the segments ``a + t e``, ``t`` in ``[0, 1]`` (``(m, 2)`` each): ``(..., m, 2)``."""
+    t = np.einsum("...mi,mi->...m", p[..., None, :] - a, e) / np.einsum("mi,mi->m", e, e)
+    return a + np.clip(t, 0.0, 1.0)[..., None] * e
+
+
 def _inlet_distance(cell, q) -> np.ndarray:
     """Distance from ``q`` ``(..., 2)`` to the union of the inlet faces (every face but the outlet), ``(...,)``."""
     v = np.asarray(cell.vertices, dtype=float)
-    a, b = v, np.roll(v, -1, axis=0)
     keep = np.arange(len(v)) != cell.outlet
-    a, b = a[keep], b[keep]
-    d = b - a
-    w = q[..., None, :] - a
-    t = np.clip(np.einsum("...kj,kj->...k", w, d) / np.einsum("kj,kj->k", d, d), 0.0, 1.0)
-    return np.min(np.linalg.norm(w - t[..., None] * d, axis=-1), axis=-1)
+    foot = _segment_feet(q, v[keep], (np.roll(v, -1, axis=0) - v)[keep])
+    return np.min(np.linalg.norm(foot - q[..., None, :], axis=-1), axis=-1)
 
 
 def unit_exit_certified(cell, q, qdot, *, K: float, rel_margin: float = 1e-9) -> np.ndarray:
@@ -240,9 +243,7 @@ def _boxes_meet_domain(cell, boxes: np.ndarray, delta_e: float) -> np.ndarray:
 def _closest_in_cell(cell, p: np.ndarray) -> np.ndarray:
     """The point of the closed cell nearest to each ``p`` ``(k, 2)`` (``p`` itself inside), ``(k, 2)``."""
     v = cell.vertices
-    e = np.roll(v, -1, axis=0) - v
-    t = np.einsum("kni,ni->kn", p[:, None, :] - v[None], e) / np.einsum("ni,ni->n", e, e)
-    foot = v[None] + np.clip(t, 0.0, 1.0)[..., None] * e[None]  # (k, n, 2)
+    foot = _segment_feet(p, v, np.roll(v, -1, axis=0) - v)  # (k, n, 2)
     d2 = np.sum((foot - p[:, None, :]) ** 2, axis=-1)
     near = foot[np.arange(p.shape[0]), np.argmin(d2, axis=1)]
     inside = np.all(cell.distances(p) >= 0.0, axis=-1)
@@ -670,7 +671,7 @@ def edecay_certificate(
     if getattr(cell, "is_goal", True) or cell.outlet is None:
         raise InputError("the velocity-error certificate is implemented for outlet cells only")
     v = cell.vertices
-    shortest = float(np.min(np.hypot(*(np.roll(v, -1, axis=0) - v).T)))
+    shortest = shortest_face(v)
     if delta_e is None:
         delta_e = as_real(delta_e_frac, name="delta_e_frac", positive=True) * shortest
     delta_e = as_real(delta_e, name="delta_e", positive=True)
@@ -949,7 +950,7 @@ def cell_edecay(vertices, outlet, goal, params: dict, *, K: float, seed: int = 0
     >>> cell_edecay([[0, 0], [1, 0], [1, 1], [0, 1]], None, [0.5, 0.5], {}, K=5.0) is None
     True
     """
-    from verify.certify import GAIN_DEFAULTS, _build_cell
+    from verify.certify import _build_cell, cell_gain
 
     if outlet is None:
         return None
@@ -966,25 +967,17 @@ def cell_edecay(vertices, outlet, goal, params: dict, *, K: float, seed: int = 0
     doc["K"] = K
     if compare:
         g = None
-        if gain_entry is not None:  # the orientation route already certified in this task (gradient field)
+        if gain_entry is None and gain_opts is not False:  # the orientation route, as certify runs it
+            gain_entry = cell_gain(vertices, outlet, goal, params, kind="gradient", seed=seed, **gain_opts)
+        if gain_entry is not None:
             if gain_entry.get("field") != "gradient":
                 raise InputError(f"the comparison needs the gradient field's gain entry, got {gain_entry.get('field')!r}")
-            g = SimpleNamespace(K_min=float(gain_entry["K_min"]), domain=dict(gain_entry["domain"]),
-                                to_dict=lambda: gain_entry)
-        elif gain_opts is not False:
-            from verify.gain import gain_bound
-
-            o = {**GAIN_DEFAULTS, **gain_opts}
-            v = cell.vertices
-            shortest = float(np.min(np.hypot(*(np.roll(v, -1, axis=0) - v).T)))
-            g = gain_bound(cell, delta=o["delta_frac"] * shortest, theta_lo=o["theta_lo"], theta_hi=o["theta_hi"],
-                           speed_ratio=tuple(o["speed_ratio"]), kind="gradient", rtol=o["rtol"],
-                           max_seconds=o["max_seconds"], seed=seed)
+            g = SimpleNamespace(K_min=float(gain_entry["K_min"]), domain=dict(gain_entry["domain"]))
         Ks = [K * float(f) for f in factors]
         if g is not None and np.isfinite(g.K_min) and g.K_min > 0:
             Ks += [1.01 * g.K_min, 2.0 * g.K_min]  # where the orientation route starts to certify
         doc["comparison"] = compare_routes(cert, K_values=sorted(Ks), gain=g, n_states=n_states,
                                            speed_ratio=speed_ratio, seed=seed)
         if g is not None:
-            doc["comparison"]["gain"] = {k: g.to_dict()[k] for k in ("K_min", "K_found", "status", "domain")}
+            doc["comparison"]["gain"] = {k: gain_entry[k] for k in ("K_min", "K_found", "status", "domain")}
     return doc

@@ -28,6 +28,7 @@ from pathlib import Path
 
 import numpy as np
 
+from potnav.polygon import shortest_face
 from verify.gain import gain_bound
 
 __all__ = ["bench_cells", "bench_deployment", "summarize", "main"]
@@ -72,7 +73,7 @@ def bench_cells(cells, *, delta_frac: float = 0.1, theta_lo: float = 0.1, theta_
     for i in idx:
         cell = cells[i]
         v = cell.vertices
-        edge = float(np.min(np.hypot(*(np.roll(v, -1, axis=0) - v).T)))
+        edge = shortest_face(v)
         cpu = time.process_time()
         g = gain_bound(cell, delta=delta_frac * edge, theta_lo=theta_lo, theta_hi=theta_hi,
                        speed_ratio=speed_ratio, kind=kind, rtol=rtol, max_seconds=max_seconds,

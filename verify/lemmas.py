@@ -54,6 +54,7 @@ from hypothesis.errors import NoSuchExample
 from potnav.cell import Cell
 from potnav.errors import InputError, PotnavError
 from potnav.potential import OutletPotential
+from potnav.polygon import shortest_face
 from verify.fuzz import (
     cell_length,
     exit_position_params,
@@ -656,7 +657,7 @@ def _certified_gain(vertices: tuple, outlet: int, kind: str):
 
     cell = Cell.build(np.array(vertices, dtype=float), outlet=outlet)
     v = cell.vertices
-    delta = CERTIFIED_DOMAIN["delta_frac"] * float(np.min(np.hypot(*(np.roll(v, -1, axis=0) - v).T)))
+    delta = CERTIFIED_DOMAIN["delta_frac"] * shortest_face(v)
     b = gain_bound(cell, delta=delta, theta_lo=CERTIFIED_DOMAIN["theta_lo"], theta_hi=CERTIFIED_DOMAIN["theta_hi"],
                    speed_ratio=CERTIFIED_DOMAIN["speed_ratio"], kind=kind, **CERTIFIED_BUDGET)
     return cell, delta, b

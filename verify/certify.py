@@ -153,15 +153,21 @@ SPEED_PROFILES = ("envelope",)
 
 
 def _with_profile(cell, profile):
-    """``cell`` with the speed profile ``profile = (name, U_max, V_max)`` (or unchanged for ``None``)."""
+    """``cell`` with the :class:`potnav.envelope.EnvelopeSpeed` whose fields (all but ``cell``) are ``profile``.
+
+    The parent process calibrates each profile once (:meth:`EnvelopeSpeed.build`); workers
+    get its fields and rebuild the same object without calibrating again.  ``None``: unchanged.
+    """
     if profile is None:
         return cell
-    name, U_max, V_max = profile
-    if name != "envelope":
-        raise InputError(f"unknown speed profile {name!r}; known: {', '.join(SPEED_PROFILES)}")
     from potnav.envelope import EnvelopeSpeed
 
-    return cell.with_speed_profile(EnvelopeSpeed.build(cell, U_max=U_max, V_max=V_max))
+    return cell.with_speed_profile(EnvelopeSpeed(cell=cell, **profile))
+
+
+def _profile_fields(profile) -> dict:
+    """The fields of a built profile but its cell (picklable plain values and arrays)."""
+    return {f.name: getattr(profile, f.name) for f in dataclasses.fields(profile) if f.name != "cell"}
 
 
 def _build_cell(vertices, outlet, goal, params: dict):
@@ -246,7 +252,7 @@ def _run_cells(spec, executor: Executor, progress=None, limits=None, gain=None, 
     """
     futures = [
         executor.submit(_cell_task, c.tolist(), o, spec.goal.tolist(),
-                        {**spec.parameters, **({"speed_profile": profile} if profile else {})}, i, limits, gain,
+                        {**spec.parameters, **({"speed_profile": profile[i]} if profile else {})}, i, limits, gain,
                         kind, fields, slices, edecay, K)
         for i, (c, o) in enumerate(zip(spec.cells, spec.outlet))
     ]
@@ -404,11 +410,14 @@ def certify(path, *, goal=None, method: str = "auto", K: float = 20.0, V_max: fl
             raise InputError(f"unknown speed profile {speed_profile!r}; known: {', '.join(SPEED_PROFILES)}")
         if field_kind != "speed" or limits is None:
             raise InputError("a speed profile needs the speed field and both limits (--kind speed --V-max --U-max)")
-        profile = (speed_profile, float(U_max), float(V_max))
     if structural_ok:
         dep = spec.to_deployment()
-        if profile is not None:
-            dep = dataclasses.replace(dep, cells=tuple(_with_profile(c, profile) for c in dep.cells))
+        if speed_profile is not None:
+            from potnav.envelope import EnvelopeSpeed
+
+            built = [EnvelopeSpeed.build(c, U_max=float(U_max), V_max=float(V_max)) for c in dep.cells]
+            dep = dataclasses.replace(dep, cells=tuple(c.with_speed_profile(p) for c, p in zip(dep.cells, built)))
+            profile = [_profile_fields(p) for p in built]
         automaton = build_automaton(dep, K=K, V_max=V_max, U_max=U_max, field_kind=field_kind)
         checks += [check_mode_order(automaton), check_guards(automaton, spec)]
         run = dict(progress=progress, limits=limits, gain=gain, kind=field_kind, fields=fields,

@@ -50,3 +50,11 @@ def test_tight_limits_are_falsified_with_a_reproducible_failing_start(room):
     one = simulate_hybrid(room, [st["q"]], [st["q_dot"]], K=20.0, U_max=1.0, V_max=1.0, record=False)
     assert one.status[0] == st["status"] != "reached_goal"
     assert st["detail"] == one.detail[0]
+
+
+def test_the_check_does_not_depend_on_recording_the_paths(room):
+    with_paths, plot = check_hybrid_runs(room, K=20.0, U_max=1.0, V_max=1.0, n=20, seed=0)
+    without, none = check_hybrid_runs(room, K=20.0, U_max=1.0, V_max=1.0, n=20, seed=0, record=False)
+    assert none is None and plot is not None
+    assert (with_paths.status, with_paths.message, dict(with_paths.evidence)) == (
+        without.status, without.message, dict(without.evidence))

@@ -442,7 +442,7 @@ def certify(path, *, goal=None, method: str = "auto", K: float = 20.0, V_max: fl
                 from verify.hybrid_check import check_hybrid_runs
 
                 hyb, hybrid_plot = check_hybrid_runs(dep, K=K, U_max=U_max, V_max=V_max, kind=field_kind,
-                                                     n=int(hybrid_runs))
+                                                     n=int(hybrid_runs), record=out is not None)
                 checks.append(hyb)
     else:
         checks.append(CheckResult("field.construction", "unknown", "skipped",

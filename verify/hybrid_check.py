@@ -68,7 +68,8 @@ def random_starts(deployment, n: int, *, V_max: float, seed: int = 0) -> tuple[n
 
 
 def check_hybrid_runs(deployment, *, K: float, U_max: float, V_max: float, kind: str = "unit", n: int = 200,
-                      seed: int = 0, confidence: float = 0.99, **options) -> tuple[CheckResult, dict]:
+                      seed: int = 0, confidence: float = 0.99, record: bool = True,
+                      **options) -> tuple[CheckResult, dict | None]:
     r"""Simulate the hybrid automaton from ``n`` random starts: the ``hybrid.runs`` check and plot data.
 
     Parameters
@@ -78,20 +79,22 @@ def check_hybrid_runs(deployment, *, K: float, U_max: float, V_max: float, kind:
     kind : str, keyword-only
         Field of the nominal modes.
     n, seed, confidence : keyword-only
+    record : bool, keyword-only
+        Keep the paths for a figure (the check itself does not need them).
     **options
         Passed to :func:`potnav.hybrid.simulate_hybrid` (``save``, ``t_max``, ...).
 
     Returns
     -------
-    (CheckResult, dict)
+    (CheckResult, dict or None)
         The check (``estimated`` when every run from a start inside some domain reaches the
-        goal, else ``falsified`` with the first failing start); and plain data for a figure:
-        ``paths`` and ``ranks`` (lists of arrays), ``statuses``, ``starts``.
+        goal, else ``falsified`` with the first failing start); and, with ``record``, plain
+        data for a figure: ``paths`` and ``ranks`` (lists of arrays), ``statuses``, ``starts``.
     """
     from potnav.hybrid import simulate_hybrid
 
     q0, v0 = random_starts(deployment, n, V_max=V_max, seed=seed)
-    res = simulate_hybrid(deployment, q0, v0, K=K, U_max=U_max, V_max=V_max, kind=kind, record=True, **options)
+    res = simulate_hybrid(deployment, q0, v0, K=K, U_max=U_max, V_max=V_max, kind=kind, record=record, **options)
     status = np.asarray(res.status)
     counts = {s: int(np.sum(status == s)) for s in sorted(set(status.tolist()))}
     inside = status != "blocked_start"
@@ -116,6 +119,8 @@ def check_hybrid_runs(deployment, *, K: float, U_max: float, V_max: float, kind:
                             f"all {m} runs from starts inside a domain reach the goal within the limits; failure "
                             f"rate <= {ub:.3g} at {confidence:.0%} ({n - m} starts outside every domain)", ev)
     log.info("hybrid runs: %s", counts)
+    if not record:
+        return check, None
     plot = {"paths": [s[:, :2] for s in res.states], "ranks": list(res.ranks),
             "statuses": [str(s) for s in status], "starts": q0}
     return check, plot

@@ -148,8 +148,10 @@ SAVABLE_DEFAULTS = {"n_train": 600, "n_fresh": 2000, "label_margin": 0.2, "n_cal
 SAVABLE_FIGURES_MAX_CELLS = 16
 
 
-#: Speed profiles of the ``speed`` field that ``certify(speed_profile=...)`` can build per cell.
+#: Speed profiles of the ``speed`` field that ``certify(speed_profile=...)`` can build per cell,
+#: and the seed of their calibration samples.
 SPEED_PROFILES = ("envelope",)
+PROFILE_SEED = 0
 
 
 def _with_profile(cell, profile):
@@ -284,7 +286,7 @@ def _profile_entry(dep) -> dict:
         per.append({"cell": i, "cones": int(len(p.centers) + len(p.corner_points)), "L": float(p.L), "p": int(p.p),
                     "check_samples": int(p.check_samples), "check_violations": int(p.check_violations),
                     "violation_bound": float(p.violation_bound)})
-    return plain({"name": "envelope", "class": "potnav.envelope.EnvelopeSpeed", "seed": 0,
+    return plain({"name": "envelope", "class": "potnav.envelope.EnvelopeSpeed", "seed": PROFILE_SEED,
                   "claim": "|DY Y| <= U_max along the integral curves wherever rho*kappa <= 1 (proven); "
                            "rho*kappa <= 1 between calibration samples is checked on fresh points (estimated)",
                   "handoff_speed": "exit states at the field's own speed min(V_max, |X|)",
@@ -415,7 +417,8 @@ def certify(path, *, goal=None, method: str = "auto", K: float = 20.0, V_max: fl
         if speed_profile is not None:
             from potnav.envelope import EnvelopeSpeed
 
-            built = [EnvelopeSpeed.build(c, U_max=float(U_max), V_max=float(V_max)) for c in dep.cells]
+            built = [EnvelopeSpeed.build(c, U_max=float(U_max), V_max=float(V_max), seed=PROFILE_SEED)
+                     for c in dep.cells]
             dep = dataclasses.replace(dep, cells=tuple(c.with_speed_profile(p) for c, p in zip(dep.cells, built)))
             profile = [_profile_fields(p) for p in built]
         automaton = build_automaton(dep, K=K, V_max=V_max, U_max=U_max, field_kind=field_kind)

@@ -7,17 +7,25 @@ Notation
 ``goal``    default goal point ``(2,)``
 ``starts``  default start points ``(k, 2)``
 ==========  ===============================================
+
+Bundled data files (package data, :func:`data_path`): the polyanya navigation meshes
+``arena.mesh`` and ``arena-merged.mesh``, the scenario file ``arena.scen`` and the mesh
+format's ``format.txt`` (Copyright (c) 2017 Michael Cui, Daniel Harabor; MIT licence, in
+``potnav/data/polyanya/LICENSE`` with a ``README.md`` saying where they come from).
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
+from importlib import resources
+from pathlib import Path
 
 import numpy as np
 
+from potnav.errors import InputError
 from potnav.geometry import FreeSpace
 
-__all__ = ["Example", "maze"]
+__all__ = ["Example", "maze", "data_path"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -55,3 +63,41 @@ def maze() -> Example:
     for a in (goal, starts):
         a.setflags(write=False)
     return Example("maze", fs, goal, starts)
+
+
+def data_path(name: str) -> Path:
+    r"""Path of a bundled data file (package data under ``potnav/data/polyanya/``).
+
+    Parameters
+    ----------
+    name : str
+        A file name of that directory: ``"arena.mesh"``, ``"arena-merged.mesh"``,
+        ``"arena.scen"``, ``"format.txt"``, ``"LICENSE"`` or ``"README.md"``.
+
+    Returns
+    -------
+    pathlib.Path
+        The file in the installed package (pip installs packages as plain files).
+
+    Raises
+    ------
+    InputError
+        ``name`` is not one of the bundled files (the message lists them).
+
+    Examples
+    --------
+    >>> p = data_path("arena.mesh")
+    >>> p.name, p.is_file()
+    ('arena.mesh', True)
+    >>> len(FreeSpace.from_mesh(p).cells)
+    120
+    >>> data_path("../geometry.py")  # doctest: +ELLIPSIS
+    Traceback (most recent call last):
+    ...
+    potnav.errors.InputError: no bundled data file '../geometry.py'; bundled: LICENSE, README.md, ...
+    """
+    root = resources.files(__package__) / "data" / "polyanya"
+    names = sorted(entry.name for entry in root.iterdir() if entry.is_file())
+    if name not in names:
+        raise InputError(f"no bundled data file {name!r}; bundled: {', '.join(names)}")
+    return Path(str(root / name))

@@ -7,11 +7,13 @@ from pathlib import Path
 import numpy as np
 import shapely
 
+from potnav.examples import data_path
 from potnav.geometry import FreeSpace
 
 __all__ = ["DATA", "two_cell_free_space", "scenarios"]
 
-DATA = Path(__file__).resolve().parents[2] / "shared" / "data" / "polyanya"
+#: the bundled polyanya data (package data of potnav, see potnav/data/polyanya/README.md)
+DATA = data_path("arena.mesh").parent
 
 
 def two_cell_free_space(vertices, outlet: int) -> tuple[FreeSpace, np.ndarray]:

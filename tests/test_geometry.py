@@ -1,7 +1,8 @@
 """Tests for potnav.geometry: FreeSpace constructors, validation and queries.
 
 The arena meshes come from the polyanya data (Copyright (c) 2017 Michael Cui,
-Daniel Harabor; MIT licence), read in place from ../shared/data/polyanya.
+Daniel Harabor; MIT licence), bundled with potnav as package data
+(``potnav.examples.data_path``).
 """
 
 from __future__ import annotations
@@ -9,7 +10,6 @@ from __future__ import annotations
 import dataclasses
 import json
 import math
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -18,12 +18,11 @@ from hypothesis import given
 from hypothesis import strategies as st
 from shapely.geometry import MultiPolygon, Polygon
 
+from helpers import DATA
 from potnav.decompose import check_exact
 from potnav.errors import FormatError, GeometryError, InputError, OutsideFreeSpaceError
 from potnav.geometry import FreeSpace, as_polygonal, convexity_defects, parse_vertex_list
 from potnav.meshio import Mesh, format_mesh
-
-DATA = Path(__file__).resolve().parents[2] / "shared" / "data" / "polyanya"
 
 SHELL = [(0, 0), (4, 0), (4, 4), (0, 4)]
 HOLE = [(1, 1), (2, 1), (2, 2), (1, 2)]

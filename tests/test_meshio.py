@@ -1,13 +1,12 @@
 """Tests for potnav.meshio: the polyanya version 2 mesh reader and writer.
 
 The arena meshes and the format example come from the polyanya data
-(Copyright (c) 2017 Michael Cui, Daniel Harabor; MIT licence), read in place
-from ../shared/data/polyanya.
+(Copyright (c) 2017 Michael Cui, Daniel Harabor; MIT licence), bundled with
+potnav as package data (``potnav.examples.data_path``).
 """
 
 from __future__ import annotations
 
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -16,11 +15,11 @@ from hypothesis import given
 from hypothesis import strategies as st
 from shapely.geometry import Polygon, box
 
+from helpers import DATA
 from potnav.decompose import decompose
 from potnav.errors import FormatError, InputError
 from potnav.meshio import Mesh, format_mesh, parse_mesh, read_mesh, vertex_neighbours, write_mesh
 
-DATA = Path(__file__).resolve().parents[2] / "shared" / "data" / "polyanya"
 MESHES = [DATA / "arena.mesh", DATA / "arena-merged.mesh"]
 
 # the example of format.txt

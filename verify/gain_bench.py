@@ -24,10 +24,10 @@ from __future__ import annotations
 
 import logging
 import time
-from pathlib import Path
 
 import numpy as np
 
+from potnav.examples import data_path
 from potnav.polygon import shortest_face
 from verify.gain import gain_bound
 
@@ -35,8 +35,8 @@ __all__ = ["bench_cells", "bench_deployment", "summarize", "main"]
 
 logger = logging.getLogger(__name__)
 
-ARENA = Path(__file__).resolve().parents[2] / "shared" / "data" / "polyanya" / "arena.mesh"
-ARENA_SCEN = ARENA.with_suffix(".scen")
+ARENA = data_path("arena.mesh")
+ARENA_SCEN = data_path("arena.scen")
 
 
 def bench_cells(cells, *, delta_frac: float = 0.1, theta_lo: float = 0.1, theta_hi: float = 1.5,

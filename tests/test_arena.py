@@ -12,6 +12,7 @@ def arena():
     return FreeSpace.from_mesh(DATA / "arena.mesh")
 
 
+@pytest.mark.slow
 def test_every_scenario_reaches_its_goal_kinematically(arena):
     pairs = scenarios(DATA / "arena.scen")
     assert len(pairs) == 160

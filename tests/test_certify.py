@@ -125,6 +125,7 @@ def test_certificate_validates_against_its_schema_and_bad_ones_do_not(maze_wkt, 
     assert "is not one of" in capsys.readouterr().err
 
 
+@pytest.mark.slow
 def test_certify_with_limits_runs_savable_and_handoff_checks(tmp_path):
     from potnav.save import braking_savable
     from verify.certificate_schema import validate_certificate
@@ -204,6 +205,7 @@ def test_certify_with_limits_runs_savable_and_handoff_checks(tmp_path):
         certify(p, goal=(3.5, 0.5), V_max=1.0)
 
 
+@pytest.mark.slow
 def test_envelope_speed_profile_makes_the_hand_offs_hold(tmp_path):
     """Unit field: hand-offs fail at the exit vertices; the envelope profile (slow where the flow bends) passes them."""
     p = tmp_path / "ell.wkt"

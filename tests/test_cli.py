@@ -83,6 +83,7 @@ def test_missing_file_exit_2(tmp_path, capsys):
     assert "nope.wkt" in err and len(err.strip().splitlines()) == 1
 
 
+@pytest.mark.slow
 def test_console_script_demo(tmp_path):
     """The README's main job, through the installed entry point's module."""
     r = subprocess.run([sys.executable, "-m", "verify.cli", "demo", "--out", str(tmp_path)],

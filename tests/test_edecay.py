@@ -232,6 +232,7 @@ def test_unit_square_certified_sets(certs):
     assert np.all(t_star[cert.certified_aligned(q, qd)] == 0.0)
 
 
+@pytest.mark.slow
 def test_compare_routes_and_cell_entry_point():
     cell = Cell.build(SQUARE, outlet=2)
     cert = edecay_certificate(cell, levels=8, rtol=0.2)
@@ -301,6 +302,7 @@ def test_unit_field_variant_in_simulation(certs):
         assert _on_outlet(cell, sol.y[:2, -1])
 
 
+@pytest.mark.slow
 @settings(max_examples=12)
 @given(outlet_cells(max_vertices=6))
 def test_unit_exit_claim_never_leaves_through_an_inlet_in_simulation(cell_and_outlet):

@@ -27,6 +27,7 @@ SLIVER = ((-0.4999999999999998, 0.017320508075688773), (-0.5000000137034909, 1.7
           (1.0, -4.898587196589413e-18), (0.2500000068517455, 0.008660847416401517))
 
 
+@pytest.mark.slow
 def test_no_feedforward_falsifies_lemma_3_2():
     rep = run_claim("lemma-3.2", examples=6, seed=0, construction=MUTANTS["no-feedforward"], shrink=False)
     assert rep.falsified
@@ -84,6 +85,7 @@ def _args(*argv):
     return p.parse_args(["fuzz", *argv])
 
 
+@pytest.mark.slow
 def test_cli_reports_deterministic(tmp_path, capsys):
     # ~3% of random cells violate the intervals: 400 examples miss them with probability ~1e-6
     argv = ["--lemma", "alpha-intervals", "--lemma", "harmonic", "--examples", "400", "--seed", "3", "--quiet"]
@@ -174,6 +176,7 @@ def test_run_claim_ignores_the_loaded_profile(restore_profile):
     assert reps[0].falsified and reps[0].examples < 400
 
 
+@pytest.mark.slow
 def test_cli_json_equals_run_claim_in_another_process(tmp_path):
     """The ``potnav`` script (a fresh process with other modules imported) and run_claim
     inside pytest (ci profile, every test module imported) give the same report."""

@@ -163,6 +163,7 @@ def test_budget_exhaustion_is_unknown_with_sound_bound():
     assert g.status == "unknown" and g.K_min >= g.K_found
 
 
+@pytest.mark.slow
 def test_theta_curve_grows_like_one_over_theta():
     cell = Cell.build(SQUARE, outlet=2)
     c = gain_curve_theta(cell, [0.2, 0.1, 0.05], delta=0.3, theta_hi=1.0, speed_ratio=(0.5, 2.0), rtol=0.1,

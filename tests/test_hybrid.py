@@ -69,6 +69,7 @@ def test_domains_agree_with_the_automaton_expressions(maze_dep):
 
 
 # ------------------------------------------------------------------ the maze, end to end
+@pytest.mark.slow
 def test_maze_from_rest_reaches_the_goal_within_the_limits(maze_dep):
     rng = np.random.default_rng(5)
     ex = maze()

@@ -26,6 +26,7 @@ def test_random_starts_are_uniform_over_the_free_space(room):
     assert np.array_equal(q, q2) and np.array_equal(v, v2)
 
 
+@pytest.mark.slow
 def test_generous_limits_every_run_reaches_the_goal(room):
     # (seed 7: one start lies outside every domain, counted apart; other seeds put a start moving into a
     # wall corner, whose nominal mode then needs |u| > U_max near the vertex: about 1 run in 60 fails)

@@ -1,8 +1,11 @@
 import json
 
+import pytest
+
 from verify.cli import main
 
 
+@pytest.mark.slow
 def test_kbounds_writes_the_per_cell_report(tmp_path, capsys):
     p = tmp_path / "ell.wkt"
     p.write_text("POLYGON ((0 0, 4 0, 4 1, 2 1, 2 3, 0 3, 0 0))")

@@ -20,11 +20,13 @@ def test_construction_claims_hold(cid):
     assert rep.examples == CI
 
 
+@pytest.mark.slow
 def test_lemma_3_1_holds():
     rep = run_claim("lemma-3.1", examples=8, seed=0)
     assert not rep.falsified, rep.summary()
 
 
+@pytest.mark.slow
 def test_lemma_3_2_holds():
     rep = run_claim("lemma-3.2", examples=8, seed=0)
     assert not rep.falsified, rep.summary()
@@ -123,6 +125,7 @@ def test_lemma_3_4_falsified_near_an_exit_vertex_of_the_square():
     np.testing.assert_allclose(q_exit, n["exit_point"], atol=1e-5)
 
 
+@pytest.mark.slow
 def test_run_claim_finds_the_exit_vertex_counterexample_of_lemma_3_4():
     """The fuzzer, restricted to starts near the square's exit vertices (near the bisector),
     finds an inlet exit of Lemma 3.4 at K = 200/T."""

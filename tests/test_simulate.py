@@ -28,6 +28,7 @@ def _outlet_distance(v, f, q):
     return shapely.distance(shapely.points(q), shapely.LineString([a, b]))
 
 
+@pytest.mark.slow
 @given(cell_and_starts(), st.sampled_from(["unit", "gradient"]))
 def test_kinematic_flow_leaves_through_the_outlet(data, kind):
     """Lemma 3.1 on random cells: every interior start crosses the outlet face, never an inlet."""
@@ -48,6 +49,7 @@ def test_kinematic_flow_leaves_through_the_outlet(data, kind):
         assert _outlet_distance(v, f, states[first_out - 1])[()] < 1e-7 * L
 
 
+@pytest.mark.slow
 @settings(max_examples=25)
 @given(cell_and_starts(margin=0.05), st.floats(2.0, 30.0), st.floats(0.0, 2 * np.pi), st.floats(0.1, 2.0))
 def test_velocity_error_decays_exponentially(data, K, angle, speed):
@@ -70,6 +72,7 @@ def test_velocity_error_decays_exponentially(data, K, angle, speed):
         assert np.all(err <= 1e-5 * np.linalg.norm(e[0]) + 1e-7), err.max()
 
 
+@pytest.mark.slow
 def test_batched_arrival_times_match_solve_ivp():
     ex = maze()
     dep = deploy(ex.free_space, ex.goal)
@@ -161,6 +164,7 @@ def test_dormand_prince_step_is_fifth_order():
     assert 40 < errs[0] / errs[1] < 90  # local error O(h^6)
 
 
+@pytest.mark.slow
 def test_a_stiff_trajectory_ends_stalled_and_the_batch_goes_on(caplog):
     """A dynamic start driven into a vertex of a thin cell: its step size underflows (found by hypothesis)."""
     v = np.array([[-0.08268763950381014, 0.0260791232062851], [-0.031203625001153885, -0.09278090869278469],

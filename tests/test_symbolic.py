@@ -38,6 +38,7 @@ def test_eq5_agrees_symbolically_and_numerically():
                                rtol=1e-8, atol=1e-10)
 
 
+@pytest.mark.slow
 def test_derived_facts_hold():
     f = sy.derived_facts()
     assert f["eq5_agrees"] and f["B_closed_form"] and f["B_polar_checked"]

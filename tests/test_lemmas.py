@@ -159,3 +159,42 @@ def test_a_failed_certificate_falsifies_the_certified_variant(monkeypatch):
                 extra=((("interior", 0, 0.3, 0.3, -1.0), 0.5, 0.5, 1.0),))
     res = lem.check_lemma_3_3_certified(case)
     assert res.valid and not res.holds and res.numbers["bound_status"] == "failed"
+
+
+SQUARE = ((0.0, 0.0), (1.0, 0.0), (1.0, 1.0), (0.0, 1.0))
+
+
+def test_phi_diffeomorphism_at_square_centre_is_inconclusive_not_falsified():
+    """At the disk map's centre the ray test has no ray (NaN): a sample the check cannot
+    evaluate, which was reported as a counterexample."""
+    from verify.fuzz import place_point
+    from verify.lemmas import check_phi_diffeomorphism
+
+    case = Case(vertices=SQUARE, outlet=2, point=("interior", 0, 0.0, 0.0, -1.0), extra=("face", 0, 0.5, 0.0, -3.0))
+    centre = PAPER.cell(np.array(SQUARE), 2).diskmap.center
+    np.testing.assert_allclose(place_point(np.array(SQUARE), case.point), centre, atol=1e-12)
+    res = check_phi_diffeomorphism(case)
+    assert not res.valid and res.holds
+    assert res.numbers["reason"] == "not finite: min_ray_increment, max_ray_cross (inconclusive)"
+    assert res.numbers["abs_phi"] == 0.0  # the evaluable parts are still reported
+    off = check_phi_diffeomorphism(Case(vertices=SQUARE, outlet=2, point=("interior", 1, 0.3, 0.2, -1.0),
+                                        extra=case.extra))
+    assert off.valid and off.holds, off.numbers
+
+
+def test_evaluable_keeps_finite_failures_and_passes():
+    from verify.lemmas import ClaimResult, evaluable
+
+    results = {"finite": ClaimResult(holds=False, numbers={"gap": 1.0, "where": [0.0, 1.0]}),
+               "nan_list": ClaimResult(holds=False, numbers={"X": [float("nan"), 0.0], "status": "exited"}),
+               "inf_pass": ClaimResult(holds=True, numbers={"gap": float("inf")})}
+    check = evaluable(lambda case, **kw: results[case])
+    assert check("finite") is results["finite"]
+    assert check("inf_pass") is results["inf_pass"]
+    nan = check("nan_list")
+    assert not nan.valid and nan.numbers["reason"] == "not finite: X (inconclusive)"
+
+
+def test_phi_diffeomorphism_square_pool_not_falsified():
+    rep = run_claim("phi-diffeomorphism", examples=20, seed=0, pool=[(np.array(SQUARE), 2)])
+    assert not rep.falsified, rep.summary()

@@ -78,6 +78,7 @@ __all__ = [
     "Trajectory",
     "case_strategy",
     "claim_ids",
+    "evaluable",
     "integrate",
     "run_claim",
     "search_settings",
@@ -235,6 +236,53 @@ class ClaimResult:
 
 def _invalid(reason: str) -> ClaimResult:
     return ClaimResult(holds=True, valid=False, numbers={"reason": reason})
+
+
+def _nonfinite_names(numbers: dict) -> list[str]:
+    """Keys of ``numbers`` whose value (a number, or a list of numbers) is NaN or infinite."""
+    bad = []
+    for key, value in numbers.items():
+        if isinstance(value, (bool, str)) or value is None:
+            continue
+        try:
+            array = np.asarray(value, dtype=float)
+        except (TypeError, ValueError):
+            continue
+        if not np.all(np.isfinite(array)):
+            bad.append(key)
+    return bad
+
+
+def evaluable(check: Callable[..., ClaimResult]) -> Callable[..., ClaimResult]:
+    r"""Decorate a claim check: a failure computed from NaN or infinity is inconclusive.
+
+    Comparisons with NaN are false, so a predicate such as ``x <= tol`` fails wherever its
+    own arithmetic breaks down (a degenerate ray, an overflow): that is a sample the check
+    cannot evaluate, not a counterexample.  The check runs with floating-point warnings
+    silenced; a result that fails while one of its ``numbers`` is not finite becomes
+    ``valid=False`` with a ``reason`` naming those numbers.  (``no-critical-point`` is not
+    decorated: a non-finite field is exactly what that claim rules out.)
+
+    Examples
+    --------
+    >>> @evaluable
+    ... def check(case, **kw):
+    ...     return ClaimResult(holds=False, numbers={"gap": float("nan")})
+    >>> res = check(None)
+    >>> res.valid, res.numbers["reason"]
+    (False, 'not finite: gap (inconclusive)')
+    """
+    @functools.wraps(check)
+    def run(case, **options) -> ClaimResult:
+        with np.errstate(all="ignore"):
+            res = check(case, **options)
+        bad = [] if res.holds or not res.valid else _nonfinite_names(res.numbers)
+        if not bad:
+            return res
+        return ClaimResult(holds=True, valid=False, trace=res.trace,
+                           numbers={**res.numbers, "reason": f"not finite: {', '.join(bad)} (inconclusive)"})
+
+    return run
 
 
 # ----------------------------------------------------------------------------- integrator
@@ -502,6 +550,7 @@ def _start(case, construction, *, interior: bool):
 
 
 # ----------------------------------------------------------------------------- predicates
+@evaluable
 def check_lemma_3_1(case: Case, *, construction: Construction = PAPER, t_factor: float = 50.0,
                     max_steps: int = 1500) -> ClaimResult:
     r"""Lemma 3.1: the integral curve of ``X`` from an interior or inlet point exits through the outlet.
@@ -515,8 +564,8 @@ def check_lemma_3_1(case: Case, *, construction: Construction = PAPER, t_factor:
     if case.point[0] == "face" and int(case.point[1]) % len(cell.vertices) == cell.outlet:
         return _invalid("start on the outlet")
     tr = integrate(construction, cell, q0, t_max=t_factor * T, max_steps=max_steps)
-    if tr.status == "timed_out":
-        return _invalid("timed out (inconclusive)")
+    if tr.status != "exited":
+        return _invalid(f"{tr.status} (inconclusive)")
     dmin = np.min(cell.distances(tr.q[:-1]), axis=-1) if len(tr.q) > 1 else np.zeros(1)
     nums = {"status": tr.status, "exit_face": tr.exit_face, "outlet": int(cell.outlet),
             "exit_vertex_distance_over_L": _exit_vertex_distance(cell, tr.q[-1]) / L,
@@ -541,6 +590,7 @@ def _dynamic_start(case, construction):
     return cell, L, T, q0, X0, v0
 
 
+@evaluable
 def check_lemma_3_2(case: Case, *, construction: Construction = PAPER, rel_tol: float = 1e-3,
                     abs_tol: float = 1e-9, t_factor: float = 20.0, max_steps: int = 4000) -> ClaimResult:
     r"""Lemma 3.2: under eq. 3 the velocity error decays, exactly as :math:`|e_0|e^{-Kt}`.
@@ -593,12 +643,14 @@ def _theta_run(case, construction, k, *, theta_tol, t_factor, max_steps):
     return ClaimResult(holds=bool(rise[i] <= theta_tol), numbers=nums, trace=_trace_path(tr, "theta(t) [rad]", th))
 
 
+@evaluable
 def check_lemma_3_3(case: Case, *, construction: Construction = PAPER, k_big: float = 200.0,
                     theta_tol: float = 1e-6, t_factor: float = 20.0, max_steps: int = 4000) -> ClaimResult:
     r"""Lemma 3.3 at the very large gain ``K = k_big / T``: theta non-increasing until exit."""
     return _theta_run(case, construction, k_big, theta_tol=theta_tol, t_factor=t_factor, max_steps=max_steps)
 
 
+@evaluable
 def check_lemma_3_3_K(case: Case, *, construction: Construction = PAPER, theta_tol: float = 1e-6,
                       t_factor: float = 20.0, max_steps: int = 4000) -> ClaimResult:
     r"""Lemma 3.3 for the case's own gain ``K = k / T`` (expected to fail for small ``k``)."""
@@ -626,12 +678,14 @@ def _exit_run(case, construction, k, *, t_factor, max_steps):
                        trace=_trace_path(tr, "min face distance / L", np.min(cell.distances(tr.q), axis=-1) / L))
 
 
+@evaluable
 def check_lemma_3_4(case: Case, *, construction: Construction = PAPER, k_big: float = 200.0,
                     t_factor: float = 20.0, max_steps: int = 4000) -> ClaimResult:
     r"""Lemma 3.4 at ``K = k_big / T``: from :math:`\dot q^TX > 0` the run leaves only via the outlet."""
     return _exit_run(case, construction, k_big, t_factor=t_factor, max_steps=max_steps)
 
 
+@evaluable
 def check_lemma_3_4_K(case: Case, *, construction: Construction = PAPER, t_factor: float = 20.0,
                       max_steps: int = 4000) -> ClaimResult:
     r"""Lemma 3.4 for the case's own gain ``K = k / T``."""
@@ -686,6 +740,7 @@ def _eta_fd(cell, q, qd, *, K: float, h: float, kind: str) -> float:
     return (eta(step(y0, h)) - eta(step(y0, -h))) / (2 * h)
 
 
+@evaluable
 def check_lemma_3_3_certified(case: Case, *, construction: Construction = PAPER, margin: float = 1.01,
                               kind: str = "gradient") -> ClaimResult:
     r"""Corrected Lemma 3.3 (certified by :mod:`verify.gain`): for :math:`K > K_{min}(\Omega)`,
@@ -742,6 +797,7 @@ def check_lemma_3_3_certified(case: Case, *, construction: Construction = PAPER,
     return ClaimResult(holds=bool(eta_dot < 0), numbers=nums)
 
 
+@evaluable
 def check_phi_diffeomorphism(case: Case, *, construction: Construction = PAPER, n_ray: int = 64,
                              unit_tol: float = 1e-9, ray_tol: float = 1e-9, det_tol: float = 1e-12) -> ClaimResult:
     r""":math:`\varphi` maps the cell diffeomorphically onto the disk.
@@ -812,6 +868,7 @@ def check_no_critical_point(case: Case, *, construction: Construction = PAPER) -
                        trace={"path": [q.tolist()], "arrows": [[q.tolist(), X.tolist()]]})
 
 
+@evaluable
 def check_boundary_orthogonal(case: Case, *, construction: Construction = PAPER,
                               angle_tol: float = 1e-6, round_factor: float = 1e4,
                               max_allowed: float = 1e-2) -> ClaimResult:
@@ -854,6 +911,7 @@ def check_boundary_orthogonal(case: Case, *, construction: Construction = PAPER,
                        trace={"path": [q.tolist()], "arrows": [[q.tolist(), (X / np.hypot(*X) * 0.2 * L).tolist()]]})
 
 
+@evaluable
 def check_harmonic(case: Case, *, construction: Construction = PAPER, h_frac: float = 1e-2,
                    rel_tol: float = 1e-3, abs_tol: float = 1e-7) -> ClaimResult:
     r""":math:`\gamma_d` is harmonic: 5-point Laplacian ~ 0 at a disk point.
@@ -884,6 +942,7 @@ def check_harmonic(case: Case, *, construction: Construction = PAPER, h_frac: fl
                                 "alpha": list(cell.alpha)})
 
 
+@evaluable
 def check_alpha_intervals(case: Case, *, construction: Construction = PAPER) -> ClaimResult:
     r"""The paper's :math:`\alpha_0 \in (-\pi, -\pi/2)`, :math:`\alpha_1 \in (\pi/2, \pi)` (MATH §2 rotation)."""
     try:

@@ -28,7 +28,7 @@ import dataclasses
 import hashlib
 import json
 import logging
-from concurrent.futures import Executor, ProcessPoolExecutor
+from concurrent.futures import Executor
 from pathlib import Path
 
 import numpy as np
@@ -45,6 +45,7 @@ from verify.automaton import automaton_to_json, build_automaton, write_schema
 from verify.order import check_guards, check_mode_order, run_order_checks
 from verify.spaceex import write_spaceex
 from verify.result import STATUSES, CheckResult, plain
+from verify.workers import process_pool
 
 __all__ = ["certify", "cell_field_checks", "cell_gain", "cell_savable_check", "CERTIFICATE_FORMAT", "GAIN_DEFAULTS",
            "SAVABLE_DEFAULTS", "SAVABLE_FIGURES_MAX_CELLS", "load_input", "write_certificate"]
@@ -352,7 +353,12 @@ def certify(path, *, goal=None, method: str = "auto", K: float = 20.0, V_max: fl
     goal : (2,) array_like, optional
         Required for a free space.
     executor : concurrent.futures.Executor, optional
-        Runs the per-cell checks (default: a process pool of ``jobs`` workers).
+        Runs the per-cell checks (default: :func:`verify.workers.process_pool`).
+    jobs : int, optional, keyword-only
+        Worker processes of the default pool (None: one a CPU); capped at the number
+        of cells and of CPUs (:func:`verify.workers.worker_count`, logged at INFO when
+        capped). The workers ignore SIGINT and die with this process, however it ends;
+        an interrupt cancels the queued cells.
     K : float, keyword-only
         Velocity-regulation gain of the nominal modes.
     V_max, U_max : float, optional, keyword-only
@@ -427,7 +433,7 @@ def certify(path, *, goal=None, method: str = "auto", K: float = 20.0, V_max: fl
                    edecay=edecay, K=K, profile=profile,
                    slices=out is not None and len(spec.cells) <= savable_figures)
         if executor is None:
-            with ProcessPoolExecutor(max_workers=jobs) as pool:
+            with process_pool(jobs, len(spec.cells)) as pool:
                 per_cell, entries, slice_data = _run_cells(spec, pool, **run)
         else:
             per_cell, entries, slice_data = _run_cells(spec, executor, **run)

@@ -1,0 +1,142 @@
+"""The per-cell process pool: at most min(tasks, CPUs) workers, none outliving its parent."""
+
+from __future__ import annotations
+
+import logging
+import multiprocessing
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from potnav.errors import InputError
+from potnav.meshio import Mesh, write_mesh
+from verify.certify import certify
+from verify.workers import process_pool, worker_count
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+@pytest.mark.parametrize(("jobs", "tasks", "cpus", "expected"),
+                         [(10000, 2, 2, 2), (10000, 2, 64, 2), (5000, 40, 2, 2), (3, 40, 8, 3), (None, 40, 8, 8),
+                          (None, 1, 8, 1), (1, 0, 8, 1), (2, 2, 2, 2)])
+def test_worker_count(jobs, tasks, cpus, expected):
+    assert worker_count(jobs, tasks, cpus=cpus) == expected
+
+
+def test_worker_count_logs_when_capped(caplog):
+    with caplog.at_level(logging.INFO, logger="verify.workers"):
+        worker_count(10000, 2, cpus=4)
+        worker_count(2, 10, cpus=4)
+    assert [r.getMessage() for r in caplog.records] == [
+        "10000 worker processes asked for, starting 2 (2 tasks, 4 CPUs)"]
+
+
+@pytest.mark.parametrize("jobs", [0, -3, 1.5, True])
+def test_worker_count_rejects(jobs):
+    with pytest.raises(InputError):
+        worker_count(jobs, 4)
+
+
+def test_certify_with_huge_jobs_starts_few_workers(tmp_path, caplog):
+    mesh = tmp_path / "two.mesh"
+    write_mesh(mesh, Mesh.from_cells([[[0, 0], [1, 0], [1, 1], [0, 1]], [[1, 0], [2, 0], [2, 1], [1, 1]]]))
+    seen = []
+
+    def progress(done, total):
+        seen.append(len(multiprocessing.active_children()))
+
+    with caplog.at_level(logging.INFO, logger="verify.workers"):
+        doc = certify(mesh, goal=(1.5, 0.5), jobs=10000, progress=progress)
+    assert len(doc["cells"]) == 2 and seen
+    assert 1 <= max(seen) <= min(2, os.cpu_count() or 1)
+    expected = worker_count(10000, 2)
+    assert f"10000 worker processes asked for, starting {expected} (2 tasks" in caplog.text
+
+
+def _state(pid: int) -> str | None:
+    """Process state letter from /proc, or None if the process is gone."""
+    try:
+        stat = Path(f"/proc/{pid}/stat").read_text()
+    except OSError:
+        return None
+    return stat.rsplit(")", 1)[1].split()[0]
+
+
+def _children(pid: int) -> set[int]:
+    found = set()
+    for task in Path(f"/proc/{pid}/task").glob("*"):
+        try:
+            found |= {int(c) for c in (task / "children").read_text().split()}
+        except OSError:
+            pass
+    return found
+
+
+def _running_with(marker: str) -> set[int]:
+    """Live processes whose command line contains ``marker`` (forked workers share their parent's)."""
+    found = set()
+    for entry in Path("/proc").iterdir():
+        if entry.name.isdigit():
+            try:
+                cmdline = (entry / "cmdline").read_bytes().decode(errors="replace")
+            except OSError:
+                continue
+            if marker in cmdline and _state(int(entry.name)) not in (None, "Z"):
+                found.add(int(entry.name))
+    return found
+
+
+@pytest.mark.skipif(not Path("/proc/self/task").is_dir(), reason="needs /proc")
+def test_workers_die_with_a_killed_parent(tmp_path):
+    env = dict(os.environ, PYTHONPATH=str(ROOT))
+    marker = str(tmp_path / "out")
+    cmd = [sys.executable, "-m", "verify.cli", "certify", "--example", "--jobs", "2", "--out", marker]
+    parent = subprocess.Popen(cmd, cwd=tmp_path, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    workers: set[int] = set()
+    try:
+        deadline = time.monotonic() + 120
+        while not workers and parent.poll() is None and time.monotonic() < deadline:
+            workers = _children(parent.pid)
+            time.sleep(0.005)
+        assert workers, "the run ended before any worker started"
+        parent.send_signal(signal.SIGKILL)
+        parent.wait()
+        deadline = time.monotonic() + 10
+        alive = workers
+        while alive and time.monotonic() < deadline:
+            # with the workers forked after the first scan: their command line is their parent's
+            alive = {w for w in alive | _running_with(marker) if w != parent.pid and _state(w) not in (None, "Z")}
+            time.sleep(0.05)
+        assert not alive, f"workers {sorted(alive)} outlived their parent"
+    finally:
+        if parent.poll() is None:
+            parent.kill()
+            parent.wait()
+        for w in workers | _running_with(marker):  # only our own (their command line names our tmp_path)
+            if w != parent.pid and _state(w) not in (None, "Z"):
+                os.kill(w, signal.SIGKILL)
+
+
+def _interrupted(_):
+    raise KeyboardInterrupt
+
+
+def test_pool_interrupt_cancels_and_ends_workers():
+    before = set(multiprocessing.active_children())
+    with pytest.raises(KeyboardInterrupt):
+        with process_pool(2, 8) as pool:
+            futures = [pool.submit(time.sleep, 30) for _ in range(8)]
+            while not set(multiprocessing.active_children()) - before:
+                time.sleep(0.01)
+            _interrupted(None)
+    deadline = time.monotonic() + 10  # the tasks sleep 30 s: only cancelling ends them this soon
+    while (set(multiprocessing.active_children()) - before or not all(f.done() for f in futures)) \
+            and time.monotonic() < deadline:
+        time.sleep(0.05)
+    assert not set(multiprocessing.active_children()) - before
+    assert all(f.cancelled() or f.exception() is not None for f in futures)

@@ -1,0 +1,159 @@
+r"""Worker processes for per-cell work: how many, and that none outlives its parent.
+
+:func:`process_pool` is the one process pool of :mod:`verify` (``potnav certify`` and
+``potnav kbounds`` run their per-cell checks through it). It
+
+* starts :func:`worker_count` workers: never more than there are tasks or CPUs
+  (``--jobs 10000`` on a 2-cell map starts at most 2);
+* runs :func:`init_worker` in every worker: SIGINT is ignored (the parent handles Ctrl-C
+  and cancels the queued tasks), on Linux the kernel sends SIGKILL to the worker when its
+  parent dies (``prctl(PR_SET_PDEATHSIG)``), and everywhere a daemon watchdog thread ends
+  the worker once its parent has gone (its parent pid changed or the starting process no
+  longer exists) -- however the parent ends, ``kill -9`` included;
+* on any exception in the ``with`` body (``KeyboardInterrupt`` included) cancels the
+  queued tasks (``cancel_futures=True``), terminates its workers and re-raises.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import ctypes
+import ctypes.util
+import logging
+import multiprocessing
+import os
+import signal
+import sys
+import threading
+import time
+from collections.abc import Iterator
+from concurrent.futures import ProcessPoolExecutor
+
+from potnav.errors import InputError
+
+__all__ = ["WATCHDOG_INTERVAL", "init_worker", "process_pool", "worker_count"]
+
+log = logging.getLogger(__name__)
+
+#: Seconds between two looks of a worker's watchdog at its parent.
+WATCHDOG_INTERVAL = 0.25
+
+_PR_SET_PDEATHSIG = 1  # <linux/prctl.h>
+
+
+def worker_count(jobs: int | None, tasks: int, *, cpus: int | None = None) -> int:
+    r"""Number of worker processes for ``tasks`` tasks when ``jobs`` were asked for.
+
+    ``min(jobs, tasks, cpus)`` and at least 1; ``jobs=None`` asks for one a CPU. More
+    workers than tasks would idle, more than CPUs would only compete for them. A request
+    that is capped is logged at INFO.
+
+    Parameters
+    ----------
+    jobs : int or None
+        Requested workers, ``>= 1``; None for one a CPU.
+    tasks : int
+        Number of tasks (cells), ``>= 0``.
+    cpus : int, optional, keyword-only
+        CPUs available (default ``os.cpu_count()``, 1 if unknown).
+
+    Returns
+    -------
+    int
+
+    Raises
+    ------
+    InputError
+        ``jobs < 1`` or ``tasks < 0``.
+
+    Examples
+    --------
+    >>> worker_count(10000, 2, cpus=8), worker_count(3, 50, cpus=8), worker_count(None, 50, cpus=8)
+    (2, 3, 8)
+    >>> worker_count(4, 0, cpus=8)
+    1
+    """
+    if jobs is not None and (isinstance(jobs, bool) or int(jobs) != jobs or jobs < 1):
+        raise InputError(f"the number of worker processes must be an integer >= 1, got {jobs!r}")
+    if tasks < 0:
+        raise InputError(f"the number of tasks must be >= 0, got {tasks}")
+    cpus = max(int(cpus if cpus is not None else (os.cpu_count() or 1)), 1)
+    wanted = cpus if jobs is None else int(jobs)
+    n = max(min(wanted, tasks, cpus), 1)
+    if jobs is not None and n < wanted:
+        log.info("%d worker processes asked for, starting %d (%d tasks, %d CPUs)", wanted, n, tasks, cpus)
+    return n
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:  # exists, owned by someone else (a reused pid)
+        return True
+    return True
+
+
+def _die_with_parent() -> None:
+    """Ask Linux to SIGKILL this process when its parent dies; nothing elsewhere."""
+    if not sys.platform.startswith("linux"):
+        return
+    try:
+        libc = ctypes.CDLL(ctypes.util.find_library("c") or None, use_errno=True)
+        libc.prctl(_PR_SET_PDEATHSIG, signal.SIGKILL, 0, 0, 0)
+    except (OSError, AttributeError):  # no libc or no prctl: the watchdog still works
+        pass
+
+
+def _watch(parent: int, origin: int, interval: float) -> None:
+    while os.getppid() == parent and _alive(origin):
+        time.sleep(interval)
+    os._exit(1)
+
+
+def init_worker(origin: int, interval: float = WATCHDOG_INTERVAL) -> None:
+    r"""Pool initializer: make this worker ignore SIGINT and end with its parent.
+
+    Parameters
+    ----------
+    origin : int
+        Pid of the process that started the pool; the worker exits once it is gone,
+        even if the worker's own parent is another process (a fork server).
+    interval : float
+        Seconds between the watchdog's looks at the parent.
+    """
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    _die_with_parent()
+    parent = os.getppid()
+    if not _alive(origin):  # the parent died before the guard was in place
+        os._exit(1)
+    threading.Thread(target=_watch, args=(parent, origin, interval), name="parent-watchdog", daemon=True).start()
+
+
+@contextlib.contextmanager
+def process_pool(jobs: int | None, tasks: int) -> Iterator[ProcessPoolExecutor]:
+    r"""A process pool of :func:`worker_count` guarded workers (see the module docstring).
+
+    Parameters
+    ----------
+    jobs : int or None
+        Requested workers (None: one a CPU).
+    tasks : int
+        Number of tasks that will be submitted.
+
+    Yields
+    ------
+    concurrent.futures.ProcessPoolExecutor
+    """
+    before = set(multiprocessing.active_children())
+    pool = ProcessPoolExecutor(max_workers=worker_count(jobs, tasks), initializer=init_worker,
+                               initargs=(os.getpid(),))
+    try:
+        yield pool
+    except BaseException:
+        pool.shutdown(wait=False, cancel_futures=True)
+        for process in set(multiprocessing.active_children()) - before:
+            process.terminate()
+        raise
+    pool.shutdown(wait=True)

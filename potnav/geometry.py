@@ -17,10 +17,15 @@ Input formats (:meth:`FreeSpace.load` picks one by extension):
     A polyanya version 2 navigation mesh (:mod:`potnav.meshio`); the free
     space is the union of its polygons and the polygons are the cells.
 ``.txt``, ``.csv``
-    A vertex list: one vertex a line, ``x y`` or ``x,y``. The first block of
-    lines is the shell; each further block, after one or more blank lines, is
-    a hole. ``#`` starts a comment. Rings may be given in either orientation
-    and may repeat their first vertex at the end.
+    A vertex list: one vertex a line, ``x y``, ``x,y`` or ``x;y``, after an
+    optional header line (such as ``x,y``). The first block of lines is the
+    shell; each further block, after one or more blank lines, is a hole. ``#``
+    starts a comment. Rings may be given in either orientation and may repeat
+    their first vertex at the end.
+
+Repeated consecutive points (which GIS tools write) are dropped in every format,
+and logged at INFO (:func:`drop_repeated_points`). Coordinates must lie within
+:data:`COORDINATE_LIMIT` in absolute value.
 
 Every invalid input raises a one-line :class:`~potnav.errors.FormatError`
 (text that does not parse) or :class:`~potnav.errors.GeometryError` (a ring
@@ -64,6 +69,9 @@ __all__ = [
     "convexity_defects",
     "intersecting_pairs",
     "as_cells",
+    "check_coordinates",
+    "drop_repeated_points",
+    "COORDINATE_LIMIT",
 ]
 
 logger = logging.getLogger(__name__)
@@ -74,6 +82,87 @@ _Rings = tuple[np.ndarray, list[np.ndarray]]
 
 def _fmt(point: Sequence[float]) -> str:
     return "(" + ", ".join(f"{float(c):g}" for c in point) + ")"
+
+
+#: Largest absolute coordinate accepted (any unit). The construction forms products of up to
+#: four coordinates (squared distances, squared areas, Jacobian products); below this limit
+#: they stay under 1e48, far from the double overflow at 1.8e308 (room for products of 25),
+#: where 1e308 coordinates crashed deep inside (a KD-tree's distances overflowed). A
+#: coordinate of 1e12 still has an absolute resolution of 1.2e-4 (its ulp), so features
+#: larger than about 1 keep a relative precision of 1e-4 or better; 1e12 mm is 25 times
+#: the Earth's circumference. (Scaled test maps certify unchanged up to 1e50 and overflow
+#: at 1e100: the limit keeps a margin of 38 orders of magnitude.)
+COORDINATE_LIMIT = 1e12
+
+
+def check_coordinates(points: Any, *, what: str = "points", limit: float = COORDINATE_LIMIT) -> None:
+    r"""Refuse coordinates whose absolute value exceeds ``limit`` (see :data:`COORDINATE_LIMIT`).
+
+    Parameters
+    ----------
+    points : (..., 2) array_like of finite floats
+    what : str, keyword-only
+        What the points are, for the message.
+    limit : float, keyword-only
+
+    Raises
+    ------
+    InputError
+        Naming the first offending value and the limit.
+
+    Examples
+    --------
+    >>> check_coordinates([[0, 0], [1e6, -1e9]])
+    >>> check_coordinates([[0, 0], [1e308, 1]], what="shell")
+    Traceback (most recent call last):
+    ...
+    potnav.errors.InputError: shell has the coordinate 1e+308 (vertex 1); coordinates must lie within +-1e+12
+    """
+    values = np.asarray(points, dtype=float)
+    big = np.abs(values) > limit
+    if big.any():
+        index = np.argwhere(big)[0]
+        vertex = f" (vertex {int(index[0])})" if values.ndim == 2 else ""
+        raise InputError(
+            f"{what} has the coordinate {float(values[tuple(index)]):g}{vertex}; "
+            f"coordinates must lie within +-{limit:g}"
+        )
+
+
+def drop_repeated_points(ring: Any, *, what: str = "ring") -> np.ndarray:
+    r"""Drop vertices equal to the one before them, cyclically; log how many went.
+
+    GIS tools write such duplicates (valid WKT; shapely, GDAL and QGIS accept them); they
+    add nothing to the polygon. The last vertex counts as repeated when it equals the first
+    (so a ring given closed loses its closing vertex). The count is logged at INFO.
+
+    Parameters
+    ----------
+    ring : (n, 2) array_like
+    what : str, keyword-only
+        What the ring is, for the log message.
+
+    Returns
+    -------
+    (m, 2) float array, m <= n
+        A ring of equal points keeps one.
+
+    Examples
+    --------
+    >>> drop_repeated_points([[0, 0], [1, 0], [1, 0], [0, 1], [0, 0]]).tolist()
+    [[0.0, 0.0], [1.0, 0.0], [0.0, 1.0]]
+    """
+    points = np.asarray(ring, dtype=float)
+    if len(points) < 2:
+        return points
+    keep = np.r_[True, (points[1:] != points[:-1]).any(axis=1)]
+    if len(points) > 1 and keep.sum() > 1:
+        last = np.flatnonzero(keep)[-1]
+        keep[last] = not np.array_equal(points[last], points[0])
+    dropped = int(len(points) - keep.sum())
+    if dropped:
+        logger.info("%s: dropped %d repeated consecutive point%s", what, dropped, "" if dropped == 1 else "s")
+    return points[keep]
 
 
 def _ring(values: Any, what: str) -> np.ndarray:
@@ -88,17 +177,12 @@ def _ring(values: Any, what: str) -> np.ndarray:
     if not finite.all():
         k = int(np.flatnonzero(~finite)[0])
         raise GeometryError(f"{what} has a non-finite coordinate at vertex {k}: {_fmt(ring[k])}")
+    check_coordinates(ring, what=what)
     if len(ring) > 1 and np.array_equal(ring[0], ring[-1]):
-        ring = ring[:-1]
+        ring = ring[:-1]  # the closing vertex of WKT and GeoJSON: dropped without a word
+    ring = drop_repeated_points(ring, what=what)
     if len(ring) < 3:
         raise GeometryError(f"{what} has {len(ring)} distinct vertices; a ring needs at least 3")
-    same_next = (ring == np.roll(ring, -1, axis=0)).all(axis=1)
-    if same_next.any():
-        k = int(np.flatnonzero(same_next)[0])
-        raise GeometryError(
-            f"{what} has duplicate consecutive points: vertices {k} and {(k + 1) % len(ring)} "
-            f"are both {_fmt(ring[k])}"
-        )
     _, first, counts = np.unique(ring, axis=0, return_index=True, return_counts=True)
     if (counts > 1).any():
         k = int(first[counts > 1].min())
@@ -214,16 +298,29 @@ def as_polygonal(obj: Any) -> Polygonal:
 
 
 def _split_pair(line: str) -> list[str]:
-    if "," in line:
-        return [part.strip() for part in line.split(",")]
+    for separator in (";", ","):
+        if separator in line:
+            return [part.strip() for part in line.split(separator)]
     return line.split()
+
+
+def _pair(line: str) -> list[float] | None:
+    """The two numbers of a vertex line, or None if it is not two numbers."""
+    tokens = _split_pair(line)
+    try:
+        return [float(tokens[0]), float(tokens[1])] if len(tokens) == 2 else None
+    except ValueError:
+        return None
 
 
 def parse_vertex_list(text: str) -> tuple[np.ndarray, list[np.ndarray]]:
     r"""Parse the plain vertex-list format.
 
-    One vertex a line, ``x y`` or ``x,y``; blank lines separate the shell
-    (first block) from the holes (further blocks); ``#`` starts a comment.
+    One vertex a line, ``x y``, ``x,y`` or ``x;y``; blank lines separate the shell
+    (first block) from the holes (further blocks); ``#`` starts a comment. The
+    first non-blank line may be a header (``x,y``, ``X;Y``: anything that is not
+    two numbers, as spreadsheets and GIS tools write); it is skipped and logged at
+    INFO. Decimal commas are not read.
 
     Parameters
     ----------
@@ -237,30 +334,32 @@ def parse_vertex_list(text: str) -> tuple[np.ndarray, list[np.ndarray]]:
     Raises
     ------
     FormatError
-        On a line that is not two numbers, or on empty input.
+        On a line after the first that is not two numbers, or on empty input.
 
     Examples
     --------
-    >>> shell, holes = parse_vertex_list("0 0\n4 0\n4 4\n0 4\n\n1,1\n1,2\n2,1\n")
+    >>> shell, holes = parse_vertex_list("x,y\n0 0\n4 0\n4 4\n0 4\n\n1,1\n1,2\n2,1\n")
     >>> shell.shape, [h.shape for h in holes]
     ((4, 2), [(3, 2)])
     """
     if not isinstance(text, str):
         raise InputError(f"vertex-list text must be a str, got {type(text).__name__}")
     blocks: list[list[list[float]]] = [[]]
+    first = True
     for lineno, raw in enumerate(text.splitlines(), start=1):
         line = raw.split("#", 1)[0].strip()
         if not line:
             if blocks[-1]:
                 blocks.append([])
             continue
-        tokens = _split_pair(line)
-        try:
-            if len(tokens) != 2:
-                raise ValueError
-            blocks[-1].append([float(tokens[0]), float(tokens[1])])
-        except ValueError:
-            raise FormatError(f"line {lineno}: expected two numbers 'x y' or 'x,y', got {line!r}") from None
+        pair = _pair(line)
+        if pair is None and first:
+            logger.info("vertex list line %d: skipped the header %r", lineno, line)
+        elif pair is None:
+            raise FormatError(f"line {lineno}: expected two numbers 'x y', 'x,y' or 'x;y', got {line!r}")
+        else:
+            blocks[-1].append(pair)
+        first = False
     rings = [np.array(b) for b in blocks if b]
     if not rings:
         raise FormatError("the vertex list has no vertices")
@@ -457,7 +556,8 @@ def as_cells(cells: Iterable[Any]) -> tuple[np.ndarray, ...]:
     Raises
     ------
     InputError
-        A cell of the wrong shape, with non-numeric or non-finite values.
+        A cell of the wrong shape, with non-numeric or non-finite values, or with a
+        coordinate beyond :data:`COORDINATE_LIMIT`.
 
     Examples
     --------
@@ -475,6 +575,7 @@ def as_cells(cells: Iterable[Any]) -> tuple[np.ndarray, ...]:
             raise InputError(f"cell {k} must have shape (n, 2) with n >= 3, got {array.shape}")
         if not np.isfinite(array).all():
             raise InputError(f"cell {k} has a non-finite coordinate")
+        check_coordinates(array, what=f"cell {k}")
         array.setflags(write=False)
         result.append(array)
     return tuple(result)
@@ -531,7 +632,8 @@ class FreeSpace:
         Parameters
         ----------
         shell : (n, 2) array_like
-            Either orientation; a repeated closing vertex is dropped.
+            Either orientation; a closing vertex and repeated consecutive
+            vertices are dropped.
         holes : iterable of (n_h, 2) array_like
         source : str, keyword-only
 
@@ -543,10 +645,12 @@ class FreeSpace:
         ------
         InputError
             Wrong shapes or non-numeric values.
+            A coordinate beyond :data:`COORDINATE_LIMIT` in absolute value.
         GeometryError
-            Non-finite coordinates, fewer than 3 distinct vertices, duplicate
-            or repeated points, zero area, self-intersection, holes outside the
-            shell, overlapping or nested holes.
+            Non-finite coordinates, fewer than 3 distinct vertices, a point
+            repeated non-consecutively, zero area, self-intersection, holes
+            outside the shell, overlapping or nested holes. (Repeated
+            consecutive points are dropped, see :func:`drop_repeated_points`.)
 
         Examples
         --------
@@ -658,6 +762,8 @@ class FreeSpace:
 
         Raises
         ------
+        InputError
+            A vertex beyond :data:`COORDINATE_LIMIT`.
         FormatError
             Malformed mesh (see :func:`potnav.meshio.parse_mesh`), a polygon
             that is clockwise or not convex, overlapping polygons.
@@ -677,7 +783,8 @@ class FreeSpace:
             parsed, where = read_mesh(mesh), f"mesh file {os.fspath(mesh)}"
         else:
             raise InputError(f"expected a mesh path or mesh text, got {type(mesh).__name__}")
-        cells = parsed.cells()
+        check_coordinates(parsed.vertices, what=f"the {where}")
+        cells = [drop_repeated_points(c, what=f"mesh polygon {k}") for k, c in enumerate(parsed.cells())]
         if not cells:
             raise GeometryError(f"the {where} has no polygons")
         defects = convexity_defects(cells, collinear_tol=tol)

@@ -223,3 +223,25 @@ def test_envelope_speed_profile_makes_the_hand_offs_hold(tmp_path):
         certify(p, field_kind="unit", speed_profile="envelope", **kw)
     with pytest.raises(InputError, match="unknown speed profile"):
         certify(p, field_kind="speed", speed_profile="bogus", **kw)
+
+
+@pytest.mark.parametrize("kind", ["wkt", "deployment"])
+def test_huge_coordinates_exit_2_at_entry(tmp_path, capsys, kind):
+    """1e308 coordinates used to crash deep inside (a KD-tree overflow, exit 1)."""
+    if kind == "wkt":
+        p = tmp_path / "huge.wkt"
+        p.write_text("POLYGON ((0 0, 1e308 0, 1e308 1e308, 0 1e308, 0 0))")
+        args, where = ["--goal", "1,1"], "shell"
+    else:
+        spec = DeploymentSpec.from_parts(SQ, successor=[1, 2, None], outlet=[1, 1, None], goal=(2.5, 0.5),
+                                         goal_cell=2)
+        doc = json.loads(spec.to_json())
+        doc["cells"][0]["vertices"][1] = [1e300, 0.0]
+        doc.pop("free_space", None)
+        p = tmp_path / "dep.json"
+        p.write_text(json.dumps(doc))
+        args, where = [], "cells[0].vertices[1]"
+    assert main(["certify", str(p), *args, "--out", str(tmp_path / "o")]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith(f"potnav: error: {where} has the coordinate 1e+")
+    assert "within +-1e+12" in err and "Traceback" not in err

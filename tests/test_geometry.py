@@ -123,7 +123,6 @@ BOX = [(0, 0), (4, 0), (4, 4), (0, 4)]
         ([(0, 0), (1, 1), (2, 2)], [], GeometryError, "shell has zero area"),
         ([(0, 0), (np.nan, 0), (1, 1)], [], GeometryError, r"shell has a non-finite coordinate at vertex 1"),
         ([(0, 0), (np.inf, 0), (1, 1)], [], GeometryError, "non-finite"),
-        ([(0, 0), (1, 0), (1, 0), (0, 1)], [], GeometryError, "duplicate consecutive points: vertices 1 and 2"),
         ([(0, 0), (1, 0), (1, 1), (0, 1), (1, 0), (0.5, -1)], [], GeometryError, r"repeats the point \(1, 0\)"),
         ([(0, 0), (1, 0), (0, 0)], [], GeometryError, "2 distinct vertices; a ring needs at least 3"),
         ([(0, 0, 0), (1, 0, 0), (0, 1, 0)], [], InputError, r"shell must have shape \(n, 2\)"),
@@ -292,3 +291,119 @@ def test_convexity_defects_reasons():
     assert defects[2].startswith("has 2 vertices")
     assert defects[3] == "has a spike (its boundary reverses) at vertex 1"
     assert defects[4] == "repeats a vertex (zero-length edge)"
+
+
+# ------------------------------------------------- what GIS tools and spreadsheets write
+DUP_WKT = "POLYGON ((0 0, 4 0, 4 0, 4 4, 0 4, 0 0, 0 0), (1 1, 2 1, 2 2, 2 2, 1 2, 1 1))"
+
+
+def _dropped(caplog) -> list[str]:
+    return [r.getMessage() for r in caplog.records if r.name == "potnav.geometry" and r.levelname == "INFO"]
+
+
+def test_wkt_with_duplicate_consecutive_points_is_cleaned(caplog):
+    with caplog.at_level("INFO", logger="potnav.geometry"):
+        X = FreeSpace.from_wkt(DUP_WKT)
+    oracle = shapely.remove_repeated_points(shapely.from_wkt(DUP_WKT))  # shapely's own cleaning
+    assert shapely.equals(X.geometry, oracle) and X.area == oracle.area == 15.0
+    assert shapely.get_num_coordinates(X.geometry) == shapely.get_num_coordinates(oracle) == 10
+    assert _dropped(caplog) == ["shell: dropped 2 repeated consecutive points",
+                                "hole 0: dropped 1 repeated consecutive point"]
+
+
+@pytest.mark.parametrize("build", [
+    lambda: FreeSpace.from_geojson({"type": "Polygon", "coordinates": [
+        [[0, 0], [4, 0], [4, 0], [4, 4], [0, 4], [0, 0], [0, 0]], [[1, 1], [2, 1], [2, 2], [2, 2], [1, 2], [1, 1]]]}),
+    lambda: FreeSpace.from_vertices(*parse_vertex_list("0 0\n4 0\n4 0\n4 4\n0 4\n0 0\n0 0\n\n1 1\n2 1\n2 2\n2 2\n1 2\n")),
+    lambda: FreeSpace(shapely.from_wkt(DUP_WKT)),
+])
+def test_duplicates_cleaned_in_every_format(build, caplog):
+    with caplog.at_level("INFO", logger="potnav.geometry"):
+        X = build()
+    assert shapely.equals(X.geometry, FreeSpace.from_wkt(WKT).geometry)
+    assert shapely.get_num_coordinates(X.geometry) == 10
+    assert "shell: dropped 2 repeated consecutive points" in _dropped(caplog)
+    assert "hole 0: dropped 1 repeated consecutive point" in _dropped(caplog)
+
+
+def test_clean_input_logs_nothing(caplog):
+    with caplog.at_level("INFO", logger="potnav.geometry"):
+        FreeSpace.from_wkt(WKT)
+        FreeSpace.from_vertices(SHELL, holes=[HOLE])
+    assert _dropped(caplog) == []
+
+
+def test_non_consecutive_repeat_is_still_an_error():
+    with pytest.raises(GeometryError, match=r"repeats the point \(1, 0\)"):
+        FreeSpace.from_wkt("POLYGON ((0 0, 1 0, 1 1, 0 1, 1 0, 0.5 -1, 0 0))")
+
+
+def test_mesh_with_coincident_consecutive_vertices(caplog):
+    # vertices 1 and 2 are two records of the point (1, 0), both used by the polygon
+    text = ("mesh 2 5 1  0 0 2 0 -1  1 0 2 0 -1  1 0 2 0 -1  1 1 2 0 -1  0 1 2 0 -1"
+            "  5 0 1 2 3 4 -1 -1 -1 -1 -1")
+    with caplog.at_level("INFO", logger="potnav.geometry"):
+        X = FreeSpace.from_mesh(text)
+    assert X.area == 1.0 and [c.tolist() for c in X.cells] == [[[0, 0], [1, 0], [1, 1], [0, 1]]]
+    assert "mesh polygon 0: dropped 1 repeated consecutive point" in _dropped(caplog)
+
+
+@pytest.mark.parametrize(("text", "header"), [
+    ("x,y\n0,0\n2,0\n2,1\n0,1\n", "x,y"),
+    ("X;Y\n0;0\n2;0\n2;1\n0;1\n", "X;Y"),
+    ("# exported\n\n  easting northing  \n0 0\n2 0\n2 1\n0 1\n", "easting northing"),
+    ("x1\ty1\n0\t0\n2\t0\n2\t1\n0\t1\n", "x1\ty1"),
+])
+def test_vertex_list_header_is_skipped(text, header, caplog):
+    with caplog.at_level("INFO", logger="potnav.geometry"):
+        shell, holes = parse_vertex_list(text)
+    assert shell.tolist() == [[0, 0], [2, 0], [2, 1], [0, 1]] and holes == []
+    line = 1 + text.split(header)[0].count("\n")
+    assert _dropped(caplog) == [f"vertex list line {line}: skipped the header {header!r}"]
+
+
+@pytest.mark.parametrize(("text", "match"), [
+    ("0 0\nx,y\n2 0\n2 1\n", "line 2: expected two numbers"),
+    ("x,y\nx,y\n0 0\n2 0\n2 1\n", "line 2: expected two numbers"),
+    ("0 0\n4 0\n0 4\n\nx,y\n1 1\n2 1\n1 2\n", "line 5: expected two numbers"),
+    ("x,y\n0,0\n1,0\n0,5;1,5\n", "line 4: expected two numbers"),
+    ("x,y\n", "has no vertices"),
+])
+def test_vertex_list_only_first_line_may_be_a_header(text, match):
+    with pytest.raises(FormatError, match=match):
+        parse_vertex_list(text)
+
+
+def test_load_spreadsheet_csv(tmp_path):
+    path = tmp_path / "room.csv"
+    path.write_text("X;Y\n0;0\n3;0\n3;0\n3;2\n0;2\n0;0\n")
+    assert FreeSpace.load(path).geometry.equals(shapely.box(0, 0, 3, 2))
+
+
+# ------------------------------------------------------------------ coordinate range
+@pytest.mark.parametrize(("build", "match"), [
+    (lambda: FreeSpace.from_wkt("POLYGON ((0 0, 1e308 0, 1e308 1e308, 0 1e308, 0 0))"),
+     r"^shell has the coordinate 1e\+308 \(vertex 1\); coordinates must lie within \+-1e\+12$"),
+    (lambda: FreeSpace.from_vertices(SHELL, holes=[[(1, 1), (2, 1), (2, -2e12)]]),
+     r"^hole 0 has the coordinate -2e\+12 \(vertex 2\)"),
+    (lambda: FreeSpace.from_geojson({"type": "Polygon", "coordinates": [[[0, 0], [1e13, 0], [0, 1]]]}),
+     r"coordinate 1e\+13"),
+    (lambda: FreeSpace.from_mesh("mesh 2 3 1  0 0 1 0  5e12 0 1 0  0 1 1 0  3 0 1 2 -1 -1 -1"),
+     r"^the mesh text has the coordinate 5e\+12 \(vertex 1\)"),
+    (lambda: FreeSpace(shapely.box(0, 0, 1, 1), cells=[[[0, 0], [1, 0], [0, 1e20]]]),
+     r"^cell 0 has the coordinate 1e\+20 \(vertex 2\)"),
+])
+def test_coordinates_beyond_the_limit_are_refused(build, match):
+    with pytest.raises(InputError, match=match) as info:
+        build()
+    assert "\n" not in str(info.value)
+
+
+def test_coordinates_at_the_limit_are_accepted():
+    from potnav.geometry import COORDINATE_LIMIT
+
+    L = COORDINATE_LIMIT
+    X = FreeSpace.from_vertices([(-L, -L), (L, -L), (L, L), (-L, L)])
+    assert X.bounds == (-L, -L, L, L) and X.area == 4 * L * L
+    with pytest.raises(GeometryError, match="non-finite"):  # non-finite values stay a geometry error
+        FreeSpace.from_wkt("POLYGON ((0 0, inf 0, 1 1, 0 0))")

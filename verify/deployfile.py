@@ -41,7 +41,7 @@ import numpy as np
 import shapely
 
 from potnav.errors import FormatError, GeometryError
-from potnav.geometry import FreeSpace
+from potnav.geometry import FreeSpace, check_coordinates
 from verify.result import plain
 
 __all__ = ["DeploymentSpec", "FORMAT", "VERSION", "looks_like_deployment_file"]
@@ -58,6 +58,7 @@ def _point(value: Any, where: str) -> np.ndarray:
     p = np.array(value, dtype=float)
     if not np.all(np.isfinite(p)):
         raise FormatError(f"{where} must be finite")
+    check_coordinates(p, what=where)
     return p
 
 

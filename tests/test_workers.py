@@ -140,3 +140,37 @@ def test_pool_interrupt_cancels_and_ends_workers():
         time.sleep(0.05)
     assert not set(multiprocessing.active_children()) - before
     assert all(f.cancelled() or f.exception() is not None for f in futures)
+
+
+@pytest.mark.skipif(not Path("/proc/self/task").is_dir(), reason="needs /proc")
+def test_ctrl_c_ends_the_run_without_worker_tracebacks(tmp_path):
+    """SIGINT to the whole process group, as a terminal's Ctrl-C sends it."""
+    env = dict(os.environ, PYTHONPATH=str(ROOT))
+    marker = str(tmp_path / "out")
+    cmd = [sys.executable, "-m", "verify.cli", "kbounds", "--example", "--jobs", "2", "--out", marker]
+    parent = subprocess.Popen(cmd, cwd=tmp_path, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
+                              text=True, start_new_session=True)
+    workers: set[int] = set()
+    try:
+        deadline = time.monotonic() + 120
+        while not workers and parent.poll() is None and time.monotonic() < deadline:
+            workers = _children(parent.pid)
+            time.sleep(0.005)
+        assert workers, "the run ended before any worker started"
+        os.killpg(parent.pid, signal.SIGINT)
+        err = parent.communicate(timeout=300)[1]  # the cells take minutes: without cancelling they would all run
+        assert parent.returncode != 0
+        assert "_process_worker" not in err and "ForkProcess" not in err and err.count("Traceback") <= 1, err
+        deadline = time.monotonic() + 10
+        alive = workers
+        while alive and time.monotonic() < deadline:
+            alive = {w for w in alive | _running_with(marker) if w != parent.pid and _state(w) not in (None, "Z")}
+            time.sleep(0.05)
+        assert not alive, f"workers {sorted(alive)} outlived their parent"
+    finally:
+        if parent.poll() is None:
+            parent.kill()
+            parent.communicate()
+        for w in workers | _running_with(marker):
+            if w != parent.pid and _state(w) not in (None, "Z"):
+                os.kill(w, signal.SIGKILL)

@@ -5,6 +5,8 @@ r"""Worker processes for per-cell work: how many, and that none outlives its par
 
 * starts :func:`worker_count` workers: never more than there are tasks or CPUs
   (``--jobs 10000`` on a 2-cell map starts at most 2);
+* starts them at once, with a Ctrl-C deferred while it forks them (Python swallows a
+  KeyboardInterrupt raised in its at-fork hooks, and the run would go on);
 * runs :func:`init_worker` in every worker: SIGINT is ignored (the parent handles Ctrl-C
   and cancels the queued tasks), on Linux the kernel sends SIGKILL to the worker when its
   parent dies (``prctl(PR_SET_PDEATHSIG)``), and everywhere a daemon watchdog thread ends
@@ -131,6 +133,32 @@ def init_worker(origin: int, interval: float = WATCHDOG_INTERVAL) -> None:
     threading.Thread(target=_watch, args=(parent, origin, interval), name="parent-watchdog", daemon=True).start()
 
 
+def _ready() -> None:
+    """The no-op task that makes a pool start its workers."""
+
+
+def _start_workers(pool: ProcessPoolExecutor) -> None:
+    """Start the workers now (the first task forks them all), with Ctrl-C deferred until they run.
+
+    A SIGINT that arrives while ``os.fork()`` runs Python's at-fork hooks is swallowed there
+    ("Exception ignored in ..."), and the run would go on as if nothing had happened; in a
+    child forked before :func:`init_worker` ignores SIGINT it would print a traceback. So
+    SIGINT only sets a flag meanwhile (parent and children inherit that handler), and is
+    raised again once the forks are done.
+    """
+    if threading.current_thread() is not threading.main_thread():
+        pool.submit(_ready)
+        return
+    interrupted = []
+    previous = signal.signal(signal.SIGINT, lambda signum, frame: interrupted.append(signum))
+    try:
+        pool.submit(_ready)
+    finally:
+        signal.signal(signal.SIGINT, previous)
+    if interrupted:
+        signal.raise_signal(signal.SIGINT)
+
+
 @contextlib.contextmanager
 def process_pool(jobs: int | None, tasks: int) -> Iterator[ProcessPoolExecutor]:
     r"""A process pool of :func:`worker_count` guarded workers (see the module docstring).
@@ -150,6 +178,7 @@ def process_pool(jobs: int | None, tasks: int) -> Iterator[ProcessPoolExecutor]:
     pool = ProcessPoolExecutor(max_workers=worker_count(jobs, tasks), initializer=init_worker,
                                initargs=(os.getpid(),))
     try:
+        _start_workers(pool)
         yield pool
     except BaseException:
         pool.shutdown(wait=False, cancel_futures=True)

@@ -128,12 +128,11 @@ def _interrupted(_):
 
 def test_pool_interrupt_cancels_and_ends_workers():
     before = set(multiprocessing.active_children())
-    with pytest.raises(KeyboardInterrupt):
-        with process_pool(2, 8) as pool:
-            futures = [pool.submit(time.sleep, 30) for _ in range(8)]
-            while not set(multiprocessing.active_children()) - before:
-                time.sleep(0.01)
-            _interrupted(None)
+    with pytest.raises(KeyboardInterrupt), process_pool(2, 8) as pool:
+        futures = [pool.submit(time.sleep, 30) for _ in range(8)]
+        while not set(multiprocessing.active_children()) - before:
+            time.sleep(0.01)
+        _interrupted(None)
     deadline = time.monotonic() + 10  # the tasks sleep 30 s: only cancelling ends them this soon
     while (set(multiprocessing.active_children()) - before or not all(f.done() for f in futures)) \
             and time.monotonic() < deadline:

@@ -164,6 +164,38 @@ def _html_limits(doc: dict) -> str:
                f"<img src='{e(lim['hybrid_figure'])}' alt='hybrid runs'>\n" if lim.get("hybrid_figure") else ""))
 
 
+def _component_rows(doc: dict) -> list[tuple]:
+    """One row per part of the free space: id, status, area, cells (deployed or unreachable ids)."""
+    return [(str(c["component"]), c["status"], _num(c["area"], ".6g"),
+             ", ".join(str(i) for i in c["cells"] + c["unreachable_cells"]) or "-")
+            for c in doc.get("components", [])]
+
+
+_COMPONENT_HEAD = ("component", "status", "area", "cells")
+_COMPONENT_NOTE = ("Parts of the free space: the goal's is certified; the others are not connected to it "
+                   "(no chain of cells leads to the goal), so they are unreachable and not certified. "
+                   "The verdict is about the goal's part.")
+
+
+def _verdict(doc: dict) -> str:
+    s = doc["summary"]
+    return s.get("message") or ("every check holds" if s["holds"] else "NOT every check holds")
+
+
+def _markdown_components(doc: dict) -> list[str]:
+    rows = _component_rows(doc)
+    if len(rows) < 2:
+        return []
+    return ["## Components", "", _COMPONENT_NOTE, ""] + _md_table(_COMPONENT_HEAD, rows) + [""]
+
+
+def _html_components(doc: dict) -> str:
+    rows = _component_rows(doc)
+    if len(rows) < 2:
+        return ""
+    return f"<h2>Components</h2>\n<p>{html.escape(_COMPONENT_NOTE)}</p>\n" + _html_table(_COMPONENT_HEAD, rows)
+
+
 def render_markdown(doc: dict) -> str:
     """The certificate as Markdown (checks table, per-cell table, figures).
 
@@ -176,7 +208,7 @@ def render_markdown(doc: dict) -> str:
     """
     inp = doc["inputs"]
     lines = [f"# potnav certificate: {inp['path']}", ""]
-    verdict = "every check holds" if doc["summary"]["holds"] else "NOT every check holds"
+    verdict = _verdict(doc)
     lines += [f"**Verdict: {verdict}.** Input `{inp['path']}` ({inp['kind']}), sha256 `{inp['sha256']}`.", ""]
     counts = doc["summary"].get("counts", {})
     if counts:
@@ -192,7 +224,7 @@ def render_markdown(doc: dict) -> str:
     for cell in doc["cells"]:
         tgt = "goal" if cell["id"] == doc["goal_cell"] else cell["target"]
         lines.append(f"| {cell['id']} | {len(cell['vertices'])} | {tgt} | {cell['outlet']} | {_cell_status(cell)} |")
-    lines += [""] + _markdown_limits(doc)
+    lines += [""] + _markdown_components(doc) + _markdown_limits(doc)
     lines += ["## Figures", "", "![decomposition and order](decomposition.png)", "",
               "![per-cell status](cell_status.png)", ""]
     return "\n".join(lines)
@@ -202,7 +234,7 @@ def render_html(doc: dict) -> str:
     """The certificate as a standalone HTML page."""
     e = html.escape
     inp = doc["inputs"]
-    verdict = "every check holds" if doc["summary"]["holds"] else "NOT every check holds"
+    verdict = _verdict(doc)
     rows = "".join(
         f"<tr><td><code>{e(c['name'])}</code></td><td style='background:{STATUS_COLORS[c['status']]}'>"
         f"{e(c['status'])}</td><td>{e(c['method'])}</td><td>{e(c['message'])}</td></tr>"
@@ -221,7 +253,8 @@ def render_html(doc: dict) -> str:
         f"Input <code>{e(inp['path'])}</code> ({e(inp['kind'])}), sha256 <code>{e(inp['sha256'])}</code>.</p>\n"
         "<h2>Checks</h2>\n<table><tr><th>check</th><th>status</th><th>method</th><th>result</th></tr>"
         f"{rows}</table>\n<h2>Cells</h2>\n<table><tr><th>cell</th><th>vertices</th><th>target</th>"
-        f"<th>outlet</th><th>status</th></tr>{cells}</table>\n{_html_limits(doc)}<h2>Figures</h2>\n"
+        f"<th>outlet</th><th>status</th></tr>{cells}</table>\n{_html_components(doc)}{_html_limits(doc)}"
+        "<h2>Figures</h2>\n"
         "<img src='decomposition.png' alt='decomposition and order'>\n"
         "<img src='cell_status.png' alt='per-cell status'>\n</body></html>\n"
     )
@@ -232,7 +265,11 @@ def _cells_axes(doc, ax, *, colors=None):
         v = np.asarray(cell["vertices"], dtype=float)
         fc = "none" if colors is None else colors[cell["id"]]
         ax.add_patch(Polygon(v, closed=True, facecolor=fc, edgecolor="0.4", lw=0.6, alpha=0.85))
-    allv = np.concatenate([np.asarray(c["vertices"], float) for c in doc["cells"]])
+    far = doc.get("unreachable_cells", [])
+    for cell in far:  # cells of components not connected to the goal: hatched grey
+        ax.add_patch(Polygon(np.asarray(cell["vertices"], float), closed=True, facecolor="0.92", edgecolor="0.6",
+                             hatch="//", lw=0.6))
+    allv = np.concatenate([np.asarray(c["vertices"], float) for c in doc["cells"] + far])
     lo, hi = allv.min(0), allv.max(0)
     pad = 0.03 * float((hi - lo).max())
     ax.set_xlim(lo[0] - pad, hi[0] + pad)
@@ -259,7 +296,8 @@ def render_figures(doc: dict, out: Path) -> list[Path]:
     g = doc["inputs"].get("goal")
     if g is not None:
         ax.plot([g[0]], [g[1]], "x", color="k", ms=9, mew=2)
-    ax.set_title("cells, order (arrows to targets) and outlet faces (red)")
+    ax.set_title("cells, order (arrows to targets) and outlet faces (red)"
+                 + ("; unreachable cells hatched" if doc.get("unreachable_cells") else ""))
     save_png(fig, out / "decomposition.png")
     paths.append(out / "decomposition.png")
     fig, (ax,) = new_figure(1, size=(7.0, 6.0))

@@ -48,7 +48,7 @@ def test_missing_cell_leaves_a_gap():
     fs = shapely.box(0, 0, 3, 1)
     r = by_name(run_order_checks(spec(cells=SQ[1:], successor=(1, None), outlet=(1, None), goal_cell=1,
                                       free_space=fs)))["geometry.decomposition"]
-    assert r.status == "falsified" and r.evidence["coverage_error"] == pytest.approx(1.0)
+    assert r.status == "falsified" and r.evidence["missing_area"] == 1.0 and r.cells == (0,)
 
 
 def test_stranded_cell_is_listed():

@@ -6,7 +6,9 @@ Top level::
     inputs    {path, sha256, kind, goal}     parameters {name: number}
     goal_cell integer                        cells     [{id, vertices, outlet, target, checks, gain?,
                                                          savable?, handoff?}]
-    checks    [check]                        summary   {holds, counts}
+    checks    [check]                        summary   {holds, counts, message?, unreachable?}
+    components [{component, status, area, cells, unreachable_cells}]   (the free space's parts)
+    unreachable_cells [{id, vertices, component}]   (cells of parts not connected to the goal)
     automaton {modes, transitions, flow_classes, analyses, files}   (when built)
     limits    {V_max, U_max, K, field_kind, savable_sampling, figures, figures_note}   (with limits)
 
@@ -29,6 +31,11 @@ Every outlet cell has ``handoff``: ``status`` (proven / estimated / falsified), 
 ``intermediate``, ``nominal``), ``domains`` (per domain: ``status``, ``hits``, ``misses``,
 ``miss_upper``, and a missing ``state`` with its ``face``) and ``state`` (a failing exit
 state, or ``null``).
+
+``components`` lists the parts of the free space (``status`` ``reachable`` for the goal's,
+``unreachable`` for the others, with their ``area``, the deployment's ``cells`` in them and the
+ids of ``unreachable_cells``, numbered after the deployment's cells); ``summary.unreachable``
+totals the unreachable parts.  ``summary.holds`` is about the goal's part only.
 
 A *check* is ``{name, status, method, message, cells, evidence}`` with
 ``status`` one of proven / estimated / falsified / failed / unknown;
@@ -247,6 +254,45 @@ CERTIFICATE_SCHEMA = {
             "properties": {
                 "holds": {"type": "boolean"},
                 "counts": {"type": "object", "additionalProperties": {"type": "integer", "minimum": 0}},
+                "message": {"type": "string"},
+                "unreachable": {
+                    "type": "object",
+                    "required": ["components", "area", "cells"],
+                    "additionalProperties": False,
+                    "properties": {
+                        "components": {"type": "array", "items": {"type": "integer", "minimum": 0}},
+                        "area": {"type": "number", "minimum": 0},
+                        "cells": {"type": "array", "items": {"type": "integer", "minimum": 0}},
+                    },
+                },
+            },
+        },
+        "components": {
+            "type": "array",
+            "items": {
+                "type": "object",
+                "required": ["component", "status", "area", "cells", "unreachable_cells"],
+                "additionalProperties": False,
+                "properties": {
+                    "component": {"type": "integer", "minimum": 0},
+                    "status": {"enum": ["reachable", "unreachable"]},
+                    "area": {"type": "number", "minimum": 0},
+                    "cells": {"type": "array", "items": {"type": "integer", "minimum": 0}},
+                    "unreachable_cells": {"type": "array", "items": {"type": "integer", "minimum": 0}},
+                },
+            },
+        },
+        "unreachable_cells": {
+            "type": "array",
+            "items": {
+                "type": "object",
+                "required": ["id", "vertices", "component"],
+                "additionalProperties": False,
+                "properties": {
+                    "id": {"type": "integer", "minimum": 0},
+                    "vertices": {"type": "array", "minItems": 3, "items": {"$ref": "#/$defs/point"}},
+                    "component": {"type": "integer", "minimum": 0},
+                },
             },
         },
         "automaton": {

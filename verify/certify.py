@@ -60,13 +60,47 @@ def _sha256(path: Path) -> str:
 
 def load_input(path, *, goal=None, method: str = "auto") -> tuple[DeploymentSpec, str]:
     """A deployment spec from a deployment file, or built from a free space and a goal."""
+    return _load(path, goal=goal, method=method)[:2]
+
+
+def _load(path, *, goal=None, method: str = "auto") -> tuple[DeploymentSpec, str, tuple]:
+    """:func:`load_input` and the cells of the components not connected to the goal (a free space's)."""
     path = Path(path)
     if looks_like_deployment_file(path):
-        return DeploymentSpec.load(path), "deployment file"
+        return DeploymentSpec.load(path), "deployment file", ()
     if goal is None:
         raise InputError("a free-space INPUT needs --goal X,Y (a deployment file carries its goal)")
     dep = deploy(FreeSpace.load(path), goal, method=method)
-    return DeploymentSpec.from_deployment(dep), f"free space ({dep.method} decomposition)"
+    return DeploymentSpec.from_deployment(dep), f"free space ({dep.method} decomposition)", dep.unreachable
+
+
+def _components_part(checks, unreachable, n_spec: int) -> tuple[list, list, dict]:
+    """The document's ``components`` and ``unreachable_cells``, and the summary's ``unreachable``.
+
+    From the ``geometry.decomposition`` evidence: the free space's parts, the goal's marked
+    ``reachable``; the others are unreachable (not a failure: no chain of cells leads to the goal).
+    The cells of ``unreachable`` get the ids after the deployment's ``n_spec`` cells.
+    """
+    dec = next(r for r in checks if r.name == "geometry.decomposition")
+    comps = plain(dec.evidence["components"])
+    owner = {i: c["component"] for c in comps for i in c["unreachable_cells"]}
+    extra = [{"id": i, "vertices": plain(v), "component": owner[i]} for i, v in enumerate(unreachable, start=n_spec)]
+    far = [c for c in comps if c["status"] == "unreachable"]
+    return comps, extra, {"components": [c["component"] for c in far], "area": float(sum(c["area"] for c in far)),
+                          "cells": sorted(i for c in far for i in c["cells"] + c["unreachable_cells"])}
+
+
+def _summary(checks, unreachable: dict) -> dict:
+    holds = all(r.holds for r in checks)
+    msg = "every check holds" if holds else "NOT every check holds"
+    if unreachable["components"]:
+        k = len(unreachable["components"])
+        msg += (f" (on the goal's component); {k} component{'s' if k > 1 else ''} of the free space "
+                f"(components {unreachable['components']}, area {unreachable['area']:g}, cells "
+                f"{unreachable['cells']}) {'are' if k > 1 else 'is'} not connected to the goal: unreachable, "
+                "not certified")
+    return {"holds": holds, "counts": {s: sum(r.status == s for r in checks) for s in STATUSES},
+            "message": msg, "unreachable": unreachable}
 
 
 def cell_field_checks(vertices, outlet, goal, params: dict, *, n_samples: int = 256, seed: int = 0) -> list[dict]:
@@ -341,7 +375,7 @@ def certify(path, *, goal=None, method: str = "auto", K: float = 20.0, V_max: fl
             U_max: float | None = None, field_kind: str = "unit", gain: dict | None = None,
             edecay: dict | None = None, fields: bool = True, executor: Executor | None = None,
             jobs: int | None = None, out=None, progress=None, savable_figures: int = SAVABLE_FIGURES_MAX_CELLS,
-            speed_profile: str | None = None, hybrid_runs: int = 200) -> dict:
+            speed_profile: str | None = None, hybrid_runs: int = 200, geometry_atol: float = 0.0) -> dict:
     r"""Run every check on ``path`` and return the certificate document (plain data).
 
     Parameters
@@ -389,14 +423,18 @@ def certify(path, *, goal=None, method: str = "auto", K: float = 20.0, V_max: fl
         ``automaton.xml``/``automaton.cfg`` are written there.
     progress : callable, optional
         ``progress(done, total)`` after every cell.
+    geometry_atol : float, keyword-only
+        Tolerance of ``geometry.decomposition`` in map units (default 0: only an exact
+        partition is proven; see :func:`verify.order.check_decomposition`).
     savable_figures : int, keyword-only
         With limits and ``out``: the slice figures ``savable_cell<i>.png``
         are written if the deployment has at most this many cells (else a
         note in ``limits.figures_note``).
     """
     path = Path(path)
-    spec, kind = load_input(path, goal=goal, method=method)
-    checks = list(run_order_checks(spec))
+    spec, kind, unreachable = _load(path, goal=goal, method=method)
+    checks = list(run_order_checks(spec, atol=geometry_atol, unreachable_cells=unreachable))
+    components, unreachable_cells, far = _components_part(checks, unreachable, len(spec.cells))
     structural_ok = all(r.holds for r in checks)
     per_cell: list[list[CheckResult]] = [[] for _ in spec.cells]
     entries: list[dict] = [{} for _ in spec.cells]
@@ -450,7 +488,6 @@ def certify(path, *, goal=None, method: str = "auto", K: float = 20.0, V_max: fl
     else:
         checks.append(CheckResult("field.construction", "unknown", "skipped",
                                   "per-cell field checks skipped: the deployment's structure is not valid", {}))
-    counts = {s: sum(r.status == s for r in checks) for s in STATUSES}
     doc = {
         "format": CERTIFICATE_FORMAT,
         "version": 1,
@@ -463,8 +500,10 @@ def certify(path, *, goal=None, method: str = "auto", K: float = 20.0, V_max: fl
             for i, (c, o, s) in enumerate(zip(spec.cells, spec.outlet, spec.successor))
         ],
         "goal_cell": spec.goal_cell,
+        "components": components,
+        "unreachable_cells": unreachable_cells,
         "checks": [r.to_dict() for r in checks],
-        "summary": {"holds": all(r.holds for r in checks), "counts": counts},
+        "summary": _summary(checks, far),
     }
     if automaton is not None:
         doc["automaton"] = {"modes": len(automaton.modes), "transitions": len(automaton.transitions),

@@ -1,6 +1,8 @@
 r"""Graph and geometry checks of a deployment (networkx, shapely).
 
-Every check takes a :class:`~verify.deployfile.DeploymentSpec` (plain data, so
+The geometry checks are decided exactly on the input floats (rational
+arithmetic, :mod:`verify.exact_geometry`); no tolerance relative to the map's
+size or area is used.  Every check takes a :class:`~verify.deployfile.DeploymentSpec` (plain data, so
 a broken deployment made elsewhere can be checked) and returns a
 :class:`~verify.result.CheckResult` with its evidence: the cycle, the cells
 that do not reach the goal, the outlet that is not the shared segment, the
@@ -11,18 +13,21 @@ Notation
 =============  ==========================================================
 prepares       directed graph ``i -> succ(i)`` (paper §II-A)
 adjacency      undirected graph of cells sharing a segment of positive length
-``tol``        relative tolerance (lengths: times the extent; areas: times
-               the total area)
+``atol``       tolerance in map units (only where asked for; the default 0 is exact)
 =============  ==========================================================
 """
 
 from __future__ import annotations
 
+from fractions import Fraction
+
 import networkx as nx
 import numpy as np
 import shapely
 
-from potnav.decompose import check_exact
+from potnav.errors import InputError
+from verify.exact_geometry import (convex_overlap, convexity_defects_exact, oriented_rings, partition_residual,
+                                   point_location, shared_lengths, twice_area_exact)
 from verify.result import CheckResult
 
 __all__ = [
@@ -39,11 +44,6 @@ __all__ = [
 ]
 
 
-def _extent(spec) -> float:
-    allv = np.concatenate(spec.cells)
-    return float(np.ptp(allv, axis=0).max()) or 1.0
-
-
 def prepares_graph(spec) -> nx.DiGraph:
     """Directed graph with an edge ``i -> successor[i]`` for every cell that has one."""
     g = nx.DiGraph()
@@ -52,20 +52,40 @@ def prepares_graph(spec) -> nx.DiGraph:
     return g
 
 
-def adjacency_graph(spec, *, tol: float = 1e-9) -> nx.Graph:
-    """Cells sharing a segment of positive length (edge attribute ``length``)."""
-    polys = [shapely.Polygon(c) for c in spec.cells]
-    tree = shapely.STRtree(polys)
-    a, b = tree.query(polys, predicate="intersects")
+def _candidate_pairs(cells) -> list[tuple[int, int]]:
+    """Pairs ``i < j`` whose bounding boxes meet (a superset of the touching pairs)."""
+    tree = shapely.STRtree([shapely.Polygon(c) for c in cells])
+    a, b = tree.query(shapely.box(*np.stack([np.min(c, axis=0) for c in cells]).T,
+                                  *np.stack([np.max(c, axis=0) for c in cells]).T))
+    keep = a < b
+    return list(zip(a[keep].tolist(), b[keep].tolist()))
+
+
+def adjacency_graph(spec) -> nx.Graph:
+    """Cells sharing a segment of positive length, decided exactly (edge attribute ``length``).
+
+    Examples
+    --------
+    >>> from verify.deployfile import DeploymentSpec
+    >>> sq = [[[0, 0], [1, 0], [1, 1], [0, 1]], [[1, 0], [2, 0], [2, 1], [1, 1]], [[2, 1], [3, 1], [3, 2], [2, 2]]]
+    >>> spec = DeploymentSpec.from_parts(sq, successor=[1, None, 1], outlet=[1, None, 3], goal=(1.5, .5), goal_cell=1)
+    >>> sorted(adjacency_graph(spec).edges)  # cells 1 and 2 touch at one point only
+    [(0, 1)]
+    """
+    pairs = _candidate_pairs(spec.cells)
     g = nx.Graph()
-    g.add_nodes_from(range(len(polys)))
-    min_len = tol * _extent(spec)
-    for i, j in zip(a.tolist(), b.tolist()):
-        if i < j:
-            shared = polys[i].boundary.intersection(polys[j].boundary).length
-            if shared > min_len:
-                g.add_edge(i, j, length=float(shared))
+    g.add_nodes_from(range(len(spec.cells)))
+    for (i, j), faces in zip(pairs, shared_lengths(spec.cells, pairs)):
+        if faces:
+            g.add_edge(i, j, length=_shared_length(spec.cells[i], faces))
     return g
+
+
+def _shared_length(v, faces: dict) -> float:
+    """Length (float) of the shared pieces ``faces`` (from :func:`shared_lengths`) of cell ``v``."""
+    v = np.asarray(v, dtype=float)
+    return float(sum(np.hypot(*(v[(f + 1) % len(v)] - v[f])) * sum(hi - lo for lo, hi in d["pieces"])
+                     for f, d in faces.items()))
 
 
 def check_in_tree(spec) -> CheckResult:
@@ -108,17 +128,18 @@ def check_in_tree(spec) -> CheckResult:
                        {"cells": len(spec.cells), "depth": max(depth.values())})
 
 
-def check_complete(spec, *, tol: float = 1e-9) -> CheckResult:
+def check_complete(spec) -> CheckResult:
     r"""Every cell of the goal's connected component reaches the goal cell.
 
-    Cells of the adjacency component of the goal cell that do not reach it
-    along successors are listed as ``stranded``; cells in other components
-    as ``other_component`` (reported, not a failure: no chain of cells
-    connects them to the goal).
+    Cells of the adjacency component of the goal cell (cells sharing a
+    segment of positive length, decided exactly) that do not reach it along
+    successors are listed as ``stranded``; cells in other components as
+    ``other_component`` (reported, not a failure: no chain of cells connects
+    them to the goal).
     """
     name = "order.complete"
-    method = "networkx: adjacency component of the goal cell vs ancestors in the prepares graph"
-    adj = adjacency_graph(spec, tol=tol)
+    method = "networkx: exact face-sharing component of the goal cell vs ancestors in the prepares graph"
+    adj = adjacency_graph(spec)
     comp = nx.node_connected_component(adj, spec.goal_cell)
     g = prepares_graph(spec)
     reach = nx.ancestors(g, spec.goal_cell) | {spec.goal_cell}
@@ -134,83 +155,259 @@ def check_complete(spec, *, tol: float = 1e-9) -> CheckResult:
     return CheckResult(name, "proven", method, msg, ev)
 
 
-def check_outlets(spec, *, tol: float = 1e-9) -> CheckResult:
-    r"""Each outlet face is exactly the segment the cell shares with its target."""
-    name, method = "order.outlets", "shapely: outlet segment vs intersection of the cells' boundaries"
-    atol = tol * _extent(spec)
-    bad = []
-    worst = 0.0
+def _outlet_defect(v, f, faces: dict) -> str | None:
+    """Why face ``f`` of cell ``v`` is not exactly the part of its boundary shared with the target."""
+    if f not in faces:
+        return "outlet is not the shared segment (the target does not touch it along a segment)"
+    if not faces[f]["whole"]:
+        return "outlet is not the shared segment (the target shares only part of it)"
+    others = sorted(g for g in faces if g != f)
+    if others:
+        return f"outlet is not the shared segment (the target also shares face(s) {others})"
+    return None
+
+
+def check_outlets(spec) -> CheckResult:
+    r"""Each outlet face is exactly the segment the cell shares with its target (decided exactly).
+
+    The outlet face must lie wholly on edges of the target, and no other face
+    of the cell may share a segment of positive length with it (collinearity
+    and overlaps on exact rationals, :func:`verify.exact_geometry.shared_lengths`).
+    """
+    name, method = "order.outlets", "exact: outlet face vs the faces shared with the target (rational arithmetic)"
+    bad, pairs, rows = [], [], []
     for i, (s, f) in enumerate(zip(spec.successor, spec.outlet)):
-        if s is None:
-            if f is not None:
-                bad.append({"cell": i, "reason": "cell without a target has an outlet", "face": f})
-            continue
-        if f is None:
+        if s is None and f is not None:
+            bad.append({"cell": i, "reason": "cell without a target has an outlet", "face": f})
+        elif s is not None and f is None:
             bad.append({"cell": i, "reason": "cell has a target but no outlet face", "target": s})
-            continue
+        elif s is not None:
+            pairs.append((i, s))
+            rows.append((i, s, f))
+    for (i, s, f), faces in zip(rows, shared_lengths(spec.cells, pairs)):
         v = spec.cells[i]
-        seg = shapely.LineString([v[f], v[(f + 1) % len(v)]])
-        shared = shapely.Polygon(v).boundary.intersection(shapely.Polygon(spec.cells[s]).boundary)
-        shared = shapely.line_merge(shapely.union_all([g for g in shapely.get_parts(shared) if g.length > 0])) \
-            if shared.length > 0 else shapely.LineString()
-        diff = float(seg.symmetric_difference(shared).length) if shared.length > 0 else float(seg.length)
-        worst = max(worst, diff)
-        if diff > atol:
-            bad.append({"cell": i, "target": s, "face": f, "reason": "outlet is not the shared segment",
-                        "outlet": [v[f].tolist(), v[(f + 1) % len(v)].tolist()],
-                        "shared_length": float(shared.length), "mismatch_length": diff})
+        why = _outlet_defect(v, f, faces)
+        if why is not None:
+            shared = _shared_length(v, faces)
+            bad.append({"cell": i, "target": s, "face": f, "reason": why,
+                        "outlet": [v[f].tolist(), v[(f + 1) % len(v)].tolist()], "shared_length": shared,
+                        "shared_faces": sorted(faces)})
+    bad.sort(key=lambda b: b["cell"])
     if bad:
         b = bad[0]
         return CheckResult(name, "falsified", method,
                            f"cell {b['cell']}: {b['reason']}" + (f" ({len(bad)} cells)" if len(bad) > 1 else ""),
-                           {"bad": bad}, cells=[x["cell"] for x in bad])
+                           {"bad": bad, "exact": True}, cells=[x["cell"] for x in bad])
     return CheckResult(name, "proven", method, "every outlet is exactly the segment shared with the target",
-                       {"max_mismatch_length": worst, "tolerance": atol})
+                       {"bad": [], "outlets": len(rows), "exact": True})
 
 
-def check_decomposition(spec, *, tol: float = 1e-9) -> CheckResult:
-    r"""Cells are convex, pairwise interior-disjoint, and cover the free space."""
-    name, method = "geometry.decomposition", "potnav.decompose.check_exact (shapely areas, turns)"
-    rep = check_exact(spec.free_space, spec.cells, tol=tol)
-    ev = {
-        "coverage_error": rep.coverage_error,
-        "overlaps": [list(p) for p in rep.overlaps],
-        "nonconvex": list(rep.nonconvex),
-        "partial_contacts": [list(p) for p in rep.partial_contacts],
-        "messages": list(rep.messages),
-    }
-    # T-junctions are split by the deployment; they are reported, not a failure.
-    bad = bool(rep.overlaps) or bool(rep.nonconvex) or rep.coverage_error > tol * max(spec.free_space.area, 1e-300)
-    if bad:
-        cells = sorted({c for p in rep.overlaps for c in p} | set(rep.nonconvex))
-        first = next((m for m in rep.messages), "the decomposition is not exact")
-        return CheckResult(name, "falsified", method, first, ev, cells=cells)
-    return CheckResult(name, "proven", method, "cells are convex, disjoint and cover the free space", ev)
+def _components(spec):
+    """The free space's parts (shapely polygons), their oriented rings and exact areas, the goal's part."""
+    parts = list(shapely.get_parts(spec.free_space))
+    rings = oriented_rings(parts)
+    twice = twice_area_exact([r for r, _ in rings])
+    area = [Fraction(0)] * len(parts)
+    for (_, k), a in zip(rings, twice):
+        area[k] += a / 2
+    goal_part = next((k for k in range(len(parts))
+                      if point_location(spec.goal, [r for r, o in rings if o == k]) == "inside"), None)
+    return parts, rings, area, goal_part
+
+
+def _cell_parts(parts, cells) -> np.ndarray:
+    """The part holding each cell (by a point on its surface; a cell outside every part: the nearest)."""
+    tree = shapely.STRtree(parts)
+    polys = shapely.make_valid(np.array([shapely.Polygon(c) for c in cells], dtype=object))
+    pts = shapely.point_on_surface(polys)
+    where = np.full(len(cells), -1, dtype=np.int64)
+    ip, ik = tree.query(pts, predicate="intersects")
+    where[ip[::-1]] = ik[::-1]  # the first hit wins
+    lost = np.flatnonzero(where < 0)
+    if len(lost):
+        where[lost] = tree.query_nearest(pts[lost], all_matches=False)[1]
+    return where
+
+
+def _overlapping_pairs(cells, suspects, convex_ok) -> list[list[int]]:
+    """Exactly overlapping pairs of convex cells among those touching a suspect cell."""
+    if not suspects:
+        return []
+    tree = shapely.STRtree([shapely.Polygon(c) for c in cells])
+    out = set()
+    for i in suspects:
+        for j in tree.query(shapely.Polygon(cells[i])).tolist():
+            if j != i and convex_ok[i] and convex_ok[j] and convex_overlap(cells[i], cells[j]):
+                out.add((min(i, j), max(i, j)))
+    return [list(p) for p in sorted(out)]
+
+
+def _defect_width(pieces, cells, parts, atol: float) -> tuple[float, bool]:
+    """Tolerance mode (floats): the regions bounded by the non-cancelling pieces where the cell count
+    differs from the free space, and whether each fits in a band of half-width ``atol``
+    (``buffer(-atol)`` is empty).  Returns the largest inradius found (approximate) and the verdict."""
+    lines = shapely.linestrings([np.asarray(p.segment, float) for p in pieces])
+    faces = shapely.get_parts(shapely.polygonize(shapely.get_parts(shapely.union_all(lines))))
+    if not len(faces):
+        return float("inf"), False
+    fs = shapely.union_all(parts)
+    tree = shapely.STRtree([shapely.Polygon(c) for c in cells])
+    worst, found = 0.0, False
+    for face in faces:
+        p = shapely.point_on_surface(face)
+        excess = len(tree.query(p, predicate="contains")) - int(fs.contains(p))
+        if excess == 0:
+            continue
+        found = True
+        r = float(shapely.maximum_inscribed_circle(face, tolerance=atol / 10).length) if atol > 0 else float("inf")
+        worst = max(worst, r)
+    return worst, found and worst <= atol
+
+
+def check_decomposition(spec, *, atol: float = 0.0, unreachable_cells=(), max_pieces: int = 20) -> CheckResult:
+    r"""Cells are convex and partition the free space: decided exactly.
+
+    * convexity: every turn ``>= 0`` exactly (collinear allowed, no spike, one
+      turn around; :func:`verify.exact_geometry.convexity_defects_exact`);
+    * partition: the cells' edge chain equals the boundary chain of the parts
+      of the free space they lie in, piece by piece on exact rationals, and the
+      cells' areas sum exactly to those parts' area (the module docstring of
+      :mod:`verify.exact_geometry` proves that this is an exact partition:
+      coverage and pairwise interior-disjointness);
+    * several components: the goal's part is certified; parts that do not hold
+      the goal are *unreachable* (listed in ``components`` with their area and
+      cells, the cells of ``unreachable_cells`` numbered after the spec's).
+
+    Parameters
+    ----------
+    spec : DeploymentSpec
+    atol : float, keyword-only
+        Map units.  ``0`` (default): only an exact partition is proven.  If
+        positive and the chains differ, every region where the cell count
+        differs from the free space (bounded by the non-cancelling pieces) must
+        have an inscribed circle of radius ``<= atol`` (floats); a larger gap or
+        overlap is falsified.  Recorded in the evidence.
+    unreachable_cells : sequence of array_like (n_i, 2), keyword-only
+        Cells of other components (:attr:`potnav.deployment.Deployment.unreachable`).
+    max_pieces : int, keyword-only
+        How many non-cancelling pieces the evidence lists.
+
+    Examples
+    --------
+    >>> from verify.deployfile import DeploymentSpec
+    >>> sq = [[[0, 0], [1, 0], [1, 1], [0, 1]], [[1 + 1e-9, 0], [2, 0], [2, 1], [1 + 1e-9, 1]]]
+    >>> fs = shapely.box(0, 0, 2, 1)
+    >>> spec = DeploymentSpec.from_parts(sq, successor=[1, None], outlet=[1, None], goal=(1.5, .5), goal_cell=1,
+    ...                                  free_space=fs)
+    >>> r = check_decomposition(spec)
+    >>> r.status, r.evidence["partition"], r.cells
+    ('falsified', 'no', (0, 1))
+    >>> check_decomposition(spec, atol=1e-6).evidence["partition"]
+    'within_atol'
+    """
+    name = "geometry.decomposition"
+    method = ("exact rational arithmetic: convexity by orientation signs; partition by cancelling the cells' "
+              "edge chain against the free-space boundary and equal exact areas")
+    if not (np.isfinite(atol) and atol >= 0):
+        raise InputError(f"atol must be a finite number >= 0, got {atol}")
+    cells = [np.asarray(c, float) for c in spec.cells] + [np.asarray(c, float) for c in unreachable_cells]
+    n_spec = len(spec.cells)
+    parts, rings, area, goal_part = _components(spec)
+    defects = convexity_defects_exact(cells)
+    convex_ok = np.ones(len(cells), bool)
+    convex_ok[[d["cell"] for d in defects]] = False
+    where = _cell_parts(parts, cells)
+    covered = sorted(set(where.tolist()) | ({goal_part} if goal_part is not None else set()))
+    pieces, n_pieces = partition_residual(cells, [r for r, k in rings if k in covered], max_pieces=max_pieces)
+    cells_area = sum(twice_area_exact(cells), Fraction(0)) / 2
+    free_area = sum((area[k] for k in covered), Fraction(0))
+    suspects = sorted({c for p in pieces for c in p.cells})
+    overlaps = _overlapping_pairs(cells, suspects, convex_ok) if n_pieces else []
+    partition = "exact" if n_pieces == 0 and cells_area == free_area else "no"
+    width = 0.0
+    if partition == "no" and atol > 0 and not defects:
+        all_pieces, _ = partition_residual(cells, [r for r, k in rings if k in covered])
+        width, thin = _defect_width(all_pieces, cells, [parts[k] for k in covered], atol)
+        partition = "within_atol" if thin else "no"
+    comps = _component_entries(parts, area, where, goal_part, n_spec)
+    ev = {"convex": not defects, "nonconvex": [d["cell"] for d in defects], "nonconvex_detail": defects,
+          "edges_pair_up": n_pieces == 0, "unmatched_pieces": n_pieces, "unmatched": [p.to_dict() for p in pieces],
+          "overlaps": overlaps, "areas_equal": cells_area == free_area, "cells_area": float(cells_area),
+          "free_area": float(free_area), "missing_area": float(free_area - cells_area), "partition": partition,
+          "atol": float(atol), "defect_inradius": width, "components": comps, "goal_component": goal_part}
+    return _decomposition_result(name, method, ev, defects, pieces, overlaps, comps)
+
+
+def _component_entries(parts, area, where, goal_part, n_spec: int) -> list[dict]:
+    out = []
+    for k in range(len(parts)):
+        ids = np.flatnonzero(where == k).tolist()
+        out.append({"component": k, "area": float(area[k]), "status": "reachable" if k == goal_part else "unreachable",
+                    "cells": [i for i in ids if i < n_spec], "unreachable_cells": [i for i in ids if i >= n_spec]})
+    return out
+
+
+def _unreachable_note(comps) -> str:
+    far = [c for c in comps if c["status"] == "unreachable"]
+    if not far:
+        return ""
+    what = ", ".join(f"component {c['component']} (area {c['area']:g}, cells {c['cells'] + c['unreachable_cells']})"
+                     for c in far)
+    return f"; not connected to the goal, unreachable: {what}"
+
+
+def _decomposition_result(name, method, ev, defects, pieces, overlaps, comps) -> CheckResult:
+    note = _unreachable_note(comps)
+    if ev["partition"] != "no" and not defects:
+        msg = ("cells are convex and partition the free space exactly (every edge piece is matched, areas equal)"
+               if ev["partition"] == "exact" else
+               f"cells are convex and partition the free space up to defects of inradius <= {ev['atol']:g} "
+               "(not exact)")
+        return CheckResult(name, "proven", method, msg + note, ev)
+    if defects:
+        d = defects[0]
+        first = f"cell {d['cell']} is not convex: {d['reason']}" + (
+            f" at vertex {d['vertex']}" if d["vertex"] is not None else "")
+    elif overlaps:
+        first = f"cells {overlaps[0][0]} and {overlaps[0][1]} overlap"
+    elif pieces:
+        p = pieces[0]
+        who = f"cell(s) {list(p.cells)}" if p.cells else "the free-space boundary"
+        first = (f"the edge piece {p.segment[0]} - {p.segment[1]} of {who} is matched neither by another cell "
+                 f"nor by the free-space boundary ({ev['unmatched_pieces']} such pieces; missing area "
+                 f"{ev['missing_area']:.6g})")
+    else:
+        first = f"the cells' areas do not sum to the free space's (missing area {ev['missing_area']:.6g})"
+    cells = sorted({d["cell"] for d in defects} | {c for p in overlaps for c in p} | {c for p in pieces for c in p.cells})
+    return CheckResult(name, "falsified", method, first + note, ev, cells=cells)
 
 
 def check_goal(spec) -> CheckResult:
-    r"""The goal lies in the free space and in the closure of the goal cell."""
-    name, method = "geometry.goal", "shapely contains (free space) and covers (goal cell)"
-    p = shapely.Point(*spec.goal)
+    r"""The goal lies in the free space (not on its boundary) and in the closure of the goal cell (exactly)."""
+    name, method = "geometry.goal", "exact point location (rational crossing number) in the free space and goal cell"
+    rings = [r for r, _ in oriented_rings(shapely.get_parts(spec.free_space))]
     ev = {"goal": spec.goal.tolist(), "goal_cell": spec.goal_cell}
-    if not spec.free_space.contains(p):
+    where = point_location(spec.goal, rings)
+    ev["free_space"] = where
+    if where != "inside":
         return CheckResult(name, "falsified", method,
                            f"goal {tuple(spec.goal.tolist())} is outside the free space (or on its boundary)", ev)
-    if not shapely.Polygon(spec.cells[spec.goal_cell]).covers(p):
+    ev["goal_cell_location"] = point_location(spec.goal, [np.asarray(spec.cells[spec.goal_cell], float)])
+    if ev["goal_cell_location"] == "outside":
         return CheckResult(name, "falsified", method,
                            f"goal {tuple(spec.goal.tolist())} is not in its goal cell {spec.goal_cell}", ev,
                            cells=(spec.goal_cell,))
     return CheckResult(name, "proven", method, "the goal is in the free space and in the goal cell", ev)
 
 
-def run_order_checks(spec, *, tol: float = 1e-9) -> tuple[CheckResult, ...]:
-    """All graph and geometry checks, in a fixed order."""
+def run_order_checks(spec, *, atol: float = 0.0, unreachable_cells=()) -> tuple[CheckResult, ...]:
+    """All graph and geometry checks, in a fixed order (``atol``: see :func:`check_decomposition`)."""
     return (
         check_goal(spec),
-        check_decomposition(spec, tol=tol),
+        check_decomposition(spec, atol=atol, unreachable_cells=unreachable_cells),
         check_in_tree(spec),
-        check_complete(spec, tol=tol),
-        check_outlets(spec, tol=tol),
+        check_complete(spec),
+        check_outlets(spec),
     )
 
 

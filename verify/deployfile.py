@@ -44,11 +44,40 @@ from potnav.errors import FormatError, GeometryError
 from potnav.geometry import FreeSpace
 from verify.result import plain
 
-__all__ = ["DeploymentSpec", "FORMAT", "VERSION", "looks_like_deployment_file"]
+__all__ = ["DeploymentSpec", "FORMAT", "VERSION", "exact_wkt", "looks_like_deployment_file"]
 
 FORMAT = "potnav-deployment"
 VERSION = 1
 _PARAMS = ("V_b", "eps_frac", "goal_a", "goal_radius")
+
+
+def exact_wkt(geometry) -> str:
+    r"""WKT of a polygon or multipolygon whose numbers read back as the same floats.
+
+    ``shapely.to_wkt`` rounds (``0.1 + 0.2`` is written ``0.3``), which would
+    move a free space off the cells that were built on it; here every
+    coordinate is Python's shortest round-trip ``repr``.
+
+    Examples
+    --------
+    >>> p = shapely.Polygon([(0.1 + 0.2, 0), (1, 0), (1, 1e-20)])
+    >>> w = exact_wkt(p)
+    >>> w
+    'POLYGON ((0.30000000000000004 0.0, 1.0 0.0, 1.0 1e-20, 0.30000000000000004 0.0))'
+    >>> bool(shapely.equals_exact(shapely.from_wkt(w), p, tolerance=0))
+    True
+    """
+    def ring(r):
+        return "(" + ", ".join(f"{x!r} {y!r}" for x, y in np.asarray(r.coords, dtype=float).tolist()) + ")"
+
+    def poly(p):
+        return "(" + ", ".join(ring(r) for r in [p.exterior, *p.interiors]) + ")"
+
+    if geometry.geom_type == "Polygon":
+        return "POLYGON " + poly(geometry) if not geometry.is_empty else "POLYGON EMPTY"
+    if geometry.geom_type == "MultiPolygon":
+        return "MULTIPOLYGON (" + ", ".join(poly(p) for p in geometry.geoms) + ")"
+    raise GeometryError(f"a free space is a Polygon or MultiPolygon, got {geometry.geom_type}")
 
 
 def _point(value: Any, where: str) -> np.ndarray:
@@ -115,7 +144,7 @@ class DeploymentSpec:
             "parameters": dict(parameters or {}),
         }
         if free_space is not None:
-            doc["free_space"] = shapely.to_wkt(free_space, rounding_precision=-1)
+            doc["free_space"] = exact_wkt(free_space)
         return cls.from_dict(doc)
 
     @classmethod
@@ -214,7 +243,7 @@ class DeploymentSpec:
             "version": VERSION,
             "goal": plain(self.goal),
             "goal_cell": self.goal_cell,
-            "free_space": shapely.to_wkt(shapely.normalize(self.free_space), rounding_precision=-1),
+            "free_space": exact_wkt(shapely.normalize(self.free_space)),
             "cells": [{"vertices": plain(c), "successor": s, "outlet": o}
                       for c, s, o in zip(self.cells, self.successor, self.outlet)],
             "parameters": dict(sorted(self.parameters.items())),

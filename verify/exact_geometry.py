@@ -56,6 +56,7 @@ __all__ = [
     "partition_residual",
     "Piece",
     "shared_lengths",
+    "face_contacts",
     "point_location",
     "convex_overlap",
 ]
@@ -388,20 +389,108 @@ def partition_residual(cells, rings, *, max_pieces: int | None = None) -> tuple[
 
 
 def _edge_pairs(cells, pairs):
-    """For pairs ``(i, j)``: every (edge of i, edge of j) with their endpoints."""
-    rows = []
-    for n, (i, j) in enumerate(pairs):
-        a, b = np.asarray(cells[i], np.float64), np.asarray(cells[j], np.float64)
-        fi, fj = np.meshgrid(np.arange(len(a)), np.arange(len(b)), indexing="ij")
-        fi, fj = fi.ravel(), fj.ravel()
-        rows.append((np.full(len(fi), n), fi, a[fi], a[(fi + 1) % len(a)], b[fj], b[(fj + 1) % len(b)]))
-    if not rows:
-        return (np.zeros(0, int), np.zeros(0, int)) + (np.zeros((0, 2)),) * 4
-    return tuple(np.concatenate(r) for r in zip(*rows))
+    """For pairs ``(i, j)``: every (edge of i, edge of j): pair index, face of i, endpoints ``a, b, c, d``."""
+    v, nxt, _, _, _ = _ring_arrays(cells)
+    n = np.array([len(c) for c in cells])
+    off = np.cumsum(n) - n
+    pr = np.asarray(pairs, dtype=np.int64).reshape(-1, 2)
+    ni, nj = n[pr[:, 0]], n[pr[:, 1]]
+    counts = ni * nj
+    row_pair = np.repeat(np.arange(len(pr)), counts)
+    r = np.arange(counts.sum()) - np.repeat(np.cumsum(counts) - counts, counts)
+    fi, fj = r // nj[row_pair], r % nj[row_pair]
+    gi, gj = off[pr[row_pair, 0]] + fi, off[pr[row_pair, 1]] + fj
+    return row_pair, fi, v[gi], v[nxt[gi]], v[gj], v[nxt[gj]]
+
+
+def _covered(lo, hi, start, end) -> bool:
+    """Whether the intervals ``[lo_k, hi_k]`` cover ``[start, end]``."""
+    reach = start
+    for a, b in sorted(zip(lo, hi)):
+        if a > reach:
+            return False
+        reach = max(reach, b)
+    return reach >= end
+
+
+def _collinear_overlaps(a, b, c, d):
+    """Rows where segment ``c d`` lies on the line of ``a b`` and overlaps it with positive length.
+
+    Returns the rows and, per row, the position of ``a``, ``b`` along the longer coordinate
+    of ``a b``, the sorted ends ``elo, ehi`` of ``a b`` and of the overlap ``lo, hi``.
+    """
+    live = ~np.all(a == b, axis=1) & ~np.all(c == d, axis=1)
+    axis = (np.abs(b[:, 1] - a[:, 1]) > np.abs(b[:, 0] - a[:, 0])).astype(np.int64)  # the longer coordinate
+    rows = np.arange(len(a))
+    au, bu, cu, du = (x[rows, axis] for x in (a, b, c, d))
+    elo, ehi = np.minimum(au, bu), np.maximum(au, bu)
+    lo, hi = np.maximum(elo, np.minimum(cu, du)), np.minimum(ehi, np.maximum(cu, du))
+    cand = np.flatnonzero(live & (hi > lo))
+    coll = cand[(orient_sign(a[cand], b[cand], c[cand]) == 0) & (orient_sign(a[cand], b[cand], d[cand]) == 0)]
+    return coll, au, bu, elo, ehi, lo, hi
+
+
+def face_contacts(cells) -> tuple[np.ndarray, np.ndarray]:
+    r"""Pairs of cells whose edges share a segment of positive length (exact), with its length.
+
+    Edges that are the same floats in opposite cells pair up by hashing; only
+    the edges left over (T-junctions, partial contacts) are compared, by
+    bounding boxes and then exactly (:func:`orient_sign`).  On a partition
+    (no overlapping cells) this finds every contact.
+
+    Parameters
+    ----------
+    cells : sequence of array_like (n_i, 2)
+
+    Returns
+    -------
+    pairs : ndarray (m, 2) int
+        ``i < j``, sorted.
+    length : ndarray (m,)
+        Shared length (float).
+
+    Examples
+    --------
+    >>> a, b = [[0, 0], [2, 0], [2, 1], [0, 1]], [[0, 1], [1, 1], [1, 2], [0, 2]]
+    >>> c = [[2, 0], [3, 0], [3, 1], [2, 1]]
+    >>> p, L = face_contacts([a, b, c])
+    >>> p.tolist(), L.tolist()
+    ([[0, 1], [0, 2]], [1.0, 1.0])
+    """
+    import shapely
+
+    v, nxt, _, owner, _ = _ring_arrays(cells)
+    p, q = v, v[nxt]
+    swap = (p[:, 0] > q[:, 0]) | ((p[:, 0] == q[:, 0]) & (p[:, 1] > q[:, 1]))
+    key = np.concatenate([np.where(swap[:, None], q, p), np.where(swap[:, None], p, q)], axis=1) + 0.0
+    _, inv, cnt = np.unique(key, axis=0, return_inverse=True, return_counts=True)
+    inv = inv.ravel()
+    order = np.argsort(inv, kind="stable")
+    same = inv[order][1:] == inv[order][:-1]
+    i, j = owner[order][:-1][same], owner[order][1:][same]
+    L = np.hypot(*(q - p)[order][:-1][same].T)
+    rest = np.flatnonzero(cnt[inv] == 1)
+    lines = shapely.linestrings(np.stack([p[rest], q[rest]], axis=1))
+    r1, r2 = shapely.STRtree(lines).query(lines)
+    keep = owner[rest[r1]] < owner[rest[r2]]
+    e1, e2 = rest[r1[keep]], rest[r2[keep]]
+    coll, _, _, elo, ehi, lo, hi = _collinear_overlaps(p[e1], q[e1], p[e2], q[e2])
+    frac = (hi - lo)[coll] / (ehi - elo)[coll]
+    i, j = np.r_[i, owner[e1[coll]]], np.r_[j, owner[e2[coll]]]
+    L = np.r_[L, frac * np.hypot(*(q[e1[coll]] - p[e1[coll]]).T)]
+    pairs = np.stack([np.minimum(i, j), np.maximum(i, j)], axis=1)
+    pairs, back = np.unique(pairs[i != j].reshape(-1, 2), axis=0, return_inverse=True)
+    return pairs, np.bincount(back.ravel(), weights=L[i != j], minlength=len(pairs))
 
 
 def shared_lengths(cells, pairs) -> list[dict]:
     r"""Exactly which parts of their faces two cells share (positive-length contacts).
+
+    An edge of ``j`` shares a piece of face ``f`` of ``i`` when both its
+    endpoints are collinear with the face (exact orientation) and their
+    intervals overlap with positive length.  Collinear points are ordered
+    along the line by the coordinate in which the face is longer (exact float
+    comparisons), so the overlaps and the "whole face" test need no rounding.
 
     Parameters
     ----------
@@ -411,46 +500,45 @@ def shared_lengths(cells, pairs) -> list[dict]:
     Returns
     -------
     list of dict
-        Per pair, ``{face of i: [(t0, t1), ...]}``: the fractions ``0 <= t0 < t1 <= 1``
-        of face ``f`` of cell ``i`` (as floats) lying on an edge of cell ``j``;
-        a face is wholly shared when its pieces cover ``[0, 1]`` (exactly: the
-        union is computed on exact rationals and ``"whole"`` is set).
+        Per pair, ``{face f of i: {"pieces": [(t0, t1), ...], "whole": bool, "length": float}}``
+        for every face of ``i`` sharing a segment of positive length with an
+        edge of ``j``: ``t0 < t1`` are fractions of the face and ``length``
+        their total length (floats, for people); ``whole`` says (exactly)
+        that the pieces cover the face.
 
     Examples
     --------
     >>> a = [[0, 0], [2, 0], [2, 1], [0, 1]]
     >>> b = [[1, 1], [2, 1], [2, 2], [1, 2]]
-    >>> shared_lengths([a, b], [(0, 1)])
-    [{2: {'pieces': [(0.0, 0.5)], 'whole': False}}]
+    >>> shared_lengths([a, b], [(0, 1), (1, 0)])
+    [{2: {'pieces': [(0.0, 0.5)], 'whole': False, 'length': 1.0}}, {0: {'pieces': [(0.0, 1.0)], 'whole': True, 'length': 1.0}}]
     """
-    n_pair, fi, a, b, c, d = _edge_pairs(cells, pairs)
     out: list[dict] = [{} for _ in pairs]
-    if not len(n_pair):
+    if not len(pairs):
         return out
-    same = np.all(a == d, axis=1) & np.all(b == c, axis=1) & ~np.all(a == b, axis=1)
-    coll = np.flatnonzero(~same & (orient_sign(a, b, c) == 0) & (orient_sign(a, b, d) == 0) & ~np.all(a == b, axis=1))
-    found: dict = {}
-    for k in np.flatnonzero(same):
-        found.setdefault((int(n_pair[k]), int(fi[k])), []).append((Fraction(0), Fraction(1)))
-    if len(coll):
-        A, B, C, D = exact_ints(a[coll], b[coll], c[coll], d[coll])
-        for k, A_, B_, C_, D_ in zip(coll.tolist(), A.tolist(), B.tolist(), C.tolist(), D.tolist()):
-            e = (B_[0] - A_[0], B_[1] - A_[1])
-            L2 = e[0] * e[0] + e[1] * e[1]
-            s = sorted(Fraction((P[0] - A_[0]) * e[0] + (P[1] - A_[1]) * e[1], L2) for P in (C_, D_))
-            lo, hi = max(s[0], Fraction(0)), min(s[1], Fraction(1))
-            if hi > lo:
-                found.setdefault((int(n_pair[k]), int(fi[k])), []).append((lo, hi))
-    for (n, f), iv in found.items():
-        iv.sort()
-        merged = [list(iv[0])]
-        for lo, hi in iv[1:]:
-            if lo <= merged[-1][1]:
-                merged[-1][1] = max(merged[-1][1], hi)
-            else:
-                merged.append([lo, hi])
-        out[n][f] = {"pieces": [(float(lo), float(hi)) for lo, hi in merged],
-                     "whole": len(merged) == 1 and merged[0][0] == 0 and merged[0][1] == 1}
+    n_pair, fi, a, b, c, d = _edge_pairs(cells, pairs)
+    coll, au, bu, elo, ehi, lo, hi = _collinear_overlaps(a, b, c, d)
+    if not len(coll):
+        return out
+    span = (ehi - elo)[coll]
+    rev = (bu < au)[coll]
+    t0 = np.where(rev, ehi[coll] - hi[coll], lo[coll] - elo[coll]) / span
+    t1 = np.where(rev, ehi[coll] - lo[coll], hi[coll] - elo[coll]) / span
+    length = (t1 - t0) * np.hypot(*(b[coll] - a[coll]).T)
+    whole_row = (lo[coll] == elo[coll]) & (hi[coll] == ehi[coll])
+    _, first, inv = np.unique(np.stack([n_pair[coll], fi[coll]], axis=1), axis=0, return_index=True,
+                              return_inverse=True)
+    inv = inv.ravel()
+    whole = np.bincount(inv, weights=whole_row) > 0
+    total = np.bincount(inv, weights=length)
+    members: list[list[int]] = [[] for _ in first]
+    for r, g in enumerate(inv.tolist()):
+        members[g].append(r)
+    for g, (k, rs) in enumerate(zip(coll[first].tolist(), members)):
+        if not whole[g]:  # several pieces: do they cover the face?
+            whole[g] = _covered(lo[coll[rs]].tolist(), hi[coll[rs]].tolist(), float(elo[k]), float(ehi[k]))
+        out[int(n_pair[k])][int(fi[k])] = {"pieces": sorted(zip(t0[rs].tolist(), t1[rs].tolist())),
+                                           "whole": bool(whole[g]), "length": float(total[g])}
     return out
 
 

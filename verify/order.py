@@ -26,8 +26,8 @@ import numpy as np
 import shapely
 
 from potnav.errors import InputError
-from verify.exact_geometry import (convex_overlap, convexity_defects_exact, oriented_rings, partition_residual,
-                                   point_location, shared_lengths, twice_area_exact)
+from verify.exact_geometry import (convex_overlap, convexity_defects_exact, face_contacts, oriented_rings,
+                                   partition_residual, point_location, shared_lengths, twice_area_exact)
 from verify.result import CheckResult
 
 __all__ = [
@@ -52,17 +52,10 @@ def prepares_graph(spec) -> nx.DiGraph:
     return g
 
 
-def _candidate_pairs(cells) -> list[tuple[int, int]]:
-    """Pairs ``i < j`` whose bounding boxes meet (a superset of the touching pairs)."""
-    tree = shapely.STRtree([shapely.Polygon(c) for c in cells])
-    a, b = tree.query(shapely.box(*np.stack([np.min(c, axis=0) for c in cells]).T,
-                                  *np.stack([np.max(c, axis=0) for c in cells]).T))
-    keep = a < b
-    return list(zip(a[keep].tolist(), b[keep].tolist()))
-
-
 def adjacency_graph(spec) -> nx.Graph:
     """Cells sharing a segment of positive length, decided exactly (edge attribute ``length``).
+
+    See :func:`verify.exact_geometry.face_contacts` (complete on a partition of the free space).
 
     Examples
     --------
@@ -72,20 +65,16 @@ def adjacency_graph(spec) -> nx.Graph:
     >>> sorted(adjacency_graph(spec).edges)  # cells 1 and 2 touch at one point only
     [(0, 1)]
     """
-    pairs = _candidate_pairs(spec.cells)
+    pairs, length = face_contacts(spec.cells)
     g = nx.Graph()
     g.add_nodes_from(range(len(spec.cells)))
-    for (i, j), faces in zip(pairs, shared_lengths(spec.cells, pairs)):
-        if faces:
-            g.add_edge(i, j, length=_shared_length(spec.cells[i], faces))
+    g.add_edges_from((int(i), int(j), {"length": float(L)}) for (i, j), L in zip(pairs, length))
     return g
 
 
-def _shared_length(v, faces: dict) -> float:
-    """Length (float) of the shared pieces ``faces`` (from :func:`shared_lengths`) of cell ``v``."""
-    v = np.asarray(v, dtype=float)
-    return float(sum(np.hypot(*(v[(f + 1) % len(v)] - v[f])) * sum(hi - lo for lo, hi in d["pieces"])
-                     for f, d in faces.items()))
+def _shared_length(faces: dict) -> float:
+    """Total length of the shared pieces ``faces`` (from :func:`shared_lengths`)."""
+    return float(sum(d["length"] for d in faces.values()))
 
 
 def check_in_tree(spec) -> CheckResult:
@@ -188,7 +177,7 @@ def check_outlets(spec) -> CheckResult:
         v = spec.cells[i]
         why = _outlet_defect(v, f, faces)
         if why is not None:
-            shared = _shared_length(v, faces)
+            shared = _shared_length(faces)
             bad.append({"cell": i, "target": s, "face": f, "reason": why,
                         "outlet": [v[f].tolist(), v[(f + 1) % len(v)].tolist()], "shared_length": shared,
                         "shared_faces": sorted(faces)})
@@ -216,10 +205,17 @@ def _components(spec):
 
 
 def _cell_parts(parts, cells) -> np.ndarray:
-    """The part holding each cell (by a point on its surface; a cell outside every part: the nearest)."""
+    """The part holding each cell, by its vertex mean (inside a convex cell); else the nearest part.
+
+    Only selects which parts' boundaries the cells' chain is compared with: a wrong
+    choice cannot make the exact comparison succeed.
+    """
+    if len(parts) == 1:
+        return np.zeros(len(cells), dtype=np.int64)
+    v = np.concatenate(cells)
+    n = np.array([len(c) for c in cells])
+    pts = shapely.points(np.add.reduceat(v, np.cumsum(n) - n) / n[:, None])
     tree = shapely.STRtree(parts)
-    polys = shapely.make_valid(np.array([shapely.Polygon(c) for c in cells], dtype=object))
-    pts = shapely.point_on_surface(polys)
     where = np.full(len(cells), -1, dtype=np.int64)
     ip, ik = tree.query(pts, predicate="intersects")
     where[ip[::-1]] = ik[::-1]  # the first hit wins

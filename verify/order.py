@@ -77,6 +77,30 @@ def _shared_length(faces: dict) -> float:
     return float(sum(d["length"] for d in faces.values()))
 
 
+def _successor_cycle(successor) -> list[int]:
+    """A cycle of the functional graph ``i -> successor[i]`` (its cells in order), or ``[]``; linear time.
+
+    (``networkx.find_cycle`` took quadratic time on deep in-trees: 22 s for 10,000 cells.)
+
+    Examples
+    --------
+    >>> _successor_cycle([1, 2, 0, None]), _successor_cycle([1, None, 1])
+    ([0, 1, 2], [])
+    """
+    state = [0] * len(successor)  # 0 new, 1 on the current walk, 2 done
+    for start in range(len(successor)):
+        walk, i = [], start
+        while i is not None and state[i] == 0:
+            state[i] = 1
+            walk.append(i)
+            i = successor[i]
+        if i is not None and state[i] == 1:
+            return walk[walk.index(i):]
+        for j in walk:
+            state[j] = 2
+    return []
+
+
 def check_in_tree(spec) -> CheckResult:
     r"""The prepares graph is an in-tree rooted at the goal cell.
 
@@ -92,14 +116,10 @@ def check_in_tree(spec) -> CheckResult:
     >>> r.status, r.evidence["cycle"]
     ('falsified', [0, 1])
     """
-    name, method = "order.in_tree", "networkx.find_cycle on the prepares graph"
+    name, method = "order.in_tree", "successor walk (each cell has at most one successor) on the prepares graph"
     g = prepares_graph(spec)
-    try:
-        cyc = nx.find_cycle(g)
-    except nx.NetworkXNoCycle:
-        cyc = None
-    if cyc is not None:
-        cells = [int(u) for u, _ in cyc]
+    cells = _successor_cycle(spec.successor)
+    if cells:
         loop = " -> ".join(str(c) for c in cells + cells[:1])
         return CheckResult(name, "falsified", method, f"the prepares graph has a cycle {loop}",
                            {"cycle": cells}, cells=cells)

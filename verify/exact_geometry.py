@@ -41,6 +41,7 @@ Notation
 
 from __future__ import annotations
 
+import itertools
 import math
 from dataclasses import dataclass
 from fractions import Fraction
@@ -199,7 +200,6 @@ def convexity_defects_exact(cells) -> list[dict]:
     v, nxt, prv, owner, local = _ring_arrays(cells)
     e = v[nxt] - v  # edge leaving each vertex; signs of float differences are exact
     turn = orient_sign(v[prv], v, v[nxt])
-    out = []
     zero_edge = np.all(v[nxt] == v, axis=1)
     coll = np.flatnonzero((turn == 0) & ~zero_edge & ~zero_edge[prv])
     back = np.zeros(len(v), bool)
@@ -375,7 +375,7 @@ def partition_residual(cells, rings, *, max_pieces: int | None = None) -> tuple[
             point[t1], point[t2] = tuple(p[rest[k]].tolist()), tuple(q[rest[k]].tolist())
         ts = sorted(events)
         run = 0
-        for t0, t1 in zip(ts[:-1], ts[1:]):
+        for t0, t1 in itertools.pairwise(ts):
             run += events[t0]
             if run == 0:
                 continue
@@ -510,8 +510,11 @@ def shared_lengths(cells, pairs) -> list[dict]:
     --------
     >>> a = [[0, 0], [2, 0], [2, 1], [0, 1]]
     >>> b = [[1, 1], [2, 1], [2, 2], [1, 2]]
-    >>> shared_lengths([a, b], [(0, 1), (1, 0)])
-    [{2: {'pieces': [(0.0, 0.5)], 'whole': False, 'length': 1.0}}, {0: {'pieces': [(0.0, 1.0)], 'whole': True, 'length': 1.0}}]
+    >>> ab, ba = shared_lengths([a, b], [(0, 1), (1, 0)])
+    >>> ab  # half of a's top face (face 2) lies on b's bottom edge
+    {2: {'pieces': [(0.0, 0.5)], 'whole': False, 'length': 1.0}}
+    >>> ba  # b's bottom face lies wholly on a's top edge
+    {0: {'pieces': [(0.0, 1.0)], 'whole': True, 'length': 1.0}}
     """
     out: list[dict] = [{} for _ in pairs]
     if not len(pairs):

@@ -26,8 +26,16 @@ import numpy as np
 import shapely
 
 from potnav.errors import InputError
-from verify.exact_geometry import (convex_overlap, convexity_defects_exact, face_contacts, oriented_rings,
-                                   partition_residual, point_location, shared_lengths, twice_area_exact)
+from verify.exact_geometry import (
+    convex_overlap,
+    convexity_defects_exact,
+    face_contacts,
+    oriented_rings,
+    partition_residual,
+    point_location,
+    shared_lengths,
+    twice_area_exact,
+)
 from verify.result import CheckResult
 
 __all__ = [
@@ -259,9 +267,10 @@ def _overlapping_pairs(cells, suspects, convex_ok) -> list[list[int]]:
 
 
 def _defect_width(pieces, cells, parts, atol: float) -> tuple[float, bool]:
-    """Tolerance mode (floats): the regions bounded by the non-cancelling pieces where the cell count
-    differs from the free space, and whether each fits in a band of half-width ``atol``
-    (``buffer(-atol)`` is empty).  Returns the largest inradius found (approximate) and the verdict."""
+    """Tolerance mode (floats): the faces of the arrangement of the non-cancelling pieces where the
+    cell count differs from the free space, and whether each one's largest inscribed circle has
+    radius ``<= atol`` (shapely, to ``atol / 10``).  Returns the largest radius and the verdict;
+    no such face found is not thin (never proven by default)."""
     lines = shapely.linestrings([np.asarray(p.segment, float) for p in pieces])
     faces = shapely.get_parts(shapely.polygonize(shapely.get_parts(shapely.union_all(lines))))
     if not len(faces):
@@ -394,7 +403,8 @@ def _decomposition_result(name, method, ev, defects, pieces, overlaps, comps) ->
                  f"{ev['missing_area']:.6g})")
     else:
         first = f"the cells' areas do not sum to the free space's (missing area {ev['missing_area']:.6g})"
-    cells = sorted({d["cell"] for d in defects} | {c for p in overlaps for c in p} | {c for p in pieces for c in p.cells})
+    cells = sorted({d["cell"] for d in defects} | {c for p in overlaps for c in p}
+                   | {c for p in pieces for c in p.cells})
     return CheckResult(name, "falsified", method, first + note, ev, cells=cells)
 
 

@@ -55,7 +55,8 @@ import shapely
 from shapely.geometry import MultiPolygon, Polygon
 
 from potnav.errors import FormatError, GeometryError, InputError, OutsideFreeSpaceError
-from potnav.meshio import parse_mesh, read_mesh, read_text
+from potnav.meshio import parse_mesh, read_mesh
+from potnav.textio import parse_json, read_text
 
 __all__ = [
     "FreeSpace",
@@ -712,10 +713,11 @@ class FreeSpace:
 
         Raises
         ------
-        InputError
-            The file cannot be read.
+        OSError
+            The file cannot be read (passed through).
         FormatError
-            Unknown extension, or content that does not parse.
+            Unknown extension, an empty or non-UTF-8 file, or content that does not parse
+            (JSON nested deeper than :data:`potnav.textio.MAX_JSON_DEPTH` included).
         GeometryError
             Content that is not a valid free space.
 
@@ -735,8 +737,8 @@ class FreeSpace:
             return cls.from_mesh(Path(name))
         readers = {
             ".wkt": lambda text: cls.from_wkt(text, source=source),
-            ".geojson": lambda text: cls.from_geojson(text, source=source),
-            ".json": lambda text: cls.from_geojson(text, source=source),
+            ".geojson": lambda text: cls.from_geojson(parse_json(text, source=name), source=source),
+            ".json": lambda text: cls.from_geojson(parse_json(text, source=name), source=source),
             ".txt": lambda text: cls.from_vertices(*parse_vertex_list(text), source=source),
             ".csv": lambda text: cls.from_vertices(*parse_vertex_list(text), source=source),
         }
@@ -745,7 +747,7 @@ class FreeSpace:
                 f"cannot tell the format of {name!r} from its extension {suffix!r}; "
                 "expected .wkt, .geojson, .json, .mesh, .txt or .csv"
             )
-        return readers[suffix](read_text(name))
+        return readers[suffix](read_text(name, what="free space"))
 
     # ---------------------------------------------------------------- queries
     def contains(self, q: Any) -> np.ndarray:

@@ -21,7 +21,8 @@ from matplotlib.patches import FancyArrowPatch, Polygon
 from reports.figures import new_figure, save_png
 from reports.io import atomic_write_text
 
-__all__ = ["render_markdown", "render_html", "render_figures", "render_all", "STATUS_COLORS"]
+__all__ = ["render_markdown", "render_html", "render_figures", "render_all", "STATUS_COLORS", "RENDERED_FIGURES",
+           "linked_figures", "without_figures"]
 
 STATUS_COLORS = {"proven": "#4daf4a", "estimated": "#a6d96a", "falsified": "#e41a1c", "failed": "#984ea3",
                  "unknown": "#bdbdbd"}
@@ -260,17 +261,62 @@ def render_figures(doc: dict, out: Path) -> list[Path]:
     if g is not None:
         ax.plot([g[0]], [g[1]], "x", color="k", ms=9, mew=2)
     ax.set_title("cells, order (arrows to targets) and outlet faces (red)")
-    save_png(fig, out / "decomposition.png")
-    paths.append(out / "decomposition.png")
+    save_png(fig, out / RENDERED_FIGURES[0])
+    paths.append(out / RENDERED_FIGURES[0])
     fig, (ax,) = new_figure(1, size=(7.0, 6.0))
     _cells_axes(doc, ax, colors={c["id"]: STATUS_COLORS[_cell_status(c)] for c in doc["cells"]})
     ax.set_title("per-cell status (worst check of the cell)")
     for s, col in STATUS_COLORS.items():
         ax.plot([], [], "s", color=col, label=s)
     ax.legend(loc="upper right", fontsize=8)
-    save_png(fig, out / "cell_status.png")
-    paths.append(out / "cell_status.png")
+    save_png(fig, out / RENDERED_FIGURES[1])
+    paths.append(out / RENDERED_FIGURES[1])
     return paths
+
+
+#: The figures that :func:`render_figures` draws from the document alone.
+RENDERED_FIGURES = ("decomposition.png", "cell_status.png")
+
+
+def linked_figures(doc: dict) -> list[str]:
+    """The figures the report links but cannot draw from the document (drawn by the run that made it).
+
+    The savable-set slices of every cell and the hybrid-runs figure, in the report's order.
+
+    Examples
+    --------
+    >>> linked_figures({"cells": [{"savable": {"figure": "savable_cell0.png"}}, {}],
+    ...                 "limits": {"hybrid_figure": "hybrid_runs.png"}})
+    ['savable_cell0.png', 'hybrid_runs.png']
+    """
+    names = [c["savable"]["figure"] for c in doc["cells"] if (c.get("savable") or {}).get("figure")]
+    lim = doc.get("limits") or {}
+    if lim.get("hybrid_figure"):
+        names.append(lim["hybrid_figure"])
+    return names
+
+
+def without_figures(doc: dict, names) -> dict:
+    """A copy of ``doc`` whose report does not link the figures ``names`` (``doc`` is unchanged).
+
+    Examples
+    --------
+    >>> d = {"cells": [{"savable": {"figure": "s.png"}}], "limits": {"hybrid_figure": "h.png", "figures": ["s.png"]}}
+    >>> linked_figures(without_figures(d, ["s.png"])), d["cells"][0]["savable"]["figure"]
+    (['h.png'], 's.png')
+    """
+    drop = set(names)
+    doc = dict(doc)
+    doc["cells"] = [dict(c) for c in doc["cells"]]
+    for c in doc["cells"]:
+        if (c.get("savable") or {}).get("figure") in drop:
+            c["savable"] = {k: v for k, v in c["savable"].items() if k != "figure"}
+    if doc.get("limits"):
+        lim = doc["limits"] = dict(doc["limits"])
+        if lim.get("hybrid_figure") in drop:
+            del lim["hybrid_figure"]
+        lim["figures"] = [f for f in lim.get("figures", []) if f not in drop]
+    return doc
 
 
 def render_all(doc: dict, out: Path) -> list[Path]:

@@ -2,6 +2,8 @@
 
 A file is written to a temporary sibling and renamed over the target, so a
 reader never sees a half-written file and a failed run leaves the old one.
+The file gets the mode a plain ``open`` would give it (``0666`` less the
+umask), not the private ``0600`` of :func:`tempfile.mkstemp`.
 """
 
 from __future__ import annotations
@@ -13,8 +15,14 @@ from pathlib import Path
 __all__ = ["atomic_write_bytes", "atomic_write_text"]
 
 
+def _umask() -> int:
+    mask = os.umask(0o022)
+    os.umask(mask)
+    return mask
+
+
 def atomic_write_bytes(path, data: bytes) -> Path:
-    """Write ``data`` to ``path`` atomically; return the path.
+    """Write ``data`` to ``path`` atomically (mode ``0666 & ~umask``); return the path.
 
     Examples
     --------
@@ -27,6 +35,7 @@ def atomic_write_bytes(path, data: bytes) -> Path:
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
     try:
+        os.fchmod(fd, 0o666 & ~_umask())
         with os.fdopen(fd, "wb") as fh:
             fh.write(data)
             fh.flush()

@@ -355,7 +355,7 @@ def test_loader_rejects_malformed_documents(free, edit, message):
 
 
 def test_loader_rejects_non_json():
-    with pytest.raises(FormatError, match="not JSON"):
+    with pytest.raises(FormatError, match="automaton.json: not valid JSON"):
         automaton_from_json("{modes: [")
     with pytest.raises(FormatError, match=r"\$: expected object, got array"):
         automaton_from_json("[]")

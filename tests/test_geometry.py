@@ -176,7 +176,7 @@ def test_invalid_vertices(shell, holes, error, match):
         (lambda: parse_vertex_list("0 0\n1 0 5\n0 1\n"), FormatError, "line 2: expected two numbers"),
         (lambda: parse_vertex_list("# nothing\n\n"), FormatError, "has no vertices"),
         (lambda: FreeSpace.load("room.shp"), FormatError, "cannot tell the format of 'room.shp'"),
-        (lambda: FreeSpace.load(DATA / "missing.wkt"), InputError, "cannot read"),
+        (lambda: FreeSpace.load(DATA / "missing.wkt"), FileNotFoundError, "missing.wkt"),
         (lambda: FreeSpace.from_mesh(42), InputError, "expected a mesh path or mesh text"),
         (lambda: FreeSpace.from_mesh("mesh 2 0 0"), GeometryError, "has no polygons"),
         (lambda: as_polygonal(shapely.Point(0, 0)), InputError, "expected a FreeSpace, Polygon"),

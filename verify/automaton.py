@@ -98,6 +98,7 @@ import numpy as np
 from reports.io import atomic_write_text
 from potnav.errors import FormatError, InputError
 from potnav.policies import FIELD_KINDS
+from potnav.textio import parse_json
 from verify.schema import validate
 
 __all__ = [
@@ -118,6 +119,7 @@ __all__ = [
     "write_schema",
     "check_automaton",
     "parse_expression",
+    "MAX_EXPRESSION_DEPTH",
     "parse_condition",
     "evaluate_expression",
     "evaluate_condition",
@@ -183,11 +185,46 @@ def _tokens(text: str) -> list[tuple[str, Any]]:
     return out
 
 
+#: Default limit of :func:`parse_expression` and :func:`parse_condition` on the nesting depth
+#: of an expression: parentheses, unary minus, powers and calls while parsing, and the depth of
+#: the resulting tree (a long chain ``a + b + ...`` is as deep as it is long).
+MAX_EXPRESSION_DEPTH = 100
+
+
+def _tree_depth(node) -> int:
+    """Depth of a nested-tuple AST, without recursion."""
+    deepest, stack = 0, [(node, 1)]
+    while stack:
+        n, d = stack.pop()
+        deepest = max(deepest, d)
+        tag = n[0]
+        if tag == "neg":
+            stack.append((n[1], d + 1))
+        elif tag == "bin":
+            stack += [(n[2], d + 1), (n[3], d + 1)]
+        elif tag == "call":
+            stack += [(a, d + 1) for a in n[2]]
+        elif tag == "cmp":
+            stack += [(n[2], d + 1), (n[3], d + 1)]
+    return deepest
+
+
 class _Parser:
-    def __init__(self, text: str) -> None:
+    def __init__(self, text: str, *, max_depth: int = MAX_EXPRESSION_DEPTH) -> None:
         self.text = text
         self.toks = _tokens(text)
         self.i = 0
+        self.depth = 0
+        self.max_depth = int(max_depth)
+
+    def _too_deep(self) -> FormatError:
+        return FormatError(f"expression nested deeper than {self.max_depth} levels in {self.text[:60]!r}")
+
+    def checked(self, node):
+        """``node`` if its tree is at most ``max_depth`` deep."""
+        if _tree_depth(node) > self.max_depth:
+            raise self._too_deep()
+        return node
 
     def peek(self):
         return self.toks[self.i] if self.i < len(self.toks) else ("end", None)
@@ -219,6 +256,15 @@ class _Parser:
         return node
 
     def factor(self):
+        self.depth += 1  # every nesting (parentheses, unary minus, power, call) passes here
+        if self.depth > self.max_depth:
+            raise self._too_deep()
+        try:
+            return self._factor()
+        finally:
+            self.depth -= 1
+
+    def _factor(self):
         if self.peek() == ("op", "-"):
             self.take()
             return ("neg", self.factor())
@@ -263,12 +309,18 @@ class _Parser:
         return ("cmp", rel, lhs, self.expr())
 
 
-def parse_expression(text: str) -> tuple:
+def parse_expression(text: str, *, max_depth: int = MAX_EXPRESSION_DEPTH) -> tuple:
     """Parse an expression of the module's grammar into a nested-tuple AST.
+
+    The text is never evaluated as code: a tokenizer and a recursive-descent parser
+    whose recursion is bounded by ``max_depth``.
 
     Parameters
     ----------
     text : str
+    max_depth : int, keyword-only
+        Largest nesting depth accepted, both while parsing and of the resulting tree
+        (:data:`MAX_EXPRESSION_DEPTH`).
 
     Returns
     -------
@@ -279,7 +331,7 @@ def parse_expression(text: str) -> tuple:
     Raises
     ------
     FormatError
-        Text outside the grammar (one line).
+        Text outside the grammar, or nested deeper than ``max_depth`` (one line).
 
     Examples
     --------
@@ -289,17 +341,22 @@ def parse_expression(text: str) -> tuple:
     Traceback (most recent call last):
     ...
     potnav.errors.FormatError: unknown variable 'vz' in 'vz + 1'
+    >>> parse_expression("(" * 500 + "x" + ")" * 500)  # doctest: +ELLIPSIS
+    Traceback (most recent call last):
+    ...
+    potnav.errors.FormatError: expression nested deeper than 100 levels in '((((...
     """
-    p = _Parser(text)
+    p = _Parser(text, max_depth=max_depth)
     node = p.expr()
     p.done()
-    return node
+    return p.checked(node)
 
 
-def parse_condition(text: str) -> tuple:
+def parse_condition(text: str, *, max_depth: int = MAX_EXPRESSION_DEPTH) -> tuple:
     """Parse a condition (conjunction of comparisons) into a tuple of ``("cmp", rel, lhs, rhs)``.
 
-    ``"true"`` gives the empty tuple.
+    ``"true"`` gives the empty tuple; ``max_depth`` bounds each comparison as in
+    :func:`parse_expression`.
 
     Examples
     --------
@@ -310,11 +367,11 @@ def parse_condition(text: str) -> tuple:
     """
     if text.strip() == "true":
         return ()
-    p = _Parser(text)
-    out = [p.comparison()]
+    p = _Parser(text, max_depth=max_depth)
+    out = [p.checked(p.comparison())]
     while p.peek() == ("op", "&"):
         p.take()
-        out.append(p.comparison())
+        out.append(p.checked(p.comparison()))
     p.done()
     return tuple(out)
 
@@ -1045,10 +1102,9 @@ def automaton_from_json(text: str) -> Automaton:
     ...
     potnav.errors.FormatError: automaton.json: $: missing required key 'version'
     """
-    try:
-        doc = json.loads(text)
-    except (json.JSONDecodeError, TypeError) as exc:
-        raise FormatError(f"automaton.json: not JSON: {exc}") from None
+    if not isinstance(text, str):
+        raise FormatError(f"automaton.json: not JSON: expected text, got {type(text).__name__}")
+    doc = parse_json(text, source="automaton.json")
     validate(doc, AUTOMATON_SCHEMA, name="automaton.json")
     modes = tuple(
         Mode(

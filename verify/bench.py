@@ -184,8 +184,11 @@ def bench_decomposition(n_vertices: int = 10_000) -> dict:
             "target": "under 2 s", "met": t_hm < 2.0}
 
 
-def run_bench(*, quick: bool = False, out: Path | None = None) -> int:
-    """Run the three benchmarks, print one line each, optionally write ``bench.json``."""
+def run_bench(*, quick: bool = False, out: Path | None = None, shown: Path | None = None) -> int:
+    """Run the three benchmarks, print one line each, optionally write ``bench.json`` into ``out``.
+
+    ``shown`` is the folder named in the printed line (default ``out``).
+    """
     if quick:
         results = [bench_field(20_000, 200), bench_simulation(200, 4), bench_decomposition(2_000)]
     else:
@@ -201,4 +204,5 @@ def run_bench(*, quick: bool = False, out: Path | None = None) -> int:
               f"{'met' if r['met'] else 'NOT met'}{extra}")
     if out is not None:
         atomic_write_text(Path(out) / "bench.json", json.dumps(results, indent=1, sort_keys=True) + "\n")
+        print(f"wrote {Path(out if shown is None else shown) / 'bench.json'}")
     return 0

@@ -47,6 +47,7 @@ from verify.spaceex import write_spaceex
 from verify.result import STATUSES, CheckResult, plain
 
 __all__ = ["certify", "cell_field_checks", "cell_gain", "cell_savable_check", "CERTIFICATE_FORMAT", "GAIN_DEFAULTS",
+           "MAX_DELTA_FRAC", "check_gain_options",
            "SAVABLE_DEFAULTS", "SAVABLE_FIGURES_MAX_CELLS", "load_input", "write_certificate"]
 
 log = logging.getLogger(__name__)
@@ -188,6 +189,65 @@ GAIN_DEFAULTS = {"delta_frac": 0.1, "goal_delta_frac": 0.1, "theta_lo": 0.1, "th
                  "speed_ratio": (0.5, 2.0), "rtol": 0.05, "max_seconds": 60.0}
 
 
+#: Open upper end of ``delta_frac`` and ``goal_delta_frac``: from 1/2 on, the excluded discs
+#: around the two ends of a cell's shortest face meet and cover that face.
+MAX_DELTA_FRAC = 0.5
+
+
+def _finite_in(opts: dict, key: str, lo: float, hi: float) -> float:
+    try:
+        v = float(opts[key])
+    except (TypeError, ValueError):
+        raise InputError(f"gain option {key} must be a number, got {opts[key]!r}") from None
+    if not lo < v < hi:
+        raise InputError(f"gain option {key} must be in ({lo:g}, {hi:g}), got {v:g}")
+    return v
+
+
+def check_gain_options(gain: dict) -> dict:
+    r"""The gain options over :data:`GAIN_DEFAULTS`, validated (before any work).
+
+    ``0 < delta_frac, goal_delta_frac < 1/2`` (:data:`MAX_DELTA_FRAC`; a cell whose
+    domain is still empty is reported by :func:`verify.gain.gain_bound`),
+    ``0 < theta_lo <= theta_hi <= pi/2``, ``0 < speed_ratio lo <= hi < inf``,
+    ``rtol > 0`` and ``max_seconds > 0`` (finite).
+
+    Raises
+    ------
+    InputError
+        An unknown key or a value out of range.
+
+    Examples
+    --------
+    >>> check_gain_options({"delta_frac": 0.2})["delta_frac"]
+    0.2
+    >>> check_gain_options({"delta_frac": 5})
+    Traceback (most recent call last):
+    ...
+    potnav.errors.InputError: gain option delta_frac must be in (0, 0.5), got 5
+    """
+    unknown = sorted(set(gain) - set(GAIN_DEFAULTS))
+    if unknown:
+        raise InputError(f"unknown gain option(s) {', '.join(unknown)}; known: {', '.join(GAIN_DEFAULTS)}")
+    opts = {**GAIN_DEFAULTS, **gain}
+    for key in ("delta_frac", "goal_delta_frac"):
+        opts[key] = _finite_in(opts, key, 0.0, MAX_DELTA_FRAC)
+    for key in ("theta_lo", "theta_hi"):
+        opts[key] = _finite_in(opts, key, 0.0, np.pi / 2 + 1e-15)
+    if not opts["theta_lo"] <= opts["theta_hi"]:
+        raise InputError(f"need theta_lo <= theta_hi, got {opts['theta_lo']:g} > {opts['theta_hi']:g}")
+    for key in ("rtol", "max_seconds"):
+        opts[key] = _finite_in(opts, key, 0.0, np.inf)
+    try:
+        lo, hi = (float(v) for v in opts["speed_ratio"])
+    except (TypeError, ValueError):
+        raise InputError(f"gain option speed_ratio must be a pair (lo, hi), got {opts['speed_ratio']!r}") from None
+    if not 0 < lo <= hi < np.inf:
+        raise InputError(f"need 0 < speed_ratio lo <= hi < inf, got ({lo:g}, {hi:g})")
+    opts["speed_ratio"] = (lo, hi)
+    return opts
+
+
 def cell_gain(vertices, outlet, goal, params: dict, *, kind: str, seed: int = 0, **gain) -> dict:
     r"""The sound minimum gain of one cell (run in a worker), as plain data.
 
@@ -196,8 +256,8 @@ def cell_gain(vertices, outlet, goal, params: dict, *, kind: str, seed: int = 0,
     """
     from verify.gain import gain_bound
 
+    opts = check_gain_options(gain)
     cell = _build_cell(vertices, outlet, goal, params)
-    opts = {**GAIN_DEFAULTS, **gain}
     v = cell.vertices
     shortest = shortest_face(v)
     extra = {"goal_delta": opts["goal_delta_frac"] * shortest} if cell.is_goal else {}
@@ -395,6 +455,8 @@ def certify(path, *, goal=None, method: str = "auto", K: float = 20.0, V_max: fl
         note in ``limits.figures_note``).
     """
     path = Path(path)
+    if gain is not None:
+        check_gain_options(gain)
     spec, kind = load_input(path, goal=goal, method=method)
     checks = list(run_order_checks(spec))
     structural_ok = all(r.holds for r in checks)

@@ -10,8 +10,15 @@ Subcommands
 ``fuzz``      search the paper's lemmas and our construction claims for counterexamples
 
 Exit codes: 0 success, 1 a run that completed but did not succeed (a check
-that does not hold, a start that did not reach the goal), 2 bad input
-(one-line message on stderr).
+that does not hold, a start that did not reach the goal) or an internal error
+(one line on stderr naming a log file with the traceback), 2 bad input
+(one-line message on stderr), 130 interrupted (SIGINT; one line).
+
+Every command that writes files writes them through
+:func:`verify.outdir.output_folder`: ``--out`` is checked before any work, the
+run is written into a temporary folder beside it and swapped in only when it
+completes, so a folder never mixes two runs and an interrupted run leaves the
+old one untouched.
 """
 
 from __future__ import annotations
@@ -19,12 +26,18 @@ from __future__ import annotations
 import argparse
 import json
 import logging
+import os
+import shlex
 import sys
+import tempfile
+import time
+import traceback
 from pathlib import Path
 
 import numpy as np
 
 from potnav.errors import InputError, PotnavError
+from verify.outdir import output_folder
 
 __all__ = ["main", "build_parser", "parse_point"]
 
@@ -71,6 +84,37 @@ def _positive(text: str) -> float:
     return v
 
 
+def _jobs(text: str) -> int:
+    v = _count(text)
+    if v < 1:
+        raise argparse.ArgumentTypeError(f"expected at least 1 worker, got {text!r}")
+    return v
+
+
+def _fraction(text: str) -> float:
+    """A fraction of the shortest face: ``0 < f < 1/2`` (:data:`verify.certify.MAX_DELTA_FRAC`)."""
+    v = _positive(text)
+    if not v < 0.5:
+        raise argparse.ArgumentTypeError(
+            f"expected 0 < value < 0.5, got {text!r}: from 1/2 on the excluded discs at the two ends of the "
+            "shortest face cover it")
+    return v
+
+
+def _angle(text: str) -> float:
+    v = _positive(text)
+    if not v <= np.pi / 2:
+        raise argparse.ArgumentTypeError(f"expected an angle in (0, pi/2] radians, got {text!r}")
+    return v
+
+
+def _speed_ratio(text: str) -> tuple[float, float]:
+    lo, hi = parse_point(text)
+    if not 0 < lo <= hi:
+        raise argparse.ArgumentTypeError(f"expected LO,HI with 0 < LO <= HI, got {text!r}")
+    return lo, hi
+
+
 class _Parser(argparse.ArgumentParser):
     def error(self, message: str):  # one line, exit 2
         self.exit(2, f"potnav: error: {message}\n")
@@ -114,7 +158,7 @@ def build_parser() -> argparse.ArgumentParser:
     c.add_argument("--goal", type=parse_point, default=None, metavar="X,Y", help="goal (needed for a free space)")
     c.add_argument("--method", choices=("auto", "given", "hm", "optimal", "triangles"), default="auto")
     c.add_argument("--out", type=Path, default=Path("certificate-out"), help="output folder")
-    c.add_argument("--jobs", type=int, default=None, help="worker processes for per-cell checks")
+    c.add_argument("--jobs", type=_jobs, default=None, help="worker processes for per-cell checks (>= 1)")
     c.add_argument("--K", type=_positive, default=20.0, help="velocity-regulation gain (default 20)")
     c.add_argument("--V-max", type=_positive, default=None, help="speed limit (with --U-max)")
     c.add_argument("--U-max", type=_positive, default=None, help="acceleration limit (with --V-max)")
@@ -131,7 +175,7 @@ def build_parser() -> argparse.ArgumentParser:
     k.add_argument("--goal", type=parse_point, default=None, metavar="X,Y")
     k.add_argument("--method", choices=("auto", "given", "hm", "optimal", "triangles"), default="auto")
     k.add_argument("--out", type=Path, default=Path("kbounds-out"), help="output folder")
-    k.add_argument("--jobs", type=int, default=None, help="worker processes")
+    k.add_argument("--jobs", type=_jobs, default=None, help="worker processes (>= 1)")
     k.add_argument("--kind", choices=("gradient", "unit"), default="gradient", help="field variant (default: paper's)")
     k.add_argument("--curves", type=_count, nargs="?", const=1, default=0, metavar="N",
                    help="also K_min(delta) and K_min(theta_lo) for the N cells of largest K_min (default N=1; "
@@ -143,14 +187,16 @@ def build_parser() -> argparse.ArgumentParser:
     k.add_argument("--maps", type=_count, default=24, metavar="N",
                    help="heat maps of the required gain for the N cells of largest K_min (default 24; 0: none)")
     for p_ in (c, k):
-        p_.add_argument("--delta-frac", type=_positive, default=0.1,
-                        help="excluded vertex neighbourhood, fraction of the cell's shortest face (default 0.1)")
-        p_.add_argument("--goal-delta-frac", type=_positive, default=0.1,
-                        help="excluded ball around the goal (goal cell), fraction of its shortest face (default 0.1)")
-        p_.add_argument("--theta-lo", type=_positive, default=0.1, help="orientation range low end, radians")
-        p_.add_argument("--theta-hi", type=_positive, default=1.5, help="orientation range high end, radians")
-        p_.add_argument("--speed-ratio", type=parse_point, default=(0.5, 2.0), metavar="LO,HI",
-                        help="range of |q_dot|/|X| (default 0.5,2)")
+        p_.add_argument("--delta-frac", type=_fraction, default=0.1,
+                        help="excluded vertex neighbourhood, fraction of the cell's shortest face, in (0, 0.5) "
+                             "(default 0.1)")
+        p_.add_argument("--goal-delta-frac", type=_fraction, default=0.1,
+                        help="excluded ball around the goal (goal cell), fraction of its shortest face, in (0, 0.5) "
+                             "(default 0.1)")
+        p_.add_argument("--theta-lo", type=_angle, default=0.1, help="orientation range low end, radians")
+        p_.add_argument("--theta-hi", type=_angle, default=1.5, help="orientation range high end, radians (<= pi/2)")
+        p_.add_argument("--speed-ratio", type=_speed_ratio, default=(0.5, 2.0), metavar="LO,HI",
+                        help="range of |q_dot|/|X|, 0 < LO <= HI (default 0.5,2)")
         p_.add_argument("--gain-rtol", type=_positive, default=0.05, help="target gap K_min vs falsifier")
     c.add_argument("--gain", action="store_true", help="also certify the minimum gain K of every outlet cell")
     c.add_argument("--edecay", action="store_true",
@@ -170,52 +216,140 @@ def build_parser() -> argparse.ArgumentParser:
     return p
 
 
+def _one_line(text) -> str:
+    """``text`` on one line (newlines become ``"; "``)."""
+    return "; ".join(part.strip() for part in str(text).splitlines() if part.strip()) or "(no message)"
+
+
+def _crash_log(exc: BaseException, argv) -> str | None:
+    """Write the traceback of ``exc`` to a new log file; its path, or ``None`` if it could not be written."""
+    stamp = time.strftime("%Y%m%d-%H%M%S")
+    path = Path(tempfile.gettempdir()) / f"potnav-crash-{stamp}-{os.getpid()}.log"
+    text = (f"potnav {shlex.join(argv)}\npython {sys.version.split()[0]}\n\n"
+            + "".join(traceback.format_exception(type(exc), exc, exc.__traceback__)))
+    try:
+        path.write_text(text, encoding="utf-8")
+    except OSError:
+        return None
+    return str(path)
+
+
+def _os_error(exc: OSError) -> str:
+    where = exc.filename if exc.filename is not None else ""
+    return _one_line(f"{exc.strerror or exc}: {where}".rstrip(": "))
+
+
 def main(argv=None) -> int:
-    """Run the ``potnav`` command; return its exit code."""
+    """Run the ``potnav`` command; return its exit code.
+
+    Never raises (but ``SystemExit`` from ``--help``): bad input is one line on stderr and
+    exit 2; SIGINT is ``potnav: interrupted`` and exit 130; any other exception is one line
+    ``potnav: internal error: ...`` naming a log file with the traceback, and exit 1.
+    """
+    argv = list(sys.argv[1:] if argv is None else argv)
     try:
-        args = build_parser().parse_args(argv)
-    except SystemExit as exc:  # argparse: --help (0) or a usage error (2), already printed
-        return int(exc.code or 0)
-    logging.basicConfig(level=logging.WARNING - 10 * min(args.verbose, 2), format="%(levelname)s %(name)s: %(message)s")
-    try:
-        if args.command == "demo":
-            from verify.demo import run_demo
-
-            return run_demo(out=args.out, K=args.K)
-        if args.command == "simulate":
-            return _cmd_simulate(args)
-        if args.command == "certify":
-            return _cmd_certify(args)
-        if args.command == "kbounds":
-            return _cmd_certify(args, kbounds=True)
-        if args.command == "report":
-            return _cmd_report(args)
-        if args.command == "fuzz":
-            from verify import fuzz_cli
-
-            return fuzz_cli.run(args)
-        if args.command == "bench":
-            from verify.bench import run_bench
-
-            return run_bench(quick=args.quick, out=args.out)
+        try:
+            args = build_parser().parse_args(argv)
+        except SystemExit as exc:  # argparse: --help (0) or a usage error (2), already printed
+            return int(exc.code or 0)
+        logging.basicConfig(level=logging.WARNING - 10 * min(args.verbose, 2),
+                            format="%(levelname)s %(name)s: %(message)s")
+        args.argv = argv
+        return _dispatch(args)
     except PotnavError as exc:
-        print(f"potnav: error: {exc}", file=sys.stderr)
+        print(f"potnav: error: {_one_line(exc)}", file=sys.stderr)
         return 2
     except OSError as exc:
-        print(f"potnav: error: {exc.strerror or exc}: {exc.filename or ''}".rstrip(": "), file=sys.stderr)
+        print(f"potnav: error: {_os_error(exc)}", file=sys.stderr)
         return 2
+    except RecursionError:
+        print("potnav: error: input nested too deeply to process (recursion limit)", file=sys.stderr)
+        return 2
+    except MemoryError:
+        print("potnav: error: input too large to process (out of memory)", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("potnav: interrupted", file=sys.stderr)
+        return 130
+    except Exception as exc:  # the last resort: one line, the traceback in a log file
+        log_path = _crash_log(exc, argv)
+        where = f"; traceback in {log_path}" if log_path else ""
+        print(f"potnav: internal error: {type(exc).__name__}: {_one_line(exc)}{where}", file=sys.stderr)
+        return 1
+
+
+def _dispatch(args) -> int:
+    if args.command == "demo":
+        from verify.demo import run_demo
+
+        with _output(args, args.out) as tmp:
+            rc = run_demo(out=tmp, K=args.K, shown=args.out)
+        return rc
+    if args.command == "simulate":
+        return _cmd_simulate(args)
+    if args.command == "certify":
+        return _cmd_certify(args)
+    if args.command == "kbounds":
+        return _cmd_certify(args, kbounds=True)
+    if args.command == "report":
+        return _cmd_report(args)
+    if args.command == "fuzz":
+        from verify import fuzz_cli
+
+        return fuzz_cli.run(args, output=lambda path: _output(args, path))
+    if args.command == "bench":
+        from verify.bench import run_bench
+
+        if args.out is None:
+            return run_bench(quick=args.quick)
+        with _output(args, args.out) as tmp:
+            rc = run_bench(quick=args.quick, out=tmp, shown=args.out)
+        return rc
     raise AssertionError(f"unhandled command {args.command}")  # pragma: no cover
 
 
+def _output(args, path):
+    """:func:`verify.outdir.output_folder` for ``path``, recording the command line."""
+    return output_folder(path, command=shlex.join(["potnav", *args.argv]))
+
+
 def _gain_options(args) -> dict:
-    if not args.theta_lo < args.theta_hi <= np.pi / 2:
+    """The gain options of ``certify --gain`` / ``kbounds``, validated before any work."""
+    from verify.certify import check_gain_options
+
+    if not args.theta_lo < args.theta_hi:
         raise InputError("need 0 < --theta-lo < --theta-hi <= pi/2")
-    lo, hi = args.speed_ratio
-    if not 0 < lo <= hi:
-        raise InputError("need 0 < LO <= HI in --speed-ratio")
-    return {"delta_frac": args.delta_frac, "goal_delta_frac": args.goal_delta_frac, "theta_lo": args.theta_lo,
-            "theta_hi": args.theta_hi,
-            "speed_ratio": (lo, hi), "rtol": args.gain_rtol}
+    opts = {"delta_frac": args.delta_frac, "goal_delta_frac": args.goal_delta_frac, "theta_lo": args.theta_lo,
+            "theta_hi": args.theta_hi, "speed_ratio": tuple(args.speed_ratio), "rtol": args.gain_rtol}
+    check_gain_options(opts)
+    return opts
+
+
+def _certify_lines(doc: dict, args, *, kbounds: bool, written: list) -> tuple[list[str], int]:
+    """What ``certify`` / ``kbounds`` print about ``doc``, and the exit code."""
+    lines = []
+    if kbounds:
+        for cell in doc["cells"]:
+            g = cell.get("gain")
+            if g is not None:
+                lines.append(f"cell {cell['id']:>3}: K_min {g['K_min']:.6g}  K_found {g['K_found']:.6g}  "
+                             f"{g['status']}  {g['seconds']:.1f} s")
+            e = cell.get("edecay")
+            rows = [r for r in (e or {}).get("comparison", {}).get("rows", []) if r["K"] == args.K]
+            if rows:
+                r = rows[0]
+                lines.append(f"          Lemma 3.4 at K={args.K:g}: e-decay route certifies exit for {r['exit']:.0%} "
+                             f"and q_dot.X > 0 throughout for {r['aligned']:.0%} of sampled states; orientation "
+                             f"route {r['orientation']:.0%}" if r.get("orientation") is not None else "")
+        bad = [c for c in doc["checks"] if not c["status"] in ("proven", "estimated")]
+        lines.append(f"wrote {args.out}/certificate.json and {len(written)} report files: "
+                     f"{', '.join(p.name for p in written[:4])}{', ...' if len(written) > 4 else ''}")
+        return lines, (0 if not bad else 1)
+    for c in doc["checks"]:
+        lines.append(f"{c['status']:>9}  {c['name']}: {c['message']}")
+    verdict = "every check holds" if doc["summary"]["holds"] else "NOT every check holds"
+    lines.append(f"{len(doc['cells'])} cells; {verdict}; wrote {args.out}/certificate.json, report.md, report.html")
+    return lines, (0 if doc["summary"]["holds"] else 1)
 
 
 def _cmd_certify(args, *, kbounds: bool = False) -> int:
@@ -223,111 +357,120 @@ def _cmd_certify(args, *, kbounds: bool = False) -> int:
     from verify.certify import certify
     from verify.progress import Progress
 
-    if args.jobs is not None and args.jobs < 1:
-        print("potnav: error: --jobs must be at least 1", file=sys.stderr)
-        return 2
     if (args.input is None) == (not args.example):
-        print("potnav: error: give either INPUT or --example", file=sys.stderr)
-        return 2
-    if args.example:
-        import shapely
-
-        from potnav.examples import maze
-        from reports.io import atomic_write_text
-
-        ex = maze()
-        args.input = atomic_write_text(args.out / "maze.wkt", shapely.to_wkt(ex.free_space.geometry) + "\n")
-        args.goal = args.goal or tuple(ex.goal.tolist())
+        raise InputError("give either INPUT or --example")
     gain = _gain_options(args) if kbounds or args.gain else None
-    opts = dict(field_kind=args.kind, gain=gain, jobs=args.jobs, out=args.out, K=args.K,
-                edecay={} if args.edecay else None)
-    if not kbounds:
-        opts.update(V_max=args.V_max, U_max=args.U_max, speed_profile=args.speed_profile,
-                    hybrid_runs=args.hybrid_runs)
-    with Progress("per-cell checks", total=1) as bar:
-        doc = certify(args.input, goal=args.goal, method=args.method, fields=not kbounds, progress=bar.update,
-                      **opts)
-    if gain is not None or args.edecay:
-        from reports.kbounds import render_kbounds
+    if not kbounds and (args.V_max is None) != (args.U_max is None):
+        raise InputError("give --V-max and --U-max together")
+    with _output(args, args.out) as out:
+        source = args.input
+        if args.example:
+            import shapely
 
-        from verify.kbounds import gain_curves, gain_maps
+            from potnav.examples import maze
+            from reports.io import atomic_write_text
 
-        n_curves = getattr(args, "curves", 0)
-        n_maps = getattr(args, "maps", 1)
-        curves = gain_curves(doc, max_cells=n_curves) if n_curves else ()
-        with Progress("heat maps", total=max(n_maps, 1)) as bar:
-            maps = gain_maps(doc, max_cells=n_maps, progress=bar.update) if n_maps else ()
-        written = render_kbounds(doc, args.out, gain_maps=maps, curves=curves)
-    if kbounds:
-        for cell in doc["cells"]:
-            g = cell.get("gain")
-            if g is not None:
-                print(f"cell {cell['id']:>3}: K_min {g['K_min']:.6g}  K_found {g['K_found']:.6g}  "
-                      f"{g['status']}  {g['seconds']:.1f} s")
-            e = cell.get("edecay")
-            rows = [r for r in (e or {}).get("comparison", {}).get("rows", []) if r["K"] == args.K]
-            if rows:
-                r = rows[0]
-                print(f"          Lemma 3.4 at K={args.K:g}: e-decay route certifies exit for {r['exit']:.0%} and "
-                      f"q_dot.X > 0 throughout for {r['aligned']:.0%} of sampled states; orientation route "
-                      f"{r['orientation']:.0%}" if r.get("orientation") is not None else "")
-        bad = [c for c in doc["checks"] if not c["status"] in ("proven", "estimated")]
-        print(f"wrote {args.out}/certificate.json and {len(written)} report files: "
-              f"{', '.join(p.name for p in written[:4])}{', ...' if len(written) > 4 else ''}")
-        return 0 if not bad else 1
-    render_all(doc, args.out)
-    for c in doc["checks"]:
-        print(f"{c['status']:>9}  {c['name']}: {c['message']}")
-    verdict = "every check holds" if doc["summary"]["holds"] else "NOT every check holds"
-    print(f"{len(doc['cells'])} cells; {verdict}; wrote {args.out}/certificate.json, report.md, report.html")
-    return 0 if doc["summary"]["holds"] else 1
+            ex = maze()
+            source = atomic_write_text(out / "maze.wkt", shapely.to_wkt(ex.free_space.geometry) + "\n")
+            args.goal = args.goal or tuple(ex.goal.tolist())
+        opts = dict(field_kind=args.kind, gain=gain, jobs=args.jobs, out=out, K=args.K,
+                    edecay={} if args.edecay else None)
+        if not kbounds:
+            opts.update(V_max=args.V_max, U_max=args.U_max, speed_profile=args.speed_profile,
+                        hybrid_runs=args.hybrid_runs)
+        with Progress("per-cell checks", total=1) as bar:
+            doc = certify(source, goal=args.goal, method=args.method, fields=not kbounds, progress=bar.update,
+                          **opts)
+        written = []
+        if gain is not None or args.edecay:
+            from reports.kbounds import render_kbounds
+
+            from verify.kbounds import gain_curves, gain_maps
+
+            n_curves = getattr(args, "curves", 0)
+            n_maps = getattr(args, "maps", 1)
+            curves = gain_curves(doc, max_cells=n_curves) if n_curves else ()
+            with Progress("heat maps", total=max(n_maps, 1)) as bar:
+                maps = gain_maps(doc, max_cells=n_maps, progress=bar.update) if n_maps else ()
+            written = render_kbounds(doc, out, gain_maps=maps, curves=curves)
+        if not kbounds:
+            render_all(doc, out)
+        lines, rc = _certify_lines(doc, args, kbounds=kbounds, written=written)
+    print("\n".join(lines))
+    return rc
 
 
 def _cmd_report(args) -> int:
-    from potnav.errors import FormatError
-    from reports.certificate import render_all
+    """Re-render a certificate's report: in place (beside it), or into a new run folder ``--out``.
 
-    try:
-        doc = json.loads(args.certificate.read_text(encoding="utf-8"))
-    except json.JSONDecodeError as exc:
-        raise FormatError(f"{args.certificate} is not valid JSON: {exc.msg} at line {exc.lineno}") from None
+    A figure the report links but cannot draw (savable slices, hybrid runs) is copied when it
+    exists beside the certificate; otherwise the report does not link it.
+    """
+    import shutil
+
+    from potnav.textio import parse_json, read_text
+    from reports.certificate import linked_figures, render_all, without_figures
     from verify.certificate_schema import validate_certificate
+    from verify.outdir import add_to_manifest
 
-    validate_certificate(doc, name=str(args.certificate))
-    out = args.out or args.certificate.parent
-    render_all(doc, out)
-    print(f"wrote {out}/report.md, report.html, decomposition.png, cell_status.png")
+    cert = args.certificate
+    doc = parse_json(read_text(cert, what="certificate"), source=str(cert))
+    validate_certificate(doc, name=str(cert))
+    here = cert.absolute().parent
+    present = [n for n in linked_figures(doc) if Path(n).name == n and not n.startswith(".") and (here / n).is_file()]
+    doc = without_figures(doc, [n for n in linked_figures(doc) if n not in present])
+    if args.out is None or args.out.absolute() == here:
+        files = render_all(doc, here)
+        add_to_manifest(here, [p.name for p in files])
+        out = args.out or cert.parent
+    else:
+        with _output(args, args.out) as tmp:
+            shutil.copyfile(cert, tmp / "certificate.json")
+            for name in present:
+                shutil.copyfile(here / name, tmp / name)
+            files = render_all(doc, tmp) + [tmp / n for n in present]
+        out = args.out
+    print(f"wrote {out}/{', '.join(p.name for p in files)}")
     return 0
 
 
 def _cmd_simulate(args) -> int:
+    import contextlib
+
     from potnav.deployment import deploy
     from potnav.geometry import FreeSpace
-    from potnav.simulate import simulate
-    from verify.progress import Progress
-    from verify.render import free_space_rings
-    from reports.figures import plot_paths
-    from reports.io import atomic_write_text
 
     if (args.V_max is None) != (args.U_max is None):
-        print("potnav: error: give --V-max and --U-max together", file=sys.stderr)
-        return 2
+        raise InputError("give --V-max and --U-max together")
     hybrid = args.V_max is not None
-    fs = FreeSpace.load(args.map)
-    dep = deploy(fs, args.goal, method=args.method)
     starts = np.array(args.start, dtype=float).reshape(-1, 2)
     if len(starts) == 0:
-        print("potnav: error: give at least one --start X,Y", file=sys.stderr)
-        return 2
+        raise InputError("give at least one --start X,Y")
     vel = None
     if args.velocity:
         if not (args.dynamic or hybrid):
-            print("potnav: error: --velocity needs --dynamic or --V-max/--U-max", file=sys.stderr)
-            return 2
+            raise InputError("--velocity needs --dynamic or --V-max/--U-max")
         if len(args.velocity) != len(starts):
-            print("potnav: error: give one --velocity per --start", file=sys.stderr)
-            return 2
+            raise InputError("give one --velocity per --start")
         vel = np.array(args.velocity, dtype=float)
+    with _output(args, args.out) if args.out is not None else contextlib.nullcontext() as tmp:
+        fs = FreeSpace.load(args.map)
+        dep = deploy(fs, args.goal, method=args.method)
+        rc = _simulate_run(args, fs, dep, starts, vel, tmp)
+    if args.out is not None:
+        print(f"wrote {args.out / 'trajectories.json'} and {args.out / 'simulation.png'}")
+    return rc
+
+
+def _simulate_run(args, fs, dep, starts, vel, out) -> int:
+    """Simulate, print the outcome per start and (with ``out``) write the trajectories and figure there."""
+    from potnav.simulate import simulate
+    from reports.figures import plot_paths
+    from reports.io import atomic_write_text
+    from verify.progress import Progress
+    from verify.render import free_space_rings
+
+    hybrid = args.V_max is not None
     with Progress("simulate", total=len(starts)) as bar:
         if hybrid:
             from potnav.hybrid import simulate_hybrid
@@ -349,7 +492,7 @@ def _cmd_simulate(args) -> int:
                   f"max |v| {res.v_max[k]:.4g} (V_max {args.V_max:g})")
             if res.status[k] != "reached_goal":
                 print(f"  {res.detail[k]}")
-    if args.out is not None:
+    if out is not None:
         trajs = []
         for k in range(len(starts)):
             tr = {"start": starts[k].tolist(), "status": str(res.status[k]), "time": float(res.time[k]),
@@ -369,7 +512,7 @@ def _cmd_simulate(args) -> int:
         }
         if hybrid:
             doc.update(hybrid=True, V_max=args.V_max, U_max=args.U_max, save=args.save)
-        atomic_write_text(args.out / "trajectories.json", json.dumps(doc, indent=1, sort_keys=True) + "\n")
+        atomic_write_text(out / "trajectories.json", json.dumps(doc, indent=1, sort_keys=True) + "\n")
         if hybrid:
             title = f"hybrid, K={args.K:g}, V_max={args.V_max:g}, U_max={args.U_max:g} ({args.kind} field)"
         else:
@@ -379,12 +522,11 @@ def _cmd_simulate(args) -> int:
 
             plot_mode_paths(free_space_rings(fs), [c.vertices for c in dep.cells], [s[:, :2] for s in res.states],
                             list(res.ranks), statuses=[str(x) for x in res.status], starts=starts, goal=dep.goal,
-                            path=args.out / "simulation.png", title=title)
+                            path=out / "simulation.png", title=title)
         else:
             plot_paths(free_space_rings(fs), [c.vertices for c in dep.cells],
                        [s[:, :2] for s in res.states if len(s)], starts=starts, goal=dep.goal,
-                       path=args.out / "simulation.png", title=title)
-        print(f"wrote {args.out / 'trajectories.json'} and {args.out / 'simulation.png'}")
+                       path=out / "simulation.png", title=title)
     return 0 if np.all(res.status == "reached_goal") else 1
 
 

@@ -79,9 +79,14 @@ def _seeds(dep, per_cell: int = 3) -> np.ndarray:
     return np.concatenate(pts)
 
 
-def run_demo(*, out: Path, K: float = 20.0) -> int:
-    """Deploy the maze, simulate, write figures and ``summary.json`` to ``out``."""
+def run_demo(*, out: Path, K: float = 20.0, shown: Path | None = None) -> int:
+    """Deploy the maze, simulate, write figures and ``summary.json`` to ``out``.
+
+    ``shown`` is the folder named in the printed lines (default ``out``; the CLI writes
+    into a temporary folder that becomes ``shown``).
+    """
     out = Path(out)
+    shown = out if shown is None else Path(shown)
     ex = maze()
     dep = deploy(ex.free_space, ex.goal)
     comps = free_space_rings(ex.free_space)
@@ -129,7 +134,7 @@ def run_demo(*, out: Path, K: float = 20.0) -> int:
     print(f"kinematic: {kin.status[0]} at t={kin.time[0]:.3f} through {len(kin.cells[0])} cells")
     print(f"integral curves: {kin_counts(bg)}")
     print(f"dynamic (K={K:g}): " + ", ".join(f"{s} t={t:.2f}" for s, t in zip(dyn.status, dyn.time)))
-    print(f"wrote {out}/fig2_cell_potential.png, fig3_kinematic.png, fig4_dynamic.png, summary.json")
+    print(f"wrote {shown}/fig2_cell_potential.png, fig3_kinematic.png, fig4_dynamic.png, summary.json")
     ok = np.all(kin.status == "reached_goal") and np.all(dyn.status == "reached_goal") and np.all(
         bg.status == "reached_goal")
     return 0 if ok else 1

@@ -40,8 +40,9 @@ from typing import Any
 import numpy as np
 import shapely
 
-from potnav.errors import FormatError, GeometryError
+from potnav.errors import FormatError, GeometryError, PotnavError
 from potnav.geometry import FreeSpace
+from potnav.textio import parse_json, read_text
 from verify.result import plain
 
 __all__ = ["DeploymentSpec", "FORMAT", "VERSION", "looks_like_deployment_file"]
@@ -135,18 +136,14 @@ class DeploymentSpec:
         )
 
     @classmethod
-    def from_json(cls, text: str) -> DeploymentSpec:
-        """Parse and validate a deployment document."""
-        try:
-            doc = json.loads(text)
-        except json.JSONDecodeError as exc:
-            raise FormatError(f"deployment file is not valid JSON: {exc.msg} at line {exc.lineno}") from None
-        return cls.from_dict(doc)
+    def from_json(cls, text: str, *, source: str = "deployment file") -> DeploymentSpec:
+        """Parse and validate a deployment document (nesting depth checked first: :func:`potnav.textio.parse_json`)."""
+        return cls.from_dict(parse_json(text, source=source))
 
     @classmethod
     def load(cls, path) -> DeploymentSpec:
-        """Read a deployment file."""
-        return cls.from_json(Path(path).read_text(encoding="utf-8"))
+        """Read a deployment file (:func:`potnav.textio.read_text`; an OSError passes through)."""
+        return cls.from_json(read_text(path, what="deployment file"), source=str(path))
 
     @classmethod
     def from_dict(cls, doc: Any) -> DeploymentSpec:
@@ -243,7 +240,7 @@ def looks_like_deployment_file(path) -> bool:
     if p.suffix.lower() != ".json":
         return False
     try:
-        head = json.loads(p.read_text(encoding="utf-8"))
-    except (OSError, UnicodeDecodeError, json.JSONDecodeError):
+        head = parse_json(read_text(p, what="deployment file"), source=str(p))
+    except (OSError, PotnavError):
         return False
     return isinstance(head, dict) and head.get("format") == FORMAT

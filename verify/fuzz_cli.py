@@ -143,8 +143,17 @@ def fuzz(*, lemmas=None, examples=None, seed: int = 0, cell_from=None, mutant=No
     return {"command": " ".join(cmd), "seed": int(seed), "construction": construction.name, "claims": entries}
 
 
-def run(args) -> int:
-    """Execute ``potnav fuzz``; return the exit status (see the module docstring)."""
+def run(args, *, output=None) -> int:
+    """Execute ``potnav fuzz``; return the exit status (see the module docstring).
+
+    ``output(path)`` is a context manager that yields the folder to write ``--out``'s
+    files into (the CLI's :func:`verify.outdir.output_folder`; default: ``path`` itself).
+    It is entered before the fuzzing starts, so a bad ``--out`` fails before any work.
+    """
+    import contextlib
+
+    if output is None:
+        output = contextlib.nullcontext
     from reports.fuzz import write_fuzz_report
     from verify.lemmas import CLAIMS
 
@@ -154,12 +163,16 @@ def run(args) -> int:
             print(f"{c.id:22s} [{tag}] {c.statement}")
         return 0
     try:
-        report = fuzz(lemmas=args.lemma, examples=args.examples, seed=args.seed, cell_from=args.cell_from,
-                      mutant=args.mutant, shrink_calls=args.shrink_calls, quiet=args.quiet)
-        if args.out is not None:
-            write_fuzz_report(report, args.out)
+        with output(args.out) if args.out is not None else contextlib.nullcontext() as folder:
+            report = fuzz(lemmas=args.lemma, examples=args.examples, seed=args.seed, cell_from=args.cell_from,
+                          mutant=args.mutant, shrink_calls=args.shrink_calls, quiet=args.quiet)
+            if folder is not None:
+                write_fuzz_report(report, folder)
     except PotnavError as exc:
         print(f"potnav: error: {exc}", file=sys.stderr)
+        return 2
+    except OSError as exc:
+        print(f"potnav: error: {exc.strerror or exc}: {exc.filename or ''}".rstrip(": "), file=sys.stderr)
         return 2
     bad = False
     for e in report["claims"]:

@@ -437,6 +437,13 @@ def _check_domain(cell, delta, theta_lo, theta_hi, speed_ratio, kind, goal_delta
     return delta, theta_lo, theta_hi, s_lo, s_hi, goal_delta
 
 
+def _empty_domain(delta, goal_delta) -> InputError:
+    """The error for a domain ``Omega`` that is empty: the excluded discs cover the cell."""
+    goal = "" if goal_delta is None else f" and goal_delta={goal_delta:g} around the goal"
+    return InputError(f"the domain Omega is empty: the discs of radius delta={delta:g} around the vertices{goal} "
+                      "cover the whole cell; use a smaller delta")
+
+
 def _no_interval_reason(cell, kind) -> str:
     """Why the field of ``kind`` has no interval version ('' if it has one)."""
     if kind != "speed" or getattr(cell, "interval_pipeline", None) is not None:
@@ -847,7 +854,8 @@ def gain_bound(
     Raises
     ------
     InputError
-        Bad domain or options (``goal_delta`` given for an outlet cell).
+        Bad domain or options (``goal_delta`` given for an outlet cell); a domain ``Omega``
+        that is empty (``delta`` so large that the discs around the vertices cover the cell).
 
     Examples
     --------
@@ -880,6 +888,8 @@ def gain_bound(
     else:
         gt = np.array([theta_lo, theta_hi])
     boxes = search.initial(grid, gt)
+    if boxes.shape[0] == 0:
+        raise _empty_domain(delta, goal_delta)
     if no_interval:
         ub, score = np.full(boxes.shape[0], np.inf), np.zeros((boxes.shape[0], 3))
     else:
@@ -942,6 +952,8 @@ def gain_bound(
             score = np.concatenate([score, ksc])
     active_max = float(ub.max()) if ub.size else -np.inf
     K_min = max(dropped_max, active_max)
+    if status == "proven" and K_min == -np.inf and best_val == -np.inf:  # every box proven outside Omega
+        raise _empty_domain(delta, goal_delta)
     if not np.isfinite(best_val):
         K_min = max(K_min, -np.inf)
     bb_seconds = time.perf_counter() - t0

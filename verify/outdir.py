@@ -137,8 +137,29 @@ def _fix_modes(folder: Path, umask: int) -> None:
         os.chmod(d, 0o777 & ~umask)
 
 
+@contextlib.contextmanager
+def _no_sigint() -> Iterator[None]:
+    """Hold SIGINT back (in the main thread) so that a swap is never left half done."""
+    import signal
+    import threading
+
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    old = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
+    try:
+        yield
+    finally:
+        signal.pthread_sigmask(signal.SIG_SETMASK, old)  # a pending SIGINT is raised here, after the swap
+
+
 def _swap_in(tmp: Path, final: Path) -> None:
     """Rename ``tmp`` to ``final``; an old ``final`` is renamed aside first and removed after."""
+    with _no_sigint():
+        _swap(tmp, final)
+
+
+def _swap(tmp: Path, final: Path) -> None:
     if not final.exists():
         os.rename(tmp, final)
         return

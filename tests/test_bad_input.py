@@ -1,0 +1,133 @@
+"""Bad input never shows a traceback: one line on stderr, the stated exit code, no partial output.
+
+Every case runs the real command in a subprocess (``python -m verify.cli ...``, cwd a fresh
+``tmp_path``, with a timeout).  To add a case, add one line to :data:`CASES`:
+``(id, argv, files_to_create, expected_rc)``; ``files_to_create`` maps a path under
+``tmp_path`` to its text or bytes (a callable is called for big contents).
+"""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from potnav.errors import FormatError
+from verify.automaton import MAX_EXPRESSION_DEPTH, parse_condition, parse_expression
+
+REPO = Path(__file__).resolve().parents[1]
+TIMEOUT = 120
+WKT = "POLYGON ((0 0, 4 0, 4 1, 2 1, 2 3, 0 3, 0 0))\n"
+SIM = ["simulate", "ell.wkt", "--goal", "0.5,0.5", "--start", "3.5,0.5"]
+ELL = {"ell.wkt": WKT}
+
+
+def _deep_deployment() -> str:
+    return '{"format": "potnav-deployment", "version": 1, "cells": ' + "[" * 100_000 + "]" * 100_000 + "}"
+
+
+#: (id, argv, files_to_create, expected_rc)
+CASES = [
+    ("deep-deployment-json", ["certify", "dep.json", "--out", "out"], {"dep.json": _deep_deployment}, 2),
+    ("deep-geojson-free-space", ["simulate", "deep.json", "--goal", "0,0", "--start", "1,1"],
+     {"deep.json": lambda: "[" * 100_000 + "]" * 100_000}, 2),
+    ("binary-file-to-report", ["report", "cert.json", "--out", "out"], {"cert.json": b"\x89PNG\r\n\x1a\n\x00\xff\xfe"}, 2),
+    ("deep-json-to-report", ["report", "cert.json"], {"cert.json": lambda: "[" * 100_000 + "]" * 100_000}, 2),
+    ("invalid-json-to-report", ["report", "cert.json"], {"cert.json": '{"format": '}, 2),
+    ("not-a-certificate", ["report", "cert.json", "--out", "out"], {"cert.json": '{"format": "x"}'}, 2),
+    ("missing-certificate", ["report", "nope.json"], {}, 2),
+    ("empty-free-space", ["simulate", "empty.wkt", "--goal", "0,0", "--start", "1,1"], {"empty.wkt": " \n\n"}, 2),
+    ("empty-certificate", ["report", "cert.json"], {"cert.json": ""}, 2),
+    ("non-utf8-free-space", ["certify", "m.wkt", "--goal", "0.5,0.5", "--out", "out"], {"m.wkt": b"POLY\xff\xfe"}, 2),
+    ("delta-frac-5", ["certify", "--example", "--gain", "--delta-frac", "5", "--out", "out"], {}, 2),
+    ("delta-frac-half", ["kbounds", "--example", "--delta-frac", "0.5", "--out", "out"], {}, 2),
+    ("goal-delta-frac-0", ["certify", "--example", "--gain", "--goal-delta-frac", "0", "--out", "out"], {}, 2),
+    ("theta-hi-above-pi-2", ["certify", "--example", "--gain", "--theta-hi", "2", "--out", "out"], {}, 2),
+    ("theta-lo-above-hi", ["kbounds", "--example", "--theta-lo", "1.2", "--theta-hi", "1", "--out", "out"], {}, 2),
+    ("speed-ratio-reversed", ["certify", "--example", "--gain", "--speed-ratio", "2,1", "--out", "out"], {}, 2),
+    ("gain-rtol-negative", ["certify", "--example", "--gain", "--gain-rtol", "-1", "--out", "out"], {}, 2),
+    ("jobs-0", ["certify", "--example", "--jobs", "0", "--out", "out"], {}, 2),
+    ("hybrid-runs-negative", ["certify", "--example", "--hybrid-runs", "-3", "--out", "out"], {}, 2),
+    ("t-max-0", [*SIM, "--t-max", "0"], ELL, 2),
+    ("t-max-nan", [*SIM, "--t-max", "nan"], ELL, 2),
+    ("K-inf", ["certify", "--example", "--K", "inf", "--out", "out"], {}, 2),
+    ("out-is-a-file", ["certify", "--example", "--out", "afile"], {"afile": "not a folder\n"}, 2),
+    ("out-is-a-file-simulate", [*SIM, "--out", "afile"], {**ELL, "afile": "x"}, 2),
+    ("out-parent-is-a-file", ["certify", "--example", "--out", "afile/sub"], {"afile": "x"}, 2),
+    ("out-not-ours", ["certify", "--example", "--out", "mine"], {"mine/notes.txt": "keep me\n"}, 2),
+    ("out-not-ours-demo", ["demo", "--out", "mine"], {"mine/notes.txt": "keep me\n"}, 2),
+    ("out-not-ours-bench", ["bench", "--quick", "--out", "mine"], {"mine/notes.txt": "keep me\n"}, 2),
+    ("out-not-ours-fuzz", ["fuzz", "--lemma", "harmonic", "--examples", "2", "--quiet", "--out", "mine"],
+     {"mine/notes.txt": "keep me\n"}, 2),
+    ("out-not-ours-report", ["report", "cert.json", "--out", "mine"],
+     {"cert.json": '{"format": "x"}', "mine/notes.txt": "keep me\n"}, 2),
+    ("unknown-option", ["certify", "--example", "--bogus"], {}, 2),
+    ("unknown-command", ["frobnicate"], {}, 2),
+    ("bad-point-three-numbers", ["simulate", "ell.wkt", "--goal", "1,2,3", "--start", "0.5,0.5"], ELL, 2),
+    ("bad-point-words", ["simulate", "ell.wkt", "--goal", "one,two", "--start", "0.5,0.5"], ELL, 2),
+    ("bad-point-infinite", ["certify", "ell.wkt", "--goal", "1e400,0", "--out", "out"], ELL, 2),
+    ("goal-outside", ["certify", "ell.wkt", "--goal", "3,3", "--out", "out"], ELL, 2),
+    ("missing-map", ["simulate", "nope.wkt", "--goal", "0,0", "--start", "1,1", "--out", "out"], {}, 2),
+    ("map-is-a-folder", ["simulate", "d.wkt", "--goal", "0,0", "--start", "1,1"], {"d.wkt/x": "x"}, 2),
+]
+
+
+def _out_arg(argv) -> str | None:
+    return argv[argv.index("--out") + 1] if "--out" in argv else None
+
+
+def _snapshot(root: Path) -> dict:
+    return {p.relative_to(root).as_posix(): (p.read_bytes() if p.is_file() else None) for p in root.rglob("*")}
+
+
+def run_cli(argv, cwd: Path, *, timeout: float = TIMEOUT, env: dict | None = None) -> subprocess.CompletedProcess:
+    """``python -m verify.cli ARGV`` in ``cwd`` (this checkout first on the path)."""
+    env = {**os.environ, "PYTHONPATH": str(REPO), **(env or {})}
+    return subprocess.run([sys.executable, "-m", "verify.cli", *argv], cwd=cwd, env=env, capture_output=True,
+                          text=True, timeout=timeout)
+
+
+def assert_one_line(proc: subprocess.CompletedProcess, rc: int) -> str:
+    """Exit ``rc``, exactly one line on stderr starting ``potnav: ``, no traceback anywhere."""
+    assert "Traceback" not in proc.stderr + proc.stdout, proc.stderr
+    lines = proc.stderr.splitlines()
+    assert len(lines) == 1 and lines[0].startswith("potnav: "), proc.stderr
+    assert proc.returncode == rc, (proc.returncode, proc.stderr)
+    return lines[0]
+
+
+@pytest.mark.parametrize("argv, files, rc", [c[1:] for c in CASES], ids=[c[0] for c in CASES])
+def test_bad_input_is_one_line(tmp_path, argv, files, rc):
+    for name, content in files.items():
+        path = tmp_path / name
+        path.parent.mkdir(parents=True, exist_ok=True)
+        content = content() if callable(content) else content
+        (path.write_bytes if isinstance(content, bytes) else path.write_text)(content)
+    before = _snapshot(tmp_path)
+    proc = run_cli(argv, tmp_path)
+    assert_one_line(proc, rc)
+    assert _snapshot(tmp_path) == before  # no output folder, no .tmp- sibling; what was there is untouched
+    out = _out_arg(argv)
+    assert out is None or (tmp_path / out).exists() == (out in {n.split("/")[0] for n in files})
+
+
+def test_parse_expression_depth_is_a_format_error():
+    deep = "(" * 50_000 + "x" + ")" * 50_000
+    for text in (deep, "-" * 50_000 + "x", "x^" * 50_000 + "x", "+".join(["x"] * 50_000),
+                 "sqrt(" * 5_000 + "x" + ")" * 5_000):
+        with pytest.raises(FormatError, match=f"nested deeper than {MAX_EXPRESSION_DEPTH} levels"):
+            parse_expression(text)
+    with pytest.raises(FormatError, match="nested deeper than 100"):
+        parse_condition(deep + " >= 0")
+    # at the limit it parses; the limit is a stated keyword
+    ok = "(" * 20 + "x" + ")" * 20
+    assert parse_expression(ok) == ("var", "x")
+    with pytest.raises(FormatError, match="nested deeper than 5 levels"):
+        parse_expression(ok, max_depth=5)
+    chain = "+".join(["x"] * MAX_EXPRESSION_DEPTH)  # a left-deep tree exactly MAX_EXPRESSION_DEPTH deep
+    assert parse_expression(chain)[0] == "bin"
+    with pytest.raises(FormatError):
+        parse_expression(chain + "+x")

@@ -131,3 +131,24 @@ def test_parse_expression_depth_is_a_format_error():
     assert parse_expression(chain)[0] == "bin"
     with pytest.raises(FormatError):
         parse_expression(chain + "+x")
+
+
+def test_gain_options_out_of_range_are_input_errors():
+    from potnav.cell import Cell
+    from potnav.errors import InputError
+    from verify.certify import MAX_DELTA_FRAC, cell_gain, check_gain_options
+    from verify.gain import gain_bound
+
+    square = [[0, 0], [1, 0], [1, 1], [0, 1]]
+    for bad in ({"delta_frac": 5}, {"delta_frac": MAX_DELTA_FRAC}, {"goal_delta_frac": 0}, {"theta_hi": 2.0},
+                {"theta_lo": 1.2, "theta_hi": 1.0}, {"speed_ratio": (2, 1)}, {"rtol": float("nan")},
+                {"max_seconds": 0}, {"delta": 0.1}):
+        with pytest.raises(InputError):
+            check_gain_options(bad)
+    with pytest.raises(InputError, match="delta_frac must be in"):  # the worker's entry checks too
+        cell_gain(square, 2, None, {}, kind="gradient", delta_frac=5)
+    cell = Cell.build(square, outlet=2)
+    # the discs around the corners cover the square (its centre is 0.7071 from them): Omega is empty
+    for delta in (0.75, 0.71):  # refuted by the initial cover / proven empty by the branch and bound
+        with pytest.raises(InputError, match="the domain Omega is empty"):
+            gain_bound(cell, delta=delta, theta_lo=0.4, theta_hi=1.2, rtol=0.3, falsifier_starts=1, max_seconds=30)

@@ -86,9 +86,11 @@ def test_the_folder_is_checked_before_the_block_runs(tmp_path):
     assert entered == [] and (tmp_path / "theirs" / "notes.txt").read_text() == "keep"
     with pytest.raises(InputError, match="is a file"):
         check_output_folder(tmp_path / "afile")
-    with output_folder(tmp_path / "empty", command="potnav x") as tmp:  # an empty folder is fine
+    inode = (tmp_path / "empty").stat().st_ino
+    with output_folder(tmp_path / "empty", command="potnav x") as tmp:  # an empty folder is fine, and kept
         (tmp / "a").write_text("a")
-    assert set(_tree(tmp_path / "empty")) == {MANIFEST, "a"}
+    assert set(_tree(tmp_path / "empty")) == {MANIFEST, "a"} and (tmp_path / "empty").stat().st_ino == inode
+    assert _leftovers(tmp_path) == []
     (tmp_path / "bad-manifest").mkdir()
     (tmp_path / "bad-manifest" / MANIFEST).write_text('{"format": "something else"}')
     with pytest.raises(InputError, match="not a potnav output folder"):

@@ -416,10 +416,10 @@ def _cmd_report(args) -> int:
     cert = args.certificate
     doc = parse_json(read_text(cert, what="certificate"), source=str(cert))
     validate_certificate(doc, name=str(cert))
-    here = cert.absolute().parent
+    here = cert.resolve().parent
     present = [n for n in linked_figures(doc) if Path(n).name == n and not n.startswith(".") and (here / n).is_file()]
     doc = without_figures(doc, [n for n in linked_figures(doc) if n not in present])
-    if args.out is None or args.out.absolute() == here:
+    if args.out is None or args.out.resolve() == here:
         files = render_all(doc, here)
         add_to_manifest(here, [p.name for p in files])
         out = args.out or cert.parent
@@ -428,7 +428,7 @@ def _cmd_report(args) -> int:
             shutil.copyfile(cert, tmp / "certificate.json")
             for name in present:
                 shutil.copyfile(here / name, tmp / name)
-            files = render_all(doc, tmp) + [tmp / n for n in present]
+            files = [tmp / "certificate.json", *render_all(doc, tmp), *(tmp / n for n in present)]
         out = args.out
     print(f"wrote {out}/{', '.join(p.name for p in files)}")
     return 0

@@ -12,7 +12,8 @@ writes them through :func:`output_folder`:
    (``.<name>.tmp-XXXX``);
 3. on success the manifest :data:`MANIFEST` (command, potnav version, the files
    written) is added and the folder is swapped in: the old run is renamed aside,
-   the new one renamed into place, the old one removed.  On an error or an
+   the new one renamed into place, the old one removed (an existing empty folder
+   is kept and the files are moved into it, the manifest last).  On an error or an
    interrupt the temporary folder is removed and the old run is left untouched.
 
 A folder is recognised as ours by its manifest.  Folders and files get the
@@ -163,6 +164,11 @@ def _swap(tmp: Path, final: Path) -> None:
     if not final.exists():
         os.rename(tmp, final)
         return
+    if not any(final.iterdir()):  # an empty folder (perhaps a shell's cwd) is kept: the files move in, manifest last
+        for entry in sorted(tmp.iterdir(), key=lambda p: p.name == MANIFEST):
+            os.rename(entry, final / entry.name)
+        tmp.rmdir()
+        return
     aside = Path(tempfile.mkdtemp(dir=final.parent, prefix=f".{final.name}.old-"))
     os.rename(final, aside)  # onto the empty folder just made: atomic on POSIX
     try:
@@ -196,8 +202,10 @@ def output_folder(path, *, command: str) -> Iterator[Path]:
     OSError
         The parent folder cannot be created or written (before the block runs).
     """
-    final = check_output_folder(path)
-    parent = final.absolute().parent
+    final = Path(os.path.abspath(check_output_folder(path)))  # "run/..", "." named as the folders they are
+    if not final.name:
+        raise InputError(f"cannot use {path} as an output folder; choose another --out")
+    parent = final.parent
     parent.mkdir(parents=True, exist_ok=True)
     umask = current_umask()
     tmp = Path(tempfile.mkdtemp(dir=parent, prefix=f".{final.name}.tmp-"))
@@ -208,8 +216,8 @@ def output_folder(path, *, command: str) -> Iterator[Path]:
         (tmp / MANIFEST).write_text(json.dumps(manifest, indent=1, sort_keys=True) + "\n", encoding="utf-8")
         _fix_modes(tmp, umask)
         check_output_folder(final)  # nothing else took the place meanwhile
-        _swap_in(tmp, final.absolute())
+        _swap_in(tmp, final)
     except BaseException:
         shutil.rmtree(tmp, ignore_errors=True)
         raise
-    log.info("wrote %d files into %s", len(manifest["files"]), final)
+    log.info("wrote %d files into %s", len(manifest["files"]), path)

@@ -32,6 +32,8 @@ def _deep_deployment() -> str:
 #: (id, argv, files_to_create, expected_rc)
 CASES = [
     ("deep-deployment-json", ["certify", "dep.json", "--out", "out"], {"dep.json": _deep_deployment}, 2),
+    ("deep-deployment-json-goal", ["certify", "dep.json", "--goal", "0,0"], {"dep.json": _deep_deployment}, 2),
+    ("invalid-deployment-json", ["kbounds", "dep.json"], {"dep.json": '{"format": "potnav-deployment",'}, 2),
     ("deep-geojson-free-space", ["simulate", "deep.json", "--goal", "0,0", "--start", "1,1"],
      {"deep.json": lambda: "[" * 100_000 + "]" * 100_000}, 2),
     ("binary-file-to-report", ["report", "cert.json", "--out", "out"], {"cert.json": b"\x89PNG\r\n\x1a\n\x00\xff\xfe"}, 2),

@@ -65,6 +65,10 @@ def load_input(path, *, goal=None, method: str = "auto") -> tuple[DeploymentSpec
     if looks_like_deployment_file(path):
         return DeploymentSpec.load(path), "deployment file"
     if goal is None:
+        if path.suffix.lower() == ".json":  # a .json INPUT that does not parse: say why, not "needs --goal"
+            from potnav.textio import parse_json, read_text
+
+            parse_json(read_text(path, what="deployment file or GeoJSON"), source=str(path))
         raise InputError("a free-space INPUT needs --goal X,Y (a deployment file carries its goal)")
     dep = deploy(FreeSpace.load(path), goal, method=method)
     return DeploymentSpec.from_deployment(dep), f"free space ({dep.method} decomposition)"

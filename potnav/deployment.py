@@ -35,7 +35,7 @@ from scipy.spatial import cKDTree
 from potnav.arrays import as_finite_points, readonly
 from potnav.cell import Cell
 from potnav.decompose import decompose
-from potnav.errors import DeploymentError, InputError, OutsideFreeSpaceError
+from potnav.errors import DeploymentError, GeometryError, InputError, NumericalError, OutsideFreeSpaceError
 from potnav.geometry import FreeSpace
 from potnav.polygon import face_frame
 
@@ -399,16 +399,27 @@ class Deployment:
         return t
 
 
-def build_cells(polys, successor, outlet, goal_cell, attractor, *, V_b, eps_frac, goal_a, collinear_tol):
-    """Build the :class:`~potnav.cell.Cell` objects of a deployment."""
+def build_cells(polys, successor, outlet, goal_cell, attractor, *, V_b, eps_frac, goal_a, collinear_tol,
+                progress=None):
+    """Build the :class:`~potnav.cell.Cell` objects of a deployment.
+
+    A numerical or geometric failure of one cell is raised again with the cell's index
+    and first vertex in front of the message (same exception type).  ``progress``, when
+    given, is called as ``progress(done, total)`` after every 1000 cells and at the end.
+    """
     cells = []
     for i, p in enumerate(polys):
-        if i == goal_cell:
-            cells.append(Cell.build(p, goal=attractor, V_b=V_b, eps_frac=eps_frac, goal_a=goal_a,
-                                    collinear_tol=collinear_tol))
-        else:
-            cells.append(Cell.build(p, outlet=outlet[i], V_b=V_b, eps_frac=eps_frac,
-                                    collinear_tol=collinear_tol))
+        try:
+            if i == goal_cell:
+                cells.append(Cell.build(p, goal=attractor, V_b=V_b, eps_frac=eps_frac, goal_a=goal_a,
+                                        collinear_tol=collinear_tol))
+            else:
+                cells.append(Cell.build(p, outlet=outlet[i], V_b=V_b, eps_frac=eps_frac,
+                                        collinear_tol=collinear_tol))
+        except (NumericalError, GeometryError) as exc:
+            raise type(exc)(f"cell {i} (vertex 0 at {np.asarray(p[0]).tolist()}): {exc}") from exc
+        if progress is not None and ((i + 1) % 1000 == 0 or i + 1 == len(polys)):
+            progress(i + 1, len(polys))
     return tuple(cells)
 
 

@@ -49,6 +49,12 @@ the sums over the three ways of splitting ``abc``.  The blend gives
 + c_3\, r_a r_b r_c` with :math:`c_3 = 3/t^5` for :math:`t \ge \varepsilon` and ``0``
 inside (``b`` is constant there), and :math:`\tilde\beta` gains
 :math:`T' = T d + \sum_3 m_a h_{bc}` per affine factor ``d`` with gradient ``m``.
+The product is carried as a mantissa and a binary exponent per point: every
+``_RENORM_EVERY`` factors the partial product and its derivatives are divided by a
+common power of two (exact), so a cell with thousands of faces neither overflows nor
+underflows midway, and :math:`\beta(q_x)` and ``c`` are kept as logarithms
+(``log_beta_center``, ``log_scale``): :math:`\beta(q_x)` of a 512-gon of radius 1000
+is about :math:`10^{1500}`.
 :math:`\rho_\varepsilon` is only C2 at ``t = eps`` (:math:`\rho_\varepsilon'''` jumps from
 :math:`-3/\varepsilon^2` to 0), so :math:`D^3\varphi` is exact on each side of the circle
 :math:`|q - q_x| = \varepsilon` and one-sided on it (the outer formula is used there).
@@ -99,6 +105,35 @@ def _rho_third(u: np.ndarray, e: float) -> np.ndarray:
     """
     t = np.maximum(np.sqrt(u), e)
     return np.where(u < e * e, 0.0, 3.0 / (t * t * t * t * t))
+
+
+#: Factors of the boundary product between two renormalisations (module notes).  Each
+#: factor ``d_i(q)/d_i(q_x)`` of a point of the cell is at most a few units, so 16 of them
+#: cannot overflow; with many faces (a 512-gon) the full product would.
+_RENORM_EVERY = 16
+#: How many of (f, gx, gy, hxx, hxy, hyy, txxx, txxy, txyy, tyyy) each derivative order uses.
+_N_PARTS = {0: 1, 1: 3, 2: 6, 3: 10}
+
+
+def _exp(x: float) -> float:
+    """``exp(x)``, ``inf`` past the float range instead of raising."""
+    return math.exp(x) if x < 709.0 else math.inf
+
+
+def _renormalise(parts: list) -> list:
+    """Divide the arrays ``parts`` by a common power of two per point, exactly.
+
+    Returns the scaled arrays followed by the integer exponent array ``e``
+    (``part = scaled * 2**e``).  Power-of-two scaling is exact, so carrying
+    ``e`` changes no bit of the result unless the unscaled product would have
+    overflowed or underflowed.
+    """
+    big = np.abs(parts[0])
+    for part in parts[1:]:
+        big = np.maximum(big, np.abs(part))
+    _, e = np.frexp(big)
+    e = np.where(np.isfinite(big), e, 0)
+    return [np.ldexp(part, -e) for part in parts] + [e]
 
 
 def fill_symmetric3(out: np.ndarray, t000, t001, t011, t111) -> None:
@@ -210,8 +245,11 @@ def validate_cell_vertices(vertices, *, collinear_tol: float = 1e-9) -> np.ndarr
         raise GeometryError("cell vertices must be finite")
     edges = np.roll(v, -1, axis=0) - v
     lengths = np.hypot(edges[:, 0], edges[:, 1])
-    if np.any(lengths <= collinear_tol * lengths.max()):
-        raise GeometryError("cell has duplicate consecutive vertices")
+    short = np.flatnonzero(lengths <= collinear_tol * lengths.max())
+    if len(short):
+        k = int(short[0])
+        raise GeometryError(f"cell has duplicate consecutive vertices {k} and {(k + 1) % len(v)} "
+                            f"at {v[k].tolist()}")
     rel = v - v.mean(axis=0)
     area = 0.5 * float(np.sum(rel[:, 0] * np.roll(rel[:, 1], -1) - rel[:, 1] * np.roll(rel[:, 0], -1)))
     if abs(area) <= collinear_tol * float(lengths.max()) ** 2:
@@ -222,16 +260,21 @@ def validate_cell_vertices(vertices, *, collinear_tol: float = 1e-9) -> np.ndarr
     prev = np.roll(unit, 1, axis=0)
     sin_turn = prev[:, 0] * unit[:, 1] - prev[:, 1] * unit[:, 0]
     cos_turn = np.sum(prev * unit, axis=1)
-    if np.any(sin_turn < -collinear_tol) or np.any((np.abs(sin_turn) <= collinear_tol) & (cos_turn < 0)):
-        raise GeometryError("cell is not convex")
+    reflex = np.flatnonzero((sin_turn < -collinear_tol) | ((np.abs(sin_turn) <= collinear_tol) & (cos_turn < 0)))
+    if len(reflex):
+        k = int(reflex[0])
+        raise GeometryError(f"cell is not convex at vertex {k} {v[k].tolist()}")
     winding = float(np.sum(np.arctan2(sin_turn, cos_turn)))
-    if abs(winding - 2 * math.pi) > 1e-6:
+    if abs(winding - 2 * math.pi) > 1e-6:  # radians: a count of turns, scale-free
         raise GeometryError("cell boundary winds more than once (self-overlapping polygon)")
     return v
 
 
 def _supporting_lines(v: np.ndarray, collinear_tol: float):
-    """Group faces into supporting lines; return (normals, offsets, face_line)."""
+    """Group faces into supporting lines; return (normals, offsets, face_line, anchors).
+
+    ``anchors[j]`` is the index of the vertex through which line ``j`` is drawn.
+    """
     n = v.shape[0]
     edges = np.roll(v, -1, axis=0) - v
     unit = edges / np.hypot(edges[:, 0], edges[:, 1])[:, None]
@@ -253,37 +296,47 @@ def _supporting_lines(v: np.ndarray, collinear_tol: float):
     face_line = (face_line - shift) % len(groups)
     normals = np.empty((len(groups), 2))
     offsets = np.empty(len(groups))
+    anchors = np.array([faces[0] for faces in groups], dtype=np.int64)
     for j, faces in enumerate(groups):
         a, b = v[faces[0]], v[(faces[-1] + 1) % n]
         e = (b - a) / math.hypot(*(b - a))
         normals[j] = (-e[1], e[0])
         offsets[j] = float(normals[j] @ a)
-    return normals, offsets, face_line
+    return normals, offsets, face_line, anchors
 
 
-def _analytic_center(normals, offsets, x0, *, tol: float, max_iter: int) -> np.ndarray:
+def _analytic_center(normals, offsets, x0, *, tol: float, max_iter: int, size: float) -> np.ndarray:
     r"""Damped Newton method for :math:`\min -\sum_i \log d_i(q)`.
 
     The barrier is self-concordant, so the step :math:`1/(1+\lambda)` (Newton decrement
-    :math:`\lambda`) keeps the iterate strictly inside; stop when :math:`\lambda \le` ``tol``
-    (scale-invariant).
+    :math:`\lambda`) keeps the iterate strictly inside.  Stop when :math:`\lambda \le`
+    ``tol`` (:math:`\lambda` is dimensionless: invariant under moving, rotating and scaling
+    the cell), or when a full Newton step is shorter than 64 rounding units of ``size``
+    (the cell's diameter): the iterate has then converged to the resolution of the
+    coordinates, which a thin cell's :math:`\lambda` may never go below ``tol``.  Call it
+    in coordinates centred on the cell (``x0`` near 0) so that ``d_i`` has no cancellation.
     """
     q = np.array(x0, dtype=float)
+    floor = 64.0 * np.finfo(float).eps * size
     for _ in range(max_iter):
         d = normals @ q - offsets
         if not np.all(d > 0) or not np.all(np.isfinite(d)):
-            raise NumericalError("analytic centre iterate left the cell")
+            raise NumericalError(f"analytic centre iterate left the cell across supporting line "
+                                 f"{int(np.argmin(np.where(np.isfinite(d), d, -np.inf)))}")
         m = normals / d[:, None]
         grad = -m.sum(axis=0)
         hess = m.T @ m
         step = -np.linalg.solve(hess, grad)
         lam = math.sqrt(max(float(-grad @ step), 0.0))
         q = q + (step if lam <= 0.25 else step / (1.0 + lam))
-        if lam <= tol:
-            if np.all(normals @ q - offsets > 0):
+        if lam <= tol or (lam <= 0.25 and math.hypot(*step) <= floor):
+            d = normals @ q - offsets
+            if np.all(d > 0):
                 return q
-            raise NumericalError("analytic centre iterate left the cell")
-    raise NumericalError(f"analytic centre did not converge in {max_iter} Newton steps (tol={tol})")
+            raise NumericalError(f"analytic centre iterate left the cell across supporting line "
+                                 f"{int(np.argmin(d))}")
+    raise NumericalError(f"analytic centre did not converge in {max_iter} Newton steps "
+                         f"(Newton decrement {lam:.3g} > tol={tol})")
 
 
 @dataclass(frozen=True)
@@ -336,10 +389,10 @@ class DiskMap:
         Analytic centre :math:`q_x`.
     center_distances : numpy.ndarray, shape (L,)
         :math:`d_i(q_x)`.
-    beta_center : float
-        :math:`\beta(q_x)`.
-    scale : float
-        :math:`c = \beta(q_x)^{1/L - 1}`.
+    log_beta_center : float
+        :math:`\log\beta(q_x) = \sum_i \log d_i(q_x)` (see :attr:`beta_center`).
+    log_scale : float
+        :math:`\log c = (1/L - 1)\log\beta(q_x)` (see :attr:`scale`).
     rotation : numpy.ndarray, shape (2, 2)
         :math:`R`.
     rotation_angle : float
@@ -364,8 +417,8 @@ class DiskMap:
     face_line: np.ndarray
     center: np.ndarray
     center_distances: np.ndarray
-    beta_center: float
-    scale: float
+    log_beta_center: float
+    log_scale: float
     rotation: np.ndarray
     rotation_angle: float
     epsilon: float
@@ -395,7 +448,8 @@ class DiskMap:
         collinear_tol : float
             Relative tolerance for collinear turns and duplicate vertices.
         center_tol : float
-            Newton-decrement tolerance of the analytic-centre iteration.
+            Newton-decrement tolerance of the analytic-centre iteration (dimensionless:
+            the decrement does not change when the cell is moved or scaled).
         center_max_iter : int
             Newton step budget.
 
@@ -428,11 +482,17 @@ class DiskMap:
             if not 0 <= outlet < n:
                 raise InputError(f"outlet face {outlet} out of range for a cell with {n} faces")
             outlet = int(outlet)
-        normals, offsets, face_line = _supporting_lines(v, collinear_tol)
-        center = _analytic_center(
-            normals, offsets, v.mean(axis=0), tol=center_tol, max_iter=center_max_iter
-        )
-        dc = normals @ center - offsets
+        normals, offsets, face_line, anchors = _supporting_lines(v, collinear_tol)
+        # Newton in coordinates centred on the cell: d_i has no cancellation however far
+        # from the origin the cell sits (the result does not depend on where the map is).
+        origin = v.mean(axis=0)
+        local = v - origin
+        size = float(np.ptp(local, axis=0).max())
+        local_offsets = np.sum(normals * local[anchors], axis=1)
+        center_local = _analytic_center(normals, local_offsets, np.zeros(2), tol=center_tol,
+                                        max_iter=center_max_iter, size=size)
+        center = origin + center_local
+        dc = normals @ center_local - local_offsets
         n_lines = len(dc)
         log_beta = float(np.sum(np.log(dc)))
         if outlet is None:
@@ -454,14 +514,32 @@ class DiskMap:
             arr.setflags(write=False)
         dm = cls(
             **arrays,
-            beta_center=math.exp(log_beta),
-            scale=math.exp((1.0 / n_lines - 1.0) * log_beta),
+            log_beta_center=log_beta,
+            log_scale=(1.0 / n_lines - 1.0) * log_beta,
             rotation_angle=angle,
             epsilon=float(eps_frac * dc.min()),
             outlet=outlet,
         )
         logger.debug("DiskMap: %d faces, %d lines, centre %s", n, n_lines, center)
         return dm
+
+    @property
+    def beta_center(self) -> float:
+        r""":math:`\beta(q_x)`; ``inf`` or ``0.0`` where it leaves the float range (many faces).
+
+        Examples
+        --------
+        >>> t = np.linspace(0, 2 * np.pi, 512, endpoint=False)
+        >>> dm = DiskMap.from_cell(1000 * np.c_[np.cos(t), np.sin(t)])
+        >>> dm.beta_center, round(dm.log_beta_center / math.log(10))
+        (inf, 1536)
+        """
+        return _exp(self.log_beta_center)
+
+    @property
+    def scale(self) -> float:
+        r""":math:`c = \beta(q_x)^{1/L - 1}`; ``inf`` or ``0.0`` outside the float range."""
+        return _exp(self.log_scale)
 
     # ------------------------------------------------------------------ kernels
     def components(self, x: np.ndarray, y: np.ndarray, *, order: int = 2) -> MapComponents:
@@ -490,7 +568,8 @@ class DiskMap:
         gx, gy = g * m[0, 0], g * m[0, 1]
         hxx = hxy = hyy = 0.0
         txxx = txxy = txyy = tyyy = 0.0
-        for mx, my in m[1:].tolist():
+        exponent = None  # binary exponent carried out of the product (module notes)
+        for k, (mx, my) in enumerate(m[1:].tolist(), start=1):
             d = 1.0 + mx * rx + my * ry
             if order >= 3:  # (F d)_abc = F_abc d + F_ab m_c + F_ac m_b + F_bc m_a
                 txxx = txxx * d + (3.0 * mx) * hxx
@@ -505,6 +584,15 @@ class DiskMap:
                 gx = gx * d + mx * f
                 gy = gy * d + my * f
             f = f * d
+            if k % _RENORM_EVERY == 0:
+                parts = _renormalise([f, gx, gy, hxx, hxy, hyy, txxx, txxy, txyy, tyyy][: _N_PARTS[order]])
+                exponent = parts.pop() if exponent is None else exponent + parts.pop()
+                f, gx, gy, hxx, hxy, hyy, txxx, txxy, txyy, tyyy = parts + [0.0] * (10 - len(parts))
+        if exponent is not None:
+            f, gx, gy, hxx, hxy, hyy, txxx, txxy, txyy, tyyy = (
+                np.ldexp(part, exponent) if k < _N_PARTS[order] else part
+                for k, part in enumerate((f, gx, gy, hxx, hxy, hyy, txxx, txxy, txyy, tyyy))
+            )
         u = rx * rx + ry * ry
         rho, a, b = _rho_terms(u, self.epsilon)
         inv_w = 1.0 / (f + rho)

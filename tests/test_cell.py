@@ -6,7 +6,7 @@ import math
 
 import numpy as np
 import pytest
-from hypothesis import given
+from hypothesis import assume, given
 from hypothesis import strategies as st
 from strategies import (
     assert_close_per_point,
@@ -257,6 +257,7 @@ def test_field_hessians_match_finite_differences_of_the_exact_jacobian(data):
     q = q[np.abs(np.linalg.norm(q - cell.diskmap.center, axis=-1) - cell.diskmap.epsilon) > 3 * h]
     if cell.is_goal:
         q = q[np.linalg.norm(q - cell.goal, axis=-1) > 1e-2 * ell]
+    assume(len(q) > 0)  # every drawn point (and the centre) may fall in an excluded band
     for kind in ("gradient", "unit"):
         X, DX, D2X = cell.field_jet(q, kind=kind)
         X1, DX1 = cell.field_and_jacobian(q, kind=kind)

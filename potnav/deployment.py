@@ -30,6 +30,8 @@ from typing import Any
 
 import numpy as np
 import shapely
+from scipy.sparse import coo_matrix
+from scipy.sparse.csgraph import connected_components
 from scipy.spatial import cKDTree
 
 from potnav.arrays import as_finite_points, readonly
@@ -53,8 +55,29 @@ log = logging.getLogger(__name__)
 _WEIGHTS = ("midpoint", "centroid")
 
 
+def _flat(polys: list[np.ndarray]):
+    """All vertices ``(V, 2)``, each vertex's polygon ``(V,)``, the next vertex of its polygon and
+    each polygon's first vertex ``(N,)``; face ``k`` of the flat numbering runs from vertex ``k``
+    to vertex ``nxt[k]``."""
+    sizes = np.array([len(p) for p in polys], dtype=np.int64)
+    first = np.concatenate([[0], np.cumsum(sizes)[:-1]]).astype(np.int64)
+    owner = np.repeat(np.arange(len(polys)), sizes)
+    local = np.arange(int(sizes.sum())) - first[owner]
+    nxt = first[owner] + (local + 1) % sizes[owner]
+    return np.concatenate(polys), owner, nxt, first
+
+
+def _shapely_polygons(polys) -> np.ndarray:
+    """One shapely polygon per vertex array, built in one vectorized call."""
+    allv, owner, _, _ = _flat([np.asarray(p, dtype=float) for p in polys])
+    return shapely.polygons(shapely.linearrings(allv, indices=owner))
+
+
 def split_t_junctions(polygons, *, tol: float = 1e-9) -> tuple[np.ndarray, ...]:
     r"""Insert into each polygon's edges the vertices of other polygons lying on them.
+
+    One STRtree query of all vertices against all edges, then vectorized tests:
+    :math:`O(V \log V)` for ``V`` vertices in all.
 
     Parameters
     ----------
@@ -81,61 +104,56 @@ def split_t_junctions(polygons, *, tol: float = 1e-9) -> tuple[np.ndarray, ...]:
     polys = [np.asarray(p, dtype=float) for p in polygons]
     if not polys:
         return ()
-    allv = np.concatenate(polys)
+    allv, owner, nxt, first = _flat(polys)
     extent = float(np.ptp(allv, axis=0).max()) or 1.0
     atol = tol * extent
-    tree = shapely.STRtree([shapely.Polygon(p) for p in polys])
-    out = []
-    for i, p in enumerate(polys):
-        near = tree.query(shapely.Polygon(p).buffer(atol))
-        cand = np.concatenate([polys[j] for j in near if j != i]) if len(near) > 1 else np.zeros((0, 2))
-        n = len(p)
-        pieces = []
-        for f in range(n):
-            a, b = p[f], p[(f + 1) % n]
-            pieces.append(a[None])
-            if len(cand) == 0:
-                continue
-            e = b - a
-            L2 = float(e @ e)
-            s = ((cand - a) @ e) / L2
-            r = cand - a
-            dist = np.abs(e[0] * r[:, 1] - e[1] * r[:, 0]) / np.sqrt(L2)
-            L = np.sqrt(L2)
-            on = (dist <= atol) & (s * L > atol) & ((1 - s) * L > atol)
-            if on.any():
-                _, idx = np.unique(np.round(s[on] * L / atol).astype(np.int64), return_index=True)
-                pts = cand[on][idx]
-                order = np.argsort(s[on][idx], kind="stable")
-                pieces.append(pts[order])
-        out.append(readonly(np.concatenate(pieces)))
-    return tuple(out)
+    a, b = allv, allv[nxt]
+    tree = shapely.STRtree(shapely.linestrings(np.stack([a, b], axis=1)))
+    point, face = tree.query(shapely.points(allv), predicate="dwithin", distance=atol)
+    other = owner[point] != owner[face]
+    point, face = point[other], face[other]
+    e = (b - a)[face]
+    L2 = e[:, 0] * e[:, 0] + e[:, 1] * e[:, 1]
+    r = allv[point] - a[face]
+    s = (r[:, 0] * e[:, 0] + r[:, 1] * e[:, 1]) / L2
+    L = np.sqrt(L2)
+    dist = np.abs(e[:, 0] * r[:, 1] - e[:, 1] * r[:, 0]) / L
+    on = (dist <= atol) & (s * L > atol) & ((1 - s) * L > atol)
+    point, face, s, L = point[on], face[on], s[on], L[on]
+    # one inserted vertex per (face, rounded position): the first polygon's, as listed
+    key = np.round(s * L / atol).astype(np.int64) if atol > 0 else np.zeros(len(s), dtype=np.int64)
+    order = np.lexsort((point, key, face))
+    point, face, s, key = point[order], face[order], s[order], key[order]
+    keep = np.r_[True, (face[1:] != face[:-1]) | (key[1:] != key[:-1])] if len(face) else np.zeros(0, bool)
+    point, face, s = point[keep], face[keep], s[keep]
+    # each polygon's vertices in order: a face's start vertex, then its inserted vertices by s
+    rows_face = np.concatenate([np.arange(len(allv)), face])
+    rows_s = np.concatenate([np.full(len(allv), -1.0), s])
+    rows_xy = np.concatenate([allv, allv[point]])
+    order = np.lexsort((rows_s, rows_face))
+    counts = np.bincount(owner[rows_face], minlength=len(polys))
+    pieces = np.split(rows_xy[order], np.cumsum(counts)[:-1])
+    return tuple(readonly(p) for p in pieces)
 
 
 def _vertex_ids(polys, atol: float) -> list[np.ndarray]:
-    """Give vertices closer than ``atol`` one shared integer id."""
+    """Give vertices closer than ``atol`` one shared integer id: the smallest index in its cluster."""
     allv = np.concatenate(polys)
-    tree = cKDTree(allv)
-    pairs = tree.query_pairs(atol, output_type="ndarray")
-    parent = np.arange(len(allv))
-
-    def find(x):
-        while parent[x] != x:
-            parent[x] = parent[parent[x]]
-            x = parent[x]
-        return x
-
-    for a, b in pairs:
-        ra, rb = find(a), find(b)
-        if ra != rb:
-            parent[max(ra, rb)] = min(ra, rb)
-    ids = np.array([find(k) for k in range(len(allv))])
+    pairs = cKDTree(allv).query_pairs(atol, output_type="ndarray")
+    graph = coo_matrix((np.ones(len(pairs)), (pairs[:, 0], pairs[:, 1])), shape=(len(allv), len(allv)))
+    _, label = connected_components(graph, directed=False)
+    smallest = np.full(label.max() + 1, len(allv), dtype=np.int64)
+    np.minimum.at(smallest, label, np.arange(len(allv)))
+    ids = smallest[label]
     splits = np.cumsum([len(p) for p in polys])[:-1]
     return np.split(ids, splits)
 
 
 def face_adjacency(polygons, *, tol: float = 1e-9):
     r"""Match whole faces shared by two polygons.
+
+    Vertices are merged (KD-tree pairs within the tolerance) and faces matched by sorting
+    their vertex-id pairs: :math:`O(V \log V)`.
 
     Parameters
     ----------
@@ -164,29 +182,33 @@ def face_adjacency(polygons, *, tol: float = 1e-9):
     ([-1, 1, -1, -1], [-1, 3, -1, -1])
     """
     polys = [np.asarray(p, dtype=float) for p in polygons]
-    allv = np.concatenate(polys)
+    allv, owner, nxt, first = _flat(polys)
     extent = float(np.ptp(allv, axis=0).max()) or 1.0
-    ids = _vertex_ids(polys, tol * extent)
-    owner: dict[tuple[int, int], list[tuple[int, int]]] = {}
-    for i, vid in enumerate(ids):
-        nxt = np.roll(vid, -1)
-        for f, (a, b) in enumerate(zip(vid.tolist(), nxt.tolist())):
-            owner.setdefault((min(a, b), max(a, b)), []).append((i, f))
-    neighbor = [np.full(len(p), -1, dtype=np.int64) for p in polys]
-    across = [np.full(len(p), -1, dtype=np.int64) for p in polys]
-    for key, users in owner.items():
-        if len(users) > 2:
-            cells = sorted({u[0] for u in users})
-            raise DeploymentError(f"face {key} is shared by more than two cells {cells}: cells overlap")
-        if len(users) == 2:
-            (i, f), (j, g) = users
-            if i == j:
-                raise DeploymentError(f"cell {i} has a repeated face; it is degenerate")
-            neighbor[i][f], across[i][f] = j, g
-            neighbor[j][g], across[j][g] = i, f
-    for arr in (*neighbor, *across):
-        arr.setflags(write=False)
-    return tuple(neighbor), tuple(across)
+    vid = np.concatenate(_vertex_ids(polys, tol * extent))
+    lo, hi = np.minimum(vid, vid[nxt]), np.maximum(vid, vid[nxt])
+    order = np.lexsort((np.arange(len(vid)), hi, lo))  # faces grouped by (lo, hi), in face order
+    lo_s, hi_s = lo[order], hi[order]
+    start = np.flatnonzero(np.r_[True, (lo_s[1:] != lo_s[:-1]) | (hi_s[1:] != hi_s[:-1])])
+    count = np.diff(np.r_[start, len(order)])
+    crowded = start[count > 2]
+    if len(crowded):
+        k = int(crowded[np.argmin(order[crowded])])
+        users = order[k: k + int(count[start == k][0])]
+        raise DeploymentError(f"face {(int(lo_s[k]), int(hi_s[k]))} is shared by more than two cells "
+                              f"{sorted(set(owner[users].tolist()))}: cells overlap")
+    pair = start[count == 2]
+    f1, f2 = order[pair], order[pair + 1]
+    same = owner[f1] == owner[f2]
+    if same.any():
+        raise DeploymentError(f"cell {int(owner[f1][same].min())} has a repeated face; it is degenerate")
+    neighbor = np.full(len(vid), -1, dtype=np.int64)
+    across = np.full(len(vid), -1, dtype=np.int64)
+    neighbor[f1], neighbor[f2] = owner[f2], owner[f1]
+    across[f1], across[f2] = f2 - first[owner[f2]], f1 - first[owner[f1]]
+    splits = np.cumsum([len(p) for p in polys])[:-1]
+    nb = tuple(readonly(x) for x in np.split(neighbor, splits))
+    ac = tuple(readonly(x) for x in np.split(across, splits))
+    return nb, ac
 
 
 def order_toward(goal_cell: int, neighbor, centroids, midpoints, *, weights: str = "midpoint"):
@@ -257,7 +279,7 @@ def order_toward(goal_cell: int, neighbor, centroids, midpoints, *, weights: str
 
 
 def _centroids(polys) -> np.ndarray:
-    return np.array([np.asarray(shapely.Polygon(p).centroid.coords[0]) for p in polys])
+    return shapely.get_coordinates(shapely.centroid(_shapely_polygons(polys)))
 
 
 def _goal_attractor(poly: np.ndarray, goal: np.ndarray, *, margin: float, max_move: float) -> np.ndarray:
@@ -394,7 +416,7 @@ class Deployment:
     def _tree(self) -> shapely.STRtree:
         t = self.__dict__.get("_strtree")
         if t is None:
-            t = shapely.STRtree([shapely.Polygon(c.vertices) for c in self.cells])
+            t = shapely.STRtree(_shapely_polygons([c.vertices for c in self.cells]))
             object.__setattr__(self, "_strtree", t)
         return t
 
@@ -436,6 +458,7 @@ def deploy(
     order=None,
     goal_cell: int | None = None,
     tol: float = 1e-9,
+    progress=None,
 ) -> Deployment:
     r"""Decompose, order and build the per-cell policies of a free space.
 
@@ -471,6 +494,9 @@ def deploy(
         the goal).
     tol : float, keyword-only
         Relative geometric tolerance (vertex merging, T-junction detection).
+    progress : callable, optional, keyword-only
+        Called as ``progress(done, total)`` while the cells are built (the longest phase
+        of a large map: ``total`` is the number of cells), first with ``done = 0``.
 
     Returns
     -------
@@ -511,11 +537,14 @@ def deploy(
     if not (np.isfinite(goal_radius) and goal_radius > 0):
         raise InputError(f"goal_radius must be positive and finite, got {goal_radius}")
 
-    polys = split_t_junctions(raw, tol=tol)
+    # Our own decompositions are conforming (every cell edge is an edge of the triangulation,
+    # no Steiner points), so only given cells can have T-junctions; a missed one would leave
+    # an unmatched face, which _check_boundary_faces refuses.
+    polys = split_t_junctions(raw, tol=tol) if method == "given" else tuple(raw)
     neighbor, across = face_adjacency(polys, tol=tol)
-    _check_boundary_faces(free_space, polys, neighbor, tol * extent)
+    _check_boundary_faces(free_space, polys, neighbor, tol * extent, extent)
 
-    tree = shapely.STRtree([shapely.Polygon(p) for p in polys])
+    tree = shapely.STRtree(_shapely_polygons(polys))
     hits = np.sort(tree.query(shapely.Point(g), predicate="intersects"))
     if len(hits) == 0:
         raise OutsideFreeSpaceError(f"goal {tuple(g.tolist())} is in no cell of the decomposition")
@@ -555,8 +584,10 @@ def deploy(
                  attractor, np.hypot(*(attractor - g)))
     if goal_a is None:
         goal_a = 0.01 * float(shapely.Polygon(kpolys[kgoal]).area)
+    if progress is not None:
+        progress(0, len(kpolys))
     cells = build_cells(kpolys, ksucc, koutlet, kgoal, attractor, V_b=V_b, eps_frac=eps_frac,
-                        goal_a=goal_a, collinear_tol=tol)
+                        goal_a=goal_a, collinear_tol=tol, progress=progress)
     return Deployment(
         free_space=free_space,
         goal=readonly(g),
@@ -608,19 +639,40 @@ def _given_order(raw, polys, neighbor, goal_cell: int, successor, outlet):
     return dist, succ, out
 
 
-def _check_boundary_faces(free_space: FreeSpace, polys, neighbor, atol: float) -> None:
-    """Faces with no neighbour must lie on the free-space boundary (no gaps)."""
-    boundary = free_space.geometry.boundary
-    for i, (p, nb) in enumerate(zip(polys, neighbor)):
-        free = np.flatnonzero(nb < 0)
-        if len(free) == 0:
-            continue
-        mids = 0.5 * (p[free] + np.roll(p, -1, axis=0)[free])
-        d = shapely.distance(shapely.points(mids), boundary)
-        bad = free[d > max(atol, 1e-12) * 10]
-        if len(bad):
-            f = int(bad[0])
-            raise DeploymentError(
-                f"face {f} of cell {i} is neither shared with another cell nor on the free-space "
-                "boundary: the cells leave a gap or overlap"
-            )
+def _check_boundary_faces(free_space: FreeSpace, polys, neighbor, atol: float, extent: float) -> None:
+    """Faces with no neighbour must lie on the free-space boundary (no gaps).
+
+    A face that is a boundary segment (same end coordinates) passes at once (matched by
+    sorting, which covers every face of our own decompositions); the midpoint of every
+    other such face must be within ``10 * max(atol, 16 eps extent)`` of a boundary segment
+    (one STRtree query for all of them; ``eps`` the float resolution, so the floor is
+    relative to the map's size).
+    """
+    allv, owner, nxt, first = _flat([np.asarray(p, dtype=float) for p in polys])
+    free = np.flatnonzero(np.concatenate(neighbor) < 0)
+    if len(free) == 0:
+        return
+    coords, ring = shapely.get_coordinates(shapely.get_parts(free_space.geometry.boundary), return_index=True)
+    same = ring[1:] == ring[:-1]
+    segments = shapely.linestrings(np.stack([coords[:-1][same], coords[1:][same]], axis=1))
+    ends = np.stack([coords[:-1][same], coords[1:][same]], axis=1).reshape(-1, 4)
+    faces = np.concatenate([allv[free], allv[nxt[free]]], axis=1)
+    rows = np.concatenate([ends, ends[:, [2, 3, 0, 1]], faces])
+    _, label = np.unique(rows, axis=0, return_inverse=True)
+    label = label.reshape(-1)
+    on_boundary = np.isin(label[2 * len(ends):], label[: 2 * len(ends)])
+    free = free[~on_boundary]
+    if len(free) == 0:
+        return
+    mids = 0.5 * (allv[free] + allv[nxt[free]])
+    reach = 10.0 * max(atol, 16.0 * np.finfo(float).eps * extent)
+    hit, _ = shapely.STRtree(segments).query(shapely.points(mids), predicate="dwithin", distance=reach)
+    near = np.zeros(len(free), dtype=bool)
+    near[hit] = True
+    if not near.all():
+        k = int(free[np.flatnonzero(~near)[0]])
+        i = int(owner[k])
+        raise DeploymentError(
+            f"face {k - int(first[i])} of cell {i} is neither shared with another cell nor on the free-space "
+            "boundary: the cells leave a gap or overlap"
+        )

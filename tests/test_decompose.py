@@ -9,7 +9,6 @@ from __future__ import annotations
 import dataclasses
 import itertools
 import math
-import time
 
 import numpy as np
 import pytest
@@ -250,15 +249,16 @@ def wiggly_free_space(n_shell: int = 7500, n_holes: int = 50, hole_vertices: int
     return Polygon(shell, holes)
 
 
-def test_ten_thousand_vertices_with_holes_under_two_seconds():
+def test_ten_thousand_vertices_with_holes_decompose_exactly():
+    """Correctness only; the time is measured by ``potnav bench`` (verify/bench.py)."""
     polygon = wiggly_free_space()
     assert len(shapely.get_coordinates(polygon)) - 51 == 10_000
-    start = time.perf_counter()
     cells = decompose(polygon)
-    elapsed = time.perf_counter() - start
-    assert elapsed < 2.0, f"decompose took {elapsed:.2f} s"
     report = check_exact(polygon, cells)
     assert report.ok, report.messages
+    # every vertex is used, none is added, and Hertel-Mehlhorn merged triangles
+    used = np.unique(np.concatenate(cells), axis=0)
+    np.testing.assert_array_equal(used, np.unique(shapely.get_coordinates(polygon), axis=0))
     assert len(cells) < len(decompose(polygon, method="triangles"))
 
 

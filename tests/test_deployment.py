@@ -5,8 +5,8 @@ from hypothesis import given
 from hypothesis import strategies as st
 
 from potnav import FreeSpace, deploy
-from potnav.deployment import face_adjacency, split_t_junctions
-from potnav.errors import DeploymentError, OutsideFreeSpaceError
+from potnav.deployment import build_cells, face_adjacency, split_t_junctions
+from potnav.errors import DeploymentError, GeometryError, OutsideFreeSpaceError
 from potnav.examples import maze
 from strategies import outlet_cells
 from helpers import two_cell_free_space
@@ -125,3 +125,18 @@ def test_random_cell_with_target_deploys_with_the_right_outlet(cell):
     dep = deploy(fs, goal, method="given")
     assert dep.goal_cell == 1 and dep.successor == (1, None)
     assert dep.cells[0].outlet == f
+
+
+def test_progress_reports_every_cell_built():
+    calls = []
+    fs = FreeSpace.from_vertices([[0, 0], [3, 0], [3, 1], [1, 1], [1, 3], [0, 3]])
+    dep = deploy(fs, (0.5, 2.5), method="triangles", progress=lambda done, total: calls.append((done, total)))
+    assert calls[0] == (0, len(dep.cells)) and calls[-1] == (len(dep.cells), len(dep.cells))
+
+
+def test_a_cell_that_fails_to_build_is_named():
+    # three collinear vertices: the decomposition of a valid free space never gives one, a mesh may
+    cells = [[[0, 0], [1, 0], [1, 1]], [[0, 0], [1, 1], [0.5, 0.5]]]
+    with pytest.raises(GeometryError, match=r"cell 1 \(vertex 0 at \[0\.0, 0\.0\]\): cell has zero area"):
+        build_cells([np.array(c, float) for c in cells], [1, None], [1, None], 1, np.array([0.2, 0.1]),
+                    V_b=1.0, eps_frac=0.5, goal_a=0.1, collinear_tol=1e-9)

@@ -266,7 +266,7 @@ def order_toward(goal_cell: int, neighbor, centroids, midpoints, *, weights: str
             else:
                 w = float(np.hypot(*(centroids[i] - centroids[j])))
             nd = dj + w
-            if nd < dist[i] - 1e-15 * max(1.0, nd) or (
+            if nd < dist[i] * (1.0 - 1e-15) or (  # relative: the order does not depend on the unit
                 np.isclose(nd, dist[i], rtol=1e-12, atol=0) and succ[i] is not None and j < succ[i]
             ):
                 dist[i] = nd

@@ -48,6 +48,7 @@ __all__ = [
     "face_adjacency",
     "order_toward",
     "build_cells",
+    "connect_cells",
 ]
 
 log = logging.getLogger(__name__)
@@ -538,11 +539,8 @@ def deploy(
         raise InputError(f"goal_radius must be positive and finite, got {goal_radius}")
 
     # Our own decompositions are conforming (every cell edge is an edge of the triangulation,
-    # no Steiner points), so only given cells can have T-junctions; a missed one would leave
-    # an unmatched face, which _check_boundary_faces refuses.
-    polys = split_t_junctions(raw, tol=tol) if method == "given" else tuple(raw)
-    neighbor, across = face_adjacency(polys, tol=tol)
-    _check_boundary_faces(free_space, polys, neighbor, tol * extent, extent)
+    # no Steiner points), so only given cells can have T-junctions.
+    polys, neighbor, across = connect_cells(free_space, raw, tol=tol, split=method == "given")
 
     tree = shapely.STRtree(_shapely_polygons(polys))
     hits = np.sort(tree.query(shapely.Point(g), predicate="intersects"))
@@ -603,6 +601,51 @@ def deploy(
         method=method,
         parameters={"V_b": V_b, "eps_frac": eps_frac, "goal_a": goal_a, "weights": weights, "tol": tol},
     )
+
+
+def connect_cells(free_space: FreeSpace, cells, *, tol: float = 1e-9, split: bool = True):
+    r"""Split T-junctions, match shared faces and check that the cells leave no gap.
+
+    The deployment-time checks of :func:`deploy`, :math:`O(V \log V)` in the number of
+    vertices ``V``.
+
+    Parameters
+    ----------
+    free_space : FreeSpace
+    cells : sequence of ndarray (n_i, 2)
+        CCW convex cells covering ``free_space``.
+    tol : float, keyword-only
+        Relative geometric tolerance (vertex merging, T-junction detection, boundary faces).
+    split : bool, keyword-only
+        Whether to split T-junctions first; a conforming decomposition (every contact a
+        whole face of both cells) may skip it: a T-junction it missed would leave an
+        unmatched face inside the free space, which is refused.
+
+    Returns
+    -------
+    cells : tuple of ndarray (m_i, 2)
+    neighbor, across : tuple of ndarray (m_i,) int
+        As :func:`face_adjacency`.
+
+    Raises
+    ------
+    DeploymentError
+        Overlapping cells, or a face neither shared nor on the free-space boundary.
+
+    Examples
+    --------
+    >>> fs = FreeSpace.from_vertices([[0, 0], [2, 0], [2, 1], [0, 1]])
+    >>> cells, nb, _ = connect_cells(fs, [np.array([[0, 0], [1, 0], [1, 1], [0, 1]], float),
+    ...                                   np.array([[1, 0], [2, 0], [2, 1], [1, 1]], float)])
+    >>> nb[0].tolist()
+    [-1, 1, -1, -1]
+    """
+    polys = split_t_junctions(cells, tol=tol) if split else tuple(cells)
+    neighbor, across = face_adjacency(polys, tol=tol)
+    x0, y0, x1, y1 = free_space.geometry.bounds
+    extent = max(x1 - x0, y1 - y0)
+    _check_boundary_faces(free_space, polys, neighbor, tol * extent, extent)
+    return polys, neighbor, across
 
 
 def _given_order(raw, polys, neighbor, goal_cell: int, successor, outlet):

@@ -8,7 +8,12 @@ Three benchmarks (issue targets in brackets):
    ``scipy.integrate.solve_ivp`` (RK45, same tolerances, terminal face events)
    per trajectory, with the agreement of the arrival times reported [>= 50x];
 3. decomposition (CDT + Hertel-Mehlhorn) of a ``10^4``-vertex free space with
-   holes, against the bare constrained Delaunay triangulation [under 2 s].
+   holes, against the bare constrained Delaunay triangulation [under 2 s];
+4. growth: decomposition plus the deployment-time checks
+   (:func:`potnav.deployment.connect_cells`, centroids, Dijkstra order) at
+   ``10^3, 10^4, 10^5, 2 10^5`` vertices, CPU seconds (``time.process_time``) against
+   the bare triangulation at each size, and the growth exponent fitted by least squares
+   on log-log [2 10^5 vertices under 60 s; exponent near 1].
 
 The baselines of 1 and 2 are timed on a sample and scaled to the full size
 (stated in the output).
@@ -32,15 +37,15 @@ import shapely
 from scipy.integrate import solve_ivp
 
 from potnav.decompose import decompose
-from potnav.deployment import deploy
+from potnav.deployment import connect_cells, deploy, order_toward
 from potnav.examples import maze
 from potnav.geometry import FreeSpace
 from potnav.polygon import face_frame
 from potnav.simulate import simulate
 from reports.io import atomic_write_text
 
-__all__ = ["run_bench", "bench_field", "bench_simulation", "bench_decomposition", "holey_free_space",
-           "solve_ivp_trajectory"]
+__all__ = ["run_bench", "bench_field", "bench_simulation", "bench_decomposition", "bench_growth",
+           "growth_exponent", "holey_free_space", "solve_ivp_trajectory"]
 
 
 def _best(fn, repeat: int = 3) -> float:
@@ -184,18 +189,72 @@ def bench_decomposition(n_vertices: int = 10_000) -> dict:
             "target": "under 2 s", "met": t_hm < 2.0}
 
 
+def growth_exponent(sizes, seconds) -> float:
+    """Least-squares slope of ``log(seconds)`` against ``log(sizes)``.
+
+    Examples
+    --------
+    >>> round(growth_exponent([1e3, 1e4, 1e5], [0.01, 0.1, 1.0]), 6)
+    1.0
+    """
+    return float(np.polyfit(np.log(np.asarray(sizes, float)), np.log(np.asarray(seconds, float)), 1)[0])
+
+
+def _decompose_and_check(fs: FreeSpace) -> int:
+    """Decomposition and the deployment-time checks of :func:`deploy` (no cell is built)."""
+    raw = decompose(fs.geometry, method="hm")
+    polys, neighbor, _ = connect_cells(fs, raw, split=False)
+    owner = np.repeat(np.arange(len(polys)), [len(p) for p in polys])
+    rings = shapely.linearrings(np.concatenate(polys), indices=owner)
+    centroids = shapely.get_coordinates(shapely.centroid(shapely.polygons(rings)))
+    mids = [0.5 * (p + np.roll(p, -1, axis=0)) for p in polys]
+    order_toward(0, neighbor, centroids, mids)
+    return len(polys)
+
+
+def _cpu(fn) -> float:
+    t0 = time.process_time()
+    fn()
+    return time.process_time() - t0
+
+
+def bench_growth(sizes=(1_000, 10_000, 100_000, 200_000)) -> dict:
+    """CPU seconds of decomposition + deployment checks per size, and the fitted growth exponent."""
+    rows = []
+    for n in sizes:
+        fs = holey_free_space(n)
+        cells = _decompose_and_check(fs)
+        seconds = _cpu(lambda: _decompose_and_check(fs))
+        base = _cpu(lambda: shapely.constrained_delaunay_triangles(fs.geometry))
+        rows.append({"vertices": n, "cells": cells, "seconds": seconds, "cdt_seconds": base})
+    ours = growth_exponent(sizes, [r["seconds"] for r in rows])
+    cdt = growth_exponent(sizes, [r["cdt_seconds"] for r in rows])
+    last = rows[-1]
+    return {"name": "decomposition + checks growth", "sizes": rows, "seconds": last["seconds"],
+            "baseline_seconds_scaled": last["cdt_seconds"],
+            "baseline": f"bare CDT at {last['vertices']} vertices, CPU s (ratio = our time / baseline)",
+            "ratio": last["seconds"] / last["cdt_seconds"], "exponent": ours, "cdt_exponent": cdt,
+            "target": f"{last['vertices']} vertices under 60 s, exponent below 1.3",
+            "met": last["seconds"] < 60.0 and ours < 1.3}
+
+
 def run_bench(*, quick: bool = False, out: Path | None = None) -> int:
-    """Run the three benchmarks, print one line each, optionally write ``bench.json``."""
+    """Run the four benchmarks, print one line each, optionally write ``bench.json``."""
     if quick:
-        results = [bench_field(20_000, 200), bench_simulation(200, 4), bench_decomposition(2_000)]
+        results = [bench_field(20_000, 200), bench_simulation(200, 4), bench_decomposition(2_000),
+                   bench_growth((1_000, 3_000, 10_000))]
     else:
-        results = [bench_field(), bench_simulation(), bench_decomposition()]
+        results = [bench_field(), bench_simulation(), bench_decomposition(), bench_growth()]
     for r in results:
         extra = ""
         if "max_rel_arrival_time_difference" in r:
             extra = (f"; status agreement {r['status_agreement']:.0%}; arrival-time error vs a 1e-11 "
                      f"reference: batched {r['max_rel_error_batched']:.1e}, solve_ivp "
                      f"{r['max_rel_error_solve_ivp']:.1e}")
+        if "exponent" in r:
+            per = ", ".join(f"{x['vertices']}: {x['seconds']:.2f} s (CDT {x['cdt_seconds']:.2f} s)" for x in r["sizes"])
+            extra = (f"; CPU s per size {per}; fitted growth exponent {r['exponent']:.2f} "
+                     f"(bare CDT {r['cdt_exponent']:.2f})")
         print(f"{r['name']}: {r['seconds']:.3f} s; baseline {r['baseline_seconds_scaled']:.3f} s "
               f"({r['baseline']}); ratio {r['ratio']:.1f}; target {r['target']}: "
               f"{'met' if r['met'] else 'NOT met'}{extra}")

@@ -30,12 +30,14 @@ from typing import Any
 
 import numpy as np
 import shapely
+from scipy.sparse import coo_matrix
+from scipy.sparse.csgraph import connected_components
 from scipy.spatial import cKDTree
 
 from potnav.arrays import as_finite_points, readonly
 from potnav.cell import Cell
 from potnav.decompose import decompose
-from potnav.errors import DeploymentError, InputError, OutsideFreeSpaceError
+from potnav.errors import DeploymentError, GeometryError, InputError, NumericalError, OutsideFreeSpaceError
 from potnav.geometry import FreeSpace
 from potnav.polygon import face_frame
 
@@ -46,6 +48,7 @@ __all__ = [
     "face_adjacency",
     "order_toward",
     "build_cells",
+    "connect_cells",
 ]
 
 log = logging.getLogger(__name__)
@@ -53,8 +56,29 @@ log = logging.getLogger(__name__)
 _WEIGHTS = ("midpoint", "centroid")
 
 
+def _flat(polys: list[np.ndarray]):
+    """All vertices ``(V, 2)``, each vertex's polygon ``(V,)``, the next vertex of its polygon and
+    each polygon's first vertex ``(N,)``; face ``k`` of the flat numbering runs from vertex ``k``
+    to vertex ``nxt[k]``."""
+    sizes = np.array([len(p) for p in polys], dtype=np.int64)
+    first = np.concatenate([[0], np.cumsum(sizes)[:-1]]).astype(np.int64)
+    owner = np.repeat(np.arange(len(polys)), sizes)
+    local = np.arange(int(sizes.sum())) - first[owner]
+    nxt = first[owner] + (local + 1) % sizes[owner]
+    return np.concatenate(polys), owner, nxt, first
+
+
+def _shapely_polygons(polys) -> np.ndarray:
+    """One shapely polygon per vertex array, built in one vectorized call."""
+    allv, owner, _, _ = _flat([np.asarray(p, dtype=float) for p in polys])
+    return shapely.polygons(shapely.linearrings(allv, indices=owner))
+
+
 def split_t_junctions(polygons, *, tol: float = 1e-9) -> tuple[np.ndarray, ...]:
     r"""Insert into each polygon's edges the vertices of other polygons lying on them.
+
+    One STRtree query of all vertices against all edges, then vectorized tests:
+    :math:`O(V \log V)` for ``V`` vertices in all.
 
     Parameters
     ----------
@@ -81,61 +105,56 @@ def split_t_junctions(polygons, *, tol: float = 1e-9) -> tuple[np.ndarray, ...]:
     polys = [np.asarray(p, dtype=float) for p in polygons]
     if not polys:
         return ()
-    allv = np.concatenate(polys)
+    allv, owner, nxt, first = _flat(polys)
     extent = float(np.ptp(allv, axis=0).max()) or 1.0
     atol = tol * extent
-    tree = shapely.STRtree([shapely.Polygon(p) for p in polys])
-    out = []
-    for i, p in enumerate(polys):
-        near = tree.query(shapely.Polygon(p).buffer(atol))
-        cand = np.concatenate([polys[j] for j in near if j != i]) if len(near) > 1 else np.zeros((0, 2))
-        n = len(p)
-        pieces = []
-        for f in range(n):
-            a, b = p[f], p[(f + 1) % n]
-            pieces.append(a[None])
-            if len(cand) == 0:
-                continue
-            e = b - a
-            L2 = float(e @ e)
-            s = ((cand - a) @ e) / L2
-            r = cand - a
-            dist = np.abs(e[0] * r[:, 1] - e[1] * r[:, 0]) / np.sqrt(L2)
-            L = np.sqrt(L2)
-            on = (dist <= atol) & (s * L > atol) & ((1 - s) * L > atol)
-            if on.any():
-                _, idx = np.unique(np.round(s[on] * L / atol).astype(np.int64), return_index=True)
-                pts = cand[on][idx]
-                order = np.argsort(s[on][idx], kind="stable")
-                pieces.append(pts[order])
-        out.append(readonly(np.concatenate(pieces)))
-    return tuple(out)
+    a, b = allv, allv[nxt]
+    tree = shapely.STRtree(shapely.linestrings(np.stack([a, b], axis=1)))
+    point, face = tree.query(shapely.points(allv), predicate="dwithin", distance=atol)
+    other = owner[point] != owner[face]
+    point, face = point[other], face[other]
+    e = (b - a)[face]
+    L2 = e[:, 0] * e[:, 0] + e[:, 1] * e[:, 1]
+    r = allv[point] - a[face]
+    s = (r[:, 0] * e[:, 0] + r[:, 1] * e[:, 1]) / L2
+    L = np.sqrt(L2)
+    dist = np.abs(e[:, 0] * r[:, 1] - e[:, 1] * r[:, 0]) / L
+    on = (dist <= atol) & (s * L > atol) & ((1 - s) * L > atol)
+    point, face, s, L = point[on], face[on], s[on], L[on]
+    # one inserted vertex per (face, rounded position): the first polygon's, as listed
+    key = np.round(s * L / atol).astype(np.int64) if atol > 0 else np.zeros(len(s), dtype=np.int64)
+    order = np.lexsort((point, key, face))
+    point, face, s, key = point[order], face[order], s[order], key[order]
+    keep = np.r_[True, (face[1:] != face[:-1]) | (key[1:] != key[:-1])] if len(face) else np.zeros(0, bool)
+    point, face, s = point[keep], face[keep], s[keep]
+    # each polygon's vertices in order: a face's start vertex, then its inserted vertices by s
+    rows_face = np.concatenate([np.arange(len(allv)), face])
+    rows_s = np.concatenate([np.full(len(allv), -1.0), s])
+    rows_xy = np.concatenate([allv, allv[point]])
+    order = np.lexsort((rows_s, rows_face))
+    counts = np.bincount(owner[rows_face], minlength=len(polys))
+    pieces = np.split(rows_xy[order], np.cumsum(counts)[:-1])
+    return tuple(readonly(p) for p in pieces)
 
 
 def _vertex_ids(polys, atol: float) -> list[np.ndarray]:
-    """Give vertices closer than ``atol`` one shared integer id."""
+    """Give vertices closer than ``atol`` one shared integer id: the smallest index in its cluster."""
     allv = np.concatenate(polys)
-    tree = cKDTree(allv)
-    pairs = tree.query_pairs(atol, output_type="ndarray")
-    parent = np.arange(len(allv))
-
-    def find(x):
-        while parent[x] != x:
-            parent[x] = parent[parent[x]]
-            x = parent[x]
-        return x
-
-    for a, b in pairs:
-        ra, rb = find(a), find(b)
-        if ra != rb:
-            parent[max(ra, rb)] = min(ra, rb)
-    ids = np.array([find(k) for k in range(len(allv))])
+    pairs = cKDTree(allv).query_pairs(atol, output_type="ndarray")
+    graph = coo_matrix((np.ones(len(pairs)), (pairs[:, 0], pairs[:, 1])), shape=(len(allv), len(allv)))
+    _, label = connected_components(graph, directed=False)
+    smallest = np.full(label.max() + 1, len(allv), dtype=np.int64)
+    np.minimum.at(smallest, label, np.arange(len(allv)))
+    ids = smallest[label]
     splits = np.cumsum([len(p) for p in polys])[:-1]
     return np.split(ids, splits)
 
 
 def face_adjacency(polygons, *, tol: float = 1e-9):
     r"""Match whole faces shared by two polygons.
+
+    Vertices are merged (KD-tree pairs within the tolerance) and faces matched by sorting
+    their vertex-id pairs: :math:`O(V \log V)`.
 
     Parameters
     ----------
@@ -164,29 +183,33 @@ def face_adjacency(polygons, *, tol: float = 1e-9):
     ([-1, 1, -1, -1], [-1, 3, -1, -1])
     """
     polys = [np.asarray(p, dtype=float) for p in polygons]
-    allv = np.concatenate(polys)
+    allv, owner, nxt, first = _flat(polys)
     extent = float(np.ptp(allv, axis=0).max()) or 1.0
-    ids = _vertex_ids(polys, tol * extent)
-    owner: dict[tuple[int, int], list[tuple[int, int]]] = {}
-    for i, vid in enumerate(ids):
-        nxt = np.roll(vid, -1)
-        for f, (a, b) in enumerate(zip(vid.tolist(), nxt.tolist())):
-            owner.setdefault((min(a, b), max(a, b)), []).append((i, f))
-    neighbor = [np.full(len(p), -1, dtype=np.int64) for p in polys]
-    across = [np.full(len(p), -1, dtype=np.int64) for p in polys]
-    for key, users in owner.items():
-        if len(users) > 2:
-            cells = sorted({u[0] for u in users})
-            raise DeploymentError(f"face {key} is shared by more than two cells {cells}: cells overlap")
-        if len(users) == 2:
-            (i, f), (j, g) = users
-            if i == j:
-                raise DeploymentError(f"cell {i} has a repeated face; it is degenerate")
-            neighbor[i][f], across[i][f] = j, g
-            neighbor[j][g], across[j][g] = i, f
-    for arr in (*neighbor, *across):
-        arr.setflags(write=False)
-    return tuple(neighbor), tuple(across)
+    vid = np.concatenate(_vertex_ids(polys, tol * extent))
+    lo, hi = np.minimum(vid, vid[nxt]), np.maximum(vid, vid[nxt])
+    order = np.lexsort((np.arange(len(vid)), hi, lo))  # faces grouped by (lo, hi), in face order
+    lo_s, hi_s = lo[order], hi[order]
+    start = np.flatnonzero(np.r_[True, (lo_s[1:] != lo_s[:-1]) | (hi_s[1:] != hi_s[:-1])])
+    count = np.diff(np.r_[start, len(order)])
+    crowded = start[count > 2]
+    if len(crowded):
+        k = int(crowded[np.argmin(order[crowded])])
+        users = order[k: k + int(count[start == k][0])]
+        raise DeploymentError(f"face {(int(lo_s[k]), int(hi_s[k]))} is shared by more than two cells "
+                              f"{sorted(set(owner[users].tolist()))}: cells overlap")
+    pair = start[count == 2]
+    f1, f2 = order[pair], order[pair + 1]
+    same = owner[f1] == owner[f2]
+    if same.any():
+        raise DeploymentError(f"cell {int(owner[f1][same].min())} has a repeated face; it is degenerate")
+    neighbor = np.full(len(vid), -1, dtype=np.int64)
+    across = np.full(len(vid), -1, dtype=np.int64)
+    neighbor[f1], neighbor[f2] = owner[f2], owner[f1]
+    across[f1], across[f2] = f2 - first[owner[f2]], f1 - first[owner[f1]]
+    splits = np.cumsum([len(p) for p in polys])[:-1]
+    nb = tuple(readonly(x) for x in np.split(neighbor, splits))
+    ac = tuple(readonly(x) for x in np.split(across, splits))
+    return nb, ac
 
 
 def order_toward(goal_cell: int, neighbor, centroids, midpoints, *, weights: str = "midpoint"):
@@ -244,7 +267,7 @@ def order_toward(goal_cell: int, neighbor, centroids, midpoints, *, weights: str
             else:
                 w = float(np.hypot(*(centroids[i] - centroids[j])))
             nd = dj + w
-            if nd < dist[i] - 1e-15 * max(1.0, nd) or (
+            if nd < dist[i] * (1.0 - 1e-15) or (  # relative: the order does not depend on the unit
                 np.isclose(nd, dist[i], rtol=1e-12, atol=0) and succ[i] is not None and j < succ[i]
             ):
                 dist[i] = nd
@@ -257,7 +280,7 @@ def order_toward(goal_cell: int, neighbor, centroids, midpoints, *, weights: str
 
 
 def _centroids(polys) -> np.ndarray:
-    return np.array([np.asarray(shapely.Polygon(p).centroid.coords[0]) for p in polys])
+    return shapely.get_coordinates(shapely.centroid(_shapely_polygons(polys)))
 
 
 def _goal_attractor(poly: np.ndarray, goal: np.ndarray, *, margin: float, max_move: float) -> np.ndarray:
@@ -394,21 +417,32 @@ class Deployment:
     def _tree(self) -> shapely.STRtree:
         t = self.__dict__.get("_strtree")
         if t is None:
-            t = shapely.STRtree([shapely.Polygon(c.vertices) for c in self.cells])
+            t = shapely.STRtree(_shapely_polygons([c.vertices for c in self.cells]))
             object.__setattr__(self, "_strtree", t)
         return t
 
 
-def build_cells(polys, successor, outlet, goal_cell, attractor, *, V_b, eps_frac, goal_a, collinear_tol):
-    """Build the :class:`~potnav.cell.Cell` objects of a deployment."""
+def build_cells(polys, successor, outlet, goal_cell, attractor, *, V_b, eps_frac, goal_a, collinear_tol,
+                progress=None):
+    """Build the :class:`~potnav.cell.Cell` objects of a deployment.
+
+    A numerical or geometric failure of one cell is raised again with the cell's index
+    and first vertex in front of the message (same exception type).  ``progress``, when
+    given, is called as ``progress(done, total)`` after every 1000 cells and at the end.
+    """
     cells = []
     for i, p in enumerate(polys):
-        if i == goal_cell:
-            cells.append(Cell.build(p, goal=attractor, V_b=V_b, eps_frac=eps_frac, goal_a=goal_a,
-                                    collinear_tol=collinear_tol))
-        else:
-            cells.append(Cell.build(p, outlet=outlet[i], V_b=V_b, eps_frac=eps_frac,
-                                    collinear_tol=collinear_tol))
+        try:
+            if i == goal_cell:
+                cells.append(Cell.build(p, goal=attractor, V_b=V_b, eps_frac=eps_frac, goal_a=goal_a,
+                                        collinear_tol=collinear_tol))
+            else:
+                cells.append(Cell.build(p, outlet=outlet[i], V_b=V_b, eps_frac=eps_frac,
+                                        collinear_tol=collinear_tol))
+        except (NumericalError, GeometryError) as exc:
+            raise type(exc)(f"cell {i} (vertex 0 at {np.asarray(p[0]).tolist()}): {exc}") from exc
+        if progress is not None and ((i + 1) % 1000 == 0 or i + 1 == len(polys)):
+            progress(i + 1, len(polys))
     return tuple(cells)
 
 
@@ -425,6 +459,7 @@ def deploy(
     order=None,
     goal_cell: int | None = None,
     tol: float = 1e-9,
+    progress=None,
 ) -> Deployment:
     r"""Decompose, order and build the per-cell policies of a free space.
 
@@ -460,6 +495,9 @@ def deploy(
         the goal).
     tol : float, keyword-only
         Relative geometric tolerance (vertex merging, T-junction detection).
+    progress : callable, optional, keyword-only
+        Called as ``progress(done, total)`` while the cells are built (the longest phase
+        of a large map: ``total`` is the number of cells), first with ``done = 0``.
 
     Returns
     -------
@@ -500,11 +538,11 @@ def deploy(
     if not (np.isfinite(goal_radius) and goal_radius > 0):
         raise InputError(f"goal_radius must be positive and finite, got {goal_radius}")
 
-    polys = split_t_junctions(raw, tol=tol)
-    neighbor, across = face_adjacency(polys, tol=tol)
-    _check_boundary_faces(free_space, polys, neighbor, tol * extent)
+    # Our own decompositions are conforming (every cell edge is an edge of the triangulation,
+    # no Steiner points), so only given cells can have T-junctions.
+    polys, neighbor, across = connect_cells(free_space, raw, tol=tol, split=method == "given")
 
-    tree = shapely.STRtree([shapely.Polygon(p) for p in polys])
+    tree = shapely.STRtree(_shapely_polygons(polys))
     hits = np.sort(tree.query(shapely.Point(g), predicate="intersects"))
     if len(hits) == 0:
         raise OutsideFreeSpaceError(f"goal {tuple(g.tolist())} is in no cell of the decomposition")
@@ -544,8 +582,10 @@ def deploy(
                  attractor, np.hypot(*(attractor - g)))
     if goal_a is None:
         goal_a = 0.01 * float(shapely.Polygon(kpolys[kgoal]).area)
+    if progress is not None:
+        progress(0, len(kpolys))
     cells = build_cells(kpolys, ksucc, koutlet, kgoal, attractor, V_b=V_b, eps_frac=eps_frac,
-                        goal_a=goal_a, collinear_tol=tol)
+                        goal_a=goal_a, collinear_tol=tol, progress=progress)
     return Deployment(
         free_space=free_space,
         goal=readonly(g),
@@ -561,6 +601,51 @@ def deploy(
         method=method,
         parameters={"V_b": V_b, "eps_frac": eps_frac, "goal_a": goal_a, "weights": weights, "tol": tol},
     )
+
+
+def connect_cells(free_space: FreeSpace, cells, *, tol: float = 1e-9, split: bool = True):
+    r"""Split T-junctions, match shared faces and check that the cells leave no gap.
+
+    The deployment-time checks of :func:`deploy`, :math:`O(V \log V)` in the number of
+    vertices ``V``.
+
+    Parameters
+    ----------
+    free_space : FreeSpace
+    cells : sequence of ndarray (n_i, 2)
+        CCW convex cells covering ``free_space``.
+    tol : float, keyword-only
+        Relative geometric tolerance (vertex merging, T-junction detection, boundary faces).
+    split : bool, keyword-only
+        Whether to split T-junctions first; a conforming decomposition (every contact a
+        whole face of both cells) may skip it: a T-junction it missed would leave an
+        unmatched face inside the free space, which is refused.
+
+    Returns
+    -------
+    cells : tuple of ndarray (m_i, 2)
+    neighbor, across : tuple of ndarray (m_i,) int
+        As :func:`face_adjacency`.
+
+    Raises
+    ------
+    DeploymentError
+        Overlapping cells, or a face neither shared nor on the free-space boundary.
+
+    Examples
+    --------
+    >>> fs = FreeSpace.from_vertices([[0, 0], [2, 0], [2, 1], [0, 1]])
+    >>> cells, nb, _ = connect_cells(fs, [np.array([[0, 0], [1, 0], [1, 1], [0, 1]], float),
+    ...                                   np.array([[1, 0], [2, 0], [2, 1], [1, 1]], float)])
+    >>> nb[0].tolist()
+    [-1, 1, -1, -1]
+    """
+    polys = split_t_junctions(cells, tol=tol) if split else tuple(cells)
+    neighbor, across = face_adjacency(polys, tol=tol)
+    x0, y0, x1, y1 = free_space.geometry.bounds
+    extent = max(x1 - x0, y1 - y0)
+    _check_boundary_faces(free_space, polys, neighbor, tol * extent, extent)
+    return polys, neighbor, across
 
 
 def _given_order(raw, polys, neighbor, goal_cell: int, successor, outlet):
@@ -597,19 +682,40 @@ def _given_order(raw, polys, neighbor, goal_cell: int, successor, outlet):
     return dist, succ, out
 
 
-def _check_boundary_faces(free_space: FreeSpace, polys, neighbor, atol: float) -> None:
-    """Faces with no neighbour must lie on the free-space boundary (no gaps)."""
-    boundary = free_space.geometry.boundary
-    for i, (p, nb) in enumerate(zip(polys, neighbor)):
-        free = np.flatnonzero(nb < 0)
-        if len(free) == 0:
-            continue
-        mids = 0.5 * (p[free] + np.roll(p, -1, axis=0)[free])
-        d = shapely.distance(shapely.points(mids), boundary)
-        bad = free[d > max(atol, 1e-12) * 10]
-        if len(bad):
-            f = int(bad[0])
-            raise DeploymentError(
-                f"face {f} of cell {i} is neither shared with another cell nor on the free-space "
-                "boundary: the cells leave a gap or overlap"
-            )
+def _check_boundary_faces(free_space: FreeSpace, polys, neighbor, atol: float, extent: float) -> None:
+    """Faces with no neighbour must lie on the free-space boundary (no gaps).
+
+    A face that is a boundary segment (same end coordinates) passes at once (matched by
+    sorting, which covers every face of our own decompositions); the midpoint of every
+    other such face must be within ``10 * max(atol, 16 eps extent)`` of a boundary segment
+    (one STRtree query for all of them; ``eps`` the float resolution, so the floor is
+    relative to the map's size).
+    """
+    allv, owner, nxt, first = _flat([np.asarray(p, dtype=float) for p in polys])
+    free = np.flatnonzero(np.concatenate(neighbor) < 0)
+    if len(free) == 0:
+        return
+    coords, ring = shapely.get_coordinates(shapely.get_parts(free_space.geometry.boundary), return_index=True)
+    same = ring[1:] == ring[:-1]
+    segments = shapely.linestrings(np.stack([coords[:-1][same], coords[1:][same]], axis=1))
+    ends = np.stack([coords[:-1][same], coords[1:][same]], axis=1).reshape(-1, 4)
+    faces = np.concatenate([allv[free], allv[nxt[free]]], axis=1)
+    rows = np.concatenate([ends, ends[:, [2, 3, 0, 1]], faces])
+    _, label = np.unique(rows, axis=0, return_inverse=True)
+    label = label.reshape(-1)
+    on_boundary = np.isin(label[2 * len(ends):], label[: 2 * len(ends)])
+    free = free[~on_boundary]
+    if len(free) == 0:
+        return
+    mids = 0.5 * (allv[free] + allv[nxt[free]])
+    reach = 10.0 * max(atol, 16.0 * np.finfo(float).eps * extent)
+    hit, _ = shapely.STRtree(segments).query(shapely.points(mids), predicate="dwithin", distance=reach)
+    near = np.zeros(len(free), dtype=bool)
+    near[hit] = True
+    if not near.all():
+        k = int(free[np.flatnonzero(~near)[0]])
+        i = int(owner[k])
+        raise DeploymentError(
+            f"face {k - int(first[i])} of cell {i} is neither shared with another cell nor on the free-space "
+            "boundary: the cells leave a gap or overlap"
+        )

@@ -8,6 +8,7 @@ Every case runs the real command in a subprocess (``python -m verify.cli ...``, 
 
 from __future__ import annotations
 
+import math
 import os
 import subprocess
 import sys
@@ -73,8 +74,49 @@ CASES = [
     ("bad-point-infinite", ["certify", "ell.wkt", "--goal", "1e400,0", "--out", "out"], ELL, 2),
     ("goal-outside", ["certify", "ell.wkt", "--goal", "3,3", "--out", "out"], ELL, 2),
     ("missing-map", ["simulate", "nope.wkt", "--goal", "0,0", "--start", "1,1", "--out", "out"], {}, 2),
+    ("coordinates-near-1e308", ["certify", "h.wkt", "--goal", "1,1", "--out", "out"],
+     {"h.wkt": "POLYGON ((0 0, 1e308 0, 1e308 1e308, 0 1e308, 0 0))\n"}, 2),
     ("map-is-a-folder", ["simulate", "d.wkt", "--goal", "0,0", "--start", "1,1"], {"d.wkt/x": "x"}, 2),
 ]
+
+
+def _ngon(n: int) -> str:
+    t = [2 * math.pi * k / n for k in range(n)]
+    pts = ", ".join(f"{10 * math.cos(a)!r} {10 * math.sin(a)!r}" for a in t)
+    return f"POLYGON (({pts}, 10.0 0.0))\n"
+
+
+SQUARES = "MULTIPOLYGON (((0 0, 1 0, 1 1, 0 1, 0 0)), ((1 1, 2 1, 2 2, 1 2, 1 1)), ((5 5, 6 5, 6 6, 5 6, 5 5)))\n"
+
+#: Inputs that used to crash, hang or be refused (issue 10), through the CLI: (id, argv, files, rc, stdout text)
+WORKS = [
+    # the 512-gon's field is below float rounding near its faces (|X| ~ 1e-17 of noise): that check fails, honestly
+    ("convex-512-gon", ["certify", "g.wkt", "--goal", "0.5,0.5", "--out", "out"], {"g.wkt": lambda: _ngon(512)}, 1,
+     "falsified  field.boundary_orthogonal"),
+    ("triangle-far-from-origin", ["certify", "t.wkt", "--goal", "908.6,625", "--out", "out"],
+     {"t.wkt": "POLYGON ((909 625, 907 626, 910 624, 909 625))\n"}, 0, "every check holds"),
+    ("duplicate-points-bom-crlf", ["certify", "m.wkt", "--goal", "3.5,0.5", "--out", "out"],
+     {"m.wkt": b"\xef\xbb\xbfPOLYGON ((0 0, 4 0, 4 0, 4 1, 2 1, 2 3, 0 3, 0 3, 0 0))\r\n"}, 0, "every check holds"),
+    ("csv-header", ["certify", "m.csv", "--goal", "3.5,0.5", "--out", "out"],
+     {"m.csv": "x,y\n0,0\n4,0\n4,1\n2,1\n2,3\n0,3\n"}, 0, "every check holds"),
+    ("components-touching-and-disjoint", ["certify", "c.wkt", "--goal", "0.5,0.5", "--out", "out"], {"c.wkt": SQUARES},
+     0, "not connected to the goal: unreachable"),
+    ("jobs-10000", ["certify", "c.wkt", "--goal", "0.5,0.5", "--jobs", "10000", "--out", "out"], {"c.wkt": SQUARES}, 0,
+     "every check holds"),
+]
+
+
+@pytest.mark.parametrize("argv, files, rc, text", [c[1:] for c in WORKS], ids=[c[0] for c in WORKS])
+def test_formerly_failing_inputs_work(tmp_path, argv, files, rc, text):
+    for name, content in files.items():
+        content = content() if callable(content) else content
+        (tmp_path / name).write_bytes(content if isinstance(content, bytes) else content.encode())
+    proc = run_cli(argv, tmp_path)
+    assert "Traceback" not in proc.stderr + proc.stdout, proc.stderr
+    assert proc.returncode == rc, proc.stderr
+    assert text in proc.stdout
+    assert (tmp_path / "out" / "certificate.json").is_file()
+    assert not [p for p in tmp_path.iterdir() if ".tmp-" in p.name]
 
 
 def _out_arg(argv) -> str | None:

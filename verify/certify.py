@@ -129,21 +129,25 @@ def cell_field_checks(vertices, outlet, goal, params: dict, *, n_samples: int = 
     fr = rng.uniform(0.05, 0.95, size=(n_samples // n + 1, n))
     pts = v[None] + fr[..., None] * e[None]
     X = cell.field(pts, kind="gradient")
-    X = X / np.linalg.norm(X, axis=-1, keepdims=True)
-    dots = np.einsum("kfi,fi->kf", X, nin)
+    norm = np.linalg.norm(X, axis=-1)
+    usable = np.isfinite(norm) & (norm > 0)  # X underflowing to 0 (or overflowing) decides nothing
     sign = np.ones(n)
     if outlet is not None:
         sign[int(outlet)] = -1.0
-    align = (dots * sign[None])  # 1 when exactly along the expected normal
-    worst = float(align.min())
+    align = np.einsum("kfi,fi->kf", X, nin * sign[:, None])[usable] / norm[usable]  # 1: along the expected normal
+    worst = float(align.min()) if align.size else float("nan")
     res = []
     tol = 1e-6
-    ok = worst >= 1 - tol
-    res.append({"name": "field.boundary_orthogonal", "status": "estimated" if ok else "falsified",
+    bad = align.size > 0 and worst < 1 - tol
+    status = "falsified" if bad else "unknown" if not usable.all() else "estimated"
+    res.append({"name": "field.boundary_orthogonal", "status": status,
                 "method": f"{pts.shape[0] * n} face samples, direction of X vs face normals",
-                "message": ("X is orthogonal to every face, inward on inlets, outward on the outlet"
-                            if ok else f"X deviates from the face normal: min alignment {worst:.6g}"),
-                "evidence": {"samples": int(pts.shape[0] * n), "min_alignment": worst, "tolerance": tol}})
+                "message": (f"X deviates from the face normal: min alignment {worst:.6g}" if bad else
+                            f"X is 0 or not finite in floating point at {int((~usable).sum())} face samples: "
+                            "its direction cannot be evaluated there" if status == "unknown" else
+                            "X is orthogonal to every face, inward on inlets, outward on the outlet"),
+                "evidence": {"samples": int(pts.shape[0] * n), "not_evaluable": int((~usable).sum()),
+                             "min_alignment": worst if align.size else None, "tolerance": tol}})
     bary = rng.dirichlet(np.ones(n), size=n_samples)
     inner = bary @ v
     if outlet is None:  # the goal itself is the field's zero

@@ -347,7 +347,7 @@ def _certify_lines(doc: dict, args, *, kbounds: bool, written: list) -> tuple[li
         return lines, (0 if not bad else 1)
     for c in doc["checks"]:
         lines.append(f"{c['status']:>9}  {c['name']}: {c['message']}")
-    verdict = "every check holds" if doc["summary"]["holds"] else "NOT every check holds"
+    verdict = doc["summary"]["message"]
     lines.append(f"{len(doc['cells'])} cells; {verdict}; wrote {args.out}/certificate.json, report.md, report.html")
     return lines, (0 if doc["summary"]["holds"] else 1)
 

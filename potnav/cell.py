@@ -69,6 +69,7 @@ import numpy as np
 from potnav.arrays import as_points, as_real, chunked_apply
 from potnav.diskmap import DiskMap, fill_symmetric3
 from potnav.errors import InputError
+from potnav.exitframe import ExitFrame
 from potnav.potential import GoalPotential, OutletPotential
 from potnav.speed import ConstantSpeed, SpeedProfile
 
@@ -172,6 +173,9 @@ class Cell:
         Exit angles :math:`(\alpha_0, \alpha_1)`, ``None`` for the goal cell.
     speed_profile : SpeedProfile
         Used by ``kind="speed"``.
+    exit_frame : ExitFrame or None
+        Outlet cells: the cancellation-free evaluation of :math:`\gamma`, ``X`` and ``DX`` used
+        within :attr:`ExitFrame.radius` of the exit vertices (:mod:`potnav.exitframe`).
 
     Examples
     --------
@@ -192,6 +196,7 @@ class Cell:
     disk_potential: OutletPotential | GoalPotential
     alpha: tuple[float, float] | None
     speed_profile: SpeedProfile
+    exit_frame: ExitFrame | None = None
 
     @classmethod
     def build(
@@ -285,6 +290,7 @@ class Cell:
             disk_potential=potential,
             alpha=alpha,
             speed_profile=speed_profile,
+            exit_frame=None if goal is not None else ExitFrame.from_diskmap(dm, V_b=V_b),
         )
 
     def with_speed_profile(self, speed_profile: SpeedProfile) -> Cell:
@@ -347,7 +353,14 @@ class Cell:
 
     def potential(self, q) -> np.ndarray:
         r"""Pullback potential :math:`\gamma_d(\varphi(q))` (``F(phi(q))`` in the goal cell), ``(...,)``."""
-        return self.disk_potential.value(self.diskmap.phi(q))
+        q = as_points(q)
+        if self.exit_frame is None:
+            return self.disk_potential.value(self.diskmap.phi(q))
+        near = self.exit_frame.near(q[..., 0], q[..., 1])
+        gamma = np.empty(q.shape[:-1])
+        gamma[~near] = self.disk_potential.value(self.diskmap.phi(q[~near]))
+        gamma[near] = self.exit_frame.evaluate(q[near][:, 0], q[near][:, 1], order=0)[0]
+        return gamma[()]
 
     def potential_gradient(self, q) -> np.ndarray:
         r"""Gradient of the pullback potential, ``(..., 2)`` (``= -field(q, kind="gradient")``)."""
@@ -374,24 +387,41 @@ class Cell:
         S, k, dx, dy, _ = self._shaping(x, y)
         return m * S, mx * S + m * k * dx, my * S + m * k * dy
 
-    def _kernel(self, x, y, kind, order):
-        """Field components ``X0, X1`` and Jacobian entries ``(d00, d01, d10, d11)`` or ``None``."""
+    def _composition(self, x, y, order):
+        r"""Gradient field ``X0, X1`` and ``(d00, d01, d10, d11)`` (or ``None``) by :math:`-D\varphi^T\nabla\gamma_d`."""
         c = self.diskmap.components(x, y, order=order)
         gx, gy, hxx, hxy, hyy = self.disk_potential.derivatives(*c.phi, order=order)
         (j00, j01), (j10, j11) = c.jac
         X0 = -(j00 * gx + j10 * gy)
         X1 = -(j01 * gx + j11 * gy)
-        J = None
-        if order == 2:
-            a00 = hxx * j00 + hxy * j10  # (Hess(gamma_d) Dphi)[k, a]
-            a01 = hxx * j01 + hxy * j11
-            a10 = hxy * j00 + hyy * j10
-            a11 = hxy * j01 + hyy * j11
-            (h0_00, h0_01, h0_11), (h1_00, h1_01, h1_11) = c.hess
-            d00 = -(j00 * a00 + j10 * a10 + gx * h0_00 + gy * h1_00)
-            d01 = -(j00 * a01 + j10 * a11 + gx * h0_01 + gy * h1_01)
-            d11 = -(j01 * a01 + j11 * a11 + gx * h0_11 + gy * h1_11)
-            J = (d00, d01, d01, d11)
+        if order < 2:
+            return X0, X1, None
+        a00 = hxx * j00 + hxy * j10  # (Hess(gamma_d) Dphi)[k, a]
+        a01 = hxx * j01 + hxy * j11
+        a10 = hxy * j00 + hyy * j10
+        a11 = hxy * j01 + hyy * j11
+        (h0_00, h0_01, h0_11), (h1_00, h1_01, h1_11) = c.hess
+        d00 = -(j00 * a00 + j10 * a10 + gx * h0_00 + gy * h1_00)
+        d01 = -(j00 * a01 + j10 * a11 + gx * h0_01 + gy * h1_01)
+        d11 = -(j01 * a01 + j11 * a11 + gx * h0_11 + gy * h1_11)
+        return X0, X1, (d00, d01, d01, d11)
+
+    def _gradient(self, x, y, order):
+        """The gradient field: the composition, and :attr:`exit_frame` near the vertices."""
+        near = self.exit_frame.near(x, y) if self.exit_frame is not None else None
+        if near is None or not np.any(near):
+            return self._composition(x, y, order)
+        out = [np.empty_like(x) for _ in range(5 if order == 2 else 2)]
+        for mask, parts in ((near, self.exit_frame.evaluate(x[near], y[near], order=order)[1:]),
+                            (~near, self._composition(x[~near], y[~near], order))):
+            X0, X1, J = parts
+            for arr, val in zip(out, (X0, X1) + (J[:2] + J[3:] if order == 2 else ())):
+                arr[mask] = val
+        return out[0], out[1], (out[2], out[3], out[3], out[4]) if order == 2 else None
+
+    def _kernel(self, x, y, kind, order):
+        """Field components ``X0, X1`` and Jacobian entries ``(d00, d01, d10, d11)`` or ``None``."""
+        X0, X1, J = self._gradient(x, y, order)
         if kind == "gradient":
             return X0, X1, J
         return _scaled_unit(X0, X1, J, *self._multiplier(x, y, kind))

@@ -99,7 +99,8 @@ from :math:`\hat X`) step 4 needs no bound of ``|X|`` beyond :math:`X \ne 0`:
 
 Not covered: (a) and the exit time for the ``unit`` field, the ``speed`` field, the goal
 cell, states in the exit balls, the float-vs-exact difference of ``Cell`` evaluations
-(~1e-15 relative), and the paper's limits ``U_max``/``V_max`` (the nominal ``u`` may
+(measured at most 2e-14 relative, within 1e-12 to 1e-3 of every vertex too, against a 60-digit
+reference: ``python -m verify.mpfield``; :mod:`potnav.exitframe`), and the paper's limits ``U_max``/``V_max`` (the nominal ``u`` may
 exceed them).
 """
 
@@ -175,7 +176,8 @@ e 0` (every point of the open cell).  On
     outlet face).  So the path cannot reach an inlet face.  No bound on :math:`|X|` is used.
 
     Certified: ``q`` in the open cell and :math:`d_{inlet}(q) > r(1 + 	ext{rel\_margin})` (the
-    margin covers float rounding of :math:`\hat X`, ``r`` and the distance).
+    margin covers float rounding of :math:`\hat X`, ``r`` and the distance: :math:`\hat X` is
+    accurate to ~1e-14 relative up to the exit vertices, :mod:`potnav.exitframe`).
 
     Parameters
     ----------

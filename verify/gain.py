@@ -72,7 +72,7 @@ bounds the supremum of the exact closed-form field with the cell's stored float
 parameters, whatever the falsifier finds.  The reduction to :math:`sP + s^2Q` and the
 statement ``B > 0`` on ``Omega`` are symbolic facts (:func:`verify.symbolic.derived_facts`).  Not covered: the difference
 between that exact field and its floating-point evaluation in :class:`potnav.cell.Cell`
-(rounding, ~1e-15 relative), libm's ``cos``/``sin`` for the exit-angle constants (taken
+(rounding, measured at most 2e-14 relative, near the vertices too: ``python -m verify.mpfield``), libm's ``cos``/``sin`` for the exit-angle constants (taken
 as parameters), the points of ``Omega`` where the ``speed`` field vanishes (a zero of the
 profile: no state has a speed ratio there; the bound covers every other point), and speed
 profiles other than ``ConstantSpeed`` and ``CornerSlowdown`` (no interval version: the

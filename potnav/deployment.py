@@ -26,7 +26,6 @@ from __future__ import annotations
 import heapq
 import logging
 from dataclasses import dataclass, field
-from typing import Any
 
 import numpy as np
 import shapely

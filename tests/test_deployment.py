@@ -2,7 +2,6 @@ import numpy as np
 import pytest
 import shapely
 from hypothesis import given
-from hypothesis import strategies as st
 
 from potnav import FreeSpace, deploy
 from potnav.deployment import build_cells, face_adjacency, split_t_junctions

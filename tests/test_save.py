@@ -17,7 +17,6 @@ from potnav.save import (
     IntermediatePolicy,
     SavePolicy,
     SteeringSavePolicy,
-    braking_margin,
     braking_outcome,
     braking_savable,
     braking_stop,

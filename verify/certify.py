@@ -65,7 +65,7 @@ def load_input(path, *, goal=None, method: str = "auto") -> tuple[DeploymentSpec
     return _load(path, goal=goal, method=method)[:2]
 
 
-def _load(path, *, goal=None, method: str = "auto") -> tuple[DeploymentSpec, str, tuple]:
+def _load(path, *, goal=None, method: str = "auto", progress=None) -> tuple[DeploymentSpec, str, tuple]:
     """:func:`load_input` and the cells of the components not connected to the goal (a free space's)."""
     path = Path(path)
     if looks_like_deployment_file(path):
@@ -76,7 +76,7 @@ def _load(path, *, goal=None, method: str = "auto") -> tuple[DeploymentSpec, str
 
             parse_json(read_text(path, what="deployment file or GeoJSON"), source=str(path))
         raise InputError("a free-space INPUT needs --goal X,Y (a deployment file carries its goal)")
-    dep = deploy(FreeSpace.load(path), goal, method=method)
+    dep = deploy(FreeSpace.load(path), goal, method=method, progress=progress)
     return DeploymentSpec.from_deployment(dep), f"free space ({dep.method} decomposition)", dep.unreachable
 
 
@@ -444,7 +444,8 @@ def certify(path, *, goal=None, method: str = "auto", K: float = 20.0, V_max: fl
             U_max: float | None = None, field_kind: str = "unit", gain: dict | None = None,
             edecay: dict | None = None, fields: bool = True, executor: Executor | None = None,
             jobs: int | None = None, out=None, progress=None, savable_figures: int = SAVABLE_FIGURES_MAX_CELLS,
-            speed_profile: str | None = None, hybrid_runs: int = 200, geometry_atol: float = 0.0) -> dict:
+            speed_profile: str | None = None, hybrid_runs: int = 200, geometry_atol: float = 0.0,
+            build_progress=None) -> dict:
     r"""Run every check on ``path`` and return the certificate document (plain data).
 
     Parameters
@@ -497,6 +498,9 @@ def certify(path, *, goal=None, method: str = "auto", K: float = 20.0, V_max: fl
         ``automaton.xml``/``automaton.cfg`` are written there.
     progress : callable, optional
         ``progress(done, total)`` after every cell.
+    build_progress : callable, optional, keyword-only
+        ``progress(done, total)`` while a free space's cells are built
+        (:func:`potnav.deployment.deploy`).
     geometry_atol : float, keyword-only
         Tolerance of ``geometry.decomposition`` in map units (default 0: only an exact
         partition is proven; see :func:`verify.order.check_decomposition`).
@@ -508,7 +512,7 @@ def certify(path, *, goal=None, method: str = "auto", K: float = 20.0, V_max: fl
     path = Path(path)
     if gain is not None:
         check_gain_options(gain)
-    spec, kind, unreachable = _load(path, goal=goal, method=method)
+    spec, kind, unreachable = _load(path, goal=goal, method=method, progress=build_progress)
     checks = list(run_order_checks(spec, atol=geometry_atol, unreachable_cells=unreachable))
     components, unreachable_cells, far = _components_part(checks, unreachable, len(spec.cells))
     structural_ok = all(r.holds for r in checks)

@@ -74,12 +74,26 @@ def _count(text: str) -> int:
     return v
 
 
-def _positive(text: str) -> float:
+def _finite(text: str) -> float:
     try:
         v = float(text)
     except ValueError:
         raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
-    if not (np.isfinite(v) and v > 0):
+    if not np.isfinite(v):
+        raise argparse.ArgumentTypeError(f"expected a finite number, got {text!r}")
+    return v
+
+
+def _nonnegative(text: str) -> float:
+    v = _finite(text)
+    if v < 0:
+        raise argparse.ArgumentTypeError(f"expected a finite number >= 0, got {text!r}")
+    return v
+
+
+def _positive(text: str) -> float:
+    v = _finite(text)
+    if v <= 0:
         raise argparse.ArgumentTypeError(f"expected a positive finite number, got {text!r}")
     return v
 
@@ -198,6 +212,10 @@ def build_parser() -> argparse.ArgumentParser:
         p_.add_argument("--speed-ratio", type=_speed_ratio, default=(0.5, 2.0), metavar="LO,HI",
                         help="range of |q_dot|/|X|, 0 < LO <= HI (default 0.5,2)")
         p_.add_argument("--gain-rtol", type=_positive, default=0.05, help="target gap K_min vs falsifier")
+    for p_ in (c, k):
+        p_.add_argument("--geometry-atol", type=_nonnegative, default=0.0, metavar="LENGTH",
+                        help="geometry.decomposition tolerance in map units: gaps and overlaps no wider than this "
+                             "are accepted and reported (default 0: only an exact partition is proven)")
     c.add_argument("--gain", action="store_true", help="also certify the minimum gain K of every outlet cell")
     c.add_argument("--edecay", action="store_true",
                    help="also certify Lemma 3.4 by the velocity-error route (exit only through the outlet)")
@@ -378,9 +396,9 @@ def _cmd_certify(args, *, kbounds: bool = False) -> int:
         if not kbounds:
             opts.update(V_max=args.V_max, U_max=args.U_max, speed_profile=args.speed_profile,
                         hybrid_runs=args.hybrid_runs)
-        with Progress("per-cell checks", total=1) as bar:
+        with Progress("building cells", total=1) as build, Progress("per-cell checks", total=1) as bar:
             doc = certify(source, goal=args.goal, method=args.method, fields=not kbounds, progress=bar.update,
-                          **opts)
+                          build_progress=build.update, geometry_atol=args.geometry_atol, **opts)
         written = []
         if gain is not None or args.edecay:
             from reports.kbounds import render_kbounds
@@ -439,6 +457,7 @@ def _cmd_simulate(args) -> int:
 
     from potnav.deployment import deploy
     from potnav.geometry import FreeSpace
+    from verify.progress import Progress
 
     if (args.V_max is None) != (args.U_max is None):
         raise InputError("give --V-max and --U-max together")
@@ -455,7 +474,8 @@ def _cmd_simulate(args) -> int:
         vel = np.array(args.velocity, dtype=float)
     with _output(args, args.out) if args.out is not None else contextlib.nullcontext() as tmp:
         fs = FreeSpace.load(args.map)
-        dep = deploy(fs, args.goal, method=args.method)
+        with Progress("building cells", total=1) as build:
+            dep = deploy(fs, args.goal, method=args.method, progress=build.update)
         rc = _simulate_run(args, fs, dep, starts, vel, tmp)
     if args.out is not None:
         print(f"wrote {args.out / 'trajectories.json'} and {args.out / 'simulation.png'}")

@@ -25,7 +25,6 @@ from __future__ import annotations
 import math
 
 import numpy as np
-import shapely
 
 from potnav.arrays import as_real
 from potnav.errors import InputError

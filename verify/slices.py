@@ -21,7 +21,6 @@ symbol          meaning
 
 from __future__ import annotations
 
-import math
 
 import numpy as np
 

@@ -163,7 +163,8 @@ def error_curve(cells, distances, *, per_distance: int = 100, seed: int = 0, dps
                 Xf, DXf = cell.field_and_jacobian(q)
                 errs["X"].append(np.linalg.norm(Xf - X) / np.linalg.norm(X))
                 errs["DX"].append(np.linalg.norm(DXf - DX) / np.linalg.norm(DX))
-                errs["X_plain"].append(np.linalg.norm(plain.field(q) - X) / np.linalg.norm(X))
+                with np.errstate(all="ignore"):  # the composition alone divides by zero near exit vertices
+                    errs["X_plain"].append(np.linalg.norm(plain.field(q) - X) / np.linalg.norm(X))
         row = {"distance": float(dist), "points": len(errs["X"])}
         for key, vals in errs.items():
             row[f"{key.split('_')[0]}_max{'_plain' if 'plain' in key else ''}"] = float(np.max(vals))

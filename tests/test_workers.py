@@ -91,6 +91,36 @@ def _running_with(marker: str) -> set[int]:
     return found
 
 
+def _wait_for_workers(parent) -> set[int]:
+    """The worker pids of ``parent``, once it has any (120 s at most)."""
+    workers: set[int] = set()
+    deadline = time.monotonic() + 120
+    while not workers and parent.poll() is None and time.monotonic() < deadline:
+        workers = _children(parent.pid)
+        time.sleep(0.005)
+    return workers
+
+
+def _alive_after(workers: set[int], parent, marker: str, seconds: float = 10.0) -> set[int]:
+    """The workers (or processes forked after the first scan: their command line is their parent's) still alive."""
+    deadline = time.monotonic() + seconds
+    alive = workers
+    while alive and time.monotonic() < deadline:
+        alive = {w for w in alive | _running_with(marker) if w != parent.pid and _state(w) not in (None, "Z")}
+        time.sleep(0.05)
+    return alive
+
+
+def _kill_leftovers(parent, workers: set[int], marker: str) -> None:
+    """End the parent and only our own workers (their command line names our tmp_path)."""
+    if parent.poll() is None:
+        parent.kill()
+        parent.communicate()
+    for w in workers | _running_with(marker):
+        if w != parent.pid and _state(w) not in (None, "Z"):
+            os.kill(w, signal.SIGKILL)
+
+
 @pytest.mark.skipif(not Path("/proc/self/task").is_dir(), reason="needs /proc")
 def test_workers_die_with_a_killed_parent(tmp_path):
     env = dict(os.environ, PYTHONPATH=str(ROOT))
@@ -99,27 +129,14 @@ def test_workers_die_with_a_killed_parent(tmp_path):
     parent = subprocess.Popen(cmd, cwd=tmp_path, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     workers: set[int] = set()
     try:
-        deadline = time.monotonic() + 120
-        while not workers and parent.poll() is None and time.monotonic() < deadline:
-            workers = _children(parent.pid)
-            time.sleep(0.005)
+        workers = _wait_for_workers(parent)
         assert workers, "the run ended before any worker started"
         parent.send_signal(signal.SIGKILL)
         parent.wait()
-        deadline = time.monotonic() + 10
-        alive = workers
-        while alive and time.monotonic() < deadline:
-            # with the workers forked after the first scan: their command line is their parent's
-            alive = {w for w in alive | _running_with(marker) if w != parent.pid and _state(w) not in (None, "Z")}
-            time.sleep(0.05)
+        alive = _alive_after(workers, parent, marker)
         assert not alive, f"workers {sorted(alive)} outlived their parent"
     finally:
-        if parent.poll() is None:
-            parent.kill()
-            parent.wait()
-        for w in workers | _running_with(marker):  # only our own (their command line names our tmp_path)
-            if w != parent.pid and _state(w) not in (None, "Z"):
-                os.kill(w, signal.SIGKILL)
+        _kill_leftovers(parent, workers, marker)
 
 
 def _interrupted(_):
@@ -151,25 +168,13 @@ def test_ctrl_c_ends_the_run_without_worker_tracebacks(tmp_path):
                               text=True, start_new_session=True)
     workers: set[int] = set()
     try:
-        deadline = time.monotonic() + 120
-        while not workers and parent.poll() is None and time.monotonic() < deadline:
-            workers = _children(parent.pid)
-            time.sleep(0.005)
+        workers = _wait_for_workers(parent)
         assert workers, "the run ended before any worker started"
         os.killpg(parent.pid, signal.SIGINT)
         err = parent.communicate(timeout=300)[1]  # the cells take minutes: without cancelling they would all run
-        assert parent.returncode != 0
-        assert "_process_worker" not in err and "ForkProcess" not in err and err.count("Traceback") <= 1, err
-        deadline = time.monotonic() + 10
-        alive = workers
-        while alive and time.monotonic() < deadline:
-            alive = {w for w in alive | _running_with(marker) if w != parent.pid and _state(w) not in (None, "Z")}
-            time.sleep(0.05)
+        assert parent.returncode == 130, err
+        assert "Traceback" not in err and err.splitlines()[-1] == "potnav: interrupted", err
+        alive = _alive_after(workers, parent, marker)
         assert not alive, f"workers {sorted(alive)} outlived their parent"
     finally:
-        if parent.poll() is None:
-            parent.kill()
-            parent.communicate()
-        for w in workers | _running_with(marker):
-            if w != parent.pid and _state(w) not in (None, "Z"):
-                os.kill(w, signal.SIGKILL)
+        _kill_leftovers(parent, workers, marker)

@@ -396,7 +396,7 @@ def _cmd_certify(args, *, kbounds: bool = False) -> int:
         if not kbounds:
             opts.update(V_max=args.V_max, U_max=args.U_max, speed_profile=args.speed_profile,
                         hybrid_runs=args.hybrid_runs)
-        with Progress("building cells", total=1) as build, Progress("per-cell checks", total=1) as bar:
+        with Progress("building cells", total=1, delay=2.0) as build, Progress("per-cell checks", total=1) as bar:
             doc = certify(source, goal=args.goal, method=args.method, fields=not kbounds, progress=bar.update,
                           build_progress=build.update, geometry_atol=args.geometry_atol, **opts)
         written = []
@@ -474,7 +474,7 @@ def _cmd_simulate(args) -> int:
         vel = np.array(args.velocity, dtype=float)
     with _output(args, args.out) if args.out is not None else contextlib.nullcontext() as tmp:
         fs = FreeSpace.load(args.map)
-        with Progress("building cells", total=1) as build:
+        with Progress("building cells", total=1, delay=2.0) as build:
             dep = deploy(fs, args.goal, method=args.method, progress=build.update)
         rc = _simulate_run(args, fs, dep, starts, vel, tmp)
     if args.out is not None:

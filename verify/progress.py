@@ -15,6 +15,9 @@ __all__ = ["Progress"]
 class Progress:
     """Context manager; call :meth:`update` with ``(done, total)``.
 
+    With ``delay`` it stays silent for that many seconds, so a phase that ends sooner prints
+    nothing (no noise beside a one-line error).
+
     Examples
     --------
     >>> import io
@@ -25,8 +28,9 @@ class Progress:
     True
     """
 
-    def __init__(self, label: str, *, total: int, stream=None, enabled: bool = True) -> None:
+    def __init__(self, label: str, *, total: int, stream=None, enabled: bool = True, delay: float = 0.0) -> None:
         self.label = label
+        self.delay = float(delay)  # seconds of silence first: a phase shorter than this prints nothing
         self.total = max(int(total), 1)
         self.stream = sys.stderr if stream is None else stream
         self.enabled = enabled
@@ -43,7 +47,7 @@ class Progress:
         if total is not None:
             self.total = max(int(total), 1)
         self._done = int(done)
-        if not self.enabled:
+        if not self.enabled or time.monotonic() - self._t0 < self.delay:
             return
         frac = min(self._done / self.total, 1.0)
         if self.tty:
@@ -57,6 +61,6 @@ class Progress:
                 self.stream.write(f"{self.label}: {self._done}/{self.total} ({time.monotonic() - self._t0:.1f} s)\n")
 
     def __exit__(self, *exc) -> None:
-        if self.enabled and self.tty:
+        if self.enabled and self.tty and time.monotonic() - self._t0 >= self.delay:
             self.stream.write("\n")
             self.stream.flush()

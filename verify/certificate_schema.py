@@ -8,6 +8,7 @@ Top level::
                                                          savable?, handoff?}]
     checks    [check]                        summary   {holds, counts, message?, unreachable?}
     components [{component, status, area, cells, unreachable_cells}]   (the free space's parts)
+    free_space {parts: [{component, rings}]}   (each part's exterior ring, then its holes)
     unreachable_cells [{id, vertices, component}]   (cells of parts not connected to the goal)
     automaton {modes, transitions, flow_classes, analyses, files}   (when built)
     limits    {V_max, U_max, K, field_kind, savable_sampling, figures, figures_note}   (with limits)
@@ -36,6 +37,8 @@ state, or ``null``).
 ``unreachable`` for the others, with their ``area``, the deployment's ``cells`` in them and the
 ids of ``unreachable_cells``, numbered after the deployment's cells); ``summary.unreachable``
 totals the unreachable parts.  ``summary.holds`` is about the goal's part only.
+``free_space`` carries every part's rings (the input floats; ``component`` is the part's index in
+``components``), so that :mod:`verify.recheck` decides the partition from the certificate alone.
 
 A *check* is ``{name, status, method, message, cells, evidence}`` with
 ``status`` one of proven / estimated / falsified / failed / unknown;
@@ -266,6 +269,16 @@ CERTIFICATE_SCHEMA = {
                     },
                 },
             },
+        },
+        "free_space": {
+            "type": "object",
+            "required": ["parts"],
+            "additionalProperties": False,
+            "properties": {"parts": {"type": "array", "items": {
+                "type": "object", "required": ["component", "rings"], "additionalProperties": False,
+                "properties": {"component": {"type": "integer", "minimum": 0},
+                               "rings": {"type": "array", "minItems": 1, "items": {
+                                   "type": "array", "minItems": 3, "items": {"$ref": "#/$defs/point"}}}}}}},
         },
         "components": {
             "type": "array",

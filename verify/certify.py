@@ -32,6 +32,7 @@ from concurrent.futures import Executor
 from pathlib import Path
 
 import numpy as np
+import shapely
 
 from potnav.cell import Cell
 from potnav.deployment import deploy
@@ -94,6 +95,13 @@ def _components_part(checks, unreachable, n_spec: int) -> tuple[list, list, dict
     far = [c for c in comps if c["status"] == "unreachable"]
     return comps, extra, {"components": [c["component"] for c in far], "area": float(sum(c["area"] for c in far)),
                           "cells": sorted(i for c in far for i in c["cells"] + c["unreachable_cells"])}
+
+
+def _free_space_part(free_space) -> dict:
+    """The certificate's ``free_space``: every part's rings (exterior, then holes; input floats, no closing vertex)."""
+    return {"parts": [{"component": k, "rings": [plain(np.asarray(r.coords, dtype=float)[:-1])
+                                                  for r in (p.exterior, *p.interiors)]}
+                      for k, p in enumerate(shapely.get_parts(free_space))]}
 
 
 def _summary(checks, unreachable: dict) -> dict:
@@ -580,6 +588,7 @@ def certify(path, *, goal=None, method: str = "auto", K: float = 20.0, V_max: fl
             for i, (c, o, s) in enumerate(zip(spec.cells, spec.outlet, spec.successor))
         ],
         "goal_cell": spec.goal_cell,
+        "free_space": _free_space_part(spec.free_space),
         "components": components,
         "unreachable_cells": unreachable_cells,
         "checks": [r.to_dict() for r in checks],

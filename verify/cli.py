@@ -227,6 +227,9 @@ def build_parser() -> argparse.ArgumentParser:
     from verify import fuzz_cli
 
     fuzz_cli.add_parser(sub)
+    from verify.recheck import add_arguments as recheck_arguments
+
+    recheck_arguments(sub.add_parser("recheck", help="re-verify every proven claim of a certificate, independently"))
 
     b = sub.add_parser("bench", help="benchmarks (ratios against baselines run alongside)")
     b.add_argument("--quick", action="store_true", help="smaller sizes (a smoke run)")
@@ -311,6 +314,10 @@ def _dispatch(args) -> int:
         return _cmd_certify(args, kbounds=True)
     if args.command == "report":
         return _cmd_report(args)
+    if args.command == "recheck":
+        from verify.recheck import main as recheck_main
+
+        return recheck_main([str(args.certificate)])
     if args.command == "fuzz":
         from verify import fuzz_cli
 

@@ -1,0 +1,225 @@
+"""verify.recheck: the standalone checker confirms what certify proves and rejects broken certificates."""
+
+import ast
+import copy
+import json
+from concurrent.futures import ThreadPoolExecutor
+
+import pytest
+import shapely
+
+from helpers import DATA, ROOT
+from potnav.examples import maze
+from verify import recheck as rc
+from verify.certify import certify
+from verify.cli import main as potnav_main
+
+SQ = [[[0, 0], [1, 0], [1, 1], [0, 1]], [[1, 0], [2, 0], [2, 1], [1, 1]], [[2, 0], [3, 0], [3, 1], [2, 1]]]
+ALLOWED = {"__future__", "argparse", "dataclasses", "fractions", "json", "math", "pathlib", "sys", "numpy"}
+
+
+@pytest.fixture(scope="module")
+def maze_dir(tmp_path_factory):
+    out = tmp_path_factory.mktemp("maze")
+    p = out / "maze.wkt"
+    p.write_text(shapely.to_wkt(maze().free_space.geometry))
+    certify(p, goal=(9, 7), executor=ThreadPoolExecutor(2), out=out / "cert")
+    return out / "cert"
+
+
+@pytest.fixture
+def maze_doc(maze_dir):
+    return json.loads((maze_dir / "certificate.json").read_text())
+
+
+def _verdicts(doc, base=None) -> dict:
+    return {v.name: v for v in rc.recheck(doc, base=base)}
+
+
+def _sq_deployment(tmp_path):
+    p = tmp_path / "dep.json"
+    p.write_text(json.dumps({"format": "potnav-deployment", "version": 1, "goal": [2.5, 0.5], "goal_cell": 2,
+                             "cells": [{"vertices": c, "successor": s, "outlet": o}
+                                       for c, s, o in zip(SQ, [1, 2, None], [1, 1, None])]}))
+    return p
+
+
+def test_imports_only_the_standard_library_and_numpy():
+    tree = ast.parse((ROOT / "verify" / "recheck.py").read_text())
+    names = {a.name.split(".")[0] for n in ast.walk(tree) if isinstance(n, ast.Import) for a in n.names}
+    names |= {n.module.split(".")[0] for n in ast.walk(tree) if isinstance(n, ast.ImportFrom)}
+    assert not any(isinstance(n, ast.ImportFrom) and n.level for n in ast.walk(tree))  # no relative import
+    assert names <= ALLOWED, names - ALLOWED
+    calls = {n.func.id for n in ast.walk(tree) if isinstance(n, ast.Call) and isinstance(n.func, ast.Name)}
+    assert not calls & {"__import__", "eval", "exec", "compile"}
+
+
+def test_maze_certificate_is_confirmed(maze_dir, capsys):
+    assert rc.main([str(maze_dir / "certificate.json")]) == 0
+    v = rc.recheck_file(maze_dir / "certificate.json")
+    by = {x.name: x.verdict for x in v}
+    for name in ("geometry.goal", "geometry.decomposition", "order.in_tree", "order.complete", "order.outlets",
+                 "automaton.partial_order", "automaton.guards"):
+        assert by[name] == rc.CONFIRMED, name
+    assert by["field.boundary_orthogonal"] == "not a proof (estimated)"
+    out = capsys.readouterr().out
+    assert "geometry.decomposition" in out and "7 confirmed, 0 rejected" in out
+
+
+def test_arena_certificate_is_confirmed(tmp_path):
+    doc = certify(DATA / "arena.mesh", goal=(24.5, 24.5), executor=ThreadPoolExecutor(2))
+    v = _verdicts(doc)
+    proven = [c["name"] for c in doc["checks"] if c["status"] == "proven"]
+    assert proven and all(v[n].verdict == rc.CONFIRMED for n in proven if not n.startswith("automaton."))
+    assert all(x.verdict != rc.CONFIRMED for x in v.values() if x.verdict.startswith("not a proof"))
+
+
+@pytest.mark.parametrize("cell, vertex, dx, dy", [(0, 0, 1e-6, 0.0), (3, 2, 0.0, -1e-6), (5, 1, 1e-6, 1e-6)])
+def test_a_cell_nudged_by_1e_6_is_rejected(maze_doc, cell, vertex, dx, dy):
+    p = maze_doc["cells"][cell]["vertices"][vertex]
+    p[0] += dx
+    p[1] += dy
+    v = _verdicts(maze_doc)["geometry.decomposition"]
+    assert v.verdict == rc.REJECTED, v
+    assert "not a partition" in v.reason or "not convex" in v.reason
+
+
+def test_a_reflex_vertex_of_180_plus_a_hair_is_rejected(maze_doc):
+    c = maze_doc["cells"][2]["vertices"]
+    a, b = c[0], c[1]
+    mid = [(a[0] + b[0]) / 2, (a[1] + b[1]) / 2]
+    c.insert(1, mid)  # a collinear vertex is fine ...
+    assert _verdicts(maze_doc)["geometry.decomposition"].verdict == rc.CONFIRMED
+    (nx, ny) = (-(b[1] - a[1]), b[0] - a[0])  # ... pushed inward by 1e-9 it is a reflex vertex
+    c[1] = [mid[0] + 1e-9 * nx, mid[1] + 1e-9 * ny]
+    v = _verdicts(maze_doc)["geometry.decomposition"]
+    assert v.verdict == rc.REJECTED and "not convex" in v.reason
+
+
+def test_an_uncovered_square_is_rejected(maze_doc):
+    ring = maze_doc["free_space"]["parts"][0]["rings"][0]  # a tiny notch added to the free space
+    i = next(k for k in range(len(ring)) if ring[k] == [10.0, 0.0])
+    ring[i:i + 1] = [[10.0, 0.0], [10.0, 1.0], [10.0 + 2.5e-4, 1.0], [10.0 + 2.5e-4, 1.0 + 2.5e-4],
+                     [10.0, 1.0 + 2.5e-4]]
+    v = _verdicts(maze_doc)["geometry.decomposition"]
+    assert v.verdict == rc.REJECTED and "not a partition" in v.reason
+
+
+def test_overlapping_cells_are_rejected(maze_doc):
+    maze_doc["cells"].append({"id": 11, "vertices": maze_doc["cells"][4]["vertices"], "outlet": None, "target": 5})
+    assert _verdicts(maze_doc)["geometry.decomposition"].verdict == rc.REJECTED
+
+
+def test_an_outlet_moved_is_rejected(maze_doc):
+    c = next(c for c in maze_doc["cells"] if c["outlet"] is not None)
+    c["outlet"] = (c["outlet"] + 1) % len(c["vertices"])
+    v = _verdicts(maze_doc)["order.outlets"]
+    assert v.verdict == rc.REJECTED, v
+
+
+def test_an_outlet_shared_only_in_part_is_rejected():
+    cells = [[[0, 0], [1, 0], [1, 2], [0, 2]], [[1, 0], [2, 0], [2, 1], [1, 1]], [[1, 1], [2, 1], [2, 2], [1, 2]]]
+    doc = {"format": "potnav-certificate", "inputs": {"goal": [1.5, 0.5]}, "goal_cell": 1,
+           "cells": [{"vertices": c, "target": t, "outlet": o} for c, t, o in zip(cells, [1, None, 1], [1, None, 0])],
+           "free_space": {"parts": [{"component": 0, "rings": [[[0, 0], [2, 0], [2, 2], [0, 2]]]}]},
+           "checks": [{"name": n, "status": "proven"} for n in ("geometry.decomposition", "order.outlets")]}
+    v = _verdicts(doc)
+    assert v["geometry.decomposition"].verdict == rc.CONFIRMED
+    assert v["order.outlets"].verdict == rc.REJECTED and "not wholly shared" in v["order.outlets"].reason
+    doc["cells"][2]["outlet"] = 3  # cell 2's face 3 is on x = 1, shared with cell 0, not its target
+    assert "not wholly shared" in _verdicts(doc)["order.outlets"].reason
+
+
+def test_a_successor_cycle_is_rejected(maze_doc):
+    cells = maze_doc["cells"]
+    a = next(c for c in cells if c["target"] is not None and c["target"] != maze_doc["goal_cell"])
+    cells[a["target"]]["target"] = a["id"]
+    v = _verdicts(maze_doc)
+    assert v["order.in_tree"].verdict == rc.REJECTED and "cycle" in v["order.in_tree"].reason
+    assert v["order.complete"].verdict == rc.REJECTED
+
+
+def test_a_stray_root_and_a_goal_successor_are_rejected(maze_doc):
+    doc = copy.deepcopy(maze_doc)
+    doc["cells"][0]["target"] = None
+    assert "without a successor" in _verdicts(doc)["order.in_tree"].reason
+    maze_doc["cells"][maze_doc["goal_cell"]]["target"] = 0
+    assert "has a successor" in _verdicts(maze_doc)["order.in_tree"].reason
+
+
+def test_a_goal_outside_is_rejected(maze_doc):
+    maze_doc["inputs"]["goal"] = [3.25, 1.0]  # inside the wall
+    assert _verdicts(maze_doc)["geometry.goal"].verdict == rc.REJECTED
+
+
+def test_the_automaton_claims_read_automaton_json(maze_dir, maze_doc, tmp_path):
+    assert _verdicts(maze_doc)["automaton.guards"].verdict == rc.NOT_RECHECKABLE  # no folder given
+    a = json.loads((maze_dir / "automaton.json").read_text())
+    t = next(t for t in a["transitions"] if t["source"].split(".")[0] != t["target"].split(".")[0])
+    src, dst = (int(t[k].split(".")[0][1:]) for k in ("source", "target"))
+    t["target"] = f"c{next(i for i in range(11) if i not in (src, dst))}.nominal"  # a jump into a non-target
+    (tmp_path / "automaton.json").write_text(json.dumps(a))
+    v = _verdicts(maze_doc, base=tmp_path)
+    assert v["automaton.guards"].verdict == rc.REJECTED and v["automaton.partial_order"].verdict == rc.CONFIRMED
+
+
+def test_estimated_and_falsified_claims_are_never_confirmed(maze_doc):
+    for c in maze_doc["checks"]:
+        c["status"] = "estimated"
+    v = rc.recheck(maze_doc)
+    assert v and all(x.verdict == "not a proof (estimated)" for x in v)
+
+
+def test_a_certificate_without_the_free_space_is_not_rechecked(maze_doc):
+    del maze_doc["free_space"]
+    v = _verdicts(maze_doc)
+    assert v["geometry.decomposition"].verdict == rc.NOT_RECHECKABLE
+    assert v["order.in_tree"].verdict == rc.CONFIRMED
+
+
+def test_an_unknown_proven_claim_is_not_rechecked(maze_doc):
+    maze_doc["checks"].append({"name": "field.magic", "status": "proven", "message": ""})
+    assert _verdicts(maze_doc)["field.magic"].verdict == rc.NOT_RECHECKABLE
+
+
+@pytest.mark.parametrize("text, word", [
+    ("{", "not JSON"),
+    ("[]", "not a potnav certificate"),
+    ('{"format": "potnav-certificate", "checks": [], "cells": []}', "no cells"),
+    ('{"format": "potnav-certificate", "checks": [], "cells": [{"vertices": [[0, 0], [1, NaN], [1, 1]]}]}',
+     "finite"),
+    ('{"format": "potnav-certificate", "goal_cell": 7, "checks": [{"name": "order.in_tree", "status": "proven"}],'
+     ' "cells": [{"vertices": [[0, 0], [1, 0], [1, 1]], "target": null}]}', "goal_cell"),
+    ("[" * 100000 + "]" * 100000, "not"),
+])
+def test_bad_input_exits_2_with_one_line(tmp_path, capsys, text, word):
+    p = tmp_path / "certificate.json"
+    p.write_text(text)
+    assert potnav_main(["recheck", str(p)]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("potnav: error:") and word in err and len(err.strip().splitlines()) == 1
+
+
+def test_missing_file_exits_2(tmp_path, capsys):
+    assert rc.main([str(tmp_path / "none.json")]) == 2
+    assert "cannot read" in capsys.readouterr().err
+
+
+def test_potnav_recheck_exits_1_on_a_rejected_claim(maze_dir, tmp_path, capsys):
+    doc = json.loads((maze_dir / "certificate.json").read_text())
+    doc["cells"][0]["vertices"][0][0] += 1e-6
+    (tmp_path / "certificate.json").write_text(json.dumps(doc))
+    assert potnav_main(["recheck", str(tmp_path / "certificate.json")]) == 1
+    assert "rejected" in capsys.readouterr().out
+    assert potnav_main(["recheck", str(maze_dir / "certificate.json")]) == 0
+
+
+@pytest.mark.slow
+def test_gain_claims_are_not_recheckable_and_stay_so_when_broken(tmp_path):
+    doc = certify(_sq_deployment(tmp_path), gain={}, fields=False, executor=ThreadPoolExecutor(2))
+    assert _verdicts(doc)["gain.orientation"].verdict == rc.NOT_RECHECKABLE
+    for c in doc["cells"]:
+        c["gain"]["K_min"] *= 0.99  # a K_min lowered by 1 %: not confirmed (the boxes are not recorded)
+        c["gain"]["boxes"] -= 1  # a box removed: likewise
+    v = _verdicts(doc)["gain.orientation"]
+    assert v.verdict == rc.NOT_RECHECKABLE and "boxes not recorded" in v.reason

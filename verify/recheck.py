@@ -1,0 +1,576 @@
+r"""``potnav recheck``: an independent checker of every proven claim of a ``certificate.json``.
+
+This module imports nothing of potnav, nothing else of :mod:`verify`, and no solver: only the
+standard library.  It re-decides each claim from the data the certificate carries and answers
+per claim
+
+* ``confirmed``: re-derived here (exact integer / rational arithmetic on the recorded floats);
+* ``rejected``: the recorded data contradicts the claim (the reason says where);
+* ``not re-checkable``: the certificate does not carry what a re-derivation needs (the reason
+  says what is missing);
+* ``not a proof (<status>)``: the certificate itself does not claim a proof (``estimated``,
+  ``falsified``, ...); never confirmed.
+
+Geometry is decided exactly: every float is a dyadic rational, so all coordinates are scaled
+by one power of two to integers and every predicate is integer arithmetic.  The partition
+test is the chain argument (every cell convex and counter-clockwise, so its boundary has
+winding number 1 inside and 0 outside; the free space's boundary, outer rings
+counter-clockwise and holes clockwise, has winding number 1 in the free space): if the cells'
+edge chain minus the free space's boundary chain is zero piece by piece on every supporting
+line, the cells cover the free space, lie in it and have disjoint interiors; the exact area
+identity is checked as well.  Pieces are found in ``O(n log n)`` by grouping the edges by
+their exact supporting line and sweeping each line.
+
+SOS containment (``savable.sos.containment``): with the recorded coefficients of ``p``, the
+targets ``g_k`` and the Gram matrices ``Q_k`` (upper triangles), the exact residual
+``r_k = g_k - p - coef(z^T Q_k z)`` is folded into ``Q_k`` (each coefficient onto one Gram
+entry) and the resulting matrix is shown positive semidefinite by an exact ``LDL^T`` in
+fractions: then ``g_k - p`` is a sum of squares exactly and ``p <= g_k`` everywhere.
+
+Examples
+--------
+>>> cell = [[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [0.0, 1.0]]
+>>> doc = {"format": "potnav-certificate", "goal_cell": 0, "inputs": {"goal": [0.5, 0.5]},
+...        "cells": [{"id": 0, "vertices": cell, "outlet": None, "target": None}],
+...        "free_space": {"parts": [{"component": 0, "rings": [[p[:] for p in cell]]}]},
+...        "checks": [{"name": "geometry.decomposition", "status": "proven"}]}
+>>> [(v.name, v.verdict) for v in recheck(doc)]
+[('geometry.decomposition', 'confirmed')]
+>>> cell[2] = [1.0, 1.000001]  # the cell nudged by 1e-6: a gap between cell and free space
+>>> recheck(doc)[0]
+Verdict(name='geometry.decomposition', verdict='rejected', reason='edge piece ...')
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+from dataclasses import dataclass
+from fractions import Fraction
+from pathlib import Path
+
+__all__ = ["CONFIRMED", "REJECTED", "NOT_RECHECKABLE", "BadCertificate", "Verdict", "recheck", "recheck_file",
+           "format_table", "main"]
+
+CONFIRMED, REJECTED, NOT_RECHECKABLE = "confirmed", "rejected", "not re-checkable"
+
+
+class BadCertificate(ValueError):
+    """The input is not a certificate this checker can read (a one-line reason)."""
+
+
+@dataclass(frozen=True)
+class Verdict:
+    """The answer for one claim: ``name``, ``verdict`` and a one-line ``reason``."""
+
+    name: str
+    verdict: str
+    reason: str
+
+
+# ---------------------------------------------------------------- reading the certificate
+
+def _num(v, what: str) -> float:
+    if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+        raise BadCertificate(f"{what}: expected a finite number, got {v!r}")
+    return float(v)
+
+
+def _ring(pts, what: str) -> list:
+    if not isinstance(pts, list) or len(pts) < 3:
+        raise BadCertificate(f"{what}: expected a list of at least 3 points")
+    out = []
+    for p in pts:
+        if not isinstance(p, list) or len(p) != 2:
+            raise BadCertificate(f"{what}: a point must be [x, y], got {p!r}")
+        out.append((_num(p[0], what), _num(p[1], what)))
+    return out
+
+
+class _Geo:
+    """The certificate's geometry scaled by one power of two ``S`` to exact integer points."""
+
+    def __init__(self, doc: dict):
+        cells = doc.get("cells")
+        if not isinstance(cells, list) or not cells:
+            raise BadCertificate("certificate has no cells")
+        self.n = len(cells)
+        raw = [_ring(c.get("vertices") if isinstance(c, dict) else None, f"cell {i}") for i, c in enumerate(cells)]
+        raw += [_ring(c.get("vertices"), f"unreachable cell {c.get('id')}") for c in doc.get("unreachable_cells") or []]
+        self.target = [c.get("target") for c in cells]
+        self.outlet = [c.get("outlet") for c in cells]
+        self.goal_cell = doc.get("goal_cell")
+        goal = (doc.get("inputs") or {}).get("goal")
+        self.goal = None if goal is None else _ring([goal] * 3, "inputs.goal")[0]
+        fs = doc.get("free_space")
+        self.parts = None
+        if isinstance(fs, dict) and isinstance(fs.get("parts"), list):
+            self.parts = [(p.get("component"), [_ring(r, f"free_space part {k}") for r in p.get("rings") or []])
+                          for k, p in enumerate(fs["parts"])]
+        floats = [x for r in raw for p in r for x in p] + list(self.goal or ())
+        floats += [x for _, rings in self.parts or () for r in rings for p in r for x in p]
+        self.S = max(x.as_integer_ratio()[1] for x in floats)
+        self.cells = [self._ints(r) for r in raw]
+        self.rings = None if self.parts is None else [(k, [self._ints(r) for r in rings]) for k, rings in self.parts]
+        self.G = None if self.goal is None else self._ints([self.goal])[0]
+
+    def _ints(self, ring) -> list:
+        S = self.S
+        return [(int(x * S), int(y * S)) for x, y in ring]  # exact: S is a power of two >= every denominator
+
+    def pt(self, P) -> str:
+        return f"({P[0] / self.S:.17g}, {P[1] / self.S:.17g})"
+
+
+# ---------------------------------------------------------------- exact predicates on integer points
+
+def _cross(o, a, b) -> int:
+    return (a[0] - o[0]) * (b[1] - o[1]) - (a[1] - o[1]) * (b[0] - o[0])
+
+
+def _twice_area(ring) -> int:
+    return sum(p[0] * q[1] - q[0] * p[1] for p, q in zip(ring, ring[1:] + ring[:1]))
+
+
+def _upper(d) -> bool:
+    """Direction ``d`` in the half-turn ``[0, pi)`` (pseudo-angle order, exact)."""
+    return d[1] > 0 or (d[1] == 0 and d[0] > 0)
+
+
+def _angle_less(a, b) -> bool:
+    ua, ub = _upper(a), _upper(b)
+    if ua != ub:
+        return ua
+    return a[0] * b[1] - a[1] * b[0] > 0
+
+
+def _convexity_defect(ring) -> str | None:
+    """Why ``ring`` is not a convex counter-clockwise polygon turning once (every turn >= 0), or ``None``."""
+    n = len(ring)
+    e = [(ring[(i + 1) % n][0] - ring[i][0], ring[(i + 1) % n][1] - ring[i][1]) for i in range(n)]
+    for i in range(n):
+        a, b = e[i - 1], e[i]
+        if b == (0, 0):
+            return f"repeated vertex {i + 1 if i + 1 < n else 0}"
+        c = a[0] * b[1] - a[1] * b[0]
+        if c < 0:
+            return f"reflex (clockwise) turn at vertex {i}"
+        if c == 0 and a[0] * b[0] + a[1] * b[1] < 0:
+            return f"spike at vertex {i}"
+    descents = sum(_angle_less(e[i], e[i - 1]) for i in range(n))
+    if descents != 1 or _twice_area(ring) <= 0:
+        return f"the boundary turns {descents} times around (not once counter-clockwise)"
+    return None
+
+
+def _line(p, q):
+    """``(key, t_p, t_q, sign)``: the exact supporting line of segment ``p -> q`` and positions along it."""
+    dx, dy = q[0] - p[0], q[1] - p[1]
+    g = math.gcd(dx, dy)
+    ux, uy = dx // g, dy // g
+    sign = 1
+    if ux < 0 or (ux == 0 and uy < 0):
+        ux, uy, sign = -ux, -uy, -1
+    key = (ux, uy, ux * p[1] - uy * p[0])
+    return key, ux * p[0] + uy * p[1], ux * q[0] + uy * q[1], sign
+
+
+def _by_line(segments) -> dict:
+    """Segments ``(p, q, weight, owner, face)`` grouped by line: ``{key: [(lo, hi, net, owner, face, P_lo, P_hi)]}``."""
+    lines: dict = {}
+    for p, q, w, owner, face in segments:
+        key, tp, tq, sign = _line(p, q)
+        lo, hi, P, Q = (tp, tq, p, q) if tp < tq else (tq, tp, q, p)
+        lines.setdefault(key, []).append((lo, hi, w * sign, owner, face, P, Q))
+    return lines
+
+
+def _edges(ring, weight, owner):
+    n = len(ring)
+    return [(ring[i], ring[(i + 1) % n], weight, owner, i) for i in range(n)]
+
+
+def _unmatched(lines: dict, *, keep: int = 3) -> tuple[list, int]:
+    """Pieces of positive length where the net multiplicity is not 0: the first ``keep`` as
+    ``(P, Q, net, cells)`` and how many there are."""
+    out, count = [], 0
+    for segs in lines.values():
+        events, where = {}, {}
+        for lo, hi, w, _, _, P, Q in segs:
+            events[lo] = events.get(lo, 0) + w
+            events[hi] = events.get(hi, 0) - w
+            where[lo], where[hi] = P, Q
+        ts, net = sorted(events), 0
+        for a, b in zip(ts, ts[1:]):
+            net += events[a]
+            if net:
+                count += 1
+                if len(out) < keep:
+                    who = sorted({o for lo, hi, _, o, _, _, _ in segs if lo <= a and b <= hi and o is not None})
+                    out.append((where[a], where[b], net, who))
+    return out, count
+
+
+def _contacts(lines: dict) -> dict:
+    """Cell edges overlapping along a piece of positive length: ``{(i, j): [(face_i, face_j, lo, hi)]}``, ``i < j``."""
+    out: dict = {}
+    for segs in lines.values():
+        active: list = []
+        for lo, hi, _, owner, face, _, _ in sorted((s for s in segs if s[3] is not None), key=lambda s: s[:2]):
+            active = [a for a in active if a[1] > lo]
+            for _, ahi, aown, aface in active:
+                if aown != owner:
+                    key, faces = ((aown, owner), (aface, face)) if aown < owner else ((owner, aown), (face, aface))
+                    out.setdefault(key, []).append((*faces, lo, min(hi, ahi)))
+            active.append((lo, hi, owner, face))
+    return out
+
+
+def _location(P, rings) -> str:
+    """``inside``, ``boundary`` or ``outside`` of the even-odd region of ``rings`` (exact crossing number)."""
+    odd = False
+    for r in rings:
+        for a, b in zip(r, r[1:] + r[:1]):
+            c = _cross(a, b, P)
+            if c == 0 and min(a[0], b[0]) <= P[0] <= max(a[0], b[0]) and min(a[1], b[1]) <= P[1] <= max(a[1], b[1]):
+                return "boundary"
+            if (a[1] > P[1]) != (b[1] > P[1]) and (c > 0) == (b[1] > a[1]):
+                odd = not odd
+    return "inside" if odd else "outside"
+
+
+# ---------------------------------------------------------------- the claims
+
+def _oriented(rings) -> list:
+    """A part's rings: the exterior counter-clockwise, the holes clockwise (exact signed areas)."""
+    return [r if (_twice_area(r) > 0) == (j == 0) else r[::-1] for j, r in enumerate(rings)]
+
+
+def _claimed_rings(geo: _Geo, doc: dict) -> list:
+    """Rings of the parts the partition claim speaks of: those holding cells, and the goal's."""
+    comps = doc.get("components")
+    if not isinstance(comps, list) or not comps:
+        keep = None
+    else:
+        keep = {c.get("component") for c in comps
+                if c.get("cells") or c.get("unreachable_cells") or c.get("status") == "reachable"}
+    return [r for k, rings in geo.rings if keep is None or k in keep for r in _oriented(rings)]
+
+
+def _cell_segments(geo: _Geo) -> list:
+    return [e for i, c in enumerate(geo.cells) for e in _edges(c, 1, i)]
+
+
+def _decomposition(geo: _Geo, doc: dict, claim: dict) -> tuple[str, str]:
+    if geo.rings is None:
+        return NOT_RECHECKABLE, "the certificate does not carry the free space's rings (free_space)"
+    bad = [(i, why) for i, c in enumerate(geo.cells) if (why := _convexity_defect(c)) is not None]
+    if bad:
+        return REJECTED, f"cell {bad[0][0]} is not convex: {bad[0][1]} ({len(bad)} non-convex cells)"
+    rings = _claimed_rings(geo, doc)
+    segs = _cell_segments(geo) + [e for r in rings for e in _edges(r, -1, None)]
+    pieces, count = _unmatched(_by_line(segs))
+    cells_area, free_area = sum(map(_twice_area, geo.cells)), sum(map(_twice_area, rings))
+    within = (claim.get("evidence") or {}).get("partition") == "within_atol"
+    if (count or cells_area != free_area) and within:
+        return NOT_RECHECKABLE, ("claimed up to defects of inradius <= atol, not exactly; this checker "
+                                 f"decides exact partitions only ({count} unmatched edge pieces)")
+    if count:
+        P, Q, net, who = pieces[0]
+        whose = f"of cell(s) {who}" if who else "of the free-space boundary"
+        kind = "overlap" if net > 0 and who else "gap or cell outside the free space"
+        return REJECTED, (f"edge piece {geo.pt(P)} - {geo.pt(Q)} {whose} is matched by no other edge (net "
+                          f"multiplicity {net:+d}: {kind}); {count} unmatched pieces: not a partition")
+    if cells_area != free_area:
+        return REJECTED, (f"cell area {cells_area / 2 / geo.S ** 2:.17g} != free-space area "
+                          f"{free_area / 2 / geo.S ** 2:.17g}")
+    return CONFIRMED, (f"{len(geo.cells)} cells convex (every turn >= 0, one turn); every edge piece cancels "
+                       f"against the free-space boundary; exact area {free_area / 2 / geo.S ** 2:.17g}")
+
+
+def _goal(geo: _Geo, doc: dict, claim: dict) -> tuple[str, str]:
+    if geo.rings is None:
+        return NOT_RECHECKABLE, "the certificate does not carry the free space's rings (free_space)"
+    if geo.G is None:
+        raise BadCertificate("inputs.goal is missing")
+    gc = _cell_index(geo.goal_cell, geo.n, "goal_cell")
+    where = _location(geo.G, [r for _, rings in geo.rings for r in rings])
+    if where != "inside":
+        return REJECTED, f"the goal {geo.pt(geo.G)} is {where} the free space (must be inside)"
+    if _location(geo.G, [geo.cells[gc]]) == "outside":
+        return REJECTED, f"the goal {geo.pt(geo.G)} is outside its goal cell {gc}"
+    return CONFIRMED, f"the goal is inside the free space and in the closed goal cell {gc} (exact crossing number)"
+
+
+def _cell_index(v, n: int, what: str, *, none: bool = False):
+    if v is None and none:
+        return None
+    if isinstance(v, bool) or not isinstance(v, int) or not 0 <= v < n:
+        raise BadCertificate(f"{what}: expected a cell index in [0, {n}), got {v!r}")
+    return v
+
+
+def _targets(geo: _Geo) -> list:
+    return [_cell_index(t, geo.n, f"cell {i} target", none=True) for i, t in enumerate(geo.target)]
+
+
+def _in_tree(geo: _Geo, doc: dict, claim: dict) -> tuple[str, str]:
+    gc, succ = _cell_index(geo.goal_cell, geo.n, "goal_cell"), _targets(geo)
+    if succ[gc] is not None:
+        return REJECTED, f"the goal cell {gc} has a successor ({succ[gc]})"
+    roots = [i for i, s in enumerate(succ) if s is None and i != gc]
+    if roots:
+        return REJECTED, f"cells without a successor other than the goal cell: {roots[:10]}"
+    depth = _depths(succ, gc)
+    if None in depth:
+        i = depth.index(None)
+        walk = [i]
+        while succ[walk[-1]] not in walk:
+            walk.append(succ[walk[-1]])
+        loop = walk[walk.index(succ[walk[-1]]):]
+        return REJECTED, "the prepares graph has a cycle " + " -> ".join(map(str, loop + loop[:1]))
+    return CONFIRMED, f"every cell's successor walk ends at the goal cell {gc} (depth {max(depth)})"
+
+
+def _depths(succ: list, gc: int) -> list:
+    """Successor steps from each cell to the goal cell (``None``: never reaches it); linear time."""
+    depth: list = [None] * len(succ)
+    depth[gc] = 0
+    state = [0] * len(succ)  # 0 new, 1 on the current walk, 2 done
+    for start in range(len(succ)):
+        walk, i = [], start
+        while i is not None and state[i] == 0 and depth[i] is None:
+            state[i] = 1
+            walk.append(i)
+            i = succ[i]
+        d = None if i is None or state[i] == 1 and depth[i] is None else depth[i]
+        for j in reversed(walk):
+            d = None if d is None else d + 1
+            depth[j], state[j] = d, 2
+    return depth
+
+
+def _complete(geo: _Geo, doc: dict, claim: dict) -> tuple[str, str]:
+    gc = _cell_index(geo.goal_cell, geo.n, "goal_cell")
+    depth = _depths(_targets(geo), gc)
+    parent = list(range(len(geo.cells)))
+
+    def find(i):
+        while parent[i] != i:
+            parent[i] = parent[parent[i]]
+            i = parent[i]
+        return i
+
+    for i, j in _contacts(_by_line(_cell_segments(geo))):
+        parent[find(i)] = find(j)
+    comp = [i for i in range(len(geo.cells)) if find(i) == find(gc)]
+    stranded = [i for i in comp if i >= geo.n or depth[i] is None]
+    if stranded:
+        return REJECTED, f"cells {stranded[:10]} share a segment chain with the goal cell but do not reach it"
+    return CONFIRMED, (f"the {len(comp)} cells sharing a segment chain with the goal cell all reach it "
+                       "(exact collinear overlaps)")
+
+
+def _outlet_defect(i: int, s: int, f: int, geo: _Geo, contacts: dict) -> str | None:
+    pairs = contacts.get((min(i, s), max(i, s)), [])
+    mine = [(a, lo, hi) if i < s else (b, lo, hi) for a, b, lo, hi in pairs]
+    others = sorted({g for g, _, _ in mine if g != f})
+    if others:
+        return f"cell {i} also shares face(s) {others} with its target {s}"
+    c = geo.cells[i]
+    _, tp, tq, _ = _line(c[f], c[(f + 1) % len(c)])
+    at = min(tp, tq)
+    for lo, hi in sorted((lo, hi) for _, lo, hi in mine):
+        if lo > at:
+            break
+        at = max(at, hi)
+    if at < max(tp, tq):
+        return f"outlet face {f} of cell {i} is not wholly shared with its target {s}"
+    return None
+
+
+def _outlets(geo: _Geo, doc: dict, claim: dict) -> tuple[str, str]:
+    succ, contacts, bad, n_out = _targets(geo), None, [], 0
+    for i, (s, f) in enumerate(zip(succ, geo.outlet)):
+        if (s is None) != (f is None):
+            bad.append(f"cell {i}: target {s} but outlet {f}")
+        elif s is not None:
+            n_out += 1
+            f = _cell_index(f, len(geo.cells[i]), f"cell {i} outlet")
+            contacts = _contacts(_by_line(_cell_segments(geo))) if contacts is None else contacts
+            why = _outlet_defect(i, s, f, geo, contacts)
+            if why is not None:
+                bad.append(why)
+    if bad:
+        return REJECTED, f"{bad[0]} ({len(bad)} bad outlets)"
+    return CONFIRMED, f"{n_out} outlets are each exactly the segment shared with the target (exact)"
+
+
+def _automaton_doc(doc: dict, base) -> dict | None:
+    files = (doc.get("automaton") or {}).get("files") or []
+    if base is None or "automaton.json" not in files or not (Path(base) / "automaton.json").is_file():
+        return None
+    try:
+        a = json.loads((Path(base) / "automaton.json").read_text(encoding="utf-8"))
+    except (OSError, ValueError, RecursionError) as exc:
+        raise BadCertificate(f"automaton.json: {exc}") from None
+    if not isinstance(a, dict) or not isinstance(a.get("modes"), list) or not isinstance(a.get("transitions"), list):
+        raise BadCertificate("automaton.json: not a potnav automaton")
+    return a
+
+
+def _automaton(kind: str):
+    def check(geo: _Geo, doc: dict, claim: dict, base=None) -> tuple[str, str]:
+        a = _automaton_doc(doc, base)
+        if a is None:
+            return NOT_RECHECKABLE, "automaton.json is not next to the certificate"
+        rec = doc["automaton"]
+        if (len(a["modes"]), len(a["transitions"])) != (rec.get("modes"), rec.get("transitions")):
+            return NOT_RECHECKABLE, (f"automaton.json ({len(a['modes'])} modes, {len(a['transitions'])} "
+                                     f"transitions) is not the certificate's ({rec.get('modes')}, "
+                                     f"{rec.get('transitions')})")
+        modes = {m.get("id"): m for m in a["modes"] if isinstance(m, dict)}
+        succ = _targets(geo)
+        for t in a["transitions"]:
+            src, dst = modes.get(t.get("source")), modes.get(t.get("target"))
+            if src is None or dst is None:
+                return REJECTED, f"transition {t.get('source')} -> {t.get('target')} refers to a missing mode"
+            if kind == "order" and src.get("cell") == dst.get("cell") and not dst.get("rank") > src.get("rank"):
+                return REJECTED, f"switch {t['source']} -> {t['target']} does not go up the partial order"
+            if kind == "guards" and src.get("cell") != dst.get("cell") and succ[src["cell"]] != dst.get("cell"):
+                return REJECTED, f"outlet jump {t['source']} -> {t['target']} does not lead into the target cell"
+        if kind == "order":
+            return CONFIRMED, "every in-cell switch of automaton.json goes strictly up in rank (so no cycle)"
+        return CONFIRMED, "every transition of automaton.json joins existing modes; jumps go to the target cell"
+    return check
+
+
+def _not_recorded(what: str):
+    def check(geo: _Geo, doc: dict, claim: dict) -> tuple[str, str]:
+        return NOT_RECHECKABLE, what
+    return check
+
+
+_CHECKS = {
+    "geometry.decomposition": _decomposition,
+    "geometry.goal": _goal,
+    "order.in_tree": _in_tree,
+    "order.complete": _complete,
+    "order.outlets": _outlets,
+    "automaton.partial_order": _automaton("order"),
+    "automaton.guards": _automaton("guards"),
+    "gain.orientation": _not_recorded("boxes not recorded: the branch-and-bound leaves and their interval "
+                                      "bounds are not in the certificate (only their count)"),
+    "gain.edecay": _not_recorded("boxes not recorded: the branch-and-bound leaves and their interval "
+                                 "bounds are not in the certificate"),
+    "savable.handoff": _not_recorded("the interval enclosures of the field behind the direction arc are "
+                                     "not recorded"),
+}
+
+
+
+def _sos_verdicts(doc: dict) -> list[Verdict]:
+    """``savable.sos.containment``: the containment part of every certified SOS estimate."""
+    cells = [(i, c["savable"]) for i, c in enumerate(doc["cells"]) if isinstance(c.get("savable"), dict)
+             and c["savable"].get("sos_status") == "certified"]
+    if not cells:
+        return []
+    missing = [i for i, s in cells if "gram" not in s]
+    if missing:
+        return [Verdict("savable.sos.containment", NOT_RECHECKABLE,
+                        f"Gram matrices not recorded (cells {missing[:10]}): only their smallest eigenvalues")]
+    return [Verdict("savable.sos.containment", *_containment(cells))]
+
+def recheck(doc: dict, *, base=None) -> list[Verdict]:
+    """One :class:`Verdict` per check of ``doc`` (a parsed certificate), in its order.
+
+    Parameters
+    ----------
+    doc : dict
+        The certificate.
+    base : path-like, optional, keyword-only
+        Its folder (where ``automaton.json`` is read from).
+
+    Raises
+    ------
+    BadCertificate
+        Not a certificate this checker can read.
+    """
+    if not isinstance(doc, dict) or doc.get("format") != "potnav-certificate":
+        raise BadCertificate("not a potnav certificate (format is not 'potnav-certificate')")
+    checks = doc.get("checks")
+    if not isinstance(checks, list) or not all(isinstance(c, dict) and "name" in c for c in checks):
+        raise BadCertificate("'checks' must be a list of checks")
+    geo = _Geo(doc)
+    out = []
+    for c in checks:
+        name, status = str(c["name"]), c.get("status")
+        if status != "proven":
+            out.append(Verdict(name, f"not a proof ({status})", str(c.get("message", ""))))
+            continue
+        fn = _CHECKS.get(name)
+        if fn is None:
+            out.append(Verdict(name, NOT_RECHECKABLE, "no independent re-derivation of this claim here"))
+            continue
+        v, why = fn(geo, doc, c, base) if name.startswith("automaton.") else fn(geo, doc, c)
+        out.append(Verdict(name, v, why))
+    return out + _sos_verdicts(doc)
+
+
+def recheck_file(path) -> list[Verdict]:
+    """:func:`recheck` of the certificate at ``path`` (its folder is the base)."""
+    path = Path(path)
+    try:
+        text = path.read_text(encoding="utf-8-sig")
+    except (OSError, UnicodeDecodeError) as exc:
+        raise BadCertificate(f"{path}: cannot read: {exc}") from None
+    try:
+        doc = json.loads(text)
+    except (ValueError, RecursionError) as exc:
+        raise BadCertificate(f"{path}: not JSON: {exc}") from None
+    try:
+        return recheck(doc, base=path.parent)
+    except BadCertificate as exc:
+        raise BadCertificate(f"{path}: {exc}") from None
+    except (TypeError, KeyError, IndexError, AttributeError, ValueError, ZeroDivisionError) as exc:
+        raise BadCertificate(f"{path}: malformed certificate ({type(exc).__name__}: {exc})") from None
+
+
+def format_table(verdicts) -> str:
+    """The verdicts as an aligned plain-text table."""
+    rows = [("claim", "verdict", "reason")] + [(v.name, v.verdict, v.reason) for v in verdicts]
+    w0, w1 = (max(len(r[k]) for r in rows) for k in (0, 1))
+    return "\n".join(f"{a:<{w0}}  {b:<{w1}}  {c}" for a, b, c in rows)
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> argparse.ArgumentParser:
+    """The ``recheck`` options (shared by ``potnav recheck`` and ``python -m verify.recheck``)."""
+    parser.add_argument("certificate", help="a certificate.json written by potnav certify")
+    return parser
+
+
+def run(args) -> int:
+    """Print the table; 0 if nothing is rejected, 1 otherwise (bad input raises :class:`BadCertificate`)."""
+    verdicts = recheck_file(args.certificate)
+    print(format_table(verdicts))
+    n = {k: sum(v.verdict == k for v in verdicts) for k in (CONFIRMED, REJECTED, NOT_RECHECKABLE)}
+    print(f"{n[CONFIRMED]} confirmed, {n[REJECTED]} rejected, {n[NOT_RECHECKABLE]} not re-checkable, "
+          f"{len(verdicts) - sum(n.values())} not claimed as proofs")
+    return 1 if n[REJECTED] else 0
+
+
+def main(argv=None) -> int:
+    """``python -m verify.recheck CERTIFICATE``: exit 0, 1 (something rejected) or 2 (bad input)."""
+    parser = add_arguments(argparse.ArgumentParser(prog="potnav recheck", description=__doc__.splitlines()[0]))
+    args = parser.parse_args(argv)
+    try:
+        return run(args)
+    except BadCertificate as exc:
+        print(f"potnav: error: {exc}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -223,3 +223,74 @@ def test_gain_claims_are_not_recheckable_and_stay_so_when_broken(tmp_path):
         c["gain"]["boxes"] -= 1  # a box removed: likewise
     v = _verdicts(doc)["gain.orientation"]
     assert v.verdict == rc.NOT_RECHECKABLE and "boxes not recorded" in v.reason
+
+
+@pytest.fixture(scope="module")
+def sq_limits(tmp_path_factory):
+    tmp = tmp_path_factory.mktemp("sq")
+    return certify(_sq_deployment(tmp), V_max=1.0, U_max=2.0, hybrid_runs=0, fields=False,
+                   executor=ThreadPoolExecutor(2))
+
+
+def _gram_index(g, e1, e2):
+    """Position of Gram entry (e1, e2) in the recorded upper triangle."""
+    E = [tuple(int(v) for v in e.split(",")) for e in g["exponents"].split(";")]
+    n = sum(sum(e) <= 2 for e in E)
+    a, b = sorted((E.index(e1), E.index(e2)))
+    return a * n - a * (a - 1) // 2 + (b - a)
+
+
+@pytest.mark.slow
+def test_sos_containment_is_confirmed_and_a_negative_gram_eigenvalue_is_rejected(sq_limits):
+    doc = copy.deepcopy(sq_limits)
+    assert all(c["savable"]["sos_status"] == "certified" for c in doc["cells"])
+    assert _verdicts(doc)["savable.sos.containment"].verdict == rc.CONFIRMED
+    assert _verdicts(doc)["savable.sos"].verdict == "not a proof (estimated)"
+    g = doc["cells"][1]["savable"]["gram"]
+    Q = [float(x) for x in g["grams"][0].split()]
+    one, x, xx = (0, 0, 0, 0), (1, 0, 0, 0), (2, 0, 0, 0)
+    Q[_gram_index(g, one, xx)] += 10.0  # 1 * x^2 and x * x are the same monomial: the polynomial is unchanged,
+    Q[_gram_index(g, x, x)] -= 20.0  # but the diagonal entry of x is negative
+    g["grams"][0] = " ".join(map(repr, Q))
+    v = _verdicts(doc)["savable.sos.containment"]
+    assert v.verdict == rc.REJECTED and "not PSD" in v.reason
+
+
+@pytest.mark.slow
+def test_sos_residual_and_faces_are_rechecked(sq_limits):
+    doc = copy.deepcopy(sq_limits)
+    g = doc["cells"][0]["savable"]["gram"]
+    p = [float(x) for x in g["p"].split()]
+    p[3] += 1e-3  # p no longer matches the Gram matrices
+    g["p"] = " ".join(map(repr, p))
+    assert "residual" in _verdicts(doc)["savable.sos.containment"].reason
+    doc = copy.deepcopy(sq_limits)
+    t = [float(x) for x in doc["cells"][0]["savable"]["gram"]["targets"][0].split()]
+    t[0] += 1e-3  # a face line moved outward: containment in a larger set only
+    doc["cells"][0]["savable"]["gram"]["targets"][0] = " ".join(map(repr, t))
+    assert "not a face line" in _verdicts(doc)["savable.sos.containment"].reason
+    del doc["cells"][0]["savable"]["gram"]
+    assert _verdicts(doc)["savable.sos.containment"].verdict == rc.NOT_RECHECKABLE
+
+
+@pytest.mark.slow
+def test_maze_with_limits_has_nothing_rejected(tmp_path):
+    p = tmp_path / "maze.wkt"
+    p.write_text(shapely.to_wkt(maze().free_space.geometry))
+    doc = certify(p, goal=(9, 7), V_max=1.5, U_max=40.0, K=20.0, executor=ThreadPoolExecutor(2), out=tmp_path / "o")
+    v = rc.recheck_file(tmp_path / "o" / "certificate.json")
+    assert not [x for x in v if x.verdict == rc.REJECTED]
+    by = {x.name: x.verdict for x in v}
+    assert by["geometry.decomposition"] == rc.CONFIRMED and by["savable.sos.containment"] == rc.CONFIRMED
+    assert len(v) >= len(doc["checks"])
+
+
+def test_coordinates_near_the_float_limits_are_exact():
+    big = [[0.0, 0.0], [1e300, 0.0], [1e300, 1e300], [0.0, 1e300]]
+    doc = {"format": "potnav-certificate", "goal_cell": 0, "inputs": {"goal": [1e-300, 1e-300]},
+           "cells": [{"vertices": big, "target": None, "outlet": None}],
+           "free_space": {"parts": [{"component": 0, "rings": [[p[:] for p in big]]}]},
+           "checks": [{"name": n, "status": "proven"} for n in ("geometry.goal", "geometry.decomposition")]}
+    assert {v.verdict for v in rc.recheck(doc)} == {rc.CONFIRMED}
+    big[2] = [1e300, 1e300 * (1 + 2 ** -52)]
+    assert _verdicts(doc)["geometry.decomposition"].verdict == rc.REJECTED

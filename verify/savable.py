@@ -271,6 +271,10 @@ class SOSEstimate:
         The estimate is :math:`\{p \ge \mathrm{level}\}` (``0``, or a level calibrated on
         held-out samples by :func:`estimate_savable`; a higher level only shrinks the set,
         so containment stays proven).
+    grams : tuple of ndarray (N, N)
+        The Gram matrix of every SOS constraint (empty without a solution).
+    targets : ndarray (L + 1, M) or None
+        The polynomials ``g_k`` over ``exponents`` (``g_k - p = z^T Q_k z`` up to the residuals).
     """
 
     status: str
@@ -291,6 +295,8 @@ class SOSEstimate:
     n_unsavable: int
     seconds: float
     level: float = 0.0
+    grams: tuple = ()
+    targets: np.ndarray | None = None
 
     @property
     def certified(self) -> bool:
@@ -391,9 +397,10 @@ def fit_savable_sos(cell, q, qdot, labels, *, V_max: float, degree: int = 4, mar
     L1 = len(targets)
     me = np.full(L1, np.nan)
     rs = np.full(L1, np.nan)
-    coef = None
+    coef, grams = None, ()
     if status == "optimal" and pc.value is not None:
         coef = np.array(pc.value, dtype=float)
+        grams = tuple(readonly(0.5 * (Qk.value + Qk.value.T)) for Qk in Qs if Qk.value is not None)
         for k, (Qk, gk) in enumerate(zip(Qs, targets)):
             me[k], rs[k] = recheck_gram(Qk.value if Qk.value is not None else np.full((1, 1), np.nan),
                                         gk - coef, A)
@@ -408,6 +415,7 @@ def fit_savable_sos(cell, q, qdot, labels, *, V_max: float, degree: int = 4, mar
         V_max=V, min_eigs=readonly(me), residuals=readonly(rs), eig_tol=float(eig_tol),
         res_tol=float(res_tol), margin=float(margin), n_savable=int(labels.sum()),
         n_unsavable=int((~labels).sum()), seconds=secs,
+        grams=grams if coef is not None and len(grams) == L1 else (), targets=readonly(np.array(targets)),
     )
 
 
@@ -568,6 +576,8 @@ class SavableReport:
                "sos_status": est.status, "eig_tol": est.eig_tol, "res_tol": est.res_tol,
                "margin": est.margin, "level": est.level, "min_eigs": est.min_eigs.tolist(),
                "residuals": est.residuals.tolist(), "attempts": [list(a) for a in self.attempts]}
+        if est.certified and est.grams:
+            doc["gram"] = _gram_entry(est)
         keys = ("n_fresh", "n_inside", "coverage", "coverage_braking", "false_positives", "fp_upper",
                 "confidence", "counterexample")
         if val is None:
@@ -578,6 +588,21 @@ class SavableReport:
             doc.update(zip(keys, (val.n, val.n_inside, val.coverage, val.coverage_braking,
                                   val.false_positives, val.fp_upper, val.confidence, cex)))
         return doc
+
+
+def _floats(a) -> str:
+    """Numbers as one string of shortest round-trip reprs (exact, one JSON line)."""
+    return " ".join(repr(float(x)) for x in np.ravel(a))
+
+
+def _gram_entry(est: SOSEstimate) -> dict:
+    r"""The data :mod:`verify.recheck` re-decides containment from: ``exponents`` (``"a,b,c,d;..."``),
+    the frame (``center``, ``scale``, ``V_max``), ``p`` and ``targets`` over the exponents and the upper
+    triangles (row-major) of the Gram matrices on the exponents of degree ``<= degree/2``, as strings."""
+    iu = np.triu_indices(est.grams[0].shape[0])
+    return {"exponents": ";".join(",".join(str(int(v)) for v in e) for e in est.exponents),
+            "center": est.center.tolist(), "scale": est.scale, "V_max": est.V_max, "p": _floats(est.coefficients),
+            "targets": [_floats(t) for t in est.targets], "grams": [_floats(Q[iu]) for Q in est.grams]}
 
 
 def estimate_savable(cell, *, U_max: float, V_max: float, degree: int = 4, n_train: int = 1000,

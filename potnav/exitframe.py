@@ -147,7 +147,7 @@ class ExitFrame:
         width = 1 + max(len(f) for f in on_line)
         ends = np.empty((len(on_line), width, 2))
         for line, faces in enumerate(on_line):
-            idx = np.concatenate([faces, [(faces[-1] + 1) % n]])
+            idx = np.unique(np.concatenate([faces, (faces + 1) % n]))  # the line may wrap past vertex 0
             ends[line] = v[np.pad(idx, (0, width - len(idx)), mode="edge")]
         reach = np.hypot(*(v - dm.center).T)
         arrays = {"normals": dm.normals, "line_ends": ends, "exit_vertices": v[[(dm.outlet + 1) % n, dm.outlet]],
@@ -159,15 +159,16 @@ class ExitFrame:
                    **arrays)
 
     def near(self, x: np.ndarray, y: np.ndarray) -> np.ndarray:
-        """Mask, shape ``(k,)``, of the points within :attr:`radius` of a vertex, strictly inside.
+        """Mask, shape ``(k,)``, of the points within :attr:`radius` of a vertex, in the closed cell.
 
-        Points on a face line (or outside) keep the composition, which is exact there.
+        Points outside, and the vertices themselves (on two face lines), keep the composition.
         """
         out = np.zeros(np.shape(x), dtype=bool)
         for (a, b), r in zip(self.vertices.tolist(), self.radius.tolist()):
             out |= np.hypot(x - a, y - b) < r
         if np.any(out):
-            out[out] = np.min(self._distances(x[out], y[out]), axis=1) > 0.0
+            d = np.sort(self._distances(x[out], y[out]), axis=1)
+            out[out] = (d[:, 0] >= 0.0) & (d[:, 1] > 0.0)  # in the closed cell, not on two lines (a vertex)
         return out
 
     def _distances(self, x: np.ndarray, y: np.ndarray) -> np.ndarray:
@@ -230,18 +231,27 @@ class ExitFrame:
         rx, ry = x - self.center[0], y - self.center[1]
         n2 = rx * rx + ry * ry
         d = self._distances(x, y)
-        w = np.exp(self.log_scale + np.sum(np.log(d / self.center_distances), axis=1) - 0.5 * np.log(n2))
+        with np.errstate(divide="ignore"):
+            ell = np.log(d / self.center_distances)  # -inf on a face line
+        base = self.log_scale - 0.5 * np.log(n2)
+        w = np.exp(base + np.sum(ell, axis=1))
         u = np.log1p(w)
         gamma, G = self._angle_terms(u, w, self._angles(x, y, rx, ry), order)
         gamma = gamma + self.V_b * (self.alpha[1] - self.alpha[0]) / (2.0 * math.pi)
         if order == 0:
             return gamma, None, None, None
-        m = self.normals[None] / d[..., None]  # (k, L, 2)
+        # On a face line (d_k = 0, w = 0) grad u is the finite limit w n_k/d_k = c: no 0 * inf.
+        k = np.argmin(d, axis=1)
+        on = np.take_along_axis(d, k[:, None], axis=1)[:, 0] == 0.0
+        rows = np.flatnonzero(on)
+        m = self.normals[None] / np.where(d == 0.0, np.inf, d)[..., None]  # (k, L, 2); 0 for the face line
         S = m.sum(axis=1)
+        ell[rows, k[rows]] = 0.0
+        c = (np.exp(base + np.sum(ell, axis=1)) / self.center_distances[k])[:, None] * self.normals[k]
         tx, ty = rx / n2, ry / n2
         ax, ay = S[:, 0] - tx, S[:, 1] - ty
         f = w / (1.0 + w)
-        ux, uy = f * ax, f * ay
+        ux, uy = np.where(on, c[:, 0], f * ax), np.where(on, c[:, 1], f * ay)
         thx, thy = -ry / n2, rx / n2  # grad theta
         X0 = -(G[0] * ux + G[1] * thx)
         X1 = -(G[0] * uy + G[1] * thy)
@@ -255,7 +265,9 @@ class ExitFrame:
         Bxx = M[:, 0, 0] - 2.0 * S[:, 0] * tx - (1.0 - 3.0 * rxx) * inv
         Bxy = M[:, 0, 1] - S[:, 0] * ty - tx * S[:, 1] + 3.0 * rxy * inv
         Byy = M[:, 1, 1] - 2.0 * S[:, 1] * ty - (1.0 - 3.0 * ryy) * inv
-        uxx, uxy, uyy = f * (Bxx - f * ax * ax), f * (Bxy - f * ax * ay), f * (Byy - f * ay * ay)
+        uxx = np.where(on, 2.0 * ux * ax - ux * ux, f * (Bxx - f * ax * ax))  # face: c a^T + a c^T - c c^T
+        uxy = np.where(on, ux * ay + ax * uy - ux * uy, f * (Bxy - f * ax * ay))
+        uyy = np.where(on, 2.0 * uy * ay - uy * uy, f * (Byy - f * ay * ay))
         i2 = inv * inv
         txx, txy, tyy = 2.0 * rx * ry * i2, (ry * ry - rx * rx) * i2, -2.0 * rx * ry * i2
         Gu, Gt, Guu, Gut, Gtt = G

@@ -120,3 +120,25 @@ def test_error_curve_reports_the_plain_composition_failing_and_the_field_not():
     assert rows[0]["points"] == 8
     assert rows[0]["X_max"] < 1e-12 and rows[0]["DX_max"] < 1e-12
     assert rows[0]["X_max_plain"] > 1e-3
+
+
+def test_field_on_the_faces_next_to_the_vertices_matches_the_reference():
+    """Exit states lie on the outlet face: there the field used to be off by 1e-2 at 1e-6 of the vertex.
+
+    The second cell is arena-merged cell 19, whose top line wraps past vertex 0 (faces 6, 7, 0).
+    """
+    cells = [Cell.build(SQUARE3, outlet=2),
+             Cell.build([[31, 47], [30, 47], [29, 46], [31, 35], [34, 35], [47, 35], [47, 47], [35, 47]], outlet=4)]
+    for cell in cells:
+        ref = ReferenceField(cell)
+        v, n = cell.vertices, len(cell.vertices)
+        for k in range(n):
+            for nb in (v[(k + 1) % n], v[k - 1]):
+                for dist in (1e-12, 1e-9, 1e-6, 1e-3):
+                    q = v[k] + dist * (nb - v[k]) / np.linalg.norm(nb - v[k])
+                    if np.any(cell.distances(q) < 0):  # rounded off a slanted face, outside the cell
+                        continue
+                    X_ref, DX_ref = ref.field(q)
+                    X, DX = cell.field_and_jacobian(q)
+                    assert np.linalg.norm(X - X_ref) <= 1e-12 * np.linalg.norm(X_ref), (k, dist)
+                    assert np.linalg.norm(DX - DX_ref) <= 1e-12 * np.linalg.norm(DX_ref), (k, dist)

@@ -56,9 +56,9 @@ class ReferenceField:
         with mp.workdps(self.dps):
             v = [(mp.mpf(float(a)), mp.mpf(float(b))) for a, b in cell.vertices]
             self._lines = []
-            for line in range(len(dm.normals)):
-                faces = np.flatnonzero(dm.face_line == line)
-                self._lines.append((v[faces[0]], v[(faces[-1] + 1) % n]))
+            for line in range(len(dm.normals)):  # the exact line through a face's two vertices
+                face = int(np.flatnonzero(dm.face_line == line)[0])
+                self._lines.append((v[face], v[(face + 1) % n]))
             self._qx = tuple(mp.mpf(float(c)) for c in dm.center)
             psi = mp.mpf(float(dm.rotation_angle))
             self._cs = (mp.cos(psi), mp.sin(psi))

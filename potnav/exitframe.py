@@ -257,8 +257,9 @@ class ExitFrame:
         X1 = -(G[0] * uy + G[1] * thy)
         if order == 1:
             return gamma, X0, X1, None
-        P = np.cumsum(m, axis=1) - m  # prefix sums, exclusive
-        P = P + (np.cumsum(m[:, ::-1], axis=1)[:, ::-1] - m)  # plus suffix sums, exclusive
+        zero = np.zeros_like(m[:, :1])
+        P = np.concatenate([zero, np.cumsum(m[:, :-1], axis=1)], axis=1)  # exclusive prefix sums (no
+        P = P + np.concatenate([np.cumsum(m[:, :0:-1], axis=1)[:, ::-1], zero], axis=1)  # subtraction of m_i)
         M = np.einsum("kia,kib->kab", m, P)
         inv = 1.0 / n2
         rxx, rxy, ryy = rx * rx * inv, rx * ry * inv, ry * ry * inv

@@ -140,5 +140,5 @@ def test_field_on_the_faces_next_to_the_vertices_matches_the_reference():
                         continue
                     X_ref, DX_ref = ref.field(q)
                     X, DX = cell.field_and_jacobian(q)
-                    assert np.linalg.norm(X - X_ref) <= 1e-9 * np.linalg.norm(X_ref), (k, dist)
-                    assert np.linalg.norm(DX - DX_ref) <= 1e-9 * np.linalg.norm(DX_ref), (k, dist)
+                    assert np.linalg.norm(X - X_ref) <= 1e-12 * np.linalg.norm(X_ref), (k, dist)
+                    assert np.linalg.norm(DX - DX_ref) <= 1e-12 * np.linalg.norm(DX_ref), (k, dist)

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import pytest
 import shapely
@@ -180,9 +182,13 @@ def test_handoff_proven_for_straight_outlet():
     res = check_handoffs(_two_squares(), U_max=10.0, V_max=1.0, n_samples=500)
     assert [r.status for r in res] == ["proven"]
     assert res[0].evidence["worst_margin_product_set"] >= -1e-9
-    # the proof is the exact worst case: a wider direction arc fails at the vertex (1, 0)
-    wide = check_handoffs(_two_squares(), U_max=10.0, V_max=1.0, directions={0: (-0.1, 0.1)})
-    assert wide[0].status == "estimated" and wide[0].evidence["worst_margin_product_set"] < 0
+    # the proof is the worst case over the enclosed arcs: with the arc widened to (-0.1, 0.1) the braking
+    # reach V^2/2U sin(0.1) = 0.005 leaves the target near both vertices, so the excluded neighbourhoods grow
+    # past it; with (-0.3, 0.3) (reach 0.0148 > exclude_max = 1 % of the outlet) the proof fails
+    wide = check_handoffs(_two_squares(), U_max=10.0, V_max=1.0, directions={0: (-0.1, 0.1)}, n_samples=200)
+    assert all(e["radius"] >= 0.05 * math.sin(0.1) for e in wide[0].evidence["excluded"])
+    wider = check_handoffs(_two_squares(), U_max=10.0, V_max=1.0, directions={0: (-0.3, 0.3)}, n_samples=200)
+    assert wider[0].status == "estimated" and wider[0].evidence["worst_margin_product_set"] < 0
 
 
 def test_handoff_failure_names_face_and_state():

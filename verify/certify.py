@@ -401,7 +401,9 @@ def _handoff_entry(r: CheckResult) -> dict:
     ev = r.evidence
     doc = {"status": r.status, "method": r.method, "message": r.message}
     doc.update({k: ev[k] for k in ("target", "face", "landing", "domains", "n_samples", "misses", "miss_upper",
-                                   "confidence", "worst_margin_product_set", "arc", "speed_bound", "K")})
+                                   "confidence", "worst_margin_product_set", "arc", "speed_bound", "K",
+                                   "excluded", "excluded_sampling", "tol")})
+    doc["proof"] = ev.get("proof")  # the proven set and the pieces (enclosures, arcs, margins) for a re-check
     doc["state"] = ev.get("state")
     return plain(doc)
 

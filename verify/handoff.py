@@ -1,10 +1,12 @@
 r"""Hand-offs (MATH §5): do the states leaving a cell through its outlet lie in the target's domains?
 
 The paper's "biggest challenge": states leaving cell ``i`` through its outlet must lie in the
-savable set (or a higher domain) of its target ``j``.  :func:`check_handoffs` proves it by a
-separable worst case over the outlet, the exit-direction arc and the speed where it applies,
-and samples it otherwise, with a Clopper-Pearson bound on the miss rate; every exit state is
-placed in the highest domain of ``j`` that holds it (:func:`handoff_domains`).
+savable set (or a higher domain) of its target ``j``.  :func:`check_handoffs` proves it from
+outward-rounded interval enclosures of the field over sub-segments of the outlet
+(:func:`prove_outlet`), on the outlet minus a stated neighbourhood of each exit vertex (where the
+field cannot be enclosed tightly); that neighbourhood and the rest are sampled, with a
+Clopper-Pearson bound on the miss rate; every exit state is placed in the highest domain of
+``j`` that holds it (:func:`handoff_domains`).
 
 Notation
 --------
@@ -13,7 +15,10 @@ symbol          meaning
 ==============  ===================================================================
 ``U_max``       acceleration limit; ``V_max`` speed limit
 ``n_k, d_k``    inward unit normal and distance of the target's inlet line ``k``
+``a, b``        the outlet's ends (exit vertices); ``P(t) = a + t(b - a)``, ``t`` in [0, 1]
 ``w``           exit direction; ``s`` exit speed
+``W``           an arc of directions :math:`[\theta_{lo}, \theta_{hi}]` (radians)
+``rho_a, rho_b``  radii (map units) of the excluded outlet points near ``a`` and ``b``
 ``rank``        highest domain of the target holding an exit state (:data:`DOMAINS`:
                 ``-1`` none, ``0`` save, ``1`` intermediate, ``2`` nominal)
 ``K``           gain of the nominal policy :math:`u = K(X - \dot q) + DX\,\dot q` (eq. 3)
@@ -23,16 +28,24 @@ symbol          meaning
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 
 import numpy as np
 
 from potnav.arrays import as_real
 from potnav.errors import InputError
 from potnav.save import braking_margin, inlet_lines, nominal_limits
+from verify.interval import GradInterval, Interval, field_pipeline_seeded, mean_value
 from verify.result import CheckResult
 from verify.savable import clopper_pearson_upper
 
-__all__ = ["DOMAINS", "handoff_domains", "check_handoffs"]
+__all__ = ["DOMAINS", "OutletProof", "handoff_domains", "prove_outlet", "check_handoffs"]
+
+#: Radians added on both sides of every enclosed arc: covers the rounding of ``atan2`` and of the
+#: angle differences (a few ulps of pi, far below this).
+ANGLE_ROUND = 1e-12
+#: Subtracted from every float cosine minimum (libm ``cos`` is within an ulp of 1).
+COS_ROUND = 1e-15
 
 
 #: Domains of a cell's modes, lowest first (MATH §5, :mod:`verify.automaton`): the braking
@@ -111,11 +124,349 @@ def _arc_min_cos(normal, lo, hi):
     return np.where(inside, -1.0, ends)
 
 
+
+# ------------------------------------------------------------------ the interval proof
+def _segment_points(a, b, t: Interval) -> tuple[Interval, Interval]:
+    r"""Enclosures of the real points :math:`a + t(b - a)` for every ``t`` of ``t`` ``(k,)``."""
+    return tuple(t * (Interval.point(float(b[k])) - float(a[k])) + float(a[k]) for k in range(2))
+
+
+def _piece_field(cell, a, b, t_lo, t_hi) -> tuple[Interval, Interval]:
+    r"""Enclosures ``(X_0, X_1)`` ``(k,)`` of the gradient field over the outlet pieces :math:`P([t_{lo}, t_{hi}])`.
+
+    The pieces are boxes in the coordinate ``t`` (:func:`verify.interval.field_pipeline_seeded`
+    with :math:`x = a_0 + t(b_0 - a_0)`, :math:`y = a_1 + t(b_1 - a_1)`), in mean-value form
+    about the piece's midpoint: the enclosure holds the exact-real field at every point of the
+    real segment piece.
+    """
+    T = Interval(np.asarray(t_lo, dtype=float), np.asarray(t_hi, dtype=float))
+    tm = np.clip(T.mid, T.lo, T.hi)
+    zero = np.zeros_like(tm)
+    W = Interval(zero, zero.copy())
+    tv = GradInterval.variable(T, 0)
+    xs, ys = (tv * (Interval.point(float(b[k])) - float(a[k])) + float(a[k]) for k in range(2))
+    xm, ym = _segment_points(a, b, Interval.point(tm))
+    with np.errstate(over="ignore", divide="ignore", invalid="ignore"):
+        (X, _), (Xm, _) = field_pipeline_seeded(cell, xs, ys, xm, ym, (T, W, tm, zero), kind="gradient")
+        return tuple(mean_value(Xm[k], X[k], T, W, tm, zero) for k in range(2))
+
+
+def _direction_arcs(X0: Interval, X1: Interval, *, slack: float) -> np.ndarray:
+    r"""Arcs ``(k, 2)`` holding the direction of every vector of the rectangles :math:`[X_0]\times[X_1]`.
+
+    A rectangle that does not meet 0 spans a cone of aperture below :math:`\pi` whose edges pass
+    through corners, so the arc is spanned by the corner angles relative to the centre's
+    direction; a rectangle that meets 0 (or is not finite) gets the whole circle.  Widened by
+    :data:`ANGLE_ROUND` and ``slack``.
+    """
+    lo0, hi0, lo1, hi1 = X0.lo, X0.hi, X1.lo, X1.hi
+    ok = np.isfinite(lo0) & np.isfinite(hi0) & np.isfinite(lo1) & np.isfinite(hi1)
+    ok &= ~((lo0 <= 0) & (hi0 >= 0) & (lo1 <= 0) & (hi1 >= 0))
+    with np.errstate(invalid="ignore"):
+        phi = np.arctan2(0.5 * lo1 + 0.5 * hi1, 0.5 * lo0 + 0.5 * hi0)
+        corner = np.arctan2(np.stack([lo1, lo1, hi1, hi1], -1), np.stack([lo0, hi0, lo0, hi0], -1))
+        rel = np.mod(corner - phi[:, None] + np.pi, 2.0 * np.pi) - np.pi
+    lo = np.where(ok, phi + np.min(rel, axis=-1) - ANGLE_ROUND, -2.0 * np.pi) - slack
+    hi = np.where(ok, phi + np.max(rel, axis=-1) + ANGLE_ROUND, 2.0 * np.pi) + slack
+    return np.stack([lo, hi], axis=-1)
+
+
+def _line_distances_lo(target, a, b, t) -> np.ndarray:
+    r"""Lower bounds ``(k, L)`` of :math:`d_l(P(t))` over the target's inlet lines (interval arithmetic)."""
+    mask = inlet_lines(target)
+    x, y = _segment_points(a, b, Interval.point(np.asarray(t, dtype=float)))
+    rows = [(x * float(n[0]) + y * float(n[1]) - float(c)).lo
+            for n, c in zip(np.asarray(target.normals)[mask].tolist(), np.asarray(target.offsets)[mask].tolist())]
+    return np.stack(rows, axis=-1) if rows else np.zeros((np.size(t), 0))
+
+
+def _piece_margins(target, a, b, t_lo, t_hi, arcs, *, U: float, V: float) -> np.ndarray:
+    r"""Lower bounds ``(k,)`` of the braking margin in ``target`` over :math:`P([t_{lo}, t_{hi}])\times W\times[0, V]`.
+
+    :math:`\min_l \big[\min(d_l(P(t_{lo})), d_l(P(t_{hi}))) + \frac{V^2}{2U}\min(0, \min_W n_l^Tw)\big]`
+    (:func:`check_handoffs`, *Proof*), outward-rounded; ``+inf`` without inlet lines.
+    """
+    d = np.minimum(_line_distances_lo(target, a, b, t_lo), _line_distances_lo(target, a, b, t_hi))
+    if d.shape[-1] == 0:
+        return np.full(np.shape(t_lo), np.inf)
+    normals = np.asarray(target.normals)[inlet_lines(target)]
+    cos = np.minimum(0.0, _arc_min_cos(normals, arcs[:, :1], arcs[:, 1:]) - COS_ROUND)
+    reach = Interval.point(V).square() / (2.0 * U)
+    return np.min((Interval.point(d) + Interval.point(cos) * reach).lo, axis=-1)
+
+
+@dataclass(frozen=True, eq=False)
+class OutletProof:
+    r"""The interval proof of one hand-off (:func:`prove_outlet`).
+
+    The outlet is cut into pieces :math:`P([t_k, t_{k+1}])`; on each piece the field is
+    enclosed, giving an arc ``W_k`` of directions, and the braking margin is bounded below
+    over the piece :math:`\times W_k \times [0, V_{\max}]`.  The proof holds on the outlet minus
+    the points within ``radius[0]`` of ``a`` and ``radius[1]`` of ``b`` (the ``excluded``
+    neighbourhoods: the failed pieces at the ends, at most ``exclude_max`` of the outlet each).
+
+    Attributes
+    ----------
+    edges : numpy.ndarray, shape (P + 1,)
+        ``t`` of the ends of the pieces between the excluded neighbourhoods (contiguous).
+    X : numpy.ndarray, shape (P, 4)
+        Enclosure of the gradient field over each piece: ``X0 lo, X0 hi, X1 lo, X1 hi``.
+    arcs : numpy.ndarray, shape (P, 2)
+        The arc ``W_k`` (radians) holding the direction of every vector of that rectangle.
+    margin : numpy.ndarray, shape (P,)
+        Lower bound of the braking margin over piece, arc and speed (map units).
+    t_excluded : tuple of float
+        ``(t_a, t_b)``: the pieces in ``[0, t_a]`` and ``[t_b, 1]`` are excluded.
+    radius : tuple of float
+        ``(rho_a, rho_b)``: the excluded outlet points are those within these distances (map
+        units, rounded up) of ``a`` and ``b``.
+    proven : bool
+        Every piece between the excluded neighbourhoods has ``margin >= -tol``.
+    worst : float
+        Smallest margin bound between the excluded neighbourhoods (``inf`` if there is no piece).
+    n_pieces : int
+        Pieces evaluated in all (the refinement included).
+    """
+
+    edges: np.ndarray
+    X: np.ndarray
+    arcs: np.ndarray
+    margin: np.ndarray
+    t_excluded: tuple
+    radius: tuple
+    proven: bool
+    worst: float
+    n_pieces: int
+
+    def as_dict(self, a, b, target) -> dict:
+        """Plain data for a certificate: the set proven and what a re-checker needs to redo it."""
+        mask = inlet_lines(target)
+        lines = np.column_stack([np.asarray(target.normals)[mask], np.asarray(target.offsets)[mask]])
+        ends = [np.asarray(a, dtype=float).tolist(), np.asarray(b, dtype=float).tolist()]
+        return {"proven": self.proven, "outlet": ends,
+                "excluded": [{"vertex": v, "radius": r, "t": t} for v, r, t in zip(ends, self.radius,
+                                                                                    (self.t_excluded[0], 1.0 - self.t_excluded[1]))],
+                "target_lines": lines.tolist(), "edges": self.edges.tolist(), "X": self.X.tolist(),
+                "arcs": self.arcs.tolist(), "margin": self.margin.tolist(), "worst": self.worst,
+                "pieces_evaluated": self.n_pieces}
+
+
+def _bounds(cell, target, a, b, tl, th, *, U, V, slack, arc):
+    """Field rectangles ``(X0, X1)``, arcs ``(k, 2)`` and margin bounds ``(k,)`` of the pieces ``[tl, th]``."""
+    X0, X1 = _piece_field(cell, a, b, tl, th)
+    arcs = _direction_arcs(X0, X1, slack=slack)
+    if arc is not None:
+        arcs = np.stack([np.minimum(arcs[:, 0], arc[0]), np.maximum(arcs[:, 1], arc[1])], axis=-1)
+    return X0, X1, arcs, _piece_margins(target, a, b, tl, th, arcs, U=U, V=V)
+
+
+def _excluded_ends(rows, limit) -> tuple[float, float]:
+    """``(t_a, t_b)``: the farthest failed piece ends within ``limit`` of each end (``0``, ``1`` if none)."""
+    bad = rows[:, -1] == 0
+    ta = rows[bad & (rows[:, 1] <= limit), 1]
+    tb = rows[bad & (1.0 - rows[:, 0] <= limit), 0]
+    return (float(ta.max()) if ta.size else 0.0), (float(tb.min()) if tb.size else 1.0)
+
+
+def _refine(cell, target, a, b, *, U, V, slack, arc, n_pieces, max_pieces, min_ratio, exclude_max, tol):
+    """Adaptive bisection of the outlet: every piece ``(t_lo, t_hi, X(4), arc(2), margin, ok)`` sorted by ``t``.
+
+    Pieces nearer an end than a failed piece within ``exclude_max`` of it are excluded anyway: they
+    are dropped unevaluated (``margin`` nan, ``ok`` 0).
+    """
+    g = 2.0 ** -np.arange(math.ceil(math.log2(n_pieces)) + 1, 21)  # graded toward both ends (octaves)
+    e = np.unique(np.concatenate([np.linspace(0.0, 1.0, n_pieces + 1), g, 1.0 - g]))
+    tl, th = e[:-1], e[1:]
+    out, evaluated, opts = [], 0, dict(U=U, V=V, slack=slack, arc=arc)
+    while tl.size:
+        evaluated += tl.size
+        X0, X1, arcs, m = _bounds(cell, target, a, b, tl, th, **opts)
+        ok = m >= -tol
+        tm = 0.5 * tl + 0.5 * th
+        near = np.minimum(tl, 1.0 - th)  # a piece at an end is bisected (toward the vertex), others not below min_ratio
+        split = ~ok & (th - tl > 1e-12) & ((near == 0.0) | (th - tl > min_ratio * near))
+        if evaluated + 2 * int(split.sum()) > max_pieces:
+            split[:] = False
+        out.append(np.column_stack([tl, th, X0.lo, X0.hi, X1.lo, X1.hi, arcs, m, ok])[~split])
+        tl, th = np.concatenate([tl[split], tm[split]]), np.concatenate([tm[split], th[split]])
+        ta, tb = _excluded_ends(np.concatenate(out), exclude_max)
+        drop = (th <= ta) | (tl >= tb)
+        if drop.any():
+            nan = np.full(int(drop.sum()), np.nan)
+            out.append(np.column_stack([tl[drop], th[drop]] + [nan] * 7 + [np.zeros_like(nan)]))
+            tl, th = tl[~drop], th[~drop]
+    rows = np.concatenate(out)
+    return rows[np.argsort(rows[:, 0], kind="stable")], evaluated
+
+
+def prove_outlet(cell, target, ab, *, U_max: float, V_max: float, angle_slack: float = 0.0, arc=None,
+                 n_pieces: int = 16, max_pieces: int = 6000, min_ratio: float = 1.0 / 64,
+                 exclude_max: float = 0.01, tol: float = 1e-9) -> OutletProof:
+    r"""Prove the hand-off from ``cell`` into ``target`` over the outlet ``ab`` by interval enclosures.
+
+    Start from ``n_pieces`` equal pieces, the end ones cut into octaves toward the vertices; a
+    piece whose margin bound is below ``-tol`` is bisected while it is longer than ``min_ratio`` times its
+    distance to the nearer end of the outlet (pieces at an end are bisected down to ``1e-12`` of
+    the outlet: the excluded neighbourhoods shrink geometrically) and at most ``max_pieces``
+    pieces are evaluated in all.  The failed
+    pieces at each end, up to ``exclude_max`` of the outlet, are excluded; any other failed piece
+    means the proof fails.
+
+    Parameters
+    ----------
+    cell, target : potnav.cell.Cell
+    ab : array_like, shape (2, 2)
+        The outlet segment ``a, b``.
+    U_max, V_max : float, keyword-only
+    angle_slack : float, keyword-only
+        Radians added on both sides of every enclosed arc.
+    arc : tuple of float or None, keyword-only
+        An arc ``(lo, hi)`` every piece's arc is widened to hold.
+    n_pieces, max_pieces, min_ratio, exclude_max, tol : keyword-only
+        See above; ``tol`` is the length slack of the margin.
+
+    Returns
+    -------
+    OutletProof
+
+    Examples
+    --------
+    >>> from potnav.cell import Cell
+    >>> src = Cell.build([[0, 0], [1, 0], [1, 1], [0, 1]], outlet=1)
+    >>> dst = Cell.build([[1, 0], [2, 0], [2, 1], [1, 1]], goal=[1.5, 0.5])
+    >>> p = prove_outlet(src, dst, [[1, 0], [1, 1]], U_max=10.0, V_max=1.0)
+    >>> p.proven, all(0 < r < 0.01 for r in p.radius), bool(p.margin.min() >= -1e-9)
+    (True, True, True)
+    """
+    a, b = (np.asarray(p, dtype=float) for p in np.asarray(ab, dtype=float))
+    U = as_real(U_max, name="U_max", positive=True)
+    V = as_real(V_max, name="V_max", positive=True)
+    rows, evaluated = _refine(cell, target, a, b, U=U, V=V, slack=float(angle_slack), arc=arc,
+                              n_pieces=int(n_pieces), max_pieces=int(max_pieces), min_ratio=float(min_ratio),
+                              exclude_max=float(exclude_max), tol=tol)
+    t_a, t_b = _excluded_ends(rows, exclude_max)
+    mid = rows[(rows[:, 0] >= t_a) & (rows[:, 1] <= t_b)]
+    length = float(np.hypot(*(b - a)))
+    radius = tuple(float(np.nextafter(np.nextafter(t * length, np.inf), np.inf)) for t in (t_a, 1.0 - t_b))
+    proven = bool(len(mid)) and bool(mid[:, -1].all())
+    edges = np.append(mid[:, 0], mid[-1, 1]) if len(mid) else np.zeros(0)
+    return OutletProof(edges=edges, X=mid[:, 2:6], arcs=mid[:, 6:8], margin=mid[:, 8], t_excluded=(t_a, t_b),
+                       radius=radius, proven=proven, worst=float(mid[:, 8].min()) if len(mid) else math.inf,
+                       n_pieces=evaluated)
+
+
+# ------------------------------------------------------------------ sampling and the check
+def _exit_states(cell, ab, t, u, *, V, kind, speed_bound):
+    r"""Exit states at ``P(t)`` with :math:`\dot q = u\,\bar s\,\hat X(q)` (the float field that runs); ``(q, qdot)``."""
+    qs = ab[0] + t[:, None] * (ab[1] - ab[0])
+    w = cell.field(qs, kind=kind)
+    wn = np.hypot(w[:, 0], w[:, 1])
+    w = w / np.where(wn > 0, wn, 1.0)[:, None]
+    sbar = V if speed_bound == "V_max" else np.minimum(V, wn)
+    return qs, (sbar * u)[:, None] * w
+
+
+def _sample_excluded(cell, target, ab, proof, rng, *, n, U, V, kind, speed_bound, confidence, tol) -> dict:
+    """The sampled estimate over the excluded neighbourhoods: ``t`` uniform on them, speed uniform."""
+    t_a, t_b = proof.t_excluded
+    size = t_a + (1.0 - t_b)
+    r = rng.random(n) * size
+    t = np.where(r < t_a, r, t_b + (r - t_a))
+    qs, qd = _exit_states(cell, ab, t, rng.random(n), V=V, kind=kind, speed_bound=speed_bound)
+    marg = braking_margin(target, qs, qd, U_max=U) if n and size > 0 else np.zeros(0)
+    miss = marg < -tol
+    doc = {"n_samples": int(marg.size), "misses": int(miss.sum()),
+           "miss_upper": clopper_pearson_upper(int(miss.sum()), int(marg.size), confidence=confidence),
+           "min_margin": float(marg.min()) if marg.size else math.inf,
+           "distribution": "q uniform on the excluded outlet points, speed uniform in [0, speed bound]"}
+    if miss.any():
+        k = int(np.argmin(marg))
+        doc["state"] = {"q": qs[k].tolist(), "qdot": qd[k].tolist()}
+    return doc
+
+
+def _failing_line(target, q, qd, U):
+    """The inlet line of ``target`` whose braking distance is smallest at the state ``(q, qd)``."""
+    mask = inlet_lines(target)
+    return int(np.flatnonzero(mask)[np.argmin(target.distances(q + np.hypot(*qd) / (2 * U) * qd)[mask])])
+
+
+def _proven_message(i, j, face, ev, proof: OutletProof, V):
+    ex, (ra, rb) = ev["excluded_sampling"], proof.radius
+    a, b = ev["proof"]["outlet"]
+    return (f"cell {i} face {face} -> cell {j}: proven on the outlet minus its points within {ra:.3g} of {a} and "
+            f"{rb:.3g} of {b} (interval enclosures of the field on {len(proof.margin)} sub-segments, braking margin "
+            f">= {proof.worst:.3g}): every exit state there with direction in the enclosed arcs and speed <= {V:g} "
+            f"is braking-savable (and in the intermediate domain); the excluded points sampled: no miss in "
+            f"{ex['n_samples']}, miss rate <= {ex['miss_upper']:.3g} at {ev['confidence']:.0%}")
+
+
+def _outlet_result(deployment, i, rng, *, U, V, K, kind, n_samples, n_excluded, confidence, angle_slack,
+                   directions, speed_bound, n_pieces, exclude_max, tol) -> CheckResult:
+    """The ``savable.handoff`` result of cell ``i``'s outlet."""
+    cell, j = deployment.cells[i], deployment.successor[i]
+    target, ab, face = deployment.cells[j], deployment.outlet_segment(i), int(deployment.cells[i].outlet)
+    arc = None if directions is None or i not in directions else tuple(float(v) for v in directions[i])
+    proof = None
+    if speed_bound == "V_max":
+        proof = prove_outlet(cell, target, ab, U_max=U, V_max=V, angle_slack=angle_slack, arc=arc,
+                             n_pieces=n_pieces, exclude_max=exclude_max, tol=tol)
+    qs, qd = _exit_states(cell, ab, rng.random(n_samples), rng.random(n_samples), V=V, kind=kind,
+                          speed_bound=speed_bound)
+    scores = _domain_scores(target, qs, qd, U_max=U, V_max=V, K=K, kind=kind)
+    marg = scores[:, 0]
+    miss = marg < -tol
+    ev = {"target": j, "face": face, "angle_slack": angle_slack, "n_samples": n_samples, "misses": int(miss.sum()),
+          "min_sampled_margin": float(marg.min()) if n_samples else math.inf,
+          "miss_upper": clopper_pearson_upper(int(miss.sum()), n_samples, confidence=confidence),
+          "confidence": confidence, "U_max": U, "V_max": V, "K": float(K), "kind": kind, "speed_bound": speed_bound,
+          "tol": tol, "n_pieces": n_pieces, "exclude_max": exclude_max}
+    if proof is not None:
+        ev["proof"] = proof.as_dict(ab[0], ab[1], target)
+        ev["worst_margin_product_set"] = proof.worst
+        ev["excluded"] = [{"vertex": e["vertex"], "radius": e["radius"]} for e in ev["proof"]["excluded"]]
+        ev["arc"] = [float(proof.arcs[:, 0].min()), float(proof.arcs[:, 1].max())] if len(proof.arcs) else None
+        ev["excluded_sampling"] = _sample_excluded(cell, target, ab, proof, rng, n=n_excluded, U=U, V=V, kind=kind,
+                                                   speed_bound=speed_bound, confidence=confidence, tol=tol)
+    else:
+        ev.update(worst_margin_product_set=None, excluded=None, arc=None, excluded_sampling=None)
+    ex_miss = bool(ev["excluded_sampling"] and ev["excluded_sampling"]["misses"])
+    proven = proof is not None and proof.proven and not miss.any() and not ex_miss
+    rank = _rank(scores, tol)
+    ev["landing"] = {name: int(np.sum(rank == r)) for r, name in zip(range(-1, 3), ("none",) + DOMAINS)}
+    ev["domains"] = _domain_results(scores, qs, qd, face=face, proven=proven, confidence=confidence, tol=tol)
+    counts = ", ".join(f"{k} {v}" for k, v in ev["landing"].items())
+    if miss.any() or ex_miss:
+        if miss.any():
+            k = int(np.argmin(marg))
+            q, v = qs[k], qd[k]
+        else:
+            q, v = (np.array(ev["excluded_sampling"]["state"][key]) for key in ("q", "qdot"))
+        line = _failing_line(target, q, v, U)
+        ev.update({"state": {"q": q.tolist(), "qdot": v.tolist()}, "target_line": line})
+        return CheckResult("savable.handoff", "falsified", "sampling",
+                           f"cell {i} face {face} -> cell {j}: state q={np.round(q, 6).tolist()}, "
+                           f"qdot={np.round(v, 6).tolist()} is not braking-savable in cell {j} (line {line}); "
+                           f"exit states land in: {counts}", ev, cells=(i, j))
+    if proven:
+        return CheckResult("savable.handoff", "proven",
+                           "interval enclosures of the field on outlet sub-segments, closed-form worst case over "
+                           "sub-segment x enclosed arc x speed; excluded vertex neighbourhoods sampled",
+                           _proven_message(i, j, face, ev, proof, V) + f"; sampled exit states land in: {counts}",
+                           ev, cells=(i, j))
+    why = ("no proof with speed_bound='field'" if proof is None else
+           f"interval proof fails outside the excluded ends: worst margin bound {proof.worst:.3g}")
+    return CheckResult("savable.handoff", "estimated", "sampling",
+                       f"cell {i} face {face} -> cell {j}: no miss in {n_samples} samples, miss rate <= "
+                       f"{ev['miss_upper']:.3g} at {confidence:.0%} ({why}); exit states land in: {counts}", ev,
+                       cells=(i, j))
+
+
 def check_handoffs(deployment, *, U_max: float, V_max: float, K: float = 20.0, kind: str = "unit",
-                   n_samples: int = 2000,
+                   n_samples: int = 2000, n_excluded: int | None = None,
                    seed: int = 0, confidence: float = 0.99, angle_slack: float = 0.0,
-                   n_probe: int = 512, directions: dict | None = None, speed_bound: str = "V_max",
-                   n_pieces: int = 16, tol: float = 1e-9) -> list[CheckResult]:
+                   directions: dict | None = None, speed_bound: str = "V_max",
+                   n_pieces: int = 16, exclude_max: float = 0.01, tol: float = 1e-9) -> list[CheckResult]:
     r"""Do states leaving each cell through its outlet lie in the target's braking savable set?
 
     For cell ``i`` with target ``j``: the states are ``q`` on the outlet segment
@@ -128,27 +479,38 @@ def check_handoffs(deployment, *, U_max: float, V_max: float, K: float = 20.0, k
     domain in ``evidence["landing"]``, and per domain in ``evidence["domains"]`` the misses,
     their Clopper-Pearson bound, a status and a missing state with the face.
 
-    *Proof* (``proven``).  Split the outlet into ``n_pieces`` equal sub-segments; on each, let
-    ``W`` be the arc of directions :math:`[\theta_{lo}, \theta_{hi}]` spanned by
-    :math:`\hat X_i` on its share of the ``n_probe`` points (ends included), widened by
-    ``angle_slack`` (or given, for the whole outlet, in ``directions[i]``).  On the product set
-    :math:`[a, b] \times W \times [0, V_{\max}]` of a piece the condition for inlet line ``k`` of ``j``,
-    :math:`d_k(q) + \frac{s^2}{2U_{\max}} n_k^T w \ge 0`, separates: :math:`d_k` is affine, so
-    its minimum on the segment is at an endpoint, and
-    :math:`\min_{s, w} s^2 n_k^T w = V_{\max}^2 \min(0, \min_W n_k^T w)`, the minimum of a
-    cosine over an arc (at an end, or :math:`-1` if the arc holds :math:`-n_k`).  The sum of
-    the two minima is the exact worst case over the product set.  The proof covers that
-    explicit set; that ``W`` holds every exit direction is itself sampled (``n_probe``).  On
-    the product set :math:`\|\dot q\| \le V_{\max}`, so the same proof covers the
-    ``intermediate`` domain; the ``nominal`` domain is only sampled.
+    *Proof* (``proven``, :func:`prove_outlet`).  The outlet is cut into sub-segments
+    :math:`P([t_k, t_{k+1}])`.  On each, the exact-real gradient field of cell ``i``
+    (:mod:`verify.interval`: the closed form with the cell's stored parameters) is enclosed in a
+    rectangle :math:`[X_0]\times[X_1]` by outward-rounded interval arithmetic in mean-value form,
+    so every exit direction :math:`\hat X_i(q)` of the piece lies in the arc ``W_k`` the rectangle
+    spans (the whole circle if it meets 0), widened by ``angle_slack`` (and to hold
+    ``directions[i]`` if given).  On the product set :math:`P([t_k, t_{k+1}]) \times W_k \times
+    [0, V_{\max}]` the condition for inlet line ``l`` of ``j``,
+    :math:`d_l(q) + \frac{s^2}{2U_{\max}} n_l^T w \ge 0`, separates: :math:`d_l` is affine, so its
+    minimum on the piece is at an end, and :math:`\min_{s, w} s^2 n_l^T w = V_{\max}^2 \min(0,
+    \min_{W_k} n_l^T w)`, the minimum of a cosine over an arc (at an end, or :math:`-1` if the arc
+    holds :math:`-n_l`).  Their sum, outward-rounded, bounds the margin on the piece from below.
+    Pieces below ``-tol`` are bisected (while that can help).  Near the exit vertices the field
+    cannot be enclosed tightly (it is discontinuous at them and the closed form cancels), so the
+    failed pieces at each end, at most ``exclude_max`` of the outlet, are excluded: the proof
+    speaks of the outlet minus the points within ``evidence["excluded"][k]["radius"]`` (map units)
+    of each exit vertex, and those points are sampled instead (``n_excluded`` states, ``q``
+    uniform on them, speed uniform; ``evidence["excluded_sampling"]``, with its Clopper-Pearson
+    bound).  Status ``proven`` means: the proof holds on that set and neither sampling misses.
+    On the product set :math:`\|\dot q\| \le V_{\max}`, so the same proof covers the
+    ``intermediate`` domain; the ``nominal`` domain is only sampled.  ``evidence["proof"]``
+    holds the pieces (``edges``, the enclosures ``X``, the ``arcs``, the ``margin`` bounds) and
+    the target's inlet lines (``target_lines``: normal and offset), for a re-check.
 
     *Sampling* (``estimated``/``falsified``).  ``n_samples`` states with ``q`` uniform on the
-    segment, ``s`` uniform in :math:`[0, \bar s(q)]` and :math:`w = \hat X_i(q)`; a miss names
-    the face and a state; zero misses give a Clopper-Pearson bound on the miss rate.
+    segment, ``s`` uniform in :math:`[0, \bar s(q)]` and :math:`w = \hat X_i(q)` of the float field
+    that runs (:meth:`potnav.cell.Cell.field`); a miss (here or in the excluded neighbourhoods)
+    names the face and a state; zero misses give a Clopper-Pearson bound on the miss rate.
 
     With ``speed_bound="V_max"``, :math:`\bar s = V_{\max}`.  Near an exit vertex where an
     inlet line of ``j`` meets the outlet at an angle the field direction crosses, any
-    positive speed there is unsavable (:math:`d_k \to 0`), so that hand-off fails for every
+    positive speed there is unsavable (:math:`d_l \to 0`), so that hand-off fails for every
     ``U_max``: the paper's "biggest challenge".  ``speed_bound="field"`` uses the nominal
     domain's own speed, :math:`\bar s = \min(V_{\max}, \|X_i(q)\|)` (a field of kind
     ``"speed"`` that slows down at the exit vertices passes); only sampling applies then.
@@ -162,19 +524,21 @@ def check_handoffs(deployment, *, U_max: float, V_max: float, K: float = 20.0, k
     kind : str, keyword-only
         Field kind of the nominal policy.
     n_samples, seed, confidence : keyword-only
+    n_excluded : int or None, keyword-only
+        Samples in the excluded neighbourhoods (``None``: ``n_samples``).
     angle_slack : float, keyword-only
-        Radians added on both sides of the sampled arc (velocity error of the nominal domain).
-    n_probe : int, keyword-only
-        Outlet points used to find the arcs.
-    n_pieces : int, keyword-only
-        Sub-segments of the proof (each with its own arc).
+        Radians added on both sides of every enclosed arc (velocity error of the nominal domain).
     directions : dict, optional, keyword-only
-        ``{cell index: (theta_lo, theta_hi)}`` overriding the sampled arc.
+        ``{cell index: (theta_lo, theta_hi)}``: an arc every piece's arc is widened to hold.
     speed_bound : {"V_max", "field"}, keyword-only
         Largest exit speed (see above).
+    n_pieces : int, keyword-only
+        Initial sub-segments of the proof (refined by bisection).
+    exclude_max : float, keyword-only
+        Largest excluded neighbourhood of an exit vertex, as a fraction of the outlet's length.
     tol : float, keyword-only
         Length slack of the proof (roundoff): ``proven`` means every state of the product
-        set satisfies the braking inequalities within ``-tol``.
+        sets satisfies the braking inequalities within ``-tol``.
 
     Returns
     -------
@@ -192,6 +556,8 @@ def check_handoffs(deployment, *, U_max: float, V_max: float, K: float = 20.0, k
     >>> r = check_handoffs(deploy(fs, (1.5, 0.5)), U_max=10.0, V_max=1.0)[0]
     >>> r.status, {k: d["status"] for k, d in r.evidence["domains"].items()}
     ('proven', {'save': 'proven', 'intermediate': 'proven', 'nominal': 'falsified'})
+    >>> [0 < e["radius"] < 0.01 for e in r.evidence["excluded"]]
+    [True, True]
     >>> tri = deploy(FreeSpace.from_vertices([[0, 0], [4, 0], [4, 1], [0, 1]]), (3.5, 0.5),
     ...              method="triangles")   # diagonal outlet: the vertex (0, 0) fails
     >>> r = check_handoffs(tri, U_max=10.0, V_max=1.0)[0]
@@ -202,89 +568,12 @@ def check_handoffs(deployment, *, U_max: float, V_max: float, K: float = 20.0, k
     V = as_real(V_max, name="V_max", positive=True)
     if speed_bound not in ("V_max", "field"):
         raise InputError(f"speed_bound must be 'V_max' or 'field', got {speed_bound!r}")
+    if not 0.0 <= float(exclude_max) < 0.5:
+        raise InputError(f"exclude_max must be in [0, 0.5), got {exclude_max!r}")
     rng = np.random.default_rng(seed)
-    out = []
-    for i, cell in enumerate(deployment.cells):
-        j = deployment.successor[i]
-        if j is None:
-            continue
-        target = deployment.cells[j]
-        ab = deployment.outlet_segment(i)
-        face = int(cell.outlet)
-        # per piece: the arc of exit directions, the endpoint distances
-        m = max(2, n_probe // n_pieces)
-        edges = np.linspace(0.0, 1.0, n_pieces + 1)
-        t = edges[:-1, None] + (edges[1:] - edges[:-1])[:, None] * np.linspace(0.0, 1.0, m)[None, :]
-        probe = ab[0] + t[..., None] * (ab[1] - ab[0])  # (P, m, 2)
-        Xp = cell.field(probe, kind=kind)
-        nz = np.hypot(Xp[..., 0], Xp[..., 1]) > 0
-        ang = np.full(nz.shape, np.nan)
-        if nz.any():
-            ang[nz] = np.unwrap(np.arctan2(Xp[nz][:, 1], Xp[nz][:, 0]))
-        moving = nz.any(axis=1)  # pieces where the field is not zero everywhere probed
-        with np.errstate(invalid="ignore"):
-            lo = np.where(moving, np.nanmin(np.where(nz, ang, np.inf), axis=1), 0.0) - angle_slack
-            hi = np.where(moving, np.nanmax(np.where(nz, ang, -np.inf), axis=1), 0.0) + angle_slack
-        if directions is not None and i in directions:
-            lo = np.full(n_pieces, float(directions[i][0]))
-            hi = np.full(n_pieces, float(directions[i][1]))
-            moving = np.ones(n_pieces, dtype=bool)
-        mask = inlet_lines(target)
-        nt = np.asarray(target.normals)[mask]
-        dpiece = target.distances(probe[:, [0, -1]])[..., mask]  # (P, 2, L)
-        dmin = dpiece.min(axis=1)
-        arc = _arc_min_cos(nt, lo[:, None], hi[:, None])
-        worst_dir = np.where(moving[:, None], np.minimum(0.0, arc), 0.0)
-        worst = dmin + V * V / (2 * U) * worst_dir  # (P, L)
-        proven = speed_bound == "V_max" and bool(np.all(worst >= -tol))
-        lo, hi = float(lo.min()), float(hi.max())
-        # sampling
-        s = rng.random(n_samples)
-        qs = ab[0] + s[:, None] * (ab[1] - ab[0])
-        w = cell.field(qs, kind=kind)
-        wn = np.hypot(*w.T)
-        w = w / np.where(wn > 0, wn, 1.0)[:, None]
-        sbar = V if speed_bound == "V_max" else np.minimum(V, wn)
-        qd = (sbar * rng.random(n_samples))[:, None] * w
-        scores = _domain_scores(target, qs, qd, U_max=U, V_max=V, K=K, kind=kind)
-        marg = scores[:, 0]
-        miss = marg < -tol
-        proven = proven and not miss.any()
-        rank = _rank(scores, tol)
-        landing = {name: int(np.sum(rank == r)) for r, name in zip(range(-1, 3), ("none",) + DOMAINS)}
-        domains = _domain_results(scores, qs, qd, face=face, proven=proven, confidence=confidence, tol=tol)
-        counts = ", ".join(f"{k} {v}" for k, v in landing.items())
-        ev = {"target": j, "face": face, "arc": [lo, hi], "angle_slack": angle_slack,
-              "worst_margin_product_set": float(worst.min()) if worst.size else math.inf,
-              "worst_piece": int(np.unravel_index(np.argmin(worst), worst.shape)[0]) if worst.size else -1,
-              "n_pieces": n_pieces,
-              "n_samples": n_samples, "misses": int(miss.sum()),
-              "min_sampled_margin": float(marg.min()) if n_samples else math.inf,
-              "miss_upper": clopper_pearson_upper(int(miss.sum()), n_samples, confidence=confidence),
-              "confidence": confidence, "U_max": U, "V_max": V, "K": float(K), "kind": kind,
-              "speed_bound": speed_bound, "tol": tol, "landing": landing, "domains": domains}
-        if miss.any():
-            k = int(np.argmin(marg))
-            line = int(np.flatnonzero(mask)[np.argmin(target.distances(
-                qs[k] + np.hypot(*qd[k]) / (2 * U) * qd[k])[mask])])
-            ev.update({"state": {"q": qs[k].tolist(), "qdot": qd[k].tolist()}, "target_line": line})
-            out.append(CheckResult(
-                "savable.handoff", "falsified", "sampling",
-                f"cell {i} face {face} -> cell {j}: state q={np.round(qs[k], 6).tolist()}, "
-                f"qdot={np.round(qd[k], 6).tolist()} is not braking-savable in cell {j} (line {line}); "
-                f"exit states land in: {counts}",
-                ev, cells=(i, j)))
-        elif proven:
-            out.append(CheckResult(
-                "savable.handoff", "proven", "closed-form worst case over segment x arc x speed",
-                f"cell {i} face {face} -> cell {j}: every exit state with direction in "
-                f"[{lo:.4f}, {hi:.4f}] rad and speed <= {V:g} is braking-savable (and in the intermediate "
-                f"domain); sampled exit states land in: {counts}", ev, cells=(i, j)))
-        else:
-            out.append(CheckResult(
-                "savable.handoff", "estimated", "sampling",
-                f"cell {i} face {face} -> cell {j}: no miss in {n_samples} samples, miss rate <= "
-                f"{ev['miss_upper']:.3g} at {confidence:.0%} (product-set worst case "
-                f"{ev['worst_margin_product_set']:.3g} < 0); exit states land in: {counts}", ev,
-                cells=(i, j)))
-    return out
+    opts = dict(U=U, V=V, K=K, kind=kind, n_samples=int(n_samples),
+                n_excluded=int(n_samples if n_excluded is None else n_excluded), confidence=confidence,
+                angle_slack=float(angle_slack), directions=directions, speed_bound=speed_bound,
+                n_pieces=int(n_pieces), exclude_max=float(exclude_max), tol=tol)
+    return [_outlet_result(deployment, i, rng, **opts)
+            for i in range(len(deployment.cells)) if deployment.successor[i] is not None]

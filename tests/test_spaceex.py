@@ -1,195 +1,242 @@
-"""SpaceEx SX export and its parser (verify.spaceex)."""
+"""SpaceEx SX export (closed form, verify.spaceex / verify.closed_form) and its reader."""
 
+import re
 import xml.etree.ElementTree as ET
 
 import numpy as np
 import pytest
 
-from helpers import DATA
 from potnav import FreeSpace, deploy
 from potnav.errors import FormatError, InputError
-from potnav.examples import maze
-from verify.automaton import build_automaton
-from verify.spaceex import SPACEEX_NS, parse_spaceex, to_spaceex, write_spaceex
+from potnav.hybrid import domain_margins
+from potnav.policies import velocity_reference
+from potnav.speed import CornerSlowdown
+from verify.automaton import build_automaton, cell_functions, evaluate_condition, evaluate_expression
+from verify.closed_form import cell_forms
+from verify.spaceex import (
+    SPACEEX_NS,
+    SpaceExModel,
+    compare_models,
+    parse_spaceex,
+    spaceex_refusal,
+    to_spaceex,
+    write_spaceex,
+)
 
 NS = {"sx": SPACEEX_NS}
+ALLOWED = re.compile(r"[0-9.eE+\-*/^() &<>=xyv]|sqrt")
 
 
 @pytest.fixture(scope="module")
-def maze_dep():
-    ex = maze()
-    return deploy(ex.free_space, ex.goal)
+def ell():
+    fs = FreeSpace.from_vertices([[0, 0], [3, 0], [3, 1], [1, 1], [1, 3], [0, 3]])
+    return deploy(fs, (0.5, 2.5))
 
 
 @pytest.fixture(scope="module")
-def arena_dep():
-    fs = FreeSpace.from_mesh(DATA / "arena.mesh")
-    goal = (24.5, 24.5)
-    assert bool(fs.contains(goal))
-    return deploy(fs, goal)
+def ell_limited(ell):
+    A = build_automaton(ell, K=5.0, V_max=1.5, U_max=8.0)
+    return A, to_spaceex(A, ell, starts=[[2.5, 0.5]])
 
 
-@pytest.fixture(scope="module")
-def maze_limited(maze_dep):
-    return build_automaton(maze_dep, K=20.0, V_max=1.0, U_max=2.0)
+def sample_piece(cell, piece, n, rng):
+    """States in a cell piece (positions inside, velocities normal)."""
+    c, e = np.asarray(cell.diskmap.center), cell.diskmap.epsilon
+    if piece == "centre":
+        ang, rad = rng.uniform(0, 2 * np.pi, n), e * np.sqrt(rng.uniform(0, 1, n))
+        q = c + np.stack([rad * np.cos(ang), rad * np.sin(ang)], axis=-1)
+    else:
+        q = rng.dirichlet(np.ones(len(cell.vertices)), 4 * n) @ np.asarray(cell.vertices)
+        q = q[np.hypot(*(q - c).T) >= e][:n]
+    return np.concatenate([q, rng.normal(scale=1.5, size=q.shape)], axis=1)
 
 
-@pytest.mark.parametrize("limits", [{}, {"V_max": 1.0, "U_max": 2.0}])
-def test_maze_round_trip(maze_dep, limits):
-    A = build_automaton(maze_dep, K=20.0, **limits)
-    ex = to_spaceex(A)
-    B = parse_spaceex(ex.xml, ex.cfg)
-    assert B == A
-    assert to_spaceex(B) == ex
+def test_texts_are_self_contained(ell_limited):
+    A, ex = ell_limited
+    root = ET.fromstring(ex.xml)
+    texts = [el.text for el in root.iter() if el.tag.split("}")[1] in ("flow", "invariant", "guard", "assignment")]
+    assert texts and not any(re.search(r"\b(X1|X2|DX\d\d)\(", t) for t in texts)
+    for t in texts:
+        rest = re.sub(r"sqrt|vx|vy", "", t.replace("'", ""))
+        assert set(rest) <= set("0123456789.eE+-*/^() &<>=xy\n"), set(rest) - set("0123456789.eE+-*/^() &<>=xy\n")
+        assert " < " not in t and " > " not in t  # non-strict only
+    guards = [el.find("sx:guard", NS).text for el in root.iter(f"{{{SPACEEX_NS}}}transition")]
+    assert not any(" == " in g for g in guards)  # no measure-zero equalities
 
 
-@pytest.mark.parametrize("limits", [{}, {"V_max": 2.0, "U_max": 3.0}])
-def test_arena_round_trip(arena_dep, limits):
-    A = build_automaton(arena_dep, K=10.0, field_kind="speed", name="arena", **limits)
-    ex = to_spaceex(A)
-    assert parse_spaceex(ex.xml, ex.cfg) == A
-    assert len(A.modes) == len(arena_dep.cells) * (3 if limits else 1)
+@pytest.mark.parametrize("kind", ["unit", "gradient", "speed"])
+def test_closed_forms_match_the_field_and_policies(ell, kind):
+    """Our evaluator on the printed text against potnav's field, Jacobian and the policies."""
+    rng = np.random.default_rng(3)
+    for ci, cell in enumerate(ell.cells):
+        if kind == "speed":
+            cell = cell.with_speed_profile(CornerSlowdown(v_max=1.2, radius=0.4, vertices=cell.vertices[:2]))
+        for piece in ("outer", "centre"):
+            f = cell_forms(cell, piece=piece, kind=kind, K=5.0, U_max=20.0)
+            s = sample_piece(cell, piece, 200, rng)
+            q, v = s[:, :2], s[:, 2:]
+            X, DX = cell.field_and_jacobian(q, kind=kind)
+            u = velocity_reference(X, DX, v, K=5.0)
+            d = X - v
+            ui = 20.0 * d / np.hypot(*d.T)[:, None]
+            for texts, want in ((f.X, X), (f.u_nominal, u), (f.u_intermediate, ui), (f.DXv, np.einsum("nij,nj->ni", DX, v))):
+                got = np.stack([evaluate_expression(t, s) for t in texts], axis=-1)
+                err = np.linalg.norm(got - want, axis=-1) / np.linalg.norm(want, axis=-1)
+                assert np.max(err) <= 1e-9, (ci, piece, kind, float(np.max(err)))
+            n2 = evaluate_expression(f.u_nominal_norm2, s)
+            assert np.max(np.abs(n2 - np.sum(u * u, axis=-1)) / np.sum(u * u, axis=-1)) <= 1e-9
+            assert np.all(evaluate_condition(f.condition, s))
 
 
-def test_repeated_exports_are_byte_identical(maze_dep):
-    a = to_spaceex(build_automaton(maze_dep, K=20.0, V_max=1.0, U_max=2.0))
-    b = to_spaceex(build_automaton(maze_dep, K=20.0, V_max=1.0, U_max=2.0))
-    assert a.xml.encode() == b.xml.encode() and a.cfg.encode() == b.cfg.encode()
+def test_invariants_and_guards_are_the_automatons(ell, ell_limited):
+    """Invariant = cell, piece, domain (potnav's margins) and urgency; guards use the target's field."""
+    A, ex = ell_limited
+    m = parse_spaceex(ex.xml, ex.cfg)
+    rng = np.random.default_rng(4)
+    for loc in m.locations:
+        mode_id, piece = SpaceExModel.mode_of(loc.name)
+        mode = A.mode(mode_id)
+        cell = ell.cells[mode.cell]
+        s = sample_piece(cell, piece or "outer", 300, rng) if piece else np.concatenate(
+            [sample_piece(cell, p, 150, rng) for p in ("outer", "centre")])
+        marg = domain_margins(cell, s[:, :2], s[:, 2:], K=A.K, U_max=A.U_max, V_max=A.V_max)
+        want = marg[:, mode.rank] >= 0
+        if mode.rank < 2:
+            want &= marg[:, mode.rank + 1] < 0  # urgency: not yet in the next domain
+        got = evaluate_condition(loc.invariant, s)
+        assert 20 < want.sum() and np.mean(got == want) >= 0.995, loc.name
+        flow_auto = np.stack([evaluate_expression(e, s, functions=cell_functions(cell, kind=A.field_kind))
+                              for e in mode.flow], axis=-1)
+        flow = np.stack([evaluate_expression(e, s) for e in loc.flow], axis=-1)
+        ok = np.all(np.isfinite(flow_auto), axis=-1)
+        assert np.max(np.linalg.norm(flow - flow_auto, axis=-1)[ok] / np.linalg.norm(flow_auto, axis=-1)[ok]) <= 1e-9
+    outlet = [t for t in m.transitions if t.source.split("_")[0] != t.target.split("_")[0]]
+    assert outlet and all("<= 0" in t.guard for t in outlet)
+    for t in outlet:  # the guard's domain is the target cell's (its u_nom), not the source's
+        tgt = A.mode(SpaceExModel.mode_of(t.target)[0])
+        assert tgt.cell == ell.goal_cell
 
 
-def test_xml_structure(maze_limited):
-    A = maze_limited
-    root = ET.fromstring(to_spaceex(A).xml)
-    assert root.tag == f"{{{SPACEEX_NS}}}sspaceex"
+def test_network_initially_forbidden_horizon(ell_limited):
+    A, ex = ell_limited
+    root = ET.fromstring(ex.xml)
     comps = root.findall("sx:component", NS)
-    assert [c.get("id") for c in comps] == ["potnav"]
-    params = comps[0].findall("sx:param", NS)
-    real = [p for p in params if p.get("type") == "real"]
-    assert [p.get("name") for p in real] == ["x", "y", "vx", "vy"]
-    for p in real:
-        assert (p.get("local"), p.get("d1"), p.get("d2"), p.get("dynamics")) == ("false", "1", "1", "any")
-    labels = {p.get("name") for p in params if p.get("type") == "label"}
-    assert labels == {t.label for t in A.transitions}
-    locs = comps[0].findall("sx:location", NS)
-    assert [loc.get("name") for loc in locs] == [m.id.replace(".", "_") for m in A.modes]
-    assert [loc.get("id") for loc in locs] == [str(k) for k in range(1, len(A.modes) + 1)]
-    flow = locs[0].find("sx:flow", NS).text
-    assert flow.startswith("x' == vx & y' == vy & vx' == ")
-    trans = comps[0].findall("sx:transition", NS)
-    assert len(trans) == len(A.transitions)
-    by_id = {loc.get("id"): loc.get("name") for loc in locs}
-    for el, t in zip(trans, A.transitions):
-        assert by_id[el.get("source")] == t.source.replace(".", "_")
-        assert by_id[el.get("target")] == t.target.replace(".", "_")
-        assert el.find("sx:label", NS).text == t.label
-        assert el.find("sx:assignment", NS).text == "x' == x & y' == y & vx' == vx & vy' == vy"
-    outlet = next(el for el, t in zip(trans, A.transitions) if t.kind == "outlet")
-    assert " == 0 & " in outlet.find("sx:guard", NS).text and " < 0" in outlet.find("sx:guard", NS).text
+    assert [c.get("id") for c in comps] == ["potnav", "potnav_sys"]
+    bind = comps[1].find("sx:bind", NS)
+    assert (bind.get("component"), bind.get("as")) == ("potnav", "potnav")
+    assert 'system = "potnav_sys"' in ex.cfg
+    m = parse_spaceex(ex.xml, ex.cfg)
+    assert m.instance == "potnav"
+    init = m.setting("initially")
+    assert init.startswith("loc(potnav) == c1_") and "x == 2.5 & y == 0.5 & vx == 0.0 & vy == 0.0" in init
+    names = {loc.name for loc in m.locations}
+    forb = m.setting("forbidden").split(" | ")
+    assert forb and all(re.match(r"loc\(potnav\) == (\w+) & ", f).group(1) in names for f in forb)
+    assert 2.0 < ex.time_horizon < 60.0 and "worst simulated arrival" in ex.cfg
+    assert "urgency" in ex.cfg and "urgency" in comps[0].find("sx:note", NS).text
 
 
-def test_cfg_says_flows_are_not_analysable(maze_limited):
-    ex = to_spaceex(maze_limited)
-    assert ex.spaceex_analysable is False
-    assert ex.flow_classes == ("algebraic", "transcendental")
-    assert ex.analyses == ("interval", "simulation")
-    assert "not analysable by SpaceEx LGG/supp" in ex.cfg
-    assert 'system = "potnav"' in ex.cfg and 'scenario = "supp"' in ex.cfg
-    assert "# potnav.K = 20.0" in ex.cfg
-    ph = to_spaceex(maze_limited, scenario="phaver", initially="loc(potnav) == c0_save & vx == 0")
-    assert 'scenario = "phaver"' in ph.cfg and "loc(potnav) == c0_save" in ph.cfg
-    assert parse_spaceex(ph.xml, ph.cfg) == maze_limited
+def test_default_initial_and_dreach_form(ell):
+    A = build_automaton(ell, K=5.0)
+    ex = to_spaceex(A, ell, forbidden_modes=["c0.goal"], time_horizon=7.0)
+    m = parse_spaceex(ex.xml, ex.cfg)
+    init = m.setting("initially").split(" | ")
+    assert len(init) == len(m.locations) and all("x >= " in p and "vx == 0.0" in p for p in init)
+    assert {re.match(r"loc\(potnav\) == (\w+)", f).group(1) for f in m.setting("forbidden").split(" | ")} == {"c0_goal"}
+    assert "time-horizon = 7.0" in ex.cfg
 
 
-def test_export_rejects_bad_options(maze_limited):
+def test_starts_are_validated(ell):
+    A = build_automaton(ell, K=5.0, V_max=1.5, U_max=20.0)
+    with pytest.raises(InputError, match="not in a cell"):
+        to_spaceex(A, ell, starts=[[2.5, 2.5]])
+    with pytest.raises(InputError, match="lies in no domain"):
+        to_spaceex(A, ell, starts=[[2.5, 0.5]], start_velocities=[[0.0, -40.0]])
+    with pytest.raises(InputError, match="finite"):
+        to_spaceex(A, ell, starts=[[np.nan, 0.5]])
     with pytest.raises(InputError, match="scenario"):
-        to_spaceex(maze_limited, scenario="lgg-fast")
+        to_spaceex(A, ell, scenario="lgg-fast")
     with pytest.raises(InputError, match="time_horizon"):
-        to_spaceex(maze_limited, time_horizon=-1.0)
-    with pytest.raises(InputError, match="quotes"):
-        to_spaceex(maze_limited, forbidden='x >= "1"')
+        to_spaceex(A, ell, time_horizon=-1.0)
+    with pytest.raises(InputError, match="no mode"):
+        to_spaceex(A, ell, forbidden_modes=["c9.goal"])
 
 
-def test_write_files(tmp_path, maze_limited):
-    x, c = write_spaceex(maze_limited, tmp_path / "maze")
-    assert x.name == "maze.xml" and c.name == "maze.cfg"
-    assert parse_spaceex(x.read_text(), c.read_text()) == maze_limited
+def test_envelope_profile_is_refused(ell):
+    from potnav.envelope import EnvelopeSpeed
+
+    cells = tuple(c.with_speed_profile(EnvelopeSpeed.build(c, U_max=20.0, V_max=1.5, seed=1)) for c in ell.cells)
+    import dataclasses
+
+    dep = dataclasses.replace(ell, cells=cells)
+    A = build_automaton(dep, K=5.0, V_max=1.5, U_max=20.0, field_kind="speed")
+    why = spaceex_refusal(A, dep)
+    assert why.startswith("cell 0: the speed field with the speed profile EnvelopeSpeed has no closed form")
+    with pytest.raises(InputError, match="EnvelopeSpeed has no closed form") as e:
+        to_spaceex(A, dep, time_horizon=5.0)
+    assert "\n" not in str(e.value)
 
 
-def test_parser_sees_changed_numbers(maze_limited):
-    """A mutated guard or flow parses to a different automaton (the round trip is not vacuous)."""
-    ex = to_spaceex(maze_limited)
-    t = next(t for t in maze_limited.transitions if t.kind == "outlet")
-    old = t.guard[0].text()
-    new = old.replace(" == 0", " == 1.0e-3")
-    assert ex.xml.count(old) >= 1
-    changed = parse_spaceex(ex.xml.replace(old, new, 1), ex.cfg)
-    assert changed != maze_limited
-    changed = parse_spaceex(ex.xml.replace("20.0*(X1", "21.0*(X1", 1), ex.cfg)
-    assert changed != maze_limited
-    changed = parse_spaceex(ex.xml, ex.cfg.replace("potnav.K = 20.0", "potnav.K = 21.0"))
-    assert changed.K == 21.0
+def test_export_is_deterministic_and_written(tmp_path, ell):
+    A = build_automaton(ell, K=5.0, V_max=1.5, U_max=20.0)
+    a = to_spaceex(A, ell, time_horizon=5.0)
+    b = to_spaceex(A, ell, time_horizon=5.0)
+    assert a.xml.encode() == b.xml.encode() and a.cfg.encode() == b.cfg.encode()
+    x, c = write_spaceex(A, ell, tmp_path / "m", time_horizon=5.0)
+    assert x.read_text() == a.xml and c.read_text() == a.cfg
+    assert a.n_locations == 2 * 5 and a.spaceex_analysable is False
+
+
+def test_compare_models_sees_changes(ell_limited, ell):
+    A, ex = ell_limited
+    m = parse_spaceex(ex.xml, ex.cfg)
+    rng = np.random.default_rng(7)
+    first = m.locations[0].name
+    states = {first: np.concatenate([sample_piece(ell.cells[0], p, 100, rng) for p in ("outer", "centre")])}
+    assert compare_models(m, m, states) == ()
+    k = ex.xml.index("8.0*vx", ex.xml.index("<flow>"))
+    changed = parse_spaceex(ex.xml[:k] + "8.000001" + ex.xml[k + 3:], ex.cfg)
+    assert any("differs" in d for d in compare_models(m, changed, states))
+    inv = ex.xml.index(" &gt;= 0", ex.xml.index("<invariant>"))
+    assert any("invariant" in d for d in compare_models(m, parse_spaceex(ex.xml[:inv] + " &gt;= 0.5" + ex.xml[inv + 8:],
+                                                                        ex.cfg), states))
 
 
 @pytest.mark.parametrize(
-    ("xml_edit", "message"),
+    ("edit", "message"),
     [
         (lambda s: s[:-30], "not well-formed"),
-        (lambda s: s.replace('name="c0_save"', 'name="zero"'), "is not a mode"),
         (lambda s: s.replace("vx' == vx &amp; vy' == vy</assignment>", "vx' == 0 &amp; vy' == vy</assignment>", 1),
          "assignment must be the identity"),
-        (lambda s: s.replace("<label>c0_save__c0_nominal</label>", "<label>go</label>"), "label 'go' should be"),
-        (lambda s: s.replace('<component id="potnav">', '<component id="other">'), "expected one component"),
-        (lambda s: s.replace('name="vy" type="real"', 'name="vz" type="real"'), "missing real parameter 'vy'"),
+        (lambda s: s.replace('name="vy" type="real"', 'name="vz" type="real"', 1), "missing real parameter 'vy'"),
         (lambda s: s.replace("x' == vx &amp; y' == vy", "x' == vx", 1), "flow must define"),
-        (lambda s: s.replace("sqrt(vx^2", "eval(vx^2", 1), "unknown function 'eval'"),
-        (lambda s: s.replace('source="1" target="3"', 'source="1" target="99"'), "not a location id"),
-        (lambda s: s.replace('target="3"', 'target="1"', 1), "label 'c0_save__c0_nominal' should be"),
-        (lambda s: s.replace('target="3"', 'target="1"', 1).replace("c0_save__c0_nominal", "c0_save__c0_save"),
-         "does not go up the order"),
-        (lambda s: s.replace('<param name="c0_save__c0_nominal" type="label" local="false" />', ""),
-         "is not declared"),
+        (lambda s: s.replace("sqrt(", "eval(", 1), "unknown function 'eval'"),
+        (lambda s: s.replace("x' == vx &amp;", "x' == X1(x, y) &amp;", 1), "calls X1, which SpaceEx does not define"),
+        (lambda s: s.replace('source="1"', 'source="99"', 1), "not a location id"),
+        (lambda s: s.replace("<location ", "<location name2=\"\" ", 1).replace('name="c0_goal"', 'name="c0_goal_centre"', 1),
+         "duplicate or missing"),
     ],
 )
-def test_parser_rejects_malformed_xml(maze_limited, xml_edit, message):
-    ex = to_spaceex(maze_limited)
-    bad = xml_edit(ex.xml)
+def test_reader_rejects_malformed_xml(ell_limited, edit, message):
+    _, ex = ell_limited
+    bad = edit(ex.xml)
     assert bad != ex.xml
     with pytest.raises(FormatError, match=message) as e:
         parse_spaceex(bad, ex.cfg)
     assert "\n" not in str(e.value)
 
 
-@pytest.mark.parametrize(
-    ("cfg_edit", "message"),
-    [
-        (lambda s: s.replace("# potnav.goal_radius = 0.01\n", ""), "missing '# potnav.goal_radius"),
-        (lambda s: s.replace("# potnav.K = 20.0", "# potnav.K = nan"), "potnav.K: not finite"),
-        (lambda s: s.replace("# potnav.K = 20.0", "# potnav.K = -2.0"), "K must be a positive"),
-        (lambda s: s.replace("# potnav.goal = 9.0 7.0", "# potnav.goal = 9.0"), "two numbers"),
-        (lambda s: s.replace("# potnav.n_cells = 11", "# potnav.n_cells = 1e1"), "non-negative integer"),
-        (lambda s: s.replace('scenario = "supp"', 'scenario = "stc"'), "scenario must be one of"),
-        (lambda s: s + "this is not a setting\n", "expected 'key = value'"),
-    ],
-)
-def test_parser_rejects_malformed_cfg(maze_limited, cfg_edit, message):
-    ex = to_spaceex(maze_limited)
-    bad = cfg_edit(ex.cfg)
-    assert bad != ex.cfg
-    with pytest.raises(FormatError, match=message):
-        parse_spaceex(ex.xml, bad)
-
-
-def test_parsed_guards_still_evaluate(maze_dep, maze_limited):
-    """Guards read back from XML decide leaving/entering like the built ones."""
-    ex = to_spaceex(maze_limited)
-    B = parse_spaceex(ex.xml, ex.cfg)
-    rng = np.random.default_rng(5)
-    for t0, t1 in zip(maze_limited.transitions, B.transitions):
-        if t0.kind != "outlet":
-            continue
-        a, b = t1.segment()
-        q = a + rng.uniform(0.1, 0.9, size=(20, 1)) * (b - a)
-        s = np.concatenate([q, rng.normal(size=(20, 2))], axis=1)
-        lin0 = np.all([c.holds(s, tol=1e-9) for c in t0.guard], axis=0)
-        lin1 = np.all([c.holds(s, tol=1e-9) for c in t1.guard], axis=0)
-        assert np.array_equal(lin0, lin1) and 0 < lin0.sum() < 20
+def test_reader_takes_foreign_forms(ell_limited):
+    """Renamed components, no cfg quotes, reordered and omitted identity assignments, other numbers."""
+    _, ex = ell_limited
+    xml = ex.xml.replace('id="potnav"', 'id="ha"').replace('component="potnav" as="potnav"', 'component="ha" as="robot"')
+    xml = xml.replace("x' == x &amp; y' == y &amp; vx' == vx &amp; vy' == vy", "vy' == vy &amp; x' == x", 1)
+    cfg = ex.cfg.replace('system = "potnav_sys"', "system = potnav_sys")
+    cfg = "\n".join(line for line in cfg.splitlines() if not line.startswith("#"))
+    m = parse_spaceex(xml, cfg)
+    assert (m.component, m.instance, m.meta) == ("ha", "robot", ())
+    assert compare_models(m, parse_spaceex(ex.xml, ex.cfg), np.zeros((1, 4)) + [2.5, 0.5, 0.1, 0.0]) == ()
+    with pytest.raises(FormatError, match="scenario must be one of"):
+        parse_spaceex(ex.xml, ex.cfg.replace('scenario = "supp"', 'scenario = "stc"'))
+    with pytest.raises(FormatError, match="expected 'key = value'"):
+        parse_spaceex(ex.xml, ex.cfg + "this is not a setting\n")

@@ -7,7 +7,7 @@ Top level::
     goal_cell integer                        cells     [{id, vertices, outlet, target, checks, gain?,
                                                          savable?, handoff?}]
     checks    [check]                        summary   {holds, counts}
-    automaton {modes, transitions, flow_classes, analyses, files}   (when built)
+    automaton {modes, transitions, flow_classes, analyses, files, spaceex}   (when built)
     limits    {V_max, U_max, K, field_kind, savable_sampling, figures, figures_note}   (with limits)
 
 A cell's ``gain`` (with ``certify --gain``) holds ``K_min`` (sound upper bound on
@@ -259,6 +259,9 @@ CERTIFICATE_SCHEMA = {
                 "flow_classes": {"type": "array", "items": {"type": "string"}},
                 "analyses": {"type": "array", "items": {"type": "string"}},
                 "files": {"type": "array", "items": {"type": "string"}},
+                "spaceex": {"type": "string", "minLength": 1,
+                            "description": "what the SpaceEx export encodes of the automaton's semantics, "
+                                           "or why it was not written"},
             },
         },
     },

@@ -43,7 +43,7 @@ from verify.certificate_schema import validate_certificate, write_certificate_sc
 from verify.deployfile import DeploymentSpec, looks_like_deployment_file
 from verify.automaton import automaton_to_json, build_automaton, write_schema
 from verify.order import check_guards, check_mode_order, run_order_checks
-from verify.spaceex import write_spaceex
+from verify.spaceex import SPACEEX_SEMANTICS, spaceex_refusal, write_spaceex
 from verify.result import STATUSES, CheckResult, plain
 
 __all__ = ["certify", "cell_field_checks", "cell_gain", "cell_savable_check", "CERTIFICATE_FORMAT", "GAIN_DEFAULTS",
@@ -466,10 +466,12 @@ def certify(path, *, goal=None, method: str = "auto", K: float = 20.0, V_max: fl
         "checks": [r.to_dict() for r in checks],
         "summary": {"holds": all(r.holds for r in checks), "counts": counts},
     }
+    refusal = None if automaton is None else spaceex_refusal(automaton, dep)
     if automaton is not None:
         doc["automaton"] = {"modes": len(automaton.modes), "transitions": len(automaton.transitions),
                             "flow_classes": list(automaton.flow_classes), "analyses": list(automaton.analyses),
-                            "files": ["automaton.json", "automaton.xml", "automaton.cfg"]}
+                            "files": ["automaton.json"] + ([] if refusal else ["automaton.xml", "automaton.cfg"]),
+                            "spaceex": refusal or SPACEEX_SEMANTICS}
     if limits is not None and structural_ok:
         doc["limits"] = {"V_max": float(V_max), "U_max": float(U_max), "K": float(K), "field_kind": field_kind,
                          "savable_sampling": plain(dict(SAVABLE_DEFAULTS)), "figures": [],
@@ -497,7 +499,8 @@ def certify(path, *, goal=None, method: str = "auto", K: float = 20.0, V_max: fl
         if automaton is not None:
             atomic_write_text(out / "automaton.json", automaton_to_json(automaton))
             write_schema(out / "automaton.schema.json")
-            write_spaceex(automaton, out / "automaton")
+            if refusal is None:
+                write_spaceex(automaton, dep, out / "automaton")
     return doc
 
 

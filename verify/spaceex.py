@@ -188,19 +188,26 @@ def _cfg_value(v) -> str:
     return str(v)
 
 
+_FORMS_CACHE: dict = {}
+_FORMS_CACHE_SIZE = 256
+
+
 class _Forms:
-    """Closed forms per (cell, piece), built once."""
+    """Closed forms per (cell, piece), built once (and kept for the last few hundred cells)."""
 
     def __init__(self, automaton: Automaton, deployment) -> None:
         self.A, self.dep = automaton, deployment
-        self.cache: dict = {}
 
     def get(self, cell: int, piece: str):
-        key = (cell, piece)
-        if key not in self.cache:
-            self.cache[key] = cell_forms(self.dep.cells[cell], piece=piece, kind=self.A.field_kind, K=self.A.K,
-                                         U_max=self.A.U_max)
-        return self.cache[key]
+        c = self.dep.cells[cell]
+        key = (id(c), piece, self.A.field_kind, self.A.K, self.A.U_max)
+        hit = _FORMS_CACHE.get(key)
+        if hit is None or hit[0] is not c:  # the cell object itself is kept, so its id is not reused
+            if len(_FORMS_CACHE) >= _FORMS_CACHE_SIZE:
+                _FORMS_CACHE.pop(next(iter(_FORMS_CACHE)))
+            hit = _FORMS_CACHE[key] = (c, cell_forms(c, piece=piece, kind=self.A.field_kind, K=self.A.K,
+                                                      U_max=self.A.U_max))
+        return hit[1]
 
 
 def _pieces(mode) -> tuple:

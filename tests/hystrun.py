@@ -14,6 +14,7 @@ to numpy, so HyST's expressions are evaluated as HyST printed them, by Python.
 from __future__ import annotations
 
 import ast
+import importlib.machinery
 import importlib.util
 import os
 import re
@@ -165,7 +166,8 @@ class PysimModel:
                     self.inv[var_mode[tgt.value.id]] = lambda s, f=f: np.broadcast_to(f(s.T), s.shape[:1])
                 elif tgt.attr == "guard":
                     self.guards.append((*pending, lambda s, f=f: np.broadcast_to(f(s.T), s.shape[:1])))
-        spec = importlib.util.spec_from_file_location(f"pysim_{abs(hash(str(path)))}", path)
+        name = f"pysim_{abs(hash(str(path)))}"
+        spec = importlib.util.spec_from_loader(name, importlib.machinery.SourceFileLoader(name, str(path)))
         self.module = importlib.util.module_from_spec(spec)
         spec.loader.exec_module(self.module)
 

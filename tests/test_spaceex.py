@@ -24,7 +24,6 @@ from verify.spaceex import (
 )
 
 NS = {"sx": SPACEEX_NS}
-ALLOWED = re.compile(r"[0-9.eE+\-*/^() &<>=xyv]|sqrt")
 
 
 @pytest.fixture(scope="module")
@@ -79,7 +78,8 @@ def test_closed_forms_match_the_field_and_policies(ell, kind):
             u = velocity_reference(X, DX, v, K=5.0)
             d = X - v
             ui = 20.0 * d / np.hypot(*d.T)[:, None]
-            for texts, want in ((f.X, X), (f.u_nominal, u), (f.u_intermediate, ui), (f.DXv, np.einsum("nij,nj->ni", DX, v))):
+            DXv = np.einsum("nij,nj->ni", DX, v)
+            for texts, want in ((f.X, X), (f.u_nominal, u), (f.u_intermediate, ui), (f.DXv, DXv)):
                 got = np.stack([evaluate_expression(t, s) for t in texts], axis=-1)
                 err = np.linalg.norm(got - want, axis=-1) / np.linalg.norm(want, axis=-1)
                 assert np.max(err) <= 1e-9, (ci, piece, kind, float(np.max(err)))
@@ -142,7 +142,8 @@ def test_default_initial_and_dreach_form(ell):
     m = parse_spaceex(ex.xml, ex.cfg)
     init = m.setting("initially").split(" | ")
     assert len(init) == len(m.locations) and all("x >= " in p and "vx == 0.0" in p for p in init)
-    assert {re.match(r"loc\(potnav\) == (\w+)", f).group(1) for f in m.setting("forbidden").split(" | ")} == {"c0_goal"}
+    forbidden = m.setting("forbidden").split(" | ")
+    assert {re.match(r"loc\(potnav\) == (\w+)", f).group(1) for f in forbidden} == {"c0_goal"}
     assert "time-horizon = 7.0" in ex.cfg
 
 
@@ -213,8 +214,7 @@ def test_compare_models_sees_changes(ell_limited, ell):
         (lambda s: s.replace("sqrt(", "eval(", 1), "unknown function 'eval'"),
         (lambda s: s.replace("x' == vx &amp;", "x' == X1(x, y) &amp;", 1), "calls X1, which SpaceEx does not define"),
         (lambda s: s.replace('source="1"', 'source="99"', 1), "not a location id"),
-        (lambda s: s.replace("<location ", "<location name2=\"\" ", 1).replace('name="c0_goal"', 'name="c0_goal_centre"', 1),
-         "duplicate or missing"),
+        (lambda s: s.replace('name="c0_goal"', 'name="c0_goal_centre"', 1), "duplicate or missing"),
     ],
 )
 def test_reader_rejects_malformed_xml(ell_limited, edit, message):
@@ -229,7 +229,8 @@ def test_reader_rejects_malformed_xml(ell_limited, edit, message):
 def test_reader_takes_foreign_forms(ell_limited):
     """Renamed components, no cfg quotes, reordered and omitted identity assignments, other numbers."""
     _, ex = ell_limited
-    xml = ex.xml.replace('id="potnav"', 'id="ha"').replace('component="potnav" as="potnav"', 'component="ha" as="robot"')
+    xml = ex.xml.replace('id="potnav"', 'id="ha"')
+    xml = xml.replace('component="potnav" as="potnav"', 'component="ha" as="robot"')
     xml = xml.replace("x' == x &amp; y' == y &amp; vx' == vx &amp; vy' == vy", "vy' == vy &amp; x' == x", 1)
     cfg = ex.cfg.replace('system = "potnav_sys"', "system = potnav_sys")
     cfg = "\n".join(line for line in cfg.splitlines() if not line.startswith("#"))

@@ -60,7 +60,10 @@ from sympy.printing.str import StrPrinter
 from potnav.errors import InputError
 from potnav.speed import ConstantSpeed, CornerSlowdown
 
-__all__ = ["PIECES", "SpaceExPrinter", "CellForms", "cell_forms", "closed_form_refusal", "piece_condition", "spaceex_number"]
+__all__ = [
+    "PIECES", "SpaceExPrinter", "CellForms", "cell_forms", "closed_form_refusal", "piece_condition",
+    "spaceex_number",
+]
 
 #: Pieces of a cell: outside and inside the centre blend radius.
 PIECES = ("outer", "centre")

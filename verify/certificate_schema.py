@@ -10,7 +10,7 @@ Top level::
     components [{component, status, area, cells, unreachable_cells}]   (the free space's parts)
     free_space {parts: [{component, rings}]}   (each part's exterior ring, then its holes)
     unreachable_cells [{id, vertices, component}]   (cells of parts not connected to the goal)
-    automaton {modes, transitions, flow_classes, analyses, files}   (when built)
+    automaton {modes, transitions, flow_classes, analyses, files, spaceex}   (when built)
     limits    {V_max, U_max, K, field_kind, savable_sampling, figures, figures_note}   (with limits)
 
 A cell's ``gain`` (with ``certify --gain``) holds ``K_min`` (sound upper bound on
@@ -318,6 +318,9 @@ CERTIFICATE_SCHEMA = {
                 "flow_classes": {"type": "array", "items": {"type": "string"}},
                 "analyses": {"type": "array", "items": {"type": "string"}},
                 "files": {"type": "array", "items": {"type": "string"}},
+                "spaceex": {"type": "string", "minLength": 1,
+                            "description": "what the SpaceEx export encodes of the automaton's semantics, "
+                                           "or why it was not written"},
             },
         },
     },

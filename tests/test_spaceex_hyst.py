@@ -5,6 +5,7 @@ HyST these tests skip, saying which is absent.  HyST calls are batched per model
 """
 
 import collections
+import os
 import re
 import shutil
 
@@ -21,6 +22,10 @@ from verify.automaton import build_automaton
 from verify.spaceex import SpaceExModel, compare_models, parse_spaceex, write_spaceex
 
 pytestmark = pytest.mark.skipif(hyst_missing() is not None, reason=f"HyST cannot run: {hyst_missing()}")
+#: The whole printer matrix (maze and arena-merged, with and without limits: ~230 MB of HyST output, 10-20 min
+#: on 2 cores) runs on request; the suite keeps the small export through every printer.
+full_matrix = pytest.mark.skipif(os.environ.get("POTNAV_HYST_FULL") != "1",
+                                 reason="the full HyST matrix (10-20 min) runs with POTNAV_HYST_FULL=1")
 
 PRINTERS = ("flowstar", "dreach", "hycreate", "hycomp", "spaceex", "pysim")
 #: HyST's dReach and HyComp printers take one initial mode: those get the one-start export,
@@ -215,18 +220,21 @@ def _check_printed(tmp, name, models, codes):
 
 
 @pytest.mark.slow
+@full_matrix
 def test_hyst_prints_the_maze_with_every_location_and_transition(maze_hyst):
     _, tmp, models, codes = maze_hyst
     _check_printed(tmp, "maze", models, codes)
 
 
 @pytest.mark.slow
+@full_matrix
 def test_hyst_prints_the_arena_with_every_location_and_transition(arena_hyst):
     _, tmp, models, codes = arena_hyst
     _check_printed(tmp, "arena", models, codes)
 
 
 @pytest.mark.slow
+@full_matrix
 @pytest.mark.parametrize("tag", ["free", "limits"])
 def test_pysim_evaluates_every_expression_like_potnav(maze_hyst, tag):
     """HyST's pysim code, run by Python, against potnav's field and policies: 1000 states per location."""
@@ -262,6 +270,7 @@ def test_pysim_evaluates_every_expression_like_potnav(maze_hyst, tag):
 
 
 @pytest.mark.slow
+@full_matrix
 @pytest.mark.parametrize("tag", ["free", "limits"])
 def test_hyst_reprint_reads_back_equal_in_meaning(maze_hyst, tag):
     """HyST's SpaceEx re-print (renamed components, no labels, rewritten numbers) means our model."""
@@ -298,6 +307,7 @@ def _pysim_run(pm, mode_name, state, t_end):
 
 
 @pytest.mark.slow
+@full_matrix
 def test_pysim_follows_the_same_cells_as_simulate_hybrid(tmp_path):
     """HyST's pysim model of the maze from three starts: same modes, hand-off times equal to 1e-3."""
     ex = maze()

@@ -241,3 +241,17 @@ def test_reader_takes_foreign_forms(ell_limited):
         parse_spaceex(ex.xml, ex.cfg.replace('scenario = "supp"', 'scenario = "stc"'))
     with pytest.raises(FormatError, match="expected 'key = value'"):
         parse_spaceex(ex.xml, ex.cfg + "this is not a setting\n")
+
+
+def test_cells_with_many_face_lines_are_refused_in_one_line():
+    import math
+
+    from potnav.cell import Cell
+    from verify.closed_form import MAX_FACE_LINES, closed_form_refusal
+
+    def ngon(n):
+        return [[math.cos(2 * math.pi * k / n), math.sin(2 * math.pi * k / n)] for k in range(n)]
+
+    assert closed_form_refusal(Cell.build(ngon(MAX_FACE_LINES), outlet=0), "unit") is None
+    why = closed_form_refusal(Cell.build(ngon(MAX_FACE_LINES + 1), outlet=0), "unit")
+    assert why == f"{MAX_FACE_LINES + 1} face lines: the closed-form field is written for cells of at most 16"

@@ -61,7 +61,7 @@ from potnav.errors import InputError
 from potnav.speed import ConstantSpeed, CornerSlowdown
 
 __all__ = [
-    "PIECES", "SpaceExPrinter", "CellForms", "cell_forms", "closed_form_refusal", "piece_condition",
+    "MAX_FACE_LINES", "PIECES", "SpaceExPrinter", "CellForms", "cell_forms", "closed_form_refusal", "piece_condition",
     "spaceex_number",
 ]
 
@@ -242,8 +242,16 @@ class _Builder:
         return self.printer.doprint(expr)
 
 
-def closed_form_refusal(cell, kind: str) -> str | None:
+#: Most face lines of a cell whose field is written out: the expressions (with ``D_qX v``) grow
+#: with the product of the face distances: one 24-line cell took 18 s and 15 MB, a 512-line one minutes.
+MAX_FACE_LINES = 16
+
+
+def closed_form_refusal(cell, kind: str, *, max_lines: int = MAX_FACE_LINES) -> str | None:
     """Why a cell's field of this kind has no closed form (one line), or ``None``.
+
+    A cell with more than ``max_lines`` face lines is refused too (its expressions would be
+    too large to write or to read).
 
     Examples
     --------
@@ -251,6 +259,9 @@ def closed_form_refusal(cell, kind: str) -> str | None:
     >>> closed_form_refusal(Cell.build([[0, 0], [1, 0], [1, 1], [0, 1]], outlet=2), "speed") is None
     True
     """
+    if len(cell.diskmap.normals) > max_lines:
+        return (f"{len(cell.diskmap.normals)} face lines: the closed-form field is written for cells of at most "
+                f"{max_lines}")
     if kind == "speed" and not isinstance(cell.speed_profile, (ConstantSpeed, CornerSlowdown)):
         return (f"the speed field with the speed profile {type(cell.speed_profile).__name__} has no closed form "
                 "(only ConstantSpeed and CornerSlowdown are written exactly)")

@@ -10,25 +10,12 @@ import shapely
 from potnav.examples import data_path
 from potnav.geometry import FreeSpace
 
-__all__ = ["DATA", "ROOT", "HYST_MISSING", "hyst_jar", "two_cell_free_space", "scenarios"]
+__all__ = ["DATA", "ROOT", "two_cell_free_space", "scenarios"]
 
 #: the bundled polyanya data (package data of potnav, see potnav/data/polyanya/README.md)
 DATA = data_path("arena.mesh").parent
 #: the repository's root directory (the parent of ``tests/``)
 ROOT = Path(__file__).resolve().parents[1]
-#: skip reason of a test that needs HyST when :func:`hyst_jar` is None
-HYST_MISSING = "HyST not found at ../shared/tools/hyst (not part of a plain clone)"
-
-
-def hyst_jar() -> Path | None:
-    """The external HyST jar ``../shared/tools/hyst/Hyst.jar`` beside the repository root, or None.
-
-    HyST is an outside tool, never part of the repository: a plain clone has no ``../shared``,
-    so a test needing it does ``jar = hyst_jar()`` and, when that is None,
-    ``pytest.skip(HYST_MISSING)``.
-    """
-    jar = ROOT.parent / "shared" / "tools" / "hyst" / "Hyst.jar"
-    return jar if jar.is_file() else None
 
 
 def two_cell_free_space(vertices, outlet: int) -> tuple[FreeSpace, np.ndarray]:

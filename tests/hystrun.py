@@ -1,8 +1,7 @@
 """HyST (an external client, ``<repo>/../shared/tools/hyst``) and its pysim output, for the tests.
 
 HyST is located beside the repository (``<repo>/../shared/tools/hyst/Hyst.jar``) or under
-``$POTNAV_SHARED/tools/hyst``; shared data likewise (``potnav/data/polyanya`` in the
-package, ``<repo>/../shared/data/polyanya`` or ``$POTNAV_SHARED/data/polyanya``).  Every
+``$POTNAV_SHARED/tools/hyst`` (the maps are the package's, :func:`potnav.examples.data_path`).  Every
 call of the jar costs seconds of start-up, so calls are batched in one JVM through
 HyST's own ``Hyst.runWithArguments`` (a single-file Java launcher, compiled on the fly).
 
@@ -70,22 +69,6 @@ def hyst_missing() -> str | None:
         import future  # noqa: F401  (hybridpy needs it)
     except ImportError:
         return "the 'future' package (HyST's pysim needs it) is not installed"
-    return None
-
-
-def data_file(name: str) -> Path | None:
-    """A polyanya data file from the package or from shared/, or ``None``."""
-    try:
-        from potnav.examples import data_path  # type: ignore[attr-defined]
-
-        p = Path(data_path(name))
-        if p.is_file():
-            return p
-    except (ImportError, Exception):  # noqa: BLE001 - absent in this branch, or no such file
-        pass
-    for p in [REPO / "potnav" / "data" / "polyanya" / name] + _shared_candidates("data", "polyanya", name):
-        if p.is_file():
-            return p
     return None
 
 

@@ -12,9 +12,9 @@ import shutil
 import numpy as np
 import pytest
 
-from hystrun import PysimModel, data_file, hyst_job, hyst_missing, run_hyst
+from hystrun import PysimModel, hyst_job, hyst_missing, run_hyst
 from potnav import FreeSpace, deploy
-from potnav.examples import maze
+from potnav.examples import data_path, maze
 from potnav.hybrid import domain_margins, simulate_hybrid
 from potnav.policies import GoalPolicy, NominalPolicy
 from potnav.save import IntermediatePolicy, SavePolicy
@@ -190,9 +190,7 @@ def maze_hyst(tmp_path_factory):
 
 @pytest.fixture(scope="module")
 def arena_hyst(tmp_path_factory):
-    src = data_file("arena-merged.mesh")
-    if src is None:
-        pytest.skip("arena-merged.mesh is absent (potnav/data/polyanya or ../shared/data/polyanya)")
+    src = data_path("arena-merged.mesh")
     tmp = tmp_path_factory.mktemp("hyst_arena")
     shutil.copy(src, tmp / "arena-merged.mesh")
     dep = deploy(FreeSpace.from_mesh(tmp / "arena-merged.mesh"), (24.5, 24.5))

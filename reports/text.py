@@ -1,0 +1,129 @@
+r"""Text helpers of the reports: numbers with units, escaped Markdown, HTML tables.
+
+Nothing here imports potnav or verify.
+
+Notation
+--------
+=========  ==========================================================
+``x``      a number of the document (non-finite ones are strings there)
+``unit``   a unit appended after a space (``"m"``, ``"m/s"``, ``"s"``)
+=========  ==========================================================
+"""
+
+from __future__ import annotations
+
+import html
+import math
+
+__all__ = ["num", "pct", "md_escape", "md_table", "html_table", "point", "STATUS_COLORS", "STATUS_RANK",
+           "worst_status"]
+
+STATUS_COLORS = {"proven": "#4daf4a", "estimated": "#a6d96a", "falsified": "#e41a1c", "failed": "#984ea3",
+                 "unknown": "#bdbdbd"}
+#: Worst first: a cell's status is the lowest-ranked status of its checks.
+STATUS_RANK = {"falsified": 0, "failed": 1, "unknown": 2, "estimated": 3, "proven": 4}
+
+
+def worst_status(statuses, *, empty: str = "unknown") -> str:
+    """The worst of ``statuses`` (``empty`` when there is none).
+
+    Examples
+    --------
+    >>> worst_status(["proven", "estimated"]), worst_status([])
+    ('estimated', 'unknown')
+    """
+    statuses = list(statuses)
+    return min(statuses, key=STATUS_RANK.__getitem__) if statuses else empty
+
+
+def num(x, unit: str = "", *, digits: int = 4) -> str:
+    """``x`` with ``digits`` significant digits and its unit; ``None`` is a dash.
+
+    Examples
+    --------
+    >>> num(1763.3259094253222), num(0.1, "m"), num(None), num("inf", "m/s"), num(3, "s")
+    ('1763', '0.1 m', '-', 'inf m/s', '3 s')
+    """
+    if x is None:
+        return "-"
+    if isinstance(x, str):
+        s = x
+    elif isinstance(x, bool):
+        s = "yes" if x else "no"
+    elif isinstance(x, int):
+        s = str(x)
+    else:
+        xf = float(x)
+        s = format(xf, f".{digits}g") if math.isfinite(xf) else str(xf)
+    return f"{s} {unit}" if unit else s
+
+
+def pct(x) -> str:
+    """A fraction as a percentage with one decimal; ``None`` is a dash.
+
+    Examples
+    --------
+    >>> pct(0.05), pct(None)
+    ('5.0%', '-')
+    """
+    return "-" if x is None or isinstance(x, str) else f"{100 * x:.1f}%"
+
+
+def point(p, unit: str = "m") -> str:
+    """A point ``(x, y)`` with 4 significant digits.
+
+    Examples
+    --------
+    >>> point([3.5, 0.5])
+    '(3.5, 0.5) m'
+    """
+    return "-" if p is None else f"({num(p[0])}, {num(p[1])})" + (f" {unit}" if unit else "")
+
+
+def md_escape(text) -> str:
+    r"""``text`` safe inside a Markdown table cell: ``|`` escaped, line breaks as spaces.
+
+    Examples
+    --------
+    >>> md_escape("a | b\nc")
+    'a \\| b c'
+    """
+    return str(text).replace("\\|", "|").replace("|", "\\|").replace("\r", " ").replace("\n", " ")
+
+
+def md_table(head, rows) -> list[str]:
+    """A Markdown table, every cell escaped (the same column count on every row).
+
+    Examples
+    --------
+    >>> md_table(("a", "b"), [("1", "x | y")])
+    ['| a | b |', '| --- | --- |', '| 1 | x \\\\| y |']
+    """
+    head = tuple(head)
+    lines = ["| " + " | ".join(md_escape(h) for h in head) + " |", "| " + " | ".join("---" for _ in head) + " |"]
+    for r in rows:
+        r = tuple(r)
+        if len(r) != len(head):
+            raise ValueError(f"table row of {len(r)} cells under {len(head)} columns")
+        lines.append("| " + " | ".join(md_escape(x) for x in r) + " |")
+    return lines
+
+
+def html_table(head, rows, *, status_cols=()) -> str:
+    """An HTML table; the cells of ``status_cols`` are coloured by their status.
+
+    Examples
+    --------
+    >>> html_table(("a",), [("proven",)], status_cols=(0,)).count("background:#4daf4a")
+    1
+    """
+    e = html.escape
+    cols = set(status_cols)
+
+    def td(i, x):
+        style = f" style='background:{STATUS_COLORS[x]}'" if i in cols and x in STATUS_COLORS else ""
+        return f"<td{style}>{e(str(x))}</td>"
+
+    return ("<table><tr>" + "".join(f"<th>{e(str(h))}</th>" for h in head) + "</tr>\n"
+            + "".join("<tr>" + "".join(td(i, x) for i, x in enumerate(r)) + "</tr>\n" for r in rows)
+            + "</table>\n")

@@ -1,39 +1,56 @@
 r"""Render a certificate document (plain data) to Markdown, HTML and figures.
 
-Only the document is read: a certificate made elsewhere renders the same.
+Only the document is read: a certificate made elsewhere renders the same.  Every report
+opens with the verdict (:func:`reports.verdict.verdict`), then the deployment's header
+(goal, K, field, limits, input hash, units), the checks, the cells (each with its worst
+check and its outlet), the limits' tables, the files beside the report and the figures.
+Markdown and HTML are written from the same blocks (:mod:`reports.blocks`).
 
 Notation
 --------
 ============  ===================================================
 ``doc``       the certificate (``certificate.json`` parsed)
 ``status``    proven / estimated / falsified / failed / unknown
+``K``         the deployment's gain (``limits.K`` when recorded, else given)
 ============  ===================================================
+
+Units: lengths are in map units (written m), speeds m/s, accelerations m/s^2, times s.
 """
 
 from __future__ import annotations
 
-import html
+import fnmatch
 from pathlib import Path
 
-import numpy as np
-from matplotlib.patches import FancyArrowPatch, Polygon
-
-from reports.figures import new_figure, save_png
+from reports.blocks import to_html, to_markdown
+from reports.cellmap import (
+    centroids,
+    draw_arrows,
+    draw_cells,
+    draw_ids,
+    draw_segments,
+    label_axes,
+    map_figure,
+    padded,
+)
+from reports.figures import save_png
 from reports.io import atomic_write_text
+from reports.text import STATUS_COLORS, num, pct, point
+from reports.verdict import verdict, verdict_lines
 
-__all__ = ["render_markdown", "render_html", "render_figures", "render_all", "STATUS_COLORS", "RENDERED_FIGURES",
-           "linked_figures", "without_figures"]
-
-STATUS_COLORS = {"proven": "#4daf4a", "estimated": "#a6d96a", "falsified": "#e41a1c", "failed": "#984ea3",
-                 "unknown": "#bdbdbd"}
-_RANK = {"falsified": 0, "failed": 1, "unknown": 2, "estimated": 3, "proven": 4}
-
-
-def _cell_status(cell: dict) -> str:
-    checks = cell.get("checks", [])
-    if not checks:
-        return "unknown"
-    return min((c["status"] for c in checks), key=_RANK.__getitem__)
+__all__ = [
+    "ARTEFACT_PATTERNS",
+    "RENDERED_FIGURES",
+    "STATUS_COLORS",
+    "artefacts_in",
+    "linked_figures",
+    "render_all",
+    "render_figures",
+    "render_html",
+    "render_markdown",
+    "report_blocks",
+    "without_figures",
+]
 
 
 def _num(x, fmt: str = ".3g") -> str:
@@ -45,15 +62,14 @@ def _num(x, fmt: str = ".3g") -> str:
     return format(x, fmt)
 
 
-def _pct(x) -> str:
-    return "-" if x is None else f"{100 * x:.1f}%"
+_pct = pct
 
 
 def _state(s) -> str:
     if not s:
         return "-"
     q, v = s["q"], s["qdot"]
-    return f"q=({q[0]:.4g}, {q[1]:.4g}) qdot=({v[0]:.4g}, {v[1]:.4g})"
+    return f"q = {point(q)}, q_dot = {point(v, 'm/s')}"
 
 
 _SAVABLE_HEAD = ("cell", "status", "savable (labels)", "exact braking", "set B", "SOS degree", "solver / status",
@@ -71,8 +87,8 @@ def _savable_row(cell: dict, sv: dict) -> tuple:
     fp = "-" if sv["false_positives"] is None else f"{sv['false_positives']} / {sv['n_inside']}"
     bound = "-" if sv["fp_upper"] is None else f"{_num(sv['fp_upper'])} ({_pct(sv['confidence'])})"
     return (str(cell["id"]), sv["status"], _pct(sv["savable_fraction"]), _pct(sv["exact_fraction"]),
-            _pct(sv["braking_fraction"]), str(sv["degree"]), f"{sv['solver']} / {sv['solver_status']} "
-            f"({sv['sos_status']})", f"{_num(sv['eig_tol'])} / {_num(sv['res_tol'])}",
+            _pct(sv["braking_fraction"]), str(sv["degree"]), (f"{sv['solver']} / {sv['solver_status']} "
+            f"({sv['sos_status']})"), f"{_num(sv['eig_tol'])} / {_num(sv['res_tol'])}",
             _num(min(eigs)) if eigs else "nan", _num(max(res)) if res else "nan",
             _pct(sv["coverage"]), fp, bound)
 
@@ -82,8 +98,8 @@ def _rows(doc: dict, key: str, row) -> list[tuple]:
     return [row(cell, cell[key]) for cell in doc["cells"] if cell.get(key) is not None]
 
 
-_HANDOFF_HEAD = ("cell -> target", "face", "status", "save", "intermediate", "nominal", "landing (none / save / "
-                 "intermediate / nominal)", "miss bound (S)", "failing state (not in S)")
+_HANDOFF_HEAD = ("cell -> target", "face", "status", "save", "intermediate", "nominal", ("landing (none / save / "
+                 "intermediate / nominal)"), "miss bound (S)", "failing state (not in S)")
 
 
 def _handoff_row(cell: dict, h: dict) -> tuple:
@@ -97,7 +113,8 @@ def _handoff_row(cell: dict, h: dict) -> tuple:
 
 
 def _limits_intro(lim: dict) -> str:
-    return (f"V_max = {lim['V_max']:g}, U_max = {lim['U_max']:g}, K = {lim['K']:g}, field `{lim['field_kind']}`. "
+    return (f"V_max = {num(lim['V_max'], 'm/s')}, U_max = {num(lim['U_max'], 'm/s^2')}, K = {num(lim['K'])}, "
+            f"field {lim['field_kind']}. "
             "Per cell: the savable fraction of the training samples (labels at the training deceleration), of the "
             "exact braking savable set and of the MATH §5 set B (at U_max); the SOS inner estimate {p >= level} "
             "(containment proven when the solver is optimal and every Gram matrix rechecks: smallest eigenvalue "
@@ -110,95 +127,153 @@ def _limits_intro(lim: dict) -> str:
             "Gram eigenvalues and residuals and a state for every falsified domain.")
 
 
-def _markdown_limits(doc: dict) -> list[str]:
-    lim = doc.get("limits")
-    if lim is None:
-        return []
-    lines = ["## Speed and acceleration limits", "", _limits_intro(lim), "", "### Savable sets per cell", ""]
-    lines += _md_table(_SAVABLE_HEAD, _rows(doc, "savable", _savable_row))
-    lines += ["", "### Hand-offs per outlet", ""]
-    lines += _md_table(_HANDOFF_HEAD, _rows(doc, "handoff", _handoff_row))
-    lines += ["", "### Savable-set slices", "", lim["figures_note"] + ".", ""]
-    for cell in doc["cells"]:
-        fig = cell.get("savable", {}).get("figure")
-        if fig:
-            lines += [f"![cell {cell['id']} savable-set slices]({fig})", ""]
-    if lim.get("hybrid_figure"):
-        lines += ["### The hybrid automaton from random starts", "", _HYBRID_NOTE, "",
-                  f"![hybrid runs]({lim['hybrid_figure']})", ""]
-    return lines
-
-
 _HYBRID_NOTE = ("Check hybrid.runs: the whole deployment simulated under the limits (Save, intermediate and "
                 "nominal modes; switches only up a cell's order; hand-offs into the target's highest mode), "
                 "coloured by the mode in force; ends other than reaching the goal are marked with their status.")
 
 
-def _md_table(head, rows) -> list[str]:
-    return ["| " + " | ".join(head) + " |", "| " + " | ".join("---" for _ in head) + " |"] + [
-        "| " + " | ".join(r) + " |" for r in rows]
+
+#: Units of the deployment parameters (``V_b`` is a level of the potential, ``eps_frac`` a fraction).
+_PARAM_UNITS = {"goal_radius": "m", "goal_a": "m^2", "V_b": "", "eps_frac": ""}
 
 
-def _html_table(head, rows, status_col: int | None = None) -> str:
-    e = html.escape
-
-    def td(i, x):
-        style = f" style='background:{STATUS_COLORS[x]}'" if i == status_col and x in STATUS_COLORS else ""
-        return f"<td{style}>{e(x)}</td>"
-
-    return ("<table><tr>" + "".join(f"<th>{e(h)}</th>" for h in head) + "</tr>"
-            + "".join("<tr>" + "".join(td(i, x) for i, x in enumerate(r)) + "</tr>" for r in rows) + "</table>\n")
+def _outlet(cell: dict, goal_cell) -> str:
+    """The outlet face described: index, end points and the cell it leads to."""
+    if cell["id"] == goal_cell or cell["outlet"] is None:
+        return "none (goal cell)"
+    v, f = cell["vertices"], cell["outlet"]
+    a, b = v[f], v[(f + 1) % len(v)]
+    return f"face {f}: {point(a, '')} to {point(b, '')} -> cell {cell['target']}"
 
 
-def _html_limits(doc: dict) -> str:
-    lim = doc.get("limits")
-    if lim is None:
-        return ""
-    e = html.escape
-    figs = "".join(f"<img src='{e(c['savable']['figure'])}' alt='cell {c['id']} savable-set slices'>\n"
-                   for c in doc["cells"] if c.get("savable", {}).get("figure"))
-    return ("<h2>Speed and acceleration limits</h2>\n" f"<p>{e(_limits_intro(lim))}</p>\n"
-            "<h3>Savable sets per cell</h3>\n" + _html_table(_SAVABLE_HEAD, _rows(doc, "savable", _savable_row), 1)
-            + "<h3>Hand-offs per outlet</h3>\n" + _html_table(_HANDOFF_HEAD, _rows(doc, "handoff", _handoff_row), 2)
-            + f"<h3>Savable-set slices</h3>\n<p>{e(lim['figures_note'])}.</p>\n" + figs
-            + (f"<h3>The hybrid automaton from random starts</h3>\n<p>{e(_HYBRID_NOTE)}</p>\n"
-               f"<img src='{e(lim['hybrid_figure'])}' alt='hybrid runs'>\n" if lim.get("hybrid_figure") else ""))
+def _header_rows(doc: dict, v: dict) -> list[tuple]:
+    inp = doc["inputs"]
+    lim = v["limits"]
+    rows = [("input", f"{inp['path']} ({inp['kind']})"), ("input sha256", inp["sha256"]),
+            ("goal", point(inp.get("goal"))), ("goal cell", num(doc.get("goal_cell"))),
+            ("cells", str(len(doc["cells"]))),
+            ("K (velocity-regulation gain)", "not recorded in the certificate" if v["K"] is None else num(v["K"])),
+            ("field of the nominal modes", v["field_kind"] or "not recorded in the certificate"),
+            ("limits", "none" if lim is None else
+             f"V_max = {num(lim['V_max'], 'm/s')}, U_max = {num(lim['U_max'], 'm/s^2')}")]
+    for k, val in sorted(doc.get("parameters", {}).items()):
+        rows.append((f"parameter {k}", num(val, _PARAM_UNITS.get(k, ""))))
+    rows += [(f"field for {f['part']}", f"{f['field']} ({f['note']})") for f in v["fields"]
+             if f["part"] != "deployment"]
+    rows.append(("units", "lengths in map units (m), speeds m/s, accelerations m/s^2, times s"))
+    return rows
+
+
+_STATUS_NOTE = ("Statuses: proven = a sound computation; estimated = supported by samples, not proven; "
+                "falsified = a counterexample is in the evidence of certificate.json; failed = the check could not "
+                "run; unknown = not decided. A cell's status is the worst over all of its checks (its own, its "
+                "hand-off and every deployment-level check that names it).")
+_COMPONENT_HEAD = ("component", "status", "area (m^2)", "cells")
+_COMPONENT_NOTE = ("Parts of the free space: the goal's is certified; the others are not connected to it "
+                   "(no chain of cells leads to the goal), so they are unreachable and not certified. "
+                   "The verdict is about the goal's part.")
+_CELL_HEAD = ("cell", "vertices", "outlet (face: end points -> target)", "status", "worst check", "K_min",
+              "K sufficient?")
+
+
+def _cell_rows(doc: dict, v: dict) -> list[tuple]:
+    per = {c["id"]: c for c in v["cells"]}
+    rows = []
+    for cell in doc["cells"]:
+        c = per[cell["id"]]
+        rows.append((str(cell["id"]), str(len(cell["vertices"])), _outlet(cell, doc.get("goal_cell")), c["status"],
+                     c["worst_check"] or "-", num(c["K_min"]), c["gain"] or "-"))
+    return rows
 
 
 def _component_rows(doc: dict) -> list[tuple]:
     """One row per part of the free space: id, status, area, cells (deployed or unreachable ids)."""
-    return [(str(c["component"]), c["status"], _num(c["area"], ".6g"),
+    return [(str(c["component"]), c["status"], num(c["area"]),
              ", ".join(str(i) for i in c["cells"] + c["unreachable_cells"]) or "-")
             for c in doc.get("components", [])]
 
 
-_COMPONENT_HEAD = ("component", "status", "area", "cells")
-_COMPONENT_NOTE = ("Parts of the free space: the goal's is certified; the others are not connected to it "
-                   "(no chain of cells leads to the goal), so they are unreachable and not certified. "
-                   "The verdict is about the goal's part.")
-
-
-def _verdict(doc: dict) -> str:
-    s = doc["summary"]
-    return s.get("message") or ("every check holds" if s["holds"] else "NOT every check holds")
-
-
-def _markdown_components(doc: dict) -> list[str]:
-    rows = _component_rows(doc)
-    if len(rows) < 2:
+def _limits_blocks(doc: dict) -> list[tuple]:
+    lim = doc.get("limits")
+    if lim is None:
         return []
-    return ["## Components", "", _COMPONENT_NOTE, ""] + _md_table(_COMPONENT_HEAD, rows) + [""]
+    out = [("h2", "Speed and acceleration limits"), ("p", _limits_intro(lim)), ("h3", "Savable sets per cell"),
+           ("table", _SAVABLE_HEAD, _rows(doc, "savable", _savable_row), (1,)), ("h3", "Hand-offs per outlet"),
+           ("table", _HANDOFF_HEAD, _rows(doc, "handoff", _handoff_row), (2,)), ("h3", "Savable-set slices"),
+           ("p", lim["figures_note"] + ".")]
+    out += [("img", c["savable"]["figure"], f"cell {c['id']} savable-set slices") for c in doc["cells"]
+            if (c.get("savable") or {}).get("figure")]
+    if lim.get("hybrid_figure"):
+        out += [("h3", "The hybrid automaton from random starts"), ("p", _HYBRID_NOTE),
+                ("img", lim["hybrid_figure"], "hybrid runs")]
+    return out
 
 
-def _html_components(doc: dict) -> str:
-    rows = _component_rows(doc)
-    if len(rows) < 2:
-        return ""
-    return f"<h2>Components</h2>\n<p>{html.escape(_COMPONENT_NOTE)}</p>\n" + _html_table(_COMPONENT_HEAD, rows)
+#: Files a run may write beside the report, linked when present (shell patterns, in this order).
+ARTEFACT_PATTERNS = (("certificate.json", "the certificate (JSON)"),
+                     ("certificate.schema.json", "its JSON Schema"),
+                     ("deployment.json", "the deployment (potnav certify reads it back)"),
+                     ("report.md", "this report in Markdown"), ("report.html", "this report in HTML"),
+                     ("kbounds.md", "minimum gain K per cell"), ("kmin_cells.png", "K_min per cell (figure)"),
+                     ("gain_map_c*.png", "required-gain heat map"), ("gain_curves_c*.png", "K_min curves"),
+                     ("edecay_routes.png", "Lemma 3.4 routes (figure)"),
+                     ("automaton.json", "the hybrid automaton (JSON)"),
+                     ("automaton.schema.json", "its JSON Schema"), ("automaton.xml", "SpaceEx model"),
+                     ("automaton.cfg", "SpaceEx configuration"), ("*.wkt", "the input map"))
 
 
-def render_markdown(doc: dict) -> str:
-    """The certificate as Markdown (checks table, per-cell table, figures).
+def artefacts_in(folder, *, extra=()) -> list[str]:
+    """The files of ``folder`` (plus the names ``extra``) that match :data:`ARTEFACT_PATTERNS`, in its order."""
+    folder = Path(folder)
+    names = sorted({p.name for p in folder.iterdir() if p.is_file()} | set(extra)) if folder.is_dir() else sorted(
+        set(extra))
+    out = []
+    for pat, _ in ARTEFACT_PATTERNS:
+        out += [n for n in names if fnmatch.fnmatchcase(n, pat) and n not in out]
+    return out
+
+
+def _artefact_links(names) -> list[tuple[str, str]]:
+    def label(n):
+        return next(f"{n}: {t}" for p, t in ARTEFACT_PATTERNS if fnmatch.fnmatchcase(n, p))
+
+    return [(n, label(n)) for n in names if any(fnmatch.fnmatchcase(n, p) for p, _ in ARTEFACT_PATTERNS)]
+
+
+def report_blocks(doc: dict, *, K: float | None = None, field_kind: str | None = None, artefacts=(),
+                  figures: bool = True) -> list[tuple]:
+    """The report's content as blocks (:mod:`reports.blocks`): verdict first, then the details.
+
+    ``artefacts`` are file names beside the report to link (see :func:`artefacts_in`);
+    ``figures`` says whether :data:`RENDERED_FIGURES` are drawn (and linked).
+    """
+    v = verdict(doc, K=K, field_kind=field_kind)
+    inp = doc["inputs"]
+    lines = verdict_lines(v)
+    counts = doc["summary"].get("counts", {})
+    out = [("h1", f"potnav certificate: {inp['path']}"), ("strong", lines[0]), ("p", " ".join(lines[1:])),
+           ("h2", "Deployment"), ("table", ("item", "value"), _header_rows(doc, v), ())]
+    if counts:
+        out.append(("p", "Checks by status: " + ", ".join(f"{k} {counts[k]}" for k in STATUS_COLORS
+                                                        if counts.get(k)) + "."))
+    out += [("h2", "Checks"), ("table", ("check", "status", "method", "result"),
+                               [(c["name"], c["status"], c["method"], c["message"]) for c in doc["checks"]], (1,)),
+            ("p", _STATUS_NOTE), ("h2", "Cells"), ("table", _CELL_HEAD, _cell_rows(doc, v), (3,))]
+    comp = _component_rows(doc)
+    if len(comp) >= 2:
+        out += [("h2", "Components"), ("p", _COMPONENT_NOTE), ("table", _COMPONENT_HEAD, comp, ())]
+    out += _limits_blocks(doc)
+    links = _artefact_links(artefacts)
+    if links:
+        out += [("h2", "Files beside this report"), ("links", links)]
+    if figures:
+        out += [("h2", "Figures"), ("img", RENDERED_FIGURES[0], "decomposition: cell ids, order and outlets"),
+                ("img", RENDERED_FIGURES[1], "per-cell status (worst check of the cell)")]
+    return out
+
+
+def render_markdown(doc: dict, **options) -> str:
+    """The certificate as Markdown (options of :func:`report_blocks`).
 
     Examples
     --------
@@ -207,108 +282,103 @@ def render_markdown(doc: dict) -> str:
     >>> render_markdown(doc).splitlines()[0]
     '# potnav certificate: m.wkt'
     """
-    inp = doc["inputs"]
-    lines = [f"# potnav certificate: {inp['path']}", ""]
-    verdict = _verdict(doc)
-    lines += [f"**Verdict: {verdict}.** Input `{inp['path']}` ({inp['kind']}), sha256 `{inp['sha256']}`.", ""]
-    counts = doc["summary"].get("counts", {})
-    if counts:
-        lines += ["Statuses: " + ", ".join(f"{k} {counts[k]}" for k in STATUS_COLORS if counts.get(k)), ""]
-    if doc.get("parameters"):
-        lines += ["Parameters: " + ", ".join(f"{k} = {v:g}" for k, v in sorted(doc["parameters"].items())), ""]
-    lines += ["## Checks", "", "| check | status | method | result |", "| --- | --- | --- | --- |"]
-    for c in doc["checks"]:
-        lines.append(f"| `{c['name']}` | **{c['status']}** | {c['method']} | {c['message']} |")
-    lines += ["", "Statuses: *proven* = a sound computation; *estimated* = supported by samples, not proven; "
-              "*falsified* = a counterexample is in the evidence of `certificate.json`.", ""]
-    lines += ["## Cells", "", "| cell | vertices | target | outlet | status |", "| --- | --- | --- | --- | --- |"]
-    for cell in doc["cells"]:
-        tgt = "goal" if cell["id"] == doc["goal_cell"] else cell["target"]
-        lines.append(f"| {cell['id']} | {len(cell['vertices'])} | {tgt} | {cell['outlet']} | {_cell_status(cell)} |")
-    lines += [""] + _markdown_components(doc) + _markdown_limits(doc)
-    lines += ["## Figures", "", "![decomposition and order](decomposition.png)", "",
-              "![per-cell status](cell_status.png)", ""]
-    return "\n".join(lines)
+    return to_markdown(report_blocks(doc, **options))
 
 
-def render_html(doc: dict) -> str:
-    """The certificate as a standalone HTML page."""
-    e = html.escape
-    inp = doc["inputs"]
-    verdict = _verdict(doc)
-    rows = "".join(
-        f"<tr><td><code>{e(c['name'])}</code></td><td style='background:{STATUS_COLORS[c['status']]}'>"
-        f"{e(c['status'])}</td><td>{e(c['method'])}</td><td>{e(c['message'])}</td></tr>"
-        for c in doc["checks"])
-    cells = "".join(
-        f"<tr><td>{cell['id']}</td><td>{len(cell['vertices'])}</td>"
-        f"<td>{'goal' if cell['id'] == doc['goal_cell'] else cell['target']}</td><td>{cell['outlet']}</td>"
-        f"<td style='background:{STATUS_COLORS[_cell_status(cell)]}'>{_cell_status(cell)}</td></tr>"
-        for cell in doc["cells"])
-    return (
-        "<!DOCTYPE html>\n<html><head><meta charset='utf-8'>"
-        f"<title>potnav certificate: {e(inp['path'])}</title>"
-        "<style>body{font-family:sans-serif;max-width:70em;margin:auto}table{border-collapse:collapse}"
-        "td,th{border:1px solid #999;padding:2px 6px}</style></head><body>\n"
-        f"<h1>potnav certificate: {e(inp['path'])}</h1>\n<p><b>Verdict: {e(verdict)}.</b> "
-        f"Input <code>{e(inp['path'])}</code> ({e(inp['kind'])}), sha256 <code>{e(inp['sha256'])}</code>.</p>\n"
-        "<h2>Checks</h2>\n<table><tr><th>check</th><th>status</th><th>method</th><th>result</th></tr>"
-        f"{rows}</table>\n<h2>Cells</h2>\n<table><tr><th>cell</th><th>vertices</th><th>target</th>"
-        f"<th>outlet</th><th>status</th></tr>{cells}</table>\n{_html_components(doc)}{_html_limits(doc)}"
-        "<h2>Figures</h2>\n"
-        "<img src='decomposition.png' alt='decomposition and order'>\n"
-        "<img src='cell_status.png' alt='per-cell status'>\n</body></html>\n"
-    )
+def render_html(doc: dict, **options) -> str:
+    """The certificate as a standalone HTML page with everything the Markdown has."""
+    return to_html(report_blocks(doc, **options), title=f"potnav certificate: {doc['inputs']['path']}")
 
 
-def _cells_axes(doc, ax, *, colors=None):
-    for cell in doc["cells"]:
-        v = np.asarray(cell["vertices"], dtype=float)
-        fc = "none" if colors is None else colors[cell["id"]]
-        ax.add_patch(Polygon(v, closed=True, facecolor=fc, edgecolor="0.4", lw=0.6, alpha=0.85))
-    far = doc.get("unreachable_cells", [])
-    for cell in far:  # cells of components not connected to the goal: hatched grey
-        ax.add_patch(Polygon(np.asarray(cell["vertices"], float), closed=True, facecolor="0.92", edgecolor="0.6",
-                             hatch="//", lw=0.6))
-    allv = np.concatenate([np.asarray(c["vertices"], float) for c in doc["cells"] + far])
-    lo, hi = allv.min(0), allv.max(0)
-    pad = 0.03 * float((hi - lo).max())
-    ax.set_xlim(lo[0] - pad, hi[0] + pad)
-    ax.set_ylim(lo[1] - pad, hi[1] + pad)
-    ax.set_aspect("equal")
+def _map_layers(doc: dict):
+    cells = doc["cells"]
+    P = padded([c["vertices"] for c in cells])
+    C, A = centroids(P)
+    ids = [c["id"] for c in cells]
+    far = doc.get("unreachable_cells") or []
+    Pfar = padded([c["vertices"] for c in far]) if far else None
+    return P, C, A, ids, Pfar
 
 
-def render_figures(doc: dict, out: Path) -> list[Path]:
-    """``decomposition.png`` (order arrows, outlet faces) and ``cell_status.png``."""
-    out = Path(out)
-    paths = []
-    fig, (ax,) = new_figure(1, size=(7.0, 6.0))
-    _cells_axes(doc, ax)
-    cents = {c["id"]: np.asarray(c["vertices"], float).mean(axis=0) for c in doc["cells"]}
-    for cell in doc["cells"]:
-        v = np.asarray(cell["vertices"], dtype=float)
+def _frame(doc: dict, P, Pfar, *, extra_width: float):
+    import numpy as np
+
+    allP = P if Pfar is None else np.concatenate([padded(list(P) + list(Pfar))])
+    fig, ax = map_figure(allP, extra_width=extra_width)
+    label_axes(ax)
+    ax.set_facecolor("0.8")  # outside every cell: obstacles
+    if Pfar is not None:
+        draw_cells(ax, Pfar, facecolors="0.92", edgecolor="0.6", hatch="//")
+    return fig, ax
+
+
+def _decomposition(doc: dict, path: Path) -> None:
+    import numpy as np
+    from matplotlib.lines import Line2D
+
+    P, C, A, ids, Pfar = _map_layers(doc)
+    fig, ax = _frame(doc, P, Pfar, extra_width=2.6)
+    draw_cells(ax, P, facecolors="white", edgecolor="0.45")
+    idx = {c["id"]: k for k, c in enumerate(doc["cells"])}
+    segs, src, dst = [], [], []
+    for k, cell in enumerate(doc["cells"]):
         if cell["outlet"] is not None:
-            f = cell["outlet"]
-            a, b = v[f], v[(f + 1) % len(v)]
-            ax.plot([a[0], b[0]], [a[1], b[1]], "-", color="tab:red", lw=2.0)
-        if cell["target"] is not None and cell["target"] in cents:
-            ax.add_patch(FancyArrowPatch(cents[cell["id"]], cents[cell["target"]], arrowstyle="-|>",
-                                         mutation_scale=8, color="tab:blue", lw=0.8))
+            v, f = cell["vertices"], cell["outlet"]
+            segs.append([v[f], v[(f + 1) % len(v)]])
+        if cell["target"] is not None and cell["target"] in idx:
+            src.append(C[k])
+            dst.append(C[idx[cell["target"]]])
+    if segs:
+        draw_segments(ax, segs, color="tab:red", lw=2.0)
+    if src:  # shortened so that the ids at both ends stay clear
+        s0, d0 = np.asarray(src), np.asarray(dst)
+        draw_arrows(ax, s0 + 0.18 * (d0 - s0), s0 + 0.82 * (d0 - s0))
     g = doc["inputs"].get("goal")
     if g is not None:
-        ax.plot([g[0]], [g[1]], "x", color="k", ms=9, mew=2)
-    ax.set_title("cells, order (arrows to targets) and outlet faces (red)"
-                 + ("; unreachable cells hatched" if doc.get("unreachable_cells") else ""))
-    save_png(fig, out / RENDERED_FIGURES[0])
-    paths.append(out / RENDERED_FIGURES[0])
-    fig, (ax,) = new_figure(1, size=(7.0, 6.0))
-    _cells_axes(doc, ax, colors={c["id"]: STATUS_COLORS[_cell_status(c)] for c in doc["cells"]})
-    ax.set_title("per-cell status (worst check of the cell)")
-    for s, col in STATUS_COLORS.items():
-        ax.plot([], [], "s", color=col, label=s)
-    ax.legend(loc="upper right", fontsize=8)
-    save_png(fig, out / RENDERED_FIGURES[1])
-    paths.append(out / RENDERED_FIGURES[1])
+        ax.plot([g[0]], [g[1]], "x", color="k", ms=10, mew=2.2, zorder=7)
+    shown = draw_ids(ax, C, A, ids)
+    handles = [Line2D([], [], color="tab:red", lw=2, label="outlet face"),
+               Line2D([], [], color="tab:blue", lw=1, marker=">", label="order: cell -> target"),
+               Line2D([], [], color="k", ls="none", marker="x", ms=8, mew=2, label="goal"),
+               Line2D([], [], color="0.8", ls="none", marker="s", ms=10, label="obstacle")]
+    if Pfar is not None:
+        from matplotlib.patches import Patch
+
+        handles.append(Patch(facecolor="0.92", edgecolor="0.6", hatch="//", label="unreachable cell"))
+    ax.legend(handles=handles, loc="upper left", bbox_to_anchor=(1.02, 1.0), borderaxespad=0.0)
+    ax.set_title("cells, order and outlets" + ("" if shown == len(ids) else f" ({shown} of {len(ids)} ids shown)"))
+    save_png(fig, path)
+
+
+def _status_map(doc: dict, path: Path) -> None:
+    from matplotlib.patches import Patch
+
+    P, C, A, ids, Pfar = _map_layers(doc)
+    fig, ax = _frame(doc, P, Pfar, extra_width=2.6)
+    st = verdict(doc)["cells"]
+    draw_cells(ax, P, facecolors=[STATUS_COLORS[c["status"]] for c in st], edgecolor="0.35")
+    shown = draw_ids(ax, C, A, ids)
+    n = {s: sum(1 for c in st if c["status"] == s) for s in STATUS_COLORS}
+    ax.legend(handles=[Patch(facecolor=col, edgecolor="0.35", label=f"{s} ({n[s]})")
+                       for s, col in STATUS_COLORS.items()], loc="upper left", bbox_to_anchor=(1.02, 1.0),
+              borderaxespad=0.0, title="worst check")
+    ax.set_title("per-cell status" + ("" if shown == len(ids) else f" ({shown} of {len(ids)} ids shown)"))
+    save_png(fig, path)
+
+
+def render_figures(doc: dict, out: Path, *, progress=None) -> list[Path]:
+    """``decomposition.png`` (cell ids, order arrows, outlet faces) and ``cell_status.png``.
+
+    ``progress(done, total, name)`` is called after each figure.
+    """
+    out = Path(out)
+    paths = []
+    for k, (name, draw) in enumerate(zip(RENDERED_FIGURES, (_decomposition, _status_map))):
+        if doc["cells"]:
+            draw(doc, out / name)
+            paths.append(out / name)
+        if progress is not None:
+            progress(k + 1, len(RENDERED_FIGURES), name)
     return paths
 
 
@@ -357,9 +427,28 @@ def without_figures(doc: dict, names) -> dict:
     return doc
 
 
-def render_all(doc: dict, out: Path) -> list[Path]:
-    """Write ``report.md``, ``report.html`` and the figures into ``out``."""
+def render_all(doc: dict, out: Path, *, figures: bool = True, progress=None, K: float | None = None,
+               field_kind: str | None = None, artefacts=None) -> list[Path]:
+    """Write ``report.md``, ``report.html`` and (with ``figures``) the figures into ``out``.
+
+    Parameters
+    ----------
+    doc : dict
+    out : path-like
+    figures : bool, keyword-only
+        Draw :data:`RENDERED_FIGURES` (``False``: the report links none of them).
+    progress : callable, optional, keyword-only
+        ``progress(done, total, name)`` after each figure.
+    K, field_kind : optional, keyword-only
+        The deployment's gain and field when the document does not record them.
+    artefacts : list of str, optional, keyword-only
+        Files beside the report to link; default: those of ``out`` matching
+        :data:`ARTEFACT_PATTERNS` (plus the two reports).
+    """
     out = Path(out)
-    files = [atomic_write_text(out / "report.md", render_markdown(doc)),
-             atomic_write_text(out / "report.html", render_html(doc))]
-    return files + render_figures(doc, out)
+    if artefacts is None:
+        artefacts = artefacts_in(out, extra=("report.md", "report.html"))
+    opts = {"K": K, "field_kind": field_kind, "artefacts": artefacts, "figures": figures}
+    files = [atomic_write_text(out / "report.md", render_markdown(doc, **opts)),
+             atomic_write_text(out / "report.html", render_html(doc, **opts))]
+    return files + (render_figures(doc, out, progress=progress) if figures else [])

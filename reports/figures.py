@@ -25,20 +25,30 @@ from matplotlib.patches import Circle, Polygon
 
 from reports.io import atomic_write_bytes
 
-__all__ = ["new_figure", "save_png", "draw_free_space", "plot_cell_levels", "plot_paths", "plot_mode_paths",
-           "plot_savable_slices", "MODE_COLORS", "MODE_NAMES"]
+__all__ = [
+    "MODE_COLORS",
+    "MODE_NAMES",
+    "draw_free_space",
+    "new_figure",
+    "plot_cell_levels",
+    "plot_mode_paths",
+    "plot_paths",
+    "plot_savable_slices",
+    "save_png",
+]
 
 _PNG_META = {"Software": None}
 _EXACT_CMAP = ListedColormap(["white", "#c7e9c0"])
 
 
-def new_figure(ncols: int = 1, *, nrows: int = 1, size=(6.4, 4.8)):
+def new_figure(ncols: int = 1, *, nrows: int = 1, size=(6.4, 4.8), layout=None):
     """A figure and its axes (row by row, a flat list), without pyplot's global state.
 
     ``size`` is per subplot; the DPI is fixed (100) so that the bytes do not depend on
-    the machine.
+    the machine; ``layout`` is matplotlib's (``"constrained"`` keeps labels, legends and
+    colour bars placed outside the axes inside the figure).
     """
-    fig = Figure(figsize=(size[0] * ncols, size[1] * nrows), dpi=100)
+    fig = Figure(figsize=(size[0] * ncols, size[1] * nrows), dpi=100, layout=layout)
     FigureCanvasAgg(fig)
     axes = fig.subplots(nrows, ncols, squeeze=False)
     return fig, [ax for row in axes for ax in row]

@@ -24,7 +24,7 @@ from matplotlib.patches import Polygon
 from reports.figures import new_figure, save_png
 from reports.io import atomic_write_text
 
-__all__ = ["render_counterexample", "write_fuzz_report", "fuzz_markdown"]
+__all__ = ["fuzz_markdown", "render_counterexample", "write_fuzz_report"]
 
 
 def render_counterexample(entry: dict, path) -> None:

@@ -15,8 +15,17 @@ from __future__ import annotations
 import html
 import math
 
-__all__ = ["num", "pct", "md_escape", "md_table", "html_table", "point", "STATUS_COLORS", "STATUS_RANK",
-           "worst_status"]
+__all__ = [
+    "STATUS_COLORS",
+    "STATUS_RANK",
+    "html_table",
+    "md_escape",
+    "md_table",
+    "num",
+    "pct",
+    "point",
+    "worst_status",
+]
 
 STATUS_COLORS = {"proven": "#4daf4a", "estimated": "#a6d96a", "falsified": "#e41a1c", "failed": "#984ea3",
                  "unknown": "#bdbdbd"}

@@ -24,7 +24,7 @@ from __future__ import annotations
 
 from reports.text import STATUS_RANK, num, worst_status
 
-__all__ = ["verdict", "verdict_lines", "cell_status", "gain_verdict"]
+__all__ = ["cell_status", "gain_verdict", "verdict", "verdict_lines"]
 
 _ANSWERS = ("no", "unknown", "estimated", "proven")
 

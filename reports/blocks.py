@@ -1,0 +1,98 @@
+r"""One document, two renderings: a list of blocks written as Markdown or as a standalone HTML page.
+
+Both renderings carry the same content (headings, paragraphs, tables, images, links), so the
+HTML page has everything the Markdown has.
+
+Notation
+--------
+=============  ============================================================
+``block``      a tuple: ``("h1"|"h2"|"h3", text)``, ``("p", text)``,
+               ``("strong", text)`` (a bold paragraph), ``("table", head, rows,
+               status_cols)``, ``("img", src, alt)``, ``("links", [(href, text)])``
+=============  ============================================================
+"""
+
+from __future__ import annotations
+
+import html
+
+from reports.text import html_table, md_table
+
+__all__ = ["PAGE_CSS", "to_html", "to_markdown"]
+
+#: Images never wider than the page; wide tables scroll inside their box.
+PAGE_CSS = ("body{font-family:sans-serif;max-width:80em;margin:auto;padding:0 1em;line-height:1.35}"
+            "img{max-width:100%;height:auto;display:block;margin:0.5em 0}"
+            ".tw{overflow-x:auto;max-width:100%}table{border-collapse:collapse;margin:0.5em 0}"
+            "td,th{border:1px solid #999;padding:2px 6px;vertical-align:top}th{background:#eee}"
+            "code{background:#f4f4f4}.verdict{font-size:1.1em}")
+
+
+def _md_link_text(text: str) -> str:
+    return text.replace("[", "\\[").replace("]", "\\]")
+
+
+def to_markdown(blocks) -> str:
+    """The blocks as Markdown (tables escaped; see :func:`reports.text.md_table`).
+
+    Examples
+    --------
+    >>> print(to_markdown([("h1", "T"), ("table", ("a", "b"), [("1", "2 | 3")], ())]))
+    # T
+    <BLANKLINE>
+    | a | b |
+    | --- | --- |
+    | 1 | 2 \\| 3 |
+    <BLANKLINE>
+    """
+    out: list[str] = []
+    for b in blocks:
+        kind = b[0]
+        if kind in ("h1", "h2", "h3"):
+            out += ["#" * int(kind[1]) + " " + b[1], ""]
+        elif kind == "p":
+            out += [b[1], ""]
+        elif kind == "strong":
+            out += [f"**{b[1]}**", ""]
+        elif kind == "table":
+            out += md_table(b[1], b[2]) + [""]
+        elif kind == "img":
+            out += [f"![{_md_link_text(b[2])}]({b[1]})", ""]
+        elif kind == "links":
+            out += [f"- [{_md_link_text(text)}]({href})" for href, text in b[1]] + [""]
+        else:
+            raise ValueError(f"unknown block {kind!r}")
+    return "\n".join(out)
+
+
+def to_html(blocks, *, title: str) -> str:
+    """The blocks as a standalone HTML page (images scaled to the page width).
+
+    Examples
+    --------
+    >>> page = to_html([("img", "a.png", "a figure")], title="t")
+    >>> "max-width:100%" in page and "<img src='a.png' alt='a figure'" in page
+    True
+    """
+    e = html.escape
+    body: list[str] = []
+    for b in blocks:
+        kind = b[0]
+        if kind in ("h1", "h2", "h3"):
+            body.append(f"<{kind}>{e(b[1])}</{kind}>")
+        elif kind == "p":
+            body.append(f"<p>{e(b[1])}</p>")
+        elif kind == "strong":
+            body.append(f"<p class='verdict'><b>{e(b[1])}</b></p>")
+        elif kind == "table":
+            body.append("<div class='tw'>" + html_table(b[1], b[2], status_cols=b[3]) + "</div>")
+        elif kind == "img":
+            body.append(f"<img src='{e(b[1])}' alt='{e(b[2])}' style='max-width:100%;height:auto'>")
+        elif kind == "links":
+            body.append("<ul>" + "".join(f"<li><a href='{e(h)}'>{e(t)}</a></li>" for h, t in b[1]) + "</ul>")
+        else:
+            raise ValueError(f"unknown block {kind!r}")
+    return ("<!DOCTYPE html>\n<html><head><meta charset='utf-8'>"
+            "<meta name='viewport' content='width=device-width, initial-scale=1'>"
+            f"<title>{e(title)}</title><style>{PAGE_CSS}</style></head><body>\n"
+            + "\n".join(body) + "\n</body></html>\n")

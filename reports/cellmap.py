@@ -1,0 +1,169 @@
+r"""Maps of many cells drawn with collections: one artist per layer, not one per cell.
+
+The figure grows with the map (capped), and cell ids are drawn only where they are legible
+(a cell at least :data:`ID_MIN_PX` pixels across, at most :data:`ID_MAX` ids).
+
+Notation
+--------
+============  ==========================================================
+``cells``     convex cells, a list of ``(n_i, 2)`` vertex arrays (map units, m)
+``ids``       the cells' ids, ``(m,)`` ints
+``C``         cell centroids ``(m, 2)``
+============  ==========================================================
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from matplotlib.collections import LineCollection, PolyCollection
+
+from reports.figures import new_figure
+
+__all__ = [
+    "ID_MAX",
+    "ID_MIN_PX",
+    "MAX_INCHES",
+    "centroids",
+    "draw_arrows",
+    "draw_cells",
+    "draw_ids",
+    "draw_segments",
+    "label_axes",
+    "map_extent",
+    "map_figure",
+    "padded",
+]
+
+#: A cell id is drawn when the cell's inscribed size is at least this many pixels.
+ID_MIN_PX = 16.0
+#: At most this many ids are drawn (the largest cells first).
+ID_MAX = 1500
+#: The longest side of a map figure, inches (at 100 dpi: pixels / 100).
+MAX_INCHES = 16.0
+
+
+def padded(cells) -> np.ndarray:
+    """The cells as one ``(m, n_max, 2)`` array, each padded by repeating its last vertex.
+
+    Examples
+    --------
+    >>> padded([[[0, 0], [1, 0], [0, 1]], [[0, 0], [1, 0], [1, 1], [0, 1]]])[0].tolist()
+    [[0.0, 0.0], [1.0, 0.0], [0.0, 1.0], [0.0, 1.0]]
+    """
+    arrs = [np.asarray(c, dtype=float).reshape(-1, 2) for c in cells]
+    if not arrs:
+        return np.zeros((0, 1, 2))
+    n = max(len(a) for a in arrs)
+    if all(len(a) == n for a in arrs):
+        return np.stack(arrs)
+    return np.stack([np.concatenate([a, np.repeat(a[-1:], n - len(a), axis=0)]) for a in arrs])
+
+
+def centroids(P: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Area centroids ``(m, 2)`` and areas ``(m,)`` of padded cells ``(m, n, 2)`` (shoelace).
+
+    Examples
+    --------
+    >>> C, A = centroids(padded([[[0, 0], [2, 0], [2, 2], [0, 2]]]))
+    >>> C.tolist(), A.tolist()
+    ([[1.0, 1.0]], [4.0])
+    """
+    Q = np.roll(P, -1, axis=1)
+    cross = P[..., 0] * Q[..., 1] - Q[..., 0] * P[..., 1]
+    A = 0.5 * cross.sum(axis=1)
+    safe = np.where(np.abs(A) > 0, A, 1.0)
+    C = ((P + Q) * cross[..., None]).sum(axis=1) / (6.0 * safe[:, None])
+    C = np.where(np.abs(A)[:, None] > 0, C, P.mean(axis=1))
+    return C, np.abs(A)
+
+
+def map_extent(P: np.ndarray, *, pad_frac: float = 0.03) -> tuple[np.ndarray, np.ndarray]:
+    """Padded lower-left and upper-right corners ``(2,)`` of the map."""
+    flat = P.reshape(-1, 2)
+    lo, hi = flat.min(axis=0), flat.max(axis=0)
+    pad = pad_frac * float((hi - lo).max() or 1.0)
+    return lo - pad, hi + pad
+
+
+def map_figure(P: np.ndarray, *, base: float = 6.5, extra_width: float = 0.0):
+    """A constrained-layout figure for the map of padded cells ``P``, sized to the map.
+
+    The map area grows as the square root of the cell count over 40 cells (so each cell keeps
+    roughly its size on the page), capped at :data:`MAX_INCHES`; ``extra_width`` inches are
+    added for a legend or colour bar beside the axes.
+    """
+    lo, hi = map_extent(P)
+    w, h = hi - lo
+    aspect = float(np.clip(w / max(h, 1e-300), 0.25, 4.0))
+    side = float(np.clip(base * np.sqrt(max(len(P), 1) / 40.0), base, MAX_INCHES))
+    fw, fh = (side, side / aspect) if aspect >= 1 else (side * aspect, side)
+    fw, fh = max(fw, 4.0), max(fh, 3.2)
+    fig, (ax,) = new_figure(1, size=(min(fw + extra_width, MAX_INCHES + extra_width), fh + 0.6),
+                            layout="constrained")
+    ax.set_xlim(lo[0], hi[0])
+    ax.set_ylim(lo[1], hi[1])
+    ax.set_aspect("equal")
+    return fig, ax
+
+
+def label_axes(ax, unit: str = "m") -> None:
+    """Axis labels with the map unit."""
+    ax.set_xlabel(f"x ({unit})")
+    ax.set_ylabel(f"y ({unit})")
+
+
+def draw_cells(ax, P: np.ndarray, *, facecolors="none", edgecolor="0.4", lw: float = 0.6, hatch=None,
+               zorder: float = 1.0, alpha=None) -> PolyCollection:
+    """All cells as one :class:`~matplotlib.collections.PolyCollection`."""
+    pc = PolyCollection(P, closed=True, facecolors=facecolors, edgecolors=edgecolor, linewidths=lw,
+                        hatch=hatch, zorder=zorder, alpha=alpha)
+    ax.add_collection(pc)
+    return pc
+
+
+def draw_segments(ax, segs, *, color, lw: float, zorder: float = 2.0, label=None) -> LineCollection:
+    """Segments ``(k, 2, 2)`` as one :class:`~matplotlib.collections.LineCollection`."""
+    lc = LineCollection(np.asarray(segs, dtype=float).reshape(-1, 2, 2), colors=color, linewidths=lw,
+                        zorder=zorder, label=label)
+    ax.add_collection(lc)
+    return lc
+
+
+def draw_arrows(ax, start, end, *, color="tab:blue", zorder: float = 3.0, label=None):
+    """Arrows from ``start`` to ``end`` (both ``(k, 2)``) as one quiver."""
+    s, e = np.asarray(start, float).reshape(-1, 2), np.asarray(end, float).reshape(-1, 2)
+    d = e - s
+    return ax.quiver(s[:, 0], s[:, 1], d[:, 0], d[:, 1], angles="xy", scale_units="xy", scale=1.0, color=color,
+                     width=0.0025, headwidth=5, headlength=6, headaxislength=5, zorder=zorder, label=label)
+
+
+def _px_per_unit(ax) -> float:
+    fig = ax.figure
+    bbox = ax.get_position()
+    x0, x1 = ax.get_xlim()
+    y0, y1 = ax.get_ylim()
+    w_px = bbox.width * fig.get_figwidth() * fig.dpi
+    h_px = bbox.height * fig.get_figheight() * fig.dpi
+    return float(min(w_px / abs(x1 - x0), h_px / abs(y1 - y0)))
+
+
+def draw_ids(ax, C, areas, ids, *, fontsize: float = 10.0, min_px: float = ID_MIN_PX, max_ids: int = ID_MAX,
+             color="k") -> int:
+    """Write cell ids at the centroids ``C`` of the cells large enough to hold them; return how many.
+
+    A cell holds its id when ``sqrt(area)`` spans at least ``min_px`` pixels (and, for ids of
+    several digits, proportionally more); at most ``max_ids`` ids, largest cells first.
+    """
+    ids = np.asarray(ids)
+    if len(ids) == 0:
+        return 0
+    px = np.sqrt(np.asarray(areas, float)) * _px_per_unit(ax)
+    digits = np.char.str_len(ids.astype(str))
+    need = np.maximum(min_px, 0.62 * fontsize * digits * 1.4)
+    ok = np.flatnonzero(px >= need)
+    ok = ok[np.argsort(-px[ok], kind="stable")][:max_ids]
+    ok.sort()
+    for i in ok:
+        ax.text(C[i, 0], C[i, 1], str(ids[i]), ha="center", va="center", fontsize=fontsize, color=color,
+                zorder=6, bbox={"boxstyle": "round,pad=0.12", "fc": "white", "ec": "none", "alpha": 0.7})
+    return len(ok)

@@ -37,9 +37,9 @@ __all__ = [
 #: A cell id is drawn when the cell's inscribed size is at least this many pixels.
 ID_MIN_PX = 16.0
 #: At most this many ids are drawn (the largest cells first).
-ID_MAX = 1500
+ID_MAX = 25000
 #: The longest side of a map figure, inches (at 100 dpi: pixels / 100).
-MAX_INCHES = 16.0
+MAX_INCHES = 14.0
 
 
 def padded(cells) -> np.ndarray:
@@ -134,7 +134,7 @@ def draw_arrows(ax, start, end, *, color="tab:blue", zorder: float = 3.0, label=
     s, e = np.asarray(start, float).reshape(-1, 2), np.asarray(end, float).reshape(-1, 2)
     d = e - s
     return ax.quiver(s[:, 0], s[:, 1], d[:, 0], d[:, 1], angles="xy", scale_units="xy", scale=1.0, color=color,
-                     width=0.0025, headwidth=5, headlength=6, headaxislength=5, zorder=zorder, label=label)
+                     width=0.0025, headwidth=4, headlength=4.5, headaxislength=4, zorder=zorder, label=label)
 
 
 def _px_per_unit(ax) -> float:
@@ -147,23 +147,62 @@ def _px_per_unit(ax) -> float:
     return float(min(w_px / abs(x1 - x0), h_px / abs(y1 - y0)))
 
 
+def _digit_paths(size: float) -> list:
+    """The glyphs ``0``..``9`` as paths in points, each starting at x = 0 on the baseline."""
+    from matplotlib.textpath import TextPath
+
+    return [TextPath((0.0, 0.0), str(d), size=size) for d in range(10)]
+
+
+def id_paths(ids, *, fontsize: float):
+    """One centred path (points) per id, composed from cached digit glyphs (no text artist per cell).
+
+    Examples
+    --------
+    >>> [len(p.vertices) > 0 for p in id_paths([7, 12], fontsize=10.0)]
+    [True, True]
+    """
+    from matplotlib.path import Path as MPath
+
+    glyphs = _digit_paths(fontsize)
+    adv, height = 0.636 * fontsize, 0.729 * fontsize  # DejaVu Sans: digits share one advance width
+    out = []
+    for i in ids:
+        s = str(int(i))
+        x0 = -0.5 * adv * len(s)
+        verts = [glyphs[int(ch)].vertices + (x0 + k * adv, -0.5 * height) for k, ch in enumerate(s)]
+        codes = [glyphs[int(ch)].codes for ch in s]
+        out.append(MPath(np.concatenate(verts), np.concatenate(codes)))
+    return out
+
+
 def draw_ids(ax, C, areas, ids, *, fontsize: float = 10.0, min_px: float = ID_MIN_PX, max_ids: int = ID_MAX,
              color="k") -> int:
     """Write cell ids at the centroids ``C`` of the cells large enough to hold them; return how many.
 
-    A cell holds its id when ``sqrt(area)`` spans at least ``min_px`` pixels (and, for ids of
-    several digits, proportionally more); at most ``max_ids`` ids, largest cells first.
+    A cell holds its id when ``sqrt(area)`` spans at least ``min_px`` pixels and the id's width;
+    at most ``max_ids`` ids, largest cells first.  The ids are two path collections (a white halo,
+    then the glyphs), not a text artist per cell.
     """
+    from matplotlib.collections import PathCollection
+    from matplotlib.transforms import Affine2D
+
     ids = np.asarray(ids)
     if len(ids) == 0:
         return 0
     px = np.sqrt(np.asarray(areas, float)) * _px_per_unit(ax)
     digits = np.char.str_len(ids.astype(str))
-    need = np.maximum(min_px, 0.62 * fontsize * digits * 1.4)
+    need = np.maximum(min_px, 0.636 * fontsize * digits * ax.figure.dpi / 72.0 + 4.0)
     ok = np.flatnonzero(px >= need)
     ok = ok[np.argsort(-px[ok], kind="stable")][:max_ids]
     ok.sort()
-    for i in ok:
-        ax.text(C[i, 0], C[i, 1], str(ids[i]), ha="center", va="center", fontsize=fontsize, color=color,
-                zorder=6, bbox={"boxstyle": "round,pad=0.12", "fc": "white", "ec": "none", "alpha": 0.7})
+    if len(ok) == 0:
+        return 0
+    paths = id_paths(ids[ok], fontsize=fontsize)
+    pts = Affine2D().scale(ax.figure.dpi / 72.0)
+    for fc, ec, lw, z in (("white", "white", 2.4, 6.0), (color, "none", 0.0, 6.1)):
+        pc = PathCollection(paths, offsets=np.asarray(C, float)[ok], offset_transform=ax.transData,
+                            facecolors=fc, edgecolors=ec, linewidths=lw, zorder=z)
+        pc.set_transform(pts)
+        ax.add_collection(pc, autolim=False)
     return len(ok)

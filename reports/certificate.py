@@ -345,7 +345,7 @@ def _decomposition(doc: dict, path: Path) -> None:
         from matplotlib.patches import Patch
 
         handles.append(Patch(facecolor="0.92", edgecolor="0.6", hatch="//", label="unreachable cell"))
-    ax.legend(handles=handles, loc="upper left", bbox_to_anchor=(1.02, 1.0), borderaxespad=0.0)
+    fig.legend(handles=handles, loc="outside right upper")
     ax.set_title("cells, order and outlets" + ("" if shown == len(ids) else f" ({shown} of {len(ids)} ids shown)"))
     save_png(fig, path)
 
@@ -359,9 +359,8 @@ def _status_map(doc: dict, path: Path) -> None:
     draw_cells(ax, P, facecolors=[STATUS_COLORS[c["status"]] for c in st], edgecolor="0.35")
     shown = draw_ids(ax, C, A, ids)
     n = {s: sum(1 for c in st if c["status"] == s) for s in STATUS_COLORS}
-    ax.legend(handles=[Patch(facecolor=col, edgecolor="0.35", label=f"{s} ({n[s]})")
-                       for s, col in STATUS_COLORS.items()], loc="upper left", bbox_to_anchor=(1.02, 1.0),
-              borderaxespad=0.0, title="worst check")
+    fig.legend(handles=[Patch(facecolor=col, edgecolor="0.35", label=f"{s} ({n[s]})")
+                        for s, col in STATUS_COLORS.items()], loc="outside right upper", title="worst check")
     ax.set_title("per-cell status" + ("" if shown == len(ids) else f" ({shown} of {len(ids)} ids shown)"))
     save_png(fig, path)
 

@@ -19,8 +19,10 @@ import io
 
 import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.collections import LineCollection
 from matplotlib.colors import ListedColormap
 from matplotlib.figure import Figure
+from matplotlib.lines import Line2D
 from matplotlib.patches import Circle, Polygon
 
 from reports.io import atomic_write_bytes
@@ -78,13 +80,15 @@ def draw_free_space(ax, components, cells=(), *, cell_style=":", obstacle_color=
         ax.add_patch(Polygon(comp[0], closed=True, facecolor="white", edgecolor="none", zorder=0.5))
         for hole in comp[1:]:
             ax.add_patch(Polygon(hole, closed=True, facecolor=obstacle_color, edgecolor="none", zorder=0.6))
-    for c in cells:
-        c = np.asarray(c, dtype=float)
-        cc = np.vstack([c, c[:1]])
-        ax.plot(cc[:, 0], cc[:, 1], cell_style, color="0.45", lw=0.8, zorder=1)
+    rings = [np.asarray(c, dtype=float) for c in cells]
+    if rings:  # every cell edge in one collection
+        segs = np.concatenate([np.stack([r, np.roll(r, -1, axis=0)], axis=1) for r in rings])
+        ax.add_collection(LineCollection(segs, colors="0.45", linewidths=0.8, linestyles=cell_style, zorder=1))
     ax.set_xlim(lo[0] - pad, hi[0] + pad)
     ax.set_ylim(lo[1] - pad, hi[1] + pad)
     ax.set_aspect("equal")
+    ax.set_xlabel("x (m)")
+    ax.set_ylabel("y (m)")
 
 
 def plot_cell_levels(vertices, grid_x, grid_y, gamma, disk_x, disk_y, gamma_d, *, outlet, path,
@@ -104,9 +108,11 @@ def plot_cell_levels(vertices, grid_x, grid_y, gamma, disk_x, disk_y, gamma_d, *
         PNG output.
     """
     v = np.asarray(vertices, dtype=float)
-    fig, (a0, a1) = new_figure(2, size=(5.0, 4.6))
+    fig, (a0, a1) = new_figure(2, size=(5.0, 4.6), layout="constrained")
     vv = np.vstack([v, v[:1]])
-    a0.contour(grid_x, grid_y, gamma, levels=levels, cmap="viridis", linewidths=0.9)
+    finite = np.concatenate([np.asarray(g, float)[np.isfinite(g)] for g in (gamma, gamma_d)])
+    lv = np.linspace(float(finite.min()), float(finite.max()), levels) if finite.size else levels
+    cs = a0.contour(grid_x, grid_y, gamma, levels=lv, cmap="viridis", linewidths=0.9)
     a0.plot(vv[:, 0], vv[:, 1], "k-", lw=1.2)
     o = [v[outlet], v[(outlet + 1) % len(v)]]
     a0.plot([o[0][0], o[1][0]], [o[0][1], o[1][1]], "-", color="tab:red", lw=3, label="outlet")
@@ -114,12 +120,21 @@ def plot_cell_levels(vertices, grid_x, grid_y, gamma, disk_x, disk_y, gamma_d, *
     a0.margins(0.06)
     a0.set_aspect("equal")
     a0.set_title(r"$\gamma_d\circ\varphi$ on the cell")
-    a1.contour(disk_x, disk_y, gamma_d, levels=levels, cmap="viridis", linewidths=0.9)
+    a0.set_xlabel("x (m)")
+    a0.set_ylabel("y (m)")
+    a1.contour(disk_x, disk_y, gamma_d, levels=lv, cmap="viridis", linewidths=0.9)
     a1.add_patch(Circle((0, 0), 1.0, fill=False, color="k", lw=1.2))
     a1.set_xlim(-1.08, 1.08)
     a1.set_ylim(-1.08, 1.08)
     a1.set_aspect("equal")
     a1.set_title(r"$\gamma_d$ on the unit disk")
+    a1.set_xlabel("disk x (unitless)")
+    a1.set_ylabel("disk y (unitless)")
+    from matplotlib.cm import ScalarMappable
+    from matplotlib.colors import Normalize
+
+    fig.colorbar(ScalarMappable(norm=Normalize(float(cs.levels[0]), float(cs.levels[-1])), cmap="viridis"),
+                 ax=[a0, a1], label=r"potential level ($V_b$ on the inlets, 0 on the outlet)", shrink=0.85)
     if title:
         fig.suptitle(title)
     save_png(fig, path)
@@ -143,22 +158,40 @@ def plot_paths(components, cells, paths, *, starts=(), goal=None, background=(),
     background : list of (k, 2) arrays
         Light curves (integral curves of the field).
     """
-    fig, (ax,) = new_figure(1, size=(7.0, 5.8))
+    fig, (ax,) = new_figure(1, size=(8.6, 5.8), layout="constrained")
     draw_free_space(ax, components, cells)
-    for b in background:
-        b = np.asarray(b)
-        ax.plot(b[:, 0], b[:, 1], "-", color=background_color, lw=0.6, zorder=2)
-    for p in paths:
-        p = np.asarray(p)
-        ax.plot(p[:, 0], p[:, 1], "-", color=path_color, lw=1.6, zorder=3)
-    st = np.asarray(starts, dtype=float).reshape(-1, 2)
-    if len(st):
-        ax.plot(st[:, 0], st[:, 1], "o", mfc="none", mec="tab:blue", ms=8, mew=1.6, zorder=4)
-    if goal is not None:
-        ax.plot([goal[0]], [goal[1]], "x", color="tab:red", ms=10, mew=2.2, zorder=4)
+    bg = [np.asarray(b, float)[:, :2] for b in background if len(b) > 1]
+    if bg:
+        ax.add_collection(LineCollection(bg, colors=background_color, linewidths=0.6, zorder=2,
+                                         label="integral curves of the field"))
+    ps = [np.asarray(p, float)[:, :2] for p in paths if len(p) > 1]
+    if ps:
+        ax.add_collection(LineCollection(ps, colors=path_color, linewidths=1.6, zorder=3, label="trajectories"))
+    _starts_goal(ax, starts, goal)
+    _outside_legend(ax)
     if title:
         ax.set_title(title)
     save_png(fig, path)
+
+
+def _starts_goal(ax, starts, goal) -> None:
+    st = np.asarray(starts, dtype=float).reshape(-1, 2)
+    if len(st):
+        few = len(st) <= 20
+        ax.plot(st[:, 0], st[:, 1], "o", mfc="none", mec="tab:blue", ms=8 if few else 4, mew=1.6 if few else 0.8,
+                zorder=4, ls="none", label=f"starts ({len(st)})")
+    if goal is not None:
+        ax.plot([goal[0]], [goal[1]], "x", color="tab:red", ms=10, mew=2.2, zorder=4, ls="none", label="goal")
+
+
+def _outside_legend(ax, handles=None, **kw) -> None:
+    """A legend beside the axes (never over the map), with the free space's own entries."""
+    from matplotlib.patches import Patch
+
+    h, _ = ax.get_legend_handles_labels()
+    h = list(handles or []) + h + [Patch(facecolor="0.25", label="obstacle"),
+                                   Line2D([], [], color="0.45", ls=":", label="cell edges")]
+    ax.legend(handles=h, loc="upper left", bbox_to_anchor=(1.02, 1.0), borderaxespad=0.0, **kw)
 
 
 #: Colours of the hybrid modes by rank: Save, intermediate, nominal (goal in the goal cell).
@@ -180,29 +213,31 @@ def plot_mode_paths(components, cells, paths, ranks, *, statuses=(), starts=(), 
     statuses : list of str
         End status per trajectory; ends other than ``reached_goal`` are marked and labelled.
     """
-    from matplotlib.collections import LineCollection
-    from matplotlib.lines import Line2D
-
-    fig, (ax,) = new_figure(1, size=(7.0, 5.8))
+    fig, (ax,) = new_figure(1, size=(8.8, 5.8), layout="constrained")
     draw_free_space(ax, components, cells)
+    segs, cols = [], []
     for p, r in zip(paths, ranks):
-        p, r = np.asarray(p, dtype=float), np.asarray(r, dtype=int)
-        if len(p) < 2:
-            continue
-        segs = np.stack([p[:-1], p[1:]], axis=1)
-        colors = [MODE_COLORS[min(max(int(k), 0), 2)] for k in r[1:]]
-        ax.add_collection(LineCollection(segs, colors=colors, linewidths=1.8, zorder=3))
+        p, r = np.asarray(p, dtype=float)[:, :2], np.asarray(r, dtype=int)
+        if len(p) >= 2:
+            segs.append(np.stack([p[:-1], p[1:]], axis=1))
+            cols.append(np.clip(r[1:], 0, 2))
+    if segs:  # every run in one collection, thin and translucent so that 200 runs stay readable
+        colors = np.asarray(MODE_COLORS, dtype=object)[np.concatenate(cols)]
+        ax.add_collection(LineCollection(np.concatenate(segs), colors=list(colors), linewidths=0.9, alpha=0.6,
+                                         zorder=3))
+    ends = {}
     for p, st in zip(paths, statuses):
         p = np.asarray(p, dtype=float)
         if len(p) and st != "reached_goal":
-            ax.plot([p[-1, 0]], [p[-1, 1]], "s", color="k", ms=6, zorder=5)
-            ax.annotate(st, p[-1], textcoords="offset points", xytext=(4, 4), fontsize=7, zorder=5)
-    st_ = np.asarray(starts, dtype=float).reshape(-1, 2)
-    if len(st_):
-        ax.plot(st_[:, 0], st_[:, 1], "o", mfc="none", mec="tab:blue", ms=8, mew=1.6, zorder=4)
-    if goal is not None:
-        ax.plot([goal[0]], [goal[1]], "x", color="tab:red", ms=10, mew=2.2, zorder=4)
-    ax.legend([Line2D([0], [0], color=c, lw=2) for c in MODE_COLORS], MODE_NAMES, fontsize=8, loc="best")
+            ends.setdefault(st, []).append(p[-1, :2])
+    markers = "sDv^P*"
+    for k, (st, pts) in enumerate(sorted(ends.items())):
+        pts = np.asarray(pts)
+        ax.plot(pts[:, 0], pts[:, 1], markers[k % len(markers)], color="k", mfc="yellow", ms=7, ls="none",
+                zorder=5, label=f"end: {st} ({len(pts)})")
+    _starts_goal(ax, starts, goal)
+    modes = [Line2D([0], [0], color=c, lw=2, label=f"mode: {n}") for c, n in zip(MODE_COLORS, MODE_NAMES)]
+    _outside_legend(ax, modes)
     if title:
         ax.set_title(title)
     save_png(fig, path)
@@ -238,7 +273,9 @@ def plot_savable_slices(vertices, outlet, slices: dict, *, path, title: str = ""
     ncols = len(panels) // len(heads)
     ext = np.ptp(v, axis=0)
     aspect = float(np.clip(ext[0] / max(ext[1], 1e-300), 0.4, 2.0))  # subplots follow the cell's shape
-    fig, axes = new_figure(ncols, nrows=len(heads), size=(max(2.6, 0.8 + 2.6 * aspect), 3.4))
+    w, h = max(2.6, 0.8 + 2.6 * aspect), 3.0
+    shrink = min(1.0, SLICES_MAX_INCHES / (w * ncols))  # bounded width: at most SLICES_MAX_INCHES
+    fig, axes = new_figure(ncols, nrows=len(heads), size=(w * shrink, h * shrink + 0.35), layout="constrained")
     gx, gy = np.asarray(slices["grid_x"]), np.asarray(slices["grid_y"])
     inside = np.asarray(slices["inside"], dtype=bool)
     vv = np.vstack([v, v[:1]])
@@ -267,16 +304,35 @@ def plot_savable_slices(vertices, outlet, slices: dict, *, path, title: str = ""
         ax.plot(d[~lab, 0], d[~lab, 1], "x", ms=4, color="tab:red", mew=1.0)
         w = 0.18 * span * np.array([np.cos(p["heading"]), np.sin(p["heading"])])
         ax.annotate("", xy=centre + w, xytext=centre, arrowprops={"arrowstyle": "-|>", "color": "tab:blue"})
-        ax.set_title(f"|v| = {p['speed']:.3g} = {p['speed'] / slices['V_max']:.2g} V_max\n"
-                     f"heading {np.degrees(p['heading']):.0f}\u00b0", fontsize=8)
+        ax.set_title(f"|v| = {p['speed']:.3g} m/s = {p['speed'] / slices['V_max']:.2g} V_max, "
+                     f"heading {np.degrees(p['heading']):.0f}\u00b0", fontsize=9)
         ax.set_aspect("equal")
         ax.margins(0.04)
-        ax.tick_params(labelsize=7)
+        ax.tick_params(labelsize=8)
+    for ax in axes[-ncols:]:
+        ax.set_xlabel("x (m)", fontsize=9)
+    for ax in axes[::ncols]:
+        ax.set_ylabel("y (m)", fontsize=9)
     if title:
-        fig.suptitle(title + "\ngreen: exact braking savable set; dashed: set B; black: SOS {p >= level};\n"
-                     "dots: training labels near the slice (x unsavable); arrow: heading", fontsize=9)
+        fig.suptitle(title, fontsize=11)
     if all(p["sos"] is None for p in panels):
         axes[0].text(0.02, 0.02, "SOS estimate not certified:\nno contour", transform=axes[0].transAxes,
-                     fontsize=7, color="tab:red")
-    fig.tight_layout(rect=(0, 0, 1, 0.9 if title else 1), h_pad=2.0)
+                     fontsize=8, color="tab:red")
+    fig.legend(handles=_slice_legend(), loc="outside lower center", ncols=4, fontsize=9)
     save_png(fig, path)
+
+
+#: The widest savable-slice figure, inches (pixels / 100).
+SLICES_MAX_INCHES = 13.0
+
+
+def _slice_legend() -> list:
+    from matplotlib.patches import Patch
+
+    return [Patch(facecolor=_EXACT_CMAP(1.0), edgecolor="0.5", label="exact braking savable set"),
+            Line2D([], [], color="0.35", ls="--", label="boundary of set B"),
+            Line2D([], [], color="k", lw=1.2, label="SOS estimate {p >= level}"),
+            Line2D([], [], color="tab:red", lw=2.5, label="outlet face"),
+            Line2D([], [], color="tab:green", marker="o", mec="k", ls="none", label="training: savable"),
+            Line2D([], [], color="tab:red", marker="x", ls="none", label="training: unsavable"),
+            Line2D([], [], color="tab:blue", marker=">", label="heading of the slice velocity")]

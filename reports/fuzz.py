@@ -83,10 +83,23 @@ def render_counterexample(entry: dict, path) -> None:
 
 
 def _fmt(x) -> str:
+    """A value of a fuzz entry as text: 4 significant digits, lists bracketed, dicts as ``k = v``.
+
+    Examples
+    --------
+    >>> _fmt({"theta": 0.123456789, "ok": True, "none": None, "p": [1.0, 2.5]})
+    'theta = 0.1235, ok = yes, none = -, p = (1, 2.5)'
+    """
+    if isinstance(x, bool):
+        return "yes" if x else "no"
+    if x is None:
+        return "-"
     if isinstance(x, float):
-        return f"{x:.6g}"
-    if isinstance(x, list):
-        return "[" + ", ".join(_fmt(y) for y in x) + "]"
+        return f"{x:.4g}"
+    if isinstance(x, (list, tuple)):
+        return "(" + ", ".join(_fmt(y) for y in x) + ")"
+    if isinstance(x, dict):
+        return ", ".join(f"{k} = {_fmt(v)}" for k, v in x.items()) or "-"
     return str(x)
 
 
@@ -100,7 +113,8 @@ def fuzz_markdown(report: dict) -> str:
     >>> "no counterexample in 3 examples" in md
     True
     """
-    lines = ["# potnav fuzz report", "", f"Command: `{report.get('command', '')}`  ", f"Seed: {report.get('seed')}", ""]
+    lines = ["# potnav fuzz report", "", f"Command: `{report.get('command', '')}`  ", f"Seed: {_fmt(report.get('seed'))}",
+             ""]
     for e in report["claims"]:
         lines.append(f"## {e['id']}")
         lines.append("")
@@ -114,11 +128,11 @@ def fuzz_markdown(report: dict) -> str:
             lines.append(f"**FALSIFIED**{tag} after {e['examples']} examples.")
             lines.append("")
             ce = e["counterexample"]
-            lines.append(f"- cell vertices: `{_fmt(ce['vertices'])}`, outlet face {ce['outlet']}")
-            lines.append(f"- case: point `{_fmt(ce.get('point'))}`, velocity `{_fmt(ce.get('velocity'))}`, "
-                         f"k `{_fmt(ce.get('k'))}`, extra `{_fmt(ce.get('extra'))}`")
+            lines.append(f"- cell vertices (m): {_fmt(ce['vertices'])}, outlet face {ce['outlet']}")
+            lines.append(f"- case: point {_fmt(ce.get('point'))} m, velocity {_fmt(ce.get('velocity'))}, "
+                         f"k {_fmt(ce.get('k'))}; {_fmt(ce.get('extra'))}")
             for k, val in (e.get("numbers") or {}).items():
-                lines.append(f"- {k}: `{_fmt(val)}`")
+                lines.append(f"- {k}: {_fmt(val)}")
             if e.get("figure"):
                 lines.append("")
                 lines.append(f"![{e['id']}]({e['figure']})")

@@ -3,7 +3,6 @@ HTML with everything the Markdown has, every image scaled and of bounded width, 
 
 from __future__ import annotations
 
-import json
 import re
 import struct
 from pathlib import Path
@@ -11,20 +10,25 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from reports.certificate import (RENDERED_FIGURES, linked_figures, render_all, render_html, render_markdown,
-                                 without_figures)
+from reports.certificate import (
+    RENDERED_FIGURES,
+    linked_figures,
+    render_all,
+    render_html,
+    render_markdown,
+    without_figures,
+)
 from reports.figures import plot_mode_paths, plot_savable_slices
 from reports.fuzz import fuzz_markdown
 from reports.kbounds import render_kbounds, render_kbounds_markdown
 from reports.text import md_table
+from tests.reports_fixtures import load_fixture
 
-FIX = Path(__file__).parent / "fixtures"
+room = load_fixture("cert_room_gain.json")  # see tests/reports_fixtures.py
+maze_limits = load_fixture("cert_maze_limits.json")
+
 #: No figure of a report is wider than this (pixels).
 MAX_PNG_WIDTH = 1700
-
-
-def _load(name: str) -> dict:
-    return json.loads((FIX / name).read_text())
 
 
 def png_size(path: Path) -> tuple[int, int]:
@@ -61,17 +65,7 @@ def check_markdown(md: str) -> None:
     assert not re.search(r"\d\.0*[1-9]\d{9,}", md), re.findall(r"\S*\d\.0*[1-9]\d{9,}\S*", md)[:3]
 
 
-@pytest.fixture(scope="module")
-def room() -> dict:
-    return _load("cert_room_gain.json")
-
-
-@pytest.fixture(scope="module")
-def maze_limits() -> dict:
-    return _load("cert_maze_limits.json")
-
-
-def test_markdown_opens_with_the_verdict_and_the_header(room):
+def test_markdown_opens_with_the_verdict_and_the_header():
     md = render_markdown(room, K=20.0, field_kind="unit")
     lines = md.splitlines()
     assert lines[0] == "# potnav certificate: room.wkt"
@@ -84,7 +78,7 @@ def test_markdown_opens_with_the_verdict_and_the_header(room):
     check_markdown(md)
 
 
-def test_pipes_in_messages_are_escaped(room, maze_limits):
+def test_pipes_in_messages_are_escaped():
     assert any("|" in c["message"] or "|" in c["method"] for c in room["checks"])  # gain.edecay's |e0|
     for doc in (room, maze_limits):
         check_markdown(render_markdown(doc))
@@ -92,7 +86,7 @@ def test_pipes_in_messages_are_escaped(room, maze_limits):
         md_table(("a", "b"), [("x",)])
 
 
-def test_cells_table_describes_outlets_and_statuses(maze_limits):
+def test_cells_table_describes_outlets_and_statuses():
     md = render_markdown(maze_limits)
     cells = next(t for t in tables(md) if t[0][0] == "cell" and "outlet (face: end points -> target)" in t[0])
     rows = {r[0]: r for r in cells[2:]}
@@ -103,7 +97,7 @@ def test_cells_table_describes_outlets_and_statuses(maze_limits):
     check_markdown(md)
 
 
-def test_html_has_everything_the_markdown_has(room, tmp_path):
+def test_html_has_everything_the_markdown_has(tmp_path):
     out = tmp_path / "r"
     out.mkdir()
     for name in ("certificate.json", "kbounds.md", "automaton.json", "gain_map_c1.png", "notes.txt"):
@@ -122,7 +116,7 @@ def test_html_has_everything_the_markdown_has(room, tmp_path):
     assert all((out / link).is_file() for link in md_links)
 
 
-def test_without_figures_nothing_is_drawn_or_linked(room, tmp_path):
+def test_without_figures_nothing_is_drawn_or_linked(tmp_path):
     seen = []
     files = render_all(room, tmp_path, figures=False, progress=lambda *a: seen.append(a))
     assert [f.name for f in files] == ["report.md", "report.html"] and seen == []
@@ -132,7 +126,7 @@ def test_without_figures_nothing_is_drawn_or_linked(room, tmp_path):
     assert [p.name for p in paths] == ["kbounds.md"] and "![" not in paths[0].read_text()
 
 
-def test_progress_names_every_figure_as_it_goes(room, tmp_path):
+def test_progress_names_every_figure_as_it_goes(tmp_path):
     seen = []
     render_all(room, tmp_path, progress=lambda done, total, name: seen.append((done, total, name)))
     assert seen == [(1, 2, "decomposition.png"), (2, 2, "cell_status.png")]
@@ -141,7 +135,7 @@ def test_progress_names_every_figure_as_it_goes(room, tmp_path):
     assert [s[2] for s in seen] == ["edecay_routes.png", "kmin_cells.png"] and seen[-1][:2] == (2, 2)
 
 
-def test_kbounds_opens_with_the_verdict(room):
+def test_kbounds_opens_with_the_verdict():
     md = render_kbounds_markdown(room, K=20.0, field_kind="unit")
     assert md.splitlines()[2].startswith("**Verdict: NO")
     gain = next(t for t in tables(md) if t[0][:4] == ["cell", "K_min", "K_found", "gap"])
@@ -177,11 +171,11 @@ def _limits_folder(maze_limits, tmp_path) -> Path:
     return out, maze_limits
 
 
-def test_every_image_is_scaled_and_of_bounded_width(maze_limits, tmp_path):
-    out, maze_limits = _limits_folder(maze_limits, tmp_path)
+def test_every_image_is_scaled_and_of_bounded_width(tmp_path):
+    out, doc = _limits_folder(maze_limits, tmp_path)
     page = (out / "report.html").read_text()
     imgs = re.findall(r"<img [^>]*>", page)
-    assert len(imgs) == len(linked_figures(maze_limits)) + len(RENDERED_FIGURES)
+    assert len(imgs) == len(linked_figures(doc)) + len(RENDERED_FIGURES)
     assert "img{max-width:100%;height:auto" in page
     for tag in imgs:
         assert "max-width:100%" in tag and "height:auto" in tag, tag

@@ -4,32 +4,17 @@ from __future__ import annotations
 
 import copy
 import json
-from pathlib import Path
 
 import pytest
 
 from reports.verdict import cell_status, gain_verdict, verdict, verdict_lines
+from tests.reports_fixtures import load_fixture
 
-FIX = Path(__file__).parent / "fixtures"
-
-
-def _load(name: str) -> dict:
-    return json.loads((FIX / name).read_text())
+room = load_fixture("cert_room_gain.json")  # see tests/reports_fixtures.py
+maze_limits = load_fixture("cert_maze_limits.json")
 
 
-@pytest.fixture(scope="module")
-def room() -> dict:
-    """L-room, `certify --gain --edecay` (K_min 200.5 in cell 0, 1763 in the goal cell 1)."""
-    return _load("cert_room_gain.json")
-
-
-@pytest.fixture(scope="module")
-def maze_limits() -> dict:
-    """Maze with V_max 1.5, U_max 40: savable.handoff falsified for cell 1, hybrid runs estimated."""
-    return _load("cert_maze_limits.json")
-
-
-def test_the_hand_off_failure_is_the_cells_status(maze_limits):
+def test_the_hand_off_failure_is_the_cells_status():
     assert maze_limits["cells"][1]["handoff"]["status"] == "falsified"
     assert cell_status(maze_limits)[1][0] == "falsified"
     only = copy.deepcopy(maze_limits)  # the hand-off alone: the cell's own checks hold, no check names it
@@ -58,7 +43,7 @@ def test_a_document_level_check_naming_a_cell_sets_its_status():
     assert v["counts"]["falsified"] == 1 and v["counts"]["proven"] == 1
 
 
-def test_gain_against_the_deployments_K(room):
+def test_gain_against_the_deployments_K():
     v = verdict(room, K=20.0, field_kind="unit")
     assert v["answer"] == "no" and v["exit_code"] == 1
     g = v["gain"]
@@ -99,7 +84,7 @@ def test_unknown_gain_makes_the_answer_unknown():
     assert v["worst_cell"]["id"] == 1
 
 
-def test_every_part_names_its_field(room):
+def test_every_part_names_its_field():
     v = verdict(room, K=20.0, field_kind="unit")
     parts = {f["part"]: f for f in v["fields"]}
     assert parts["deployment"]["field"] == "unit"
@@ -116,7 +101,7 @@ def test_all_proven_is_a_plain_yes():
     assert v["answer"] == "proven" and v["exit_code"] == 0 and v["headline"] == "YES, proven in all 1 cells"
 
 
-def test_the_verdict_is_plain_data_and_leaves_the_document_alone(maze_limits):
+def test_the_verdict_is_plain_data_and_leaves_the_document_alone():
     before = copy.deepcopy(maze_limits)
     v = verdict(maze_limits)
     assert json.loads(json.dumps(v)) == v

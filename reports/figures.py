@@ -273,7 +273,7 @@ def plot_savable_slices(vertices, outlet, slices: dict, *, path, title: str = ""
     ncols = len(panels) // len(heads)
     ext = np.ptp(v, axis=0)
     aspect = float(np.clip(ext[0] / max(ext[1], 1e-300), 0.4, 2.0))  # subplots follow the cell's shape
-    w, h = max(2.6, 0.8 + 2.6 * aspect), 3.0
+    w, h = max(2.1, 0.8 + 2.6 * aspect), 3.0
     shrink = min(1.0, SLICES_MAX_INCHES / (w * ncols))  # bounded width: at most SLICES_MAX_INCHES
     fig, axes = new_figure(ncols, nrows=len(heads), size=(w * shrink, h * shrink + 0.35), layout="constrained")
     gx, gy = np.asarray(slices["grid_x"]), np.asarray(slices["grid_y"])
@@ -303,22 +303,25 @@ def plot_savable_slices(vertices, outlet, slices: dict, *, path, title: str = ""
         ax.plot(d[lab, 0], d[lab, 1], "o", ms=3, color="tab:green", mec="k", mew=0.3)
         ax.plot(d[~lab, 0], d[~lab, 1], "x", ms=4, color="tab:red", mew=1.0)
         w = 0.18 * span * np.array([np.cos(p["heading"]), np.sin(p["heading"])])
-        ax.annotate("", xy=centre + w, xytext=centre, arrowprops={"arrowstyle": "-|>", "color": "tab:blue"})
-        ax.set_title(f"|v| = {p['speed']:.3g} m/s = {p['speed'] / slices['V_max']:.2g} V_max, "
-                     f"heading {np.degrees(p['heading']):.0f}\u00b0", fontsize=9)
+        ax.quiver([centre[0]], [centre[1]], [w[0]], [w[1]], angles="xy", scale_units="xy", scale=1.0,
+                  color="tab:blue", units="inches", width=0.025, headwidth=3.5, headlength=4, headaxislength=3.5,
+                  zorder=6)
+        ax.set_title(f"|v| = {p['speed']:.3g} m/s\n({p['speed'] / slices['V_max']:.2g} V_max)", fontsize=9)
         ax.set_aspect("equal")
         ax.margins(0.04)
         ax.tick_params(labelsize=8)
     for ax in axes[-ncols:]:
         ax.set_xlabel("x (m)", fontsize=9)
-    for ax in axes[::ncols]:
-        ax.set_ylabel("y (m)", fontsize=9)
+    for ax, hd in zip(axes[::ncols], heads):
+        ax.set_ylabel(f"heading {np.degrees(hd):.0f}\u00b0\ny (m)", fontsize=9)
     if title:
         fig.suptitle(title, fontsize=11)
     if all(p["sos"] is None for p in panels):
         axes[0].text(0.02, 0.02, "SOS estimate not certified:\nno contour", transform=axes[0].transAxes,
                      fontsize=8, color="tab:red")
-    fig.legend(handles=_slice_legend(), loc="outside lower center", ncols=4, fontsize=9)
+    fw = fig.get_figwidth()
+    fig.legend(handles=_slice_legend(), loc="outside lower center", ncols=4 if fw >= 10 else (2 if fw >= 5.5 else 1),
+               fontsize=9)
     save_png(fig, path)
 
 

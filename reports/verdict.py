@@ -34,7 +34,8 @@ def cell_status(doc: dict) -> dict[int, tuple[str, str | None]]:
 
     A cell's checks are its own (``cell["checks"]``), its hand-off (``handoff``) and every
     document-level check that names the cell among its ``cells`` (e.g. ``hybrid.runs``,
-    ``savable.handoff``). A cell without any check is ``unknown``.
+    ``savable.handoff``) unless the cell has its own entry of that name (a merged check carries
+    the worst status over all cells). A cell without any check is ``unknown``.
 
     Examples
     --------
@@ -49,9 +50,9 @@ def cell_status(doc: dict) -> dict[int, tuple[str, str | None]]:
         named[c["id"]] += [(ch["status"], ch["name"]) for ch in c.get("checks", [])]
         if c.get("handoff"):
             named[c["id"]].append((c["handoff"]["status"], "savable.handoff"))
-    for ch in doc.get("checks", []):
+    for ch in doc.get("checks", []):  # a merged check's status is its worst cell's: a cell's own entry wins
         for i in ch.get("cells") or ():
-            if i in named:
+            if i in named and all(n != ch["name"] for _, n in named[i]):
                 named[i].append((ch["status"], ch["name"]))
     out = {}
     for i, pairs in named.items():

@@ -7,7 +7,6 @@ import re
 import struct
 from pathlib import Path
 
-import numpy as np
 import pytest
 
 from reports.certificate import (
@@ -16,13 +15,11 @@ from reports.certificate import (
     render_all,
     render_html,
     render_markdown,
-    without_figures,
 )
-from reports.figures import plot_mode_paths, plot_savable_slices
 from reports.fuzz import fuzz_markdown
 from reports.kbounds import render_kbounds, render_kbounds_markdown
 from reports.text import md_table
-from tests.reports_fixtures import load_fixture
+from tests.reports_fixtures import limits_run_folder, load_fixture
 
 room = load_fixture("cert_room_gain.json")  # see tests/reports_fixtures.py
 maze_limits = load_fixture("cert_maze_limits.json")
@@ -144,35 +141,8 @@ def test_kbounds_opens_with_the_verdict():
     check_markdown(md)
 
 
-def _slices(n_speeds: int = 3) -> dict:
-    gx, gy = np.meshgrid(np.linspace(0, 4, 30), np.linspace(0, 1, 10))
-    panels = [{"speed": s, "heading": h, "exact": gy < 0.5, "braking": 0.6 - gy, "sos": 0.4 - gy,
-               "dots": [[1.0, 0.2], [2.0, 0.8]], "dot_savable": [True, False]}
-              for h in (0.0, 1.5) for s in np.linspace(0.3, 1.5, n_speeds)]
-    return {"grid_x": gx, "grid_y": gy, "inside": np.ones_like(gx, bool), "V_max": 1.5, "panels": panels}
-
-
-def _limits_folder(maze_limits, tmp_path) -> Path:
-    """A run folder: the maze-with-limits report, its slices and hybrid-runs figures drawn from made-up data."""
-    out = tmp_path / "lim"
-    out.mkdir()
-    rect = [[0, 0], [4, 0], [4, 1], [0, 1]]
-    slices = [n for n in linked_figures(maze_limits) if n.startswith("savable_cell")]
-    maze_limits = without_figures(maze_limits, slices[2:])  # two slice figures stand for all eleven
-    for name in slices[:2]:
-        plot_savable_slices(rect, 0, _slices(), path=out / name, title=f"{name}: savable-set slices")
-    rng = np.random.default_rng(0)
-    paths = [np.cumsum(rng.normal(0, 0.1, (40, 2)), axis=0) + [5, 4] for _ in range(60)]
-    plot_mode_paths([[np.array([[0, 0], [10, 0], [10, 8], [0, 8]], float)]], [np.array(rect, float)], paths,
-                    [np.minimum(np.arange(40) // 15, 2) for _ in paths], statuses=["reached_goal"] * 58 +
-                    ["timed_out", "left_domain"], starts=[p[0] for p in paths], goal=(9, 7),
-                    path=out / "hybrid_runs.png", title="hybrid runs")
-    render_all(maze_limits, out)
-    return out, maze_limits
-
-
 def test_every_image_is_scaled_and_of_bounded_width(tmp_path):
-    out, doc = _limits_folder(maze_limits, tmp_path)
+    out, doc = limits_run_folder(maze_limits, tmp_path)
     page = (out / "report.html").read_text()
     imgs = re.findall(r"<img [^>]*>", page)
     assert len(imgs) == len(linked_figures(doc)) + len(RENDERED_FIGURES)

@@ -106,3 +106,11 @@ def test_the_verdict_is_plain_data_and_leaves_the_document_alone():
     v = verdict(maze_limits)
     assert json.loads(json.dumps(v)) == v
     assert maze_limits == before
+
+
+def test_a_merged_check_does_not_lend_its_worst_status_to_a_cell_with_its_own_entry():
+    doc = {"summary": {"holds": False}, "cells": [
+        {"id": 0, "checks": [{"name": "savable.sos", "status": "failed"}]},
+        {"id": 3, "checks": [{"name": "savable.sos", "status": "falsified"}]}],
+        "checks": [{"name": "savable.sos", "status": "falsified", "cells": [0, 3]}]}
+    assert cell_status(doc) == {0: ("failed", "savable.sos"), 3: ("falsified", "savable.sos")}

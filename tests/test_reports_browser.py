@@ -34,7 +34,7 @@ def _chromium(*args: str, timeout: float = 120) -> str:
         proc = subprocess.run([str(CHROMIUM), "--headless", "--no-sandbox", "--disable-gpu",
                                "--disable-background-networking", "--disable-component-update", "--disable-sync",
                                "--no-first-run", f"--user-data-dir={profile}", f"--window-size={WIDTH},900",
-                               *args], capture_output=True, text=True, timeout=timeout)
+                               *args], check=False, capture_output=True, text=True, timeout=timeout)
     assert proc.returncode == 0, proc.stderr[-2000:]
     return proc.stdout
 
@@ -42,7 +42,7 @@ def _chromium(*args: str, timeout: float = 120) -> str:
 @pytest.mark.slow
 @pytest.mark.skipif(not CHROMIUM.exists(), reason="needs Debian's chromium at /usr/bin/chromium (apt install chromium)")
 def test_no_image_overflows_the_page_in_chromium(tmp_path):
-    out, doc = limits_run_folder(load_fixture("cert_maze_limits.json"), tmp_path)
+    out, _ = limits_run_folder(load_fixture("cert_maze_limits.json"), tmp_path)
     page = (out / "report.html").read_text()
     probe = out / "probe.html"
     probe.write_text(page.replace("</body>", PROBE + "</body>"))

@@ -86,11 +86,12 @@ def gain_verdict(gain: dict | None, K: float | None) -> str | None:
 def _recorded(doc: dict, K, field_kind):
     """K and the field kind: given, else as the document records them (limits, e-decay entries)."""
     lim = doc.get("limits") or {}
+    inp = doc.get("inputs") or {}
     if K is None:
-        K = lim.get("K")
+        K = inp.get("K", lim.get("K"))
     if K is None:
         K = next((c["edecay"]["K"] for c in doc["cells"] if (c.get("edecay") or {}).get("K") is not None), None)
-    return (None if K is None else float(K)), field_kind or lim.get("field_kind")
+    return (None if K is None else float(K)), field_kind or inp.get("field_kind") or lim.get("field_kind")
 
 
 def _fields(doc: dict, field_kind) -> list[dict]:
@@ -153,7 +154,9 @@ def _headline(v: dict) -> str:
     n = len(v["cells"])
     bits = []
     w = v["worst_cell"]
-    if w is not None and w["status"] != "proven":
+    if w is not None and w["gain"] == "insufficient":
+        bits.append(f"worst cell {w['id']}: K_min = {num(w['K_min'])} >= K, checks at worst {w['status']}")
+    elif w is not None and w["status"] != "proven":
         bits.append(f"worst cell {w['id']}: {w['status']}" + (f" ({w['check']})" if w["check"] else ""))
     bits += [f"{c['name']} {c['status']}" for c in v["deployment_checks"]]
     g = v["gain"]
@@ -179,10 +182,10 @@ def verdict(certificate: dict, *, K: float | None = None, field_kind: str | None
     certificate : dict
         The certificate document.
     K : float, optional, keyword-only
-        The deployment's gain; default: as recorded (``limits.K``, else the e-decay entries'
-        ``K``), else not known (every gain verdict is then ``unknown``).
+        The deployment's gain; default: as recorded (``inputs.K``, else ``limits.K``, else the
+        e-decay entries' ``K``), else not known (every gain verdict is then ``unknown``).
     field_kind : str, optional, keyword-only
-        The deployment's field; default ``limits.field_kind`` when recorded.
+        The deployment's field; default ``inputs.field_kind``, else ``limits.field_kind``, when recorded.
 
     Returns
     -------
@@ -206,7 +209,7 @@ def verdict(certificate: dict, *, K: float | None = None, field_kind: str | None
     >>> v["answer"], v["exit_code"], v["gain"]["cell"], v["gain"]["insufficient"]
     ('no', 1, 1, [0, 1])
     >>> v["headline"]
-    'NO (2 cells): K = 20 is insufficient in 2 of 2 cells (largest K_min = 1763 in cell 1)'
+    'NO (2 cells): worst cell 1: K_min = 1763 >= K, checks at worst proven; K = 20 is insufficient in 2 of 2 cells (largest K_min = 1763 in cell 1)'
     """
     doc = certificate
     K, field_kind = _recorded(doc, K, field_kind)
@@ -223,7 +226,8 @@ def verdict(certificate: dict, *, K: float | None = None, field_kind: str | None
     v = {"answer": _answer(doc, cells, gain, loose), "K": K, "field_kind": field_kind,
          "limits": None if not lim else {"V_max": lim["V_max"], "U_max": lim["U_max"]}, "cells": cells,
          "worst_cell": None if worst is None else {"id": worst["id"], "status": worst["status"],
-                                                   "check": worst["worst_check"], "gain": worst["gain"]},
+                                                   "check": worst["worst_check"], "gain": worst["gain"],
+                                                   "K_min": worst["K_min"]},
          "counts": counts, "deployment_checks": loose, "gain": gain, "fields": _fields(doc, field_kind)}
     v["headline"] = _headline(v)
     v["exit_code"] = 0 if v["answer"] in ("proven", "estimated") else 1

@@ -38,7 +38,7 @@ def test_a_document_level_check_naming_a_cell_sets_its_status():
                       {"name": "geometry.decomposition", "status": "failed", "cells": []}]}
     v = verdict(doc)
     assert [c["status"] for c in v["cells"]] == ["proven", "falsified"]
-    assert v["worst_cell"] == {"id": 1, "status": "falsified", "check": "hybrid.runs", "gain": None}
+    assert v["worst_cell"] == {"id": 1, "status": "falsified", "check": "hybrid.runs", "gain": None, "K_min": None}
     assert v["deployment_checks"] == [{"name": "geometry.decomposition", "status": "failed"}]
     assert v["counts"]["falsified"] == 1 and v["counts"]["proven"] == 1
 

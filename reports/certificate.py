@@ -440,13 +440,17 @@ def render_all(doc: dict, out: Path, *, figures: bool = True, progress=None, K: 
         ``progress(done, total, name)`` after each figure.
     K, field_kind : optional, keyword-only
         The deployment's gain and field when the document does not record them.
-    artefacts : list of str, optional, keyword-only
-        Files beside the report to link; default: those of ``out`` matching
-        :data:`ARTEFACT_PATTERNS` (plus the two reports).
+    artefacts : list of str or "all", optional, keyword-only
+        Files beside the report to link. Default: the two reports and ``certificate.json`` when
+        it is in ``out`` (the same links wherever the certificate is re-rendered); ``"all"``:
+        every file of ``out`` matching :data:`ARTEFACT_PATTERNS` (:func:`artefacts_in`).
     """
     out = Path(out)
-    if artefacts is None:
+    if artefacts == "all":
         artefacts = artefacts_in(out, extra=("report.md", "report.html"))
+    elif artefacts is None:
+        artefacts = [n for n in ("certificate.json", "report.md", "report.html")
+                     if n != "certificate.json" or (out / n).is_file()]
     opts = {"K": K, "field_kind": field_kind, "artefacts": artefacts, "figures": figures}
     files = [atomic_write_text(out / "report.md", render_markdown(doc, **opts)),
              atomic_write_text(out / "report.html", render_html(doc, **opts))]

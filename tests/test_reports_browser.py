@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import html
 import json
 import re
 import subprocess
@@ -47,9 +48,9 @@ def test_no_image_overflows_the_page_in_chromium(tmp_path):
     probe = out / "probe.html"
     probe.write_text(page.replace("</body>", PROBE + "</body>"))
     dom = _chromium("--virtual-time-budget=20000", "--dump-dom", probe.as_uri())
-    m = re.search(r'<pre id="probe">(.*?)</pre>', dom, re.S)
+    m = re.search(r'<pre id="probe">(.*?)</pre>', dom, re.DOTALL)
     assert m, dom[-500:]
-    data = json.loads(m.group(1).replace("&quot;", '"').replace("&amp;", "&").replace("&lt;", "<").replace("&gt;", ">"))
+    data = json.loads(html.unescape(m.group(1)))
     assert data["scroll"] <= data["client"], data  # the page itself never scrolls sideways
     assert len(data["imgs"]) == len(re.findall(r"<img ", page))
     for img in data["imgs"]:

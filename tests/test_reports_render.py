@@ -99,7 +99,7 @@ def test_html_has_everything_the_markdown_has(tmp_path):
     out.mkdir()
     for name in ("certificate.json", "kbounds.md", "automaton.json", "gain_map_c1.png", "notes.txt"):
         (out / name).write_text("x")
-    files = render_all(room, out, K=20.0, field_kind="unit")
+    files = render_all(room, out, K=20.0, field_kind="unit", artefacts="all")
     assert [f.name for f in files] == ["report.md", "report.html", *RENDERED_FIGURES]
     md, page = (out / "report.md").read_text(), (out / "report.html").read_text()
     for text in ("Checks by status: proven 9, estimated 2", "parameter goal_radius", "Statuses: proven = a sound",
@@ -184,3 +184,14 @@ def test_fuzz_markdown_has_no_raw_dicts():
         "numbers": {"margin": -1.234567890123e-05, "where": {"x": 0.5}}}]})
     assert "{'" not in md and "None" not in md and "0.333333333" not in md
     assert "theta = 0.1235" in md and "margin: -1.235e-05" in md
+
+
+def test_by_default_only_the_certificate_and_the_reports_are_linked(tmp_path):
+    """The same links wherever a certificate is re-rendered (``potnav report --out NEW`` copies only it)."""
+    (tmp_path / "automaton.json").write_text("x")
+    render_all(room, tmp_path, figures=False)
+    links = re.findall(r"\]\(([^)]+)\)", (tmp_path / "report.md").read_text())
+    assert links == ["report.md", "report.html"]
+    (tmp_path / "certificate.json").write_text("{}")
+    render_all(room, tmp_path, figures=False)
+    assert re.findall(r"\]\(([^)]+)\)", (tmp_path / "report.md").read_text())[0] == "certificate.json"

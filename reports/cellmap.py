@@ -100,6 +100,7 @@ def map_figure(P: np.ndarray, *, base: float = 6.5, extra_width: float = 0.0):
     fw, fh = max(fw, 4.0), max(fh, 3.2)
     fig, (ax,) = new_figure(1, size=(min(fw + extra_width, MAX_INCHES + extra_width), fh + 0.6),
                             layout="constrained")
+    fig.get_layout_engine().set(w_pad=0.3, h_pad=0.1)  # inches around the axes: labels never touch the edge
     ax.set_xlim(lo[0], hi[0])
     ax.set_ylim(lo[1], hi[1])
     ax.set_aspect("equal")

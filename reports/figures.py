@@ -191,7 +191,7 @@ def _outside_legend(ax, handles=None, **kw) -> None:
     h, _ = ax.get_legend_handles_labels()
     h = list(handles or []) + h + [Patch(facecolor="0.25", label="obstacle"),
                                    Line2D([], [], color="0.45", ls=":", label="cell edges")]
-    ax.legend(handles=h, loc="upper left", bbox_to_anchor=(1.02, 1.0), borderaxespad=0.0, **kw)
+    ax.figure.legend(handles=h, loc="outside right upper", **kw)
 
 
 #: Colours of the hybrid modes by rank: Save, intermediate, nominal (goal in the goal cell).

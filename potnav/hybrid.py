@@ -92,6 +92,9 @@ __all__ = [
     "mode_policy",
     "domain_margins",
     "highest_mode",
+    "hybrid_policies",
+    "mode_control",
+    "settled_rank",
     "simulate_hybrid",
 ]
 
@@ -123,7 +126,7 @@ def _extent(cell) -> float:
 
 
 def domain_margins(cell, q, qdot, *, K: float, kind: str = "unit", U_max: float, V_max: float,
-                   upto: int = 2) -> np.ndarray:
+                   upto: int = 2, field=None) -> np.ndarray:
     r"""Scaled margins of the nested domains ``D_0 .. D_upto``, ``(..., upto + 1)``.
 
     .. math::
@@ -147,6 +150,9 @@ def domain_margins(cell, q, qdot, *, K: float, kind: str = "unit", U_max: float,
         Field variant of ``X``.
     upto : {0, 1, 2}, keyword-only
         Highest rank to evaluate (``2`` needs the field and its Jacobian).
+    field : tuple of ndarray, optional, keyword-only
+        ``(X, DX)`` at ``q`` when the caller has them already (``cell.field_and_jacobian(q,
+        kind=kind)``), else they are computed.
 
     Examples
     --------
@@ -166,7 +172,7 @@ def domain_margins(cell, q, qdot, *, K: float, kind: str = "unit", U_max: float,
     if upto >= 1:
         out.append(np.minimum(m0, (V * V - (qdot[..., 0] ** 2 + qdot[..., 1] ** 2)) / (V * V)))
     if upto >= 2:
-        X, DX = cell.field_and_jacobian(q, kind=kind)
+        X, DX = cell.field_and_jacobian(q, kind=kind) if field is None else field
         u = velocity_reference(X, DX, qdot, K=as_real(K, name="K", positive=True))
         out.append(np.minimum(out[1], (U * U - (u[..., 0] ** 2 + u[..., 1] ** 2)) / (U * U)))
     return np.stack(out, axis=-1)
@@ -185,6 +191,69 @@ def highest_mode(cell, q, qdot, *, K: float, kind: str = "unit", U_max: float, V
     """
     m = domain_margins(cell, q, qdot, K=K, kind=kind, U_max=U_max, V_max=V_max)
     return np.sum(m >= 0, axis=-1) - 1
+
+
+def settled_rank(m, *, tol: float) -> np.ndarray:
+    """Highest rank whose domain holds within ``tol / 2``, ``-1`` if none; ``(...,)`` int.
+
+    The decision at a located event (a switch up when it exceeds the current rank, else the
+    domain was left), shared with :class:`potnav.controller.Controller`'s per-sample decision.
+    Half the tolerance either way: the event's located state is past the threshold by rounding
+    only, and a re-evaluation must not flip its sign.
+
+    Parameters
+    ----------
+    m : array_like (..., 3)
+        Margins from :func:`domain_margins`.
+    tol : float, keyword-only
+        The domain tolerance (``domain_tol``).
+
+    Examples
+    --------
+    >>> settled_rank([[0.1, 0.0, -1e-12], [0.2, -0.1, -0.2]], tol=1e-9).tolist()
+    [2, 0]
+    """
+    return np.sum(np.asarray(m) >= -0.5 * tol, axis=-1) - 1
+
+
+def hybrid_policies(*, K: float, U_max: float, V_max: float, kind: str = "unit", save="braking",
+                    e_small: float | None = None) -> tuple:
+    """The laws of the chain, ``(save, intermediate, nominal, goal)`` (see the module table).
+
+    Parameters are those of :func:`simulate_hybrid` (``e_small`` default ``1e-3 V_max``).
+
+    Examples
+    --------
+    >>> [type(p).__name__ for p in hybrid_policies(K=5.0, U_max=20.0, V_max=1.5)]
+    ['SavePolicy', 'IntermediatePolicy', 'NominalPolicy', 'GoalPolicy']
+    """
+    U = as_real(U_max, name="U_max", positive=True)
+    V = as_real(V_max, name="V_max", positive=True)
+    return (
+        _save_policy(save, U),
+        IntermediatePolicy(U_max=U, kind=kind, e_small=1e-3 * V if e_small is None else e_small),
+        NominalPolicy(K=K, kind=kind),
+        GoalPolicy(K=K, kind=kind),
+    )
+
+
+def mode_control(policies, cell, rank: int, q, qdot) -> np.ndarray:
+    """Applied acceleration ``(m, 2)`` of mode ``rank`` of ``cell`` at states ``q, qdot`` ``(m, 2)``.
+
+    ``policies`` from :func:`hybrid_policies`; rank 2 of the goal cell is the goal law.
+    Non-finite values are passed through (no warnings), for the caller to judge.
+
+    Examples
+    --------
+    >>> from potnav.cell import Cell
+    >>> cell = Cell.build([[0, 0], [1, 0], [1, 1], [0, 1]], outlet=2)
+    >>> pol = hybrid_policies(K=1.0, U_max=2.0, V_max=1.0)
+    >>> mode_control(pol, cell, 0, [[0.5, 0.5]], [[0.0, 1.0]]).tolist()
+    [[-0.0, -2.0]]
+    """
+    pol = policies[3] if (rank == 2 and cell.is_goal) else policies[rank]
+    with np.errstate(all="ignore"):
+        return pol.control(cell, q, qdot)
 
 
 @dataclass(frozen=True, eq=False)
@@ -365,12 +434,7 @@ def simulate_hybrid(
         qdot0 = qdot0[None]
     if qdot0.shape != q0.shape or not np.all(np.isfinite(qdot0)):
         raise InputError(f"qdot0 must be finite with shape {q0.shape}")
-    policies = (
-        _save_policy(save, U),
-        IntermediatePolicy(U_max=U, kind=kind, e_small=1e-3 * V if e_small is None else e_small),
-        NominalPolicy(K=K, kind=kind),
-        GoalPolicy(K=K, kind=kind),
-    )
+    policies = hybrid_policies(K=K, U_max=U, V_max=V, kind=kind, save=save, e_small=e_small)
     run = _Run(deployment, policies, dict(K=K, kind=kind, U_max=U, V_max=V), domain_tol=float(domain_tol),
                etol=event_tolerance(deployment, event_tol), record=record)
     run.start(q0, qdot0)
@@ -437,9 +501,7 @@ class _Run:
         out = np.empty((len(yy), 2))
         for key, sel in groups(cc * 3 + rr):
             ci, r = divmod(int(key), 3)
-            pol = self.policies[3] if (r == 2 and self.cells[ci].is_goal) else self.policies[r]
-            with np.errstate(all="ignore"):
-                out[sel] = pol.control(self.cells[ci], yy[sel, :2], yy[sel, 2:])
+            out[sel] = mode_control(self.policies, self.cells[ci], r, yy[sel, :2], yy[sel, 2:])
         return out
 
     def rhs(self, yy, idx) -> np.ndarray:
@@ -487,10 +549,8 @@ class _Run:
             if f is not None:
                 self._cross(k, ci, f, tt)
                 continue
-            # half the tolerance either way: the event's located state is past the threshold by
-            # rounding only, and a re-evaluation must not flip its sign
             m = domain_margins(self.cells[ci], q, yy[k, 2:], **self.lim)
-            new = int(np.sum(m >= -0.5 * tol)) - 1
+            new = int(settled_rank(m, tol=tol))
             if new > r:
                 self._switch(k, ci, new, tt)
                 continue

@@ -15,6 +15,7 @@ from importlib import import_module
 
 _WHERE = {
     "Cell": "potnav.cell",
+    "Controller": "potnav.controller",
     "check_exact": "potnav.decompose",
     "decompose": "potnav.decompose",
     "Deployment": "potnav.deployment",

@@ -241,9 +241,12 @@ class Controller:
             raise InputError(f"velocities must be finite with the positions' shape {np.shape(q)}, got {v.shape}")
         v = v.reshape(-1, 2)
         ev = self._track(flat)
-        u = np.empty_like(flat)
-        for ci, sel in groups(self._cell):
-            u[sel] = self._cell_step(int(ci), flat[sel], v[sel], sel, ev)
+        if len(flat) == 1:  # one robot: no grouping
+            u = self._cell_step(int(self._cell[0]), flat, v, np.zeros(1, dtype=np.int64), ev)
+        else:
+            u = np.empty_like(flat)
+            for ci, sel in groups(self._cell):
+                u[sel] = self._cell_step(int(ci), flat[sel], v[sel], sel, ev)
         bad = ~np.all(np.isfinite(u), axis=1)
         if bad.any():
             u[bad] = self._brake.control(None, flat[bad], v[bad])
@@ -261,19 +264,21 @@ class Controller:
             return velocity_reference(X, DX, v, K=self.K)
         with np.errstate(all="ignore"):
             m = domain_margins(cell, q, v, field=(X, DX), **self._lim)
-        entered = np.isin(ev[sel], (_HANDOFF, _START, _RELOC))
+        e = ev[sel]
+        entered = (e == _HANDOFF) | (e == _START) | (e == _RELOC)
         r = self._rank[sel]
         top = settled_rank(m, tol=self.domain_tol)
         fresh = np.sum(m >= 0, axis=-1) - 1  # highest_mode: the hand-off rule
         holds = m[np.arange(len(r)), np.maximum(r, 0)] >= -self.domain_tol
         new = np.where(entered, fresh, np.where(top > r, top, np.where(holds, r, top)))
-        e = ev[sel]
         e = np.where(~entered & (top > r), _UP, e)
         e = np.where(~entered & (top <= r) & ~holds, _LEFT, e)
         e = np.where(new < 0, _BLOCKED, e)
         ev[sel] = e
         new = np.maximum(new, 0)
         self._rank[sel] = new
+        if np.all(new == 2):
+            return velocity_reference(X, DX, v, K=self.K)
         u = np.empty_like(q)
         for r_, rows in groups(new):
             if r_ == 2:

@@ -146,7 +146,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     s = sub.add_parser("simulate", help="simulate a deployment of a free space")
     s.add_argument("map", type=Path, help="free space: .wkt, .geojson/.json, .mesh, or vertex list .txt/.csv")
-    s.add_argument("--goal", type=parse_point, required=True, metavar="X,Y")
+    s.add_argument("--goal", type=parse_point, default=None, metavar="X,Y", help="goal (needed without --scen)")
     s.add_argument("--start", type=parse_point, action="append", default=[], metavar="X,Y",
                    help="start position (repeatable)")
     s.add_argument("--velocity", type=parse_point, action="append", default=[], metavar="VX,VY",
@@ -164,6 +164,9 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--save", choices=("braking", "steering"), default="braking",
                    help="Save policy of the hybrid run (default braking)")
     s.add_argument("--out", type=Path, default=None, help="write trajectories.json and simulation.png here")
+    from verify import scenario_cli
+
+    scenario_cli.add_arguments(s)
 
     c = sub.add_parser("certify", help="run every check on a free space or deployment file; write the certificate")
     c.add_argument("input", type=Path, nargs="?", default=None,
@@ -468,6 +471,13 @@ def _cmd_simulate(args) -> int:
 
     if (args.V_max is None) != (args.U_max is None):
         raise InputError("give --V-max and --U-max together")
+    if args.scen is not None:
+        from verify import scenario_cli
+
+        with _output(args, args.out) if args.out is not None else contextlib.nullcontext() as tmp:
+            return scenario_cli.run(args, tmp)
+    if args.goal is None:
+        raise InputError("give --goal X,Y (or --scen FILE.scen)")
     hybrid = args.V_max is not None
     starts = np.array(args.start, dtype=float).reshape(-1, 2)
     if len(starts) == 0:

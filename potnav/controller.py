@@ -50,7 +50,13 @@ import numpy as np
 from potnav.arrays import as_real
 from potnav.cellindex import CellIndex
 from potnav.errors import InputError
-from potnav.hybrid import domain_margins, hybrid_policies, mode_control, mode_policy, settled_rank
+from potnav.hybrid import (
+    domain_margins,
+    hybrid_policies,
+    mode_control,
+    mode_policy,
+    settled_rank,
+)
 from potnav.policies import FIELD_KINDS, velocity_reference
 from potnav.save import SavePolicy
 from potnav.simulate import groups

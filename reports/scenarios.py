@@ -40,7 +40,7 @@ def scenario_markdown(summary: dict, rows, *, title: str = "Scenario batch", uni
     ...      "ratio_worst": 1.1}
     >>> md = scenario_markdown(s, [(0, (0.5, 0.5), (2.5, 0.5), 2.0, "reached_goal", 2.0, 2.2, 1.1)])
     >>> md.splitlines()[-1]
-    '| 1 | 0 | (0.5, 0.5) | (2.5, 0.5) | 2 | reached_goal | 2 | 2.2 | 1.1 |'
+    '| 1 | 0 | (0.5, 0.5) | (2.5, 0.5) | 2 | reached_goal | 2 | 2.2 | 1.100 |'
     """
     counts = ", ".join(f"{k} {v}" for k, v in summary["counts"].items())
     out = [

@@ -40,7 +40,8 @@ sample instead of at a located event):
 
 Events (:data:`EVENTS`, the last sample's per robot in :attr:`Controller.event`, totals in
 :attr:`Controller.counts`): ``""`` (none), ``start``, ``handoff``, ``switch_up``,
-``left_domain``, ``blocked``, ``relocated``, ``outside``, ``nonfinite``.
+``left_domain``, ``blocked``, ``relocated``, ``outside``, ``nonfinite``; one per sample, a
+location event (``outside``, ``relocated``) reported over a mode event of the same sample.
 """
 
 from __future__ import annotations
@@ -277,9 +278,10 @@ class Controller:
         fresh = np.sum(m >= 0, axis=-1) - 1  # highest_mode: the hand-off rule
         holds = m[np.arange(len(r)), np.maximum(r, 0)] >= -self.domain_tol
         new = np.where(entered, fresh, np.where(top > r, top, np.where(holds, r, top)))
-        e = np.where(~entered & (top > r), _UP, e)
-        e = np.where(~entered & (top <= r) & ~holds, _LEFT, e)
-        e = np.where(new < 0, _BLOCKED, e)
+        free = e == _NONE  # a location event (outside, relocated) is the one reported
+        e = np.where(free & (top > r), _UP, e)
+        e = np.where(free & (top <= r) & ~holds, _LEFT, e)
+        e = np.where(entered & (new < 0), _BLOCKED, e)
         ev[sel] = e
         new = np.maximum(new, 0)
         self._rank[sel] = new

@@ -55,6 +55,8 @@ class SampledRun:
         The controller's event totals (:data:`potnav.controller.EVENTS`).
     dt : float
     kinematic : bool
+    modes : ndarray (k, M) of str or None
+        The controller's mode ids at each sample (with ``record_modes=True``).
     """
 
     t: np.ndarray
@@ -67,6 +69,7 @@ class SampledRun:
     counts: np.ndarray
     dt: float
     kinematic: bool
+    modes: np.ndarray | None = None
 
 
 def disk_noise(rng, shape, radius: float) -> np.ndarray:
@@ -86,7 +89,7 @@ def disk_noise(rng, shape, radius: float) -> np.ndarray:
 
 
 def run_sampled(ctrl, q0, qdot0=None, *, dt: float, t_max: float, noise_q: float = 0.0, noise_v: float = 0.0,
-                seed: int = 0, kinematic: bool = False) -> SampledRun:
+                seed: int = 0, kinematic: bool = False, record_modes: bool = False) -> SampledRun:
     """Run robots from ``q0`` under ``ctrl`` at the rate ``1/dt`` until all arrive or ``t_max``.
 
     Parameters
@@ -103,6 +106,8 @@ def run_sampled(ctrl, q0, qdot0=None, *, dt: float, t_max: float, noise_q: float
     seed : int, keyword-only
     kinematic : bool, keyword-only
         Command the velocity :meth:`Controller.velocity` instead of ``step``.
+    record_modes : bool, keyword-only
+        Keep the mode ids (:attr:`Controller.mode`) of every sample.
 
     Returns
     -------
@@ -121,7 +126,7 @@ def run_sampled(ctrl, q0, qdot0=None, *, dt: float, t_max: float, noise_q: float
     ctrl.reset()
     M = len(q)
     arrival = np.full(M, np.nan)
-    ts, qs, vs, us, cs = [], [], [], [], []
+    ts, qs, vs, us, cs, ms = [], [], [], [], [], []
     n_steps = int(np.ceil(t_max / dt))
     for k in range(n_steps + 1):
         t = k * dt
@@ -135,6 +140,8 @@ def run_sampled(ctrl, q0, qdot0=None, *, dt: float, t_max: float, noise_q: float
         u = np.where(done[:, None], np.nan, u)
         ts.append(t), qs.append(q.copy()), vs.append(u.copy() if kinematic else v.copy()), us.append(u)
         cs.append(np.asarray(ctrl.cell).reshape(M).copy())
+        if record_modes:
+            ms.append(np.asarray(ctrl.mode, dtype=object).reshape(M))
         if done.all() or k == n_steps:
             break
         hold = np.where(done[:, None], 0.0, u)
@@ -145,4 +152,5 @@ def run_sampled(ctrl, q0, qdot0=None, *, dt: float, t_max: float, noise_q: float
             v = np.where(done[:, None], 0.0, v + dt * hold)
     return SampledRun(t=readonly(np.array(ts)), q=readonly(np.array(qs)), qdot=readonly(np.array(vs)),
                       u=readonly(np.array(us)), cell=readonly(np.array(cs)), reached=readonly(~np.isnan(arrival)),
-                      arrival=readonly(arrival), counts=readonly(ctrl.counts.copy()), dt=dt, kinematic=kinematic)
+                      arrival=readonly(arrival), counts=readonly(ctrl.counts.copy()), dt=dt, kinematic=kinematic,
+                      modes=np.array(ms, dtype=object) if record_modes else None)

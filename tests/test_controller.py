@@ -188,3 +188,22 @@ def test_sampled_noise_is_bounded(ell):
     assert run.reached.all() and run.q.shape[1:] == (1, 2) and run.cell.shape == run.t.shape + (1,)
     again = run_sampled(Controller(ell, **LIM), [[2.5, 0.5]], dt=0.02, t_max=30.0, noise_q=0.01, noise_v=0.02)
     assert np.array_equal(run.q, again.q)  # same seed, same run
+
+
+def test_excursions_on_the_hold_trajectory(ell):
+    from potnav.sampled import SampledRun
+    from verify.bench_controller import excursions, min_ok_rate
+
+    # kinematic hold from (2.5, 0.5) to (3.5, 0.5): half a unit past the wall x = 3 of cell 1
+    q = np.array([[[2.5, 0.5]], [[3.5, 0.5]]])
+    u = np.array([[[10.0, 0.0]], [[np.nan, np.nan]]])
+    run = SampledRun(t=np.array([0.0, 0.1]), q=q, qdot=u, u=u, cell=np.array([[1], [1]]), reached=np.array([False]),
+                     arrival=np.array([np.nan]), counts=np.zeros((1, len(EVENTS)), dtype=int), dt=0.1,
+                     kinematic=True)
+    e_fs, e_cell = excursions(ell, run)
+    assert e_fs.tolist() == pytest.approx([0.5]) and e_cell.tolist() == pytest.approx([0.5])
+    run = SampledRun(t=np.array([0.0, 0.1]), q=np.array([[[2.5, 0.5]], [[0.5, 2.0]]]), qdot=u, u=u * 0,
+                     cell=np.array([[1], [0]]), reached=np.array([False]), arrival=np.array([np.nan]),
+                     counts=np.zeros((1, len(EVENTS)), dtype=int), dt=0.1, kinematic=True)
+    assert [e.tolist() for e in excursions(ell, run)] == [[0.0], [0.0]]
+    assert min_ok_rate([{"rate_hz": 5, "success_rate": 1.0}, {"rate_hz": 10, "success_rate": 0.9}]) is None

@@ -207,3 +207,16 @@ def test_excursions_on_the_hold_trajectory(ell):
                      counts=np.zeros((1, len(EVENTS)), dtype=int), dt=0.1, kinematic=True)
     assert [e.tolist() for e in excursions(ell, run)] == [[0.0], [0.0]]
     assert min_ok_rate([{"rate_hz": 5, "success_rate": 1.0}, {"rate_hz": 10, "success_rate": 0.9}]) is None
+
+
+def test_readme_controller_example():
+    import doctest
+
+    from helpers import ROOT
+
+    text = (ROOT / "README.md").read_text()
+    part = text[text.index("## A controller for your own loop"):text.index("### Sampled data and noise")]
+    test = doctest.DocTestParser().get_doctest(part, {}, "README controller", "README.md", 0)
+    runner = doctest.DocTestRunner(optionflags=doctest.ELLIPSIS)
+    runner.run(test)
+    assert runner.summarize(verbose=False).failed == 0 and len(test.examples) >= 8

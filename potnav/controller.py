@@ -297,7 +297,7 @@ class Controller:
 
     def _note(self, ev) -> None:
         self._event = ev
-        np.add.at(self.counts, (np.arange(len(ev)), ev), 1)
+        self.counts[np.arange(len(ev)), ev] += 1  # one event per row: no repeated index
 
     def __repr__(self) -> str:
         lim = f", U_max={self.U_max:g}, V_max={self.V_max:g}" if self.limited else ""

@@ -50,7 +50,7 @@ __all__ = ["grid_map", "bench_latency", "bench_agreement", "bench_sampled", "exc
 
 #: limits and gain of the runs (the maze values of :mod:`potnav.hybrid`'s notes)
 LIMITS = {"K": 5.0, "U_max": 20.0, "V_max": 1.5}
-RATES = (5, 10, 20, 50, 100, 200)
+RATES = (2, 3, 5, 10, 20, 50, 100, 200)
 
 
 def grid_map(n: int = 32):

@@ -100,10 +100,18 @@ def bench_latency(dep, start, *, n: int = 2000, dt: float = 0.01, name: str = ""
         field.append(t1 - t0), loc_tree.append(t2 - t1), loc_grid.append(t3 - t2)
     med, p99 = _percentiles(lat)
     f_med, _ = _percentiles(field)
+    x0, y0, x1, y1 = dep.free_space.geometry.bounds
+    batch = np.random.default_rng(0).uniform([x0, y0], [x1, y1], size=(100_000, 2))
+    t0 = time.process_time()
+    index.locate(batch)
+    t1 = time.process_time()
+    dep.locate(batch)
+    t2 = time.process_time()
     return {"name": f"Controller.step latency ({name})", "cells": len(dep.cells), "calls": n,
             "median_us": med, "p99_us": p99, "field_and_jacobian_median_us": f_med,
             "ratio_to_field": med / f_med, "overhead_us": med - f_med,
             "locate_strtree_median_us": _percentiles(loc_tree)[0], "locate_index_median_us": _percentiles(loc_grid)[0],
+            "locate_batch_us_per_point": {"index": (t1 - t0) * 10.0, "strtree": (t2 - t1) * 10.0},
             "target": "under 50 us median on 1,000 cells", "met": bool(med < 50.0) if len(dep.cells) >= 1000 else None}
 
 
@@ -224,7 +232,8 @@ def _print(r: dict) -> None:
         print(f"{r['name']}: {r['cells']} cells, median {r['median_us']:.0f} us, p99 {r['p99_us']:.0f} us CPU per "
               f"call; field_and_jacobian alone {r['field_and_jacobian_median_us']:.0f} us (ratio "
               f"{r['ratio_to_field']:.2f}); locate: CellIndex {r['locate_index_median_us']:.0f} us vs STRtree "
-              f"{r['locate_strtree_median_us']:.0f} us; target {r['target']}: "
+              f"{r['locate_strtree_median_us']:.0f} us (10^5 points: {r['locate_batch_us_per_point']['index']:.2f} vs "
+              f"{r['locate_batch_us_per_point']['strtree']:.2f} us each); target {r['target']}: "
               f"{ {True: 'met', False: 'NOT met', None: 'n/a'}[r['met']]}")
     elif "hybrid_reached" in r:
         for x in r["rows"]:

@@ -97,6 +97,7 @@ def test_blocked_points_are_reported_not_run(merged):
     assert run.summary()["success_rate"] == pytest.approx(1 / 3)
 
 
+@pytest.mark.slow
 def test_cli_scen_writes_table_and_figure(tmp_path, capsys):
     args = ["simulate", str(DATA / "arena-merged.mesh"), "--scen", str(DATA / "arena.scen"), "--scen-first", "3"]
     assert main(args + ["--out", str(tmp_path / "a")]) == 0

@@ -236,8 +236,7 @@ def _path_length(states) -> float:
 
 
 def _simulate(dep, starts, *, K, kind, dynamic, U_max, V_max, t_max):
-    from potnav.hybrid import simulate_hybrid
-    from potnav.simulate import simulate
+    from potnav import simulate, simulate_hybrid
 
     if U_max is not None:
         return simulate_hybrid(dep, starts, K=K, U_max=U_max, V_max=V_max, kind=kind, t_max=t_max)
@@ -269,7 +268,7 @@ def run_scenarios(free_space, scenarios: Scenarios, *, frame: str = "grid", K: f
     -------
     ScenarioRun
     """
-    from potnav.deployment import deploy
+    from potnav import deploy
 
     if (U_max is None) != (V_max is None):
         raise InputError("give U_max and V_max together")

@@ -133,3 +133,15 @@ def test_cli_scen_format_error(tmp_path, capsys):
     assert "bad.scen:2: expected 9 tab-separated fields" in err and err.count("\n") == 1
     assert main(["simulate", str(DATA / "arena-merged.mesh")]) == 2
     assert "give --goal" in capsys.readouterr().err
+
+
+def test_batch_dynamic_and_hybrid(merged):
+    sc = read_scenarios(DATA / "arena.scen").head(2)
+    hyb = run_scenarios(merged, sc, K=5.0, U_max=20.0, V_max=1.5)
+    dyn = run_scenarios(merged, sc, K=5.0, dynamic=True)
+    assert (hyb.mode, dyn.mode) == ("hybrid", "dynamic")
+    assert hyb.status.tolist() == dyn.status.tolist() == ["reached_goal"] * 2
+    # from rest in the nominal domain all the way, the hybrid run is the dynamic one
+    assert np.allclose(hyb.time, dyn.time, rtol=1e-9) and np.allclose(hyb.length, dyn.length, rtol=1e-9)
+    with pytest.raises(InputError, match="together"):
+        run_scenarios(merged, sc, U_max=20.0)

@@ -29,15 +29,17 @@ REPO = Path(__file__).resolve().parents[1]
 
 _BATCH = """
 import com.verivital.hyst.main.Hyst;
+import java.lang.management.ManagementFactory;
 import java.nio.file.*;
 
 public class HystBatch {
     public static void main(String[] a) throws Exception {
         for (String line : Files.readAllLines(Paths.get(a[0]))) {
             if (line.isEmpty()) continue;
-            long t0 = System.nanoTime();
+            long t0 = System.nanoTime(), c0 = ManagementFactory.getThreadMXBean().getCurrentThreadCpuTime();
             int rc = Hyst.runWithArguments(line.split("\\t", -1));
-            System.out.println("HYSTBATCH rc=" + rc + " ms=" + (System.nanoTime() - t0) / 1000000);
+            long cpu = ManagementFactory.getThreadMXBean().getCurrentThreadCpuTime() - c0;
+            System.out.println("HYSTBATCH rc=" + rc + " ms=" + (System.nanoTime() - t0) / 1000000 + " cpu_ms=" + cpu / 1000000);
         }
     }
 }
@@ -72,20 +74,35 @@ def hyst_missing() -> str | None:
     return None
 
 
+#: JVM heap (8 GiB; the default is a quarter of the memory): HyST's HyCreate printer expands nonlinear invariants
+#: into large trees; on arena-merged with limits it outgrew 11 GB and was killed, so that print is not asked for.
+HEAP = "-Xmx8g"
+
+
 def run_hyst(jobs: list[list[str]], workdir: Path, *, timeout: float = 1800.0) -> list[int]:
-    """Run HyST once per job (its command-line arguments) in one JVM; the exit codes."""
+    """Run HyST once per job (its command-line arguments) in one JVM; the exit codes.
+
+    ``<workdir>/hyst.log`` keeps HyST's output with one ``HYSTBATCH rc=.. ms=.. cpu_ms=..`` line per
+    job (wall and the batch thread's CPU milliseconds; :func:`hyst_times` reads them).
+    """
     workdir = Path(workdir)
     src = workdir / "HystBatch.java"
     src.write_text(_BATCH)
     (workdir / "jobs.txt").write_text("".join("\t".join(j) + "\n" for j in jobs))
     jar = hyst_dir() / "Hyst.jar"
-    res = subprocess.run(["java", "-Xss256m", "-cp", str(jar), str(src), str(workdir / "jobs.txt")], cwd=workdir,
+    res = subprocess.run(["java", "-Xss256m", HEAP, "-cp", str(jar), str(src), str(workdir / "jobs.txt")], cwd=workdir,
                          capture_output=True, text=True, timeout=timeout, check=False)
     (workdir / "hyst.log").write_text(res.stdout + res.stderr)
-    codes = [int(m) for m in re.findall(r"^HYSTBATCH rc=(-?\d+)", res.stdout, re.M)]
+    codes = [int(m) for m in re.findall(r"^HYSTBATCH rc=(-?\d+)", res.stdout, re.MULTILINE)]
     if len(codes) != len(jobs):
         raise RuntimeError(f"HyST batch ended early: {res.stdout[-2000:]}{res.stderr[-2000:]}")
     return codes
+
+
+def hyst_times(workdir: Path) -> list[tuple[int, int]]:
+    """(wall ms, CPU ms) of each job of the last batch run in ``workdir``."""
+    text = (Path(workdir) / "hyst.log").read_text(errors="replace")
+    return [(int(a), int(b)) for a, b in re.findall(r"^HYSTBATCH rc=-?\d+ ms=(\d+) cpu_ms=(\d+)", text, re.MULTILINE)]
 
 
 def hyst_job(xml: Path, cfg: Path, out: Path, printer: str, *params: str) -> list[str]:

@@ -11,8 +11,8 @@ import shutil
 
 import numpy as np
 import pytest
-
 from hystrun import PysimModel, hyst_job, hyst_missing, run_hyst
+
 from potnav import FreeSpace, deploy
 from potnav.examples import data_path, maze
 from potnav.hybrid import domain_margins, simulate_hybrid
@@ -22,10 +22,13 @@ from verify.automaton import build_automaton
 from verify.spaceex import SpaceExModel, compare_models, parse_spaceex, write_spaceex
 
 pytestmark = pytest.mark.skipif(hyst_missing() is not None, reason=f"HyST cannot run: {hyst_missing()}")
-#: The whole printer matrix (maze and arena-merged, with and without limits: ~230 MB of HyST output, 10-20 min
-#: on 2 cores) runs on request; the suite keeps the small export through every printer.
+#: The suite runs the maze without limits and the L-shaped map with and without limits through every printer,
+#: the pysim comparisons and re-print read-backs of the maze (no limits) and the L-shape (limits), and the
+#: pysim runs of the maze with limits; the maze with limits and arena-merged (15-75 MB exports, HyST
+#: minutes per printer on 2 cores) run on request.
 full_matrix = pytest.mark.skipif(os.environ.get("POTNAV_HYST_FULL") != "1",
-                                 reason="the full HyST matrix (10-20 min) runs with POTNAV_HYST_FULL=1")
+                                 reason="the maze with limits and arena-merged through every printer (15-75 MB "
+                                        "exports, 10-20 min) run with POTNAV_HYST_FULL=1")
 
 PRINTERS = ("flowstar", "dreach", "hycreate", "hycomp", "spaceex", "pysim")
 #: HyST's dReach and HyComp printers take one initial mode: those get the one-start export,
@@ -52,14 +55,14 @@ def printed(printer: str, path) -> tuple[set, collections.Counter]:
         names, pairs = {loc.name for loc in m.locations}, [(t.source, t.target) for t in m.transitions]
     elif printer == "flowstar":
         modes, jumps = text.split("\n    jumps\n")
-        names = set(re.findall(r"^ {8}(c\w+)\n {8}\{", modes, re.M))
-        pairs = re.findall(r"^ {8}(c\w+) -> (c\w+)$", jumps, re.M)
+        names = set(re.findall(r"^ {8}(c\w+)\n {8}\{", modes, re.MULTILINE))
+        pairs = re.findall(r"^ {8}(c\w+) -> (c\w+)$", jumps, re.MULTILINE)
     elif printer == "dreach":
-        names = set(re.findall(r"^// (c\w+)\n\{", text, re.M))
-        pairs = re.findall(r"^ +// (c\w+) -> (c\w+) \(", text, re.M)
+        names = set(re.findall(r"^// (c\w+)\n\{", text, re.MULTILINE))
+        pairs = re.findall(r"^ +// (c\w+) -> (c\w+) \(", text, re.MULTILINE)
     elif printer == "hycomp":
         names = set(re.search(r"location: \{([^}]*)\}", text).group(1).replace(" ", "").split(",")) - {"_error"}
-        pairs = re.findall(r"^ +-- (c\w+) -> (c\w+) \(", text, re.M)
+        pairs = re.findall(r"^ +-- (c\w+) -> (c\w+) \(", text, re.MULTILINE)
     else:  # hycreate
         names = set(re.findall(r'<void method="put">\s*<string>(c\w+)</string>\s*<object class="[\w.]*ModeData"',
                                text))
@@ -156,106 +159,133 @@ def reference_guard(A, dep, src, dst, s):
 
 # ----------------------------------------------------------------- fixtures
 #: HyST's HyCreate printer expands every nonlinear invariant into min/max points: on the maze
-#: with limits it writes 228 MB from 15 MB, and on arena-merged with limits (75 MB) it runs out
-#: of the JVM's default heap (java.lang.OutOfMemoryError), so that one print is not asked for.
+#: with limits it writes 228 MB from 15 MB; on arena-merged with limits (72 MB) it ran out of the
+#: JVM's default heap (java.lang.OutOfMemoryError), and with -Xmx12g its JVM grew past 11 GB
+#: resident in 6 minutes and was killed by the kernel (out of memory): a HyST limitation, so that
+#: one print is not asked for (test_hycreate_cannot_print_the_arena_with_limits says so).
 TOO_BIG = {("arena", "limits", "hycreate")}
+ELL = [[0, 0], [3, 0], [3, 1], [1, 1], [1, 3], [0, 3]]
 
 
-def _models(tmp, name, dep, starts):
-    """Exports (box and one-start) with and without limits, printed by every printer in one batch."""
+def _exports(tmp, name, dep, starts, tags):
+    """Exports (box and one-start) per tag (its limits), and the HyST jobs printing them with every printer."""
     jobs, out = [], {}
-    for tag, lim in (("free", {}), ("limits", LIMITS)):
+    for tag, lim in tags.items():
         A = build_automaton(dep, K=K, **lim)
         box = write_spaceex(A, dep, tmp / f"{name}_{tag}")
         one = write_spaceex(A, dep, tmp / f"{name}_{tag}_start", starts=starts[:1],
                             forbidden_modes=[f"c{dep.goal_cell}.goal"])
         for p in PRINTERS:
-            if (name, tag, p) in TOO_BIG:
-                continue
-            xml, cfg = one if p in SINGLE_START else box
-            jobs.append(hyst_job(xml, cfg, tmp / f"{name}_{tag}.{p}", p))
-        out[tag] = (A, box, one)
-    codes = run_hyst(jobs, tmp)
-    return out, dict(zip([j[4] for j in jobs], codes))
+            if (name, tag, p) not in TOO_BIG:
+                xml, cfg = one if p in SINGLE_START else box
+                jobs.append(hyst_job(xml, cfg, tmp / f"{name}_{tag}.{p}", p))
+        out[(name, tag)] = (dep, A, box, one)
+    return out, jobs
 
 
-@pytest.fixture(scope="module")
-def maze_hyst(tmp_path_factory):
+#: Starts and start velocities of the pysim runs per map (with limits): Save first, at rest, Save first.
+RUNS = {"maze": (np.array([[4.5, 1.0], [8.5, 2.0], [7.5, 5.0]]), np.array([[2.0, 0.0], [0.0, 0.0], [0.0, 2.0]])),
+        "ell": (np.array([[2.5, 0.5], [2.0, 0.6], [2.7, 0.4]]), np.array([[-2.0, 0.0], [0.0, 0.0], [0.0, 1.6]]))}
+
+
+def _runs(tmp, name, models):
+    """The export with the runs' starts (its ``initially`` names each start's location)."""
+    dep, A, _, _ = models[(name, "limits")]
+    return {name: (dep, A, write_spaceex(A, dep, tmp / f"{name}3", starts=RUNS[name][0],
+                                         start_velocities=RUNS[name][1]))}
+
+
+@pytest.fixture(scope="session")
+def hyst_suite(tmp_path_factory):
+    """What runs in the suite, in one HyST batch: the maze without limits and the L-shaped map with and
+    without limits through every printer (and the L-shape's runs from three starts)."""
+    tmp = tmp_path_factory.mktemp("hyst_suite")
     ex = maze()
     dep = deploy(ex.free_space, ex.goal)
-    tmp = tmp_path_factory.mktemp("hyst_maze")
-    models, codes = _models(tmp, "maze", dep, ex.starts)
-    return dep, tmp, models, codes
+    models, jobs = _exports(tmp, "maze", dep, ex.starts, {"free": {}})
+    ell = deploy(FreeSpace.from_vertices(ELL), (0.5, 2.5))
+    more, more_jobs = _exports(tmp, "ell", ell, np.array([[2.5, 0.5]]), {"free": {}, "limits": LIMITS})
+    models.update(more)
+    codes = run_hyst(jobs + more_jobs, tmp)
+    return tmp, models, dict(zip([j[4] for j in jobs + more_jobs], codes)), _runs(tmp, "ell", models)
 
 
-@pytest.fixture(scope="module")
-def arena_hyst(tmp_path_factory):
-    src = data_path("arena-merged.mesh")
-    tmp = tmp_path_factory.mktemp("hyst_arena")
-    shutil.copy(src, tmp / "arena-merged.mesh")
-    dep = deploy(FreeSpace.from_mesh(tmp / "arena-merged.mesh"), (24.5, 24.5))
-    models, codes = _models(tmp, "arena", dep, np.array([[40.5, 40.5]]))
-    return dep, tmp, models, codes
+@pytest.fixture(scope="session")
+def hyst_full(tmp_path_factory):
+    """The costly rest of the matrix (POTNAV_HYST_FULL=1): the maze with limits, arena-merged with and without."""
+    tmp = tmp_path_factory.mktemp("hyst_full")
+    ex = maze()
+    models, jobs = _exports(tmp, "maze", deploy(ex.free_space, ex.goal), ex.starts, {"limits": LIMITS})
+    shutil.copy(data_path("arena-merged.mesh"), tmp / "arena-merged.mesh")
+    arena = deploy(FreeSpace.from_mesh(tmp / "arena-merged.mesh"), (24.5, 24.5))
+    more, more_jobs = _exports(tmp, "arena", arena, np.array([[40.5, 40.5]]), {"free": {}, "limits": LIMITS})
+    models.update(more)
+    codes = run_hyst(jobs + more_jobs, tmp)
+    return tmp, models, dict(zip([j[4] for j in jobs + more_jobs], codes)), _runs(tmp, "maze", models)
 
 
-def _check_printed(tmp, name, models, codes):
-    for tag, (A, (bx, bc), (ox, oc)) in models.items():
-        box = parse_spaceex(bx.read_text(), bc.read_text())
-        one = parse_spaceex(ox.read_text(), oc.read_text())
-        start = re.match(r"loc\(\w+\) == (\w+)", one.setting("initially")).group(1)
-        for p in PRINTERS:
-            if (name, tag, p) in TOO_BIG:
-                continue
-            out = tmp / f"{name}_{tag}.{p}"
-            assert codes[str(out)] == 0, (p, tag, (tmp / "hyst.log").read_text()[-3000:])
-            want = reachable(one, start) if p in SINGLE_START else (
-                {loc.name for loc in box.locations}, _pairs(((t.source, t.target) for t in box.transitions),
-                                                            {loc.name for loc in box.locations}))
-            got = printed(p, out)
-            assert got[0] == want[0], (p, tag, sorted(got[0] ^ want[0])[:5])
-            assert got[1] == want[1], (p, tag, sorted((got[1] - want[1]) + (want[1] - got[1]))[:5])
-        assert len(box.locations) == sum(1 if m.policy == "save" else 2 for m in A.modes)
+def _gated(*values):
+    return pytest.param(*values, marks=[pytest.mark.slow, full_matrix])
 
 
-@pytest.mark.slow
-@full_matrix
-def test_hyst_prints_the_maze_with_every_location_and_transition(maze_hyst):
-    _, tmp, models, codes = maze_hyst
-    _check_printed(tmp, "maze", models, codes)
+#: (map, limits tag, fixture): the suite's share and the gated rest.
+MATRIX = [("maze", "free", "hyst_suite"), ("ell", "free", "hyst_suite"), ("ell", "limits", "hyst_suite"),
+          _gated("maze", "limits", "hyst_full"), _gated("arena", "free", "hyst_full"),
+          _gated("arena", "limits", "hyst_full")]
 
 
 @pytest.mark.slow
-@full_matrix
-def test_hyst_prints_the_arena_with_every_location_and_transition(arena_hyst):
-    _, tmp, models, codes = arena_hyst
-    _check_printed(tmp, "arena", models, codes)
+@pytest.mark.parametrize("name, tag, fixture", MATRIX)
+def test_hyst_prints_every_location_and_transition(request, name, tag, fixture):
+    """Every printer: HyST exits 0 and its output has our locations and transitions (counted)."""
+    tmp, models, codes, _ = request.getfixturevalue(fixture)
+    _, A, (bx, bc), (ox, oc) = models[(name, tag)]
+    box = parse_spaceex(bx.read_text(), bc.read_text())
+    one = parse_spaceex(ox.read_text(), oc.read_text())
+    start = re.match(r"loc\(\w+\) == (\w+)", one.setting("initially")).group(1)
+    for p in PRINTERS:
+        if (name, tag, p) in TOO_BIG:
+            continue
+        out = tmp / f"{name}_{tag}.{p}"
+        assert codes[str(out)] == 0, (p, tag, (tmp / "hyst.log").read_text()[-3000:])
+        want = reachable(one, start) if p in SINGLE_START else (
+            {loc.name for loc in box.locations}, _pairs(((t.source, t.target) for t in box.transitions),
+                                                        {loc.name for loc in box.locations}))
+        got = printed(p, out)
+        assert got[0] == want[0], (p, tag, sorted(got[0] ^ want[0])[:5])
+        assert got[1] == want[1], (p, tag, sorted((got[1] - want[1]) + (want[1] - got[1]))[:5])
+    assert len(box.locations) == sum(1 if m.policy == "save" else 2 for m in A.modes)
+
+
+FAITHFUL = [("maze", "free", "hyst_suite"), ("ell", "limits", "hyst_suite"), _gated("maze", "limits", "hyst_full")]
 
 
 @pytest.mark.slow
-@full_matrix
-@pytest.mark.parametrize("tag", ["free", "limits"])
-def test_pysim_evaluates_every_expression_like_potnav(maze_hyst, tag):
+@pytest.mark.parametrize("name, tag, fixture", FAITHFUL)
+def test_pysim_evaluates_every_expression_like_potnav(request, name, tag, fixture):
     """HyST's pysim code, run by Python, against potnav's field and policies: 1000 states per location."""
-    dep, tmp, models, _ = maze_hyst
-    A = models[tag][0]
-    pm = PysimModel(tmp / f"maze_{tag}.pysim")
+    tmp, models, _, _ = request.getfixturevalue(fixture)
+    dep, A, _, _ = models[(name, tag)]
+    pm = PysimModel(tmp / f"{name}_{tag}.pysim")
     rng = np.random.default_rng(11)
     names = {}
-    for name, der in pm.der.items():
-        mode_id, piece = SpaceExModel.mode_of(name)
+    for name_, der in pm.der.items():
+        mode_id, piece = SpaceExModel.mode_of(name_)
         mode = A.mode(mode_id)
         cell = dep.cells[mode.cell]
         s = np.concatenate([sample(cell, p, 500, rng) for p in ("outer", "centre")]) if piece is None else \
             sample(cell, piece, 1000, rng)
         assert len(s) >= 1000
-        names[name] = s
+        names[name_] = s
         want = reference_flow(A, cell, mode.policy, s)
         got = der(s)
         err = np.linalg.norm(got - want, axis=-1) / np.linalg.norm(want, axis=-1)
-        assert np.max(err) <= 1e-9, (name, float(np.max(err)))
-        ok, marg = reference_invariant(A, dep, name, s)
-        bad = (pm.inv[name](s) != ok) & (marg > 1e-9)
-        assert not np.any(bad), (name, int(bad.sum()))
+        assert np.max(err) <= 1e-9, (name_, float(np.max(err)))
+        ok, marg = reference_invariant(A, dep, name_, s)
+        bad = (pm.inv[name_](s) != ok) & (marg > 1e-9)
+        assert not np.any(bad), (name_, int(bad.sum()))
+    assert sorted(names) == sorted(f"{m.id.replace('.', '_')}{suffix}" for m in A.modes
+                                   for suffix in (("",) if m.policy == "save" else ("", "_centre")))
     for src, dst, guard in pm.guards:
         s = names[src]
         mode = A.mode(SpaceExModel.mode_of(src)[0])
@@ -268,14 +298,13 @@ def test_pysim_evaluates_every_expression_like_potnav(maze_hyst, tag):
 
 
 @pytest.mark.slow
-@full_matrix
-@pytest.mark.parametrize("tag", ["free", "limits"])
-def test_hyst_reprint_reads_back_equal_in_meaning(maze_hyst, tag):
+@pytest.mark.parametrize("name, tag, fixture", FAITHFUL)
+def test_hyst_reprint_reads_back_equal_in_meaning(request, name, tag, fixture):
     """HyST's SpaceEx re-print (renamed components, no labels, rewritten numbers) means our model."""
-    dep, tmp, models, _ = maze_hyst
-    A, (bx, bc), _ = models[tag]
+    tmp, models, _, _ = request.getfixturevalue(fixture)
+    dep, A, (bx, bc), _ = models[(name, tag)]
     ours = parse_spaceex(bx.read_text(), bc.read_text())
-    out = tmp / f"maze_{tag}.spaceex"
+    out = tmp / f"{name}_{tag}.spaceex"
     theirs = parse_spaceex(out.read_text(), out.with_name(out.name + ".cfg").read_text())
     assert theirs.component != ours.component and theirs.meta == ()
     rng = np.random.default_rng(12)
@@ -305,17 +334,16 @@ def _pysim_run(pm, mode_name, state, t_end):
 
 
 @pytest.mark.slow
-@full_matrix
-def test_pysim_follows_the_same_cells_as_simulate_hybrid(tmp_path):
-    """HyST's pysim model of the maze from three starts: same modes, hand-off times equal to 1e-3."""
-    ex = maze()
-    dep = deploy(ex.free_space, ex.goal)
-    A = build_automaton(dep, K=K, **LIMITS)
-    starts = np.array([[4.5, 1.0], [8.5, 2.0], [7.5, 5.0]])  # Save first, at rest, Save first
-    vel = np.array([[2.0, 0.0], [0.0, 0.0], [0.0, 2.0]])
-    x, c = write_spaceex(A, dep, tmp_path / "maze3", starts=starts, start_velocities=vel)
-    assert run_hyst([hyst_job(x, c, tmp_path / "maze3.py", "pysim")], tmp_path) == [0]
-    pm = PysimModel(tmp_path / "maze3.py")
+@pytest.mark.parametrize("name, fixture", [("ell", "hyst_suite"), _gated("maze", "hyst_full")])
+def test_pysim_follows_the_same_cells_as_simulate_hybrid(request, name, fixture):
+    """HyST's pysim model from three starts: same modes as simulate_hybrid, hand-off times equal to 1e-3.
+
+    Each run goes to just past its last hand-off (the rest is the goal cell's convergence)."""
+    tmp, _, codes, runs = request.getfixturevalue(fixture)
+    dep, _, (x, c) = runs[name]
+    assert codes[str(tmp / f"{name}_limits.pysim")] == 0
+    pm = PysimModel(tmp / f"{name}_limits.pysim")
+    starts, vel = RUNS[name]
     ref = simulate_hybrid(dep, starts, vel, K=K, **LIMITS, record=False)
     assert list(ref.status) == ["reached_goal"] * 3
     inits = re.findall(r"loc\(potnav\) == (\w+) & x == (\S+) & y == (\S+) & vx == (\S+) & vy == (\S+?)(?: \||$)",
@@ -323,29 +351,13 @@ def test_pysim_follows_the_same_cells_as_simulate_hybrid(tmp_path):
     assert len(inits) == 3
     for k, (loc, *state) in enumerate(inits):
         want = [(f"c{ci}.{pol}", t) for ci, pol, t in ref.switches[k]]
-        got = _pysim_run(pm, loc, [float(v.strip("()")) for v in state], float(ref.time[k]))
+        got = _pysim_run(pm, loc, [float(v.strip("()")) for v in state], want[-1][1] + 0.5)
         assert [m for m, _ in got] == [m for m, _ in want], k
         for (_, tg), (_, tw) in zip(got[1:], want[1:]):
             assert abs(tg - tw) <= 1e-3 * tw, (k, tg, tw)
 
-
-def test_hyst_reads_a_small_export(tmp_path):
-    """Fast: HyST parses a two-cell export and its pysim flows equal potnav's at 1000 states."""
-    dep = deploy(FreeSpace.from_vertices([[0, 0], [3, 0], [3, 1], [1, 1], [1, 3], [0, 3]]), (0.5, 2.5))
-    A = build_automaton(dep, K=K)
-    x, c = write_spaceex(A, dep, tmp_path / "ell", time_horizon=10.0)
-    assert run_hyst([hyst_job(x, c, tmp_path / "ell.py", "pysim"),
-                     hyst_job(x, c, tmp_path / "ell.spaceex", "spaceex")], tmp_path) == [0, 0]
-    pm = PysimModel(tmp_path / "ell.py")
-    assert sorted(pm.der) == sorted(loc.name for loc in parse_spaceex(x.read_text(), c.read_text()).locations)
-    rng = np.random.default_rng(2)
-    for name, der in pm.der.items():
-        mode_id, piece = SpaceExModel.mode_of(name)
-        mode = A.mode(mode_id)
-        s = sample(dep.cells[mode.cell], piece, 1000, rng)
-        want = reference_flow(A, dep.cells[mode.cell], mode.policy, s)
-        assert np.max(np.linalg.norm(der(s) - want, axis=-1) / np.linalg.norm(want, axis=-1)) <= 1e-9
-    out = tmp_path / "ell.spaceex"
-    theirs = parse_spaceex(out.read_text(), out.with_name("ell.spaceex.cfg").read_text())
-    assert compare_models(parse_spaceex(x.read_text(), c.read_text()), theirs,
-                          sample(dep.cells[0], None, 300, rng)) == ()
+@pytest.mark.skip(reason="HyST's HyCreate printer cannot print arena-merged with limits (72 MB): it ran out of "
+                         "the JVM's default heap (java.lang.OutOfMemoryError), and with -Xmx12g the JVM grew past "
+                         "11 GB resident and was killed (out of memory); the other five printers print it")
+def test_hycreate_cannot_print_the_arena_with_limits():
+    """The one print of the matrix not asked for, stated (see TOO_BIG)."""

@@ -17,7 +17,7 @@ PENTA = [[0, 0], [2, 0], [2.5, 1.2], [1, 2], [-0.3, 1]]
 
 def classical_curvature(cell, q):
     r"""Signed-free curvature of the integral curves from X and DX only: |X x (DX X)| / |X|^3."""
-    X, DX = cell.field_and_jacobian(q)
+    X, DX = cell.field_and_jacobian(q, kind="gradient")
     a = np.einsum("nij,nj->ni", DX, X)
     return np.abs(X[:, 0] * a[:, 1] - X[:, 1] * a[:, 0]) / np.hypot(*X.T) ** 3
 

@@ -62,12 +62,12 @@ def test_regression_potential_at_centre(eps_frac):
 def test_square_field_points_to_outlet_by_symmetry():
     cell = Cell.build(SQUARE, outlet=2)
     q = np.array([[0.5, 0.1], [0.5, 0.5], [0.5, 0.9]])
-    X = cell.field(q)
+    X = cell.field(q, kind="gradient")
     np.testing.assert_allclose(X[:, 0], 0.0, atol=1e-14)
     assert np.all(X[:, 1] > 0)
     # mirror symmetry x -> 1 - x
     p = np.array([[0.2, 0.3], [0.8, 0.3]])
-    Xp = cell.field(p)
+    Xp = cell.field(p, kind="gradient")
     np.testing.assert_allclose(Xp[0] * [-1, 1], Xp[1], rtol=1e-12)
 
 
@@ -78,7 +78,7 @@ def test_field_orthogonal_to_faces_inward_on_inlet_outward_on_outlet(data):
     cell = Cell.build(v, outlet=outlet, V_b=data.draw(st.floats(0.1, 10.0)),
                       eps_frac=data.draw(st.floats(0.05, 0.95)))
     faces, pts = data.draw(face_points(v))
-    X = cell.field(pts)
+    X = cell.field(pts, kind="gradient")
     n = cell.normals[cell.face_line[faces]]
     along = np.einsum("ki,ki->k", X, n)
     across = X[:, 0] * n[:, 1] - X[:, 1] * n[:, 0]
@@ -97,7 +97,7 @@ def test_outlet_field_nonzero_and_potential_in_range_inside(data):
     v, outlet = data.draw(outlet_cells())
     cell = Cell.build(v, outlet=outlet, speed_profile=slowdown(v))
     q = data.draw(interior_points(v, margin=1e-3))
-    X = cell.field(q)
+    X = cell.field(q, kind="gradient")
     assert np.all(np.linalg.norm(X, axis=-1) > 0)
     gamma = cell.potential(q)
     assert np.all((gamma > 0) & (gamma < cell.V_b))
@@ -134,7 +134,7 @@ def test_potential_gradient_is_minus_gradient_field(data):
     cell = data.draw(cells())
     q = data.draw(interior_points(cell.vertices, margin=0.05))
     grad = cell.potential_gradient(q)
-    np.testing.assert_array_equal(grad, -cell.field(q))
+    np.testing.assert_array_equal(grad, -cell.field(q, kind="gradient"))
     ell = cell_length(cell.vertices)
     assert_close_per_point(grad, central_diff(cell.potential, q, 2e-5 * ell), 1e-6, 1e-8 * cell.V_b / ell)
 
@@ -152,7 +152,7 @@ def test_goal_gradient_descent_converges_to_goal(data):
     step = np.full(len(q), ell**2)
     value = cell.potential(q)
     for _ in range(5000):  # linear rate; a goal near a vertex is ill-conditioned (kappa ~ 50)
-        X = cell.field(q)
+        X = cell.field(q, kind="gradient")
         trial = q + step[:, None] * X
         tval = cell.potential(trial)
         ok = cell.contains(trial) & (tval <= value - 0.25 * step * np.einsum("ki,ki->k", X, X))
@@ -199,7 +199,7 @@ def test_validation():
     with pytest.raises(InputError):
         cell.field([0.5, 0.5], kind="fast")
     with pytest.raises(InputError):
-        cell.field_and_jacobian(np.zeros((2, 3)))
+        cell.field_and_jacobian(np.zeros((2, 3)), kind="gradient")
 
 
 def test_immutable_and_delegated():
@@ -231,17 +231,17 @@ def test_shapes_blocks_and_default_speed():
     np.testing.assert_allclose(X[3, -7:], Xu, rtol=1e-15)  # ConstantSpeed(1) == unit
     np.testing.assert_allclose(DX[3, -7:], DXu, rtol=1e-15)
     assert cell.potential(q).shape == (5, 9000)
-    assert cell.field(np.zeros((0, 2))).shape == (0, 2)
+    assert cell.field(np.zeros((0, 2)), kind="gradient").shape == (0, 2)
 
 
 def test_field_finite_on_faces_and_vanishes_at_other_vertices():
     cell = Cell.build(PENTAGON, outlet=3)
     mids = 0.5 * (PENTAGON + np.roll(PENTAGON, -1, axis=0))
-    X, DX = cell.field_and_jacobian(mids)
+    X, DX = cell.field_and_jacobian(mids, kind="gradient")
     assert np.all(np.isfinite(X)) and np.all(np.isfinite(DX))
     # approaching a vertex that is not an exit vertex, the field vanishes
     t = np.array([1e-2, 1e-3, 1e-4])[:, None]
-    norms = np.linalg.norm(cell.field(PENTAGON[1] + t * (cell.diskmap.center - PENTAGON[1])), axis=-1)
+    norms = np.linalg.norm(cell.field(PENTAGON[1] + t * (cell.diskmap.center - PENTAGON[1]), kind="gradient"), axis=-1)
     assert np.all(np.diff(norms) < 0) and norms[-1] < 2e-2 * norms[0]  # linear decay
 
 
@@ -285,7 +285,7 @@ def test_unit_field_second_derivative_keeps_unit_length():
 def test_field_jet_shapes_and_kinds():
     cell = Cell.build(PENTAGON, outlet=3)
     q = np.full((3, 4, 2), 1.5)
-    X, DX, D2X = cell.field_jet(q)
+    X, DX, D2X = cell.field_jet(q, kind="gradient")
     assert X.shape == (3, 4, 2) and DX.shape == (3, 4, 2, 2) and D2X.shape == (3, 4, 2, 2, 2)
     with pytest.raises(InputError):
         cell.field_jet(q, kind="speed")  # would need the speed profile's Hessian

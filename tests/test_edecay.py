@@ -37,7 +37,7 @@ def _dense(cell, delta_e, n=301):
     ex = ed._exit_vertices(cell)
     ok = cell.contains(g) & np.all(np.sum((g[:, None] - ex) ** 2, -1) >= delta_e**2, axis=-1)
     g = g[ok]
-    return cell.potential(g), np.hypot(*cell.field(g).T)
+    return cell.potential(g), np.hypot(*cell.field(g, kind="gradient").T)
 
 
 @pytest.mark.parametrize("name", list(CELLS))
@@ -55,7 +55,7 @@ def test_m_lo_below_dense_minimum_and_close(certs, name):
     q = cert.found_q
     assert np.all(ed._in_domain(cert.cell, q, cert.delta_e))
     assert np.all(cert.cell.potential(q) <= cert.levels)
-    np.testing.assert_allclose(np.hypot(*cert.cell.field(q).T), cert.m_found, rtol=1e-12)
+    np.testing.assert_allclose(np.hypot(*cert.cell.field(q, kind="gradient").T), cert.m_found, rtol=1e-12)
     assert np.all(cert.m_found >= cert.m_lo) and np.all(cert.m_found <= 1.02 * dense)
 
 
@@ -97,7 +97,7 @@ def test_a_wrong_bound_is_caught_by_the_falsifier(monkeypatch):
 # ----------------------------------------------------------------- simulation oracle
 def _closed_loop(cell, K):
     def rhs(t, y):
-        X, DX = cell.field_and_jacobian(y[:2])
+        X, DX = cell.field_and_jacobian(y[:2], kind="gradient")
         u = K * (X - y[2:]) + DX @ y[2:]
         return np.concatenate([y[2:], u])
 
@@ -155,7 +155,7 @@ def test_certified_states_leave_only_through_the_outlet(certs, name):
         assert how in ("left", "ball"), f"state {k} still inside at its exit-time bound {T[k]}"
         if how == "left":
             assert _on_outlet(cell, y[-1, :2])
-        X = cell.field(y[:-1, :2])
+        X = cell.field(y[:-1, :2], kind="gradient")
         assert np.all(np.einsum("ki,ki->k", y[:-1, 2:], X) > 0)
         assert np.all(np.diff(cell.potential(y[:-1, :2])) < 0)
     c_star = cert.c_star(q, qd, K=K)
@@ -192,12 +192,12 @@ def test_potential_rate_by_finite_differences(certs):
         t = np.linspace(2 * h, t_end - 2 * h, 200)
         fd = (cell.potential(sol.sol(t + h)[:2].T) - cell.potential(sol.sol(t - h)[:2].T)) / (2 * h)
         y = sol.sol(t).T
-        X = cell.field(y[:, :2])
+        X = cell.field(y[:, :2], kind="gradient")
         e = y[:, 2:] - X
         rate = -np.sum(X * X, -1) - np.sum(e * X, -1)
         np.testing.assert_allclose(fd, rate, rtol=1e-4, atol=1e-6 * np.abs(rate).max())
         assert np.all(fd <= np.sum(e * e, -1) / 4 + 1e-6 * np.abs(rate).max())
-        e_exact = np.hypot(*(qd[k] - cell.field(q[k])))
+        e_exact = np.hypot(*(qd[k] - cell.field(q[k], kind="gradient")))
         np.testing.assert_allclose(np.hypot(*e.T), e_exact * np.exp(-K * t), rtol=1e-6)
         checked += 1
     assert checked >= 3
@@ -209,7 +209,7 @@ def test_unit_square_certified_sets(certs):
     cert = certs["square"]
     cell = cert.cell
     g = np.stack(np.meshgrid(np.linspace(0.01, 0.99, 60), np.linspace(0.01, 0.99, 60)), -1).reshape(-1, 2)
-    X = cell.field(g)
+    X = cell.field(g, kind="gradient")
     gam = cell.potential(g)
     aligned = cert.certified_aligned(g, X)
     inside = ed._in_domain(cell, g, cert.delta_e) & (gam < cert.levels[-1])

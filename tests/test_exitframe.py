@@ -32,12 +32,12 @@ def _angle(X) -> float:
 def test_counterexample_field_points_where_the_reference_does():
     cell = Cell.build(SQUARE3, outlet=2)
     X_ref, DX_ref = ReferenceField(cell).field(Q0)
-    X, DX = cell.field_and_jacobian(Q0)
+    X, DX = cell.field_and_jacobian(Q0, kind="gradient")
     assert abs(_angle(X_ref) - 121.86) < 0.01
     np.testing.assert_allclose(X, X_ref, rtol=1e-12)
     np.testing.assert_allclose(DX, DX_ref, rtol=1e-12)
     plain = dataclasses.replace(cell, exit_frame=None)  # the composition alone: 70 degrees off
-    assert abs(_angle(plain.field(Q0)) - _angle(X_ref)) > 60
+    assert abs(_angle(plain.field(Q0, kind="gradient")) - _angle(X_ref)) > 60
 
 
 def _exit_face(cell, q0) -> str:
@@ -92,7 +92,7 @@ def test_field_near_any_vertex_matches_the_reference(case):
     if not np.all(cell.distances(q) > 0):  # rounding put it on a face: nothing to compare
         return
     X_ref, DX_ref = ReferenceField(cell, dps=40).field(q)
-    X, DX = cell.field_and_jacobian(q)
+    X, DX = cell.field_and_jacobian(q, kind="gradient")
     assert np.linalg.norm(X - X_ref) <= 1e-9 * np.linalg.norm(X_ref)
     assert np.linalg.norm(DX - DX_ref) <= 1e-9 * np.linalg.norm(DX_ref)
     assert abs(float(cell.potential(q)) - ReferenceField(cell, dps=40).potential(q)) <= 1e-12 * cell.V_b
@@ -107,8 +107,8 @@ def test_frame_and_composition_agree_where_they_meet():
         q = vert + np.stack([np.cos(ang), np.sin(ang)], -1) * r * rng.uniform(0.5, 1.0, (400, 1))
         q = q[np.all(cell.distances(q) > 0, axis=-1)]
         plain = dataclasses.replace(cell, exit_frame=None)
-        X, DX = cell.field_and_jacobian(q)
-        X1, DX1 = plain.field_and_jacobian(q)
+        X, DX = cell.field_and_jacobian(q, kind="gradient")
+        X1, DX1 = plain.field_and_jacobian(q, kind="gradient")
         assert np.all(np.linalg.norm(X - X1, axis=-1) <= 1e-9 * np.linalg.norm(X1, axis=-1))
         assert np.all(np.linalg.norm(DX - DX1, axis=(-2, -1)) <= 1e-8 * np.linalg.norm(DX1, axis=(-2, -1)))
         np.testing.assert_allclose(cell.potential(q), plain.potential(q), rtol=0, atol=1e-12)
@@ -139,6 +139,6 @@ def test_field_on_the_faces_next_to_the_vertices_matches_the_reference():
                     if np.any(cell.distances(q) < 0):  # rounded off a slanted face, outside the cell
                         continue
                     X_ref, DX_ref = ref.field(q)
-                    X, DX = cell.field_and_jacobian(q)
+                    X, DX = cell.field_and_jacobian(q, kind="gradient")
                     assert np.linalg.norm(X - X_ref) <= 1e-12 * np.linalg.norm(X_ref), (k, dist)
                     assert np.linalg.norm(DX - DX_ref) <= 1e-12 * np.linalg.norm(DX_ref), (k, dist)

@@ -102,7 +102,7 @@ def _omega_states(cell, g, rng, n):
     theta = rng.uniform(g.domain["theta_lo"], g.domain["theta_hi"], k)
     s = rng.uniform(*g.domain["speed_ratio"], k)
     sigma = rng.choice([-1.0, 1.0], k)
-    X = cell.field(q)
+    X = cell.field(q, kind="gradient")
     return q, theta, s, sigma, gm._velocity(X, theta, s, sigma)
 
 
@@ -120,7 +120,7 @@ def test_certified_gain_makes_eta_decrease_in_simulation(cv):
     K = g.K_min * (1 + 1e-9)
     rng = np.random.default_rng(0)
     q, theta, s, sigma, qd = _omega_states(cell, g, rng, 200)
-    X, DX = cell.field_and_jacobian(q)
+    X, DX = cell.field_and_jacobian(q, kind="gradient")
     T = 1.0 / (np.max(np.linalg.norm(DX, axis=(1, 2))) + K)
     z = np.concatenate([q, qd], axis=1)
     fd = fd_eta_dot(cell, z, K, 1e-3 * T)
@@ -241,15 +241,16 @@ def test_initial_cover_and_splits_cover_omega(goal):
 
 
 class KindView:
-    """A cell seen through one field kind (for the finite-difference oracle of tests.test_symbolic)."""
+    """A cell seen through one field kind (for the finite-difference oracle of tests.test_symbolic,
+    which asks for the gradient field: the view answers with its own kind instead)."""
 
     def __init__(self, cell, kind):
         self.cell, self.kind = cell, kind
 
-    def field(self, q):
+    def field(self, q, *, kind=None):
         return self.cell.field(q, kind=self.kind)
 
-    def field_and_jacobian(self, q):
+    def field_and_jacobian(self, q, *, kind=None):
         return self.cell.field_and_jacobian(q, kind=self.kind)
 
 
@@ -303,7 +304,7 @@ def test_speed_frame_is_v_times_unit_frame():
     cell = Cell.build(PENTAGON, outlet=2, speed_profile=CORNERS)
     Y, DY = cell.field_and_jacobian(q, kind="speed")
     M = gm._frame(Y[:, 0], Y[:, 1], DY[:, 0, 0], DY[:, 0, 1], DY[:, 1, 0], DY[:, 1, 1])
-    X, DX = cell.field_and_jacobian(q)
+    X, DX = cell.field_and_jacobian(q, kind="gradient")
     v, gv = CORNERS.evaluate(q)
     M2 = gm._frame(X[:, 0], X[:, 1], DX[:, 0, 0], DX[:, 0, 1], DX[:, 1, 0], DX[:, 1, 1], (v, gv[:, 0], gv[:, 1]))
     for a, b in zip(M, M2):

@@ -110,7 +110,7 @@ def test_lemma_3_4_falsified_near_an_exit_vertex_of_the_square():
     K, q0, v0 = n["K"], np.array(n["q0"]), np.array(n["qdot0"])
 
     def f(t, y):
-        X, DX = cell.field_and_jacobian(y[:2])
+        X, DX = cell.field_and_jacobian(y[:2], kind="gradient")
         return np.r_[y[2:], K * (X - y[2:]) + DX @ y[2:]]
 
     def leave(t, y):

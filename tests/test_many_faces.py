@@ -117,9 +117,9 @@ def test_many_faces_map_and_field_properties(n):
     rng = np.random.default_rng(n)
     w = rng.dirichlet(np.ones(3), size=200)
     idx = rng.integers(0, n, size=(200, 3))
-    X, DX = cell.field_and_jacobian(np.einsum("kj,kjd->kd", w, v[idx]))
+    X, DX = cell.field_and_jacobian(np.einsum("kj,kjd->kd", w, v[idx]), kind="gradient")
     assert np.isfinite(X).all() and np.isfinite(DX).all()
     # c*beta decays like exp(-n r^2 / (4 R^2)) away from the centre: sample where it is O(1)
     width = 2 * RADIUS / math.sqrt(n)
     q = OFFSET + width * np.c_[np.cos([0.3, 2.0, 4.0]), np.sin([0.3, 2.0, 4.0])]
-    assert_close_per_point(cell.field(q), -central_diff(cell.potential, q, 1e-2 * width), rtol=1e-6)
+    assert_close_per_point(cell.field(q, kind="gradient"), -central_diff(cell.potential, q, 1e-2 * width), rtol=1e-6)

@@ -82,7 +82,7 @@ def test_ratio_polar_matches_generated_functions():
 def _closed_loop_rhs(cell, K):
     def rhs(z):
         q, v = z[:, :2], z[:, 2:]
-        X, DX = cell.field_and_jacobian(q)
+        X, DX = cell.field_and_jacobian(q, kind="gradient")
         u = K * (X - v) + np.einsum("kij,kj->ki", DX, v)
         return np.concatenate([v, u], axis=1)
 
@@ -99,7 +99,7 @@ def _rk4(rhs, z, h):
 
 def eta_of(cell, z):
     """sin^2(theta) of states z = (q, qd), from the float field."""
-    X = cell.field(z[:, :2])
+    X = cell.field(z[:, :2], kind="gradient")
     v = z[:, 2:]
     cross = X[:, 0] * v[:, 1] - X[:, 1] * v[:, 0]
     return cross**2 / (np.sum(X * X, -1) * np.sum(v * v, -1))
@@ -118,7 +118,7 @@ def test_eta_dot_matches_simulated_finite_differences(data, cv):
     cell = Cell.build(vertices, outlet=outlet)
     q = data.draw(interior_points(vertices, min_size=3, max_size=6, margin=0.3))
     rng = np.random.default_rng(len(q))
-    X, DX = cell.field_and_jacobian(q)
+    X, DX = cell.field_and_jacobian(q, kind="gradient")
     theta = rng.uniform(0.1, 1.4, len(q)) * rng.choice([-1, 1], len(q))
     s = rng.uniform(0.5, 2.0, len(q))
     c, sn = np.cos(theta), np.sin(theta)
@@ -148,7 +148,7 @@ def test_zero_orientation_error_is_not_invariant_when_speed_mismatched():
     # flow line theta leaves 0 whatever K; with |qd| = |X| it stays 0 (e = 0 exactly, e' = -K e).
     cell = Cell.build([[0, 0], [2.5, -0.5], [4, 1], [3, 2.5], [0, 2]], outlet=2)
     q = np.array([[1.0, 0.5]])
-    X, DX = cell.field_and_jacobian(q)
+    X, DX = cell.field_and_jacobian(q, kind="gradient")
     e = X / np.linalg.norm(X)
     M_pe = float(np.array([-e[0, 1], e[0, 0]]) @ DX[0] @ e[0])
     assert abs(M_pe) > 1e-3  # curved flow line here

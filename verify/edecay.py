@@ -580,12 +580,12 @@ def _local_min(cell, q0, c: float, delta_e: float, tol: float, scale: float, max
     s2 = scale * scale
 
     def f(z):
-        X, DX = cell.field_and_jacobian(z)
+        X, DX = cell.field_and_jacobian(z, kind="gradient")
         return float(X @ X) / s2, 2.0 * (DX.T @ X) / s2
 
     cons = [
         {"type": "ineq", "fun": lambda z: np.atleast_1d(c - tol - cell.potential(z)),
-         "jac": lambda z: cell.field(z)[None]},
+         "jac": lambda z: cell.field(z, kind="gradient")[None]},
         {"type": "ineq", "fun": lambda z: cell.distances(z), "jac": lambda z: cell.normals},
         {"type": "ineq", "fun": lambda z: np.sum((z - ex) ** 2, axis=-1) - delta_e**2,
          "jac": lambda z: 2.0 * (z - ex)},
@@ -597,7 +597,7 @@ def _local_min(cell, q0, c: float, delta_e: float, tol: float, scale: float, max
             over = float(cell.potential(z)) - (c - 2.0 * tol)
             if over <= 0:
                 break
-            X = cell.field(z)
+            X = cell.field(z, kind="gradient")
             z = z + (over / float(X @ X)) * X
     return z
 
@@ -665,7 +665,7 @@ def edecay_certificate(
     >>> cert = edecay_certificate(cell, levels=4, rtol=0.3, falsifier_starts=0)
     >>> cert.status, bool(np.all(cert.m_lo > 0) and np.all(cert.m_lo <= cert.m_found))
     ('proven', True)
-    >>> X = cell.field([[0.5, 0.5]])
+    >>> X = cell.field([[0.5, 0.5]], kind="gradient")
     >>> cert.certified_aligned([[0.5, 0.5]], X).tolist(), cert.certified_aligned([[0.5, 0.5]], -X).tolist()
     ([True], [False])
     """
@@ -744,7 +744,8 @@ def edecay_certificate(
         for q0 in starts[:falsifier_starts]:
             z = _local_min(cell, q0, float(c[jj]), delta_e, tol, max(m_s[jj], 1e-300), falsifier_maxiter)
             if _in_domain(cell, z, delta_e) and float(cell.potential(z)) + tol <= c[jj]:
-                samples.add(z[None], np.atleast_1d(cell.potential(z)), np.atleast_1d(np.hypot(*cell.field(z))))
+                samples.add(z[None], np.atleast_1d(cell.potential(z)),
+                            np.atleast_1d(np.hypot(*cell.field(z, kind="gradient"))))
     m_found, found_q = samples.running()
     status = "proven"
     bad = m_found < m_lo * (1.0 - consistency_rtol)

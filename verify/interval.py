@@ -583,7 +583,7 @@ def field_pipeline_pair(cell, x: Interval, y: Interval, xm, ym, *, kind: str = "
     >>> cell = Cell.build([[0, 0], [1, 0], [1, 1], [0, 1]], outlet=2)
     >>> x, y = Interval.of([0.4], [0.41]), Interval.of([0.3], [0.31])
     >>> box, mid = field_pipeline_pair(cell, x, y, np.array([0.405]), np.array([0.305]))
-    >>> bool(box[0][0].v.contains(cell.field([0.401, 0.309])[0])[0])
+    >>> bool(box[0][0].v.contains(cell.field([0.401, 0.309], kind="gradient")[0])[0])
     True
     """
     return field_pipeline_seeded(cell, GradInterval.variable(x, 0), GradInterval.variable(y, 1), Interval.point(xm),
@@ -918,7 +918,7 @@ def field_pipeline(cell, x, y, *, kind: str = "gradient", factored: bool = False
     >>> from potnav.cell import Cell
     >>> cell = Cell.build([[0, 0], [1, 0], [1, 1], [0, 1]], outlet=2)
     >>> X, DX = field_pipeline(cell, Interval.point([0.3]), Interval.point([0.4]))
-    >>> bool(X[1].contains(cell.field([0.3, 0.4])[1], slack=1e-12)[0])
+    >>> bool(X[1].contains(cell.field([0.3, 0.4], kind="gradient")[1], slack=1e-12)[0])
     True
     >>> goal = Cell.build([[0, 0], [2, 0], [2, 1], [0, 1]], goal=[1.5, 0.5])
     >>> X, DX = field_pipeline(goal, Interval.point([0.3]), Interval.point([0.4]), kind="unit")
@@ -981,7 +981,7 @@ def enclose(cell, x: Interval, y: Interval, *, kind: str = "gradient", post=None
     >>> cell = Cell.build([[0, 0], [1, 0], [1, 1], [0, 1]], outlet=2)
     >>> x, y = Interval.of([0.40], [0.41]), Interval.of([0.30], [0.31])
     >>> X0 = enclose(cell, x, y)[0]
-    >>> bool(X0.contains(cell.field([0.405, 0.305])[0])[0])
+    >>> bool(X0.contains(cell.field([0.405, 0.305], kind="gradient")[0])[0])
     True
     """
     if post is None:
@@ -1026,7 +1026,7 @@ def field_enclosure(cell, x: Interval, y: Interval, *, kind: str = "gradient") -
     >>> from potnav.cell import Cell
     >>> cell = Cell.build([[0, 0], [1, 0], [1, 1], [0, 1]], outlet=2)
     >>> enc = field_enclosure(cell, Interval.of([0.4], [0.41]), Interval.of([0.3], [0.31]))
-    >>> X = cell.field([0.405, 0.305])
+    >>> X = cell.field([0.405, 0.305], kind="gradient")
     >>> bool(enc.X[0].contains(X[0])[0] and enc.X[1].contains(X[1])[0])
     True
     """

@@ -160,11 +160,11 @@ def error_curve(cells, distances, *, per_distance: int = 100, seed: int = 0, dps
             faces = np.hypot(*(np.roll(cell.vertices, -1, axis=0) - cell.vertices).T)
             for q in _near_vertex_points(cell, float(dist) * faces.min(), per_distance, rng):
                 X, DX = ref.field(q)
-                Xf, DXf = cell.field_and_jacobian(q)
+                Xf, DXf = cell.field_and_jacobian(q, kind="gradient")
                 errs["X"].append(np.linalg.norm(Xf - X) / np.linalg.norm(X))
                 errs["DX"].append(np.linalg.norm(DXf - DX) / np.linalg.norm(DX))
                 with np.errstate(all="ignore"):  # the composition alone divides by zero near exit vertices
-                    errs["X_plain"].append(np.linalg.norm(plain.field(q) - X) / np.linalg.norm(X))
+                    errs["X_plain"].append(np.linalg.norm(plain.field(q, kind="gradient") - X) / np.linalg.norm(X))
         row = {"distance": float(dist), "points": len(errs["X"])}
         for key, vals in errs.items():
             row[f"{key.split('_')[0]}_max{'_plain' if 'plain' in key else ''}"] = float(np.max(vals))

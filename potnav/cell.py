@@ -17,7 +17,8 @@ symbol            meaning
 ``S``             goal shaping :math:`S = D^2/(D^2 + a)`, ``D = |q - goal|``, ``a = goal_a``
 ================  ==================================================================
 
-Field kinds (``kind=``):
+Field kinds (``kind=``; the default everywhere in potnav, as in :func:`potnav.simulate` and the
+CLI, is :data:`DEFAULT_KIND` ``= "unit"``):
 
 * ``"gradient"``: :math:`X = -D\varphi^T\nabla\gamma_d(\varphi)`, with
   :math:`DX = -(D\varphi^T\nabla^2\gamma_d D\varphi + \sum_k \partial_k\gamma_d\,\nabla^2\varphi_k)`;
@@ -66,19 +67,22 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from potnav.arrays import as_points, as_real, chunked_apply
+from potnav.arrays import as_finite_points, as_points, as_real, chunked_apply
 from potnav.diskmap import DiskMap, fill_symmetric3
 from potnav.errors import InputError
 from potnav.exitframe import ExitFrame
 from potnav.potential import GoalPotential, OutletPotential
+from potnav.reprs import brief, point_text
 from potnav.speed import ConstantSpeed, SpeedProfile
 
-__all__ = ["FIELD_KINDS", "JET_KINDS", "Cell", "unit_jet"]
+__all__ = ["DEFAULT_KIND", "FIELD_KINDS", "JET_KINDS", "Cell", "unit_jet"]
 
 logger = logging.getLogger(__name__)
 
 #: The field variants accepted by ``kind=``.
 FIELD_KINDS = ("gradient", "unit", "speed")
+#: The default ``kind`` of every field method (and of :func:`potnav.simulate`, the policies, the CLI).
+DEFAULT_KIND = "unit"
 #: The field variants with a second derivative (:meth:`Cell.field_jet`); ``speed`` would
 #: need the profile's Hessian, which :class:`~potnav.speed.SpeedProfile` does not provide.
 JET_KINDS = ("gradient", "unit")
@@ -149,11 +153,13 @@ def _scaled_unit(X0, X1, J, m, mx, my):
     )
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class Cell:
     r"""A convex cell with its map to the disk, its potential and its fields.
 
-    Build with :meth:`build`.  Every evaluation method broadcasts over ``(..., 2)``.
+    Build with :meth:`build`.  Every evaluation method broadcasts over ``(..., 2)`` and raises
+    :class:`~potnav.errors.InputError` on NaN, infinite or wrongly shaped points.  Cells compare
+    (and hash) by identity.
 
     Attributes
     ----------
@@ -185,6 +191,8 @@ class Cell:
     >>> X = cell.field([0.5, 0.5])
     >>> bool(X[1] > 0 and abs(X[0]) < 1e-12)  # points at the outlet (top edge)
     True
+    >>> cell
+    Cell(vertices=4, outlet=2, alpha=(-2.35619, 2.35619), V_b=1)
     """
 
     vertices: np.ndarray
@@ -197,6 +205,12 @@ class Cell:
     alpha: tuple[float, float] | None
     speed_profile: SpeedProfile
     exit_frame: ExitFrame | None = None
+
+    def __repr__(self) -> str:
+        n = len(self.vertices)
+        if self.is_goal:
+            return f"Cell(vertices={n}, goal={point_text(self.goal)}, goal_a={brief(self.goal_a)})"
+        return f"Cell(vertices={n}, outlet={self.outlet}, alpha={brief(self.alpha)}, V_b={brief(self.V_b)})"
 
     @classmethod
     def build(
@@ -330,7 +344,7 @@ class Cell:
 
     def distances(self, q) -> np.ndarray:
         """Signed distances to the supporting lines, ``(..., L)``, positive inside."""
-        return self.diskmap.distances(q)
+        return self.diskmap.distances(as_finite_points(q))
 
     def contains(self, q, *, tol: float = 0.0) -> np.ndarray:
         """Whether ``q`` ``(..., 2)`` lies in the closed cell grown by ``tol``; shape ``(...,)``.
@@ -345,15 +359,15 @@ class Cell:
 
     def phi(self, q) -> np.ndarray:
         r""":math:`\varphi(q)`, shape ``(..., 2)``."""
-        return self.diskmap.phi(q)
+        return self.diskmap.phi(as_finite_points(q))
 
     def phi_jacobian(self, q) -> np.ndarray:
         r""":math:`D_q\varphi`, shape ``(..., 2, 2)``, row ``k`` the gradient of :math:`\varphi_k`."""
-        return self.diskmap.jacobian(q)
+        return self.diskmap.jacobian(as_finite_points(q))
 
     def potential(self, q) -> np.ndarray:
         r"""Pullback potential :math:`\gamma_d(\varphi(q))` (``F(phi(q))`` in the goal cell), ``(...,)``."""
-        q = as_points(q)
+        q = as_finite_points(q)
         if self.exit_frame is None:
             return self.disk_potential.value(self.diskmap.phi(q))
         near = self.exit_frame.near(q[..., 0], q[..., 1])
@@ -429,7 +443,7 @@ class Cell:
     def _run(self, q, kind, order):
         if kind not in FIELD_KINDS:
             raise InputError(f"kind must be one of {FIELD_KINDS}, got {kind!r}")
-        q = as_points(q)
+        q = as_finite_points(q)
 
         def kernel(x, y, outs):
             X0, X1, J = self._kernel(x, y, kind, order)
@@ -441,13 +455,13 @@ class Cell:
 
         return chunked_apply(q, kernel, [(2,), (2, 2)][:order])
 
-    def field(self, q, *, kind: str = "gradient") -> np.ndarray:
+    def field(self, q, *, kind: str = DEFAULT_KIND) -> np.ndarray:
         """The field ``X(q)``.
 
         Parameters
         ----------
         q : array_like, shape (..., 2)
-        kind : {"gradient", "unit", "speed"}
+        kind : {"gradient", "unit", "speed"}, default "unit"
 
         Returns
         -------
@@ -461,13 +475,13 @@ class Cell:
         """
         return self._run(q, kind, 1)[0]
 
-    def field_and_jacobian(self, q, *, kind: str = "gradient") -> tuple[np.ndarray, np.ndarray]:
+    def field_and_jacobian(self, q, *, kind: str = DEFAULT_KIND) -> tuple[np.ndarray, np.ndarray]:
         """The field and its exact Jacobian, sharing all work (the hot path).
 
         Parameters
         ----------
         q : array_like, shape (..., 2)
-        kind : {"gradient", "unit", "speed"}
+        kind : {"gradient", "unit", "speed"}, default "unit"
 
         Returns
         -------
@@ -512,13 +526,13 @@ class Cell:
             + np.einsum("nk,nkiab->niab", g, Tp)
         )
 
-    def field_jet(self, q, *, kind: str = "gradient"):
+    def field_jet(self, q, *, kind: str = DEFAULT_KIND):
         r"""The field with its exact first and second derivatives, in one pass.
 
         Parameters
         ----------
         q : array_like, shape (..., 2)
-        kind : {"gradient", "unit"}
+        kind : {"gradient", "unit"}, default "unit"
             ``speed`` is not offered (it would need the speed profile's Hessian).
 
         Returns
@@ -537,15 +551,16 @@ class Cell:
         Examples
         --------
         >>> cell = Cell.build([[0, 0], [1, 0], [1, 1], [0, 1]], outlet=2)
-        >>> X, DX, D2X = cell.field_jet([[0.3, 0.4]])
+        >>> X, DX, D2X = cell.field_jet([[0.3, 0.4]])  # kind="unit"
         >>> D2X.shape, bool(np.allclose(D2X, D2X.swapaxes(-1, -2)))
         ((1, 2, 2, 2), True)
+        >>> D2X = cell.field_jet([[0.3, 0.4]], kind="gradient")[2]
         >>> bool(np.allclose(D2X[0, 0], D2X[0, :, 0]))  # minus third derivatives of gamma
         True
         """
         if kind not in JET_KINDS:
             raise InputError(f"kind must be one of {JET_KINDS} for second derivatives, got {kind!r}")
-        q = as_points(q)
+        q = as_finite_points(q)
         X, DX, D2X = chunked_apply(q, self._gradient_jet, [(2,), (2, 2), (2, 2, 2)])
         if kind == "gradient":
             return X, DX, D2X
@@ -567,7 +582,7 @@ class Cell:
         )
         return Y, DY, D2Y
 
-    def field_hessian(self, q, *, kind: str = "gradient") -> np.ndarray:
+    def field_hessian(self, q, *, kind: str = DEFAULT_KIND) -> np.ndarray:
         r"""Exact second derivatives of :meth:`field`, ``[..., i, a, b]`` :math:`= \partial_{ab}X_i`.
 
         See :meth:`field_jet`; shape ``(..., 2, 2, 2)``.
@@ -580,14 +595,17 @@ class Cell:
         """
         return self.field_jet(q, kind=kind)[2]
 
-    def field_jacobian(self, q, *, kind: str = "gradient") -> np.ndarray:
+    def field_jacobian(self, q, *, kind: str = DEFAULT_KIND) -> np.ndarray:
         """Exact Jacobian of :meth:`field`, shape ``(..., 2, 2)``, row ``i`` the gradient of ``X_i``.
 
         Examples
         --------
         >>> cell = Cell.build([[0, 0], [1, 0], [1, 1], [0, 1]], outlet=2)
-        >>> DX = cell.field_jacobian([0.3, 0.4])
+        >>> DX = cell.field_jacobian([0.3, 0.4], kind="gradient")
         >>> bool(np.allclose(DX, DX.T))  # minus a Hessian: symmetric
+        True
+        >>> X, DXu = cell.field([0.3, 0.4]), cell.field_jacobian([0.3, 0.4])  # both kind="unit"
+        >>> bool(np.abs(X @ DXu).max() < 1e-12)  # |X| = 1: its length changes along no direction
         True
         """
         return self._run(q, kind, 2)[1]

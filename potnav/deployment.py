@@ -33,12 +33,13 @@ from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
 from scipy.spatial import cKDTree
 
-from potnav.arrays import as_finite_points, readonly
+from potnav.arrays import as_finite_points, as_real, readonly
 from potnav.cell import Cell
 from potnav.decompose import decompose
 from potnav.errors import DeploymentError, GeometryError, InputError, NumericalError, OutsideFreeSpaceError
 from potnav.geometry import FreeSpace
 from potnav.polygon import face_frame
+from potnav.reprs import point_text
 
 __all__ = [
     "Deployment",
@@ -282,6 +283,14 @@ def _centroids(polys) -> np.ndarray:
     return shapely.get_coordinates(shapely.centroid(_shapely_polygons(polys)))
 
 
+def _tolerance(tol) -> float:
+    """A finite, non-negative distance tolerance, or :class:`InputError`."""
+    tol = as_real(tol, name="tol")
+    if tol < 0:
+        raise InputError(f"tol must be non-negative, got {tol}")
+    return tol
+
+
 def _goal_attractor(poly: np.ndarray, goal: np.ndarray, *, margin: float, max_move: float) -> np.ndarray:
     """``goal`` if it is at least ``margin`` inside ``poly``; else a point moved toward the centroid.
 
@@ -346,6 +355,8 @@ class Deployment:
     True
     >>> sorted(s is None for s in dep.successor).count(True)
     1
+    >>> dep
+    Deployment(cells=2, goal=(0.5, 2.5), goal_cell=0, method='hm', unreachable=0)
     """
 
     free_space: FreeSpace
@@ -370,8 +381,32 @@ class Deployment:
     def __len__(self) -> int:
         return len(self.cells)
 
+    def __repr__(self) -> str:
+        return (f"Deployment(cells={len(self.cells)}, goal={point_text(self.goal)}, goal_cell={self.goal_cell}, "
+                f"method={self.method!r}, unreachable={len(self.unreachable)})")
+
+    def _index(self, i) -> int:
+        """``i`` as a cell index, or :class:`InputError`."""
+        if isinstance(i, (bool, np.bool_)) or not isinstance(i, (int, np.integer)):
+            raise InputError(f"a cell index must be an integer, got {i!r}")
+        if not 0 <= i < len(self.cells):
+            raise InputError(f"cell index {int(i)} is out of range: the deployment has {len(self.cells)} cells")
+        return int(i)
+
     def outlet_segment(self, i: int) -> np.ndarray:
-        """Endpoints ``(2, 2)`` of cell ``i``'s outlet face."""
+        """Endpoints ``(2, 2)`` of cell ``i``'s outlet face.
+
+        Examples
+        --------
+        >>> dep = deploy(FreeSpace.from_vertices([[0, 0], [2, 0], [2, 1], [0, 1]]), (1.5, 0.5), method="triangles")
+        >>> dep.outlet_segment(1 - dep.goal_cell).shape
+        (2, 2)
+        >>> dep.outlet_segment(7)
+        Traceback (most recent call last):
+        ...
+        potnav.errors.InputError: cell index 7 is out of range: the deployment has 2 cells
+        """
+        i = self._index(i)
         c = self.cells[i]
         if c.outlet is None:
             raise InputError(f"cell {i} is the goal cell and has no outlet")
@@ -391,6 +426,7 @@ class Deployment:
             The smallest such index; -1 outside every deployed cell.
         """
         q = as_finite_points(q)
+        tol = _tolerance(tol)
         flat = q.reshape(-1, 2)
         out = np.full(len(flat), -1, dtype=np.int64)
         tree = self._tree
@@ -407,7 +443,11 @@ class Deployment:
 
     def candidates(self, q, *, tol: float = 0.0) -> np.ndarray:
         """Sorted indices of the cells whose closure is within ``tol`` of one point ``q`` (2,)."""
-        p = shapely.Point(*np.asarray(q, dtype=float))
+        q = as_finite_points(q)
+        if q.shape != (2,):
+            raise InputError(f"candidates takes one point (x, y), got shape {q.shape}")
+        tol = _tolerance(tol)
+        p = shapely.Point(*q)
         if tol > 0:
             return np.sort(self._tree.query(p, predicate="dwithin", distance=tol))
         return np.sort(self._tree.query(p, predicate="intersects"))
@@ -668,17 +708,41 @@ def _given_order(raw, polys, neighbor, goal_cell: int, successor, outlet):
             raise DeploymentError(f"cell {i}: outlet face {f} is not a whole face shared with its target {s}")
         succ.append(int(s))
         out.append(new_f)
+    return _hops(succ, goal_cell), succ, out
+
+
+def _hops(succ, goal_cell: int) -> np.ndarray:
+    """Successor steps from each cell to the goal cell, ``(N,)``: each cell is walked once (O(N)).
+
+    Raises
+    ------
+    DeploymentError
+        A cell whose successors never reach the goal cell (a cycle), the smallest index.
+
+    Examples
+    --------
+    >>> _hops([1, 2, None, 2], 2).tolist()
+    [2.0, 1.0, 0.0, 1.0]
+    """
+    N = len(succ)
     dist = np.full(N, np.inf)
+    dist[goal_cell] = 0.0
+    state = np.zeros(N, dtype=np.int8)  # 0 unseen, 1 on the current walk, 2 done
+    state[goal_cell] = 2
     for i in range(N):
-        j, hops = i, 0
-        while j is not None and hops <= N:
-            if j == goal_cell:
-                dist[i] = hops
-                break
-            j, hops = succ[j], hops + 1
-        if not np.isfinite(dist[i]):
+        path = []
+        j = i
+        while j is not None and state[j] == 0:
+            state[j] = 1
+            path.append(j)
+            j = succ[j]
+        if j is None or state[j] == 1:  # a cycle (every smaller index reached the goal)
             raise DeploymentError(f"cell {i} does not reach the goal cell along its successors")
-    return dist, succ, out
+        base = dist[j]
+        for k, c in enumerate(reversed(path), start=1):
+            dist[c] = base + k
+            state[c] = 2
+    return dist
 
 
 def _check_boundary_faces(free_space: FreeSpace, polys, neighbor, atol: float, extent: float) -> None:

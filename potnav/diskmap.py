@@ -70,6 +70,7 @@ import numpy as np
 
 from potnav.arrays import as_points, as_real, chunked_apply  # noqa: F401 (re-exported)
 from potnav.errors import GeometryError, InputError, NumericalError
+from potnav.reprs import brief_repr
 
 __all__ = [
     "DiskMap",
@@ -243,7 +244,9 @@ def validate_cell_vertices(vertices, *, collinear_tol: float = 1e-9) -> np.ndarr
         raise InputError(f"cell vertices must have shape (n, 2) with n >= 3, got {v.shape}")
     if not np.all(np.isfinite(v)):
         raise GeometryError("cell vertices must be finite")
-    edges = np.roll(v, -1, axis=0) - v
+    nxt = np.arange(1, len(v) + 1) % len(v)  # np.roll(., -1) by indexing: same values, less overhead
+    prv = np.arange(-1, len(v) - 1) % len(v)
+    edges = v[nxt] - v
     lengths = np.hypot(edges[:, 0], edges[:, 1])
     short = np.flatnonzero(lengths <= collinear_tol * lengths.max())
     if len(short):
@@ -251,13 +254,13 @@ def validate_cell_vertices(vertices, *, collinear_tol: float = 1e-9) -> np.ndarr
         raise GeometryError(f"cell has duplicate consecutive vertices {k} and {(k + 1) % len(v)} "
                             f"at {v[k].tolist()}")
     rel = v - v.mean(axis=0)
-    area = 0.5 * float(np.sum(rel[:, 0] * np.roll(rel[:, 1], -1) - rel[:, 1] * np.roll(rel[:, 0], -1)))
+    area = 0.5 * float(np.sum(rel[:, 0] * rel[nxt, 1] - rel[:, 1] * rel[nxt, 0]))
     if abs(area) <= collinear_tol * float(lengths.max()) ** 2:
         raise GeometryError("cell has zero area")
     if area < 0:
         raise GeometryError("cell vertices are clockwise; expected counter-clockwise")
     unit = edges / lengths[:, None]
-    prev = np.roll(unit, 1, axis=0)
+    prev = unit[prv]
     sin_turn = prev[:, 0] * unit[:, 1] - prev[:, 1] * unit[:, 0]
     cos_turn = np.sum(prev * unit, axis=1)
     reflex = np.flatnonzero((sin_turn < -collinear_tol) | ((np.abs(sin_turn) <= collinear_tol) & (cos_turn < 0)))
@@ -276,9 +279,9 @@ def _supporting_lines(v: np.ndarray, collinear_tol: float):
     ``anchors[j]`` is the index of the vertex through which line ``j`` is drawn.
     """
     n = v.shape[0]
-    edges = np.roll(v, -1, axis=0) - v
+    edges = v[np.arange(1, n + 1) % n] - v
     unit = edges / np.hypot(edges[:, 0], edges[:, 1])[:, None]
-    prev = np.roll(unit, 1, axis=0)
+    prev = unit[np.arange(-1, n - 1) % n]
     # collinear[i]: the turn at vertex i is straight, so face i-1 and face i share a line.
     collinear = np.abs(prev[:, 0] * unit[:, 1] - prev[:, 1] * unit[:, 0]) <= collinear_tol
     start = int(np.flatnonzero(~collinear)[0])
@@ -320,7 +323,7 @@ def _analytic_center(normals, offsets, x0, *, tol: float, max_iter: int, size: f
     floor = 64.0 * np.finfo(float).eps * size
     for _ in range(max_iter):
         d = normals @ q - offsets
-        if not np.all(d > 0) or not np.all(np.isfinite(d)):
+        if not (d.min() > 0 and d.max() < math.inf):  # every d_i positive and finite (NaN fails too)
             raise NumericalError(f"analytic centre iterate left the cell across supporting line "
                                  f"{int(np.argmin(np.where(np.isfinite(d), d, -np.inf)))}")
         m = normals / d[:, None]
@@ -339,7 +342,7 @@ def _analytic_center(normals, offsets, x0, *, tol: float, max_iter: int, size: f
                          f"(Newton decrement {lam:.3g} > tol={tol})")
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class MapComponents:
     r"""Component arrays of :math:`\varphi` and its derivatives at a block of points.
 
@@ -363,13 +366,15 @@ class MapComponents:
     ([0.0, 0.0], True)
     """
 
+    __repr__ = brief_repr
+
     phi: tuple
     jac: tuple | None = None
     hess: tuple | None = None
     third: tuple | None = None
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class DiskMap:
     r"""The C2 map :math:`\varphi(q) = R(q-q_x)/(\rho_\varepsilon(|q-q_x|) + c\,\beta(q))`.
 
@@ -410,6 +415,8 @@ class DiskMap:
     >>> float(np.hypot(*dm.phi([0.5, 1.0])))  # a face point lands on the circle
     1.0
     """
+
+    __repr__ = brief_repr
 
     vertices: np.ndarray
     normals: np.ndarray

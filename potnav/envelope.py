@@ -83,6 +83,7 @@ from potnav.arrays import as_points, as_real, chunked_apply, readonly
 from potnav.bending import bending
 from potnav.errors import InputError
 from potnav.polygon import polygon_area
+from potnav.reprs import brief_repr
 
 __all__ = ["EnvelopeSpeed", "corners", "sample_cell"]
 
@@ -266,6 +267,8 @@ class EnvelopeSpeed:
     >>> bool(0 < v[0] <= 1.0), gv.shape
     (True, (1, 2))
     """
+
+    __repr__ = brief_repr
 
     cell: object
     U_max: float

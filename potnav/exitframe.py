@@ -58,7 +58,30 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from potnav.reprs import brief_repr
+
 __all__ = ["ExitFrame"]
+
+
+def _line_ends(v: np.ndarray, face_line: np.ndarray, n_lines: int) -> np.ndarray:
+    """The vertices on each supporting line in index order, ``(L, w, 2)``, the last repeated to width ``w``.
+
+    Examples
+    --------
+    >>> v = np.array([[0.0, 0.0], [1.0, 0.0], [2.0, 0.0], [1.0, 1.0]])
+    >>> _line_ends(v, np.array([0, 0, 1, 2]), 3)[:, :, 0].tolist()
+    [[0.0, 1.0, 2.0], [2.0, 1.0, 1.0], [0.0, 1.0, 1.0]]
+    """
+    n = v.shape[0]
+    faces = np.arange(n)
+    on = np.zeros((n_lines, n), dtype=bool)  # on[l, k]: vertex k ends a face of line l
+    on[face_line, faces] = True
+    on[face_line, (faces + 1) % n] = True
+    count = on.sum(axis=1)
+    width = 1 + int(np.bincount(face_line, minlength=n_lines).max())
+    first = np.argsort(~on, axis=1, kind="stable")[:, :width]  # the vertices of each line, in index order
+    pick = np.minimum(np.arange(width)[None, :], count[:, None] - 1)  # repeat the last up to the width
+    return v[np.take_along_axis(first, pick, axis=1)]
 
 
 @dataclass(frozen=True, eq=False)
@@ -112,6 +135,8 @@ class ExitFrame:
     (135.0, 0.5)
     """
 
+    __repr__ = brief_repr
+
     center: np.ndarray
     normals: np.ndarray
     line_ends: np.ndarray
@@ -143,12 +168,7 @@ class ExitFrame:
         """
         v = dm.vertices
         n = v.shape[0]
-        on_line = [np.flatnonzero(dm.face_line == line) for line in range(len(dm.normals))]
-        width = 1 + max(len(f) for f in on_line)
-        ends = np.empty((len(on_line), width, 2))
-        for line, faces in enumerate(on_line):
-            idx = np.unique(np.concatenate([faces, (faces + 1) % n]))  # the line may wrap past vertex 0
-            ends[line] = v[np.pad(idx, (0, width - len(idx)), mode="edge")]
+        ends = _line_ends(v, dm.face_line, len(dm.normals))
         reach = np.hypot(*(v - dm.center).T)
         arrays = {"normals": dm.normals, "line_ends": ends, "exit_vertices": v[[(dm.outlet + 1) % n, dm.outlet]],
                   "center_distances": dm.center_distances, "vertices": v,

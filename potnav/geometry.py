@@ -61,6 +61,7 @@ from shapely.geometry import MultiPolygon, Polygon
 
 from potnav.errors import FormatError, GeometryError, InputError, OutsideFreeSpaceError
 from potnav.meshio import parse_mesh, read_mesh
+from potnav.reprs import brief
 from potnav.textio import parse_json, read_text
 
 __all__ = [
@@ -607,6 +608,8 @@ class FreeSpace:
     ...                             holes=[[[1, 1], [1, 2], [2, 2], [2, 1]]])
     >>> X.area, X.bounds
     (15.0, (0.0, 0.0, 4.0, 4.0))
+    >>> X
+    FreeSpace(area=15, bounds=(0, 0, 4, 4), components=1, holes=1, cells=None, source='vertex arrays')
     >>> X.contains(np.array([[0.5, 0.5], [1.5, 1.5], [5.0, 0.0]])).tolist()
     [True, False, False]
     """
@@ -963,6 +966,14 @@ class FreeSpace:
         1.0
         """
         return float(self.geometry.area)
+
+    def __repr__(self) -> str:
+        parts = self.components()
+        holes = sum(len(p.interiors) for p in parts)
+        cells = "None" if self.cells is None else str(len(self.cells))
+        box = ", ".join(f"{v:.6g}" for v in self.bounds)
+        return (f"FreeSpace(area={self.area:.6g}, bounds=({box}), components={len(parts)}, holes={holes}, "
+                f"cells={cells}, source={brief(self.source)})")
 
 
 def _points(q: Any) -> np.ndarray:

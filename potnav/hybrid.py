@@ -67,9 +67,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from potnav.arrays import as_real, readonly
+from potnav.arrays import as_points, as_real, readonly
 from potnav.errors import InputError
 from potnav.policies import FIELD_KINDS, GoalPolicy, NominalPolicy, velocity_reference
+from potnav.reprs import brief
 from potnav.save import IntermediatePolicy, SavePolicy, SteeringSavePolicy, braking_margin
 from potnav.simulate import (
     Recorder,
@@ -248,6 +249,11 @@ class HybridResult:
         """Number of trajectories per status."""
         return {s: int(np.sum(self.status == s)) for s in HYBRID_STATUSES}
 
+    def __repr__(self) -> str:
+        counts = ", ".join(f"{k}={v}" for k, v in self.counts().items() if v)
+        limits = ", ".join(f"{k}={brief(getattr(self, k))}" for k in ("K", "U_max", "V_max", "kind", "save"))
+        return f"HybridResult(trajectories={len(self.status)}, {counts or 'none'}, {limits})"
+
     def __len__(self) -> int:
         return len(self.status)
 
@@ -356,11 +362,11 @@ def simulate_hybrid(
     K = as_real(K, name="K", positive=True)
     if kind not in FIELD_KINDS:
         raise InputError(f"kind must be one of {FIELD_KINDS}, got {kind!r}")
-    q0 = np.asarray(q0, dtype=float)
+    q0 = as_points(q0, name="q0")
     if q0.ndim == 1:
         q0 = q0[None]
     check_starts(deployment, q0)
-    qdot0 = np.zeros_like(q0) if qdot0 is None else np.asarray(qdot0, dtype=float)
+    qdot0 = np.zeros_like(q0) if qdot0 is None else as_points(qdot0, name="qdot0")
     if qdot0.ndim == 1:
         qdot0 = qdot0[None]
     if qdot0.shape != q0.shape or not np.all(np.isfinite(qdot0)):

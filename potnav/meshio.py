@@ -38,6 +38,7 @@ from pathlib import Path
 import numpy as np
 
 from potnav.errors import FormatError, InputError
+from potnav.reprs import brief_repr
 
 __all__ = [
     "Mesh",
@@ -196,6 +197,8 @@ class Mesh:
     >>> parse_mesh(format_mesh(mesh)) == mesh
     True
     """
+
+    __repr__ = brief_repr
 
     vertices: np.ndarray
     polygons: tuple[np.ndarray, ...]

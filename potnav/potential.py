@@ -33,6 +33,7 @@ import numpy as np
 from potnav.arrays import as_points, as_real
 from potnav.diskmap import fill_symmetric3
 from potnav.errors import InputError
+from potnav.reprs import brief_repr
 
 __all__ = ["DiskPotential", "GoalPotential", "OutletPotential"]
 
@@ -220,7 +221,7 @@ class OutletPotential(_PointMethods):
         return k * f3.imag, k * f3.real, -k * f3.imag, -k * f3.real
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class GoalPotential(_PointMethods):
     r"""Goal potential :math:`F(p) = \tfrac12|M(p)|^2`, :math:`M(p) = (p-c)/(1-\bar c p)`.
 
@@ -248,6 +249,8 @@ class GoalPotential(_PointMethods):
     >>> float(F.value([0.3, -0.2])), round(float(F.value([1.0, 0.0])), 12)
     (0.0, 0.5)
     """
+
+    __repr__ = brief_repr
 
     c: np.ndarray
 

@@ -73,6 +73,7 @@ from potnav.arrays import as_points, as_real, readonly
 from potnav.bending import INDICATORS, bending
 from potnav.errors import InputError
 from potnav.policies import FIELD_KINDS, velocity_reference
+from potnav.reprs import brief_repr
 
 __all__ = [
     "STOPS",
@@ -430,7 +431,7 @@ class IntermediatePolicy(_SecondOrder):
         return self.U_max * w
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class NominalLimits:
     r"""Where the nominal policy (eq. 3) respects the limits, per state.
 
@@ -445,6 +446,8 @@ class NominalLimits:
     ok : ndarray (...,) bool
         All three.
     """
+
+    __repr__ = brief_repr
 
     u: np.ndarray
     u_norm: np.ndarray
@@ -623,6 +626,8 @@ class CurvatureSpeed:
     >>> bool(np.allclose(exact.gradient([[0.3, 0.4]]), prof.gradient([[0.3, 0.4]]), atol=1e-6))
     True
     """
+
+    __repr__ = brief_repr
 
     cell: object
     U_max: float

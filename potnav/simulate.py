@@ -37,7 +37,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from potnav.arrays import readonly
+from potnav.arrays import as_points, readonly
 from potnav.errors import InputError, NumericalError
 from potnav.policies import GoalPolicy, KinematicPolicy, NominalPolicy
 from potnav.polygon import face_frame, polygon_area
@@ -120,6 +120,10 @@ class SimulationResult:
 
     def __len__(self) -> int:
         return len(self.status)
+
+    def __repr__(self) -> str:
+        counts = ", ".join(f"{k}={v}" for k, v in self.counts().items() if v)
+        return f"SimulationResult(trajectories={len(self)}, {counts or 'none'}, recorded={self.t is not None})"
 
 
 def default_t_max(deployment, *, kind: str = "unit", factor: float = 20.0) -> float:
@@ -210,7 +214,7 @@ def simulate(
     >>> res.status.tolist()
     ['reached_goal', 'reached_goal']
     """
-    starts = np.asarray(starts, dtype=float)
+    starts = as_points(starts, name="starts")
     if starts.ndim == 1:
         starts = starts[None]
     check_starts(deployment, starts)
@@ -222,7 +226,7 @@ def simulate(
     if order == 2:
         if velocities is None:
             velocities = np.zeros_like(starts)
-        velocities = np.asarray(velocities, dtype=float)
+        velocities = as_points(velocities, name="velocities")
         if velocities.shape != starts.shape or not np.all(np.isfinite(velocities)):
             raise InputError(f"velocities must be finite with shape {starts.shape}")
         y = np.concatenate([starts, velocities], axis=1)
@@ -524,13 +528,25 @@ def dormand_prince_step(rhs, y0, f0, h, idx, *, rtol: float, atol: float):
     ks = [f0]
     for s in range(1, 7):
         acc = y0 + h[:, None] * sum(_A[s][j] * ks[j] for j in range(s) if _A[s][j] != 0.0)
-        ks.append(rhs(acc, idx))
+        ks.append(_rhs_finite(rhs, acc, idx))
     y1 = y0 + h[:, None] * sum(_B[j] * ks[j] for j in range(6) if _B[j] != 0.0)
     err_v = h[:, None] * sum(_E[j] * ks[j] for j in range(7) if _E[j] != 0.0)
     sc = atol + rtol * np.maximum(np.abs(y0), np.abs(y1))
     err = np.sqrt(np.mean((err_v / sc) ** 2, axis=1))
     finite = np.all(np.isfinite(y1), axis=1) & np.isfinite(err) & np.all(np.isfinite(ks[6]), axis=1)
     return y1, ks[6], np.where(finite, err, np.inf)
+
+
+def _rhs_finite(rhs, y, idx):
+    """``rhs(y, idx)`` on the finite rows of ``y``, NaN on the others (a stage after a non-finite
+    one: the fields refuse non-finite points, the step is rejected by its error instead)."""
+    ok = np.all(np.isfinite(y), axis=1)
+    if ok.all():
+        return rhs(y, idx)
+    out = np.full(y.shape, np.nan)
+    if ok.any():
+        out[ok] = rhs(y[ok], None if idx is None else np.asarray(idx)[ok])
+    return out
 
 
 def hermite(y0, y1, f0, f1, h, theta):

@@ -32,6 +32,7 @@ import numpy as np
 
 from potnav.arrays import as_points, as_real
 from potnav.errors import InputError
+from potnav.reprs import brief_repr
 
 __all__ = ["ConstantSpeed", "CornerSlowdown", "SpeedProfile"]
 
@@ -95,7 +96,7 @@ class ConstantSpeed(_FromEvaluate):
         return np.full(q.shape[:-1], self.v), np.zeros(q.shape)
 
 
-@dataclass(frozen=True, kw_only=True)
+@dataclass(frozen=True, kw_only=True, eq=False)
 class CornerSlowdown(_FromEvaluate):
     r"""Slow down near corners: :math:`v = v_{\max}\prod_j D_j^2/(D_j^2 + r^2)`.
 
@@ -115,6 +116,8 @@ class CornerSlowdown(_FromEvaluate):
     >>> s.value([[0.0, 0.0], [0.5, 0.0]]).tolist()
     [0.0, 0.5]
     """
+
+    __repr__ = brief_repr
 
     v_max: float = 1.0
     radius: float

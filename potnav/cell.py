@@ -158,8 +158,10 @@ class Cell:
     r"""A convex cell with its map to the disk, its potential and its fields.
 
     Build with :meth:`build`.  Every evaluation method broadcasts over ``(..., 2)`` and raises
-    :class:`~potnav.errors.InputError` on NaN, infinite or wrongly shaped points.  Cells compare
-    (and hash) by identity.
+    :class:`~potnav.errors.InputError` on NaN, infinite or wrongly shaped points.  At the two exit
+    vertices themselves (singularities: ``phi`` maps them to :math:`E_k`, where the potential's
+    gradient is unbounded) the fields and their derivatives are NaN.  Cells compare (and hash) by
+    identity.
 
     Attributes
     ----------
@@ -370,7 +372,8 @@ class Cell:
         q = as_finite_points(q)
         if self.exit_frame is None:
             return self.disk_potential.value(self.diskmap.phi(q))
-        near = self.exit_frame.near(q[..., 0], q[..., 1])
+        x, y = q[..., 0], q[..., 1]
+        near = self.exit_frame.near(x, y) & ~self.exit_frame.at_exit_vertex(x, y)  # the composition there
         gamma = np.empty(q.shape[:-1])
         gamma[~near] = self.disk_potential.value(self.diskmap.phi(q[~near]))
         gamma[near] = self.exit_frame.evaluate(q[near][:, 0], q[near][:, 1], order=0)[0]
@@ -422,12 +425,17 @@ class Cell:
 
     def _gradient(self, x, y, order):
         """The gradient field: the composition, and :attr:`exit_frame` near the vertices."""
-        near = self.exit_frame.near(x, y) if self.exit_frame is not None else None
-        if near is None or not np.any(near):
+        ef = self.exit_frame
+        if ef is None:
             return self._composition(x, y, order)
-        out = [np.empty_like(x) for _ in range(5 if order == 2 else 2)]
-        for mask, parts in ((near, self.exit_frame.evaluate(x[near], y[near], order=order)[1:]),
-                            (~near, self._composition(x[~near], y[~near], order))):
+        singular = ef.at_exit_vertex(x, y)  # phi = E_k: no value is right, NaN (not 1/0)
+        near = ef.near(x, y) & ~singular  # (an exit vertex inside a straight angle is on one line)
+        if not (near.any() or singular.any()):
+            return self._composition(x, y, order)
+        plain = ~near & ~singular
+        out = [np.full_like(x, np.nan) for _ in range(5 if order == 2 else 2)]
+        for mask, parts in ((near, ef.evaluate(x[near], y[near], order=order)[1:]),
+                            (plain, self._composition(x[plain], y[plain], order))):
             X0, X1, J = parts
             for arr, val in zip(out, (X0, X1) + (J[:2] + J[3:] if order == 2 else ())):
                 arr[mask] = val
@@ -500,7 +508,20 @@ class Cell:
         return X, DX
 
     def _gradient_jet(self, x, y, outs):
-        """Kernel: ``X``, ``DX``, ``D2X`` of the gradient field into ``outs`` (module notes)."""
+        """Kernel: ``X``, ``DX``, ``D2X`` of the gradient field into ``outs``; NaN at the exit vertices."""
+        singular = self.exit_frame.at_exit_vertex(x, y) if self.exit_frame is not None else None
+        if singular is None or not singular.any():
+            return self._composition_jet(x, y, outs)
+        keep = ~singular
+        part = [np.empty((int(keep.sum()),) + o.shape[1:]) for o in outs]
+        self._composition_jet(x[keep], y[keep], part)
+        for o, p in zip(outs, part):
+            o[singular] = np.nan
+            o[keep] = p
+        return None
+
+    def _composition_jet(self, x, y, outs):
+        """``X``, ``DX``, ``D2X`` of the gradient field by the composition alone (module notes)."""
         c = self.diskmap.components(x, y, order=3)
         gx, gy, hxx, hxy, hyy = self.disk_potential.derivatives(*c.phi, order=2)
         n = x.shape[0]

@@ -178,6 +178,25 @@ class ExitFrame:
         return cls(center=dm.center, alpha=dm.exit_angles, log_scale=float(np.mean(np.log(dm.center_distances))), V_b=float(V_b),
                    **arrays)
 
+    def at_exit_vertex(self, x: np.ndarray, y: np.ndarray) -> np.ndarray:
+        """Mask, shape ``(k,)``, of the points that are an exit vertex: the field's singularities.
+
+        There :math:`\varphi(q) = E_k`, where the outlet potential's gradient is unbounded and its
+        direction depends on the way in: no value of ``X`` or ``DX`` is right (:class:`potnav.cell.Cell`
+        returns NaN there, without dividing by zero).
+
+        Examples
+        --------
+        >>> from potnav.diskmap import DiskMap
+        >>> ef = ExitFrame.from_diskmap(DiskMap.from_cell([[0, 0], [1, 0], [1, 1], [0, 1]], outlet=2), V_b=1.0)
+        >>> ef.at_exit_vertex(np.array([1.0, 0.0, 0.5]), np.array([1.0, 1.0, 1.0])).tolist()
+        [True, True, False]
+        """
+        out = np.zeros(np.shape(x), dtype=bool)
+        for a, b in self.exit_vertices.tolist():
+            out |= (x == a) & (y == b)
+        return out
+
     def near(self, x: np.ndarray, y: np.ndarray) -> np.ndarray:
         """Mask, shape ``(k,)``, of the points within :attr:`radius` of a vertex, in the closed cell.
 

@@ -169,3 +169,24 @@ def test_equality_and_hash_do_not_raise(dep):
         assert obj == obj and isinstance(hash(obj), int)  # noqa: PLR0124 (must not raise)
     # policies hold no arrays: they compare by value
     assert potnav.NominalPolicy(K=5.0) == potnav.NominalPolicy(K=5.0)
+
+
+# ------------------------------------------------------------------ singular points
+@pytest.mark.parametrize("mesh", ["arena-merged.mesh"])
+def test_fields_at_every_vertex_give_nan_only_at_exit_vertices_without_warnings(mesh):
+    """At an exit vertex phi = E_k (rounded), where the composition divided by zero (issue 16)."""
+    from potnav.examples import data_path
+
+    fs = potnav.FreeSpace.from_mesh(data_path(mesh))
+    d = potnav.deploy(fs, np.asarray(fs.cells[0]).mean(axis=0))
+    every = np.unique(np.concatenate([c.vertices for c in d.cells]), axis=0)
+    for c in d.cells:
+        exits = set() if c.is_goal else {tuple(v) for v in c.exit_frame.exit_vertices.tolist()}
+        singular = np.array([tuple(v) in exits for v in every.tolist()])
+        for kind in ("gradient", "unit", "speed"):
+            X, DX = c.field_and_jacobian(every, kind=kind)
+            assert np.array_equal(np.isnan(X).any(axis=-1), singular)
+            assert np.array_equal(np.isnan(DX).any(axis=(-1, -2)), singular)
+        D2X = c.field_jet(every, kind="gradient")[2]
+        assert np.array_equal(np.isnan(D2X).any(axis=(-1, -2, -3)), singular)
+        assert np.isfinite(c.potential(every)).all()

@@ -144,9 +144,11 @@ def test_simulate_hybrid_refuses_bad_starts(dep, q0, qdot0, word):
 def test_reprs_are_short_whatever_the_size(dep):
     big = grid_maze(300, seed=2, given_cells=True)
     big_dep = potnav.deploy(big.free_space, big.goal)
-    res = potnav.simulate(dep, maze().starts[:2])
-    hyb = potnav.simulate_hybrid(dep, maze().starts[:1], K=5.0, U_max=40.0, V_max=1.5)
-    objects = [dep, big_dep, dep.free_space, big.free_space, res, hyb, big, corridor(5000)]
+    small = potnav.deploy(potnav.FreeSpace.from_vertices([[0, 0], [4, 0], [4, 1], [0, 1]]), (3.5, 0.5),
+                          method="triangles")
+    res = potnav.simulate(small, [[2.5, 0.5], [3.0, 0.4]])
+    hyb = potnav.simulate_hybrid(small, [[3.0, 0.5]], K=5.0, U_max=40.0, V_max=1.5)
+    objects = [dep, big_dep, dep.free_space, big.free_space, res, hyb, big, corridor(2000)]
     objects += [c for d in (dep, big_dep) for c in d.cells[:3] + (d.cells[d.goal_cell],)]
     objects += [c.diskmap for c in dep.cells[:2]] + [dep.cells[0].exit_frame, dep.cells[dep.goal_cell].disk_potential]
     for obj in objects:

@@ -58,7 +58,30 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from potnav.reprs import brief_repr
+
 __all__ = ["ExitFrame"]
+
+
+def _line_ends(v: np.ndarray, face_line: np.ndarray, n_lines: int) -> np.ndarray:
+    """The vertices on each supporting line in index order, ``(L, w, 2)``, the last repeated to width ``w``.
+
+    Examples
+    --------
+    >>> v = np.array([[0.0, 0.0], [1.0, 0.0], [2.0, 0.0], [1.0, 1.0]])
+    >>> _line_ends(v, np.array([0, 0, 1, 2]), 3)[:, :, 0].tolist()
+    [[0.0, 1.0, 2.0], [2.0, 1.0, 1.0], [0.0, 1.0, 1.0]]
+    """
+    n = v.shape[0]
+    faces = np.arange(n)
+    on = np.zeros((n_lines, n), dtype=bool)  # on[l, k]: vertex k ends a face of line l
+    on[face_line, faces] = True
+    on[face_line, (faces + 1) % n] = True
+    count = on.sum(axis=1)
+    width = 1 + int(np.bincount(face_line, minlength=n_lines).max())
+    first = np.argsort(~on, axis=1, kind="stable")[:, :width]  # the vertices of each line, in index order
+    pick = np.minimum(np.arange(width)[None, :], count[:, None] - 1)  # repeat the last up to the width
+    return v[np.take_along_axis(first, pick, axis=1)]
 
 
 @dataclass(frozen=True, eq=False)
@@ -112,6 +135,8 @@ class ExitFrame:
     (135.0, 0.5)
     """
 
+    __repr__ = brief_repr
+
     center: np.ndarray
     normals: np.ndarray
     line_ends: np.ndarray
@@ -143,12 +168,7 @@ class ExitFrame:
         """
         v = dm.vertices
         n = v.shape[0]
-        on_line = [np.flatnonzero(dm.face_line == line) for line in range(len(dm.normals))]
-        width = 1 + max(len(f) for f in on_line)
-        ends = np.empty((len(on_line), width, 2))
-        for line, faces in enumerate(on_line):
-            idx = np.unique(np.concatenate([faces, (faces + 1) % n]))  # the line may wrap past vertex 0
-            ends[line] = v[np.pad(idx, (0, width - len(idx)), mode="edge")]
+        ends = _line_ends(v, dm.face_line, len(dm.normals))
         reach = np.hypot(*(v - dm.center).T)
         arrays = {"normals": dm.normals, "line_ends": ends, "exit_vertices": v[[(dm.outlet + 1) % n, dm.outlet]],
                   "center_distances": dm.center_distances, "vertices": v,
@@ -157,6 +177,25 @@ class ExitFrame:
             arr.setflags(write=False)
         return cls(center=dm.center, alpha=dm.exit_angles, log_scale=float(np.mean(np.log(dm.center_distances))), V_b=float(V_b),
                    **arrays)
+
+    def at_exit_vertex(self, x: np.ndarray, y: np.ndarray) -> np.ndarray:
+        """Mask, shape ``(k,)``, of the points that are an exit vertex: the field's singularities.
+
+        There :math:`\varphi(q) = E_k`, where the outlet potential's gradient is unbounded and its
+        direction depends on the way in: no value of ``X`` or ``DX`` is right (:class:`potnav.cell.Cell`
+        returns NaN there, without dividing by zero).
+
+        Examples
+        --------
+        >>> from potnav.diskmap import DiskMap
+        >>> ef = ExitFrame.from_diskmap(DiskMap.from_cell([[0, 0], [1, 0], [1, 1], [0, 1]], outlet=2), V_b=1.0)
+        >>> ef.at_exit_vertex(np.array([1.0, 0.0, 0.5]), np.array([1.0, 1.0, 1.0])).tolist()
+        [True, True, False]
+        """
+        out = np.zeros(np.shape(x), dtype=bool)
+        for a, b in self.exit_vertices.tolist():
+            out |= (x == a) & (y == b)
+        return out
 
     def near(self, x: np.ndarray, y: np.ndarray) -> np.ndarray:
         """Mask, shape ``(k,)``, of the points within :attr:`radius` of a vertex, in the closed cell.

@@ -140,7 +140,8 @@ def test_arena_cell43_certificate_entry_states_the_set(arena31):
     assert ev["proof"]["excluded"][0]["radius"] == ev["excluded"][0]["radius"] > 1e-6
     assert ev["excluded_sampling"]["n_samples"] == 300
     p = ev["proof"]
-    assert len(p["edges"]) == len(p["X"]) + 1 == len(p["arcs"]) + 1 == len(p["margin"]) + 1
+    assert len(p["edges"]) == len(p["X"]) + 1 == len(p["margin"]) + 1
+    assert (p["U_max"], p["V_max"], p["tol"], p["angle_slack"]) == (40.0, 1.5, TOL, 0.0)
     if r.status == "proven":
         assert "minus its points within" in r.message and min(p["margin"]) >= -TOL
     else:  # a sampled miss must be a real one (for the float field that runs)

@@ -5,17 +5,21 @@ import copy
 import json
 from concurrent.futures import ThreadPoolExecutor
 
+import numpy as np
 import pytest
 import shapely
 
 from helpers import DATA, ROOT
+from potnav import FreeSpace, deploy
 from potnav.examples import maze
 from verify import recheck as rc
 from verify.certify import certify
 from verify.cli import main as potnav_main
+from verify.handoff import check_handoffs
+from verify.result import plain
 
 SQ = [[[0, 0], [1, 0], [1, 1], [0, 1]], [[1, 0], [2, 0], [2, 1], [1, 1]], [[2, 0], [3, 0], [3, 1], [2, 1]]]
-ALLOWED = {"__future__", "argparse", "dataclasses", "fractions", "json", "math", "pathlib", "sys", "numpy"}
+ALLOWED = {"__future__", "argparse", "dataclasses", "fractions", "itertools", "json", "math", "pathlib", "sys", "numpy"}
 
 
 @pytest.fixture(scope="module")
@@ -294,3 +298,101 @@ def test_coordinates_near_the_float_limits_are_exact():
     assert {v.verdict for v in rc.recheck(doc)} == {rc.CONFIRMED}
     big[2] = [1e300, 1e300 * (1 + 2 ** -52)]
     assert _verdicts(doc)["geometry.decomposition"].verdict == rc.REJECTED
+
+
+# ------------------------------------------------------------------ savable.handoff from the recorded proofs
+def _handoff_doc(fs, goal, *, U, V) -> dict:
+    """A certificate of the deployment's geometry and its hand-off checks (what recheck reads of certify's)."""
+    dep = deploy(fs, goal)
+    results = check_handoffs(dep, U_max=U, V_max=V, n_samples=200, n_excluded=200)
+    cells = [{"id": i, "vertices": c.vertices.tolist(), "outlet": c.outlet, "target": dep.successor[i]}
+             for i, c in enumerate(dep.cells)]
+    for r in results:
+        cells[r.cells[0]]["handoff"] = plain({**r.evidence, "status": r.status})
+    status = min((r.status for r in results), key=["falsified", "estimated", "proven"].index)
+    return {"format": "potnav-certificate", "goal_cell": dep.goal_cell, "inputs": {"goal": list(goal)},
+            "limits": {"U_max": U, "V_max": V}, "cells": cells,
+            "checks": [{"name": "savable.handoff", "status": status, "message": ""}]}
+
+
+def _strip(geometry_doc: dict) -> dict:
+    return json.loads(json.dumps(geometry_doc))  # through JSON, as a certificate file is read
+
+
+@pytest.fixture(scope="module")
+def sq_handoffs():
+    fs = FreeSpace(shapely.box(0, 0, 3, 1), cells=tuple(np.array(c, dtype=float) for c in SQ))
+    return _strip(_handoff_doc(fs, (2.5, 0.5), U=10.0, V=1.0))
+
+
+def test_proven_handoffs_are_confirmed_from_the_recorded_proofs(sq_handoffs):
+    assert [c["handoff"]["status"] for c in sq_handoffs["cells"][:2]] == ["proven", "proven"]
+    v = _verdicts(sq_handoffs)["savable.handoff"]
+    assert v.verdict == rc.CONFIRMED and "2 outlets" in v.reason, v
+
+
+def _proof(doc, i=0):
+    return doc["cells"][i]["handoff"]["proof"]
+
+
+@pytest.mark.parametrize("breakage, word", [
+    ("box removed", "unproven"),  # the first piece and its leading edge: the outlet next to vertex a is not covered
+    ("radius shrunk", "unproven"),  # the stated neighbourhood no longer holds the unproven end
+    ("margin flipped", "margin bound"),  # a recorded margin below -tol: the evidence contradicts 'proven'
+    ("margin raised", "margin bound"),  # a recorded margin above what its enclosure shows
+    ("enclosure flipped", "outlet normal"),  # a field rectangle pointing back into the cell (MATH 3: it is normal)
+    ("pieces shuffled", "increasing"),
+    ("outlet moved", "not its outlet face"),
+    ("faster", "not the certificate's"),  # the proof is for another V_max than the certificate states
+])
+def test_broken_handoff_proofs_are_rejected(sq_handoffs, breakage, word):
+    doc = copy.deepcopy(sq_handoffs)
+    p, h = _proof(doc), doc["cells"][0]["handoff"]
+    k = len(p["X"]) // 2
+    if breakage == "box removed":
+        del p["X"][0], p["margin"][0], p["edges"][0]
+    elif breakage == "radius shrunk":
+        for e in (p["excluded"][1], h["excluded"][1]):
+            e["radius"] *= 0.5
+    elif breakage == "margin flipped":
+        p["margin"][k] = -p["margin"][k] - 1e-3
+    elif breakage == "margin raised":
+        p["margin"][k] += 1.0
+    elif breakage == "enclosure flipped":
+        x0, x1, y0, y1 = p["X"][k]
+        p["X"][k] = [-x1, -x0, -y1, -y0]
+    elif breakage == "pieces shuffled":
+        p["edges"][k], p["edges"][k + 1] = p["edges"][k + 1], p["edges"][k]
+    elif breakage == "outlet moved":
+        p["outlet"][0] = [1.0, 0.5]
+    else:
+        p["V_max"] = 2.0
+    v = _verdicts(doc)["savable.handoff"]
+    assert v.verdict == rc.REJECTED and word in v.reason, v
+
+
+def test_a_failed_proof_marked_proven_is_rejected():
+    """A narrowing target: the proof fails inside the outlet; 'proven' with flipped margins is rejected."""
+    src = np.array([[-1.0, 0.0], [0.0, 0.0], [0.0, 1.0], [-1.0, 1.0]])
+    tgt = np.array([[0.0, 0.0], [1.0, 0.3], [1.0, 0.7], [0.0, 1.0]])
+    fs = FreeSpace(shapely.union_all([shapely.Polygon(src), shapely.Polygon(tgt)]), cells=(src, tgt))
+    doc = _strip(_handoff_doc(fs, (0.8, 0.5), U=1.0, V=2.0))
+    h = doc["cells"][0]["handoff"]
+    assert h["status"] != "proven" and not h["proof"]["proven"] and min(h["proof"]["margin"]) < -1e-3
+    assert _verdicts(doc)["savable.handoff"].verdict == "not a proof (falsified)"
+    h["status"], doc["checks"][0]["status"] = "proven", "proven"
+    h["proof"]["margin"] = [abs(m) for m in h["proof"]["margin"]]
+    v = _verdicts(doc)["savable.handoff"]
+    assert v.verdict == rc.REJECTED and "margin bound" in v.reason, v
+
+
+def test_proven_outlets_are_rechecked_when_the_whole_claim_is_not(sq_handoffs):
+    doc = copy.deepcopy(sq_handoffs)
+    doc["checks"][0]["status"] = doc["cells"][1]["handoff"]["status"] = "falsified"
+    v = _verdicts(doc)
+    assert v["savable.handoff"].verdict == "not a proof (falsified)"
+    assert v["savable.handoff.outlets"].verdict == rc.CONFIRMED and "1 outlets" in v["savable.handoff.outlets"].reason
+    _proof(doc)["margin"][0] = -1.0
+    assert _verdicts(doc)["savable.handoff.outlets"].verdict == rc.REJECTED
+    doc["cells"][0]["handoff"]["proof"] = None
+    assert _verdicts(doc)["savable.handoff.outlets"].verdict == rc.NOT_RECHECKABLE

@@ -30,8 +30,13 @@ per SOS constraint), and the fresh-sample validation (``coverage`` of the savabl
 Every outlet cell has ``handoff``: ``status`` (proven / estimated / falsified), ``target``,
 ``face``, ``landing`` (exit-state counts by the highest target domain: ``none``, ``save``,
 ``intermediate``, ``nominal``), ``domains`` (per domain: ``status``, ``hits``, ``misses``,
-``miss_upper``, and a missing ``state`` with its ``face``) and ``state`` (a failing exit
-state, or ``null``).
+``miss_upper``, and a missing ``state`` with its ``face``), ``state`` (a failing exit
+state, or ``null``) and ``proof`` (the interval proof, :meth:`verify.handoff.OutletProof.as_dict`:
+the outlet, the excluded vertex radii, the claim's limits and tolerances, the sub-segment
+``edges`` with their field enclosures ``X`` and margin bounds; ``null`` without one).  A certified
+savable entry has ``gram`` (:func:`verify.savable._gram_entry`: exponents, frame, ``p``, face
+targets and Gram upper triangles as strings of exact reprs).  :mod:`verify.recheck` re-decides
+hand-offs and SOS containment from these.
 
 ``components`` lists the parts of the free space (``status`` ``reachable`` for the goal's,
 ``unreachable`` for the others, with their ``area``, the deployment's ``cells`` in them and the
@@ -107,6 +112,41 @@ _SAVABLE = {
         "coverage": _OPT_NUM, "coverage_braking": _OPT_NUM, "fp_upper": _OPT_NUM, "confidence": _OPT_NUM,
         "counterexample": _STATE,
         "figure": {"type": "string"},
+        "gram": {"$ref": "#/$defs/gram"},
+    },
+}
+_GRAM = {  # verify.savable._gram_entry: numbers as strings of exact reprs
+    "type": "object",
+    "required": ["exponents", "center", "scale", "V_max", "p", "targets", "grams"],
+    "additionalProperties": False,
+    "properties": {
+        "exponents": {"type": "string", "pattern": r"^[0-9]+(,[0-9]+){3}(;[0-9]+(,[0-9]+){3})*$"},
+        "center": {"$ref": "#/$defs/point"}, "scale": {"type": "number", "exclusiveMinimum": 0},
+        "V_max": {"type": "number", "exclusiveMinimum": 0}, "p": {"type": "string"},
+        "targets": {"type": "array", "minItems": 2, "items": {"type": "string"}},
+        "grams": {"type": "array", "minItems": 2, "items": {"type": "string"}},
+    },
+}
+_PIECE_NUM = {"type": ["number", "string"]}  # an enclosure bound may be non-finite (a string)
+_PROOF = {  # verify.handoff.OutletProof.as_dict
+    "type": ["object", "null"],
+    "required": ["proven", "outlet", "excluded", "U_max", "V_max", "tol", "angle_slack", "edges", "X", "margin",
+                 "worst", "pieces_evaluated"],
+    "additionalProperties": False,
+    "properties": {
+        "proven": {"type": "boolean"},
+        "outlet": {"type": "array", "minItems": 2, "maxItems": 2, "items": {"$ref": "#/$defs/point"}},
+        "excluded": {"type": "array", "minItems": 2, "maxItems": 2, "items": {
+            "type": "object", "required": ["vertex", "radius", "t"], "additionalProperties": False,
+            "properties": {"vertex": {"$ref": "#/$defs/point"}, "radius": {"type": "number", "minimum": 0},
+                           "t": {"type": "number", "minimum": 0, "maximum": 1}}}},
+        "U_max": {"type": "number", "exclusiveMinimum": 0}, "V_max": {"type": "number", "exclusiveMinimum": 0},
+        "tol": {"type": "number", "minimum": 0}, "angle_slack": {"type": "number", "minimum": 0},
+        "edges": {"type": "array", "items": {"type": "number", "minimum": 0, "maximum": 1}},
+        "X": {"type": "array", "items": {"type": "array", "minItems": 4, "maxItems": 4, "items": _PIECE_NUM}},
+        "margin": {"type": "array", "items": _PIECE_NUM},
+        "worst": _PIECE_NUM,
+        "pieces_evaluated": {"type": "integer", "minimum": 0},
     },
 }
 _DOMAIN = {
@@ -144,6 +184,7 @@ _HANDOFF = {
         "misses": {"type": "integer", "minimum": 0},
         "miss_upper": {"type": "number", "minimum": 0, "maximum": 1},
         "state": _STATE,
+        "proof": {"$ref": "#/$defs/proof"},
     },
 }
 
@@ -160,6 +201,8 @@ CERTIFICATE_SCHEMA = {
         "savable": _SAVABLE,
         "handoff": _HANDOFF,
         "domain": _DOMAIN,
+        "gram": _GRAM,
+        "proof": _PROOF,
         "gain": {
             "type": "object",
             "required": ["K_min", "K_found", "gap", "field", "domain", "method", "status", "seconds"],

@@ -238,17 +238,21 @@ class OutletProof:
     worst: float
     n_pieces: int
 
-    def as_dict(self, a, b, target) -> dict:
-        """Plain data for a certificate: the set proven and what a re-checker needs to redo it."""
-        mask = inlet_lines(target)
-        lines = np.column_stack([np.asarray(target.normals)[mask], np.asarray(target.offsets)[mask]])
+    def as_dict(self, a, b, *, U_max: float, V_max: float, tol: float, angle_slack: float) -> dict:
+        """Plain data for a certificate: the set proven and what a re-checker needs to redo it.
+
+        ``outlet`` (``a``, ``b``), ``excluded`` (per end: ``vertex``, ``radius``, ``t``), the claim's
+        parameters (``U_max``, ``V_max``, ``tol``, ``angle_slack``), the pieces (``edges``), their field
+        enclosures ``X`` (``X0 lo, X0 hi, X1 lo, X1 hi``) and margin bounds.  The arcs and the target's
+        lines are not recorded: :mod:`verify.recheck` re-derives both (from ``X`` and the target's vertices).
+        """
         ends = [np.asarray(a, dtype=float).tolist(), np.asarray(b, dtype=float).tolist()]
+        t_ends = (self.t_excluded[0], 1.0 - self.t_excluded[1])
         return {"proven": self.proven, "outlet": ends,
-                "excluded": [{"vertex": v, "radius": r, "t": t} for v, r, t in zip(ends, self.radius,
-                                                                                    (self.t_excluded[0], 1.0 - self.t_excluded[1]))],
-                "target_lines": lines.tolist(), "edges": self.edges.tolist(), "X": self.X.tolist(),
-                "arcs": self.arcs.tolist(), "margin": self.margin.tolist(), "worst": self.worst,
-                "pieces_evaluated": self.n_pieces}
+                "excluded": [{"vertex": v, "radius": r, "t": t} for v, r, t in zip(ends, self.radius, t_ends)],
+                "U_max": float(U_max), "V_max": float(V_max), "tol": float(tol), "angle_slack": float(angle_slack),
+                "edges": self.edges.tolist(), "X": self.X.tolist(), "margin": self.margin.tolist(),
+                "worst": self.worst, "pieces_evaluated": self.n_pieces}
 
 
 def _bounds(cell, target, a, b, tl, th, *, U, V, slack, arc):
@@ -422,7 +426,7 @@ def _outlet_result(deployment, i, rng, *, U, V, K, kind, n_samples, n_excluded, 
           "confidence": confidence, "U_max": U, "V_max": V, "K": float(K), "kind": kind, "speed_bound": speed_bound,
           "tol": tol, "n_pieces": n_pieces, "exclude_max": exclude_max}
     if proof is not None:
-        ev["proof"] = proof.as_dict(ab[0], ab[1], target)
+        ev["proof"] = proof.as_dict(ab[0], ab[1], U_max=U, V_max=V, tol=tol, angle_slack=angle_slack)
         ev["worst_margin_product_set"] = proof.worst
         ev["excluded"] = [{"vertex": e["vertex"], "radius": e["radius"]} for e in ev["proof"]["excluded"]]
         ev["arc"] = [float(proof.arcs[:, 0].min()), float(proof.arcs[:, 1].max())] if len(proof.arcs) else None
@@ -500,8 +504,8 @@ def check_handoffs(deployment, *, U_max: float, V_max: float, K: float = 20.0, k
     bound).  Status ``proven`` means: the proof holds on that set and neither sampling misses.
     On the product set :math:`\|\dot q\| \le V_{\max}`, so the same proof covers the
     ``intermediate`` domain; the ``nominal`` domain is only sampled.  ``evidence["proof"]``
-    holds the pieces (``edges``, the enclosures ``X``, the ``arcs``, the ``margin`` bounds) and
-    the target's inlet lines (``target_lines``: normal and offset), for a re-check.
+    holds the pieces (``edges``, the enclosures ``X``, the ``margin`` bounds) and the claim's
+    parameters (:meth:`OutletProof.as_dict`): :mod:`verify.recheck` re-decides the claim from them.
 
     *Sampling* (``estimated``/``falsified``).  ``n_samples`` states with ``q`` uniform on the
     segment, ``s`` uniform in :math:`[0, \bar s(q)]` and :math:`w = \hat X_i(q)` of the float field

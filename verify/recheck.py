@@ -46,6 +46,7 @@ Verdict(name='geometry.decomposition', verdict='rejected', reason='edge piece ..
 from __future__ import annotations
 
 import argparse
+import itertools
 import json
 import math
 import sys
@@ -461,6 +462,116 @@ def _not_recorded(what: str):
     return check
 
 
+# ---------------------------------------------------------------- hand-offs: the recorded interval proofs
+
+def _sqrt_in(x: Fraction) -> tuple[Fraction, Fraction]:
+    """Floats ``lo <= sqrt(x) <= hi`` (checked exactly), as fractions."""
+    lo = hi = math.sqrt(x)
+    while Fraction(lo) ** 2 > x:
+        lo = math.nextafter(lo, 0.0)
+    while Fraction(hi) ** 2 < x:
+        hi = math.nextafter(hi, math.inf)
+    return Fraction(lo), Fraction(hi)
+
+
+def _reals(v, what: str) -> list:
+    """Numbers of a list (``"inf"``-style strings allowed: a non-finite enclosure is the whole plane)."""
+    if not isinstance(v, list):
+        raise BadCertificate(f"{what}: expected a list")
+    return [float(x) if isinstance(x, str) and x in ("inf", "-inf", "nan") else _num(x, what) for x in v]
+
+
+def _cos_lo(e, E2: Fraction, R) -> Fraction:
+    r"""Lower bound of :math:`\min n^Tw` over the directions ``w`` of the rectangle ``R`` (``n`` = ``e``'s left
+    normal): ``-1`` if ``R`` meets the ray of ``-n`` (or 0, or is not finite), else the worst corner."""
+    if not all(map(math.isfinite, R)):
+        return Fraction(-1)
+    cs = [(Fraction(x), Fraction(y)) for x in R[:2] for y in R[2:]]
+    cross = [e[0] * y - e[1] * x for x, y in cs]
+    along = [e[0] * x + e[1] * y for x, y in cs]
+    if min(along) <= 0 <= max(along) and min(cross) <= 0:
+        return Fraction(-1)
+    return min([Fraction(0)] + [c / _sqrt_in(E2 * (x * x + y * y))[0] for c, (x, y) in zip(cross, cs) if c < 0])
+
+
+def _misses_normal(n, R, tol: float = 1e-9) -> bool:
+    """Whether the rectangle ``R`` surely holds no vector within ``tol`` radians of the direction ``n``."""
+    if not all(map(math.isfinite, R)):
+        return False
+    cs = [(x, y) for x in R[:2] for y in R[2:]]
+    sin = [(n[0] * y - n[1] * x) / (math.hypot(x, y) or 1.0) for x, y in cs]
+    return min(sin) > tol or max(sin) < -tol or max(n[0] * x + n[1] * y for x, y in cs) <= 0
+
+
+def _piece_bound(lines, t0: float, t1: float, R, reach: Fraction, slack: Fraction) -> Fraction:
+    """Lower bound of the braking margin over the piece ``P([t0, t1])`` x the directions of ``R`` x ``[0, V]``."""
+    out = []
+    for e, E2, lo, hi, c0, c1 in lines:
+        d = min(c0 + Fraction(t0) * c1, c0 + Fraction(t1) * c1)
+        out.append(d / (hi if d >= 0 else lo) + reach * max(Fraction(-1), min(Fraction(0), _cos_lo(e, E2, R) - slack)))
+    return min(out)
+
+
+def _handoff_defect(geo: _Geo, doc: dict, i: int, h: dict) -> str | None:
+    """Why cell ``i``'s recorded hand-off proof does not show its claim, or ``None`` (see the module notes)."""
+    p, s, f = h["proof"], _targets(geo)[i], _cell_index(geo.outlet[i], len(geo.cells[i]), f"cell {i} outlet")
+    c, verts = geo.cells[i], doc["cells"][i]["vertices"]
+    A, B = c[f], c[(f + 1) % len(c)]
+    if [[_num(x, "proof outlet") for x in v] for v in p["outlet"]] != [verts[f], verts[(f + 1) % len(c)]]:
+        return f"cell {i}: the proof's outlet {p['outlet']} is not its outlet face {f}"
+    U, V, tol, slack = (_num(p[k], f"cell {i} proof {k}") for k in ("U_max", "V_max", "tol", "angle_slack"))
+    lim = doc.get("limits") or {}
+    if (lim.get("U_max", U), lim.get("V_max", V)) != (U, V) or h.get("target") != s:
+        return f"cell {i}: the proof is for U_max={U:g}, V_max={V:g}, target {h.get('target')}, not the certificate's"
+    t, X, m = _reals(p["edges"], "edges"), p["X"], _reals(p["margin"], "margin")
+    if len(X) != len(t) - 1 or len(m) != len(X) or not X or any(b <= a for a, b in itertools.pairwise(t)):
+        return f"cell {i}: the proof's pieces are not {len(X)} increasing sub-segments with enclosures and margins"
+    L2 = Fraction((B[0] - A[0]) ** 2 + (B[1] - A[1]) ** 2, geo.S ** 2)
+    radii = [_num(e["radius"], "radius") for e in p["excluded"]]
+    if [e["radius"] for e in h.get("excluded") or p["excluded"]] != radii:
+        return f"cell {i}: the stated excluded radii are not the proof's"
+    for r, gap, end in zip(radii, (Fraction(t[0]), 1 - Fraction(t[-1])), "ab"):
+        if r < 0 or gap < 0 or Fraction(r) ** 2 < gap * gap * L2:
+            return f"cell {i}: the pieces leave outlet points outside radius {r:.6g} of exit vertex {end} unproven"
+    tgt, tf = geo.cells[s], geo.outlet[s]
+    lines = []
+    for k in (k for k in range(len(tgt)) if k != tf):
+        v, w = tgt[k], tgt[(k + 1) % len(tgt)]
+        e = (w[0] - v[0], w[1] - v[1])
+        E2 = Fraction(e[0] ** 2 + e[1] ** 2)
+        lo, hi = _sqrt_in(E2)
+        lines.append((e, E2, lo * geo.S, hi * geo.S, _cross(v, w, A), _cross(v, w, B) - _cross(v, w, A)))
+    big = max(abs(B[1] - A[1]), abs(B[0] - A[0]))
+    n_out = ((B[1] - A[1]) / big, (A[0] - B[0]) / big)
+    reach = Fraction(V) ** 2 / (2 * Fraction(U))
+    for k, (R, t0, t1) in enumerate(zip(X, t, t[1:])):
+        R = _reals(R, "X")
+        if len(R) != 4 or _misses_normal(n_out, R):
+            return (f"cell {i} piece {k}: the enclosure {R} holds no field vector along the outlet normal "
+                    "(the exact field is normal to the outlet, MATH 3)")
+        bound = _piece_bound(lines, t0, t1, R, reach, Fraction(slack))
+        if bound < -Fraction(tol) or not -tol <= m[k] <= bound + Fraction(tol):
+            return (f"cell {i} piece {k} (t in [{t0:.17g}, {t1:.17g}]): the braking margin bound in cell {s} is "
+                    f"{float(bound):.3g} (recorded {m[k]:.3g}, tol {tol:g})")
+    return None
+
+
+def _handoff_verdict(geo: _Geo, doc: dict, entries: list) -> tuple[str, str]:
+    """The hand-off claim of the outlets ``[(i, handoff entry)]`` from their recorded proofs."""
+    missing = [i for i, h in entries if not isinstance(h.get("proof"), dict)]
+    if missing:
+        return NOT_RECHECKABLE, f"no interval proof recorded (cells {missing[:10]})"
+    for i, h in entries:
+        why = f"cell {i}'s hand-off is {h.get('status')}" if h.get("status") != "proven" else None
+        why = why or _handoff_defect(geo, doc, i, h)
+        if why:
+            return REJECTED, why
+    n = sum(len(h["proof"]["X"]) for _, h in entries)
+    return CONFIRMED, (f"{len(entries)} outlets, {n} pieces: each outlet minus its stated vertex radii is tiled by "
+                       "field enclosures that meet the outlet normal, and the braking margin in the target over "
+                       "piece x enclosed directions x [0, V_max] is >= -tol (exact rationals)")
+
+
 _CHECKS = {
     "geometry.decomposition": _decomposition,
     "geometry.goal": _goal,
@@ -473,8 +584,7 @@ _CHECKS = {
                                       "bounds are not in the certificate (only their count)"),
     "gain.edecay": _not_recorded("boxes not recorded: the branch-and-bound leaves and their interval "
                                  "bounds are not in the certificate"),
-    "savable.handoff": _not_recorded("the interval enclosures of the field behind the direction arc are "
-                                     "not recorded"),
+    "savable.handoff": lambda geo, doc, claim: _handoff_verdict(geo, doc, _handoff_entries(doc)),
 }
 
 
@@ -603,6 +713,20 @@ def _sos_verdicts(doc: dict, geo: _Geo) -> list[Verdict]:
                         f"Gram matrices not recorded (cells {missing[:10]}): only their smallest eigenvalues")]
     return [Verdict("savable.sos.containment", *_containment(cells, geo))]
 
+def _handoff_entries(doc: dict, *, proven: bool = False) -> list:
+    return [(i, c["handoff"]) for i, c in enumerate(doc["cells"]) if isinstance(c.get("handoff"), dict)
+            and (not proven or c["handoff"].get("status") == "proven")]
+
+
+def _handoff_outlets(doc: dict, geo: _Geo, out: list) -> list[Verdict]:
+    """``savable.handoff.outlets``: the proven outlets when the whole hand-off claim is not a proof."""
+    entries = _handoff_entries(doc, proven=True)
+    if not entries or any(v.name == "savable.handoff" and v.verdict != "not a proof (falsified)" and
+                          not v.verdict.startswith("not a proof") for v in out):
+        return []
+    return [Verdict("savable.handoff.outlets", *_handoff_verdict(geo, doc, entries))]
+
+
 def recheck(doc: dict, *, base=None) -> list[Verdict]:
     """One :class:`Verdict` per check of ``doc`` (a parsed certificate), in its order.
 
@@ -636,7 +760,7 @@ def recheck(doc: dict, *, base=None) -> list[Verdict]:
             continue
         v, why = fn(geo, doc, c, base) if name.startswith("automaton.") else fn(geo, doc, c)
         out.append(Verdict(name, v, why))
-    return out + _sos_verdicts(doc, geo)
+    return out + _sos_verdicts(doc, geo) + _handoff_outlets(doc, geo, out)
 
 
 def recheck_file(path) -> list[Verdict]:

@@ -483,15 +483,20 @@ def _reals(v, what: str) -> list:
 
 def _cos_lo(e, E2: Fraction, R) -> Fraction:
     r"""Lower bound of :math:`\min n^Tw` over the directions ``w`` of the rectangle ``R`` (``n`` = ``e``'s left
-    normal): ``-1`` if ``R`` meets the ray of ``-n`` (or 0, or is not finite), else the worst corner."""
+    normal): ``-1`` if ``R`` meets the closed ray of ``-n`` (or is not finite), else the worst corner."""
     if not all(map(math.isfinite, R)):
         return Fraction(-1)
-    cs = [(Fraction(x), Fraction(y)) for x in R[:2] for y in R[2:]]
-    cross = [e[0] * y - e[1] * x for x, y in cs]
-    along = [e[0] * x + e[1] * y for x, y in cs]
-    if min(along) <= 0 <= max(along) and min(cross) <= 0:
+    lam = [-math.inf, math.inf]  # {lam : lam (-e_1, e_0) in R}, exactly
+    for lo, hi, m in ((*R[:2], -e[1]), (*R[2:], e[0])):
+        if m:
+            a, b = sorted((Fraction(lo) / m, Fraction(hi) / m))
+            lam = [max(lam[0], a), min(lam[1], b)]
+        elif not lo <= 0 <= hi:
+            lam = [1, 0]
+    if lam[0] <= min(lam[1], 0):
         return Fraction(-1)
-    return min([Fraction(0)] + [c / _sqrt_in(E2 * (x * x + y * y))[0] for c, (x, y) in zip(cross, cs) if c < 0])
+    cs = [(Fraction(x), Fraction(y)) for x in R[:2] for y in R[2:]]
+    return min([Fraction(0)] + [c / _sqrt_in(E2 * (x * x + y * y))[0] for x, y in cs if (c := e[0] * y - e[1] * x) < 0])
 
 
 def _misses_normal(n, R, tol: float = 1e-9) -> bool:

@@ -106,8 +106,7 @@ def near_exit_vertex_states(draw):
 @settings(max_examples=8)
 @given(near_exit_vertex_states())
 def test_unit_exit_certified_states_near_exit_vertices_leave_through_the_outlet(case):
-    v, outlet, q, e, dist = case
-    cell = Cell.build(v, outlet=outlet)
+    cell, (q, e, dist) = Cell.build(case[0], outlet=case[1]), case[2:]
     if not np.all(cell.distances(q) > 0):  # rounded onto or off a face: not a state of the open cell
         return
     X_ref = _unit(*ReferenceField(cell).field(q))[0]  # the float field that runs is the true one there
@@ -116,7 +115,7 @@ def test_unit_exit_certified_states_near_exit_vertices_leave_through_the_outlet(
     if not unit_exit_certified(cell, q, qdot, K=K):
         return
     face = _exit_face(cell, q, qdot, scale=dist)
-    assert face in (None, outlet), f"left through face {face}, not the outlet {outlet}"
+    assert face in (None, cell.outlet), f"left through face {face}, not the outlet {cell.outlet}"
 
 
 def _rk4_unit_flow(ref, q0, *, h, steps, stop):

@@ -287,6 +287,8 @@ def test_maze_with_limits_has_nothing_rejected(tmp_path):
     by = {x.name: x.verdict for x in v}
     assert by["geometry.decomposition"] == rc.CONFIRMED and by["savable.sos.containment"] == rc.CONFIRMED
     assert len(v) >= len(doc["checks"])
+    proven = [c["id"] for c in doc["cells"] if (c.get("handoff") or {}).get("status") == "proven"]
+    assert proven and rc.CONFIRMED in (by.get("savable.handoff"), by.get("savable.handoff.outlets")), by
 
 
 def test_coordinates_near_the_float_limits_are_exact():
@@ -396,3 +398,14 @@ def test_proven_outlets_are_rechecked_when_the_whole_claim_is_not(sq_handoffs):
     assert _verdicts(doc)["savable.handoff.outlets"].verdict == rc.REJECTED
     doc["cells"][0]["handoff"]["proof"] = None
     assert _verdicts(doc)["savable.handoff.outlets"].verdict == rc.NOT_RECHECKABLE
+
+
+@pytest.mark.slow
+def test_every_proven_handoff_of_arena_merged_is_confirmed():
+    """arena-merged.mesh, goal in cell 31, V_max 1.5, U_max 40: certify's hand-off proofs, each re-decided."""
+    doc = _strip(_handoff_doc(FreeSpace.from_mesh(DATA / "arena-merged.mesh"), (40.5, 25.5), U=40.0, V=1.5))
+    proven = [i for i, c in enumerate(doc["cells"]) if (c.get("handoff") or {}).get("status") == "proven"]
+    assert len(proven) >= 30
+    v = _verdicts(doc)
+    claim = v.get("savable.handoff.outlets", v["savable.handoff"])
+    assert claim.verdict == rc.CONFIRMED and f"{len(proven)} outlets" in claim.reason, claim

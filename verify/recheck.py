@@ -11,23 +11,30 @@ per claim
 * ``not a proof (<status>)``: the certificate itself does not claim a proof (``estimated``,
   ``falsified``, ...); never confirmed.
 
-Geometry is decided exactly: every float is a dyadic rational, so all coordinates are scaled
-by one power of two to integers and every predicate is integer arithmetic.  The partition
-test is the chain argument (every cell convex and counter-clockwise, so its boundary has
-winding number 1 inside and 0 outside; the free space's boundary, outer rings
-counter-clockwise and holes clockwise, has winding number 1 in the free space): if the cells'
-edge chain minus the free space's boundary chain is zero piece by piece on every supporting
-line, the cells cover the free space, lie in it and have disjoint interiors; the exact area
-identity is checked as well.  Pieces are found in ``O(n log n)`` by grouping the edges by
-their exact supporting line and sweeping each line.
+Geometry is decided exactly: every float is a dyadic rational, so all coordinates are scaled by one
+power of two to integers and every predicate is integer arithmetic.  The partition test is the chain
+argument (cells convex and counter-clockwise have winding number 1 inside, 0 outside; so has the free
+space's boundary, holes clockwise): if the cells' edge chain minus the free-space boundary chain is
+zero piece by piece on every exact supporting line (a sweep per line, ``O(n log n)``), the cells cover
+the free space, lie in it and have disjoint interiors; the exact area identity is checked as well.
 
-SOS containment (``savable.sos.containment``, the part of ``savable.sos`` that certify calls proven
-"up to the recheck tolerances"): the recorded face targets ``g_k`` must vanish on the cell's faces
-(within ``face_tol`` times the scale, map units) and the last be the speed disk exactly; the exact
-residual ``r_k = g_k - p - coef(z^T Q_k z)`` must be ``<= res_tol``; folded into ``Q_k`` (each
-coefficient onto one Gram entry) it gives ``g_k - p = z^T Q'_k z`` exactly, and an exact ``LDL^T``
-in fractions shows ``Q'_k + eig_tol I`` PSD (the claim as stated).  The reason counts the ``Q'_k``
-that are PSD unshifted: there ``p <= g_k`` holds exactly.
+SOS containment (``savable.sos.containment``, the part of ``savable.sos`` certify calls proven "up to
+the recheck tolerances"): the face targets ``g_k`` must vanish on the cell's faces (within ``face_tol``
+times the scale) and the last be the speed disk exactly; the exact residual ``r_k = g_k - p -
+coef(z^T Q_k z)`` must be ``<= res_tol``; folded into ``Q_k`` it gives ``g_k - p = z^T Q'_k z``
+exactly, and an exact ``LDL^T`` shows ``Q'_k + eig_tol I`` PSD (the reason counts the exactly SOS ones).
+
+Hand-offs (``savable.handoff``; ``savable.handoff.outlets`` for the proven outlets when the whole claim
+is not a proof), from each outlet's recorded ``proof``: its outlet is the cell's outlet face, its
+limits the certificate's; the pieces ``P([t_k, t_{k+1}])`` increase and reach each exit vertex up to
+the stated excluded radius (``radius^2 >= t^2 |b - a|^2``, exact); every field rectangle ``X_k`` holds
+a vector within 1e-9 rad of the outlet normal (the exact field is normal to the outlet, MATH §3: a
+consistency check of the enclosures, which are not re-evaluated); and for every inlet face ``l`` of
+the target the braking margin over piece x directions of ``X_k`` (widened by ``angle_slack``) x
+``[0, V_max]`` is at least ``min_t d_l(P(t)) + V^2/(2U) min(0, min_w n_l^T w) >= -tol``, in exact
+rationals (the distances at the piece's ends; the cosine at the rectangle's corners, or ``-1`` if it
+meets the ray of ``-n_l``) with square roots rounded outward; the recorded margin must lie in
+``[-tol, that bound + tol]``.  The recorded arcs are not used (re-derived from ``X_k``).
 
 Examples
 --------
@@ -724,10 +731,9 @@ def _handoff_entries(doc: dict, *, proven: bool = False) -> list:
 
 
 def _handoff_outlets(doc: dict, geo: _Geo, out: list) -> list[Verdict]:
-    """``savable.handoff.outlets``: the proven outlets when the whole hand-off claim is not a proof."""
+    """``savable.handoff.outlets``: the proven outlets, when the whole hand-off claim is not a proof."""
     entries = _handoff_entries(doc, proven=True)
-    if not entries or any(v.name == "savable.handoff" and v.verdict != "not a proof (falsified)" and
-                          not v.verdict.startswith("not a proof") for v in out):
+    if not entries or any(v.name == "savable.handoff" and not v.verdict.startswith("not a proof") for v in out):
         return []
     return [Verdict("savable.handoff.outlets", *_handoff_verdict(geo, doc, entries))]
 

@@ -345,6 +345,7 @@ def _proof(doc, i=0):
     ("enclosure flipped", "outlet normal"),  # a field rectangle pointing back into the cell (MATH 3: it is normal)
     ("pieces shuffled", "increasing"),
     ("outlet moved", "not its outlet face"),
+    ("vertices swapped", "not its outlet face"),  # the radii stated at the other vertices
     ("faster", "not the certificate's"),  # the proof is for another V_max than the certificate states
 ])
 def test_broken_handoff_proofs_are_rejected(sq_handoffs, breakage, word):
@@ -367,6 +368,8 @@ def test_broken_handoff_proofs_are_rejected(sq_handoffs, breakage, word):
         p["edges"][k], p["edges"][k + 1] = p["edges"][k + 1], p["edges"][k]
     elif breakage == "outlet moved":
         p["outlet"][0] = [1.0, 0.5]
+    elif breakage == "vertices swapped":
+        p["excluded"][0]["vertex"], p["excluded"][1]["vertex"] = p["excluded"][1]["vertex"], p["excluded"][0]["vertex"]
     else:
         p["V_max"] = 2.0
     v = _verdicts(doc)["savable.handoff"]

@@ -529,8 +529,10 @@ def _handoff_defect(geo: _Geo, doc: dict, i: int, h: dict) -> str | None:
     p, s, f = h["proof"], _targets(geo)[i], _cell_index(geo.outlet[i], len(geo.cells[i]), f"cell {i} outlet")
     c, verts = geo.cells[i], doc["cells"][i]["vertices"]
     A, B = c[f], c[(f + 1) % len(c)]
-    if [[_num(x, "proof outlet") for x in v] for v in p["outlet"]] != [verts[f], verts[(f + 1) % len(c)]]:
-        return f"cell {i}: the proof's outlet {p['outlet']} is not its outlet face {f}"
+    ends = [verts[f], verts[(f + 1) % len(c)]]
+    if [[_num(x, "proof outlet") for x in v] for v in p["outlet"]] != ends or [
+            e["vertex"] for e in p["excluded"]] != ends:
+        return f"cell {i}: the proof's outlet {p['outlet']} (or its excluded vertices) is not its outlet face {f}"
     U, V, tol, slack = (_num(p[k], f"cell {i} proof {k}") for k in ("U_max", "V_max", "tol", "angle_slack"))
     lim = doc.get("limits") or {}
     if (lim.get("U_max", U), lim.get("V_max", V)) != (U, V) or h.get("target") != s:

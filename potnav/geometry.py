@@ -804,15 +804,57 @@ class FreeSpace:
         return cls(union, cells=cells, source=label)
 
     @classmethod
-    def load(cls, path: str | os.PathLike[str]) -> FreeSpace:
+    def from_occupancy(cls, grid, *, unknown: str = "obstacle", simplify: float | None = None,
+                       robot_radius: float | None = None) -> FreeSpace:
+        r"""Free space of an occupancy grid: a map_server YAML, a MovingAI ``.map``, or an OccupancyGrid.
+
+        The exact union of the free pixels (:mod:`potnav.occupancy`), eroded by a disk robot's
+        radius and simplified when asked (:func:`potnav.mapload.from_grid`; both only remove
+        free space).
+
+        Parameters
+        ----------
+        grid : str, path-like or potnav.occupancy.OccupancyGrid
+        unknown : {"obstacle", "free"}, keyword-only
+        simplify, robot_radius : float or None, keyword-only
+            Map units.
+
+        Returns
+        -------
+        FreeSpace
+
+        Examples
+        --------
+        >>> from potnav.occupancy import OccupancyGrid
+        >>> FreeSpace.from_occupancy(OccupancyGrid(np.array([[0, 0], [0, 100]]), resolution=0.5)).area
+        0.75
+        """
+        from potnav.mapload import from_grid, load_map
+        from potnav.occupancy import OccupancyGrid
+
+        options = {"simplify": simplify, "robot_radius": robot_radius}
+        if isinstance(grid, OccupancyGrid):
+            return from_grid(grid, unknown=unknown, **options).free_space
+        from potnav.mapload import is_grid_path
+
+        if not isinstance(grid, (str, os.PathLike)) or not is_grid_path(grid):
+            raise InputError(f"expected an OccupancyGrid or a .yaml/.yml/.map path, got {grid!r:.80}")
+        return load_map(grid, unknown=unknown, **options).free_space
+
+    @classmethod
+    def load(cls, path: str | os.PathLike[str], *, unknown: str | None = None, simplify: float | None = None,
+             robot_radius: float | None = None) -> FreeSpace:
         r"""Load a free space from a file, choosing the format by extension.
 
         ``.wkt``; ``.geojson`` or ``.json``; ``.mesh``; ``.txt`` or ``.csv``
-        (vertex list, see :func:`parse_vertex_list`).
+        (vertex list, see :func:`parse_vertex_list`); occupancy grids ``.yaml``/``.yml``
+        (map_server) and ``.map`` (MovingAI), see :meth:`from_occupancy`.
 
         Parameters
         ----------
         path : str or path-like
+        unknown, simplify, robot_radius : keyword-only
+            See :func:`potnav.mapload.load_map` (``unknown`` for grids only).
 
         Returns
         -------
@@ -839,6 +881,10 @@ class FreeSpace:
         """
         name = os.fspath(path)
         suffix = Path(name).suffix.lower()
+        if suffix in (".yaml", ".yml", ".map") or (simplify, robot_radius, unknown) != (None, None, None):
+            from potnav.mapload import load_map
+
+            return load_map(name, unknown=unknown, simplify=simplify, robot_radius=robot_radius).free_space
         source = f"file {name}"
         if suffix == ".mesh":
             return cls.from_mesh(Path(name))
@@ -852,7 +898,7 @@ class FreeSpace:
         if suffix not in readers:
             raise FormatError(
                 f"cannot tell the format of {name!r} from its extension {suffix!r}; "
-                "expected .wkt, .geojson, .json, .mesh, .txt or .csv"
+                "expected .wkt, .geojson, .json, .mesh, .txt, .csv, .yaml, .yml or .map"
             )
         return readers[suffix](read_text(name, what="free space"))
 

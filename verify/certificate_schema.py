@@ -3,7 +3,7 @@ r"""The JSON Schema (draft 2020-12) of ``certificate.json``, and its validation.
 Top level::
 
     format    "potnav-certificate"          version   1
-    inputs    {path, sha256, kind, goal}     parameters {name: number}
+    inputs    {path, sha256, kind, goal, map?}  parameters {name: number}
     goal_cell integer                        cells     [{id, vertices, outlet, target, checks, gain?,
                                                          savable?, handoff?}]
     checks    [check]                        summary   {holds, counts, message?, unreachable?}
@@ -215,6 +215,7 @@ CERTIFICATE_SCHEMA = {
                 "sha256": {"type": "string", "pattern": "^[0-9a-f]{64}$"},
                 "kind": {"type": "string"},
                 "goal": {"$ref": "#/$defs/point"},
+                "map": {"type": "object"},
             },
         },
         "parameters": {"type": "object", "additionalProperties": {"type": "number"}},

@@ -37,7 +37,7 @@ import shapely
 from potnav.cell import Cell
 from potnav.deployment import deploy
 from potnav.errors import InputError
-from potnav.geometry import FreeSpace
+from potnav.mapload import is_grid_path, load_map
 from potnav.polygon import face_frame, polygon_area, shortest_face
 from reports.io import atomic_write_text
 from verify.certificate_schema import validate_certificate, write_certificate_schema
@@ -66,19 +66,25 @@ def load_input(path, *, goal=None, method: str = "auto") -> tuple[DeploymentSpec
     return _load(path, goal=goal, method=method)[:2]
 
 
-def _load(path, *, goal=None, method: str = "auto", progress=None) -> tuple[DeploymentSpec, str, tuple]:
-    """:func:`load_input` and the cells of the components not connected to the goal (a free space's)."""
+def _load(path, *, goal=None, method: str = "auto", progress=None, map_options=None):
+    """:func:`load_input`, the cells of the components not connected to the goal (a free space's), and the
+    map's provenance (:func:`potnav.mapload.load_map`; None unless a grid or ``map_options`` were read)."""
     path = Path(path)
+    map_options = {k: v for k, v in (map_options or {}).items() if v is not None}
     if looks_like_deployment_file(path):
-        return DeploymentSpec.load(path), "deployment file", ()
+        if map_options:
+            raise InputError(f"{', '.join(map_options)} apply to a map, not to a deployment file")
+        return DeploymentSpec.load(path), "deployment file", (), None
     if goal is None:
         if path.suffix.lower() == ".json":  # a .json INPUT that does not parse: say why, not "needs --goal"
             from potnav.textio import parse_json, read_text
 
             parse_json(read_text(path, what="deployment file or GeoJSON"), source=str(path))
         raise InputError("a free-space INPUT needs --goal X,Y (a deployment file carries its goal)")
-    dep = deploy(FreeSpace.load(path), goal, method=method, progress=progress)
-    return DeploymentSpec.from_deployment(dep), f"free space ({dep.method} decomposition)", dep.unreachable
+    loaded = load_map(path, **map_options)
+    dep = deploy(loaded.free_space, goal, method=method, progress=progress)
+    provenance = loaded.provenance if map_options or is_grid_path(path) else None
+    return DeploymentSpec.from_deployment(dep), f"free space ({dep.method} decomposition)", dep.unreachable, provenance
 
 
 def _components_part(checks, unreachable, n_spec: int) -> tuple[list, list, dict]:
@@ -455,14 +461,17 @@ def certify(path, *, goal=None, method: str = "auto", K: float = 20.0, V_max: fl
             edecay: dict | None = None, fields: bool = True, executor: Executor | None = None,
             jobs: int | None = None, out=None, progress=None, savable_figures: int = SAVABLE_FIGURES_MAX_CELLS,
             speed_profile: str | None = None, hybrid_runs: int = 200, geometry_atol: float = 0.0,
-            build_progress=None) -> dict:
+            build_progress=None, map_options: dict | None = None) -> dict:
     r"""Run every check on ``path`` and return the certificate document (plain data).
 
     Parameters
     ----------
     path : path-like
-        A free space (any format of :meth:`potnav.geometry.FreeSpace.load`)
+        A free space (any format of :meth:`potnav.geometry.FreeSpace.load`, occupancy grids too)
         or a deployment file (:mod:`verify.deployfile`).
+    map_options : dict, optional, keyword-only
+        ``unknown``, ``simplify``, ``robot_radius`` of :func:`potnav.mapload.load_map`; with a
+        grid or any of them the document's ``inputs.map`` records the map's files and options.
     goal : (2,) array_like, optional
         Required for a free space.
     executor : concurrent.futures.Executor, optional
@@ -522,7 +531,8 @@ def certify(path, *, goal=None, method: str = "auto", K: float = 20.0, V_max: fl
     path = Path(path)
     if gain is not None:
         check_gain_options(gain)
-    spec, kind, unreachable = _load(path, goal=goal, method=method, progress=build_progress)
+    spec, kind, unreachable, map_source = _load(path, goal=goal, method=method, progress=build_progress,
+                                                map_options=map_options)
     checks = list(run_order_checks(spec, atol=geometry_atol, unreachable_cells=unreachable))
     components, unreachable_cells, far = _components_part(checks, unreachable, len(spec.cells))
     structural_ok = all(r.holds for r in checks)
@@ -582,7 +592,7 @@ def certify(path, *, goal=None, method: str = "auto", K: float = 20.0, V_max: fl
         "format": CERTIFICATE_FORMAT,
         "version": 1,
         "inputs": {"path": path.name, "sha256": _sha256(path), "kind": kind,
-                   "goal": plain(spec.goal)},
+                   "goal": plain(spec.goal), **({"map": plain(map_source)} if map_source else {})},
         "parameters": dict(sorted(spec.parameters.items())),
         "cells": [
             {"id": i, "vertices": plain(c), "outlet": o, "target": s,

@@ -145,7 +145,8 @@ def build_parser() -> argparse.ArgumentParser:
     d.add_argument("--K", type=_positive, default=20.0, help="velocity-regulation gain (default 20)")
 
     s = sub.add_parser("simulate", help="simulate a deployment of a free space")
-    s.add_argument("map", type=Path, help="free space: .wkt, .geojson/.json, .mesh, or vertex list .txt/.csv")
+    s.add_argument("map", type=Path, help="free space: .wkt, .geojson/.json, .mesh, vertex list .txt/.csv, "
+                                           "occupancy grid .yaml (map_server) or .map (MovingAI)")
     s.add_argument("--goal", type=parse_point, required=True, metavar="X,Y")
     s.add_argument("--start", type=parse_point, action="append", default=[], metavar="X,Y",
                    help="start position (repeatable)")
@@ -216,6 +217,13 @@ def build_parser() -> argparse.ArgumentParser:
         p_.add_argument("--geometry-atol", type=_nonnegative, default=0.0, metavar="LENGTH",
                         help="geometry.decomposition tolerance in map units: gaps and overlaps no wider than this "
                              "are accepted and reported (default 0: only an exact partition is proven)")
+    for p_ in (s, c, k):  # maps: occupancy grids and a disk robot's footprint (potnav.mapload)
+        p_.add_argument("--unknown", choices=("obstacle", "free"), default=None,
+                        help="occupancy grids (.yaml, .map): unknown cells are obstacles (default) or free")
+        p_.add_argument("--simplify", type=_positive, default=None, metavar="TOL",
+                        help="simplify the free space by TOL map units (only removes free space)")
+        p_.add_argument("--robot-radius", type=_nonnegative, default=None, metavar="R",
+                        help="certify a disk robot of radius R: the free space eroded by R")
     c.add_argument("--gain", action="store_true", help="also certify the minimum gain K of every outlet cell")
     c.add_argument("--edecay", action="store_true",
                    help="also certify Lemma 3.4 by the velocity-error route (exit only through the outlet)")
@@ -338,6 +346,11 @@ def _output(args, path):
     return output_folder(path, command=shlex.join(["potnav", *args.argv]))
 
 
+def _map_options(args) -> dict:
+    """``unknown``, ``simplify``, ``robot_radius`` of :func:`potnav.mapload.load_map`."""
+    return {"unknown": args.unknown, "simplify": args.simplify, "robot_radius": args.robot_radius}
+
+
 def _gain_options(args) -> dict:
     """The gain options of ``certify --gain`` / ``kbounds``, validated before any work."""
     from verify.certify import check_gain_options
@@ -399,7 +412,7 @@ def _cmd_certify(args, *, kbounds: bool = False) -> int:
             source = atomic_write_text(out / "maze.wkt", shapely.to_wkt(ex.free_space.geometry) + "\n")
             args.goal = args.goal or tuple(ex.goal.tolist())
         opts = dict(field_kind=args.kind, gain=gain, jobs=args.jobs, out=out, K=args.K,
-                    edecay={} if args.edecay else None)
+                    edecay={} if args.edecay else None, map_options=_map_options(args))
         if not kbounds:
             opts.update(V_max=args.V_max, U_max=args.U_max, speed_profile=args.speed_profile,
                         hybrid_runs=args.hybrid_runs)
@@ -480,7 +493,7 @@ def _cmd_simulate(args) -> int:
             raise InputError("give one --velocity per --start")
         vel = np.array(args.velocity, dtype=float)
     with _output(args, args.out) if args.out is not None else contextlib.nullcontext() as tmp:
-        fs = FreeSpace.load(args.map)
+        fs = FreeSpace.load(args.map, **_map_options(args))
         with Progress("building cells", total=1, delay=2.0) as build:
             dep = deploy(fs, args.goal, method=args.method, progress=build.update)
         rc = _simulate_run(args, fs, dep, starts, vel, tmp)

@@ -312,7 +312,7 @@ def read_movingai(path: str | os.PathLike[str]) -> OccupancyGrid:
     known = np.isin(chars, list(_MOVINGAI_FREE | _MOVINGAI_BLOCKED))
     if not known.all():
         i, j = np.argwhere(~known)[0]
-        raise FormatError(f"{where}: row {i + 1} column {j + 1} holds {chars[i, j]!r}, not one of . G S @ O T W")
+        raise FormatError(f"{where}: row {i + 1} column {j + 1} holds {str(chars[i, j])!r}, not one of . G S @ O T W")
     cells = np.where(np.isin(chars, list(_MOVINGAI_FREE)), FREE, OCCUPIED).astype(np.int8)
     return OccupancyGrid(cells, y_down=True, source=f"MovingAI map {os.fspath(path)}",
                          files=((path.name, _sha256(path)),))

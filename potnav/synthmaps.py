@@ -18,11 +18,13 @@ t        wall thickness, pixels
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 
 from potnav.errors import InputError
 
-__all__ = ["FREE_VALUE", "OCCUPIED_VALUE", "UNKNOWN_VALUE", "slam_image", "pgm_bytes", "map_yaml_text"]
+__all__ = ["FREE_VALUE", "OCCUPIED_VALUE", "UNKNOWN_VALUE", "example_map", "map_yaml_text", "pgm_bytes", "slam_image"]
 
 FREE_VALUE, OCCUPIED_VALUE, UNKNOWN_VALUE = 254, 0, 205
 
@@ -132,3 +134,20 @@ def map_yaml_text(image: str, *, resolution: float = 0.05, origin=(-10.0, -10.0,
     x, y, yaw = (float(v) for v in origin)
     return (f"image: {image}\nmode: trinary\nresolution: {resolution!r}\norigin: [{x!r}, {y!r}, {yaw!r}]\n"
             "negate: 0\noccupied_thresh: 0.65\nfree_thresh: 0.196\n")
+
+
+def example_map() -> Path:
+    r"""Path of the shipped example map ``potnav/data/maps/map.yaml`` (200 x 200 pixels, 0.1 m each).
+
+    It is ``slam_image(200, seed=0)`` written by :func:`pgm_bytes` as ``map.pgm``, with
+    ``map_yaml_text("map.pgm", resolution=0.1)``.
+
+    Examples
+    --------
+    >>> p = example_map()
+    >>> p.name, p.with_name("map.pgm").read_bytes() == pgm_bytes(slam_image(200, seed=0))
+    ('map.yaml', True)
+    """
+    from importlib import resources
+
+    return Path(str(resources.files("potnav") / "data" / "maps" / "map.yaml"))

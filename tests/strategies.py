@@ -34,6 +34,7 @@ __all__ = [
     "central_diff",
     "convex_cells",
     "face_points",
+    "free_masks",
     "interior_points",
     "outlet_cells",
 ]
@@ -155,3 +156,25 @@ def face_points(
 
     one = st.tuples(st.integers(0, m - 1), st.floats(vertex_margin, 1.0 - vertex_margin))
     return st.lists(one, min_size=min_size, max_size=max_size).map(build)
+
+
+@st.composite
+def free_masks(draw, max_side: int = 9) -> np.ndarray:
+    """Boolean ``(H, W)`` grids (1 <= H, W <= ``max_side``) with at least one True (free) pixel.
+
+    Mixes random densities with patterns that stress the tracing: checkerboards (every free
+    pixel touches others at corners only) and full grids.
+    """
+    H = draw(st.integers(1, max_side))
+    W = draw(st.integers(1, max_side))
+    kind = draw(st.sampled_from(["random", "random", "checker", "full"]))
+    if kind == "checker":
+        F = (np.add.outer(np.arange(H), np.arange(W)) % 2) == draw(st.integers(0, 1))
+    elif kind == "full":
+        F = np.ones((H, W), bool)
+    else:
+        bits = draw(st.lists(st.booleans(), min_size=H * W, max_size=H * W))
+        F = np.array(bits, bool).reshape(H, W)
+    if not F.any():
+        F[draw(st.integers(0, H - 1)), draw(st.integers(0, W - 1))] = True
+    return F

@@ -26,6 +26,10 @@ SIM = ["simulate", "ell.wkt", "--goal", "0.5,0.5", "--start", "3.5,0.5"]
 ELL = {"ell.wkt": WKT}
 
 
+GRID_YAML = "image: {image}\nresolution: 1.0\norigin: [0.0, 0.0, 0.0]\noccupied_thresh: 0.65\nfree_thresh: {free}\n"
+GRID_PGM = b"P5 4 1 255\n" + bytes([254, 254, 0, 254])  # free, free, wall, free
+
+
 def _deep_deployment() -> str:
     return '{"format": "potnav-deployment", "version": 1, "cells": ' + "[" * 100_000 + "]" * 100_000 + "}"
 
@@ -77,6 +81,26 @@ CASES = [
     ("coordinates-near-1e308", ["certify", "h.wkt", "--goal", "1,1", "--out", "out"],
      {"h.wkt": "POLYGON ((0 0, 1e308 0, 1e308 1e308, 0 1e308, 0 0))\n"}, 2),
     ("map-is-a-folder", ["simulate", "d.wkt", "--goal", "0,0", "--start", "1,1"], {"d.wkt/x": "x"}, 2),
+    # occupancy grids (issue 15)
+    ("grid-missing-image", ["certify", "m.yaml", "--goal", "0.5,0.5", "--out", "out"],
+     {"m.yaml": GRID_YAML.format(image="nope.pgm", free="0.196")}, 2),
+    ("grid-wrong-size", ["certify", "m.yaml", "--goal", "0.5,0.5", "--out", "out"],
+     {"m.yaml": GRID_YAML.format(image="m.pgm", free="0.196"), "m.pgm": b"P5 4 4 255\n" + bytes(3)}, 2),
+    ("grid-threshold-out-of-range", ["simulate", "m.yaml", "--goal", "0.5,0.5", "--start", "1.5,0.5"],
+     {"m.yaml": GRID_YAML.format(image="m.pgm", free="1.2"), "m.pgm": GRID_PGM}, 2),
+    ("grid-no-free-pixel", ["certify", "m.yaml", "--goal", "0.5,0.5", "--out", "out"],
+     {"m.yaml": GRID_YAML.format(image="m.pgm", free="0.196"), "m.pgm": b"P5 2 2 255\n" + bytes(4)}, 2),
+    ("grid-goal-in-obstacle", ["certify", "m.yaml", "--goal", "2.5,0.5", "--out", "out"],
+     {"m.yaml": GRID_YAML.format(image="m.pgm", free="0.196"), "m.pgm": GRID_PGM}, 2),
+    ("grid-not-an-image", ["kbounds", "m.yaml", "--goal", "0.5,0.5", "--out", "out"],
+     {"m.yaml": GRID_YAML.format(image="m.png", free="0.196"), "m.png": b"\x89PNG\r\n\x1a\nbroken"}, 2),
+    ("grid-yaml-unknown-key", ["certify", "m.yaml", "--goal", "0.5,0.5", "--out", "out"],
+     {"m.yaml": GRID_YAML.format(image="m.pgm", free="0.196") + "!!python/object: x\n", "m.pgm": GRID_PGM}, 2),
+    ("movingai-wrong-size", ["simulate", "m.map", "--goal", "0.5,0.5", "--start", "1.5,0.5"],
+     {"m.map": "type octile\nheight 2\nwidth 3\nmap\n...\n"}, 2),
+    ("unknown-for-a-polygon", [*SIM, "--unknown", "free"], ELL, 2),
+    ("robot-larger-than-the-map", [*SIM, "--robot-radius", "5"], ELL, 2),
+    ("simplify-negative", [*SIM, "--simplify", "-1"], ELL, 2),
 ]
 
 

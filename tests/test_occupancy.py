@@ -17,7 +17,13 @@ from potnav.errors import FormatError, GeometryError
 from potnav.footprint import simplify_inside
 from potnav.geometry import FreeSpace
 from potnav.mapyaml import parse_map_yaml
-from potnav.occupancy import OCCUPIED, UNKNOWN, OccupancyGrid, read_map_yaml, read_movingai
+from potnav.occupancy import (
+    OCCUPIED,
+    UNKNOWN,
+    OccupancyGrid,
+    read_map_yaml,
+    read_movingai,
+)
 from potnav.synthmaps import example_map, map_yaml_text, pgm_bytes, slam_image
 from potnav.tracing import trace_free
 from tests.strategies import free_masks

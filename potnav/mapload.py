@@ -30,9 +30,12 @@ from potnav.footprint import Erosion, erode, simplify_inside
 from potnav.geometry import FreeSpace
 from potnav.occupancy import GRID_SUFFIXES, UNKNOWN_POLICIES, OccupancyGrid, load_grid
 
-__all__ = ["LoadedMap", "from_grid", "is_grid_path", "load_map"]
+__all__ = ["CLEAN_TOL", "LoadedMap", "from_grid", "is_grid_path", "load_map"]
 
 log = logging.getLogger(__name__)
+
+#: After an erosion, :func:`potnav.footprint.simplify_inside` by this fraction of the map's extent.
+CLEAN_TOL = 1e-6
 
 
 @dataclass(frozen=True, eq=False)
@@ -67,7 +70,10 @@ def _shrink(geometry, *, simplify: float | None, robot_radius: float | None, wha
             raise GeometryError(f"nothing of {what} is left for a robot of radius {robot_radius:g}")
         if erosion.vanished or erosion.split:
             log.warning("%s", erosion.summary())
-        geometry = erosion.geometry
+        # the rounding margin leaves slivers and notches ~1e-9 of the extent wide where offsets of walls
+        # R apart meet; a conservative clean-up at 1e-6 of the extent removes them (the cells need it)
+        x0, y0, x1, y1 = erosion.geometry.bounds
+        geometry = simplify_inside(erosion.geometry, CLEAN_TOL * max(x1 - x0, y1 - y0))
     if simplify is not None:
         geometry = simplify_inside(geometry, simplify)
     return geometry, erosion

@@ -68,13 +68,10 @@ def test_topology_holes_passages_and_diagonals():
     assert g.geom_type == "MultiPolygon" and len(g.geoms) == 2  # no zero-width passage
     assert shapely.intersection(*g.geoms).area == 0
     # a U whose arms touch at a corner: one component, the pocket a hole touching the shell
-    u = np.array([[1, 0, 0], [1, 0, 1], [1, 1, 1]], bool)
-    u[0, 1] = False
-    u = np.array([[1, 1, 0, 0], [1, 0, 0, 1], [1, 0, 0, 1], [1, 1, 1, 1]], bool)
-    u[0, 2] = False
-    u[1, 2] = True
+    u = np.array([[1, 1, 0, 0], [1, 0, 1, 1], [1, 0, 0, 1], [1, 1, 1, 1]], bool)  # (0,1) touches (1,2)
     g = trace_free(u)
-    assert g.is_valid and g.area == u.sum()
+    assert g.geom_type == "Polygon" and g.is_valid and g.area == u.sum() and len(g.interiors) == 1
+    assert shapely.intersection(shapely.Polygon(g.interiors[0]).boundary, g.exterior).geom_type == "Point"
     # a diagonal wall of obstacles inside a room: holes that touch at corners, one component
     room = np.ones((6, 6), bool)
     room[np.arange(1, 5), np.arange(1, 5)] = False

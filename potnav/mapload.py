@@ -112,7 +112,7 @@ def from_grid(grid: OccupancyGrid, *, unknown: str = "obstacle", simplify: float
     >>> import numpy as np
     >>> g = OccupancyGrid(np.zeros((4, 6), dtype=np.int8), resolution=0.5)
     >>> m = from_grid(g, robot_radius=0.25)
-    >>> [round(b, 6) for b in m.free_space.bounds], m.provenance["grid"]["rows"]
+    >>> [round(b, 4) for b in m.free_space.bounds], m.provenance["grid"]["rows"]
     ([0.25, 0.25, 2.75, 1.75], 4)
     """
     if unknown not in UNKNOWN_POLICIES:

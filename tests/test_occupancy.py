@@ -218,6 +218,7 @@ def test_shipped_example_map_and_from_occupancy():
     assert loose.area > X.area and loose.geometry.covers(X.geometry)
 
 
+@pytest.mark.slow
 def test_cli_certifies_a_grid_and_records_radius_and_files(tmp_path, monkeypatch, capsys):
     img = np.full((24, 40), 254, dtype=np.uint8)
     img[:, 19:21] = 0

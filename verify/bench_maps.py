@@ -33,7 +33,7 @@ from potnav.occupancy import OccupancyGrid
 from potnav.synthmaps import FREE_VALUE, map_yaml_text, pgm_bytes, slam_image
 from potnav.tracing import trace_free
 
-__all__ = ["bench_slam_certify", "bench_trace", "row_run_union"]
+__all__ = ["bench_slam_certify", "bench_trace", "map_rows", "row_run_union"]
 
 
 def _cpu_all() -> float:
@@ -113,3 +113,10 @@ def bench_slam_certify(n: int = 400, *, robot_radius: float = 0.2, simplify: flo
             "simplify": simplify, "cells": len(doc["cells"]), "holds": bool(doc["summary"]["holds"]),
             "jobs": jobs, "seconds": wall, "cpu_seconds": cpu,
             "target": "400 x 400 under 60 s on 2 cores (wall)", "met": wall < 60.0}
+
+
+def map_rows(*, quick: bool = False) -> list[dict]:
+    """The rows of both benchmarks (``quick``: 1000 x 1000 tracing, a 200 x 200 map), for ``potnav bench``."""
+    if quick:
+        return [bench_trace(1000, 400), bench_slam_certify(200)]
+    return [bench_trace(), bench_slam_certify(), bench_slam_certify(simplify=0.1)]

@@ -112,7 +112,8 @@ def bench_slam_certify(n: int = 400, *, robot_radius: float = 0.2, simplify: flo
     return {"name": "SLAM map traced, deployed, certified", "pixels": f"{n} x {n}", "robot_radius": robot_radius,
             "simplify": simplify, "cells": len(doc["cells"]), "holds": bool(doc["summary"]["holds"]),
             "jobs": jobs, "seconds": wall, "cpu_seconds": cpu,
-            "target": "400 x 400 under 60 s on 2 cores (wall)", "met": wall < 60.0}
+            "target": "400 x 400 certified (every check holds) under 60 s on 2 cores (wall)",
+            "met": wall < 60.0 and bool(doc["summary"]["holds"])}
 
 
 def map_rows(*, quick: bool = False) -> list[dict]:

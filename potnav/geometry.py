@@ -22,6 +22,10 @@ Input formats (:meth:`FreeSpace.load` picks one by extension):
     shell; each further block, after one or more blank lines, is a hole. ``#``
     starts a comment. Rings may be given in either orientation and may repeat
     their first vertex at the end.
+``.yaml``, ``.yml``, ``.map``
+    An occupancy grid (ROS map_server / Nav2 YAML with its image, or a MovingAI
+    grid), traced exactly to the union of its free pixels (:meth:`FreeSpace.from_occupancy`,
+    :mod:`potnav.occupancy`).
 
 Repeated consecutive points (which GIS tools write) are dropped in every format,
 and logged at INFO (:func:`drop_repeated_points`). Coordinates must lie within

@@ -138,6 +138,8 @@ def test_map_server_thresholds_on_hand_computed_pixels(tmp_path):
 def test_png_channels_and_alpha(tmp_path):
     Image.fromarray(np.array([[0, 254, 205]], dtype=np.uint8)).save(tmp_path / "g.png")
     assert _pixels_through_yaml(tmp_path, "g.png") == [[OCCUPIED, 0, UNKNOWN]]
+    Image.fromarray(np.array([[0, 254 * 257, 205 * 257]], dtype=np.uint16)).save(tmp_path / "g16.png")
+    assert _pixels_through_yaml(tmp_path, "g16.png") == [[OCCUPIED, 0, UNKNOWN]]
     # RGB: the mean of the channels; (255, 0, 0) -> 85 -> p 0.667 occupied; (254, 254, 250) -> 252.67 free
     rgb = np.array([[[255, 0, 0], [254, 254, 250]]], dtype=np.uint8)
     Image.fromarray(rgb).save(tmp_path / "c.png")

@@ -42,9 +42,7 @@ from potnav.errors import GeometryError, InputError
 
 __all__ = ["trace_free", "trace_rings"]
 
-# directions (dr, dc) in (row, col) index space: 0 east, 1 north (row - 1), 2 west, 3 south
-_DR = np.array([0, -1, 0, 1])
-_DC = np.array([1, 0, -1, 0])
+# directions: 0 east (col + 1), 1 north (row - 1), 2 west (col - 1), 3 south (row + 1)
 # corner types from the 2 x 2 block code a*8 + b*4 + c*2 + d (a top-left, b top-right,
 # c bottom-left, d bottom-right; 1 = free): (in direction, out direction) pairs, free on the left
 # in the y-up frame. A saddle has two pairs; each turns around one free pixel (4-connectivity).

@@ -145,8 +145,7 @@ def build_parser() -> argparse.ArgumentParser:
     d.add_argument("--K", type=_positive, default=20.0, help="velocity-regulation gain (default 20)")
 
     s = sub.add_parser("simulate", help="simulate a deployment of a free space")
-    s.add_argument("map", type=Path, help="free space: .wkt, .geojson/.json, .mesh, vertex list .txt/.csv, "
-                                           "occupancy grid .yaml (map_server) or .map (MovingAI)")
+    s.add_argument("map", type=Path, help="free space: .wkt, .geojson/.json, .mesh, or vertex list .txt/.csv")
     s.add_argument("--goal", type=parse_point, required=True, metavar="X,Y")
     s.add_argument("--start", type=parse_point, action="append", default=[], metavar="X,Y",
                    help="start position (repeatable)")
@@ -219,7 +218,8 @@ def build_parser() -> argparse.ArgumentParser:
                              "are accepted and reported (default 0: only an exact partition is proven)")
     for p_ in (s, c, k):  # maps: occupancy grids and a disk robot's footprint (potnav.mapload)
         p_.add_argument("--unknown", choices=("obstacle", "free"), default=None,
-                        help="occupancy grids (.yaml, .map): unknown cells are obstacles (default) or free")
+                        help="MAP may be an occupancy grid, .yaml (map_server) or .map (MovingAI); "
+                             "its unknown cells are obstacles (default) or free")
         p_.add_argument("--simplify", type=_positive, default=None, metavar="TOL",
                         help="simplify the free space by TOL map units (only removes free space)")
         p_.add_argument("--robot-radius", type=_nonnegative, default=None, metavar="R",

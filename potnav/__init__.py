@@ -7,58 +7,48 @@ kinematic or a dynamic robot out through one outlet face.
 
 Main entry points: :class:`FreeSpace`, :func:`deploy`, :class:`Deployment`,
 :class:`Cell`, :func:`simulate`, :func:`simulate_hybrid` (under speed and acceleration limits).
+Every public name is listed once, in ``_WHERE`` (name -> defining module), and imported on
+first use, so ``import potnav`` stays light.  No submodule shares a public function's name
+(:mod:`potnav.simulation` holds :func:`simulate`, :mod:`potnav.decomposition` holds
+:func:`decompose`), so ``from potnav import simulate`` is always the function.
+
+>>> import potnav
+>>> potnav.simulate.__module__, potnav.decompose.__module__
+('potnav.simulation', 'potnav.decomposition')
 """
 
-import sys
-import types
 from importlib import import_module
 
 _WHERE = {
     "Cell": "potnav.cell",
-    "check_exact": "potnav.decompose",
-    "decompose": "potnav.decompose",
     "Deployment": "potnav.deployment",
-    "deploy": "potnav.deployment",
     "FreeSpace": "potnav.geometry",
-    "GoalPolicy": "potnav.policies",
+    "SimulationResult": "potnav.simulation",
     "KinematicPolicy": "potnav.policies",
     "NominalPolicy": "potnav.policies",
-    "SimulationResult": "potnav.simulate",
-    "simulate": "potnav.simulate",
+    "GoalPolicy": "potnav.policies",
+    "check_exact": "potnav.decomposition",
+    "decompose": "potnav.decomposition",
+    "deploy": "potnav.deployment",
+    "simulate": "potnav.simulation",
     "HybridResult": "potnav.hybrid",
     "simulate_hybrid": "potnav.hybrid",
-    **{
-        name: "potnav.errors"
-        for name in (
-            "PotnavError", "InputError", "FormatError", "GeometryError", "OutsideFreeSpaceError",
-            "DecompositionError", "DeploymentError", "UnreachableError", "NumericalError",
-        )
-    },
+    "PotnavError": "potnav.errors",
+    "InputError": "potnav.errors",
+    "FormatError": "potnav.errors",
+    "GeometryError": "potnav.errors",
+    "OutsideFreeSpaceError": "potnav.errors",
+    "DecompositionError": "potnav.errors",
+    "DeploymentError": "potnav.errors",
+    "UnreachableError": "potnav.errors",
+    "NumericalError": "potnav.errors",
 }
 
-
-class _Package(types.ModuleType):
-    """The package's module type: a public function keeps its name when its same-named submodule loads.
-
-    ``potnav.simulate`` and ``potnav.decompose`` are functions living in submodules of the
-    same name.  Loading such a submodule makes the import system bind it on the package,
-    which would shadow the function (``from potnav import simulate`` would then give a
-    module).  Here the binding is redirected to the function; the submodule itself stays
-    importable (``from potnav.simulate import simulate``, ``importlib.import_module``).
-    """
-
-    def __setattr__(self, name, value):
-        if (isinstance(value, types.ModuleType) and _WHERE.get(name) == value.__name__
-                and value.__name__.rpartition(".")[2] == name):
-            value = getattr(value, name)
-        super().__setattr__(name, value)
-
-
-sys.modules[__name__].__class__ = _Package
+__all__ = list(_WHERE)  # noqa: PLE0605 (built from the one table above)
 
 
 def __getattr__(name: str):
-    """Import public names on first use (keeps ``import potnav`` light)."""
+    """Import a public name on first use (keeps ``import potnav`` light)."""
     try:
         module = _WHERE[name]
     except KeyError:
@@ -69,32 +59,8 @@ def __getattr__(name: str):
 
 
 def __dir__():
+    """The public names (``__all__``) and nothing of the machinery."""
     return sorted(__all__)
 
-
-__all__ = [
-    "Cell",
-    "Deployment",
-    "FreeSpace",
-    "SimulationResult",
-    "KinematicPolicy",
-    "NominalPolicy",
-    "GoalPolicy",
-    "check_exact",
-    "decompose",
-    "deploy",
-    "simulate",
-    "HybridResult",
-    "simulate_hybrid",
-    "PotnavError",
-    "InputError",
-    "FormatError",
-    "GeometryError",
-    "OutsideFreeSpaceError",
-    "DecompositionError",
-    "DeploymentError",
-    "UnreachableError",
-    "NumericalError",
-]
 
 __version__ = "0.1.0"

@@ -35,7 +35,7 @@ from scipy.spatial import cKDTree
 
 from potnav.arrays import as_finite_points, readonly
 from potnav.cell import Cell
-from potnav.decompose import decompose
+from potnav.decomposition import decompose
 from potnav.errors import DeploymentError, GeometryError, InputError, NumericalError, OutsideFreeSpaceError
 from potnav.geometry import FreeSpace
 from potnav.polygon import face_frame

@@ -223,7 +223,7 @@ class EnvelopeSpeed:
     ======================  ==========================  ===============================
 
     Along simulated integral curves of the kinematic flow :math:`\dot q = Y` through the
-    maze (``potnav.simulate``, its five default starts, all reach the goal; states in the
+    maze (``potnav.simulation``, its five default starts, all reach the goal; states in the
     outlet cells): 100% of the 452 recorded states within :math:`U_{\max}` (max
     :math:`r = 0.70`), against 51% (max 30) for constant speed and 54% (max 122) for
     ``CurvatureSpeed``.  The price is time: 58-78 s to the goal against 21-27 s (constant

@@ -99,7 +99,7 @@ class ExitFrame:
     --------
     The unit square 1e-10 from its exit vertex ``(1, 1)`` on the diagonal, where the float
     composition divides by zero: the field points at 135° (checked against
-    :class:`verify.mpfield.ReferenceField`), and ``gamma`` is ``V_b/2``.
+    :class:`verify.gain.mpfield.ReferenceField`), and ``gamma`` is ``V_b/2``.
 
     >>> from potnav.diskmap import DiskMap
     >>> dm = DiskMap.from_cell([[0, 0], [1, 0], [1, 1], [0, 1]], outlet=2)

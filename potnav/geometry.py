@@ -3,7 +3,7 @@ r"""The free space: a validated polygon with holes, and its input formats.
 The free space is a shapely ``Polygon`` or ``MultiPolygon``, valid, with every
 exterior ring counter-clockwise and every hole clockwise. It may carry a given
 decomposition into convex cells (for instance the polygons of a navigation
-mesh), which :func:`potnav.decompose.check_exact` can verify.
+mesh), which :func:`potnav.decomposition.check_exact` can verify.
 
 Input formats (:meth:`FreeSpace.load` picks one by extension):
 

@@ -1,7 +1,7 @@
 r"""Hybrid simulation under the limits: the automaton of MATH §5, batched.
 
 Every trajectory carries a mode ``(cell, rank)``.  Within a cell the policies form a chain,
-lowest first (the same chain as :mod:`verify.automaton`):
+lowest first (the same chain as :mod:`verify.model.automaton`):
 
 ====  ================  ==============================================================
 rank  policy            law (:mod:`potnav.save`, :mod:`potnav.policies`)
@@ -71,7 +71,7 @@ from potnav.arrays import as_real, readonly
 from potnav.errors import InputError
 from potnav.policies import FIELD_KINDS, GoalPolicy, NominalPolicy, velocity_reference
 from potnav.save import IntermediatePolicy, SavePolicy, SteeringSavePolicy, braking_margin
-from potnav.simulate import (
+from potnav.simulation import (
     Recorder,
     best_other_cell,
     cell_sizes,
@@ -315,7 +315,7 @@ def simulate_hybrid(
         ``1e-3 V_max``; it departs from the automaton's flow only where
         :math:`\|\dot q - X\| < e_{small}`, where the nominal mode is usually entered already.
     t_max : float, optional, keyword-only
-        Time limit (default :func:`potnav.simulate.default_t_max`).
+        Time limit (default :func:`potnav.simulation.default_t_max`).
     rtol, atol : float, keyword-only
         Local error tolerances.
     max_steps : int, keyword-only
@@ -327,11 +327,11 @@ def simulate_hybrid(
     limit_rtol : float, keyword-only
         Relative slack of ``limits_ok``.
     event_tol : float, optional, keyword-only
-        How far past a face a crossing is placed (:func:`potnav.simulate.simulate`).
+        How far past a face a crossing is placed (:func:`potnav.simulation.simulate`).
     event_grid : int, keyword-only
         Event search points per step: a domain excursion (or a dip into the next domain) that
         begins and ends between two of them is not seen, as with face crossings in
-        :func:`potnav.simulate.simulate`; the step-size control keeps steps short where the
+        :func:`potnav.simulation.simulate`; the step-size control keeps steps short where the
         state changes fast.
     progress : callable, optional, keyword-only
         ``progress(done, total)`` after every batched step.
@@ -385,7 +385,7 @@ def simulate_hybrid(
 
 
 class _Run:
-    """Per-trajectory modes and the callbacks of :func:`potnav.simulate.integrate_batch`."""
+    """Per-trajectory modes and the callbacks of :func:`potnav.simulation.integrate_batch`."""
 
     def __init__(self, deployment, policies, lim: dict, *, domain_tol: float, etol: float, record: bool):
         self.dep = deployment

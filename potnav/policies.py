@@ -16,7 +16,7 @@ Goal policy: the same velocity-reference law on the goal cell's field.
 With :math:`e = \dot q - X`, the closed loop gives :math:`\dot e = -K e` exactly.
 
 Each policy also exposes ``rhs(cell, y)``, the right-hand side of the
-first-order system used by :mod:`potnav.simulate`: ``y = q`` (shape ``(m, 2)``)
+first-order system used by :mod:`potnav.simulation`: ``y = q`` (shape ``(m, 2)``)
 for the kinematic policy and ``y = (q, qdot)`` (shape ``(m, 4)``) for the
 dynamic ones.
 """

@@ -327,7 +327,7 @@ class SteeringSavePolicy(_SecondOrder):
     rest (the weights are continuous, which keeps numerical integration cheap).  The outward
     normal velocity towards a threatened line is killed faster than by braking (for one wall,
     :math:`u = U_{\max} n_k` is optimal).  ``beta = 0`` is :class:`SavePolicy`.  There is no
-    closed-form savable set; it is measured by simulation (``verify.savable.label_by_simulation``).
+    closed-form savable set; it is measured by simulation (``verify.savable.estimate.label_by_simulation``).
     Measured on a pentagon (``U_max = 1``, ``V_max = 1.5``, ``beta = 2``, ``rho = 0.5``, 1000
     uniform states): savable fraction 0.772 against 0.744 for braking, no braking-savable
     state lost -- it enlarges the savable set, by about 4% relative.

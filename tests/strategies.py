@@ -12,7 +12,7 @@ Reusable across the test suite (no ``assume``-heavy filtering):
 * :func:`face_points` -- points on the faces of a given cell, away from the vertices;
 * :func:`cell_length` -- the cell's length scale (square root of its area).
 
-The cell generator is :func:`verify.fuzz.cells` (one generator for the fuzzer and the tests).
+The cell generator is :func:`verify.lemmas.fuzz.cells` (one generator for the fuzzer and the tests).
 
 and two numerical oracles: :func:`central_diff` (finite differences) and
 :func:`assert_close_per_point` (per-point relative comparison).
@@ -26,7 +26,7 @@ from __future__ import annotations
 import numpy as np
 from hypothesis import strategies as st
 
-from verify.fuzz import cell_length, cells
+from verify.lemmas.fuzz import cell_length, cells
 
 __all__ = [
     "assert_close_per_point",
@@ -79,7 +79,7 @@ def convex_cells(
     collinear: bool = True,
     max_gap_ratio: float = 3.0,
 ) -> st.SearchStrategy[np.ndarray]:
-    """Random convex CCW polygon, shape ``(n, 2)``, float64: :func:`verify.fuzz.cells` with test defaults.
+    """Random convex CCW polygon, shape ``(n, 2)``, float64: :func:`verify.lemmas.fuzz.cells` with test defaults.
 
     Parameters
     ----------

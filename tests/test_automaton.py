@@ -1,4 +1,4 @@
-"""The hybrid automaton of a deployment (MATH §5) and its JSON export (verify.automaton)."""
+"""The hybrid automaton of a deployment (MATH §5) and its JSON export (verify.model.automaton)."""
 
 import json
 
@@ -11,7 +11,7 @@ from potnav import deploy
 from potnav.errors import FormatError, InputError
 from potnav.examples import maze
 from potnav.policies import NominalPolicy
-from verify.automaton import (
+from verify.model.automaton import (
     AUTOMATON_SCHEMA,
     Linear,
     automaton_from_json,
@@ -25,7 +25,7 @@ from verify.automaton import (
     schema_json,
     write_schema,
 )
-from verify.schema import validate
+from verify.model.schema import validate
 
 K, V, U = 20.0, 1.0, 2.0
 

@@ -7,9 +7,9 @@ import shapely
 from potnav.examples import maze
 from helpers import DATA
 from potnav.errors import InputError
-from verify.certify import certify
+from verify.certify.driver import certify
 from verify.cli import main
-from verify.deployfile import DeploymentSpec
+from verify.model.deployfile import DeploymentSpec
 
 SQ = [
     [[0, 0], [1, 0], [1, 1], [0, 1]],
@@ -100,7 +100,7 @@ def test_certify_through_a_dask_executor():
 
 def test_certificate_validates_against_its_schema_and_bad_ones_do_not(maze_wkt, tmp_path, capsys):
     from potnav.errors import FormatError
-    from verify.certificate_schema import validate_certificate
+    from verify.model.certificate_schema import validate_certificate
 
     doc = certify(maze_wkt, goal=(9, 7), executor=ThreadPoolExecutor(2), out=tmp_path)
     on_disk = json.loads((tmp_path / "certificate.json").read_text())
@@ -128,8 +128,8 @@ def test_certificate_validates_against_its_schema_and_bad_ones_do_not(maze_wkt, 
 @pytest.mark.slow
 def test_certify_with_limits_runs_savable_and_handoff_checks(tmp_path):
     from potnav.save import braking_savable
-    from verify.certificate_schema import validate_certificate
-    from verify.certify import _build_cell
+    from verify.model.certificate_schema import validate_certificate
+    from verify.certify.driver import _build_cell
 
     p = tmp_path / "ell.wkt"
     p.write_text("POLYGON ((0 0, 4 0, 4 1, 2 1, 2 3, 0 3, 0 0))")

@@ -1,4 +1,4 @@
-"""Tests for potnav.decompose: CDT, Hertel-Mehlhorn, the optimal DP, check_exact.
+"""Tests for potnav.decomposition: CDT, Hertel-Mehlhorn, the optimal DP, check_exact.
 
 Oracles: shapely (areas, convex hulls, polygonize) and a brute-force search over
 sets of non-crossing diagonals for the minimum convex decomposition.
@@ -17,7 +17,7 @@ from hypothesis import given
 from hypothesis import strategies as st
 from shapely.geometry import LineString, MultiPolygon, Polygon, box
 
-from potnav.decompose import ExactnessReport, check_exact, decompose
+from potnav.decomposition import ExactnessReport, check_exact, decompose
 from potnav.errors import DecompositionError, GeometryError, InputError
 from potnav.geometry import FreeSpace
 

@@ -1,4 +1,4 @@
-"""Tests of verify.edecay: m_lo against dense sampling, claims against an independent integrator."""
+"""Tests of verify.edecay.certificate: m_lo against dense sampling, claims against an independent integrator."""
 
 from __future__ import annotations
 
@@ -11,10 +11,10 @@ from scipy.integrate import solve_ivp
 
 from potnav.cell import Cell
 from potnav.errors import InputError
-from verify import edecay as ed
-from verify.edecay import cell_edecay, compare_routes, edecay_certificate, sample_states
+from verify.edecay import certificate as ed
+from verify.edecay.certificate import cell_edecay, compare_routes, edecay_certificate, sample_states
 from tests.strategies import outlet_cells
-from verify.gain import gain_bound
+from verify.gain.bound import gain_bound
 
 SQUARE = [[0, 0], [1, 0], [1, 1], [0, 1]]
 PENTAGON = [[0, 0], [2.5, -0.5], [4, 1], [3, 2.5], [0, 2]]
@@ -314,7 +314,7 @@ def test_unit_exit_claim_never_leaves_through_an_inlet_in_simulation(cell_and_ou
     from helpers import two_cell_free_space
     from potnav.deployment import deploy
     from potnav.polygon import polygon_area
-    from potnav.simulate import simulate
+    from potnav.simulation import simulate
 
     v, f = cell_and_outlet
     fs, goal = two_cell_free_space(v, f)
@@ -341,7 +341,7 @@ def test_unit_exit_claim_rejects_a_start_that_does_cross_an_inlet():
     """A fast start toward the bottom inlet face of the square: refused, and the simulation crosses it."""
     from helpers import two_cell_free_space
     from potnav.deployment import deploy
-    from potnav.simulate import simulate
+    from potnav.simulation import simulate
 
     v = np.array([[0, 0], [1, 0], [1, 1], [0, 1]], float)
     fs, goal = two_cell_free_space(v, 2)

@@ -21,7 +21,7 @@ from potnav.envelope import EnvelopeSpeed, corners, sample_cell
 from potnav.errors import InputError
 from potnav.examples import maze
 from potnav.save import CurvatureSpeed
-from potnav.simulate import simulate
+from potnav.simulation import simulate
 from potnav.speed import ConstantSpeed, SpeedProfile
 
 PENTA = [[0, 0], [2, 0], [2.5, 1.2], [1, 2], [-0.3, 1]]
@@ -142,7 +142,7 @@ def test_maze_cells_within_the_limit(maze_dep, index):
 
 
 def test_integral_curves_of_the_speed_field_in_the_maze(maze_dep):
-    """Kinematic flow q' = Y through the maze (potnav.simulate): |DY Y| along the recorded curves.
+    """Kinematic flow q' = Y through the maze (potnav.simulation): |DY Y| along the recorded curves.
 
     With q' = Y, the nominal policy's |u| = |K(Y - q') + DY q'| is |DY Y|.
     """

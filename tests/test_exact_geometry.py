@@ -19,9 +19,9 @@ from potnav import deploy
 from potnav.examples import maze
 from potnav.geometry import FreeSpace
 from reports.certificate import render_html, render_markdown
-from verify.certify import certify
-from verify.deployfile import DeploymentSpec
-from verify.exact_geometry import (
+from verify.certify.driver import certify
+from verify.model.deployfile import DeploymentSpec
+from verify.checks.exact_geometry import (
     convexity_defects_exact,
     exact_ints,
     face_contacts,
@@ -30,7 +30,7 @@ from verify.exact_geometry import (
     point_location,
     twice_area_exact,
 )
-from verify.order import check_decomposition, check_goal, check_outlets, run_order_checks
+from verify.checks.order import check_decomposition, check_goal, check_outlets, run_order_checks
 
 SQ = [[[0, 0], [1, 0], [1, 1], [0, 1]], [[1, 0], [2, 0], [2, 1], [1, 1]], [[2, 0], [3, 0], [3, 1], [2, 1]]]
 

@@ -18,8 +18,8 @@ from scipy.integrate import solve_ivp
 from strategies import outlet_cells
 
 from potnav.cell import Cell
-from verify.edecay import unit_exit_certified
-from verify.mpfield import ReferenceField, error_curve
+from verify.edecay.certificate import unit_exit_certified
+from verify.gain.mpfield import ReferenceField, error_curve
 
 SQUARE3 = [[19, 1], [20, 1], [20, 2], [19, 2]]  # arena-merged cell 3, outlet face 2 (the top)
 Q0 = np.array([19.999999997516646, 1.999999998042206])

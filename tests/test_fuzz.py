@@ -18,9 +18,9 @@ from hypothesis import strategies as st
 
 from potnav.errors import InputError
 from potnav.policies import velocity_reference
-from verify import fuzz_cli
-from verify.fuzz import cell_length, cells, exit_position_params, place_point
-from verify.lemmas import CLAIMS, MUTANTS, PAPER, Case, _targeted, case_strategy, check_lemma_3_3_K, run_claim
+from verify.lemmas import fuzz_cli
+from verify.lemmas.fuzz import cell_length, cells, exit_position_params, place_point
+from verify.lemmas.claims import CLAIMS, MUTANTS, PAPER, Case, _targeted, case_strategy, check_lemma_3_3_K, run_claim
 
 SLIVER = ((-0.4999999999999998, 0.017320508075688773), (-0.5000000137034909, 1.7349869889913858e-18),
           (-0.5000000000000004, -0.01732050807568877), (0.25000000685174517, -0.008660847416401518),

@@ -1,4 +1,4 @@
-"""Tests of verify.gain: soundness against simulation, a closed-form supremum, curves, map."""
+"""Tests of verify.gain.bound: soundness against simulation, a closed-form supremum, curves, map."""
 
 from __future__ import annotations
 
@@ -16,9 +16,9 @@ from potnav.errors import InputError
 from potnav.speed import ConstantSpeed, CornerSlowdown
 from tests.strategies import outlet_cells
 from tests.test_symbolic import fd_eta_dot
-from verify import gain as gm
-from verify.gain import gain_bound, gain_curve_delta, gain_curve_theta, omega_contains, required_gain_map
-from verify.interval import Interval, field_enclosure
+from verify.gain import bound as gm
+from verify.gain.bound import gain_bound, gain_curve_delta, gain_curve_theta, omega_contains, required_gain_map
+from verify.interval.arithmetic import Interval, field_enclosure
 
 SQUARE = [[0, 0], [1, 0], [1, 1], [0, 1]]
 

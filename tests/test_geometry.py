@@ -19,7 +19,7 @@ from hypothesis import strategies as st
 from shapely.geometry import MultiPolygon, Polygon
 
 from helpers import DATA
-from potnav.decompose import check_exact
+from potnav.decomposition import check_exact
 from potnav.errors import FormatError, GeometryError, InputError, OutsideFreeSpaceError
 from potnav.geometry import FreeSpace, as_polygonal, convexity_defects, parse_vertex_list
 from potnav.meshio import Mesh, format_mesh

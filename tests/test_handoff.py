@@ -1,6 +1,6 @@
 """The hand-off proof near the exit vertices, against independent oracles (issue 11, items 1 and 5).
 
-Oracles, none of them the code under test: the 60-digit field :class:`verify.mpfield.ReferenceField`
+Oracles, none of them the code under test: the 60-digit field :class:`verify.gain.mpfield.ReferenceField`
 (mpmath, the cell's definition term by term) for the exit direction; the braking margin in the
 target written here from the target's vertices (lines through consecutive vertices, CCW inward
 normals); and scipy's ``solve_ivp`` of the braking dynamics :math:`\\ddot q = -U\\dot q/|\\dot q|`.
@@ -22,8 +22,8 @@ from scipy.integrate import solve_ivp
 
 from helpers import DATA
 from potnav import FreeSpace, deploy
-from verify.handoff import check_handoffs, prove_outlet
-from verify.mpfield import ReferenceField
+from verify.checks.handoff import check_handoffs, prove_outlet
+from verify.gain.mpfield import ReferenceField
 
 GOAL_31 = (40.5, 25.5)  # a goal inside arena-merged cell 31
 TOL = 1e-9

@@ -11,8 +11,8 @@ from potnav.examples import maze
 from potnav.geometry import FreeSpace
 from potnav.hybrid import HYBRID_STATUSES, domain_margins, highest_mode, simulate_hybrid
 from potnav.save import SavePolicy, SteeringSavePolicy, braking_stop
-from potnav.simulate import simulate
-from verify.automaton import build_automaton, cell_functions
+from potnav.simulation import simulate
+from verify.model.automaton import build_automaton, cell_functions
 
 LIM = dict(K=5.0, U_max=20.0, V_max=1.5)  # maze: limits under which most rest starts arrive
 
@@ -38,7 +38,7 @@ def _free_points(fs, n, rng):
 
 # ------------------------------------------------------------------ domains = the automaton's
 def test_domains_agree_with_the_automaton_expressions(maze_dep):
-    """Each mode's invariant and domain, parsed and evaluated by verify.automaton, equals potnav.hybrid's."""
+    """Each mode's invariant and domain, parsed and evaluated by verify.model.automaton, equals potnav.hybrid's."""
     K, U, V = 5.0, 12.0, 1.5
     A = build_automaton(maze_dep, K=K, V_max=V, U_max=U, field_kind="unit")
     rng = np.random.default_rng(11)
@@ -237,7 +237,7 @@ def test_switch_times_agree_with_a_solve_ivp_reference(ell_dep):
 
 
 def test_without_binding_limits_it_is_the_nominal_simulation(ell_dep):
-    """Limits that never bind: one nominal/goal mode per cell, the same run as potnav.simulate."""
+    """Limits that never bind: one nominal/goal mode per cell, the same run as potnav.simulation."""
     q0 = np.array([[2.5, 0.5], [1.8, 0.2], [0.5, 1.5]])
     res = simulate_hybrid(ell_dep, q0, None, K=3.0, U_max=1e3, V_max=1e3, rtol=1e-8, atol=1e-11)
     ref = simulate(ell_dep, q0, dynamic=True, K=3.0, rtol=1e-8, atol=1e-11)

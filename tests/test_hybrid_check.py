@@ -4,7 +4,7 @@ import shapely
 
 from potnav import FreeSpace, deploy
 from potnav.hybrid import simulate_hybrid
-from verify.hybrid_check import check_hybrid_runs, random_starts
+from verify.checks.hybrid_check import check_hybrid_runs, random_starts
 
 ROOM = "POLYGON ((0 0, 4 0, 4 1, 2 1, 2 3, 0 3, 0 0))"
 

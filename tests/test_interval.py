@@ -1,4 +1,4 @@
-"""Property tests of verify.interval: outward rounding and enclosures contain sampled values."""
+"""Property tests of verify.interval.arithmetic: outward rounding and enclosures contain sampled values."""
 
 from __future__ import annotations
 
@@ -11,7 +11,7 @@ from potnav.cell import Cell
 from potnav.errors import InputError
 from potnav.speed import ConstantSpeed, CornerSlowdown
 from tests.strategies import outlet_cells
-from verify.interval import (
+from verify.interval.arithmetic import (
     GradInterval,
     Interval,
     _dn,

@@ -8,7 +8,7 @@ import math
 import numpy as np
 import pytest
 
-from verify.lemmas import CLAIMS, PAPER, Case, check_lemma_3_3, integrate, run_claim
+from verify.lemmas.claims import CLAIMS, PAPER, Case, check_lemma_3_3, integrate, run_claim
 
 CI = 60
 
@@ -70,7 +70,7 @@ def test_certified_variant_of_lemma_3_3_holds_and_catches_a_gain_below_K_min():
     """The corrected Lemma 3.3 on the MATH pentagon: at K = 1.01 K_min no state of Omega has
     eta_u_dot >= 0 (finite differences along the closed loop); below the certified bound the
     falsifier's worst state must break it."""
-    from verify.lemmas import _certified_gain, _eta_fd, check_lemma_3_3_certified
+    from verify.lemmas.claims import _certified_gain, _eta_fd, check_lemma_3_3_certified
 
     pentagon = [[0.0, 0.0], [2.5, -0.5], [4.0, 1.0], [3.0, 2.5], [0.0, 2.0]]
     rep = run_claim("lemma-3.3-certified", examples=20, seed=0, pool=[(np.array(pentagon), 3)])
@@ -96,7 +96,7 @@ def test_lemma_3_4_falsified_near_an_exit_vertex_of_the_square():
     at K = 200/T, at K t ~ 1e-5.  Independent check: scipy DOP853 on (q, qdot) with eq. 3 verbatim."""
     from scipy.integrate import solve_ivp
 
-    from verify.lemmas import check_lemma_3_4
+    from verify.lemmas.claims import check_lemma_3_4
 
     case = Case(vertices=SQUARE, outlet=2, point=("exit_vertex", 0, 0.4, 0.5, 0.0), velocity=(1.0, 1.5))
     res = check_lemma_3_4(case)
@@ -133,8 +133,8 @@ def test_run_claim_finds_the_exit_vertex_counterexample_of_lemma_3_4():
 
     from hypothesis import strategies as st
 
-    from verify.fuzz import velocity_params
-    from verify.lemmas import case_strategy
+    from verify.lemmas.fuzz import velocity_params
+    from verify.lemmas.claims import case_strategy
 
     near = st.tuples(st.just("exit_vertex"), st.integers(0, 1), st.floats(0.3, 0.5), st.floats(0.4, 0.6),
                      st.just(0.0))
@@ -151,7 +151,7 @@ def test_a_failed_certificate_falsifies_the_certified_variant(monkeypatch):
     counterexample to the certified Lemma 3.3, not an inconclusive case."""
     import types
 
-    import verify.lemmas as lem
+    import verify.lemmas.claims as lem
 
     pentagon = [[0.0, 0.0], [2.5, -0.5], [4.0, 1.0], [3.0, 2.5], [0.0, 2.0]]
     cell = PAPER.cell(np.array(pentagon), 3)
@@ -170,8 +170,8 @@ SQUARE = ((0.0, 0.0), (1.0, 0.0), (1.0, 1.0), (0.0, 1.0))
 def test_phi_diffeomorphism_at_square_centre_is_inconclusive_not_falsified():
     """At the disk map's centre the ray test has no ray (NaN): a sample the check cannot
     evaluate, which was reported as a counterexample."""
-    from verify.fuzz import place_point
-    from verify.lemmas import check_phi_diffeomorphism
+    from verify.lemmas.fuzz import place_point
+    from verify.lemmas.claims import check_phi_diffeomorphism
 
     case = Case(vertices=SQUARE, outlet=2, point=("interior", 0, 0.0, 0.0, -1.0), extra=("face", 0, 0.5, 0.0, -3.0))
     centre = PAPER.cell(np.array(SQUARE), 2).diskmap.center
@@ -186,7 +186,7 @@ def test_phi_diffeomorphism_at_square_centre_is_inconclusive_not_falsified():
 
 
 def test_evaluable_keeps_finite_failures_and_passes():
-    from verify.lemmas import ClaimResult, evaluable
+    from verify.lemmas.claims import ClaimResult, evaluable
 
     results = {"finite": ClaimResult(holds=False, numbers={"gap": 1.0, "where": [0.0, 1.0]}),
                "nan_list": ClaimResult(holds=False, numbers={"X": [float("nan"), 0.0], "status": "exited"}),

@@ -16,7 +16,7 @@ from hypothesis import strategies as st
 from shapely.geometry import Polygon, box
 
 from helpers import DATA
-from potnav.decompose import decompose
+from potnav.decomposition import decompose
 from potnav.errors import FormatError, InputError
 from potnav.meshio import Mesh, format_mesh, parse_mesh, read_mesh, vertex_neighbours, write_mesh
 

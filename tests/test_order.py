@@ -6,8 +6,8 @@ import shapely
 
 from potnav import deploy
 from potnav.examples import maze
-from verify.deployfile import DeploymentSpec
-from verify.order import run_order_checks
+from verify.model.deployfile import DeploymentSpec
+from verify.checks.order import run_order_checks
 from potnav.errors import FormatError
 
 # three unit squares in a row: 0 | 1 | 2, goal in 2

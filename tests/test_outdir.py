@@ -217,7 +217,7 @@ def test_deep_json_and_bom_through_the_loaders(tmp_path, caplog):
     from potnav.errors import FormatError
     from potnav.geometry import FreeSpace
     from potnav.textio import parse_json
-    from verify.deployfile import DeploymentSpec, looks_like_deployment_file
+    from verify.model.deployfile import DeploymentSpec, looks_like_deployment_file
 
     deep = tmp_path / "deep.json"
     deep.write_text('{"format": "potnav-deployment", "cells": ' + "[" * 100_000 + "]" * 100_000 + "}")

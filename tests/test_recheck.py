@@ -1,4 +1,4 @@
-"""verify.recheck: the standalone checker confirms what certify proves and rejects broken certificates."""
+"""verify.checks.recheck: the standalone checker confirms what certify proves and rejects broken certificates."""
 
 import ast
 import copy
@@ -10,8 +10,8 @@ import shapely
 
 from helpers import DATA, ROOT
 from potnav.examples import maze
-from verify import recheck as rc
-from verify.certify import certify
+from verify.checks import recheck as rc
+from verify.certify.driver import certify
 from verify.cli import main as potnav_main
 
 SQ = [[[0, 0], [1, 0], [1, 1], [0, 1]], [[1, 0], [2, 0], [2, 1], [1, 1]], [[2, 0], [3, 0], [3, 1], [2, 1]]]
@@ -45,7 +45,7 @@ def _sq_deployment(tmp_path):
 
 
 def test_imports_only_the_standard_library_and_numpy():
-    tree = ast.parse((ROOT / "verify" / "recheck.py").read_text())
+    tree = ast.parse((ROOT / "verify" / "checks" / "recheck.py").read_text())
     names = {a.name.split(".")[0] for n in ast.walk(tree) if isinstance(n, ast.Import) for a in n.names}
     names |= {n.module.split(".")[0] for n in ast.walk(tree) if isinstance(n, ast.ImportFrom)}
     assert not any(isinstance(n, ast.ImportFrom) and n.level for n in ast.walk(tree))  # no relative import

@@ -14,9 +14,9 @@ from potnav.errors import InputError
 from potnav.geometry import FreeSpace
 from potnav.policies import GoalPolicy
 from potnav.save import braking_savable
-from potnav.simulate import simulate
-from verify.handoff import check_handoffs
-from verify.savable import (
+from potnav.simulation import simulate
+from verify.checks.handoff import check_handoffs
+from verify.savable.estimate import (
     clopper_pearson_upper,
     estimate_savable,
     fit_savable_sos,
@@ -226,7 +226,7 @@ def test_handoff_with_slow_exit_vertices():
 
 
 def test_arc_minimum_matches_brute_force():
-    from verify.handoff import _arc_min_cos
+    from verify.checks.handoff import _arc_min_cos
 
     rng = np.random.default_rng(0)
     n = rng.normal(size=(7, 2))
@@ -242,7 +242,7 @@ def test_arc_minimum_matches_brute_force():
 # ------------------------------------------------------------------ higher domains of the target
 def _automaton_ranks(dep, j, q, v, *, K, U_max, V_max, kind="unit"):
     """Oracle: the automaton's own domain expressions (parsed text, not numpy code) of cell j."""
-    from verify.automaton import build_automaton, cell_functions, evaluate_condition
+    from verify.model.automaton import build_automaton, cell_functions, evaluate_condition
 
     A = build_automaton(dep, K=K, V_max=V_max, U_max=U_max, field_kind=kind)
     fn = cell_functions(dep.cells[j], kind=kind)
@@ -253,7 +253,7 @@ def _automaton_ranks(dep, j, q, v, *, K, U_max, V_max, kind="unit"):
 
 
 def test_handoff_domains_agree_with_the_automaton_domains():
-    from verify.handoff import handoff_domains
+    from verify.checks.handoff import handoff_domains
 
     dep = _two_squares()
     rng = np.random.default_rng(7)
@@ -269,7 +269,7 @@ def test_handoff_domains_agree_with_the_automaton_domains():
 
 def test_constructed_states_land_in_the_right_domain():
     r"""In S but too fast (intermediate fails); in the intermediate domain but |u_nom| > U_max; on the field."""
-    from verify.handoff import handoff_domains
+    from verify.checks.handoff import handoff_domains
 
     dep = _two_squares()
     target = dep.cells[1]  # the goal cell [1, 2] x [0, 1], goal (1.5, 0.5)
@@ -312,7 +312,7 @@ def test_handoff_higher_domains_two_squares():
     assert 0.4 < nom["hits"] / 800 < 0.6
     # a small gain and slow exits: K |X - v| <= 2 everywhere, yet the nominal domain still misses exit states,
     # only near the exit vertices, where the target's D_qX is unbounded (finding: no speed > 0 is nominal there)
-    from verify.handoff import handoff_domains
+    from verify.checks.handoff import handoff_domains
 
     slow = check_handoffs(dep, U_max=10.0, V_max=0.1, K=2.0, n_samples=2000)[0].evidence["domains"]["nominal"]
     assert 0 < slow["misses"] < 0.05 * 2000 and slow["status"] == "falsified"
@@ -344,9 +344,9 @@ def test_failing_handoff_names_face_and_state_in_every_domain():
 def test_entry_named_fields(report4, penta):
     import json
 
-    from verify.certificate_schema import CERTIFICATE_SCHEMA
+    from verify.model.certificate_schema import CERTIFICATE_SCHEMA
     from verify.result import plain
-    from verify.schema import validate
+    from verify.model.schema import validate
 
     e = plain(report4.entry())
     validate(e, {"$ref": "#/$defs/savable", "$defs": CERTIFICATE_SCHEMA["$defs"]}, name="entry")
@@ -373,7 +373,7 @@ def test_simulated_labels_agree_with_the_closed_form(penta):
 
 def test_savable_slices_against_the_closed_form():
     r"""Unit square, outlet on top: heading down at speed s is savable iff y >= s^2/(2U) (exact oracle)."""
-    from verify.slices import savable_slices, slice_headings
+    from verify.savable.slices import savable_slices, slice_headings
 
     cell = Cell.build([[0, 0], [1, 0], [1, 1], [0, 1]], outlet=2)
     assert slice_headings(cell) == pytest.approx((np.pi / 2, 3 * np.pi / 2))
@@ -408,7 +408,7 @@ def test_savable_slices_against_the_closed_form():
 
 def test_slice_figure_is_deterministic(tmp_path, penta, report4):
     from reports.figures import plot_savable_slices
-    from verify.slices import savable_slices
+    from verify.savable.slices import savable_slices
 
     sl = savable_slices(penta, report4, speeds=(0.5,), n_grid=24)
     for name in ("a.png", "b.png"):
@@ -422,7 +422,7 @@ def test_a_second_solver_is_tried_when_the_first_is_not_certified(penta, monkeyp
     """A non-optimal first solve is recorded, never certified; the next solver in the list gets its turn."""
     import dataclasses
 
-    import verify.savable as sv
+    import verify.savable.estimate as sv
 
     real = sv.fit_savable_sos
 

@@ -25,7 +25,7 @@ from potnav.save import (
     nominal_limits,
 )
 from tests.strategies import outlet_cells
-from verify.savable import label_by_simulation, label_closed_form, sample_states
+from verify.savable.estimate import label_by_simulation, label_closed_form, sample_states
 
 PENTA = [[0, 0], [2, 0], [2.5, 1.2], [1, 2], [-0.3, 1]]
 
@@ -48,8 +48,8 @@ def _near_boundary(cell, q, v, U, rel=1e-6):
 
 def test_stop_point_and_path_are_the_closed_form(penta):
     """Simulated braking runs along the straight segment to q + |v| v / (2U)."""
-    from verify.savable import _sim_deployment
-    from potnav.simulate import simulate
+    from verify.savable.estimate import _sim_deployment
+    from potnav.simulation import simulate
 
     U = 2.0
     q = np.array([[1.0, 0.8], [0.5, 0.5]])

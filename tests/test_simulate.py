@@ -10,10 +10,10 @@ from hypothesis import strategies as st
 from potnav import FreeSpace, deploy
 from potnav.errors import InputError, OutsideFreeSpaceError
 from potnav.examples import maze
-from potnav.simulate import simulate  # the function even if the submodule was imported first
+from potnav.simulation import simulate  # the function even if the submodule was imported first
 from strategies import interior_points, outlet_cells
 from helpers import two_cell_free_space
-from verify.bench import solve_ivp_trajectory
+from verify.bench.bench import solve_ivp_trajectory
 
 
 @st.composite
@@ -124,7 +124,7 @@ def test_same_inputs_same_results():
 
 def test_first_event_locates_the_first_root_of_each_row():
     """The event machinery shared with potnav.hybrid: first sign change, negative at the located state."""
-    from potnav.simulate import first_event
+    from potnav.simulation import first_event
 
     rng = np.random.default_rng(2)
     m = 64
@@ -150,7 +150,7 @@ def test_first_event_locates_the_first_root_of_each_row():
 
 
 def test_dormand_prince_step_is_fifth_order():
-    from potnav.simulate import dormand_prince_step
+    from potnav.simulation import dormand_prince_step
 
     def f(y, idx):
         return np.stack([y[:, 1], -y[:, 0]], axis=1)  # harmonic oscillator
@@ -176,7 +176,7 @@ def test_a_stiff_trajectory_ends_stalled_and_the_batch_goes_on(caplog):
     vel = np.tile([0.13509427604275182, 1.9050211189379829], (2, 1))
     K = 7.863656557944442
     L = np.sqrt(shapely.Polygon(v).area)
-    with caplog.at_level("WARNING", logger="potnav.simulate"):
+    with caplog.at_level("WARNING", logger="potnav.simulation"):
         res = simulate(dep, q, velocities=vel, dynamic=True, K=K, kind="unit", rtol=1e-9, atol=1e-13 * L,
                        t_max=3.0 / K)
     assert res.status.tolist() == ["left_free_space", "stalled"]
@@ -186,11 +186,11 @@ def test_a_stiff_trajectory_ends_stalled_and_the_batch_goes_on(caplog):
 
 
 def test_public_functions_keep_their_names_after_their_modules_load():
-    """``potnav.simulate``/``potnav.decompose`` are functions even once the same-named submodules are imported."""
-    code = ("import potnav.simulate, potnav.decompose, importlib\n"
+    """``potnav.simulation``/``potnav.decomposition`` are functions even once the same-named submodules are imported."""
+    code = ("import potnav.simulation, potnav.decomposition, importlib\n"
             "from potnav import simulate, decompose\n"
             "assert simulate.__name__ == 'simulate' and callable(simulate), simulate\n"
             "assert decompose.__name__ == 'decompose' and callable(decompose), decompose\n"
-            "assert importlib.import_module('potnav.simulate').simulate is simulate\n")
+            "assert importlib.import_module('potnav.simulation').simulate is simulate\n")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
     assert out.returncode == 0, out.stderr

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from potnav.errors import InputError
-from verify.sos import (
+from verify.savable.sos import (
     gram_map,
     lyapunov_level,
     monomial_values,

@@ -1,4 +1,4 @@
-"""SpaceEx SX export (closed form, verify.spaceex / verify.closed_form) and its reader."""
+"""SpaceEx SX export (closed form, verify.model.spaceex / verify.model.closed_form) and its reader."""
 
 import re
 import xml.etree.ElementTree as ET
@@ -11,9 +11,9 @@ from potnav.errors import FormatError, InputError
 from potnav.hybrid import domain_margins
 from potnav.policies import velocity_reference
 from potnav.speed import CornerSlowdown
-from verify.automaton import build_automaton, cell_functions, evaluate_condition, evaluate_expression
-from verify.closed_form import cell_forms
-from verify.spaceex import (
+from verify.model.automaton import build_automaton, cell_functions, evaluate_condition, evaluate_expression
+from verify.model.closed_form import cell_forms
+from verify.model.spaceex import (
     SPACEEX_NS,
     SpaceExModel,
     compare_models,
@@ -247,7 +247,7 @@ def test_cells_with_many_face_lines_are_refused_in_one_line():
     import math
 
     from potnav.cell import Cell
-    from verify.closed_form import MAX_FACE_LINES, closed_form_refusal
+    from verify.model.closed_form import MAX_FACE_LINES, closed_form_refusal
 
     def ngon(n):
         return [[math.cos(2 * math.pi * k / n), math.sin(2 * math.pi * k / n)] for k in range(n)]

@@ -18,8 +18,8 @@ from potnav.examples import data_path, maze
 from potnav.hybrid import domain_margins, simulate_hybrid
 from potnav.policies import GoalPolicy, NominalPolicy
 from potnav.save import IntermediatePolicy, SavePolicy
-from verify.automaton import build_automaton
-from verify.spaceex import SpaceExModel, compare_models, parse_spaceex, write_spaceex
+from verify.model.automaton import build_automaton
+from verify.model.spaceex import SpaceExModel, compare_models, parse_spaceex, write_spaceex
 
 pytestmark = pytest.mark.skipif(hyst_missing() is not None, reason=f"HyST cannot run: {hyst_missing()}")
 #: The whole printer matrix (maze and arena-merged, with and without limits: ~230 MB of HyST output, 10-20 min

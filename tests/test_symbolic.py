@@ -1,4 +1,4 @@
-"""Tests of verify.symbolic: eq. (5), the A - K B split, and eta_u_dot against simulation."""
+"""Tests of verify.gain.symbolic: eq. (5), the A - K B split, and eta_u_dot against simulation."""
 
 from __future__ import annotations
 
@@ -12,7 +12,7 @@ from hypothesis import strategies as st
 
 from potnav.cell import Cell
 from tests.strategies import interior_points, outlet_cells
-from verify import symbolic as sy
+from verify.gain import symbolic as sy
 
 
 def _random_states(rng, k):
@@ -132,7 +132,7 @@ def test_eta_dot_matches_simulated_finite_differences(data, cv):
 
 
 def test_derivation_not_run_at_import():
-    code = "import verify.symbolic as s; import sys; assert s.derivation.cache_info().currsize == 0"
+    code = "import verify.gain.symbolic as s; import sys; assert s.derivation.cache_info().currsize == 0"
     subprocess.run([sys.executable, "-c", code], check=True)
 
 

@@ -15,7 +15,7 @@ import pytest
 
 from potnav.errors import InputError
 from potnav.meshio import Mesh, write_mesh
-from verify.certify import certify
+from verify.certify.driver import certify
 from verify.workers import process_pool, worker_count
 
 ROOT = Path(__file__).resolve().parents[1]

@@ -224,10 +224,10 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("certificate", type=Path)
     r.add_argument("--out", type=Path, default=None, help="output folder (default: beside the certificate)")
 
-    from verify import fuzz_cli
+    from verify.lemmas import fuzz_cli
 
     fuzz_cli.add_parser(sub)
-    from verify.recheck import add_arguments as recheck_arguments
+    from verify.checks.recheck import add_arguments as recheck_arguments
 
     recheck_arguments(sub.add_parser("recheck", help="re-verify every proven claim of a certificate, independently"))
 
@@ -315,15 +315,15 @@ def _dispatch(args) -> int:
     if args.command == "report":
         return _cmd_report(args)
     if args.command == "recheck":
-        from verify.recheck import main as recheck_main
+        from verify.checks.recheck import main as recheck_main
 
         return recheck_main([str(args.certificate)])
     if args.command == "fuzz":
-        from verify import fuzz_cli
+        from verify.lemmas import fuzz_cli
 
         return fuzz_cli.run(args, output=lambda path: _output(args, path))
     if args.command == "bench":
-        from verify.bench import run_bench
+        from verify.bench.bench import run_bench
 
         if args.out is None:
             return run_bench(quick=args.quick)
@@ -340,7 +340,7 @@ def _output(args, path):
 
 def _gain_options(args) -> dict:
     """The gain options of ``certify --gain`` / ``kbounds``, validated before any work."""
-    from verify.certify import check_gain_options
+    from verify.certify.driver import check_gain_options
 
     if not args.theta_lo < args.theta_hi:
         raise InputError("need 0 < --theta-lo < --theta-hi <= pi/2")
@@ -379,7 +379,7 @@ def _certify_lines(doc: dict, args, *, kbounds: bool, written: list) -> tuple[li
 
 def _cmd_certify(args, *, kbounds: bool = False) -> int:
     from reports.certificate import render_all
-    from verify.certify import certify
+    from verify.certify.driver import certify
     from verify.progress import Progress
 
     if (args.input is None) == (not args.example):
@@ -410,7 +410,7 @@ def _cmd_certify(args, *, kbounds: bool = False) -> int:
         if gain is not None or args.edecay:
             from reports.kbounds import render_kbounds
 
-            from verify.kbounds import gain_curves, gain_maps
+            from verify.gain.kbounds import gain_curves, gain_maps
 
             n_curves = getattr(args, "curves", 0)
             n_maps = getattr(args, "maps", 1)
@@ -435,7 +435,7 @@ def _cmd_report(args) -> int:
 
     from potnav.textio import parse_json, read_text
     from reports.certificate import linked_figures, render_all, without_figures
-    from verify.certificate_schema import validate_certificate
+    from verify.model.certificate_schema import validate_certificate
     from verify.outdir import add_to_manifest
 
     cert = args.certificate
@@ -491,7 +491,7 @@ def _cmd_simulate(args) -> int:
 
 def _simulate_run(args, fs, dep, starts, vel, out) -> int:
     """Simulate, print the outcome per start and (with ``out``) write the trajectories and figure there."""
-    from potnav.simulate import simulate
+    from potnav.simulation import simulate
     from reports.figures import plot_paths
     from reports.io import atomic_write_text
     from verify.progress import Progress

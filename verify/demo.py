@@ -18,7 +18,7 @@ import numpy as np
 from potnav.cell import Cell
 from potnav.deployment import deploy
 from potnav.examples import maze
-from potnav.simulate import simulate
+from potnav.simulation import simulate
 from reports.figures import plot_cell_levels, plot_paths
 from reports.io import atomic_write_text
 from verify.progress import Progress

@@ -36,12 +36,12 @@ import numpy as np
 import shapely
 from scipy.integrate import solve_ivp
 
-from potnav.decompose import decompose
+from potnav.decomposition import decompose
 from potnav.deployment import connect_cells, deploy, order_toward
 from potnav.examples import maze
 from potnav.geometry import FreeSpace
 from potnav.polygon import face_frame
-from potnav.simulate import simulate
+from potnav.simulation import simulate
 from reports.io import atomic_write_text
 
 __all__ = ["run_bench", "bench_field", "bench_simulation", "bench_decomposition", "bench_growth",

@@ -1,4 +1,4 @@
-r"""Benchmark of :func:`verify.edecay.edecay_certificate`: seconds per cell on the built-in maze.
+r"""Benchmark of :func:`verify.edecay.certificate.edecay_certificate`: seconds per cell on the built-in maze.
 
 Notation
 --------
@@ -10,7 +10,7 @@ symbol       meaning
 ``gap``      largest :math:`1 - m_{lo}/m_{found}` over the levels
 ===========  ==================================================================
 
-Run ``python -m verify.edecay_bench`` (a minute or so; not part of the test suite).
+Run ``python -m verify.bench.edecay_bench`` (a minute or so; not part of the test suite).
 """
 
 from __future__ import annotations
@@ -20,7 +20,7 @@ import time
 
 import numpy as np
 
-from verify.edecay import edecay_certificate
+from verify.edecay.certificate import edecay_certificate
 
 __all__ = ["bench_maze", "main"]
 
@@ -35,7 +35,7 @@ def bench_maze(*, max_cells: int | None = None, **options) -> dict:
     max_cells : int or None, keyword-only
         Only the first ``max_cells`` outlet cells.
     **options
-        Passed to :func:`verify.edecay.edecay_certificate`.
+        Passed to :func:`verify.edecay.certificate.edecay_certificate`.
 
     Returns
     -------

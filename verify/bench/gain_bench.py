@@ -1,4 +1,4 @@
-r"""Benchmark of :func:`verify.gain.gain_bound`: seconds per cell at a fixed relative gap.
+r"""Benchmark of :func:`verify.gain.bound.gain_bound`: seconds per cell at a fixed relative gap.
 
 Notation
 --------
@@ -13,8 +13,8 @@ symbol          meaning
 ``delta``       ``delta_frac`` times the cell's shortest edge; ``goal_delta = delta``
 ==============  ==================================================================
 
-Run ``python -m verify.gain_bench`` (minutes; not part of the test suite).  The default
-domain is :data:`verify.certify.GAIN_DEFAULTS`; the sympy derivation (once per process)
+Run ``python -m verify.bench.gain_bench`` (minutes; not part of the test suite).  The default
+domain is :data:`verify.certify.driver.GAIN_DEFAULTS`; the sympy derivation (once per process)
 is done before the clock starts.  Each row is one cell; the summary gives the per-cell time
 distribution (median, p90, max), the fraction of cells whose gap reached ``rtol`` and
 totals.
@@ -29,7 +29,7 @@ import numpy as np
 
 from potnav.examples import data_path
 from potnav.polygon import shortest_face
-from verify.gain import gain_bound
+from verify.gain.bound import gain_bound
 
 __all__ = ["bench_cells", "bench_deployment", "summarize", "main"]
 
@@ -157,12 +157,12 @@ def bench_deployment(name: str, *, max_cells: int | None = None, seed: int = 0, 
 def main(argv=None) -> None:  # pragma: no cover - manual benchmark
     """Print the maze and arena benchmark summaries for kinds unit and gradient.
 
-    ``python -m verify.gain_bench [ARENA_CELLS]`` (default 24: a fixed random subset).
+    ``python -m verify.bench.gain_bench [ARENA_CELLS]`` (default 24: a fixed random subset).
     """
     import sys
 
-    from verify.certify import GAIN_DEFAULTS
-    from verify.symbolic import derivation
+    from verify.certify.driver import GAIN_DEFAULTS
+    from verify.gain.symbolic import derivation
 
     argv = sys.argv[1:] if argv is None else argv
     n_arena = int(argv[0]) if argv else 24

@@ -6,12 +6,12 @@ Notation
 ``U_max``   acceleration limit of the Save policy
 ``V_max``   speed limit (states are sampled in the cell times the speed disk)
 ``p``       the SOS inner-estimate polynomial, of degree ``d``
-``g_i``     face functions of the SOS program (:mod:`verify.savable`)
+``g_i``     face functions of the SOS program (:mod:`verify.savable.estimate`)
 ``Q``       Gram matrices (one per face line, plus the speed disk)
 ==========  ===================================================================
 
 Measured: states labelled per second by the closed form and by batched simulation
-(:func:`verify.savable.label_by_simulation`), and for every cell of a deployment the time
+(:func:`verify.savable.estimate.label_by_simulation`), and for every cell of a deployment the time
 of the SOS step at each degree, with its status and fresh-sample numbers.
 """
 
@@ -23,7 +23,7 @@ import time
 import numpy as np
 
 from potnav.errors import InputError
-from verify.savable import estimate_savable, label_by_simulation, label_closed_form, sample_states
+from verify.savable.estimate import estimate_savable, label_by_simulation, label_closed_form, sample_states
 
 __all__ = ["bench_savable", "format_bench"]
 
@@ -44,11 +44,11 @@ def bench_savable(deployment, *, U_max: float, V_max: float, degrees=(4, 6), n_l
     n_label, n_simulate : int, keyword-only
         States labelled by the closed form and by simulation (first cell only).
     n_train, n_fresh : int, keyword-only
-        Per SOS fit (:func:`verify.savable.estimate_savable`).
+        Per SOS fit (:func:`verify.savable.estimate.estimate_savable`).
     seed : int, keyword-only
     solver : str, keyword-only
     label_margin : float, keyword-only
-        Training-label buffer (:func:`verify.savable.estimate_savable`).
+        Training-label buffer (:func:`verify.savable.estimate.estimate_savable`).
     cells : sequence of int, optional, keyword-only
         Cells to fit (default all).
 
@@ -126,7 +126,7 @@ def format_bench(out: dict, *, U_max: float, V_max: float, n_train: int) -> str:
 
 
 def main() -> None:  # pragma: no cover - manual benchmark
-    """Print the maze benchmark (``python -m verify.savable_bench``) as a Markdown section."""
+    """Print the maze benchmark (``python -m verify.bench.savable_bench``) as a Markdown section."""
     from potnav.deployment import deploy
     from potnav.examples import maze
 

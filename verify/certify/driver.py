@@ -5,7 +5,7 @@ pool by default). Any executor works, a ``dask.distributed`` client's
 included::
 
     from dask.distributed import Client
-    from verify.certify import certify
+    from verify.certify.driver import certify
     with Client(n_workers=4) as client:
         cert = certify("map.mesh", goal=(1.5, 2.5), executor=client.get_executor())
 
@@ -15,7 +15,7 @@ their cell, so nothing but numbers crosses process boundaries.
 Notation
 --------
 ==============  =====================================================
-``spec``        the deployment as plain data (:mod:`verify.deployfile`)
+``spec``        the deployment as plain data (:mod:`verify.model.deployfile`)
 ``checks``      :class:`~verify.result.CheckResult` list
 ``doc``         the certificate document (plain data, JSON)
 ==============  =====================================================
@@ -40,11 +40,11 @@ from potnav.errors import InputError
 from potnav.geometry import FreeSpace
 from potnav.polygon import face_frame, polygon_area, shortest_face
 from reports.io import atomic_write_text
-from verify.certificate_schema import validate_certificate, write_certificate_schema
-from verify.deployfile import DeploymentSpec, looks_like_deployment_file
-from verify.automaton import automaton_to_json, build_automaton, write_schema
-from verify.order import check_guards, check_mode_order, run_order_checks
-from verify.spaceex import SPACEEX_SEMANTICS, spaceex_refusal, write_spaceex
+from verify.model.certificate_schema import validate_certificate, write_certificate_schema
+from verify.model.deployfile import DeploymentSpec, looks_like_deployment_file
+from verify.model.automaton import automaton_to_json, build_automaton, write_schema
+from verify.checks.order import check_guards, check_mode_order, run_order_checks
+from verify.model.spaceex import SPACEEX_SEMANTICS, spaceex_refusal, write_spaceex
 from verify.result import STATUSES, CheckResult, plain
 from verify.workers import process_pool
 
@@ -178,11 +178,11 @@ def cell_savable_check(vertices, outlet, goal, params: dict, *, U_max: float, V_
     -------
     dict
         ``checks``: ``[savable.sos check]`` (plain dicts); ``savable``: the cell's certificate
-        entry (:meth:`verify.savable.SavableReport.entry`); ``slices``: the slice-figure data
-        (:func:`verify.slices.savable_slices`, numpy arrays) or ``None``.
+        entry (:meth:`verify.savable.estimate.SavableReport.entry`); ``slices``: the slice-figure data
+        (:func:`verify.savable.slices.savable_slices`, numpy arrays) or ``None``.
     """
-    from verify.savable import estimate_savable
-    from verify.slices import savable_slices
+    from verify.savable.estimate import estimate_savable
+    from verify.savable.slices import savable_slices
 
     cell = _build_cell(vertices, outlet, goal, params)
     rep = estimate_savable(cell, U_max=U_max, V_max=V_max, degree=degree, seed=seed,
@@ -259,7 +259,7 @@ def check_gain_options(gain: dict) -> dict:
     r"""The gain options over :data:`GAIN_DEFAULTS`, validated (before any work).
 
     ``0 < delta_frac, goal_delta_frac < 1/2`` (:data:`MAX_DELTA_FRAC`; a cell whose
-    domain is still empty is reported by :func:`verify.gain.gain_bound`),
+    domain is still empty is reported by :func:`verify.gain.bound.gain_bound`),
     ``0 < theta_lo <= theta_hi <= pi/2``, ``0 < speed_ratio lo <= hi < inf``,
     ``rtol > 0`` and ``max_seconds > 0`` (finite).
 
@@ -305,7 +305,7 @@ def cell_gain(vertices, outlet, goal, params: dict, *, kind: str, seed: int = 0,
     The goal cell's domain also excludes the ball of radius ``goal_delta_frac`` times the
     shortest face around the goal (``domain["goal_delta"]``), where its field vanishes.
     """
-    from verify.gain import gain_bound
+    from verify.gain.bound import gain_bound
 
     opts = check_gain_options(gain)
     cell = _build_cell(vertices, outlet, goal, params)
@@ -344,7 +344,7 @@ def _cell_task(vertices, outlet, goal, params: dict, seed: int, limits, gain, ki
         if out["gain"] is not None:
             out["entry"]["gain"] = out["gain"]
     if edecay is not None:
-        from verify.edecay import cell_edecay
+        from verify.edecay.certificate import cell_edecay
 
         opts = dict(edecay)
         g = out.get("gain")
@@ -378,7 +378,7 @@ def _run_cells(spec, executor: Executor, progress=None, limits=None, gain=None, 
         if g is not None:
             cs.append(_gain_check(i, g))
         if res.get("edecay") is not None:
-            from verify.edecay import edecay_check
+            from verify.edecay.certificate import edecay_check
 
             cs.append(edecay_check(res["edecay"], i))
         checks.append(cs)
@@ -462,7 +462,7 @@ def certify(path, *, goal=None, method: str = "auto", K: float = 20.0, V_max: fl
     ----------
     path : path-like
         A free space (any format of :meth:`potnav.geometry.FreeSpace.load`)
-        or a deployment file (:mod:`verify.deployfile`).
+        or a deployment file (:mod:`verify.model.deployfile`).
     goal : (2,) array_like, optional
         Required for a free space.
     executor : concurrent.futures.Executor, optional
@@ -478,7 +478,7 @@ def certify(path, *, goal=None, method: str = "auto", K: float = 20.0, V_max: fl
         Speed and acceleration limits (both or neither): Save and
         intermediate modes in the automaton; every cell gets a ``savable``
         entry (SOS inner estimate, :func:`cell_savable_check`) and every
-        outlet cell a ``handoff`` entry (:func:`verify.handoff.check_handoffs`,
+        outlet cell a ``handoff`` entry (:func:`verify.checks.handoff.check_handoffs`,
         domains of the target with gain ``K``); the document gets ``limits``.
     field_kind : {"gradient", "unit", "speed"}, keyword-only
     gain : dict, optional, keyword-only
@@ -488,7 +488,7 @@ def certify(path, *, goal=None, method: str = "auto", K: float = 20.0, V_max: fl
         ``"gain"`` (``K_min``, ``K_found``, ``field``, ``domain``...).
     edecay : dict, optional, keyword-only
         If given, Lemma 3.4 by the velocity-error route
-        (:func:`verify.edecay.cell_edecay` with these options and gain ``K``)
+        (:func:`verify.edecay.certificate.cell_edecay` with these options and gain ``K``)
         for every outlet cell: each cell's entry gets ``"edecay"`` and a
         ``gain.edecay`` check.
     speed_profile : {"envelope"} or None, keyword-only
@@ -498,7 +498,7 @@ def certify(path, *, goal=None, method: str = "auto", K: float = 20.0, V_max: fl
         document's ``limits.speed_profile`` records it.
     hybrid_runs : int, keyword-only
         With limits: the ``hybrid.runs`` check simulates the hybrid automaton from this many
-        random starts (:func:`verify.hybrid_check.check_hybrid_runs`; ``0`` skips it); with
+        random starts (:func:`verify.checks.hybrid_check.check_hybrid_runs`; ``0`` skips it); with
         ``out`` their paths are drawn in ``hybrid_runs.png``.
     fields : bool, keyword-only
         Run the sampled field checks (``False`` for a gain-only report).
@@ -513,7 +513,7 @@ def certify(path, *, goal=None, method: str = "auto", K: float = 20.0, V_max: fl
         (:func:`potnav.deployment.deploy`).
     geometry_atol : float, keyword-only
         Tolerance of ``geometry.decomposition`` in map units (default 0: only an exact
-        partition is proven; see :func:`verify.order.check_decomposition`).
+        partition is proven; see :func:`verify.checks.order.check_decomposition`).
     savable_figures : int, keyword-only
         With limits and ``out``: the slice figures ``savable_cell<i>.png``
         are written if the deployment has at most this many cells (else a
@@ -561,7 +561,7 @@ def certify(path, *, goal=None, method: str = "auto", K: float = 20.0, V_max: fl
             per_cell, entries, slice_data = _run_cells(spec, executor, **run)
         checks += _merge_cell_checks(per_cell)
         if limits is not None:
-            from verify.handoff import check_handoffs
+            from verify.checks.handoff import check_handoffs
 
             # with a speed profile the nominal robot leaves at the field's own speed (it slows at the corners)
             handoffs = check_handoffs(dep, U_max=U_max, V_max=V_max, K=K, kind=field_kind,
@@ -570,7 +570,7 @@ def certify(path, *, goal=None, method: str = "auto", K: float = 20.0, V_max: fl
             for r in handoffs:
                 entries[r.cells[0]]["handoff"] = _handoff_entry(r)
             if hybrid_runs:
-                from verify.hybrid_check import check_hybrid_runs
+                from verify.checks.hybrid_check import check_hybrid_runs
 
                 hyb, hybrid_plot = check_hybrid_runs(dep, K=K, U_max=U_max, V_max=V_max, kind=field_kind,
                                                      n=int(hybrid_runs), record=out is not None)

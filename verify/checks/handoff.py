@@ -35,9 +35,9 @@ import numpy as np
 from potnav.arrays import as_real
 from potnav.errors import InputError
 from potnav.save import braking_margin, inlet_lines, nominal_limits
-from verify.interval import GradInterval, Interval, field_pipeline_seeded, mean_value
+from verify.interval.arithmetic import GradInterval, Interval, field_pipeline_seeded, mean_value
 from verify.result import CheckResult
-from verify.savable import clopper_pearson_upper
+from verify.savable.estimate import clopper_pearson_upper
 
 __all__ = ["DOMAINS", "OutletProof", "handoff_domains", "prove_outlet", "check_handoffs"]
 

@@ -1,6 +1,6 @@
 r"""Brute-force check of the whole deployment under the limits: the hybrid automaton simulated from random starts.
 
-The certificates of :mod:`verify.savable`, :mod:`verify.handoff` and :mod:`verify.gain` are
+The certificates of :mod:`verify.savable.estimate`, :mod:`verify.checks.handoff` and :mod:`verify.gain.bound` are
 per cell.  This check runs the composed controller, :func:`potnav.hybrid.simulate_hybrid`
 (the automaton's own semantics: Save, intermediate and nominal modes, switches only up a
 cell's order, hand-offs into the target's highest mode), from ``n`` random starts and
@@ -33,7 +33,7 @@ import numpy as np
 
 from potnav.polygon import polygon_area
 from verify.result import CheckResult
-from verify.savable import clopper_pearson_upper, sample_states
+from verify.savable.estimate import clopper_pearson_upper, sample_states
 
 __all__ = ["random_starts", "check_hybrid_runs"]
 

@@ -1,8 +1,8 @@
 r"""Graph and geometry checks of a deployment (networkx, shapely).
 
 The geometry checks are decided exactly on the input floats (rational
-arithmetic, :mod:`verify.exact_geometry`); no tolerance relative to the map's
-size or area is used.  Every check takes a :class:`~verify.deployfile.DeploymentSpec` (plain data, so
+arithmetic, :mod:`verify.checks.exact_geometry`); no tolerance relative to the map's
+size or area is used.  Every check takes a :class:`~verify.model.deployfile.DeploymentSpec` (plain data, so
 a broken deployment made elsewhere can be checked) and returns a
 :class:`~verify.result.CheckResult` with its evidence: the cycle, the cells
 that do not reach the goal, the outlet that is not the shared segment, the
@@ -26,7 +26,7 @@ import numpy as np
 import shapely
 
 from potnav.errors import InputError
-from verify.exact_geometry import (
+from verify.checks.exact_geometry import (
     convex_overlap,
     convexity_defects_exact,
     face_contacts,
@@ -63,11 +63,11 @@ def prepares_graph(spec) -> nx.DiGraph:
 def adjacency_graph(spec) -> nx.Graph:
     """Cells sharing a segment of positive length, decided exactly (edge attribute ``length``).
 
-    See :func:`verify.exact_geometry.face_contacts` (complete on a partition of the free space).
+    See :func:`verify.checks.exact_geometry.face_contacts` (complete on a partition of the free space).
 
     Examples
     --------
-    >>> from verify.deployfile import DeploymentSpec
+    >>> from verify.model.deployfile import DeploymentSpec
     >>> sq = [[[0, 0], [1, 0], [1, 1], [0, 1]], [[1, 0], [2, 0], [2, 1], [1, 1]], [[2, 1], [3, 1], [3, 2], [2, 2]]]
     >>> spec = DeploymentSpec.from_parts(sq, successor=[1, None, 1], outlet=[1, None, 3], goal=(1.5, .5), goal_cell=1)
     >>> sorted(adjacency_graph(spec).edges)  # cells 1 and 2 touch at one point only
@@ -117,7 +117,7 @@ def check_in_tree(spec) -> CheckResult:
 
     Examples
     --------
-    >>> from verify.deployfile import DeploymentSpec
+    >>> from verify.model.deployfile import DeploymentSpec
     >>> sq = [[[0, 0], [1, 0], [1, 1], [0, 1]], [[1, 0], [2, 0], [2, 1], [1, 1]]]
     >>> spec = DeploymentSpec.from_parts(sq, successor=[1, 0], outlet=[1, 3], goal=(1.5, .5), goal_cell=1)
     >>> r = check_in_tree(spec)
@@ -189,7 +189,7 @@ def check_outlets(spec) -> CheckResult:
 
     The outlet face must lie wholly on edges of the target, and no other face
     of the cell may share a segment of positive length with it (collinearity
-    and overlaps on exact rationals, :func:`verify.exact_geometry.shared_lengths`).
+    and overlaps on exact rationals, :func:`verify.checks.exact_geometry.shared_lengths`).
     """
     name, method = "order.outlets", "exact: outlet face vs the faces shared with the target (rational arithmetic)"
     bad, pairs, rows = [], [], []
@@ -293,11 +293,11 @@ def check_decomposition(spec, *, atol: float = 0.0, unreachable_cells=(), max_pi
     r"""Cells are convex and partition the free space: decided exactly.
 
     * convexity: every turn ``>= 0`` exactly (collinear allowed, no spike, one
-      turn around; :func:`verify.exact_geometry.convexity_defects_exact`);
+      turn around; :func:`verify.checks.exact_geometry.convexity_defects_exact`);
     * partition: the cells' edge chain equals the boundary chain of the parts
       of the free space they lie in, piece by piece on exact rationals, and the
       cells' areas sum exactly to those parts' area (the module docstring of
-      :mod:`verify.exact_geometry` proves that this is an exact partition:
+      :mod:`verify.checks.exact_geometry` proves that this is an exact partition:
       coverage and pairwise interior-disjointness);
     * several components: the goal's part is certified; parts that do not hold
       the goal are *unreachable* (listed in ``components`` with their area and
@@ -319,7 +319,7 @@ def check_decomposition(spec, *, atol: float = 0.0, unreachable_cells=(), max_pi
 
     Examples
     --------
-    >>> from verify.deployfile import DeploymentSpec
+    >>> from verify.model.deployfile import DeploymentSpec
     >>> sq = [[[0, 0], [1, 0], [1, 1], [0, 1]], [[1 + 1e-9, 0], [2, 0], [2, 1], [1 + 1e-9, 1]]]
     >>> fs = shapely.box(0, 0, 2, 1)
     >>> spec = DeploymentSpec.from_parts(sq, successor=[1, None], outlet=[1, None], goal=(1.5, .5), goal_cell=1,

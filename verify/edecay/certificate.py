@@ -1,6 +1,6 @@
 r"""Lemma 3.4 by the velocity-error route (MATH.md section 5): the trajectory leaves only through the outlet.
 
-A second certificate beside :mod:`verify.gain` (the orientation-error route of Lemma 3.3).
+A second certificate beside :mod:`verify.gain.bound` (the orientation-error route of Lemma 3.3).
 It is stated for the ``gradient`` field of an outlet cell, where :math:`\nabla\gamma = -X`.
 
 Notation
@@ -68,7 +68,7 @@ Proof (every step is used by the code below)
 Soundness of ``m_lo`` (:func:`edecay_certificate`): the bounding box of the cell is
 covered by boxes; boxes provably outside the cell or inside an exit ball are dropped
 (conservative interval tests).  Per box: an outward-rounded mean-value enclosure of
-``X`` over the box (:func:`verify.interval.enclose`, the exact closed-form field with the
+``X`` over the box (:func:`verify.interval.arithmetic.enclose`, the exact closed-form field with the
 cell's stored float parameters); the lower bound of ``|X|`` from it (``0`` if an
 enclosure meets 0 or is not finite); an enclosure of ``gamma`` over the box's part in the
 cell by the mean-value form :math:`\gamma(a) - [X]\cdot(\text{box} - a)` about the point
@@ -100,7 +100,7 @@ from :math:`\hat X`) step 4 needs no bound of ``|X|`` beyond :math:`X \ne 0`:
 Not covered: (a) and the exit time for the ``unit`` field, the ``speed`` field, the goal
 cell, states in the exit balls, the float-vs-exact difference of ``Cell`` evaluations
 (measured at most 2e-14 relative, within 1e-12 to 1e-3 of every vertex too, against a 60-digit
-reference: ``python -m verify.mpfield``; :mod:`potnav.exitframe`), and the paper's limits ``U_max``/``V_max`` (the nominal ``u`` may
+reference: ``python -m verify.gain.mpfield``; :mod:`potnav.exitframe`), and the paper's limits ``U_max``/``V_max`` (the nominal ``u`` may
 exceed them).
 """
 
@@ -117,7 +117,7 @@ import numpy as np
 from potnav.arrays import as_points, as_real, readonly
 from potnav.errors import InputError
 from potnav.polygon import shortest_face
-from verify.interval import Interval, enclose
+from verify.interval.arithmetic import Interval, enclose
 from verify.result import plain
 
 __all__ = [
@@ -499,7 +499,7 @@ class EDecayCertificate:
                     "exit_time": "outlet reached (or an exit ball entered) by t2 + c/m^2 + min(|e0|, 2m)/(mK)",
                 },
                 "not_covered": ["speed field (the unit field has its own exit claim, "
-                                "verify.edecay.unit_exit_certified, and the alignment claim |e0| < 1)",
+                                "verify.edecay.certificate.unit_exit_certified, and the alignment claim |e0| < 1)",
                                 "goal cell", "states in the exit balls",
                                 "float rounding of gamma(q0) beyond gamma_rtol*V_b (assumed)",
                                 "U_max / V_max limits"],
@@ -817,7 +817,7 @@ def compare_routes(cert: EDecayCertificate, *, K_values, gain=None, n_states: in
                    speed_ratio=(0.25, 4.0), seed: int = 0) -> dict:
     r"""Fractions of random states certified by (a), (b), (b) after :math:`t^*`, and the orientation route.
 
-    The orientation route (:func:`verify.gain.gain_bound`, Lemma 3.3) certifies a state
+    The orientation route (:func:`verify.gain.bound.gain_bound`, Lemma 3.3) certifies a state
     when it lies in ``Omega`` (``delta`` from every vertex, orientation in
     ``[theta_lo, theta_hi]``, speed ratio in range) and ``K > K_min``: then
     :math:`\eta_u` decreases, hence :math:`\dot q^TX > 0`, *while the state stays in
@@ -830,7 +830,7 @@ def compare_routes(cert: EDecayCertificate, *, K_values, gain=None, n_states: in
     cert : EDecayCertificate
     K_values : sequence of float
         Positive gains.
-    gain : verify.gain.GainBound or None, keyword-only
+    gain : verify.gain.bound.GainBound or None, keyword-only
         The orientation-route certificate of the same cell (gradient field); ``None``
         leaves that column out.
     n_states : int, keyword-only
@@ -861,7 +861,7 @@ def compare_routes(cert: EDecayCertificate, *, K_values, gain=None, n_states: in
     aligned = cert.certified_aligned(q, qd)
     in_omega = None
     if gain is not None:
-        from verify.gain import omega_contains
+        from verify.gain.bound import omega_contains
 
         dom = gain.domain
         s_lo, s_hi = dom["speed_ratio"]
@@ -933,8 +933,8 @@ def cell_edecay(vertices, outlet, goal, params: dict, *, K: float, seed: int = 0
     **options
         ``K_factors`` (default ``(0.25, 0.5, 1, 2, 4)``), ``compare`` (default True),
         ``n_states`` (2000), ``speed_ratio`` ((0.25, 4)), ``gain`` (options over
-        :data:`verify.certify.GAIN_DEFAULTS` for the orientation route, gradient field;
-        ``False`` to skip it), ``gain_entry`` (a gradient-field :meth:`verify.gain.GainBound.to_dict`
+        :data:`verify.certify.driver.GAIN_DEFAULTS` for the orientation route, gradient field;
+        ``False`` to skip it), ``gain_entry`` (a gradient-field :meth:`verify.gain.bound.GainBound.to_dict`
         already computed for this cell, used instead of a new search); the rest go to
         :func:`edecay_certificate`.
 
@@ -952,7 +952,7 @@ def cell_edecay(vertices, outlet, goal, params: dict, *, K: float, seed: int = 0
     >>> cell_edecay([[0, 0], [1, 0], [1, 1], [0, 1]], None, [0.5, 0.5], {}, K=5.0) is None
     True
     """
-    from verify.certify import _build_cell, cell_gain
+    from verify.certify.driver import _build_cell, cell_gain
 
     if outlet is None:
         return None

@@ -1,7 +1,7 @@
 r"""A sound minimum gain K for a cell: :math:`K_{\min}(\Omega) = \sup_\Omega A/B` (MATH.md section 6).
 
 Along the closed loop :math:`\ddot q = K(X - \dot q) + DX\,\dot q` the orientation error
-obeys :math:`\dot\eta_u = A - KB` (:mod:`verify.symbolic`, which also shows that the
+obeys :math:`\dot\eta_u = A - KB` (:mod:`verify.gain.symbolic`, which also shows that the
 paper's eq. (5) agrees with the derivation).  On ``Omega`` (below) ``B > 0``, so every
 :math:`K > K_{\min}` makes :math:`\dot\eta_u < 0` on ``Omega``.
 
@@ -27,7 +27,7 @@ symbol          meaning
 ``M_ab``        :math:`a^TDX\,b`, ``a, b`` in ``{e = X/|X|, p = e_perp}``
 ==============  ===========================================================================
 
-The reduction used (derived and checked by :func:`verify.symbolic.derived_facts`):
+The reduction used (derived and checked by :func:`verify.gain.symbolic.derived_facts`):
 
 .. math::
 
@@ -53,11 +53,11 @@ Soundness statement (:func:`gain_bound`): the boxes are Cartesian ``[x] x [y]`` 
 the excluded balls and polar ``[r] x [phi]`` (``r >= delta``) within ``polar_factor`` radii
 of each vertex (in the cell's interior wedge there) and of the goal, so that no box reaches
 into an excluded ball.  Every box is bounded as follows,
-with outward rounding on every floating-point operation (:mod:`verify.interval`): the
+with outward rounding on every floating-point operation (:mod:`verify.interval.arithmetic`): the
 frame entries ``M`` by a mean-value enclosure in the box's coordinates (value at the box
 midpoint plus an interval Jacobian of the whole closed-form pipeline over the box, every
 intermediate quantity itself re-enclosed in mean-value form,
-:func:`verify.interval.field_pipeline_seeded`: outlet potential or goal Moebius potential,
+:func:`verify.interval.arithmetic.field_pipeline_seeded`: outlet potential or goal Moebius potential,
 goal shaping ``S``, speed profiles ``ConstantSpeed`` and ``CornerSlowdown``); in :math:`\vartheta`,
 per slice, by the value at the slice midpoint plus half-width times an enclosure of
 :math:`|\partial_\vartheta(A/B)|` (derivatives checked by sympy); the quadratic in ``s``
@@ -70,9 +70,9 @@ there because the cell is convex), or bounded, split,
 or discarded with its bound recorded; ``K_min`` is the largest bound of all leaves, so it
 bounds the supremum of the exact closed-form field with the cell's stored float
 parameters, whatever the falsifier finds.  The reduction to :math:`sP + s^2Q` and the
-statement ``B > 0`` on ``Omega`` are symbolic facts (:func:`verify.symbolic.derived_facts`).  Not covered: the difference
+statement ``B > 0`` on ``Omega`` are symbolic facts (:func:`verify.gain.symbolic.derived_facts`).  Not covered: the difference
 between that exact field and its floating-point evaluation in :class:`potnav.cell.Cell`
-(rounding, measured at most 2e-14 relative, near the vertices too: ``python -m verify.mpfield``), libm's ``cos``/``sin`` for the exit-angle constants (taken
+(rounding, measured at most 2e-14 relative, near the vertices too: ``python -m verify.gain.mpfield``), libm's ``cos``/``sin`` for the exit-angle constants (taken
 as parameters), the points of ``Omega`` where the ``speed`` field vanishes (a zero of the
 profile: no state has a speed ratio there; the bound covers every other point), and speed
 profiles other than ``ConstantSpeed`` and ``CornerSlowdown`` (no interval version: the
@@ -93,7 +93,7 @@ import numpy as np
 
 from potnav.arrays import as_real
 from potnav.errors import InputError
-from verify.interval import (
+from verify.interval.arithmetic import (
     GradInterval,
     Interval,
     _dn,
@@ -129,7 +129,7 @@ def _frame(X0, X1, D00, D01, D10, D11, mult=None):
     :math:`M_{ee} = \nabla m\cdot e`, :math:`M_{ep} = \nabla m\cdot p`,
     :math:`M_{pe} = m\,p^TDX e/|X|`, :math:`M_{pp} = m\,p^TDX p/|X|` (for ``m > 0`` the
     frame of ``Y`` is the frame of ``X``).  ``mult = (m, m_x, m_y)`` as
-    :func:`verify.interval.multiplier_pipeline` (``m_x = None``: constant ``m``, and then
+    :func:`verify.interval.arithmetic.multiplier_pipeline` (``m_x = None``: constant ``m``, and then
     :math:`M_{ee} = M_{ep} = 0` exactly).  Works on numpy arrays and on the interval types.
     """
     n2 = X0 * X0 + X1 * X1
@@ -171,7 +171,7 @@ def _quad_max(P, Q, s_lo: float, s_hi: float) -> np.ndarray:
     Since ``s > 0`` the quadratic is increasing in ``P`` and ``Q``; candidates are both
     ends and the vertex :math:`-P^2/(4Q)` when ``Q < 0`` and :math:`-P/(2Q)` is in range.
     Every candidate is rounded upward: each IEEE result (at most half an ulp off) is moved
-    up by at least one ulp (:func:`verify.interval._up`), ``s**2`` is taken at the end of
+    up by at least one ulp (:func:`verify.interval.arithmetic._up`), ``s**2`` is taken at the end of
     its enclosure that the sign of ``Q`` selects, and ``4|Q|`` is exact.
     """
     P = np.asarray(P, dtype=float)
@@ -223,7 +223,7 @@ def _value_bound(M, c, sn, sigma: float, s_lo: float, s_hi: float) -> np.ndarray
 
 
 def _dPQ(M, c, sn, inv_sn2, sigma):
-    r""":math:`\partial_\vartheta P_\sigma`, :math:`\partial_\vartheta Q_\sigma` (checked by :func:`verify.symbolic.derived_facts`)."""
+    r""":math:`\partial_\vartheta P_\sigma`, :math:`\partial_\vartheta Q_\sigma` (checked by :func:`verify.gain.symbolic.derived_facts`)."""
     M_ee, M_ep, M_pe, M_pp = M
     Pd = -(sn * (M_pp - M_ee)) - (c * ((1.0 + sn.square()) * inv_sn2 * M_pe + M_ep)) * sigma
     return Pd, M_pe * inv_sn2 * sigma
@@ -280,7 +280,7 @@ def ratio_at(cell, q, theta, s, sigma, *, kind: str = "gradient") -> np.ndarray:
     >>> r.shape
     (1,)
     """
-    from verify.symbolic import ratio_numeric
+    from verify.gain.symbolic import ratio_numeric
 
     q = np.asarray(q, dtype=float)
     with np.errstate(all="ignore"):  # the falsifier may probe a vertex: non-finite, rejected

@@ -3,16 +3,16 @@ r"""Figure data of the per-cell K-bounds report (``potnav kbounds``), as plain d
 Notation
 --------
 ===========  ===================================================================
-``K_min``    certified bound of :math:`\sup_\Omega A/B` of a cell (:mod:`verify.gain`)
+``K_min``    certified bound of :math:`\sup_\Omega A/B` of a cell (:mod:`verify.gain.bound`)
 ``K_found``  the falsifier's largest value, its state is the cell's *worst state*
 ``Omega``    the cell's certified domain (``domain`` of its gain entry)
 ===========  ===================================================================
 
-Everything here reads a certificate document (:func:`verify.certify.certify` with
+Everything here reads a certificate document (:func:`verify.certify.driver.certify` with
 ``gain=...``) and recomputes only what a figure needs: the pointwise required gain on a
-grid (a sampled estimate, :func:`verify.gain.required_gain_map`) and the curves
+grid (a sampled estimate, :func:`verify.gain.bound.required_gain_map`) and the curves
 :math:`K_{\min}(\delta)`, :math:`K_{\min}(\vartheta_{lo})` (sound bounds,
-:func:`verify.gain.gain_curve_delta`, :func:`verify.gain.gain_curve_theta`).
+:func:`verify.gain.bound.gain_curve_delta`, :func:`verify.gain.bound.gain_curve_theta`).
 """
 
 from __future__ import annotations
@@ -31,7 +31,7 @@ def gain_cells(doc: dict) -> list[dict]:
 
 
 def _cell_of(doc: dict, entry: dict):
-    from verify.certify import _build_cell
+    from verify.certify.driver import _build_cell
 
     return _build_cell(entry["vertices"], entry["outlet"], doc["inputs"]["goal"], doc["parameters"])
 
@@ -51,7 +51,7 @@ def gain_maps(doc: dict, *, max_cells: int = 24, n: int = 48, n_theta: int = 24,
     ``Omega``), ``worst`` (``(q, q_dot)`` of the falsifier) and ``title``.  ``progress(done,
     total)`` is called after each cell.
     """
-    from verify.gain import required_gain_map
+    from verify.gain.bound import required_gain_map
 
     out = []
     chosen = gain_cells(doc)[:max_cells]
@@ -76,7 +76,7 @@ def gain_curves(doc: dict, *, max_cells: int = 1, steps: int = 3, rtol: float = 
     Returns one dict per cell: ``cell``, ``title`` and ``curves`` (``limit``, ``values``,
     ``K_min``, ``K_found``, ``rate``, ``unbounded``).
     """
-    from verify.gain import gain_curve_delta, gain_curve_theta
+    from verify.gain.bound import gain_curve_delta, gain_curve_theta
 
     out = []
     for entry in gain_cells(doc)[:max_cells]:

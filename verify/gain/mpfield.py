@@ -183,12 +183,12 @@ CURVE_CELLS = (
 
 
 def main(argv=None) -> int:
-    """``python -m verify.mpfield``: the error curve as a Markdown table (and a figure)."""
+    """``python -m verify.gain.mpfield``: the error curve as a Markdown table (and a figure)."""
     import argparse
 
     from potnav.cell import Cell
 
-    p = argparse.ArgumentParser(prog="python -m verify.mpfield", description=__doc__.splitlines()[0])
+    p = argparse.ArgumentParser(prog="python -m verify.gain.mpfield", description=__doc__.splitlines()[0])
     p.add_argument("--per-distance", type=int, default=250, help="points per cell and distance (default 250)")
     p.add_argument("--figure", default=None, help="also draw the curve into this PNG")
     args = p.parse_args(argv)

@@ -17,8 +17,8 @@ symbol          meaning
 ``eta_u``       :math:`\eta_u = \sin^2\vartheta` (paper eq. 4)
 ``A, B``        :math:`\dot\eta_u = A - K B`, both independent of K
 ``K``           velocity-regulation gain of eq. (3)
-``K_min``       :math:`\sup_\Omega A/B` over ``B > 0`` (see :mod:`verify.gain`)
-``Omega``       the state domain of a gain certificate (see :mod:`verify.gain`)
+``K_min``       :math:`\sup_\Omega A/B` over ``B > 0`` (see :mod:`verify.gain.bound`)
+``Omega``       the state domain of a gain certificate (see :mod:`verify.gain.bound`)
 ``delta``       radius of the vertex neighbourhoods excluded from ``Omega``
 ``s, sigma``    speed ratio :math:`|\dot q|/|X|` and turn sign,
                 :math:`\dot q = s|X| R(\sigma\vartheta) X/|X|`
@@ -299,7 +299,7 @@ def derived_facts() -> dict:
         :func:`ratio_polar`), ``theta_to_0`` (str) and ``theta_limit_checked`` (bool: the
         leading term of :math:`\vartheta A/B` at 0, by a sympy series),
         ``theta_derivatives_checked`` (bool: :math:`\partial_\vartheta P_\sigma`,
-        :math:`\partial_\vartheta Q_\sigma` as used by :mod:`verify.gain`).
+        :math:`\partial_\vartheta Q_\sigma` as used by :mod:`verify.gain.bound`).
 
     Examples
     --------
@@ -349,7 +349,7 @@ def derived_facts() -> dict:
         red = s * (ct * (mpp - mee) + sgv * (ct**2 * mpe - st**2 * mep) / st) + s**2 * (-sgv * ct * mpe / st - mpp)
         lead = sp.series(th * red, th, 0, 1).removeO()
         lim_ok = lim_ok and sp.simplify(lead - sgv * s * (1 - s) * mpe) == 0
-    # theta-derivatives of P, Q used by the mean-value bound in verify.gain
+    # theta-derivatives of P, Q used by the mean-value bound in verify.gain.bound
     deriv_ok = True
     for sgv in (1, -1):
         ct, st = sp.cos(th), sp.sin(th)

@@ -25,12 +25,12 @@ symbol          meaning
 ``[lo, hi]``    an interval; arrays of shape ``(k,)`` for ``k`` boxes
 ``q``           point of the cell; a box is ``[xlo, xhi] x [ylo, yhi]``
 ``X, DX``       field and Jacobian, ``DX[i][a]`` encloses :math:`\partial X_i/\partial q_a`
-``eta_u``       :math:`\sin^2\vartheta` (see :mod:`verify.symbolic`), not used here
+``eta_u``       :math:`\sin^2\vartheta` (see :mod:`verify.gain.symbolic`), not used here
 ``theta``       orientation error, enclosed by :func:`sin_cos` on ``[0, pi/2]``
-``A, B``        :math:`\dot\eta_u = A - KB` (see :mod:`verify.symbolic`)
-``K_min``       the certified gain (see :mod:`verify.gain`)
-``Omega``       certificate domain (see :mod:`verify.gain`)
-``delta``       vertex-neighbourhood radius (see :mod:`verify.gain`)
+``A, B``        :math:`\dot\eta_u = A - KB` (see :mod:`verify.gain.symbolic`)
+``K_min``       the certified gain (see :mod:`verify.gain.bound`)
+``Omega``       certificate domain (see :mod:`verify.gain.bound`)
+``delta``       vertex-neighbourhood radius (see :mod:`verify.gain.bound`)
 ``c, M``        goal cell: :math:`c = \varphi(q_{goal})`, :math:`M(p) = (p-c)/(1-\bar cp)`,
                 potential :math:`F = \tfrac12|M|^2`
 ``S``           goal shaping :math:`S = D^2/(D^2+a)`, ``D = |q - q_goal|``

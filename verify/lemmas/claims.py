@@ -55,7 +55,7 @@ from potnav.cell import Cell
 from potnav.errors import InputError, PotnavError
 from potnav.potential import OutletPotential
 from potnav.polygon import shortest_face
-from verify.fuzz import (
+from verify.lemmas.fuzz import (
     cell_length,
     exit_position_params,
     gains,
@@ -184,7 +184,7 @@ class Case:
     vertices : tuple of (float, float)
     outlet : int
     point : tuple
-        :func:`verify.fuzz.position_params` output.
+        :func:`verify.lemmas.fuzz.position_params` output.
     velocity : tuple of (float, float) or None
         ``(s, psi)``.
     k : float or None
@@ -692,7 +692,7 @@ def check_lemma_3_4_K(case: Case, *, construction: Construction = PAPER, t_facto
     return _exit_run(case, construction, case.k, t_factor=t_factor, max_steps=max_steps)
 
 
-#: Domain Omega of the certified variant of Lemma 3.3 (``verify.gain``): delta as a fraction of
+#: Domain Omega of the certified variant of Lemma 3.3 (``verify.gain.bound``): delta as a fraction of
 #: the cell's shortest face, the orientation range (radians), the speed ratio |q_dot|/|X|.
 CERTIFIED_DOMAIN = {"delta_frac": 0.25, "theta_lo": 0.2, "theta_hi": 1.4, "speed_ratio": (0.8, 1.25)}
 
@@ -706,8 +706,8 @@ CERTIFIED_STATES = 8
 
 @functools.lru_cache(maxsize=256)
 def _certified_gain(vertices: tuple, outlet: int, kind: str):
-    """Cell, delta and :func:`verify.gain.gain_bound` of a cell; cached per (vertices, outlet, kind)."""
-    from verify.gain import gain_bound
+    """Cell, delta and :func:`verify.gain.bound.gain_bound` of a cell; cached per (vertices, outlet, kind)."""
+    from verify.gain.bound import gain_bound
 
     cell = Cell.build(np.array(vertices, dtype=float), outlet=outlet)
     v = cell.vertices
@@ -743,15 +743,15 @@ def _eta_fd(cell, q, qd, *, K: float, h: float, kind: str) -> float:
 @evaluable
 def check_lemma_3_3_certified(case: Case, *, construction: Construction = PAPER, margin: float = 1.01,
                               kind: str = "gradient") -> ClaimResult:
-    r"""Corrected Lemma 3.3 (certified by :mod:`verify.gain`): for :math:`K > K_{min}(\Omega)`,
+    r"""Corrected Lemma 3.3 (certified by :mod:`verify.gain.bound`): for :math:`K > K_{min}(\Omega)`,
     :math:`\dot\eta_u < 0` at every state of :math:`\Omega`.
 
     ``case.extra`` holds the states, each ``(point, theta_frac, s_frac, sigma)`` with
-    ``point`` a :func:`verify.fuzz.position_params` tuple; states outside :math:`\Omega`
+    ``point`` a :func:`verify.lemmas.fuzz.position_params` tuple; states outside :math:`\Omega`
     are skipped.  :math:`\dot\eta_u` is a central finite difference of
     :math:`\sin^2\vartheta` along RK4 steps of the exact closed loop at
     ``K = margin * K_min`` (independent of the symbolic formula).  ``K_min`` is the sound
-    bound of :func:`verify.gain.gain_bound` with the box budget :data:`CERTIFIED_BUDGET`:
+    bound of :func:`verify.gain.bound.gain_bound` with the box budget :data:`CERTIFIED_BUDGET`:
     ``proven`` (gap closed) or ``unknown`` (budget spent; still a sound upper bound, only
     looser).  A ``failed`` certificate (a state of Omega above ``K_min``) falsifies the
     claim; an infinite ``K_min`` is inconclusive.
@@ -769,7 +769,7 @@ def check_lemma_3_3_certified(case: Case, *, construction: Construction = PAPER,
                                                      worst_state=np.asarray(b.worst_state).tolist()))
     if not np.isfinite(b.K_min):
         return _invalid(f"no finite gain bound within the budget ({b.status})")
-    from verify.gain import omega_contains
+    from verify.gain.bound import omega_contains
 
     D = CERTIFIED_DOMAIN
     K = margin * float(b.K_min)
@@ -963,9 +963,9 @@ def case_strategy(pool=None, *, velocity=None, gain=None, extra=None, point=None
     ----------
     pool : list of (ndarray, int), optional
     velocity, gain, extra, point : SearchStrategy, optional
-        ``point`` defaults to :func:`verify.fuzz.position_params`.
+        ``point`` defaults to :func:`verify.lemmas.fuzz.position_params`.
     cell_options : dict, optional
-        Passed to :func:`verify.fuzz.cells`.
+        Passed to :func:`verify.lemmas.fuzz.cells`.
 
     Examples
     --------
@@ -1084,7 +1084,7 @@ CLAIMS: dict[str, Claim] = {c.id: c for c in [
           check_lemma_3_4_K, original=False, expected_to_fail=True, examples=25),
     Claim("lemma-3.3-certified",
           "Corrected Lemma 3.3 (what potnav certifies): on Omega = cell minus delta-discs at the vertices, "
-          "theta in [0.2, 1.4], |qdot|/|X| in [0.8, 1.25], every K > K_min(Omega) (verify.gain) gives "
+          "theta in [0.2, 1.4], |qdot|/|X| in [0.8, 1.25], every K > K_min(Omega) (verify.gain.bound) gives "
           "eta_u_dot < 0 (finite differences of sin^2 theta along the closed loop; 8 states per cell).",
           lambda pool: case_strategy(pool, point=st.just(("interior", 0, 0.0, 0.0, -1.0)),
                                      extra=_certified_states(),

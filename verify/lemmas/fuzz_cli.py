@@ -81,7 +81,7 @@ def fuzz(*, lemmas=None, examples=None, seed: int = 0, cell_from=None, mutant=No
     seed : int
     cell_from : path-like, optional
     mutant : str, optional
-        A :data:`verify.lemmas.MUTANTS` key.
+        A :data:`verify.lemmas.claims.MUTANTS` key.
     shrink_calls : int
     quiet : bool
         No progress bar.
@@ -97,7 +97,7 @@ def fuzz(*, lemmas=None, examples=None, seed: int = 0, cell_from=None, mutant=No
     Raises
     ------
     InputError
-        Unknown claim or mutant; map errors from :func:`verify.fuzz.cells_from_map`.
+        Unknown claim or mutant; map errors from :func:`verify.lemmas.fuzz.cells_from_map`.
 
     Examples
     --------
@@ -105,8 +105,8 @@ def fuzz(*, lemmas=None, examples=None, seed: int = 0, cell_from=None, mutant=No
     >>> rep["claims"][0]["falsified"], rep["claims"][0]["examples"]
     (False, 3)
     """
-    from verify.fuzz import cells_from_map
-    from verify.lemmas import CLAIMS, MUTANTS, PAPER, run_claim
+    from verify.lemmas.fuzz import cells_from_map
+    from verify.lemmas.claims import CLAIMS, MUTANTS, PAPER, run_claim
     from verify.progress import Progress
 
     ids = list(lemmas) if lemmas else list(CLAIMS)
@@ -155,7 +155,7 @@ def run(args, *, output=None) -> int:
     if output is None:
         output = contextlib.nullcontext
     from reports.fuzz import write_fuzz_report
-    from verify.lemmas import CLAIMS
+    from verify.lemmas.claims import CLAIMS
 
     if args.list:
         for c in CLAIMS.values():

@@ -99,7 +99,7 @@ from reports.io import atomic_write_text
 from potnav.errors import FormatError, InputError
 from potnav.policies import FIELD_KINDS
 from potnav.textio import parse_json
-from verify.schema import validate
+from verify.model.schema import validate
 
 __all__ = [
     "VARIABLES",
@@ -948,7 +948,7 @@ AUTOMATON_SCHEMA: dict = {
     "$schema": "https://json-schema.org/draft/2020-12/schema",
     "$id": "https://potnav.invalid/schema/automaton.json",
     "title": "potnav hybrid automaton",
-    "description": "Hybrid automaton of a potential-field deployment (MATH §5); see verify.automaton.",
+    "description": "Hybrid automaton of a potential-field deployment (MATH §5); see verify.model.automaton.",
     "type": "object",
     "required": [
         "format", "version", "name", "field_kind", "K", "V_max", "U_max", "V_b", "goal", "goal_radius",

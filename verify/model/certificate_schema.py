@@ -38,7 +38,7 @@ state, or ``null``).
 ids of ``unreachable_cells``, numbered after the deployment's cells); ``summary.unreachable``
 totals the unreachable parts.  ``summary.holds`` is about the goal's part only.
 ``free_space`` carries every part's rings (the input floats; ``component`` is the part's index in
-``components``), so that :mod:`verify.recheck` decides the partition from the certificate alone.
+``components``), so that :mod:`verify.checks.recheck` decides the partition from the certificate alone.
 
 A *check* is ``{name, status, method, message, cells, evidence}`` with
 ``status`` one of proven / estimated / falsified / failed / unknown;
@@ -59,7 +59,7 @@ import json
 
 from reports.io import atomic_write_text
 from verify.result import STATUSES
-from verify.schema import validate
+from verify.model.schema import validate
 
 __all__ = ["CERTIFICATE_SCHEMA", "validate_certificate", "write_certificate_schema"]
 

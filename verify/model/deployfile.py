@@ -18,7 +18,7 @@ The JSON document::
 Face ``f`` of a cell is ``vertices[f] -> vertices[(f + 1) % n]``; vertices are
 counter-clockwise. Loading checks types, shapes and ranges (one-line
 :class:`~potnav.errors.FormatError`), not the geometry or the order: those are
-what :mod:`verify.order` checks and reports.
+what :mod:`verify.checks.order` checks and reports.
 
 Notation
 --------
@@ -250,7 +250,7 @@ class DeploymentSpec:
     def to_deployment(self, *, tol: float = 1e-9):
         """Build the :class:`potnav.deployment.Deployment` with exactly this order.
 
-        Call it only after :func:`verify.order.run_order_checks` hold.
+        Call it only after :func:`verify.checks.order.run_order_checks` hold.
         """
         from potnav.deployment import deploy
 

@@ -48,7 +48,7 @@ Examples
 --------
 >>> from potnav.geometry import FreeSpace
 >>> from potnav.deployment import deploy
->>> from verify.automaton import build_automaton
+>>> from verify.model.automaton import build_automaton
 >>> dep = deploy(FreeSpace.from_vertices([[0, 0], [2, 0], [2, 1], [0, 1]]), (1.5, 0.5))
 >>> ex = to_spaceex(build_automaton(dep, K=3.0), dep, starts=[[0.5, 0.5]])
 >>> [loc.name for loc in parse_spaceex(ex.xml, ex.cfg).locations]
@@ -68,7 +68,7 @@ import numpy as np
 
 from potnav.errors import FormatError, InputError
 from reports.io import atomic_write_text
-from verify.automaton import (
+from verify.model.automaton import (
     CELL_FUNCTIONS,
     VARIABLES,
     Automaton,
@@ -77,7 +77,7 @@ from verify.automaton import (
     parse_condition,
     parse_expression,
 )
-from verify.closed_form import PIECES, cell_forms, closed_form_refusal, piece_condition, spaceex_number
+from verify.model.closed_form import PIECES, cell_forms, closed_form_refusal, piece_condition, spaceex_number
 
 __all__ = [
     "SPACEEX_NS",
@@ -149,7 +149,7 @@ def spaceex_refusal(automaton: Automaton, deployment) -> str | None:
     --------
     >>> from potnav.geometry import FreeSpace
     >>> from potnav.deployment import deploy
-    >>> from verify.automaton import build_automaton
+    >>> from verify.model.automaton import build_automaton
     >>> dep = deploy(FreeSpace.from_vertices([[0, 0], [2, 0], [2, 1], [0, 1]]), (1.5, 0.5))
     >>> spaceex_refusal(build_automaton(dep, K=3.0), dep) is None
     True
@@ -395,7 +395,7 @@ def _forbidden(inst: str, locs: list, dep, modes) -> str:
 def _horizon(A: Automaton, dep, q, v, *, margin: float) -> tuple[float, str]:
     """Simulated worst arrival time from the starts times ``margin``, else a crossing-time bound."""
     from potnav.hybrid import simulate_hybrid
-    from potnav.simulate import default_t_max, simulate
+    from potnav.simulation import default_t_max, simulate
 
     if q is not None:
         if A.U_max is None:
@@ -566,7 +566,7 @@ def write_spaceex(automaton: Automaton, deployment, stem, **options) -> tuple[Pa
     >>> import tempfile, os
     >>> from potnav.geometry import FreeSpace
     >>> from potnav.deployment import deploy
-    >>> from verify.automaton import build_automaton
+    >>> from verify.model.automaton import build_automaton
     >>> dep = deploy(FreeSpace.from_vertices([[0, 0], [2, 0], [2, 1], [0, 1]]), (1.5, 0.5))
     >>> with tempfile.TemporaryDirectory() as d:
     ...     x, c = write_spaceex(build_automaton(dep, K=3.0), dep, os.path.join(d, "model"), time_horizon=5.0)

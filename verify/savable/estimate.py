@@ -1,6 +1,6 @@
 r"""Savable sets under speed and acceleration limits: labels and SOS inner estimates.
 
-Hand-offs between cells are in :mod:`verify.handoff`, figure slices in :mod:`verify.slices`.
+Hand-offs between cells are in :mod:`verify.checks.handoff`, figure slices in :mod:`verify.savable.slices`.
 
 MATH.md §5-6 and paper §III-D.  States are ``(q, qdot)``; ``q`` in a convex cell, the speed
 at most :math:`V_{\max}`, and the Save policy brakes with :math:`\|u\| \le U_{\max}`.
@@ -17,7 +17,7 @@ symbol          meaning
 ``p``           the polynomial of the inner estimate :math:`\{p(z) \ge 0\}`, degree ``d``
 ``g_i``         face function :math:`d_i(q)/\ell` (affine) of supporting line ``i``; also
                 :math:`g_{V} = 1 - \|\dot q\|^2/V_{\max}^2`
-``Q``           Gram matrix of an SOS constraint (:mod:`verify.sos`)
+``Q``           Gram matrix of an SOS constraint (:mod:`verify.savable.sos`)
 ``m``           margin: :math:`p \le -m` at the unsavable samples
 ``e``           velocity error :math:`\dot q - X(q)` (goal policy)
 ``K``           gain of the goal policy (:func:`goal_safe_error`)
@@ -29,7 +29,7 @@ Labels
 through the outlet face first counts as savable (the state is then in the next cell, and
 the hand-off check covers it).  Labels come either from the closed form
 (:func:`potnav.save.braking_outcome`: the path is a straight segment, the exact oracle) or
-from a batched numerical simulation through :func:`potnav.simulate.simulate` with the Save
+from a batched numerical simulation through :func:`potnav.simulation.simulate` with the Save
 policy object (the general method, for policies without a closed form).
 
 SOS inner estimate (MATH §6)
@@ -57,7 +57,7 @@ from potnav.arrays import as_real, readonly
 from potnav.errors import InputError
 from potnav.save import INLET, SavePolicy, braking_margin, braking_outcome
 from verify.result import CheckResult
-from verify.sos import gram_map, monomial_values, monomials, recheck_gram, solve_problem
+from verify.savable.sos import gram_map, monomial_values, monomials, recheck_gram, solve_problem
 
 __all__ = [
     "clopper_pearson_upper",
@@ -178,7 +178,7 @@ class _OnCell:
 
 def label_by_simulation(cell, q, qdot, *, U_max: float, policy=None, rest_speed: float | None = None,
                         rtol: float = 1e-9, atol: float = 1e-12, t_extra: float = 30.0) -> np.ndarray:
-    r"""Savability labels by batched numerical simulation (:func:`potnav.simulate.simulate`).
+    r"""Savability labels by batched numerical simulation (:func:`potnav.simulation.simulate`).
 
     The cell is embedded in a two-cell deployment (a triangle glued on the outlet).  A
     trajectory is savable when it stays in the cell until the time limit (it stopped), or
@@ -208,7 +208,7 @@ def label_by_simulation(cell, q, qdot, *, U_max: float, policy=None, rest_speed:
     -------
     ndarray (M,) bool
     """
-    from potnav.simulate import simulate
+    from potnav.simulation import simulate
 
     U = as_real(U_max, name="U_max", positive=True)
     q = np.asarray(q, dtype=float).reshape(-1, 2)
@@ -335,7 +335,7 @@ def fit_savable_sos(cell, q, qdot, labels, *, V_max: float, degree: int = 4, mar
         ``m``: :math:`p \le -m` at unsavable samples (normalised units).
     solver : {"CLARABEL", "SCS"}, keyword-only
     eig_tol, res_tol : float, keyword-only
-        Recheck tolerances (:func:`verify.sos.recheck_gram`).
+        Recheck tolerances (:func:`verify.savable.sos.recheck_gram`).
     solver_options : dict, optional, keyword-only
         Passed to the solver (e.g. ``{"max_iters": 100}`` for SCS).
 
@@ -563,7 +563,7 @@ class SavableReport:
         -- face lines then the speed disk --); the validation (``n_fresh``,
         ``n_inside``, ``coverage``, ``coverage_braking``, ``false_positives``, ``fp_upper``,
         ``confidence``, ``counterexample`` ``{q, qdot}``; ``None`` without a certified estimate).
-        No timings (they are in :mod:`verify.savable_bench`): the entry, like :meth:`check`'s
+        No timings (they are in :mod:`verify.bench.savable_bench`): the entry, like :meth:`check`'s
         evidence, depends only on the inputs and the seed.
         """
         est, val = self.estimate, self.validation
@@ -596,7 +596,7 @@ def _floats(a) -> str:
 
 
 def _gram_entry(est: SOSEstimate) -> dict:
-    r"""The data :mod:`verify.recheck` re-decides containment from: ``exponents`` (``"a,b,c,d;..."``),
+    r"""The data :mod:`verify.checks.recheck` re-decides containment from: ``exponents`` (``"a,b,c,d;..."``),
     the frame (``center``, ``scale``, ``V_max``), ``p`` and ``targets`` over the exponents and the upper
     triangles (row-major) of the Gram matrices on the exponents of degree ``<= degree/2``, as strings."""
     iu = np.triu_indices(est.grams[0].shape[0])

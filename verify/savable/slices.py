@@ -1,8 +1,8 @@
 r"""Savable-set slices for figures: exact braking set, sampled labels and the SOS estimate on a q-grid.
 
-For a cell and its :class:`verify.savable.SavableReport`, :func:`savable_slices` evaluates on a
+For a cell and its :class:`verify.savable.estimate.SavableReport`, :func:`savable_slices` evaluates on a
 grid of positions, at a few fixed speeds and headings, the exact braking savable set (closed
-form, :func:`verify.savable.label_closed_form`), the margin of MATH §5's set ``B``
+form, :func:`verify.savable.estimate.label_closed_form`), the margin of MATH §5's set ``B``
 (:func:`potnav.save.braking_margin`) and the SOS estimate's :math:`p - \text{level}`, plus the
 training samples near each slice; :func:`reports.figures.plot_savable_slices` draws them.
 
@@ -26,7 +26,7 @@ import numpy as np
 
 from potnav.errors import InputError
 from potnav.save import braking_margin
-from verify.savable import SavableReport, label_closed_form
+from verify.savable.estimate import SavableReport, label_closed_form
 
 __all__ = ["slice_headings", "savable_slices"]
 
@@ -90,7 +90,7 @@ def savable_slices(cell, report: SavableReport, *, speeds=(0.25, 0.5, 0.75, 1.0)
     Examples
     --------
     >>> from potnav.cell import Cell
-    >>> from verify.savable import estimate_savable
+    >>> from verify.savable.estimate import estimate_savable
     >>> cell = Cell.build([[0, 0], [1, 0], [1, 1], [0, 1]], outlet=2)
     >>> rep = estimate_savable(cell, U_max=1.0, V_max=1.0, degree=2, n_train=100, n_fresh=100)
     >>> sl = savable_slices(cell, rep, speeds=(1.0,), n_grid=11)

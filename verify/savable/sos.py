@@ -16,7 +16,7 @@ symbol      meaning
 ``z``       Gram basis: the monomials of degree ``<= d``, ``(N, n)``
 ``Q``       Gram matrix ``(N, N)``, symmetric PSD
 ``A``       Gram map: ``coef = A @ vec(Q)``, ``(M, N*N)``
-``p, g_i``  polynomials as coefficient vectors over ``E`` (see :mod:`verify.savable`)
+``p, g_i``  polynomials as coefficient vectors over ``E`` (see :mod:`verify.savable.estimate`)
 ==========  ===============================================================
 
 Certificates

@@ -43,7 +43,7 @@ from potnav.policies import GoalPolicy, KinematicPolicy, NominalPolicy
 from potnav.polygon import face_frame, polygon_area
 
 __all__ = [
-    "STATUSES",
+    "TRAJECTORY_STATUSES",
     "SimulationResult",
     "simulate",
     "default_t_max",
@@ -64,7 +64,7 @@ __all__ = [
 
 log = logging.getLogger(__name__)
 
-STATUSES = ("reached_goal", "left_free_space", "timed_out", "unreachable", "stalled")
+TRAJECTORY_STATUSES = ("reached_goal", "left_free_space", "timed_out", "unreachable", "stalled")
 _RUNNING = -1
 _GOAL, _LEFT, _TIMEOUT, _UNREACH, _STALLED = range(5)
 
@@ -91,7 +91,7 @@ class SimulationResult:
     Attributes
     ----------
     status : ndarray (M,) of str
-        One of :data:`STATUSES` per trajectory.
+        One of :data:`TRAJECTORY_STATUSES` per trajectory.
     time : ndarray (M,)
         Time at which each trajectory ended.
     final : ndarray (M, d)
@@ -116,7 +116,7 @@ class SimulationResult:
 
     def counts(self) -> dict[str, int]:
         """Number of trajectories per status."""
-        return {s: int(np.sum(self.status == s)) for s in STATUSES}
+        return {s: int(np.sum(self.status == s)) for s in TRAJECTORY_STATUSES}
 
     def __len__(self) -> int:
         return len(self.status)
@@ -269,7 +269,7 @@ def simulate(
         observe=None if rec is None else (lambda idx, tt, yy, ff: rec.add(idx, tt[idx], yy[idx])),
         describe=lambda k: f"in cell {int(cell[k])}",
     )
-    names = np.array(STATUSES)[status]
+    names = np.array(TRAJECTORY_STATUSES)[status]
     ts, ys = rec.split() if rec is not None else (None, None)
     return SimulationResult(
         status=readonly(names),

@@ -1,5 +1,11 @@
 r"""Results of checks: what was claimed, how, with which numbers, and its status.
 
+One vocabulary, :class:`Status`, and one protocol, :class:`Result` (``status``, ``holds``,
+``to_dict``), for every check and certificate part: :class:`CheckResult`,
+:class:`verify.gain.GainBound`, :class:`verify.edecay.EDecayCertificate`,
+:class:`verify.lemmas.ClaimReport`.  ``Status`` is a :class:`str` enum, so a status is written to
+JSON as its plain value and compares equal to it.
+
 A failed verification is a returned :class:`CheckResult` with status
 ``falsified`` (and its counterexample in ``evidence``), never an exception.
 
@@ -19,16 +25,76 @@ from __future__ import annotations
 import json
 import math
 from dataclasses import dataclass, field
+from enum import StrEnum
 from types import MappingProxyType
-from typing import Any
+from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
 
 from potnav.errors import InputError
 
-__all__ = ["STATUSES", "CheckResult", "plain"]
+__all__ = ["Status", "Result", "CheckResult", "plain"]
 
-STATUSES = ("proven", "estimated", "falsified", "failed", "unknown")
+
+class Status(StrEnum):
+    """The status of a check or a certificate part (table in the module docstring).
+
+    Examples
+    --------
+    >>> Status("proven") is Status.PROVEN, Status.PROVEN == "proven", Status.ESTIMATED.holds
+    (True, True, True)
+    >>> Status.FAILED, f"{Status.FAILED}"
+    ('failed', 'failed')
+    >>> [s.value for s in Status]
+    ['proven', 'estimated', 'falsified', 'failed', 'unknown']
+    >>> Status.parse("maybe")
+    Traceback (most recent call last):
+    ...
+    potnav.errors.InputError: status must be one of ('proven', 'estimated', 'falsified', 'failed', 'unknown'), got 'maybe'
+    """
+
+    PROVEN = "proven"
+    ESTIMATED = "estimated"
+    FALSIFIED = "falsified"
+    FAILED = "failed"
+    UNKNOWN = "unknown"
+
+    def __repr__(self) -> str:
+        """The plain value's repr: a status prints (and ``!r``-formats) as its string did."""
+        return repr(self.value)
+
+    @property
+    def holds(self) -> bool:
+        """True for ``proven`` and (sampling supports it) ``estimated``."""
+        return self in (Status.PROVEN, Status.ESTIMATED)
+
+    @classmethod
+    def parse(cls, value) -> "Status":
+        """The member of ``value`` (a member or its string); :class:`InputError` otherwise."""
+        try:
+            return cls(value)
+        except ValueError:
+            raise InputError(f"status must be one of {tuple(s.value for s in cls)}, got {value!r}") from None
+
+
+@runtime_checkable
+class Result(Protocol):
+    """What every check and certificate part offers: a :class:`Status`, ``holds``, plain data.
+
+    Examples
+    --------
+    >>> isinstance(CheckResult("x", "proven", "m", "ok"), Result)
+    True
+    """
+
+    status: Status
+
+    @property
+    def holds(self) -> bool:
+        """True when ``status.holds``."""
+
+    def to_dict(self) -> dict:
+        """Plain data for ``certificate.json``."""
 
 
 def plain(value: Any) -> Any:
@@ -56,8 +122,10 @@ def plain(value: Any) -> Any:
         if math.isfinite(v):
             return v
         return "nan" if math.isnan(v) else ("inf" if v > 0 else "-inf")
-    if value is None or isinstance(value, str):
+    if value is None:
         return value
+    if isinstance(value, str):
+        return str(value)  # a Status becomes its plain value
     raise InputError(f"cannot serialise {type(value).__name__} in a check result")
 
 
@@ -69,8 +137,8 @@ class CheckResult:
     ----------
     name : str
         Stable identifier, e.g. ``"order.in_tree"``.
-    status : str
-        One of :data:`STATUSES`.
+    status : Status
+        A :class:`Status` (its string value is accepted).
     method : str
         How it was decided.
     message : str
@@ -90,28 +158,27 @@ class CheckResult:
     """
 
     name: str
-    status: str
+    status: Status
     method: str
     message: str
     evidence: Any = field(default_factory=dict)
     cells: tuple = ()
 
     def __post_init__(self) -> None:
-        if self.status not in STATUSES:
-            raise InputError(f"status must be one of {STATUSES}, got {self.status!r}")
+        object.__setattr__(self, "status", Status.parse(self.status))
         object.__setattr__(self, "evidence", MappingProxyType(plain(dict(self.evidence))))
         object.__setattr__(self, "cells", tuple(int(c) for c in self.cells))
 
     @property
     def holds(self) -> bool:
         """True when the property is proven or (for estimates) supported."""
-        return self.status in ("proven", "estimated")
+        return self.status.holds
 
     def to_dict(self) -> dict:
         """Plain-data form (for ``certificate.json``)."""
         return {
             "name": self.name,
-            "status": self.status,
+            "status": self.status.value,
             "method": self.method,
             "message": self.message,
             "cells": list(self.cells),

@@ -45,7 +45,7 @@ from verify.model.deployfile import DeploymentSpec, looks_like_deployment_file
 from verify.model.automaton import automaton_to_json, build_automaton, write_schema
 from verify.checks.order import check_guards, check_mode_order, run_order_checks
 from verify.model.spaceex import SPACEEX_SEMANTICS, spaceex_refusal, write_spaceex
-from verify.result import STATUSES, CheckResult, plain
+from verify.result import CheckResult, Status, plain
 from verify.workers import process_pool
 
 __all__ = ["certify", "cell_field_checks", "cell_gain", "cell_savable_check", "CERTIFICATE_FORMAT", "GAIN_DEFAULTS",
@@ -113,7 +113,7 @@ def _summary(checks, unreachable: dict) -> dict:
                 f"(components {unreachable['components']}, area {unreachable['area']:g}, cells "
                 f"{unreachable['cells']}) {'are' if k > 1 else 'is'} not connected to the goal: unreachable, "
                 "not certified")
-    return {"holds": holds, "counts": {s: sum(r.status == s for r in checks) for s in STATUSES},
+    return {"holds": holds, "counts": {s.value: sum(r.status == s for r in checks) for s in Status},
             "message": msg, "unreachable": unreachable}
 
 
@@ -323,7 +323,7 @@ def cell_gain(vertices, outlet, goal, params: dict, *, kind: str, seed: int = 0,
 
 
 def _gain_check(i: int, g: dict) -> CheckResult:
-    status = {"proven": "proven", "unknown": "unknown", "failed": "failed"}.get(g["status"], "unknown")
+    status = Status.parse(g["status"])
     msg = (f"K_min = {g['K_min']:.6g} (falsifier {g['K_found']:.6g}, gap {g['gap']:.2%}) on the stated domain"
            if isinstance(g["K_min"], float) else g["message"])
     return CheckResult("gain.orientation", status, g["method"], msg,
@@ -407,7 +407,7 @@ def _profile_entry(dep) -> dict:
 def _handoff_entry(r: CheckResult) -> dict:
     """A cell's ``handoff`` certificate entry from its ``savable.handoff`` result (plain data)."""
     ev = r.evidence
-    doc = {"status": r.status, "method": r.method, "message": r.message}
+    doc = {"status": r.status.value, "method": r.method, "message": r.message}
     doc.update({k: ev[k] for k in ("target", "face", "landing", "domains", "n_samples", "misses", "miss_upper",
                                    "confidence", "worst_margin_product_set", "arc", "speed_bound", "K",
                                    "excluded", "excluded_sampling", "tol")})

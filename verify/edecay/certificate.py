@@ -118,7 +118,7 @@ from potnav.arrays import as_points, as_real, readonly
 from potnav.errors import InputError
 from potnav.polygon import shortest_face
 from verify.interval.arithmetic import Interval, enclose
-from verify.result import plain
+from verify.result import Status, plain
 
 __all__ = [
     "EDecayCertificate",
@@ -302,7 +302,7 @@ class EDecayCertificate:
         :math:`\gamma(a)` float values are widened by ``gamma_rtol * V_b``.
     rtol : float
         Requested relative gap between ``m_lo`` and the sampled minimum.
-    status : str
+    status : Status
         ``proven`` (``m_lo`` is a sound bound) or ``failed`` (``m_found < m_lo``: the
         certificate is wrong).
     converged : bool
@@ -324,7 +324,7 @@ class EDecayCertificate:
     delta_e: float
     gamma_rtol: float
     rtol: float
-    status: str
+    status: Status
     converged: bool
     boxes: int
     seconds: float
@@ -334,6 +334,7 @@ class EDecayCertificate:
     extra: MappingProxyType = field(default_factory=lambda: MappingProxyType({}))
 
     def __post_init__(self):
+        object.__setattr__(self, "status", Status.parse(self.status))
         for n in ("levels", "m_lo", "m_found", "found_q"):
             object.__setattr__(self, n, readonly(getattr(self, n), dtype=float))
         object.__setattr__(self, "extra", MappingProxyType(dict(self.extra)))
@@ -475,6 +476,11 @@ class EDecayCertificate:
             t2 = np.maximum(0.0, np.log(e / (2.0 * m)) / K) * _UP
             T = (t2 + c / (m * m) * _UP + np.minimum(e, 2.0 * m) / (m * K) * _UP) * _UP
         return np.where(good, T, np.inf)
+
+    @property
+    def holds(self) -> bool:
+        """True when the certificate is proven (:attr:`Status.holds`)."""
+        return self.status.holds
 
     def to_dict(self) -> dict:
         """Plain data for ``certificate.json``: status, method, domain, numbers."""

@@ -104,7 +104,7 @@ from verify.interval.arithmetic import (
     sin_cos_any,
     speed_pipeline,
 )
-from verify.result import plain
+from verify.result import Status, plain
 
 __all__ = [
     "GainBound",
@@ -350,7 +350,7 @@ class GainBound:
         ``delta``, ``theta_lo``, ``theta_hi`` (radians), ``speed_ratio`` ``[lo, hi]``, and
         ``goal_delta`` for the goal cell.
     method : str
-    status : str
+    status : Status
         ``proven`` (closed to tolerance), ``unknown`` (budget ran out; ``K_min`` is the
         best sound bound so far; or no interval version of the field: ``K_min = inf``) or ``failed`` (``K_found > K_min``: the certificate is
         wrong).
@@ -371,7 +371,7 @@ class GainBound:
     field: str
     domain: MappingProxyType
     method: str
-    status: str
+    status: Status
     boxes: int
     seconds: float
     worst_state: np.ndarray
@@ -381,6 +381,7 @@ class GainBound:
     extra: MappingProxyType = field(default_factory=lambda: MappingProxyType({}))
 
     def __post_init__(self):
+        object.__setattr__(self, "status", Status.parse(self.status))
         object.__setattr__(self, "domain", MappingProxyType(dict(self.domain)))
         object.__setattr__(self, "extra", MappingProxyType(dict(self.extra)))
         w = np.array(self.worst_state, dtype=float)
@@ -391,6 +392,11 @@ class GainBound:
     def gap(self) -> float:
         """Relative gap ``(K_min - K_found) / |K_found|``."""
         return (self.K_min - self.K_found) / max(abs(self.K_found), 1e-300)
+
+    @property
+    def holds(self) -> bool:
+        """True when the bound is proven (:attr:`Status.holds`)."""
+        return self.status.holds
 
     def to_dict(self) -> dict:
         """Plain data: ``K_min, K_found, field, domain{delta, theta_lo, theta_hi, speed_ratio}, ...``."""

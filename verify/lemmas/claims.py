@@ -65,6 +65,7 @@ from verify.lemmas.fuzz import (
     position_params,
     velocity_params,
 )
+from verify.result import Status
 
 __all__ = [
     "CLAIMS",
@@ -1155,6 +1156,30 @@ class ClaimReport:
     result: ClaimResult | None
     construction: str
     seed: int
+
+    @property
+    def status(self) -> Status:
+        """``falsified`` with a counterexample, else ``estimated``.
+
+        No counterexample in ``examples`` random cases is evidence, not a proof.
+        """
+        return Status.FALSIFIED if self.falsified else Status.ESTIMATED
+
+    @property
+    def holds(self) -> bool:
+        """True when no counterexample was found (:attr:`Status.holds`)."""
+        return self.status.holds
+
+    def to_dict(self) -> dict:
+        """Plain data of ``fuzz.json``: the report, the predicate's numbers and trace, the summary."""
+        res = self.result
+        return {
+            "id": self.id, "statement": self.statement, "original": self.original,
+            "expected_to_fail": self.expected_to_fail, "falsified": self.falsified, "examples": self.examples,
+            "inconclusive": self.inconclusive, "counterexample": self.counterexample,
+            "numbers": None if res is None else res.numbers, "trace": None if res is None else res.trace,
+            "summary": self.summary(),
+        }
 
     def summary(self) -> str:
         """One line: ``no counterexample in N examples`` or ``FALSIFIED ...``."""

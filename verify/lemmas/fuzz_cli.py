@@ -123,14 +123,7 @@ def fuzz(*, lemmas=None, examples=None, seed: int = 0, cell_from=None, mutant=No
         with Progress(f"fuzz {cid}", total=n, stream=stream, enabled=not quiet) as bar:
             rep = run_claim(cid, examples=n, seed=seed, construction=construction, pool=pool,
                             shrink_calls=shrink_calls, progress=bar.update)
-        res = rep.result
-        entries.append({
-            "id": rep.id, "statement": rep.statement, "original": rep.original,
-            "expected_to_fail": rep.expected_to_fail, "falsified": rep.falsified, "examples": rep.examples,
-            "inconclusive": rep.inconclusive, "counterexample": rep.counterexample,
-            "numbers": None if res is None else res.numbers, "trace": None if res is None else res.trace,
-            "summary": rep.summary(),
-        })
+        entries.append(rep.to_dict())
     cmd = ["potnav", "fuzz", "--seed", str(seed)]
     for cid in (lemmas or []):
         cmd += ["--lemma", cid]

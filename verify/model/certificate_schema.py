@@ -58,7 +58,7 @@ from __future__ import annotations
 import json
 
 from reports.io import atomic_write_text
-from verify.result import STATUSES
+from verify.result import Status
 from verify.model.schema import validate
 
 __all__ = ["CERTIFICATE_SCHEMA", "validate_certificate", "write_certificate_schema"]
@@ -69,7 +69,7 @@ _CHECK = {
     "additionalProperties": False,
     "properties": {
         "name": {"type": "string", "pattern": r"^[a-z_]+(\.[a-z_0-9]+)+$"},
-        "status": {"enum": list(STATUSES)},
+        "status": {"enum": [s.value for s in Status]},
         "method": {"type": "string"},
         "message": {"type": "string"},
         "cells": {"type": "array", "items": {"type": "integer", "minimum": 0}},
@@ -90,7 +90,7 @@ _SAVABLE = {
                  "n_fresh", "n_inside", "coverage", "coverage_braking", "false_positives", "fp_upper",
                  "confidence", "counterexample"],
     "properties": {
-        "status": {"enum": list(STATUSES)},
+        "status": {"enum": [s.value for s in Status]},
         "label_method": {"enum": ["closed_form", "simulation"]},
         "n_train": {"type": "integer", "minimum": 1},
         "savable_fraction": _FRACTION, "exact_fraction": _FRACTION, "braking_fraction": _FRACTION,

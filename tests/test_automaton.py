@@ -11,20 +11,9 @@ from potnav import deploy
 from potnav.errors import FormatError, InputError
 from potnav.examples import maze
 from potnav.policies import NominalPolicy
-from verify.model.automaton import (
-    AUTOMATON_SCHEMA,
-    Linear,
-    automaton_from_json,
-    automaton_to_json,
-    build_automaton,
-    cell_functions,
-    evaluate_condition,
-    evaluate_expression,
-    linear_from_text,
-    parse_condition,
-    schema_json,
-    write_schema,
-)
+from verify.model.automaton import AUTOMATON_SCHEMA, Linear, build_automaton, cell_functions, linear_from_text
+from verify.model.automaton_json import automaton_from_json, automaton_to_json, schema_json, write_schema
+from verify.model.expressions import evaluate_condition, evaluate_expression, parse_condition
 from verify.model.schema import validate
 
 K, V, U = 20.0, 1.0, 2.0

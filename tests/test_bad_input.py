@@ -17,7 +17,7 @@ from pathlib import Path
 import pytest
 
 from potnav.errors import FormatError
-from verify.model.automaton import MAX_EXPRESSION_DEPTH, parse_condition, parse_expression
+from verify.model.expressions import MAX_EXPRESSION_DEPTH, parse_condition, parse_expression
 
 REPO = Path(__file__).resolve().parents[1]
 TIMEOUT = 120
@@ -180,7 +180,7 @@ def test_parse_expression_depth_is_a_format_error():
 def test_gain_options_out_of_range_are_input_errors():
     from potnav.cell import Cell
     from potnav.errors import InputError
-    from verify.certify.driver import MAX_DELTA_FRAC, cell_gain, check_gain_options
+    from verify.certify.cells import MAX_DELTA_FRAC, cell_gain, check_gain_options
     from verify.gain.bound import gain_bound
 
     square = [[0, 0], [1, 0], [1, 1], [0, 1]]

@@ -129,7 +129,7 @@ def test_certificate_validates_against_its_schema_and_bad_ones_do_not(maze_wkt, 
 def test_certify_with_limits_runs_savable_and_handoff_checks(tmp_path):
     from potnav.save import braking_savable
     from verify.model.certificate_schema import validate_certificate
-    from verify.certify.driver import _build_cell
+    from verify.model.cells import build_cell
 
     p = tmp_path / "ell.wkt"
     p.write_text("POLYGON ((0 0, 4 0, 4 1, 2 1, 2 3, 0 3, 0 0))")
@@ -175,7 +175,7 @@ def test_certify_with_limits_runs_savable_and_handoff_checks(tmp_path):
         assert h["status"] == h["domains"]["save"]["status"]
         if h["status"] == "falsified":  # the named state is not braking-savable in the target
             t = doc["cells"][h["target"]]
-            tc = _build_cell(t["vertices"], t["outlet"], doc["inputs"]["goal"], doc["parameters"])
+            tc = build_cell(t["vertices"], t["outlet"], doc["inputs"]["goal"], doc["parameters"])
             assert not braking_savable(tc, h["state"]["q"], h["state"]["qdot"], U_max=2.0)
     # the report shows the tables and the figures; `potnav report` re-renders the same Markdown
     from reports.certificate import render_all

@@ -11,8 +11,10 @@ from scipy.integrate import solve_ivp
 
 from potnav.cell import Cell
 from potnav.errors import InputError
-from verify.edecay import certificate as ed
-from verify.edecay.certificate import cell_edecay, compare_routes, edecay_certificate, sample_states
+from verify.edecay import geometry as eg
+from verify.certify.cells import cell_edecay
+from verify.edecay.certificate import edecay_certificate
+from verify.edecay.compare import compare_routes, sample_states
 from tests.strategies import outlet_cells
 from verify.gain.bound import gain_bound
 
@@ -34,7 +36,7 @@ def certs():
 def _dense(cell, delta_e, n=301):
     lo, hi = cell.vertices.min(axis=0), cell.vertices.max(axis=0)
     g = np.stack(np.meshgrid(np.linspace(lo[0], hi[0], n), np.linspace(lo[1], hi[1], n)), -1).reshape(-1, 2)
-    ex = ed._exit_vertices(cell)
+    ex = eg.exit_vertices(cell)
     ok = cell.contains(g) & np.all(np.sum((g[:, None] - ex) ** 2, -1) >= delta_e**2, axis=-1)
     g = g[ok]
     return cell.potential(g), np.hypot(*cell.field(g).T)
@@ -53,7 +55,7 @@ def test_m_lo_below_dense_minimum_and_close(certs, name):
     assert np.all(cert.m_lo >= 0.8 * dense), (cert.m_lo / dense).min()
     # the falsifier's points are genuine: in D_e, below the level, with the stated |X|
     q = cert.found_q
-    assert np.all(ed._in_domain(cert.cell, q, cert.delta_e))
+    assert np.all(eg.in_domain(cert.cell, q, cert.delta_e))
     assert np.all(cert.cell.potential(q) <= cert.levels)
     np.testing.assert_allclose(np.hypot(*cert.cell.field(q).T), cert.m_found, rtol=1e-12)
     assert np.all(cert.m_found >= cert.m_lo) and np.all(cert.m_found <= 1.02 * dense)
@@ -81,16 +83,14 @@ def test_m_lo_at_uses_next_level_up(certs):
     np.testing.assert_array_equal(got, [cert.m_lo[0], cert.m_lo[0], cert.m_lo[3], cert.m_lo[-1], 0.0, 0.0])
 
 
-def test_a_wrong_bound_is_caught_by_the_falsifier(monkeypatch):
+def test_a_wrong_bound_is_caught_by_the_falsifier():
     """A mutant that inflates the |X| bounds threefold must end 'failed', never 'proven'."""
-    orig = ed._box_bounds
 
     def inflated(cell, boxes, **kw):
-        g, X, *rest = orig(cell, boxes, **kw)
+        g, X, *rest = eg.box_bounds(cell, boxes, **kw)
         return (g, 3.0 * X, *rest)
 
-    monkeypatch.setattr(ed, "_box_bounds", inflated)
-    cert = edecay_certificate(Cell.build(SQUARE, outlet=2), levels=8, rtol=0.2)
+    cert = edecay_certificate(Cell.build(SQUARE, outlet=2), levels=8, rtol=0.2, box_bounds=inflated)
     assert cert.status == "failed" and "certificate wrong" in cert.message
 
 
@@ -113,7 +113,7 @@ def _simulate(cell, q0, qd0, K, t_end, delta_e=None, n_out=400):
     leave.terminal, leave.direction = True, -1
     events = [leave]
     if delta_e is not None:
-        ex = ed._exit_vertices(cell)
+        ex = eg.exit_vertices(cell)
 
         def ball(t, y):
             return float(np.min(np.hypot(*(y[:2] - ex).T)) - delta_e)
@@ -212,7 +212,7 @@ def test_unit_square_certified_sets(certs):
     X = cell.field(g)
     gam = cell.potential(g)
     aligned = cert.certified_aligned(g, X)
-    inside = ed._in_domain(cell, g, cert.delta_e) & (gam < cert.levels[-1])
+    inside = eg.in_domain(cell, g, cert.delta_e) & (gam < cert.levels[-1])
     assert np.all(aligned == inside)  # e0 = 0 < m_lo wherever m_lo applies
     assert aligned.mean() > 0.7  # the area of D_e below the top level c = 16/17
     assert not np.any(cert.certified_aligned(g, -X))  # |e0| = 2|X| > m(gamma(q0))
@@ -220,7 +220,7 @@ def test_unit_square_certified_sets(certs):
     expect = gam + np.sum(X * X, -1) / (2 * K)  # gamma + |2X|^2/(8K)
     got = cert.certified_exit(g, -X, K=K)
     clear = np.abs(expect - 1.0) > 1e-6
-    assert np.array_equal(got[clear], (expect < 1.0)[clear] & ed._in_domain(cell, g, cert.delta_e)[clear])
+    assert np.array_equal(got[clear], (expect < 1.0)[clear] & eg.in_domain(cell, g, cert.delta_e)[clear])
     assert 0.05 < got.mean() < 0.95
     # larger K certifies a superset, and the exit-time bound does not grow
     q, qd, _ = sample_states(cell, 400, seed=1)
@@ -280,7 +280,7 @@ def test_unit_field_variant_in_simulation(certs):
     ok = cert.certified_aligned_unit(q, qd)
     below = cell.potential(q) + cert.gamma_rtol <= cert.levels[-1]  # where m_lo > 0 applies
     assert np.all(cert.m_lo > 0)
-    assert np.array_equal(ok, ed._in_domain(cell, q, cert.delta_e) & below & (r < 1.0))
+    assert np.array_equal(ok, eg.in_domain(cell, q, cert.delta_e) & below & (r < 1.0))
 
     def rhs(t, y):
         X, DX = cell.field_and_jacobian(y[:2], kind="unit")
@@ -296,7 +296,7 @@ def test_unit_field_variant_in_simulation(certs):
                             dense_output=True)
         assert sol.t_events[0].size, "did not leave the cell"
         y = sol.sol(np.linspace(0, sol.t[-1], 300)[:-1]).T
-        near = np.min(np.hypot(*(y[:, None, :2] - ed._exit_vertices(cell)).transpose(2, 0, 1)), axis=1)
+        near = np.min(np.hypot(*(y[:, None, :2] - eg.exit_vertices(cell)).transpose(2, 0, 1)), axis=1)
         y = y[: np.argmax(near < cert.delta_e)] if np.any(near < cert.delta_e) else y
         assert np.all(np.einsum("ki,ki->k", y[:, 2:], cell.field(y[:, :2], kind="unit")) > 0)
         assert _on_outlet(cell, sol.y[:2, -1])
@@ -328,7 +328,7 @@ def test_unit_exit_claim_never_leaves_through_an_inlet_in_simulation(cell_and_ou
     sp = np.exp(rng.uniform(np.log(0.1), np.log(6.0), 40))
     qd = sp[:, None] * np.stack([np.cos(ang), np.sin(ang)], axis=-1)
     K = 4.0 / L
-    ok = ed.unit_exit_certified(cell, q, qd, K=K)
+    ok = eg.unit_exit_certified(cell, q, qd, K=K)
     res = simulate(dep, q, velocities=qd, dynamic=True, K=K, kind="unit", record=False)
     crossed_inlet = np.array([s == "left_free_space" and tuple(c) == (0,) for s, c in zip(res.status, res.cells)])
     assert not np.any(ok & crossed_inlet), (q[ok & crossed_inlet], qd[ok & crossed_inlet])
@@ -347,9 +347,9 @@ def test_unit_exit_claim_rejects_a_start_that_does_cross_an_inlet():
     fs, goal = two_cell_free_space(v, 2)
     dep = deploy(fs, goal, method="given")
     q, qd = np.array([[0.5, 0.2]]), np.array([[0.0, -5.0]])  # e0 = 6: the path dips 0.32 at K = 10
-    assert not ed.unit_exit_certified(dep.cells[0], q, qd, K=10.0)[0]
+    assert not eg.unit_exit_certified(dep.cells[0], q, qd, K=10.0)[0]
     res = simulate(dep, q, velocities=qd, dynamic=True, K=10.0, kind="unit", record=False)
     assert res.status[0] == "left_free_space" and tuple(res.cells[0]) == (0,)
-    assert ed.unit_exit_certified(dep.cells[0], q, qd, K=40.0)[0]  # r = (ln 6 + 5)/40 < 0.2
+    assert eg.unit_exit_certified(dep.cells[0], q, qd, K=40.0)[0]  # r = (ln 6 + 5)/40 < 0.2
     res = simulate(dep, q, velocities=qd, dynamic=True, K=40.0, kind="unit", record=False)
     assert res.status[0] == "reached_goal"

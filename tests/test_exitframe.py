@@ -18,7 +18,7 @@ from scipy.integrate import solve_ivp
 from strategies import outlet_cells
 
 from potnav.cell import Cell
-from verify.edecay.certificate import unit_exit_certified
+from verify.edecay.geometry import unit_exit_certified
 from verify.gain.mpfield import ReferenceField, error_curve
 
 SQUARE3 = [[19, 1], [20, 1], [20, 2], [19, 2]]  # arena-merged cell 3, outlet face 2 (the top)

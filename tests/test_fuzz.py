@@ -20,7 +20,11 @@ from potnav.errors import InputError
 from potnav.policies import velocity_reference
 from verify.lemmas import fuzz_cli
 from verify.lemmas.fuzz import cell_length, cells, exit_position_params, place_point
-from verify.lemmas.claims import CLAIMS, MUTANTS, PAPER, Case, _targeted, case_strategy, check_lemma_3_3_K, run_claim
+from verify.lemmas.cases import Case
+from verify.lemmas.claims import CLAIMS, targeted_case_strategy, case_strategy
+from verify.lemmas.construction import MUTANTS, PAPER
+from verify.lemmas.predicates import check_lemma_3_3_K
+from verify.lemmas.runner import run_claim
 
 SLIVER = ((-0.4999999999999998, 0.017320508075688773), (-0.5000000137034909, 1.7349869889913858e-18),
           (-0.5000000000000004, -0.01732050807568877), (0.25000000685174517, -0.008660847416401518),
@@ -141,7 +145,7 @@ def test_exit_points_lie_inside_near_an_exit_vertex(v, o, p):
 def test_exit_points_shrink_to_the_exit_vertex():
     """Hypothesis's simplest targeted start is 1e-6 L from the exit vertex and its inlet face."""
     sq = np.array([[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [0.0, 1.0]])
-    p = find(_targeted(), lambda p: p[0].startswith("exit"), settings=settings(database=None))
+    p = find(targeted_case_strategy(), lambda p: p[0].startswith("exit"), settings=settings(database=None))
     assert p[0] == "exit_inlet" and p[2:4] == (0.0, 0.0)
     q = place_point(sq, p, outlet=2)
     np.testing.assert_allclose(q, [1.0 - 1e-6, 1.0 - 1e-6], rtol=0, atol=1e-15)
@@ -193,3 +197,19 @@ def test_cli_json_equals_run_claim_in_another_process(tmp_path):
         assert (e["falsified"], e["examples"], e["inconclusive"]) == (rep.falsified, rep.examples, rep.inconclusive)
         assert e["counterexample"] == json.loads(json.dumps(rep.counterexample))
         assert e["numbers"] == (None if rep.result is None else json.loads(json.dumps(rep.result.numbers)))
+
+
+def test_hypothesis_hook_is_available():
+    """The private names of verify.lemmas.hypothesis_hook exist in the installed Hypothesis.
+
+    Fails on a Hypothesis that renamed or dropped them: the fuzz searches would then draw
+    differently in the test suite and the CLI (see the module's docstring).
+    """
+    import hypothesis
+    from hypothesis.internal.conjecture import providers
+
+    from verify.lemmas.hypothesis_hook import PRIVATE_NAMES, TESTED_VERSIONS, hook_available
+
+    missing = [n for n in PRIVATE_NAMES if not hasattr(providers, n)]
+    assert not missing, f"Hypothesis {hypothesis.__version__} lacks {missing} (hook tested with {TESTED_VERSIONS})"
+    assert hook_available()

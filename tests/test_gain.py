@@ -17,8 +17,12 @@ from potnav.speed import ConstantSpeed, CornerSlowdown
 from tests.strategies import outlet_cells
 from tests.test_symbolic import fd_eta_dot
 from verify.gain import bound as gm
-from verify.gain.bound import gain_bound, gain_curve_delta, gain_curve_theta, omega_contains, required_gain_map
-from verify.interval.arithmetic import Interval, field_enclosure
+from verify.gain import ratio as gr
+from verify.gain.bound import gain_bound
+from verify.gain.curves import gain_curve_delta, gain_curve_theta, required_gain_map
+from verify.gain.domain import omega_contains
+from verify.interval.arithmetic import Interval
+from verify.interval.field import field_enclosure
 
 SQUARE = [[0, 0], [1, 0], [1, 1], [0, 1]]
 
@@ -103,7 +107,7 @@ def _omega_states(cell, g, rng, n):
     s = rng.uniform(*g.domain["speed_ratio"], k)
     sigma = rng.choice([-1.0, 1.0], k)
     X = cell.field(q)
-    return q, theta, s, sigma, gm._velocity(X, theta, s, sigma)
+    return q, theta, s, sigma, gr.velocity_at(X, theta, s, sigma)
 
 
 @settings(max_examples=4)
@@ -148,11 +152,12 @@ def test_square_cell_gradient_and_unit():
         assert np.nanmax(m.K) <= g.K_min and m.label == "estimate"
 
 
-def test_wrong_bound_is_reported_failed(monkeypatch):
-    real = gm._quad_max
-    monkeypatch.setattr(gm, "_quad_max", lambda P, Q, a, b: 0.5 * real(P, Q, a, b))
+def test_wrong_bound_is_reported_failed():
+    def wrong(P, Q, a, b):
+        return 0.5 * gr.quad_max(P, Q, a, b)
+
     g = gain_bound(RotationCell(), delta=0.05, theta_lo=0.1, theta_hi=0.6, speed_ratio=(0.2, 0.8),
-                   rtol=0.05, falsifier_starts=2)
+                   rtol=0.05, falsifier_starts=2, quad_max=wrong)
     assert g.status == "failed" and g.K_found > g.K_min
 
 
@@ -280,7 +285,7 @@ def test_goal_and_speed_gain_makes_eta_decrease_in_simulation(goal, kind, profil
     s = rng.uniform(0.8, 1.25, len(q))
     sigma = rng.choice([-1.0, 1.0], len(q))
     X, DX = view.field_and_jacobian(q)
-    qd = gm._velocity(X, theta, s, sigma)
+    qd = gr.velocity_at(X, theta, s, sigma)
     K = g.K_min * (1 + 1e-9)
     T = 1.0 / (np.max(np.linalg.norm(DX, axis=(1, 2))) + K)
     fd = fd_eta_dot(view, np.concatenate([q, qd], axis=1), K, 1e-3 * T)
@@ -297,15 +302,15 @@ def test_speed_frame_is_v_times_unit_frame():
     rng = np.random.default_rng(2)
     q = _omega_points(cell_u, rng, 100, 0.3)
     th, s, sg = rng.uniform(0.2, 1.4, len(q)), rng.uniform(0.5, 2.0, len(q)), rng.choice([-1.0, 1.0], len(q))
-    np.testing.assert_allclose(gm.ratio_at(cell_c, q, th, s, sg, kind="speed"),
-                               2.5 * gm.ratio_at(cell_u, q, th, s, sg, kind="unit"), rtol=1e-9)
+    np.testing.assert_allclose(gr.ratio_at(cell_c, q, th, s, sg, kind="speed"),
+                               2.5 * gr.ratio_at(cell_u, q, th, s, sg, kind="unit"), rtol=1e-9)
     # with a varying speed the frame entries are (grad v . e, grad v . p, v M_pe, v M_pp)
     cell = Cell.build(PENTAGON, outlet=2, speed_profile=CORNERS)
     Y, DY = cell.field_and_jacobian(q, kind="speed")
-    M = gm._frame(Y[:, 0], Y[:, 1], DY[:, 0, 0], DY[:, 0, 1], DY[:, 1, 0], DY[:, 1, 1])
+    M = gr.reduced_frame(Y[:, 0], Y[:, 1], DY[:, 0, 0], DY[:, 0, 1], DY[:, 1, 0], DY[:, 1, 1])
     X, DX = cell.field_and_jacobian(q)
     v, gv = CORNERS.evaluate(q)
-    M2 = gm._frame(X[:, 0], X[:, 1], DX[:, 0, 0], DX[:, 0, 1], DX[:, 1, 0], DX[:, 1, 1], (v, gv[:, 0], gv[:, 1]))
+    M2 = gr.reduced_frame(X[:, 0], X[:, 1], DX[:, 0, 0], DX[:, 0, 1], DX[:, 1, 0], DX[:, 1, 1], (v, gv[:, 0], gv[:, 1]))
     for a, b in zip(M, M2):
         np.testing.assert_allclose(a, b, rtol=1e-9, atol=1e-12 * np.abs(a).max())
 
@@ -380,6 +385,6 @@ def test_box_bounds_exceed_symbolic_ratio_at_sampled_states(cv, goal, seed):
         for q, theta in pts:
             s = rng.uniform(0.5, 2.0, len(q))
             sigma = rng.choice([-1.0, 1.0], len(q))
-            r = gm.ratio_at(cell, q, theta, s, sigma, kind=kind)
+            r = gr.ratio_at(cell, q, theta, s, sigma, kind=kind)
             fine = np.isfinite(r)
             assert np.all(r[fine] <= ub[fine] + 1e-9 * np.abs(r[fine]) + 1e-12)

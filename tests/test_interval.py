@@ -11,17 +11,8 @@ from potnav.cell import Cell
 from potnav.errors import InputError
 from potnav.speed import ConstantSpeed, CornerSlowdown
 from tests.strategies import outlet_cells
-from verify.interval.arithmetic import (
-    GradInterval,
-    Interval,
-    _dn,
-    _up,
-    field_enclosure,
-    field_pipeline,
-    sin_cos,
-    sin_cos_any,
-    speed_pipeline,
-)
+from verify.interval.arithmetic import GradInterval, Interval, round_down, round_up, sin_cos, sin_cos_any
+from verify.interval.field import field_enclosure, field_pipeline, speed_pipeline
 
 finite = st.floats(-1e300, 1e300, allow_nan=False, allow_infinity=False)
 
@@ -29,8 +20,8 @@ finite = st.floats(-1e300, 1e300, allow_nan=False, allow_infinity=False)
 @given(x=st.lists(finite, min_size=1, max_size=50))
 def test_rounding_is_outward_by_at_least_one_ulp(x):
     x = np.array(x)
-    assert np.all(_dn(x) <= np.nextafter(x, -np.inf))
-    assert np.all(_up(x) >= np.nextafter(x, np.inf))
+    assert np.all(round_down(x) <= np.nextafter(x, -np.inf))
+    assert np.all(round_up(x) >= np.nextafter(x, np.inf))
 
 
 def _interval(draw, k):

@@ -8,7 +8,12 @@ import math
 import numpy as np
 import pytest
 
-from verify.lemmas.claims import CLAIMS, PAPER, Case, check_lemma_3_3, integrate, run_claim
+from verify.lemmas.cases import Case
+from verify.lemmas.claims import CLAIMS
+from verify.lemmas.construction import PAPER
+from verify.lemmas.integrator import integrate
+from verify.lemmas.predicates import check_lemma_3_3, check_lemma_3_3_certified
+from verify.lemmas.runner import run_claim
 
 CI = 60
 
@@ -70,19 +75,19 @@ def test_certified_variant_of_lemma_3_3_holds_and_catches_a_gain_below_K_min():
     """The corrected Lemma 3.3 on the MATH pentagon: at K = 1.01 K_min no state of Omega has
     eta_u_dot >= 0 (finite differences along the closed loop); below the certified bound the
     falsifier's worst state must break it."""
-    from verify.lemmas.claims import _certified_gain, _eta_fd, check_lemma_3_3_certified
+    from verify.lemmas.predicates import certified_gain, eta_fd, check_lemma_3_3_certified
 
     pentagon = [[0.0, 0.0], [2.5, -0.5], [4.0, 1.0], [3.0, 2.5], [0.0, 2.0]]
     rep = run_claim("lemma-3.3-certified", examples=20, seed=0, pool=[(np.array(pentagon), 3)])
     assert not rep.falsified, rep.summary()
     assert rep.examples >= 20
-    cell, delta, b = _certified_gain(tuple(map(tuple, pentagon)), 3, "gradient")
+    cell, delta, b = certified_gain(tuple(map(tuple, pentagon)), 3, "gradient")
     # the box budget may end before the gap closes: K_min is then still a sound (looser) bound
     assert b.status in ("proven", "unknown") and np.isfinite(b.K_min) and b.K_found <= b.K_min
     assert rep.result is None
     q, qd = np.asarray(b.worst_state[0]), np.asarray(b.worst_state[1])
     # below the falsifier's value the worst state really has eta_u_dot > 0 (an independent check)
-    assert _eta_fd(cell, q, qd, K=0.9 * b.K_found, h=1e-4 / b.K_found, kind="gradient") > 0
+    assert eta_fd(cell, q, qd, K=0.9 * b.K_found, h=1e-4 / b.K_found, kind="gradient") > 0
     assert check_lemma_3_3_certified.__doc__
 
 
@@ -96,7 +101,7 @@ def test_lemma_3_4_falsified_near_an_exit_vertex_of_the_square():
     at K = 200/T, at K t ~ 1e-5.  Independent check: scipy DOP853 on (q, qdot) with eq. 3 verbatim."""
     from scipy.integrate import solve_ivp
 
-    from verify.lemmas.claims import check_lemma_3_4
+    from verify.lemmas.predicates import check_lemma_3_4
 
     case = Case(vertices=SQUARE, outlet=2, point=("exit_vertex", 0, 0.4, 0.5, 0.0), velocity=(1.0, 1.5))
     res = check_lemma_3_4(case)
@@ -146,21 +151,19 @@ def test_run_claim_finds_the_exit_vertex_counterexample_of_lemma_3_4():
     assert n["exit_face"] != 2 and n["qdotT_X"] > 0 and n["start_exit_vertex_distance_over_L"] < 1e-3
 
 
-def test_a_failed_certificate_falsifies_the_certified_variant(monkeypatch):
+def test_a_failed_certificate_falsifies_the_certified_variant():
     """A gain certificate contradicted by its own falsifier (status "failed") is a
     counterexample to the certified Lemma 3.3, not an inconclusive case."""
     import types
-
-    import verify.lemmas.claims as lem
 
     pentagon = [[0.0, 0.0], [2.5, -0.5], [4.0, 1.0], [3.0, 2.5], [0.0, 2.0]]
     cell = PAPER.cell(np.array(pentagon), 3)
     fake = types.SimpleNamespace(status="failed", K_min=1.0, K_found=2.0, boxes=7, message="certificate wrong",
                                  worst_state=np.zeros((2, 2)))
-    monkeypatch.setattr(lem, "_certified_gain", lambda v, o, k: (cell, 0.1, fake))
+
     case = Case(vertices=tuple(map(tuple, pentagon)), outlet=3, point=("interior", 0, 0.0, 0.0, -1.0),
                 extra=((("interior", 0, 0.3, 0.3, -1.0), 0.5, 0.5, 1.0),))
-    res = lem.check_lemma_3_3_certified(case)
+    res = check_lemma_3_3_certified(case, gain=lambda v, o, k: (cell, 0.1, fake))
     assert res.valid and not res.holds and res.numbers["bound_status"] == "failed"
 
 
@@ -171,7 +174,7 @@ def test_phi_diffeomorphism_at_square_centre_is_inconclusive_not_falsified():
     """At the disk map's centre the ray test has no ray (NaN): a sample the check cannot
     evaluate, which was reported as a counterexample."""
     from verify.lemmas.fuzz import place_point
-    from verify.lemmas.claims import check_phi_diffeomorphism
+    from verify.lemmas.predicates import check_phi_diffeomorphism
 
     case = Case(vertices=SQUARE, outlet=2, point=("interior", 0, 0.0, 0.0, -1.0), extra=("face", 0, 0.5, 0.0, -3.0))
     centre = PAPER.cell(np.array(SQUARE), 2).diskmap.center
@@ -186,7 +189,7 @@ def test_phi_diffeomorphism_at_square_centre_is_inconclusive_not_falsified():
 
 
 def test_evaluable_keeps_finite_failures_and_passes():
-    from verify.lemmas.claims import ClaimResult, evaluable
+    from verify.lemmas.cases import ClaimResult, evaluable
 
     results = {"finite": ClaimResult(holds=False, numbers={"gap": 1.0, "where": [0.0, 1.0]}),
                "nan_list": ClaimResult(holds=False, numbers={"X": [float("nan"), 0.0], "status": "exited"}),

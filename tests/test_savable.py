@@ -16,14 +16,8 @@ from potnav.policies import GoalPolicy
 from potnav.save import braking_savable
 from potnav.simulation import simulate
 from verify.checks.handoff import check_handoffs
-from verify.savable.estimate import (
-    clopper_pearson_upper,
-    estimate_savable,
-    fit_savable_sos,
-    goal_safe_error,
-    label_closed_form,
-    sample_states,
-)
+from verify.savable.estimate import estimate_savable, fit_savable_sos, goal_safe_error
+from verify.savable.labels import clopper_pearson_upper, label_closed_form, sample_states
 
 PENTA = [[0, 0], [2, 0], [2.5, 1.2], [1, 2], [-0.3, 1]]
 U, V = 1.0, 1.5
@@ -242,7 +236,8 @@ def test_arc_minimum_matches_brute_force():
 # ------------------------------------------------------------------ higher domains of the target
 def _automaton_ranks(dep, j, q, v, *, K, U_max, V_max, kind="unit"):
     """Oracle: the automaton's own domain expressions (parsed text, not numpy code) of cell j."""
-    from verify.model.automaton import build_automaton, cell_functions, evaluate_condition
+    from verify.model.automaton import build_automaton, cell_functions
+    from verify.model.expressions import evaluate_condition
 
     A = build_automaton(dep, K=K, V_max=V_max, U_max=U_max, field_kind=kind)
     fn = cell_functions(dep.cells[j], kind=kind)

@@ -25,7 +25,7 @@ from potnav.save import (
     nominal_limits,
 )
 from tests.strategies import outlet_cells
-from verify.savable.estimate import label_by_simulation, label_closed_form, sample_states
+from verify.savable.labels import label_by_simulation, label_closed_form, sample_states
 
 PENTA = [[0, 0], [2, 0], [2.5, 1.2], [1, 2], [-0.3, 1]]
 
@@ -48,13 +48,13 @@ def _near_boundary(cell, q, v, U, rel=1e-6):
 
 def test_stop_point_and_path_are_the_closed_form(penta):
     """Simulated braking runs along the straight segment to q + |v| v / (2U)."""
-    from verify.savable.estimate import _sim_deployment
+    from verify.savable.labels import sim_deployment
     from potnav.simulation import simulate
 
     U = 2.0
     q = np.array([[1.0, 0.8], [0.5, 0.5]])
     v = np.array([[0.3, 0.4], [-0.2, 0.1]])
-    dep, ci, _ = _sim_deployment(penta)
+    dep, ci, _ = sim_deployment(penta)
     eps = 1e-4
     res = simulate(dep, q, velocities=v, policy=SavePolicy(U_max=U, rest_speed=eps), t_max=0.24,
                    rtol=1e-10, atol=1e-13)

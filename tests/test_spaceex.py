@@ -11,7 +11,8 @@ from potnav.errors import FormatError, InputError
 from potnav.hybrid import domain_margins
 from potnav.policies import velocity_reference
 from potnav.speed import CornerSlowdown
-from verify.model.automaton import build_automaton, cell_functions, evaluate_condition, evaluate_expression
+from verify.model.automaton import build_automaton, cell_functions
+from verify.model.expressions import evaluate_condition, evaluate_expression
 from verify.model.closed_form import cell_forms
 from verify.model.spaceex import (
     SPACEEX_NS,

@@ -323,7 +323,7 @@ def _dispatch(args) -> int:
 
         return fuzz_cli.run(args, output=lambda path: _output(args, path))
     if args.command == "bench":
-        from verify.bench.bench import run_bench
+        from verify.bench import run_bench
 
         if args.out is None:
             return run_bench(quick=args.quick)
@@ -340,7 +340,7 @@ def _output(args, path):
 
 def _gain_options(args) -> dict:
     """The gain options of ``certify --gain`` / ``kbounds``, validated before any work."""
-    from verify.certify.driver import check_gain_options
+    from verify.certify import check_gain_options
 
     if not args.theta_lo < args.theta_hi:
         raise InputError("need 0 < --theta-lo < --theta-hi <= pi/2")
@@ -379,7 +379,7 @@ def _certify_lines(doc: dict, args, *, kbounds: bool, written: list) -> tuple[li
 
 def _cmd_certify(args, *, kbounds: bool = False) -> int:
     from reports.certificate import render_all
-    from verify.certify.driver import certify
+    from verify.certify import certify
     from verify.progress import Progress
 
     if (args.input is None) == (not args.example):

@@ -161,7 +161,7 @@ def main(argv=None) -> None:  # pragma: no cover - manual benchmark
     """
     import sys
 
-    from verify.certify.driver import GAIN_DEFAULTS
+    from verify.certify.cells import GAIN_DEFAULTS
     from verify.gain.symbolic import derivation
 
     argv = sys.argv[1:] if argv is None else argv

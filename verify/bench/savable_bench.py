@@ -23,7 +23,8 @@ import time
 import numpy as np
 
 from potnav.errors import InputError
-from verify.savable.estimate import estimate_savable, label_by_simulation, label_closed_form, sample_states
+from verify.savable.estimate import estimate_savable
+from verify.savable.labels import label_by_simulation, label_closed_form, sample_states
 
 __all__ = ["bench_savable", "format_bench"]
 

@@ -34,23 +34,25 @@ from pathlib import Path
 import numpy as np
 import shapely
 
-from potnav.cell import Cell
 from potnav.deployment import deploy
 from potnav.errors import InputError
 from potnav.geometry import FreeSpace
-from potnav.polygon import face_frame, polygon_area, shortest_face
 from reports.io import atomic_write_text
 from verify.model.certificate_schema import validate_certificate, write_certificate_schema
 from verify.model.deployfile import DeploymentSpec, looks_like_deployment_file
-from verify.model.automaton import automaton_to_json, build_automaton, write_schema
+from verify.model.automaton import build_automaton
+from verify.model.automaton_json import automaton_to_json, write_schema
 from verify.checks.order import check_guards, check_mode_order, run_order_checks
 from verify.model.spaceex import SPACEEX_SEMANTICS, spaceex_refusal, write_spaceex
+from verify.certify.cells import (
+    SAVABLE_DEFAULTS, CellTask, check_gain_options, edecay_check, gain_check, run_cell_task,
+)
+from verify.model.cells import profile_fields
 from verify.result import CheckResult, Status, plain
 from verify.workers import process_pool
 
-__all__ = ["certify", "cell_field_checks", "cell_gain", "cell_savable_check", "CERTIFICATE_FORMAT", "GAIN_DEFAULTS",
-           "MAX_DELTA_FRAC", "check_gain_options",
-           "SAVABLE_DEFAULTS", "SAVABLE_FIGURES_MAX_CELLS", "load_input", "write_certificate"]
+__all__ = ["certify", "CERTIFICATE_FORMAT", "SAVABLE_FIGURES_MAX_CELLS", "SPEED_PROFILES", "load_input",
+           "write_certificate"]
 
 log = logging.getLogger(__name__)
 
@@ -117,85 +119,6 @@ def _summary(checks, unreachable: dict) -> dict:
             "message": msg, "unreachable": unreachable}
 
 
-def cell_field_checks(vertices, outlet, goal, params: dict, *, n_samples: int = 256, seed: int = 0) -> list[dict]:
-    r"""Sampled construction checks of one cell's field (run in a worker).
-
-    * ``field.boundary_orthogonal``: on points of every face (away from vertices)
-      :math:`X` is parallel to the face normal, inward on inlets and outward on
-      the outlet;
-    * ``field.no_critical_point``: :math:`X \ne 0` at interior samples.
-
-    Both are *estimated*: a finite sample supports them, it proves nothing.
-
-    Returns plain dicts (picklable, JSON-ready).
-    """
-    v = np.asarray(vertices, dtype=float)
-    cell = _build_cell(v, outlet, goal, params)
-    rng = np.random.default_rng(seed)
-    n = len(v)
-    nin, _, e, _ = face_frame(v)
-    fr = rng.uniform(0.05, 0.95, size=(n_samples // n + 1, n))
-    pts = v[None] + fr[..., None] * e[None]
-    X = cell.field(pts, kind="gradient")
-    norm = np.linalg.norm(X, axis=-1)
-    usable = np.isfinite(norm) & (norm > 0)  # X underflowing to 0 (or overflowing) decides nothing
-    sign = np.ones(n)
-    if outlet is not None:
-        sign[int(outlet)] = -1.0
-    align = np.einsum("kfi,fi->kf", X, nin * sign[:, None])[usable] / norm[usable]  # 1: along the expected normal
-    worst = float(align.min()) if align.size else float("nan")
-    res = []
-    tol = 1e-6
-    bad = align.size > 0 and worst < 1 - tol
-    status = "falsified" if bad else "unknown" if not usable.all() else "estimated"
-    res.append({"name": "field.boundary_orthogonal", "status": status,
-                "method": f"{pts.shape[0] * n} face samples, direction of X vs face normals",
-                "message": (f"X deviates from the face normal: min alignment {worst:.6g}" if bad else
-                            f"X is 0 or not finite in floating point at {int((~usable).sum())} face samples: "
-                            "its direction cannot be evaluated there" if status == "unknown" else
-                            "X is orthogonal to every face, inward on inlets, outward on the outlet"),
-                "evidence": {"samples": int(pts.shape[0] * n), "not_evaluable": int((~usable).sum()),
-                             "min_alignment": worst if align.size else None, "tolerance": tol}})
-    bary = rng.dirichlet(np.ones(n), size=n_samples)
-    inner = bary @ v
-    if outlet is None:  # the goal itself is the field's zero
-        inner = inner[np.hypot(*(inner - goal).T) > 1e-6 * np.sqrt(polygon_area(v))]
-    speed = np.hypot(*cell.field(inner, kind="gradient").T)
-    smin = float(speed.min())
-    ok = smin > 0 and np.all(np.isfinite(speed))
-    res.append({"name": "field.no_critical_point", "status": "estimated" if ok else "falsified",
-                "method": f"{len(inner)} interior samples of the gradient field",
-                "message": "no zero of X found inside" if ok else "X vanishes or is not finite inside",
-                "evidence": {"samples": int(len(inner)), "min_speed": smin}})
-    return res
-
-
-def cell_savable_check(vertices, outlet, goal, params: dict, *, U_max: float, V_max: float, degree: int = 4,
-                       seed: int = 0, slices: bool = True) -> dict:
-    r"""The savable-set estimate of one cell (run in a worker): SOS containment, sampled savability.
-
-    Returns
-    -------
-    dict
-        ``checks``: ``[savable.sos check]`` (plain dicts); ``savable``: the cell's certificate
-        entry (:meth:`verify.savable.estimate.SavableReport.entry`); ``slices``: the slice-figure data
-        (:func:`verify.savable.slices.savable_slices`, numpy arrays) or ``None``.
-    """
-    from verify.savable.estimate import estimate_savable
-    from verify.savable.slices import savable_slices
-
-    cell = _build_cell(vertices, outlet, goal, params)
-    rep = estimate_savable(cell, U_max=U_max, V_max=V_max, degree=degree, seed=seed,
-                           **{k: (list(v) if isinstance(v, tuple) else v) for k, v in SAVABLE_DEFAULTS.items()})
-    return {"checks": [rep.check().to_dict()], "savable": plain(rep.entry()),
-            "slices": savable_slices(cell, rep) if slices else None}
-
-
-#: Sampling of the per-cell savable estimate: training and fresh samples, training-label buffer,
-#: held-out samples that calibrate the level, and the solvers tried in order.
-SAVABLE_DEFAULTS = {"n_train": 600, "n_fresh": 2000, "label_margin": 0.2, "n_calibrate": 1000,
-                    "solver": ("CLARABEL", "SCS")}
-
 #: Slice figures (``savable_cell<i>.png``) are written for at most this many cells.
 SAVABLE_FIGURES_MAX_CELLS = 16
 
@@ -206,156 +129,6 @@ SPEED_PROFILES = ("envelope",)
 PROFILE_SEED = 0
 
 
-def _with_profile(cell, profile):
-    """``cell`` with the :class:`potnav.envelope.EnvelopeSpeed` whose fields (all but ``cell``) are ``profile``.
-
-    The parent process calibrates each profile once (:meth:`EnvelopeSpeed.build`); workers
-    get its fields and rebuild the same object without calibrating again.  ``None``: unchanged.
-    """
-    if profile is None:
-        return cell
-    from potnav.envelope import EnvelopeSpeed
-
-    return cell.with_speed_profile(EnvelopeSpeed(cell=cell, **profile))
-
-
-def _profile_fields(profile) -> dict:
-    """The fields of a built profile but its cell (picklable plain values and arrays)."""
-    return {f.name: getattr(profile, f.name) for f in dataclasses.fields(profile) if f.name != "cell"}
-
-
-def _build_cell(vertices, outlet, goal, params: dict):
-    v = np.asarray(vertices, dtype=float)
-    kw = {k: params[k] for k in ("V_b", "eps_frac") if k in params}
-    if outlet is None:
-        cell = Cell.build(v, goal=np.asarray(goal, dtype=float), goal_a=params.get("goal_a", 0.25), **kw)
-    else:
-        cell = Cell.build(v, outlet=int(outlet), **kw)
-    return _with_profile(cell, params.get("speed_profile"))
-
-
-#: Default domain of the gain certificate (Omega of MATH §6): delta as a fraction of the
-#: cell's shortest face, orientation range (radians) and speed ratio |q_dot|/|X|.
-GAIN_DEFAULTS = {"delta_frac": 0.1, "goal_delta_frac": 0.1, "theta_lo": 0.1, "theta_hi": 1.5,
-                 "speed_ratio": (0.5, 2.0), "rtol": 0.05, "max_seconds": 60.0}
-
-
-#: Open upper end of ``delta_frac`` and ``goal_delta_frac``: from 1/2 on, the excluded discs
-#: around the two ends of a cell's shortest face meet and cover that face.
-MAX_DELTA_FRAC = 0.5
-
-
-def _finite_in(opts: dict, key: str, lo: float, hi: float) -> float:
-    try:
-        v = float(opts[key])
-    except (TypeError, ValueError):
-        raise InputError(f"gain option {key} must be a number, got {opts[key]!r}") from None
-    if not lo < v < hi:
-        raise InputError(f"gain option {key} must be in ({lo:g}, {hi:g}), got {v:g}")
-    return v
-
-
-def check_gain_options(gain: dict) -> dict:
-    r"""The gain options over :data:`GAIN_DEFAULTS`, validated (before any work).
-
-    ``0 < delta_frac, goal_delta_frac < 1/2`` (:data:`MAX_DELTA_FRAC`; a cell whose
-    domain is still empty is reported by :func:`verify.gain.bound.gain_bound`),
-    ``0 < theta_lo <= theta_hi <= pi/2``, ``0 < speed_ratio lo <= hi < inf``,
-    ``rtol > 0`` and ``max_seconds > 0`` (finite).
-
-    Raises
-    ------
-    InputError
-        An unknown key or a value out of range.
-
-    Examples
-    --------
-    >>> check_gain_options({"delta_frac": 0.2})["delta_frac"]
-    0.2
-    >>> check_gain_options({"delta_frac": 5})
-    Traceback (most recent call last):
-    ...
-    potnav.errors.InputError: gain option delta_frac must be in (0, 0.5), got 5
-    """
-    unknown = sorted(set(gain) - set(GAIN_DEFAULTS))
-    if unknown:
-        raise InputError(f"unknown gain option(s) {', '.join(unknown)}; known: {', '.join(GAIN_DEFAULTS)}")
-    opts = {**GAIN_DEFAULTS, **gain}
-    for key in ("delta_frac", "goal_delta_frac"):
-        opts[key] = _finite_in(opts, key, 0.0, MAX_DELTA_FRAC)
-    for key in ("theta_lo", "theta_hi"):
-        opts[key] = _finite_in(opts, key, 0.0, np.pi / 2 + 1e-15)
-    if not opts["theta_lo"] <= opts["theta_hi"]:
-        raise InputError(f"need theta_lo <= theta_hi, got {opts['theta_lo']:g} > {opts['theta_hi']:g}")
-    for key in ("rtol", "max_seconds"):
-        opts[key] = _finite_in(opts, key, 0.0, np.inf)
-    try:
-        lo, hi = (float(v) for v in opts["speed_ratio"])
-    except (TypeError, ValueError):
-        raise InputError(f"gain option speed_ratio must be a pair (lo, hi), got {opts['speed_ratio']!r}") from None
-    if not 0 < lo <= hi < np.inf:
-        raise InputError(f"need 0 < speed_ratio lo <= hi < inf, got ({lo:g}, {hi:g})")
-    opts["speed_ratio"] = (lo, hi)
-    return opts
-
-
-def cell_gain(vertices, outlet, goal, params: dict, *, kind: str, seed: int = 0, **gain) -> dict:
-    r"""The sound minimum gain of one cell (run in a worker), as plain data.
-
-    The goal cell's domain also excludes the ball of radius ``goal_delta_frac`` times the
-    shortest face around the goal (``domain["goal_delta"]``), where its field vanishes.
-    """
-    from verify.gain.bound import gain_bound
-
-    opts = check_gain_options(gain)
-    cell = _build_cell(vertices, outlet, goal, params)
-    v = cell.vertices
-    shortest = shortest_face(v)
-    extra = {"goal_delta": opts["goal_delta_frac"] * shortest} if cell.is_goal else {}
-    bound = gain_bound(cell, delta=opts["delta_frac"] * shortest, theta_lo=opts["theta_lo"],
-                       theta_hi=opts["theta_hi"], speed_ratio=tuple(opts["speed_ratio"]), kind=kind,
-                       rtol=opts["rtol"], max_seconds=opts["max_seconds"], seed=seed, **extra)
-    doc = bound.to_dict()
-    doc["domain"]["delta_frac"] = opts["delta_frac"]
-    if cell.is_goal:
-        doc["domain"]["goal_delta_frac"] = opts["goal_delta_frac"]
-    return doc
-
-
-def _gain_check(i: int, g: dict) -> CheckResult:
-    status = Status.parse(g["status"])
-    msg = (f"K_min = {g['K_min']:.6g} (falsifier {g['K_found']:.6g}, gap {g['gap']:.2%}) on the stated domain"
-           if isinstance(g["K_min"], float) else g["message"])
-    return CheckResult("gain.orientation", status, g["method"], msg,
-                       {k: g[k] for k in ("K_min", "K_found", "gap", "field", "domain", "seconds")}, cells=(i,))
-
-
-def _cell_task(vertices, outlet, goal, params: dict, seed: int, limits, gain, kind, fields: bool = True,
-               slices: bool = False, edecay=None, K: float = 20.0) -> dict:
-    out = {"checks": cell_field_checks(vertices, outlet, goal, params, seed=seed) if fields else [], "entry": {}}
-    if limits is not None:
-        sv = cell_savable_check(vertices, outlet, goal, params, U_max=limits[1], V_max=limits[0], seed=seed,
-                                slices=slices)
-        out["checks"] += sv["checks"]
-        out["entry"]["savable"] = sv["savable"]
-        out["slices"] = sv["slices"]
-    if gain is not None:
-        out["gain"] = cell_gain(vertices, outlet, goal, params, kind=kind, seed=seed, **gain)
-        if out["gain"] is not None:
-            out["entry"]["gain"] = out["gain"]
-    if edecay is not None:
-        from verify.edecay.certificate import cell_edecay
-
-        opts = dict(edecay)
-        g = out.get("gain")
-        if g is not None and g["field"] == "gradient" and isinstance(g["K_min"], float) and "gain" not in opts:
-            opts["gain_entry"] = g  # compare with the orientation route just certified, no second search
-        out["edecay"] = cell_edecay(vertices, outlet, goal, params, K=K, seed=seed, **opts)
-        if out["edecay"] is not None:
-            out["entry"]["edecay"] = out["edecay"]
-    return out
-
-
 def _run_cells(spec, executor: Executor, progress=None, limits=None, gain=None, kind="unit", fields=True,
                slices=False, edecay=None, K=20.0, profile=None):
     """Per-cell tasks through ``executor``.
@@ -364,9 +137,9 @@ def _run_cells(spec, executor: Executor, progress=None, limits=None, gain=None, 
     ``savable``, slice-figure data per cell or ``None``).
     """
     futures = [
-        executor.submit(_cell_task, c.tolist(), o, spec.goal.tolist(),
-                        {**spec.parameters, **({"speed_profile": profile[i]} if profile else {})}, i, limits, gain,
-                        kind, fields, slices, edecay, K)
+        executor.submit(run_cell_task, CellTask(
+            c.tolist(), o, spec.goal.tolist(), {**spec.parameters, **({"speed_profile": profile[i]} if profile else {})},
+            i, limits=limits, gain=gain, kind=kind, fields=fields, slices=slices, edecay=edecay, K=K))
         for i, (c, o) in enumerate(zip(spec.cells, spec.outlet))
     ]
     checks, entries, slice_data = [], [], []
@@ -376,10 +149,8 @@ def _run_cells(spec, executor: Executor, progress=None, limits=None, gain=None, 
               for d in res["checks"]]
         g = res.get("gain")
         if g is not None:
-            cs.append(_gain_check(i, g))
+            cs.append(gain_check(i, g))
         if res.get("edecay") is not None:
-            from verify.edecay.certificate import edecay_check
-
             cs.append(edecay_check(res["edecay"], i))
         checks.append(cs)
         entries.append(res["entry"])
@@ -548,7 +319,7 @@ def certify(path, *, goal=None, method: str = "auto", K: float = 20.0, V_max: fl
             built = [EnvelopeSpeed.build(c, U_max=float(U_max), V_max=float(V_max), seed=PROFILE_SEED)
                      for c in dep.cells]
             dep = dataclasses.replace(dep, cells=tuple(c.with_speed_profile(p) for c, p in zip(dep.cells, built)))
-            profile = [_profile_fields(p) for p in built]
+            profile = [profile_fields(p) for p in built]
         automaton = build_automaton(dep, K=K, V_max=V_max, U_max=U_max, field_kind=field_kind)
         checks += [check_mode_order(automaton), check_guards(automaton, spec)]
         run = dict(progress=progress, limits=limits, gain=gain, kind=field_kind, fields=fields,

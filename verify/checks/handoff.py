@@ -35,9 +35,10 @@ import numpy as np
 from potnav.arrays import as_real
 from potnav.errors import InputError
 from potnav.save import braking_margin, inlet_lines, nominal_limits
-from verify.interval.arithmetic import GradInterval, Interval, field_pipeline_seeded, mean_value
+from verify.interval.arithmetic import GradInterval, Interval, mean_value
+from verify.interval.field import field_pipeline_seeded
 from verify.result import CheckResult
-from verify.savable.estimate import clopper_pearson_upper
+from verify.savable.labels import clopper_pearson_upper
 
 __all__ = ["DOMAINS", "OutletProof", "handoff_domains", "prove_outlet", "check_handoffs"]
 

@@ -33,7 +33,7 @@ import numpy as np
 
 from potnav.polygon import polygon_area
 from verify.result import CheckResult
-from verify.savable.estimate import clopper_pearson_upper, sample_states
+from verify.savable.labels import clopper_pearson_upper, sample_states
 
 __all__ = ["random_starts", "check_hybrid_runs"]
 

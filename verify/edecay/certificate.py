@@ -110,174 +110,25 @@ import logging
 import math
 import time
 from dataclasses import dataclass, field
-from types import MappingProxyType, SimpleNamespace
+from types import MappingProxyType
 
 import numpy as np
 
 from potnav.arrays import as_points, as_real, readonly
 from potnav.errors import InputError
 from potnav.polygon import shortest_face
-from verify.interval.arithmetic import Interval, enclose
+from verify.edecay import geometry
+from verify.edecay.geometry import (
+    UP_FACTOR,
+    boxes_meet_domain,
+    exit_vertices,
+    in_domain,
+)
 from verify.result import Status, plain
 
-__all__ = [
-    "EDecayCertificate",
-    "cell_edecay",
-    "compare_routes",
-    "edecay_certificate",
-    "edecay_check",
-    "sample_states",
-    "unit_exit_certified",
-]
+__all__ = ['edecay_certificate', 'EDecayCertificate']
 
 logger = logging.getLogger(__name__)
-
-_UP = 1.0 + 2.0**-50  # a few ulps: round a positive float result up
-
-
-# ------------------------------------------------------------------ geometry
-def _segment_feet(p, a, e) -> np.ndarray:
-    """Nearest points to ``p`` ``(..., 2)`` on the segments ``a + t e``, ``t`` in ``[0, 1]`` (``(m, 2)`` each): ``(..., m, 2)``."""
-    t = np.einsum("...mi,mi->...m", p[..., None, :] - a, e) / np.einsum("mi,mi->m", e, e)
-    return a + np.clip(t, 0.0, 1.0)[..., None] * e
-
-
-def _inlet_distance(cell, q) -> np.ndarray:
-    """Distance from ``q`` ``(..., 2)`` to the union of the inlet faces (every face but the outlet), ``(...,)``."""
-    v = np.asarray(cell.vertices, dtype=float)
-    keep = np.arange(len(v)) != cell.outlet
-    foot = _segment_feet(q, v[keep], (np.roll(v, -1, axis=0) - v)[keep])
-    return np.min(np.linalg.norm(foot - q[..., None, :], axis=-1), axis=-1)
-
-
-def unit_exit_certified(cell, q, qdot, *, K: float, rel_margin: float = 1e-9) -> np.ndarray:
-    r"""Claim (a) for the ``unit`` field: the trajectory leaves the cell only through the outlet face.
-
-    Closed loop :math:`\ddot q = K(\hat X - \dot q) + D\hat X\,\dot q`, so with
-    :math:`e = \dot q - \hat X`, :math:`|e(t)| = |e_0|e^{-Kt}`, and
-    :math:`\dot\gamma = 
-abla\gamma^T\dot q = -|X|(1 + \hat X^Te)` (:math:`
-abla\gamma = -X`).
-    *Proof.*  Let :math:`t_1 = \max(0, \ln|e_0|/K)`.  For :math:`t > t_1`, :math:`|e| < 1`, so
-    :math:`\dot\gamma < 0` wherever :math:`X 
-e 0` (every point of the open cell).  On
-    :math:`[0, t_1]`, :math:`|\dot q| \le 1 + |e_0|e^{-Kt}`, so the path stays within distance
-
-    .. math::
-
-        r = \int_0^{t_1} (1 + |e_0|e^{-Kt})\,dt = rac{\ln|e_0| + |e_0| - 1}{K}
-        \quad (r = 0 	ext{ if } |e_0| \le 1)
-
-    of :math:`q_0`.  If every inlet face is farther than ``r`` from :math:`q_0`, the path meets
-    no inlet face on :math:`[0, t_1]` (it may leave through the outlet: allowed); at
-    :math:`t_1` it is in the open cell, where :math:`\gamma < V_b` (strong maximum principle
-    for :math:`\gamma_d` on the open disk), and :math:`\gamma` decreases afterwards, while it
-    tends to :math:`V_b` at every inlet-face point other than the exit vertices (closed
-    outlet face).  So the path cannot reach an inlet face.  No bound on :math:`|X|` is used.
-
-    Certified: ``q`` in the open cell and :math:`d_{inlet}(q) > r(1 + 	ext{rel\_margin})` (the
-    margin covers float rounding of :math:`\hat X`, ``r`` and the distance: :math:`\hat X` is
-    accurate to ~1e-14 relative up to the exit vertices, :mod:`potnav.exitframe`).
-
-    Parameters
-    ----------
-    cell : potnav.cell.Cell
-        An outlet cell.
-    q, qdot : array_like (..., 2)
-    K : float, keyword-only
-        Positive gain.
-    rel_margin : float, keyword-only
-
-    Returns
-    -------
-    numpy.ndarray (...,) bool
-
-    Examples
-    --------
-    >>> from potnav.cell import Cell
-    >>> cell = Cell.build([[0, 0], [1, 0], [1, 1], [0, 1]], outlet=2)
-    >>> unit_exit_certified(cell, [[0.5, 0.5]] * 2, [[0, 1], [0, -3]], K=10.0).tolist()  # r = 0, 0.44
-    [True, True]
-    >>> unit_exit_certified(cell, [[0.5, 0.2]], [[0, -3]], K=10.0).tolist()  # bottom face within r
-    [False]
-    """
-    if cell.is_goal:
-        raise InputError("the exit claim needs an outlet cell")
-    K = as_real(K, name="K", positive=True)
-    q, qdot = np.broadcast_arrays(as_points(q, name="q"), as_points(qdot, name="qdot"))
-    with np.errstate(all="ignore"):
-        e0 = np.hypot(*np.moveaxis(qdot - cell.field(q, kind="unit"), -1, 0)) * _UP
-        r = np.where(e0 > 1.0, (np.log(np.maximum(e0, 1.0)) + e0 - 1.0) / K, 0.0) * _UP
-    inside = cell.contains(q) & (np.min(cell.distances(q), axis=-1) > 0)
-    return inside & np.isfinite(e0) & (_inlet_distance(cell, q) > r * (1.0 + rel_margin))
-
-
-def _exit_vertices(cell) -> np.ndarray:
-    """The two endpoints of the outlet face, ``(2, 2)``."""
-    n = len(cell.vertices)
-    return cell.vertices[[cell.outlet, (cell.outlet + 1) % n]]
-
-
-def _in_domain(cell, q, delta_e: float) -> np.ndarray:
-    """``q`` in the closed cell and at least ``delta_e`` from both exit vertices, ``(...,)``."""
-    ex = _exit_vertices(cell)
-    d2 = np.sum((q[..., None, :] - ex) ** 2, axis=-1)
-    return cell.contains(q) & np.all(d2 >= delta_e * delta_e, axis=-1)
-
-
-def _boxes_meet_domain(cell, boxes: np.ndarray, delta_e: float) -> np.ndarray:
-    r"""False only for boxes ``(k, 4)`` without interior points of the cell, or inside an exit ball.
-
-    A box whose enclosure of some :math:`d_i` has ``hi <= 0`` has no interior point; every
-    point of the closed cell lies in a box of the cover that has interior points, so the
-    kept boxes still cover :math:`D_e` (the tests round outward).
-    """
-    x, y = Interval(boxes[:, 0], boxes[:, 1]), Interval(boxes[:, 2], boxes[:, 3])
-    keep = np.ones(boxes.shape[0], dtype=bool)
-    for (nx, ny), off in zip(cell.normals.tolist(), cell.offsets.tolist()):
-        keep &= (x * nx + y * ny - off).hi > 0
-    r2 = np.nextafter(delta_e * delta_e, -np.inf)
-    for vx, vy in _exit_vertices(cell).tolist():
-        keep &= ((x - vx).square() + (y - vy).square()).hi >= r2
-    return keep
-
-
-def _closest_in_cell(cell, p: np.ndarray) -> np.ndarray:
-    """The point of the closed cell nearest to each ``p`` ``(k, 2)`` (``p`` itself inside), ``(k, 2)``."""
-    v = cell.vertices
-    foot = _segment_feet(p, v, np.roll(v, -1, axis=0) - v)  # (k, n, 2)
-    d2 = np.sum((foot - p[:, None, :]) ** 2, axis=-1)
-    near = foot[np.arange(p.shape[0]), np.argmin(d2, axis=1)]
-    inside = np.all(cell.distances(p) >= 0.0, axis=-1)
-    return np.where(inside[:, None], p, near)
-
-
-# ------------------------------------------------------------------ box bounds
-def _box_bounds(cell, boxes: np.ndarray, *, gamma_tol: float):
-    r"""Per box ``(k, 4)``: sound :math:`\gamma_{lo}`, sound :math:`|X|` lower bound, anchor data.
-
-    The anchor ``a`` is the point of the closed cell nearest to the box centre; the
-    enclosures are taken over the box grown to hold ``a`` (the centre itself for boxes
-    around an interior centre), so the segment from ``a`` to any point of the box in the
-    cell lies in the grown box and in the cell.  Returns ``(gamma_lo, X_lo, a, gamma_a,
-    X_a)``; the last two are float values of :math:`\gamma` and :math:`|X|` at ``a``.
-    """
-    a = _closest_in_cell(cell, np.stack([0.5 * (boxes[:, 0] + boxes[:, 1]), 0.5 * (boxes[:, 2] + boxes[:, 3])], -1))
-    x = Interval(np.minimum(boxes[:, 0], a[:, 0]), np.maximum(boxes[:, 1], a[:, 0]))
-    y = Interval(np.minimum(boxes[:, 2], a[:, 1]), np.maximum(boxes[:, 3], a[:, 1]))
-    with np.errstate(over="ignore", divide="ignore", invalid="ignore"):
-        X0, X1 = enclose(cell, x, y, kind="gradient", post=lambda X, DX: X)
-        mig = [np.where(v.lo > 0, v.lo, np.where(v.hi < 0, -v.hi, 0.0)) for v in (X0, X1)]
-        X_lo = (Interval.point(mig[0]).square() + Interval.point(mig[1]).square()).sqrt().lo
-        X_lo = np.where(np.isfinite(X_lo), X_lo, 0.0)
-        g_a = cell.potential(a)
-        X_a = np.hypot(*cell.field(a, kind="gradient").T)
-        ga = np.where(np.isfinite(g_a), g_a, 0.0)
-        widen = Interval(np.full_like(ga, -gamma_tol), np.full_like(ga, gamma_tol))
-        g = Interval.point(ga) + widen - X0 * (x - a[:, 0]) - X1 * (y - a[:, 1])
-        g_lo = np.where(np.isfinite(g_a) & np.isfinite(g.lo), np.maximum(g.lo, 0.0), 0.0)
-    return g_lo, X_lo, a, g_a, X_a
-
 
 # ------------------------------------------------------------------ the result
 @dataclass(frozen=True, eq=False)
@@ -373,9 +224,9 @@ class EDecayCertificate:
         qdot = as_points(qdot, name="qdot")
         q, qdot = np.broadcast_arrays(q, qdot)
         with np.errstate(all="ignore"):
-            inside = _in_domain(self.cell, q, self.delta_e)
+            inside = in_domain(self.cell, q, self.delta_e)
             X = self.cell.field(q, kind="gradient")
-            e = np.hypot(*np.moveaxis(qdot - X, -1, 0)) * _UP
+            e = np.hypot(*np.moveaxis(qdot - X, -1, 0)) * UP_FACTOR
             g = self.cell.potential(q) + self.gamma_rtol * self.V_b
         ok = inside & np.isfinite(e) & np.isfinite(g)
         return ok, np.where(ok, e, np.inf), np.where(ok, g, np.inf)
@@ -388,7 +239,7 @@ class EDecayCertificate:
             return e, g, aligned, None
         K = as_real(K, name="K", positive=True)
         with np.errstate(over="ignore", invalid="ignore"):
-            cs = (g + e * e / (8.0 * K) * _UP) * _UP
+            cs = (g + e * e / (8.0 * K) * UP_FACTOR) * UP_FACTOR
         return e, g, aligned, cs
 
     def c_star(self, q, qdot, *, K: float) -> np.ndarray:
@@ -443,7 +294,7 @@ class EDecayCertificate:
         ok, _, g = self._state(q, qdot)
         q, qdot = np.broadcast_arrays(as_points(q, name="q"), as_points(qdot, name="qdot"))
         with np.errstate(all="ignore"):
-            e = np.hypot(*np.moveaxis(qdot - self.cell.field(q, kind="unit"), -1, 0)) * _UP
+            e = np.hypot(*np.moveaxis(qdot - self.cell.field(q, kind="unit"), -1, 0)) * UP_FACTOR
         return ok & (g < self.V_b) & (self.m_lo_at(g) > 0) & (e < 1.0 - 2.0**-40)
 
     def alignment_time(self, q, qdot, *, K: float) -> np.ndarray:
@@ -456,7 +307,7 @@ class EDecayCertificate:
         e, _, aligned, cs = self._claims(q, qdot, K)
         m = self.m_lo_at(cs)
         with np.errstate(divide="ignore", invalid="ignore"):
-            t = np.maximum(0.0, np.log(e / m) / K) * _UP
+            t = np.maximum(0.0, np.log(e / m) / K) * UP_FACTOR
         t = np.where((cs < self.V_b) & (m > 0), t, np.inf)
         return np.where(aligned, 0.0, t)
 
@@ -473,8 +324,8 @@ class EDecayCertificate:
         m = self.m_lo_at(c)
         good = (b | (cs < self.V_b)) & (m > 0)
         with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
-            t2 = np.maximum(0.0, np.log(e / (2.0 * m)) / K) * _UP
-            T = (t2 + c / (m * m) * _UP + np.minimum(e, 2.0 * m) / (m * K) * _UP) * _UP
+            t2 = np.maximum(0.0, np.log(e / (2.0 * m)) / K) * UP_FACTOR
+            T = (t2 + c / (m * m) * UP_FACTOR + np.minimum(e, 2.0 * m) / (m * K) * UP_FACTOR) * UP_FACTOR
         return np.where(good, T, np.inf)
 
     @property
@@ -582,7 +433,7 @@ def _local_min(cell, q0, c: float, delta_e: float, tol: float, scale: float, max
     """
     from scipy.optimize import minimize
 
-    ex = _exit_vertices(cell)
+    ex = exit_vertices(cell)
     s2 = scale * scale
 
     def f(z):
@@ -624,6 +475,7 @@ def edecay_certificate(
     falsifier_maxiter: int = 30,
     consistency_rtol: float = 1e-9,
     cell_index: int | None = None,
+    box_bounds=None,
 ) -> EDecayCertificate:
     r"""Certify :math:`m_{lo}(c_j) \le m(c_j)` on ``levels`` levels :math:`c_j = jV_b/(n+1)`, beside a falsifier.
 
@@ -654,6 +506,10 @@ def edecay_certificate(
     consistency_rtol : float, keyword-only
         ``m_found < m_lo * (1 - consistency_rtol)`` marks ``failed``.
     cell_index : int or None, keyword-only
+    box_bounds : callable or None, keyword-only
+        ``box_bounds(cell, boxes, gamma_tol=...)``, the enclosures on boxes (default
+        :func:`verify.edecay.geometry.box_bounds`).  An injection point for tests: with a
+        wrong one the falsifier finds ``m_found < m_lo`` and the status is ``failed``.
 
     Returns
     -------
@@ -676,6 +532,7 @@ def edecay_certificate(
     ([True], [False])
     """
     t0 = time.perf_counter()
+    bounds = geometry.box_bounds if box_bounds is None else box_bounds
     if getattr(cell, "is_goal", True) or cell.outlet is None:
         raise InputError("the velocity-error certificate is implemented for outlet cells only")
     v = cell.vertices
@@ -701,11 +558,11 @@ def edecay_certificate(
     act = np.zeros((0, 4))
     converged = False
     while True:
-        boxes = boxes[_boxes_meet_domain(cell, boxes, delta_e)]
+        boxes = boxes[boxes_meet_domain(cell, boxes, delta_e)]
         if boxes.shape[0]:
-            g_lo, X_lo, a, g_a, X_a = _box_bounds(cell, boxes, gamma_tol=tol)
+            g_lo, X_lo, a, g_a, X_a = bounds(cell, boxes, gamma_tol=tol)
             n_eval += boxes.shape[0]
-            use = _in_domain(cell, a, delta_e)
+            use = in_domain(cell, a, delta_e)
             samples.add(a[use], g_a[use], X_a[use])
             keep = g_lo <= c[-1]
             act = np.concatenate([act, boxes[keep]])
@@ -749,7 +606,7 @@ def edecay_certificate(
         starts = pts[np.sort(np.unique(pts, axis=0, return_index=True)[1])]
         for q0 in starts[:falsifier_starts]:
             z = _local_min(cell, q0, float(c[jj]), delta_e, tol, max(m_s[jj], 1e-300), falsifier_maxiter)
-            if _in_domain(cell, z, delta_e) and float(cell.potential(z)) + tol <= c[jj]:
+            if in_domain(cell, z, delta_e) and float(cell.potential(z)) + tol <= c[jj]:
                 samples.add(z[None], np.atleast_1d(cell.potential(z)), np.atleast_1d(np.hypot(*cell.field(z))))
     m_found, found_q = samples.running()
     status = "proven"
@@ -771,221 +628,3 @@ def edecay_certificate(
     )
 
 
-# ------------------------------------------------------------------ comparison
-def sample_states(cell, n: int, *, speed_ratio=(0.25, 4.0), seed: int = 0) -> tuple[np.ndarray, np.ndarray, dict]:
-    r"""Random states: ``q`` uniform in the cell, :math:`\dot q = s|X|R(\sigma\vartheta)\hat X`.
-
-    :math:`\vartheta` uniform in :math:`[0, \pi]`, :math:`\sigma = \pm1`, ``s`` log-uniform in
-    ``speed_ratio``; ``X`` is the gradient field.
-
-    Parameters
-    ----------
-    cell : potnav.cell.Cell
-    n : int
-    speed_ratio : (float, float), keyword-only
-    seed : int, keyword-only
-
-    Returns
-    -------
-    q, qdot : numpy.ndarray, shape (n, 2)
-    params : dict
-        ``theta`` (unsigned, radians) and ``s``, arrays ``(n,)``.
-
-    Examples
-    --------
-    >>> from potnav.cell import Cell
-    >>> cell = Cell.build([[0, 0], [1, 0], [1, 1], [0, 1]], outlet=2)
-    >>> q, qd, p = sample_states(cell, 5)
-    >>> q.shape, qd.shape, bool(np.all(cell.contains(q)))
-    ((5, 2), (5, 2), True)
-    """
-    s_lo, s_hi = (float(x) for x in speed_ratio)
-    if not 0 < s_lo <= s_hi < np.inf:
-        raise InputError(f"need 0 < speed_ratio lo <= hi < inf, got {speed_ratio!r}")
-    rng = np.random.default_rng(seed)
-    lo, hi = cell.vertices.min(axis=0), cell.vertices.max(axis=0)
-    q = np.zeros((0, 2))
-    while q.shape[0] < n:
-        p = rng.uniform(lo, hi, size=(2 * n + 16, 2))
-        q = np.concatenate([q, p[np.all(cell.distances(p) > 0, axis=-1)]])
-    q = q[:n]
-    theta = rng.uniform(0.0, np.pi, n)
-    ang = theta * rng.choice([-1.0, 1.0], n)
-    s = np.exp(rng.uniform(np.log(s_lo), np.log(s_hi), n))
-    with np.errstate(all="ignore"):
-        X = cell.field(q, kind="gradient")
-    ca, sa = np.cos(ang), np.sin(ang)
-    qd = s[:, None] * np.stack([ca * X[:, 0] - sa * X[:, 1], sa * X[:, 0] + ca * X[:, 1]], axis=-1)
-    return q, qd, {"theta": theta, "s": s}
-
-
-def compare_routes(cert: EDecayCertificate, *, K_values, gain=None, n_states: int = 2000,
-                   speed_ratio=(0.25, 4.0), seed: int = 0) -> dict:
-    r"""Fractions of random states certified by (a), (b), (b) after :math:`t^*`, and the orientation route.
-
-    The orientation route (:func:`verify.gain.bound.gain_bound`, Lemma 3.3) certifies a state
-    when it lies in ``Omega`` (``delta`` from every vertex, orientation in
-    ``[theta_lo, theta_hi]``, speed ratio in range) and ``K > K_min``: then
-    :math:`\eta_u` decreases, hence :math:`\dot q^TX > 0`, *while the state stays in
-    Omega*; invariance of ``Omega`` is not proven (a state whose orientation drops below
-    ``theta_lo`` or whose speed ratio leaves the range leaves ``Omega``).  The fractions are
-    estimates over ``n_states`` samples (standard error at most :math:`0.5/\sqrt n`).
-
-    Parameters
-    ----------
-    cert : EDecayCertificate
-    K_values : sequence of float
-        Positive gains.
-    gain : verify.gain.bound.GainBound or None, keyword-only
-        The orientation-route certificate of the same cell (gradient field); ``None``
-        leaves that column out.
-    n_states : int, keyword-only
-    speed_ratio : (float, float), keyword-only
-        Sampled range of :math:`|\dot q|/|X|` (see :func:`sample_states`).
-    seed : int, keyword-only
-
-    Returns
-    -------
-    dict
-        ``states`` (how they were sampled), ``rows`` (one per ``K``: ``K``, ``exit``,
-        ``aligned``, ``aligned_after``, ``exit_time_median``, ``orientation``, ``K_min``,
-        and with ``gain`` also ``exit_and_orientation``, ``in_omega``,
-        ``exit_given_omega``, ``aligned_given_omega``), ``notes``.
-
-    Examples
-    --------
-    >>> from potnav.cell import Cell
-    >>> cell = Cell.build([[0, 0], [1, 0], [1, 1], [0, 1]], outlet=2)
-    >>> cert = edecay_certificate(cell, levels=4, rtol=0.3, falsifier_starts=0)
-    >>> out = compare_routes(cert, K_values=[1.0, 10.0], n_states=200)
-    >>> [r["exit"] <= s["exit"] for r, s in zip(out["rows"], out["rows"][1:])]
-    [True]
-    """
-    K_values = [as_real(k, name="K", positive=True) for k in K_values]
-    cell = cert.cell
-    q, qd, p = sample_states(cell, int(n_states), speed_ratio=speed_ratio, seed=seed)
-    aligned = cert.certified_aligned(q, qd)
-    in_omega = None
-    if gain is not None:
-        from verify.gain.bound import omega_contains
-
-        dom = gain.domain
-        s_lo, s_hi = dom["speed_ratio"]
-        in_omega = (omega_contains(cell, q, delta=dom["delta"]) & (p["theta"] >= dom["theta_lo"])
-                    & (p["theta"] <= dom["theta_hi"]) & (p["s"] >= s_lo) & (p["s"] <= s_hi))
-    rows = []
-    for K in K_values:
-        ex = cert.certified_exit(q, qd, K=K)
-        ts = cert.alignment_time(q, qd, K=K)
-        T = cert.exit_time_bound(q, qd, K=K)
-        row = {"K": K, "exit": float(ex.mean()), "aligned": float(aligned.mean()),
-               "aligned_after": float(np.isfinite(ts).mean()),
-               "exit_time_median": float(np.median(T[np.isfinite(T)])) if np.any(np.isfinite(T)) else math.inf,
-               "orientation": None, "K_min": None}
-        if in_omega is not None:
-            row["K_min"] = gain.K_min
-            row["orientation"] = float((in_omega & (K > gain.K_min)).mean())
-            row["exit_and_orientation"] = float((in_omega & (K > gain.K_min) & ex).mean())
-            n_om = max(int(in_omega.sum()), 1)  # the same states, restricted to Omega
-            row["in_omega"] = float(in_omega.mean())
-            row["exit_given_omega"] = float((in_omega & ex).sum() / n_om)
-            row["aligned_given_omega"] = float((in_omega & aligned).sum() / n_om)
-        rows.append(row)
-    return plain({
-        "states": {"n": int(n_states), "seed": seed, "q": "uniform in the cell", "theta": "uniform [0, pi], both signs",
-                   "speed_ratio": list(speed_ratio), "speed": "log-uniform"},
-        "rows": rows,
-        "notes": ["fractions are sample estimates (standard error <= 0.5/sqrt(n))",
-                  "aligned (b) holds for every K >= 0; exit (a) and aligned_after depend on K",
-                  "orientation: state in Omega and K > K_min; proves eta_u decreasing only while the state "
-                  "stays in Omega (invariance of Omega is not proven)"],
-    })
-
-
-def edecay_check(doc: dict, i: int):
-    r"""The :class:`verify.result.CheckResult` ``gain.edecay`` of cell ``i`` from :func:`cell_edecay`'s dict.
-
-    Examples
-    --------
-    >>> d = cell_edecay([[0, 0], [1, 0], [1, 1], [0, 1]], 2, [0.5, 2.0], {}, K=5.0, levels=4, rtol=0.3,
-    ...                 falsifier_starts=0, compare=False)
-    >>> r = edecay_check(d, 0)
-    >>> r.name, r.status, r.cells
-    ('gain.edecay', 'proven', (0,))
-    """
-    from verify.result import CheckResult
-
-    m_lo = doc["m_lo"]
-    msg = (f"m_lo from {m_lo[-1]:.6g} to {m_lo[0]:.6g} on {len(m_lo)} levels, gap {doc['gap']:.2%}; "
-           f"exit-ball radius {doc['domain']['delta_e']:.3g}" if doc["status"] == "proven" else doc["message"])
-    keys = ("m_lo", "m_found", "gap", "domain", "converged", "seconds")
-    return CheckResult("gain.edecay", doc["status"], doc["method"], msg, {k: doc[k] for k in keys}, cells=(i,))
-
-
-def cell_edecay(vertices, outlet, goal, params: dict, *, K: float, seed: int = 0, **options) -> dict | None:
-    r"""The velocity-error certificate of one cell as plain data (run in a worker); ``None`` for the goal cell.
-
-    Parameters
-    ----------
-    vertices : array_like, shape (n, 2)
-    outlet : int or None
-    goal : array_like, shape (2,)
-    params : dict
-        Deployment parameters (``V_b``, ``eps_frac``, ``goal_a``).
-    K : float, keyword-only
-        The deployment's gain; the comparison runs at ``K * K_factors`` and, when the
-        orientation route gives a finite ``K_min``, at ``1.01 K_min`` and ``2 K_min``.
-    seed : int, keyword-only
-    **options
-        ``K_factors`` (default ``(0.25, 0.5, 1, 2, 4)``), ``compare`` (default True),
-        ``n_states`` (2000), ``speed_ratio`` ((0.25, 4)), ``gain`` (options over
-        :data:`verify.certify.driver.GAIN_DEFAULTS` for the orientation route, gradient field;
-        ``False`` to skip it), ``gain_entry`` (a gradient-field :meth:`verify.gain.bound.GainBound.to_dict`
-        already computed for this cell, used instead of a new search); the rest go to
-        :func:`edecay_certificate`.
-
-    Returns
-    -------
-    dict or None
-        :meth:`EDecayCertificate.to_dict` plus ``K`` and ``comparison``.
-
-    Examples
-    --------
-    >>> d = cell_edecay([[0, 0], [1, 0], [1, 1], [0, 1]], 2, [0.5, 2.0], {"V_b": 1.0}, K=5.0,
-    ...                 levels=4, rtol=0.3, falsifier_starts=0, compare=False)
-    >>> d["status"], d["field"], d["K"]
-    ('proven', 'gradient', 5.0)
-    >>> cell_edecay([[0, 0], [1, 0], [1, 1], [0, 1]], None, [0.5, 0.5], {}, K=5.0) is None
-    True
-    """
-    from verify.certify.driver import _build_cell, cell_gain
-
-    if outlet is None:
-        return None
-    K = as_real(K, name="K", positive=True)
-    factors = options.pop("K_factors", (0.25, 0.5, 1.0, 2.0, 4.0))
-    compare = options.pop("compare", True)
-    n_states = options.pop("n_states", 2000)
-    speed_ratio = options.pop("speed_ratio", (0.25, 4.0))
-    gain_opts = options.pop("gain", {})
-    gain_entry = options.pop("gain_entry", None)
-    cell = _build_cell(vertices, outlet, goal, params)
-    cert = edecay_certificate(cell, **options)
-    doc = cert.to_dict()
-    doc["K"] = K
-    if compare:
-        g = None
-        if gain_entry is None and gain_opts is not False:  # the orientation route, as certify runs it
-            gain_entry = cell_gain(vertices, outlet, goal, params, kind="gradient", seed=seed, **gain_opts)
-        if gain_entry is not None:
-            if gain_entry.get("field") != "gradient":
-                raise InputError(f"the comparison needs the gradient field's gain entry, got {gain_entry.get('field')!r}")
-            g = SimpleNamespace(K_min=float(gain_entry["K_min"]), domain=dict(gain_entry["domain"]))
-        Ks = [K * float(f) for f in factors]
-        if g is not None and np.isfinite(g.K_min) and g.K_min > 0:
-            Ks += [1.01 * g.K_min, 2.0 * g.K_min]  # where the orientation route starts to certify
-        doc["comparison"] = compare_routes(cert, K_values=sorted(Ks), gain=g, n_states=n_states,
-                                           speed_ratio=speed_ratio, seed=seed)
-        if g is not None:
-            doc["comparison"]["gain"] = {k: gain_entry[k] for k in ("K_min", "K_found", "status", "domain")}
-    return doc

@@ -1,16 +1,16 @@
-"""A sound minimum gain K for a cell (MATH.md section 6): the bound, its symbolic ratio, figure data.
+"""A sound minimum gain K for a cell (MATH.md section 6): the bound, its domain, curves, figure data.
 
-Modules: :mod:`verify.gain.bound` (domain, boxes, branch and bound, falsifier, curves),
-:mod:`verify.gain.symbolic` (sympy derivation of the ratio A/B), :mod:`verify.gain.mpfield`
+Modules: :mod:`verify.gain.bound` (the result and the branch and bound beside a falsifier),
+:mod:`verify.gain.ratio` (the reduced ratio A/B and its box bounds), :mod:`verify.gain.domain`
+(the domain Omega), :mod:`verify.gain.curves` (K_min curves, the sampled heat map),
+:mod:`verify.gain.symbolic` (sympy derivation of the ratio), :mod:`verify.gain.mpfield`
 (a 60-digit reference field), :mod:`verify.gain.kbounds` (figure data of ``potnav kbounds``).
 """
 
-from verify.gain.bound import (  # noqa: F401
-    GainBound, GainCurve, GainMap, gain_bound, gain_curve_delta, gain_curve_theta, ratio_at,
-    required_gain_map, omega_contains,
-)
+from verify.gain.bound import GainBound, gain_bound
+from verify.gain.curves import GainCurve, GainMap, gain_curve_delta, gain_curve_theta, required_gain_map
+from verify.gain.domain import omega_contains
+from verify.gain.ratio import ratio_at
 
-__all__ = [
-    'GainBound', 'GainCurve', 'GainMap', 'gain_bound', 'gain_curve_delta', 'gain_curve_theta',
-    'ratio_at', 'required_gain_map', 'omega_contains',
-]
+__all__ = ["GainBound", "gain_bound", "GainCurve", "GainMap", "gain_curve_delta", "gain_curve_theta",
+           "required_gain_map", "omega_contains", "ratio_at"]

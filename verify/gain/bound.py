@@ -62,7 +62,7 @@ goal shaping ``S``, speed profiles ``ConstantSpeed`` and ``CornerSlowdown``); in
 per slice, by the value at the slice midpoint plus half-width times an enclosure of
 :math:`|\partial_\vartheta(A/B)|` (derivatives checked by sympy); the quadratic in ``s``
 is maximized exactly with rounded interval operations, on each side of ``s = cos(theta)``
-with every ``M`` at the end its coefficient's sign selects (:func:`_value_bound`).  Every
+with every ``M`` at the end its coefficient's sign selects (:func:`value_bound`).  Every
 box of the initial cover is either dropped as provably outside ``Omega`` (conservative test:
 outside a face line, inside one excluded ball: a vertex ball or, in the goal cell, the goal
 ball; or, for a Cartesian box, inside the disk of a polar sector, which covers ``Omega``
@@ -84,7 +84,6 @@ undefined there); it is part of the stated domain (``domain["goal_delta"]``).
 from __future__ import annotations
 
 import logging
-import math
 import time
 from dataclasses import dataclass, field
 from types import MappingProxyType
@@ -93,244 +92,38 @@ import numpy as np
 
 from potnav.arrays import as_real
 from potnav.errors import InputError
+from verify.gain.domain import (
+    check_domain,
+    domain_dict,
+    domain_sectors,
+    empty_domain_error,
+    no_interval_reason,
+    omega_contains,
+)
+from verify.gain import ratio
+from verify.gain.ratio import (
+    pq_coefficients,
+    quad_argmax,
+    ratio_at,
+    reduced_frame,
+    slope_bound,
+    value_bound,
+    velocity_at,
+)
 from verify.interval.arithmetic import (
     GradInterval,
     Interval,
-    _dn,
-    _up,
-    field_pipeline_seeded,
     mean_value,
+    round_up,
     sin_cos,
     sin_cos_any,
-    speed_pipeline,
 )
+from verify.interval.field import field_pipeline_seeded
 from verify.result import Status, plain
 
-__all__ = [
-    "GainBound",
-    "GainCurve",
-    "GainMap",
-    "gain_bound",
-    "gain_curve_delta",
-    "gain_curve_theta",
-    "ratio_at",
-    "required_gain_map",
-    "omega_contains",
-]
+__all__ = ['gain_bound', 'GainBound']
 
 logger = logging.getLogger(__name__)
-
-
-# ---------------------------------------------------------------- the reduced ratio
-def _frame(X0, X1, D00, D01, D10, D11, mult=None):
-    r"""``(M_ee, M_ep, M_pe, M_pp)`` of the gradient field, or of :math:`Y = m\hat X` given ``mult``.
-
-    With :math:`e = \hat X`, :math:`p = e_\perp` and :math:`DY = e\nabla m^T + m(I - ee^T)DX/|X|`:
-    :math:`M_{ee} = \nabla m\cdot e`, :math:`M_{ep} = \nabla m\cdot p`,
-    :math:`M_{pe} = m\,p^TDX e/|X|`, :math:`M_{pp} = m\,p^TDX p/|X|` (for ``m > 0`` the
-    frame of ``Y`` is the frame of ``X``).  ``mult = (m, m_x, m_y)`` as
-    :func:`verify.interval.arithmetic.multiplier_pipeline` (``m_x = None``: constant ``m``, and then
-    :math:`M_{ee} = M_{ep} = 0` exactly).  Works on numpy arrays and on the interval types.
-    """
-    n2 = X0 * X0 + X1 * X1
-    inv_n = n2.sqrt().recip() if hasattr(n2, "sqrt") else 1.0 / np.sqrt(n2)
-    e0 = X0 * inv_n
-    e1 = X1 * inv_n
-    De0 = D00 * e0 + D01 * e1  # DX e
-    De1 = D10 * e0 + D11 * e1
-    Dp0 = D01 * e0 - D00 * e1  # DX p, p = (-e1, e0)
-    Dp1 = D11 * e0 - D10 * e1
-    M_pe = De1 * e0 - De0 * e1
-    M_pp = Dp1 * e0 - Dp0 * e1
-    if mult is None:
-        return e0 * De0 + e1 * De1, e0 * Dp0 + e1 * Dp1, M_pe, M_pp
-    m, mx, my = mult
-    f = inv_n * m
-    if mx is None:
-        return 0.0, 0.0, M_pe * f, M_pp * f
-    return mx * e0 + my * e1, my * e0 - mx * e1, M_pe * f, M_pp * f
-
-
-def _up_f(x):
-    """Upward-rounded copy of a float array (one ulp or more)."""
-    x = np.asarray(x, dtype=float)
-    return x + (np.abs(x) * 2.0**-52 + 2.0**-1074)
-
-
-def _PQ(M, c, sn, cot, sigma):
-    r"""``P_sigma, Q_sigma`` from the frame entries and :math:`c, \varsigma, \cot\vartheta`."""
-    M_ee, M_ep, M_pe, M_pp = M
-    P = (M_pp - M_ee) * c + (M_pe * (c * cot) - M_ep * sn) * float(sigma)
-    Q = M_pe * (cot * (-float(sigma))) - M_pp
-    return P, Q
-
-
-def _quad_max(P, Q, s_lo: float, s_hi: float) -> np.ndarray:
-    r"""Upper bound of :math:`\max_{s\in[s_{lo},s_{hi}]} sP + s^2Q` given upper bounds ``P``, ``Q``.
-
-    Since ``s > 0`` the quadratic is increasing in ``P`` and ``Q``; candidates are both
-    ends and the vertex :math:`-P^2/(4Q)` when ``Q < 0`` and :math:`-P/(2Q)` is in range.
-    Every candidate is rounded upward: each IEEE result (at most half an ulp off) is moved
-    up by at least one ulp (:func:`verify.interval.arithmetic._up`), ``s**2`` is taken at the end of
-    its enclosure that the sign of ``Q`` selects, and ``4|Q|`` is exact.
-    """
-    P = np.asarray(P, dtype=float)
-    Q = np.asarray(Q, dtype=float)
-    neg = Q < 0
-    with np.errstate(invalid="ignore", over="ignore", divide="ignore"):
-        ends = []
-        for s in (s_lo, s_hi):
-            s2 = s * s
-            s2 = np.where(neg, _dn(s2), _up(s2))
-            ends.append(_up(_up(P * s) + _up(Q * s2)))
-        ub = np.maximum(ends[0], ends[1])
-        sv = np.where(neg, -P / np.where(neg, 2.0 * Q, -1.0), -1.0)
-        inside = neg & (sv >= s_lo * (1 - 1e-9)) & (sv <= s_hi * (1 + 1e-9))
-        if np.any(inside):
-            vert = _up(_up(P * P) / (-4.0 * Q))  # Q < 0 there
-            ub = np.where(inside, np.maximum(ub, vert), ub)
-    ub = np.where(np.isnan(ub), np.inf, ub)
-    return ub
-
-
-def _value_bound(M, c, sn, sigma: float, s_lo: float, s_hi: float) -> np.ndarray:
-    r"""Upper bound of :math:`\max sP_\sigma + s^2Q_\sigma` over ``s`` in ``[s_lo, s_hi]`` and ``M`` in its intervals.
-
-    In :math:`sP + s^2Q` the coefficient of :math:`M_{ee}` is :math:`-sc \le 0`, of
-    :math:`M_{ep}` :math:`-\sigma\varsigma s`, of :math:`M_{pe}` :math:`\sigma s c(c - s)/\varsigma`
-    and of :math:`M_{pp}` :math:`s(c - s)`: their signs are fixed on ``s <= c`` and on
-    ``s >= c``.  On each side every ``M`` is put at the end its coefficient's sign selects
-    (exact for the linear dependence), then the quadratic in ``s`` is maximized; the sliver
-    ``s`` in ``[c.lo, c.hi]`` (``c`` is a tight enclosure) takes the interval bound.  This
-    keeps the correlation between ``P`` and ``Q`` that bounding them separately loses.
-    """
-    M_ee, M_ep, M_pe, M_pp = M
-    cot = c / sn
-    P, Q = _PQ(M, c, sn, cot, sigma)
-    a, b = np.maximum(c.lo, s_lo), np.minimum(c.hi, s_hi)
-    with np.errstate(invalid="ignore"):
-        out = np.where(a <= b, _quad_max(P.hi, Q.hi, a, b), -np.inf)
-    for below in (True, False):
-        pe = M_pe.hi if (sigma > 0) == below else M_pe.lo
-        pp = M_pp.hi if below else M_pp.lo
-        sel = tuple(Interval.point(v) for v in (M_ee.lo, M_ep.lo if sigma > 0 else M_ep.hi, pe, pp))
-        P, Q = _PQ(sel, c, sn, cot, sigma)
-        a, b = (np.full(c.lo.shape, s_lo), np.minimum(c.lo, s_hi)) if below else (np.maximum(c.hi, s_lo),
-                                                                                   np.full(c.lo.shape, s_hi))
-        with np.errstate(invalid="ignore"):
-            out = np.maximum(out, np.where(a <= b, _quad_max(P.hi, Q.hi, a, b), -np.inf))
-    return out
-
-
-def _dPQ(M, c, sn, inv_sn2, sigma):
-    r""":math:`\partial_\vartheta P_\sigma`, :math:`\partial_\vartheta Q_\sigma` (checked by :func:`verify.gain.symbolic.derived_facts`)."""
-    M_ee, M_ep, M_pe, M_pp = M
-    Pd = -(sn * (M_pp - M_ee)) - (c * ((1.0 + sn.square()) * inv_sn2 * M_pe + M_ep)) * sigma
-    return Pd, M_pe * inv_sn2 * sigma
-
-
-def _slope_bound(M, c, sn, inv_sn2, sigma: float, s_lo: float, s_hi: float) -> np.ndarray:
-    r"""Upper bound (``>= 0``) of :math:`|\partial_\vartheta(sP_\sigma + s^2Q_\sigma)|` over ``s``, ``M`` and the slice.
-
-    Interval bounds of :math:`P'`, :math:`Q'`, each end maximized over ``s`` (splitting at
-    the sign changes as :func:`_value_bound` does was measured slower: this term is
-    multiplied by the slice half-width).
-    """
-    Pd, Qd = _dPQ(M, c, sn, inv_sn2, sigma)
-    D = np.maximum(_quad_max(Pd.hi, Qd.hi, s_lo, s_hi), _quad_max(-Pd.lo, -Qd.lo, s_lo, s_hi))
-    return np.maximum(D, 0.0)
-
-
-def _quad_argmax(P, Q, s_lo: float, s_hi: float):
-    """Float ``(max, argmax)`` of :math:`sP + s^2Q` over ``[s_lo, s_hi]`` (for samples)."""
-    with np.errstate(invalid="ignore", divide="ignore"):
-        sv = np.clip(np.where(Q < 0, -P / np.where(Q < 0, 2.0 * Q, -1.0), s_lo), s_lo, s_hi)
-    v_lo = s_lo * P + s_lo * s_lo * Q
-    v_hi = s_hi * P + s_hi * s_hi * Q
-    v_v = sv * P + sv * sv * Q
-    s = np.where(v_hi > v_lo, s_hi, s_lo)
-    v = np.maximum(v_lo, v_hi)
-    s = np.where(v_v > v, sv, s)
-    v = np.maximum(v, v_v)
-    return np.where(np.isnan(v), -np.inf, v), s
-
-
-def ratio_at(cell, q, theta, s, sigma, *, kind: str = "gradient") -> np.ndarray:
-    r""":math:`A/B` at explicit states, from the float field and the *symbolic* ``A``, ``B``.
-
-    Parameters
-    ----------
-    cell : potnav.cell.Cell
-    q : array_like, shape (..., 2)
-    theta, s, sigma : array_like, shape (...,)
-        Orientation error, speed ratio, turn sign (states
-        :math:`\dot q = s|X|R(\sigma\vartheta)X/|X|`).
-    kind : {"gradient", "unit", "speed"}
-
-    Returns
-    -------
-    numpy.ndarray, shape (...,)
-        ``nan`` where ``B <= 0``.
-
-    Examples
-    --------
-    >>> from potnav.cell import Cell
-    >>> cell = Cell.build([[0, 0], [1, 0], [1, 1], [0, 1]], outlet=2)
-    >>> r = ratio_at(cell, [[0.3, 0.4]], [0.5], [1.0], [1.0])
-    >>> r.shape
-    (1,)
-    """
-    from verify.gain.symbolic import ratio_numeric
-
-    q = np.asarray(q, dtype=float)
-    with np.errstate(all="ignore"):  # the falsifier may probe a vertex: non-finite, rejected
-        X, DX = cell.field_and_jacobian(q, kind=kind)
-        qd = _velocity(X, theta, s, sigma)
-        return ratio_numeric(X, DX, qd)
-
-
-def _velocity(X, theta, s, sigma):
-    ang = np.asarray(sigma, dtype=float) * np.asarray(theta, dtype=float)
-    ca, sa = np.cos(ang), np.sin(ang)
-    s = np.asarray(s, dtype=float)
-    return np.stack([s * (ca * X[..., 0] - sa * X[..., 1]), s * (sa * X[..., 0] + ca * X[..., 1])], axis=-1)
-
-
-# ------------------------------------------------------------------- the domain
-def omega_contains(cell, q, *, delta: float, goal_delta: float | None = None) -> np.ndarray:
-    r"""Whether ``q`` lies in the closed cell, at least ``delta`` from every vertex and, in the
-    goal cell, at least ``goal_delta`` from the goal.
-
-    Parameters
-    ----------
-    cell : potnav.cell.Cell
-    q : array_like, shape (..., 2)
-    delta : float
-    goal_delta : float or None
-        Radius of the excluded ball around the goal (goal cell only; ``None``: ``delta``).
-
-    Returns
-    -------
-    numpy.ndarray of bool, shape (...,)
-
-    Examples
-    --------
-    >>> from potnav.cell import Cell
-    >>> cell = Cell.build([[0, 0], [1, 0], [1, 1], [0, 1]], outlet=2)
-    >>> omega_contains(cell, [[0.5, 0.5], [0.01, 0.01], [0.5, 1.0]], delta=0.1).tolist()
-    [True, False, True]
-    >>> goal = Cell.build([[0, 0], [1, 0], [1, 1], [0, 1]], goal=[0.5, 0.5])
-    >>> omega_contains(goal, [[0.5, 0.55], [0.5, 0.7]], delta=0.1, goal_delta=0.1).tolist()
-    [False, True]
-    """
-    q = np.asarray(q, dtype=float)
-    inside = cell.contains(q)
-    d2 = np.sum((q[..., None, :] - cell.vertices) ** 2, axis=-1)
-    ok = inside & np.all(d2 >= delta * delta, axis=-1)
-    if cell.is_goal:
-        r = delta if goal_delta is None else goal_delta
-        ok &= np.sum((q - cell.goal) ** 2, axis=-1) >= r * r
-    return ok
 
 
 # ------------------------------------------------------------------- the result
@@ -398,6 +191,24 @@ class GainBound:
         """True when the bound is proven (:attr:`Status.holds`)."""
         return self.status.holds
 
+    @classmethod
+    def from_dict(cls, doc: dict) -> "GainBound":
+        """The bound of :meth:`to_dict`'s plain data (non-finite numbers written as strings).
+
+        Examples
+        --------
+        >>> g = GainBound(2.0, 1.9, "gradient", {"delta": 0.1}, "bb", "proven", 3, 0.5,
+        ...               [[0.1, 0.2], [1.0, 0.0]], 0.05)
+        >>> GainBound.from_dict(g.to_dict()).to_dict() == g.to_dict()
+        True
+        """
+        w = doc["worst_state"]
+        return cls(K_min=float(doc["K_min"]), K_found=float(doc["K_found"]), field=doc["field"],
+                   domain=dict(doc["domain"]), method=doc["method"], status=doc["status"], boxes=int(doc["boxes"]),
+                   seconds=float(doc["seconds"]), worst_state=np.array([w["q"], w["q_dot"]], dtype=float),
+                   rtol=float(doc["rtol"]), message=doc.get("message", ""), cell=doc.get("cell"),
+                   extra=doc.get("extra", {}))
+
     def to_dict(self) -> dict:
         """Plain data: ``K_min, K_found, field, domain{delta, theta_lo, theta_hi, speed_ratio}, ...``."""
         return plain(
@@ -420,79 +231,6 @@ class GainBound:
         )
 
 
-def _check_domain(cell, delta, theta_lo, theta_hi, speed_ratio, kind, goal_delta=None):
-    """Validated ``(delta, theta_lo, theta_hi, s_lo, s_hi, goal_delta)``; ``goal_delta`` is ``None``
-    for outlet cells and defaults to ``delta`` in the goal cell."""
-    if kind not in ("gradient", "unit", "speed"):
-        raise InputError(f"kind must be 'gradient', 'unit' or 'speed', got {kind!r}")
-    delta = as_real(delta, name="delta", positive=True)
-    if cell.is_goal:
-        goal_delta = delta if goal_delta is None else as_real(goal_delta, name="goal_delta", positive=True)
-    elif goal_delta is not None:
-        raise InputError("goal_delta applies to the goal cell only")
-    theta_lo = as_real(theta_lo, name="theta_lo", positive=True)
-    theta_hi = as_real(theta_hi, name="theta_hi")
-    if not theta_lo <= theta_hi <= np.pi / 2:
-        raise InputError(f"need 0 < theta_lo <= theta_hi <= pi/2, got [{theta_lo}, {theta_hi}]")
-    try:
-        s_lo, s_hi = (float(v) for v in speed_ratio)
-    except (TypeError, ValueError) as exc:
-        raise InputError("speed_ratio must be a pair (lo, hi)") from exc
-    if not (0 < s_lo <= s_hi < np.inf):
-        raise InputError(f"need 0 < speed_ratio lo <= hi < inf, got {speed_ratio!r}")
-    return delta, theta_lo, theta_hi, s_lo, s_hi, goal_delta
-
-
-def _empty_domain(delta, goal_delta) -> InputError:
-    """The error for a domain ``Omega`` that is empty: the excluded discs cover the cell."""
-    goal = "" if goal_delta is None else f" and goal_delta={goal_delta:g} around the goal"
-    return InputError(f"the domain Omega is empty: the discs of radius delta={delta:g} around the vertices{goal} "
-                      "cover the whole cell; use a smaller delta")
-
-
-def _no_interval_reason(cell, kind) -> str:
-    """Why the field of ``kind`` has no interval version ('' if it has one)."""
-    if kind != "speed" or getattr(cell, "interval_pipeline", None) is not None:
-        return ""
-    try:
-        speed_pipeline(cell.speed_profile, Interval.point([0.0]), Interval.point([0.0]))
-    except InputError as exc:
-        return str(exc)
-    return ""
-
-
-def _domain_dict(delta, theta_lo, theta_hi, s_lo, s_hi, goal_delta) -> dict:
-    d = {"delta": delta, "theta_lo": theta_lo, "theta_hi": theta_hi, "speed_ratio": [s_lo, s_hi]}
-    if goal_delta is not None:
-        d["goal_delta"] = goal_delta
-    return d
-
-
-def _sectors(cell, delta, goal_delta, polar_factor):
-    r"""Polar sectors ``(k, 6)``: centre ``(cx, cy)``, radii ``[r_in, R]``, angles ``[phi0, phi1]``.
-
-    One per vertex (the cell's interior wedge there, widened by 1e-9 rad; ``r_in = delta``)
-    and, in the goal cell, one around the goal (all angles; ``r_in = goal_delta``), with
-    ``R = polar_factor * r_in``.  The cell is convex, so its part within ``R`` of a vertex
-    lies in the wedge: the sectors cover ``Omega`` within ``R`` of every centre, and
-    Cartesian boxes within ``R`` of a centre are dropped.
-    """
-    v = cell.vertices
-    n = len(v)
-    rows = []
-    for j in range(n):
-        a = v[(j + 1) % n] - v[j]
-        b = v[j - 1] - v[j]
-        phi0 = math.atan2(a[1], a[0])
-        psi = math.atan2(a[0] * b[1] - a[1] * b[0], a[0] * b[0] + a[1] * b[1])
-        if psi <= 0:  # a collinear vertex whose cross product rounded below 0
-            psi += 2.0 * math.pi
-        rows.append((v[j, 0], v[j, 1], delta, polar_factor * delta, phi0 - 1e-9, phi0 + psi + 1e-9))
-    if cell.is_goal:
-        rows.append((cell.goal[0], cell.goal[1], goal_delta, polar_factor * goal_delta, -math.pi, math.pi))
-    return np.array(rows, dtype=float).reshape(-1, 6)
-
-
 def _iwhere(mask, a: Interval, b: Interval) -> Interval:
     return Interval(np.where(mask, a.lo, b.lo), np.where(mask, a.hi, b.hi))
 
@@ -502,17 +240,18 @@ class _Search:
 
     A box is ``(a_lo, a_hi, b_lo, b_hi, theta_lo, theta_hi, owner)``: Cartesian
     ``[x] x [y]`` for ``owner = -1``, else polar ``[r] x [phi]`` around sector ``owner``
-    (:func:`_sectors`), so that no box reaches into an excluded ball.  Per box the field
+    (:func:`domain_sectors`), so that no box reaches into an excluded ball.  Per box the field
     pipeline runs once (mean-value enclosures of the four frame entries ``M`` in the box's
     own coordinates); the box's orientation range is cut into ``n_sub`` geometric slices,
     each bounded in interval arithmetic, and the quadratic in ``s`` is maximized per slice.
     """
 
-    def __init__(self, cell, kind, s_lo, s_hi, delta, n_sub, goal_delta=None, polar_factor=3.0):
+    def __init__(self, cell, kind, s_lo, s_hi, delta, n_sub, goal_delta=None, polar_factor=3.0, *, quad_max=None):
         self.cell, self.kind, self.s_lo, self.s_hi, self.delta = cell, kind, s_lo, s_hi, delta
+        self.quad_max = ratio.quad_max if quad_max is None else quad_max
         self.goal_delta = goal_delta
         self.n_sub = int(n_sub)
-        self.sectors = _sectors(cell, delta, goal_delta, polar_factor) if polar_factor > 1 else np.zeros((0, 6))
+        self.sectors = domain_sectors(cell, delta, goal_delta, polar_factor) if polar_factor > 1 else np.zeros((0, 6))
         custom = getattr(cell, "interval_pipeline", None)
         if custom is not None:
             if kind == "speed":
@@ -607,8 +346,8 @@ class _Search:
                 xm = _iwhere(pol, Interval.point(um) * Cm + np.where(pol, C[:, 0], 0.0), Interval.point(um))
                 ym = _iwhere(pol, Interval.point(um) * Sm + np.where(pol, C[:, 1], 0.0), Interval.point(wm))
             (Xb, Db, mb), (Xm, Dm, mm) = self.pipeline(xs, ys, xm, ym, (U, W, um, wm))
-            Mb = _frame(*Xb, *Db[0], *Db[1], mb)
-            Mm = _frame(*Xm, *Dm[0], *Dm[1], mm)
+            Mb = reduced_frame(*Xb, *Db[0], *Db[1], mb)
+            Mm = reduced_frame(*Xm, *Dm[0], *Dm[1], mm)
             M, dsum = [], np.zeros(al.shape + (2,))
             for fb, fm in zip(Mb, Mm):
                 if not isinstance(fb, GradInterval):  # exact zeros of the unit field
@@ -636,8 +375,8 @@ class _Search:
         edges = self._slices(tl, th)
         ta, tb = edges[:, :-1], edges[:, 1:]
         tm = np.clip(0.5 * (ta + tb), ta, tb)
-        hw = np.maximum(_up_f(tb - tm), _up_f(tm - ta))  # >= max |theta - theta_m| on the slice
-        hw = _up_f(hw + _up_f(np.abs(tm) * 2.0**-52))
+        hw = np.maximum(round_up(tb - tm), round_up(tm - ta))  # >= max |theta - theta_m| on the slice
+        hw = round_up(hw + round_up(np.abs(tm) * 2.0**-52))
         T = Interval(ta, tb)
         M_ee, M_ep, M_pe, M_pp = (Interval(m.lo[:, None], m.hi[:, None]) for m in M)
         ub = np.full(xl.shape, -np.inf)
@@ -647,8 +386,9 @@ class _Search:
             sn, c = sin_cos(T)
             inv_sn2 = sn.square().recip()
             for sigma in (1.0, -1.0):
-                F = _value_bound((M_ee, M_ep, M_pe, M_pp), cm, snm, sigma, self.s_lo, self.s_hi)
-                D = _slope_bound((M_ee, M_ep, M_pe, M_pp), c, sn, inv_sn2, sigma, self.s_lo, self.s_hi)
+                F = value_bound((M_ee, M_ep, M_pe, M_pp), cm, snm, sigma, self.s_lo, self.s_hi,
+                                quad_max=self.quad_max)
+                D = slope_bound((M_ee, M_ep, M_pe, M_pp), c, sn, inv_sn2, sigma, self.s_lo, self.s_hi)
                 slice_ub = (Interval.point(F) + Interval.point(D) * Interval.point(hw)).hi
                 slice_ub = np.where(np.isnan(slice_ub), np.inf, slice_ub)
                 ub = np.maximum(ub, slice_ub.max(axis=1))
@@ -699,7 +439,7 @@ class _Search:
         q, owner = q[ok], owner[ok]
         with np.errstate(all="ignore"):  # Y = 0 (a zero of the speed) gives nan: rejected
             X, DX = self.cell.field_and_jacobian(q, kind=self.kind)
-            M = _frame(X[:, 0], X[:, 1], DX[:, 0, 0], DX[:, 0, 1], DX[:, 1, 0], DX[:, 1, 1])
+            M = reduced_frame(X[:, 0], X[:, 1], DX[:, 0, 0], DX[:, 0, 1], DX[:, 1, 0], DX[:, 1, 1])
         M = [np.broadcast_to(np.asarray(m, dtype=float), owner.shape)[:, None] for m in M]
         theta = self._slices(tl[owner], th[owner])[:, :: max(1, self.n_sub // 4)]
         c, sn = np.cos(theta), np.sin(theta)
@@ -708,9 +448,9 @@ class _Search:
         vstate = np.zeros((owner.size, 3))
         rr = np.arange(owner.size)
         for sigma in (1.0, -1.0):
-            P, Q = _PQ(M, c, sn, c / sn, sigma)
+            P, Q = pq_coefficients(M, c, sn, c / sn, sigma)
             P, Q = np.broadcast_arrays(P, Q)
-            val, sv = _quad_argmax(P.ravel(), Q.ravel(), self.s_lo, self.s_hi)
+            val, sv = quad_argmax(P.ravel(), Q.ravel(), self.s_lo, self.s_hi)
             val, sv = val.reshape(-1, n), sv.reshape(-1, n)
             j = np.argmax(val, axis=1)
             v = val[rr, j]
@@ -800,6 +540,7 @@ def gain_bound(
     consistency_rtol: float = 1e-9,
     seed: int = 0,
     cell_index: int | None = None,
+    quad_max=None,
 ) -> GainBound:
     r"""Certify :math:`K_{\min} \ge \sup_\Omega A/B` by branch and bound, beside a falsifier.
 
@@ -852,6 +593,10 @@ def gain_bound(
     seed : int, keyword-only
     cell_index : int or None, keyword-only
         Recorded in the result.
+    quad_max : callable or None, keyword-only
+        ``quad_max(P, Q, s_lo, s_hi)``, the upper bound of :math:`Ps + Qs^2` on ``[s_lo, s_hi]``
+        in the box bound (default :func:`verify.gain.ratio.quad_max`).  An injection point for
+        tests: with a wrong one the falsifier finds ``K_found > K_min`` and the status is ``failed``.
 
     Returns
     -------
@@ -878,14 +623,14 @@ def gain_bound(
     ('proven', 0.2, True)
     """
     t0 = time.perf_counter()
-    delta, theta_lo, theta_hi, s_lo, s_hi, goal_delta = _check_domain(cell, delta, theta_lo, theta_hi, speed_ratio,
+    delta, theta_lo, theta_hi, s_lo, s_hi, goal_delta = check_domain(cell, delta, theta_lo, theta_hi, speed_ratio,
                                                                       kind, goal_delta)
     rtol = as_real(rtol, name="rtol", positive=True)
     atol = as_real(atol, name="atol")
-    no_interval = _no_interval_reason(cell, kind)
+    no_interval = no_interval_reason(cell, kind)
     if no_interval:  # no sound bound: say so, and still run the falsifier
         max_boxes = 0
-    search = _Search(cell, kind, s_lo, s_hi, delta, theta_slices, goal_delta, polar_factor)
+    search = _Search(cell, kind, s_lo, s_hi, delta, theta_slices, goal_delta, polar_factor, quad_max=quad_max)
     lo_v = cell.vertices.min(axis=0)
     hi_v = cell.vertices.max(axis=0)
     if theta_hi > theta_lo:
@@ -895,7 +640,7 @@ def gain_bound(
         gt = np.array([theta_lo, theta_hi])
     boxes = search.initial(grid, gt)
     if boxes.shape[0] == 0:
-        raise _empty_domain(delta, goal_delta)
+        raise empty_domain_error(delta, goal_delta)
     if no_interval:
         ub, score = np.full(boxes.shape[0], np.inf), np.zeros((boxes.shape[0], 3))
     else:
@@ -959,7 +704,7 @@ def gain_bound(
     active_max = float(ub.max()) if ub.size else -np.inf
     K_min = max(dropped_max, active_max)
     if status == "proven" and K_min == -np.inf and best_val == -np.inf:  # every box proven outside Omega
-        raise _empty_domain(delta, goal_delta)
+        raise empty_domain_error(delta, goal_delta)
     if not np.isfinite(best_val):
         K_min = max(K_min, -np.inf)
     bb_seconds = time.perf_counter() - t0
@@ -983,7 +728,7 @@ def gain_bound(
     K_found = f_val
     q_w, th_w, s_w, sg_w = f_state
     X_w = cell.field(q_w, kind=kind)
-    worst = np.stack([q_w, _velocity(X_w, th_w, s_w, sg_w)])
+    worst = np.stack([q_w, velocity_at(X_w, th_w, s_w, sg_w)])
     msg = f"K_min={K_min:.6g} (sound bound), K_found={K_found:.6g}"
     if K_found > K_min + consistency_rtol * abs(K_min) + atol:
         status = "failed"
@@ -1000,7 +745,7 @@ def gain_bound(
         K_min=float(K_min),
         K_found=float(K_found),
         field=kind,
-        domain=_domain_dict(delta, theta_lo, theta_hi, s_lo, s_hi, goal_delta),
+        domain=domain_dict(delta, theta_lo, theta_hi, s_lo, s_hi, goal_delta),
         method="branch and bound on (q, theta) boxes, mean-value interval enclosures with outward "
         "rounding, exact maximization over speed ratio and sign; falsifier L-BFGS-B on symbolic A/B",
         status=status,
@@ -1015,206 +760,3 @@ def gain_bound(
     )
 
 
-# ------------------------------------------------------------------- curves
-@dataclass(frozen=True)
-class GainCurve:
-    r"""``K_min`` as one domain limit shrinks.
-
-    Attributes
-    ----------
-    limit : str
-        ``"delta"`` or ``"theta_lo"``.
-    values : numpy.ndarray, shape (m,)
-        The limit's values (decreasing).
-    K_min, K_found : numpy.ndarray, shape (m,)
-    status : tuple of str
-    rate : float
-        Fitted :math:`-d\log K_{\min}/d\log(\text{limit})` over the smallest values
-        (``K ~ limit**(-rate)``).
-    unbounded : bool
-        Whether the fit says the supremum grows without bound as the limit shrinks
-        (``rate > rate_tol`` and ``K_found`` increasing).
-    """
-
-    limit: str
-    values: np.ndarray
-    K_min: np.ndarray
-    K_found: np.ndarray
-    status: tuple
-    rate: float
-    unbounded: bool
-
-    def __post_init__(self):
-        for n in ("values", "K_min", "K_found"):
-            a = np.array(getattr(self, n), dtype=float)
-            a.setflags(write=False)
-            object.__setattr__(self, n, a)
-
-
-def _curve(cell, limit, values, base, rate_tol, fit_points):
-    values = np.asarray(values, dtype=float)
-    if values.ndim != 1 or values.size < 2 or np.any(values <= 0):
-        raise InputError(f"{limit} values must be a 1-d array of >= 2 positive numbers")
-    values = np.sort(values)[::-1]
-    res = [gain_bound(cell, **{**base, limit: float(v)}) for v in values]
-    Kmin = np.array([r.K_min for r in res])
-    Kf = np.array([r.K_found for r in res])
-    n = min(fit_points, values.size)
-    sel = slice(values.size - n, values.size)
-    good = np.isfinite(Kmin[sel]) & (Kmin[sel] > 0)
-    if good.sum() >= 2:
-        slope = np.polyfit(np.log(values[sel][good]), np.log(Kmin[sel][good]), 1)[0]
-        rate = float(-slope)
-    else:
-        rate = math.inf if np.any(~np.isfinite(Kmin)) else math.nan
-    unbounded = bool(rate > rate_tol and np.all(np.diff(Kf[sel]) > 0))
-    return GainCurve(limit, values, Kmin, Kf, tuple(r.status for r in res), rate, unbounded)
-
-
-def gain_curve_delta(cell, deltas, *, rate_tol: float = 0.25, fit_points: int = 3, **options) -> GainCurve:
-    r"""``K_min(delta)`` for shrinking vertex neighbourhoods, with the growth rate.
-
-    Parameters
-    ----------
-    cell : potnav.cell.Cell
-    deltas : array_like, shape (m,)
-        Positive radii, ``m >= 2``.
-    rate_tol : float, keyword-only
-        A fitted rate above this (with ``K_found`` increasing) reports unbounded growth.
-    fit_points : int, keyword-only
-        Number of smallest values used in the log-log fit.
-    **options
-        Passed to :func:`gain_bound` (``theta_lo`` required).
-
-    Returns
-    -------
-    GainCurve
-
-    Examples
-    --------
-    >>> from potnav.cell import Cell
-    >>> cell = Cell.build([[0, 0], [1, 0], [1, 1], [0, 1]], outlet=2)
-    >>> c = gain_curve_delta(cell, [0.35, 0.3], theta_lo=0.5, theta_hi=1.0, speed_ratio=(1.0, 1.0),
-    ...                      rtol=0.3, falsifier_starts=1)
-    >>> c.K_min.shape, bool(c.K_min[1] > c.K_min[0])
-    ((2,), True)
-    """
-    return _curve(cell, "delta", deltas, options, rate_tol, fit_points)
-
-
-def gain_curve_theta(cell, theta_los, *, rate_tol: float = 0.25, fit_points: int = 3, **options) -> GainCurve:
-    r"""``K_min(theta_lo)`` for a shrinking orientation bound, with the growth rate.
-
-    The reduction predicts rate 1 (:math:`K \sim 1/\vartheta_{lo}`) unless the speed range
-    is ``{1}`` or the flow lines are straight.
-
-    Parameters
-    ----------
-    cell : potnav.cell.Cell
-    theta_los : array_like, shape (m,)
-    rate_tol, fit_points : keyword-only
-        As :func:`gain_curve_delta`.
-    **options
-        Passed to :func:`gain_bound` (``delta`` required).
-
-    Returns
-    -------
-    GainCurve
-
-    Examples
-    --------
-    >>> from potnav.cell import Cell
-    >>> cell = Cell.build([[0, 0], [1, 0], [1, 1], [0, 1]], outlet=2)
-    >>> c = gain_curve_theta(cell, [0.2, 0.1], delta=0.35, theta_hi=0.8, speed_ratio=(0.5, 2.0),
-    ...                      rtol=0.3, falsifier_starts=1)
-    >>> c.unbounded, bool(0.5 < c.rate < 1.5)
-    (True, True)
-    """
-    return _curve(cell, "theta_lo", theta_los, options, rate_tol, fit_points)
-
-
-# ------------------------------------------------------------------- heat map
-@dataclass(frozen=True)
-class GainMap:
-    r"""Pointwise required gain :math:`\max_{\vartheta, s, \sigma} A/B` on a grid (an estimate).
-
-    Attributes
-    ----------
-    x, y : numpy.ndarray, shape (nx,), (ny,)
-    K : numpy.ndarray, shape (ny, nx)
-        ``nan`` outside ``Omega``.
-    label : str
-        ``"estimate"``: sampled over ``theta``; exact over ``s`` and ``sigma``.
-    """
-
-    x: np.ndarray
-    y: np.ndarray
-    K: np.ndarray
-    label: str = "estimate"
-
-    def __post_init__(self):
-        for n in ("x", "y", "K"):
-            a = np.array(getattr(self, n), dtype=float)
-            a.setflags(write=False)
-            object.__setattr__(self, n, a)
-
-
-def required_gain_map(
-    cell,
-    *,
-    delta: float,
-    theta_lo: float,
-    theta_hi: float = np.pi / 2,
-    speed_ratio=(0.5, 2.0),
-    kind: str = "gradient",
-    goal_delta: float | None = None,
-    n: int = 64,
-    n_theta: int = 48,
-) -> GainMap:
-    r"""Required gain at each grid point of the cell (sampled over theta; an estimate).
-
-    Parameters
-    ----------
-    cell : potnav.cell.Cell
-    delta, theta_lo, theta_hi, speed_ratio, kind, goal_delta : keyword-only
-        The domain, as :func:`gain_bound`.
-    n : int, keyword-only
-        Grid points per axis.
-    n_theta : int, keyword-only
-        Geometric samples of the orientation range.
-
-    Returns
-    -------
-    GainMap
-
-    Examples
-    --------
-    >>> from potnav.cell import Cell
-    >>> cell = Cell.build([[0, 0], [1, 0], [1, 1], [0, 1]], outlet=2)
-    >>> m = required_gain_map(cell, delta=0.1, theta_lo=0.2, n=8, n_theta=4)
-    >>> m.K.shape, m.label
-    ((8, 8), 'estimate')
-    """
-    delta, theta_lo, theta_hi, s_lo, s_hi, goal_delta = _check_domain(cell, delta, theta_lo, theta_hi, speed_ratio,
-                                                                      kind, goal_delta)
-    lo_v, hi_v = cell.vertices.min(axis=0), cell.vertices.max(axis=0)
-    xs = np.linspace(lo_v[0], hi_v[0], n)
-    ys = np.linspace(lo_v[1], hi_v[1], n)
-    q = np.stack(np.meshgrid(xs, ys, indexing="xy"), axis=-1).reshape(-1, 2)
-    ok = omega_contains(cell, q, delta=delta, goal_delta=goal_delta)
-    K = np.full(q.shape[0], np.nan)
-    if np.any(ok):
-        with np.errstate(all="ignore"):
-            X, DX = cell.field_and_jacobian(q[ok], kind=kind)
-            M = _frame(X[:, 0], X[:, 1], DX[:, 0, 0], DX[:, 0, 1], DX[:, 1, 0], DX[:, 1, 1])
-        M = tuple(np.broadcast_to(np.asarray(m, dtype=float), (ok.sum(),))[:, None] for m in M)
-        th = np.geomspace(theta_lo, theta_hi, n_theta)[None, :] if theta_hi > theta_lo else np.array([[theta_lo]])
-        c, sn = np.cos(th), np.sin(th)
-        best = np.full(ok.sum(), -np.inf)
-        for sigma in (1.0, -1.0):
-            P, Q = _PQ(M, c, sn, c / sn, sigma)
-            P, Q = np.broadcast_arrays(P, Q)
-            val, _ = _quad_argmax(P.ravel(), Q.ravel(), s_lo, s_hi)
-            best = np.maximum(best, val.reshape(P.shape).max(axis=1))
-        K[ok] = np.where(np.isfinite(best), best, np.nan)  # -inf: no state (a zero of the field)
-    return GainMap(xs, ys, K.reshape(n, n))

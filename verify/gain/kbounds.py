@@ -31,9 +31,9 @@ def gain_cells(doc: dict) -> list[dict]:
 
 
 def _cell_of(doc: dict, entry: dict):
-    from verify.certify.driver import _build_cell
+    from verify.model.cells import build_cell
 
-    return _build_cell(entry["vertices"], entry["outlet"], doc["inputs"]["goal"], doc["parameters"])
+    return build_cell(entry["vertices"], entry["outlet"], doc["inputs"]["goal"], doc["parameters"])
 
 
 def _domain_options(entry: dict) -> dict:
@@ -51,7 +51,7 @@ def gain_maps(doc: dict, *, max_cells: int = 24, n: int = 48, n_theta: int = 24,
     ``Omega``), ``worst`` (``(q, q_dot)`` of the falsifier) and ``title``.  ``progress(done,
     total)`` is called after each cell.
     """
-    from verify.gain.bound import required_gain_map
+    from verify.gain.curves import required_gain_map
 
     out = []
     chosen = gain_cells(doc)[:max_cells]
@@ -76,7 +76,7 @@ def gain_curves(doc: dict, *, max_cells: int = 1, steps: int = 3, rtol: float = 
     Returns one dict per cell: ``cell``, ``title`` and ``curves`` (``limit``, ``values``,
     ``K_min``, ``K_found``, ``rate``, ``unbounded``).
     """
-    from verify.gain.bound import gain_curve_delta, gain_curve_theta
+    from verify.gain.curves import gain_curve_delta, gain_curve_theta
 
     out = []
     for entry in gain_cells(doc)[:max_cells]:

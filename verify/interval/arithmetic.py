@@ -61,22 +61,8 @@ import numpy as np
 
 from potnav.errors import InputError
 
-__all__ = [
-    "FieldEnclosure",
-    "GradInterval",
-    "Interval",
-    "enclose",
-    "field_enclosure",
-    "field_pipeline",
-    "field_pipeline_pair",
-    "field_pipeline_seeded",
-    "mean_value",
-    "multiplier_pipeline",
-    "scaled_unit",
-    "sin_cos",
-    "sin_cos_any",
-    "speed_pipeline",
-]
+__all__ = ["GradInterval", "Interval", "mean_value", "round_down", "round_up", "select_branches", "sin_cos",
+           "sin_cos_any"]
 
 _INF = np.inf
 
@@ -85,7 +71,7 @@ _EPS = 2.0**-52  # |x| * _EPS >= one ulp of x
 _TINY = 2.0**-1074  # smallest subnormal: covers underflow
 
 
-def _dn(x):
+def round_down(x):
     """A float strictly below ``x`` by at least one ulp (``nan`` at ``+inf``; see :func:`_fix`)."""
     t = np.abs(x)
     t *= _EPS
@@ -93,7 +79,7 @@ def _dn(x):
     return x - t
 
 
-def _up(x):
+def round_up(x):
     """A float strictly above ``x`` by at least one ulp."""
     t = np.abs(x)
     t *= _EPS
@@ -200,7 +186,7 @@ class Interval:
         if isinstance(other, GradInterval):
             return NotImplemented
         o = self._coerce(other)
-        return Interval(*_fix(_dn(self.lo + o.lo), _up(self.hi + o.hi)))
+        return Interval(*_fix(round_down(self.lo + o.lo), round_up(self.hi + o.hi)))
 
     __radd__ = __add__
 
@@ -208,7 +194,7 @@ class Interval:
         if isinstance(other, GradInterval):
             return NotImplemented
         o = self._coerce(other)
-        return Interval(*_fix(_dn(self.lo - o.hi), _up(self.hi - o.lo)))
+        return Interval(*_fix(round_down(self.lo - o.hi), round_up(self.hi - o.lo)))
 
     def __rsub__(self, other) -> Interval:
         if isinstance(other, GradInterval):
@@ -221,8 +207,8 @@ class Interval:
         if not isinstance(other, Interval) and np.ndim(other) == 0:
             c = float(other)
             if c >= 0:
-                return Interval(*_fix(_dn(self.lo * c), _up(self.hi * c)))
-            return Interval(*_fix(_dn(self.hi * c), _up(self.lo * c)))
+                return Interval(*_fix(round_down(self.lo * c), round_up(self.hi * c)))
+            return Interval(*_fix(round_down(self.hi * c), round_up(self.lo * c)))
         o = self._coerce(other)
         with np.errstate(invalid="ignore", over="ignore"):
             p1 = self.lo * o.lo
@@ -231,7 +217,7 @@ class Interval:
             p4 = self.hi * o.hi
         lo = np.minimum(np.minimum(p1, p2), np.minimum(p3, p4))
         hi = np.maximum(np.maximum(p1, p2), np.maximum(p3, p4))
-        return Interval(*_fix(_dn(lo), _up(hi)))
+        return Interval(*_fix(round_down(lo), round_up(hi)))
 
     __rmul__ = __mul__
 
@@ -239,8 +225,8 @@ class Interval:
         """``1/x``; the whole line where the interval meets 0."""
         ok = (self.lo > 0) | (self.hi < 0)
         with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
-            lo = np.where(ok, _dn(1.0 / self.hi), -_INF)
-            hi = np.where(ok, _up(1.0 / self.lo), _INF)
+            lo = np.where(ok, round_down(1.0 / self.hi), -_INF)
+            hi = np.where(ok, round_up(1.0 / self.lo), _INF)
         return Interval(*_fix(lo, hi))
 
     def __truediv__(self, other) -> Interval:
@@ -251,8 +237,8 @@ class Interval:
             if c == 0:
                 raise InputError("division of an interval by zero")
             if c > 0:
-                return Interval(*_fix(_dn(self.lo / c), _up(self.hi / c)))
-            return Interval(*_fix(_dn(self.hi / c), _up(self.lo / c)))
+                return Interval(*_fix(round_down(self.lo / c), round_up(self.hi / c)))
+            return Interval(*_fix(round_down(self.hi / c), round_up(self.lo / c)))
         return self * self._coerce(other).recip()
 
     def __rtruediv__(self, other) -> Interval:
@@ -266,7 +252,7 @@ class Interval:
         b = self.hi * self.hi
         lo = np.where(self.lo >= 0, a, np.where(self.hi <= 0, b, 0.0))
         hi = np.maximum(a, b)
-        return Interval(*_fix(np.where(lo > 0, _dn(lo), lo), _up(hi)))
+        return Interval(*_fix(np.where(lo > 0, round_down(lo), lo), round_up(hi)))
 
     def cube(self) -> Interval:
         """``x**3`` (monotone)."""
@@ -276,7 +262,7 @@ class Interval:
         """``sqrt(max(x, 0))``: callers use it only where the exact values are >= 0."""
         lo = np.maximum(self.lo, 0.0)
         hi = np.maximum(self.hi, 0.0)
-        return Interval(np.maximum(_dn(np.sqrt(lo)), 0.0), _up(np.sqrt(hi)))
+        return Interval(np.maximum(round_down(np.sqrt(lo)), 0.0), round_up(np.sqrt(hi)))
 
     def hull(self, other: Interval) -> Interval:
         """Smallest interval holding both."""
@@ -397,7 +383,7 @@ class GradInterval:
         return GradInterval(self.v.intersect(other), self.d)
 
 
-def _select(inner, outer, vi, vo):
+def select_branches(inner, outer, vi, vo):
     """Hull of two branch enclosures where both branches occur, else the one that does."""
 
     def pick(a: Interval, b: Interval) -> Interval:
@@ -472,152 +458,11 @@ def sin_cos(theta: Interval) -> tuple[Interval, Interval]:
         raise InputError("sin_cos needs angles in [0, pi/2]")
 
     def widen(lo, hi):
-        return np.clip(_dn(_dn(lo)), 0.0, 1.0), np.clip(_up(_up(hi)), 0.0, 1.0)
+        return np.clip(round_down(round_down(lo)), 0.0, 1.0), np.clip(round_up(round_up(hi)), 0.0, 1.0)
 
     s = Interval(*widen(np.sin(theta.lo), np.sin(theta.hi)))
     c = Interval(*widen(np.cos(theta.hi), np.cos(theta.lo)))
     return s, c
-
-
-@dataclass(frozen=True)
-class FieldEnclosure:
-    r"""Enclosures of ``X`` and ``DX`` over boxes.
-
-    Attributes
-    ----------
-    X : tuple of 2 Interval
-        ``X[i]`` encloses :math:`X_i`.
-    DX : tuple of 2 tuples of 2 Interval
-        ``DX[i][a]`` encloses :math:`\partial X_i/\partial q_a`.
-    """
-
-    X: tuple
-    DX: tuple
-
-
-def _blend(u, e: float):
-    r"""Enclosures of ``(rho, a, b)`` of the centre blend over ``u = t**2`` (both branches).
-
-    ``u`` is an :class:`Interval` or a :class:`GradInterval`.  The inner branch (``t < e``)
-    is evaluated on ``u`` intersected with ``[0, e**2]``, the outer one on ``u`` intersected
-    with ``[e**2, inf)``; a box meeting both takes the hull (value and derivative).
-    """
-    uv = u.v if isinstance(u, GradInterval) else u
-    E = Interval.point(e)
-    e2 = E.square()
-    e3 = e2 * E
-    inner = uv.lo < e2.hi
-    outer = uv.hi >= e2.lo
-    ui = u.intersect(Interval(np.zeros_like(uv.lo), np.full_like(uv.lo, e2.hi)))
-    c34 = 3.0 / (4.0 * E)
-    c18 = 1.0 / (8.0 * e3)
-    rho_i = ui * (c34 - ui * c18) + (3.0 / 8.0) * E
-    a_i = 3.0 / (2.0 * E) - ui * (1.0 / (2.0 * e3))
-    b_i = ui * 0.0 - (1.0 / e3)
-    uo = u.intersect(Interval(np.full_like(uv.lo, e2.lo), np.full_like(uv.lo, _INF)))
-    t = uo.sqrt()
-    a_o = t.recip()
-    rho_o, b_o = t, -(a_o.cube())
-    return tuple(_select(inner, outer, vi, vo) for vi, vo in ((rho_i, rho_o), (a_i, a_o), (b_i, b_o)))
-
-
-class _Tape:
-    r"""Checkpoints shared by a midpoint run and a box run of :func:`field_pipeline`.
-
-    The midpoint run (plain intervals) records each checkpoint value; the box run
-    (:class:`GradInterval`) replaces each checkpoint's value by its mean-value enclosure
-    (midpoint value plus gradient enclosure times the box offset) intersected with the
-    direct enclosure.  Both are valid enclosures of the same intermediate quantity over
-    the box, so their intersection is too; the derivative enclosures are unchanged.  This
-    stops dependency blow-up from compounding through the pipeline.
-    """
-
-    def __init__(self):
-        self.values = []
-        self.box = None
-        self.index = 0
-
-    def __call__(self, v):
-        if self.box is None:
-            self.values.append(v)
-            return v
-        mid = self.values[self.index]
-        self.index += 1
-        if not isinstance(v, GradInterval):
-            return v
-        x, y, xm, ym = self.box
-        return GradInterval(mean_value(mid, v, x, y, xm, ym), v.d)
-
-
-def _no_tape(v):
-    return v
-
-
-_NO_TAPE = _no_tape
-
-
-def field_pipeline_pair(cell, x: Interval, y: Interval, xm, ym, *, kind: str = "gradient", factored: bool = False):
-    r"""Run :func:`field_pipeline` at the points ``(xm, ym)`` and, tightened, over the boxes.
-
-    Parameters
-    ----------
-    cell : potnav.cell.Cell
-    x, y : Interval, shape (k,)
-        Boxes.
-    xm, ym : numpy.ndarray, shape (k,)
-        Points inside the boxes.
-    kind : {"gradient", "unit", "speed"}
-    factored : bool, keyword-only
-        Return the gradient field and the multiplier separately (see :func:`field_pipeline`).
-
-    Returns
-    -------
-    box : tuple
-        ``(X, DX)`` (``(X, DX, mult)`` if ``factored``) as :class:`GradInterval` over the boxes.
-    mid : tuple
-        The same as :class:`Interval` at the points.
-
-    Examples
-    --------
-    >>> from potnav.cell import Cell
-    >>> cell = Cell.build([[0, 0], [1, 0], [1, 1], [0, 1]], outlet=2)
-    >>> x, y = Interval.of([0.4], [0.41]), Interval.of([0.3], [0.31])
-    >>> box, mid = field_pipeline_pair(cell, x, y, np.array([0.405]), np.array([0.305]))
-    >>> bool(box[0][0].v.contains(cell.field([0.401, 0.309])[0])[0])
-    True
-    """
-    return field_pipeline_seeded(cell, GradInterval.variable(x, 0), GradInterval.variable(y, 1), Interval.point(xm),
-                                 Interval.point(ym), (x, y, xm, ym), kind=kind, factored=factored)
-
-
-def field_pipeline_seeded(cell, xs: GradInterval, ys: GradInterval, x_mid: Interval, y_mid: Interval, coords, *,
-                          kind: str = "gradient", factored: bool = False):
-    r"""As :func:`field_pipeline_pair` in any box coordinates ``(u, w)`` (e.g. polar around a vertex).
-
-    Parameters
-    ----------
-    cell : potnav.cell.Cell
-    xs, ys : GradInterval, shape (k,)
-        Enclosures of ``x(u, w)``, ``y(u, w)`` and of their derivatives in ``(u, w)`` over the boxes.
-    x_mid, y_mid : Interval, shape (k,)
-        Enclosures of ``x``, ``y`` at the points ``(u_m, w_m)``.
-    coords : tuple
-        ``(U, W, u_m, w_m)``: the coordinate boxes (Interval) and points (arrays), for the
-        mean-value re-enclosure of every intermediate quantity.
-    kind, factored : keyword-only
-        As :func:`field_pipeline`.
-
-    Returns
-    -------
-    box, mid : tuple
-        As :func:`field_pipeline_pair`; derivatives are in ``(u, w)``.
-    """
-    tape = _Tape()
-    run = dict(kind=kind, factored=factored, _tape=tape)
-    mid = field_pipeline(cell, x_mid, y_mid, **run)
-    tape.box = coords
-    box = field_pipeline(cell, xs, ys, **run)
-    return box, mid
 
 
 def sin_cos_any(theta: Interval) -> tuple[Interval, Interval]:
@@ -653,382 +498,7 @@ def sin_cos_any(theta: Interval) -> tuple[Interval, Interval]:
         a, b = fn(lo), fn(hi)
         flo = np.where(hits(bottom), -1.0, np.minimum(a, b))
         fhi = np.where(hits(top), 1.0, np.maximum(a, b))
-        out.append(Interval(np.clip(_dn(_dn(flo)), -1.0, 1.0), np.clip(_up(_up(fhi)), -1.0, 1.0)))
+        out.append(Interval(np.clip(round_down(round_down(flo)), -1.0, 1.0), np.clip(round_up(round_up(fhi)), -1.0, 1.0)))
     return out[0], out[1]
 
 
-def _map_pipeline(dm, x, y, T):
-    r""":math:`\varphi`, :math:`D\varphi` and the Hessians of :math:`\varphi_k` (``DiskMap.components``, order 2)."""
-    rx = x - float(dm.center[0])
-    ry = y - float(dm.center[1])
-    (r00, r01), (r10, r11) = dm.rotation.tolist()
-    sx = rx * r00 + ry * r01
-    sy = rx * r10 + ry * r11
-    m = dm.normals / dm.center_distances[:, None]
-    g = math.exp(float(np.mean(np.log(dm.center_distances))))
-    f = (rx * float(m[0, 0]) + ry * float(m[0, 1]) + 1.0) * g
-    zero = x * 0.0
-    gx = zero + g * float(m[0, 0])
-    gy = zero + g * float(m[0, 1])
-    hxx = hxy = hyy = zero
-    for mx, my in m[1:].tolist():
-        d = rx * mx + ry * my + 1.0
-        hxx = hxx * d + gx * (2.0 * mx)
-        hxy = hxy * d + gx * my + gy * mx
-        hyy = hyy * d + gy * (2.0 * my)
-        gx = gx * d + f * mx
-        gy = gy * d + f * my
-        f = f * d
-        f, gx, gy, hxx, hxy, hyy = (T(v) for v in (f, gx, gy, hxx, hxy, hyy))
-    u = rx.square() + ry.square()
-    rho, a, b = (T(v) for v in _blend(T(u), dm.epsilon))
-    inv_w = T((f + rho).recip())
-    p0 = T(sx * inv_w)
-    p1 = T(sy * inv_w)
-    wx = a * rx + gx
-    wy = a * ry + gy
-    j00 = (r00 - p0 * wx) * inv_w
-    j01 = (r01 - p0 * wy) * inv_w
-    j10 = (r10 - p1 * wx) * inv_w
-    j11 = (r11 - p1 * wy) * inv_w
-    j00, j01, j10, j11 = (T(v) for v in (j00, j01, j10, j11))
-    brx = b * rx
-    wxx = a + brx * rx + hxx
-    wxy = brx * ry + hxy
-    wyy = a + b * ry.square() + hyy
-    wx, wy, wxx, wxy, wyy = (T(v) for v in (wx, wy, wxx, wxy, wyy))
-    hess = []
-    for pk, jx, jy in ((p0, j00, j01), (p1, j10, j11)):
-        hess.append(
-            (
-                T(-((jx * wx * 2.0 + pk * wxx) * inv_w)),
-                T(-((jy * wx + jx * wy + pk * wxy) * inv_w)),
-                T(-((jy * wy * 2.0 + pk * wyy) * inv_w)),
-            )
-        )
-    return (p0, p1), (j00, j01, j10, j11), hess
-
-
-def _outlet_derivatives(pot, p0, p1, T):
-    """``(g_x, g_y, h_xx, h_xy)`` of :meth:`potnav.potential.OutletPotential.derivatives` (``h_yy = -h_xx``)."""
-    kk = pot.V_b / math.pi
-    inv = []
-    for alpha in (pot.alpha0, pot.alpha1):
-        zx = math.cos(alpha) - p0
-        zy = math.sin(alpha) - p1
-        mm = T((zx.square() + zy.square()).recip())
-        inv.append((T(zx * mm), T(-(zy * mm))))
-    (re0, im0), (re1, im1) = inv
-    ggx = (im0 - im1) * kk
-    ggy = (re0 - re1) * kk
-    sq_re = (re0 - im0) * (re0 + im0) - (re1 - im1) * (re1 + im1)
-    sq_im = (re0 * im0 - re1 * im1) * 2.0
-    Hxx, Hxy, ggx, ggy = T(sq_im * kk), T(sq_re * kk), T(ggx), T(ggy)
-    return ggx, ggy, Hxx, Hxy, -Hxx
-
-
-def _cmul(a, b):
-    """Complex product of ``(re, im)`` pairs of interval values."""
-    return a[0] * b[0] - a[1] * b[1], a[0] * b[1] + a[1] * b[0]
-
-
-def _goal_derivatives(pot, p0, p1, T):
-    r"""``(g_x, g_y, h_xx, h_xy, h_yy)`` of :meth:`potnav.potential.GoalPotential.derivatives`.
-
-    :math:`M = (p - c)/(1 - \bar cp)`, :math:`M' = (1-|c|^2)/(1-\bar cp)^2`, gradient
-    :math:`M\overline{M'}`, Hessian from :math:`|M'|^2` and :math:`\bar M\,2\bar c M'/(1-\bar cp)`,
-    with ``c`` the stored float pair and :math:`1 - |c|^2` enclosed from it.
-    """
-    cr, ci = (float(v) for v in pot.c)
-    k = 1.0 - (Interval.point(cr).square() + Interval.point(ci).square())
-    den = (1.0 - (p0 * cr + p1 * ci), -(p1 * cr - p0 * ci))  # 1 - conj(c) p
-    mag = T((den[0].square() + den[1].square()).recip())
-    inv = (T(den[0] * mag), T(-(den[1] * mag)))  # 1 / (1 - conj(c) p)
-    M = tuple(T(v) for v in _cmul((p0 - cr, p1 - ci), inv))
-    inv2 = _cmul(inv, inv)
-    dM = (T(inv2[0] * k), T(inv2[1] * k))
-    gx, gy = _cmul(M, (dM[0], -dM[1]))  # M conj(M')
-    B = _cmul(_cmul((M[0], -M[1]), dM), inv)  # conj(M) M' / (1 - conj(c) p), times 2 conj(c) below
-    Br, Bi = _cmul(B, (2.0 * cr, -2.0 * ci))
-    A = dM[0].square() + dM[1].square()
-    A, Br, Bi, gx, gy = (T(v) for v in (A, Br, Bi, gx, gy))
-    return gx, gy, A + Br, -Bi, A - Br
-
-
-def speed_pipeline(profile, x, y, *, _tape=None):
-    r"""``(v, v_x, v_y)`` of a speed profile on a generic interval type (``v_x = v_y = None``: constant).
-
-    Interval versions exist for :class:`~potnav.speed.ConstantSpeed` and
-    :class:`~potnav.speed.CornerSlowdown` (``f_j = 1 - r^2/(D_j^2 + r^2)``, gradient
-    accumulated factor by factor as in ``CornerSlowdown.evaluate``).
-
-    Parameters
-    ----------
-    profile : potnav.speed.SpeedProfile
-    x, y : Interval or GradInterval, shape (k,)
-
-    Returns
-    -------
-    tuple
-
-    Raises
-    ------
-    InputError
-        Any other profile (it has no interval version).
-
-    Examples
-    --------
-    >>> from potnav.speed import CornerSlowdown
-    >>> s = CornerSlowdown(v_max=1.0, radius=0.5, vertices=[[0.0, 0.0]])
-    >>> v, vx, vy = speed_pipeline(s, Interval.of([0.5], [0.5]), Interval.of([0.0], [0.0]))
-    >>> bool(v.contains(0.5)[0] and vx.contains(1.0)[0] and vy.contains(0.0)[0])
-    True
-    """
-    from potnav.speed import ConstantSpeed, CornerSlowdown
-
-    T = _tape if _tape is not None else _NO_TAPE
-    if type(profile) is ConstantSpeed:
-        return float(profile.v), None, None
-    if type(profile) is not CornerSlowdown:
-        raise InputError(f"speed profile {type(profile).__name__} has no interval version "
-                         "(only ConstantSpeed and CornerSlowdown)")
-    r2 = Interval.point(float(profile.radius)).square()
-    val = x * 0.0 + float(profile.v_max)
-    gx = gy = x * 0.0
-    for vx, vy in profile.vertices.tolist():
-        dx, dy = x - vx, y - vy
-        inv = (dx.square() + dy.square() + r2).recip()
-        f = 1.0 - inv * r2
-        df = inv.square() * (r2 * 2.0)
-        gx = T(gx * f + val * df * dx)
-        gy = T(gy * f + val * df * dy)
-        val = T(val * f)
-    return val, gx, gy
-
-
-def multiplier_pipeline(cell, x, y, *, kind: str, _tape=None):
-    r"""The multiplier ``m`` of the ``unit``/``speed`` fields :math:`m\hat X` and its gradient.
-
-    ``m = 1`` (``unit``) or ``v`` (``speed``) in an outlet cell; times
-    :math:`S = D^2/(D^2+a) = 1 - a/(D^2+a)`, :math:`\nabla S = 2a(q - q_{goal})/(D^2+a)^2`
-    in the goal cell (as ``Cell._multiplier``).
-
-    Parameters
-    ----------
-    cell : potnav.cell.Cell
-    x, y : Interval or GradInterval, shape (k,)
-    kind : {"gradient", "unit", "speed"}, keyword-only
-
-    Returns
-    -------
-    tuple or None
-        ``(m, m_x, m_y)`` (``m_x = m_y = None`` when ``m`` is a constant float); ``None``
-        for ``"gradient"``.
-
-    Raises
-    ------
-    InputError
-        A speed profile without interval version.
-
-    Examples
-    --------
-    >>> from potnav.cell import Cell
-    >>> cell = Cell.build([[0, 0], [2, 0], [2, 1], [0, 1]], goal=[1.5, 0.5])
-    >>> m, mx, my = multiplier_pipeline(cell, Interval.of([1.0], [1.0]), Interval.of([0.5], [0.5]), kind="unit")
-    >>> bool(m.contains(0.5)[0] and mx.contains(-1.0)[0])  # S = 0.25/0.5, dS/dx = 2 a dx/(D^2+a)^2
-    True
-    """
-    T = _tape if _tape is not None else _NO_TAPE
-    if kind == "gradient":
-        return None
-    m, mx, my = speed_pipeline(cell.speed_profile, x, y, _tape=_tape) if kind == "speed" else (1.0, None, None)
-    if not cell.is_goal:
-        return m, mx, my
-    dx = x - float(cell.goal[0])
-    dy = y - float(cell.goal[1])
-    a = float(cell.goal_a)
-    inv = T((dx.square() + dy.square() + a).recip())
-    S = T(1.0 - inv * a)
-    k = T(inv.square() * (2.0 * a))
-    if mx is None:
-        return S * m, k * dx * m, k * dy * m
-    return m * S, mx * S + m * k * dx, my * S + m * k * dy
-
-
-def scaled_unit(X, DX, mult):
-    r""":math:`m\hat X` and :math:`D(m\hat X) = \hat X\nabla m^T + m(I - \hat X\hat X^T)DX/|X|` (as ``Cell``).
-
-    Parameters
-    ----------
-    X : tuple of 2
-    DX : tuple of 2 tuples of 2
-    mult : tuple
-        ``(m, m_x, m_y)`` from :func:`multiplier_pipeline`.
-
-    Returns
-    -------
-    (X, DX) of the scaled unit field, same types.
-    """
-    (X0, X1), ((d00, d01), (d10, d11)) = X, DX
-    m, mx, my = mult
-    inv_n = (X0.square() + X1.square()).sqrt().recip()
-    u0 = X0 * inv_n
-    u1 = X1 * inv_n
-    c0 = u0 * d00 + u1 * d10
-    c1 = u0 * d01 + u1 * d11
-    mi = inv_n * m
-    J = [[(d00 - u0 * c0) * mi, (d01 - u0 * c1) * mi], [(d10 - u1 * c0) * mi, (d11 - u1 * c1) * mi]]
-    if mx is not None:
-        J = [[J[0][0] + u0 * mx, J[0][1] + u0 * my], [J[1][0] + u1 * mx, J[1][1] + u1 * my]]
-    return (u0 * m, u1 * m), (tuple(J[0]), tuple(J[1]))
-
-
-@np.errstate(over="ignore", divide="ignore", invalid="ignore")
-def field_pipeline(cell, x, y, *, kind: str = "gradient", factored: bool = False, _tape=None):
-    r"""The closed-form field of a cell (outlet or goal) on a generic interval type.
-
-    Mirrors :meth:`potnav.diskmap.DiskMap.components`,
-    :meth:`potnav.potential.OutletPotential.derivatives` /
-    :meth:`potnav.potential.GoalPotential.derivatives` and ``Cell._kernel`` operation by
-    operation (up to exact rewritings such as :math:`S = 1 - a/(D^2 + a)`).
-
-    Parameters
-    ----------
-    cell : potnav.cell.Cell
-    x, y : Interval or GradInterval, shape (k,)
-        Box coordinates (``GradInterval.variable(box, 0 / 1)`` to get derivatives).
-    kind : {"gradient", "unit", "speed"}
-    factored : bool, keyword-only
-        Return ``(X, DX, mult)``: the *gradient* field and the multiplier of
-        :func:`multiplier_pipeline` (``None`` for ``"gradient"``), instead of the field of ``kind``.
-
-    Returns
-    -------
-    X : tuple of 2
-    DX : tuple of 2 tuples of 2
-        Same type as ``x``.
-
-    Raises
-    ------
-    InputError
-        Unsupported kind, or a speed profile without interval version.
-
-    Examples
-    --------
-    >>> from potnav.cell import Cell
-    >>> cell = Cell.build([[0, 0], [1, 0], [1, 1], [0, 1]], outlet=2)
-    >>> X, DX = field_pipeline(cell, Interval.point([0.3]), Interval.point([0.4]))
-    >>> bool(X[1].contains(cell.field([0.3, 0.4])[1], slack=1e-12)[0])
-    True
-    >>> goal = Cell.build([[0, 0], [2, 0], [2, 1], [0, 1]], goal=[1.5, 0.5])
-    >>> X, DX = field_pipeline(goal, Interval.point([0.3]), Interval.point([0.4]), kind="unit")
-    >>> bool(X[0].contains(goal.field([0.3, 0.4], kind="unit")[0], slack=1e-12)[0])
-    True
-    """
-    T = _tape if _tape is not None else _NO_TAPE
-    if kind not in ("gradient", "unit", "speed"):
-        raise InputError(f"kind must be 'gradient', 'unit' or 'speed', got {kind!r}")
-    (p0, p1), (j00, j01, j10, j11), ((h0_00, h0_01, h0_11), (h1_00, h1_01, h1_11)) = _map_pipeline(
-        cell.diskmap, x, y, T)
-    derivs = _goal_derivatives if cell.is_goal else _outlet_derivatives
-    ggx, ggy, Hxx, Hxy, Hyy = derivs(cell.disk_potential, p0, p1, T)
-    X0 = -(j00 * ggx + j10 * ggy)
-    X1 = -(j01 * ggx + j11 * ggy)
-    a00 = Hxx * j00 + Hxy * j10
-    a01 = Hxx * j01 + Hxy * j11
-    a10 = Hxy * j00 + Hyy * j10
-    a11 = Hxy * j01 + Hyy * j11
-    a00, a01, a10, a11 = (T(v) for v in (a00, a01, a10, a11))
-    d00 = -(j00 * a00 + j10 * a10 + ggx * h0_00 + ggy * h1_00)
-    d01 = -(j00 * a01 + j10 * a11 + ggx * h0_01 + ggy * h1_01)
-    d11 = -(j01 * a01 + j11 * a11 + ggx * h0_11 + ggy * h1_11)
-    X0, X1, d00, d01, d11 = (T(v) for v in (X0, X1, d00, d01, d11))
-    X, DX = (X0, X1), ((d00, d01), (d01, d11))
-    mult = multiplier_pipeline(cell, x, y, kind=kind, _tape=_tape)
-    if factored:
-        return X, DX, mult
-    if mult is None:
-        return X, DX
-    return scaled_unit(X, DX, mult)
-
-
-@np.errstate(over="ignore", divide="ignore", invalid="ignore")
-def enclose(cell, x: Interval, y: Interval, *, kind: str = "gradient", post=None) -> tuple:
-    r"""Mean-value enclosures over boxes of functions of the field.
-
-    Runs :func:`field_pipeline` with :class:`GradInterval` over the boxes and with
-    :class:`Interval` at the box midpoints, maps both through ``post(X, DX)`` and combines
-    them with :func:`mean_value`.
-
-    Parameters
-    ----------
-    cell : potnav.cell.Cell
-        An outlet cell or the goal cell.
-    x, y : Interval, shape (k,)
-        Boxes.
-    kind : {"gradient", "unit", "speed"}
-    post : callable or None
-        ``post(X, DX) -> tuple`` of values of the generic type; ``None`` gives the six
-        entries ``(X0, X1, DX00, DX01, DX10, DX11)``.
-
-    Returns
-    -------
-    tuple of Interval, each shape (k,)
-
-    Examples
-    --------
-    >>> from potnav.cell import Cell
-    >>> cell = Cell.build([[0, 0], [1, 0], [1, 1], [0, 1]], outlet=2)
-    >>> x, y = Interval.of([0.40], [0.41]), Interval.of([0.30], [0.31])
-    >>> X0 = enclose(cell, x, y)[0]
-    >>> bool(X0.contains(cell.field([0.405, 0.305])[0])[0])
-    True
-    """
-    if post is None:
-
-        def post(X, DX):
-            return (X[0], X[1], DX[0][0], DX[0][1], DX[1][0], DX[1][1])
-
-    xm = np.clip(x.mid, x.lo, x.hi)
-    ym = np.clip(y.mid, y.lo, y.hi)
-    box, mid = field_pipeline_pair(cell, x, y, xm, ym, kind=kind)
-    box, mid = post(*box), post(*mid)
-    return tuple(mean_value(fm, fb, x, y, xm, ym) for fm, fb in zip(mid, box))
-
-
-def field_enclosure(cell, x: Interval, y: Interval, *, kind: str = "gradient") -> FieldEnclosure:
-    r"""Enclose a cell's field and Jacobian over boxes ``x`` :math:`\times` ``y``.
-
-    Mean-value form (see :func:`enclose`).  The boxes may stick out of the cell: the same
-    closed form is enclosed there too (it is finite wherever the enclosure is).
-
-    Parameters
-    ----------
-    cell : potnav.cell.Cell
-        An outlet cell or the goal cell.
-    x, y : Interval, shape (k,)
-        Box coordinates.
-    kind : {"gradient", "unit", "speed"}
-        Field variant; ``"unit"``/``"speed"`` enclose :math:`m\hat X` and
-        :math:`\hat X\nabla m^T + m(I - \hat X\hat X^T)DX/|X|` (:func:`scaled_unit`).
-
-    Returns
-    -------
-    FieldEnclosure
-
-    Raises
-    ------
-    InputError
-        As :func:`field_pipeline` (kind; speed profile without interval version).
-
-    Examples
-    --------
-    >>> from potnav.cell import Cell
-    >>> cell = Cell.build([[0, 0], [1, 0], [1, 1], [0, 1]], outlet=2)
-    >>> enc = field_enclosure(cell, Interval.of([0.4], [0.41]), Interval.of([0.3], [0.31]))
-    >>> X = cell.field([0.405, 0.305])
-    >>> bool(enc.X[0].contains(X[0])[0] and enc.X[1].contains(X[1])[0])
-    True
-    """
-    X0, X1, d00, d01, d10, d11 = enclose(cell, x, y, kind=kind)
-    return FieldEnclosure((X0, X1), ((d00, d01), (d10, d11)))

@@ -106,7 +106,9 @@ def fuzz(*, lemmas=None, examples=None, seed: int = 0, cell_from=None, mutant=No
     (False, 3)
     """
     from verify.lemmas.fuzz import cells_from_map
-    from verify.lemmas.claims import CLAIMS, MUTANTS, PAPER, run_claim
+    from verify.lemmas.claims import CLAIMS
+    from verify.lemmas.construction import MUTANTS, PAPER
+    from verify.lemmas.runner import run_claim
     from verify.progress import Progress
 
     ids = list(lemmas) if lemmas else list(CLAIMS)

@@ -38,7 +38,7 @@ text stays logarithmic in its length.
 Examples
 --------
 >>> from potnav.cell import Cell
->>> from verify.model.automaton import evaluate_expression
+>>> from verify.model.expressions import evaluate_expression
 >>> cell = Cell.build([[0, 0], [1, 0], [1, 1], [0, 1]], outlet=2)
 >>> f = cell_forms(cell, piece="outer", kind="unit")
 >>> q = [0.3, 0.7]

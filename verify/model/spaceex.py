@@ -68,10 +68,10 @@ import numpy as np
 
 from potnav.errors import FormatError, InputError
 from reports.io import atomic_write_text
-from verify.model.automaton import (
+from verify.model.automaton import Automaton
+from verify.model.expressions import (
     CELL_FUNCTIONS,
     VARIABLES,
-    Automaton,
     evaluate_condition,
     evaluate_expression,
     parse_condition,

@@ -1,17 +1,22 @@
 """Savable sets under speed and acceleration limits.
 
-Modules: :mod:`verify.savable.estimate` (labels, SOS inner estimates), :mod:`verify.savable.sos`
-(the SOS machinery), :mod:`verify.savable.slices` (figure slices).
+Modules: :mod:`verify.savable.labels` (labels of sampled states, the sampling bound),
+:mod:`verify.savable.estimate` (SOS inner estimates and their validation), :mod:`verify.savable.sos`
+(the SOS machinery), :mod:`verify.savable.slices` (figure slices).  Hand-offs between cells are
+in :mod:`verify.checks.handoff`.
 """
 
 from verify.savable.estimate import (  # noqa: F401
-    clopper_pearson_upper, sample_states, label_closed_form, label_by_simulation, SOSEstimate,
-    fit_savable_sos, Validation, validate_estimate, SavableReport, estimate_savable,
-    goal_safe_error,
+    estimate_savable, fit_savable_sos, goal_safe_error, SavableReport, SOSEstimate,
+    validate_estimate, Validation,
+)
+from verify.savable.labels import (  # noqa: F401
+    clopper_pearson_upper, label_by_simulation, label_closed_form, OnCell, sample_states,
+    sim_deployment,
 )
 
 __all__ = [
-    'clopper_pearson_upper', 'sample_states', 'label_closed_form', 'label_by_simulation',
-    'SOSEstimate', 'fit_savable_sos', 'Validation', 'validate_estimate', 'SavableReport',
-    'estimate_savable', 'goal_safe_error',
+    'estimate_savable', 'fit_savable_sos', 'goal_safe_error', 'SavableReport', 'SOSEstimate',
+    'validate_estimate', 'Validation', 'clopper_pearson_upper', 'label_by_simulation',
+    'label_closed_form', 'OnCell', 'sample_states', 'sim_deployment',
 ]

@@ -26,7 +26,8 @@ import numpy as np
 
 from potnav.errors import InputError
 from potnav.save import braking_margin
-from verify.savable.estimate import SavableReport, label_closed_form
+from verify.savable.estimate import SavableReport
+from verify.savable.labels import label_closed_form
 
 __all__ = ["slice_headings", "savable_slices"]
 

@@ -1,0 +1,374 @@
+r"""The per-cell work of ``potnav certify``: one frozen :class:`CellTask` in, plain data out.
+
+A worker gets a :class:`CellTask` (numbers only), rebuilds its cell
+(:func:`verify.model.cells.build_cell`) and runs the field checks, the savable-set estimate,
+the gain bound and the velocity-error certificate that the task asks for.
+
+Notation
+--------
+==============  =====================================================
+``vertices``    the cell's polygon, shape (n, 2)
+``outlet``      outlet face index, ``None`` for the goal cell
+``params``      the deployment's parameters (``V_b``, ``eps_frac``, ...)
+``limits``      ``(V_max, U_max)`` or ``None``
+``K``           velocity-regulation gain
+==============  =====================================================
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from potnav.arrays import as_real
+from potnav.errors import InputError
+from potnav.polygon import face_frame, polygon_area, shortest_face
+from verify.model.cells import build_cell
+from verify.result import CheckResult, Status, plain
+
+__all__ = ["CellTask", "run_cell_task", "cell_field_checks", "cell_savable_check", "cell_gain", "cell_edecay",
+           "gain_check", "edecay_check", "check_gain_options", "GAIN_DEFAULTS", "MAX_DELTA_FRAC", "SAVABLE_DEFAULTS"]
+
+
+def cell_field_checks(vertices, outlet, goal, params: dict, *, n_samples: int = 256, seed: int = 0) -> list[dict]:
+    r"""Sampled construction checks of one cell's field (run in a worker).
+
+    * ``field.boundary_orthogonal``: on points of every face (away from vertices)
+      :math:`X` is parallel to the face normal, inward on inlets and outward on
+      the outlet;
+    * ``field.no_critical_point``: :math:`X \ne 0` at interior samples.
+
+    Both are *estimated*: a finite sample supports them, it proves nothing.
+
+    Returns plain dicts (picklable, JSON-ready).
+    """
+    v = np.asarray(vertices, dtype=float)
+    cell = build_cell(v, outlet, goal, params)
+    rng = np.random.default_rng(seed)
+    n = len(v)
+    nin, _, e, _ = face_frame(v)
+    fr = rng.uniform(0.05, 0.95, size=(n_samples // n + 1, n))
+    pts = v[None] + fr[..., None] * e[None]
+    X = cell.field(pts, kind="gradient")
+    norm = np.linalg.norm(X, axis=-1)
+    usable = np.isfinite(norm) & (norm > 0)  # X underflowing to 0 (or overflowing) decides nothing
+    sign = np.ones(n)
+    if outlet is not None:
+        sign[int(outlet)] = -1.0
+    align = np.einsum("kfi,fi->kf", X, nin * sign[:, None])[usable] / norm[usable]  # 1: along the expected normal
+    worst = float(align.min()) if align.size else float("nan")
+    res = []
+    tol = 1e-6
+    bad = align.size > 0 and worst < 1 - tol
+    status = "falsified" if bad else "unknown" if not usable.all() else "estimated"
+    res.append({"name": "field.boundary_orthogonal", "status": status,
+                "method": f"{pts.shape[0] * n} face samples, direction of X vs face normals",
+                "message": (f"X deviates from the face normal: min alignment {worst:.6g}" if bad else
+                            f"X is 0 or not finite in floating point at {int((~usable).sum())} face samples: "
+                            "its direction cannot be evaluated there" if status == "unknown" else
+                            "X is orthogonal to every face, inward on inlets, outward on the outlet"),
+                "evidence": {"samples": int(pts.shape[0] * n), "not_evaluable": int((~usable).sum()),
+                             "min_alignment": worst if align.size else None, "tolerance": tol}})
+    bary = rng.dirichlet(np.ones(n), size=n_samples)
+    inner = bary @ v
+    if outlet is None:  # the goal itself is the field's zero
+        inner = inner[np.hypot(*(inner - goal).T) > 1e-6 * np.sqrt(polygon_area(v))]
+    speed = np.hypot(*cell.field(inner, kind="gradient").T)
+    smin = float(speed.min())
+    ok = smin > 0 and np.all(np.isfinite(speed))
+    res.append({"name": "field.no_critical_point", "status": "estimated" if ok else "falsified",
+                "method": f"{len(inner)} interior samples of the gradient field",
+                "message": "no zero of X found inside" if ok else "X vanishes or is not finite inside",
+                "evidence": {"samples": int(len(inner)), "min_speed": smin}})
+    return res
+
+
+def cell_savable_check(vertices, outlet, goal, params: dict, *, U_max: float, V_max: float, degree: int = 4,
+                       seed: int = 0, slices: bool = True) -> dict:
+    r"""The savable-set estimate of one cell (run in a worker): SOS containment, sampled savability.
+
+    Returns
+    -------
+    dict
+        ``checks``: ``[savable.sos check]`` (plain dicts); ``savable``: the cell's certificate
+        entry (:meth:`verify.savable.estimate.SavableReport.entry`); ``slices``: the slice-figure data
+        (:func:`verify.savable.slices.savable_slices`, numpy arrays) or ``None``.
+    """
+    from verify.savable.estimate import estimate_savable
+    from verify.savable.slices import savable_slices
+
+    cell = build_cell(vertices, outlet, goal, params)
+    rep = estimate_savable(cell, U_max=U_max, V_max=V_max, degree=degree, seed=seed,
+                           **{k: (list(v) if isinstance(v, tuple) else v) for k, v in SAVABLE_DEFAULTS.items()})
+    return {"checks": [rep.check().to_dict()], "savable": plain(rep.entry()),
+            "slices": savable_slices(cell, rep) if slices else None}
+
+
+#: Sampling of the per-cell savable estimate: training and fresh samples, training-label buffer,
+#: held-out samples that calibrate the level, and the solvers tried in order.
+SAVABLE_DEFAULTS = {"n_train": 600, "n_fresh": 2000, "label_margin": 0.2, "n_calibrate": 1000,
+                    "solver": ("CLARABEL", "SCS")}
+
+
+#: Default domain of the gain certificate (Omega of MATH §6): delta as a fraction of the
+#: cell's shortest face, orientation range (radians) and speed ratio |q_dot|/|X|.
+GAIN_DEFAULTS = {"delta_frac": 0.1, "goal_delta_frac": 0.1, "theta_lo": 0.1, "theta_hi": 1.5,
+                 "speed_ratio": (0.5, 2.0), "rtol": 0.05, "max_seconds": 60.0}
+
+
+#: Open upper end of ``delta_frac`` and ``goal_delta_frac``: from 1/2 on, the excluded discs
+#: around the two ends of a cell's shortest face meet and cover that face.
+MAX_DELTA_FRAC = 0.5
+
+
+def _finite_in(opts: dict, key: str, lo: float, hi: float) -> float:
+    try:
+        v = float(opts[key])
+    except (TypeError, ValueError):
+        raise InputError(f"gain option {key} must be a number, got {opts[key]!r}") from None
+    if not lo < v < hi:
+        raise InputError(f"gain option {key} must be in ({lo:g}, {hi:g}), got {v:g}")
+    return v
+
+
+def check_gain_options(gain: dict) -> dict:
+    r"""The gain options over :data:`GAIN_DEFAULTS`, validated (before any work).
+
+    ``0 < delta_frac, goal_delta_frac < 1/2`` (:data:`MAX_DELTA_FRAC`; a cell whose
+    domain is still empty is reported by :func:`verify.gain.bound.gain_bound`),
+    ``0 < theta_lo <= theta_hi <= pi/2``, ``0 < speed_ratio lo <= hi < inf``,
+    ``rtol > 0`` and ``max_seconds > 0`` (finite).
+
+    Raises
+    ------
+    InputError
+        An unknown key or a value out of range.
+
+    Examples
+    --------
+    >>> check_gain_options({"delta_frac": 0.2})["delta_frac"]
+    0.2
+    >>> check_gain_options({"delta_frac": 5})
+    Traceback (most recent call last):
+    ...
+    potnav.errors.InputError: gain option delta_frac must be in (0, 0.5), got 5
+    """
+    unknown = sorted(set(gain) - set(GAIN_DEFAULTS))
+    if unknown:
+        raise InputError(f"unknown gain option(s) {', '.join(unknown)}; known: {', '.join(GAIN_DEFAULTS)}")
+    opts = {**GAIN_DEFAULTS, **gain}
+    for key in ("delta_frac", "goal_delta_frac"):
+        opts[key] = _finite_in(opts, key, 0.0, MAX_DELTA_FRAC)
+    for key in ("theta_lo", "theta_hi"):
+        opts[key] = _finite_in(opts, key, 0.0, np.pi / 2 + 1e-15)
+    if not opts["theta_lo"] <= opts["theta_hi"]:
+        raise InputError(f"need theta_lo <= theta_hi, got {opts['theta_lo']:g} > {opts['theta_hi']:g}")
+    for key in ("rtol", "max_seconds"):
+        opts[key] = _finite_in(opts, key, 0.0, np.inf)
+    try:
+        lo, hi = (float(v) for v in opts["speed_ratio"])
+    except (TypeError, ValueError):
+        raise InputError(f"gain option speed_ratio must be a pair (lo, hi), got {opts['speed_ratio']!r}") from None
+    if not 0 < lo <= hi < np.inf:
+        raise InputError(f"need 0 < speed_ratio lo <= hi < inf, got ({lo:g}, {hi:g})")
+    opts["speed_ratio"] = (lo, hi)
+    return opts
+
+
+def cell_gain(vertices, outlet, goal, params: dict, *, kind: str, seed: int = 0, **gain) -> dict:
+    r"""The sound minimum gain of one cell (run in a worker), as plain data.
+
+    The goal cell's domain also excludes the ball of radius ``goal_delta_frac`` times the
+    shortest face around the goal (``domain["goal_delta"]``), where its field vanishes.
+    """
+    from verify.gain.bound import gain_bound
+
+    opts = check_gain_options(gain)
+    cell = build_cell(vertices, outlet, goal, params)
+    v = cell.vertices
+    shortest = shortest_face(v)
+    extra = {"goal_delta": opts["goal_delta_frac"] * shortest} if cell.is_goal else {}
+    bound = gain_bound(cell, delta=opts["delta_frac"] * shortest, theta_lo=opts["theta_lo"],
+                       theta_hi=opts["theta_hi"], speed_ratio=tuple(opts["speed_ratio"]), kind=kind,
+                       rtol=opts["rtol"], max_seconds=opts["max_seconds"], seed=seed, **extra)
+    doc = bound.to_dict()
+    doc["domain"]["delta_frac"] = opts["delta_frac"]
+    if cell.is_goal:
+        doc["domain"]["goal_delta_frac"] = opts["goal_delta_frac"]
+    return doc
+
+
+def gain_check(i: int, g: dict) -> CheckResult:
+    status = Status.parse(g["status"])
+    msg = (f"K_min = {g['K_min']:.6g} (falsifier {g['K_found']:.6g}, gap {g['gap']:.2%}) on the stated domain"
+           if isinstance(g["K_min"], float) else g["message"])
+    return CheckResult("gain.orientation", status, g["method"], msg,
+                       {k: g[k] for k in ("K_min", "K_found", "gap", "field", "domain", "seconds")}, cells=(i,))
+
+
+@dataclass(frozen=True)
+class CellTask:
+    """One cell's work for a worker, as plain data (nothing but numbers crosses processes).
+
+    Attributes
+    ----------
+    vertices : list, shape (n, 2)
+    outlet : int or None
+        Outlet face; ``None`` for the goal cell.
+    goal : list, shape (2,)
+    params : dict
+        The deployment's parameters, with the cell's ``speed_profile`` fields if any.
+    seed : int
+        The cell's seed (its index).
+    limits : tuple (V_max, U_max) or None
+        With limits: the savable-set estimate and its hand-off data.
+    gain : dict or None
+        Gain options (:data:`GAIN_DEFAULTS`): certify the minimum gain.
+    kind : str
+        Field variant of the gain bound.
+    fields : bool
+        Run :func:`cell_field_checks`.
+    slices : bool
+        Also compute the savable-set slices for figures.
+    edecay : dict or None
+        Options of :func:`cell_edecay`: certify Lemma 3.4 by the velocity-error route.
+    K : float
+        The velocity-regulation gain.
+    """
+
+    vertices: list
+    outlet: int | None
+    goal: list
+    params: dict
+    seed: int
+    limits: tuple | None = None
+    gain: dict | None = None
+    kind: str = "unit"
+    fields: bool = True
+    slices: bool = False
+    edecay: dict | None = None
+    K: float = 20.0
+
+
+def run_cell_task(task: CellTask) -> dict:
+    """Run one :class:`CellTask`: ``{"checks": [...], "entry": {...}}`` plus ``slices``, ``gain``, ``edecay``.
+
+    Examples
+    --------
+    >>> out = run_cell_task(CellTask([[0, 0], [1, 0], [1, 1], [0, 1]], 2, [0.5, 2.0], {}, 0))
+    >>> sorted(out), [c["status"] for c in out["checks"]]
+    (['checks', 'entry'], ['estimated', 'estimated'])
+    """
+    vertices, outlet, goal, params, seed = task.vertices, task.outlet, task.goal, task.params, task.seed
+    out = {"checks": cell_field_checks(vertices, outlet, goal, params, seed=seed) if task.fields else [],
+           "entry": {}}
+    if task.limits is not None:
+        V_max, U_max = task.limits
+        sv = cell_savable_check(vertices, outlet, goal, params, U_max=U_max, V_max=V_max, seed=seed,
+                                slices=task.slices)
+        out["checks"] += sv["checks"]
+        out["entry"]["savable"] = sv["savable"]
+        out["slices"] = sv["slices"]
+    if task.gain is not None:
+        out["gain"] = cell_gain(vertices, outlet, goal, params, kind=task.kind, seed=seed, **task.gain)
+        if out["gain"] is not None:
+            out["entry"]["gain"] = out["gain"]
+    if task.edecay is not None:
+        opts = dict(task.edecay)
+        g = out.get("gain")
+        if g is not None and g["field"] == "gradient" and isinstance(g["K_min"], float) and "gain" not in opts:
+            opts["gain_entry"] = g  # compare with the orientation route just certified, no second search
+        out["edecay"] = cell_edecay(vertices, outlet, goal, params, K=task.K, seed=seed, **opts)
+        if out["edecay"] is not None:
+            out["entry"]["edecay"] = out["edecay"]
+    return out
+
+
+def cell_edecay(vertices, outlet, goal, params: dict, *, K: float, seed: int = 0, **options) -> dict | None:
+    r"""The velocity-error certificate of one cell as plain data (run in a worker); ``None`` for the goal cell.
+
+    Parameters
+    ----------
+    vertices : array_like, shape (n, 2)
+    outlet : int or None
+    goal : array_like, shape (2,)
+    params : dict
+        Deployment parameters (``V_b``, ``eps_frac``, ``goal_a``).
+    K : float, keyword-only
+        The deployment's gain; the comparison runs at ``K * K_factors`` and, when the
+        orientation route gives a finite ``K_min``, at ``1.01 K_min`` and ``2 K_min``.
+    seed : int, keyword-only
+    **options
+        ``K_factors`` (default ``(0.25, 0.5, 1, 2, 4)``), ``compare`` (default True),
+        ``n_states`` (2000), ``speed_ratio`` ((0.25, 4)), ``gain`` (options over
+        :data:`verify.certify.driver.GAIN_DEFAULTS` for the orientation route, gradient field;
+        ``False`` to skip it), ``gain_entry`` (a gradient-field :meth:`verify.gain.bound.GainBound.to_dict`
+        already computed for this cell, used instead of a new search); the rest go to
+        :func:`edecay_certificate`.
+
+    Returns
+    -------
+    dict or None
+        :meth:`EDecayCertificate.to_dict` plus ``K`` and ``comparison``.
+
+    Examples
+    --------
+    >>> d = cell_edecay([[0, 0], [1, 0], [1, 1], [0, 1]], 2, [0.5, 2.0], {"V_b": 1.0}, K=5.0,
+    ...                 levels=4, rtol=0.3, falsifier_starts=0, compare=False)
+    >>> d["status"], d["field"], d["K"]
+    ('proven', 'gradient', 5.0)
+    >>> cell_edecay([[0, 0], [1, 0], [1, 1], [0, 1]], None, [0.5, 0.5], {}, K=5.0) is None
+    True
+    """
+    from verify.edecay.certificate import edecay_certificate
+    from verify.edecay.compare import compare_routes
+    from verify.gain.bound import GainBound
+
+    if outlet is None:
+        return None
+    K = as_real(K, name="K", positive=True)
+    factors = options.pop("K_factors", (0.25, 0.5, 1.0, 2.0, 4.0))
+    compare = options.pop("compare", True)
+    n_states = options.pop("n_states", 2000)
+    speed_ratio = options.pop("speed_ratio", (0.25, 4.0))
+    gain_opts = options.pop("gain", {})
+    gain_entry = options.pop("gain_entry", None)
+    cell = build_cell(vertices, outlet, goal, params)
+    cert = edecay_certificate(cell, **options)
+    doc = cert.to_dict()
+    doc["K"] = K
+    if compare:
+        g = None
+        if gain_entry is None and gain_opts is not False:  # the orientation route, as certify runs it
+            gain_entry = cell_gain(vertices, outlet, goal, params, kind="gradient", seed=seed, **gain_opts)
+        if gain_entry is not None:
+            if gain_entry.get("field") != "gradient":
+                raise InputError(f"the comparison needs the gradient field's gain entry, got {gain_entry.get('field')!r}")
+            g = GainBound.from_dict(gain_entry)
+        Ks = [K * float(f) for f in factors]
+        if g is not None and np.isfinite(g.K_min) and g.K_min > 0:
+            Ks += [1.01 * g.K_min, 2.0 * g.K_min]  # where the orientation route starts to certify
+        doc["comparison"] = compare_routes(cert, K_values=sorted(Ks), gain=g, n_states=n_states,
+                                           speed_ratio=speed_ratio, seed=seed)
+        if g is not None:
+            doc["comparison"]["gain"] = {k: gain_entry[k] for k in ("K_min", "K_found", "status", "domain")}
+    return doc
+
+
+def edecay_check(doc: dict, i: int) -> CheckResult:
+    r"""The :class:`verify.result.CheckResult` ``gain.edecay`` of cell ``i`` from :func:`cell_edecay`'s dict.
+
+    Examples
+    --------
+    >>> d = cell_edecay([[0, 0], [1, 0], [1, 1], [0, 1]], 2, [0.5, 2.0], {}, K=5.0, levels=4, rtol=0.3,
+    ...                 falsifier_starts=0, compare=False)
+    >>> r = edecay_check(d, 0)
+    >>> r.name, r.status, r.cells
+    ('gain.edecay', 'proven', (0,))
+    """
+    m_lo = doc["m_lo"]
+    msg = (f"m_lo from {m_lo[-1]:.6g} to {m_lo[0]:.6g} on {len(m_lo)} levels, gap {doc['gap']:.2%}; "
+           f"exit-ball radius {doc['domain']['delta_e']:.3g}" if doc["status"] == "proven" else doc["message"])
+    keys = ("m_lo", "m_found", "gap", "domain", "converged", "seconds")
+    return CheckResult("gain.edecay", doc["status"], doc["method"], msg, {k: doc[k] for k in keys}, cells=(i,))

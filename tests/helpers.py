@@ -13,6 +13,13 @@ from potnav.geometry import FreeSpace
 __all__ = ["DATA", "ROOT", "two_cell_free_space", "scenarios"]
 
 #: the bundled polyanya data (package data of potnav, see potnav/data/polyanya/README.md)
+#: Shared cells (read-only float arrays, shape (n, 2), counter-clockwise): the unit square and
+#: the pentagon of MATH.md.
+SQUARE = np.array([(0, 0), (1, 0), (1, 1), (0, 1)], dtype=float)
+SQUARE.setflags(write=False)
+PENTAGON = np.array([(0, 0), (2.5, -0.5), (4, 1), (3, 2.5), (0, 2)], dtype=float)
+PENTAGON.setflags(write=False)
+
 DATA = data_path("arena.mesh").parent
 #: the repository's root directory (the parent of ``tests/``)
 ROOT = Path(__file__).resolve().parents[1]

@@ -22,9 +22,8 @@ from potnav.cell import FIELD_KINDS, Cell
 from potnav.errors import GeometryError, InputError
 from potnav.potential import GoalPotential, OutletPotential
 from potnav.speed import ConstantSpeed, CornerSlowdown
+from helpers import PENTAGON, SQUARE
 
-PENTAGON = np.array([(0, 0), (2.5, -0.5), (4, 1), (3, 2.5), (0, 2)], dtype=float)
-SQUARE = np.array([(0, 0), (1, 0), (1, 1), (0, 1)], dtype=float)
 
 
 def slowdown(v):

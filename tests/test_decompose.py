@@ -250,7 +250,7 @@ def wiggly_free_space(n_shell: int = 7500, n_holes: int = 50, hole_vertices: int
 
 
 def test_ten_thousand_vertices_with_holes_decompose_exactly():
-    """Correctness only; the time is measured by ``potnav bench`` (verify/bench.py)."""
+    """Correctness only; the time is measured by ``potnav bench`` (verify/bench/bench.py)."""
     polygon = wiggly_free_space()
     assert len(shapely.get_coordinates(polygon)) - 51 == 10_000
     cells = decompose(polygon)

@@ -20,9 +20,8 @@ from strategies import (
 
 from potnav.diskmap import DiskMap, as_points, rho_eps, validate_cell_vertices
 from potnav.errors import GeometryError, InputError, NumericalError
+from helpers import PENTAGON, SQUARE
 
-PENTAGON = np.array([(0, 0), (2.5, -0.5), (4, 1), (3, 2.5), (0, 2)], dtype=float)
-SQUARE = np.array([(0, 0), (1, 0), (1, 1), (0, 1)], dtype=float)
 
 
 # ----------------------------------------------------------------- regression

@@ -17,9 +17,8 @@ from verify.edecay.certificate import edecay_certificate
 from verify.edecay.compare import compare_routes, sample_states
 from tests.strategies import outlet_cells
 from verify.gain.bound import gain_bound
+from helpers import PENTAGON, SQUARE
 
-SQUARE = [[0, 0], [1, 0], [1, 1], [0, 1]]
-PENTAGON = [[0, 0], [2.5, -0.5], [4, 1], [3, 2.5], [0, 2]]
 SLIVER = [[0, 0], [3, 0], [3.2, 0.6], [0, 0.8]]  # long and thin, outlet the short right face
 CELLS = {"square": (SQUARE, 2), "pentagon": (PENTAGON, 3), "sliver": (SLIVER, 1)}
 

@@ -23,8 +23,8 @@ from verify.gain.curves import gain_curve_delta, gain_curve_theta, required_gain
 from verify.gain.domain import omega_contains
 from verify.interval.arithmetic import Interval
 from verify.interval.field import field_enclosure
+from helpers import PENTAGON, SQUARE
 
-SQUARE = [[0, 0], [1, 0], [1, 1], [0, 1]]
 
 
 class RotationCell:
@@ -258,7 +258,6 @@ class KindView:
         return self.cell.field_and_jacobian(q, kind=self.kind)
 
 
-PENTAGON = [[0, 0], [2.5, -0.5], [4, 1], [3, 2.5], [0, 2]]
 CORNERS = CornerSlowdown(v_max=1.5, radius=0.6, vertices=PENTAGON[1:4])
 
 

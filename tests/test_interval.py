@@ -13,6 +13,7 @@ from potnav.speed import ConstantSpeed, CornerSlowdown
 from tests.strategies import outlet_cells
 from verify.interval.arithmetic import GradInterval, Interval, round_down, round_up, sin_cos, sin_cos_any
 from verify.interval.field import field_enclosure, field_pipeline, speed_pipeline
+from helpers import PENTAGON
 
 finite = st.floats(-1e300, 1e300, allow_nan=False, allow_infinity=False)
 
@@ -105,7 +106,6 @@ def test_enclosure_tightens_with_box_size():
     assert widths[1] < 0.2 * widths[0]
 
 
-PENTAGON = [[0, 0], [2.5, -0.5], [4, 1], [3, 2.5], [0, 2]]
 
 
 @settings(max_examples=20)

@@ -7,6 +7,7 @@ import math
 
 import numpy as np
 import pytest
+from helpers import SQUARE as _SQUARE
 
 from verify.lemmas.cases import Case
 from verify.lemmas.claims import CLAIMS
@@ -16,6 +17,10 @@ from verify.lemmas.predicates import check_lemma_3_3, check_lemma_3_3_certified
 from verify.lemmas.runner import run_claim
 
 CI = 60
+
+
+#: The unit square as a tuple of tuples (a hashable Case vertex list).
+SQUARE = tuple(map(tuple, _SQUARE.tolist()))
 
 
 @pytest.mark.parametrize("cid", ["harmonic", "no-critical-point", "phi-diffeomorphism", "boundary-orthogonal"])
@@ -91,7 +96,6 @@ def test_certified_variant_of_lemma_3_3_holds_and_catches_a_gain_below_K_min():
     assert check_lemma_3_3_certified.__doc__
 
 
-SQUARE = ((0.0, 0.0), (1.0, 0.0), (1.0, 1.0), (0.0, 1.0))
 
 
 def test_lemma_3_4_falsified_near_an_exit_vertex_of_the_square():
@@ -167,7 +171,6 @@ def test_a_failed_certificate_falsifies_the_certified_variant():
     assert res.valid and not res.holds and res.numbers["bound_status"] == "failed"
 
 
-SQUARE = ((0.0, 0.0), (1.0, 0.0), (1.0, 1.0), (0.0, 1.0))
 
 
 def test_phi_diffeomorphism_at_square_centre_is_inconclusive_not_falsified():

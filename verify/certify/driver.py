@@ -302,15 +302,8 @@ def certify(path, *, goal=None, method: str = "auto", K: float = 20.0, V_max: fl
     slice_data: list = [None] * len(spec.cells)
     automaton = None
     hybrid_plot = None
-    limits = None if V_max is None and U_max is None else (V_max, U_max)
-    if limits is not None and None in limits:
-        raise InputError("give both V_max and U_max, or neither")
+    limits = _check_limits(V_max, U_max, speed_profile, field_kind)
     profile = None
-    if speed_profile is not None:
-        if speed_profile not in SPEED_PROFILES:
-            raise InputError(f"unknown speed profile {speed_profile!r}; known: {', '.join(SPEED_PROFILES)}")
-        if field_kind != "speed" or limits is None:
-            raise InputError("a speed profile needs the speed field and both limits (--kind speed --V-max --U-max)")
     if structural_ok:
         dep = spec.to_deployment()
         if speed_profile is not None:
@@ -374,35 +367,60 @@ def certify(path, *, goal=None, method: str = "auto", K: float = 20.0, V_max: fl
                             "files": ["automaton.json"] + ([] if refusal else ["automaton.xml", "automaton.cfg"]),
                             "spaceex": refusal or SPACEEX_SEMANTICS}
     if limits is not None and structural_ok:
-        doc["limits"] = {"V_max": float(V_max), "U_max": float(U_max), "K": float(K), "field_kind": field_kind,
-                         "savable_sampling": plain(dict(SAVABLE_DEFAULTS)), "figures": [],
-                         "figures_note": "slice figures are written with an output folder"}
-        if profile is not None:
-            doc["limits"]["speed_profile"] = _profile_entry(dep)
-        if out is not None:
-            doc["limits"].update(_write_slice_figures(spec, slice_data, doc, Path(out), max_cells=savable_figures))
-            if hybrid_plot is not None:
-                from reports.figures import plot_mode_paths
-
-                from verify.render import free_space_rings
-
-                plot_mode_paths(free_space_rings(dep.free_space), [c.vertices for c in dep.cells],
-                                hybrid_plot["paths"], hybrid_plot["ranks"], statuses=hybrid_plot["statuses"],
-                                starts=hybrid_plot["starts"], goal=dep.goal, path=Path(out) / "hybrid_runs.png",
-                                title=f"hybrid automaton from {len(hybrid_plot['paths'])} random starts "
-                                      f"(K={K:g}, V_max={V_max:g}, U_max={U_max:g})")
-                doc["limits"]["hybrid_figure"] = "hybrid_runs.png"
+        _add_limits_part(doc, dep, spec, slice_data, hybrid_plot, K=K, V_max=V_max, U_max=U_max,
+                         field_kind=field_kind, profile=profile, out=out, savable_figures=savable_figures)
     validate_certificate(doc)
     if out is not None:
-        out = Path(out)
-        write_certificate(doc, out)
-        write_certificate_schema(out / "certificate.schema.json")
-        if automaton is not None:
-            atomic_write_text(out / "automaton.json", automaton_to_json(automaton))
-            write_schema(out / "automaton.schema.json")
-            if refusal is None:
-                write_spaceex(automaton, dep, out / "automaton")
+        _write_outputs(doc, Path(out), automaton, None if automaton is None else dep, refusal)
     return doc
+
+
+def _check_limits(V_max, U_max, speed_profile, field_kind) -> tuple | None:
+    """``(V_max, U_max)`` or ``None``; :class:`InputError` for half the limits or a bad speed profile."""
+    limits = None if V_max is None and U_max is None else (V_max, U_max)
+    if limits is not None and None in limits:
+        raise InputError("give both V_max and U_max, or neither")
+    if speed_profile is not None:
+        if speed_profile not in SPEED_PROFILES:
+            raise InputError(f"unknown speed profile {speed_profile!r}; known: {', '.join(SPEED_PROFILES)}")
+        if field_kind != "speed" or limits is None:
+            raise InputError("a speed profile needs the speed field and both limits (--kind speed --V-max --U-max)")
+    return limits
+
+
+def _add_limits_part(doc: dict, dep, spec, slice_data, hybrid_plot, *, K, V_max, U_max, field_kind, profile, out,
+                     savable_figures) -> None:
+    """The certificate's ``limits`` part; with an output folder, the slice and hybrid-run figures."""
+    doc["limits"] = {"V_max": float(V_max), "U_max": float(U_max), "K": float(K), "field_kind": field_kind,
+                     "savable_sampling": plain(dict(SAVABLE_DEFAULTS)), "figures": [],
+                     "figures_note": "slice figures are written with an output folder"}
+    if profile is not None:
+        doc["limits"]["speed_profile"] = _profile_entry(dep)
+    if out is None:
+        return
+    doc["limits"].update(_write_slice_figures(spec, slice_data, doc, Path(out), max_cells=savable_figures))
+    if hybrid_plot is not None:
+        from reports.figures import plot_mode_paths
+
+        from verify.render import free_space_rings
+
+        plot_mode_paths(free_space_rings(dep.free_space), [c.vertices for c in dep.cells],
+                        hybrid_plot["paths"], hybrid_plot["ranks"], statuses=hybrid_plot["statuses"],
+                        starts=hybrid_plot["starts"], goal=dep.goal, path=Path(out) / "hybrid_runs.png",
+                        title=f"hybrid automaton from {len(hybrid_plot['paths'])} random starts "
+                              f"(K={K:g}, V_max={V_max:g}, U_max={U_max:g})")
+        doc["limits"]["hybrid_figure"] = "hybrid_runs.png"
+
+
+def _write_outputs(doc: dict, out: Path, automaton, dep, refusal) -> None:
+    """``certificate.json`` and its schema; the automaton's JSON, schema and (unless refused) SpaceEx files."""
+    write_certificate(doc, out)
+    write_certificate_schema(out / "certificate.schema.json")
+    if automaton is not None:
+        atomic_write_text(out / "automaton.json", automaton_to_json(automaton))
+        write_schema(out / "automaton.schema.json")
+        if refusal is None:
+            write_spaceex(automaton, dep, out / "automaton")
 
 
 def write_certificate(doc: dict, out: Path) -> Path:

@@ -102,6 +102,7 @@ def compare_routes(cert: EDecayCertificate, *, K_values, gain=None, n_states: in
     --------
     >>> from potnav.cell import Cell
     >>> cell = Cell.build([[0, 0], [1, 0], [1, 1], [0, 1]], outlet=2)
+    >>> from verify.edecay.certificate import edecay_certificate
     >>> cert = edecay_certificate(cell, levels=4, rtol=0.3, falsifier_starts=0)
     >>> out = compare_routes(cert, K_values=[1.0, 10.0], n_states=200)
     >>> [r["exit"] <= s["exit"] for r, s in zip(out["rows"], out["rows"][1:])]

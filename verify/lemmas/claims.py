@@ -89,6 +89,7 @@ def case_strategy(pool=None, *, velocity=None, gain=None, extra=None, point=None
 
     Examples
     --------
+    >>> from hypothesis import find, settings
     >>> c = find(case_strategy(gain=st.just(2.0)), lambda c: True, settings=settings(database=None))
     >>> c.k
     2.0

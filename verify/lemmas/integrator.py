@@ -128,6 +128,7 @@ def integrate(
 
     Examples
     --------
+    >>> from verify.lemmas.construction import PAPER
     >>> cell = PAPER.cell([[0, 0], [1, 0], [1, 1], [0, 1]], 2)
     >>> tr = integrate(PAPER, cell, [0.5, 0.3], t_max=10.0)
     >>> tr.status, tr.outlet_exit, bool(abs(tr.q[-1, 1] - 1) < 1e-9)

@@ -79,6 +79,7 @@ Examples
 >>> A = build_automaton(deploy(fs, (0.5, 2.5)), K=5.0, V_max=1.0, U_max=2.0)
 >>> [m.id for m in A.modes_of(1)]
 ['c1.save', 'c1.intermediate', 'c1.nominal']
+>>> from verify.model.automaton_json import automaton_from_json, automaton_to_json
 >>> automaton_from_json(automaton_to_json(A)) == A
 True
 """

@@ -158,6 +158,7 @@ def automaton_to_json(automaton: Automaton) -> str:
     >>> from potnav.geometry import FreeSpace
     >>> from potnav.deployment import deploy
     >>> fs = FreeSpace.from_vertices([[0, 0], [2, 0], [2, 1], [0, 1]])
+    >>> from verify.model.automaton import build_automaton
     >>> text = automaton_to_json(build_automaton(deploy(fs, (1.0, 0.5)), K=3.0))
     >>> json.loads(text)["format"]
     'potnav.automaton'
@@ -237,6 +238,7 @@ def check_automaton(automaton: Automaton, *, name: str = "automaton") -> None:
     >>> from potnav.geometry import FreeSpace
     >>> from potnav.deployment import deploy
     >>> fs = FreeSpace.from_vertices([[0, 0], [2, 0], [2, 1], [0, 1]])
+    >>> from verify.model.automaton import build_automaton
     >>> check_automaton(build_automaton(deploy(fs, (1.0, 0.5)), K=3.0))
     """
 

@@ -356,7 +356,7 @@ class EDecayCertificate:
                     "exit_time": "outlet reached (or an exit ball entered) by t2 + c/m^2 + min(|e0|, 2m)/(mK)",
                 },
                 "not_covered": ["speed field (the unit field has its own exit claim, "
-                                "verify.edecay.certificate.unit_exit_certified, and the alignment claim |e0| < 1)",
+                                "verify.edecay.unit_exit_certified, and the alignment claim |e0| < 1)",
                                 "goal cell", "states in the exit balls",
                                 "float rounding of gamma(q0) beyond gamma_rtol*V_b (assumed)",
                                 "U_max / V_max limits"],

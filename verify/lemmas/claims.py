@@ -205,7 +205,7 @@ CLAIMS: dict[str, Claim] = {c.id: c for c in [
           check_lemma_3_4_K, original=False, expected_to_fail=True, examples=25),
     Claim("lemma-3.3-certified",
           "Corrected Lemma 3.3 (what potnav certifies): on Omega = cell minus delta-discs at the vertices, "
-          "theta in [0.2, 1.4], |qdot|/|X| in [0.8, 1.25], every K > K_min(Omega) (verify.gain.bound) gives "
+          "theta in [0.2, 1.4], |qdot|/|X| in [0.8, 1.25], every K > K_min(Omega) (verify.gain) gives "
           "eta_u_dot < 0 (finite differences of sin^2 theta along the closed loop; 8 states per cell).",
           lambda pool: case_strategy(pool, point=st.just(("interior", 0, 0.0, 0.0, -1.0)),
                                      extra=_certified_states(),

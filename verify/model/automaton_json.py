@@ -44,7 +44,7 @@ AUTOMATON_SCHEMA: dict = {
     "$schema": "https://json-schema.org/draft/2020-12/schema",
     "$id": "https://potnav.invalid/schema/automaton.json",
     "title": "potnav hybrid automaton",
-    "description": "Hybrid automaton of a potential-field deployment (MATH §5); see verify.model.automaton.",
+    "description": "Hybrid automaton of a potential-field deployment (MATH §5); see verify.automaton.",
     "type": "object",
     "required": [
         "format", "version", "name", "field_kind", "K", "V_max", "U_max", "V_b", "goal", "goal_radius",

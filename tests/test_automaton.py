@@ -11,7 +11,8 @@ from potnav import deploy
 from potnav.errors import FormatError, InputError
 from potnav.examples import maze
 from potnav.policies import NominalPolicy
-from verify.model.automaton import AUTOMATON_SCHEMA, Linear, build_automaton, cell_functions, linear_from_text
+from verify.model.automaton import Linear, build_automaton, cell_functions, linear_from_text
+from verify.model.automaton_json import AUTOMATON_SCHEMA
 from verify.model.automaton_json import automaton_from_json, automaton_to_json, schema_json, write_schema
 from verify.model.expressions import evaluate_condition, evaluate_expression, parse_condition
 from verify.model.schema import validate

@@ -110,14 +110,7 @@ from verify.gain.ratio import (
     value_bound,
     velocity_at,
 )
-from verify.interval.arithmetic import (
-    GradInterval,
-    Interval,
-    mean_value,
-    round_up,
-    sin_cos,
-    sin_cos_any,
-)
+from verify.interval.arithmetic import GradInterval, Interval, mean_value, round_up, sin_cos, sin_cos_any
 from verify.interval.field import field_pipeline_seeded
 from verify.result import Status, plain
 
@@ -705,8 +698,6 @@ def gain_bound(
     K_min = max(dropped_max, active_max)
     if status == "proven" and K_min == -np.inf and best_val == -np.inf:  # every box proven outside Omega
         raise empty_domain_error(delta, goal_delta)
-    if not np.isfinite(best_val):
-        K_min = max(K_min, -np.inf)
     bb_seconds = time.perf_counter() - t0
     # falsifier: local optimization from the best samples and random states of Omega
     rng = np.random.default_rng(seed)

@@ -11,9 +11,7 @@ import numpy as np
 
 from potnav.arrays import as_real
 from potnav.errors import InputError
-from verify.interval.arithmetic import (
-    Interval,
-)
+from verify.interval.arithmetic import Interval
 from verify.interval.field import speed_pipeline
 
 __all__ = ['check_domain', 'domain_dict', 'domain_sectors', 'empty_domain_error', 'no_interval_reason', 'omega_contains']

@@ -7,11 +7,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from verify.interval.arithmetic import (
-    Interval,
-    round_down,
-    round_up,
-)
+from verify.interval.arithmetic import Interval, round_down, round_up
 
 __all__ = ['dpq_coefficients', 'pq_coefficients', 'quad_argmax', 'quad_max', 'ratio_at', 'reduced_frame', 'slope_bound', 'value_bound', 'velocity_at']
 

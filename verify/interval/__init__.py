@@ -5,8 +5,14 @@ rounding, mean-value forms) and :mod:`verify.interval.field` (the field pipeline
 twin of the float closed forms of :mod:`potnav.diskmap`, :mod:`potnav.potential`, :mod:`potnav.cell`).
 """
 
-from verify.interval.arithmetic import (  # noqa: F401
-    GradInterval, Interval, mean_value, round_down, round_up, select_branches, sin_cos,
+from verify.interval.arithmetic import (
+    GradInterval,
+    Interval,
+    mean_value,
+    round_down,
+    round_up,
+    select_branches,
+    sin_cos,
     sin_cos_any,
 )
 from verify.interval.field import (  # noqa: F401

@@ -264,10 +264,6 @@ class Interval:
         hi = np.maximum(self.hi, 0.0)
         return Interval(np.maximum(round_down(np.sqrt(lo)), 0.0), round_up(np.sqrt(hi)))
 
-    def hull(self, other: Interval) -> Interval:
-        """Smallest interval holding both."""
-        return Interval(np.minimum(self.lo, other.lo), np.maximum(self.hi, other.hi))
-
     def intersect(self, other) -> Interval:
         """Intersection; callers guarantee it is non-empty where it is used."""
         o = self._coerce(other)

@@ -6,9 +6,14 @@ Modules: :mod:`verify.savable.labels` (labels of sampled states, the sampling bo
 in :mod:`verify.checks.handoff`.
 """
 
-from verify.savable.estimate import (  # noqa: F401
-    estimate_savable, fit_savable_sos, goal_safe_error, SavableReport, SOSEstimate,
-    validate_estimate, Validation,
+from verify.savable.estimate import (
+    estimate_savable,
+    fit_savable_sos,
+    goal_safe_error,
+    SavableReport,
+    SOSEstimate,
+    validate_estimate,
+    Validation,
 )
 from verify.savable.labels import (  # noqa: F401
     clopper_pearson_upper, label_by_simulation, label_closed_form, OnCell, sample_states,

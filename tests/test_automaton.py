@@ -1,4 +1,4 @@
-"""The hybrid automaton of a deployment (MATH §5) and its JSON export (verify.automaton)."""
+"""The hybrid automaton of a deployment (MATH §5) and its JSON export (verify.model.automaton)."""
 
 import json
 
@@ -11,21 +11,11 @@ from potnav import deploy
 from potnav.errors import FormatError, InputError
 from potnav.examples import maze
 from potnav.policies import NominalPolicy
-from verify.automaton import (
-    AUTOMATON_SCHEMA,
-    Linear,
-    automaton_from_json,
-    automaton_to_json,
-    build_automaton,
-    cell_functions,
-    evaluate_condition,
-    evaluate_expression,
-    linear_from_text,
-    parse_condition,
-    schema_json,
-    write_schema,
-)
-from verify.schema import validate
+from verify.model.automaton import Linear, build_automaton, cell_functions, linear_from_text
+from verify.model.automaton_json import AUTOMATON_SCHEMA
+from verify.model.automaton_json import automaton_from_json, automaton_to_json, schema_json, write_schema
+from verify.model.expressions import evaluate_condition, evaluate_expression, parse_condition
+from verify.model.schema import validate
 
 K, V, U = 20.0, 1.0, 2.0
 

@@ -1,0 +1,440 @@
+r"""``potnav certify``: build or load a deployment, run every check, write the certificate.
+
+Per-cell work goes through a :class:`concurrent.futures.Executor` (a process
+pool by default). Any executor works, a ``dask.distributed`` client's
+included::
+
+    from dask.distributed import Client
+    from verify.certify.driver import certify
+    with Client(n_workers=4) as client:
+        cert = certify("map.mesh", goal=(1.5, 2.5), executor=client.get_executor())
+
+Workers receive plain data (vertices, outlet, goal, parameters) and rebuild
+their cell, so nothing but numbers crosses process boundaries.
+
+Notation
+--------
+==============  =====================================================
+``spec``        the deployment as plain data (:mod:`verify.model.deployfile`)
+``checks``      :class:`~verify.result.CheckResult` list
+``doc``         the certificate document (plain data, JSON)
+==============  =====================================================
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import hashlib
+import json
+import logging
+from concurrent.futures import Executor
+from pathlib import Path
+
+import numpy as np
+import shapely
+
+from potnav.deployment import deploy
+from potnav.errors import InputError
+from potnav.mapload import is_grid_path, load_map
+from potnav.polygon import face_frame, polygon_area, shortest_face
+from potnav.geometry import FreeSpace
+from reports.io import atomic_write_text
+from verify.model.certificate_schema import validate_certificate, write_certificate_schema
+from verify.model.deployfile import DeploymentSpec, looks_like_deployment_file
+from verify.model.automaton import build_automaton
+from verify.model.automaton_json import automaton_to_json, write_schema
+from verify.checks.order import check_guards, check_mode_order, run_order_checks
+from verify.model.spaceex import SPACEEX_SEMANTICS, spaceex_refusal, write_spaceex
+from verify.certify.cells import (
+    SAVABLE_DEFAULTS, CellTask, check_gain_options, edecay_check, gain_check, run_cell_task,
+)
+from verify.model.cells import profile_fields
+from verify.result import CheckResult, Status, plain
+from verify.workers import process_pool
+
+__all__ = ["certify", "CERTIFICATE_FORMAT", "SAVABLE_FIGURES_MAX_CELLS", "SPEED_PROFILES", "load_input",
+           "write_certificate"]
+
+log = logging.getLogger(__name__)
+
+CERTIFICATE_FORMAT = "potnav-certificate"
+
+
+def _sha256(path: Path) -> str:
+    return hashlib.sha256(path.read_bytes()).hexdigest()
+
+
+def load_input(path, *, goal=None, method: str = "auto") -> tuple[DeploymentSpec, str]:
+    """A deployment spec from a deployment file, or built from a free space and a goal."""
+    return _load(path, goal=goal, method=method)[:2]
+
+
+def _load(path, *, goal=None, method: str = "auto", progress=None, map_options=None):
+    """:func:`load_input`, the cells of the components not connected to the goal (a free space's), and the
+    map's provenance (:func:`potnav.mapload.load_map`; None unless a grid or ``map_options`` were read)."""
+    path = Path(path)
+    map_options = {k: v for k, v in (map_options or {}).items() if v is not None}
+    if looks_like_deployment_file(path):
+        if map_options:
+            raise InputError(f"{', '.join(map_options)} apply to a map, not to a deployment file")
+        return DeploymentSpec.load(path), "deployment file", (), None
+    if goal is None:
+        if path.suffix.lower() == ".json":  # a .json INPUT that does not parse: say why, not "needs --goal"
+            from potnav.textio import parse_json, read_text
+
+            parse_json(read_text(path, what="deployment file or GeoJSON"), source=str(path))
+        raise InputError("a free-space INPUT needs --goal X,Y (a deployment file carries its goal)")
+    loaded = load_map(path, **map_options)
+    dep = deploy(loaded.free_space, goal, method=method, progress=progress)
+    provenance = loaded.provenance if map_options or is_grid_path(path) else None
+    return DeploymentSpec.from_deployment(dep), f"free space ({dep.method} decomposition)", dep.unreachable, provenance
+
+
+def _components_part(checks, unreachable, n_spec: int) -> tuple[list, list, dict]:
+    """The document's ``components`` and ``unreachable_cells``, and the summary's ``unreachable``.
+
+    From the ``geometry.decomposition`` evidence: the free space's parts, the goal's marked
+    ``reachable``; the others are unreachable (not a failure: no chain of cells leads to the goal).
+    The cells of ``unreachable`` get the ids after the deployment's ``n_spec`` cells.
+    """
+    dec = next(r for r in checks if r.name == "geometry.decomposition")
+    comps = plain(dec.evidence["components"])
+    owner = {i: c["component"] for c in comps for i in c["unreachable_cells"]}
+    extra = [{"id": i, "vertices": plain(v), "component": owner[i]} for i, v in enumerate(unreachable, start=n_spec)]
+    far = [c for c in comps if c["status"] == "unreachable"]
+    return comps, extra, {"components": [c["component"] for c in far], "area": float(sum(c["area"] for c in far)),
+                          "cells": sorted(i for c in far for i in c["cells"] + c["unreachable_cells"])}
+
+
+def _free_space_part(free_space) -> dict:
+    """The certificate's ``free_space``: every part's rings (exterior, then holes; input floats, no closing vertex)."""
+    return {"parts": [{"component": k, "rings": [plain(np.asarray(r.coords, dtype=float)[:-1])
+                                                  for r in (p.exterior, *p.interiors)]}
+                      for k, p in enumerate(shapely.get_parts(free_space))]}
+
+
+def _summary(checks, unreachable: dict) -> dict:
+    holds = all(r.holds for r in checks)
+    msg = "every check holds" if holds else "NOT every check holds"
+    if unreachable["components"]:
+        k = len(unreachable["components"])
+        msg += (f" (on the goal's component); {k} component{'s' if k > 1 else ''} of the free space "
+                f"(components {unreachable['components']}, area {unreachable['area']:g}, cells "
+                f"{unreachable['cells']}) {'are' if k > 1 else 'is'} not connected to the goal: unreachable, "
+                "not certified")
+    return {"holds": holds, "counts": {s.value: sum(r.status == s for r in checks) for s in Status},
+            "message": msg, "unreachable": unreachable}
+
+
+#: Slice figures (``savable_cell<i>.png``) are written for at most this many cells.
+SAVABLE_FIGURES_MAX_CELLS = 16
+
+
+#: Speed profiles of the ``speed`` field that ``certify(speed_profile=...)`` can build per cell,
+#: and the seed of their calibration samples.
+SPEED_PROFILES = ("envelope",)
+PROFILE_SEED = 0
+
+
+def _run_cells(spec, executor: Executor, progress=None, limits=None, gain=None, kind="unit", fields=True,
+               slices=False, edecay=None, K=20.0, profile=None):
+    """Per-cell tasks through ``executor``.
+
+    Returns (checks per cell, certificate-entry additions per cell such as ``gain`` and
+    ``savable``, slice-figure data per cell or ``None``).
+    """
+    futures = [
+        executor.submit(run_cell_task, CellTask(
+            c.tolist(), o, spec.goal.tolist(), {**spec.parameters, **({"speed_profile": profile[i]} if profile else {})},
+            i, limits=limits, gain=gain, kind=kind, fields=fields, slices=slices, edecay=edecay, K=K))
+        for i, (c, o) in enumerate(zip(spec.cells, spec.outlet))
+    ]
+    checks, entries, slice_data = [], [], []
+    for i, f in enumerate(futures):
+        res = f.result()
+        cs = [CheckResult(d["name"], d["status"], d["method"], d["message"], d["evidence"], cells=(i,))
+              for d in res["checks"]]
+        g = res.get("gain")
+        if g is not None:
+            cs.append(gain_check(i, g))
+        if res.get("edecay") is not None:
+            cs.append(edecay_check(res["edecay"], i))
+        checks.append(cs)
+        entries.append(res["entry"])
+        slice_data.append(res.get("slices"))
+        if progress is not None:
+            progress(i + 1, len(futures))
+    return checks, entries, slice_data
+
+
+def _profile_entry(dep) -> dict:
+    """The ``limits.speed_profile`` entry: the profile, how it was built, its sampled check per cell."""
+    per = []
+    for i, c in enumerate(dep.cells):
+        p = c.speed_profile
+        per.append({"cell": i, "cones": int(len(p.centers) + len(p.corner_points)), "L": float(p.L), "p": int(p.p),
+                    "check_samples": int(p.check_samples), "check_violations": int(p.check_violations),
+                    "violation_bound": float(p.violation_bound)})
+    return plain({"name": "envelope", "class": "potnav.envelope.EnvelopeSpeed", "seed": PROFILE_SEED,
+                  "claim": "|DY Y| <= U_max along the integral curves wherever rho*kappa <= 1 (proven); "
+                           "rho*kappa <= 1 between calibration samples is checked on fresh points (estimated)",
+                  "handoff_speed": "exit states at the field's own speed min(V_max, |X|)",
+                  "cells": per})
+
+
+def _handoff_entry(r: CheckResult) -> dict:
+    """A cell's ``handoff`` certificate entry from its ``savable.handoff`` result (plain data)."""
+    ev = r.evidence
+    doc = {"status": r.status.value, "method": r.method, "message": r.message}
+    doc.update({k: ev[k] for k in ("target", "face", "landing", "domains", "n_samples", "misses", "miss_upper",
+                                   "confidence", "worst_margin_product_set", "arc", "speed_bound", "K",
+                                   "excluded", "excluded_sampling", "tol")})
+    doc["proof"] = ev.get("proof")  # the proven set and the pieces (enclosures, arcs, margins) for a re-check
+    doc["state"] = ev.get("state")
+    return plain(doc)
+
+
+def _write_slice_figures(spec, slice_data, doc: dict, out: Path, *, max_cells: int) -> dict:
+    """Write ``savable_cell<i>.png`` per cell (at most ``max_cells`` cells); the doc's ``limits.figures`` part."""
+    from reports.figures import plot_savable_slices
+
+    n = len(spec.cells)
+    if n > max_cells:
+        return {"figures": [], "figures_note": f"slice figures skipped: {n} cells > {max_cells}"}
+    names = []
+    for i, sl in enumerate(slice_data):
+        if sl is None:
+            continue
+        name = f"savable_cell{i}.png"
+        plot_savable_slices(spec.cells[i], spec.outlet[i], sl, path=out / name,
+                            title=f"cell {i}: savable-set slices (U_max = {sl['U_max']:g}, V_max = {sl['V_max']:g})")
+        doc["cells"][i]["savable"]["figure"] = name
+        names.append(name)
+    return {"figures": names, "figures_note": f"{len(names)} slice figures written"}
+
+
+def _merge_cell_checks(per_cell: list[list[CheckResult]]) -> list[CheckResult]:
+    """One result per check name over all cells: the worst status wins."""
+    rank = {"falsified": 0, "failed": 1, "unknown": 2, "estimated": 3, "proven": 4}
+    merged = []
+    for name in sorted({r.name for rs in per_cell for r in rs}):
+        rs = [r for rs_ in per_cell for r in rs_ if r.name == name]
+        worst = min(rs, key=lambda r: rank[r.status])
+        bad = [r.cells[0] for r in rs if not r.holds]
+        msg = worst.message if bad else f"{rs[0].message} (all {len(rs)} cells)"
+        merged.append(CheckResult(name, worst.status, rs[0].method, msg,
+                                  {"per_cell": {str(r.cells[0]): dict(r.evidence) for r in rs}, "failing": bad},
+                                  cells=bad))
+    return merged
+
+
+def certify(path, *, goal=None, method: str = "auto", K: float = 20.0, V_max: float | None = None,
+            U_max: float | None = None, field_kind: str = "unit", gain: dict | None = None,
+            edecay: dict | None = None, fields: bool = True, executor: Executor | None = None,
+            jobs: int | None = None, out=None, progress=None, savable_figures: int = SAVABLE_FIGURES_MAX_CELLS,
+            speed_profile: str | None = None, hybrid_runs: int = 200, geometry_atol: float = 0.0,
+            build_progress=None, map_options: dict | None = None) -> dict:
+    r"""Run every check on ``path`` and return the certificate document (plain data).
+
+    Parameters
+    ----------
+    path : path-like
+        A free space (any format of :meth:`potnav.geometry.FreeSpace.load`, occupancy grids too)
+        or a deployment file (:mod:`verify.model.deployfile`).
+    map_options : dict, optional, keyword-only
+        ``unknown``, ``simplify``, ``robot_radius`` of :func:`potnav.mapload.load_map`; with a
+        grid or any of them the document's ``inputs.map`` records the map's files and options.
+    goal : (2,) array_like, optional
+        Required for a free space.
+    executor : concurrent.futures.Executor, optional
+        Runs the per-cell checks (default: :func:`verify.workers.process_pool`).
+    jobs : int, optional, keyword-only
+        Worker processes of the default pool (None: one a CPU); capped at the number
+        of cells and of CPUs (:func:`verify.workers.worker_count`, logged at INFO when
+        capped). The workers ignore SIGINT and die with this process, however it ends;
+        an interrupt cancels the queued cells.
+    K : float, keyword-only
+        Velocity-regulation gain of the nominal modes.
+    V_max, U_max : float, optional, keyword-only
+        Speed and acceleration limits (both or neither): Save and
+        intermediate modes in the automaton; every cell gets a ``savable``
+        entry (SOS inner estimate, :func:`cell_savable_check`) and every
+        outlet cell a ``handoff`` entry (:func:`verify.checks.handoff.check_handoffs`,
+        domains of the target with gain ``K``); the document gets ``limits``.
+    field_kind : {"gradient", "unit", "speed"}, keyword-only
+    gain : dict, optional, keyword-only
+        If given, the sound minimum gain of every outlet cell (Lemma 3.3's
+        orientation error decreases on the domain Omega) is certified with
+        these options over :data:`GAIN_DEFAULTS`; each cell's entry gets
+        ``"gain"`` (``K_min``, ``K_found``, ``field``, ``domain``...).
+    edecay : dict, optional, keyword-only
+        If given, Lemma 3.4 by the velocity-error route
+        (:func:`verify.edecay.certificate.cell_edecay` with these options and gain ``K``)
+        for every outlet cell: each cell's entry gets ``"edecay"`` and a
+        ``gain.edecay`` check.
+    speed_profile : {"envelope"} or None, keyword-only
+        With ``field_kind="speed"`` and both limits: every cell's speed profile is
+        :class:`potnav.envelope.EnvelopeSpeed` for these limits (it slows down where the
+        flow bends), and the hand-offs are checked at the field's own exit speed; the
+        document's ``limits.speed_profile`` records it.
+    hybrid_runs : int, keyword-only
+        With limits: the ``hybrid.runs`` check simulates the hybrid automaton from this many
+        random starts (:func:`verify.checks.hybrid_check.check_hybrid_runs`; ``0`` skips it); with
+        ``out`` their paths are drawn in ``hybrid_runs.png``.
+    fields : bool, keyword-only
+        Run the sampled field checks (``False`` for a gain-only report).
+    out : path-like, optional, keyword-only
+        If given, ``certificate.json``, ``automaton.json`` (with
+        ``automaton.schema.json``) and the SpaceEx export
+        ``automaton.xml``/``automaton.cfg`` are written there.
+    progress : callable, optional
+        ``progress(done, total)`` after every cell.
+    build_progress : callable, optional, keyword-only
+        ``progress(done, total)`` while a free space's cells are built
+        (:func:`potnav.deployment.deploy`).
+    geometry_atol : float, keyword-only
+        Tolerance of ``geometry.decomposition`` in map units (default 0: only an exact
+        partition is proven; see :func:`verify.checks.order.check_decomposition`).
+    savable_figures : int, keyword-only
+        With limits and ``out``: the slice figures ``savable_cell<i>.png``
+        are written if the deployment has at most this many cells (else a
+        note in ``limits.figures_note``).
+    """
+    path = Path(path)
+    if gain is not None:
+        check_gain_options(gain)
+    spec, kind, unreachable, map_source = _load(path, goal=goal, method=method, progress=build_progress,
+                                                map_options=map_options)
+    checks = list(run_order_checks(spec, atol=geometry_atol, unreachable_cells=unreachable))
+    components, unreachable_cells, far = _components_part(checks, unreachable, len(spec.cells))
+    structural_ok = all(r.holds for r in checks)
+    per_cell: list[list[CheckResult]] = [[] for _ in spec.cells]
+    entries: list[dict] = [{} for _ in spec.cells]
+    slice_data: list = [None] * len(spec.cells)
+    automaton = None
+    hybrid_plot = None
+    limits = _check_limits(V_max, U_max, speed_profile, field_kind)
+    profile = None
+    if structural_ok:
+        dep = spec.to_deployment()
+        if speed_profile is not None:
+            from potnav.envelope import EnvelopeSpeed
+
+            built = [EnvelopeSpeed.build(c, U_max=float(U_max), V_max=float(V_max), seed=PROFILE_SEED)
+                     for c in dep.cells]
+            dep = dataclasses.replace(dep, cells=tuple(c.with_speed_profile(p) for c, p in zip(dep.cells, built)))
+            profile = [profile_fields(p) for p in built]
+        automaton = build_automaton(dep, K=K, V_max=V_max, U_max=U_max, field_kind=field_kind)
+        checks += [check_mode_order(automaton), check_guards(automaton, spec)]
+        run = dict(progress=progress, limits=limits, gain=gain, kind=field_kind, fields=fields,
+                   edecay=edecay, K=K, profile=profile,
+                   slices=out is not None and len(spec.cells) <= savable_figures)
+        if executor is None:
+            with process_pool(jobs, len(spec.cells)) as pool:
+                per_cell, entries, slice_data = _run_cells(spec, pool, **run)
+        else:
+            per_cell, entries, slice_data = _run_cells(spec, executor, **run)
+        checks += _merge_cell_checks(per_cell)
+        if limits is not None:
+            from verify.checks.handoff import check_handoffs
+
+            # with a speed profile the nominal robot leaves at the field's own speed (it slows at the corners)
+            handoffs = check_handoffs(dep, U_max=U_max, V_max=V_max, K=K, kind=field_kind,
+                                      speed_bound="field" if profile is not None else "V_max")
+            checks += _merge_cell_checks([[r] for r in handoffs])
+            for r in handoffs:
+                entries[r.cells[0]]["handoff"] = _handoff_entry(r)
+            if hybrid_runs:
+                from verify.checks.hybrid_check import check_hybrid_runs
+
+                hyb, hybrid_plot = check_hybrid_runs(dep, K=K, U_max=U_max, V_max=V_max, kind=field_kind,
+                                                     n=int(hybrid_runs), record=out is not None)
+                checks.append(hyb)
+    else:
+        checks.append(CheckResult("field.construction", "unknown", "skipped",
+                                  "per-cell field checks skipped: the deployment's structure is not valid", {}))
+    doc = {
+        "format": CERTIFICATE_FORMAT,
+        "version": 1,
+        "inputs": {"path": path.name, "sha256": _sha256(path), "kind": kind,
+                   "goal": plain(spec.goal), **({"map": plain(map_source)} if map_source else {})},
+        "parameters": dict(sorted(spec.parameters.items())),
+        "cells": [
+            {"id": i, "vertices": plain(c), "outlet": o, "target": s,
+             "checks": [r.to_dict() for r in per_cell[i]], **entries[i]}
+            for i, (c, o, s) in enumerate(zip(spec.cells, spec.outlet, spec.successor))
+        ],
+        "goal_cell": spec.goal_cell,
+        "free_space": _free_space_part(spec.free_space),
+        "components": components,
+        "unreachable_cells": unreachable_cells,
+        "checks": [r.to_dict() for r in checks],
+        "summary": _summary(checks, far),
+    }
+    refusal = None if automaton is None else spaceex_refusal(automaton, dep)
+    if automaton is not None:
+        doc["automaton"] = {"modes": len(automaton.modes), "transitions": len(automaton.transitions),
+                            "flow_classes": list(automaton.flow_classes), "analyses": list(automaton.analyses),
+                            "files": ["automaton.json"] + ([] if refusal else ["automaton.xml", "automaton.cfg"]),
+                            "spaceex": refusal or SPACEEX_SEMANTICS}
+    if limits is not None and structural_ok:
+        _add_limits_part(doc, dep, spec, slice_data, hybrid_plot, K=K, V_max=V_max, U_max=U_max,
+                         field_kind=field_kind, profile=profile, out=out, savable_figures=savable_figures)
+    validate_certificate(doc)
+    if out is not None:
+        _write_outputs(doc, Path(out), automaton, None if automaton is None else dep, refusal)
+    return doc
+
+
+def _check_limits(V_max, U_max, speed_profile, field_kind) -> tuple | None:
+    """``(V_max, U_max)`` or ``None``; :class:`InputError` for half the limits or a bad speed profile."""
+    limits = None if V_max is None and U_max is None else (V_max, U_max)
+    if limits is not None and None in limits:
+        raise InputError("give both V_max and U_max, or neither")
+    if speed_profile is not None:
+        if speed_profile not in SPEED_PROFILES:
+            raise InputError(f"unknown speed profile {speed_profile!r}; known: {', '.join(SPEED_PROFILES)}")
+        if field_kind != "speed" or limits is None:
+            raise InputError("a speed profile needs the speed field and both limits (--kind speed --V-max --U-max)")
+    return limits
+
+
+def _add_limits_part(doc: dict, dep, spec, slice_data, hybrid_plot, *, K, V_max, U_max, field_kind, profile, out,
+                     savable_figures) -> None:
+    """The certificate's ``limits`` part; with an output folder, the slice and hybrid-run figures."""
+    doc["limits"] = {"V_max": float(V_max), "U_max": float(U_max), "K": float(K), "field_kind": field_kind,
+                     "savable_sampling": plain(dict(SAVABLE_DEFAULTS)), "figures": [],
+                     "figures_note": "slice figures are written with an output folder"}
+    if profile is not None:
+        doc["limits"]["speed_profile"] = _profile_entry(dep)
+    if out is None:
+        return
+    doc["limits"].update(_write_slice_figures(spec, slice_data, doc, Path(out), max_cells=savable_figures))
+    if hybrid_plot is not None:
+        from reports.figures import plot_mode_paths
+
+        from verify.render import free_space_rings
+
+        plot_mode_paths(free_space_rings(dep.free_space), [c.vertices for c in dep.cells],
+                        hybrid_plot["paths"], hybrid_plot["ranks"], statuses=hybrid_plot["statuses"],
+                        starts=hybrid_plot["starts"], goal=dep.goal, path=Path(out) / "hybrid_runs.png",
+                        title=f"hybrid automaton from {len(hybrid_plot['paths'])} random starts "
+                              f"(K={K:g}, V_max={V_max:g}, U_max={U_max:g})")
+        doc["limits"]["hybrid_figure"] = "hybrid_runs.png"
+
+
+def _write_outputs(doc: dict, out: Path, automaton, dep, refusal) -> None:
+    """``certificate.json`` and its schema; the automaton's JSON, schema and (unless refused) SpaceEx files."""
+    write_certificate(doc, out)
+    write_certificate_schema(out / "certificate.schema.json")
+    if automaton is not None:
+        atomic_write_text(out / "automaton.json", automaton_to_json(automaton))
+        write_schema(out / "automaton.schema.json")
+        if refusal is None:
+            write_spaceex(automaton, dep, out / "automaton")
+
+
+def write_certificate(doc: dict, out: Path) -> Path:
+    """Write ``certificate.json`` (canonical, atomic)."""
+    return atomic_write_text(Path(out) / "certificate.json", json.dumps(doc, indent=1, sort_keys=True) + "\n")

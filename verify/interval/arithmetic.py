@@ -1,0 +1,500 @@
+r"""Vectorized interval arithmetic with outward rounding, and enclosures of a cell's field.
+
+An :class:`Interval` holds ``lo`` and ``hi`` arrays of one shape (many boxes at once).
+Every operation rounds outward: after each IEEE operation (correctly rounded to nearest
+for ``+ - * /`` and ``sqrt``, error at most half an ulp) the lower bound moves down by
+:math:`|x|2^{-52} + 2^{-1074}` (at least one ulp, and the smallest subnormal for
+underflow) and the upper bound up, rounding to nearest; after the libm ``sin``/``cos``
+(not guaranteed correctly rounded) by two such steps.  So an enclosure holds the exact
+real value of the formula for every point of its input boxes.  ``nan`` bounds
+(``0 * inf``, ``inf - inf``) widen to the whole line.
+
+:func:`field_pipeline` evaluates the closed-form field of a cell (outlet potential or the
+goal cell's Moebius potential, the goal shaping ``S`` and the speed profiles
+:class:`~potnav.speed.ConstantSpeed`, :class:`~potnav.speed.CornerSlowdown`;
+:mod:`potnav.diskmap`, :mod:`potnav.potential`, :mod:`potnav.cell`) on boxes of points;
+:func:`field_pipeline_pair` runs it at box midpoints and, with forward-mode derivative
+enclosures (:class:`GradInterval`), over the boxes, re-enclosing every intermediate
+quantity in mean-value form; :func:`field_enclosure` returns the final enclosures.
+
+Notation
+--------
+==============  ===========================================================================
+symbol          meaning
+==============  ===========================================================================
+``[lo, hi]``    an interval; arrays of shape ``(k,)`` for ``k`` boxes
+``q``           point of the cell; a box is ``[xlo, xhi] x [ylo, yhi]``
+``X, DX``       field and Jacobian, ``DX[i][a]`` encloses :math:`\partial X_i/\partial q_a`
+``eta_u``       :math:`\sin^2\vartheta` (see :mod:`verify.gain.symbolic`), not used here
+``theta``       orientation error, enclosed by :func:`sin_cos` on ``[0, pi/2]``
+``A, B``        :math:`\dot\eta_u = A - KB` (see :mod:`verify.gain.symbolic`)
+``K_min``       the certified gain (see :mod:`verify.gain.bound`)
+``Omega``       certificate domain (see :mod:`verify.gain.bound`)
+``delta``       vertex-neighbourhood radius (see :mod:`verify.gain.bound`)
+``c, M``        goal cell: :math:`c = \varphi(q_{goal})`, :math:`M(p) = (p-c)/(1-\bar cp)`,
+                potential :math:`F = \tfrac12|M|^2`
+``S``           goal shaping :math:`S = D^2/(D^2+a)`, ``D = |q - q_goal|``
+``v``           speed profile (``speed`` kind); ``m`` the multiplier of :math:`m\hat X`
+==============  ===========================================================================
+
+What the field enclosure covers: the exact-real value of the closed-form field whose
+parameters are the cell's stored floats (centre, rotation entries, ``m_i = n_i/d_i(q_x)``,
+``g = beta(q_x)^{1/L}``, ``epsilon``, ``E_k = (cos alpha_k, sin alpha_k)`` as computed by
+libm, ``V_b/pi``; in the goal cell ``c`` as stored, with :math:`1-|c|^2` enclosed from it, the
+goal point and ``a``; the speed profile's ``v``, ``v_max``, ``radius`` and corners).  That field is the exact gradient of a potential with those
+parameters, and ``DX`` its exact Jacobian; ``Cell.field`` evaluates it in floating point.
+
+Examples
+--------
+>>> a = Interval.of([1.0], [2.0])
+>>> b = a * a - a  # dependency: wider than the true range [0, 2]
+>>> bool(b.lo[0] <= 0.0 and b.hi[0] >= 2.0)
+True
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from potnav.errors import InputError
+
+__all__ = ["GradInterval", "Interval", "mean_value", "round_down", "round_up", "select_branches", "sin_cos",
+           "sin_cos_any"]
+
+_INF = np.inf
+
+
+_EPS = 2.0**-52  # |x| * _EPS >= one ulp of x
+_TINY = 2.0**-1074  # smallest subnormal: covers underflow
+
+
+def round_down(x):
+    """A float strictly below ``x`` by at least one ulp (``nan`` at ``+inf``; see :func:`_fix`)."""
+    t = np.abs(x)
+    t *= _EPS
+    t += _TINY
+    return x - t
+
+
+def round_up(x):
+    """A float strictly above ``x`` by at least one ulp."""
+    t = np.abs(x)
+    t *= _EPS
+    t += _TINY
+    return x + t
+
+
+def _fix(lo, hi):
+    bad = np.isnan(lo) | np.isnan(hi)
+    if np.any(bad):
+        lo = np.where(bad, -_INF, lo)
+        hi = np.where(bad, _INF, hi)
+    return lo, hi
+
+
+@dataclass(frozen=True)
+class Interval:
+    r"""Intervals ``[lo, hi]`` elementwise over arrays of one shape (read-only).
+
+    Supports ``+ - *`` with intervals and floats, ``/`` (an interval divisor containing 0
+    gives the whole line), unary minus, :meth:`square`, :meth:`sqrt`, :meth:`recip`,
+    :meth:`hull`, :meth:`intersect`, :meth:`cube`.
+
+    Attributes
+    ----------
+    lo, hi : numpy.ndarray, shape (k,)
+        Lower and upper bounds, ``lo <= hi``.
+
+    Examples
+    --------
+    >>> x = Interval.of([-1.0], [2.0])
+    >>> float(x.square().lo[0]), float(x.square().hi[0])
+    (0.0, 4.000000000000001)
+    >>> bool((1.0 / x).lo[0] == -np.inf)
+    True
+    """
+
+    lo: np.ndarray
+    hi: np.ndarray
+
+    def __post_init__(self):
+        for name in ("lo", "hi"):
+            a = getattr(self, name)
+            if not isinstance(a, np.ndarray):
+                a = np.asarray(a, dtype=float)
+                object.__setattr__(self, name, a)
+            a.setflags(write=False)
+
+    # ----------------------------------------------------------- builders
+    @classmethod
+    def of(cls, lo, hi) -> Interval:
+        """Interval from bounds (copied; ``lo <= hi`` checked).
+
+        Raises
+        ------
+        InputError
+            Shapes differ or ``lo > hi`` somewhere.
+        """
+        lo = np.array(lo, dtype=float)
+        hi = np.array(hi, dtype=float)
+        if lo.shape != hi.shape or np.any(lo > hi):
+            raise InputError("interval bounds must have one shape and lo <= hi")
+        return cls(lo, hi)
+
+    @classmethod
+    def point(cls, x) -> Interval:
+        """Degenerate interval ``[x, x]`` (exact)."""
+        x = np.array(x, dtype=float)
+        return cls(x, x.copy())
+
+    # ------------------------------------------------------------ helpers
+    @staticmethod
+    def _coerce(other):
+        if isinstance(other, Interval):
+            return other
+
+        x = np.asarray(other, dtype=float)
+        return Interval(x, x)
+
+    @property
+    def mid(self) -> np.ndarray:
+        """Midpoints, shape (k,)."""
+        return 0.5 * self.lo + 0.5 * self.hi
+
+    @property
+    def width(self) -> np.ndarray:
+        """``hi - lo``, shape (k,)."""
+        return self.hi - self.lo
+
+    def contains(self, x, *, slack: float = 0.0) -> np.ndarray:
+        """Whether ``lo - slack <= x <= hi + slack`` elementwise."""
+        x = np.asarray(x, dtype=float)
+        return (self.lo - slack <= x) & (x <= self.hi + slack)
+
+    def take(self, index) -> Interval:
+        """Sub-array of boxes, ``Interval(lo[index], hi[index])``."""
+        return Interval(self.lo[index], self.hi[index])
+
+    # ---------------------------------------------------------- arithmetic
+    def __neg__(self) -> Interval:
+        return Interval(-self.hi, -self.lo)
+
+    def __add__(self, other) -> Interval:
+        if isinstance(other, GradInterval):
+            return NotImplemented
+        o = self._coerce(other)
+        return Interval(*_fix(round_down(self.lo + o.lo), round_up(self.hi + o.hi)))
+
+    __radd__ = __add__
+
+    def __sub__(self, other) -> Interval:
+        if isinstance(other, GradInterval):
+            return NotImplemented
+        o = self._coerce(other)
+        return Interval(*_fix(round_down(self.lo - o.hi), round_up(self.hi - o.lo)))
+
+    def __rsub__(self, other) -> Interval:
+        if isinstance(other, GradInterval):
+            return NotImplemented
+        return self._coerce(other) - self
+
+    def __mul__(self, other) -> Interval:
+        if isinstance(other, GradInterval):
+            return NotImplemented
+        if not isinstance(other, Interval) and np.ndim(other) == 0:
+            c = float(other)
+            if c >= 0:
+                return Interval(*_fix(round_down(self.lo * c), round_up(self.hi * c)))
+            return Interval(*_fix(round_down(self.hi * c), round_up(self.lo * c)))
+        o = self._coerce(other)
+        with np.errstate(invalid="ignore", over="ignore"):
+            p1 = self.lo * o.lo
+            p2 = self.lo * o.hi
+            p3 = self.hi * o.lo
+            p4 = self.hi * o.hi
+        lo = np.minimum(np.minimum(p1, p2), np.minimum(p3, p4))
+        hi = np.maximum(np.maximum(p1, p2), np.maximum(p3, p4))
+        return Interval(*_fix(round_down(lo), round_up(hi)))
+
+    __rmul__ = __mul__
+
+    def recip(self) -> Interval:
+        """``1/x``; the whole line where the interval meets 0."""
+        ok = (self.lo > 0) | (self.hi < 0)
+        with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+            lo = np.where(ok, round_down(1.0 / self.hi), -_INF)
+            hi = np.where(ok, round_up(1.0 / self.lo), _INF)
+        return Interval(*_fix(lo, hi))
+
+    def __truediv__(self, other) -> Interval:
+        if isinstance(other, GradInterval):
+            return NotImplemented
+        if not isinstance(other, Interval) and np.ndim(other) == 0:
+            c = float(other)
+            if c == 0:
+                raise InputError("division of an interval by zero")
+            if c > 0:
+                return Interval(*_fix(round_down(self.lo / c), round_up(self.hi / c)))
+            return Interval(*_fix(round_down(self.hi / c), round_up(self.lo / c)))
+        return self * self._coerce(other).recip()
+
+    def __rtruediv__(self, other) -> Interval:
+        if isinstance(other, GradInterval):
+            return NotImplemented
+        return self._coerce(other) * self.recip()
+
+    def square(self) -> Interval:
+        """``x**2`` (tight: ``[0, ...]`` when the interval meets 0)."""
+        a = self.lo * self.lo
+        b = self.hi * self.hi
+        lo = np.where(self.lo >= 0, a, np.where(self.hi <= 0, b, 0.0))
+        hi = np.maximum(a, b)
+        return Interval(*_fix(np.where(lo > 0, round_down(lo), lo), round_up(hi)))
+
+    def cube(self) -> Interval:
+        """``x**3`` (monotone)."""
+        return self.square() * self
+
+    def sqrt(self) -> Interval:
+        """``sqrt(max(x, 0))``: callers use it only where the exact values are >= 0."""
+        lo = np.maximum(self.lo, 0.0)
+        hi = np.maximum(self.hi, 0.0)
+        return Interval(np.maximum(round_down(np.sqrt(lo)), 0.0), round_up(np.sqrt(hi)))
+
+    def intersect(self, other) -> Interval:
+        """Intersection; callers guarantee it is non-empty where it is used."""
+        o = self._coerce(other)
+        lo = np.maximum(self.lo, o.lo)
+        hi = np.minimum(self.hi, o.hi)
+        return Interval(lo, np.maximum(hi, lo))
+
+
+def _const_like(v: Interval, c) -> Interval:
+    c = np.broadcast_to(np.asarray(c, dtype=float), np.broadcast_shapes(np.shape(v.lo), np.shape(c)))
+    return Interval(c, c)
+
+
+@dataclass(frozen=True)
+class GradInterval:
+    r"""An :class:`Interval` value with interval enclosures of its gradient in ``(x, y)``.
+
+    Forward-mode differentiation over boxes: ``v`` encloses :math:`f` and ``d[a]``
+    encloses :math:`\partial f/\partial q_a` over the whole box.  With the value
+    :math:`f(m)` at the box midpoint, the mean-value form
+    :math:`f(\text{box}) \subset f(m) + \sum_a d_a\,([q_a] - m_a)` is much tighter than
+    ``v`` on small boxes (see :func:`mean_value`).  Works for piecewise-C1 continuous
+    functions whose pieces are all enclosed (the hull of their derivatives is used).
+
+    Attributes
+    ----------
+    v : Interval
+    d : tuple of 2 Interval
+
+    Examples
+    --------
+    >>> x = GradInterval.variable(Interval.of([1.0], [2.0]), 0)
+    >>> f = x * x - x
+    >>> lo, hi = float(f.d[0].lo[0]), float(f.d[0].hi[0])  # encloses 2x - 1 over [1, 2]
+    >>> bool(lo <= 1.0 and hi >= 3.0), round(lo, 9), round(hi, 9)
+    (True, 1.0, 3.0)
+    """
+
+    v: Interval
+    d: tuple
+
+    @classmethod
+    def variable(cls, box: Interval, axis: int) -> GradInterval:
+        """Coordinate ``axis`` (0 or 1) over ``box``: derivative 1 along it, 0 along the other."""
+        one = _const_like(box, 1.0)
+        zero = _const_like(box, 0.0)
+        return cls(box, (one, zero) if axis == 0 else (zero, one))
+
+    def _c(self, other) -> GradInterval:
+        if isinstance(other, GradInterval):
+            return other
+        v = other if isinstance(other, Interval) else Interval.point(other)
+        z = _const_like(v, 0.0)
+        return GradInterval(v, (z, z))
+
+    def __neg__(self):
+        return GradInterval(-self.v, (-self.d[0], -self.d[1]))
+
+    def __add__(self, other):
+        o = self._c(other)
+        return GradInterval(self.v + o.v, (self.d[0] + o.d[0], self.d[1] + o.d[1]))
+
+    __radd__ = __add__
+
+    def __sub__(self, other):
+        o = self._c(other)
+        return GradInterval(self.v - o.v, (self.d[0] - o.d[0], self.d[1] - o.d[1]))
+
+    def __rsub__(self, other):
+        return self._c(other) - self
+
+    def __mul__(self, other):
+        if not isinstance(other, (GradInterval, Interval)) and np.ndim(other) == 0:
+            return GradInterval(self.v * other, (self.d[0] * other, self.d[1] * other))
+        o = self._c(other)
+        return GradInterval(
+            self.v * o.v, (self.d[0] * o.v + self.v * o.d[0], self.d[1] * o.v + self.v * o.d[1])
+        )
+
+    __rmul__ = __mul__
+
+    def recip(self):
+        """``1/f``, derivative :math:`-f'/f^2`."""
+        r = self.v.recip()
+        r2 = -(r.square())
+        return GradInterval(r, (self.d[0] * r2, self.d[1] * r2))
+
+    def __truediv__(self, other):
+        if not isinstance(other, (GradInterval, Interval)) and np.ndim(other) == 0:
+            return GradInterval(self.v / other, (self.d[0] / other, self.d[1] / other))
+        return self * self._c(other).recip()
+
+    def __rtruediv__(self, other):
+        return self._c(other) * self.recip()
+
+    def square(self):
+        """``f**2``, derivative :math:`2ff'`."""
+        two_v = self.v * 2.0
+        return GradInterval(self.v.square(), (self.d[0] * two_v, self.d[1] * two_v))
+
+    def cube(self):
+        """``f**3``."""
+        return self.square() * self
+
+    def sqrt(self):
+        r"""``sqrt(f)`` for ``f > 0`` on the box, derivative :math:`f'/(2\sqrt f)`."""
+        t = self.v.sqrt()
+        h = (t * 2.0).recip()
+        return GradInterval(t, (self.d[0] * h, self.d[1] * h))
+
+    def intersect(self, other):
+        """Restrict the value (the derivative enclosure stays valid on any sub-domain)."""
+        return GradInterval(self.v.intersect(other), self.d)
+
+
+def select_branches(inner, outer, vi, vo):
+    """Hull of two branch enclosures where both branches occur, else the one that does."""
+
+    def pick(a: Interval, b: Interval) -> Interval:
+        lo = np.where(inner & outer, np.minimum(a.lo, b.lo), np.where(inner, a.lo, b.lo))
+        hi = np.where(inner & outer, np.maximum(a.hi, b.hi), np.where(inner, a.hi, b.hi))
+        return Interval(lo, hi)
+
+    if isinstance(vi, GradInterval):
+        return GradInterval(pick(vi.v, vo.v), (pick(vi.d[0], vo.d[0]), pick(vi.d[1], vo.d[1])))
+    return pick(vi, vo)
+
+
+def mean_value(f_mid: Interval, f_box: GradInterval, x: Interval, y: Interval, xm, ym) -> Interval:
+    r"""Mean-value enclosure :math:`f(m) + f_x([x]-x_m) + f_y([y]-y_m)`, intersected with ``f_box.v``.
+
+    Parameters
+    ----------
+    f_mid : Interval, shape (k,)
+        Enclosure of ``f`` at the midpoints ``(xm, ym)`` (also over any other parameter box).
+    f_box : GradInterval, shape (k,)
+        Enclosure of ``f`` and its gradient over the boxes.
+    x, y : Interval, shape (k,)
+        The boxes.
+    xm, ym : numpy.ndarray, shape (k,)
+        Points inside the boxes where ``f_mid`` was evaluated.
+
+    Returns
+    -------
+    Interval, shape (k,)
+
+    Examples
+    --------
+    >>> x = Interval.of([1.0], [1.1]); y = Interval.of([0.0], [0.0])
+    >>> fb = GradInterval.variable(x, 0).square()
+    >>> fm = Interval.point([1.05]).square()
+    >>> e = mean_value(fm, fb, x, y, np.array([1.05]), np.array([0.0]))
+    >>> bool(e.lo[0] <= 1.0 and e.hi[0] >= 1.21 and e.width[0] < fb.v.width[0] + 1e-12)
+    True
+    """
+    mv = f_mid + f_box.d[0] * (x - xm) + f_box.d[1] * (y - ym)
+    lo = np.maximum(mv.lo, f_box.v.lo)
+    hi = np.minimum(mv.hi, f_box.v.hi)
+    return Interval(lo, np.maximum(hi, lo))
+
+
+def sin_cos(theta: Interval) -> tuple[Interval, Interval]:
+    r"""Enclosures of :math:`\sin` and :math:`\cos` on sub-intervals of ``[0, pi/2]``.
+
+    Both are monotone there; libm results are widened by two ulps and clipped to [0, 1].
+
+    Parameters
+    ----------
+    theta : Interval, shape (k,)
+        Angles in ``[0, pi/2]`` (``pi/2`` as the float ``np.pi / 2``).
+
+    Returns
+    -------
+    (Interval, Interval)
+
+    Raises
+    ------
+    InputError
+        Angles outside ``[0, pi/2]``.
+
+    Examples
+    --------
+    >>> s, c = sin_cos(Interval.of([0.5], [0.6]))
+    >>> bool(s.lo[0] <= math.sin(0.55) <= s.hi[0] and c.lo[0] <= math.cos(0.55) <= c.hi[0])
+    True
+    """
+    if np.any(theta.lo < 0) or np.any(theta.hi > np.pi / 2):
+        raise InputError("sin_cos needs angles in [0, pi/2]")
+
+    def widen(lo, hi):
+        return np.clip(round_down(round_down(lo)), 0.0, 1.0), np.clip(round_up(round_up(hi)), 0.0, 1.0)
+
+    s = Interval(*widen(np.sin(theta.lo), np.sin(theta.hi)))
+    c = Interval(*widen(np.cos(theta.hi), np.cos(theta.lo)))
+    return s, c
+
+
+def sin_cos_any(theta: Interval) -> tuple[Interval, Interval]:
+    r"""Enclosures of :math:`\sin` and :math:`\cos` on any intervals of moderate size (``|theta| <= 8``).
+
+    Endpoint values widened by two ulps; where the interval holds (conservatively, within
+    1e-9) a point where the function has an extremum, the bound is extended to +-1.
+
+    Parameters
+    ----------
+    theta : Interval, shape (k,)
+
+    Returns
+    -------
+    (Interval, Interval)
+
+    Examples
+    --------
+    >>> s, c = sin_cos_any(Interval.of([-0.5], [3.5]))
+    >>> float(s.hi[0]), float(c.lo[0])
+    (1.0, -1.0)
+    """
+    lo, hi = theta.lo, theta.hi
+    tol = 1e-9
+    two_pi = 2.0 * math.pi
+
+    def hits(offset):  # whether offset + 2 k pi lies in [lo - tol, hi + tol] for some k
+        k = np.ceil((lo - tol - offset) / two_pi)
+        return k * two_pi + offset <= hi + tol
+
+    out = []
+    for fn, top, bottom in ((np.sin, 0.5 * math.pi, -0.5 * math.pi), (np.cos, 0.0, math.pi)):
+        a, b = fn(lo), fn(hi)
+        flo = np.where(hits(bottom), -1.0, np.minimum(a, b))
+        fhi = np.where(hits(top), 1.0, np.maximum(a, b))
+        out.append(Interval(np.clip(round_down(round_down(flo)), -1.0, 1.0), np.clip(round_up(round_up(fhi)), -1.0, 1.0)))
+    return out[0], out[1]
+
+

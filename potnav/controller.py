@@ -60,7 +60,7 @@ from potnav.hybrid import (
 )
 from potnav.policies import FIELD_KINDS, velocity_reference
 from potnav.save import SavePolicy
-from potnav.simulate import groups
+from potnav.simulation import groups
 
 __all__ = ["EVENTS", "Controller"]
 

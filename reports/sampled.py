@@ -2,7 +2,7 @@ r"""The sampled-data curve from plain data: success rate and worst excursion aga
 
 Nothing here imports potnav or verify.  Each result is a dict with ``map`` and ``rows``, a row
 ``{"rate_hz", "noise_q", "noise_v", "success_rate", "worst_outside_free_space",
-"worst_outside_cell"}`` (as :mod:`verify.bench_controller` returns them).
+"worst_outside_cell"}`` (as :mod:`verify.bench.controller` returns them).
 """
 
 from __future__ import annotations

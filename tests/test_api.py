@@ -26,7 +26,7 @@ def dep():
 # ------------------------------------------------------------------ one default kind
 def _kind_defaults():
     """Every potnav function or class taking ``kind`` and its default."""
-    sim = __import__("potnav.simulate", fromlist=["simulate"])
+    sim = __import__("potnav.simulation", fromlist=["simulate"])
     found = {}
     for owner in (Cell, sim, hybrid, policies, save):
         for name, obj in vars(owner).items():
@@ -43,7 +43,7 @@ def _kind_defaults():
 
 def test_every_kind_default_is_unit():
     found = _kind_defaults()
-    assert {"Cell.field", "Cell.field_jacobian", "Cell.field_jet", "potnav.simulate.simulate",
+    assert {"Cell.field", "Cell.field_jacobian", "Cell.field_jet", "potnav.simulation.simulate",
             "potnav.hybrid.simulate_hybrid"} <= {k.replace("potnav.cell.", "") for k in found}
     wrong = {k: v for k, v in found.items() if v is not inspect.Parameter.empty and v != DEFAULT_KIND}
     assert DEFAULT_KIND == "unit" and not wrong

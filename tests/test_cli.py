@@ -97,6 +97,14 @@ def test_console_script_demo(tmp_path):
 
 
 def test_bench_quick_runs(capsys):
-    assert main(["bench", "--quick"]) == 0
+    assert main(["bench", "--quick", "--suite", "core"]) == 0
     out = capsys.readouterr().out
     assert "field X+DX" in out and "batched simulation" in out and "decomposition" in out
+    assert "not judged" in out and "NOT met" not in out
+
+
+@pytest.mark.slow
+def test_bench_quick_runs_every_suite(capsys):
+    assert main(["bench", "--quick", "--suite", "maps", "--suite", "scale", "--suite", "controller"]) == 0
+    out = capsys.readouterr().out
+    assert "occupancy tracing" in out and "generated maps" in out and "lowest rate" in out

@@ -192,7 +192,7 @@ def test_sampled_noise_is_bounded(ell):
 
 def test_excursions_on_the_hold_trajectory(ell):
     from potnav.sampled import SampledRun
-    from verify.bench_controller import excursions, min_ok_rate
+    from verify.bench.controller import excursions, min_ok_rate
 
     # kinematic hold from (2.5, 0.5) to (3.5, 0.5): half a unit past the wall x = 3 of cell 1
     q = np.array([[[2.5, 0.5]], [[3.5, 0.5]]])

@@ -7,7 +7,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 import potnav
-from potnav.decompose import check_exact, decompose
+from potnav.decomposition import check_exact, decompose
 from potnav.errors import InputError
 from potnav.examples import HM_CELLS_PER_NODE, corridor, grid_maze
 

@@ -32,8 +32,8 @@ from potnav import deploy
 from potnav.cell import Cell
 from verify.edecay import unit_exit_certified
 from verify.gain import gain_bound, omega_contains
-from verify.handoff import check_handoffs, prove_outlet
-from verify.mpfield import ReferenceField
+from verify.checks.handoff import check_handoffs, prove_outlet
+from verify.gain.mpfield import ReferenceField
 
 K = 20.0
 

@@ -15,7 +15,7 @@ from potnav.examples import maze
 from verify.checks import recheck as rc
 from verify.certify.driver import certify
 from verify.cli import main as potnav_main
-from verify.handoff import check_handoffs
+from verify.checks.handoff import check_handoffs
 from verify.result import plain
 
 SQ = [[[0, 0], [1, 0], [1, 1], [0, 1]], [[1, 0], [2, 0], [2, 1], [1, 1]], [[2, 0], [3, 0], [3, 1], [2, 1]]]

@@ -243,7 +243,9 @@ def build_parser() -> argparse.ArgumentParser:
     recheck_arguments(sub.add_parser("recheck", help="re-verify every proven claim of a certificate, independently"))
 
     b = sub.add_parser("bench", help="benchmarks (ratios against baselines run alongside)")
-    b.add_argument("--quick", action="store_true", help="smaller sizes (a smoke run)")
+    b.add_argument("--quick", action="store_true", help="smaller sizes (a smoke run; targets not judged)")
+    b.add_argument("--suite", action="append", choices=("core", "maps", "scale", "controller"), default=None,
+                   help="run only these suites (repeatable; default: all of core, maps, scale, controller)")
     b.add_argument("--out", type=Path, default=None, help="also write bench.json here")
     return p
 
@@ -336,10 +338,11 @@ def _dispatch(args) -> int:
     if args.command == "bench":
         from verify.bench import run_bench
 
+        suites = tuple(dict.fromkeys(args.suite)) if args.suite else ("core", "maps", "scale", "controller")
         if args.out is None:
-            return run_bench(quick=args.quick)
+            return run_bench(quick=args.quick, suites=suites)
         with _output(args, args.out) as tmp:
-            rc = run_bench(quick=args.quick, out=tmp, shown=args.out)
+            rc = run_bench(quick=args.quick, out=tmp, shown=args.out, suites=suites)
         return rc
     raise AssertionError(f"unhandled command {args.command}")  # pragma: no cover
 

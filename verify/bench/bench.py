@@ -238,30 +238,86 @@ def bench_growth(sizes=(1_000, 10_000, 100_000, 200_000)) -> dict:
             "met": last["seconds"] < 60.0 and ours < 1.3}
 
 
-def run_bench(*, quick: bool = False, out: Path | None = None, shown: Path | None = None) -> int:
-    """Run the four benchmarks, print one line each, optionally write ``bench.json`` into ``out``.
+SUITES = ("core", "maps", "scale", "controller")
 
-    ``shown`` is the folder named in the printed line (default ``out``).
-    """
+
+def _suite_results(suite: str, quick: bool) -> list[dict]:
+    """The result rows of one suite (imported on use: each suite has its own cost)."""
+    if suite == "core":
+        if quick:
+            return [bench_field(20_000, 200), bench_simulation(200, 4), bench_decomposition(2_000),
+                    bench_growth((1_000, 3_000, 10_000))]
+        return [bench_field(), bench_simulation(), bench_decomposition(), bench_growth()]
+    if suite == "maps":
+        from verify.bench.maps import map_rows
+        return map_rows(quick=quick)
+    if suite == "scale":
+        from verify.bench.scale import QUICK_SIZES, SIZES, bench_scale
+        return [bench_scale(QUICK_SIZES if quick else SIZES)]
+    from verify.bench.controller import run_bench_controller
+    return run_bench_controller(quick=quick)
+
+
+def _verdict(r: dict, quick: bool) -> str:
+    if r.get("met") is None:
+        return "n/a"
     if quick:
-        results = [bench_field(20_000, 200), bench_simulation(200, 4), bench_decomposition(2_000),
-                   bench_growth((1_000, 3_000, 10_000))]
+        return "not judged (--quick: reduced sizes)"
+    return "met" if r["met"] else "NOT met"
+
+
+def _line(r: dict, quick: bool) -> str:
+    """One printed line of a result row."""
+    if "median_us" in r or "rows" in r:
+        from verify.bench.controller import format_row
+        return format_row(r)
+    extra = ""
+    if "max_rel_arrival_time_difference" in r:
+        extra = (f"; status agreement {r['status_agreement']:.0%}; arrival-time error vs a 1e-11 "
+                 f"reference: batched {r['max_rel_error_batched']:.1e}, solve_ivp "
+                 f"{r['max_rel_error_solve_ivp']:.1e}")
+    if "exponent" in r:
+        per = ", ".join(f"{x['vertices']}: {x['seconds']:.2f} s (CDT {x['cdt_seconds']:.2f} s)" for x in r["sizes"])
+        extra = (f"; CPU s per size {per}; fitted growth exponent {r['exponent']:.2f} "
+                 f"(bare CDT {r['cdt_exponent']:.2f})")
+    if "exponents" in r:
+        extra = "; exponents " + ", ".join(f"{k} {v:.2f}" for k, v in r["exponents"].items())
+    if "baseline_seconds_scaled" in r:
+        base = f"; baseline {r['baseline_seconds_scaled']:.3f} s ({r['baseline']}); ratio {r['ratio']:.1f}"
+    elif "baseline_seconds" in r:
+        base = f"; baseline {r['baseline_seconds']:.3f} s ({r['baseline']}); ratio {r['ratio']:.1f}"
     else:
-        results = [bench_field(), bench_simulation(), bench_decomposition(), bench_growth()]
-    for r in results:
-        extra = ""
-        if "max_rel_arrival_time_difference" in r:
-            extra = (f"; status agreement {r['status_agreement']:.0%}; arrival-time error vs a 1e-11 "
-                     f"reference: batched {r['max_rel_error_batched']:.1e}, solve_ivp "
-                     f"{r['max_rel_error_solve_ivp']:.1e}")
-        if "exponent" in r:
-            per = ", ".join(f"{x['vertices']}: {x['seconds']:.2f} s (CDT {x['cdt_seconds']:.2f} s)" for x in r["sizes"])
-            extra = (f"; CPU s per size {per}; fitted growth exponent {r['exponent']:.2f} "
-                     f"(bare CDT {r['cdt_exponent']:.2f})")
-        print(f"{r['name']}: {r['seconds']:.3f} s; baseline {r['baseline_seconds_scaled']:.3f} s "
-              f"({r['baseline']}); ratio {r['ratio']:.1f}; target {r['target']}: "
-              f"{'met' if r['met'] else 'NOT met'}{extra}")
+        base = ""
+    return f"{r['name']}: {r['seconds']:.3f} s{base}; target {r['target']}: {_verdict(r, quick)}{extra}"
+
+
+def run_bench(*, quick: bool = False, out: Path | None = None, shown: Path | None = None,
+              suites=SUITES) -> int:
+    """Run the benchmark suites, print one line per result, optionally write ``bench.json`` into ``out``.
+
+    Parameters
+    ----------
+    quick : bool, keyword-only
+        Reduced sizes; targets are then not judged.
+    out, shown : Path, optional, keyword-only
+        Folder for ``bench.json`` and the folder named in the printed line (default ``out``).
+    suites : sequence of str, keyword-only
+        Among :data:`SUITES`: ``core`` (field, simulation, decomposition, growth), ``maps``
+        (occupancy tracing, a SLAM map certified), ``scale`` (generated maps, per-phase growth),
+        ``controller`` (latency, loop agreement, sampled data).
+
+    Returns
+    -------
+    int
+        0, or 1 when a full run misses a target.
+    """
+    results = []
+    for suite in suites:
+        rows = _suite_results(suite, quick)
+        for r in rows:
+            print(_line(r, quick), flush=True)
+        results.extend(rows)
     if out is not None:
-        atomic_write_text(Path(out) / "bench.json", json.dumps(results, indent=1, sort_keys=True) + "\n")
+        atomic_write_text(Path(out) / "bench.json", json.dumps(results, indent=1, sort_keys=True, default=float) + "\n")
         print(f"wrote {Path(out if shown is None else shown) / 'bench.json'}")
-    return 0
+    return 1 if not quick and any(r.get("met") is False for r in results) else 0

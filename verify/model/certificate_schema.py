@@ -128,7 +128,7 @@ _GRAM = {  # verify.savable._gram_entry: numbers as strings of exact reprs
     },
 }
 _PIECE_NUM = {"type": ["number", "string"]}  # an enclosure bound may be non-finite (a string)
-_PROOF = {  # verify.handoff.OutletProof.as_dict
+_PROOF = {  # verify.checks.handoff.OutletProof.as_dict
     "type": ["object", "null"],
     "required": ["proven", "outlet", "excluded", "U_max", "V_max", "tol", "angle_slack", "edges", "X", "margin",
                  "worst", "pieces_evaluated"],

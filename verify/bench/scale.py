@@ -13,7 +13,7 @@ least-squares slope on log-log over the sizes (as ``verify.bench.growth_exponent
 target is exponent <= 1.1 (issue 16).
 
 Rows are plain dicts like those of :mod:`verify.bench` (``name``, ``seconds``, ``target``,
-``met``, ...), for ``potnav bench`` to print.  Run alone: ``python -m verify.bench_scale``
+``met``, ...), for ``potnav bench`` to print.  Run alone: ``python -m verify.bench.scale``
 (``--quick``: sizes 300, 1000, 3000).
 
 Notation
@@ -33,7 +33,7 @@ import time
 import numpy as np
 import shapely
 
-from potnav.decompose import decompose
+from potnav.decomposition import decompose
 from potnav.deployment import deploy
 from potnav.examples import corridor, grid_maze
 

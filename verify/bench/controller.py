@@ -16,7 +16,7 @@ r"""Benchmarks of :class:`potnav.Controller`: per-call latency, agreement, sampl
    which runs start to fail.  The continuous-time certificates do not cover this: it is a
    measurement.
 
-Run: ``python -m verify.bench_controller [--quick] [--out DIR] [--figure docs/sampled_data.png]``.
+Run: ``python -m verify.bench.controller [--quick] [--out DIR] [--figure docs/sampled_data.png]``.
 
 Notation
 --------
@@ -46,7 +46,7 @@ from potnav.examples import data_path, maze
 from potnav.sampled import run_sampled
 
 __all__ = ["grid_map", "bench_latency", "bench_agreement", "bench_sampled", "excursions", "min_ok_rate",
-           "run_bench_controller", "main"]
+           "run_bench_controller", "format_row", "main"]
 
 #: limits and gain of the runs (the maze values of :mod:`potnav.hybrid`'s notes)
 LIMITS = {"K": 5.0, "U_max": 20.0, "V_max": 1.5}
@@ -227,37 +227,36 @@ def run_bench_controller(*, quick: bool = False) -> list[dict]:
     return out
 
 
-def _print(r: dict) -> None:
+def format_row(r: dict) -> str:
+    """The printed text of one result of :func:`run_bench_controller` (lines joined)."""
     if "median_us" in r:
-        print(f"{r['name']}: {r['cells']} cells, median {r['median_us']:.0f} us, p99 {r['p99_us']:.0f} us CPU per "
-              f"call; field_and_jacobian alone {r['field_and_jacobian_median_us']:.0f} us (ratio "
-              f"{r['ratio_to_field']:.2f}); locate: CellIndex {r['locate_index_median_us']:.0f} us vs STRtree "
-              f"{r['locate_strtree_median_us']:.0f} us (10^5 points: {r['locate_batch_us_per_point']['index']:.2f} vs "
-              f"{r['locate_batch_us_per_point']['strtree']:.2f} us each); target {r['target']}: "
-              f"{ {True: 'met', False: 'NOT met', None: 'n/a'}[r['met']]}")
-    elif "hybrid_reached" in r:
-        for x in r["rows"]:
-            print(f"{r['name']}: dt {x['dt']:g}: max path distance {x['max_path_distance']:.2e}, max arrival "
-                  f"difference {x['max_arrival_difference']:.2e} s, same modes {x['same_modes']}/{r['starts']}")
-    else:
-        for x in r["rows"]:
-            print(f"{r['name']}: {x['rate_hz']:>3} Hz noise ({x['noise_q']:g}, {x['noise_v']:g}): success "
-                  f"{x['success_rate']:.0%} ({x['runs']} runs), worst outside free space "
-                  f"{x['worst_outside_free_space']:.2e}, outside cell {x['worst_outside_cell']:.2e}, "
-                  f"left_domain {x['left_domain_events']}")
-        print(f"{r['name']}: lowest rate with every run succeeding: {r['min_ok_rate']}")
+        met = {True: "met", False: "NOT met", None: "n/a"}[r["met"]]
+        return (f"{r['name']}: {r['cells']} cells, median {r['median_us']:.0f} us, p99 {r['p99_us']:.0f} us CPU per "
+                f"call; field_and_jacobian alone {r['field_and_jacobian_median_us']:.0f} us (ratio "
+                f"{r['ratio_to_field']:.2f}); locate: CellIndex {r['locate_index_median_us']:.0f} us vs STRtree "
+                f"{r['locate_strtree_median_us']:.0f} us (10^5 points: {r['locate_batch_us_per_point']['index']:.2f} "
+                f"vs {r['locate_batch_us_per_point']['strtree']:.2f} us each); target {r['target']}: {met}")
+    if "hybrid_reached" in r:
+        return "\n".join(f"{r['name']}: dt {x['dt']:g}: max path distance {x['max_path_distance']:.2e}, max "
+                         f"arrival difference {x['max_arrival_difference']:.2e} s, same modes "
+                         f"{x['same_modes']}/{r['starts']}" for x in r["rows"])
+    lines = [f"{r['name']}: {x['rate_hz']:>3} Hz noise ({x['noise_q']:g}, {x['noise_v']:g}): success "
+             f"{x['success_rate']:.0%} ({x['runs']} runs), worst outside free space "
+             f"{x['worst_outside_free_space']:.2e}, outside cell {x['worst_outside_cell']:.2e}, "
+             f"left_domain {x['left_domain_events']}" for x in r["rows"]]
+    return "\n".join([*lines, f"{r['name']}: lowest rate with every run succeeding: {r['min_ok_rate']}"])
 
 
 def main(argv=None) -> int:
-    """``python -m verify.bench_controller``: print the results; ``--out`` writes JSON, ``--figure`` the curve."""
-    p = argparse.ArgumentParser(prog="python -m verify.bench_controller")
+    """``python -m verify.bench.controller``: print the results; ``--out`` writes JSON, ``--figure`` the curve."""
+    p = argparse.ArgumentParser(prog="python -m verify.bench.controller")
     p.add_argument("--quick", action="store_true")
     p.add_argument("--out", type=Path, default=None, help="write bench_controller.json into this folder")
     p.add_argument("--figure", type=Path, default=None, help="write the sampled-data curve (PNG)")
     args = p.parse_args(argv)
     results = run_bench_controller(quick=args.quick)
     for r in results:
-        _print(r)
+        print(format_row(r))
     if args.out is not None:
         from reports.io import atomic_write_text
 

@@ -173,7 +173,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="free space (.wkt/.geojson/.json/.mesh/.txt) or deployment file (.json)")
     c.add_argument("--example", action="store_true", help="certify the built-in maze (no INPUT needed)")
     c.add_argument("--goal", type=parse_point, default=None, metavar="X,Y", help="goal (needed for a free space)")
-    c.add_argument("--method", choices=("auto", "given", "hm", "optimal", "triangles"), default="auto")
+    c.add_argument("--method", choices=("auto", "given", "hm", "optimal", "triangles"), default="auto",
+                   help="decomposition: auto (given cells of a mesh, else hm), given, hm (Hertel-Mehlhorn), "
+                        "optimal, triangles (default auto)")
     c.add_argument("--out", type=Path, default=Path("certificate-out"), help="output folder")
     c.add_argument("--jobs", type=_jobs, default=None, help="worker processes for per-cell checks (>= 1)")
     c.add_argument("--K", type=_positive, default=20.0, help="velocity-regulation gain (default 20)")
@@ -189,8 +191,10 @@ def build_parser() -> argparse.ArgumentParser:
     k = sub.add_parser("kbounds", help="per-cell sound minimum gain K (Lemma 3.3 domain); writes the K-bounds report")
     k.add_argument("input", type=Path, nargs="?", default=None, help="free space or deployment file")
     k.add_argument("--example", action="store_true", help="the built-in maze")
-    k.add_argument("--goal", type=parse_point, default=None, metavar="X,Y")
-    k.add_argument("--method", choices=("auto", "given", "hm", "optimal", "triangles"), default="auto")
+    k.add_argument("--goal", type=parse_point, default=None, metavar="X,Y",
+                   help="goal point (required for a free space; a deployment file carries its own)")
+    k.add_argument("--method", choices=("auto", "given", "hm", "optimal", "triangles"), default="auto",
+                   help="decomposition method, as for certify (default auto)")
     k.add_argument("--out", type=Path, default=Path("kbounds-out"), help="output folder")
     k.add_argument("--jobs", type=_jobs, default=None, help="worker processes (>= 1)")
     k.add_argument("--kind", choices=("gradient", "unit"), default="gradient", help="field variant (default: paper's)")
@@ -216,6 +220,8 @@ def build_parser() -> argparse.ArgumentParser:
                         help="range of |q_dot|/|X|, 0 < LO <= HI (default 0.5,2)")
         p_.add_argument("--gain-rtol", type=_positive, default=0.05, help="target gap K_min vs falsifier")
     for p_ in (c, k):
+        p_.add_argument("--no-figures", action="store_true",
+                        help="write no figures (reports and certificate only; for large maps)")
         p_.add_argument("--geometry-atol", type=_nonnegative, default=0.0, metavar="LENGTH",
                         help="geometry.decomposition tolerance in map units: gaps and overlaps no wider than this "
                              "are accepted and reported (default 0: only an exact partition is proven)")
@@ -227,12 +233,14 @@ def build_parser() -> argparse.ArgumentParser:
                         help="simplify the free space by TOL map units (only removes free space)")
         p_.add_argument("--robot-radius", type=_nonnegative, default=None, metavar="R",
                         help="certify a disk robot of radius R: the free space eroded by R")
-    c.add_argument("--gain", action="store_true", help="also certify the minimum gain K of every outlet cell")
+    c.add_argument("--gain", action="store_true",
+                   help="also certify the minimum gain K_min of every cell, the goal cell included; exit 1 when "
+                        "--K is not above a cell's proven K_min")
     c.add_argument("--edecay", action="store_true",
                    help="also certify Lemma 3.4 by the velocity-error route (exit only through the outlet)")
 
     r = sub.add_parser("report", help="re-render report.md, report.html and figures from certificate.json")
-    r.add_argument("certificate", type=Path)
+    r.add_argument("certificate", type=Path, help="a certificate.json written by potnav certify or kbounds")
     r.add_argument("--out", type=Path, default=None, help="output folder (default: beside the certificate)")
 
     from verify.lemmas import fuzz_cli
@@ -398,6 +406,7 @@ def _certify_lines(doc: dict, args, *, kbounds: bool, written: list) -> tuple[li
 
 def _cmd_certify(args, *, kbounds: bool = False) -> int:
     from reports.certificate import render_all
+    from reports.verdict import verdict, verdict_lines
     from verify.certify import certify
     from verify.progress import Progress
 
@@ -424,7 +433,8 @@ def _cmd_certify(args, *, kbounds: bool = False) -> int:
                         hybrid_runs=args.hybrid_runs)
         with Progress("building cells", total=1, delay=2.0) as build, Progress("per-cell checks", total=1) as bar:
             doc = certify(source, goal=args.goal, method=args.method, fields=not kbounds, progress=bar.update,
-                          build_progress=build.update, geometry_atol=args.geometry_atol, **opts)
+                          build_progress=build.update, geometry_atol=args.geometry_atol,
+                          figures=not args.no_figures, **opts)
         written = []
         if gain is not None or args.edecay:
             from reports.kbounds import render_kbounds
@@ -436,12 +446,18 @@ def _cmd_certify(args, *, kbounds: bool = False) -> int:
             curves = gain_curves(doc, max_cells=n_curves) if n_curves else ()
             with Progress("heat maps", total=max(n_maps, 1)) as bar:
                 maps = gain_maps(doc, max_cells=n_maps, progress=bar.update) if n_maps else ()
-            written = render_kbounds(doc, out, gain_maps=maps, curves=curves)
+            with Progress("K-bounds report", total=1, delay=2.0) as bar:
+                written = render_kbounds(doc, out, gain_maps=maps, curves=curves, K=args.K, field_kind=args.kind,
+                                         figures=not args.no_figures,
+                                         progress=lambda done, total, name: bar.update(done, total))
         if not kbounds:
-            render_all(doc, out)
+            with Progress("figures and reports", total=1, delay=2.0) as bar:
+                render_all(doc, out, K=args.K, field_kind=args.kind, figures=not args.no_figures, artefacts="all",
+                           progress=lambda done, total, name: bar.update(done, total))
         lines, rc = _certify_lines(doc, args, kbounds=kbounds, written=written)
-    print("\n".join(lines))
-    return rc
+    v = verdict(doc, K=args.K, field_kind=args.kind)
+    print("\n".join([*verdict_lines(v), *lines]))
+    return max(rc, v["exit_code"])
 
 
 def _cmd_report(args) -> int:
@@ -453,7 +469,7 @@ def _cmd_report(args) -> int:
     import shutil
 
     from potnav.textio import parse_json, read_text
-    from reports.certificate import linked_figures, render_all, without_figures
+    from reports.certificate import artefacts_in, linked_figures, render_all, without_figures
     from verify.model.certificate_schema import validate_certificate
     from verify.outdir import add_to_manifest
 
@@ -464,15 +480,19 @@ def _cmd_report(args) -> int:
     present = [n for n in linked_figures(doc) if Path(n).name == n and not n.startswith(".") and (here / n).is_file()]
     doc = without_figures(doc, [n for n in linked_figures(doc) if n not in present])
     if args.out is None or args.out.resolve() == here:
-        files = render_all(doc, here)
+        files = render_all(doc, here, artefacts="all")
         add_to_manifest(here, [p.name for p in files])
         out = args.out or cert.parent
     else:
+        # the artefacts beside the certificate (automaton files, kbounds.md, gain maps, figures) come along,
+        # so that the new folder's report links the same files as the original
+        beside = [n for n in artefacts_in(here) if n not in ("report.md", "report.html", "certificate.json")
+                  and (n in present or n not in linked_figures(doc))]
         with _output(args, args.out) as tmp:
             shutil.copyfile(cert, tmp / "certificate.json")
-            for name in present:
+            for name in beside:
                 shutil.copyfile(here / name, tmp / name)
-            files = [tmp / "certificate.json", *render_all(doc, tmp), *(tmp / n for n in present)]
+            files = [tmp / "certificate.json", *render_all(doc, tmp, artefacts="all"), *(tmp / n for n in beside)]
         out = args.out
     print(f"wrote {out}/{', '.join(p.name for p in files)}")
     return 0

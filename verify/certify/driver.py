@@ -214,15 +214,23 @@ def _write_slice_figures(spec, slice_data, doc: dict, out: Path, *, max_cells: i
     return {"figures": names, "figures_note": f"{len(names)} slice figures written"}
 
 
+def _largest_K_min(r: CheckResult) -> float:
+    """A per-cell result's proven ``K_min`` (0 when it has none): the worst cell of a gain check needs most."""
+    k = r.evidence.get("K_min") if isinstance(r.evidence, dict) else None
+    return float(k) if isinstance(k, (int, float)) and k == k else 0.0
+
+
 def _merge_cell_checks(per_cell: list[list[CheckResult]]) -> list[CheckResult]:
     """One result per check name over all cells: the worst status wins."""
     rank = {"falsified": 0, "failed": 1, "unknown": 2, "estimated": 3, "proven": 4}
     merged = []
     for name in sorted({r.name for rs in per_cell for r in rs}):
         rs = [r for rs_ in per_cell for r in rs_ if r.name == name]
-        worst = min(rs, key=lambda r: rank[r.status])
+        worst = min(rs, key=lambda r: (rank[r.status], -_largest_K_min(r)))
         bad = [r.cells[0] for r in rs if not r.holds]
-        msg = worst.message if bad else f"{rs[0].message} (all {len(rs)} cells)"
+        n = f"{len(rs)} cell{'s' if len(rs) != 1 else ''}"
+        msg = (f"fails in {len(bad)} of {n}; worst cell {worst.cells[0]}: {worst.message}" if bad
+               else f"holds in every one of {n}; worst cell {worst.cells[0]}: {worst.message}")
         merged.append(CheckResult(name, worst.status, rs[0].method, msg,
                                   {"per_cell": {str(r.cells[0]): dict(r.evidence) for r in rs}, "failing": bad},
                                   cells=bad))
@@ -234,7 +242,7 @@ def certify(path, *, goal=None, method: str = "auto", K: float = 20.0, V_max: fl
             edecay: dict | None = None, fields: bool = True, executor: Executor | None = None,
             jobs: int | None = None, out=None, progress=None, savable_figures: int = SAVABLE_FIGURES_MAX_CELLS,
             speed_profile: str | None = None, hybrid_runs: int = 200, geometry_atol: float = 0.0,
-            build_progress=None, map_options: dict | None = None) -> dict:
+            build_progress=None, map_options: dict | None = None, figures: bool = True) -> dict:
     r"""Run every check on ``path`` and return the certificate document (plain data).
 
     Parameters
@@ -300,8 +308,13 @@ def certify(path, *, goal=None, method: str = "auto", K: float = 20.0, V_max: fl
         With limits and ``out``: the slice figures ``savable_cell<i>.png``
         are written if the deployment has at most this many cells (else a
         note in ``limits.figures_note``).
+    figures : bool, keyword-only
+        With ``out``: draw the slice figures and ``hybrid_runs.png`` (default); False draws
+        none (``potnav certify --no-figures``).
     """
     path = Path(path)
+    if not figures:
+        savable_figures = 0
     if gain is not None:
         check_gain_options(gain)
     spec, kind, unreachable, map_source = _load(path, goal=goal, method=method, progress=build_progress,
@@ -358,7 +371,7 @@ def certify(path, *, goal=None, method: str = "auto", K: float = 20.0, V_max: fl
         "format": CERTIFICATE_FORMAT,
         "version": 1,
         "inputs": {"path": path.name, "sha256": _sha256(path), "kind": kind,
-                   "goal": plain(spec.goal), **({"map": plain(map_source)} if map_source else {})},
+                   "goal": plain(spec.goal), "K": float(K), "field_kind": field_kind, **({"map": plain(map_source)} if map_source else {})},
         "parameters": dict(sorted(spec.parameters.items())),
         "cells": [
             {"id": i, "vertices": plain(c), "outlet": o, "target": s,
@@ -379,7 +392,7 @@ def certify(path, *, goal=None, method: str = "auto", K: float = 20.0, V_max: fl
                             "files": ["automaton.json"] + ([] if refusal else ["automaton.xml", "automaton.cfg"]),
                             "spaceex": refusal or SPACEEX_SEMANTICS}
     if limits is not None and structural_ok:
-        _add_limits_part(doc, dep, spec, slice_data, hybrid_plot, K=K, V_max=V_max, U_max=U_max,
+        _add_limits_part(doc, dep, spec, slice_data, hybrid_plot if figures else None, K=K, V_max=V_max, U_max=U_max,
                          field_kind=field_kind, profile=profile, out=out, savable_figures=savable_figures)
     validate_certificate(doc)
     if out is not None:

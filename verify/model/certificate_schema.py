@@ -258,6 +258,8 @@ CERTIFICATE_SCHEMA = {
                 "sha256": {"type": "string", "pattern": "^[0-9a-f]{64}$"},
                 "kind": {"type": "string"},
                 "goal": {"$ref": "#/$defs/point"},
+                "K": {"type": "number", "description": "the deployment's gain K of the dynamic policy"},
+                "field_kind": {"type": "string", "description": "the field the per-cell checks are for"},
                 "map": {"type": "object"},
             },
         },

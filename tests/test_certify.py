@@ -180,7 +180,7 @@ def test_certify_with_limits_runs_savable_and_handoff_checks(tmp_path):
     # the report shows the tables and the figures; `potnav report` re-renders the same Markdown
     from reports.certificate import render_all
 
-    render_all(doc, tmp_path / "a")
+    render_all(doc, tmp_path / "a", artefacts="all")
     md = (tmp_path / "a" / "report.md").read_text()
     assert "### Savable sets per cell" in md and "### Hand-offs per outlet" in md
     assert md.count("](savable_cell") == len(doc["cells"])

@@ -12,9 +12,9 @@ def test_kbounds_writes_the_per_cell_report(tmp_path, capsys):
     args = ["kbounds", str(p), "--goal", "3.5,0.5", "--out", str(tmp_path / "o"), "--jobs", "1",
             "--delta-frac", "0.25", "--theta-lo", "0.2", "--theta-hi", "1.4", "--speed-ratio", "0.8,1.25",
             "--curves"]
-    assert main(args) == 0
+    assert main(args) == 1  # K = 20 is below a proven K_min: the deployment's gain is insufficient
     out = capsys.readouterr().out
-    assert "K_min" in out
+    assert "K_min" in out and "insufficient" in out.lower()
     doc = json.loads((tmp_path / "o" / "certificate.json").read_text())
     gains = [c["gain"] for c in doc["cells"] if "gain" in c]
     assert gains

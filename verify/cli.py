@@ -486,8 +486,8 @@ def _cmd_report(args) -> int:
     else:
         # the artefacts beside the certificate (automaton files, kbounds.md, gain maps, figures) come along,
         # so that the new folder's report links the same files as the original
-        beside = [n for n in artefacts_in(here) if n not in ("report.md", "report.html", "certificate.json")
-                  and (n in present or n not in linked_figures(doc))]
+        beside = list(dict.fromkeys([*present, *(n for n in artefacts_in(here) if n not in linked_figures(doc)
+                                                  and n not in ("report.md", "report.html", "certificate.json"))]))
         with _output(args, args.out) as tmp:
             shutil.copyfile(cert, tmp / "certificate.json")
             for name in beside:

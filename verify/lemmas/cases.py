@@ -11,6 +11,8 @@ from typing import Callable
 
 import numpy as np
 
+from potnav.errors import InputError
+
 __all__ = ['Case', 'ClaimResult', 'evaluable', 'invalid', 'nonfinite_names']
 
 
@@ -115,7 +117,10 @@ def evaluable(check: Callable[..., ClaimResult]) -> Callable[..., ClaimResult]:
     @functools.wraps(check)
     def run(case, **options) -> ClaimResult:
         with np.errstate(all="ignore"):
-            res = check(case, **options)
+            try:
+                res = check(case, **options)
+            except InputError as exc:  # the check's own arithmetic made a point the field refuses (NaN)
+                return invalid(f"not evaluable: {exc} (inconclusive)")
         bad = [] if res.holds or not res.valid else nonfinite_names(res.numbers)
         if not bad:
             return res

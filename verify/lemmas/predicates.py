@@ -377,7 +377,10 @@ def check_phi_diffeomorphism(case: Case, *, construction: Construction = PAPER, 
     pts = np.vstack([pts[:-1], q[None]])
     order = np.argsort(np.r_[ts[:-1], 1.0 / float(tt.min())])
     pts = pts[order]
-    P, J = construction.phi(cell, np.vstack([q[None], fq[None], pts, b[None]]))
+    every = np.vstack([q[None], fq[None], pts, b[None]])
+    ok = np.all(np.isfinite(every), axis=1)  # at the centre the ray is undefined (NaN): inconclusive, below
+    P, J = np.full(every.shape, np.nan), np.full(every.shape + (2,), np.nan)
+    P[ok], J[ok] = construction.phi(cell, every[ok])
     pq, pf, pr, pb = P[0], P[1], P[2:-1], P[-1]
     det = float(np.linalg.det(J[0]))
     ub = pb / max(float(np.hypot(*pb)), 1e-300)

@@ -281,7 +281,8 @@ def test_sos_residual_and_faces_are_rechecked(sq_limits):
 def test_maze_with_limits_has_nothing_rejected(tmp_path):
     p = tmp_path / "maze.wkt"
     p.write_text(shapely.to_wkt(maze().free_space.geometry))
-    doc = certify(p, goal=(9, 7), V_max=1.5, U_max=40.0, K=20.0, executor=ThreadPoolExecutor(2), out=tmp_path / "o")
+    doc = certify(p, goal=(9, 7), V_max=1.5, U_max=40.0, K=20.0, executor=ThreadPoolExecutor(2), out=tmp_path / "o",
+                  hybrid_runs=0, figures=False)
     v = rc.recheck_file(tmp_path / "o" / "certificate.json")
     assert not [x for x in v if x.verdict == rc.REJECTED]
     by = {x.name: x.verdict for x in v}

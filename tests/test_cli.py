@@ -108,3 +108,26 @@ def test_bench_quick_runs_every_suite(capsys):
     assert main(["bench", "--quick", "--suite", "maps", "--suite", "scale", "--suite", "controller"]) == 0
     out = capsys.readouterr().out
     assert "occupancy tracing" in out and "generated maps" in out and "lowest rate" in out
+
+
+def test_version_and_verbosity_after_every_subcommand(capsys):
+    from verify.cli import build_parser, version
+
+    with pytest.raises(SystemExit) as exc:
+        build_parser().parse_args(["--version"])
+    assert exc.value.code == 0 and capsys.readouterr().out.strip() == f"potnav {version()}"
+    p = build_parser()
+    assert (p.parse_args(["-v", "report", "c.json"]).verbose, p.parse_args(["report", "c.json"]).verbose) == (1, 0)
+    for argv in (["report", "c.json", "-vv", "-q"], ["fuzz", "--list", "-q", "-v", "-v"],
+                 ["kbounds", "--example", "--verbose", "--verbose", "--quiet"], ["recheck", "c.json", "-vvq"]):
+        args = p.parse_args(argv)
+        assert (args.verbose, args.quiet) == (2, True), argv
+    assert p.parse_args(["-q", "bench"]).quiet and not p.parse_args(["bench"]).quiet
+
+
+def test_quiet_silences_progress(wkt_file, capsys):
+    args = ["simulate", str(wkt_file), "--goal", "3.5,0.5", "--start", "0.5,2.5"]
+    assert main(args) == 0
+    assert "simulate" in capsys.readouterr().err
+    assert main([*args, "-q"]) == 0
+    assert capsys.readouterr().err == ""

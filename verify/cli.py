@@ -39,7 +39,7 @@ import numpy as np
 from potnav.errors import InputError, PotnavError
 from verify.outdir import output_folder
 
-__all__ = ["main", "build_parser", "parse_point"]
+__all__ = ["main", "build_parser", "parse_point", "version"]
 
 log = logging.getLogger("potnav")
 
@@ -129,6 +129,45 @@ def _speed_ratio(text: str) -> tuple[float, float]:
     return lo, hi
 
 
+def version() -> str:
+    """The installed distribution's version (``potnav.__version__`` when not installed).
+
+    Examples
+    --------
+    >>> version().count(".") >= 1
+    True
+    """
+    from importlib import metadata
+
+    try:
+        return metadata.version("potnav")
+    except metadata.PackageNotFoundError:
+        from potnav import __version__
+
+        return __version__
+
+
+def _common() -> argparse.ArgumentParser:
+    """``-v``/``-q`` accepted after every subcommand too (same dests as the global options).
+
+    Their default is ``SUPPRESS``, so a subcommand that is not given them keeps the global values.
+    """
+    common = argparse.ArgumentParser(add_help=False)
+    common.add_argument("-v", "--verbose", action="count", default=argparse.SUPPRESS,
+                        help="more log output (repeat for more)")
+    common.add_argument("-q", "--quiet", action="store_true", default=argparse.SUPPRESS,
+                        help="no progress bars on stderr")
+    return common
+
+
+def _progress(args, label: str, **kw):
+    """A :class:`verify.progress.Progress` that ``--quiet`` silences."""
+    from verify.progress import Progress
+
+
+    return Progress(label, enabled=not getattr(args, "quiet", False), **kw)
+
+
 class _Parser(argparse.ArgumentParser):
     def error(self, message: str):  # one line, exit 2
         self.exit(2, f"potnav: error: {message}\n")
@@ -137,8 +176,17 @@ class _Parser(argparse.ArgumentParser):
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of the ``potnav`` command."""
     p = _Parser(prog="potnav", description="Build and verify composed local potential-field controllers.")
-    p.add_argument("-v", "--verbose", action="count", default=0, help="more log output")
+    p.add_argument("--version", action="version", version=f"potnav {version()}")
+    p.add_argument("-v", "--verbose", action="count", default=0, help="more log output (repeat for more)")
+    p.add_argument("-q", "--quiet", action="store_true", help="no progress bars on stderr")
+    common = _common()
     sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
+    _add = sub.add_parser
+
+    def add_parser(name, **kw):
+        return _add(name, parents=[common], **kw)
+
+    sub.add_parser = add_parser
 
     d = sub.add_parser("demo", help="built-in maze example: deploy, simulate, write the paper's figures")
     d.add_argument("--out", type=Path, default=Path("demo-out"), help="output folder (default demo-out)")
@@ -245,7 +293,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     from verify.lemmas import fuzz_cli
 
-    fuzz_cli.add_parser(sub)
+    fuzz_cli.add_parser(sub, quiet=False)
     from verify.checks.recheck import add_arguments as recheck_arguments
 
     recheck_arguments(sub.add_parser("recheck", help="re-verify every proven claim of a certificate, independently"))
@@ -408,7 +456,6 @@ def _cmd_certify(args, *, kbounds: bool = False) -> int:
     from reports.certificate import render_all
     from reports.verdict import verdict, verdict_lines
     from verify.certify import certify
-    from verify.progress import Progress
 
     if (args.input is None) == (not args.example):
         raise InputError("give either INPUT or --example")
@@ -431,7 +478,8 @@ def _cmd_certify(args, *, kbounds: bool = False) -> int:
         if not kbounds:
             opts.update(V_max=args.V_max, U_max=args.U_max, speed_profile=args.speed_profile,
                         hybrid_runs=args.hybrid_runs)
-        with Progress("building cells", total=1, delay=2.0) as build, Progress("per-cell checks", total=1) as bar:
+        with (_progress(args, "building cells", total=1, delay=2.0) as build,
+              _progress(args, "per-cell checks", total=1) as bar):
             doc = certify(source, goal=args.goal, method=args.method, fields=not kbounds, progress=bar.update,
                           build_progress=build.update, geometry_atol=args.geometry_atol,
                           figures=not args.no_figures, **opts)
@@ -444,14 +492,14 @@ def _cmd_certify(args, *, kbounds: bool = False) -> int:
             n_curves = getattr(args, "curves", 0)
             n_maps = getattr(args, "maps", 1)
             curves = gain_curves(doc, max_cells=n_curves) if n_curves else ()
-            with Progress("heat maps", total=max(n_maps, 1)) as bar:
+            with _progress(args, "heat maps", total=max(n_maps, 1)) as bar:
                 maps = gain_maps(doc, max_cells=n_maps, progress=bar.update) if n_maps else ()
-            with Progress("K-bounds report", total=1, delay=2.0) as bar:
+            with _progress(args, "K-bounds report", total=1, delay=2.0) as bar:
                 written = render_kbounds(doc, out, gain_maps=maps, curves=curves, K=args.K, field_kind=args.kind,
                                          figures=not args.no_figures,
                                          progress=lambda done, total, name: bar.update(done, total))
         if not kbounds:
-            with Progress("figures and reports", total=1, delay=2.0) as bar:
+            with _progress(args, "figures and reports", total=1, delay=2.0) as bar:
                 render_all(doc, out, K=args.K, field_kind=args.kind, figures=not args.no_figures, artefacts="all",
                            progress=lambda done, total, name: bar.update(done, total))
         lines, rc = _certify_lines(doc, args, kbounds=kbounds, written=written)
@@ -503,7 +551,6 @@ def _cmd_simulate(args) -> int:
 
     from potnav.deployment import deploy
     from potnav.geometry import FreeSpace
-    from verify.progress import Progress
 
     if (args.V_max is None) != (args.U_max is None):
         raise InputError("give --V-max and --U-max together")
@@ -527,7 +574,7 @@ def _cmd_simulate(args) -> int:
         vel = np.array(args.velocity, dtype=float)
     with _output(args, args.out) if args.out is not None else contextlib.nullcontext() as tmp:
         fs = FreeSpace.load(args.map, **_map_options(args))
-        with Progress("building cells", total=1, delay=2.0) as build:
+        with _progress(args, "building cells", total=1, delay=2.0) as build:
             dep = deploy(fs, args.goal, method=args.method, progress=build.update)
         rc = _simulate_run(args, fs, dep, starts, vel, tmp)
     if args.out is not None:
@@ -540,11 +587,10 @@ def _simulate_run(args, fs, dep, starts, vel, out) -> int:
     from potnav.simulation import simulate
     from reports.figures import plot_paths
     from reports.io import atomic_write_text
-    from verify.progress import Progress
     from verify.render import free_space_rings
 
     hybrid = args.V_max is not None
-    with Progress("simulate", total=len(starts)) as bar:
+    with _progress(args, "simulate", total=len(starts)) as bar:
         if hybrid:
             from potnav.hybrid import simulate_hybrid
 

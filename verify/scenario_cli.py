@@ -52,7 +52,7 @@ def run(args, out) -> int:
     if args.scen_first is not None:
         scen = scen.head(args.scen_first)
     fs = FreeSpace.load(args.map, unknown=args.unknown, simplify=args.simplify, robot_radius=args.robot_radius)
-    with Progress("scenario goals", total=1, delay=2.0) as bar:
+    with Progress("scenario goals", total=1, delay=2.0, enabled=not getattr(args, "quiet", False)) as bar:
         res = run_scenarios(fs, scen, frame=args.scen_frame, K=args.K, kind=args.kind, dynamic=args.dynamic,
                             U_max=args.U_max, V_max=args.V_max, method=args.method, t_max=args.t_max,
                             progress=bar.update)

@@ -50,8 +50,12 @@ def _positive_int(text: str) -> int:
     return v
 
 
-def add_parser(subparsers) -> None:
-    """Add the ``fuzz`` subparser (with its options) to ``subparsers``."""
+def add_parser(subparsers, *, quiet: bool = True) -> None:
+    """Add the ``fuzz`` subparser (with its options) to ``subparsers``.
+
+    ``quiet=False`` leaves ``--quiet`` out: the caller's subparsers already take it
+    (:mod:`verify.cli` gives every subcommand ``-v``/``-q``).
+    """
     f = subparsers.add_parser("fuzz", help="fuzz the paper's lemmas with hypothesis; report counterexamples")
     f.add_argument("--lemma", action="append", default=None, metavar="ID",
                    help="claim id (repeatable; default: all). See --list")
@@ -66,7 +70,8 @@ def add_parser(subparsers) -> None:
     f.add_argument("--shrink-calls", type=_positive_int, default=200, metavar="C",
                    help="predicate calls allowed for shrinking a counterexample (default 200)")
     f.add_argument("--list", action="store_true", help="list the claims and exit")
-    f.add_argument("--quiet", action="store_true", help="no progress on stderr")
+    if quiet:
+        f.add_argument("--quiet", action="store_true", help="no progress on stderr")
 
 
 def fuzz(*, lemmas=None, examples=None, seed: int = 0, cell_from=None, mutant=None,
@@ -160,7 +165,7 @@ def run(args, *, output=None) -> int:
     try:
         with output(args.out) if args.out is not None else contextlib.nullcontext() as folder:
             report = fuzz(lemmas=args.lemma, examples=args.examples, seed=args.seed, cell_from=args.cell_from,
-                          mutant=args.mutant, shrink_calls=args.shrink_calls, quiet=args.quiet)
+                          mutant=args.mutant, shrink_calls=args.shrink_calls, quiet=getattr(args, "quiet", False))
             if folder is not None:
                 write_fuzz_report(report, folder)
     except PotnavError as exc:

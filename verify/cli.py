@@ -39,7 +39,7 @@ import numpy as np
 from potnav.errors import InputError, PotnavError
 from verify.outdir import output_folder
 
-__all__ = ["main", "build_parser", "parse_point", "version"]
+__all__ = ["build_parser", "main", "parse_point", "version"]
 
 log = logging.getLogger("potnav")
 

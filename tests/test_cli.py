@@ -131,3 +131,44 @@ def test_quiet_silences_progress(wkt_file, capsys):
     assert "simulate" in capsys.readouterr().err
     assert main([*args, "-q"]) == 0
     assert capsys.readouterr().err == ""
+
+
+def _all_actions():
+    import argparse
+
+    from verify.cli import build_parser
+
+    def walk(parser, name):
+        for action in parser._actions:
+            if isinstance(action, argparse._SubParsersAction):
+                for sub_name, sub in action.choices.items():
+                    yield from walk(sub, sub_name)
+            else:
+                yield name, parser, action
+
+    yield from walk(build_parser(), "potnav")
+
+
+def test_every_option_has_help_and_shows_its_default():
+    seen = 0
+    for name, parser, action in _all_actions():
+        if action.dest == "help":
+            continue
+        label = f"{name} {'/'.join(action.option_strings) or action.dest}"
+        assert action.help and action.help.strip(), label
+        shown = parser._get_formatter()._get_help_string(action)
+        if action.option_strings and action.nargs != 0 and action.dest != "version":
+            assert shown.count("default") == 1, (label, shown)  # stated once: no "(default 20) (default: 20)"
+            seen += 1
+    assert seen > 60
+    assert all("(default: " in parser.format_help() for _, parser, _ in _all_actions())
+
+
+def test_t_max_help_states_its_unit(capsys):
+    from verify.cli import build_parser
+
+    with pytest.raises(SystemExit):
+        build_parser().parse_args(["simulate", "--help"])
+    text = " ".join(capsys.readouterr().out.split())
+    assert "--t-max T_MAX time limit per trajectory, in seconds" in text
+    assert "velocity-regulation gain K (default: 20)" in text

@@ -168,7 +168,30 @@ def _progress(args, label: str, **kw):
     return Progress(label, enabled=not getattr(args, "quiet", False), **kw)
 
 
+class _HelpFormatter(argparse.HelpFormatter):
+    """Every option's default after its help: ``(default: X)`` unless the help already says it.
+
+    Flags (no argument) and options whose default is ``None`` state theirs in words.
+    """
+
+    def _get_help_string(self, action) -> str:
+        text = action.help or ""
+        if (not action.option_strings or action.nargs == 0 or action.default in (None, argparse.SUPPRESS)
+                or "default" in text):
+            return text
+        value = action.default
+        if isinstance(value, tuple):
+            value = ",".join(f"{v:g}" for v in value)
+        elif isinstance(value, float):
+            value = f"{value:g}"
+        return f"{text} (default: {str(value).replace('%', '%%')})"
+
+
 class _Parser(argparse.ArgumentParser):
+    def __init__(self, *args, **kw):
+        kw.setdefault("formatter_class", _HelpFormatter)
+        super().__init__(*args, **kw)
+
     def error(self, message: str):  # one line, exit 2
         self.exit(2, f"potnav: error: {message}\n")
 
@@ -189,29 +212,29 @@ def build_parser() -> argparse.ArgumentParser:
     sub.add_parser = add_parser
 
     d = sub.add_parser("demo", help="built-in maze example: deploy, simulate, write the paper's figures")
-    d.add_argument("--out", type=Path, default=Path("demo-out"), help="output folder (default demo-out)")
-    d.add_argument("--K", type=_positive, default=20.0, help="velocity-regulation gain (default 20)")
+    d.add_argument("--out", type=Path, default=Path("demo-out"), help="output folder")
+    d.add_argument("--K", type=_positive, default=20.0, help="velocity-regulation gain K")
 
     s = sub.add_parser("simulate", help="simulate a deployment of a free space")
     s.add_argument("map", type=Path, help="free space: .wkt, .geojson/.json, .mesh, or vertex list .txt/.csv")
-    s.add_argument("--goal", type=parse_point, default=None, metavar="X,Y", help="goal (needed without --scen)")
+    s.add_argument("--goal", type=parse_point, default=None, metavar="X,Y", help="goal point (required without --scen; no default)")
     s.add_argument("--start", type=parse_point, action="append", default=[], metavar="X,Y",
-                   help="start position (repeatable)")
+                   help="start position (repeatable; required without --scen; no default)")
     s.add_argument("--velocity", type=parse_point, action="append", default=[], metavar="VX,VY",
-                   help="initial velocity per start (dynamic; repeatable, default at rest)")
+                   help="initial velocity per start (dynamic; repeatable; default: at rest)")
     s.add_argument("--dynamic", action="store_true", help="double integrator under eq. (3)")
-    s.add_argument("--K", type=_positive, default=20.0, help="velocity-regulation gain (default 20)")
-    s.add_argument("--kind", choices=("gradient", "unit", "speed"), default="unit", help="field variant")
+    s.add_argument("--K", type=_positive, default=20.0, help="velocity-regulation gain K")
+    s.add_argument("--kind", choices=("gradient", "unit", "speed"), default="unit", help="field variant: gradient (the paper's), unit (unit speed) or speed (a speed profile)")
     s.add_argument("--method", choices=("auto", "given", "hm", "optimal", "triangles"), default="auto",
                    help="decomposition (auto: the mesh's own cells, else hm)")
-    s.add_argument("--t-max", type=_positive, default=None, help="time limit per trajectory")
+    s.add_argument("--t-max", type=_positive, default=None, help="time limit per trajectory, in seconds (default: 20 times the time to cross every cell once)")
     s.add_argument("--V-max", type=_positive, default=None,
                    help="speed limit: run the hybrid automaton (Save, intermediate, nominal) under the limits "
-                        "(with --U-max; --K is the nominal gain)")
-    s.add_argument("--U-max", type=_positive, default=None, help="acceleration limit (with --V-max)")
+                        "(with --U-max; --K is the nominal gain; default: no limits)")
+    s.add_argument("--U-max", type=_positive, default=None, help="acceleration limit (with --V-max; default: no limits)")
     s.add_argument("--save", choices=("braking", "steering"), default="braking",
-                   help="Save policy of the hybrid run (default braking)")
-    s.add_argument("--out", type=Path, default=None, help="write trajectories.json and simulation.png here")
+                   help="Save policy of the hybrid run (with the limits)")
+    s.add_argument("--out", type=Path, default=None, help="write trajectories.json and simulation.png here (default: write nothing)")
     from verify import scenario_cli
 
     scenario_cli.add_arguments(s)
@@ -220,67 +243,67 @@ def build_parser() -> argparse.ArgumentParser:
     c.add_argument("input", type=Path, nargs="?", default=None,
                    help="free space (.wkt/.geojson/.json/.mesh/.txt) or deployment file (.json)")
     c.add_argument("--example", action="store_true", help="certify the built-in maze (no INPUT needed)")
-    c.add_argument("--goal", type=parse_point, default=None, metavar="X,Y", help="goal (needed for a free space)")
+    c.add_argument("--goal", type=parse_point, default=None, metavar="X,Y", help="goal point (required for a free space; no default)")
     c.add_argument("--method", choices=("auto", "given", "hm", "optimal", "triangles"), default="auto",
                    help="decomposition: auto (given cells of a mesh, else hm), given, hm (Hertel-Mehlhorn), "
-                        "optimal, triangles (default auto)")
+                        "optimal, triangles")
     c.add_argument("--out", type=Path, default=Path("certificate-out"), help="output folder")
-    c.add_argument("--jobs", type=_jobs, default=None, help="worker processes for per-cell checks (>= 1)")
-    c.add_argument("--K", type=_positive, default=20.0, help="velocity-regulation gain (default 20)")
-    c.add_argument("--V-max", type=_positive, default=None, help="speed limit (with --U-max)")
-    c.add_argument("--U-max", type=_positive, default=None, help="acceleration limit (with --V-max)")
-    c.add_argument("--kind", choices=("gradient", "unit", "speed"), default="unit", help="field variant")
+    c.add_argument("--jobs", type=_jobs, default=None, help="worker processes for per-cell checks, >= 1 (default: one a CPU)")
+    c.add_argument("--K", type=_positive, default=20.0, help="velocity-regulation gain K")
+    c.add_argument("--V-max", type=_positive, default=None, help="speed limit V_max (with --U-max; default: no limits)")
+    c.add_argument("--U-max", type=_positive, default=None, help="acceleration limit (with --V-max; default: no limits)")
+    c.add_argument("--kind", choices=("gradient", "unit", "speed"), default="unit", help="field variant: gradient (the paper's), unit (unit speed) or speed (a speed profile)")
     c.add_argument("--hybrid-runs", type=_count, default=200, metavar="N",
-                   help="with the limits: simulate the hybrid automaton from N random starts (default 200; 0: skip)")
+                   help="with the limits: simulate the hybrid automaton from N random starts (0: skip)")
     c.add_argument("--speed-profile", choices=("envelope",), default=None,
                    help="with --kind speed and the limits: each cell's speed profile slows down where the flow "
-                        "bends so that the along-curve acceleration stays within U_max (potnav.envelope)")
+                        "bends so that the along-curve acceleration stays within U_max (potnav.envelope; default: none, the "
+                             "field's own speed)")
 
     k = sub.add_parser("kbounds", help="per-cell sound minimum gain K (Lemma 3.3 domain); writes the K-bounds report")
     k.add_argument("input", type=Path, nargs="?", default=None, help="free space or deployment file")
-    k.add_argument("--example", action="store_true", help="the built-in maze")
+    k.add_argument("--example", action="store_true", help="the built-in maze (no INPUT needed)")
     k.add_argument("--goal", type=parse_point, default=None, metavar="X,Y",
-                   help="goal point (required for a free space; a deployment file carries its own)")
+                   help="goal point (required for a free space, no default; a deployment file carries its own)")
     k.add_argument("--method", choices=("auto", "given", "hm", "optimal", "triangles"), default="auto",
-                   help="decomposition method, as for certify (default auto)")
+                   help="decomposition method, as for certify")
     k.add_argument("--out", type=Path, default=Path("kbounds-out"), help="output folder")
-    k.add_argument("--jobs", type=_jobs, default=None, help="worker processes (>= 1)")
-    k.add_argument("--kind", choices=("gradient", "unit"), default="gradient", help="field variant (default: paper's)")
+    k.add_argument("--jobs", type=_jobs, default=None, help="worker processes, >= 1 (default: one a CPU)")
+    k.add_argument("--kind", choices=("gradient", "unit"), default="gradient", help="field variant (gradient: the paper's)")
     k.add_argument("--curves", type=_count, nargs="?", const=1, default=0, metavar="N",
-                   help="also K_min(delta) and K_min(theta_lo) for the N cells of largest K_min (default N=1; "
-                        "4 more bounds per cell)")
+                   help="also K_min(delta) and K_min(theta_lo) for the N cells of largest K_min (4 more bounds per "
+                        "cell; N=1 when given without a value; default: 0, none)")
     k.add_argument("--K", type=_positive, default=20.0,
-                   help="the deployment's gain, for the comparison of the two Lemma 3.4 routes (default 20)")
+                   help="the deployment's gain K, for the verdict and the comparison of the two Lemma 3.4 routes")
     k.add_argument("--no-edecay", dest="edecay", action="store_false",
                    help="skip the velocity-error certificate of Lemma 3.4 and its comparison")
     k.add_argument("--maps", type=_count, default=24, metavar="N",
-                   help="heat maps of the required gain for the N cells of largest K_min (default 24; 0: none)")
+                   help="heat maps of the required gain for the N cells of largest K_min (0: none)")
     for p_ in (c, k):
         p_.add_argument("--delta-frac", type=_fraction, default=0.1,
-                        help="excluded vertex neighbourhood, fraction of the cell's shortest face, in (0, 0.5) "
-                             "(default 0.1)")
+                        help="excluded vertex neighbourhood, fraction of the cell's shortest face, in (0, 0.5)")
         p_.add_argument("--goal-delta-frac", type=_fraction, default=0.1,
-                        help="excluded ball around the goal (goal cell), fraction of its shortest face, in (0, 0.5) "
-                             "(default 0.1)")
-        p_.add_argument("--theta-lo", type=_angle, default=0.1, help="orientation range low end, radians")
-        p_.add_argument("--theta-hi", type=_angle, default=1.5, help="orientation range high end, radians (<= pi/2)")
+                        help="excluded ball around the goal (goal cell), fraction of its shortest face, in (0, 0.5)")
+        p_.add_argument("--theta-lo", type=_angle, default=0.1, help="orientation range low end theta_lo, radians")
+        p_.add_argument("--theta-hi", type=_angle, default=1.5,
+                        help="orientation range high end theta_hi, radians (<= pi/2)")
         p_.add_argument("--speed-ratio", type=_speed_ratio, default=(0.5, 2.0), metavar="LO,HI",
-                        help="range of |q_dot|/|X|, 0 < LO <= HI (default 0.5,2)")
-        p_.add_argument("--gain-rtol", type=_positive, default=0.05, help="target gap K_min vs falsifier")
+                        help="range of |q_dot|/|X|, 0 < LO <= HI (default: 0.5,2)")
+        p_.add_argument("--gain-rtol", type=_positive, default=0.05, help="target relative gap between the proven K_min and the falsifier's K_found")
     for p_ in (c, k):
         p_.add_argument("--no-figures", action="store_true",
                         help="write no figures (reports and certificate only; for large maps)")
         p_.add_argument("--geometry-atol", type=_nonnegative, default=0.0, metavar="LENGTH",
                         help="geometry.decomposition tolerance in map units: gaps and overlaps no wider than this "
-                             "are accepted and reported (default 0: only an exact partition is proven)")
+                             "are accepted and reported (default: 0, only an exact partition is proven)")
     for p_ in (s, c, k):  # maps: occupancy grids and a disk robot's footprint (potnav.mapload)
         p_.add_argument("--unknown", choices=("obstacle", "free"), default=None,
                         help="MAP may be an occupancy grid, .yaml (map_server) or .map (MovingAI); "
-                             "its unknown cells are obstacles (default) or free")
+                             "its unknown cells are obstacles or free (default: obstacle)")
         p_.add_argument("--simplify", type=_positive, default=None, metavar="TOL",
-                        help="simplify the free space by TOL map units (only removes free space)")
+                        help="simplify the free space by TOL map units (only removes free space; default: no simplification)")
         p_.add_argument("--robot-radius", type=_nonnegative, default=None, metavar="R",
-                        help="certify a disk robot of radius R: the free space eroded by R")
+                        help="certify a disk robot of radius R: the free space eroded by R (default: a point robot)")
     c.add_argument("--gain", action="store_true",
                    help="also certify the minimum gain K_min of every cell, the goal cell included; exit 1 when "
                         "--K is not above a cell's proven K_min")
@@ -289,7 +312,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     r = sub.add_parser("report", help="re-render report.md, report.html and figures from certificate.json")
     r.add_argument("certificate", type=Path, help="a certificate.json written by potnav certify or kbounds")
-    r.add_argument("--out", type=Path, default=None, help="output folder (default: beside the certificate)")
+    r.add_argument("--out", type=Path, default=None, help="output folder (default: beside the certificate, in place)")
 
     from verify.lemmas import fuzz_cli
 
@@ -302,7 +325,7 @@ def build_parser() -> argparse.ArgumentParser:
     b.add_argument("--quick", action="store_true", help="smaller sizes (a smoke run; targets not judged)")
     b.add_argument("--suite", action="append", choices=("core", "maps", "scale", "controller"), default=None,
                    help="run only these suites (repeatable; default: all of core, maps, scale, controller)")
-    b.add_argument("--out", type=Path, default=None, help="also write bench.json here")
+    b.add_argument("--out", type=Path, default=None, help="also write bench.json here (default: print only)")
     return p
 
 

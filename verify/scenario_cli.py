@@ -18,11 +18,11 @@ __all__ = ["add_arguments", "run"]
 def add_arguments(s) -> None:
     """The ``--scen`` options of the ``simulate`` parser ``s``."""
     s.add_argument("--scen", type=str, default=None, metavar="FILE.scen",
-                   help="MovingAI scenario file: run every (start, goal) pair instead of --goal/--start")
+                   help="MovingAI scenario file: run every (start, goal) pair instead of --goal/--start (default: none)")
     s.add_argument("--scen-frame", choices=("grid", "y-up"), default="grid",
                    help="grid cell (x, y) -> map point: grid = (x+0.5, y+0.5), MovingAI axes, y down (polyanya "
-                        "meshes); y-up = (x+0.5, height-y-0.5) (default grid)")
-    s.add_argument("--scen-first", type=int, default=None, metavar="N", help="only the first N problems")
+                        "meshes); y-up = (x+0.5, height-y-0.5) (default: grid)")
+    s.add_argument("--scen-first", type=int, default=None, metavar="N", help="only the first N problems (default: all)")
 
 
 def _rows(run) -> list:

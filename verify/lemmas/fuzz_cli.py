@@ -61,14 +61,14 @@ def add_parser(subparsers, *, quiet: bool = True) -> None:
                    help="claim id (repeatable; default: all). See --list")
     f.add_argument("--examples", type=_positive_int, default=None, metavar="N",
                    help="valid examples per claim (default: each claim's own)")
-    f.add_argument("--seed", type=int, default=0, metavar="S", help="seed (default 0)")
-    f.add_argument("--out", type=Path, default=None, metavar="DIR", help="write fuzz.json, fuzz.md, figures")
+    f.add_argument("--seed", type=int, default=0, metavar="S", help="seed (default: 0)")
+    f.add_argument("--out", type=Path, default=None, metavar="DIR", help="write fuzz.json, fuzz.md, figures (default: print only)")
     f.add_argument("--cell-from", type=Path, default=None, metavar="MAP",
-                   help="draw cells from the deployment of this free-space file")
+                   help="draw cells from the deployment of this free-space file (default: generated cells)")
     f.add_argument("--mutant", default=None, metavar="NAME",
-                   help="fuzz a deliberately broken construction (no-feedforward, wrong-outlet-angle, folded-phi)")
+                   help="fuzz a deliberately broken construction (no-feedforward, wrong-outlet-angle, folded-phi; default: none, the paper's)")
     f.add_argument("--shrink-calls", type=_positive_int, default=200, metavar="C",
-                   help="predicate calls allowed for shrinking a counterexample (default 200)")
+                   help="predicate calls allowed for shrinking a counterexample (default: 200)")
     f.add_argument("--list", action="store_true", help="list the claims and exit")
     if quiet:
         f.add_argument("--quiet", action="store_true", help="no progress on stderr")

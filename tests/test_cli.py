@@ -172,3 +172,12 @@ def test_t_max_help_states_its_unit(capsys):
     text = " ".join(capsys.readouterr().out.split())
     assert "--t-max T_MAX time limit per trajectory, in seconds" in text
     assert "velocity-regulation gain K (default: 20)" in text
+
+
+def test_lemma_takes_several_ids(capsys):
+    assert main(["fuzz", "--lemma", "harmonic", "boundary-orthogonal", "--lemma", "alpha-intervals",
+                 "--examples", "2", "-q"]) == 0
+    out = capsys.readouterr().out
+    assert [line.split(":")[0] for line in out.splitlines()[:3]] == ["harmonic", "boundary-orthogonal",
+                                                                     "alpha-intervals"]
+    assert "3 claims, 0 falsified" in out

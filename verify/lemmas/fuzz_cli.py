@@ -24,6 +24,8 @@ Examples
 >>> args = p.parse_args(["fuzz", "--lemma", "harmonic", "--examples", "3", "--quiet"])
 >>> args.lemma, args.examples, args.seed
 (['harmonic'], 3, 0)
+>>> p.parse_args(["fuzz", "--lemma", "a", "b", "--lemma", "c"]).lemma
+['a', 'b', 'c']
 """
 
 from __future__ import annotations
@@ -57,8 +59,8 @@ def add_parser(subparsers, *, quiet: bool = True) -> None:
     (:mod:`verify.cli` gives every subcommand ``-v``/``-q``).
     """
     f = subparsers.add_parser("fuzz", help="fuzz the paper's lemmas with hypothesis; report counterexamples")
-    f.add_argument("--lemma", action="append", default=None, metavar="ID",
-                   help="claim id (repeatable; default: all). See --list")
+    f.add_argument("--lemma", action="extend", nargs="+", default=None, metavar="ID",
+                   help="claim ids: --lemma A B or --lemma A --lemma B (default: all). See --list")
     f.add_argument("--examples", type=_positive_int, default=None, metavar="N",
                    help="valid examples per claim (default: each claim's own)")
     f.add_argument("--seed", type=int, default=0, metavar="S", help="seed (default: 0)")

@@ -34,6 +34,14 @@ def _deep_deployment() -> str:
     return '{"format": "potnav-deployment", "version": 1, "cells": ' + "[" * 100_000 + "]" * 100_000 + "}"
 
 
+def _deployment() -> str:
+    from verify.model.deployfile import DeploymentSpec
+
+    sq = [[[0, 0], [1, 0], [1, 1], [0, 1]], [[1, 0], [2, 0], [2, 1], [1, 1]]]
+    return DeploymentSpec.from_parts(sq, successor=[1, None], outlet=[1, None], goal=(1.5, 0.5),
+                                     goal_cell=1).to_json()
+
+
 #: (id, argv, files_to_create, expected_rc)
 CASES = [
     ("deep-deployment-json", ["certify", "dep.json", "--out", "out"], {"dep.json": _deep_deployment}, 2),
@@ -101,6 +109,22 @@ CASES = [
     ("unknown-for-a-polygon", [*SIM, "--unknown", "free"], ELL, 2),
     ("robot-larger-than-the-map", [*SIM, "--robot-radius", "5"], ELL, 2),
     ("simplify-negative", [*SIM, "--simplify", "-1"], ELL, 2),
+    # options that would be ignored (issue 14)
+    ("goal-with-deployment-file", ["certify", "dep.json", "--goal", "1.5,0.5", "--out", "out"], {"dep.json": _deployment}, 2),
+    ("method-with-deployment-file", ["kbounds", "dep.json", "--method", "hm", "--out", "out"], {"dep.json": _deployment}, 2),
+    ("goal-simulate-deployment-file", ["simulate", "dep.json", "--goal", "1.5,0.5", "--start", "0.5,0.5"],
+     {"dep.json": _deployment}, 2),
+    ("theta-hi-without-gain", ["certify", "ell.wkt", "--goal", "3.5,0.5", "--theta-hi", "1.5", "--out", "out"], ELL, 2),
+    ("delta-frac-without-gain", ["certify", "--example", "--delta-frac", "0.2", "--out", "out"], {}, 2),
+    ("kind-speed-without-limits", ["certify", "ell.wkt", "--goal", "3.5,0.5", "--kind", "speed", "--out", "out"], ELL, 2),
+    ("kind-speed-without-limits-simulate", [*SIM, "--kind", "speed"], ELL, 2),
+    ("speed-profile-without-kind-speed", ["certify", "--example", "--V-max", "1", "--U-max", "5", "--speed-profile",
+                                          "envelope", "--out", "out"], {}, 2),
+    ("hybrid-runs-without-limits", ["certify", "--example", "--hybrid-runs", "200", "--out", "out"], {}, 2),
+    ("save-without-limits", [*SIM, "--save", "steering"], ELL, 2),
+    ("K-kinematic", [*SIM, "--K", "20"], ELL, 2),
+    ("dynamic-with-limits", [*SIM, "--dynamic", "--V-max", "1", "--U-max", "5"], ELL, 2),
+    ("scen-first-without-scen", [*SIM, "--scen-first", "3"], ELL, 2),
 ]
 
 

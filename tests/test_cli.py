@@ -181,3 +181,29 @@ def test_lemma_takes_several_ids(capsys):
     assert [line.split(":")[0] for line in out.splitlines()[:3]] == ["harmonic", "boundary-orthogonal",
                                                                      "alpha-intervals"]
     assert "3 claims, 0 falsified" in out
+
+
+@pytest.mark.parametrize("extra, message", [
+    (["--theta-hi", "1.5"], "--theta-hi would be ignored without --gain"),  # given at its default value: still given
+    (["--gain-rtol", "0.05"], "--gain-rtol would be ignored without --gain"),
+    (["--kind", "speed"], "--kind speed would be the unit field"),
+    (["--hybrid-runs", "3"], "--hybrid-runs would be ignored without --V-max/--U-max"),
+    (["--V-max", "1", "--U-max", "5", "--speed-profile", "envelope"], "--speed-profile would be ignored without --kind"),
+])
+def test_certify_rejects_options_it_would_ignore(wkt_file, tmp_path, capsys, extra, message):
+    assert main(["certify", str(wkt_file), "--goal", "3.5,0.5", *extra, "--out", str(tmp_path / "o")]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("potnav: error: " + message) and err.count("\n") == 1, err
+    assert not (tmp_path / "o").exists()
+
+
+def test_goal_with_a_deployment_file_is_rejected(tmp_path, capsys):
+    from verify.model.deployfile import DeploymentSpec
+
+    sq = [[[0, 0], [1, 0], [1, 1], [0, 1]], [[1, 0], [2, 0], [2, 1], [1, 1]]]
+    p = tmp_path / "dep.json"
+    p.write_text(DeploymentSpec.from_parts(sq, successor=[1, None], outlet=[1, None], goal=(1.5, 0.5),
+                                           goal_cell=1).to_json())
+    for argv in (["certify", str(p), "--goal", "1.5,0.5"], ["kbounds", str(p), "--method", "hm"]):
+        assert main(argv) == 2
+        assert "would be ignored: " in capsys.readouterr().err

@@ -368,6 +368,8 @@ def main(argv=None) -> int:
         logging.basicConfig(level=logging.WARNING - 10 * min(args.verbose, 2),
                             format="%(levelname)s %(name)s: %(message)s")
         args.argv = argv
+        args.given = given_options(argv)
+        _reject_ignored(args)
         return _dispatch(args)
     except PotnavError as exc:
         print(f"potnav: error: {_one_line(exc)}", file=sys.stderr)
@@ -389,6 +391,84 @@ def main(argv=None) -> int:
         where = f"; traceback in {log_path}" if log_path else ""
         print(f"potnav: internal error: {type(exc).__name__}: {_one_line(exc)}{where}", file=sys.stderr)
         return 1
+
+
+_UNSET = object()  # a default no command line can produce: an option whose value is still this was not given
+_GAIN_OPTIONS = ("delta_frac", "goal_delta_frac", "theta_lo", "theta_hi", "speed_ratio", "gain_rtol")
+
+
+def given_options(argv) -> frozenset:
+    """The dests of the options given on the command line ``argv`` (parsed; the command's too).
+
+    Parsed again with every default replaced by a sentinel (``None`` for the accumulating
+    actions), so an option given at its default value counts as given.
+
+    Examples
+    --------
+    >>> sorted(given_options(["certify", "x.wkt", "--K", "20", "--gain"]))
+    ['K', 'command', 'gain', 'input']
+    """
+    parser = build_parser()
+    stack = [parser]
+    while stack:
+        for action in stack.pop()._actions:
+            if isinstance(action, argparse._SubParsersAction):
+                stack.extend(action.choices.values())
+            elif action.default is not argparse.SUPPRESS:
+                accumulates = isinstance(action, (argparse._AppendAction, argparse._CountAction))
+                action.default = None if accumulates else _UNSET
+    ns = vars(parser.parse_args(argv))
+    return frozenset(k for k, v in ns.items() if v is not _UNSET and v is not None and v is not False)
+
+
+def _flag(dest: str) -> str:
+    return "--" + dest.replace("_", "-")
+
+
+def _ignored(args) -> str | None:
+    """Why an option given in ``args`` would be ignored, or ``None``."""
+    given, cmd = args.given, args.command
+    if cmd in ("certify", "kbounds", "simulate"):
+        source = args.map if cmd == "simulate" else args.input
+        if source is not None and given & {"goal", "method"}:
+            from verify.model.deployfile import looks_like_deployment_file
+
+            if looks_like_deployment_file(source):
+                opt = "--goal" if "goal" in given else "--method"
+                return f"{opt} would be ignored: {source} is a deployment file, which carries its own goal and cells"
+    if cmd in ("certify", "simulate"):
+        limits = given & {"V_max", "U_max"}
+        if args.kind == "speed" and not limits:
+            return ("--kind speed would be the unit field without --V-max/--U-max (speed 1 everywhere): "
+                    "use --kind unit or give the limits")
+        if cmd == "certify":
+            for dest in ("hybrid_runs", "speed_profile"):
+                if dest in given and not limits:
+                    return f"{_flag(dest)} would be ignored without --V-max/--U-max"
+            if "speed_profile" in given and args.kind != "speed":
+                return "--speed-profile would be ignored without --kind speed"
+            gain_given = [d for d in _GAIN_OPTIONS if d in given]
+            if gain_given and not args.gain:
+                return f"{_flag(gain_given[0])} would be ignored without --gain (or use potnav kbounds)"
+    if cmd == "simulate":
+        hybrid = bool(given & {"V_max", "U_max"})
+        if "save" in given and not hybrid:
+            return "--save would be ignored without --V-max/--U-max (it is the hybrid run's Save policy)"
+        if "K" in given and not (hybrid or args.dynamic):
+            return "--K would be ignored by a kinematic run: add --dynamic or --V-max/--U-max"
+        if "dynamic" in given and hybrid:
+            return "--dynamic would be ignored: the hybrid run (--V-max/--U-max) is always dynamic"
+        scen = [d for d in ("scen_frame", "scen_first") if d in given]
+        if scen and args.scen is None:
+            return f"{_flag(scen[0])} would be ignored without --scen"
+    return None
+
+
+def _reject_ignored(args) -> None:
+    """:class:`InputError` (exit 2, before any work) for an option that the command would ignore."""
+    reason = _ignored(args)
+    if reason is not None:
+        raise InputError(reason)
 
 
 def _dispatch(args) -> int:

@@ -125,6 +125,17 @@ CASES = [
     ("K-kinematic", [*SIM, "--K", "20"], ELL, 2),
     ("dynamic-with-limits", [*SIM, "--dynamic", "--V-max", "1", "--U-max", "5"], ELL, 2),
     ("scen-first-without-scen", [*SIM, "--scen-first", "3"], ELL, 2),
+    ("goal-radius-with-deployment-file", ["certify", "dep.json", "--goal-radius", "0.1", "--out", "out"],
+     {"dep.json": _deployment}, 2),
+    ("robot-radius-simulate-deployment-file", ["simulate", "dep.json", "--start", "0.5,0.5", "--robot-radius", "0.1"],
+     {"dep.json": _deployment}, 2),
+    ("eps-frac-1", [*SIM, "--eps-frac", "1"], ELL, 2),
+    ("V-b-0", ["certify", "ell.wkt", "--goal", "3.5,0.5", "--V-b", "0", "--out", "out"], ELL, 2),
+    ("starts-file-missing", ["simulate", "ell.wkt", "--goal", "0.5,0.5", "--starts", "nope.csv"], ELL, 2),
+    ("starts-file-bad-line", ["simulate", "ell.wkt", "--goal", "0.5,0.5", "--starts", "s.csv", "--out", "out"],
+     {**ELL, "s.csv": "1,1\n2;x\n"}, 2),
+    ("starts-file-binary", ["simulate", "ell.wkt", "--goal", "0.5,0.5", "--starts", "s.csv"],
+     {**ELL, "s.csv": b"\xff\xfe\x00"}, 2),
 ]
 
 

@@ -207,3 +207,45 @@ def test_goal_with_a_deployment_file_is_rejected(tmp_path, capsys):
     for argv in (["certify", str(p), "--goal", "1.5,0.5"], ["kbounds", str(p), "--method", "hm"]):
         assert main(argv) == 2
         assert "would be ignored: " in capsys.readouterr().err
+
+
+def _ell_deployment_file(tmp_path):
+    from potnav.deployment import deploy
+    from potnav.geometry import FreeSpace
+    from verify.model.deployfile import DeploymentSpec
+
+    p = tmp_path / "dep.json"
+    p.write_text(DeploymentSpec.from_deployment(deploy(FreeSpace.from_wkt(WKT), (3.5, 0.5))).to_json())
+    return p
+
+
+def test_simulate_a_deployment_file_and_starts_from_a_file(wkt_file, tmp_path, capsys):
+    starts = tmp_path / "starts.csv"
+    starts.write_text("x,y\n0.5, 2.5  # top of the L\n\n1.5 0.5\n")
+    dep = _ell_deployment_file(tmp_path)
+    assert main(["simulate", str(wkt_file), "--goal", "3.5,0.5", "--starts", str(starts), "-q"]) == 0
+    from_map = capsys.readouterr().out.splitlines()
+    assert main(["simulate", str(dep), "--starts", str(starts), "-q"]) == 0
+    from_file = capsys.readouterr().out.splitlines()
+    assert len(from_file) == 3 and from_file[1:] == from_map[1:]  # same runs; the first line names the method
+    assert from_file[1].startswith("start (0.5, 2.5): reached_goal")
+    # the deployment's parameters from the command line: a larger goal ball is reached sooner
+    assert main(["simulate", str(wkt_file), "--goal", "3.5,0.5", "--starts", str(starts), "-q",
+                 "--goal-radius", "0.2", "--V-b", "2", "--eps-frac", "0.3"]) == 0
+    t = [float(line.split("t=")[1].split()[0]) for line in capsys.readouterr().out.splitlines()[1:]]
+    t0 = [float(line.split("t=")[1].split()[0]) for line in from_map[1:]]
+    assert all(a < b for a, b in zip(t, t0))
+
+
+@pytest.mark.parametrize("content, message", [
+    ("1,2\nfoo,3\n", "line 2: expected two numbers"),
+    ("1,2,3\n", "line 1: expected X,Y"),
+    ("# nothing\n\n", "holds no X,Y line"),
+    ("nan,1\n", "finite"),
+])
+def test_bad_starts_file(wkt_file, tmp_path, capsys, content, message):
+    p = tmp_path / "s.txt"
+    p.write_text(content)
+    assert main(["simulate", str(wkt_file), "--goal", "3.5,0.5", "--starts", str(p)]) == 2
+    err = capsys.readouterr().err
+    assert message in err and err.count("\n") == 1, err

@@ -39,7 +39,7 @@ import numpy as np
 from potnav.errors import InputError, PotnavError
 from verify.outdir import output_folder
 
-__all__ = ["build_parser", "main", "parse_point", "version"]
+__all__ = ["build_parser", "given_options", "main", "parse_point", "read_starts", "version"]
 
 log = logging.getLogger("potnav")
 
@@ -112,6 +112,13 @@ def _fraction(text: str) -> float:
         raise argparse.ArgumentTypeError(
             f"expected 0 < value < 0.5, got {text!r}: from 1/2 on the excluded discs at the two ends of the "
             "shortest face cover it")
+    return v
+
+
+def _open_unit(text: str) -> float:
+    v = _positive(text)
+    if not v < 1:
+        raise argparse.ArgumentTypeError(f"expected 0 < value < 1, got {text!r}")
     return v
 
 
@@ -216,10 +223,13 @@ def build_parser() -> argparse.ArgumentParser:
     d.add_argument("--K", type=_positive, default=20.0, help="velocity-regulation gain K")
 
     s = sub.add_parser("simulate", help="simulate a deployment of a free space")
-    s.add_argument("map", type=Path, help="free space: .wkt, .geojson/.json, .mesh, or vertex list .txt/.csv")
+    s.add_argument("map", type=Path, help="free space (.wkt, .geojson/.json, .mesh, vertex list .txt/.csv, "
+                                          "occupancy grid) or deployment file (.json, as certify writes)")
     s.add_argument("--goal", type=parse_point, default=None, metavar="X,Y", help="goal point (required without --scen; no default)")
     s.add_argument("--start", type=parse_point, action="append", default=[], metavar="X,Y",
-                   help="start position (repeatable; required without --scen; no default)")
+                   help="start position (repeatable; --start or --starts required without --scen; no default)")
+    s.add_argument("--starts", type=Path, default=None, metavar="FILE",
+                   help="more start positions: a text or CSV file of X,Y lines (# comments; default: none)")
     s.add_argument("--velocity", type=parse_point, action="append", default=[], metavar="VX,VY",
                    help="initial velocity per start (dynamic; repeatable; default: at rest)")
     s.add_argument("--dynamic", action="store_true", help="double integrator under eq. (3)")
@@ -296,6 +306,12 @@ def build_parser() -> argparse.ArgumentParser:
         p_.add_argument("--geometry-atol", type=_nonnegative, default=0.0, metavar="LENGTH",
                         help="geometry.decomposition tolerance in map units: gaps and overlaps no wider than this "
                              "are accepted and reported (default: 0, only an exact partition is proven)")
+    for p_ in (s, c, k):  # the deployment's parameters (potnav.deployment.deploy)
+        p_.add_argument("--goal-radius", type=_positive, default=None, metavar="R",
+                        help="radius of the goal ball, in map units (default: 1e-3 of the free space's extent)")
+        p_.add_argument("--V-b", type=_positive, default=1.0, help="inlet boundary potential V_b of every cell")
+        p_.add_argument("--eps-frac", type=_open_unit, default=0.5, metavar="F",
+                        help="centre-blend radius, a fraction in (0, 1) of the centre's distance to the boundary")
     for p_ in (s, c, k):  # maps: occupancy grids and a disk robot's footprint (potnav.mapload)
         p_.add_argument("--unknown", choices=("obstacle", "free"), default=None,
                         help="MAP may be an occupancy grid, .yaml (map_server) or .map (MovingAI); "
@@ -394,6 +410,7 @@ def main(argv=None) -> int:
 
 
 _UNSET = object()  # a default no command line can produce: an option whose value is still this was not given
+_DEPLOY_OPTIONS = ("goal_radius", "V_b", "eps_frac")
 _GAIN_OPTIONS = ("delta_frac", "goal_delta_frac", "theta_lo", "theta_hi", "speed_ratio", "gain_rtol")
 
 
@@ -430,11 +447,11 @@ def _ignored(args) -> str | None:
     given, cmd = args.given, args.command
     if cmd in ("certify", "kbounds", "simulate"):
         source = args.map if cmd == "simulate" else args.input
-        if source is not None and given & {"goal", "method"}:
+        if source is not None and given & {"goal", "method", *_DEPLOY_OPTIONS}:
             from verify.model.deployfile import looks_like_deployment_file
 
             if looks_like_deployment_file(source):
-                opt = "--goal" if "goal" in given else "--method"
+                opt = _flag(next(d for d in ("goal", "method", *_DEPLOY_OPTIONS) if d in given))
                 return f"{opt} would be ignored: {source} is a deployment file, which carries its own goal and cells"
     if cmd in ("certify", "simulate"):
         limits = given & {"V_max", "U_max"}
@@ -458,6 +475,8 @@ def _ignored(args) -> str | None:
             return "--K would be ignored by a kinematic run: add --dynamic or --V-max/--U-max"
         if "dynamic" in given and hybrid:
             return "--dynamic would be ignored: the hybrid run (--V-max/--U-max) is always dynamic"
+        if "starts" in given and args.scen is not None:
+            return "--starts would be ignored: --scen gives the starts and goals"
         scen = [d for d in ("scen_frame", "scen_first") if d in given]
         if scen and args.scen is None:
             return f"{_flag(scen[0])} would be ignored without --scen"
@@ -509,6 +528,11 @@ def _dispatch(args) -> int:
 def _output(args, path):
     """:func:`verify.outdir.output_folder` for ``path``, recording the command line."""
     return output_folder(path, command=shlex.join(["potnav", *args.argv]))
+
+
+def _deploy_options(args) -> dict:
+    """``goal_radius``, ``V_b``, ``eps_frac`` of :func:`potnav.deployment.deploy`."""
+    return {"goal_radius": args.goal_radius, "V_b": args.V_b, "eps_frac": args.eps_frac}
 
 
 def _map_options(args) -> dict:
@@ -577,7 +601,8 @@ def _cmd_certify(args, *, kbounds: bool = False) -> int:
             source = atomic_write_text(out / "maze.wkt", shapely.to_wkt(ex.free_space.geometry) + "\n")
             args.goal = args.goal or tuple(ex.goal.tolist())
         opts = dict(field_kind=args.kind, gain=gain, jobs=args.jobs, out=out, K=args.K,
-                    edecay={} if args.edecay else None, map_options=_map_options(args))
+                    edecay={} if args.edecay else None, map_options=_map_options(args),
+                    deploy_options=_deploy_options(args))
         if not kbounds:
             opts.update(V_max=args.V_max, U_max=args.U_max, speed_profile=args.speed_profile,
                         hybrid_runs=args.hybrid_runs)
@@ -662,12 +687,16 @@ def _cmd_simulate(args) -> int:
 
         with _output(args, args.out) if args.out is not None else contextlib.nullcontext() as tmp:
             return scenario_cli.run(args, tmp)
-    if args.goal is None:
+    from verify.model.deployfile import looks_like_deployment_file
+
+    from_file = looks_like_deployment_file(args.map)
+    if args.goal is None and not from_file:
         raise InputError("give --goal X,Y (or --scen FILE.scen)")
     hybrid = args.V_max is not None
-    starts = np.array(args.start, dtype=float).reshape(-1, 2)
+    starts = np.array([*args.start, *(read_starts(args.starts) if args.starts is not None else [])],
+                      dtype=float).reshape(-1, 2)
     if len(starts) == 0:
-        raise InputError("give at least one --start X,Y")
+        raise InputError("give at least one --start X,Y (or --starts FILE)")
     vel = None
     if args.velocity:
         if not (args.dynamic or hybrid):
@@ -676,13 +705,67 @@ def _cmd_simulate(args) -> int:
             raise InputError("give one --velocity per --start")
         vel = np.array(args.velocity, dtype=float)
     with _output(args, args.out) if args.out is not None else contextlib.nullcontext() as tmp:
-        fs = FreeSpace.load(args.map, **_map_options(args))
-        with _progress(args, "building cells", total=1, delay=2.0) as build:
-            dep = deploy(fs, args.goal, method=args.method, progress=build.update)
+        if from_file:
+            fs, dep = _deployment_from_file(args)
+        else:
+            fs = FreeSpace.load(args.map, **_map_options(args))
+            with _progress(args, "building cells", total=1, delay=2.0) as build:
+                dep = deploy(fs, args.goal, method=args.method, progress=build.update, **_deploy_options(args))
         rc = _simulate_run(args, fs, dep, starts, vel, tmp)
     if args.out is not None:
         print(f"wrote {args.out / 'trajectories.json'} and {args.out / 'simulation.png'}")
     return rc
+
+
+def _deployment_from_file(args):
+    """The free space and deployment of the deployment file ``args.map``, its order checked first."""
+    from potnav.geometry import FreeSpace
+    from verify.checks.order import run_order_checks
+    from verify.model.deployfile import DeploymentSpec
+
+    given = [_flag(d) for d in ("unknown", "simplify", "robot_radius") if getattr(args, d) is not None]
+    if given:
+        raise InputError(f"{', '.join(given)} apply to a map, not to a deployment file")
+    spec = DeploymentSpec.load(args.map)
+    failed = [r for r in run_order_checks(spec) if not r.holds]
+    if failed:
+        raise InputError(f"{args.map} is not a valid deployment: {failed[0].name}: {_one_line(failed[0].message)} "
+                         "(potnav certify reports every check)")
+    return FreeSpace(spec.free_space), spec.to_deployment()
+
+
+def read_starts(path) -> list[tuple[float, float]]:
+    r"""The start positions of a text or CSV file: one ``X,Y`` (or ``X Y``) a line.
+
+    Blank lines, ``#`` comments and a first line of column names (``x,y``) are skipped; any
+    other line that is not two finite numbers is an :class:`InputError` naming it.
+
+    Examples
+    --------
+    >>> import tempfile, os
+    >>> with tempfile.TemporaryDirectory() as d:
+    ...     p = os.path.join(d, "s.csv")
+    ...     _ = open(p, "w").write("x,y\n0.5, 2.5\n# second\n1.5 0.5\n")
+    ...     read_starts(p)
+    [(0.5, 2.5), (1.5, 0.5)]
+    """
+    from potnav.textio import read_text
+
+    points = []
+    for n, line in enumerate(read_text(path, what="starts file").splitlines(), start=1):
+        text = line.split("#", 1)[0].strip()
+        if not text:
+            continue
+        fields = text.replace(",", " ").replace(";", " ").split()
+        try:
+            points.append(parse_point(",".join(fields)))
+        except argparse.ArgumentTypeError as exc:
+            if n == 1 and not points and not any(ch.isdigit() for ch in text):
+                continue  # a header
+            raise InputError(f"{path}, line {n}: {exc}") from None
+    if not points:
+        raise InputError(f"{path} holds no X,Y line")
+    return points
 
 
 def _simulate_run(args, fs, dep, starts, vel, out) -> int:
@@ -726,7 +809,7 @@ def _simulate_run(args, fs, dep, starts, vel, out) -> int:
             trajs.append(tr)
         doc = {
             "map": str(args.map),
-            "goal": list(map(float, args.goal)),
+            "goal": list(map(float, args.goal if args.goal is not None else dep.goal)),
             "dynamic": bool(args.dynamic or hybrid),
             "K": args.K if (args.dynamic or hybrid) else None,
             "kind": args.kind,

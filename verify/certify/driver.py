@@ -70,7 +70,7 @@ def load_input(path, *, goal=None, method: str = "auto") -> tuple[DeploymentSpec
     return _load(path, goal=goal, method=method)[:2]
 
 
-def _load(path, *, goal=None, method: str = "auto", progress=None, map_options=None):
+def _load(path, *, goal=None, method: str = "auto", progress=None, map_options=None, deploy_options=None):
     """:func:`load_input`, the cells of the components not connected to the goal (a free space's), and the
     map's provenance (:func:`potnav.mapload.load_map`; None unless a grid or ``map_options`` were read)."""
     path = Path(path)
@@ -86,7 +86,7 @@ def _load(path, *, goal=None, method: str = "auto", progress=None, map_options=N
             parse_json(read_text(path, what="deployment file or GeoJSON"), source=str(path))
         raise InputError("a free-space INPUT needs --goal X,Y (a deployment file carries its goal)")
     loaded = load_map(path, **map_options)
-    dep = deploy(loaded.free_space, goal, method=method, progress=progress)
+    dep = deploy(loaded.free_space, goal, method=method, progress=progress, **(deploy_options or {}))
     provenance = loaded.provenance if map_options or is_grid_path(path) else None
     return DeploymentSpec.from_deployment(dep), f"free space ({dep.method} decomposition)", dep.unreachable, provenance
 
@@ -242,7 +242,8 @@ def certify(path, *, goal=None, method: str = "auto", K: float = 20.0, V_max: fl
             edecay: dict | None = None, fields: bool = True, executor: Executor | None = None,
             jobs: int | None = None, out=None, progress=None, savable_figures: int = SAVABLE_FIGURES_MAX_CELLS,
             speed_profile: str | None = None, hybrid_runs: int = 200, geometry_atol: float = 0.0,
-            build_progress=None, map_options: dict | None = None, figures: bool = True) -> dict:
+            build_progress=None, map_options: dict | None = None, figures: bool = True,
+            deploy_options: dict | None = None) -> dict:
     r"""Run every check on ``path`` and return the certificate document (plain data).
 
     Parameters
@@ -311,6 +312,9 @@ def certify(path, *, goal=None, method: str = "auto", K: float = 20.0, V_max: fl
     figures : bool, keyword-only
         With ``out``: draw the slice figures and ``hybrid_runs.png`` (default); False draws
         none (``potnav certify --no-figures``).
+    deploy_options : dict, optional, keyword-only
+        Keywords of :func:`potnav.deployment.deploy` for a free space (``goal_radius``, ``V_b``,
+        ``eps_frac``); a deployment file carries its own parameters.
     """
     path = Path(path)
     if not figures:
@@ -318,7 +322,7 @@ def certify(path, *, goal=None, method: str = "auto", K: float = 20.0, V_max: fl
     if gain is not None:
         check_gain_options(gain)
     spec, kind, unreachable, map_source = _load(path, goal=goal, method=method, progress=build_progress,
-                                                map_options=map_options)
+                                                map_options=map_options, deploy_options=deploy_options)
     checks = list(run_order_checks(spec, atol=geometry_atol, unreachable_cells=unreachable))
     components, unreachable_cells, far = _components_part(checks, unreachable, len(spec.cells))
     structural_ok = all(r.holds for r in checks)

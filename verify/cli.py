@@ -742,10 +742,10 @@ def read_starts(path) -> list[tuple[float, float]]:
 
     Examples
     --------
-    >>> import tempfile, os
+    >>> import tempfile
     >>> with tempfile.TemporaryDirectory() as d:
-    ...     p = os.path.join(d, "s.csv")
-    ...     _ = open(p, "w").write("x,y\n0.5, 2.5\n# second\n1.5 0.5\n")
+    ...     p = Path(d) / "s.csv"
+    ...     _ = p.write_text("x,y\n0.5, 2.5\n# second\n1.5 0.5\n")
     ...     read_starts(p)
     [(0.5, 2.5), (1.5, 0.5)]
     """

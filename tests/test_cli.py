@@ -249,3 +249,9 @@ def test_bad_starts_file(wkt_file, tmp_path, capsys, content, message):
     assert main(["simulate", str(wkt_file), "--goal", "3.5,0.5", "--starts", str(p)]) == 2
     err = capsys.readouterr().err
     assert message in err and err.count("\n") == 1, err
+
+
+def test_fuzz_draws_cells_from_a_deployment_file(tmp_path, capsys):
+    dep = _ell_deployment_file(tmp_path)  # read as a deployment, not as GeoJSON ("GeoJSON has type None")
+    assert main(["fuzz", "--lemma", "boundary-orthogonal", "--examples", "3", "--cell-from", str(dep), "-q"]) == 0
+    assert "1 claims, 0 falsified" in capsys.readouterr().out

@@ -66,7 +66,8 @@ def add_parser(subparsers, *, quiet: bool = True) -> None:
     f.add_argument("--seed", type=int, default=0, metavar="S", help="seed (default: 0)")
     f.add_argument("--out", type=Path, default=None, metavar="DIR", help="write fuzz.json, fuzz.md, figures (default: print only)")
     f.add_argument("--cell-from", type=Path, default=None, metavar="MAP",
-                   help="draw cells from the deployment of this free-space file (default: generated cells)")
+                   help="draw cells from this deployment file, or from the deployment of this free-space file "
+                        "(default: generated cells)")
     f.add_argument("--mutant", default=None, metavar="NAME",
                    help="fuzz a deliberately broken construction (no-feedforward, wrong-outlet-angle, folded-phi; default: none, the paper's)")
     f.add_argument("--shrink-calls", type=_positive_int, default=200, metavar="C",
@@ -74,6 +75,22 @@ def add_parser(subparsers, *, quiet: bool = True) -> None:
     f.add_argument("--list", action="store_true", help="list the claims and exit")
     if quiet:
         f.add_argument("--quiet", action="store_true", help="no progress on stderr")
+
+
+def _cell_pool(path) -> list:
+    """``(vertices, outlet)`` of the outlet cells of a deployment file, or of a map's deployment."""
+    import numpy as np
+
+    from verify.lemmas.fuzz import cells_from_map
+    from verify.model.deployfile import DeploymentSpec, looks_like_deployment_file
+
+    if not looks_like_deployment_file(path):
+        return cells_from_map(path)
+    spec = DeploymentSpec.load(path)
+    pool = [(np.asarray(c, dtype=float), int(o)) for c, o in zip(spec.cells, spec.outlet) if o is not None]
+    if not pool:
+        raise InputError(f"{path}: the deployment has no cell with an outlet")
+    return pool
 
 
 def fuzz(*, lemmas=None, examples=None, seed: int = 0, cell_from=None, mutant=None,
@@ -112,7 +129,6 @@ def fuzz(*, lemmas=None, examples=None, seed: int = 0, cell_from=None, mutant=No
     >>> rep["claims"][0]["falsified"], rep["claims"][0]["examples"]
     (False, 3)
     """
-    from verify.lemmas.fuzz import cells_from_map
     from verify.lemmas.claims import CLAIMS
     from verify.lemmas.construction import MUTANTS, PAPER
     from verify.lemmas.runner import run_claim
@@ -125,7 +141,7 @@ def fuzz(*, lemmas=None, examples=None, seed: int = 0, cell_from=None, mutant=No
     if mutant is not None and mutant not in MUTANTS:
         raise InputError(f"unknown mutant {mutant!r}; known: {', '.join(MUTANTS)}")
     construction = PAPER if mutant is None else MUTANTS[mutant]
-    pool = cells_from_map(cell_from) if cell_from is not None else None
+    pool = _cell_pool(cell_from) if cell_from is not None else None
     entries = []
     for cid in ids:
         n = examples if examples is not None else CLAIMS[cid].examples

@@ -255,3 +255,36 @@ def test_fuzz_draws_cells_from_a_deployment_file(tmp_path, capsys):
     dep = _ell_deployment_file(tmp_path)  # read as a deployment, not as GeoJSON ("GeoJSON has type None")
     assert main(["fuzz", "--lemma", "boundary-orthogonal", "--examples", "3", "--cell-from", str(dep), "-q"]) == 0
     assert "1 claims, 0 falsified" in capsys.readouterr().out
+
+
+@pytest.mark.slow
+def test_certify_writes_a_deployment_file_that_certifies_again(wkt_file, tmp_path, capsys):
+    """certify --json: one JSON document on stdout; deployment.json beside the certificate reads back as the same
+    deployment (cells, order, outlets, goal, the parameters given on the command line)."""
+    a, b = tmp_path / "a", tmp_path / "b"
+    assert main(["certify", str(wkt_file), "--goal", "3.5,0.5", "--no-figures", "--jobs", "1", "-q", "--json",
+                 "--V-b", "2", "--goal-radius", "0.05", "--out", str(a)]) == 0
+    first = json.loads(capsys.readouterr().out)  # nothing else on stdout
+    assert first["verdict"]["exit_code"] == 0 and first["summary"]["holds"] and first["cells"] == 2
+    dep = json.loads((a / "deployment.json").read_text())
+    assert dep["format"] == "potnav-deployment" and dep["goal"] == [3.5, 0.5]
+    assert dep["parameters"]["V_b"] == 2.0 and dep["parameters"]["goal_radius"] == 0.05
+    assert main(["certify", str(a / "deployment.json"), "--no-figures", "--jobs", "1", "-q", "--json",
+                 "--out", str(b)]) == 0
+    second = json.loads(capsys.readouterr().out)
+    assert second["summary"]["holds"] and [c["status"] for c in second["checks"]] == [
+        c["status"] for c in first["checks"]]
+    c1, c2 = (json.loads((d / "certificate.json").read_text()) for d in (a, b))
+    assert [(c["vertices"], c["outlet"], c["target"]) for c in c1["cells"]] == [
+        (c["vertices"], c["outlet"], c["target"]) for c in c2["cells"]]
+    assert (c1["goal_cell"], c1["parameters"]) == (c2["goal_cell"], c2["parameters"])
+    assert c2["inputs"]["kind"] == "deployment file"
+    assert (b / "deployment.json").read_bytes() == (a / "deployment.json").read_bytes()
+
+
+def test_simulate_json(wkt_file, tmp_path, capsys):
+    assert main(["simulate", str(wkt_file), "--goal", "3.5,0.5", "--start", "0.5,2.5", "--json",
+                 "--out", str(tmp_path / "s")]) == 0
+    doc = json.loads(capsys.readouterr().out)
+    assert doc["reached"] == 1 and doc["runs"][0]["status"] == "reached_goal" and doc["runs"][0]["cells"] == [0, 1]
+    assert doc["out"] == str(tmp_path / "s") and doc["mode"] == "kinematic"

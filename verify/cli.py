@@ -39,7 +39,7 @@ import numpy as np
 from potnav.errors import InputError, PotnavError
 from verify.outdir import output_folder
 
-__all__ = ["build_parser", "given_options", "main", "parse_point", "read_starts", "version"]
+__all__ = ["build_parser", "deployment_json", "given_options", "main", "parse_point", "read_starts", "version"]
 
 log = logging.getLogger("potnav")
 
@@ -306,6 +306,9 @@ def build_parser() -> argparse.ArgumentParser:
         p_.add_argument("--geometry-atol", type=_nonnegative, default=0.0, metavar="LENGTH",
                         help="geometry.decomposition tolerance in map units: gaps and overlaps no wider than this "
                              "are accepted and reported (default: 0, only an exact partition is proven)")
+    for p_ in (s, c, k):
+        p_.add_argument("--json", action="store_true",
+                        help="print the summary as one JSON document on stdout, and nothing else there")
     for p_ in (s, c, k):  # the deployment's parameters (potnav.deployment.deploy)
         p_.add_argument("--goal-radius", type=_positive, default=None, metavar="R",
                         help="radius of the goal ball, in map units (default: 1e-3 of the free space's extent)")
@@ -575,12 +578,38 @@ def _certify_lines(doc: dict, args, *, kbounds: bool, written: list) -> tuple[li
     for c in doc["checks"]:
         lines.append(f"{c['status']:>9}  {c['name']}: {c['message']}")
     verdict = doc["summary"]["message"]
-    lines.append(f"{len(doc['cells'])} cells; {verdict}; wrote {args.out}/certificate.json, report.md, report.html")
+    lines.append(f"{len(doc['cells'])} cells; {verdict}; wrote {args.out}/certificate.json, deployment.json, "
+                 "report.md, report.html")
     return lines, (0 if doc["summary"]["holds"] else 1)
+
+
+def deployment_json(doc: dict) -> str:
+    """The deployment a certificate is about, as a deployment file (:mod:`verify.model.deployfile`).
+
+    Its cells, order, outlets, goal and parameters; the free space is the goal's component (the
+    components not connected to the goal have no cells). ``potnav certify`` writes it beside the
+    certificate as ``deployment.json``: edit the order there and certify it again.
+    """
+    import shapely
+
+    from verify.model.deployfile import DeploymentSpec
+
+    reachable = {c["component"] for c in doc.get("components", []) if c.get("status") == "reachable"}
+    parts = [shapely.Polygon(p["rings"][0], p["rings"][1:]) for p in doc["free_space"]["parts"]
+             if not reachable or p["component"] in reachable]
+    free_space = parts[0] if len(parts) == 1 else shapely.MultiPolygon(parts)
+    cells = doc["cells"]
+    spec = DeploymentSpec.from_parts([c["vertices"] for c in cells], successor=[c["target"] for c in cells],
+                                     outlet=[c["outlet"] for c in cells], goal=doc["inputs"]["goal"],
+                                     goal_cell=doc["goal_cell"], free_space=free_space,
+                                     parameters={k: v for k, v in doc["parameters"].items()
+                                                 if k in ("V_b", "eps_frac", "goal_a", "goal_radius")})
+    return spec.to_json()
 
 
 def _cmd_certify(args, *, kbounds: bool = False) -> int:
     from reports.certificate import render_all
+    from reports.io import atomic_write_text
     from reports.verdict import verdict, verdict_lines
     from verify.certify import certify
 
@@ -595,7 +624,6 @@ def _cmd_certify(args, *, kbounds: bool = False) -> int:
             import shapely
 
             from potnav.examples import maze
-            from reports.io import atomic_write_text
 
             ex = maze()
             source = atomic_write_text(out / "maze.wkt", shapely.to_wkt(ex.free_space.geometry) + "\n")
@@ -627,12 +655,18 @@ def _cmd_certify(args, *, kbounds: bool = False) -> int:
                                          figures=not args.no_figures,
                                          progress=lambda done, total, name: bar.update(done, total))
         if not kbounds:
+            atomic_write_text(out / "deployment.json", deployment_json(doc))
             with _progress(args, "figures and reports", total=1, delay=2.0) as bar:
                 render_all(doc, out, K=args.K, field_kind=args.kind, figures=not args.no_figures, artefacts="all",
                            progress=lambda done, total, name: bar.update(done, total))
         lines, rc = _certify_lines(doc, args, kbounds=kbounds, written=written)
     v = verdict(doc, K=args.K, field_kind=args.kind)
-    print("\n".join([*verdict_lines(v), *lines]))
+    if args.json:
+        _print_json({"command": args.command, "verdict": v, "summary": doc["summary"],
+                     "checks": [{k: c[k] for k in ("name", "status", "message")} for c in doc["checks"]],
+                     "cells": len(doc["cells"]), "out": str(args.out), "exit_code": max(rc, v["exit_code"])})
+    else:
+        print("\n".join([*verdict_lines(v), *lines]))
     return max(rc, v["exit_code"])
 
 
@@ -712,7 +746,7 @@ def _cmd_simulate(args) -> int:
             with _progress(args, "building cells", total=1, delay=2.0) as build:
                 dep = deploy(fs, args.goal, method=args.method, progress=build.update, **_deploy_options(args))
         rc = _simulate_run(args, fs, dep, starts, vel, tmp)
-    if args.out is not None:
+    if args.out is not None and not args.json:
         print(f"wrote {args.out / 'trajectories.json'} and {args.out / 'simulation.png'}")
     return rc
 
@@ -768,6 +802,40 @@ def read_starts(path) -> list[tuple[float, float]]:
     return points
 
 
+def _simulate_summary(args, dep, starts, res, cells, *, hybrid: bool) -> None:
+    """Print the outcome per start: lines, or with ``--json`` one JSON document."""
+    runs, lines = [], [f"{len(dep.cells)} cells ({dep.method}), goal cell {dep.goal_cell}, "
+                        f"{len(dep.unreachable)} cells not connected to the goal"]
+    for k, st in enumerate(starts):
+        run = {"start": st, "status": str(res.status[k]), "time": res.time[k], "cells": cells[k]}
+        lines.append(f"start ({st[0]:g}, {st[1]:g}): {res.status[k]} at t={res.time[k]:.4g} through cells {cells[k]}")
+        if hybrid:
+            run.update(modes=[{"cell": c, "mode": p, "time": t} for c, p, t in res.switches[k]],
+                       u_max=res.u_max[k], v_max=res.v_max[k], detail=res.detail[k])
+            modes = " -> ".join(f"c{c}.{p}@{t:.4g}" for c, p, t in res.switches[k]) or "none"
+            lines.append(f"  modes {modes}; max |u| {res.u_max[k]:.4g} (U_max {args.U_max:g}), "
+                         f"max |v| {res.v_max[k]:.4g} (V_max {args.V_max:g})")
+            if res.status[k] != "reached_goal":
+                lines.append(f"  {res.detail[k]}")
+        runs.append(run)
+    if args.json:
+        _print_json({"command": "simulate", "cells": len(dep.cells), "method": dep.method,
+                     "goal": dep.goal, "goal_cell": dep.goal_cell, "unreachable_cells": len(dep.unreachable),
+                     "mode": "hybrid" if hybrid else ("dynamic" if args.dynamic else "kinematic"),
+                     "K": args.K, "kind": args.kind, "runs": runs,
+                     "reached": sum(r["status"] == "reached_goal" for r in runs),
+                     "out": None if args.out is None else str(args.out)})
+    else:
+        print("\n".join(lines))
+
+
+def _print_json(obj) -> None:
+    """``obj`` as one JSON document on stdout (numpy and non-finite numbers as :func:`verify.result.plain`)."""
+    from verify.result import plain
+
+    print(json.dumps(plain(obj), indent=1, sort_keys=True, allow_nan=False))
+
+
 def _simulate_run(args, fs, dep, starts, vel, out) -> int:
     """Simulate, print the outcome per start and (with ``out``) write the trajectories and figure there."""
     from potnav.simulation import simulate
@@ -787,16 +855,7 @@ def _simulate_run(args, fs, dep, starts, vel, out) -> int:
             res = simulate(dep, starts, velocities=vel, dynamic=args.dynamic, K=args.K, kind=args.kind,
                            t_max=args.t_max, progress=bar.update)
             cells = [list(c) for c in res.cells]
-    print(f"{len(dep.cells)} cells ({dep.method}), goal cell {dep.goal_cell}, "
-          f"{len(dep.unreachable)} cells not connected to the goal")
-    for k, st in enumerate(starts):
-        print(f"start ({st[0]:g}, {st[1]:g}): {res.status[k]} at t={res.time[k]:.4g} through cells {cells[k]}")
-        if hybrid:
-            modes = " -> ".join(f"c{c}.{p}@{t:.4g}" for c, p, t in res.switches[k]) or "none"
-            print(f"  modes {modes}; max |u| {res.u_max[k]:.4g} (U_max {args.U_max:g}), "
-                  f"max |v| {res.v_max[k]:.4g} (V_max {args.V_max:g})")
-            if res.status[k] != "reached_goal":
-                print(f"  {res.detail[k]}")
+    _simulate_summary(args, dep, starts, res, cells, hybrid=hybrid)
     if out is not None:
         trajs = []
         for k in range(len(starts)):

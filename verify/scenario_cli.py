@@ -58,10 +58,16 @@ def run(args, out) -> int:
                             progress=bar.update)
     s = res.summary()
     counts = ", ".join(f"{k} {v}" for k, v in s["counts"].items())
-    print(f"{s['problems']} problems, {s['goals']} goals, {s['mode']}: reached {s['reached']}/{s['problems']} "
-          f"({100 * s['success_rate']:.1f} %); {counts}")
-    print(f"arrival time median {_fmt(s['time_median'])} s, max {_fmt(s['time_max'])} s; "
-          f"path length / optimal: median {_fmt(s['ratio_median'])}, worst {_fmt(s['ratio_worst'])}")
+    if getattr(args, "json", False):
+        from verify.result import plain
+
+        print(json.dumps(plain({"command": "simulate", "scen": str(args.scen), "summary": s}), indent=1,
+                         sort_keys=True, allow_nan=False))
+    else:
+        print(f"{s['problems']} problems, {s['goals']} goals, {s['mode']}: reached {s['reached']}/{s['problems']} "
+              f"({100 * s['success_rate']:.1f} %); {counts}")
+        print(f"arrival time median {_fmt(s['time_median'])} s, max {_fmt(s['time_max'])} s; "
+              f"path length / optimal: median {_fmt(s['ratio_median'])}, worst {_fmt(s['ratio_worst'])}")
     if out is not None:
         from reports.io import atomic_write_text
         from reports.scenarios import plot_scenarios, scenario_markdown
@@ -77,5 +83,6 @@ def run(args, out) -> int:
         atomic_write_text(out / "scenarios.json", json.dumps(doc, indent=1, sort_keys=True) + "\n")
         plot_scenarios(res.optimal, res.length, res.status.tolist(), res.time, path=out / "scenarios.png",
                        title=f"{title}: {s['reached']}/{s['problems']} reached ({s['mode']})")
-        print(f"wrote {args.out / 'scenarios.md'}, scenarios.json and scenarios.png")
+        if not getattr(args, "json", False):
+            print(f"wrote {args.out / 'scenarios.md'}, scenarios.json and scenarios.png")
     return 0 if s["reached"] == s["problems"] else 1

@@ -149,9 +149,9 @@ def version() -> str:
     try:
         return metadata.version("potnav")
     except metadata.PackageNotFoundError:
-        from potnav import __version__
+        import potnav
 
-        return __version__
+        return potnav.__version__
 
 
 def _common() -> argparse.ArgumentParser:

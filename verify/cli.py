@@ -804,8 +804,8 @@ def read_starts(path) -> list[tuple[float, float]]:
 
 def _simulate_summary(args, dep, starts, res, cells, *, hybrid: bool) -> None:
     """Print the outcome per start: lines, or with ``--json`` one JSON document."""
-    runs, lines = [], [f"{len(dep.cells)} cells ({dep.method}), goal cell {dep.goal_cell}, "
-                        f"{len(dep.unreachable)} cells not connected to the goal"]
+    runs, lines = [], [(f"{len(dep.cells)} cells ({dep.method}), goal cell {dep.goal_cell}, "
+                        f"{len(dep.unreachable)} cells not connected to the goal")]
     for k, st in enumerate(starts):
         run = {"start": st, "status": str(res.status[k]), "time": res.time[k], "cells": cells[k]}
         lines.append(f"start ({st[0]:g}, {st[1]:g}): {res.status[k]} at t={res.time[k]:.4g} through cells {cells[k]}")

@@ -134,6 +134,7 @@ CASES = [
     ("starts-file-missing", ["simulate", "ell.wkt", "--goal", "0.5,0.5", "--starts", "nope.csv"], ELL, 2),
     ("starts-file-bad-line", ["simulate", "ell.wkt", "--goal", "0.5,0.5", "--starts", "s.csv", "--out", "out"],
      {**ELL, "s.csv": "1,1\n2;x\n"}, 2),
+    ("fuzz-list-with-examples", ["fuzz", "--list", "--examples", "3"], {}, 2),
     ("starts-file-binary", ["simulate", "ell.wkt", "--goal", "0.5,0.5", "--starts", "s.csv"],
      {**ELL, "s.csv": b"\xff\xfe\x00"}, 2),
 ]

@@ -470,6 +470,10 @@ def _ignored(args) -> str | None:
             gain_given = [d for d in _GAIN_OPTIONS if d in given]
             if gain_given and not args.gain:
                 return f"{_flag(gain_given[0])} would be ignored without --gain (or use potnav kbounds)"
+    if cmd == "fuzz" and args.list:
+        other = sorted(given - {"command", "list", "verbose", "quiet"})
+        if other:
+            return f"{_flag(other[0])} would be ignored: --list only lists the claims"
     if cmd == "simulate":
         hybrid = bool(given & {"V_max", "U_max"})
         if "save" in given and not hybrid:

@@ -288,3 +288,12 @@ def test_simulate_json(wkt_file, tmp_path, capsys):
     doc = json.loads(capsys.readouterr().out)
     assert doc["reached"] == 1 and doc["runs"][0]["status"] == "reached_goal" and doc["runs"][0]["cells"] == [0, 1]
     assert doc["out"] == str(tmp_path / "s") and doc["mode"] == "kinematic"
+
+
+def test_scenario_batch_json(capsys):
+    from helpers import DATA
+
+    assert main(["simulate", str(DATA / "arena-merged.mesh"), "--scen", str(DATA / "arena.scen"), "--scen-first", "2",
+                 "--json", "-q"]) == 0
+    doc = json.loads(capsys.readouterr().out)
+    assert doc["summary"]["problems"] == doc["summary"]["reached"] == 2 and doc["scen"].endswith("arena.scen")

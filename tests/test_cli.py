@@ -108,3 +108,192 @@ def test_bench_quick_runs_every_suite(capsys):
     assert main(["bench", "--quick", "--suite", "maps", "--suite", "scale", "--suite", "controller"]) == 0
     out = capsys.readouterr().out
     assert "occupancy tracing" in out and "generated maps" in out and "lowest rate" in out
+
+
+def test_version_and_verbosity_after_every_subcommand(capsys):
+    from verify.cli import build_parser, version
+
+    with pytest.raises(SystemExit) as exc:
+        build_parser().parse_args(["--version"])
+    assert exc.value.code == 0 and capsys.readouterr().out.strip() == f"potnav {version()}"
+    p = build_parser()
+    assert (p.parse_args(["-v", "report", "c.json"]).verbose, p.parse_args(["report", "c.json"]).verbose) == (1, 0)
+    for argv in (["report", "c.json", "-vv", "-q"], ["fuzz", "--list", "-q", "-v", "-v"],
+                 ["kbounds", "--example", "--verbose", "--verbose", "--quiet"], ["recheck", "c.json", "-vvq"]):
+        args = p.parse_args(argv)
+        assert (args.verbose, args.quiet) == (2, True), argv
+    assert p.parse_args(["-q", "bench"]).quiet and not p.parse_args(["bench"]).quiet
+
+
+def test_quiet_silences_progress(wkt_file, capsys):
+    args = ["simulate", str(wkt_file), "--goal", "3.5,0.5", "--start", "0.5,2.5"]
+    assert main(args) == 0
+    assert "simulate" in capsys.readouterr().err
+    assert main([*args, "-q"]) == 0
+    assert capsys.readouterr().err == ""
+
+
+def _all_actions():
+    import argparse
+
+    from verify.cli import build_parser
+
+    def walk(parser, name):
+        for action in parser._actions:
+            if isinstance(action, argparse._SubParsersAction):
+                for sub_name, sub in action.choices.items():
+                    yield from walk(sub, sub_name)
+            else:
+                yield name, parser, action
+
+    yield from walk(build_parser(), "potnav")
+
+
+def test_every_option_has_help_and_shows_its_default():
+    seen = 0
+    for name, parser, action in _all_actions():
+        if action.dest == "help":
+            continue
+        label = f"{name} {'/'.join(action.option_strings) or action.dest}"
+        assert action.help and action.help.strip(), label
+        shown = parser._get_formatter()._get_help_string(action)
+        if action.option_strings and action.nargs != 0 and action.dest != "version":
+            assert shown.count("default") == 1, (label, shown)  # stated once: no "(default 20) (default: 20)"
+            seen += 1
+    assert seen > 60
+    assert all(parser.format_help() for _, parser, _ in _all_actions())  # every help page renders
+
+
+def test_t_max_help_states_its_unit(capsys):
+    from verify.cli import build_parser
+
+    with pytest.raises(SystemExit):
+        build_parser().parse_args(["simulate", "--help"])
+    text = " ".join(capsys.readouterr().out.split())
+    assert "--t-max T_MAX time limit per trajectory, in seconds" in text
+    assert "velocity-regulation gain K (default: 20)" in text
+
+
+def test_lemma_takes_several_ids(capsys):
+    assert main(["fuzz", "--lemma", "harmonic", "boundary-orthogonal", "--lemma", "alpha-intervals",
+                 "--examples", "2", "-q"]) == 0
+    out = capsys.readouterr().out
+    assert [line.split(":")[0] for line in out.splitlines()[:3]] == ["harmonic", "boundary-orthogonal",
+                                                                     "alpha-intervals"]
+    assert "3 claims, 0 falsified" in out
+
+
+@pytest.mark.parametrize("extra, message", [
+    (["--theta-hi", "1.5"], "--theta-hi would be ignored without --gain"),  # given at its default value: still given
+    (["--gain-rtol", "0.05"], "--gain-rtol would be ignored without --gain"),
+    (["--kind", "speed"], "--kind speed would be the unit field"),
+    (["--hybrid-runs", "3"], "--hybrid-runs would be ignored without --V-max/--U-max"),
+    (["--V-max", "1", "--U-max", "5", "--speed-profile", "envelope"], "--speed-profile would be ignored without --kind"),
+])
+def test_certify_rejects_options_it_would_ignore(wkt_file, tmp_path, capsys, extra, message):
+    assert main(["certify", str(wkt_file), "--goal", "3.5,0.5", *extra, "--out", str(tmp_path / "o")]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("potnav: error: " + message) and err.count("\n") == 1, err
+    assert not (tmp_path / "o").exists()
+
+
+def test_goal_with_a_deployment_file_is_rejected(tmp_path, capsys):
+    from verify.model.deployfile import DeploymentSpec
+
+    sq = [[[0, 0], [1, 0], [1, 1], [0, 1]], [[1, 0], [2, 0], [2, 1], [1, 1]]]
+    p = tmp_path / "dep.json"
+    p.write_text(DeploymentSpec.from_parts(sq, successor=[1, None], outlet=[1, None], goal=(1.5, 0.5),
+                                           goal_cell=1).to_json())
+    for argv in (["certify", str(p), "--goal", "1.5,0.5"], ["kbounds", str(p), "--method", "hm"]):
+        assert main(argv) == 2
+        assert "would be ignored: " in capsys.readouterr().err
+
+
+def _ell_deployment_file(tmp_path):
+    from potnav.deployment import deploy
+    from potnav.geometry import FreeSpace
+    from verify.model.deployfile import DeploymentSpec
+
+    p = tmp_path / "dep.json"
+    p.write_text(DeploymentSpec.from_deployment(deploy(FreeSpace.from_wkt(WKT), (3.5, 0.5))).to_json())
+    return p
+
+
+def test_simulate_a_deployment_file_and_starts_from_a_file(wkt_file, tmp_path, capsys):
+    starts = tmp_path / "starts.csv"
+    starts.write_text("x,y\n0.5, 2.5  # top of the L\n\n1.5 0.5\n")
+    dep = _ell_deployment_file(tmp_path)
+    assert main(["simulate", str(wkt_file), "--goal", "3.5,0.5", "--starts", str(starts), "-q"]) == 0
+    from_map = capsys.readouterr().out.splitlines()
+    assert main(["simulate", str(dep), "--starts", str(starts), "-q"]) == 0
+    from_file = capsys.readouterr().out.splitlines()
+    assert len(from_file) == 3 and from_file[1:] == from_map[1:]  # same runs; the first line names the method
+    assert from_file[1].startswith("start (0.5, 2.5): reached_goal")
+    # the deployment's parameters from the command line: a larger goal ball is reached sooner
+    assert main(["simulate", str(wkt_file), "--goal", "3.5,0.5", "--starts", str(starts), "-q",
+                 "--goal-radius", "0.2", "--V-b", "2", "--eps-frac", "0.3"]) == 0
+    t = [float(line.split("t=")[1].split()[0]) for line in capsys.readouterr().out.splitlines()[1:]]
+    t0 = [float(line.split("t=")[1].split()[0]) for line in from_map[1:]]
+    assert all(a < b for a, b in zip(t, t0))
+
+
+@pytest.mark.parametrize("content, message", [
+    ("1,2\nfoo,3\n", "line 2: expected two numbers"),
+    ("1,2,3\n", "line 1: expected X,Y"),
+    ("# nothing\n\n", "holds no X,Y line"),
+    ("nan,1\n", "finite"),
+])
+def test_bad_starts_file(wkt_file, tmp_path, capsys, content, message):
+    p = tmp_path / "s.txt"
+    p.write_text(content)
+    assert main(["simulate", str(wkt_file), "--goal", "3.5,0.5", "--starts", str(p)]) == 2
+    err = capsys.readouterr().err
+    assert message in err and err.count("\n") == 1, err
+
+
+def test_fuzz_draws_cells_from_a_deployment_file(tmp_path, capsys):
+    dep = _ell_deployment_file(tmp_path)  # read as a deployment, not as GeoJSON ("GeoJSON has type None")
+    assert main(["fuzz", "--lemma", "boundary-orthogonal", "--examples", "3", "--cell-from", str(dep), "-q"]) == 0
+    assert "1 claims, 0 falsified" in capsys.readouterr().out
+
+
+@pytest.mark.slow
+def test_certify_writes_a_deployment_file_that_certifies_again(wkt_file, tmp_path, capsys):
+    """certify --json: one JSON document on stdout; deployment.json beside the certificate reads back as the same
+    deployment (cells, order, outlets, goal, the parameters given on the command line)."""
+    a, b = tmp_path / "a", tmp_path / "b"
+    assert main(["certify", str(wkt_file), "--goal", "3.5,0.5", "--no-figures", "--jobs", "1", "-q", "--json",
+                 "--V-b", "2", "--goal-radius", "0.05", "--out", str(a)]) == 0
+    first = json.loads(capsys.readouterr().out)  # nothing else on stdout
+    assert first["verdict"]["exit_code"] == 0 and first["summary"]["holds"] and first["cells"] == 2
+    dep = json.loads((a / "deployment.json").read_text())
+    assert dep["format"] == "potnav-deployment" and dep["goal"] == [3.5, 0.5]
+    assert dep["parameters"]["V_b"] == 2.0 and dep["parameters"]["goal_radius"] == 0.05
+    assert main(["certify", str(a / "deployment.json"), "--no-figures", "--jobs", "1", "-q", "--json",
+                 "--out", str(b)]) == 0
+    second = json.loads(capsys.readouterr().out)
+    assert second["summary"]["holds"] and [c["status"] for c in second["checks"]] == [
+        c["status"] for c in first["checks"]]
+    c1, c2 = (json.loads((d / "certificate.json").read_text()) for d in (a, b))
+    assert [(c["vertices"], c["outlet"], c["target"]) for c in c1["cells"]] == [
+        (c["vertices"], c["outlet"], c["target"]) for c in c2["cells"]]
+    assert (c1["goal_cell"], c1["parameters"]) == (c2["goal_cell"], c2["parameters"])
+    assert c2["inputs"]["kind"] == "deployment file"
+    assert (b / "deployment.json").read_bytes() == (a / "deployment.json").read_bytes()
+
+
+def test_simulate_json(wkt_file, tmp_path, capsys):
+    assert main(["simulate", str(wkt_file), "--goal", "3.5,0.5", "--start", "0.5,2.5", "--json",
+                 "--out", str(tmp_path / "s")]) == 0
+    doc = json.loads(capsys.readouterr().out)
+    assert doc["reached"] == 1 and doc["runs"][0]["status"] == "reached_goal" and doc["runs"][0]["cells"] == [0, 1]
+    assert doc["out"] == str(tmp_path / "s") and doc["mode"] == "kinematic"
+
+
+def test_scenario_batch_json(capsys):
+    from helpers import DATA
+
+    assert main(["simulate", str(DATA / "arena-merged.mesh"), "--scen", str(DATA / "arena.scen"), "--scen-first", "2",
+                 "--json", "-q"]) == 0
+    doc = json.loads(capsys.readouterr().out)
+    assert doc["summary"]["problems"] == doc["summary"]["reached"] == 2 and doc["scen"].endswith("arena.scen")

@@ -39,7 +39,7 @@ import numpy as np
 from potnav.errors import InputError, PotnavError
 from verify.outdir import output_folder
 
-__all__ = ["main", "build_parser", "parse_point"]
+__all__ = ["build_parser", "deployment_json", "given_options", "main", "parse_point", "read_starts", "version"]
 
 log = logging.getLogger("potnav")
 
@@ -115,6 +115,13 @@ def _fraction(text: str) -> float:
     return v
 
 
+def _open_unit(text: str) -> float:
+    v = _positive(text)
+    if not v < 1:
+        raise argparse.ArgumentTypeError(f"expected 0 < value < 1, got {text!r}")
+    return v
+
+
 def _angle(text: str) -> float:
     v = _positive(text)
     if not v <= np.pi / 2:
@@ -129,7 +136,69 @@ def _speed_ratio(text: str) -> tuple[float, float]:
     return lo, hi
 
 
+def version() -> str:
+    """The installed distribution's version (``potnav.__version__`` when not installed).
+
+    Examples
+    --------
+    >>> version().count(".") >= 1
+    True
+    """
+    from importlib import metadata
+
+    try:
+        return metadata.version("potnav")
+    except metadata.PackageNotFoundError:
+        import potnav
+
+        return potnav.__version__
+
+
+def _common() -> argparse.ArgumentParser:
+    """``-v``/``-q`` accepted after every subcommand too (same dests as the global options).
+
+    Their default is ``SUPPRESS``, so a subcommand that is not given them keeps the global values.
+    """
+    common = argparse.ArgumentParser(add_help=False)
+    common.add_argument("-v", "--verbose", action="count", default=argparse.SUPPRESS,
+                        help="more log output (repeat for more)")
+    common.add_argument("-q", "--quiet", action="store_true", default=argparse.SUPPRESS,
+                        help="no progress bars on stderr")
+    return common
+
+
+def _progress(args, label: str, **kw):
+    """A :class:`verify.progress.Progress` that ``--quiet`` silences."""
+    from verify.progress import Progress
+
+
+    return Progress(label, enabled=not getattr(args, "quiet", False), **kw)
+
+
+class _HelpFormatter(argparse.HelpFormatter):
+    """Every option's default after its help: ``(default: X)`` unless the help already says it.
+
+    Flags (no argument) and options whose default is ``None`` state theirs in words.
+    """
+
+    def _get_help_string(self, action) -> str:
+        text = action.help or ""
+        if (not action.option_strings or action.nargs == 0 or action.default in (None, argparse.SUPPRESS)
+                or "default" in text):
+            return text
+        value = action.default
+        if isinstance(value, tuple):
+            value = ",".join(f"{v:g}" for v in value)
+        elif isinstance(value, float):
+            value = f"{value:g}"
+        return f"{text} (default: {str(value).replace('%', '%%')})"
+
+
 class _Parser(argparse.ArgumentParser):
+    def __init__(self, *args, **kw):
+        kw.setdefault("formatter_class", _HelpFormatter)
+        super().__init__(*args, **kw)
+
     def error(self, message: str):  # one line, exit 2
         self.exit(2, f"potnav: error: {message}\n")
 
@@ -137,33 +206,45 @@ class _Parser(argparse.ArgumentParser):
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of the ``potnav`` command."""
     p = _Parser(prog="potnav", description="Build and verify composed local potential-field controllers.")
-    p.add_argument("-v", "--verbose", action="count", default=0, help="more log output")
+    p.add_argument("--version", action="version", version=f"potnav {version()}")
+    p.add_argument("-v", "--verbose", action="count", default=0, help="more log output (repeat for more)")
+    p.add_argument("-q", "--quiet", action="store_true", help="no progress bars on stderr")
+    common = _common()
     sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
+    _add = sub.add_parser
+
+    def add_parser(name, **kw):
+        return _add(name, parents=[common], **kw)
+
+    sub.add_parser = add_parser
 
     d = sub.add_parser("demo", help="built-in maze example: deploy, simulate, write the paper's figures")
-    d.add_argument("--out", type=Path, default=Path("demo-out"), help="output folder (default demo-out)")
-    d.add_argument("--K", type=_positive, default=20.0, help="velocity-regulation gain (default 20)")
+    d.add_argument("--out", type=Path, default=Path("demo-out"), help="output folder")
+    d.add_argument("--K", type=_positive, default=20.0, help="velocity-regulation gain K")
 
     s = sub.add_parser("simulate", help="simulate a deployment of a free space")
-    s.add_argument("map", type=Path, help="free space: .wkt, .geojson/.json, .mesh, or vertex list .txt/.csv")
-    s.add_argument("--goal", type=parse_point, default=None, metavar="X,Y", help="goal (needed without --scen)")
+    s.add_argument("map", type=Path, help="free space (.wkt, .geojson/.json, .mesh, vertex list .txt/.csv, "
+                                          "occupancy grid) or deployment file (.json, as certify writes)")
+    s.add_argument("--goal", type=parse_point, default=None, metavar="X,Y", help="goal point (required without --scen; no default)")
     s.add_argument("--start", type=parse_point, action="append", default=[], metavar="X,Y",
-                   help="start position (repeatable)")
+                   help="start position (repeatable; --start or --starts required without --scen; no default)")
+    s.add_argument("--starts", type=Path, default=None, metavar="FILE",
+                   help="more start positions: a text or CSV file of X,Y lines (# comments; default: none)")
     s.add_argument("--velocity", type=parse_point, action="append", default=[], metavar="VX,VY",
-                   help="initial velocity per start (dynamic; repeatable, default at rest)")
+                   help="initial velocity per start (dynamic; repeatable; default: at rest)")
     s.add_argument("--dynamic", action="store_true", help="double integrator under eq. (3)")
-    s.add_argument("--K", type=_positive, default=20.0, help="velocity-regulation gain (default 20)")
-    s.add_argument("--kind", choices=("gradient", "unit", "speed"), default="unit", help="field variant")
+    s.add_argument("--K", type=_positive, default=20.0, help="velocity-regulation gain K")
+    s.add_argument("--kind", choices=("gradient", "unit", "speed"), default="unit", help="field variant: gradient (the paper's), unit (unit speed) or speed (a speed profile)")
     s.add_argument("--method", choices=("auto", "given", "hm", "optimal", "triangles"), default="auto",
                    help="decomposition (auto: the mesh's own cells, else hm)")
-    s.add_argument("--t-max", type=_positive, default=None, help="time limit per trajectory")
+    s.add_argument("--t-max", type=_positive, default=None, help="time limit per trajectory, in seconds (default: 20 times the time to cross every cell once)")
     s.add_argument("--V-max", type=_positive, default=None,
                    help="speed limit: run the hybrid automaton (Save, intermediate, nominal) under the limits "
-                        "(with --U-max; --K is the nominal gain)")
-    s.add_argument("--U-max", type=_positive, default=None, help="acceleration limit (with --V-max)")
+                        "(with --U-max; --K is the nominal gain; default: no limits)")
+    s.add_argument("--U-max", type=_positive, default=None, help="acceleration limit (with --V-max; default: no limits)")
     s.add_argument("--save", choices=("braking", "steering"), default="braking",
-                   help="Save policy of the hybrid run (default braking)")
-    s.add_argument("--out", type=Path, default=None, help="write trajectories.json and simulation.png here")
+                   help="Save policy of the hybrid run (with the limits)")
+    s.add_argument("--out", type=Path, default=None, help="write trajectories.json and simulation.png here (default: write nothing)")
     from verify import scenario_cli
 
     scenario_cli.add_arguments(s)
@@ -172,67 +253,76 @@ def build_parser() -> argparse.ArgumentParser:
     c.add_argument("input", type=Path, nargs="?", default=None,
                    help="free space (.wkt/.geojson/.json/.mesh/.txt) or deployment file (.json)")
     c.add_argument("--example", action="store_true", help="certify the built-in maze (no INPUT needed)")
-    c.add_argument("--goal", type=parse_point, default=None, metavar="X,Y", help="goal (needed for a free space)")
+    c.add_argument("--goal", type=parse_point, default=None, metavar="X,Y", help="goal point (required for a free space; no default)")
     c.add_argument("--method", choices=("auto", "given", "hm", "optimal", "triangles"), default="auto",
                    help="decomposition: auto (given cells of a mesh, else hm), given, hm (Hertel-Mehlhorn), "
-                        "optimal, triangles (default auto)")
+                        "optimal, triangles")
     c.add_argument("--out", type=Path, default=Path("certificate-out"), help="output folder")
-    c.add_argument("--jobs", type=_jobs, default=None, help="worker processes for per-cell checks (>= 1)")
-    c.add_argument("--K", type=_positive, default=20.0, help="velocity-regulation gain (default 20)")
-    c.add_argument("--V-max", type=_positive, default=None, help="speed limit (with --U-max)")
-    c.add_argument("--U-max", type=_positive, default=None, help="acceleration limit (with --V-max)")
-    c.add_argument("--kind", choices=("gradient", "unit", "speed"), default="unit", help="field variant")
+    c.add_argument("--jobs", type=_jobs, default=None, help="worker processes for per-cell checks, >= 1 (default: one a CPU)")
+    c.add_argument("--K", type=_positive, default=20.0, help="velocity-regulation gain K")
+    c.add_argument("--V-max", type=_positive, default=None, help="speed limit V_max (with --U-max; default: no limits)")
+    c.add_argument("--U-max", type=_positive, default=None, help="acceleration limit (with --V-max; default: no limits)")
+    c.add_argument("--kind", choices=("gradient", "unit", "speed"), default="unit", help="field variant: gradient (the paper's), unit (unit speed) or speed (a speed profile)")
     c.add_argument("--hybrid-runs", type=_count, default=200, metavar="N",
-                   help="with the limits: simulate the hybrid automaton from N random starts (default 200; 0: skip)")
+                   help="with the limits: simulate the hybrid automaton from N random starts (0: skip)")
     c.add_argument("--speed-profile", choices=("envelope",), default=None,
                    help="with --kind speed and the limits: each cell's speed profile slows down where the flow "
-                        "bends so that the along-curve acceleration stays within U_max (potnav.envelope)")
+                        "bends so that the along-curve acceleration stays within U_max (potnav.envelope; default: none, the "
+                             "field's own speed)")
 
     k = sub.add_parser("kbounds", help="per-cell sound minimum gain K (Lemma 3.3 domain); writes the K-bounds report")
     k.add_argument("input", type=Path, nargs="?", default=None, help="free space or deployment file")
-    k.add_argument("--example", action="store_true", help="the built-in maze")
+    k.add_argument("--example", action="store_true", help="the built-in maze (no INPUT needed)")
     k.add_argument("--goal", type=parse_point, default=None, metavar="X,Y",
-                   help="goal point (required for a free space; a deployment file carries its own)")
+                   help="goal point (required for a free space, no default; a deployment file carries its own)")
     k.add_argument("--method", choices=("auto", "given", "hm", "optimal", "triangles"), default="auto",
-                   help="decomposition method, as for certify (default auto)")
+                   help="decomposition method, as for certify")
     k.add_argument("--out", type=Path, default=Path("kbounds-out"), help="output folder")
-    k.add_argument("--jobs", type=_jobs, default=None, help="worker processes (>= 1)")
-    k.add_argument("--kind", choices=("gradient", "unit"), default="gradient", help="field variant (default: paper's)")
+    k.add_argument("--jobs", type=_jobs, default=None, help="worker processes, >= 1 (default: one a CPU)")
+    k.add_argument("--kind", choices=("gradient", "unit"), default="gradient", help="field variant (gradient: the paper's)")
     k.add_argument("--curves", type=_count, nargs="?", const=1, default=0, metavar="N",
-                   help="also K_min(delta) and K_min(theta_lo) for the N cells of largest K_min (default N=1; "
-                        "4 more bounds per cell)")
+                   help="also K_min(delta) and K_min(theta_lo) for the N cells of largest K_min (4 more bounds per "
+                        "cell; N=1 when given without a value; default: 0, none)")
     k.add_argument("--K", type=_positive, default=20.0,
-                   help="the deployment's gain, for the comparison of the two Lemma 3.4 routes (default 20)")
+                   help="the deployment's gain K, for the verdict and the comparison of the two Lemma 3.4 routes")
     k.add_argument("--no-edecay", dest="edecay", action="store_false",
                    help="skip the velocity-error certificate of Lemma 3.4 and its comparison")
     k.add_argument("--maps", type=_count, default=24, metavar="N",
-                   help="heat maps of the required gain for the N cells of largest K_min (default 24; 0: none)")
+                   help="heat maps of the required gain for the N cells of largest K_min (0: none)")
     for p_ in (c, k):
         p_.add_argument("--delta-frac", type=_fraction, default=0.1,
-                        help="excluded vertex neighbourhood, fraction of the cell's shortest face, in (0, 0.5) "
-                             "(default 0.1)")
+                        help="excluded vertex neighbourhood, fraction of the cell's shortest face, in (0, 0.5)")
         p_.add_argument("--goal-delta-frac", type=_fraction, default=0.1,
-                        help="excluded ball around the goal (goal cell), fraction of its shortest face, in (0, 0.5) "
-                             "(default 0.1)")
-        p_.add_argument("--theta-lo", type=_angle, default=0.1, help="orientation range low end, radians")
-        p_.add_argument("--theta-hi", type=_angle, default=1.5, help="orientation range high end, radians (<= pi/2)")
+                        help="excluded ball around the goal (goal cell), fraction of its shortest face, in (0, 0.5)")
+        p_.add_argument("--theta-lo", type=_angle, default=0.1, help="orientation range low end theta_lo, radians")
+        p_.add_argument("--theta-hi", type=_angle, default=1.5,
+                        help="orientation range high end theta_hi, radians (<= pi/2)")
         p_.add_argument("--speed-ratio", type=_speed_ratio, default=(0.5, 2.0), metavar="LO,HI",
-                        help="range of |q_dot|/|X|, 0 < LO <= HI (default 0.5,2)")
-        p_.add_argument("--gain-rtol", type=_positive, default=0.05, help="target gap K_min vs falsifier")
+                        help="range of |q_dot|/|X|, 0 < LO <= HI (default: 0.5,2)")
+        p_.add_argument("--gain-rtol", type=_positive, default=0.05, help="target relative gap between the proven K_min and the falsifier's K_found")
     for p_ in (c, k):
         p_.add_argument("--no-figures", action="store_true",
                         help="write no figures (reports and certificate only; for large maps)")
         p_.add_argument("--geometry-atol", type=_nonnegative, default=0.0, metavar="LENGTH",
                         help="geometry.decomposition tolerance in map units: gaps and overlaps no wider than this "
-                             "are accepted and reported (default 0: only an exact partition is proven)")
+                             "are accepted and reported (default: 0, only an exact partition is proven)")
+    for p_ in (s, c, k):
+        p_.add_argument("--json", action="store_true",
+                        help="print the summary as one JSON document on stdout, and nothing else there")
+    for p_ in (s, c, k):  # the deployment's parameters (potnav.deployment.deploy)
+        p_.add_argument("--goal-radius", type=_positive, default=None, metavar="R",
+                        help="radius of the goal ball, in map units (default: 1e-3 of the free space's extent)")
+        p_.add_argument("--V-b", type=_positive, default=1.0, help="inlet boundary potential V_b of every cell")
+        p_.add_argument("--eps-frac", type=_open_unit, default=0.5, metavar="F",
+                        help="centre-blend radius, a fraction in (0, 1) of the centre's distance to the boundary")
     for p_ in (s, c, k):  # maps: occupancy grids and a disk robot's footprint (potnav.mapload)
         p_.add_argument("--unknown", choices=("obstacle", "free"), default=None,
                         help="MAP may be an occupancy grid, .yaml (map_server) or .map (MovingAI); "
-                             "its unknown cells are obstacles (default) or free")
+                             "its unknown cells are obstacles or free (default: obstacle)")
         p_.add_argument("--simplify", type=_positive, default=None, metavar="TOL",
-                        help="simplify the free space by TOL map units (only removes free space)")
+                        help="simplify the free space by TOL map units (only removes free space; default: no simplification)")
         p_.add_argument("--robot-radius", type=_nonnegative, default=None, metavar="R",
-                        help="certify a disk robot of radius R: the free space eroded by R")
+                        help="certify a disk robot of radius R: the free space eroded by R (default: a point robot)")
     c.add_argument("--gain", action="store_true",
                    help="also certify the minimum gain K_min of every cell, the goal cell included; exit 1 when "
                         "--K is not above a cell's proven K_min")
@@ -241,11 +331,11 @@ def build_parser() -> argparse.ArgumentParser:
 
     r = sub.add_parser("report", help="re-render report.md, report.html and figures from certificate.json")
     r.add_argument("certificate", type=Path, help="a certificate.json written by potnav certify or kbounds")
-    r.add_argument("--out", type=Path, default=None, help="output folder (default: beside the certificate)")
+    r.add_argument("--out", type=Path, default=None, help="output folder (default: beside the certificate, in place)")
 
     from verify.lemmas import fuzz_cli
 
-    fuzz_cli.add_parser(sub)
+    fuzz_cli.add_parser(sub, quiet=False)
     from verify.checks.recheck import add_arguments as recheck_arguments
 
     recheck_arguments(sub.add_parser("recheck", help="re-verify every proven claim of a certificate, independently"))
@@ -254,7 +344,7 @@ def build_parser() -> argparse.ArgumentParser:
     b.add_argument("--quick", action="store_true", help="smaller sizes (a smoke run; targets not judged)")
     b.add_argument("--suite", action="append", choices=("core", "maps", "scale", "controller"), default=None,
                    help="run only these suites (repeatable; default: all of core, maps, scale, controller)")
-    b.add_argument("--out", type=Path, default=None, help="also write bench.json here")
+    b.add_argument("--out", type=Path, default=None, help="also write bench.json here (default: print only)")
     return p
 
 
@@ -297,6 +387,8 @@ def main(argv=None) -> int:
         logging.basicConfig(level=logging.WARNING - 10 * min(args.verbose, 2),
                             format="%(levelname)s %(name)s: %(message)s")
         args.argv = argv
+        args.given = given_options(argv)
+        _reject_ignored(args)
         return _dispatch(args)
     except PotnavError as exc:
         print(f"potnav: error: {_one_line(exc)}", file=sys.stderr)
@@ -318,6 +410,91 @@ def main(argv=None) -> int:
         where = f"; traceback in {log_path}" if log_path else ""
         print(f"potnav: internal error: {type(exc).__name__}: {_one_line(exc)}{where}", file=sys.stderr)
         return 1
+
+
+_UNSET = object()  # a default no command line can produce: an option whose value is still this was not given
+_DEPLOY_OPTIONS = ("goal_radius", "V_b", "eps_frac")
+_GAIN_OPTIONS = ("delta_frac", "goal_delta_frac", "theta_lo", "theta_hi", "speed_ratio", "gain_rtol")
+
+
+def given_options(argv) -> frozenset:
+    """The dests of the options given on the command line ``argv`` (parsed; the command's too).
+
+    Parsed again with every default replaced by a sentinel (``None`` for the accumulating
+    actions), so an option given at its default value counts as given.
+
+    Examples
+    --------
+    >>> sorted(given_options(["certify", "x.wkt", "--K", "20", "--gain"]))
+    ['K', 'command', 'gain', 'input']
+    """
+    parser = build_parser()
+    stack = [parser]
+    while stack:
+        for action in stack.pop()._actions:
+            if isinstance(action, argparse._SubParsersAction):
+                stack.extend(action.choices.values())
+            elif action.default is not argparse.SUPPRESS:
+                accumulates = isinstance(action, (argparse._AppendAction, argparse._CountAction))
+                action.default = None if accumulates else _UNSET
+    ns = vars(parser.parse_args(argv))
+    return frozenset(k for k, v in ns.items() if v is not _UNSET and v is not None and v is not False)
+
+
+def _flag(dest: str) -> str:
+    return "--" + dest.replace("_", "-")
+
+
+def _ignored(args) -> str | None:
+    """Why an option given in ``args`` would be ignored, or ``None``."""
+    given, cmd = args.given, args.command
+    if cmd in ("certify", "kbounds", "simulate"):
+        source = args.map if cmd == "simulate" else args.input
+        if source is not None and given & {"goal", "method", *_DEPLOY_OPTIONS}:
+            from verify.model.deployfile import looks_like_deployment_file
+
+            if looks_like_deployment_file(source):
+                opt = _flag(next(d for d in ("goal", "method", *_DEPLOY_OPTIONS) if d in given))
+                return f"{opt} would be ignored: {source} is a deployment file, which carries its own goal and cells"
+    if cmd in ("certify", "simulate"):
+        limits = given & {"V_max", "U_max"}
+        if args.kind == "speed" and not limits:
+            return ("--kind speed would be the unit field without --V-max/--U-max (speed 1 everywhere): "
+                    "use --kind unit or give the limits")
+        if cmd == "certify":
+            for dest in ("hybrid_runs", "speed_profile"):
+                if dest in given and not limits:
+                    return f"{_flag(dest)} would be ignored without --V-max/--U-max"
+            if "speed_profile" in given and args.kind != "speed":
+                return "--speed-profile would be ignored without --kind speed"
+            gain_given = [d for d in _GAIN_OPTIONS if d in given]
+            if gain_given and not args.gain:
+                return f"{_flag(gain_given[0])} would be ignored without --gain (or use potnav kbounds)"
+    if cmd == "fuzz" and args.list:
+        other = sorted(given - {"command", "list", "verbose", "quiet"})
+        if other:
+            return f"{_flag(other[0])} would be ignored: --list only lists the claims"
+    if cmd == "simulate":
+        hybrid = bool(given & {"V_max", "U_max"})
+        if "save" in given and not hybrid:
+            return "--save would be ignored without --V-max/--U-max (it is the hybrid run's Save policy)"
+        if "K" in given and not (hybrid or args.dynamic):
+            return "--K would be ignored by a kinematic run: add --dynamic or --V-max/--U-max"
+        if "dynamic" in given and hybrid:
+            return "--dynamic would be ignored: the hybrid run (--V-max/--U-max) is always dynamic"
+        if "starts" in given and args.scen is not None:
+            return "--starts would be ignored: --scen gives the starts and goals"
+        scen = [d for d in ("scen_frame", "scen_first") if d in given]
+        if scen and args.scen is None:
+            return f"{_flag(scen[0])} would be ignored without --scen"
+    return None
+
+
+def _reject_ignored(args) -> None:
+    """:class:`InputError` (exit 2, before any work) for an option that the command would ignore."""
+    reason = _ignored(args)
+    if reason is not None:
+        raise InputError(reason)
 
 
 def _dispatch(args) -> int:
@@ -360,6 +537,11 @@ def _output(args, path):
     return output_folder(path, command=shlex.join(["potnav", *args.argv]))
 
 
+def _deploy_options(args) -> dict:
+    """``goal_radius``, ``V_b``, ``eps_frac`` of :func:`potnav.deployment.deploy`."""
+    return {"goal_radius": args.goal_radius, "V_b": args.V_b, "eps_frac": args.eps_frac}
+
+
 def _map_options(args) -> dict:
     """``unknown``, ``simplify``, ``robot_radius`` of :func:`potnav.mapload.load_map`."""
     return {"unknown": args.unknown, "simplify": args.simplify, "robot_radius": args.robot_radius}
@@ -400,15 +582,40 @@ def _certify_lines(doc: dict, args, *, kbounds: bool, written: list) -> tuple[li
     for c in doc["checks"]:
         lines.append(f"{c['status']:>9}  {c['name']}: {c['message']}")
     verdict = doc["summary"]["message"]
-    lines.append(f"{len(doc['cells'])} cells; {verdict}; wrote {args.out}/certificate.json, report.md, report.html")
+    lines.append(f"{len(doc['cells'])} cells; {verdict}; wrote {args.out}/certificate.json, deployment.json, "
+                 "report.md, report.html")
     return lines, (0 if doc["summary"]["holds"] else 1)
+
+
+def deployment_json(doc: dict) -> str:
+    """The deployment a certificate is about, as a deployment file (:mod:`verify.model.deployfile`).
+
+    Its cells, order, outlets, goal and parameters; the free space is the goal's component (the
+    components not connected to the goal have no cells). ``potnav certify`` writes it beside the
+    certificate as ``deployment.json``: edit the order there and certify it again.
+    """
+    import shapely
+
+    from verify.model.deployfile import DeploymentSpec
+
+    reachable = {c["component"] for c in doc.get("components", []) if c.get("status") == "reachable"}
+    parts = [shapely.Polygon(p["rings"][0], p["rings"][1:]) for p in doc["free_space"]["parts"]
+             if not reachable or p["component"] in reachable]
+    free_space = parts[0] if len(parts) == 1 else shapely.MultiPolygon(parts)
+    cells = doc["cells"]
+    spec = DeploymentSpec.from_parts([c["vertices"] for c in cells], successor=[c["target"] for c in cells],
+                                     outlet=[c["outlet"] for c in cells], goal=doc["inputs"]["goal"],
+                                     goal_cell=doc["goal_cell"], free_space=free_space,
+                                     parameters={k: v for k, v in doc["parameters"].items()
+                                                 if k in ("V_b", "eps_frac", "goal_a", "goal_radius")})
+    return spec.to_json()
 
 
 def _cmd_certify(args, *, kbounds: bool = False) -> int:
     from reports.certificate import render_all
+    from reports.io import atomic_write_text
     from reports.verdict import verdict, verdict_lines
     from verify.certify import certify
-    from verify.progress import Progress
 
     if (args.input is None) == (not args.example):
         raise InputError("give either INPUT or --example")
@@ -421,17 +628,18 @@ def _cmd_certify(args, *, kbounds: bool = False) -> int:
             import shapely
 
             from potnav.examples import maze
-            from reports.io import atomic_write_text
 
             ex = maze()
             source = atomic_write_text(out / "maze.wkt", shapely.to_wkt(ex.free_space.geometry) + "\n")
             args.goal = args.goal or tuple(ex.goal.tolist())
         opts = dict(field_kind=args.kind, gain=gain, jobs=args.jobs, out=out, K=args.K,
-                    edecay={} if args.edecay else None, map_options=_map_options(args))
+                    edecay={} if args.edecay else None, map_options=_map_options(args),
+                    deploy_options=_deploy_options(args))
         if not kbounds:
             opts.update(V_max=args.V_max, U_max=args.U_max, speed_profile=args.speed_profile,
                         hybrid_runs=args.hybrid_runs)
-        with Progress("building cells", total=1, delay=2.0) as build, Progress("per-cell checks", total=1) as bar:
+        with (_progress(args, "building cells", total=1, delay=2.0) as build,
+              _progress(args, "per-cell checks", total=1) as bar):
             doc = certify(source, goal=args.goal, method=args.method, fields=not kbounds, progress=bar.update,
                           build_progress=build.update, geometry_atol=args.geometry_atol,
                           figures=not args.no_figures, **opts)
@@ -444,19 +652,25 @@ def _cmd_certify(args, *, kbounds: bool = False) -> int:
             n_curves = getattr(args, "curves", 0)
             n_maps = getattr(args, "maps", 1)
             curves = gain_curves(doc, max_cells=n_curves) if n_curves else ()
-            with Progress("heat maps", total=max(n_maps, 1)) as bar:
+            with _progress(args, "heat maps", total=max(n_maps, 1)) as bar:
                 maps = gain_maps(doc, max_cells=n_maps, progress=bar.update) if n_maps else ()
-            with Progress("K-bounds report", total=1, delay=2.0) as bar:
+            with _progress(args, "K-bounds report", total=1, delay=2.0) as bar:
                 written = render_kbounds(doc, out, gain_maps=maps, curves=curves, K=args.K, field_kind=args.kind,
                                          figures=not args.no_figures,
                                          progress=lambda done, total, name: bar.update(done, total))
         if not kbounds:
-            with Progress("figures and reports", total=1, delay=2.0) as bar:
+            atomic_write_text(out / "deployment.json", deployment_json(doc))
+            with _progress(args, "figures and reports", total=1, delay=2.0) as bar:
                 render_all(doc, out, K=args.K, field_kind=args.kind, figures=not args.no_figures, artefacts="all",
                            progress=lambda done, total, name: bar.update(done, total))
         lines, rc = _certify_lines(doc, args, kbounds=kbounds, written=written)
     v = verdict(doc, K=args.K, field_kind=args.kind)
-    print("\n".join([*verdict_lines(v), *lines]))
+    if args.json:
+        _print_json({"command": args.command, "verdict": v, "summary": doc["summary"],
+                     "checks": [{k: c[k] for k in ("name", "status", "message")} for c in doc["checks"]],
+                     "cells": len(doc["cells"]), "out": str(args.out), "exit_code": max(rc, v["exit_code"])})
+    else:
+        print("\n".join([*verdict_lines(v), *lines]))
     return max(rc, v["exit_code"])
 
 
@@ -503,7 +717,6 @@ def _cmd_simulate(args) -> int:
 
     from potnav.deployment import deploy
     from potnav.geometry import FreeSpace
-    from verify.progress import Progress
 
     if (args.V_max is None) != (args.U_max is None):
         raise InputError("give --V-max and --U-max together")
@@ -512,12 +725,16 @@ def _cmd_simulate(args) -> int:
 
         with _output(args, args.out) if args.out is not None else contextlib.nullcontext() as tmp:
             return scenario_cli.run(args, tmp)
-    if args.goal is None:
+    from verify.model.deployfile import looks_like_deployment_file
+
+    from_file = looks_like_deployment_file(args.map)
+    if args.goal is None and not from_file:
         raise InputError("give --goal X,Y (or --scen FILE.scen)")
     hybrid = args.V_max is not None
-    starts = np.array(args.start, dtype=float).reshape(-1, 2)
+    starts = np.array([*args.start, *(read_starts(args.starts) if args.starts is not None else [])],
+                      dtype=float).reshape(-1, 2)
     if len(starts) == 0:
-        raise InputError("give at least one --start X,Y")
+        raise InputError("give at least one --start X,Y (or --starts FILE)")
     vel = None
     if args.velocity:
         if not (args.dynamic or hybrid):
@@ -526,13 +743,101 @@ def _cmd_simulate(args) -> int:
             raise InputError("give one --velocity per --start")
         vel = np.array(args.velocity, dtype=float)
     with _output(args, args.out) if args.out is not None else contextlib.nullcontext() as tmp:
-        fs = FreeSpace.load(args.map, **_map_options(args))
-        with Progress("building cells", total=1, delay=2.0) as build:
-            dep = deploy(fs, args.goal, method=args.method, progress=build.update)
+        if from_file:
+            fs, dep = _deployment_from_file(args)
+        else:
+            fs = FreeSpace.load(args.map, **_map_options(args))
+            with _progress(args, "building cells", total=1, delay=2.0) as build:
+                dep = deploy(fs, args.goal, method=args.method, progress=build.update, **_deploy_options(args))
         rc = _simulate_run(args, fs, dep, starts, vel, tmp)
-    if args.out is not None:
+    if args.out is not None and not args.json:
         print(f"wrote {args.out / 'trajectories.json'} and {args.out / 'simulation.png'}")
     return rc
+
+
+def _deployment_from_file(args):
+    """The free space and deployment of the deployment file ``args.map``, its order checked first."""
+    from potnav.geometry import FreeSpace
+    from verify.checks.order import run_order_checks
+    from verify.model.deployfile import DeploymentSpec
+
+    given = [_flag(d) for d in ("unknown", "simplify", "robot_radius") if getattr(args, d) is not None]
+    if given:
+        raise InputError(f"{', '.join(given)} apply to a map, not to a deployment file")
+    spec = DeploymentSpec.load(args.map)
+    failed = [r for r in run_order_checks(spec) if not r.holds]
+    if failed:
+        raise InputError(f"{args.map} is not a valid deployment: {failed[0].name}: {_one_line(failed[0].message)} "
+                         "(potnav certify reports every check)")
+    return FreeSpace(spec.free_space), spec.to_deployment()
+
+
+def read_starts(path) -> list[tuple[float, float]]:
+    r"""The start positions of a text or CSV file: one ``X,Y`` (or ``X Y``) a line.
+
+    Blank lines, ``#`` comments and a first line of column names (``x,y``) are skipped; any
+    other line that is not two finite numbers is an :class:`InputError` naming it.
+
+    Examples
+    --------
+    >>> import tempfile
+    >>> with tempfile.TemporaryDirectory() as d:
+    ...     p = Path(d) / "s.csv"
+    ...     _ = p.write_text("x,y\n0.5, 2.5\n# second\n1.5 0.5\n")
+    ...     read_starts(p)
+    [(0.5, 2.5), (1.5, 0.5)]
+    """
+    from potnav.textio import read_text
+
+    points = []
+    for n, line in enumerate(read_text(path, what="starts file").splitlines(), start=1):
+        text = line.split("#", 1)[0].strip()
+        if not text:
+            continue
+        fields = text.replace(",", " ").replace(";", " ").split()
+        try:
+            points.append(parse_point(",".join(fields)))
+        except argparse.ArgumentTypeError as exc:
+            if n == 1 and not points and not any(ch.isdigit() for ch in text):
+                continue  # a header
+            raise InputError(f"{path}, line {n}: {exc}") from None
+    if not points:
+        raise InputError(f"{path} holds no X,Y line")
+    return points
+
+
+def _simulate_summary(args, dep, starts, res, cells, *, hybrid: bool) -> None:
+    """Print the outcome per start: lines, or with ``--json`` one JSON document."""
+    runs, lines = [], [(f"{len(dep.cells)} cells ({dep.method}), goal cell {dep.goal_cell}, "
+                        f"{len(dep.unreachable)} cells not connected to the goal")]
+    for k, st in enumerate(starts):
+        run = {"start": st, "status": str(res.status[k]), "time": res.time[k], "cells": cells[k]}
+        lines.append(f"start ({st[0]:g}, {st[1]:g}): {res.status[k]} at t={res.time[k]:.4g} through cells {cells[k]}")
+        if hybrid:
+            run.update(modes=[{"cell": c, "mode": p, "time": t} for c, p, t in res.switches[k]],
+                       u_max=res.u_max[k], v_max=res.v_max[k], detail=res.detail[k])
+            modes = " -> ".join(f"c{c}.{p}@{t:.4g}" for c, p, t in res.switches[k]) or "none"
+            lines.append(f"  modes {modes}; max |u| {res.u_max[k]:.4g} (U_max {args.U_max:g}), "
+                         f"max |v| {res.v_max[k]:.4g} (V_max {args.V_max:g})")
+            if res.status[k] != "reached_goal":
+                lines.append(f"  {res.detail[k]}")
+        runs.append(run)
+    if args.json:
+        _print_json({"command": "simulate", "cells": len(dep.cells), "method": dep.method,
+                     "goal": dep.goal, "goal_cell": dep.goal_cell, "unreachable_cells": len(dep.unreachable),
+                     "mode": "hybrid" if hybrid else ("dynamic" if args.dynamic else "kinematic"),
+                     "K": args.K, "kind": args.kind, "runs": runs,
+                     "reached": sum(r["status"] == "reached_goal" for r in runs),
+                     "out": None if args.out is None else str(args.out)})
+    else:
+        print("\n".join(lines))
+
+
+def _print_json(obj) -> None:
+    """``obj`` as one JSON document on stdout (numpy and non-finite numbers as :func:`verify.result.plain`)."""
+    from verify.result import plain
+
+    print(json.dumps(plain(obj), indent=1, sort_keys=True, allow_nan=False))
 
 
 def _simulate_run(args, fs, dep, starts, vel, out) -> int:
@@ -540,11 +845,10 @@ def _simulate_run(args, fs, dep, starts, vel, out) -> int:
     from potnav.simulation import simulate
     from reports.figures import plot_paths
     from reports.io import atomic_write_text
-    from verify.progress import Progress
     from verify.render import free_space_rings
 
     hybrid = args.V_max is not None
-    with Progress("simulate", total=len(starts)) as bar:
+    with _progress(args, "simulate", total=len(starts)) as bar:
         if hybrid:
             from potnav.hybrid import simulate_hybrid
 
@@ -555,16 +859,7 @@ def _simulate_run(args, fs, dep, starts, vel, out) -> int:
             res = simulate(dep, starts, velocities=vel, dynamic=args.dynamic, K=args.K, kind=args.kind,
                            t_max=args.t_max, progress=bar.update)
             cells = [list(c) for c in res.cells]
-    print(f"{len(dep.cells)} cells ({dep.method}), goal cell {dep.goal_cell}, "
-          f"{len(dep.unreachable)} cells not connected to the goal")
-    for k, st in enumerate(starts):
-        print(f"start ({st[0]:g}, {st[1]:g}): {res.status[k]} at t={res.time[k]:.4g} through cells {cells[k]}")
-        if hybrid:
-            modes = " -> ".join(f"c{c}.{p}@{t:.4g}" for c, p, t in res.switches[k]) or "none"
-            print(f"  modes {modes}; max |u| {res.u_max[k]:.4g} (U_max {args.U_max:g}), "
-                  f"max |v| {res.v_max[k]:.4g} (V_max {args.V_max:g})")
-            if res.status[k] != "reached_goal":
-                print(f"  {res.detail[k]}")
+    _simulate_summary(args, dep, starts, res, cells, hybrid=hybrid)
     if out is not None:
         trajs = []
         for k in range(len(starts)):
@@ -577,7 +872,7 @@ def _simulate_run(args, fs, dep, starts, vel, out) -> int:
             trajs.append(tr)
         doc = {
             "map": str(args.map),
-            "goal": list(map(float, args.goal)),
+            "goal": list(map(float, args.goal if args.goal is not None else dep.goal)),
             "dynamic": bool(args.dynamic or hybrid),
             "K": args.K if (args.dynamic or hybrid) else None,
             "kind": args.kind,

@@ -18,11 +18,11 @@ __all__ = ["add_arguments", "run"]
 def add_arguments(s) -> None:
     """The ``--scen`` options of the ``simulate`` parser ``s``."""
     s.add_argument("--scen", type=str, default=None, metavar="FILE.scen",
-                   help="MovingAI scenario file: run every (start, goal) pair instead of --goal/--start")
+                   help="MovingAI scenario file: run every (start, goal) pair instead of --goal/--start (default: none)")
     s.add_argument("--scen-frame", choices=("grid", "y-up"), default="grid",
                    help="grid cell (x, y) -> map point: grid = (x+0.5, y+0.5), MovingAI axes, y down (polyanya "
-                        "meshes); y-up = (x+0.5, height-y-0.5) (default grid)")
-    s.add_argument("--scen-first", type=int, default=None, metavar="N", help="only the first N problems")
+                        "meshes); y-up = (x+0.5, height-y-0.5) (default: grid)")
+    s.add_argument("--scen-first", type=int, default=None, metavar="N", help="only the first N problems (default: all)")
 
 
 def _rows(run) -> list:
@@ -52,16 +52,22 @@ def run(args, out) -> int:
     if args.scen_first is not None:
         scen = scen.head(args.scen_first)
     fs = FreeSpace.load(args.map, unknown=args.unknown, simplify=args.simplify, robot_radius=args.robot_radius)
-    with Progress("scenario goals", total=1, delay=2.0) as bar:
+    with Progress("scenario goals", total=1, delay=2.0, enabled=not getattr(args, "quiet", False)) as bar:
         res = run_scenarios(fs, scen, frame=args.scen_frame, K=args.K, kind=args.kind, dynamic=args.dynamic,
                             U_max=args.U_max, V_max=args.V_max, method=args.method, t_max=args.t_max,
                             progress=bar.update)
     s = res.summary()
     counts = ", ".join(f"{k} {v}" for k, v in s["counts"].items())
-    print(f"{s['problems']} problems, {s['goals']} goals, {s['mode']}: reached {s['reached']}/{s['problems']} "
-          f"({100 * s['success_rate']:.1f} %); {counts}")
-    print(f"arrival time median {_fmt(s['time_median'])} s, max {_fmt(s['time_max'])} s; "
-          f"path length / optimal: median {_fmt(s['ratio_median'])}, worst {_fmt(s['ratio_worst'])}")
+    if getattr(args, "json", False):
+        from verify.result import plain
+
+        print(json.dumps(plain({"command": "simulate", "scen": str(args.scen), "summary": s}), indent=1,
+                         sort_keys=True, allow_nan=False))
+    else:
+        print(f"{s['problems']} problems, {s['goals']} goals, {s['mode']}: reached {s['reached']}/{s['problems']} "
+              f"({100 * s['success_rate']:.1f} %); {counts}")
+        print(f"arrival time median {_fmt(s['time_median'])} s, max {_fmt(s['time_max'])} s; "
+              f"path length / optimal: median {_fmt(s['ratio_median'])}, worst {_fmt(s['ratio_worst'])}")
     if out is not None:
         from reports.io import atomic_write_text
         from reports.scenarios import plot_scenarios, scenario_markdown
@@ -77,5 +83,6 @@ def run(args, out) -> int:
         atomic_write_text(out / "scenarios.json", json.dumps(doc, indent=1, sort_keys=True) + "\n")
         plot_scenarios(res.optimal, res.length, res.status.tolist(), res.time, path=out / "scenarios.png",
                        title=f"{title}: {s['reached']}/{s['problems']} reached ({s['mode']})")
-        print(f"wrote {args.out / 'scenarios.md'}, scenarios.json and scenarios.png")
+        if not getattr(args, "json", False):
+            print(f"wrote {args.out / 'scenarios.md'}, scenarios.json and scenarios.png")
     return 0 if s["reached"] == s["problems"] else 1

@@ -24,6 +24,8 @@ Examples
 >>> args = p.parse_args(["fuzz", "--lemma", "harmonic", "--examples", "3", "--quiet"])
 >>> args.lemma, args.examples, args.seed
 (['harmonic'], 3, 0)
+>>> p.parse_args(["fuzz", "--lemma", "a", "b", "--lemma", "c"]).lemma
+['a', 'b', 'c']
 """
 
 from __future__ import annotations
@@ -50,23 +52,45 @@ def _positive_int(text: str) -> int:
     return v
 
 
-def add_parser(subparsers) -> None:
-    """Add the ``fuzz`` subparser (with its options) to ``subparsers``."""
+def add_parser(subparsers, *, quiet: bool = True) -> None:
+    """Add the ``fuzz`` subparser (with its options) to ``subparsers``.
+
+    ``quiet=False`` leaves ``--quiet`` out: the caller's subparsers already take it
+    (:mod:`verify.cli` gives every subcommand ``-v``/``-q``).
+    """
     f = subparsers.add_parser("fuzz", help="fuzz the paper's lemmas with hypothesis; report counterexamples")
-    f.add_argument("--lemma", action="append", default=None, metavar="ID",
-                   help="claim id (repeatable; default: all). See --list")
+    f.add_argument("--lemma", action="extend", nargs="+", default=None, metavar="ID",
+                   help="claim ids: --lemma A B or --lemma A --lemma B (default: all). See --list")
     f.add_argument("--examples", type=_positive_int, default=None, metavar="N",
                    help="valid examples per claim (default: each claim's own)")
-    f.add_argument("--seed", type=int, default=0, metavar="S", help="seed (default 0)")
-    f.add_argument("--out", type=Path, default=None, metavar="DIR", help="write fuzz.json, fuzz.md, figures")
+    f.add_argument("--seed", type=int, default=0, metavar="S", help="seed (default: 0)")
+    f.add_argument("--out", type=Path, default=None, metavar="DIR", help="write fuzz.json, fuzz.md, figures (default: print only)")
     f.add_argument("--cell-from", type=Path, default=None, metavar="MAP",
-                   help="draw cells from the deployment of this free-space file")
+                   help="draw cells from this deployment file, or from the deployment of this free-space file "
+                        "(default: generated cells)")
     f.add_argument("--mutant", default=None, metavar="NAME",
-                   help="fuzz a deliberately broken construction (no-feedforward, wrong-outlet-angle, folded-phi)")
+                   help="fuzz a deliberately broken construction (no-feedforward, wrong-outlet-angle, folded-phi; default: none, the paper's)")
     f.add_argument("--shrink-calls", type=_positive_int, default=200, metavar="C",
-                   help="predicate calls allowed for shrinking a counterexample (default 200)")
+                   help="predicate calls allowed for shrinking a counterexample (default: 200)")
     f.add_argument("--list", action="store_true", help="list the claims and exit")
-    f.add_argument("--quiet", action="store_true", help="no progress on stderr")
+    if quiet:
+        f.add_argument("--quiet", action="store_true", help="no progress on stderr")
+
+
+def _cell_pool(path) -> list:
+    """``(vertices, outlet)`` of the outlet cells of a deployment file, or of a map's deployment."""
+    import numpy as np
+
+    from verify.lemmas.fuzz import cells_from_map
+    from verify.model.deployfile import DeploymentSpec, looks_like_deployment_file
+
+    if not looks_like_deployment_file(path):
+        return cells_from_map(path)
+    spec = DeploymentSpec.load(path)
+    pool = [(np.asarray(c, dtype=float), int(o)) for c, o in zip(spec.cells, spec.outlet) if o is not None]
+    if not pool:
+        raise InputError(f"{path}: the deployment has no cell with an outlet")
+    return pool
 
 
 def fuzz(*, lemmas=None, examples=None, seed: int = 0, cell_from=None, mutant=None,
@@ -105,7 +129,6 @@ def fuzz(*, lemmas=None, examples=None, seed: int = 0, cell_from=None, mutant=No
     >>> rep["claims"][0]["falsified"], rep["claims"][0]["examples"]
     (False, 3)
     """
-    from verify.lemmas.fuzz import cells_from_map
     from verify.lemmas.claims import CLAIMS
     from verify.lemmas.construction import MUTANTS, PAPER
     from verify.lemmas.runner import run_claim
@@ -118,7 +141,7 @@ def fuzz(*, lemmas=None, examples=None, seed: int = 0, cell_from=None, mutant=No
     if mutant is not None and mutant not in MUTANTS:
         raise InputError(f"unknown mutant {mutant!r}; known: {', '.join(MUTANTS)}")
     construction = PAPER if mutant is None else MUTANTS[mutant]
-    pool = cells_from_map(cell_from) if cell_from is not None else None
+    pool = _cell_pool(cell_from) if cell_from is not None else None
     entries = []
     for cid in ids:
         n = examples if examples is not None else CLAIMS[cid].examples
@@ -160,7 +183,7 @@ def run(args, *, output=None) -> int:
     try:
         with output(args.out) if args.out is not None else contextlib.nullcontext() as folder:
             report = fuzz(lemmas=args.lemma, examples=args.examples, seed=args.seed, cell_from=args.cell_from,
-                          mutant=args.mutant, shrink_calls=args.shrink_calls, quiet=args.quiet)
+                          mutant=args.mutant, shrink_calls=args.shrink_calls, quiet=getattr(args, "quiet", False))
             if folder is not None:
                 write_fuzz_report(report, folder)
     except PotnavError as exc:

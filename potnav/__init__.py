@@ -60,7 +60,7 @@ def __getattr__(name: str):
 
 
 def __dir__():
-    """The public names (``__all__``) and nothing of the machinery."""
+    """Return the public names (``__all__``) and nothing of the machinery."""
     return sorted(__all__)
 
 

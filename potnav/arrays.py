@@ -24,7 +24,7 @@ _CHUNK = 16384
 
 
 def readonly(a, dtype=None) -> np.ndarray:
-    """A read-only copy of ``a``.
+    """Return a read-only copy of ``a``.
 
     Examples
     --------

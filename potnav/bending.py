@@ -49,7 +49,7 @@ INDICATORS = ("curvature", "smoothed", "frobenius")
 
 
 def direction_jet(cell, q):
-    r"""The direction :math:`\hat X` of the cell's gradient field with its exact derivatives.
+    r"""Return the direction :math:`\hat X` of the cell's gradient field with its exact derivatives.
 
     Parameters
     ----------
@@ -75,7 +75,7 @@ def direction_jet(cell, q):
 
 
 def bending(cell, q, *, indicator: str = "frobenius", kappa0: float = 0.0):
-    r"""A bending indicator :math:`\iota(q)` of the cell's integral curves and its exact gradient.
+    r"""Return a bending indicator :math:`\iota(q)` of the cell's integral curves and its exact gradient.
 
     Parameters
     ----------

@@ -89,7 +89,7 @@ JET_KINDS = ("gradient", "unit")
 
 
 def unit_jet(X, DX, D2X):
-    r"""The direction field :math:`\hat X = X/|X|` with its exact first and second derivatives.
+    r"""Return the direction field :math:`\hat X = X/|X|` with its exact first and second derivatives.
 
     Formulas in the module notes; all three are 0 where ``X = 0``.
 
@@ -310,7 +310,7 @@ class Cell:
         )
 
     def with_speed_profile(self, speed_profile: SpeedProfile) -> Cell:
-        """The same cell with another speed profile for ``kind="speed"`` (nothing is rebuilt).
+        """Return the same cell with another speed profile for ``kind="speed"`` (nothing is rebuilt).
 
         Examples
         --------
@@ -424,7 +424,7 @@ class Cell:
         return X0, X1, (d00, d01, d01, d11)
 
     def _gradient(self, x, y, order):
-        """The gradient field: the composition, and :attr:`exit_frame` near the vertices."""
+        """Return the gradient field: the composition, and :attr:`exit_frame` near the vertices."""
         ef = self.exit_frame
         if ef is None:
             return self._composition(x, y, order)
@@ -464,7 +464,7 @@ class Cell:
         return chunked_apply(q, kernel, [(2,), (2, 2)][:order])
 
     def field(self, q, *, kind: str = DEFAULT_KIND) -> np.ndarray:
-        """The field ``X(q)``.
+        """Return the field ``X(q)``.
 
         Parameters
         ----------
@@ -484,7 +484,7 @@ class Cell:
         return self._run(q, kind, 1)[0]
 
     def field_and_jacobian(self, q, *, kind: str = DEFAULT_KIND) -> tuple[np.ndarray, np.ndarray]:
-        """The field and its exact Jacobian, sharing all work (the hot path).
+        """Return the field and its exact Jacobian, sharing all work (the hot path).
 
         Parameters
         ----------
@@ -548,7 +548,7 @@ class Cell:
         )
 
     def field_jet(self, q, *, kind: str = DEFAULT_KIND):
-        r"""The field with its exact first and second derivatives, in one pass.
+        r"""Return the field with its exact first and second derivatives, in one pass.
 
         Parameters
         ----------

@@ -126,7 +126,7 @@ class CellIndex:
         return out.reshape(q.shape[:-1])
 
     def deepest(self, q) -> np.ndarray:
-        r"""The cell of largest :math:`\min_f d_f(q)` for each point ``(m, 2)`` (any cell, a full scan), ``(m,)``.
+        r"""Return the cell of largest :math:`\min_f d_f(q)` for each point ``(m, 2)`` (any cell, a full scan), ``(m,)``.
 
         For points outside every cell (e.g. a noisy measurement): the cell they are closest
         to entering, by face-line distance.

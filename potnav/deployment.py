@@ -284,7 +284,7 @@ def _centroids(polys) -> np.ndarray:
 
 
 def _tolerance(tol) -> float:
-    """A finite, non-negative distance tolerance, or :class:`InputError`."""
+    """Return a finite, non-negative distance tolerance, or :class:`InputError`."""
     tol = as_real(tol, name="tol")
     if tol < 0:
         raise InputError(f"tol must be non-negative, got {tol}")

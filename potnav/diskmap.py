@@ -161,7 +161,7 @@ def fill_symmetric3(out: np.ndarray, t000, t001, t011, t111) -> None:
 
 
 def rho_eps(t, epsilon: float):
-    r"""The C2 centre blend :math:`\rho_\varepsilon` and its first two derivatives.
+    r"""Return the C2 centre blend :math:`\rho_\varepsilon` and its first two derivatives.
 
     .. math::
 
@@ -763,7 +763,7 @@ class DiskMap:
         return chunked_apply(q, kernel, [(2, 2, 2, 2)])[0]
 
     def phi(self, q) -> np.ndarray:
-        r"""The map :math:`\varphi(q)`.
+        r"""Return the map :math:`\varphi(q)`.
 
         Parameters
         ----------

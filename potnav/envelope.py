@@ -94,7 +94,7 @@ _CHUNK = 512
 
 
 def corners(cell) -> np.ndarray:
-    r"""The vertices where :math:`\kappa` can blow up: true corners and the exit vertices, ``(m, 2)``.
+    r"""Return the vertices where :math:`\kappa` can blow up: true corners and the exit vertices, ``(m, 2)``.
 
     Consecutive collinear vertices (T-junction splits) are not corners, unless they end the
     outlet face (the boundary data of the potential jumps there).
@@ -361,7 +361,7 @@ class EnvelopeSpeed:
         return math.sqrt(1.0 + 0.25 * self.L * self.L)
 
     def radius(self, q) -> tuple[np.ndarray, np.ndarray]:
-        r"""The minorant :math:`\rho` ``(...,)`` and its exact gradient ``(..., 2)``.
+        r"""Return the minorant :math:`\rho` ``(...,)`` and its exact gradient ``(..., 2)``.
 
         :math:`\nabla\rho = \sum_j (\rho/h_j)^{p+1}\nabla h_j`; both are 0 at a corner.
 
@@ -407,7 +407,7 @@ class EnvelopeSpeed:
             return np.where(np.isfinite(kappa), self.radius(q)[0] * kappa, np.inf)
 
     def acceleration_bound(self, q) -> np.ndarray:
-        r"""The proven pointwise bound on :math:`|DY\,Y|`, ``(...,)``.
+        r"""Return the proven pointwise bound on :math:`|DY\,Y|`, ``(...,)``.
 
         :math:`(U_{\max}/c)\sqrt{L^2/4 + (\rho\kappa)^2}` (module notes).
 

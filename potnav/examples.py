@@ -56,7 +56,7 @@ class Example:
 
 
 def maze() -> Example:
-    r"""The maze of the demo: a 10 x 8 room, two walls, two pillars.
+    r"""Return the maze of the demo: a 10 x 8 room, two walls, two pillars.
 
     Examples
     --------
@@ -159,7 +159,7 @@ def _maze_edges(W: int, H: int, rng: np.random.Generator, loops: float):
 
 def grid_maze(n: int = 1000, *, seed: int = 0, loops: float = 0.0, width: float = 1.0,
               given_cells: bool = False) -> Example:
-    r"""A maze of about ``n`` convex cells: corridors of width ``width`` on a random spanning tree.
+    r"""Return a maze of about ``n`` convex cells: corridors of width ``width`` on a random spanning tree.
 
     The maze has ``W x H`` nodes (``W`` about ``1.3 H``), each a ``width`` square at
     ``(2i, 2j) width``, joined to its tree neighbours by a ``width`` square between them, so
@@ -225,7 +225,7 @@ def grid_maze(n: int = 1000, *, seed: int = 0, loops: float = 0.0, width: float 
 
 
 def corridor(n: int = 1000, *, goal: str = "last", width: float = 1.0) -> Example:
-    r"""A straight corridor of ``n`` squares of side ``width``, given as its decomposition.
+    r"""Return a straight corridor of ``n`` squares of side ``width``, given as its decomposition.
 
     The squares ``[k w, (k + 1) w] x [0, w]`` are the free space's given cells, so
     ``deploy`` builds exactly ``n`` cells and every cell's path to the goal is a chain:

@@ -64,7 +64,7 @@ __all__ = ["ExitFrame"]
 
 
 def _line_ends(v: np.ndarray, face_line: np.ndarray, n_lines: int) -> np.ndarray:
-    """The vertices on each supporting line in index order, ``(L, w, 2)``, the last repeated to width ``w``.
+    """Return the vertices on each supporting line in index order, ``(L, w, 2)``, the last repeated to width ``w``.
 
     Examples
     --------
@@ -150,7 +150,7 @@ class ExitFrame:
 
     @classmethod
     def from_diskmap(cls, dm, *, V_b: float, radius_frac: float = 0.05) -> ExitFrame:
-        """The exit frame of an outlet cell's :class:`~potnav.diskmap.DiskMap`.
+        """Return the exit frame of an outlet cell's :class:`~potnav.diskmap.DiskMap`.
 
         Parameters
         ----------

@@ -46,7 +46,7 @@ __all__ = ["Erosion", "erode", "polygon_parts", "simplify_inside"]
 
 
 def polygon_parts(geometry) -> list[Polygon]:
-    """The non-empty polygons of a shapely geometry (collections flattened; points and lines dropped)."""
+    """Return the non-empty polygons of a shapely geometry (collections flattened; points and lines dropped)."""
     parts = shapely.get_parts(geometry)
     polygons = []
     for part in parts:

@@ -245,7 +245,7 @@ def _polygon(shell: Any, holes: Iterable[Any], what: str) -> Polygon:
 
 
 def _from_parts(parts: Sequence[_Rings]) -> Polygonal:
-    """Validated, oriented polygonal geometry from (shell, holes) parts."""
+    """Return the validated, oriented polygonal geometry from (shell, holes) parts."""
     if not parts:
         raise GeometryError("the free space has no polygon")
     if len(parts) == 1:
@@ -311,7 +311,7 @@ def _split_pair(line: str) -> list[str]:
 
 
 def _pair(line: str) -> list[float] | None:
-    """The two numbers of a vertex line, or None if it is not two numbers."""
+    """Return the two numbers of a vertex line, or None if it is not two numbers."""
     tokens = _split_pair(line)
     try:
         return [float(tokens[0]), float(tokens[1])] if len(tokens) == 2 else None
@@ -978,7 +978,7 @@ class FreeSpace:
         raise OutsideFreeSpaceError(f"{where} is outside the free space")
 
     def components(self) -> tuple[Polygon, ...]:
-        r"""The connected components, as polygons.
+        r"""Return the connected components, as polygons.
 
         Returns
         -------

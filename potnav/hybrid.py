@@ -219,7 +219,7 @@ def settled_rank(m, *, tol: float) -> np.ndarray:
 
 def hybrid_policies(*, K: float, U_max: float, V_max: float, kind: str = "unit", save="braking",
                     e_small: float | None = None) -> tuple:
-    """The laws of the chain, ``(save, intermediate, nominal, goal)`` (see the module table).
+    """Return the laws of the chain, ``(save, intermediate, nominal, goal)`` (see the module table).
 
     Parameters are those of :func:`simulate_hybrid` (``e_small`` default ``1e-3 V_max``).
 
@@ -239,7 +239,7 @@ def hybrid_policies(*, K: float, U_max: float, V_max: float, kind: str = "unit",
 
 
 def mode_control(policies, cell, rank: int, q, qdot) -> np.ndarray:
-    """Applied acceleration ``(m, 2)`` of mode ``rank`` of ``cell`` at states ``q, qdot`` ``(m, 2)``.
+    """Return the applied acceleration ``(m, 2)`` of mode ``rank`` of ``cell`` at states ``q, qdot`` ``(m, 2)``.
 
     ``policies`` from :func:`hybrid_policies`; rank 2 of the goal cell is the goal law.
     Non-finite values are passed through (no warnings), for the caller to judge.
@@ -315,7 +315,7 @@ class HybridResult:
     save: str
 
     def counts(self) -> dict[str, int]:
-        """Number of trajectories per status."""
+        """Return the number of trajectories per status."""
         return {s: int(np.sum(self.status == s)) for s in HYBRID_STATUSES}
 
     def __repr__(self) -> str:
@@ -503,7 +503,7 @@ class _Run:
         self.observe(on, np.zeros(len(on)), self.y[on], self.control(self.y[on], self.cell[on], self.rank[on]))
 
     def control(self, yy, cc, rr) -> np.ndarray:
-        """Applied acceleration ``(m, 2)`` of the modes ``(cc, rr)`` at states ``yy``."""
+        """Return the applied acceleration ``(m, 2)`` of the modes ``(cc, rr)`` at states ``yy``."""
         out = np.empty((len(yy), 2))
         for key, sel in groups(cc * 3 + rr):
             ci, r = divmod(int(key), 3)
@@ -529,7 +529,7 @@ class _Run:
         return g
 
     def observe(self, idx, tt, yy, uu) -> None:
-        """Running maxima (and records) at rows ``idx``: times, states ``(m, 4)``, applied ``u`` ``(m, 2)``."""
+        """Record the running maxima (and records) at rows ``idx``: times, states ``(m, 4)``, applied ``u`` ``(m, 2)``."""
         un = np.hypot(*uu.T)
         self.u_max[idx] = np.maximum(self.u_max[idx], np.where(np.isnan(un), np.inf, un))
         self.v_max[idx] = np.maximum(self.v_max[idx], np.hypot(*yy[:, 2:].T))
@@ -543,7 +543,7 @@ class _Run:
         self.observe(one, tt[one], self.y[one], self.control(self.y[one], self.cell[one], self.rank[one]))
 
     def resolve(self, idx, yy, tt) -> None:
-        """What each located event is: goal, a face, a switch up, or the domain left."""
+        """Classify each located event as the goal, a face, a switch up, or the domain left."""
         tol = self.domain_tol
         for k in idx.tolist():
             ci, r = int(self.cell[k]), int(self.rank[k])
@@ -590,7 +590,7 @@ class _Run:
         self.detail[k] = f"{mode} crossed {what} at t={tt[k]:.9g}, state {_fmt(self.y[k])}"
 
     def result(self, t, nsteps, *, limit_rtol: float, save: str) -> HybridResult:
-        """The frozen result."""
+        """Return the frozen result."""
         M = len(t)
         for k in range(M):
             if not self.detail[k]:

@@ -94,7 +94,7 @@ def _finish(geometry, *, cells, source: str, provenance: dict, simplify, robot_r
 
 def from_grid(grid: OccupancyGrid, *, unknown: str = "obstacle", simplify: float | None = None,
               robot_radius: float | None = None) -> LoadedMap:
-    r"""The free space of an occupancy grid (traced exactly, then shrunk as asked).
+    r"""Return the free space of an occupancy grid (traced exactly, then shrunk as asked).
 
     Parameters
     ----------

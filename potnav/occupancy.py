@@ -177,7 +177,7 @@ class OccupancyGrid:
         return np.stack([self.shape[0] - v, u], axis=-1)
 
     def free_space(self, *, unknown: str = "obstacle") -> shapely.Polygon | shapely.MultiPolygon:
-        r"""The exact union of the free cells in map coordinates (valid, oriented).
+        r"""Return the exact union of the free cells in map coordinates (valid, oriented).
 
         Raises
         ------

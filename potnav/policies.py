@@ -41,7 +41,7 @@ def _check_kind(kind: str) -> None:
 
 
 def velocity_reference(X, DX, qdot, *, K: float) -> np.ndarray:
-    r"""The velocity-reference law :math:`u = K(X - \dot q) + D_qX\,\dot q`.
+    r"""Return the velocity-reference law :math:`u = K(X - \dot q) + D_qX\,\dot q`.
 
     Parameters
     ----------

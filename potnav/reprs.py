@@ -26,7 +26,7 @@ _SHORT = 4
 
 
 def point_text(p) -> str:
-    """A point ``(2,)`` as ``(x, y)`` with 6 significant digits.
+    """Return a point ``(2,)`` as ``(x, y)`` with 6 significant digits.
 
     Examples
     --------
@@ -38,7 +38,7 @@ def point_text(p) -> str:
 
 
 def brief(value) -> str:
-    """A short text of ``value``: scalars rounded, arrays and long sequences by their size.
+    """Return a short text of ``value``: scalars rounded, arrays and long sequences by their size.
 
     Examples
     --------

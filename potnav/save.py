@@ -135,7 +135,7 @@ def inlet_lines(cell) -> np.ndarray:
 
 
 def braking_stop(q, qdot, *, U_max: float) -> np.ndarray:
-    r"""Stopping point :math:`s = q + \|\dot q\|\dot q/(2U_{\max})` of full braking, ``(..., 2)``.
+    r"""Return the stopping point :math:`s = q + \|\dot q\|\dot q/(2U_{\max})` of full braking, ``(..., 2)``.
 
     Parameters
     ----------
@@ -666,7 +666,7 @@ class CurvatureSpeed:
             return self.V_max / np.sqrt(1.0 + self.c * kappa * self.V_max**2 / self.U_max)
 
     def _indicator(self, q) -> np.ndarray:
-        """The indicator's value ``(...,)`` (``curvature`` through :meth:`curvature`)."""
+        """Return the indicator's value ``(...,)`` (``curvature`` through :meth:`curvature`)."""
         if self.indicator == "curvature":
             return self.curvature(q)
         return bending(self.cell, q, indicator=self.indicator, kappa0=self.kappa0)[0]

@@ -101,7 +101,7 @@ class Scenarios:
         return out[0], out[1]
 
     def head(self, n: int) -> Scenarios:
-        """The first ``n`` problems."""
+        """Return the first ``n`` problems."""
         return Scenarios(self.bucket[:n], self.map_name[:n], self.size[:n], self.start[:n], self.goal[:n],
                          self.optimal[:n], self.source)
 

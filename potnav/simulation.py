@@ -115,7 +115,7 @@ class SimulationResult:
     states: tuple | None
 
     def counts(self) -> dict[str, int]:
-        """Number of trajectories per status."""
+        """Return the number of trajectories per status."""
         return {s: int(np.sum(self.status == s)) for s in TRAJECTORY_STATUSES}
 
     def __len__(self) -> int:
@@ -127,7 +127,7 @@ class SimulationResult:
 
 
 def default_t_max(deployment, *, kind: str = "unit", factor: float = 20.0) -> float:
-    r"""A generous time limit: ``factor`` times the time to cross every cell once.
+    r"""Return a generous time limit: ``factor`` times the time to cross every cell once.
 
     The crossing time of a cell is its diameter divided by the field's speed
     at its centroid.
@@ -622,7 +622,7 @@ def _negative_at(y0, y1, f0, f1, h, idx, event, theta):
 
 
 def crossed_face(faces, ci: int, q) -> int | None:
-    """The face of cell ``ci`` that ``q`` (just outside it) has crossed, or ``None`` if inside."""
+    """Return the face of cell ``ci`` that ``q`` (just outside it) has crossed, or ``None`` if inside."""
     n, o, v, e, L = faces[ci]
     d = n @ q - o
     s = np.einsum("fk,fk->f", q - v, e) / L**2
@@ -661,7 +661,7 @@ def _resolve_events(deployment, faces, idx, y, cell, status, seqs, etol, goal, r
 
 
 def best_other_cell(deployment, faces, q, ci, tol):
-    """The cell other than ``ci`` holding ``q`` most deeply (within ``tol``), or -1."""
+    """Return the cell other than ``ci`` holding ``q`` most deeply (within ``tol``), or -1."""
     best, depth = -1, -np.inf
     for j in deployment.candidates(q, tol=tol).tolist():
         if j == ci:

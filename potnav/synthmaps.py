@@ -75,7 +75,7 @@ def _noise(img: np.ndarray, n: int, rng: np.random.Generator) -> None:
 
 
 def slam_image(n: int = 400, *, seed: int = 0) -> np.ndarray:
-    r"""An ``(n, n)`` uint8 SLAM-style occupancy image (row 0 the top).
+    r"""Return an ``(n, n)`` uint8 SLAM-style occupancy image (row 0 the top).
 
     Parameters
     ----------
@@ -106,7 +106,7 @@ def slam_image(n: int = 400, *, seed: int = 0) -> np.ndarray:
 
 
 def pgm_bytes(img: np.ndarray) -> bytes:
-    r"""A binary (P5) 8-bit PGM of a uint8 image.
+    r"""Return a binary (P5) 8-bit PGM of a uint8 image.
 
     Examples
     --------
@@ -118,7 +118,7 @@ def pgm_bytes(img: np.ndarray) -> bytes:
 
 
 def map_yaml_text(image: str, *, resolution: float = 0.05, origin=(-10.0, -10.0, 0.0)) -> str:
-    r"""A map_server YAML for ``image`` with the default thresholds.
+    r"""Return a map_server YAML for ``image`` with the default thresholds.
 
     Examples
     --------

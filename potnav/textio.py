@@ -40,7 +40,7 @@ _NOT_BRACKET = re.compile(r"[^\[\]{}]+")
 
 
 def read_text(path: str | os.PathLike[str], *, what: str = "file") -> str:
-    r"""The UTF-8 text of a user's file.
+    r"""Return the UTF-8 text of a user's file.
 
     Parameters
     ----------
@@ -91,7 +91,7 @@ def read_text(path: str | os.PathLike[str], *, what: str = "file") -> str:
 
 
 def json_depth(text: str) -> int:
-    r"""The deepest nesting of arrays and objects in JSON ``text`` (brackets in strings do not count).
+    r"""Return the deepest nesting of arrays and objects in JSON ``text`` (brackets in strings do not count).
 
     Strings are removed first (a regular expression), then the brackets are counted
     (a cumulative sum); no recursion, and valid JSON is not required.

@@ -144,7 +144,7 @@ def _split_saddles(nxt, d_out, vertex, label) -> bool:
 
 
 def trace_rings(free) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    r"""The boundary rings of the free pixels, in the grid frame.
+    r"""Return the boundary rings of the free pixels, in the grid frame.
 
     Parameters
     ----------
@@ -200,7 +200,7 @@ def trace_rings(free) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
 
 
 def trace_free(free) -> shapely.Polygon | shapely.MultiPolygon:
-    r"""The union of the closed free pixel squares, exactly, in the grid frame.
+    r"""Return the union of the closed free pixel squares, exactly, in the grid frame.
 
     Parameters
     ----------

@@ -33,7 +33,7 @@ def _md_link_text(text: str) -> str:
 
 
 def to_markdown(blocks) -> str:
-    """The blocks as Markdown (tables escaped; see :func:`reports.text.md_table`).
+    """Return the blocks as Markdown (tables escaped; see :func:`reports.text.md_table`).
 
     Examples
     --------
@@ -66,7 +66,7 @@ def to_markdown(blocks) -> str:
 
 
 def to_html(blocks, *, title: str) -> str:
-    """The blocks as a standalone HTML page (images scaled to the page width).
+    """Return the blocks as a standalone HTML page (images scaled to the page width).
 
     Examples
     --------

@@ -43,7 +43,7 @@ MAX_INCHES = 14.0
 
 
 def padded(cells) -> np.ndarray:
-    """The cells as one ``(m, n_max, 2)`` array, each padded by repeating its last vertex.
+    """Return the cells as one ``(m, n_max, 2)`` array, each padded by repeating its last vertex.
 
     Examples
     --------
@@ -78,7 +78,7 @@ def centroids(P: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 
 def map_extent(P: np.ndarray, *, pad_frac: float = 0.03) -> tuple[np.ndarray, np.ndarray]:
-    """Padded lower-left and upper-right corners ``(2,)`` of the map."""
+    """Return the padded lower-left and upper-right corners ``(2,)`` of the map."""
     flat = P.reshape(-1, 2)
     lo, hi = flat.min(axis=0), flat.max(axis=0)
     pad = pad_frac * float((hi - lo).max() or 1.0)
@@ -86,7 +86,7 @@ def map_extent(P: np.ndarray, *, pad_frac: float = 0.03) -> tuple[np.ndarray, np
 
 
 def map_figure(P: np.ndarray, *, base: float = 6.5, extra_width: float = 0.0):
-    """A constrained-layout figure for the map of padded cells ``P``, sized to the map.
+    """Return a constrained-layout figure for the map of padded cells ``P``, sized to the map.
 
     The map area grows as the square root of the cell count over 40 cells (so each cell keeps
     roughly its size on the page), capped at :data:`MAX_INCHES`; ``extra_width`` inches are
@@ -149,7 +149,7 @@ def _px_per_unit(ax) -> float:
 
 
 def _digit_paths(size: float) -> list:
-    """The glyphs ``0``..``9`` as paths in points, each starting at x = 0 on the baseline."""
+    """Return the glyphs ``0``..``9`` as paths in points, each starting at x = 0 on the baseline."""
     from matplotlib.textpath import TextPath
 
     return [TextPath((0.0, 0.0), str(d), size=size) for d in range(10)]

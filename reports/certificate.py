@@ -54,7 +54,7 @@ __all__ = [
 
 
 def _num(x, fmt: str = ".3g") -> str:
-    """A number of the document (non-finite ones are strings there; ``None`` is a dash)."""
+    """Return a number of the document (non-finite ones are strings there; ``None`` is a dash)."""
     if x is None:
         return "-"
     if isinstance(x, str):
@@ -82,7 +82,7 @@ def _finite(values) -> list:
 
 
 def _savable_row(cell: dict, sv: dict) -> tuple:
-    """A cell's ``savable`` entry as strings, in :data:`_SAVABLE_HEAD` order."""
+    """Return a cell's ``savable`` entry as strings, in :data:`_SAVABLE_HEAD` order."""
     eigs, res = _finite(sv["min_eigs"]), _finite(sv["residuals"])
     fp = "-" if sv["false_positives"] is None else f"{sv['false_positives']} / {sv['n_inside']}"
     bound = "-" if sv["fp_upper"] is None else f"{_num(sv['fp_upper'])} ({_pct(sv['confidence'])})"
@@ -103,7 +103,7 @@ _HANDOFF_HEAD = ("cell -> target", "face", "status", "save", "intermediate", "no
 
 
 def _handoff_row(cell: dict, h: dict) -> tuple:
-    """An outlet cell's ``handoff`` entry as strings, in :data:`_HANDOFF_HEAD` order."""
+    """Return an outlet cell's ``handoff`` entry as strings, in :data:`_HANDOFF_HEAD` order."""
     d, land = h["domains"], h["landing"]
     dom = [f"{d[k]['status']} ({d[k]['hits']}/{d[k]['hits'] + d[k]['misses']})"
            for k in ("save", "intermediate", "nominal")]
@@ -138,7 +138,7 @@ _PARAM_UNITS = {"goal_radius": "m", "goal_a": "m^2", "V_b": "", "eps_frac": ""}
 
 
 def _outlet(cell: dict, goal_cell) -> str:
-    """The outlet face described: index, end points and the cell it leads to."""
+    """Return the outlet face described: index, end points and the cell it leads to."""
     if cell["id"] == goal_cell or cell["outlet"] is None:
         return "none (goal cell)"
     v, f = cell["vertices"], cell["outlet"]
@@ -223,7 +223,7 @@ ARTEFACT_PATTERNS = (("certificate.json", "the certificate (JSON)"),
 
 
 def artefacts_in(folder, *, extra=()) -> list[str]:
-    """The files of ``folder`` (plus the names ``extra``) that match :data:`ARTEFACT_PATTERNS`, in its order."""
+    """Return the files of ``folder`` (plus the names ``extra``) that match :data:`ARTEFACT_PATTERNS`, in its order."""
     folder = Path(folder)
     names = sorted({p.name for p in folder.iterdir() if p.is_file()} | set(extra)) if folder.is_dir() else sorted(
         set(extra))
@@ -242,7 +242,7 @@ def _artefact_links(names) -> list[tuple[str, str]]:
 
 def report_blocks(doc: dict, *, K: float | None = None, field_kind: str | None = None, artefacts=(),
                   figures: bool = True) -> list[tuple]:
-    """The report's content as blocks (:mod:`reports.blocks`): verdict first, then the details.
+    """Return the report's content as blocks (:mod:`reports.blocks`): verdict first, then the details.
 
     ``artefacts`` are file names beside the report to link (see :func:`artefacts_in`);
     ``figures`` says whether :data:`RENDERED_FIGURES` are drawn (and linked).
@@ -273,7 +273,7 @@ def report_blocks(doc: dict, *, K: float | None = None, field_kind: str | None =
 
 
 def render_markdown(doc: dict, **options) -> str:
-    """The certificate as Markdown (options of :func:`report_blocks`).
+    """Return the certificate as Markdown (options of :func:`report_blocks`).
 
     Examples
     --------
@@ -286,7 +286,7 @@ def render_markdown(doc: dict, **options) -> str:
 
 
 def render_html(doc: dict, **options) -> str:
-    """The certificate as a standalone HTML page with everything the Markdown has."""
+    """Return the certificate as a standalone HTML page with everything the Markdown has."""
     return to_html(report_blocks(doc, **options), title=f"potnav certificate: {doc['inputs']['path']}")
 
 
@@ -386,7 +386,7 @@ RENDERED_FIGURES = ("decomposition.png", "cell_status.png")
 
 
 def linked_figures(doc: dict) -> list[str]:
-    """The figures the report links but cannot draw from the document (drawn by the run that made it).
+    """Return the figures the report links but cannot draw from the document (drawn by the run that made it).
 
     The savable-set slices of every cell and the hybrid-runs figure, in the report's order.
 
@@ -404,7 +404,7 @@ def linked_figures(doc: dict) -> list[str]:
 
 
 def without_figures(doc: dict, names) -> dict:
-    """A copy of ``doc`` whose report does not link the figures ``names`` (``doc`` is unchanged).
+    """Return a copy of ``doc`` whose report does not link the figures ``names`` (``doc`` is unchanged).
 
     Examples
     --------

@@ -44,7 +44,7 @@ _EXACT_CMAP = ListedColormap(["white", "#c7e9c0"])
 
 
 def new_figure(ncols: int = 1, *, nrows: int = 1, size=(6.4, 4.8), layout=None):
-    """A figure and its axes (row by row, a flat list), without pyplot's global state.
+    """Return a figure and its axes (row by row, a flat list), without pyplot's global state.
 
     ``size`` is per subplot; the DPI is fixed (100) so that the bytes do not depend on
     the machine; ``layout`` is matplotlib's (``"constrained"`` keeps labels, legends and
@@ -185,7 +185,7 @@ def _starts_goal(ax, starts, goal) -> None:
 
 
 def _outside_legend(ax, handles=None, **kw) -> None:
-    """A legend beside the axes (never over the map), with the free space's own entries."""
+    """Draw a legend beside the axes (never over the map), with the free space's own entries."""
     from matplotlib.patches import Patch
 
     h, _ = ax.get_legend_handles_labels()

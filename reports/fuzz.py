@@ -83,7 +83,7 @@ def render_counterexample(entry: dict, path) -> None:
 
 
 def _fmt(x) -> str:
-    """A value of a fuzz entry as text: 4 significant digits, lists bracketed, dicts as ``k = v``.
+    """Return a value of a fuzz entry as text: 4 significant digits, lists bracketed, dicts as ``k = v``.
 
     Examples
     --------
@@ -104,7 +104,7 @@ def _fmt(x) -> str:
 
 
 def fuzz_markdown(report: dict) -> str:
-    """The Markdown text of a fuzz report ``{"command", "seed", "claims": [entry, ...]}``.
+    """Return the Markdown text of a fuzz report ``{"command", "seed", "claims": [entry, ...]}``.
 
     Examples
     --------

@@ -69,7 +69,7 @@ def _gain_row(cell: dict, doc: dict, verdicts: dict) -> tuple:
 
 
 def render_kbounds_markdown(doc: dict, *, K: float | None = None, field_kind: str | None = None) -> str:
-    """The verdict, then a per-cell table: K_min, falsifier value, gap, K verdict, domain, method, time.
+    """Return the verdict, then a per-cell table: K_min, falsifier value, gap, K verdict, domain, method, time.
 
     Examples
     --------

@@ -31,7 +31,7 @@ def _num(x, fmt: str = ".4g") -> str:
 
 
 def scenario_markdown(summary: dict, rows, *, title: str = "Scenario batch", units: str = "map units") -> str:
-    """The summary and a per-problem table, as Markdown.
+    """Return the summary and a per-problem table, as Markdown.
 
     Examples
     --------

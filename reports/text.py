@@ -34,7 +34,7 @@ STATUS_RANK = {"falsified": 0, "failed": 1, "unknown": 2, "estimated": 3, "prove
 
 
 def worst_status(statuses, *, empty: str = "unknown") -> str:
-    """The worst of ``statuses`` (``empty`` when there is none).
+    """Return the worst of ``statuses`` (``empty`` when there is none).
 
     Examples
     --------
@@ -68,7 +68,7 @@ def num(x, unit: str = "", *, digits: int = 4) -> str:
 
 
 def pct(x) -> str:
-    """A fraction as a percentage with one decimal; ``None`` is a dash.
+    """Return a fraction as a percentage with one decimal; ``None`` is a dash.
 
     Examples
     --------
@@ -79,7 +79,7 @@ def pct(x) -> str:
 
 
 def point(p, unit: str = "m") -> str:
-    """A point ``(x, y)`` with 4 significant digits.
+    """Return a point ``(x, y)`` with 4 significant digits.
 
     Examples
     --------
@@ -101,7 +101,7 @@ def md_escape(text) -> str:
 
 
 def md_table(head, rows) -> list[str]:
-    """A Markdown table, every cell escaped (the same column count on every row).
+    """Return a Markdown table, every cell escaped (the same column count on every row).
 
     Examples
     --------
@@ -119,7 +119,7 @@ def md_table(head, rows) -> list[str]:
 
 
 def html_table(head, rows, *, status_cols=()) -> str:
-    """An HTML table; the cells of ``status_cols`` are coloured by their status.
+    """Return an HTML table; the cells of ``status_cols`` are coloured by their status.
 
     Examples
     --------

@@ -95,7 +95,7 @@ def _recorded(doc: dict, K, field_kind):
 
 
 def _fields(doc: dict, field_kind) -> list[dict]:
-    """The field each part of the certificate is about (from the data), with a note where it differs."""
+    """Return the field each part of the certificate is about (from the data), with a note where it differs."""
     parts = [{"part": "deployment", "field": field_kind or "not recorded",
               "note": "the nominal modes' field X (automaton, simulation)"}]
     for key, part in (("gain", "gain.orientation"), ("edecay", "gain.edecay")):
@@ -175,7 +175,7 @@ def _headline(v: dict) -> str:
 
 
 def verdict(certificate: dict, *, K: float | None = None, field_kind: str | None = None) -> dict:
-    """What a user asks of a certificate: does the deployment, with its K and limits, do its job?
+    """Answer what a user asks of a certificate: does the deployment, with its K and limits, do its job?
 
     Parameters
     ----------
@@ -235,7 +235,7 @@ def verdict(certificate: dict, *, K: float | None = None, field_kind: str | None
 
 
 def verdict_lines(v: dict) -> list[str]:
-    """The verdict as plain text lines (the CLI summary and the report's opening).
+    """Return the verdict as plain text lines (the CLI summary and the report's opening).
 
     Examples
     --------

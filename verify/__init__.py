@@ -70,5 +70,5 @@ def __getattr__(name: str):
 
 
 def __dir__():
-    """The public names (``__all__``)."""
+    """Return the public names (``__all__``)."""
     return sorted(__all__)

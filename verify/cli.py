@@ -106,7 +106,7 @@ def _jobs(text: str) -> int:
 
 
 def _fraction(text: str) -> float:
-    """A fraction of the shortest face: ``0 < f < 1/2`` (:data:`verify.certify.MAX_DELTA_FRAC`)."""
+    """Return a fraction of the shortest face: ``0 < f < 1/2`` (:data:`verify.certify.MAX_DELTA_FRAC`)."""
     v = _positive(text)
     if not v < 0.5:
         raise argparse.ArgumentTypeError(
@@ -135,7 +135,7 @@ class _Parser(argparse.ArgumentParser):
 
 
 def build_parser() -> argparse.ArgumentParser:
-    """The argument parser of the ``potnav`` command."""
+    """Return the argument parser of the ``potnav`` command."""
     p = _Parser(prog="potnav", description="Build and verify composed local potential-field controllers.")
     p.add_argument("-v", "--verbose", action="count", default=0, help="more log output")
     sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
@@ -366,7 +366,7 @@ def _map_options(args) -> dict:
 
 
 def _gain_options(args) -> dict:
-    """The gain options of ``certify --gain`` / ``kbounds``, validated before any work."""
+    """Return the gain options of ``certify --gain`` / ``kbounds``, validated before any work."""
     from verify.certify import check_gain_options
 
     if not args.theta_lo < args.theta_hi:
@@ -378,7 +378,7 @@ def _gain_options(args) -> dict:
 
 
 def _certify_lines(doc: dict, args, *, kbounds: bool, written: list) -> tuple[list[str], int]:
-    """What ``certify`` / ``kbounds`` print about ``doc``, and the exit code."""
+    """Return what ``certify`` / ``kbounds`` print about ``doc``, and the exit code."""
     lines = []
     if kbounds:
         for cell in doc["cells"]:

@@ -54,7 +54,7 @@ def figure2_data(cell, *, n: int = 160):
 
 
 def demo_initial_velocities(dep, starts, *, speed: float = 0.8, angles=(0.0, 0.6, -0.6, 1.0, -1.0)):
-    r"""Initial velocities for Fig. 4: the field direction turned by ``angles`` (radians).
+    r"""Return the initial velocities for Fig. 4: the field direction turned by ``angles`` (radians).
 
     Every one has :math:`\dot q^T X > 0` (angles below :math:`\pi/2`), the
     hypothesis of Lemmas 3.3 and 3.4.

@@ -58,14 +58,14 @@ _FORMAT = "potnav.run"
 
 
 def current_umask() -> int:
-    """The process's umask (read without changing it for longer than one call)."""
+    """Return the process's umask (read without changing it for longer than one call)."""
     mask = os.umask(0o022)
     os.umask(mask)
     return mask
 
 
 def potnav_version() -> str:
-    """The installed potnav version (``"unknown"`` when the package metadata is missing)."""
+    """Return the installed potnav version (``"unknown"`` when the package metadata is missing)."""
     from importlib import metadata
 
     try:
@@ -75,7 +75,7 @@ def potnav_version() -> str:
 
 
 def read_manifest(folder) -> dict | None:
-    """The manifest of ``folder`` as a dict, or ``None`` if it has none that parses."""
+    """Return the manifest of ``folder`` as a dict, or ``None`` if it has none that parses."""
     from potnav.textio import parse_json, read_text
 
     path = Path(folder) / MANIFEST

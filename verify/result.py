@@ -60,7 +60,7 @@ class Status(StrEnum):
     UNKNOWN = "unknown"
 
     def __repr__(self) -> str:
-        """The plain value's repr: a status prints (and ``!r``-formats) as its string did."""
+        """Return the plain value's repr: a status prints (and ``!r``-formats) as its string did."""
         return repr(self.value)
 
     @property
@@ -70,7 +70,7 @@ class Status(StrEnum):
 
     @classmethod
     def parse(cls, value) -> "Status":
-        """The member of ``value`` (a member or its string); :class:`InputError` otherwise."""
+        """Return the member of ``value`` (a member or its string); :class:`InputError` otherwise."""
         try:
             return cls(value)
         except ValueError:

@@ -16,7 +16,7 @@ __all__ = ["add_arguments", "run"]
 
 
 def add_arguments(s) -> None:
-    """The ``--scen`` options of the ``simulate`` parser ``s``."""
+    """Add the ``--scen`` options of the ``simulate`` parser ``s``."""
     s.add_argument("--scen", type=str, default=None, metavar="FILE.scen",
                    help="MovingAI scenario file: run every (start, goal) pair instead of --goal/--start")
     s.add_argument("--scen-frame", choices=("grid", "y-up"), default="grid",

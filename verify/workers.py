@@ -44,7 +44,7 @@ _PR_SET_PDEATHSIG = 1  # <linux/prctl.h>
 
 
 def worker_count(jobs: int | None, tasks: int, *, cpus: int | None = None) -> int:
-    r"""Number of worker processes for ``tasks`` tasks when ``jobs`` were asked for.
+    r"""Return the number of worker processes for ``tasks`` tasks when ``jobs`` were asked for.
 
     ``min(jobs, tasks, cpus)`` and at least 1; ``jobs=None`` asks for one a CPU. More
     workers than tasks would idle, more than CPUs would only compete for them. A request
@@ -134,7 +134,7 @@ def init_worker(origin: int, interval: float = WATCHDOG_INTERVAL) -> None:
 
 
 def _ready() -> None:
-    """The no-op task that makes a pool start its workers."""
+    """Run the no-op task that makes a pool start its workers."""
 
 
 def _start_workers(pool: ProcessPoolExecutor) -> None:
@@ -161,7 +161,7 @@ def _start_workers(pool: ProcessPoolExecutor) -> None:
 
 @contextlib.contextmanager
 def process_pool(jobs: int | None, tasks: int) -> Iterator[ProcessPoolExecutor]:
-    r"""A process pool of :func:`worker_count` guarded workers (see the module docstring).
+    r"""Yield a process pool of :func:`worker_count` guarded workers (see the module docstring).
 
     Parameters
     ----------

@@ -158,7 +158,7 @@ def bench_simulation(M: int = 10_000, n_ref: int = 20, *, rtol: float = 1e-6, at
 
 
 def holey_free_space(n_vertices: int = 10_000, *, n_holes: int = 48, seed: int = 0) -> FreeSpace:
-    """A wiggly star-shaped outer boundary with a grid of polygonal holes, ``n_vertices`` in all."""
+    """Return a wiggly star-shaped outer boundary with a grid of polygonal holes, ``n_vertices`` in all."""
     rng = np.random.default_rng(seed)
     per_hole = 12
     n_outer = n_vertices - n_holes * per_hole
@@ -242,7 +242,7 @@ SUITES = ("core", "maps", "scale", "controller")
 
 
 def _suite_results(suite: str, quick: bool) -> list[dict]:
-    """The result rows of one suite (imported on use: each suite has its own cost)."""
+    """Return the result rows of one suite (imported on use: each suite has its own cost)."""
     if suite == "core":
         if quick:
             return [bench_field(20_000, 200), bench_simulation(200, 4), bench_decomposition(2_000),

@@ -54,7 +54,7 @@ RATES = (2, 3, 5, 10, 20, 50, 100, 200)
 
 
 def grid_map(n: int = 32):
-    """An ``n x n`` room of unit-square cells (``n^2`` cells, given), goal in a corner: ``(deployment, starts)``."""
+    """Return an ``n x n`` room of unit-square cells (``n^2`` cells, given), goal in a corner: ``(deployment, starts)``."""
     sq = tuple(np.array([[i, j], [i + 1, j], [i + 1, j + 1], [i, j + 1]], dtype=float)
                for i in range(n) for j in range(n))
     dep = deploy(FreeSpace(shapely.box(0, 0, n, n), cells=sq), (0.5, 0.5), method="given")
@@ -62,7 +62,7 @@ def grid_map(n: int = 32):
 
 
 def _arena(n: int = 8, *, seed: int = 0):
-    """The arena mesh, a central goal and ``n`` random free starts 6-15 units from it (deterministic)."""
+    """Return the arena mesh, a central goal and ``n`` random free starts 6-15 units from it (deterministic)."""
     dep = deploy(FreeSpace.from_mesh(data_path("arena.mesh")), (24.5, 24.5))
     rng = np.random.default_rng(seed)
     p = rng.uniform(0, 49, size=(4000, 2))
@@ -116,7 +116,7 @@ def bench_latency(dep, start, *, n: int = 2000, dt: float = 0.01, name: str = ""
 
 
 def bench_agreement(dts=(1e-2, 2.5e-3)) -> dict:
-    """The maze's starts: controller loop at each ``dt`` against ``simulate_hybrid``."""
+    """Return the maze's starts: controller loop at each ``dt`` against ``simulate_hybrid``."""
     ex = maze()
     dep = deploy(ex.free_space, ex.goal)
     res = simulate_hybrid(dep, ex.starts, **LIMITS)
@@ -196,7 +196,7 @@ def bench_sampled(dep, starts, *, rates=RATES, noise=((0.0, 0.0), (0.02, 0.05)),
 
 
 def min_ok_rate(rows) -> float | None:
-    """The lowest rate at and above which every run succeeded (``None`` if the highest rate fails).
+    """Return the lowest rate at and above which every run succeeded (``None`` if the highest rate fails).
 
     Examples
     --------
@@ -228,7 +228,7 @@ def run_bench_controller(*, quick: bool = False) -> list[dict]:
 
 
 def format_row(r: dict) -> str:
-    """The printed text of one result of :func:`run_bench_controller` (lines joined)."""
+    """Return the printed text of one result of :func:`run_bench_controller` (lines joined)."""
     if "median_us" in r:
         met = {True: "met", False: "NOT met", None: "n/a"}[r["met"]]
         return (f"{r['name']}: {r['cells']} cells, median {r['median_us']:.0f} us, p99 {r['p99_us']:.0f} us CPU per "

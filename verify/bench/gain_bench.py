@@ -113,7 +113,7 @@ def summarize(rows, *, rtol: float = 0.05) -> dict:
 
 
 def _arena_goal() -> np.ndarray:
-    """The goal of the first scenario of ``arena.scen`` (grid-cell centre)."""
+    """Return the goal of the first scenario of ``arena.scen`` (grid-cell centre)."""
     line = ARENA_SCEN.read_text().splitlines()[1].split("\t")
     return np.array([float(line[6]), float(line[7])]) + 0.5
 

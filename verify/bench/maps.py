@@ -117,7 +117,7 @@ def bench_slam_certify(n: int = 400, *, robot_radius: float = 0.2, simplify: flo
 
 
 def map_rows(*, quick: bool = False) -> list[dict]:
-    """The rows of both benchmarks (``quick``: 1000 x 1000 tracing, a 200 x 200 map), for ``potnav bench``."""
+    """Return the rows of both benchmarks (``quick``: 1000 x 1000 tracing, a 200 x 200 map), for ``potnav bench``."""
     if quick:
         return [bench_trace(1000, 400), bench_slam_certify(200)]
     return [bench_trace(), bench_slam_certify(), bench_slam_certify(simplify=0.1)]

@@ -101,7 +101,7 @@ def bench_savable(deployment, *, U_max: float, V_max: float, degrees=(4, 6), n_l
 
 
 def format_bench(out: dict, *, U_max: float, V_max: float, n_train: int) -> str:
-    """The benchmark as a Markdown section (rates, then per degree the SOS time per cell and outcomes).
+    """Return the benchmark as a Markdown section (rates, then per degree the SOS time per cell and outcomes).
 
     Examples
     --------

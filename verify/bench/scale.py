@@ -111,7 +111,7 @@ def scale_rows(sizes=SIZES, *, seed: int = 0) -> list[dict]:
 
 
 def bench_scale(sizes=SIZES, *, seed: int = 0) -> dict:
-    """The scale benchmark as one row: the largest size's deploy, every phase's exponent.
+    """Return the scale benchmark as one row: the largest size's deploy, every phase's exponent.
 
     Returns
     -------

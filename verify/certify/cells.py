@@ -32,7 +32,7 @@ __all__ = ["CellTask", "run_cell_task", "cell_field_checks", "cell_savable_check
 
 
 def cell_field_checks(vertices, outlet, goal, params: dict, *, n_samples: int = 256, seed: int = 0) -> list[dict]:
-    r"""Sampled construction checks of one cell's field (run in a worker).
+    r"""Return the sampled construction checks of one cell's field (run in a worker).
 
     * ``field.boundary_orthogonal``: on points of every face (away from vertices)
       :math:`X` is parallel to the face normal, inward on inlets and outward on
@@ -86,7 +86,7 @@ def cell_field_checks(vertices, outlet, goal, params: dict, *, n_samples: int = 
 
 def cell_savable_check(vertices, outlet, goal, params: dict, *, U_max: float, V_max: float, degree: int = 4,
                        seed: int = 0, slices: bool = True) -> dict:
-    r"""The savable-set estimate of one cell (run in a worker): SOS containment, sampled savability.
+    r"""Return the savable-set estimate of one cell (run in a worker): SOS containment, sampled savability.
 
     Returns
     -------
@@ -133,7 +133,7 @@ def _finite_in(opts: dict, key: str, lo: float, hi: float) -> float:
 
 
 def check_gain_options(gain: dict) -> dict:
-    r"""The gain options over :data:`GAIN_DEFAULTS`, validated (before any work).
+    r"""Return the gain options over :data:`GAIN_DEFAULTS`, validated (before any work).
 
     ``0 < delta_frac, goal_delta_frac < 1/2`` (:data:`MAX_DELTA_FRAC`; a cell whose
     domain is still empty is reported by :func:`verify.gain.bound.gain_bound`),
@@ -177,7 +177,7 @@ def check_gain_options(gain: dict) -> dict:
 
 
 def cell_gain(vertices, outlet, goal, params: dict, *, kind: str, seed: int = 0, **gain) -> dict:
-    r"""The sound minimum gain of one cell (run in a worker), as plain data.
+    r"""Return the sound minimum gain of one cell (run in a worker), as plain data.
 
     The goal cell's domain also excludes the ball of radius ``goal_delta_frac`` times the
     shortest face around the goal (``domain["goal_delta"]``), where its field vanishes.
@@ -286,7 +286,7 @@ def run_cell_task(task: CellTask) -> dict:
 
 
 def cell_edecay(vertices, outlet, goal, params: dict, *, K: float, seed: int = 0, **options) -> dict | None:
-    r"""The velocity-error certificate of one cell as plain data (run in a worker); ``None`` for the goal cell.
+    r"""Return the velocity-error certificate of one cell as plain data (run in a worker); ``None`` for the goal cell.
 
     Parameters
     ----------
@@ -357,7 +357,7 @@ def cell_edecay(vertices, outlet, goal, params: dict, *, K: float, seed: int = 0
 
 
 def edecay_check(doc: dict, i: int) -> CheckResult:
-    r"""The :class:`verify.result.CheckResult` ``gain.edecay`` of cell ``i`` from :func:`cell_edecay`'s dict.
+    r"""Return the :class:`verify.result.CheckResult` ``gain.edecay`` of cell ``i`` from :func:`cell_edecay`'s dict.
 
     Examples
     --------

@@ -66,7 +66,7 @@ def _sha256(path: Path) -> str:
 
 
 def load_input(path, *, goal=None, method: str = "auto") -> tuple[DeploymentSpec, str]:
-    """A deployment spec from a deployment file, or built from a free space and a goal."""
+    """Return a deployment spec from a deployment file, or built from a free space and a goal."""
     return _load(path, goal=goal, method=method)[:2]
 
 
@@ -92,7 +92,7 @@ def _load(path, *, goal=None, method: str = "auto", progress=None, map_options=N
 
 
 def _components_part(checks, unreachable, n_spec: int) -> tuple[list, list, dict]:
-    """The document's ``components`` and ``unreachable_cells``, and the summary's ``unreachable``.
+    """Return the document's ``components`` and ``unreachable_cells``, and the summary's ``unreachable``.
 
     From the ``geometry.decomposition`` evidence: the free space's parts, the goal's marked
     ``reachable``; the others are unreachable (not a failure: no chain of cells leads to the goal).
@@ -108,7 +108,7 @@ def _components_part(checks, unreachable, n_spec: int) -> tuple[list, list, dict
 
 
 def _free_space_part(free_space) -> dict:
-    """The certificate's ``free_space``: every part's rings (exterior, then holes; input floats, no closing vertex)."""
+    """Return the certificate's ``free_space``: every part's rings (exterior, then holes; input floats, no closing vertex)."""
     return {"parts": [{"component": k, "rings": [plain(np.asarray(r.coords, dtype=float)[:-1])
                                                   for r in (p.exterior, *p.interiors)]}
                       for k, p in enumerate(shapely.get_parts(free_space))]}
@@ -169,7 +169,7 @@ def _run_cells(spec, executor: Executor, progress=None, limits=None, gain=None, 
 
 
 def _profile_entry(dep) -> dict:
-    """The ``limits.speed_profile`` entry: the profile, how it was built, its sampled check per cell."""
+    """Return the ``limits.speed_profile`` entry: the profile, how it was built, its sampled check per cell."""
     per = []
     for i, c in enumerate(dep.cells):
         p = c.speed_profile
@@ -184,7 +184,7 @@ def _profile_entry(dep) -> dict:
 
 
 def _handoff_entry(r: CheckResult) -> dict:
-    """A cell's ``handoff`` certificate entry from its ``savable.handoff`` result (plain data)."""
+    """Return a cell's ``handoff`` certificate entry from its ``savable.handoff`` result (plain data)."""
     ev = r.evidence
     doc = {"status": r.status.value, "method": r.method, "message": r.message}
     doc.update({k: ev[k] for k in ("target", "face", "landing", "domains", "n_samples", "misses", "miss_upper",
@@ -215,7 +215,7 @@ def _write_slice_figures(spec, slice_data, doc: dict, out: Path, *, max_cells: i
 
 
 def _largest_K_min(r: CheckResult) -> float:
-    """A per-cell result's proven ``K_min`` (0 when it has none): the worst cell of a gain check needs most."""
+    """Return a per-cell result's proven ``K_min`` (0 when it has none): the worst cell of a gain check needs most."""
     k = r.evidence.get("K_min") if isinstance(r.evidence, dict) else None
     return float(k) if isinstance(k, (int, float)) and k == k else 0.0
 
@@ -415,7 +415,7 @@ def _check_limits(V_max, U_max, speed_profile, field_kind) -> tuple | None:
 
 def _add_limits_part(doc: dict, dep, spec, slice_data, hybrid_plot, *, K, V_max, U_max, field_kind, profile, out,
                      savable_figures) -> None:
-    """The certificate's ``limits`` part; with an output folder, the slice and hybrid-run figures."""
+    """Add the certificate's ``limits`` part; with an output folder, the slice and hybrid-run figures."""
     doc["limits"] = {"V_max": float(V_max), "U_max": float(U_max), "K": float(K), "field_kind": field_kind,
                      "savable_sampling": plain(dict(SAVABLE_DEFAULTS)), "figures": [],
                      "figures_note": "slice figures are written with an output folder"}

@@ -95,7 +95,7 @@ def _ints_and_scale(arrays) -> tuple[tuple[np.ndarray, ...], int]:
 
 
 def exact_ints(*arrays) -> tuple[np.ndarray, ...]:
-    r"""The arrays scaled by one common power of two to exact Python integers.
+    r"""Return the arrays scaled by one common power of two to exact Python integers.
 
     Parameters
     ----------
@@ -251,7 +251,7 @@ def twice_area_exact(rings) -> list:
 
 
 def oriented_rings(polygons) -> list[tuple[np.ndarray, int]]:
-    r"""The rings of shapely polygons, outer counter-clockwise and holes clockwise (exactly).
+    r"""Return the rings of shapely polygons, outer counter-clockwise and holes clockwise (exactly).
 
     Returns
     -------

@@ -65,7 +65,7 @@ def _domain_scores(cell, q, qdot, *, U_max, V_max, K, kind):
 
 def handoff_domains(cell, q, qdot, *, U_max: float, V_max: float, K: float, kind: str = "unit",
                     tol: float = 1e-9) -> np.ndarray:
-    r"""The highest domain of ``cell`` holding each state: rank ``(...,)`` int.
+    r"""Return the highest domain of ``cell`` holding each state: rank ``(...,)`` int.
 
     ``-1``: none (not braking-savable), ``0``: ``save`` only (:math:`S`), ``1``:
     ``intermediate`` (:math:`S` and :math:`\|\dot q\| \le V_{\max}`), ``2``: ``nominal``
@@ -372,7 +372,7 @@ def _exit_states(cell, ab, t, u, *, V, kind, speed_bound):
 
 
 def _sample_excluded(cell, target, ab, proof, rng, *, n, U, V, kind, speed_bound, confidence, tol) -> dict:
-    """The sampled estimate over the excluded neighbourhoods: ``t`` uniform on them, speed uniform."""
+    """Return the sampled estimate over the excluded neighbourhoods: ``t`` uniform on them, speed uniform."""
     t_a, t_b = proof.t_excluded
     size = t_a + (1.0 - t_b)
     r = rng.random(n) * size
@@ -391,7 +391,7 @@ def _sample_excluded(cell, target, ab, proof, rng, *, n, U, V, kind, speed_bound
 
 
 def _failing_line(target, q, qd, U):
-    """The inlet line of ``target`` whose braking distance is smallest at the state ``(q, qd)``."""
+    """Return the inlet line of ``target`` whose braking distance is smallest at the state ``(q, qd)``."""
     mask = inlet_lines(target)
     return int(np.flatnonzero(mask)[np.argmin(target.distances(q + np.hypot(*qd) / (2 * U) * qd)[mask])])
 
@@ -408,7 +408,7 @@ def _proven_message(i, j, face, ev, proof: OutletProof, V):
 
 def _outlet_result(deployment, i, rng, *, U, V, K, kind, n_samples, n_excluded, confidence, angle_slack,
                    directions, speed_bound, n_pieces, exclude_max, tol) -> CheckResult:
-    """The ``savable.handoff`` result of cell ``i``'s outlet."""
+    """Return the ``savable.handoff`` result of cell ``i``'s outlet."""
     cell, j = deployment.cells[i], deployment.successor[i]
     target, ab, face = deployment.cells[j], deployment.outlet_segment(i), int(deployment.cells[i].outlet)
     arc = None if directions is None or i not in directions else tuple(float(v) for v in directions[i])

@@ -86,7 +86,7 @@ def _shared_length(faces: dict) -> float:
 
 
 def _successor_cycle(successor) -> list[int]:
-    """A cycle of the functional graph ``i -> successor[i]`` (its cells in order), or ``[]``; linear time.
+    """Return a cycle of the functional graph ``i -> successor[i]`` (its cells in order), or ``[]``; linear time.
 
     (``networkx.find_cycle`` took quadratic time on deep in-trees: 22 s for 10,000 cells.)
 
@@ -110,7 +110,7 @@ def _successor_cycle(successor) -> list[int]:
 
 
 def check_in_tree(spec) -> CheckResult:
-    r"""The prepares graph is an in-tree rooted at the goal cell.
+    r"""Return the prepares graph is an in-tree rooted at the goal cell.
 
     The goal cell has no successor, every other cell exactly one, and the
     graph has no cycle (a cycle would let a robot circulate forever).
@@ -220,7 +220,7 @@ def check_outlets(spec) -> CheckResult:
 
 
 def _components(spec):
-    """The free space's parts (shapely polygons), their oriented rings and exact areas, the goal's part."""
+    """Return the free space's parts (shapely polygons), their oriented rings and exact areas, the goal's part."""
     parts = list(shapely.get_parts(spec.free_space))
     rings = oriented_rings(parts)
     twice = twice_area_exact([r for r, _ in rings])
@@ -233,7 +233,7 @@ def _components(spec):
 
 
 def _cell_parts(parts, cells) -> np.ndarray:
-    """The part holding each cell, by its vertex mean (inside a convex cell); else the nearest part.
+    """Return the part holding each cell, by its vertex mean (inside a convex cell); else the nearest part.
 
     Only selects which parts' boundaries the cells' chain is compared with: a wrong
     choice cannot make the exact comparison succeed.
@@ -409,7 +409,7 @@ def _decomposition_result(name, method, ev, defects, pieces, overlaps, comps) ->
 
 
 def check_goal(spec) -> CheckResult:
-    r"""The goal lies in the free space (not on its boundary) and in the closure of the goal cell (exactly)."""
+    r"""Return the goal lies in the free space (not on its boundary) and in the closure of the goal cell (exactly)."""
     name, method = "geometry.goal", "exact point location (rational crossing number) in the free space and goal cell"
     rings = [r for r, _ in oriented_rings(shapely.get_parts(spec.free_space))]
     ev = {"goal": spec.goal.tolist(), "goal_cell": spec.goal_cell}

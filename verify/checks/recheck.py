@@ -254,7 +254,7 @@ def _location(P, rings) -> str:
 # ---------------------------------------------------------------- the claims
 
 def _oriented(rings) -> list:
-    """A part's rings: the exterior counter-clockwise, the holes clockwise (exact signed areas)."""
+    """Return a part's rings: the exterior counter-clockwise, the holes clockwise (exact signed areas)."""
     return [r if (_twice_area(r) > 0) == (j == 0) else r[::-1] for j, r in enumerate(rings)]
 
 
@@ -571,7 +571,7 @@ def _handoff_defect(geo: _Geo, doc: dict, i: int, h: dict) -> str | None:
 
 
 def _handoff_verdict(geo: _Geo, doc: dict, entries: list) -> tuple[str, str]:
-    """The hand-off claim of the outlets ``[(i, handoff entry)]`` from their recorded proofs."""
+    """Return the hand-off claim of the outlets ``[(i, handoff entry)]`` from their recorded proofs."""
     missing = [i for i, h in entries if not isinstance(h.get("proof"), dict)]
     if missing:
         return NOT_RECHECKABLE, f"no interval proof recorded (cells {missing[:10]})"
@@ -796,14 +796,14 @@ def recheck_file(path) -> list[Verdict]:
 
 
 def format_table(verdicts) -> str:
-    """The verdicts as an aligned plain-text table."""
+    """Return the verdicts as an aligned plain-text table."""
     rows = [("claim", "verdict", "reason")] + [(v.name, v.verdict, v.reason) for v in verdicts]
     w0, w1 = (max(len(r[k]) for r in rows) for k in (0, 1))
     return "\n".join(f"{a:<{w0}}  {b:<{w1}}  {c}" for a, b, c in rows)
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> argparse.ArgumentParser:
-    """The ``recheck`` options (shared by ``potnav recheck`` and ``python -m verify.recheck``)."""
+    """Return the ``recheck`` options (shared by ``potnav recheck`` and ``python -m verify.recheck``)."""
     parser.add_argument("certificate", help="a certificate.json written by potnav certify")
     return parser
 

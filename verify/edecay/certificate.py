@@ -282,7 +282,7 @@ class EDecayCertificate:
         return self._claims(q, qdot, None)[2]
 
     def certified_aligned_unit(self, q, qdot) -> np.ndarray:
-        r"""The unit-field variant of (b): :math:`|\dot q_0 - \hat X(q_0)| < 1`, for the ``unit`` closed loop.
+        r"""Return the unit-field variant of (b): :math:`|\dot q_0 - \hat X(q_0)| < 1`, for the ``unit`` closed loop.
 
         With :math:`e = \dot q - \hat X` (loop :math:`\ddot q = K(\hat X - \dot q) + D\hat X\,\dot q`,
         any ``K >= 0``): :math:`|e| \le |e_0| < 1`, so :math:`\dot q^T\hat X \ge 1 - |e_0| > 0`

@@ -96,7 +96,7 @@ e 0` (every point of the open cell).  On
 
 
 def exit_vertices(cell) -> np.ndarray:
-    """The two endpoints of the outlet face, ``(2, 2)``."""
+    """Return the two endpoints of the outlet face, ``(2, 2)``."""
     n = len(cell.vertices)
     return cell.vertices[[cell.outlet, (cell.outlet + 1) % n]]
 
@@ -109,7 +109,7 @@ def in_domain(cell, q, delta_e: float) -> np.ndarray:
 
 
 def boxes_meet_domain(cell, boxes: np.ndarray, delta_e: float) -> np.ndarray:
-    r"""False only for boxes ``(k, 4)`` without interior points of the cell, or inside an exit ball.
+    r"""Return False only for boxes ``(k, 4)`` without interior points of the cell, or inside an exit ball.
 
     A box whose enclosure of some :math:`d_i` has ``hi <= 0`` has no interior point; every
     point of the closed cell lies in a box of the cover that has interior points, so the
@@ -126,7 +126,7 @@ def boxes_meet_domain(cell, boxes: np.ndarray, delta_e: float) -> np.ndarray:
 
 
 def closest_in_cell(cell, p: np.ndarray) -> np.ndarray:
-    """The point of the closed cell nearest to each ``p`` ``(k, 2)`` (``p`` itself inside), ``(k, 2)``."""
+    """Return the point of the closed cell nearest to each ``p`` ``(k, 2)`` (``p`` itself inside), ``(k, 2)``."""
     v = cell.vertices
     foot = segment_feet(p, v, np.roll(v, -1, axis=0) - v)  # (k, n, 2)
     d2 = np.sum((foot - p[:, None, :]) ** 2, axis=-1)

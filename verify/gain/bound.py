@@ -186,7 +186,7 @@ class GainBound:
 
     @classmethod
     def from_dict(cls, doc: dict) -> "GainBound":
-        """The bound of :meth:`to_dict`'s plain data (non-finite numbers written as strings).
+        """Return the bound of :meth:`to_dict`'s plain data (non-finite numbers written as strings).
 
         Examples
         --------
@@ -263,7 +263,7 @@ class _Search:
             self.pipeline = pair
 
     def initial(self, grid: int, gt) -> np.ndarray:
-        """The initial cover: a Cartesian grid and a polar grid per sector, times the theta pieces ``gt``."""
+        """Return the initial cover: a Cartesian grid and a polar grid per sector, times the theta pieces ``gt``."""
         lo_v, hi_v = self.cell.vertices.min(axis=0), self.cell.vertices.max(axis=0)
         gx = np.linspace(lo_v[0], hi_v[0], grid + 1)
         gy = np.linspace(lo_v[1], hi_v[1], grid + 1)

@@ -174,7 +174,7 @@ def required_gain_map(
     n: int = 64,
     n_theta: int = 48,
 ) -> GainMap:
-    r"""Required gain at each grid point of the cell (sampled over theta; an estimate).
+    r"""Return the required gain at each grid point of the cell (sampled over theta; an estimate).
 
     Parameters
     ----------

@@ -55,7 +55,7 @@ def omega_contains(cell, q, *, delta: float, goal_delta: float | None = None) ->
 
 
 def check_domain(cell, delta, theta_lo, theta_hi, speed_ratio, kind, goal_delta=None):
-    """Validated ``(delta, theta_lo, theta_hi, s_lo, s_hi, goal_delta)``; ``goal_delta`` is ``None``
+    """Return the validated ``(delta, theta_lo, theta_hi, s_lo, s_hi, goal_delta)``; ``goal_delta`` is ``None``
     for outlet cells and defaults to ``delta`` in the goal cell."""
     if kind not in ("gradient", "unit", "speed"):
         raise InputError(f"kind must be 'gradient', 'unit' or 'speed', got {kind!r}")
@@ -78,7 +78,7 @@ def check_domain(cell, delta, theta_lo, theta_hi, speed_ratio, kind, goal_delta=
 
 
 def empty_domain_error(delta, goal_delta) -> InputError:
-    """The error for a domain ``Omega`` that is empty: the excluded discs cover the cell."""
+    """Return the error for a domain ``Omega`` that is empty: the excluded discs cover the cell."""
     goal = "" if goal_delta is None else f" and goal_delta={goal_delta:g} around the goal"
     return InputError(f"the domain Omega is empty: the discs of radius delta={delta:g} around the vertices{goal} "
                       "cover the whole cell; use a smaller delta")

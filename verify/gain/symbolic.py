@@ -189,7 +189,7 @@ def _split(X, DX, qd):
 
 
 def A_numeric(X, DX, qd) -> np.ndarray:
-    r"""``A`` of :math:`\dot\eta_u = A - KB` from the generated function.
+    r"""Return ``A`` of :math:`\dot\eta_u = A - KB` from the generated function.
 
     Parameters
     ----------
@@ -250,7 +250,7 @@ def ratio_numeric(X, DX, qd) -> np.ndarray:
 
 
 def ratio_polar(M_ee, M_ep, M_pe, M_pp, theta, s, sigma) -> np.ndarray:
-    r"""The reduced form of :math:`A/B` (see the module notes); everything broadcasts.
+    r"""Return the reduced form of :math:`A/B` (see the module notes); everything broadcasts.
 
     .. math::
 

@@ -72,7 +72,7 @@ _TINY = 2.0**-1074  # smallest subnormal: covers underflow
 
 
 def round_down(x):
-    """A float strictly below ``x`` by at least one ulp (``nan`` at ``+inf``; see :func:`_fix`)."""
+    """Return a float strictly below ``x`` by at least one ulp (``nan`` at ``+inf``; see :func:`_fix`)."""
     t = np.abs(x)
     t *= _EPS
     t += _TINY
@@ -80,7 +80,7 @@ def round_down(x):
 
 
 def round_up(x):
-    """A float strictly above ``x`` by at least one ulp."""
+    """Return a float strictly above ``x`` by at least one ulp."""
     t = np.abs(x)
     t *= _EPS
     t += _TINY

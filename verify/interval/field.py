@@ -312,7 +312,7 @@ def speed_pipeline(profile, x, y, *, _tape=None):
 
 
 def multiplier_pipeline(cell, x, y, *, kind: str, _tape=None):
-    r"""The multiplier ``m`` of the ``unit``/``speed`` fields :math:`m\hat X` and its gradient.
+    r"""Return the multiplier ``m`` of the ``unit``/``speed`` fields :math:`m\hat X` and its gradient.
 
     ``m = 1`` (``unit``) or ``v`` (``speed``) in an outlet cell; times
     :math:`S = D^2/(D^2+a) = 1 - a/(D^2+a)`, :math:`\nabla S = 2a(q - q_{goal})/(D^2+a)^2`
@@ -390,7 +390,7 @@ def scaled_unit(X, DX, mult):
 
 @np.errstate(over="ignore", divide="ignore", invalid="ignore")
 def field_pipeline(cell, x, y, *, kind: str = "gradient", factored: bool = False, _tape=None):
-    r"""The closed-form field of a cell (outlet or goal) on a generic interval type.
+    r"""Return the closed-form field of a cell (outlet or goal) on a generic interval type.
 
     Mirrors :meth:`potnav.diskmap.DiskMap.components`,
     :meth:`potnav.potential.OutletPotential.derivatives` /

@@ -168,7 +168,7 @@ def _targeted_starts(pool):
 
 
 def _gain_starts(pool):
-    """The ``-K`` variants: interior points, ``qdot^T X > 0``, drawn gains."""
+    """Return the ``-K`` variants: interior points, ``qdot^T X > 0``, drawn gains."""
     return case_strategy(pool, point=_interior(), velocity=_VEL, gain=gains())
 
 

@@ -53,7 +53,7 @@ class Construction:
     eps_frac: float = 0.5
 
     def cell(self, vertices, outlet: int) -> Cell:
-        """The cell of ``vertices`` ``(n, 2)`` with face ``outlet`` as outlet."""
+        """Return the cell of ``vertices`` ``(n, 2)`` with face ``outlet`` as outlet."""
         cell = Cell.build(vertices, outlet=int(outlet), V_b=self.V_b, eps_frac=self.eps_frac)
         if self.alpha_shift == 0.0:
             return cell
@@ -75,11 +75,11 @@ class Construction:
         return g * p, Jg
 
     def field(self, cell: Cell, q) -> np.ndarray:
-        """The field ``(..., 2)``."""
+        """Return the field ``(..., 2)``."""
         return cell.field(q, kind=self.kind)
 
     def field_and_jacobian(self, cell: Cell, q) -> tuple[np.ndarray, np.ndarray]:
-        """The field ``(..., 2)`` and its Jacobian ``(..., 2, 2)``."""
+        """Return the field ``(..., 2)`` and its Jacobian ``(..., 2, 2)``."""
         return cell.field_and_jacobian(q, kind=self.kind)
 
     def error_rate(self, X, DX, e, *, K: float) -> np.ndarray:

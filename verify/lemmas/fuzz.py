@@ -87,7 +87,7 @@ def cells(
     max_offset: float = 5.0,
     splits: str = "bump",
 ) -> np.ndarray:
-    r"""A random convex CCW polygon ``(n, 2)``.
+    r"""Return a random convex CCW polygon ``(n, 2)``.
 
     Parameters
     ----------
@@ -157,7 +157,7 @@ def cells(
 
 
 def _turn(pts: np.ndarray, i: int) -> float:
-    """The smaller exterior turning angle (radians) at the two ends of face ``i``."""
+    """Return the smaller exterior turning angle (radians) at the two ends of face ``i``."""
     n = len(pts)
 
     def ext(j):
@@ -238,7 +238,7 @@ def _ray_length(v: np.ndarray, p: np.ndarray, d: np.ndarray) -> float:
 
 
 def _exit_point(v: np.ndarray, outlet: int, params) -> np.ndarray:
-    """A point near an exit vertex of the cell ``v`` (see :func:`exit_position_params`)."""
+    """Return a point near an exit vertex of the cell ``v`` (see :func:`exit_position_params`)."""
     kind, side, a, b, _ = params
     n = len(v)
     if side % 2 == 0:  # first outlet vertex; its inlet face comes before the outlet

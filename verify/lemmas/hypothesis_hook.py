@@ -40,7 +40,7 @@ def _providers():
 
 
 def hook_available() -> bool:
-    """True when the installed Hypothesis has every name of :data:`PRIVATE_NAMES`.
+    """Return True when the installed Hypothesis has every name of :data:`PRIVATE_NAMES`.
 
     Examples
     --------

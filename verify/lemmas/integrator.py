@@ -225,7 +225,7 @@ def integrate(
 
 
 def turn_angle(a: np.ndarray, b: np.ndarray) -> float:
-    """Turning angle between vectors ``a`` and ``b`` ``(2,)``, or ``|log(|b|/|a|)|`` if larger."""
+    """Return the turning angle between vectors ``a`` and ``b`` ``(2,)``, or ``|log(|b|/|a|)|`` if larger."""
     na, nb = float(np.hypot(*a)), float(np.hypot(*b))
     if na == 0 or nb == 0:
         return 0.0 if na == nb else math.inf
@@ -234,7 +234,7 @@ def turn_angle(a: np.ndarray, b: np.ndarray) -> float:
 
 
 def nearest_face(vertices: np.ndarray, q: np.ndarray, *, prefer: int, tol: float) -> int:
-    """The face (segment) of ``vertices`` ``(n, 2)`` nearest to ``q`` ``(2,)``; ``prefer`` if within ``tol``."""
+    """Return the face (segment) of ``vertices`` ``(n, 2)`` nearest to ``q`` ``(2,)``; ``prefer`` if within ``tol``."""
     a = vertices
     e = np.roll(vertices, -1, axis=0) - a
     s = np.clip(np.einsum("fk,fk->f", q - a, e) / np.einsum("fk,fk->f", e, e), 0.0, 1.0)

@@ -52,7 +52,7 @@ __all__ = [
 
 # ----------------------------------------------------------------------------- helpers
 def _setup(case: Case, construction: Construction):
-    """The cell, its scale ``L`` and crossing time ``T``, or raise ``PotnavError``."""
+    """Return the cell, its scale ``L`` and crossing time ``T``, or raise ``PotnavError``."""
     cell = construction.cell(np.array(case.vertices, dtype=float), case.outlet)
     L = cell_length(cell.vertices)
     X = construction.field_and_jacobian(cell, cell.vertices.mean(axis=0))[0]
@@ -398,7 +398,7 @@ def check_phi_diffeomorphism(case: Case, *, construction: Construction = PAPER, 
 
 
 def check_no_critical_point(case: Case, *, construction: Construction = PAPER) -> ClaimResult:
-    r"""The pulled-back potential has no critical point inside: :math:`X(q) \ne 0`, finite."""
+    r"""Return the pulled-back potential has no critical point inside: :math:`X(q) \ne 0`, finite."""
     try:
         cell, L, T = _setup(case, construction)
     except PotnavError as exc:
@@ -489,7 +489,7 @@ def check_harmonic(case: Case, *, construction: Construction = PAPER, h_frac: fl
 
 @evaluable
 def check_alpha_intervals(case: Case, *, construction: Construction = PAPER) -> ClaimResult:
-    r"""The paper's :math:`\alpha_0 \in (-\pi, -\pi/2)`, :math:`\alpha_1 \in (\pi/2, \pi)` (MATH §2 rotation)."""
+    r"""Return the paper's :math:`\alpha_0 \in (-\pi, -\pi/2)`, :math:`\alpha_1 \in (\pi/2, \pi)` (MATH §2 rotation)."""
     try:
         cell, L, T = _setup(case, construction)
     except PotnavError as exc:

@@ -176,7 +176,7 @@ class Linear:
         object.__setattr__(self, "const", float(self.const))
 
     def text(self) -> str:
-        """The constraint in the module's grammar (exact, ``repr`` floats)."""
+        """Return the constraint in the module's grammar (exact, ``repr`` floats)."""
         terms = [f"{format_number(c)}*{v}" for c, v in zip(self.coeffs, VARIABLES) if c != 0.0]
         if self.const != 0.0 or not terms:
             terms.append(format_number(self.const))
@@ -192,7 +192,7 @@ class Linear:
 
 
 def linear_from_text(text: str) -> Linear | None:
-    """The :class:`Linear` a comparison denotes, or ``None`` if it is not affine.
+    """Return the :class:`Linear` a comparison denotes, or ``None`` if it is not affine.
 
     The relation is kept and the comparison rewritten as ``lhs - rhs REL 0``;
     text written by :meth:`Linear.text` comes back exactly.
@@ -350,7 +350,7 @@ class Automaton:
     transitions: tuple
 
     def mode(self, mode_id: str) -> Mode:
-        """The mode with this id (``InputError`` if none)."""
+        """Return the mode with this id (``InputError`` if none)."""
         for m in self.modes:
             if m.id == mode_id:
                 return m
@@ -445,7 +445,7 @@ def build_automaton(
     field_kind: str = "unit",
     name: str = "potnav",
 ) -> Automaton:
-    r"""The hybrid automaton of a deployment (MATH §5).
+    r"""Return the hybrid automaton of a deployment (MATH §5).
 
     Parameters
     ----------
@@ -548,7 +548,7 @@ def build_automaton(
 
 
 def cell_functions(cell, *, kind: str = "unit") -> dict[str, Callable]:
-    """The grammar's cell functions ``X1 .. DX22`` of one cell, as callables ``f(x, y)``.
+    """Return the grammar's cell functions ``X1 .. DX22`` of one cell, as callables ``f(x, y)``.
 
     Parameters
     ----------

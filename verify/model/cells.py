@@ -37,12 +37,12 @@ def with_profile(cell: Cell, profile: dict | None) -> Cell:
 
 
 def profile_fields(profile) -> dict:  # noqa: D103 (one line says it)
-    """The fields of a built profile but its cell (picklable plain values and arrays)."""
+    """Return the fields of a built profile but its cell (picklable plain values and arrays)."""
     return {f.name: getattr(profile, f.name) for f in dataclasses.fields(profile) if f.name != "cell"}
 
 
 def build_cell(vertices, outlet, goal, params: dict) -> Cell:
-    """The :class:`potnav.cell.Cell` of plain data, with its speed profile if ``params`` has one.
+    """Return the :class:`potnav.cell.Cell` of plain data, with its speed profile if ``params`` has one.
 
     Parameters
     ----------

@@ -75,7 +75,7 @@ _POW = PRECEDENCE["Pow"]
 
 
 def spaceex_number(v) -> str:
-    """A float as exact SpaceEx text (``repr``; negative numbers in parentheses).
+    """Return a float as exact SpaceEx text (``repr``; negative numbers in parentheses).
 
     Examples
     --------
@@ -196,7 +196,7 @@ class CellForms:
 
 
 def piece_condition(cell, piece: str) -> str:
-    """The closed piece of a cell as a condition in ``x, y``.
+    """Return the closed piece of a cell as a condition in ``x, y``.
 
     Examples
     --------
@@ -269,7 +269,7 @@ def closed_form_refusal(cell, kind: str, *, max_lines: int = MAX_FACE_LINES) -> 
 
 
 def _speed_factor(cell, kind: str, b: _Builder):
-    """The multiplier ``m`` of the ``speed`` kind (1 otherwise), as an expression in ``x, y``."""
+    """Return the multiplier ``m`` of the ``speed`` kind (1 otherwise), as an expression in ``x, y``."""
     why = closed_form_refusal(cell, kind)
     if why is not None:
         raise InputError(why)
@@ -287,7 +287,7 @@ def _speed_factor(cell, kind: str, b: _Builder):
 
 
 def _horner(poly: sp.Poly, gens):
-    """A polynomial in nested (Horner) form, each generator written as few times as possible."""
+    """Return a polynomial in nested (Horner) form, each generator written as few times as possible."""
     return sp.polys.polyfuncs.horner(poly.as_expr(), *gens) if not poly.is_zero else sp.Integer(0)
 
 

@@ -151,7 +151,7 @@ class DeploymentSpec:
 
     @classmethod
     def from_deployment(cls, dep) -> DeploymentSpec:
-        """The plain-data form of a :class:`potnav.deployment.Deployment`."""
+        """Return the plain-data form of a :class:`potnav.deployment.Deployment`."""
         params = {k: dep.parameters[k] for k in ("V_b", "eps_frac") if k in dep.parameters}
         params["goal_radius"] = dep.goal_radius
         params["goal_a"] = dep.cells[dep.goal_cell].goal_a
@@ -235,7 +235,7 @@ class DeploymentSpec:
         return cls(tuple(cells), tuple(succ), tuple(outl), goal, gc, fs, {k: float(v) for k, v in params.items()})
 
     def to_dict(self) -> dict:
-        """The JSON document as plain data."""
+        """Return the JSON document as plain data."""
         return {
             "format": FORMAT,
             "version": VERSION,
@@ -265,7 +265,7 @@ class DeploymentSpec:
 
 
 def looks_like_deployment_file(path) -> bool:
-    """True when ``path`` is a JSON file whose ``format`` is a potnav deployment."""
+    """Return True when ``path`` is a JSON file whose ``format`` is a potnav deployment."""
     p = Path(path)
     if p.suffix.lower() != ".json":
         return False

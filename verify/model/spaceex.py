@@ -215,7 +215,7 @@ def _pieces(mode) -> tuple:
 
 
 def _domain(mode, piece, forms: _Forms) -> str:
-    """The mode's domain with every cell-function conjunct written in closed form."""
+    """Return the mode's domain with every cell-function conjunct written in closed form."""
     out = []
     for part in (p.strip() for p in mode.domain.split("&")):
         if part == "true":
@@ -231,7 +231,7 @@ def _domain(mode, piece, forms: _Forms) -> str:
 
 
 def _urgency(mode, piece, forms: _Forms) -> str:
-    """The conjunct that makes the switch up urgent (see the module notes)."""
+    """Return the conjunct that makes the switch up urgent (see the module notes)."""
     A = forms.A
     ranks = {m.policy for m in A.modes_of(mode.cell)}
     if mode.policy == "save" and "intermediate" in ranks:
@@ -316,7 +316,7 @@ def _transitions(forms: _Forms, locs: list) -> list:
 
 # ----------------------------------------------------------------- initial, forbidden, horizon
 def _starts(starts, velocities, dep, A: Automaton):
-    """Validated starts ``(M, 2)``, velocities ``(M, 2)`` and the location of each."""
+    """Return the validated starts ``(M, 2)``, velocities ``(M, 2)`` and the location of each."""
     from potnav.hybrid import highest_mode, mode_policy
 
     try:
@@ -393,7 +393,7 @@ def _forbidden(inst: str, locs: list, dep, modes) -> str:
 
 
 def _horizon(A: Automaton, dep, q, v, *, margin: float) -> tuple[float, str]:
-    """Simulated worst arrival time from the starts times ``margin``, else a crossing-time bound."""
+    """Return the simulated worst arrival time from the starts times ``margin``, else a crossing-time bound."""
     from potnav.hybrid import simulate_hybrid
     from potnav.simulation import default_t_max, simulate
 
@@ -627,14 +627,14 @@ class SpaceExModel:
     meta: tuple = ()
 
     def location(self, name: str) -> SxLocation:
-        """The location with this name (``InputError`` if none)."""
+        """Return the location with this name (``InputError`` if none)."""
         for loc in self.locations:
             if loc.name == name:
                 return loc
         raise InputError(f"no location {name!r}")
 
     def setting(self, key: str, default: str | None = None) -> str | None:
-        """A ``.cfg`` setting."""
+        """Return a ``.cfg`` setting."""
         return dict(self.settings).get(key, default)
 
     @staticmethod

@@ -165,7 +165,7 @@ class SOSEstimate:
 def fit_savable_sos(cell, q, qdot, labels, *, V_max: float, degree: int = 4, margin: float = 1e-2,
                     solver: str = "CLARABEL", eig_tol: float = 1e-7, res_tol: float = 1e-6,
                     solver_options: dict | None = None) -> SOSEstimate:
-    r"""The SOS program of MATH §6 (module notes) for labelled samples.
+    r"""Return the SOS program of MATH §6 (module notes) for labelled samples.
 
     Parameters
     ----------
@@ -375,7 +375,7 @@ class SavableReport:
     attempts: tuple = ()
 
     def check(self, *, cell_index: int = 0) -> CheckResult:
-        """The result as a :class:`verify.result.CheckResult` (``savable.sos``)."""
+        """Return the result as a :class:`verify.result.CheckResult` (``savable.sos``)."""
         est, val = self.estimate, self.validation
         ev = {"degree": est.degree, "solver": est.solver, "solver_status": est.solver_status,
               "min_eigs": est.min_eigs, "residuals": est.residuals, "eig_tol": est.eig_tol,
@@ -399,7 +399,7 @@ class SavableReport:
                            ev, cells=(cell_index,))
 
     def entry(self) -> dict:
-        r"""The per-cell ``savable`` entry of the certificate (plain data, named fields).
+        r"""Return the per-cell ``savable`` entry of the certificate (plain data, named fields).
 
         Keys: ``status`` (of :meth:`check`); the sampling (``U_max``, ``V_max``,
         ``label_method``, ``label_margin``, ``n_train``, ``savable_fraction``,
@@ -442,7 +442,7 @@ def _floats(a) -> str:
 
 
 def _gram_entry(est: SOSEstimate) -> dict:
-    r"""The data :mod:`verify.checks.recheck` re-decides containment from: ``exponents`` (``"a,b,c,d;..."``),
+    r"""Return the data :mod:`verify.checks.recheck` re-decides containment from: ``exponents`` (``"a,b,c,d;..."``),
     the frame (``center``, ``scale``, ``V_max``), ``p`` and ``targets`` over the exponents and the upper
     triangles (row-major) of the Gram matrices on the exponents of degree ``<= degree/2``, as strings."""
     iu = np.triu_indices(est.grams[0].shape[0])

@@ -79,7 +79,7 @@ def label_closed_form(cell, q, qdot, *, U_max: float) -> np.ndarray:
 
 
 def sim_deployment(cell):
-    """The cell plus a triangle glued on its outlet (on face 0 for the goal cell).
+    """Return the cell plus a triangle glued on its outlet (on face 0 for the goal cell).
 
     Returns the deployment, the index of ``cell`` in it, and whether leaving into the
     triangle is allowed (the outlet).

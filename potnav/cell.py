@@ -209,6 +209,7 @@ class Cell:
     exit_frame: ExitFrame | None = None
 
     def __repr__(self) -> str:
+        """Return a one-line summary."""
         n = len(self.vertices)
         if self.is_goal:
             return f"Cell(vertices={n}, goal={point_text(self.goal)}, goal_a={brief(self.goal_a)})"

@@ -300,5 +300,6 @@ class Controller:
         self.counts[np.arange(len(ev)), ev] += 1  # one event per row: no repeated index
 
     def __repr__(self) -> str:
+        """Return a one-line summary."""
         lim = f", U_max={self.U_max:g}, V_max={self.V_max:g}" if self.limited else ""
         return f"Controller(cells={len(self.cells)}, K={self.K:g}{lim}, kind={self.kind!r})"

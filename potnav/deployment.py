@@ -379,9 +379,11 @@ class Deployment:
         return tuple(c.outlet for c in self.cells)
 
     def __len__(self) -> int:
+        """Return the number of entries, ``len(self.cells)``."""
         return len(self.cells)
 
     def __repr__(self) -> str:
+        """Return a one-line summary."""
         return (f"Deployment(cells={len(self.cells)}, goal={point_text(self.goal)}, goal_cell={self.goal_cell}, "
                 f"method={self.method!r}, unreachable={len(self.unreachable)})")
 

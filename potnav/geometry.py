@@ -623,6 +623,7 @@ class FreeSpace:
     source: str = "shapely geometry"
 
     def __post_init__(self) -> None:
+        """Validate and normalise the fields."""
         geometry = as_polygonal(self.geometry)
         shapely.prepare(geometry)
         object.__setattr__(self, "geometry", geometry)
@@ -1018,6 +1019,7 @@ class FreeSpace:
         return float(self.geometry.area)
 
     def __repr__(self) -> str:
+        """Return a one-line summary."""
         parts = self.components()
         holes = sum(len(p.interiors) for p in parts)
         cells = "None" if self.cells is None else str(len(self.cells))

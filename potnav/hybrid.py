@@ -319,11 +319,13 @@ class HybridResult:
         return {s: int(np.sum(self.status == s)) for s in HYBRID_STATUSES}
 
     def __repr__(self) -> str:
+        """Return a one-line summary."""
         counts = ", ".join(f"{k}={v}" for k, v in self.counts().items() if v)
         limits = ", ".join(f"{k}={brief(getattr(self, k))}" for k in ("K", "U_max", "V_max", "kind", "save"))
         return f"HybridResult(trajectories={len(self.status)}, {counts or 'none'}, {limits})"
 
     def __len__(self) -> int:
+        """Return the number of entries, ``len(self.status)``."""
         return len(self.status)
 
 

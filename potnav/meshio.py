@@ -206,6 +206,7 @@ class Mesh:
     vertex_neighbours: tuple[np.ndarray, ...]
 
     def __post_init__(self) -> None:
+        """Validate and normalise the fields."""
         xy = np.array(self.vertices, dtype=float)
         if xy.ndim != 2 or xy.shape[1] != 2:
             raise InputError(f"mesh vertices must have shape (V, 2), got {xy.shape}")
@@ -244,6 +245,7 @@ class Mesh:
         object.__setattr__(self, "vertex_neighbours", v_nbrs)
 
     def __eq__(self, other: object) -> bool:
+        """Compare by value with ``other``."""
         if not isinstance(other, Mesh):
             return NotImplemented
         return bool(

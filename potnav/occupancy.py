@@ -120,6 +120,7 @@ class OccupancyGrid:
     files: tuple[tuple[str, str], ...] = ()
 
     def __post_init__(self) -> None:
+        """Validate and normalise the fields."""
         cells = np.array(self.cells, dtype=np.int8)
         if cells.ndim != 2 or 0 in cells.shape:
             raise InputError(f"an occupancy grid must be a non-empty 2-d array, got shape {cells.shape}")

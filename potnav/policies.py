@@ -84,6 +84,7 @@ class KinematicPolicy:
     order: ClassVar[int] = 1
 
     def __post_init__(self) -> None:
+        """Validate and normalise the fields."""
         _check_kind(self.kind)
 
     def velocity(self, cell, q) -> np.ndarray:
@@ -120,6 +121,7 @@ class NominalPolicy:
     order: ClassVar[int] = 2
 
     def __post_init__(self) -> None:
+        """Validate and normalise the fields."""
         _check_kind(self.kind)
         if not (np.isfinite(self.K) and self.K > 0):
             raise InputError(f"K must be positive and finite, got {self.K}")

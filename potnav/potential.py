@@ -144,6 +144,7 @@ class OutletPotential(_PointMethods):
     V_b: float = 1.0
 
     def __post_init__(self):
+        """Validate and normalise the fields."""
         a0 = as_real(self.alpha0, name="alpha0")
         a1 = as_real(self.alpha1, name="alpha1")
         vb = as_real(self.V_b, name="V_b", positive=True)
@@ -255,6 +256,7 @@ class GoalPotential(_PointMethods):
     c: np.ndarray
 
     def __post_init__(self):
+        """Validate and normalise the fields."""
         try:
             c = np.array(self.c, dtype=float)
         except (TypeError, ValueError) as exc:

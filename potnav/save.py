@@ -301,6 +301,7 @@ class SavePolicy(_SecondOrder):
     rest_speed: float = 0.0
 
     def __post_init__(self) -> None:
+        """Validate and normalise the fields."""
         object.__setattr__(self, "U_max", as_real(self.U_max, name="U_max", positive=True))
         eps = as_real(self.rest_speed, name="rest_speed")
         if eps < 0:
@@ -359,6 +360,7 @@ class SteeringSavePolicy(_SecondOrder):
     rest_speed: float = 0.0
 
     def __post_init__(self) -> None:
+        """Validate and normalise the fields."""
         object.__setattr__(self, "U_max", as_real(self.U_max, name="U_max", positive=True))
         object.__setattr__(self, "rho", as_real(self.rho, name="rho", positive=True))
         for name in ("beta", "rest_speed"):
@@ -418,6 +420,7 @@ class IntermediatePolicy(_SecondOrder):
     e_small: float = 1e-3
 
     def __post_init__(self) -> None:
+        """Validate and normalise the fields."""
         object.__setattr__(self, "U_max", as_real(self.U_max, name="U_max", positive=True))
         object.__setattr__(self, "e_small", as_real(self.e_small, name="e_small", positive=True))
         if self.kind not in FIELD_KINDS:
@@ -639,6 +642,7 @@ class CurvatureSpeed:
     grad_method: str = "differences"
 
     def __post_init__(self) -> None:
+        """Validate and normalise the fields."""
         for name in ("U_max", "V_max", "c"):
             object.__setattr__(self, name, as_real(getattr(self, name), name=name, positive=True))
         if self.grad_method not in ("differences", "exact"):

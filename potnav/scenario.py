@@ -77,6 +77,7 @@ class Scenarios:
     source: str
 
     def __len__(self) -> int:
+        """Return the number of entries, ``len(self.optimal)``."""
         return len(self.optimal)
 
     def points(self, *, frame: str = "grid") -> tuple[np.ndarray, np.ndarray]:
@@ -214,6 +215,7 @@ class ScenarioRun:
     mode: str
 
     def __len__(self) -> int:
+        """Return the number of entries, ``len(self.status)``."""
         return len(self.status)
 
     def summary(self) -> dict:

@@ -119,9 +119,11 @@ class SimulationResult:
         return {s: int(np.sum(self.status == s)) for s in TRAJECTORY_STATUSES}
 
     def __len__(self) -> int:
+        """Return the number of entries, ``len(self.status)``."""
         return len(self.status)
 
     def __repr__(self) -> str:
+        """Return a one-line summary."""
         counts = ", ".join(f"{k}={v}" for k, v in self.counts().items() if v)
         return f"SimulationResult(trajectories={len(self)}, {counts or 'none'}, recorded={self.t is not None})"
 

@@ -88,6 +88,7 @@ class ConstantSpeed(_FromEvaluate):
     v: float = 1.0
 
     def __post_init__(self):
+        """Validate and normalise the fields."""
         object.__setattr__(self, "v", as_real(self.v, name="v", positive=True))
 
     def evaluate(self, q) -> tuple[np.ndarray, np.ndarray]:
@@ -124,6 +125,7 @@ class CornerSlowdown(_FromEvaluate):
     vertices: np.ndarray
 
     def __post_init__(self):
+        """Validate and normalise the fields."""
         object.__setattr__(self, "v_max", as_real(self.v_max, name="v_max", positive=True))
         object.__setattr__(self, "radius", as_real(self.radius, name="radius", positive=True))
         try:

@@ -40,6 +40,7 @@ class Progress:
         self._done = 0
 
     def __enter__(self) -> "Progress":
+        """Return this progress display."""
         return self
 
     def update(self, done: int, total: int | None = None) -> None:
@@ -61,6 +62,7 @@ class Progress:
                 self.stream.write(f"{self.label}: {self._done}/{self.total} ({time.monotonic() - self._t0:.1f} s)\n")
 
     def __exit__(self, *exc) -> None:
+        """End the progress line (a newline on a terminal)."""
         if self.enabled and self.tty and time.monotonic() - self._t0 >= self.delay:
             self.stream.write("\n")
             self.stream.flush()

@@ -165,6 +165,7 @@ class CheckResult:
     cells: tuple = ()
 
     def __post_init__(self) -> None:
+        """Validate and normalise the fields."""
         object.__setattr__(self, "status", Status.parse(self.status))
         object.__setattr__(self, "evidence", MappingProxyType(plain(dict(self.evidence))))
         object.__setattr__(self, "cells", tuple(int(c) for c in self.cells))

@@ -185,6 +185,7 @@ class EDecayCertificate:
     extra: MappingProxyType = field(default_factory=lambda: MappingProxyType({}))
 
     def __post_init__(self):
+        """Validate and normalise the fields."""
         object.__setattr__(self, "status", Status.parse(self.status))
         for n in ("levels", "m_lo", "m_found", "found_q"):
             object.__setattr__(self, n, readonly(getattr(self, n), dtype=float))

@@ -167,6 +167,7 @@ class GainBound:
     extra: MappingProxyType = field(default_factory=lambda: MappingProxyType({}))
 
     def __post_init__(self):
+        """Validate and normalise the fields."""
         object.__setattr__(self, "status", Status.parse(self.status))
         object.__setattr__(self, "domain", MappingProxyType(dict(self.domain)))
         object.__setattr__(self, "extra", MappingProxyType(dict(self.extra)))

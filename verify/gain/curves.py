@@ -48,6 +48,7 @@ class GainCurve:
     unbounded: bool
 
     def __post_init__(self):
+        """Validate and normalise the fields."""
         for n in ("values", "K_min", "K_found"):
             a = np.array(getattr(self, n), dtype=float)
             a.setflags(write=False)
@@ -156,6 +157,7 @@ class GainMap:
     label: str = "estimate"
 
     def __post_init__(self):
+        """Validate and normalise the fields."""
         for n in ("x", "y", "K"):
             a = np.array(getattr(self, n), dtype=float)
             a.setflags(write=False)

@@ -121,6 +121,7 @@ class Interval:
     hi: np.ndarray
 
     def __post_init__(self):
+        """Validate and normalise the fields."""
         for name in ("lo", "hi"):
             a = getattr(self, name)
             if not isinstance(a, np.ndarray):
@@ -180,9 +181,11 @@ class Interval:
 
     # ---------------------------------------------------------- arithmetic
     def __neg__(self) -> Interval:
+        """Return the negation."""
         return Interval(-self.hi, -self.lo)
 
     def __add__(self, other) -> Interval:
+        """Return the sum with ``other``."""
         if isinstance(other, GradInterval):
             return NotImplemented
         o = self._coerce(other)
@@ -191,17 +194,20 @@ class Interval:
     __radd__ = __add__
 
     def __sub__(self, other) -> Interval:
+        """Return the difference ``self - other``."""
         if isinstance(other, GradInterval):
             return NotImplemented
         o = self._coerce(other)
         return Interval(*_fix(round_down(self.lo - o.hi), round_up(self.hi - o.lo)))
 
     def __rsub__(self, other) -> Interval:
+        """Return the difference ``other - self``."""
         if isinstance(other, GradInterval):
             return NotImplemented
         return self._coerce(other) - self
 
     def __mul__(self, other) -> Interval:
+        """Return the product with ``other``."""
         if isinstance(other, GradInterval):
             return NotImplemented
         if not isinstance(other, Interval) and np.ndim(other) == 0:
@@ -230,6 +236,7 @@ class Interval:
         return Interval(*_fix(lo, hi))
 
     def __truediv__(self, other) -> Interval:
+        """Return the quotient ``self / other``."""
         if isinstance(other, GradInterval):
             return NotImplemented
         if not isinstance(other, Interval) and np.ndim(other) == 0:
@@ -242,6 +249,7 @@ class Interval:
         return self * self._coerce(other).recip()
 
     def __rtruediv__(self, other) -> Interval:
+        """Return the quotient ``other / self``."""
         if isinstance(other, GradInterval):
             return NotImplemented
         return self._coerce(other) * self.recip()
@@ -320,22 +328,27 @@ class GradInterval:
         return GradInterval(v, (z, z))
 
     def __neg__(self):
+        """Return the negation."""
         return GradInterval(-self.v, (-self.d[0], -self.d[1]))
 
     def __add__(self, other):
+        """Return the sum with ``other``."""
         o = self._c(other)
         return GradInterval(self.v + o.v, (self.d[0] + o.d[0], self.d[1] + o.d[1]))
 
     __radd__ = __add__
 
     def __sub__(self, other):
+        """Return the difference ``self - other``."""
         o = self._c(other)
         return GradInterval(self.v - o.v, (self.d[0] - o.d[0], self.d[1] - o.d[1]))
 
     def __rsub__(self, other):
+        """Return the difference ``other - self``."""
         return self._c(other) - self
 
     def __mul__(self, other):
+        """Return the product with ``other``."""
         if not isinstance(other, (GradInterval, Interval)) and np.ndim(other) == 0:
             return GradInterval(self.v * other, (self.d[0] * other, self.d[1] * other))
         o = self._c(other)
@@ -352,11 +365,13 @@ class GradInterval:
         return GradInterval(r, (self.d[0] * r2, self.d[1] * r2))
 
     def __truediv__(self, other):
+        """Return the quotient ``self / other``."""
         if not isinstance(other, (GradInterval, Interval)) and np.ndim(other) == 0:
             return GradInterval(self.v / other, (self.d[0] / other, self.d[1] / other))
         return self * self._c(other).recip()
 
     def __rtruediv__(self, other):
+        """Return the quotient ``other / self``."""
         return self._c(other) * self.recip()
 
     def square(self):

@@ -167,6 +167,7 @@ class Linear:
     rel: str
 
     def __post_init__(self) -> None:
+        """Validate and normalise the fields."""
         co = tuple(float(c) for c in self.coeffs)
         if len(co) != 4 or not all(math.isfinite(c) for c in co) or not math.isfinite(float(self.const)):
             raise InputError(f"Linear needs 4 finite coefficients and a finite constant, got {self.coeffs}")

@@ -57,9 +57,12 @@ _WEIGHTS = ("midpoint", "centroid")
 
 
 def _flat(polys: list[np.ndarray]):
-    """All vertices ``(V, 2)``, each vertex's polygon ``(V,)``, the next vertex of its polygon and
+    """Give the vertices and faces of the polygons one flat numbering.
+
+    All vertices ``(V, 2)``, each vertex's polygon ``(V,)``, the next vertex of its polygon and
     each polygon's first vertex ``(N,)``; face ``k`` of the flat numbering runs from vertex ``k``
-    to vertex ``nxt[k]``."""
+    to vertex ``nxt[k]``.
+    """
     sizes = np.array([len(p) for p in polys], dtype=np.int64)
     first = np.concatenate([[0], np.cumsum(sizes)[:-1]]).astype(np.int64)
     owner = np.repeat(np.arange(len(polys)), sizes)

@@ -141,8 +141,11 @@ def _squares(lo: np.ndarray, w: float) -> tuple[np.ndarray, ...]:
 
 
 def _maze_edges(W: int, H: int, rng: np.random.Generator, loops: float):
-    """Open edges of a ``W x H`` grid maze: a random spanning tree, plus a ``loops`` fraction of
-    the other edges.  Returns the node pairs ``(e, 2)`` (node ``i + W j``), sorted."""
+    """Return the open edges of a ``W x H`` grid maze.
+
+    Open edges of a ``W x H`` grid maze: a random spanning tree, plus a ``loops`` fraction of
+    the other edges.  Returns the node pairs ``(e, 2)`` (node ``i + W j``), sorted.
+    """
     ids = np.arange(W * H).reshape(H, W)
     pairs = np.concatenate([np.stack([ids[:, :-1].ravel(), ids[:, 1:].ravel()], axis=1),
                             np.stack([ids[:-1, :].ravel(), ids[1:, :].ravel()], axis=1)])

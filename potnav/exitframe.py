@@ -179,7 +179,7 @@ class ExitFrame:
                    **arrays)
 
     def at_exit_vertex(self, x: np.ndarray, y: np.ndarray) -> np.ndarray:
-        """Mask, shape ``(k,)``, of the points that are an exit vertex: the field's singularities.
+        r"""Mask, shape ``(k,)``, of the points that are an exit vertex: the field's singularities.
 
         There :math:`\varphi(q) = E_k`, where the outlet potential's gradient is unbounded and its
         direction depends on the way in: no value of ``X`` or ``DX`` is right (:class:`potnav.cell.Cell`

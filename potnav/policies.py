@@ -148,6 +148,7 @@ class GoalPolicy(NominalPolicy):
     """
 
     def control(self, cell, q, qdot) -> np.ndarray:
+        """Acceleration ``u`` ``(..., 2)`` at states ``(q, qdot)``; the goal cell only, else :class:`InputError`."""
         if not cell.is_goal:
             raise InputError("GoalPolicy applies only to the goal cell")
         return super().control(cell, q, qdot)

@@ -81,11 +81,11 @@ class Scenarios:
         return len(self.optimal)
 
     def points(self, *, frame: str = "grid") -> tuple[np.ndarray, np.ndarray]:
-        """Start and goal points in the map's frame (cell centres), each ``(M, 2)``.
+        r"""Start and goal points in the map's frame (cell centres), each ``(M, 2)``.
 
         Examples
         --------
-        >>> sc = parse_scenarios("version 1\\n0\\tm.map\\t4\\t3\\t0\\t0\\t3\\t2\\t3.4")
+        >>> sc = parse_scenarios("version 1\n0\tm.map\t4\t3\t0\t0\t3\t2\t3.4")
         >>> [p.tolist() for p in sc.points()]
         [[[0.5, 0.5]], [[3.5, 2.5]]]
         >>> [p.tolist() for p in sc.points(frame="y-up")]
@@ -130,7 +130,7 @@ def _fields(line: str, where: str) -> tuple:
 
 
 def parse_scenarios(text: str, *, source: str = "<scen>") -> Scenarios:
-    """Parse the text of a MovingAI ``.scen`` file (module notes); blank lines are skipped.
+    r"""Parse the text of a MovingAI ``.scen`` file (module notes); blank lines are skipped.
 
     Raises
     ------
@@ -141,10 +141,10 @@ def parse_scenarios(text: str, *, source: str = "<scen>") -> Scenarios:
 
     Examples
     --------
-    >>> sc = parse_scenarios("version 1\\n0\\tmaps/a.map\\t49\\t49\\t1\\t11\\t1\\t12\\t1")
+    >>> sc = parse_scenarios("version 1\n0\tmaps/a.map\t49\t49\t1\t11\t1\t12\t1")
     >>> len(sc), sc.start.tolist(), sc.optimal.tolist()
     (1, [[1, 11]], [1.0])
-    >>> parse_scenarios("version 2\\n")
+    >>> parse_scenarios("version 2\n")
     Traceback (most recent call last):
     ...
     potnav.errors.FormatError: <scen>:1: expected the header 'version 1', got 'version 2'

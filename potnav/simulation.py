@@ -260,7 +260,7 @@ def simulate(
         return out
 
     def event(yy, idx):
-        """min over faces of d_f, and distance to the goal ball (inside: >= 0)."""
+        """Return the min over faces of d_f, and the distance to the goal ball (inside: >= 0)."""
         return face_margin(deployment, faces, yy[:, :2], cell[idx], etol=etol)
 
     def resolve(idx, yy, tt):
@@ -540,8 +540,11 @@ def dormand_prince_step(rhs, y0, f0, h, idx, *, rtol: float, atol: float):
 
 
 def _rhs_finite(rhs, y, idx):
-    """``rhs(y, idx)`` on the finite rows of ``y``, NaN on the others (a stage after a non-finite
-    one: the fields refuse non-finite points, the step is rejected by its error instead)."""
+    """Evaluate ``rhs(y, idx)`` on the finite rows of ``y`` only.
+
+    ``rhs(y, idx)`` on the finite rows of ``y``, NaN on the others (a stage after a non-finite
+    one: the fields refuse non-finite points, the step is rejected by its error instead).
+    """
     ok = np.all(np.isfinite(y), axis=1)
     if ok.all():
         return rhs(y, idx)

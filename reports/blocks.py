@@ -33,7 +33,7 @@ def _md_link_text(text: str) -> str:
 
 
 def to_markdown(blocks) -> str:
-    """Return the blocks as Markdown (tables escaped; see :func:`reports.text.md_table`).
+    r"""Return the blocks as Markdown (tables escaped; see :func:`reports.text.md_table`).
 
     Examples
     --------
@@ -42,7 +42,7 @@ def to_markdown(blocks) -> str:
     <BLANKLINE>
     | a | b |
     | --- | --- |
-    | 1 | 2 \\| 3 |
+    | 1 | 2 \| 3 |
     <BLANKLINE>
     """
     out: list[str] = []

@@ -28,7 +28,7 @@ __all__ = ["fuzz_markdown", "render_counterexample", "write_fuzz_report"]
 
 
 def render_counterexample(entry: dict, path) -> None:
-    """Figure of a counterexample: the cell, outlet, path/arrows, and the failing series.
+    r"""Figure of a counterexample: the cell, outlet, path/arrows, and the failing series.
 
     Parameters
     ----------
@@ -46,7 +46,7 @@ def render_counterexample(entry: dict, path) -> None:
     ...                "xlabel": "t", "ylabel": "theta"}}
     >>> render_counterexample(e, d / "x.png")
     >>> (d / "x.png").read_bytes()[:4]
-    b'\\x89PNG'
+    b'\x89PNG'
     """
     ce = entry["counterexample"]
     tr = entry.get("trace") or {}

@@ -51,5 +51,5 @@ def atomic_write_bytes(path, data: bytes) -> Path:
 
 
 def atomic_write_text(path, text: str) -> Path:
-    """Write UTF-8 ``text`` to ``path`` atomically (newline ``\\n``); return the path."""
+    r"""Write UTF-8 ``text`` to ``path`` atomically (newline ``\n``); return the path."""
     return atomic_write_bytes(path, text.encode("utf-8"))

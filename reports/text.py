@@ -101,12 +101,12 @@ def md_escape(text) -> str:
 
 
 def md_table(head, rows) -> list[str]:
-    """Return a Markdown table, every cell escaped (the same column count on every row).
+    r"""Return a Markdown table, every cell escaped (the same column count on every row).
 
     Examples
     --------
     >>> md_table(("a", "b"), [("1", "x | y")])
-    ['| a | b |', '| --- | --- |', '| 1 | x \\\\| y |']
+    ['| a | b |', '| --- | --- |', '| 1 | x \\| y |']
     """
     head = tuple(head)
     lines = ["| " + " | ".join(md_escape(h) for h in head) + " |", "| " + " | ".join("---" for _ in head) + " |"]

@@ -1,4 +1,4 @@
-r"""The verdict of a certificate: does this deployment, with this K (and these limits), do its job?
+r"""The verdict of a certificate: whether this deployment, with this K (and these limits), does its job.
 
 A pure function of the certificate document (plain data) and, when the document does not
 record them, the deployment's gain ``K`` and field kind.
@@ -175,7 +175,7 @@ def _headline(v: dict) -> str:
 
 
 def verdict(certificate: dict, *, K: float | None = None, field_kind: str | None = None) -> dict:
-    """Answer what a user asks of a certificate: does the deployment, with its K and limits, do its job?
+    """Answer what a user asks of a certificate: whether the deployment, with its K and limits, does its job.
 
     Parameters
     ----------

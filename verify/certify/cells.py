@@ -200,6 +200,16 @@ def cell_gain(vertices, outlet, goal, params: dict, *, kind: str, seed: int = 0,
 
 
 def gain_check(i: int, g: dict) -> CheckResult:
+    """Return cell ``i``'s ``gain.orientation`` check from its gain result ``g`` (plain data).
+
+    Parameters
+    ----------
+    i : int
+        The cell's index.
+    g : dict
+        The cell's gain bound as plain data: ``status``, ``method``, ``K_min``, ``K_found``,
+        ``gap``, ``field``, ``domain``, ``seconds`` and, without a bound, ``message``.
+    """
     status = Status.parse(g["status"])
     msg = (f"K_min = {g['K_min']:.6g} (falsifier {g['K_found']:.6g}, gap {g['gap']:.2%}) on the stated domain"
            if isinstance(g["K_min"], float) else g["message"])

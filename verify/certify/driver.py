@@ -71,8 +71,11 @@ def load_input(path, *, goal=None, method: str = "auto") -> tuple[DeploymentSpec
 
 
 def _load(path, *, goal=None, method: str = "auto", progress=None, map_options=None):
-    """:func:`load_input`, the cells of the components not connected to the goal (a free space's), and the
-    map's provenance (:func:`potnav.mapload.load_map`; None unless a grid or ``map_options`` were read)."""
+    """Load a deployment spec with its unreachable cells and the map's provenance.
+
+    :func:`load_input`, the cells of the components not connected to the goal (a free space's), and the
+    map's provenance (:func:`potnav.mapload.load_map`; None unless a grid or ``map_options`` were read).
+    """
     path = Path(path)
     map_options = {k: v for k, v in (map_options or {}).items() if v is not None}
     if looks_like_deployment_file(path):

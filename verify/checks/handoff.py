@@ -1,4 +1,4 @@
-r"""Hand-offs (MATH §5): do the states leaving a cell through its outlet lie in the target's domains?
+r"""Hand-offs (MATH §5): whether the states leaving a cell through its outlet lie in the target's domains.
 
 The paper's "biggest challenge": states leaving cell ``i`` through its outlet must lie in the
 savable set (or a higher domain) of its target ``j``.  :func:`check_handoffs` proves it from
@@ -472,7 +472,7 @@ def check_handoffs(deployment, *, U_max: float, V_max: float, K: float = 20.0, k
                    seed: int = 0, confidence: float = 0.99, angle_slack: float = 0.0,
                    directions: dict | None = None, speed_bound: str = "V_max",
                    n_pieces: int = 16, exclude_max: float = 0.01, tol: float = 1e-9) -> list[CheckResult]:
-    r"""Do states leaving each cell through its outlet lie in the target's braking savable set?
+    r"""Decide whether states leaving each cell through its outlet lie in the target's braking savable set.
 
     For cell ``i`` with target ``j``: the states are ``q`` on the outlet segment
     :math:`[a, b]` and :math:`\dot q = s\,w`, :math:`0 \le s \le V_{\max}`, with direction

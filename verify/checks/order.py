@@ -267,10 +267,13 @@ def _overlapping_pairs(cells, suspects, convex_ok) -> list[list[int]]:
 
 
 def _defect_width(pieces, cells, parts, atol: float) -> tuple[float, bool]:
-    """Tolerance mode (floats): the faces of the arrangement of the non-cancelling pieces where the
+    """Decide, with tolerance, whether the cell-count defects are thin.
+
+    Tolerance mode (floats): the faces of the arrangement of the non-cancelling pieces where the
     cell count differs from the free space, and whether each one's largest inscribed circle has
     radius ``<= atol`` (shapely, to ``atol / 10``).  Returns the largest radius and the verdict;
-    no such face found is not thin (never proven by default)."""
+    no such face found is not thin (never proven by default).
+    """
     lines = shapely.linestrings([np.asarray(p.segment, float) for p in pieces])
     faces = shapely.get_parts(shapely.polygonize(shapely.get_parts(shapely.union_all(lines))))
     if not len(faces):

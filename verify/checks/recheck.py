@@ -203,8 +203,11 @@ def _edges(ring, weight, owner):
 
 
 def _unmatched(lines: dict, *, keep: int = 3) -> tuple[list, int]:
-    """Pieces of positive length where the net multiplicity is not 0: the first ``keep`` as
-    ``(P, Q, net, cells)`` and how many there are."""
+    """Return the pieces of non-zero net multiplicity.
+
+    Pieces of positive length where the net multiplicity is not 0: the first ``keep`` as
+    ``(P, Q, net, cells)`` and how many there are.
+    """
     out, count = [], 0
     for segs in lines.values():
         events, where = {}, {}
@@ -489,8 +492,11 @@ def _reals(v, what: str) -> list:
 
 
 def _cos_lo(e, E2: Fraction, R) -> Fraction:
-    r"""Lower bound of :math:`\min n^Tw` over the directions ``w`` of the rectangle ``R`` (``n`` = ``e``'s left
-    normal): ``-1`` if ``R`` meets the closed ray of ``-n`` (or is not finite), else the worst corner."""
+    r"""Return a lower bound of :math:`\min n^Tw` over the rectangle ``R``.
+
+    Lower bound of :math:`\min n^Tw` over the directions ``w`` of the rectangle ``R`` (``n`` = ``e``'s left
+    normal): ``-1`` if ``R`` meets the closed ray of ``-n`` (or is not finite), else the worst corner.
+    """
     if not all(map(math.isfinite, R)):
         return Fraction(-1)
     lam = [-math.inf, math.inf]  # {lam : lam (-e_1, e_0) in R}, exactly
@@ -660,8 +666,11 @@ def _gram_constraint(E: list, basis: int, target: list, p: list, upper: list, ei
 
 
 def _face_gap(g: list, E: list, cell: list, center: list, scale: float) -> Fraction:
-    """Largest ``|g(z(v))| * scale`` at the ends of the cell face best matched by affine ``g`` (map units), or
-    ``-1`` if ``g`` is not affine in the position or not positive at the vertex mean."""
+    """Return the largest gap of affine ``g`` at the ends of its cell face.
+
+    Largest ``|g(z(v))| * scale`` at the ends of the cell face best matched by affine ``g`` (map units), or
+    ``-1`` if ``g`` is not affine in the position or not positive at the vertex mean.
+    """
     idx = {e: k for k, e in enumerate(E)}
     if any(c for e, c in zip(E, g) if e not in ((0, 0, 0, 0), (1, 0, 0, 0), (0, 1, 0, 0))):
         return Fraction(-1)

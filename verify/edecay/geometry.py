@@ -38,12 +38,9 @@ def unit_exit_certified(cell, q, qdot, *, K: float, rel_margin: float = 1e-9) ->
 
     Closed loop :math:`\ddot q = K(\hat X - \dot q) + D\hat X\,\dot q`, so with
     :math:`e = \dot q - \hat X`, :math:`|e(t)| = |e_0|e^{-Kt}`, and
-    :math:`\dot\gamma = 
-abla\gamma^T\dot q = -|X|(1 + \hat X^Te)` (:math:`
-abla\gamma = -X`).
+    :math:`\dot\gamma = \nabla\gamma^T\dot q = -|X|(1 + \hat X^Te)` (:math:`\nabla\gamma = -X`).
     *Proof.*  Let :math:`t_1 = \max(0, \ln|e_0|/K)`.  For :math:`t > t_1`, :math:`|e| < 1`, so
-    :math:`\dot\gamma < 0` wherever :math:`X 
-e 0` (every point of the open cell).  On
+    :math:`\dot\gamma < 0` wherever :math:`X \ne 0` (every point of the open cell).  On
     :math:`[0, t_1]`, :math:`|\dot q| \le 1 + |e_0|e^{-Kt}`, so the path stays within distance
 
     .. math::

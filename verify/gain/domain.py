@@ -19,7 +19,9 @@ __all__ = ['check_domain', 'domain_dict', 'domain_sectors', 'empty_domain_error'
 
 # ------------------------------------------------------------------- the domain
 def omega_contains(cell, q, *, delta: float, goal_delta: float | None = None) -> np.ndarray:
-    r"""Whether ``q`` lies in the closed cell, at least ``delta`` from every vertex and, in the
+    r"""Test membership of ``q`` in the domain :math:`\Omega`.
+
+    Whether ``q`` lies in the closed cell, at least ``delta`` from every vertex and, in the
     goal cell, at least ``goal_delta`` from the goal.
 
     Parameters
@@ -55,8 +57,11 @@ def omega_contains(cell, q, *, delta: float, goal_delta: float | None = None) ->
 
 
 def check_domain(cell, delta, theta_lo, theta_hi, speed_ratio, kind, goal_delta=None):
-    """Return the validated ``(delta, theta_lo, theta_hi, s_lo, s_hi, goal_delta)``; ``goal_delta`` is ``None``
-    for outlet cells and defaults to ``delta`` in the goal cell."""
+    """Validate the domain parameters.
+
+    The validated ``(delta, theta_lo, theta_hi, s_lo, s_hi, goal_delta)``; ``goal_delta`` is ``None``
+    for outlet cells and defaults to ``delta`` in the goal cell.
+    """
     if kind not in ("gradient", "unit", "speed"):
         raise InputError(f"kind must be 'gradient', 'unit' or 'speed', got {kind!r}")
     delta = as_real(delta, name="delta", positive=True)
@@ -96,6 +101,19 @@ def no_interval_reason(cell, kind) -> str:
 
 
 def domain_dict(delta, theta_lo, theta_hi, s_lo, s_hi, goal_delta) -> dict:
+    """Return the validated domain parameters as plain data (``goal_delta`` only when given).
+
+    Parameters
+    ----------
+    delta : float
+        Distance kept from every vertex.
+    theta_lo, theta_hi : float
+        Range of the velocity angle fraction.
+    s_lo, s_hi : float
+        Range of the speed ratio.
+    goal_delta : float or None
+        Distance kept from the goal in the goal cell.
+    """
     d = {"delta": delta, "theta_lo": theta_lo, "theta_hi": theta_hi, "speed_ratio": [s_lo, s_hi]}
     if goal_delta is not None:
         d["goal_delta"] = goal_delta

@@ -101,7 +101,7 @@ class ReferenceField:
         return mp.mpf(float(q[0])), mp.mpf(float(q[1]))
 
     def potential(self, q) -> float:
-        """:math:`\\gamma(q)` rounded to a float; ``q`` of shape ``(2,)``."""
+        r""":math:`\gamma(q)` rounded to a float; ``q`` of shape ``(2,)``."""
         with mp.workdps(self.dps):
             return float(self._gamma(*self._point(q)))
 

@@ -177,6 +177,19 @@ def ratio_at(cell, q, theta, s, sigma, *, kind: str = "gradient") -> np.ndarray:
 
 
 def velocity_at(X, theta, s, sigma):
+    r"""Return the velocities ``(..., 2)``: ``X`` turned by ``sigma * theta`` and scaled by ``s``.
+
+    Parameters
+    ----------
+    X : array_like
+        Field vectors ``(..., 2)``.
+    theta : array_like
+        Turning angles (radians), broadcast with ``X[..., 0]``.
+    s : array_like
+        Speed ratios, broadcast likewise.
+    sigma : array_like
+        Turning signs (``+1`` or ``-1``), broadcast likewise.
+    """
     ang = np.asarray(sigma, dtype=float) * np.asarray(theta, dtype=float)
     ca, sa = np.cos(ang), np.sin(ang)
     s = np.asarray(s, dtype=float)

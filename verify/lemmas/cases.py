@@ -75,6 +75,13 @@ class ClaimResult:
 
 
 def invalid(reason: str) -> ClaimResult:
+    """Return the result of a case outside the claim's hypotheses (skipped, with its reason).
+
+    Parameters
+    ----------
+    reason : str
+        Why the case is not valid.
+    """
     return ClaimResult(holds=True, valid=False, numbers={"reason": reason})
 
 

@@ -286,7 +286,9 @@ def eta_fd(cell, q, qd, *, K: float, h: float, kind: str) -> float:
 @evaluable
 def check_lemma_3_3_certified(case: Case, *, construction: Construction = PAPER, margin: float = 1.01,
                               kind: str = "gradient", gain=None) -> ClaimResult:
-    r"""Corrected Lemma 3.3 (certified by :mod:`verify.gain.bound`): for :math:`K > K_{min}(\Omega)`,
+    r"""Check the corrected Lemma 3.3 on the case's states.
+
+    Corrected Lemma 3.3 (certified by :mod:`verify.gain.bound`): for :math:`K > K_{min}(\Omega)`,
     :math:`\dot\eta_u < 0` at every state of :math:`\Omega`.
 
     ``case.extra`` holds the states, each ``(point, theta_frac, s_frac, sigma)`` with

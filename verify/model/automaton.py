@@ -138,6 +138,13 @@ def policy_flow_class(policy: str) -> str:
 
 # ----------------------------------------------------------------- data model
 def format_number(v: float) -> str:
+    """Return the shortest text that reads back as the float ``v`` (``repr``).
+
+    Parameters
+    ----------
+    v : float
+        The number.
+    """
     return repr(float(v))
 
 

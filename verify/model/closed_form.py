@@ -232,7 +232,7 @@ class _Builder:
         return s
 
     def dir(self, expr):
-        """Directional derivative :math:`\\partial_v` of an expression in ``x, y`` and named symbols."""
+        r"""Directional derivative :math:`\partial_v` of an expression in ``x, y`` and named symbols."""
         out = sp.diff(expr, _x) * _vx + sp.diff(expr, _y) * _vy
         for s in expr.free_symbols & set(self.dirs):
             out = out + sp.diff(expr, s) * self.dirs[s]

@@ -325,6 +325,17 @@ def evaluate_condition(text: str, state, *, functions: dict | None = None, tol: 
 
 
 def relation_holds(d, rel: str, tol: float):
+    """Return whether ``d REL 0`` holds up to ``tol`` (in the lenient direction), elementwise.
+
+    Parameters
+    ----------
+    d : array_like
+        Left-hand sides minus right-hand sides.
+    rel : str
+        One of ``>=``, ``>``, ``==``, ``<=``, ``<``.
+    tol : float
+        Allowed violation.
+    """
     if rel == ">=":
         return d >= -tol
     if rel == ">":

@@ -354,8 +354,11 @@ def _point(inst: str, loc: str, state) -> str:
 
 
 def _default_initial(inst: str, locs: list, dep, V_max) -> str:
-    """Each cell's bounding box in every location (the invariants select): at rest, or in Save
-    with ``|vx|, |vy| <= 2 V_max`` (at rest the intermediate domain holds)."""
+    """Return the default initial set: each cell's box in every location.
+
+    Each cell's bounding box in every location (the invariants select): at rest, or in Save
+    with ``|vx|, |vy| <= 2 V_max`` (at rest the intermediate domain holds).
+    """
     parts = []
     for loc in locs:
         lo, hi = np.min(dep.cells[loc.mode.cell].vertices, axis=0), np.max(dep.cells[loc.mode.cell].vertices, axis=0)

@@ -442,9 +442,12 @@ def _floats(a) -> str:
 
 
 def _gram_entry(est: SOSEstimate) -> dict:
-    r"""Return the data :mod:`verify.checks.recheck` re-decides containment from: ``exponents`` (``"a,b,c,d;..."``),
+    r"""Return the Gram data of an estimate as exact strings.
+
+    The data :mod:`verify.checks.recheck` re-decides containment from: ``exponents`` (``"a,b,c,d;..."``),
     the frame (``center``, ``scale``, ``V_max``), ``p`` and ``targets`` over the exponents and the upper
-    triangles (row-major) of the Gram matrices on the exponents of degree ``<= degree/2``, as strings."""
+    triangles (row-major) of the Gram matrices on the exponents of degree ``<= degree/2``, as strings.
+    """
     iu = np.triu_indices(est.grams[0].shape[0])
     return {"exponents": ";".join(",".join(str(int(v)) for v in e) for e in est.exponents),
             "center": est.center.tolist(), "scale": est.scale, "V_max": est.V_max, "p": _floats(est.coefficients),

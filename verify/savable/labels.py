@@ -111,9 +111,11 @@ class OnCell:
 
     @property
     def order(self) -> int:
+        """The policy's order."""
         return self.policy.order
 
     def rhs(self, cell, y):
+        """Right-hand side ``(m, 4)`` of the policy at states ``y`` ``(m, 4)``, ``twin`` read as ``cell``."""
         return self.policy.rhs(self.cell if cell is self.twin else cell, y)
 
 

@@ -291,7 +291,7 @@ def _classify(status: str, rechecks_ok: bool) -> str:
 
 def sos_feasible(terms: dict, *, nvars: int, solver: str = "CLARABEL", eig_tol: float = 1e-7,
                  res_tol: float = 1e-6) -> SOSResult:
-    r"""Is the polynomial ``terms`` (``{exponent: coefficient}``) a sum of squares?
+    r"""Decide whether the polynomial ``terms`` (``{exponent: coefficient}``) is a sum of squares.
 
     Solves the Gram feasibility problem on the full basis of degree ``<= deg/2`` (odd
     degree: infeasible without solving) and rechecks the answer.

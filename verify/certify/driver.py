@@ -37,8 +37,6 @@ import shapely
 from potnav.deployment import deploy
 from potnav.errors import InputError
 from potnav.mapload import is_grid_path, load_map
-from potnav.polygon import face_frame, polygon_area, shortest_face
-from potnav.geometry import FreeSpace
 from reports.io import atomic_write_text
 from verify.model.certificate_schema import validate_certificate, write_certificate_schema
 from verify.model.deployfile import DeploymentSpec, looks_like_deployment_file

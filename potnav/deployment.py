@@ -424,6 +424,8 @@ class Deployment:
         Parameters
         ----------
         q : array_like (..., 2)
+        tol : float, keyword-only
+            Growth of each closed cell (map units, ``>= 0``).
 
         Returns
         -------

@@ -106,6 +106,10 @@ def plot_cell_levels(vertices, grid_x, grid_y, gamma, disk_x, disk_y, gamma_d, *
         Outlet face index (drawn thick).
     path : path-like
         PNG output.
+    levels : int, keyword-only
+        Number of level sets, shared by both panels.
+    title : str, keyword-only
+        Figure title (none if empty).
     """
     v = np.asarray(vertices, dtype=float)
     fig, (a0, a1) = new_figure(2, size=(5.0, 4.6), layout="constrained")
@@ -157,6 +161,12 @@ def plot_paths(components, cells, paths, *, starts=(), goal=None, background=(),
         Marked "x".
     background : list of (k, 2) arrays
         Light curves (integral curves of the field).
+    path : path-like, keyword-only
+        PNG output.
+    title : str, keyword-only
+        Axes title (none if empty).
+    path_color, background_color : matplotlib colour, keyword-only
+        Colours of ``paths`` and of ``background``.
     """
     fig, (ax,) = new_figure(1, size=(8.6, 5.8), layout="constrained")
     draw_free_space(ax, components, cells)
@@ -212,6 +222,7 @@ def plot_mode_paths(components, cells, paths, ranks, *, statuses=(), starts=(), 
         segment ``i`` takes the rank of its end point ``i + 1``.
     statuses : list of str
         End status per trajectory; ends other than ``reached_goal`` are marked and labelled.
+    starts, goal, path, title : as :func:`plot_paths`
     """
     fig, (ax,) = new_figure(1, size=(8.8, 5.8), layout="constrained")
     draw_free_space(ax, components, cells)

@@ -73,6 +73,10 @@ def plot_scenarios(optimal, length, status, time, *, path, title: str = "", unit
     status : sequence of str (M,)
     path : path-like, keyword-only
         PNG to write.
+    title : str, keyword-only
+        Figure title (none if empty).
+    units : str, keyword-only
+        Length unit in the axis labels.
     """
     optimal, length, time = (np.asarray(a, dtype=float) for a in (optimal, length, time))
     ok = np.array([s == "reached_goal" for s in status], dtype=bool)

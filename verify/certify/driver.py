@@ -256,6 +256,8 @@ def certify(path, *, goal=None, method: str = "auto", K: float = 20.0, V_max: fl
         grid or any of them the document's ``inputs.map`` records the map's files and options.
     goal : (2,) array_like, optional
         Required for a free space.
+    method : {"auto", "given", "hm", "optimal", "triangles"}, keyword-only
+        Decomposition of a free space (auto: the mesh's own cells, else hm).
     executor : concurrent.futures.Executor, optional
         Runs the per-cell checks (default: :func:`verify.workers.process_pool`).
     jobs : int, optional, keyword-only

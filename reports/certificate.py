@@ -244,8 +244,17 @@ def report_blocks(doc: dict, *, K: float | None = None, field_kind: str | None =
                   figures: bool = True) -> list[tuple]:
     """Return the report's content as blocks (:mod:`reports.blocks`): verdict first, then the details.
 
-    ``artefacts`` are file names beside the report to link (see :func:`artefacts_in`);
-    ``figures`` says whether :data:`RENDERED_FIGURES` are drawn (and linked).
+    Parameters
+    ----------
+    doc : dict
+        The certificate document (plain data).
+    K, field_kind : float, str, optional, keyword-only
+        The deployment's gain and field kind for the verdict (:func:`reports.verdict.verdict`);
+        None: those the document records.
+    artefacts : sequence of str, keyword-only
+        File names beside the report to link (see :func:`artefacts_in`).
+    figures : bool, keyword-only
+        Whether :data:`RENDERED_FIGURES` are drawn (and linked).
     """
     v = verdict(doc, K=K, field_kind=field_kind)
     inp = doc["inputs"]
@@ -272,8 +281,14 @@ def report_blocks(doc: dict, *, K: float | None = None, field_kind: str | None =
     return out
 
 
-def render_markdown(doc: dict, **options) -> str:
-    """Return the certificate as Markdown (options of :func:`report_blocks`).
+def render_markdown(doc: dict, *, K: float | None = None, field_kind: str | None = None, artefacts=(),
+                    figures: bool = True) -> str:
+    """Return the certificate as Markdown.
+
+    Parameters
+    ----------
+    doc, K, field_kind, artefacts, figures
+        As :func:`report_blocks`.
 
     Examples
     --------
@@ -282,12 +297,20 @@ def render_markdown(doc: dict, **options) -> str:
     >>> render_markdown(doc).splitlines()[0]
     '# potnav certificate: m.wkt'
     """
-    return to_markdown(report_blocks(doc, **options))
+    return to_markdown(report_blocks(doc, K=K, field_kind=field_kind, artefacts=artefacts, figures=figures))
 
 
-def render_html(doc: dict, **options) -> str:
-    """Return the certificate as a standalone HTML page with everything the Markdown has."""
-    return to_html(report_blocks(doc, **options), title=f"potnav certificate: {doc['inputs']['path']}")
+def render_html(doc: dict, *, K: float | None = None, field_kind: str | None = None, artefacts=(),
+                figures: bool = True) -> str:
+    """Return the certificate as a standalone HTML page with everything the Markdown has.
+
+    Parameters
+    ----------
+    doc, K, field_kind, artefacts, figures
+        As :func:`report_blocks`.
+    """
+    blocks = report_blocks(doc, K=K, field_kind=field_kind, artefacts=artefacts, figures=figures)
+    return to_html(blocks, title=f"potnav certificate: {doc['inputs']['path']}")
 
 
 def _map_layers(doc: dict):

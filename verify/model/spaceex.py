@@ -561,8 +561,26 @@ def to_spaceex(
                          len(trans), float(time_horizon))
 
 
-def write_spaceex(automaton: Automaton, deployment, stem, **options) -> tuple[Path, Path]:
-    """Write ``<stem>.xml`` and ``<stem>.cfg``; options as :func:`to_spaceex`.
+def write_spaceex(automaton: Automaton, deployment, stem, *, starts=None, start_velocities=None,
+                  forbidden_modes=None, scenario: str = "supp", time_horizon: float | None = None,
+                  horizon_margin: float = 1.5, sampling_time: float = 0.01,
+                  iter_max: int | None = None) -> tuple[Path, Path]:
+    """Write ``<stem>.xml`` and ``<stem>.cfg`` of :func:`to_spaceex`.
+
+    Parameters
+    ----------
+    automaton, deployment : as :func:`to_spaceex`
+    stem : path-like
+        The two files' path without suffix.
+    starts, start_velocities, forbidden_modes, scenario, time_horizon : keyword-only
+        As :func:`to_spaceex`.
+    horizon_margin, sampling_time, iter_max : keyword-only
+        As :func:`to_spaceex`.
+
+    Returns
+    -------
+    (Path, Path)
+        The XML and cfg files.
 
     Examples
     --------
@@ -576,7 +594,9 @@ def write_spaceex(automaton: Automaton, deployment, stem, **options) -> tuple[Pa
     ...     len(parse_spaceex(x.read_text(), c.read_text()).transitions)
     2
     """
-    ex = to_spaceex(automaton, deployment, **options)
+    ex = to_spaceex(automaton, deployment, starts=starts, start_velocities=start_velocities,
+                    forbidden_modes=forbidden_modes, scenario=scenario, time_horizon=time_horizon,
+                    horizon_margin=horizon_margin, sampling_time=sampling_time, iter_max=iter_max)
     stem = Path(stem)
     xml_path, cfg_path = stem.with_suffix(".xml"), stem.with_suffix(".cfg")
     atomic_write_text(xml_path, ex.xml)

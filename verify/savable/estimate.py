@@ -239,7 +239,7 @@ def fit_savable_sos(cell, q, qdot, labels, *, V_max: float, degree: int = 4, mar
         cons.append(Phi[~labels] @ pc <= -float(margin))
     obj = cp.sum(cp.minimum(Phi[labels] @ pc, 0)) if labels.any() else cp.Constant(0.0)
     prob = cp.Problem(cp.Maximize(obj), cons)
-    status, secs = solve_problem(prob, solver=solver, **(solver_options or {}))
+    status, secs = solve_problem(prob, solver=solver, solver_options=solver_options)
     L1 = len(targets)
     me = np.full(L1, np.nan)
     rs = np.full(L1, np.nan)

@@ -220,7 +220,7 @@ def recheck_gram(Q, target, A) -> tuple[float, float]:
 _SOLVE_LOCK = threading.Lock()
 
 
-def solve_problem(problem, *, solver: str = "CLARABEL", **options) -> tuple[str, float]:
+def solve_problem(problem, *, solver: str = "CLARABEL", solver_options: dict | None = None) -> tuple[str, float]:
     """Solve a cvxpy problem with Clarabel or SCS; ``(status, seconds)``.
 
     Solver errors are reported as status ``"solver_error"`` (never raised).  Warnings from
@@ -228,6 +228,14 @@ def solve_problem(problem, *, solver: str = "CLARABEL", **options) -> tuple[str,
     changes process-wide state, so solves are serialized by a lock: with several threads (a
     thread-pool executor) one thread's exit would otherwise restore the filters while another
     is still solving, and its warning would escape.
+
+    Parameters
+    ----------
+    problem : cvxpy.Problem
+    solver : {"CLARABEL", "SCS"}, keyword-only
+        Case-insensitive.
+    solver_options : dict, optional, keyword-only
+        Passed to :meth:`cvxpy.Problem.solve` (the solver's own settings).
     """
     import cvxpy as cp
 
@@ -238,7 +246,7 @@ def solve_problem(problem, *, solver: str = "CLARABEL", **options) -> tuple[str,
     with _SOLVE_LOCK, warnings.catch_warnings():
         warnings.simplefilter("ignore")
         try:
-            problem.solve(solver=getattr(cp, solver), **options)
+            problem.solve(solver=getattr(cp, solver), **(solver_options or {}))
             status = str(problem.status)
         except cp.error.SolverError as exc:
             log.info("solver %s failed: %s", solver, exc)

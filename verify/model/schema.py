@@ -133,48 +133,69 @@ def _validate(x: Any, s: dict, root: dict, path: str, name: str) -> None:
         raise InputError(f"schema: unsupported keywords {sorted(unknown)} at {path}")
     if "$ref" in s:
         _validate(x, _resolve(s["$ref"], root), root, path, name)
-    if "type" in s:
-        names = s["type"] if isinstance(s["type"], list) else [s["type"]]
-        for t in names:
-            if t not in _TYPE_NAMES:
-                raise InputError(f"schema: unknown type {t!r} at {path}")
-        if not any(_is_type(x, t) for t in names):
-            _fail(name, path, f"expected {' or '.join(names)}, got {_type_of(x)}")
+    _check_type(x, s, path, name)
     if "const" in s and not (x == s["const"] and _type_of(x) == _type_of(s["const"])):
         _fail(name, path, f"must be {s['const']!r}, got {_short(x)}")
     if "enum" in s and not any(x == e and _type_of(x) == _type_of(e) for e in s["enum"]):
         _fail(name, path, f"{_short(x)} is not one of {s['enum']}")
     if _is_type(x, "number"):
-        if "minimum" in s and not x >= s["minimum"]:
-            _fail(name, path, f"{x!r} is not >= {s['minimum']!r}")
-        if "exclusiveMinimum" in s and not x > s["exclusiveMinimum"]:
-            _fail(name, path, f"{x!r} is not > {s['exclusiveMinimum']!r}")
-        if "maximum" in s and not x <= s["maximum"]:
-            _fail(name, path, f"{x!r} is not <= {s['maximum']!r}")
+        _check_number(x, s, path, name)
     if isinstance(x, str):
-        if "minLength" in s and len(x) < s["minLength"]:
-            _fail(name, path, f"string shorter than {s['minLength']}")
-        if "pattern" in s and re.search(s["pattern"], x) is None:
-            _fail(name, path, f"{_short(x)} does not match {s['pattern']!r}")
+        _check_string(x, s, path, name)
     if isinstance(x, list | tuple):
-        if "minItems" in s and len(x) < s["minItems"]:
-            _fail(name, path, f"expected at least {s['minItems']} items, got {len(x)}")
-        if "maxItems" in s and len(x) > s["maxItems"]:
-            _fail(name, path, f"expected at most {s['maxItems']} items, got {len(x)}")
-        if "items" in s:
-            for i, item in enumerate(x):
-                _validate(item, s["items"], root, f"{path}[{i}]", name)
+        _check_array(x, s, root, path, name)
     if isinstance(x, dict):
-        for key in s.get("required", ()):
-            if key not in x:
-                _fail(name, path, f"missing required key {key!r}")
-        props = s.get("properties", {})
-        extra = s.get("additionalProperties", True)
-        for key in sorted(x, key=str):
-            sub = f"{path}.{key}"
-            if key in props:
-                _validate(x[key], props[key], root, sub, name)
-            elif extra is False:
-                _fail(name, path, f"unexpected key {key!r}")
-            elif isinstance(extra, dict):
-                _validate(x[key], extra, root, sub, name)
+        _check_object(x, s, root, path, name)
+
+
+def _check_type(x: Any, s: dict, path: str, name: str) -> None:
+    if "type" not in s:
+        return
+    names = s["type"] if isinstance(s["type"], list) else [s["type"]]
+    for t in names:
+        if t not in _TYPE_NAMES:
+            raise InputError(f"schema: unknown type {t!r} at {path}")
+    if not any(_is_type(x, t) for t in names):
+        _fail(name, path, f"expected {' or '.join(names)}, got {_type_of(x)}")
+
+
+def _check_number(x, s: dict, path: str, name: str) -> None:
+    if "minimum" in s and not x >= s["minimum"]:
+        _fail(name, path, f"{x!r} is not >= {s['minimum']!r}")
+    if "exclusiveMinimum" in s and not x > s["exclusiveMinimum"]:
+        _fail(name, path, f"{x!r} is not > {s['exclusiveMinimum']!r}")
+    if "maximum" in s and not x <= s["maximum"]:
+        _fail(name, path, f"{x!r} is not <= {s['maximum']!r}")
+
+
+def _check_string(x: str, s: dict, path: str, name: str) -> None:
+    if "minLength" in s and len(x) < s["minLength"]:
+        _fail(name, path, f"string shorter than {s['minLength']}")
+    if "pattern" in s and re.search(s["pattern"], x) is None:
+        _fail(name, path, f"{_short(x)} does not match {s['pattern']!r}")
+
+
+def _check_array(x, s: dict, root: dict, path: str, name: str) -> None:
+    if "minItems" in s and len(x) < s["minItems"]:
+        _fail(name, path, f"expected at least {s['minItems']} items, got {len(x)}")
+    if "maxItems" in s and len(x) > s["maxItems"]:
+        _fail(name, path, f"expected at most {s['maxItems']} items, got {len(x)}")
+    if "items" in s:
+        for i, item in enumerate(x):
+            _validate(item, s["items"], root, f"{path}[{i}]", name)
+
+
+def _check_object(x: dict, s: dict, root: dict, path: str, name: str) -> None:
+    for key in s.get("required", ()):
+        if key not in x:
+            _fail(name, path, f"missing required key {key!r}")
+    props = s.get("properties", {})
+    extra = s.get("additionalProperties", True)
+    for key in sorted(x, key=str):
+        sub = f"{path}.{key}"
+        if key in props:
+            _validate(x[key], props[key], root, sub, name)
+        elif extra is False:
+            _fail(name, path, f"unexpected key {key!r}")
+        elif isinstance(extra, dict):
+            _validate(x[key], extra, root, sub, name)

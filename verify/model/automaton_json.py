@@ -245,7 +245,14 @@ def check_automaton(automaton: Automaton, *, name: str = "automaton") -> None:
     def fail(msg: str) -> None:
         raise FormatError(f"{name}: {msg}")
 
-    A = automaton
+    _check_header(automaton, fail)
+    by_id = _check_modes(automaton, fail)
+    for cell in range(automaton.n_cells):
+        _check_chain(automaton, cell, fail)
+    _check_transitions(automaton, by_id, fail)
+
+
+def _check_header(A: Automaton, fail) -> None:
     if not (isinstance(A.name, str) and re.fullmatch(r"[A-Za-z_][A-Za-z0-9_]*", A.name)):
         fail(f"name must be an identifier, got {A.name!r}")
     if A.field_kind not in FIELD_KINDS:
@@ -260,6 +267,9 @@ def check_automaton(automaton: Automaton, *, name: str = "automaton") -> None:
         fail(f"goal_cell {A.goal_cell} is not a cell index (n_cells={A.n_cells})")
     if (A.V_max is None) != (A.U_max is None):
         fail("V_max and U_max must both be numbers or both be null")
+
+
+def _check_modes(A: Automaton, fail) -> dict[str, Mode]:
     by_id: dict[str, Mode] = {}
     for k, m in enumerate(A.modes):
         if m.id in by_id:
@@ -274,21 +284,27 @@ def check_automaton(automaton: Automaton, *, name: str = "automaton") -> None:
         for e in m.flow:
             parse_expression(e)
         parse_condition(m.domain)
-    for cell in range(A.n_cells):
-        chain = [m for m in A.modes if m.cell == cell]
-        if not chain:
-            fail(f"cell {cell} has no mode")
-        ranks = sorted(m.rank for m in chain)
-        if ranks != list(range(len(chain))):
-            fail(f"cell {cell}: ranks {ranks} are not 0..{len(chain) - 1}")
-        pols = [m.policy for m in sorted(chain, key=lambda m: m.rank)]
-        if [POLICY_ORDER[p] for p in pols] != sorted(POLICY_ORDER[p] for p in pols) or len(set(
-            POLICY_ORDER[p] for p in pols
-        )) != len(pols):
-            fail(f"cell {cell}: policies {pols} are not in chain order save < intermediate < nominal/goal")
-        top = "goal" if cell == A.goal_cell else "nominal"
-        if pols[-1] != top:
-            fail(f"cell {cell}: highest mode must be {top!r}, got {pols[-1]!r}")
+    return by_id
+
+
+def _check_chain(A: Automaton, cell: int, fail) -> None:
+    chain = [m for m in A.modes if m.cell == cell]
+    if not chain:
+        fail(f"cell {cell} has no mode")
+    ranks = sorted(m.rank for m in chain)
+    if ranks != list(range(len(chain))):
+        fail(f"cell {cell}: ranks {ranks} are not 0..{len(chain) - 1}")
+    pols = [m.policy for m in sorted(chain, key=lambda m: m.rank)]
+    if [POLICY_ORDER[p] for p in pols] != sorted(POLICY_ORDER[p] for p in pols) or len(set(
+        POLICY_ORDER[p] for p in pols
+    )) != len(pols):
+        fail(f"cell {cell}: policies {pols} are not in chain order save < intermediate < nominal/goal")
+    top = "goal" if cell == A.goal_cell else "nominal"
+    if pols[-1] != top:
+        fail(f"cell {cell}: highest mode must be {top!r}, got {pols[-1]!r}")
+
+
+def _check_transitions(A: Automaton, by_id: dict[str, Mode], fail) -> None:
     for k, t in enumerate(A.transitions):
         for role in ("source", "target"):
             ref = getattr(t, role)

@@ -178,61 +178,25 @@ class DeploymentSpec:
     @classmethod
     def from_dict(cls, doc: Any) -> DeploymentSpec:
         """Validate a parsed document (types, shapes, ranges)."""
-        if not isinstance(doc, dict):
-            raise FormatError("deployment document must be a JSON object")
-        if doc.get("format") != FORMAT:
-            raise FormatError(f"deployment document must have \"format\": \"{FORMAT}\"")
-        if doc.get("version") != VERSION:
-            raise FormatError(f"unsupported deployment version {doc.get('version')!r} (expected {VERSION})")
-        for key in ("goal", "goal_cell", "cells"):
-            if key not in doc:
-                raise FormatError(f"deployment document lacks \"{key}\"")
-        unknown = set(doc) - {"format", "version", "goal", "goal_cell", "cells", "free_space", "parameters"}
-        if unknown:
-            raise FormatError(f"unknown key(s) in deployment document: {sorted(unknown)}")
+        _check_header(doc)
         raw = doc["cells"]
         if not isinstance(raw, list) or not raw:
             raise FormatError("\"cells\" must be a non-empty list")
         N = len(raw)
         cells, succ, outl = [], [], []
         for i, c in enumerate(raw):
-            where = f"cells[{i}]"
-            if not isinstance(c, dict) or set(c) - {"vertices", "successor", "outlet"} or "vertices" not in c:
-                raise FormatError(f"{where} must be an object with \"vertices\", \"successor\", \"outlet\"")
-            v = c["vertices"]
-            if not isinstance(v, list) or len(v) < 3:
-                raise FormatError(f"{where}.vertices must be a list of at least 3 points")
-            arr = np.array([_point(p, f"{where}.vertices[{k}]") for k, p in enumerate(v)])
-            arr.setflags(write=False)
+            arr, s, o = _cell_entry(c, f"cells[{i}]", N)
             cells.append(arr)
-            succ.append(_index_or_null(c.get("successor"), f"{where}.successor", N))
-            outl.append(_index_or_null(c.get("outlet"), f"{where}.outlet", len(arr)))
+            succ.append(s)
+            outl.append(o)
         goal = _point(doc["goal"], "goal")
         goal.setflags(write=False)
         gc = _index_or_null(doc["goal_cell"], "goal_cell", N)
         if gc is None:
             raise FormatError("goal_cell must be a cell index")
-        params = doc.get("parameters", {})
-        if not isinstance(params, dict):
-            raise FormatError("\"parameters\" must be an object")
-        for k, val in params.items():
-            if k not in _PARAMS:
-                raise FormatError(f"unknown parameter {k!r} (known: {', '.join(_PARAMS)})")
-            if not isinstance(val, (int, float)) or isinstance(val, bool) or not math.isfinite(val) or val <= 0:
-                raise FormatError(f"parameter {k} must be a positive finite number, got {val!r}")
-        if "free_space" in doc:
-            if not isinstance(doc["free_space"], str):
-                raise FormatError("\"free_space\" must be a WKT string")
-            try:
-                fs = FreeSpace.from_wkt(doc["free_space"]).geometry
-            except GeometryError as exc:
-                raise FormatError(f"free_space: {exc}") from None
-        else:
-            try:
-                fs = shapely.union_all([shapely.Polygon(c) for c in cells])
-            except shapely.errors.GEOSException as exc:  # pragma: no cover - defensive
-                raise FormatError(f"cannot form the union of the cells: {exc}") from None
-        return cls(tuple(cells), tuple(succ), tuple(outl), goal, gc, fs, {k: float(v) for k, v in params.items()})
+        params = _parameters(doc.get("parameters", {}))
+        fs = _free_space(doc, cells)
+        return cls(tuple(cells), tuple(succ), tuple(outl), goal, gc, fs, params)
 
     def to_dict(self) -> dict:
         """Return the JSON document as plain data."""
@@ -262,6 +226,60 @@ class DeploymentSpec:
     def to_json(self) -> str:
         """Canonical JSON text (sorted keys, repr floats), newline-terminated."""
         return json.dumps(self.to_dict(), sort_keys=True, indent=1) + "\n"
+
+
+def _check_header(doc: Any) -> None:
+    if not isinstance(doc, dict):
+        raise FormatError("deployment document must be a JSON object")
+    if doc.get("format") != FORMAT:
+        raise FormatError(f"deployment document must have \"format\": \"{FORMAT}\"")
+    if doc.get("version") != VERSION:
+        raise FormatError(f"unsupported deployment version {doc.get('version')!r} (expected {VERSION})")
+    for key in ("goal", "goal_cell", "cells"):
+        if key not in doc:
+            raise FormatError(f"deployment document lacks \"{key}\"")
+    unknown = set(doc) - {"format", "version", "goal", "goal_cell", "cells", "free_space", "parameters"}
+    if unknown:
+        raise FormatError(f"unknown key(s) in deployment document: {sorted(unknown)}")
+
+
+def _cell_entry(c: Any, where: str, N: int) -> tuple[np.ndarray, int | None, int | None]:
+    """Return a cell entry's read-only vertices ``(n, 2)``, successor and outlet."""
+    if not isinstance(c, dict) or set(c) - {"vertices", "successor", "outlet"} or "vertices" not in c:
+        raise FormatError(f"{where} must be an object with \"vertices\", \"successor\", \"outlet\"")
+    v = c["vertices"]
+    if not isinstance(v, list) or len(v) < 3:
+        raise FormatError(f"{where}.vertices must be a list of at least 3 points")
+    arr = np.array([_point(p, f"{where}.vertices[{k}]") for k, p in enumerate(v)])
+    arr.setflags(write=False)
+    return (arr, _index_or_null(c.get("successor"), f"{where}.successor", N),
+            _index_or_null(c.get("outlet"), f"{where}.outlet", len(arr)))
+
+
+def _parameters(params: Any) -> dict[str, float]:
+    if not isinstance(params, dict):
+        raise FormatError("\"parameters\" must be an object")
+    for k, val in params.items():
+        if k not in _PARAMS:
+            raise FormatError(f"unknown parameter {k!r} (known: {', '.join(_PARAMS)})")
+        if not isinstance(val, (int, float)) or isinstance(val, bool) or not math.isfinite(val) or val <= 0:
+            raise FormatError(f"parameter {k} must be a positive finite number, got {val!r}")
+    return {k: float(v) for k, v in params.items()}
+
+
+def _free_space(doc: dict, cells: list):
+    """Return the document's free space (WKT), else the union of the cells."""
+    if "free_space" in doc:
+        if not isinstance(doc["free_space"], str):
+            raise FormatError("\"free_space\" must be a WKT string")
+        try:
+            return FreeSpace.from_wkt(doc["free_space"]).geometry
+        except GeometryError as exc:
+            raise FormatError(f"free_space: {exc}") from None
+    try:
+        return shapely.union_all([shapely.Polygon(c) for c in cells])
+    except shapely.errors.GEOSException as exc:  # pragma: no cover - defensive
+        raise FormatError(f"cannot form the union of the cells: {exc}") from None
 
 
 def looks_like_deployment_file(path) -> bool:

@@ -492,6 +492,39 @@ def build_cells(polys, successor, outlet, goal_cell, attractor, *, V_b, eps_frac
     return tuple(cells)
 
 
+def _raw_cells(free_space: FreeSpace, method: str) -> tuple[str, list]:
+    """Return the method ``"auto"`` stands for and the cells it gives (given or decomposed)."""
+    if method == "auto":
+        method = "given" if free_space.cells is not None else "hm"
+    if method == "given":
+        if free_space.cells is None:
+            raise InputError("method 'given' needs a free space with cells (a mesh)")
+        raw = free_space.cells
+    else:
+        raw = decompose(free_space.geometry, method=method)
+    if not raw:
+        raise DeploymentError("the decomposition produced no cells")
+    return method, raw
+
+
+def _goal_radius(goal_radius: float | None, extent: float) -> float:
+    """Return ``goal_radius`` (default 1e-3 of ``extent``), checked positive and finite."""
+    if goal_radius is None:
+        goal_radius = 1e-3 * extent
+    if not (np.isfinite(goal_radius) and goal_radius > 0):
+        raise InputError(f"goal_radius must be positive and finite, got {goal_radius}")
+    return goal_radius
+
+
+def _given_goal_cell(goal_cell: int | None, first: int, hits: np.ndarray, n: int) -> int:
+    """Return the given goal cell (it must hold the goal), else ``first``, the first cell holding it."""
+    if goal_cell is None:
+        return first
+    if not 0 <= goal_cell < n or goal_cell not in hits.tolist():
+        raise DeploymentError(f"goal cell {goal_cell} does not hold the goal")
+    return int(goal_cell)
+
+
 def deploy(
     free_space: FreeSpace,
     goal,
@@ -567,22 +600,10 @@ def deploy(
     if g.shape != (2,):
         raise InputError(f"goal must be one point (x, y), got shape {g.shape}")
     free_space.require_inside(g, name="goal")
-    if method == "auto":
-        method = "given" if free_space.cells is not None else "hm"
-    if method == "given":
-        if free_space.cells is None:
-            raise InputError("method 'given' needs a free space with cells (a mesh)")
-        raw = free_space.cells
-    else:
-        raw = decompose(free_space.geometry, method=method)
-    if not raw:
-        raise DeploymentError("the decomposition produced no cells")
+    method, raw = _raw_cells(free_space, method)
     x0, y0, x1, y1 = free_space.geometry.bounds
     extent = max(x1 - x0, y1 - y0)
-    if goal_radius is None:
-        goal_radius = 1e-3 * extent
-    if not (np.isfinite(goal_radius) and goal_radius > 0):
-        raise InputError(f"goal_radius must be positive and finite, got {goal_radius}")
+    goal_radius = _goal_radius(goal_radius, extent)
 
     # Our own decompositions are conforming (every cell edge is an edge of the triangulation,
     # no Steiner points), so only given cells can have T-junctions.
@@ -601,10 +622,7 @@ def deploy(
     else:
         if method != "given":
             raise InputError("a given order needs method='given' (cells numbered as given)")
-        if goal_cell is not None:
-            if not 0 <= goal_cell < len(polys) or goal_cell not in hits.tolist():
-                raise DeploymentError(f"goal cell {goal_cell} does not hold the goal")
-            goal_cell_all = int(goal_cell)
+        goal_cell_all = _given_goal_cell(goal_cell, goal_cell_all, hits, len(polys))
         dist, succ, outlet = _given_order(raw, polys, neighbor, goal_cell_all, *order)
     keep = np.flatnonzero(np.isfinite(dist))
     remap = np.full(len(polys), -1, dtype=np.int64)

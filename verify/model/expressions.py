@@ -9,6 +9,7 @@ Notation as in :mod:`verify.model.automaton`, whose docstring holds the table an
 
 from __future__ import annotations
 
+import operator
 import re
 from typing import Any
 
@@ -254,6 +255,10 @@ def _state_dict(state) -> dict:
     return {v: s[..., k] for k, v in enumerate(VARIABLES)}
 
 
+_BUILTIN_CALLS = {"sqrt": np.sqrt, "abs": np.abs}
+_BINARY_OPS = {"+": operator.add, "-": operator.sub, "*": operator.mul, "/": np.divide}  # else "^": np.power
+
+
 def _eval(node, env: dict, fns: dict):
     tag = node[0]
     if tag == "num":
@@ -264,24 +269,13 @@ def _eval(node, env: dict, fns: dict):
         return -_eval(node[1], env, fns)
     if tag == "call":
         args = [_eval(a, env, fns) for a in node[2]]
-        if node[1] == "sqrt":
-            return np.sqrt(args[0])
-        if node[1] == "abs":
-            return np.abs(args[0])
+        if node[1] in _BUILTIN_CALLS:
+            return _BUILTIN_CALLS[node[1]](args[0])
         if node[1] not in fns:
             raise InputError(f"cell function {node[1]} needs functions= (see cell_functions)")
         return fns[node[1]](*args)
     a, b = _eval(node[2], env, fns), _eval(node[3], env, fns)
-    op = node[1]
-    if op == "+":
-        return a + b
-    if op == "-":
-        return a - b
-    if op == "*":
-        return a * b
-    if op == "/":
-        return np.divide(a, b)
-    return np.power(a, b)
+    return _BINARY_OPS.get(node[1], np.power)(a, b)
 
 
 def evaluate_expression(text: str, state, *, functions: dict | None = None) -> np.ndarray:
@@ -357,21 +351,26 @@ def linear_of(node):
     if tag == "neg":
         r = linear_of(node[1])
         return None if r is None else ({k: -v for k, v in r[0].items()}, -r[1])
-    if tag == "bin" and node[1] in "+-":
+    if tag == "bin" and node[1] in "+-*":
         a, b = linear_of(node[2]), linear_of(node[3])
         if a is None or b is None:
             return None
-        s = 1.0 if node[1] == "+" else -1.0
-        co = dict(a[0])
-        for k, v in b[0].items():
-            co[k] = co[k] + s * v if k in co else s * v
-        return co, a[1] + s * b[1]
-    if tag == "bin" and node[1] == "*":
-        a, b = linear_of(node[2]), linear_of(node[3])
-        if a is None or b is None:
-            return None
-        if not a[0]:
-            return {k: a[1] * v for k, v in b[0].items()}, a[1] * b[1]
-        if not b[0]:
-            return {k: b[1] * v for k, v in a[0].items()}, a[1] * b[1]
+        return _linear_product(a, b) if node[1] == "*" else _linear_sum(a, b, 1.0 if node[1] == "+" else -1.0)
+    return None
+
+
+def _linear_sum(a, b, s: float):
+    """Return ``a + s b`` of two affine forms ``(coeffs, const)``."""
+    co = dict(a[0])
+    for k, v in b[0].items():
+        co[k] = co[k] + s * v if k in co else s * v
+    return co, a[1] + s * b[1]
+
+
+def _linear_product(a, b):
+    """Return ``a b`` of two affine forms if one is a constant, else None."""
+    if not a[0]:
+        return {k: a[1] * v for k, v in b[0].items()}, a[1] * b[1]
+    if not b[0]:
+        return {k: b[1] * v for k, v in a[0].items()}, a[1] * b[1]
     return None

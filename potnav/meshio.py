@@ -224,17 +224,7 @@ class Mesh:
                 f"{len(v_nbrs)} vertex and {len(p_nbrs)} polygon neighbour lists"
             )
         for j, (ring, nbrs) in enumerate(zip(polygons, p_nbrs)):
-            where = f"mesh polygon {j}"
-            if ring.ndim != 1 or len(ring) < 3:
-                raise FormatError(f"{where} has {ring.size} vertices; a polygon needs at least 3")
-            if nbrs.shape != ring.shape:
-                raise FormatError(f"{where} has {len(ring)} vertices but {nbrs.size} neighbours")
-            _check_range(ring, 0, n_vertices, f"{where}: vertex index")
-            _check_range(nbrs, _NONE, n_polygons, f"{where}: neighbour index")
-            if len(np.unique(ring)) != len(ring):
-                raise FormatError(f"{where} repeats a vertex: {ring.tolist()}")
-            if (nbrs == j).any():
-                raise FormatError(f"{where} lists itself as a neighbour")
+            _check_polygon(j, ring, nbrs, n_vertices, n_polygons)
         for i, nbrs in enumerate(v_nbrs):
             if nbrs.ndim != 1:
                 raise FormatError(f"mesh vertex {i}: neighbour list must be one-dimensional")
@@ -306,6 +296,21 @@ class Mesh:
 
 def _same_lists(a: Sequence[np.ndarray], b: Sequence[np.ndarray]) -> bool:
     return len(a) == len(b) and all(np.array_equal(x, y) for x, y in zip(a, b))
+
+
+def _check_polygon(j: int, ring: np.ndarray, nbrs: np.ndarray, n_vertices: int, n_polygons: int) -> None:
+    """Check polygon ``j``'s vertex ring and neighbour list, else :class:`FormatError`."""
+    where = f"mesh polygon {j}"
+    if ring.ndim != 1 or len(ring) < 3:
+        raise FormatError(f"{where} has {ring.size} vertices; a polygon needs at least 3")
+    if nbrs.shape != ring.shape:
+        raise FormatError(f"{where} has {len(ring)} vertices but {nbrs.size} neighbours")
+    _check_range(ring, 0, n_vertices, f"{where}: vertex index")
+    _check_range(nbrs, _NONE, n_polygons, f"{where}: neighbour index")
+    if len(np.unique(ring)) != len(ring):
+        raise FormatError(f"{where} repeats a vertex: {ring.tolist()}")
+    if (nbrs == j).any():
+        raise FormatError(f"{where} lists itself as a neighbour")
 
 
 def _check_range(values: np.ndarray, low: int, high: int, what: str) -> None:

@@ -453,6 +453,17 @@ def _ring_data(cells: Sequence[np.ndarray]):
     return start, edge, turn, twice_area
 
 
+def _shape_defect(array: np.ndarray) -> str | None:
+    """Return what makes ``array`` no vertex list ``(n >= 3, 2)`` of finite points, or None."""
+    if array.ndim != 2 or array.shape[1] != 2:
+        return f"must have shape (n, 2), got {array.shape}"
+    if len(array) < 3:
+        return f"has {len(array)} vertices; a cell needs at least 3"
+    if not np.isfinite(array).all():
+        return "has a non-finite coordinate"
+    return None
+
+
 def convexity_defects(
     cells: Sequence[Any], *, collinear_tol: float = 1e-9
 ) -> tuple[tuple[int, str], ...]:
@@ -484,12 +495,8 @@ def convexity_defects(
     arrays, result = [], {}
     for k, cell in enumerate(cells):
         array = np.asarray(cell, dtype=float)
-        if array.ndim != 2 or array.shape[1] != 2:
-            result[k] = f"must have shape (n, 2), got {array.shape}"
-        elif len(array) < 3:
-            result[k] = f"has {len(array)} vertices; a cell needs at least 3"
-        elif not np.isfinite(array).all():
-            result[k] = "has a non-finite coordinate"
+        if (defect := _shape_defect(array)) is not None:
+            result[k] = defect
         else:
             arrays.append((k, array))
     if arrays:

@@ -836,6 +836,20 @@ def parse_spaceex(xml_text: str, cfg_text: str = "") -> SpaceExModel:
                         tuple(sorted(meta.items())))
 
 
+def _location_differences(loc, other, s: np.ndarray, *, rtol: float, atol: float) -> list[str]:
+    """Return how two locations' flows and invariants differ at the states ``s`` ``(m, 4)``."""
+    out = []
+    fa = np.stack([evaluate_expression(e, s) for e in loc.flow], axis=-1)
+    fb = np.stack([evaluate_expression(e, s) for e in other.flow], axis=-1)
+    err = np.linalg.norm(fa - fb, axis=-1) - (rtol * np.linalg.norm(fb, axis=-1) + atol)
+    if not np.all(err <= 0):
+        k = int(np.argmax(np.where(np.isnan(err), np.inf, err)))
+        out.append(f"flow of {loc.name} differs at {s[k].tolist()}: {fa[k].tolist()} vs {fb[k].tolist()}")
+    if not np.array_equal(evaluate_condition(loc.invariant, s), evaluate_condition(other.invariant, s)):
+        out.append(f"invariant of {loc.name} differs")
+    return out
+
+
 def compare_models(a: SpaceExModel, b: SpaceExModel, states, *, rtol: float = 1e-9, atol: float = 1e-12) -> tuple:
     r"""Where two SX models differ in meaning; empty if they agree.
 
@@ -871,19 +885,9 @@ def compare_models(a: SpaceExModel, b: SpaceExModel, states, *, rtol: float = 1e
         return None if s is None else np.asarray(s, dtype=float)
 
     for loc in a.locations:
-        if loc.name not in nb:
-            continue
-        other, s = b.location(loc.name), at(loc.name)
-        if s is None:
-            continue
-        fa = np.stack([evaluate_expression(e, s) for e in loc.flow], axis=-1)
-        fb = np.stack([evaluate_expression(e, s) for e in other.flow], axis=-1)
-        err = np.linalg.norm(fa - fb, axis=-1) - (rtol * np.linalg.norm(fb, axis=-1) + atol)
-        if not np.all(err <= 0):
-            k = int(np.argmax(np.where(np.isnan(err), np.inf, err)))
-            out.append(f"flow of {loc.name} differs at {s[k].tolist()}: {fa[k].tolist()} vs {fb[k].tolist()}")
-        if not np.array_equal(evaluate_condition(loc.invariant, s), evaluate_condition(other.invariant, s)):
-            out.append(f"invariant of {loc.name} differs")
+        s = at(loc.name)
+        if loc.name in nb and s is not None:
+            out += _location_differences(loc, b.location(loc.name), s, rtol=rtol, atol=atol)
     for key, t in ta.items():
         s = at(key[0])
         if key in tb and s is not None and not np.array_equal(

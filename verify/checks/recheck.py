@@ -530,6 +530,19 @@ def _piece_bound(lines, t0: float, t1: float, R, reach: Fraction, slack: Fractio
     return min(out)
 
 
+def _target_lines(geo: _Geo, s: int, A, B) -> list[tuple]:
+    """Return, per inlet face of target cell ``s``, its edge data over the outlet segment ``A B``."""
+    tgt, tf = geo.cells[s], geo.outlet[s]
+    lines = []
+    for k in (k for k in range(len(tgt)) if k != tf):
+        v, w = tgt[k], tgt[(k + 1) % len(tgt)]
+        e = (w[0] - v[0], w[1] - v[1])
+        E2 = Fraction(e[0] ** 2 + e[1] ** 2)
+        lo, hi = _sqrt_in(E2)
+        lines.append((e, E2, lo * geo.S, hi * geo.S, _cross(v, w, A), _cross(v, w, B) - _cross(v, w, A)))
+    return lines
+
+
 def _handoff_defect(geo: _Geo, doc: dict, i: int, h: dict) -> str | None:
     """Why cell ``i``'s recorded hand-off proof does not show its claim, or ``None`` (see the module notes)."""
     p, s, f = h["proof"], _targets(geo)[i], _cell_index(geo.outlet[i], len(geo.cells[i]), f"cell {i} outlet")
@@ -553,14 +566,7 @@ def _handoff_defect(geo: _Geo, doc: dict, i: int, h: dict) -> str | None:
     for r, gap, end in zip(radii, (Fraction(t[0]), 1 - Fraction(t[-1])), "ab"):
         if r < 0 or gap < 0 or Fraction(r) ** 2 < gap * gap * L2:
             return f"cell {i}: the pieces leave outlet points outside radius {r:.6g} of exit vertex {end} unproven"
-    tgt, tf = geo.cells[s], geo.outlet[s]
-    lines = []
-    for k in (k for k in range(len(tgt)) if k != tf):
-        v, w = tgt[k], tgt[(k + 1) % len(tgt)]
-        e = (w[0] - v[0], w[1] - v[1])
-        E2 = Fraction(e[0] ** 2 + e[1] ** 2)
-        lo, hi = _sqrt_in(E2)
-        lines.append((e, E2, lo * geo.S, hi * geo.S, _cross(v, w, A), _cross(v, w, B) - _cross(v, w, A)))
+    lines = _target_lines(geo, s, A, B)
     big = max(abs(B[1] - A[1]), abs(B[0] - A[0]))
     n_out = ((B[1] - A[1]) / big, (A[0] - B[0]) / big)
     reach = Fraction(V) ** 2 / (2 * Fraction(U))

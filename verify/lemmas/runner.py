@@ -108,6 +108,39 @@ def search_settings(*, max_examples: int, shrink: bool = True) -> settings:
                     print_blob=False, backend="hypothesis")
 
 
+def _falsifier(claim: Claim, construction: Construction, n: int, shrink_calls: int, progress):
+    """Return Hypothesis's condition (True on a failing case) and the counts it keeps.
+
+    ``counts``: ``valid`` cases before the first failure, ``invalid`` (rejected) cases, and
+    ``after`` it the number of shrinking calls (past ``shrink_calls`` every case passes).
+    """
+    counts = {"valid": 0, "invalid": 0, "after": None}
+    failing: set = set()
+
+    def condition(case):
+        if case in failing:
+            return True
+        if counts["after"] is not None:
+            counts["after"] += 1
+            if counts["after"] > shrink_calls:
+                return False
+        res = claim.check(case, construction=construction)
+        if not res.valid:
+            counts["invalid"] += 1
+            reject()
+        if counts["after"] is None:
+            counts["valid"] += 1
+            if progress is not None:
+                progress(counts["valid"], n)
+        if not res.holds:
+            failing.add(case)
+            if counts["after"] is None:
+                counts["after"] = 0
+        return not res.holds
+
+    return condition, counts
+
+
 def run_claim(
     claim: Claim | str,
     *,
@@ -167,31 +200,7 @@ def run_claim(
     n = claim.examples if examples is None else int(examples)
     if n <= 0:
         raise InputError(f"examples must be positive, got {n}")
-    counts = {"valid": 0, "invalid": 0, "after": None}
-
-    failing: set = set()
-
-    def condition(case):
-        if case in failing:
-            return True
-        if counts["after"] is not None:
-            counts["after"] += 1
-            if counts["after"] > shrink_calls:
-                return False
-        res = claim.check(case, construction=construction)
-        if not res.valid:
-            counts["invalid"] += 1
-            reject()
-        if counts["after"] is None:
-            counts["valid"] += 1
-            if progress is not None:
-                progress(counts["valid"], n)
-        if not res.holds:
-            failing.add(case)
-            if counts["after"] is None:
-                counts["after"] = 0
-        return not res.holds
-
+    condition, counts = _falsifier(claim, construction, n, shrink_calls, progress)
     cfg = search_settings(max_examples=n, shrink=shrink)
     salt = sum((i + 1) * ord(ch) for i, ch in enumerate(claim.id))
     rng = random.Random(int(seed) * 1_000_003 + salt)

@@ -443,6 +443,52 @@ def _domains(cell, K: float, V: float | None, U: float | None) -> dict:
     return {"save": save, "intermediate": inter, top: f"{inter} & ({u1})^2 + ({u2})^2 <= {format_number(U * U)}"}
 
 
+def _options(deployment, *, K, V_max, U_max, V_b, field_kind: str, name: str):
+    """Return ``K``, ``V_max``, ``U_max`` and ``V_b`` checked (see :func:`build_automaton`)."""
+    K = _positive("K", K, allow_none=False)
+    V = _positive("V_max", V_max, allow_none=True)
+    U = _positive("U_max", U_max, allow_none=True)
+    if (V is None) != (U is None):
+        raise InputError(f"V_max and U_max must be given together (got V_max={V_max}, U_max={U_max})")
+    if field_kind not in FIELD_KINDS:
+        raise InputError(f"field_kind must be one of {FIELD_KINDS}, got {field_kind!r}")
+    if not (isinstance(name, str) and re.fullmatch(r"[A-Za-z_][A-Za-z0-9_]*", name)):
+        raise InputError(f"name must be an identifier, got {name!r}")
+    dep_vb = deployment.parameters.get("V_b")
+    if V_b is not None and dep_vb is not None and float(V_b) != float(dep_vb):
+        raise InputError(f"V_b={V_b} differs from the deployment's V_b={dep_vb}")
+    vb = float(V_b) if V_b is not None else (None if dep_vb is None else float(dep_vb))
+    return K, V, U, vb
+
+
+def _cell_modes(i: int, cell, K: float, V, U) -> list[Mode]:
+    """Return cell ``i``'s modes in chain order (rank 0 first), each with the cell as invariant."""
+    doms = _domains(cell, K, V, U)
+    chain = sorted(doms, key=POLICY_ORDER.__getitem__)
+    N, O = np.asarray(cell.normals, dtype=float), np.asarray(cell.offsets, dtype=float)
+    inv = tuple(Linear((N[l, 0], N[l, 1], 0.0, 0.0), -O[l], ">=") for l in range(len(O)))
+    out = []
+    for rank, pol in enumerate(chain):
+        fc = policy_flow_class(pol)
+        out.append(Mode(f"c{i}.{pol}", i, pol, rank, _flows(pol, K, U), inv, doms[pol], fc, FLOW_ANALYSES[fc]))
+    return out
+
+
+def _exit_guard(deployment, i: int) -> list[Linear]:
+    """Return the guard of leaving cell ``i`` through its outlet: on the segment, moving out."""
+    cell = deployment.cells[i]
+    a, b = np.asarray(deployment.outlet_segment(i), dtype=float)
+    line = int(cell.face_line[cell.outlet])
+    n, o = np.asarray(cell.normals[line], dtype=float), float(cell.offsets[line])
+    t = (b - a) / np.linalg.norm(b - a)
+    return [
+        Linear((n[0], n[1], 0.0, 0.0), -o, "=="),
+        Linear((t[0], t[1], 0.0, 0.0), -float(t @ a), ">="),
+        Linear((-t[0], -t[1], 0.0, 0.0), float(t @ b), ">="),
+        Linear((0.0, 0.0, n[0], n[1]), 0.0, "<"),
+    ]
+
+
 def build_automaton(
     deployment,
     *,
@@ -496,48 +542,17 @@ def build_automaton(
     ...
     potnav.errors.InputError: V_max and U_max must be given together (got V_max=1.0, U_max=None)
     """
-    K = _positive("K", K, allow_none=False)
-    V = _positive("V_max", V_max, allow_none=True)
-    U = _positive("U_max", U_max, allow_none=True)
-    if (V is None) != (U is None):
-        raise InputError(f"V_max and U_max must be given together (got V_max={V_max}, U_max={U_max})")
-    if field_kind not in FIELD_KINDS:
-        raise InputError(f"field_kind must be one of {FIELD_KINDS}, got {field_kind!r}")
-    if not (isinstance(name, str) and re.fullmatch(r"[A-Za-z_][A-Za-z0-9_]*", name)):
-        raise InputError(f"name must be an identifier, got {name!r}")
-    dep_vb = deployment.parameters.get("V_b")
-    if V_b is not None and dep_vb is not None and float(V_b) != float(dep_vb):
-        raise InputError(f"V_b={V_b} differs from the deployment's V_b={dep_vb}")
-    vb = float(V_b) if V_b is not None else (None if dep_vb is None else float(dep_vb))
+    K, V, U, vb = _options(deployment, K=K, V_max=V_max, U_max=U_max, V_b=V_b, field_kind=field_kind, name=name)
 
     modes, by_cell = [], {}
     for i, cell in enumerate(deployment.cells):
-        doms = _domains(cell, K, V, U)
-        chain = sorted(doms, key=POLICY_ORDER.__getitem__)
-        N, O = np.asarray(cell.normals, dtype=float), np.asarray(cell.offsets, dtype=float)
-        inv = tuple(Linear((N[l, 0], N[l, 1], 0.0, 0.0), -O[l], ">=") for l in range(len(O)))
-        by_cell[i] = []
-        for rank, pol in enumerate(chain):
-            fc = policy_flow_class(pol)
-            m = Mode(f"c{i}.{pol}", i, pol, rank, _flows(pol, K, U), inv, doms[pol], fc, FLOW_ANALYSES[fc])
-            modes.append(m)
-            by_cell[i].append(m)
+        by_cell[i] = _cell_modes(i, cell, K, V, U)
+        modes += by_cell[i]
 
     transitions = []
     for i, cell in enumerate(deployment.cells):
-        out = []
         if cell.outlet is not None:
-            j = deployment.successor[i]
-            a, b = np.asarray(deployment.outlet_segment(i), dtype=float)
-            line = int(cell.face_line[cell.outlet])
-            n, o = np.asarray(cell.normals[line], dtype=float), float(cell.offsets[line])
-            t = (b - a) / np.linalg.norm(b - a)
-            out = [
-                Linear((n[0], n[1], 0.0, 0.0), -o, "=="),
-                Linear((t[0], t[1], 0.0, 0.0), -float(t @ a), ">="),
-                Linear((-t[0], -t[1], 0.0, 0.0), float(t @ b), ">="),
-                Linear((0.0, 0.0, n[0], n[1]), 0.0, "<"),
-            ]
+            j, out = deployment.successor[i], _exit_guard(deployment, i)
         for src in by_cell[i]:
             for dst in reversed(by_cell[i]):
                 if dst.rank > src.rank:

@@ -268,6 +268,20 @@ def _pareto(count: int, candidates: list[tuple[float, float, int, int]]) -> _Fro
     return front
 
 
+def _require_simple(polygonal: Polygon | MultiPolygon) -> None:
+    """Raise :class:`DecompositionError` unless ``polygonal`` is one polygon without holes."""
+    if isinstance(polygonal, MultiPolygon):
+        raise DecompositionError(
+            f"method 'optimal' needs one simple polygon; this free space has "
+            f"{len(polygonal.geoms)} components (use 'hm', or decompose each component)"
+        )
+    if len(polygonal.interiors):
+        raise DecompositionError(
+            f"method 'optimal' needs a simple polygon; this one has {len(polygonal.interiors)} "
+            "hole(s), for which the optimum is NP-hard (use 'hm')"
+        )
+
+
 def _optimal(polygonal: Polygon | MultiPolygon, tol: float) -> tuple[np.ndarray, ...]:
     r"""Minimum convex decomposition of a simple polygon (no Steiner points).
 
@@ -281,16 +295,7 @@ def _optimal(polygonal: Polygon | MultiPolygon, tol: float) -> tuple[np.ndarray,
     one is never better than cutting), and among those only the Pareto front
     of (a_i, a_t); so each chord keeps its minimum count and that front.
     """
-    if isinstance(polygonal, MultiPolygon):
-        raise DecompositionError(
-            f"method 'optimal' needs one simple polygon; this free space has "
-            f"{len(polygonal.geoms)} components (use 'hm', or decompose each component)"
-        )
-    if len(polygonal.interiors):
-        raise DecompositionError(
-            f"method 'optimal' needs a simple polygon; this one has {len(polygonal.interiors)} "
-            "hole(s), for which the optimum is NP-hard (use 'hm')"
-        )
+    _require_simple(polygonal)
     xy = shapely.get_coordinates(polygonal.exterior)[:-1]
     n = len(xy)
     chords = _Chords.of(polygonal, xy)

@@ -152,6 +152,20 @@ def _faces(cell):
     return n, o, cell.vertices, e, L
 
 
+def _initial_state(starts: np.ndarray, velocities, order: int) -> np.ndarray:
+    """Return the initial states: ``(M, 4)`` with velocities (default at rest) if ``order == 2``, else ``(M, 2)``."""
+    if order != 2:
+        if velocities is not None:
+            raise InputError("velocities are only meaningful for the dynamic system")
+        return starts.copy()
+    if velocities is None:
+        velocities = np.zeros_like(starts)
+    velocities = as_points(velocities, name="velocities")
+    if velocities.shape != starts.shape or not np.all(np.isfinite(velocities)):
+        raise InputError(f"velocities must be finite with shape {starts.shape}")
+    return np.concatenate([starts, velocities], axis=1)
+
+
 def simulate(
     deployment,
     starts,
@@ -225,17 +239,7 @@ def simulate(
         policy = NominalPolicy(K=K, kind=kind) if dynamic else KinematicPolicy(kind=kind)
     order = policy.order
     goal_policy = GoalPolicy(K=policy.K, kind=policy.kind) if isinstance(policy, NominalPolicy) else policy
-    if order == 2:
-        if velocities is None:
-            velocities = np.zeros_like(starts)
-        velocities = as_points(velocities, name="velocities")
-        if velocities.shape != starts.shape or not np.all(np.isfinite(velocities)):
-            raise InputError(f"velocities must be finite with shape {starts.shape}")
-        y = np.concatenate([starts, velocities], axis=1)
-    else:
-        if velocities is not None:
-            raise InputError("velocities are only meaningful for the dynamic system")
-        y = starts.copy()
+    y = _initial_state(starts, velocities, order)
     cells = deployment.cells
     etol = event_tolerance(deployment, event_tol)
     if t_max is None:

@@ -8,7 +8,9 @@ in the signature), documents no parameter it does not have, and takes no ``*args
 
 Gaps that predate the gate are listed in ``tests/docstring_gaps.txt`` (one ``name: problems``
 a line): the test fails on any gap not listed there, and on any listed line that no longer
-matches (fixed, or changed), so the list can only shrink.  Parameters whose names start with an
+matches (fixed, or changed), so the list can only shrink.  To list today's gaps (after fixing
+some, or to review a merge): ``python -c "from tests.test_docstrings import gaps, _lines;
+print(*sorted(_lines(gaps())), sep=chr(10))"``.  Parameters whose names start with an
 underscore are private hooks (``_tape``) and are not required.
 
 Public means: named in the ``__all__`` of the module that defines it; for a class, its methods

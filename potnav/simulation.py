@@ -392,6 +392,23 @@ def cell_sizes(deployment, cell) -> np.ndarray:
     return np.where(cell >= 0, areas[np.maximum(cell, 0)], np.nan)
 
 
+def _first_steps(rhs, y: np.ndarray, active: np.ndarray, size, t_max: float) -> tuple[np.ndarray, np.ndarray]:
+    """Return the first step sizes ``(M,)`` and slopes ``(M, dim)`` of the ``active`` rows (zero elsewhere)."""
+    h = np.zeros(len(y))
+    k1 = np.zeros_like(y)
+    if len(active):
+        k1[active] = rhs(y[active], active)
+        speed = np.hypot(*k1[active, :2].T)
+        sz = np.asarray(size, dtype=float)[active]
+        with np.errstate(divide="ignore"):
+            h0 = np.where(speed > 0, 0.01 * sz / speed, np.inf)
+            if y.shape[1] == 4:
+                acc = np.hypot(*k1[active, 2:].T)
+                h0 = np.minimum(h0, np.where(acc > 0, 0.1 * np.sqrt(sz / acc), np.inf))
+        h[active] = np.minimum(np.where(np.isfinite(h0), h0, 1e-3 * t_max), 0.01 * t_max)
+    return h, k1
+
+
 def integrate_batch(rhs, event, resolve, y, status, *, t_max: float, size, rtol: float, atol: float,
                     max_steps: int, timeout: int, stalled: int | None = None, observe=None, progress=None,
                     describe=None, n_grid: int = 8) -> tuple[np.ndarray, np.ndarray]:
@@ -450,22 +467,11 @@ def integrate_batch(rhs, event, resolve, y, status, *, t_max: float, size, rtol:
     """
     if not (np.isfinite(t_max) and t_max > 0):
         raise InputError(f"t_max must be positive and finite, got {t_max}")
-    M, dim = y.shape
+    M, _ = y.shape
     t = np.zeros(M)
     nsteps = np.zeros(M, dtype=np.int64)
     active = np.flatnonzero(status == _RUNNING)
-    h = np.zeros(M)
-    k1 = np.zeros_like(y)
-    if len(active):
-        k1[active] = rhs(y[active], active)
-        speed = np.hypot(*k1[active, :2].T)
-        sz = np.asarray(size, dtype=float)[active]
-        with np.errstate(divide="ignore"):
-            h0 = np.where(speed > 0, 0.01 * sz / speed, np.inf)
-            if dim == 4:
-                acc = np.hypot(*k1[active, 2:].T)
-                h0 = np.minimum(h0, np.where(acc > 0, 0.1 * np.sqrt(sz / acc), np.inf))
-        h[active] = np.minimum(np.where(np.isfinite(h0), h0, 1e-3 * t_max), 0.01 * t_max)
+    h, k1 = _first_steps(rhs, y, active, size, t_max)
     hmin = 1e-12 * h
     while len(active):
         ya, ha = y[active], np.minimum(h[active], t_max - t[active])

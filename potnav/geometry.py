@@ -245,7 +245,7 @@ def _polygon(shell: Any, holes: Iterable[Any], what: str) -> Polygon:
 
 
 def _from_parts(parts: Sequence[_Rings]) -> Polygonal:
-    """Validated, oriented polygonal geometry from (shell, holes) parts."""
+    """Return the validated, oriented polygonal geometry from (shell, holes) parts."""
     if not parts:
         raise GeometryError("the free space has no polygon")
     if len(parts) == 1:
@@ -311,7 +311,7 @@ def _split_pair(line: str) -> list[str]:
 
 
 def _pair(line: str) -> list[float] | None:
-    """The two numbers of a vertex line, or None if it is not two numbers."""
+    """Return the two numbers of a vertex line, or None if it is not two numbers."""
     tokens = _split_pair(line)
     try:
         return [float(tokens[0]), float(tokens[1])] if len(tokens) == 2 else None
@@ -453,6 +453,17 @@ def _ring_data(cells: Sequence[np.ndarray]):
     return start, edge, turn, twice_area
 
 
+def _shape_defect(array: np.ndarray) -> str | None:
+    """Return what makes ``array`` no vertex list ``(n >= 3, 2)`` of finite points, or None."""
+    if array.ndim != 2 or array.shape[1] != 2:
+        return f"must have shape (n, 2), got {array.shape}"
+    if len(array) < 3:
+        return f"has {len(array)} vertices; a cell needs at least 3"
+    if not np.isfinite(array).all():
+        return "has a non-finite coordinate"
+    return None
+
+
 def convexity_defects(
     cells: Sequence[Any], *, collinear_tol: float = 1e-9
 ) -> tuple[tuple[int, str], ...]:
@@ -484,12 +495,8 @@ def convexity_defects(
     arrays, result = [], {}
     for k, cell in enumerate(cells):
         array = np.asarray(cell, dtype=float)
-        if array.ndim != 2 or array.shape[1] != 2:
-            result[k] = f"must have shape (n, 2), got {array.shape}"
-        elif len(array) < 3:
-            result[k] = f"has {len(array)} vertices; a cell needs at least 3"
-        elif not np.isfinite(array).all():
-            result[k] = "has a non-finite coordinate"
+        if (defect := _shape_defect(array)) is not None:
+            result[k] = defect
         else:
             arrays.append((k, array))
     if arrays:
@@ -623,6 +630,7 @@ class FreeSpace:
     source: str = "shapely geometry"
 
     def __post_init__(self) -> None:
+        """Validate and normalise the fields."""
         geometry = as_polygonal(self.geometry)
         shapely.prepare(geometry)
         object.__setattr__(self, "geometry", geometry)
@@ -978,7 +986,7 @@ class FreeSpace:
         raise OutsideFreeSpaceError(f"{where} is outside the free space")
 
     def components(self) -> tuple[Polygon, ...]:
-        r"""The connected components, as polygons.
+        r"""Return the connected components, as polygons.
 
         Returns
         -------
@@ -1018,6 +1026,7 @@ class FreeSpace:
         return float(self.geometry.area)
 
     def __repr__(self) -> str:
+        """Return a one-line summary."""
         parts = self.components()
         holes = sum(len(p.interiors) for p in parts)
         cells = "None" if self.cells is None else str(len(self.cells))

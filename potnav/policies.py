@@ -41,7 +41,7 @@ def _check_kind(kind: str) -> None:
 
 
 def velocity_reference(X, DX, qdot, *, K: float) -> np.ndarray:
-    r"""The velocity-reference law :math:`u = K(X - \dot q) + D_qX\,\dot q`.
+    r"""Return the velocity-reference law :math:`u = K(X - \dot q) + D_qX\,\dot q`.
 
     Parameters
     ----------
@@ -84,6 +84,7 @@ class KinematicPolicy:
     order: ClassVar[int] = 1
 
     def __post_init__(self) -> None:
+        """Validate and normalise the fields."""
         _check_kind(self.kind)
 
     def velocity(self, cell, q) -> np.ndarray:
@@ -120,6 +121,7 @@ class NominalPolicy:
     order: ClassVar[int] = 2
 
     def __post_init__(self) -> None:
+        """Validate and normalise the fields."""
         _check_kind(self.kind)
         if not (np.isfinite(self.K) and self.K > 0):
             raise InputError(f"K must be positive and finite, got {self.K}")
@@ -146,6 +148,7 @@ class GoalPolicy(NominalPolicy):
     """
 
     def control(self, cell, q, qdot) -> np.ndarray:
+        """Acceleration ``u`` ``(..., 2)`` at states ``(q, qdot)``; the goal cell only, else :class:`InputError`."""
         if not cell.is_goal:
             raise InputError("GoalPolicy applies only to the goal cell")
         return super().control(cell, q, qdot)

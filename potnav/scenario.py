@@ -77,14 +77,15 @@ class Scenarios:
     source: str
 
     def __len__(self) -> int:
+        """Return the number of entries, ``len(self.optimal)``."""
         return len(self.optimal)
 
     def points(self, *, frame: str = "grid") -> tuple[np.ndarray, np.ndarray]:
-        """Start and goal points in the map's frame (cell centres), each ``(M, 2)``.
+        r"""Start and goal points in the map's frame (cell centres), each ``(M, 2)``.
 
         Examples
         --------
-        >>> sc = parse_scenarios("version 1\\n0\\tm.map\\t4\\t3\\t0\\t0\\t3\\t2\\t3.4")
+        >>> sc = parse_scenarios("version 1\n0\tm.map\t4\t3\t0\t0\t3\t2\t3.4")
         >>> [p.tolist() for p in sc.points()]
         [[[0.5, 0.5]], [[3.5, 2.5]]]
         >>> [p.tolist() for p in sc.points(frame="y-up")]
@@ -101,7 +102,7 @@ class Scenarios:
         return out[0], out[1]
 
     def head(self, n: int) -> Scenarios:
-        """The first ``n`` problems."""
+        """Return the first ``n`` problems."""
         return Scenarios(self.bucket[:n], self.map_name[:n], self.size[:n], self.start[:n], self.goal[:n],
                          self.optimal[:n], self.source)
 
@@ -129,7 +130,7 @@ def _fields(line: str, where: str) -> tuple:
 
 
 def parse_scenarios(text: str, *, source: str = "<scen>") -> Scenarios:
-    """Parse the text of a MovingAI ``.scen`` file (module notes); blank lines are skipped.
+    r"""Parse the text of a MovingAI ``.scen`` file (module notes); blank lines are skipped.
 
     Raises
     ------
@@ -140,10 +141,10 @@ def parse_scenarios(text: str, *, source: str = "<scen>") -> Scenarios:
 
     Examples
     --------
-    >>> sc = parse_scenarios("version 1\\n0\\tmaps/a.map\\t49\\t49\\t1\\t11\\t1\\t12\\t1")
+    >>> sc = parse_scenarios("version 1\n0\tmaps/a.map\t49\t49\t1\t11\t1\t12\t1")
     >>> len(sc), sc.start.tolist(), sc.optimal.tolist()
     (1, [[1, 11]], [1.0])
-    >>> parse_scenarios("version 2\\n")
+    >>> parse_scenarios("version 2\n")
     Traceback (most recent call last):
     ...
     potnav.errors.FormatError: <scen>:1: expected the header 'version 1', got 'version 2'
@@ -214,6 +215,7 @@ class ScenarioRun:
     mode: str
 
     def __len__(self) -> int:
+        """Return the number of entries, ``len(self.status)``."""
         return len(self.status)
 
     def summary(self) -> dict:

@@ -115,19 +115,21 @@ class SimulationResult:
     states: tuple | None
 
     def counts(self) -> dict[str, int]:
-        """Number of trajectories per status."""
+        """Return the number of trajectories per status."""
         return {s: int(np.sum(self.status == s)) for s in TRAJECTORY_STATUSES}
 
     def __len__(self) -> int:
+        """Return the number of entries, ``len(self.status)``."""
         return len(self.status)
 
     def __repr__(self) -> str:
+        """Return a one-line summary."""
         counts = ", ".join(f"{k}={v}" for k, v in self.counts().items() if v)
         return f"SimulationResult(trajectories={len(self)}, {counts or 'none'}, recorded={self.t is not None})"
 
 
 def default_t_max(deployment, *, kind: str = "unit", factor: float = 20.0) -> float:
-    r"""A generous time limit: ``factor`` times the time to cross every cell once.
+    r"""Return a generous time limit: ``factor`` times the time to cross every cell once.
 
     The crossing time of a cell is its diameter divided by the field's speed
     at its centroid.
@@ -148,6 +150,20 @@ def default_t_max(deployment, *, kind: str = "unit", factor: float = 20.0) -> fl
 def _faces(cell):
     n, o, e, L = face_frame(cell.vertices)
     return n, o, cell.vertices, e, L
+
+
+def _initial_state(starts: np.ndarray, velocities, order: int) -> np.ndarray:
+    """Return the initial states: ``(M, 4)`` with velocities (default at rest) if ``order == 2``, else ``(M, 2)``."""
+    if order != 2:
+        if velocities is not None:
+            raise InputError("velocities are only meaningful for the dynamic system")
+        return starts.copy()
+    if velocities is None:
+        velocities = np.zeros_like(starts)
+    velocities = as_points(velocities, name="velocities")
+    if velocities.shape != starts.shape or not np.all(np.isfinite(velocities)):
+        raise InputError(f"velocities must be finite with shape {starts.shape}")
+    return np.concatenate([starts, velocities], axis=1)
 
 
 def simulate(
@@ -223,17 +239,7 @@ def simulate(
         policy = NominalPolicy(K=K, kind=kind) if dynamic else KinematicPolicy(kind=kind)
     order = policy.order
     goal_policy = GoalPolicy(K=policy.K, kind=policy.kind) if isinstance(policy, NominalPolicy) else policy
-    if order == 2:
-        if velocities is None:
-            velocities = np.zeros_like(starts)
-        velocities = as_points(velocities, name="velocities")
-        if velocities.shape != starts.shape or not np.all(np.isfinite(velocities)):
-            raise InputError(f"velocities must be finite with shape {starts.shape}")
-        y = np.concatenate([starts, velocities], axis=1)
-    else:
-        if velocities is not None:
-            raise InputError("velocities are only meaningful for the dynamic system")
-        y = starts.copy()
+    y = _initial_state(starts, velocities, order)
     cells = deployment.cells
     etol = event_tolerance(deployment, event_tol)
     if t_max is None:
@@ -258,7 +264,7 @@ def simulate(
         return out
 
     def event(yy, idx):
-        """min over faces of d_f, and distance to the goal ball (inside: >= 0)."""
+        """Return the min over faces of d_f, and the distance to the goal ball (inside: >= 0)."""
         return face_margin(deployment, faces, yy[:, :2], cell[idx], etol=etol)
 
     def resolve(idx, yy, tt):
@@ -386,6 +392,23 @@ def cell_sizes(deployment, cell) -> np.ndarray:
     return np.where(cell >= 0, areas[np.maximum(cell, 0)], np.nan)
 
 
+def _first_steps(rhs, y: np.ndarray, active: np.ndarray, size, t_max: float) -> tuple[np.ndarray, np.ndarray]:
+    """Return the first step sizes ``(M,)`` and slopes ``(M, dim)`` of the ``active`` rows (zero elsewhere)."""
+    h = np.zeros(len(y))
+    k1 = np.zeros_like(y)
+    if len(active):
+        k1[active] = rhs(y[active], active)
+        speed = np.hypot(*k1[active, :2].T)
+        sz = np.asarray(size, dtype=float)[active]
+        with np.errstate(divide="ignore"):
+            h0 = np.where(speed > 0, 0.01 * sz / speed, np.inf)
+            if y.shape[1] == 4:
+                acc = np.hypot(*k1[active, 2:].T)
+                h0 = np.minimum(h0, np.where(acc > 0, 0.1 * np.sqrt(sz / acc), np.inf))
+        h[active] = np.minimum(np.where(np.isfinite(h0), h0, 1e-3 * t_max), 0.01 * t_max)
+    return h, k1
+
+
 def integrate_batch(rhs, event, resolve, y, status, *, t_max: float, size, rtol: float, atol: float,
                     max_steps: int, timeout: int, stalled: int | None = None, observe=None, progress=None,
                     describe=None, n_grid: int = 8) -> tuple[np.ndarray, np.ndarray]:
@@ -444,22 +467,11 @@ def integrate_batch(rhs, event, resolve, y, status, *, t_max: float, size, rtol:
     """
     if not (np.isfinite(t_max) and t_max > 0):
         raise InputError(f"t_max must be positive and finite, got {t_max}")
-    M, dim = y.shape
+    M, _ = y.shape
     t = np.zeros(M)
     nsteps = np.zeros(M, dtype=np.int64)
     active = np.flatnonzero(status == _RUNNING)
-    h = np.zeros(M)
-    k1 = np.zeros_like(y)
-    if len(active):
-        k1[active] = rhs(y[active], active)
-        speed = np.hypot(*k1[active, :2].T)
-        sz = np.asarray(size, dtype=float)[active]
-        with np.errstate(divide="ignore"):
-            h0 = np.where(speed > 0, 0.01 * sz / speed, np.inf)
-            if dim == 4:
-                acc = np.hypot(*k1[active, 2:].T)
-                h0 = np.minimum(h0, np.where(acc > 0, 0.1 * np.sqrt(sz / acc), np.inf))
-        h[active] = np.minimum(np.where(np.isfinite(h0), h0, 1e-3 * t_max), 0.01 * t_max)
+    h, k1 = _first_steps(rhs, y, active, size, t_max)
     hmin = 1e-12 * h
     while len(active):
         ya, ha = y[active], np.minimum(h[active], t_max - t[active])
@@ -538,8 +550,11 @@ def dormand_prince_step(rhs, y0, f0, h, idx, *, rtol: float, atol: float):
 
 
 def _rhs_finite(rhs, y, idx):
-    """``rhs(y, idx)`` on the finite rows of ``y``, NaN on the others (a stage after a non-finite
-    one: the fields refuse non-finite points, the step is rejected by its error instead)."""
+    """Evaluate ``rhs(y, idx)`` on the finite rows of ``y`` only.
+
+    ``rhs(y, idx)`` on the finite rows of ``y``, NaN on the others (a stage after a non-finite
+    one: the fields refuse non-finite points, the step is rejected by its error instead).
+    """
     ok = np.all(np.isfinite(y), axis=1)
     if ok.all():
         return rhs(y, idx)
@@ -622,7 +637,7 @@ def _negative_at(y0, y1, f0, f1, h, idx, event, theta):
 
 
 def crossed_face(faces, ci: int, q) -> int | None:
-    """The face of cell ``ci`` that ``q`` (just outside it) has crossed, or ``None`` if inside."""
+    """Return the face of cell ``ci`` that ``q`` (just outside it) has crossed, or ``None`` if inside."""
     n, o, v, e, L = faces[ci]
     d = n @ q - o
     s = np.einsum("fk,fk->f", q - v, e) / L**2
@@ -661,7 +676,7 @@ def _resolve_events(deployment, faces, idx, y, cell, status, seqs, etol, goal, r
 
 
 def best_other_cell(deployment, faces, q, ci, tol):
-    """The cell other than ``ci`` holding ``q`` most deeply (within ``tol``), or -1."""
+    """Return the cell other than ``ci`` holding ``q`` most deeply (within ``tol``), or -1."""
     best, depth = -1, -np.inf
     for j in deployment.candidates(q, tol=tol).tolist():
         if j == ci:

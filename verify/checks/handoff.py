@@ -1,4 +1,4 @@
-r"""Hand-offs (MATH §5): do the states leaving a cell through its outlet lie in the target's domains?
+r"""Hand-offs (MATH §5): whether the states leaving a cell through its outlet lie in the target's domains.
 
 The paper's "biggest challenge": states leaving cell ``i`` through its outlet must lie in the
 savable set (or a higher domain) of its target ``j``.  :func:`check_handoffs` proves it from
@@ -65,7 +65,7 @@ def _domain_scores(cell, q, qdot, *, U_max, V_max, K, kind):
 
 def handoff_domains(cell, q, qdot, *, U_max: float, V_max: float, K: float, kind: str = "unit",
                     tol: float = 1e-9) -> np.ndarray:
-    r"""The highest domain of ``cell`` holding each state: rank ``(...,)`` int.
+    r"""Return the highest domain of ``cell`` holding each state: rank ``(...,)`` int.
 
     ``-1``: none (not braking-savable), ``0``: ``save`` only (:math:`S`), ``1``:
     ``intermediate`` (:math:`S` and :math:`\|\dot q\| \le V_{\max}`), ``2``: ``nominal``
@@ -372,7 +372,7 @@ def _exit_states(cell, ab, t, u, *, V, kind, speed_bound):
 
 
 def _sample_excluded(cell, target, ab, proof, rng, *, n, U, V, kind, speed_bound, confidence, tol) -> dict:
-    """The sampled estimate over the excluded neighbourhoods: ``t`` uniform on them, speed uniform."""
+    """Return the sampled estimate over the excluded neighbourhoods: ``t`` uniform on them, speed uniform."""
     t_a, t_b = proof.t_excluded
     size = t_a + (1.0 - t_b)
     r = rng.random(n) * size
@@ -391,7 +391,7 @@ def _sample_excluded(cell, target, ab, proof, rng, *, n, U, V, kind, speed_bound
 
 
 def _failing_line(target, q, qd, U):
-    """The inlet line of ``target`` whose braking distance is smallest at the state ``(q, qd)``."""
+    """Return the inlet line of ``target`` whose braking distance is smallest at the state ``(q, qd)``."""
     mask = inlet_lines(target)
     return int(np.flatnonzero(mask)[np.argmin(target.distances(q + np.hypot(*qd) / (2 * U) * qd)[mask])])
 
@@ -408,7 +408,7 @@ def _proven_message(i, j, face, ev, proof: OutletProof, V):
 
 def _outlet_result(deployment, i, rng, *, U, V, K, kind, n_samples, n_excluded, confidence, angle_slack,
                    directions, speed_bound, n_pieces, exclude_max, tol) -> CheckResult:
-    """The ``savable.handoff`` result of cell ``i``'s outlet."""
+    """Return the ``savable.handoff`` result of cell ``i``'s outlet."""
     cell, j = deployment.cells[i], deployment.successor[i]
     target, ab, face = deployment.cells[j], deployment.outlet_segment(i), int(deployment.cells[i].outlet)
     arc = None if directions is None or i not in directions else tuple(float(v) for v in directions[i])
@@ -472,7 +472,7 @@ def check_handoffs(deployment, *, U_max: float, V_max: float, K: float = 20.0, k
                    seed: int = 0, confidence: float = 0.99, angle_slack: float = 0.0,
                    directions: dict | None = None, speed_bound: str = "V_max",
                    n_pieces: int = 16, exclude_max: float = 0.01, tol: float = 1e-9) -> list[CheckResult]:
-    r"""Do states leaving each cell through its outlet lie in the target's braking savable set?
+    r"""Decide whether states leaving each cell through its outlet lie in the target's braking savable set.
 
     For cell ``i`` with target ``j``: the states are ``q`` on the outlet segment
     :math:`[a, b]` and :math:`\dot q = s\,w`, :math:`0 \le s \le V_{\max}`, with direction

@@ -203,8 +203,11 @@ def _edges(ring, weight, owner):
 
 
 def _unmatched(lines: dict, *, keep: int = 3) -> tuple[list, int]:
-    """Pieces of positive length where the net multiplicity is not 0: the first ``keep`` as
-    ``(P, Q, net, cells)`` and how many there are."""
+    """Return the pieces of non-zero net multiplicity.
+
+    Pieces of positive length where the net multiplicity is not 0: the first ``keep`` as
+    ``(P, Q, net, cells)`` and how many there are.
+    """
     out, count = [], 0
     for segs in lines.values():
         events, where = {}, {}
@@ -254,7 +257,7 @@ def _location(P, rings) -> str:
 # ---------------------------------------------------------------- the claims
 
 def _oriented(rings) -> list:
-    """A part's rings: the exterior counter-clockwise, the holes clockwise (exact signed areas)."""
+    """Return a part's rings: the exterior counter-clockwise, the holes clockwise (exact signed areas)."""
     return [r if (_twice_area(r) > 0) == (j == 0) else r[::-1] for j, r in enumerate(rings)]
 
 
@@ -489,8 +492,11 @@ def _reals(v, what: str) -> list:
 
 
 def _cos_lo(e, E2: Fraction, R) -> Fraction:
-    r"""Lower bound of :math:`\min n^Tw` over the directions ``w`` of the rectangle ``R`` (``n`` = ``e``'s left
-    normal): ``-1`` if ``R`` meets the closed ray of ``-n`` (or is not finite), else the worst corner."""
+    r"""Return a lower bound of :math:`\min n^Tw` over the rectangle ``R``.
+
+    Lower bound of :math:`\min n^Tw` over the directions ``w`` of the rectangle ``R`` (``n`` = ``e``'s left
+    normal): ``-1`` if ``R`` meets the closed ray of ``-n`` (or is not finite), else the worst corner.
+    """
     if not all(map(math.isfinite, R)):
         return Fraction(-1)
     lam = [-math.inf, math.inf]  # {lam : lam (-e_1, e_0) in R}, exactly
@@ -524,6 +530,19 @@ def _piece_bound(lines, t0: float, t1: float, R, reach: Fraction, slack: Fractio
     return min(out)
 
 
+def _target_lines(geo: _Geo, s: int, A, B) -> list[tuple]:
+    """Return, per inlet face of target cell ``s``, its edge data over the outlet segment ``A B``."""
+    tgt, tf = geo.cells[s], geo.outlet[s]
+    lines = []
+    for k in (k for k in range(len(tgt)) if k != tf):
+        v, w = tgt[k], tgt[(k + 1) % len(tgt)]
+        e = (w[0] - v[0], w[1] - v[1])
+        E2 = Fraction(e[0] ** 2 + e[1] ** 2)
+        lo, hi = _sqrt_in(E2)
+        lines.append((e, E2, lo * geo.S, hi * geo.S, _cross(v, w, A), _cross(v, w, B) - _cross(v, w, A)))
+    return lines
+
+
 def _handoff_defect(geo: _Geo, doc: dict, i: int, h: dict) -> str | None:
     """Why cell ``i``'s recorded hand-off proof does not show its claim, or ``None`` (see the module notes)."""
     p, s, f = h["proof"], _targets(geo)[i], _cell_index(geo.outlet[i], len(geo.cells[i]), f"cell {i} outlet")
@@ -547,14 +566,7 @@ def _handoff_defect(geo: _Geo, doc: dict, i: int, h: dict) -> str | None:
     for r, gap, end in zip(radii, (Fraction(t[0]), 1 - Fraction(t[-1])), "ab"):
         if r < 0 or gap < 0 or Fraction(r) ** 2 < gap * gap * L2:
             return f"cell {i}: the pieces leave outlet points outside radius {r:.6g} of exit vertex {end} unproven"
-    tgt, tf = geo.cells[s], geo.outlet[s]
-    lines = []
-    for k in (k for k in range(len(tgt)) if k != tf):
-        v, w = tgt[k], tgt[(k + 1) % len(tgt)]
-        e = (w[0] - v[0], w[1] - v[1])
-        E2 = Fraction(e[0] ** 2 + e[1] ** 2)
-        lo, hi = _sqrt_in(E2)
-        lines.append((e, E2, lo * geo.S, hi * geo.S, _cross(v, w, A), _cross(v, w, B) - _cross(v, w, A)))
+    lines = _target_lines(geo, s, A, B)
     big = max(abs(B[1] - A[1]), abs(B[0] - A[0]))
     n_out = ((B[1] - A[1]) / big, (A[0] - B[0]) / big)
     reach = Fraction(V) ** 2 / (2 * Fraction(U))
@@ -571,7 +583,7 @@ def _handoff_defect(geo: _Geo, doc: dict, i: int, h: dict) -> str | None:
 
 
 def _handoff_verdict(geo: _Geo, doc: dict, entries: list) -> tuple[str, str]:
-    """The hand-off claim of the outlets ``[(i, handoff entry)]`` from their recorded proofs."""
+    """Return the hand-off claim of the outlets ``[(i, handoff entry)]`` from their recorded proofs."""
     missing = [i for i, h in entries if not isinstance(h.get("proof"), dict)]
     if missing:
         return NOT_RECHECKABLE, f"no interval proof recorded (cells {missing[:10]})"
@@ -660,8 +672,11 @@ def _gram_constraint(E: list, basis: int, target: list, p: list, upper: list, ei
 
 
 def _face_gap(g: list, E: list, cell: list, center: list, scale: float) -> Fraction:
-    """Largest ``|g(z(v))| * scale`` at the ends of the cell face best matched by affine ``g`` (map units), or
-    ``-1`` if ``g`` is not affine in the position or not positive at the vertex mean."""
+    """Return the largest gap of affine ``g`` at the ends of its cell face.
+
+    Largest ``|g(z(v))| * scale`` at the ends of the cell face best matched by affine ``g`` (map units), or
+    ``-1`` if ``g`` is not affine in the position or not positive at the vertex mean.
+    """
     idx = {e: k for k, e in enumerate(E)}
     if any(c for e, c in zip(E, g) if e not in ((0, 0, 0, 0), (1, 0, 0, 0), (0, 1, 0, 0))):
         return Fraction(-1)
@@ -796,14 +811,14 @@ def recheck_file(path) -> list[Verdict]:
 
 
 def format_table(verdicts) -> str:
-    """The verdicts as an aligned plain-text table."""
+    """Return the verdicts as an aligned plain-text table."""
     rows = [("claim", "verdict", "reason")] + [(v.name, v.verdict, v.reason) for v in verdicts]
     w0, w1 = (max(len(r[k]) for r in rows) for k in (0, 1))
     return "\n".join(f"{a:<{w0}}  {b:<{w1}}  {c}" for a, b, c in rows)
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> argparse.ArgumentParser:
-    """The ``recheck`` options (shared by ``potnav recheck`` and ``python -m verify.recheck``)."""
+    """Return the ``recheck`` options (shared by ``potnav recheck`` and ``python -m verify.recheck``)."""
     parser.add_argument("certificate", help="a certificate.json written by potnav certify")
     return parser
 

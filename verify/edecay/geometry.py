@@ -38,12 +38,9 @@ def unit_exit_certified(cell, q, qdot, *, K: float, rel_margin: float = 1e-9) ->
 
     Closed loop :math:`\ddot q = K(\hat X - \dot q) + D\hat X\,\dot q`, so with
     :math:`e = \dot q - \hat X`, :math:`|e(t)| = |e_0|e^{-Kt}`, and
-    :math:`\dot\gamma = 
-abla\gamma^T\dot q = -|X|(1 + \hat X^Te)` (:math:`
-abla\gamma = -X`).
+    :math:`\dot\gamma = \nabla\gamma^T\dot q = -|X|(1 + \hat X^Te)` (:math:`\nabla\gamma = -X`).
     *Proof.*  Let :math:`t_1 = \max(0, \ln|e_0|/K)`.  For :math:`t > t_1`, :math:`|e| < 1`, so
-    :math:`\dot\gamma < 0` wherever :math:`X 
-e 0` (every point of the open cell).  On
+    :math:`\dot\gamma < 0` wherever :math:`X \ne 0` (every point of the open cell).  On
     :math:`[0, t_1]`, :math:`|\dot q| \le 1 + |e_0|e^{-Kt}`, so the path stays within distance
 
     .. math::
@@ -96,7 +93,7 @@ e 0` (every point of the open cell).  On
 
 
 def exit_vertices(cell) -> np.ndarray:
-    """The two endpoints of the outlet face, ``(2, 2)``."""
+    """Return the two endpoints of the outlet face, ``(2, 2)``."""
     n = len(cell.vertices)
     return cell.vertices[[cell.outlet, (cell.outlet + 1) % n]]
 
@@ -109,7 +106,7 @@ def in_domain(cell, q, delta_e: float) -> np.ndarray:
 
 
 def boxes_meet_domain(cell, boxes: np.ndarray, delta_e: float) -> np.ndarray:
-    r"""False only for boxes ``(k, 4)`` without interior points of the cell, or inside an exit ball.
+    r"""Return False only for boxes ``(k, 4)`` without interior points of the cell, or inside an exit ball.
 
     A box whose enclosure of some :math:`d_i` has ``hi <= 0`` has no interior point; every
     point of the closed cell lies in a box of the cover that has interior points, so the
@@ -126,7 +123,7 @@ def boxes_meet_domain(cell, boxes: np.ndarray, delta_e: float) -> np.ndarray:
 
 
 def closest_in_cell(cell, p: np.ndarray) -> np.ndarray:
-    """The point of the closed cell nearest to each ``p`` ``(k, 2)`` (``p`` itself inside), ``(k, 2)``."""
+    """Return the point of the closed cell nearest to each ``p`` ``(k, 2)`` (``p`` itself inside), ``(k, 2)``."""
     v = cell.vertices
     foot = segment_feet(p, v, np.roll(v, -1, axis=0) - v)  # (k, n, 2)
     d2 = np.sum((foot - p[:, None, :]) ** 2, axis=-1)

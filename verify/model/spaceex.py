@@ -215,7 +215,7 @@ def _pieces(mode) -> tuple:
 
 
 def _domain(mode, piece, forms: _Forms) -> str:
-    """The mode's domain with every cell-function conjunct written in closed form."""
+    """Return the mode's domain with every cell-function conjunct written in closed form."""
     out = []
     for part in (p.strip() for p in mode.domain.split("&")):
         if part == "true":
@@ -231,7 +231,7 @@ def _domain(mode, piece, forms: _Forms) -> str:
 
 
 def _urgency(mode, piece, forms: _Forms) -> str:
-    """The conjunct that makes the switch up urgent (see the module notes)."""
+    """Return the conjunct that makes the switch up urgent (see the module notes)."""
     A = forms.A
     ranks = {m.policy for m in A.modes_of(mode.cell)}
     if mode.policy == "save" and "intermediate" in ranks:
@@ -316,7 +316,7 @@ def _transitions(forms: _Forms, locs: list) -> list:
 
 # ----------------------------------------------------------------- initial, forbidden, horizon
 def _starts(starts, velocities, dep, A: Automaton):
-    """Validated starts ``(M, 2)``, velocities ``(M, 2)`` and the location of each."""
+    """Return the validated starts ``(M, 2)``, velocities ``(M, 2)`` and the location of each."""
     from potnav.hybrid import highest_mode, mode_policy
 
     try:
@@ -354,8 +354,11 @@ def _point(inst: str, loc: str, state) -> str:
 
 
 def _default_initial(inst: str, locs: list, dep, V_max) -> str:
-    """Each cell's bounding box in every location (the invariants select): at rest, or in Save
-    with ``|vx|, |vy| <= 2 V_max`` (at rest the intermediate domain holds)."""
+    """Return the default initial set: each cell's box in every location.
+
+    Each cell's bounding box in every location (the invariants select): at rest, or in Save
+    with ``|vx|, |vy| <= 2 V_max`` (at rest the intermediate domain holds).
+    """
     parts = []
     for loc in locs:
         lo, hi = np.min(dep.cells[loc.mode.cell].vertices, axis=0), np.max(dep.cells[loc.mode.cell].vertices, axis=0)
@@ -393,7 +396,7 @@ def _forbidden(inst: str, locs: list, dep, modes) -> str:
 
 
 def _horizon(A: Automaton, dep, q, v, *, margin: float) -> tuple[float, str]:
-    """Simulated worst arrival time from the starts times ``margin``, else a crossing-time bound."""
+    """Return the simulated worst arrival time from the starts times ``margin``, else a crossing-time bound."""
     from potnav.hybrid import simulate_hybrid
     from potnav.simulation import default_t_max, simulate
 
@@ -558,8 +561,26 @@ def to_spaceex(
                          len(trans), float(time_horizon))
 
 
-def write_spaceex(automaton: Automaton, deployment, stem, **options) -> tuple[Path, Path]:
-    """Write ``<stem>.xml`` and ``<stem>.cfg``; options as :func:`to_spaceex`.
+def write_spaceex(automaton: Automaton, deployment, stem, *, starts=None, start_velocities=None,
+                  forbidden_modes=None, scenario: str = "supp", time_horizon: float | None = None,
+                  horizon_margin: float = 1.5, sampling_time: float = 0.01,
+                  iter_max: int | None = None) -> tuple[Path, Path]:
+    """Write ``<stem>.xml`` and ``<stem>.cfg`` of :func:`to_spaceex`.
+
+    Parameters
+    ----------
+    automaton, deployment : as :func:`to_spaceex`
+    stem : path-like
+        The two files' path without suffix.
+    starts, start_velocities, forbidden_modes, scenario, time_horizon : keyword-only
+        As :func:`to_spaceex`.
+    horizon_margin, sampling_time, iter_max : keyword-only
+        As :func:`to_spaceex`.
+
+    Returns
+    -------
+    (Path, Path)
+        The XML and cfg files.
 
     Examples
     --------
@@ -573,7 +594,9 @@ def write_spaceex(automaton: Automaton, deployment, stem, **options) -> tuple[Pa
     ...     len(parse_spaceex(x.read_text(), c.read_text()).transitions)
     2
     """
-    ex = to_spaceex(automaton, deployment, **options)
+    ex = to_spaceex(automaton, deployment, starts=starts, start_velocities=start_velocities,
+                    forbidden_modes=forbidden_modes, scenario=scenario, time_horizon=time_horizon,
+                    horizon_margin=horizon_margin, sampling_time=sampling_time, iter_max=iter_max)
     stem = Path(stem)
     xml_path, cfg_path = stem.with_suffix(".xml"), stem.with_suffix(".cfg")
     atomic_write_text(xml_path, ex.xml)
@@ -627,14 +650,14 @@ class SpaceExModel:
     meta: tuple = ()
 
     def location(self, name: str) -> SxLocation:
-        """The location with this name (``InputError`` if none)."""
+        """Return the location with this name (``InputError`` if none)."""
         for loc in self.locations:
             if loc.name == name:
                 return loc
         raise InputError(f"no location {name!r}")
 
     def setting(self, key: str, default: str | None = None) -> str | None:
-        """A ``.cfg`` setting."""
+        """Return a ``.cfg`` setting."""
         return dict(self.settings).get(key, default)
 
     @staticmethod
@@ -813,6 +836,20 @@ def parse_spaceex(xml_text: str, cfg_text: str = "") -> SpaceExModel:
                         tuple(sorted(meta.items())))
 
 
+def _location_differences(loc, other, s: np.ndarray, *, rtol: float, atol: float) -> list[str]:
+    """Return how two locations' flows and invariants differ at the states ``s`` ``(m, 4)``."""
+    out = []
+    fa = np.stack([evaluate_expression(e, s) for e in loc.flow], axis=-1)
+    fb = np.stack([evaluate_expression(e, s) for e in other.flow], axis=-1)
+    err = np.linalg.norm(fa - fb, axis=-1) - (rtol * np.linalg.norm(fb, axis=-1) + atol)
+    if not np.all(err <= 0):
+        k = int(np.argmax(np.where(np.isnan(err), np.inf, err)))
+        out.append(f"flow of {loc.name} differs at {s[k].tolist()}: {fa[k].tolist()} vs {fb[k].tolist()}")
+    if not np.array_equal(evaluate_condition(loc.invariant, s), evaluate_condition(other.invariant, s)):
+        out.append(f"invariant of {loc.name} differs")
+    return out
+
+
 def compare_models(a: SpaceExModel, b: SpaceExModel, states, *, rtol: float = 1e-9, atol: float = 1e-12) -> tuple:
     r"""Where two SX models differ in meaning; empty if they agree.
 
@@ -848,19 +885,9 @@ def compare_models(a: SpaceExModel, b: SpaceExModel, states, *, rtol: float = 1e
         return None if s is None else np.asarray(s, dtype=float)
 
     for loc in a.locations:
-        if loc.name not in nb:
-            continue
-        other, s = b.location(loc.name), at(loc.name)
-        if s is None:
-            continue
-        fa = np.stack([evaluate_expression(e, s) for e in loc.flow], axis=-1)
-        fb = np.stack([evaluate_expression(e, s) for e in other.flow], axis=-1)
-        err = np.linalg.norm(fa - fb, axis=-1) - (rtol * np.linalg.norm(fb, axis=-1) + atol)
-        if not np.all(err <= 0):
-            k = int(np.argmax(np.where(np.isnan(err), np.inf, err)))
-            out.append(f"flow of {loc.name} differs at {s[k].tolist()}: {fa[k].tolist()} vs {fb[k].tolist()}")
-        if not np.array_equal(evaluate_condition(loc.invariant, s), evaluate_condition(other.invariant, s)):
-            out.append(f"invariant of {loc.name} differs")
+        s = at(loc.name)
+        if loc.name in nb and s is not None:
+            out += _location_differences(loc, b.location(loc.name), s, rtol=rtol, atol=atol)
     for key, t in ta.items():
         s = at(key[0])
         if key in tb and s is not None and not np.array_equal(

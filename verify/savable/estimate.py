@@ -165,7 +165,7 @@ class SOSEstimate:
 def fit_savable_sos(cell, q, qdot, labels, *, V_max: float, degree: int = 4, margin: float = 1e-2,
                     solver: str = "CLARABEL", eig_tol: float = 1e-7, res_tol: float = 1e-6,
                     solver_options: dict | None = None) -> SOSEstimate:
-    r"""The SOS program of MATH §6 (module notes) for labelled samples.
+    r"""Return the SOS program of MATH §6 (module notes) for labelled samples.
 
     Parameters
     ----------
@@ -239,7 +239,7 @@ def fit_savable_sos(cell, q, qdot, labels, *, V_max: float, degree: int = 4, mar
         cons.append(Phi[~labels] @ pc <= -float(margin))
     obj = cp.sum(cp.minimum(Phi[labels] @ pc, 0)) if labels.any() else cp.Constant(0.0)
     prob = cp.Problem(cp.Maximize(obj), cons)
-    status, secs = solve_problem(prob, solver=solver, **(solver_options or {}))
+    status, secs = solve_problem(prob, solver=solver, solver_options=solver_options)
     L1 = len(targets)
     me = np.full(L1, np.nan)
     rs = np.full(L1, np.nan)
@@ -375,7 +375,7 @@ class SavableReport:
     attempts: tuple = ()
 
     def check(self, *, cell_index: int = 0) -> CheckResult:
-        """The result as a :class:`verify.result.CheckResult` (``savable.sos``)."""
+        """Return the result as a :class:`verify.result.CheckResult` (``savable.sos``)."""
         est, val = self.estimate, self.validation
         ev = {"degree": est.degree, "solver": est.solver, "solver_status": est.solver_status,
               "min_eigs": est.min_eigs, "residuals": est.residuals, "eig_tol": est.eig_tol,
@@ -399,7 +399,7 @@ class SavableReport:
                            ev, cells=(cell_index,))
 
     def entry(self) -> dict:
-        r"""The per-cell ``savable`` entry of the certificate (plain data, named fields).
+        r"""Return the per-cell ``savable`` entry of the certificate (plain data, named fields).
 
         Keys: ``status`` (of :meth:`check`); the sampling (``U_max``, ``V_max``,
         ``label_method``, ``label_margin``, ``n_train``, ``savable_fraction``,
@@ -442,9 +442,12 @@ def _floats(a) -> str:
 
 
 def _gram_entry(est: SOSEstimate) -> dict:
-    r"""The data :mod:`verify.checks.recheck` re-decides containment from: ``exponents`` (``"a,b,c,d;..."``),
+    r"""Return the Gram data of an estimate as exact strings.
+
+    The data :mod:`verify.checks.recheck` re-decides containment from: ``exponents`` (``"a,b,c,d;..."``),
     the frame (``center``, ``scale``, ``V_max``), ``p`` and ``targets`` over the exponents and the upper
-    triangles (row-major) of the Gram matrices on the exponents of degree ``<= degree/2``, as strings."""
+    triangles (row-major) of the Gram matrices on the exponents of degree ``<= degree/2``, as strings.
+    """
     iu = np.triu_indices(est.grams[0].shape[0])
     return {"exponents": ";".join(",".join(str(int(v)) for v in e) for e in est.exponents),
             "center": est.center.tolist(), "scale": est.scale, "V_max": est.V_max, "p": _floats(est.coefficients),

@@ -79,7 +79,7 @@ def label_closed_form(cell, q, qdot, *, U_max: float) -> np.ndarray:
 
 
 def sim_deployment(cell):
-    """The cell plus a triangle glued on its outlet (on face 0 for the goal cell).
+    """Return the cell plus a triangle glued on its outlet (on face 0 for the goal cell).
 
     Returns the deployment, the index of ``cell`` in it, and whether leaving into the
     triangle is allowed (the outlet).
@@ -111,9 +111,11 @@ class OnCell:
 
     @property
     def order(self) -> int:
+        """The policy's order."""
         return self.policy.order
 
     def rhs(self, cell, y):
+        """Right-hand side ``(m, 4)`` of the policy at states ``y`` ``(m, 4)``, ``twin`` read as ``cell``."""
         return self.policy.rhs(self.cell if cell is self.twin else cell, y)
 
 

@@ -137,7 +137,7 @@ def _speed_ratio(text: str) -> tuple[float, float]:
 
 
 def version() -> str:
-    """The installed distribution's version (``potnav.__version__`` when not installed).
+    """Return the installed distribution's version (``potnav.__version__`` when not installed).
 
     Examples
     --------
@@ -168,7 +168,7 @@ def _common() -> argparse.ArgumentParser:
 
 
 def _progress(args, label: str, **kw):
-    """A :class:`verify.progress.Progress` that ``--quiet`` silences."""
+    """Make a :class:`verify.progress.Progress` that ``--quiet`` silences."""
     from verify.progress import Progress
 
 
@@ -418,10 +418,15 @@ _GAIN_OPTIONS = ("delta_frac", "goal_delta_frac", "theta_lo", "theta_hi", "speed
 
 
 def given_options(argv) -> frozenset:
-    """The dests of the options given on the command line ``argv`` (parsed; the command's too).
+    """Return the dests of the options given on the command line ``argv`` (parsed; the command's too).
 
     Parsed again with every default replaced by a sentinel (``None`` for the accumulating
     actions), so an option given at its default value counts as given.
+
+    Parameters
+    ----------
+    argv : list of str
+        The command line, without the program name.
 
     Examples
     --------
@@ -445,49 +450,67 @@ def _flag(dest: str) -> str:
     return "--" + dest.replace("_", "-")
 
 
-def _ignored(args) -> str | None:
-    """Why an option given in ``args`` would be ignored, or ``None``."""
-    given, cmd = args.given, args.command
-    if cmd in ("certify", "kbounds", "simulate"):
-        source = args.map if cmd == "simulate" else args.input
-        if source is not None and given & {"goal", "method", *_DEPLOY_OPTIONS}:
-            from verify.model.deployfile import looks_like_deployment_file
+def _ignored_by_deployment_file(args) -> str | None:
+    """Name an option that a deployment file makes moot (its goal, cells and parameters are its own)."""
+    source = args.map if args.command == "simulate" else args.input
+    if source is None or not args.given & {"goal", "method", *_DEPLOY_OPTIONS}:
+        return None
+    from verify.model.deployfile import looks_like_deployment_file
 
-            if looks_like_deployment_file(source):
-                opt = _flag(next(d for d in ("goal", "method", *_DEPLOY_OPTIONS) if d in given))
-                return f"{opt} would be ignored: {source} is a deployment file, which carries its own goal and cells"
-    if cmd in ("certify", "simulate"):
-        limits = given & {"V_max", "U_max"}
-        if args.kind == "speed" and not limits:
-            return ("--kind speed would be the unit field without --V-max/--U-max (speed 1 everywhere): "
-                    "use --kind unit or give the limits")
-        if cmd == "certify":
-            for dest in ("hybrid_runs", "speed_profile"):
-                if dest in given and not limits:
-                    return f"{_flag(dest)} would be ignored without --V-max/--U-max"
-            if "speed_profile" in given and args.kind != "speed":
-                return "--speed-profile would be ignored without --kind speed"
-            gain_given = [d for d in _GAIN_OPTIONS if d in given]
-            if gain_given and not args.gain:
-                return f"{_flag(gain_given[0])} would be ignored without --gain (or use potnav kbounds)"
-    if cmd == "fuzz" and args.list:
+    if not looks_like_deployment_file(source):
+        return None
+    opt = _flag(next(d for d in ("goal", "method", *_DEPLOY_OPTIONS) if d in args.given))
+    return f"{opt} would be ignored: {source} is a deployment file, which carries its own goal and cells"
+
+
+def _ignored_by_certify(args) -> str | None:
+    """Name a limits, speed-profile or gain option of ``certify`` that its other options make moot."""
+    given, limits = args.given, args.given & {"V_max", "U_max"}
+    for dest in ("hybrid_runs", "speed_profile"):
+        if dest in given and not limits:
+            return f"{_flag(dest)} would be ignored without --V-max/--U-max"
+    if "speed_profile" in given and args.kind != "speed":
+        return "--speed-profile would be ignored without --kind speed"
+    gain_given = [d for d in _GAIN_OPTIONS if d in given]
+    if gain_given and not args.gain:
+        return f"{_flag(gain_given[0])} would be ignored without --gain (or use potnav kbounds)"
+    return None
+
+
+def _ignored_by_simulate(args) -> str | None:
+    """Name an option of ``simulate`` that the kind of run makes moot."""
+    given, hybrid = args.given, bool(args.given & {"V_max", "U_max"})
+    rules = (("save" in given and not hybrid,
+              "--save would be ignored without --V-max/--U-max (it is the hybrid run's Save policy)"),
+             ("K" in given and not (hybrid or args.dynamic),
+              "--K would be ignored by a kinematic run: add --dynamic or --V-max/--U-max"),
+             ("dynamic" in given and hybrid,
+              "--dynamic would be ignored: the hybrid run (--V-max/--U-max) is always dynamic"),
+             ("starts" in given and args.scen is not None,
+              "--starts would be ignored: --scen gives the starts and goals"))
+    reason = next((text for hit, text in rules if hit), None)
+    scen = [d for d in ("scen_frame", "scen_first") if d in given]
+    if reason is None and scen and args.scen is None:
+        reason = f"{_flag(scen[0])} would be ignored without --scen"
+    return reason
+
+
+def _ignored(args) -> str | None:
+    """Say why an option given in ``args`` would be ignored, or return ``None``."""
+    given, cmd = args.given, args.command
+    reason = _ignored_by_deployment_file(args) if cmd in ("certify", "kbounds", "simulate") else None
+    if reason is None and cmd in ("certify", "simulate") and args.kind == "speed" and not given & {"V_max", "U_max"}:
+        reason = ("--kind speed would be the unit field without --V-max/--U-max (speed 1 everywhere): "
+                  "use --kind unit or give the limits")
+    if reason is None and cmd == "certify":
+        reason = _ignored_by_certify(args)
+    if reason is None and cmd == "fuzz" and args.list:
         other = sorted(given - {"command", "list", "verbose", "quiet"})
         if other:
-            return f"{_flag(other[0])} would be ignored: --list only lists the claims"
-    if cmd == "simulate":
-        hybrid = bool(given & {"V_max", "U_max"})
-        if "save" in given and not hybrid:
-            return "--save would be ignored without --V-max/--U-max (it is the hybrid run's Save policy)"
-        if "K" in given and not (hybrid or args.dynamic):
-            return "--K would be ignored by a kinematic run: add --dynamic or --V-max/--U-max"
-        if "dynamic" in given and hybrid:
-            return "--dynamic would be ignored: the hybrid run (--V-max/--U-max) is always dynamic"
-        if "starts" in given and args.scen is not None:
-            return "--starts would be ignored: --scen gives the starts and goals"
-        scen = [d for d in ("scen_frame", "scen_first") if d in given]
-        if scen and args.scen is None:
-            return f"{_flag(scen[0])} would be ignored without --scen"
-    return None
+            reason = f"{_flag(other[0])} would be ignored: --list only lists the claims"
+    if reason is None and cmd == "simulate":
+        reason = _ignored_by_simulate(args)
+    return reason
 
 
 def _reject_ignored(args) -> None:
@@ -588,11 +611,16 @@ def _certify_lines(doc: dict, args, *, kbounds: bool, written: list) -> tuple[li
 
 
 def deployment_json(doc: dict) -> str:
-    """The deployment a certificate is about, as a deployment file (:mod:`verify.model.deployfile`).
+    """Return the deployment a certificate is about, as a deployment file (:mod:`verify.model.deployfile`).
 
     Its cells, order, outlets, goal and parameters; the free space is the goal's component (the
     components not connected to the goal have no cells). ``potnav certify`` writes it beside the
     certificate as ``deployment.json``: edit the order there and certify it again.
+
+    Parameters
+    ----------
+    doc : dict
+        The certificate document (as :func:`verify.certify.certify` returns it).
     """
     import shapely
 
@@ -756,7 +784,7 @@ def _cmd_simulate(args) -> int:
 
 
 def _deployment_from_file(args):
-    """The free space and deployment of the deployment file ``args.map``, its order checked first."""
+    """Load the free space and deployment of the deployment file ``args.map``, its order checked first."""
     from potnav.geometry import FreeSpace
     from verify.checks.order import run_order_checks
     from verify.model.deployfile import DeploymentSpec
@@ -773,10 +801,15 @@ def _deployment_from_file(args):
 
 
 def read_starts(path) -> list[tuple[float, float]]:
-    r"""The start positions of a text or CSV file: one ``X,Y`` (or ``X Y``) a line.
+    r"""Read the start positions of a text or CSV file: one ``X,Y`` (or ``X Y``) a line.
 
     Blank lines, ``#`` comments and a first line of column names (``x,y``) are skipped; any
     other line that is not two finite numbers is an :class:`InputError` naming it.
+
+    Parameters
+    ----------
+    path : path-like
+        The starts file.
 
     Examples
     --------

@@ -57,6 +57,13 @@ def add_parser(subparsers, *, quiet: bool = True) -> None:
 
     ``quiet=False`` leaves ``--quiet`` out: the caller's subparsers already take it
     (:mod:`verify.cli` gives every subcommand ``-v``/``-q``).
+
+    Parameters
+    ----------
+    subparsers : argparse._SubParsersAction
+        What ``ArgumentParser.add_subparsers`` returned.
+    quiet : bool, keyword-only
+        Add ``--quiet`` (default True).
     """
     f = subparsers.add_parser("fuzz", help="fuzz the paper's lemmas with hypothesis; report counterexamples")
     f.add_argument("--lemma", action="extend", nargs="+", default=None, metavar="ID",

@@ -56,6 +56,7 @@ CASES = [
     ("theta-lo-above-hi", ["kbounds", "--example", "--theta-lo", "1.2", "--theta-hi", "1", "--out", "out"], {}, 2),
     ("speed-ratio-reversed", ["certify", "--example", "--gain", "--speed-ratio", "2,1", "--out", "out"], {}, 2),
     ("gain-rtol-negative", ["certify", "--example", "--gain", "--gain-rtol", "-1", "--out", "out"], {}, 2),
+    ("gain-budget-0", ["certify", "--example", "--gain", "--gain-budget", "0", "--out", "out"], {}, 2),
     ("jobs-0", ["certify", "--example", "--jobs", "0", "--out", "out"], {}, 2),
     ("hybrid-runs-negative", ["certify", "--example", "--hybrid-runs", "-3", "--out", "out"], {}, 2),
     ("t-max-0", [*SIM, "--t-max", "0"], ELL, 2),
@@ -210,7 +211,7 @@ def test_gain_options_out_of_range_are_input_errors():
     square = [[0, 0], [1, 0], [1, 1], [0, 1]]
     for bad in ({"delta_frac": 5}, {"delta_frac": MAX_DELTA_FRAC}, {"goal_delta_frac": 0}, {"theta_hi": 2.0},
                 {"theta_lo": 1.2, "theta_hi": 1.0}, {"speed_ratio": (2, 1)}, {"rtol": float("nan")},
-                {"max_seconds": 0}, {"delta": 0.1}):
+                {"max_boxes": 0}, {"max_boxes": 2.5}, {"max_seconds": 60}, {"delta": 0.1}):
         with pytest.raises(InputError):
             check_gain_options(bad)
     with pytest.raises(InputError, match="delta_frac must be in"):  # the worker's entry checks too
@@ -219,4 +220,4 @@ def test_gain_options_out_of_range_are_input_errors():
     # the discs around the corners cover the square (its centre is 0.7071 from them): Omega is empty
     for delta in (0.75, 0.71):  # refuted by the initial cover / proven empty by the branch and bound
         with pytest.raises(InputError, match="the domain Omega is empty"):
-            gain_bound(cell, delta=delta, theta_lo=0.4, theta_hi=1.2, rtol=0.3, falsifier_starts=1, max_seconds=30)
+            gain_bound(cell, delta=delta, theta_lo=0.4, theta_hi=1.2, rtol=0.3, falsifier_starts=1)

@@ -65,7 +65,7 @@ def test_m_lo_below_dense_minimum_and_close(certs, name):
 def test_m_lo_sound_on_random_cells(cv):
     """Random cells (any scale, collinear vertices): m_lo below the dense minimum; close when converged."""
     vertices, outlet = cv
-    cert = edecay_certificate(Cell.build(vertices, outlet=outlet), levels=8, rtol=0.2, max_seconds=3.0,
+    cert = edecay_certificate(Cell.build(vertices, outlet=outlet), levels=8, rtol=0.2, max_boxes=50_000,
                               falsifier_starts=0)
     assert cert.status == "proven", cert.message
     gam, X = _dense(cert.cell, cert.delta_e, n=201)

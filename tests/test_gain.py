@@ -118,7 +118,7 @@ def test_certified_gain_makes_eta_decrease_in_simulation(cv):
     cell = Cell.build(vertices, outlet=outlet)
     edge = float(np.min(np.hypot(*(np.roll(vertices, -1, axis=0) - vertices).T)))
     g = gain_bound(cell, delta=0.25 * edge, theta_lo=0.4, theta_hi=1.2, speed_ratio=(0.8, 1.25), rtol=0.1,
-                   max_seconds=20, falsifier_starts=3)
+                   falsifier_starts=3)
     assert g.status == "proven", g.message
     assert g.K_found <= g.K_min
     K = g.K_min * (1 + 1e-9)
@@ -274,7 +274,7 @@ def test_goal_and_speed_gain_makes_eta_decrease_in_simulation(goal, kind, profil
     cell = Cell.build(PENTAGON, speed_profile=profile, **kw)
     extra = {"goal_delta": 0.3} if goal else {}
     g = gain_bound(cell, delta=0.5, theta_lo=0.6, theta_hi=1.1, speed_ratio=(0.8, 1.25), kind=kind, rtol=0.25,
-                   max_seconds=20, falsifier_starts=2, **extra)
+                   falsifier_starts=2, **extra)
     assert g.status == "proven", g.message
     assert g.field == kind and g.K_found <= g.K_min <= 1.25 * g.K_found + 1e-9
     assert g.domain.get("goal_delta") == (0.3 if goal else None)

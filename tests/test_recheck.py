@@ -236,6 +236,20 @@ def sq_limits(tmp_path_factory):
                    executor=ThreadPoolExecutor(2))
 
 
+def test_evidence_is_stored_once(sq_limits):
+    """Per-cell evidence lives in ``cells[i].checks`` / ``cells[i].handoff``; merged checks point there."""
+    merged = {c["name"]: c for c in sq_limits["checks"]}
+    for c in merged.values():
+        assert "per_cell" not in c["evidence"], c["name"]
+    h = merged["savable.handoff"]["evidence"]
+    assert h["stored_in"] == "cells[i].handoff" and h["n_cells"] == 2 and h["worst_cell"] in (0, 1)
+    per = [r for cell in sq_limits["cells"] for r in cell["checks"] if r["name"] in merged]
+    assert per and all(merged[r["name"]]["evidence"]["stored_in"] == "cells[i].checks" for r in per)
+    text = json.dumps(sq_limits["cells"][0]["handoff"]["proof"], sort_keys=True)
+    assert json.dumps(sq_limits, sort_keys=True).count(text) == 1  # the proof once, in the cell's entry
+    assert _verdicts(sq_limits)["savable.handoff"].verdict == rc.CONFIRMED
+
+
 def _gram_index(g, e1, e2):
     """Position of Gram entry (e1, e2) in the recorded upper triangle."""
     E = [tuple(int(v) for v in e.split(",")) for e in g["exponents"].split(";")]

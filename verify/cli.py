@@ -219,6 +219,8 @@ def build_parser() -> argparse.ArgumentParser:
         p_.add_argument("--speed-ratio", type=_speed_ratio, default=(0.5, 2.0), metavar="LO,HI",
                         help="range of |q_dot|/|X|, 0 < LO <= HI (default 0.5,2)")
         p_.add_argument("--gain-rtol", type=_positive, default=0.05, help="target gap K_min vs falsifier")
+        p_.add_argument("--gain-budget", type=_count, default=None, metavar="BOXES",
+                        help="work budget of each cell's K_min search, in boxes (default 2000000; never seconds)")
     for p_ in (c, k):
         p_.add_argument("--no-figures", action="store_true",
                         help="write no figures (reports and certificate only; for large maps)")
@@ -372,7 +374,8 @@ def _gain_options(args) -> dict:
     if not args.theta_lo < args.theta_hi:
         raise InputError("need 0 < --theta-lo < --theta-hi <= pi/2")
     opts = {"delta_frac": args.delta_frac, "goal_delta_frac": args.goal_delta_frac, "theta_lo": args.theta_lo,
-            "theta_hi": args.theta_hi, "speed_ratio": tuple(args.speed_ratio), "rtol": args.gain_rtol}
+            "theta_hi": args.theta_hi, "speed_ratio": tuple(args.speed_ratio), "rtol": args.gain_rtol,
+            **({"max_boxes": args.gain_budget} if args.gain_budget is not None else {})}
     check_gain_options(opts)
     return opts
 

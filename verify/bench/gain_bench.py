@@ -29,7 +29,7 @@ import numpy as np
 
 from potnav.examples import data_path
 from potnav.polygon import shortest_face
-from verify.gain.bound import gain_bound
+from verify.gain.bound import DEFAULT_MAX_BOXES, gain_bound
 
 __all__ = ["bench_cells", "bench_deployment", "summarize", "main"]
 
@@ -41,7 +41,7 @@ ARENA_SCEN = data_path("arena.scen")
 
 def bench_cells(cells, *, delta_frac: float = 0.1, theta_lo: float = 0.1, theta_hi: float = 1.5,
                 speed_ratio=(0.5, 2.0), kind: str = "gradient", rtol: float = 0.05,
-                max_seconds: float = 30.0, indices=None) -> list[dict]:
+                max_boxes: int = DEFAULT_MAX_BOXES, indices=None) -> list[dict]:
     r"""Run :func:`gain_bound` on cells (the goal cell too, with ``goal_delta = delta``).
 
     Parameters
@@ -49,7 +49,7 @@ def bench_cells(cells, *, delta_frac: float = 0.1, theta_lo: float = 0.1, theta_
     cells : sequence of potnav.cell.Cell
     delta_frac : float, keyword-only
         ``delta`` as a fraction of each cell's shortest edge.
-    theta_lo, theta_hi, speed_ratio, kind, rtol, max_seconds : keyword-only
+    theta_lo, theta_hi, speed_ratio, kind, rtol, max_boxes : keyword-only
         Passed to :func:`gain_bound`.
     indices : sequence of int or None, keyword-only
         Cells to run (default: every cell).
@@ -76,7 +76,7 @@ def bench_cells(cells, *, delta_frac: float = 0.1, theta_lo: float = 0.1, theta_
         edge = shortest_face(v)
         cpu = time.process_time()
         g = gain_bound(cell, delta=delta_frac * edge, theta_lo=theta_lo, theta_hi=theta_hi,
-                       speed_ratio=speed_ratio, kind=kind, rtol=rtol, max_seconds=max_seconds,
+                       speed_ratio=speed_ratio, kind=kind, rtol=rtol, max_boxes=max_boxes,
                        falsifier_starts=6, falsifier_maxiter=30, cell_index=int(i))
         rows.append({**g.to_dict(), "cpu_seconds": time.process_time() - cpu})
         logger.info("cell %d: %s %.6g %.6g gap %.3f %.2f s", i, g.status, g.K_min, g.K_found, g.gap, g.seconds)
@@ -167,7 +167,7 @@ def main(argv=None) -> None:  # pragma: no cover - manual benchmark
     argv = sys.argv[1:] if argv is None else argv
     n_arena = int(argv[0]) if argv else 24
     derivation()  # once per process, outside the clock
-    opts = {k: GAIN_DEFAULTS[k] for k in ("delta_frac", "theta_lo", "theta_hi", "speed_ratio", "rtol", "max_seconds")}
+    opts = {k: GAIN_DEFAULTS[k] for k in ("delta_frac", "theta_lo", "theta_hi", "speed_ratio", "rtol", "max_boxes")}
     opts["speed_ratio"] = tuple(opts["speed_ratio"])
     for kind in ("unit", "gradient"):
         for name, m in (("maze", None), ("arena", n_arena)):

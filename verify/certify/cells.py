@@ -24,6 +24,7 @@ import numpy as np
 from potnav.arrays import as_real
 from potnav.errors import InputError
 from potnav.polygon import face_frame, polygon_area, shortest_face
+from verify.gain.bound import DEFAULT_MAX_BOXES
 from verify.model.cells import build_cell
 from verify.result import CheckResult, Status, plain
 
@@ -112,9 +113,11 @@ SAVABLE_DEFAULTS = {"n_train": 600, "n_fresh": 2000, "label_margin": 0.2, "n_cal
 
 
 #: Default domain of the gain certificate (Omega of MATH §6): delta as a fraction of the
-#: cell's shortest face, orientation range (radians) and speed ratio |q_dot|/|X|.
+#: cell's shortest face, orientation range (radians), speed ratio |q_dot|/|X|, target gap and
+#: the search's work budget (boxes evaluated, never seconds: same inputs, same status on any machine).
 GAIN_DEFAULTS = {"delta_frac": 0.1, "goal_delta_frac": 0.1, "theta_lo": 0.1, "theta_hi": 1.5,
-                 "speed_ratio": (0.5, 2.0), "rtol": 0.05, "max_seconds": 60.0}
+                 "speed_ratio": (0.5, 2.0), "rtol": 0.05,
+                 "max_boxes": DEFAULT_MAX_BOXES}
 
 
 #: Open upper end of ``delta_frac`` and ``goal_delta_frac``: from 1/2 on, the excluded discs
@@ -132,13 +135,21 @@ def _finite_in(opts: dict, key: str, lo: float, hi: float) -> float:
     return v
 
 
+def _positive_int(opts: dict, key: str) -> int:
+    v = opts[key]
+    ok = not isinstance(v, bool) and isinstance(v, (int, np.integer, float)) and np.isfinite(v) and v == int(v)
+    if not ok or v < 1:
+        raise InputError(f"gain option {key} must be a positive integer, got {v!r}")
+    return int(v)
+
+
 def check_gain_options(gain: dict) -> dict:
     r"""The gain options over :data:`GAIN_DEFAULTS`, validated (before any work).
 
     ``0 < delta_frac, goal_delta_frac < 1/2`` (:data:`MAX_DELTA_FRAC`; a cell whose
     domain is still empty is reported by :func:`verify.gain.bound.gain_bound`),
     ``0 < theta_lo <= theta_hi <= pi/2``, ``0 < speed_ratio lo <= hi < inf``,
-    ``rtol > 0`` and ``max_seconds > 0`` (finite).
+    ``rtol > 0`` (finite) and ``max_boxes`` a positive integer.
 
     Raises
     ------
@@ -164,8 +175,8 @@ def check_gain_options(gain: dict) -> dict:
         opts[key] = _finite_in(opts, key, 0.0, np.pi / 2 + 1e-15)
     if not opts["theta_lo"] <= opts["theta_hi"]:
         raise InputError(f"need theta_lo <= theta_hi, got {opts['theta_lo']:g} > {opts['theta_hi']:g}")
-    for key in ("rtol", "max_seconds"):
-        opts[key] = _finite_in(opts, key, 0.0, np.inf)
+    opts["rtol"] = _finite_in(opts, "rtol", 0.0, np.inf)
+    opts["max_boxes"] = _positive_int(opts, "max_boxes")
     try:
         lo, hi = (float(v) for v in opts["speed_ratio"])
     except (TypeError, ValueError):
@@ -191,7 +202,7 @@ def cell_gain(vertices, outlet, goal, params: dict, *, kind: str, seed: int = 0,
     extra = {"goal_delta": opts["goal_delta_frac"] * shortest} if cell.is_goal else {}
     bound = gain_bound(cell, delta=opts["delta_frac"] * shortest, theta_lo=opts["theta_lo"],
                        theta_hi=opts["theta_hi"], speed_ratio=tuple(opts["speed_ratio"]), kind=kind,
-                       rtol=opts["rtol"], max_seconds=opts["max_seconds"], seed=seed, **extra)
+                       rtol=opts["rtol"], max_boxes=opts["max_boxes"], seed=seed, **extra)
     doc = bound.to_dict()
     doc["domain"]["delta_frac"] = opts["delta_frac"]
     if cell.is_goal:
@@ -203,8 +214,8 @@ def gain_check(i: int, g: dict) -> CheckResult:
     status = Status.parse(g["status"])
     msg = (f"K_min = {g['K_min']:.6g} (falsifier {g['K_found']:.6g}, gap {g['gap']:.2%}) on the stated domain"
            if isinstance(g["K_min"], float) else g["message"])
-    return CheckResult("gain.orientation", status, g["method"], msg,
-                       {k: g[k] for k in ("K_min", "K_found", "gap", "field", "domain", "seconds")}, cells=(i,))
+    keys = ("K_min", "K_found", "gap", "field", "domain", "seconds", "boxes", "max_boxes")
+    return CheckResult("gain.orientation", status, g["method"], msg, {k: g[k] for k in keys if k in g}, cells=(i,))
 
 
 @dataclass(frozen=True)

@@ -220,8 +220,21 @@ def _largest_K_min(r: CheckResult) -> float:
     return float(k) if isinstance(k, (int, float)) and k == k else 0.0
 
 
-def _merge_cell_checks(per_cell: list[list[CheckResult]]) -> list[CheckResult]:
-    """One result per check name over all cells: the worst status wins."""
+def _merge_cell_checks(per_cell: list[list[CheckResult]], *, stored_in: str = "checks") -> list[CheckResult]:
+    """One result per check name over all cells: the worst status wins.
+
+    The per-cell evidence is stored once, in each cell's entry (``cells[i].checks``, or
+    ``cells[i].handoff`` for the hand-offs: ``stored_in``); the merged result's evidence
+    names the cells, the failing ones and the worst, and points there.
+
+    Examples
+    --------
+    >>> rs = [[CheckResult("x", "proven", "m", "ok", {"v": 1}, cells=(0,))],
+    ...       [CheckResult("x", "falsified", "m", "bad", {"v": 2}, cells=(1,))]]
+    >>> r = _merge_cell_checks(rs)[0]
+    >>> r.status.value, dict(r.evidence)
+    ('falsified', {'stored_in': 'cells[i].checks', 'n_cells': 2, 'failing': [1], 'worst_cell': 1})
+    """
     rank = {"falsified": 0, "failed": 1, "unknown": 2, "estimated": 3, "proven": 4}
     merged = []
     for name in sorted({r.name for rs in per_cell for r in rs}):
@@ -232,7 +245,8 @@ def _merge_cell_checks(per_cell: list[list[CheckResult]]) -> list[CheckResult]:
         msg = (f"fails in {len(bad)} of {n}; worst cell {worst.cells[0]}: {worst.message}" if bad
                else f"holds in every one of {n}; worst cell {worst.cells[0]}: {worst.message}")
         merged.append(CheckResult(name, worst.status, rs[0].method, msg,
-                                  {"per_cell": {str(r.cells[0]): dict(r.evidence) for r in rs}, "failing": bad},
+                                  {"stored_in": f"cells[i].{stored_in}", "n_cells": len(rs), "failing": bad,
+                                   "worst_cell": worst.cells[0]},
                                   cells=bad))
     return merged
 
@@ -355,7 +369,7 @@ def certify(path, *, goal=None, method: str = "auto", K: float = 20.0, V_max: fl
             # with a speed profile the nominal robot leaves at the field's own speed (it slows at the corners)
             handoffs = check_handoffs(dep, U_max=U_max, V_max=V_max, K=K, kind=field_kind,
                                       speed_bound="field" if profile is not None else "V_max")
-            checks += _merge_cell_checks([[r] for r in handoffs])
+            checks += _merge_cell_checks([[r] for r in handoffs], stored_in="handoff")
             for r in handoffs:
                 entries[r.cells[0]]["handoff"] = _handoff_entry(r)
             if hybrid_runs:

@@ -162,9 +162,13 @@ class EDecayCertificate:
     boxes : int
         Boxes evaluated.
     seconds, bb_seconds : float
-        Total and branch-and-bound time.
+        Total and branch-and-bound time (recorded only; the budget is ``max_boxes``).
     message : str
     cell_index : int or None
+    extra : mapping
+        Search statistics.
+    max_boxes : int or None
+        The work budget of the search (boxes), when known.
     """
 
     cell: object = field(repr=False)
@@ -183,6 +187,7 @@ class EDecayCertificate:
     message: str = ""
     cell_index: int | None = None
     extra: MappingProxyType = field(default_factory=lambda: MappingProxyType({}))
+    max_boxes: int | None = None
 
     def __post_init__(self):
         object.__setattr__(self, "status", Status.parse(self.status))
@@ -368,6 +373,7 @@ class EDecayCertificate:
                 "rtol": self.rtol,
                 "converged": self.converged,
                 "boxes": self.boxes,
+                "max_boxes": self.max_boxes,
                 "seconds": self.seconds,
                 "bb_seconds": self.bb_seconds,
                 "message": self.message,
@@ -470,7 +476,6 @@ def edecay_certificate(
     grid: int = 8,
     batch: int = 8192,
     max_boxes: int = 400_000,
-    max_seconds: float = 30.0,
     falsifier_starts: int = 1,
     falsifier_maxiter: int = 30,
     consistency_rtol: float = 1e-9,
@@ -498,8 +503,9 @@ def edecay_certificate(
         Initial ``grid x grid`` cover of the bounding box.
     batch : int, keyword-only
         Boxes split (in 4) per iteration, those with the smallest bound-to-sample ratio.
-    max_boxes, max_seconds : keyword-only
-        Budget of the branch and bound.
+    max_boxes : int, keyword-only
+        Work budget of the branch and bound (boxes evaluated; never seconds, so the result
+        does not depend on the machine's speed; the time is only recorded).
     falsifier_starts, falsifier_maxiter : int, keyword-only
         Local searches per level, started from the best sampled points of that level and
         of the levels below it (distinct points), and their iterations.
@@ -578,7 +584,7 @@ def edecay_certificate(
         if act.shape[0] == 0:
             converged = True
             break
-        if n_eval >= max_boxes or time.perf_counter() - t0 > max_seconds:
+        if n_eval >= max_boxes:
             break
         iters += 1
         m = min(batch, act.shape[0])
@@ -619,13 +625,14 @@ def edecay_certificate(
                f"{m_lo[k]:.17g}: certificate wrong")
     else:
         msg = (f"m_lo in [{m_lo[-1]:.6g}, {m_lo[0]:.6g}] over {c.size} levels (sound), "
-               + ("every box within rtol" if converged else f"budget exhausted after {n_eval} boxes: m_lo looser"))
+               + ("every box within rtol" if converged else f"budget of {max_boxes} boxes exhausted ({n_eval} evaluated): m_lo looser"))
     seconds = time.perf_counter() - t0
     logger.info("cell %s edecay: %s (%.2f s)", cell_index, msg, seconds)
     return EDecayCertificate(
         cell=cell, levels=c, m_lo=m_lo, m_found=m_found, found_q=found_q, delta_e=delta_e, gamma_rtol=gamma_rtol,
         rtol=rtol, status=status, converged=converged, boxes=int(n_eval), seconds=seconds, bb_seconds=bb_seconds,
         message=msg, cell_index=cell_index, extra={"iterations": iters, "final_boxes": int(all_g.size)},
+        max_boxes=int(max_boxes),
     )
 
 

@@ -114,7 +114,12 @@ from verify.interval.arithmetic import GradInterval, Interval, mean_value, round
 from verify.interval.field import field_pipeline_seeded
 from verify.result import Status, plain
 
-__all__ = ['gain_bound', 'GainBound']
+__all__ = ['gain_bound', 'GainBound', 'DEFAULT_MAX_BOXES']
+
+#: Default work budget of :func:`gain_bound` (boxes evaluated).  The worst cell of
+#: ``arena-merged.mesh`` (default domain of ``--gain``, unit field) needs about
+#: WORST boxes, so the budget leaves a wide margin and no machine speed changes a status.
+DEFAULT_MAX_BOXES = 2_000_000
 
 logger = logging.getLogger(__name__)
 
@@ -143,6 +148,7 @@ class GainBound:
     boxes : int
         Boxes evaluated.
     seconds : float
+        Recorded only (the search budget is ``max_boxes``, never time).
     worst_state : numpy.ndarray, shape (2, 2)
         ``[q, q_dot]`` of ``K_found``.
     rtol : float
@@ -150,6 +156,10 @@ class GainBound:
     message : str
     cell : int or None
         Cell index, when known.
+    extra : mapping
+        Search statistics.
+    max_boxes : int or None
+        The work budget of the search (boxes), when known.
     """
 
     K_min: float
@@ -165,6 +175,7 @@ class GainBound:
     message: str = ""
     cell: int | None = None
     extra: MappingProxyType = field(default_factory=lambda: MappingProxyType({}))
+    max_boxes: int | None = None
 
     def __post_init__(self):
         object.__setattr__(self, "status", Status.parse(self.status))
@@ -200,7 +211,7 @@ class GainBound:
                    domain=dict(doc["domain"]), method=doc["method"], status=doc["status"], boxes=int(doc["boxes"]),
                    seconds=float(doc["seconds"]), worst_state=np.array([w["q"], w["q_dot"]], dtype=float),
                    rtol=float(doc["rtol"]), message=doc.get("message", ""), cell=doc.get("cell"),
-                   extra=doc.get("extra", {}))
+                   extra=doc.get("extra", {}), max_boxes=doc.get("max_boxes"))
 
     def to_dict(self) -> dict:
         """Plain data: ``K_min, K_found, field, domain{delta, theta_lo, theta_hi, speed_ratio}, ...``."""
@@ -214,6 +225,7 @@ class GainBound:
                 "method": self.method,
                 "status": self.status,
                 "boxes": self.boxes,
+                "max_boxes": self.max_boxes,
                 "seconds": self.seconds,
                 "worst_state": {"q": self.worst_state[0], "q_dot": self.worst_state[1]},
                 "rtol": self.rtol,
@@ -521,8 +533,7 @@ def gain_bound(
     goal_delta: float | None = None,
     rtol: float = 0.05,
     atol: float = 1e-9,
-    max_boxes: int = 2_000_000,
-    max_seconds: float = 60.0,
+    max_boxes: int = DEFAULT_MAX_BOXES,
     batch: int = 4096,
     grid: int = 8,
     theta_grid: int = 1,
@@ -565,9 +576,10 @@ def gain_bound(
     rtol, atol : float, keyword-only
         Stop when ``K_min - best <= rtol * |best| + atol``.
     max_boxes : int, keyword-only
-        Budget of evaluated boxes.
-    max_seconds : float, keyword-only
-        Time budget of the branch and bound.
+        Work budget: boxes evaluated (the search stops at the first iteration that starts
+        with at least this many, status ``unknown``).  Counted in work, never in seconds, so
+        the same inputs give the same status and bytes on any machine; the time is only
+        recorded (``seconds``).
     batch : int, keyword-only
         Boxes split per iteration.
     grid, theta_grid : int, keyword-only
@@ -657,7 +669,7 @@ def gain_bound(
         if boxes.shape[0] == 0:
             status = "proven"
             break
-        if n_eval >= max_boxes or time.perf_counter() - t0 > max_seconds:
+        if n_eval >= max_boxes:
             break
         iters += 1
         if logger.isEnabledFor(logging.DEBUG):
@@ -729,7 +741,7 @@ def gain_bound(
     elif no_interval:
         msg = f"no sound bound (K_min = inf): {no_interval}; falsifier K_found={K_found:.6g}"
     else:
-        msg += f", budget exhausted ({n_eval} boxes, {bb_seconds:.1f} s): K_min is the best bound so far"
+        msg += f", budget of {max_boxes} boxes exhausted ({n_eval} evaluated): K_min is the best bound so far"
     seconds = time.perf_counter() - t0
     logger.info("cell %s %s: %s", cell_index, kind, msg)
     return GainBound(
@@ -746,6 +758,7 @@ def gain_bound(
         rtol=rtol,
         message=msg,
         cell=cell_index,
+        max_boxes=int(max_boxes),
         extra={"iterations": iters, "splits_x_y_theta": split_counts.tolist(), "bb_seconds": bb_seconds, "best_sample": best_val,
                "worst_theta": th_w, "worst_s": s_w, "worst_sigma": sg_w},
     )

@@ -69,7 +69,7 @@ def gain_maps(doc: dict, *, max_cells: int = 24, n: int = 48, n_theta: int = 24,
 
 
 def gain_curves(doc: dict, *, max_cells: int = 1, steps: int = 3, rtol: float = 0.2,
-                max_seconds: float = 30.0) -> list[dict]:
+                max_boxes: int = 200_000) -> list[dict]:
     r"""Curves :math:`K_{\min}(\delta)` and :math:`K_{\min}(\vartheta_{lo})` for the ``max_cells`` largest ``K_min``.
 
     Each limit starts at the certified domain's value and is halved ``steps - 1`` times.
@@ -82,7 +82,7 @@ def gain_curves(doc: dict, *, max_cells: int = 1, steps: int = 3, rtol: float = 
     for entry in gain_cells(doc)[:max_cells]:
         cell = _cell_of(doc, entry)
         d = entry["gain"]["domain"]
-        common = dict(rtol=rtol, max_seconds=max_seconds, falsifier_starts=2, **_domain_options(entry))
+        common = dict(rtol=rtol, max_boxes=max_boxes, falsifier_starts=2, **_domain_options(entry))
         halve = [0.5**k for k in range(steps)]
         cd = gain_curve_delta(cell, [d["delta"] * h for h in halve], theta_lo=d["theta_lo"], **common)
         ct = gain_curve_theta(cell, [d["theta_lo"] * h for h in halve], delta=d["delta"], **common)

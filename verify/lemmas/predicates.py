@@ -244,7 +244,7 @@ CERTIFIED_DOMAIN = {"delta_frac": 0.25, "theta_lo": 0.2, "theta_hi": 1.4, "speed
 
 #: Budget of the branch and bound per cell: counted in boxes (deterministic); the time limit
 #: is only a guard (a run that hits it says so in its numbers).
-CERTIFIED_BUDGET = {"rtol": 0.3, "max_boxes": 10_000, "max_seconds": 600.0, "falsifier_starts": 2}
+CERTIFIED_BUDGET = {"rtol": 0.3, "max_boxes": 10_000, "falsifier_starts": 2}
 
 
 #: States of Omega checked per cell (one branch and bound serves them all).

@@ -17,7 +17,10 @@ A cell's ``gain`` (with ``certify --gain``) holds ``K_min`` (sound upper bound o
 the supremum of A/B over the domain), ``K_found`` (the falsifier's value),
 ``gap``, ``field``, ``domain`` (``delta``, ``theta_lo``, ``theta_hi`` in radians,
 ``speed_ratio`` ``[lo, hi]`` of ``|q_dot|/|X|``; in the goal cell also ``goal_delta``, the
-radius of the excluded ball around the goal), ``method``, ``status``, ``seconds``.
+radius of the excluded ball around the goal), ``method``, ``status``, ``boxes`` (evaluated) and
+``max_boxes`` (the search's work budget: budgets are counted in work, never in seconds, so the
+same inputs give the same statuses on any machine; ``unknown`` with "budget of N boxes
+exhausted" when it runs out), ``seconds`` (recorded only).
 
 With limits (``certify --V-max --U-max``) every cell has ``savable``: the sampled savable
 fraction (``savable_fraction`` of the training labels, ``exact_fraction`` of the closed-form
@@ -37,6 +40,13 @@ the outlet, the excluded vertex radii, the claim's limits and tolerances, the su
 savable entry has ``gram`` (:func:`verify.savable._gram_entry`: exponents, frame, ``p``, face
 targets and Gram upper triangles as strings of exact reprs).  :mod:`verify.recheck` re-decides
 hand-offs and SOS containment from these.
+
+Evidence is stored once.  A check run per cell (``field.*``, ``gain.*``, ``savable.*``) keeps its
+per-cell result, evidence included, in ``cells[i].checks``, and the hand-off's in
+``cells[i].handoff``; the top-level check of the same name is their merge (worst status) and its
+``evidence`` only points there: ``stored_in`` (``"cells[i].checks"`` or ``"cells[i].handoff"``),
+``n_cells``, ``failing`` (cell ids) and ``worst_cell``.  (Certificates written before this kept a
+copy of every cell's evidence in the merged check's ``evidence.per_cell``; readers accept both.)
 
 ``components`` lists the parts of the free space (``status`` ``reachable`` for the goal's,
 ``unreachable`` for the others, with their ``area``, the deployment's ``cells`` in them and the
@@ -213,7 +223,10 @@ CERTIFICATE_SCHEMA = {
                 "field": {"enum": ["gradient", "unit", "speed"]},
                 "status": {"enum": ["proven", "unknown", "failed"]},
                 "method": {"type": "string"},
-                "seconds": {"type": "number", "minimum": 0},
+                "seconds": {"type": "number", "minimum": 0, "description": "recorded only, never a budget"},
+                "boxes": {"type": "integer", "minimum": 0, "description": "boxes evaluated"},
+                "max_boxes": {"type": ["integer", "null"], "minimum": 0,
+                              "description": "the search's work budget in boxes (absent in older certificates)"},
                 "domain": {
                     "type": "object",
                     "required": ["delta", "theta_lo", "theta_hi"],
@@ -283,6 +296,8 @@ CERTIFICATE_SCHEMA = {
                             "domain": {"type": "object", "required": ["delta_e", "levels"]},
                             "m_lo": {"type": "array", "items": {"type": ["number", "string"]}},
                             "m_found": {"type": "array", "items": {"type": ["number", "string"]}},
+                            "max_boxes": {"type": ["integer", "null"], "minimum": 0,
+                                          "description": "the search's work budget in boxes"},
                         },
                     },
                     "savable": {"$ref": "#/$defs/savable"},

@@ -51,9 +51,9 @@ __all__ = ["run_bench", "bench_field", "bench_simulation", "bench_decomposition"
 def _best(fn, repeat: int = 3) -> float:
     best = np.inf
     for _ in range(repeat):
-        t0 = time.perf_counter()
+        t0 = time.process_time()
         fn()
-        best = min(best, time.perf_counter() - t0)
+        best = min(best, time.process_time() - t0)
     return best
 
 
@@ -134,13 +134,13 @@ def bench_simulation(M: int = 10_000, n_ref: int = 20, *, rtol: float = 1e-6, at
         starts.append(rng.dirichlet(np.ones(len(c.vertices)), size=per) @ c.vertices)
     starts = np.concatenate(starts)[:M]
     t_max = 200.0
-    t0 = time.perf_counter()
+    t0 = time.process_time()
     res = simulate(dep, starts, kind="unit", rtol=rtol, atol=atol, t_max=t_max, record=False)
-    t_batch = time.perf_counter() - t0
+    t_batch = time.process_time() - t0
     ref_idx = rng.choice(M, size=min(n_ref, M), replace=False)
-    t0 = time.perf_counter()
+    t0 = time.process_time()
     ref = [solve_ivp_trajectory(dep, starts[k], kind="unit", rtol=rtol, atol=atol, t_max=t_max) for k in ref_idx]
-    t_ref = (time.perf_counter() - t0) * (M / len(ref_idx))
+    t_ref = (time.process_time() - t0) * (M / len(ref_idx))
     # accuracy: both against a tight-tolerance reference (not timed)
     exact = [solve_ivp_trajectory(dep, starts[k], kind="unit", rtol=1e-11, atol=1e-13, t_max=t_max)[1]
              for k in ref_idx]

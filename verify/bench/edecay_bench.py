@@ -56,7 +56,7 @@ def bench_maze(*, max_cells: int | None = None, **options) -> dict:
     dep = deploy(ex.free_space, ex.goal)
     idx = [i for i, c in enumerate(dep.cells) if not c.is_goal][:max_cells]
     rows = []
-    t0 = time.perf_counter()
+    t0 = time.process_time()
     for i in idx:
         c = edecay_certificate(dep.cells[i], cell_index=i, **options)
         rows.append({"cell": i, "status": c.status, "converged": c.converged, "seconds": c.seconds,
@@ -66,7 +66,7 @@ def bench_maze(*, max_cells: int | None = None, **options) -> dict:
     return {"cells": len(rows), "proven": sum(r["status"] == "proven" for r in rows),
             "converged": sum(r["converged"] for r in rows), "seconds_mean": float(secs.mean()),
             "seconds_max": float(secs.max()), "gap_max": float(max(r["gap"] for r in rows)),
-            "total_seconds": time.perf_counter() - t0, "rows": rows}
+            "total_seconds": time.process_time() - t0, "rows": rows}
 
 
 def main() -> None:  # pragma: no cover - manual benchmark

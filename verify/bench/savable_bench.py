@@ -74,13 +74,13 @@ def bench_savable(deployment, *, U_max: float, V_max: float, degrees=(4, 6), n_l
     rng = np.random.default_rng(seed)
     cell0 = deployment.cells[0]
     q, v = sample_states(cell0, n_label, V_max=V_max, rng=rng)
-    t0 = time.perf_counter()
+    t0 = time.process_time()
     label_closed_form(cell0, q, v, U_max=U_max)
-    cf = n_label / max(time.perf_counter() - t0, 1e-12)
+    cf = n_label / max(time.process_time() - t0, 1e-12)
     q, v = sample_states(cell0, n_simulate, V_max=V_max, rng=rng)
-    t0 = time.perf_counter()
+    t0 = time.process_time()
     label_by_simulation(cell0, q, v, U_max=U_max)
-    sim = n_simulate / max(time.perf_counter() - t0, 1e-12)
+    sim = n_simulate / max(time.process_time() - t0, 1e-12)
     rows = []
     idx = range(len(deployment.cells)) if cells is None else cells
     for i in idx:

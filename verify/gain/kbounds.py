@@ -69,10 +69,11 @@ def gain_maps(doc: dict, *, max_cells: int = 24, n: int = 48, n_theta: int = 24,
 
 
 def gain_curves(doc: dict, *, max_cells: int = 1, steps: int = 3, rtol: float = 0.2,
-                max_boxes: int = 200_000) -> list[dict]:
+                max_boxes: int = 400_000) -> list[dict]:
     r"""Curves :math:`K_{\min}(\delta)` and :math:`K_{\min}(\vartheta_{lo})` for the ``max_cells`` largest ``K_min``.
 
-    Each limit starts at the certified domain's value and is halved ``steps - 1`` times.
+    Each limit starts at the certified domain's value and is halved ``steps - 1`` times; each
+    bound's search has a work budget of ``max_boxes`` boxes (never seconds).
     Returns one dict per cell: ``cell``, ``title`` and ``curves`` (``limit``, ``values``,
     ``K_min``, ``K_found``, ``rate``, ``unbounded``).
     """

@@ -117,9 +117,10 @@ from verify.result import Status, plain
 __all__ = ['gain_bound', 'GainBound', 'DEFAULT_MAX_BOXES']
 
 #: Default work budget of :func:`gain_bound` (boxes evaluated).  On ``arena-merged.mesh``
-#: (``--gain``'s default domain, unit field) the median cell needs about 32,000 boxes and the
-#: worst measured 688,296 (56 s CPU), so the budget is about 6 times that; being counted in
-#: boxes, not seconds, no machine's speed or load changes a status.
+#: (``--gain``'s default domain, unit field) the median cell needs 42,894 boxes and the worst
+#: proven one 688,296 (56 s CPU), so the budget is about 6 times that (cell 46 is not proven
+#: within 2,000,000 boxes); being counted in boxes, not seconds, no machine's speed or load
+#: changes a status.
 DEFAULT_MAX_BOXES = 4_000_000
 
 logger = logging.getLogger(__name__)

@@ -220,7 +220,7 @@ def build_parser() -> argparse.ArgumentParser:
                         help="range of |q_dot|/|X|, 0 < LO <= HI (default 0.5,2)")
         p_.add_argument("--gain-rtol", type=_positive, default=0.05, help="target gap K_min vs falsifier")
         p_.add_argument("--gain-budget", type=_count, default=None, metavar="BOXES",
-                        help="work budget of each cell's K_min search, in boxes (default 4000000; never seconds)")
+                        help="work budget of each cell's K_min search, in boxes (default 10000000; never seconds)")
     for p_ in (c, k):
         p_.add_argument("--no-figures", action="store_true",
                         help="write no figures (reports and certificate only; for large maps)")

@@ -117,11 +117,11 @@ from verify.result import Status, plain
 __all__ = ['gain_bound', 'GainBound', 'DEFAULT_MAX_BOXES']
 
 #: Default work budget of :func:`gain_bound` (boxes evaluated).  On ``arena-merged.mesh``
-#: (``--gain``'s default domain, unit field) the median cell needs 42,894 boxes and the worst
-#: proven one 688,296 (56 s CPU), so the budget is about 6 times that (cell 46 is not proven
-#: within 2,000,000 boxes); being counted in boxes, not seconds, no machine's speed or load
+#: (``--gain``'s default domain, unit field) the median cell needs 42,894 boxes, the next
+#: worst 688,296 and the worst, cell 46, 2,089,538 (150 s CPU; ``K_min = 326``), so the budget
+#: is about 5 times the worst; being counted in boxes, not seconds, no machine's speed or load
 #: changes a status.
-DEFAULT_MAX_BOXES = 4_000_000
+DEFAULT_MAX_BOXES = 10_000_000
 
 logger = logging.getLogger(__name__)
 

@@ -114,7 +114,14 @@ from verify.interval.arithmetic import GradInterval, Interval, mean_value, round
 from verify.interval.field import field_pipeline_seeded
 from verify.result import Status, plain
 
-__all__ = ['gain_bound', 'GainBound']
+__all__ = ['gain_bound', 'GainBound', 'DEFAULT_MAX_BOXES']
+
+#: Default work budget of :func:`gain_bound` (boxes evaluated).  On ``arena-merged.mesh``
+#: (``--gain``'s default domain, unit field) the median cell needs 42,894 boxes, the next
+#: worst 688,296 and the worst, cell 46, 2,089,538 (150 s CPU; ``K_min = 326``), so the budget
+#: is about 5 times the worst; being counted in boxes, not seconds, no machine's speed or load
+#: changes a status.
+DEFAULT_MAX_BOXES = 10_000_000
 
 logger = logging.getLogger(__name__)
 
@@ -143,6 +150,7 @@ class GainBound:
     boxes : int
         Boxes evaluated.
     seconds : float
+        Recorded only (the search budget is ``max_boxes``, never time).
     worst_state : numpy.ndarray, shape (2, 2)
         ``[q, q_dot]`` of ``K_found``.
     rtol : float
@@ -150,6 +158,10 @@ class GainBound:
     message : str
     cell : int or None
         Cell index, when known.
+    extra : mapping
+        Search statistics.
+    max_boxes : int or None
+        The work budget of the search (boxes), when known.
     """
 
     K_min: float
@@ -165,6 +177,7 @@ class GainBound:
     message: str = ""
     cell: int | None = None
     extra: MappingProxyType = field(default_factory=lambda: MappingProxyType({}))
+    max_boxes: int | None = None
 
     def __post_init__(self):
         """Validate and normalise the fields."""
@@ -201,7 +214,7 @@ class GainBound:
                    domain=dict(doc["domain"]), method=doc["method"], status=doc["status"], boxes=int(doc["boxes"]),
                    seconds=float(doc["seconds"]), worst_state=np.array([w["q"], w["q_dot"]], dtype=float),
                    rtol=float(doc["rtol"]), message=doc.get("message", ""), cell=doc.get("cell"),
-                   extra=doc.get("extra", {}))
+                   extra=doc.get("extra", {}), max_boxes=doc.get("max_boxes"))
 
     def to_dict(self) -> dict:
         """Plain data: ``K_min, K_found, field, domain{delta, theta_lo, theta_hi, speed_ratio}, ...``."""
@@ -215,6 +228,7 @@ class GainBound:
                 "method": self.method,
                 "status": self.status,
                 "boxes": self.boxes,
+                "max_boxes": self.max_boxes,
                 "seconds": self.seconds,
                 "worst_state": {"q": self.worst_state[0], "q_dot": self.worst_state[1]},
                 "rtol": self.rtol,
@@ -522,8 +536,7 @@ def gain_bound(
     goal_delta: float | None = None,
     rtol: float = 0.05,
     atol: float = 1e-9,
-    max_boxes: int = 2_000_000,
-    max_seconds: float = 60.0,
+    max_boxes: int = DEFAULT_MAX_BOXES,
     batch: int = 4096,
     grid: int = 8,
     theta_grid: int = 1,
@@ -566,9 +579,10 @@ def gain_bound(
     rtol, atol : float, keyword-only
         Stop when ``K_min - best <= rtol * |best| + atol``.
     max_boxes : int, keyword-only
-        Budget of evaluated boxes.
-    max_seconds : float, keyword-only
-        Time budget of the branch and bound.
+        Work budget: boxes evaluated (the search stops at the first iteration that starts
+        with at least this many, status ``unknown``).  Counted in work, never in seconds, so
+        the same inputs give the same status and bytes on any machine; the time is only
+        recorded (``seconds``).
     batch : int, keyword-only
         Boxes split per iteration.
     grid, theta_grid : int, keyword-only
@@ -658,7 +672,7 @@ def gain_bound(
         if boxes.shape[0] == 0:
             status = "proven"
             break
-        if n_eval >= max_boxes or time.perf_counter() - t0 > max_seconds:
+        if n_eval >= max_boxes:
             break
         iters += 1
         if logger.isEnabledFor(logging.DEBUG):
@@ -730,7 +744,7 @@ def gain_bound(
     elif no_interval:
         msg = f"no sound bound (K_min = inf): {no_interval}; falsifier K_found={K_found:.6g}"
     else:
-        msg += f", budget exhausted ({n_eval} boxes, {bb_seconds:.1f} s): K_min is the best bound so far"
+        msg += f", budget of {max_boxes} boxes exhausted ({n_eval} evaluated): K_min is the best bound so far"
     seconds = time.perf_counter() - t0
     logger.info("cell %s %s: %s", cell_index, kind, msg)
     return GainBound(
@@ -747,6 +761,7 @@ def gain_bound(
         rtol=rtol,
         message=msg,
         cell=cell_index,
+        max_boxes=int(max_boxes),
         extra={"iterations": iters, "splits_x_y_theta": split_counts.tolist(), "bb_seconds": bb_seconds, "best_sample": best_val,
                "worst_theta": th_w, "worst_s": s_w, "worst_sigma": sg_w},
     )

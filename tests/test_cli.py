@@ -105,9 +105,9 @@ def test_bench_quick_runs(capsys):
 
 @pytest.mark.slow
 def test_bench_quick_runs_every_suite(capsys):
-    assert main(["bench", "--quick", "--suite", "maps", "--suite", "scale", "--suite", "controller"]) == 0
+    assert main(["bench", "--quick", "--suite", "maps", "--suite", "scale"]) == 0  # controller: test_controller.py
     out = capsys.readouterr().out
-    assert "occupancy tracing" in out and "generated maps" in out and "lowest rate" in out
+    assert "occupancy tracing" in out and "generated maps" in out
 
 
 def test_version_and_verbosity_after_every_subcommand(capsys):

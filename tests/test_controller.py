@@ -220,3 +220,12 @@ def test_readme_controller_example():
     runner = doctest.DocTestRunner(optionflags=doctest.ELLIPSIS)
     runner.run(test)
     assert runner.summarize(verbose=False).failed == 0 and len(test.examples) >= 8
+
+
+def test_bench_latency_row_is_printed(ell):
+    from verify.bench.controller import bench_latency, format_row
+
+    row = bench_latency(ell, [2.5, 0.5], n=30, name="ell")
+    assert row["median_us"] > 0 and row["p99_us"] >= row["median_us"]
+    text = format_row(row)
+    assert text.startswith("Controller.step latency (ell): 2 cells, median ") and "\n" not in text

@@ -546,9 +546,9 @@ def _dispatch(args) -> int:
 
         return fuzz_cli.run(args, output=lambda path: _output(args, path))
     if args.command == "bench":
-        from verify.bench import run_bench
+        from verify.bench import SUITES, run_bench
 
-        suites = tuple(dict.fromkeys(args.suite)) if args.suite else ("core", "maps", "scale", "controller")
+        suites = tuple(dict.fromkeys(args.suite)) if args.suite else SUITES
         if args.out is None:
             return run_bench(quick=args.quick, suites=suites)
         with _output(args, args.out) as tmp:

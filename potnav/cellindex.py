@@ -18,6 +18,8 @@ Notation
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from potnav.arrays import as_finite_points
@@ -80,6 +82,10 @@ class CellIndex:
         width = max(int(per_bin.max()), 1)
         self.table = np.full((len(per_bin), width), -1, dtype=np.int64)
         self.table[flat, np.arange(len(flat)) - start[flat]] = owner
+        # plain-float copies for one point at a time (margin_point, locate_point)
+        self._faces = [list(zip(n[:, 0].tolist(), n[:, 1].tolist(), o.tolist())) for n, o, *_ in frames]
+        self._bins = [[c for c in row if c >= 0] for row in self.table.tolist()]
+        self._grid = (*self.origin.tolist(), size, int(self.shape[0]) - 1, int(self.shape[1]) - 1, int(self.shape[1]))
 
     def _bin_xy(self, q: np.ndarray) -> np.ndarray:
         b = np.floor((q - self.origin) / self.size).astype(np.int64)
@@ -97,6 +103,51 @@ class CellIndex:
         """
         n = self.normals[cells]
         return np.min(n[..., 0] * q[:, None, 0] + n[..., 1] * q[:, None, 1] - self.offsets[cells], axis=-1)
+
+    def margin_point(self, x: float, y: float, cell: int) -> float:
+        r""":math:`\min_f d_f(q)` of one point ``(x, y)`` in cell ``cell``, in plain floats (as :meth:`margin`).
+
+        Parameters
+        ----------
+        x, y : float
+            The point.
+        cell : int
+            Cell index.
+
+        Examples
+        --------
+        >>> from potnav.cell import Cell
+        >>> idx = CellIndex([Cell.build([[0, 0], [1, 0], [1, 1], [0, 1]], outlet=1)])
+        >>> idx.margin_point(0.25, 0.5, 0), idx.margin_point(1.5, 0.5, 0)
+        (0.25, -0.5)
+        """
+        return min(nx * x + ny * y - o for nx, ny, o in self._faces[cell])
+
+    def locate_point(self, x: float, y: float, *, tol: float = 0.0) -> int:
+        """:meth:`locate` of one finite point ``(x, y)``, in plain floats: the smallest cell index, or -1.
+
+        Parameters
+        ----------
+        x, y : float
+            The point, finite.
+        tol : float, keyword-only
+            Slack on every face line (length).
+
+        Examples
+        --------
+        >>> from potnav.cell import Cell
+        >>> cells = [Cell.build([[0, 0], [1, 0], [1, 1], [0, 1]], outlet=1),
+        ...          Cell.build([[1, 0], [2, 0], [2, 1], [1, 1]], outlet=None, goal=(1.5, 0.5))]
+        >>> [CellIndex(cells).locate_point(x, y) for x, y in [(0.5, 0.5), (1.0, 0.2), (1.5, 0.9), (3.0, 0.0)]]
+        [0, 0, 1, -1]
+        """
+        ox, oy, size, ix, iy, ny = self._grid
+        bx = min(max(math.floor((x - ox) / size), 0), ix)
+        by = min(max(math.floor((y - oy) / size), 0), iy)
+        for c in self._bins[bx * ny + by]:
+            if self.margin_point(x, y, c) >= -tol:
+                return c
+        return -1
 
     def locate(self, q, *, tol: float = 0.0) -> np.ndarray:
         """Smallest index of a cell holding each point (within ``tol`` of every face line), or -1.

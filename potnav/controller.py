@@ -48,6 +48,8 @@ from __future__ import annotations
 
 import numpy as np
 
+import math
+
 from potnav.arrays import as_real
 from potnav.cellindex import CellIndex
 from potnav.errors import InputError
@@ -58,14 +60,45 @@ from potnav.hybrid import (
     mode_policy,
     settled_rank,
 )
+from potnav.pointfield import PointField
 from potnav.policies import FIELD_KINDS, velocity_reference
-from potnav.save import SavePolicy
+from potnav.save import SavePolicy, inlet_lines
 from potnav.simulation import groups
 
 __all__ = ["EVENTS", "Controller"]
 
 EVENTS = ("", "start", "handoff", "switch_up", "left_domain", "blocked", "relocated", "outside", "nonfinite")
 _NONE, _START, _HANDOFF, _UP, _LEFT, _BLOCKED, _RELOC, _OUTSIDE, _NONFINITE = range(len(EVENTS))
+
+
+def _nmin(a: float, b: float) -> float:
+    """``np.minimum`` of two floats (NaN propagates)."""
+    return a if (a <= b or a != a) else b
+
+
+class _OneCell:
+    """A cell's constants for the one-robot path: its :class:`PointField` and the braking-set lines."""
+
+    def __init__(self, cell) -> None:
+        self.cell = cell
+        self.field = PointField(cell)
+        mask = inlet_lines(cell)
+        n = np.asarray(cell.normals)[mask]
+        self.inlet = list(zip(n[:, 0].tolist(), n[:, 1].tolist(), cell.diskmap.center_distances[mask].tolist()))
+        self.center = tuple(cell.diskmap.center.tolist())
+        self.extent = float(np.ptp(np.asarray(cell.vertices), axis=0).max())
+
+    def margins(self, x, y, vx, vy, u0, u1, *, U: float, V: float) -> tuple:
+        """:func:`potnav.hybrid.domain_margins` of one state, ``u = (u0, u1)`` the nominal law there."""
+        if self.inlet:  # potnav.save.braking_margin: the stopping point's inlet-line distances
+            k = math.hypot(vx, vy) / (2.0 * U)
+            sx = x + k * vx - self.center[0]
+            sy = y + k * vy - self.center[1]
+            m0 = min(sx * nx + sy * ny + c for nx, ny, c in self.inlet) / self.extent
+        else:
+            m0 = math.inf
+        m1 = _nmin(m0, (V * V - (vx * vx + vy * vy)) / (V * V))
+        return m0, m1, _nmin(m1, (U * U - (u0 * u0 + u1 * u1)) / (U * U))
 
 
 class Controller:
@@ -130,12 +163,15 @@ class Controller:
         self.locate_tol = 1e-9 * max(x1 - x0, y1 - y0) if locate_tol is None else float(locate_tol)
         self.index = CellIndex(self.cells)
         self._succ = np.array([-1 if s is None else int(s) for s in deployment.successor], dtype=np.int64)
+        self._succ_list = self._succ.tolist()
+        self._points: dict = {}  # cell -> _OneCell, built on first use (the one-robot path)
         self.reset()
 
     # ------------------------------------------------------------------ state
     def reset(self) -> None:
         """Forget the cells, modes, events and the batch shape (a new run)."""
         self._shape = None
+        self._one = False
         self._cell = self._rank = self._event = self.counts = None
 
     def _batch(self, q) -> np.ndarray:
@@ -151,6 +187,7 @@ class Controller:
             self._rank = np.full(M, -1, dtype=np.int64)
             self._event = np.zeros(M, dtype=np.int64)
             self.counts = np.zeros((M, len(EVENTS)), dtype=np.int64)
+            self._one = M == 1
         elif q.shape[:-1] != self._shape:
             raise InputError(f"this controller runs a batch of shape {self._shape}, got positions {q.shape}; "
                              "call reset() to start another")
@@ -225,6 +262,12 @@ class Controller:
 
         Updates the cells (and the events) as :meth:`step` does; the modes are not used.
         """
+        one = self._one_point(q)
+        if one is not None:
+            ev = self._track_one(*one)
+            X0, X1, *_ = self._one_cell(int(self._cell[0])).field.field_and_jacobian(*one, self.kind)
+            self._note_one(ev)
+            return np.array([X0, X1]).reshape(self._shape + (2,))
         flat = self._batch(q)
         ev = self._track(flat)
         self._note(ev)
@@ -242,18 +285,18 @@ class Controller:
         q, qdot : array_like (2,) or (..., 2)
             Measured position and velocity, finite, of one shape.
         """
+        one = self._one_point(q, qdot)
+        if one is not None:  # one robot: plain floats (the latency path), the same numbers
+            return np.array(self._step_one(*one)).reshape(self._shape + (2,))
         flat = self._batch(q)
         v = np.asarray(qdot, dtype=float)
         if v.shape != np.shape(q) or not np.all(np.isfinite(v)):
             raise InputError(f"velocities must be finite with the positions' shape {np.shape(q)}, got {v.shape}")
         v = v.reshape(-1, 2)
         ev = self._track(flat)
-        if len(flat) == 1:  # one robot: no grouping
-            u = self._cell_step(int(self._cell[0]), flat, v, np.zeros(1, dtype=np.int64), ev)
-        else:
-            u = np.empty_like(flat)
-            for ci, sel in groups(self._cell):
-                u[sel] = self._cell_step(int(ci), flat[sel], v[sel], sel, ev)
+        u = np.empty_like(flat)
+        for ci, sel in groups(self._cell):
+            u[sel] = self._cell_step(int(ci), flat[sel], v[sel], sel, ev)
         bad = ~np.all(np.isfinite(u), axis=1)
         if bad.any():
             u[bad] = self._brake.control(None, flat[bad], v[bad])
@@ -294,6 +337,101 @@ class Controller:
             else:
                 u[rows] = mode_control(self.policies, cell, int(r_), q[rows], v[rows])
         return u
+
+    # ------------------------------------------------------------------ one robot
+    def _one_point(self, q, qdot=None):
+        """``(x, y)`` or ``(x, y, vx, vy)`` as floats when this controller runs one robot and the input is valid.
+
+        ``None`` sends the call to the batch path (which also reports bad input).
+        """
+        if not self._one:
+            if self._shape is not None:
+                return None
+            self._batch(q)  # the first call fixes the batch shape
+            if not self._one:
+                return None
+        a = np.asarray(q, dtype=float)
+        if a.shape != self._shape + (2,):
+            return None
+        x, y = a.reshape(2).tolist()
+        if not (math.isfinite(x) and math.isfinite(y)):
+            return None
+        if qdot is None:
+            return x, y
+        b = np.asarray(qdot, dtype=float)
+        if b.shape != a.shape:
+            return None
+        vx, vy = b.reshape(2).tolist()
+        return (x, y, vx, vy) if math.isfinite(vx) and math.isfinite(vy) else None
+
+    def _one_cell(self, ci: int) -> _OneCell:
+        one = self._points.get(ci)
+        if one is None:
+            one = self._points[ci] = _OneCell(self.cells[ci])
+        return one
+
+    def _track_one(self, x: float, y: float) -> int:
+        """:meth:`_track` of the one robot at ``(x, y)``: the spatial index behind the last-cell cache."""
+        tol, idx = self.locate_tol, self.index
+        cur = int(self._cell[0])
+        if cur >= 0:
+            if idx.margin_point(x, y, cur) >= -tol:
+                return _NONE
+            nxt = self._succ_list[cur]
+            if nxt >= 0 and idx.margin_point(x, y, nxt) >= -tol:
+                self._cell[0] = nxt
+                return _HANDOFF
+        found = idx.locate_point(x, y, tol=tol)
+        if found >= 0:
+            self._cell[0] = found
+            return _START if cur < 0 else _RELOC
+        if cur < 0:
+            self._cell[0] = int(idx.deepest(np.array([[x, y]]))[0])
+        return _OUTSIDE
+
+    def _step_one(self, x: float, y: float, vx: float, vy: float) -> tuple[float, float]:
+        """:meth:`step` of the one robot in floats (the rules of :meth:`_cell_step`)."""
+        ev = self._track_one(x, y)
+        one = self._one_cell(int(self._cell[0]))
+        X0, X1, d00, d01, d10, d11 = one.field.field_and_jacobian(x, y, self.kind)
+        K = self.K
+        u0 = K * (X0 - vx) + (d00 * vx + d01 * vy)  # velocity_reference
+        u1 = K * (X1 - vy) + (d10 * vx + d11 * vy)
+        if not self.limited:
+            self._rank[0] = 2
+        else:
+            new, ev = self._mode_one(ev, one.margins(x, y, vx, vy, u0, u1, U=self.U_max, V=self.V_max))
+            if new != 2:
+                u0, u1 = mode_control(self.policies, one.cell, new, np.array([[x, y]]), np.array([[vx, vy]]))[0].tolist()
+        if not (math.isfinite(u0) and math.isfinite(u1)):
+            u0, u1 = self._brake.control(None, np.array([[x, y]]), np.array([[vx, vy]]))[0].tolist()
+            ev = _NONFINITE
+        self._note_one(ev)
+        return u0, u1
+
+    def _mode_one(self, ev: int, m: tuple) -> tuple[int, int]:
+        """Return the new rank and event of the one robot from its margins ``m`` (the rules of :meth:`_cell_step`)."""
+        tol = self.domain_tol
+        r = int(self._rank[0])
+        top = sum(mi >= -0.5 * tol for mi in m) - 1
+        if ev in (_HANDOFF, _START, _RELOC):
+            new = sum(mi >= 0 for mi in m) - 1
+            if new < 0:
+                ev = _BLOCKED
+        else:
+            holds = m[max(r, 0)] >= -tol
+            new = top if top > r else (r if holds else top)
+            if ev == _NONE and top > r:
+                ev = _UP
+            elif ev == _NONE and not holds:
+                ev = _LEFT
+        new = max(new, 0)
+        self._rank[0] = new
+        return new, ev
+
+    def _note_one(self, ev: int) -> None:
+        self._event[0] = ev
+        self.counts[0, ev] += 1
 
     def _note(self, ev) -> None:
         self._event = ev

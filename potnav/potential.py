@@ -202,6 +202,35 @@ class OutletPotential(_PointMethods):
         hxx = k * sq_im
         return gx, gy, hxx, k * sq_re, -hxx
 
+    def point_derivatives(self, x: float, y: float) -> tuple:
+        """:meth:`derivatives` (order 2) at one disk point in plain floats: ``(g_x, g_y, h_xx, h_xy, h_yy)``.
+
+        The same operations in the same order (the controller's scalar path, :mod:`potnav.pointfield`).
+
+        Parameters
+        ----------
+        x, y : float
+            A point of the open unit disk.
+
+        Examples
+        --------
+        >>> g = OutletPotential(-3 * np.pi / 4, 3 * np.pi / 4)
+        >>> g.point_derivatives(0.1, 0.2) == tuple(float(d[0]) for d in g.derivatives(np.array([0.1]), np.array([0.2])))
+        True
+        """
+        k = self.V_b / math.pi
+        zx = math.cos(self.alpha0) - x
+        zy = math.sin(self.alpha0) - y
+        m = 1.0 / (zx * zx + zy * zy)
+        re0, im0 = zx * m, -zy * m
+        zx = math.cos(self.alpha1) - x
+        zy = math.sin(self.alpha1) - y
+        m = 1.0 / (zx * zx + zy * zy)
+        re1, im1 = zx * m, -zy * m
+        sq_re = (re0 - im0) * (re0 + im0) - (re1 - im1) * (re1 + im1)
+        hxx = k * (2.0 * (re0 * im0 - re1 * im1))
+        return k * (im0 - im1), k * (re0 - re1), hxx, k * sq_re, -hxx
+
     def third_derivatives(self, x: np.ndarray, y: np.ndarray) -> tuple:
         r"""Exact :math:`(\gamma_{xxx}, \gamma_{xxy}, \gamma_{xyy}, \gamma_{yyy})`, from :math:`f'''`.
 
@@ -308,6 +337,38 @@ class GoalPotential(_PointMethods):
         if order < 2:
             return grad.real, grad.imag, None, None, None
         B = M.conjugate() * (2.0 * c.conjugate()) * dM * inv
+        A = dM.real**2 + dM.imag**2
+        return grad.real, grad.imag, A + B.real, -B.imag, A - B.real
+
+    def point_derivatives(self, x: float, y: float) -> tuple:
+        """:meth:`derivatives` (order 2) at one disk point in plain floats: ``(g_x, g_y, h_xx, h_xy, h_yy)``.
+
+        The same operations in the same order in Python's complex arithmetic (the controller's
+        scalar path, :mod:`potnav.pointfield`); they agree with :meth:`derivatives` to round-off,
+        not bit for bit (numpy's complex products are fused multiply-adds, its divisions scaled
+        by a reciprocal).
+
+        Parameters
+        ----------
+        x, y : float
+            Real and imaginary parts of the disk point ``p``, ``|p| < 1``.
+
+        Examples
+        --------
+        >>> F = GoalPotential([0.3, -0.2])
+        >>> ref = [float(d[0]) for d in F.derivatives(np.array([0.1]), np.array([0.2]))]
+        >>> bool(np.allclose(F.point_derivatives(0.1, 0.2), ref, rtol=1e-14, atol=0))
+        True
+        """
+        c = complex(self.c[0], self.c[1])
+        cb = c.conjugate()
+        p = complex(x, y)
+        den = 1.0 - cb * p
+        M = (p - c) / den
+        inv = 1.0 / den
+        dM = (1.0 - abs(c) ** 2) * inv * inv
+        grad = M * dM.conjugate()
+        B = M.conjugate() * (2.0 * cb) * dM * inv
         A = dM.real**2 + dM.imag**2
         return grad.real, grad.imag, A + B.real, -B.imag, A - B.real
 

@@ -1,10 +1,12 @@
 r"""Benchmarks of :class:`potnav.Controller`: per-call latency, agreement, sampled data and noise.
 
-1. **Latency** of ``Controller.step`` for one robot (CPU time per call, ``time.thread_time_ns``;
-   median and p99 over a zero-order-hold run), on the maze (11 cells) and on a 1,024-cell map
-   (:func:`grid_map`), against the single-point ``Cell.field_and_jacobian`` it must call (the
-   floor) and ``Deployment.locate`` (shapely STRtree) against the controller's
-   :class:`potnav.cellindex.CellIndex` [target: under 50 µs median on 1,000 cells];
+1. **Latency** of ``Controller.step`` for one robot (per call: wall time ``time.perf_counter_ns``,
+   which depends on the machine's load, recorded, and CPU time ``time.thread_time_ns``; median
+   and p99 over a zero-order-hold run), on the maze (11 cells) and on a 1,024-cell map
+   (:func:`grid_map`), against one point's field and Jacobian in floats
+   (:class:`potnav.pointfield.PointField`, what ``step`` calls) and in arrays
+   (``Cell.field_and_jacobian``), and ``Deployment.locate`` (shapely STRtree) against the
+   controller's :class:`potnav.cellindex.CellIndex` [target: under 50 µs median on 1,000 cells];
 2. **agreement** with :func:`potnav.hybrid.simulate_hybrid`: the controller in a loop at small
    ``dt`` from the maze's starts (largest distance between the paths, arrival times, the same
    mode sequence);
@@ -32,6 +34,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 import time
 from pathlib import Path
@@ -43,6 +46,7 @@ from potnav import Controller, FreeSpace, deploy, simulate_hybrid
 from potnav.cellindex import CellIndex
 from potnav.controller import EVENTS
 from potnav.examples import data_path, maze
+from potnav.pointfield import PointField
 from potnav.sampled import run_sampled
 
 __all__ = ["grid_map", "bench_latency", "bench_agreement", "bench_sampled", "excursions", "min_ok_rate",
@@ -77,28 +81,38 @@ def _percentiles(ns) -> tuple[float, float]:
 
 
 def bench_latency(dep, start, *, n: int = 2000, dt: float = 0.01, name: str = "") -> dict:
-    """CPU µs per ``step`` of one robot along a zero-order-hold run from ``start``, and the baselines."""
+    """Latency of ``step`` for one robot along a zero-order-hold run from ``start``, and the baselines.
+
+    Each call is timed by ``time.perf_counter_ns`` (wall: what a control loop sees, so it depends on
+    the machine's load, recorded as ``load_average``) and ``time.thread_time_ns`` (CPU).
+    """
     ctrl = Controller(dep, **LIMITS)
     q, v = np.asarray(start, dtype=float), np.zeros(2)
-    lat, pts = [], []
+    wall, cpu, pts = [], [], []
     for _ in range(n):
-        t0 = time.thread_time_ns()
+        w0, c0 = time.perf_counter_ns(), time.thread_time_ns()
         u = ctrl.step(q, v)
-        lat.append(time.thread_time_ns() - t0)
+        c1, w1 = time.thread_time_ns(), time.perf_counter_ns()
+        wall.append(w1 - w0), cpu.append(c1 - c0)
         pts.append((q.copy(), int(ctrl.cell)))
         q, v = q + dt * v + 0.5 * dt * dt * u, v + dt * u
-    field, loc_tree, loc_grid = [], [], []
+    field, point, loc_tree, loc_grid = [], [], [], []
     index = CellIndex(dep.cells)
     for p, c in pts[:: max(1, n // 500)]:
+        pf = PointField(dep.cells[c])
+        x, y = p.tolist()
         t0 = time.thread_time_ns()
         dep.cells[c].field_and_jacobian(p, kind="unit")
         t1 = time.thread_time_ns()
-        dep.locate(p)
+        pf.field_and_jacobian(x, y, "unit")
         t2 = time.thread_time_ns()
-        index.locate(p)
+        dep.locate(p)
         t3 = time.thread_time_ns()
-        field.append(t1 - t0), loc_tree.append(t2 - t1), loc_grid.append(t3 - t2)
-    med, p99 = _percentiles(lat)
+        index.locate_point(x, y)
+        t4 = time.thread_time_ns()
+        field.append(t1 - t0), point.append(t2 - t1), loc_tree.append(t3 - t2), loc_grid.append(t4 - t3)
+    med, p99 = _percentiles(wall)
+    c_med, c_p99 = _percentiles(cpu)
     f_med, _ = _percentiles(field)
     x0, y0, x1, y1 = dep.free_space.geometry.bounds
     batch = np.random.default_rng(0).uniform([x0, y0], [x1, y1], size=(100_000, 2))
@@ -108,8 +122,10 @@ def bench_latency(dep, start, *, n: int = 2000, dt: float = 0.01, name: str = ""
     dep.locate(batch)
     t2 = time.process_time()
     return {"name": f"Controller.step latency ({name})", "cells": len(dep.cells), "calls": n,
-            "median_us": med, "p99_us": p99, "field_and_jacobian_median_us": f_med,
-            "ratio_to_field": med / f_med, "overhead_us": med - f_med,
+            "median_us": med, "p99_us": p99, "cpu_median_us": c_med, "cpu_p99_us": c_p99,
+            "load_average": os.getloadavg()[0], "cpus": os.cpu_count(),
+            "field_and_jacobian_median_us": f_med, "point_field_median_us": _percentiles(point)[0],
+            "ratio_to_field": c_med / f_med,
             "locate_strtree_median_us": _percentiles(loc_tree)[0], "locate_index_median_us": _percentiles(loc_grid)[0],
             "locate_batch_us_per_point": {"index": (t1 - t0) * 10.0, "strtree": (t2 - t1) * 10.0},
             "target": "under 50 us median on 1,000 cells", "met": bool(med < 50.0) if len(dep.cells) >= 1000 else None}
@@ -231,11 +247,13 @@ def format_row(r: dict) -> str:
     """Return the printed text of one result of :func:`run_bench_controller` (lines joined)."""
     if "median_us" in r:
         met = {True: "met", False: "NOT met", None: "n/a"}[r["met"]]
-        return (f"{r['name']}: {r['cells']} cells, median {r['median_us']:.0f} us, p99 {r['p99_us']:.0f} us CPU per "
-                f"call; field_and_jacobian alone {r['field_and_jacobian_median_us']:.0f} us (ratio "
-                f"{r['ratio_to_field']:.2f}); locate: CellIndex {r['locate_index_median_us']:.0f} us vs STRtree "
-                f"{r['locate_strtree_median_us']:.0f} us (10^5 points: {r['locate_batch_us_per_point']['index']:.2f} "
-                f"vs {r['locate_batch_us_per_point']['strtree']:.2f} us each); target {r['target']}: {met}")
+        return (f"{r['name']}: {r['cells']} cells, median {r['median_us']:.0f} us, p99 {r['p99_us']:.0f} us per call "
+                f"(wall, load average {r['load_average']:.1f} on {r['cpus']} CPUs; CPU median {r['cpu_median_us']:.0f} us, "
+                f"p99 {r['cpu_p99_us']:.0f} us); one point's field and Jacobian: floats "
+                f"{r['point_field_median_us']:.0f} us, arrays {r['field_and_jacobian_median_us']:.0f} us; locate one "
+                f"point: CellIndex {r['locate_index_median_us']:.1f} us vs STRtree {r['locate_strtree_median_us']:.0f} us "
+                f"(10^5 points: {r['locate_batch_us_per_point']['index']:.2f} vs "
+                f"{r['locate_batch_us_per_point']['strtree']:.2f} us each); target {r['target']}: {met}")
     if "hybrid_reached" in r:
         return "\n".join(f"{r['name']}: dt {x['dt']:g}: max path distance {x['max_path_distance']:.2e}, max "
                          f"arrival difference {x['max_arrival_difference']:.2e} s, same modes "

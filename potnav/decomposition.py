@@ -6,8 +6,9 @@ Three methods, none of which adds a vertex (no Steiner points):
     Constrained Delaunay triangulation (``shapely.constrained_delaunay_triangles``).
 ``"hm"`` (default)
     The triangulation, then Hertel–Mehlhorn merging: a diagonal is removed
-    whenever both of its end angles stay convex (at most :math:`\pi`,
-    collinear allowed within ``collinear_tol``). One pass over the diagonals
+    whenever both of its end angles stay convex (at most :math:`\pi`; an
+    angle within ``collinear_tol`` of it is decided in exact arithmetic, so
+    the cells are convex exactly). One pass over the diagonals
     on a half-edge structure, :math:`O(n)` after the triangulation; the result
     has at most 4 times the optimal number of pieces.
 ``"optimal"``
@@ -48,7 +49,7 @@ import shapely
 from shapely.geometry import MultiPolygon, Polygon
 
 from potnav.errors import DecompositionError, InputError
-from potnav.geometry import as_cells, as_polygonal, convexity_defects, intersecting_pairs
+from potnav.geometry import as_cells, as_polygonal, convexity_defects, exact_turn, intersecting_pairs
 
 __all__ = ["decompose", "check_exact", "ExactnessReport", "METHODS"]
 
@@ -70,7 +71,8 @@ def decompose(
     method : {"hm", "triangles", "optimal"}, keyword-only
     collinear_tol : float, keyword-only
         Radians; an angle up to :math:`\pi` + ``collinear_tol`` counts as
-        convex when merging ("hm", "optimal").
+        convex when merging ("optimal"; "hm" decides an angle that close to
+        :math:`\pi` exactly).
 
     Returns
     -------
@@ -128,10 +130,15 @@ def _triangulate(polygonal: Polygon | MultiPolygon) -> tuple[np.ndarray, np.ndar
 
 
 def _convex_turn(xy: list[tuple[float, float]], p: int, u: int, r: int, tol: float) -> bool:
-    """Whether the path p -> u -> r turns left or goes straight (within tol)."""
+    """Whether the path p -> u -> r turns left or goes straight; within tol of straight, decided exactly.
+
+    A merged cell must be convex in exact arithmetic (``geometry.decomposition`` decides it so):
+    three corners of an eroded pixel staircase on a 45 degree line turn right by a rounding.
+    """
     (px, py), (ux, uy), (rx, ry) = xy[p], xy[u], xy[r]
     ax, ay, bx, by = ux - px, uy - py, rx - ux, ry - uy
-    return math.atan2(ax * by - ay * bx, ax * bx + ay * by) >= -tol
+    angle = math.atan2(ax * by - ay * bx, ax * bx + ay * by)
+    return angle > 0 if abs(angle) > tol else exact_turn(xy[p], xy[u], xy[r]) >= 0
 
 
 def _hertel_mehlhorn(xy: np.ndarray, triangles: np.ndarray, tol: float) -> list[list[int]]:

@@ -56,6 +56,7 @@ import os
 import re
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass
+from fractions import Fraction
 from pathlib import Path
 from typing import Any
 
@@ -73,6 +74,7 @@ __all__ = [
     "as_polygonal",
     "parse_vertex_list",
     "convexity_defects",
+    "exact_turn",
     "intersecting_pairs",
     "as_cells",
     "check_coordinates",
@@ -433,6 +435,31 @@ def _geojson_parts(obj: Any, where: str) -> list[_Rings]:
     if not isinstance(coordinates, list) or not coordinates:
         raise FormatError(f"{where} MultiPolygon coordinates must be a non-empty list of polygons")
     return [_geojson_polygon(c, f"{where} MultiPolygon polygon {k}") for k, c in enumerate(coordinates)]
+
+
+def exact_turn(a: Sequence[float], b: Sequence[float], c: Sequence[float]) -> int:
+    """Exact sign of the turn ``a -> b -> c`` of float points: +1 left, 0 straight, -1 right.
+
+    Rational arithmetic on the floats as given (:class:`fractions.Fraction`), so no rounding:
+    three points a float computation finds straight within 1e-16 get their true side.
+
+    Parameters
+    ----------
+    a, b, c : sequence of 2 floats
+
+    Returns
+    -------
+    int
+
+    Examples
+    --------
+    >>> a, b, c = (3.2000084171999825, -7.999991582800017), (3.300008417199984, -8.099991582800017), (3.5000084171999832, -8.299991582800017)
+    >>> exact_turn(a, b, c), exact_turn((0, 0), (1, 1), (2, 2)), exact_turn((0, 0), (1, 0), (1, 1))
+    (-1, 0, 1)
+    """
+    ax, ay, bx, by, cx, cy = (Fraction(float(t)) for t in (*a, *b, *c))
+    det = (bx - ax) * (cy - by) - (by - ay) * (cx - bx)
+    return (det > 0) - (det < 0)
 
 
 def _ring_data(cells: Sequence[np.ndarray]):

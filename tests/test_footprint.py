@@ -79,3 +79,35 @@ def test_load_map_records_radius_and_files(caplog):
         load_map(example_map(), robot_radius=50.0)
     with pytest.raises(InputError, match="robot radius"):
         FreeSpace.from_occupancy(OccupancyGrid(np.zeros((2, 2))), robot_radius=-1.0)
+
+
+@pytest.mark.parametrize("R", [0.0, 0.1, 0.2, 0.3])
+def test_shipped_map_decomposition_is_proven_for_each_radius(R, caplog):
+    """The shipped map eroded by R: every cell exactly convex, an exact partition (geometry.decomposition).
+
+    At R = 0.2 three corners of an eroded pixel staircase lie on a 45 degree line but turn right by
+    a rounding (1e-16); the decomposition's merge decided that turn by its angle tolerance and
+    built a cell that is not convex, which the exact check falsified.
+    """
+    from potnav import deploy
+    from verify.checks.order import check_decomposition
+    from verify.model.deployfile import DeploymentSpec
+
+    fs = FreeSpace.from_occupancy(example_map(), robot_radius=R if R else None)
+    dep = deploy(fs, (0.0, 0.0))
+    res = check_decomposition(DeploymentSpec.from_deployment(dep), unreachable_cells=dep.unreachable)
+    assert str(res.status) == "proven", res.summary
+    comps = res.evidence["components"]
+    assert sum(c["status"] == "reachable" for c in comps) == 1
+    if R == 0.2:  # the room the robot no longer fits through: a second component, reported unreachable
+        assert len(comps) == 2 and "split: 0 into 2" in caplog.text
+
+
+def test_merge_decides_a_near_straight_turn_exactly():
+    from potnav.geometry import exact_turn
+
+    a, b, c = (3.2000084171999825, -7.999991582800017), (3.300008417199984, -8.099991582800017), \
+        (3.5000084171999832, -8.299991582800017)
+    ux, uy, vx, vy = b[0] - a[0], b[1] - a[1], c[0] - b[0], c[1] - b[1]
+    assert abs(ux * vy - uy * vx) < 1e-15 and exact_turn(a, b, c) == -1  # straight to the eye, right in fact
+    assert exact_turn((0.1, 0.1), (0.2, 0.2), (0.30000000000000004, 0.30000000000000004)) == 0

@@ -38,6 +38,12 @@ sample instead of at a located event):
    nominal law (the goal law in the goal cell).  A non-finite command is replaced by full
    braking (``nonfinite``).
 
+One robot (a batch of size 1) runs in plain Python floats: the cell's field and Jacobian by
+:class:`potnav.pointfield.PointField` (the same operations as the array path, built per cell
+on first use), the cell cache and :meth:`potnav.cellindex.CellIndex.locate_point`, the margins
+and the mode rules above per robot; the commands, cells and modes are those of the array path
+(tested against it), in about a tenth of the time (``potnav bench --suite controller``).
+
 Events (:data:`EVENTS`, the last sample's per robot in :attr:`Controller.event`, totals in
 :attr:`Controller.counts`): ``""`` (none), ``start``, ``handoff``, ``switch_up``,
 ``left_domain``, ``blocked``, ``relocated``, ``outside``, ``nonfinite``; one per sample, a

@@ -179,6 +179,13 @@ def test_point_location_many_random_points(arena_index):
     q = np.random.default_rng(1).uniform(-1, 50, size=(20000, 2))
     assert np.array_equal(index.locate(q), dep.locate(q))
     assert index.locate(q.reshape(100, 200, 2)).shape == (100, 200)
+    some = np.concatenate([q[:1500], np.concatenate([c.vertices for c in dep.cells])])  # vertices: on 2+ cells
+    for tol in (0.0, 1e-3):
+        assert [index.locate_point(x, y, tol=tol) for x, y in some.tolist()] == index.locate(some, tol=tol).tolist()
+    cells = index.locate(some[:300])
+    ok = cells >= 0
+    assert [index.margin_point(x, y, c) for (x, y), c in zip(some[:300][ok].tolist(), cells[ok].tolist())] == \
+        index.margin(some[:300][ok], cells[ok]).tolist()
 
 
 def test_sampled_noise_is_bounded(ell):

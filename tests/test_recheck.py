@@ -1,4 +1,4 @@
-"""verify.checks.recheck: the standalone checker confirms what certify proves and rejects broken certificates."""
+"""verify.recheck: the standalone checker confirms what certify proves and rejects broken certificates."""
 
 import ast
 import copy
@@ -12,7 +12,7 @@ import shapely
 from helpers import DATA, ROOT
 from potnav import FreeSpace, deploy
 from potnav.examples import maze
-from verify.checks import recheck as rc
+import verify.recheck as rc
 from verify.certify.driver import certify
 from verify.cli import main as potnav_main
 from verify.checks.handoff import check_handoffs
@@ -48,14 +48,17 @@ def _sq_deployment(tmp_path):
     return p
 
 
-def test_imports_only_the_standard_library_and_numpy():
-    tree = ast.parse((ROOT / "verify" / "checks" / "recheck.py").read_text())
-    names = {a.name.split(".")[0] for n in ast.walk(tree) if isinstance(n, ast.Import) for a in n.names}
-    names |= {n.module.split(".")[0] for n in ast.walk(tree) if isinstance(n, ast.ImportFrom)}
+@pytest.mark.parametrize("path", sorted((ROOT / "verify" / "recheck").glob("*.py")), ids=lambda p: p.name)
+def test_imports_only_the_standard_library_numpy_and_itself(path):
+    tree = ast.parse(path.read_text())
+    names = {a.name for n in ast.walk(tree) if isinstance(n, ast.Import) for a in n.names}
+    names |= {n.module for n in ast.walk(tree) if isinstance(n, ast.ImportFrom)}
     assert not any(isinstance(n, ast.ImportFrom) and n.level for n in ast.walk(tree))  # no relative import
-    assert names <= ALLOWED, names - ALLOWED
+    ours = {n for n in names if n == "verify.recheck" or n.startswith("verify.recheck.")}
+    assert {n.split(".")[0] for n in names - ours} <= ALLOWED, names - ours
     calls = {n.func.id for n in ast.walk(tree) if isinstance(n, ast.Call) and isinstance(n.func, ast.Name)}
     assert not calls & {"__import__", "eval", "exec", "compile"}
+    assert len(path.read_text().splitlines()) <= 600
 
 
 def test_maze_certificate_is_confirmed(maze_dir, capsys):
@@ -357,7 +360,7 @@ def _proof(doc, i=0):
     ("radius shrunk", "unproven"),  # the stated neighbourhood no longer holds the unproven end
     ("margin flipped", "margin bound"),  # a recorded margin below -tol: the evidence contradicts 'proven'
     ("margin raised", "margin bound"),  # a recorded margin above what its enclosure shows
-    ("enclosure flipped", "outlet normal"),  # a field rectangle pointing back into the cell (MATH 3: it is normal)
+    ("enclosure flipped", "not inside the recorded enclosure"),  # a field rectangle pointing back into the cell
     ("pieces shuffled", "increasing"),
     ("outlet moved", "not its outlet face"),
     ("vertices swapped", "not its outlet face"),  # the radii stated at the other vertices
@@ -421,9 +424,130 @@ def test_proven_outlets_are_rechecked_when_the_whole_claim_is_not(sq_handoffs):
 @pytest.mark.slow
 def test_every_proven_handoff_of_arena_merged_is_confirmed():
     """arena-merged.mesh, goal in cell 31, V_max 1.5, U_max 40: certify's hand-off proofs, each re-decided."""
-    doc = _strip(_handoff_doc(FreeSpace.from_mesh(DATA / "arena-merged.mesh"), (40.5, 25.5), U=40.0, V=1.5))
+    fs = FreeSpace.from_mesh(DATA / "arena-merged.mesh")
+    doc = _strip(_handoff_doc(fs, (40.5, 25.5), U=40.0, V=1.5))
+    _check_enclosure(doc, deploy(fs, (40.5, 25.5)), n=5)
     proven = [i for i, c in enumerate(doc["cells"]) if (c.get("handoff") or {}).get("status") == "proven"]
     assert len(proven) >= 30
     v = _verdicts(doc)
     claim = v.get("savable.handoff.outlets", v["savable.handoff"])
     assert claim.verdict == rc.CONFIRMED and f"{len(proven)} outlets" in claim.reason, claim
+    assert "re-enclosed here" in claim.reason
+
+
+# ------------------------------------------------------------------ the field re-enclosed (verify.recheck.enclosure)
+def _mp_field(F, q, digits=50):
+    """The exact-real gradient field of the recorded parameters at ``q``, in mpmath (a third implementation)."""
+    import mpmath as mp
+
+    with mp.workdps(digits):
+        c, (r00, r01, r10, r11) = [mp.mpf(v) for v in F["center"]], [mp.mpf(v) for v in F["rotation"]]
+        r = mp.matrix([mp.mpf(q[0]) - c[0], mp.mpf(q[1]) - c[1]])
+        R = mp.matrix([[r00, r01], [r10, r11]])
+        lines = [mp.matrix([mp.mpf(a), mp.mpf(b)]) for a, b in F["m"]]
+        d = [1 + (m.T * r)[0] for m in lines]
+        beta = mp.mpf(F["g"]) * mp.fprod(d)
+        grad_beta = sum((lines[i] * mp.mpf(F["g"]) * mp.fprod(d[:i] + d[i + 1:]) for i in range(len(d))),
+                        mp.matrix([0, 0]))
+        t = mp.norm(r)
+        w = t + beta
+        p = R * r / w
+        J = (R - p * (r / t + grad_beta).T) / w
+        E = [mp.mpc(*map(mp.mpf, e)) for e in F["E"]]
+        fp = 1 / (E[0] - mp.mpc(p[0], p[1])) - 1 / (E[1] - mp.mpc(p[0], p[1]))
+        g = mp.matrix([mp.mpf(F["k"]) * fp.imag, mp.mpf(F["k"]) * fp.real])
+        return [-(J.T * g)[k] for k in range(2)]
+
+
+@pytest.fixture(scope="module")
+def turned_handoffs():
+    """The three squares turned by 0.5 rad: non-dyadic vertices, no outlet along an axis."""
+    c, s = np.cos(0.5), np.sin(0.5)
+    cells = tuple(np.array(q, dtype=float) @ np.array([[c, s], [-s, c]]) for q in SQ)
+    fs = FreeSpace(shapely.union_all([shapely.Polygon(q) for q in cells]), cells=cells)
+    goal = np.array([2.5, 0.5]) @ np.array([[c, s], [-s, c]])
+    return _strip(_handoff_doc(fs, tuple(goal), U=10.0, V=1.0)), deploy(fs, tuple(goal))
+
+
+def _outlet_cells(doc):
+    return [(i, c) for i, c in enumerate(doc["cells"]) if (c.get("handoff") or {}).get("proof")]
+
+
+def _check_enclosure(doc, dep, n=20):
+    """At points of every outlet (two 1e-6 from the exit vertices): a point enclosure holds the 60-digit field
+    and, far from the vertices, is tight and agrees with potnav's float field (built from the same vertices)."""
+    from verify.recheck.enclosure import segment_field
+
+    rng = np.random.default_rng(1)
+    for i, c in _outlet_cells(doc):
+        F, (a, b) = c["handoff"]["proof"]["field"], c["handoff"]["proof"]["outlet"]
+        t = np.concatenate([rng.uniform(0.05, 0.95, n), [1e-6, 1 - 1e-6]])
+        lo0, hi0, lo1, hi1 = segment_field(F, a, b, t, t)
+        q = np.asarray(a) + t[:, None] * (np.asarray(b) - np.asarray(a))
+        X = dep.cells[i].field(q, kind="gradient")
+        size, far = np.hypot(*X.T)[:n], slice(0, n)
+        assert np.all(np.hypot(hi0 - lo0, hi1 - lo1)[far] <= 1e-9 * size), i  # tight
+        for k, (lo, hi) in enumerate(((lo0, hi0), (lo1, hi1))):
+            assert np.all(np.abs(X[far, k] - 0.5 * (lo + hi)[far]) <= 0.5 * (hi - lo)[far] + 1e-12 * size), i
+        for j in (0, n, n + 1):  # one far point, both near ones: the 60-digit field inside, exactly
+            ref = _mp_field(F, q[j], digits=60)
+            assert lo0[j] <= ref[0] <= hi0[j] and lo1[j] <= ref[1] <= hi1[j], (i, j, ref, lo0[j], hi0[j])
+
+
+def test_the_enclosure_holds_the_field_of_potnav_and_of_mpmath(turned_handoffs):
+    doc, dep = turned_handoffs
+    _check_enclosure(doc, dep)
+    v = _verdicts(doc)["savable.handoff"]
+    assert v.verdict == rc.CONFIRMED and "re-enclosed here" in v.reason, v
+
+
+def test_a_field_rectangle_shrunk_by_a_little_is_rejected(sq_handoffs):
+    """X_k's upper bound of the normal component set 1e-9 (relative) below the field's largest value: rejected."""
+    doc = copy.deepcopy(sq_handoffs)
+    p = _proof(doc)
+    k = len(p["X"]) // 3
+    t = p["edges"][k:k + 2]
+    (a, b), F = p["outlet"], p["field"]
+    ends = [_mp_field(F, [a[j] + s * (b[j] - a[j]) for j in range(2)], digits=30) for s in np.linspace(*t, 65)]
+    j = int(abs(ends[0][1]) > abs(ends[0][0]))  # the outlet is vertical: X0 is the normal component
+    top = float(max(e[j] for e in ends))
+    assert p["X"][k][2 * j + 1] >= top  # the recorded rectangle holds the field
+    p["X"][k][2 * j + 1] = top - 1e-9 * abs(top)
+    v = _verdicts(doc)["savable.handoff"]
+    assert v.verdict == rc.REJECTED and f"piece {k} " in v.reason and "not inside" in v.reason, v
+
+
+@pytest.mark.parametrize("change, word", [
+    (lambda F: F.update(center=[F["center"][0] + 1e-3, F["center"][1]],  # the same lines seen from elsewhere
+                        m=[[x / (1 + 1e-3 * x), y / (1 + 1e-3 * x)] for x, y in F["m"]]), "analytic centre"),
+    (lambda F: F["E"].reverse(), "exit points"),
+    (lambda F: F.__setitem__("g", 2 * F["g"]), "scale"),
+    (lambda F: F["m"].pop(), "face of the cell"),
+    (lambda F: F.__setitem__("epsilon", 10.0), "blend radius"),
+])
+def test_a_field_that_is_not_the_cells_is_rejected(sq_handoffs, change, word):
+    doc = copy.deepcopy(sq_handoffs)
+    change(_proof(doc)["field"])
+    v = _verdicts(doc)["savable.handoff"]
+    assert v.verdict == rc.REJECTED and "not the cell's" in v.reason and word in v.reason, v
+
+
+def test_a_proof_without_its_field_is_not_rechecked(sq_handoffs, tmp_path, capsys):
+    doc = copy.deepcopy(sq_handoffs)
+    del _proof(doc)["field"]
+    v = _verdicts(doc)["savable.handoff"]
+    assert v.verdict == rc.NOT_RECHECKABLE and "proof.field" in v.reason
+    _proof(doc)["field"] = {"center": "here"}  # malformed: one line, exit 2
+    (tmp_path / "certificate.json").write_text(json.dumps(doc))
+    assert potnav_main(["recheck", str(tmp_path / "certificate.json")]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("potnav: error:") and len(err.strip().splitlines()) == 1
+
+
+def test_python_m_verify_recheck_runs(maze_dir):
+    import subprocess
+    import sys
+
+    r = subprocess.run([sys.executable, "-m", "verify.recheck", str(maze_dir / "certificate.json")],
+                       capture_output=True, text=True, cwd=ROOT, env={"PYTHONPATH": str(ROOT)}, check=False)
+    assert r.returncode == 0 and "7 confirmed, 0 rejected" in r.stdout, r.stderr

@@ -338,7 +338,7 @@ def build_parser() -> argparse.ArgumentParser:
     from verify.lemmas import fuzz_cli
 
     fuzz_cli.add_parser(sub, quiet=False)
-    from verify.checks.recheck import add_arguments as recheck_arguments
+    from verify.recheck import add_arguments as recheck_arguments
 
     recheck_arguments(sub.add_parser("recheck", help="re-verify every proven claim of a certificate, independently"))
 
@@ -538,7 +538,7 @@ def _dispatch(args) -> int:
     if args.command == "report":
         return _cmd_report(args)
     if args.command == "recheck":
-        from verify.checks.recheck import main as recheck_main
+        from verify.recheck import main as recheck_main
 
         return recheck_main([str(args.certificate)])
     if args.command == "fuzz":

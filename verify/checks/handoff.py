@@ -40,7 +40,7 @@ from verify.interval.field import field_pipeline_seeded
 from verify.result import CheckResult
 from verify.savable.labels import clopper_pearson_upper
 
-__all__ = ["DOMAINS", "OutletProof", "handoff_domains", "prove_outlet", "check_handoffs"]
+__all__ = ["DOMAINS", "OutletProof", "field_parameters", "handoff_domains", "prove_outlet", "check_handoffs"]
 
 #: Radians added on both sides of every enclosed arc: covers the rounding of ``atan2`` and of the
 #: angle differences (a few ulps of pi, far below this).
@@ -127,6 +127,35 @@ def _arc_min_cos(normal, lo, hi):
 
 
 # ------------------------------------------------------------------ the interval proof
+def field_parameters(cell) -> dict:
+    r"""Return the floats an outlet cell's gradient field is evaluated from, for :mod:`verify.recheck`.
+
+    The same the interval pipeline (:mod:`verify.interval.field`) and the float field use: ``center``
+    :math:`q_x`, ``rotation`` ``[r00, r01, r10, r11]``, ``m`` (per supporting line :math:`n_i/d_i(q_x)`),
+    ``g`` (:math:`\beta(q_x)^{1/N}`), ``epsilon``, ``E`` (:math:`(\cos\alpha_k, \sin\alpha_k)`) and
+    ``k`` (:math:`V_b/\pi`).
+
+    Parameters
+    ----------
+    cell : potnav.cell.Cell
+        An outlet cell.
+
+    Examples
+    --------
+    >>> from potnav.cell import Cell
+    >>> F = field_parameters(Cell.build([[0, 0], [1, 0], [1, 1], [0, 1]], outlet=2))
+    >>> F["center"], F["g"], F["m"][0]
+    ([0.5, 0.5], 0.5, [0.0, 2.0])
+    """
+    dm, pot = cell.diskmap, cell.disk_potential
+    dc = np.asarray(dm.center_distances, dtype=float)
+    return {"center": np.asarray(dm.center, dtype=float).tolist(),
+            "rotation": np.asarray(dm.rotation, dtype=float).ravel().tolist(),
+            "m": (np.asarray(dm.normals) / dc[:, None]).tolist(), "g": math.exp(float(np.mean(np.log(dc)))),
+            "epsilon": float(dm.epsilon), "E": [[math.cos(a), math.sin(a)] for a in (pot.alpha0, pot.alpha1)],
+            "k": pot.V_b / math.pi}
+
+
 def _segment_points(a, b, t: Interval) -> tuple[Interval, Interval]:
     r"""Enclosures of the real points :math:`a + t(b - a)` for every ``t`` of ``t`` ``(k,)``."""
     return tuple(t * (Interval.point(float(b[k])) - float(a[k])) + float(a[k]) for k in range(2))
@@ -428,6 +457,7 @@ def _outlet_result(deployment, i, rng, *, U, V, K, kind, n_samples, n_excluded, 
           "tol": tol, "n_pieces": n_pieces, "exclude_max": exclude_max}
     if proof is not None:
         ev["proof"] = proof.as_dict(ab[0], ab[1], U_max=U, V_max=V, tol=tol, angle_slack=angle_slack)
+        ev["proof"]["field"] = field_parameters(cell)
         ev["worst_margin_product_set"] = proof.worst
         ev["excluded"] = [{"vertex": e["vertex"], "radius": e["radius"]} for e in ev["proof"]["excluded"]]
         ev["arc"] = [float(proof.arcs[:, 0].min()), float(proof.arcs[:, 1].max())] if len(proof.arcs) else None

@@ -36,7 +36,8 @@ Every outlet cell has ``handoff``: ``status`` (proven / estimated / falsified), 
 ``miss_upper``, and a missing ``state`` with its ``face``), ``state`` (a failing exit
 state, or ``null``) and ``proof`` (the interval proof, :meth:`verify.handoff.OutletProof.as_dict`:
 the outlet, the excluded vertex radii, the claim's limits and tolerances, the sub-segment
-``edges`` with their field enclosures ``X`` and margin bounds; ``null`` without one).  A certified
+``edges`` with their field enclosures ``X`` and margin bounds, and the ``field``'s parameters,
+:func:`verify.checks.handoff.field_parameters`; ``null`` without one).  A certified
 savable entry has ``gram`` (:func:`verify.savable._gram_entry`: exponents, frame, ``p``, face
 targets and Gram upper triangles as strings of exact reprs).  :mod:`verify.recheck` re-decides
 hand-offs and SOS containment from these.
@@ -157,6 +158,7 @@ _PROOF = {  # verify.checks.handoff.OutletProof.as_dict
         "margin": {"type": "array", "items": _PIECE_NUM},
         "worst": _PIECE_NUM,
         "pieces_evaluated": {"type": "integer", "minimum": 0},
+        "field": {"type": "object", "required": ["center", "rotation", "m", "g", "epsilon", "E", "k"]},
     },
 }
 _DOMAIN = {

@@ -207,8 +207,8 @@ def segment_field(F: dict, a, b, t_lo, t_hi):
         ``X0 lo, X0 hi, X1 lo, X1 hi``: the exact-real field at every point of each real piece lies in
         the rectangle (``-inf``/``inf`` where the enclosure is not finite).
     """
-    x, y = _segment(a, b, np.asarray(t_lo, dtype=float), np.asarray(t_hi, dtype=float))
-    with np.errstate(over="ignore", invalid="ignore"):
+    with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
+        x, y = _segment(a, b, np.asarray(t_lo, dtype=float), np.asarray(t_hi, dtype=float))
         return tuple(v for X in _field(F, x, y) for v in _finite(X.v))
 
 

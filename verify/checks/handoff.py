@@ -144,8 +144,8 @@ def field_parameters(cell) -> dict:
     --------
     >>> from potnav.cell import Cell
     >>> F = field_parameters(Cell.build([[0, 0], [1, 0], [1, 1], [0, 1]], outlet=2))
-    >>> F["center"], F["g"], F["m"][0]
-    ([0.5, 0.5], 0.5, [0.0, 2.0])
+    >>> F["center"], F["g"], F["m"][1]
+    ([0.5, 0.5], 0.5, [-2.0, 0.0])
     """
     dm, pot = cell.diskmap, cell.disk_potential
     dc = np.asarray(dm.center_distances, dtype=float)

@@ -27,13 +27,13 @@ intersection is one; it keeps the dependency blow-up from compounding.
 
 Examples
 --------
->>> F = {"center": [0.5, 0.5], "rotation": [0.0, 1.0, -1.0, 0.0], "g": 0.5,
-...      "m": [[0.0, 2.0], [-2.0, 0.0], [0.0, -2.0], [2.0, 0.0]], "epsilon": 0.25,
-...      "E": [[-0.7071067811865476, -0.7071067811865476], [-0.7071067811865476, 0.7071067811865476]],
-...      "k": 0.3183098861837907}
->>> X = segment_field(F, (0.0, 1.0), (1.0, 1.0), np.array([0.25]), np.array([0.75]))
->>> [bool(v) for v in (X[0][0] <= 0 <= X[1][0], X[2][0] > 0)]  # normal to the top outlet, outward
-[True, True]
+>>> r = 6.123233995736766e-17  # the unit square, outlet the top face (1, 1) -> (0, 1): turned by pi/2
+>>> F = {"center": [0.5, 0.5], "rotation": [r, -1.0, 1.0, r], "g": 0.5, "epsilon": 0.25,
+...      "m": [[0.0, 2.0], [-2.0, 0.0], [0.0, -2.0], [2.0, 0.0]], "k": 0.3183098861837907,
+...      "E": [[-0.7071067811865475, -0.7071067811865476], [-0.7071067811865475, 0.7071067811865476]]}
+>>> X0lo, X0hi, X1lo, X1hi = segment_field(F, (1.0, 1.0), (0.0, 1.0), np.array([0.5]), np.array([0.5]))
+>>> bool(-1e-13 < X0lo[0] <= X0hi[0] < 1e-13), round(float(X1lo[0]), 6)  # normal to the outlet, outward
+(True, 3.073872)
 """
 
 from __future__ import annotations

@@ -141,7 +141,8 @@ def field_defect(F: dict, verts: list, f: int, *, tol: float = 1e-9) -> str | No
     size = sum(math.hypot(*r) for r in m)
     if math.hypot(sum(r[0] for r in m), sum(r[1] for r in m)) > 1e-6 * size:
         return "its centre is not the analytic centre of the cell"
-    if not _close(math.log(g), -sum(math.log(math.hypot(*r)) for r in m) / len(m), tol) or k <= 0:
+    if g <= 0 or k <= 0 or min(map(math.hypot, *zip(*m))) <= 0 or not _close(
+            math.log(g), -sum(math.log(math.hypot(*r)) for r in m) / len(m), tol):
         return "its scale g (or k) is not the cell's"
     out = next(i for i in range(len(m)) if abs(d[f][i]) <= tol and abs(d[(f + 1) % n][i]) <= tol)
     if not 0 < eps * math.hypot(*m[out]) < 1:

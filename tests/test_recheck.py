@@ -551,3 +551,24 @@ def test_python_m_verify_recheck_runs(maze_dir):
     r = subprocess.run([sys.executable, "-m", "verify.recheck", str(maze_dir / "certificate.json")],
                        capture_output=True, text=True, cwd=ROOT, env={"PYTHONPATH": str(ROOT)}, check=False)
     assert r.returncode == 0 and "7 confirmed, 0 rejected" in r.stdout, r.stderr
+
+
+def test_the_enclosure_holds_the_60_digit_field_on_random_cells_near_the_exit_vertices():
+    """Random convex cells (hulls of random points), points 1e-12 ... 1e-1 (of the outlet) from an exit vertex."""
+    from potnav.cell import Cell
+    from verify.checks.handoff import field_parameters
+    from verify.recheck.enclosure import segment_field
+
+    rng = np.random.default_rng(7)
+    for _ in range(6):
+        hull = shapely.MultiPoint(rng.uniform(-3, 3, (9, 2))).convex_hull
+        v = np.array(hull.exterior.coords)[:-1][::-1]  # counter-clockwise
+        v = v if shapely.Polygon(v).exterior.is_ccw else v[::-1]
+        f = int(rng.integers(len(v)))
+        F = field_parameters(Cell.build(v, outlet=f))
+        a, b = v[f].tolist(), v[(f + 1) % len(v)].tolist()
+        t = np.concatenate([10.0 ** rng.uniform(-12, -1, 4), 1 - 10.0 ** rng.uniform(-12, -1, 4)])
+        lo0, hi0, lo1, hi1 = segment_field(F, a, b, t, t)
+        for j, s in enumerate(t):
+            ref = _mp_field(F, [a[k] + s * (b[k] - a[k]) for k in range(2)], digits=60)
+            assert lo0[j] <= ref[0] <= hi0[j] and lo1[j] <= ref[1] <= hi1[j], (v, f, s)

@@ -572,3 +572,20 @@ def test_the_enclosure_holds_the_60_digit_field_on_random_cells_near_the_exit_ve
         for j, s in enumerate(t):
             ref = _mp_field(F, [a[k] + s * (b[k] - a[k]) for k in range(2)], digits=60)
             assert lo0[j] <= ref[0] <= hi0[j] and lo1[j] <= ref[1] <= hi1[j], (v, f, s)
+
+
+def test_a_rectangle_tighter_than_one_enclosure_is_confirmed_by_bisection(turned_handoffs):
+    """X_k replaced by the hull of the enclosures of its 8 parts: one enclosure sticks out, the parts do not."""
+    from verify.recheck.enclosure import segment_field
+    from verify.recheck.handoff import uncovered_pieces
+
+    doc = copy.deepcopy(turned_handoffs[0])
+    p = _proof(doc)
+    k = int(np.argmax(np.diff(p["edges"])))  # the longest piece
+    s = np.linspace(p["edges"][k], p["edges"][k + 1], 9)
+    E = np.array(segment_field(p["field"], *p["outlet"], s[:-1], s[1:]))
+    p["X"][k] = [E[0].min(), E[1].max(), E[2].min(), E[3].max()]
+    one = [p["edges"][k], p["edges"][k + 1]]
+    assert uncovered_pieces(p["field"], *p["outlet"], one, [p["X"][k]], depth=0).size == 1
+    assert uncovered_pieces(p["field"], *p["outlet"], one, [p["X"][k]], depth=3).size == 0
+    assert _verdicts(doc)["savable.handoff"].verdict == rc.CONFIRMED

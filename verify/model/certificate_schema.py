@@ -54,7 +54,7 @@ copy of every cell's evidence in the merged check's ``evidence.per_cell``; reade
 ids of ``unreachable_cells``, numbered after the deployment's cells); ``summary.unreachable``
 totals the unreachable parts.  ``summary.holds`` is about the goal's part only.
 ``free_space`` carries every part's rings (the input floats; ``component`` is the part's index in
-``components``), so that :mod:`verify.checks.recheck` decides the partition from the certificate alone.
+``components``), so that :mod:`verify.recheck` decides the partition from the certificate alone.
 
 A *check* is ``{name, status, method, message, cells, evidence}`` with
 ``status`` one of proven / estimated / falsified / failed / unknown;

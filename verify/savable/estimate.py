@@ -444,7 +444,7 @@ def _floats(a) -> str:
 def _gram_entry(est: SOSEstimate) -> dict:
     r"""Return the Gram data of an estimate as exact strings.
 
-    The data :mod:`verify.checks.recheck` re-decides containment from: ``exponents`` (``"a,b,c,d;..."``),
+    The data :mod:`verify.recheck` re-decides containment from: ``exponents`` (``"a,b,c,d;..."``),
     the frame (``center``, ``scale``, ``V_max``), ``p`` and ``targets`` over the exponents and the upper
     triangles (row-major) of the Gram matrices on the exponents of degree ``<= degree/2``, as strings.
     """

@@ -16,7 +16,7 @@ from potnav.errors import InputError
 from potnav.speed import ConstantSpeed, CornerSlowdown
 from tests.strategies import outlet_cells
 from tests.test_symbolic import fd_eta_dot
-from verify.gain import bound as gm
+from verify.gain.boxes import BoxSearch
 from verify.gain import ratio as gr
 from verify.gain.bound import gain_bound
 from verify.gain.curves import gain_curve_delta, gain_curve_theta, required_gain_map
@@ -228,7 +228,7 @@ def test_initial_cover_and_splits_cover_omega(goal):
     cell = Cell.build(V, goal=goal) if goal else Cell.build(V, outlet=2)
     gd = 0.1 if goal else None
     rng = np.random.default_rng(4)
-    search = gm._Search(cell, "gradient", 0.5, 2.0, 0.12, 4, gd)
+    search = BoxSearch(cell, "gradient", 0.5, 2.0, 0.12, 4, gd)
     boxes = search.initial(6, np.array([0.1, 1.5]))
     q = _omega_points(cell, rng, 400, 0.12, gd)
     d = np.hypot(q[:, None, 0] - search.sectors[None, :, 0], q[:, None, 1] - search.sectors[None, :, 1])
@@ -379,7 +379,7 @@ def test_box_bounds_exceed_symbolic_ratio_at_sampled_states(cv, goal, seed):
     else:
         cell = Cell.build(vertices, outlet=outlet, speed_profile=prof)
     for kind in ("gradient", "unit", "speed"):
-        search = gm._Search(cell, kind, 0.5, 2.0, 0.05 * L, 16, 0.05 * L if goal else None)
+        search = BoxSearch(cell, kind, 0.5, 2.0, 0.05 * L, 16, 0.05 * L if goal else None)
         boxes, pts = _random_boxes(search, rng, lo, hi, L, 300)
         ub, _ = search.bound(*boxes.T)
         for q, theta in pts:
@@ -388,3 +388,4 @@ def test_box_bounds_exceed_symbolic_ratio_at_sampled_states(cv, goal, seed):
             r = gr.ratio_at(cell, q, theta, s, sigma, kind=kind)
             fine = np.isfinite(r)
             assert np.all(r[fine] <= ub[fine] + 1e-9 * np.abs(r[fine]) + 1e-12)
+

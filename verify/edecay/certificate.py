@@ -91,6 +91,11 @@ widening, ``|e_0|`` rounded up); they take :math:`q_0 \in D_e` for all claims, b
 that is where the float value of ``gamma`` is trusted (claim (a) itself holds in the
 whole cell).
 
+The search is the shared best-first driver :func:`verify.interval.bnb.best_first` (hooks, cover,
+samples and falsifier: :mod:`verify.edecay.search`); its bisection tree is recorded
+(``tree``, format in :mod:`verify.model.certificate_schema`) so that a checker can rebuild every
+box (:func:`verify.edecay.search.decode_boxes`), re-evaluate it and recompute ``m_lo``.
+
 For the ``unit`` field :math:`\hat X` (:math:`\nabla\gamma = -|X|\hat X`, ``e`` measured
 from :math:`\hat X`) step 4 needs no bound of ``|X|`` beyond :math:`X \ne 0`:
 :math:`\dot\gamma = -|X|(1 + \hat X^Te) < 0` whenever :math:`|e_0| < 1`
@@ -118,12 +123,9 @@ from potnav.arrays import as_points, as_real, readonly
 from potnav.errors import InputError
 from potnav.polygon import shortest_face
 from verify.edecay import geometry
-from verify.edecay.geometry import (
-    UP_FACTOR,
-    boxes_meet_domain,
-    exit_vertices,
-    in_domain,
-)
+from verify.edecay.geometry import UP_FACTOR, in_domain
+from verify.edecay.search import LevelSamples, LevelSearch, cover, falsify_levels, m_lo_from_leaves
+from verify.interval.bnb import best_first, contradicts
 from verify.result import Status, plain
 
 __all__ = ['edecay_certificate', 'EDecayCertificate']
@@ -169,6 +171,10 @@ class EDecayCertificate:
         Search statistics.
     max_boxes : int or None
         The work budget of the search (boxes), when known.
+    tree : mapping or None
+        Every box the search evaluated, as a bisection tree
+        (:func:`verify.interval.bnb.tree_to_dict`; decoded by :func:`verify.edecay.search.decode_boxes`):
+        ``m_lo`` is the running minimum of its leaves' bounds (:func:`verify.edecay.search.m_lo_from_leaves`).
     """
 
     cell: object = field(repr=False)
@@ -188,6 +194,7 @@ class EDecayCertificate:
     cell_index: int | None = None
     extra: MappingProxyType = field(default_factory=lambda: MappingProxyType({}))
     max_boxes: int | None = None
+    tree: MappingProxyType | None = None
 
     def __post_init__(self):
         """Validate and normalise the fields."""
@@ -195,6 +202,8 @@ class EDecayCertificate:
         for n in ("levels", "m_lo", "m_found", "found_q"):
             object.__setattr__(self, n, readonly(getattr(self, n), dtype=float))
         object.__setattr__(self, "extra", MappingProxyType(dict(self.extra)))
+        if self.tree is not None:
+            object.__setattr__(self, "tree", MappingProxyType(dict(self.tree)))
 
     @property
     def V_b(self) -> float:
@@ -384,86 +393,31 @@ class EDecayCertificate:
         )
 
 
-# ------------------------------------------------------------------ search
-def _cover(cell, grid: int) -> np.ndarray:
-    lo, hi = cell.vertices.min(axis=0), cell.vertices.max(axis=0)
-    gx, gy = np.linspace(lo[0], hi[0], grid + 1), np.linspace(lo[1], hi[1], grid + 1)
-    I, J = (a.ravel() for a in np.meshgrid(np.arange(grid), np.arange(grid), indexing="ij"))
-    return np.stack([gx[I], gx[I + 1], gy[J], gy[J + 1]], axis=-1)
+def _levels_and_radius(cell, delta_e, delta_e_frac, levels, rtol, gamma_rtol):
+    """Validate the options: ``(delta_e, rtol, gamma_rtol, levels c_j)``."""
+    if getattr(cell, "is_goal", True) or cell.outlet is None:
+        raise InputError("the velocity-error certificate is implemented for outlet cells only")
+    if delta_e is None:
+        delta_e = as_real(delta_e_frac, name="delta_e_frac", positive=True) * shortest_face(cell.vertices)
+    delta_e = as_real(delta_e, name="delta_e", positive=True)
+    rtol = as_real(rtol, name="rtol", positive=True)
+    gamma_rtol = as_real(gamma_rtol, name="gamma_rtol", positive=True)
+    if int(levels) < 1 or not 0 < rtol < 1:
+        raise InputError(f"need levels >= 1 and 0 < rtol < 1, got levels={levels}, rtol={rtol}")
+    V_b = float(cell.V_b)
+    return delta_e, rtol, gamma_rtol, V_b * np.arange(1, int(levels) + 1) / (int(levels) + 1)
 
 
-def _split4(boxes: np.ndarray) -> np.ndarray:
-    xl, xh, yl, yh = boxes.T
-    xm, ym = 0.5 * (xl + xh), 0.5 * (yl + yh)
-    return np.concatenate([np.stack(b, axis=-1) for b in
-                           ((xl, xm, yl, ym), (xm, xh, yl, ym), (xl, xm, ym, yh), (xm, xh, ym, yh))])
-
-
-class _Samples:
-    """Best float samples per level: smallest ``|X|`` at points of ``D_e`` with ``gamma + tol <= c_j``."""
-
-    def __init__(self, levels, tol):
-        self.levels, self.tol = levels, tol
-        self.val = np.full(levels.size, np.inf)
-        self.q = np.full((levels.size, 2), np.nan)
-
-    def add(self, q, g, X):
-        ok = np.isfinite(g) & np.isfinite(X)
-        j = np.searchsorted(self.levels, g[ok] + self.tol, side="left")
-        q, X = q[ok][j < self.levels.size], X[ok][j < self.levels.size]
-        j = j[j < self.levels.size]
-        if j.size == 0:
-            return
-        order = np.lexsort((X, j))  # per level the first is its smallest
-        first = np.r_[True, j[order][1:] != j[order][:-1]]
-        sel = order[first]
-        better = X[sel] < self.val[j[sel]]
-        self.val[j[sel][better]] = X[sel][better]
-        self.q[j[sel][better]] = q[sel][better]
-
-    def running(self):
-        """Nonincreasing per-level minimum over all lower levels too, and its points."""
-        idx = np.zeros(self.levels.size, dtype=int)
-        best = 0
-        for j in range(self.levels.size):  # n levels, not points
-            if self.val[j] < self.val[best]:
-                best = j
-            idx[j] = best
-        return self.val[idx], self.q[idx]
-
-
-def _local_min(cell, q0, c: float, delta_e: float, tol: float, scale: float, maxiter: int):
-    r"""SLSQP: minimize :math:`|X|^2` subject to :math:`\gamma \le c - tol` and ``q`` in ``D_e``.
-
-    The result is pushed back onto :math:`\gamma \le c - 2\,tol` (:math:`\nabla\gamma = -X`);
-    the caller checks feasibility again.
-    """
-    from scipy.optimize import minimize
-
-    ex = exit_vertices(cell)
-    s2 = scale * scale
-
-    def f(z):
-        X, DX = cell.field_and_jacobian(z, kind="gradient")
-        return float(X @ X) / s2, 2.0 * (DX.T @ X) / s2
-
-    cons = [
-        {"type": "ineq", "fun": lambda z: np.atleast_1d(c - tol - cell.potential(z)),
-         "jac": lambda z: cell.field(z, kind="gradient")[None]},
-        {"type": "ineq", "fun": lambda z: cell.distances(z), "jac": lambda z: cell.normals},
-        {"type": "ineq", "fun": lambda z: np.sum((z - ex) ** 2, axis=-1) - delta_e**2,
-         "jac": lambda z: 2.0 * (z - ex)},
-    ]
-    with np.errstate(all="ignore"):
-        res = minimize(f, q0, jac=True, method="SLSQP", constraints=cons, options={"maxiter": maxiter})
-        z = np.asarray(res.x, dtype=float)
-        for _ in range(3):  # SLSQP ends slightly infeasible: Newton steps onto gamma = c - 2 tol, along X
-            over = float(cell.potential(z)) - (c - 2.0 * tol)
-            if over <= 0:
-                break
-            X = cell.field(z, kind="gradient")
-            z = z + (over / float(X @ X)) * X
-    return z
+def _verdict(c, m_lo, m_found, *, consistency_rtol, converged, max_boxes, n_eval):
+    """Return the status and message: ``failed`` when a sample lies below the proven bound."""
+    bad = contradicts(m_found, m_lo, upper=False, rtol=consistency_rtol)
+    if np.any(bad):
+        k = int(np.argmax(bad))
+        return "failed", (f"falsifier |X| = {m_found[k]:.17g} at level {c[k]:.6g} is below the certified bound "
+                          f"{m_lo[k]:.17g}: certificate wrong")
+    return "proven", (f"m_lo in [{m_lo[-1]:.6g}, {m_lo[0]:.6g}] over {c.size} levels (sound), "
+                      + ("every box within rtol" if converged
+                         else f"budget of {max_boxes} boxes exhausted ({n_eval} evaluated): m_lo looser"))
 
 
 def edecay_certificate(
@@ -540,100 +494,25 @@ def edecay_certificate(
     """
     t0 = time.perf_counter()
     bounds = geometry.box_bounds if box_bounds is None else box_bounds
-    if getattr(cell, "is_goal", True) or cell.outlet is None:
-        raise InputError("the velocity-error certificate is implemented for outlet cells only")
+    delta_e, rtol, gamma_rtol, c = _levels_and_radius(cell, delta_e, delta_e_frac, levels, rtol, gamma_rtol)
+    tol = gamma_rtol * float(cell.V_b)
     v = cell.vertices
-    shortest = shortest_face(v)
-    if delta_e is None:
-        delta_e = as_real(delta_e_frac, name="delta_e_frac", positive=True) * shortest
-    delta_e = as_real(delta_e, name="delta_e", positive=True)
-    rtol = as_real(rtol, name="rtol", positive=True)
-    gamma_rtol = as_real(gamma_rtol, name="gamma_rtol", positive=True)
-    if int(levels) < 1 or not 0 < rtol < 1:
-        raise InputError(f"need levels >= 1 and 0 < rtol < 1, got levels={levels}, rtol={rtol}")
-    V_b = float(cell.V_b)
-    c = V_b * np.arange(1, int(levels) + 1) / (int(levels) + 1)
-    tol = gamma_rtol * V_b
     scale = float(np.max(v.max(axis=0) - v.min(axis=0)))
-    min_width = 1e-9 * scale  # smaller boxes are kept with their bound, never split
-    samples = _Samples(c, tol)
-
-    boxes = _cover(cell, int(grid))
-    done_g, done_X = [], []
-    n_eval, iters = 0, 0
-    act_g = act_X = np.zeros(0)
-    act = np.zeros((0, 4))
-    converged = False
-    while True:
-        boxes = boxes[boxes_meet_domain(cell, boxes, delta_e)]
-        if boxes.shape[0]:
-            g_lo, X_lo, a, g_a, X_a = bounds(cell, boxes, gamma_tol=tol)
-            n_eval += boxes.shape[0]
-            use = in_domain(cell, a, delta_e)
-            samples.add(a[use], g_a[use], X_a[use])
-            keep = g_lo <= c[-1]
-            act = np.concatenate([act, boxes[keep]])
-            act_g = np.concatenate([act_g, g_lo[keep]])
-            act_X = np.concatenate([act_X, X_lo[keep]])
-        m_up, _ = samples.running()
-        j = np.searchsorted(c, act_g, side="left")
-        ratio = act_X / m_up[j]
-        final = (ratio >= 1.0 - rtol) | (np.maximum(act[:, 1] - act[:, 0], act[:, 3] - act[:, 2]) < min_width)
-        done_g.append(act_g[final])
-        done_X.append(act_X[final])
-        act, act_g, act_X, ratio = act[~final], act_g[~final], act_X[~final], ratio[~final]
-        if act.shape[0] == 0:
-            converged = True
-            break
-        if n_eval >= max_boxes:
-            break
-        iters += 1
-        m = min(batch, act.shape[0])
-        sel = np.argpartition(ratio, m - 1)[:m] if m < act.shape[0] else np.arange(act.shape[0])
-        rest = np.ones(act.shape[0], dtype=bool)
-        rest[sel] = False
-        boxes = _split4(act[sel])
-        act, act_g, act_X = act[rest], act_g[rest], act_X[rest]
-    all_g = np.concatenate(done_g + [act_g])
-    all_X = np.concatenate(done_X + [act_X])
-    j = np.searchsorted(c, all_g, side="left")
-    per = np.full(c.size, np.inf)
-    np.minimum.at(per, j, all_X)
-    m_lo = np.minimum.accumulate(per)
-    m_lo = np.where(np.isfinite(m_lo), m_lo, 0.0)  # no box at or below a level: nothing to bound, keep 0
+    samples = LevelSamples(c, tol)
+    hooks = LevelSearch(cell, bounds, samples, delta_e=delta_e, tol=tol, rtol=rtol,
+                        min_width=1e-9 * scale)  # smaller boxes are kept with their bound, never split
+    res = best_first(hooks.problem(), cover(cell, int(grid)), max_boxes=max_boxes, batch=batch)
+    m_lo = m_lo_from_leaves(c, res.values)
     bb_seconds = time.perf_counter() - t0
-
-    # falsifier: local searches from the best samples of each level
-    m_s, q_s = samples.running()
-    for jj in range(c.size):
-        pts = q_s[jj::-1]  # the best points of this level and the lower ones (all feasible here)
-        pts = pts[np.all(np.isfinite(pts), axis=1)]
-        if pts.shape[0] == 0:
-            continue
-        starts = pts[np.sort(np.unique(pts, axis=0, return_index=True)[1])]
-        for q0 in starts[:falsifier_starts]:
-            z = _local_min(cell, q0, float(c[jj]), delta_e, tol, max(m_s[jj], 1e-300), falsifier_maxiter)
-            if in_domain(cell, z, delta_e) and float(cell.potential(z)) + tol <= c[jj]:
-                samples.add(z[None], np.atleast_1d(cell.potential(z)),
-                            np.atleast_1d(np.hypot(*cell.field(z, kind="gradient"))))
+    falsify_levels(cell, samples, delta_e=delta_e, tol=tol, starts=falsifier_starts, maxiter=falsifier_maxiter)
     m_found, found_q = samples.running()
-    status = "proven"
-    bad = m_found < m_lo * (1.0 - consistency_rtol)
-    if np.any(bad):
-        status = "failed"
-        k = int(np.argmax(bad))
-        msg = (f"falsifier |X| = {m_found[k]:.17g} at level {c[k]:.6g} is below the certified bound "
-               f"{m_lo[k]:.17g}: certificate wrong")
-    else:
-        msg = (f"m_lo in [{m_lo[-1]:.6g}, {m_lo[0]:.6g}] over {c.size} levels (sound), "
-               + ("every box within rtol" if converged else f"budget of {max_boxes} boxes exhausted ({n_eval} evaluated): m_lo looser"))
+    status, msg = _verdict(c, m_lo, m_found, consistency_rtol=consistency_rtol, converged=res.converged,
+                           max_boxes=max_boxes, n_eval=res.evaluated)
     seconds = time.perf_counter() - t0
     logger.info("cell %s edecay: %s (%.2f s)", cell_index, msg, seconds)
     return EDecayCertificate(
         cell=cell, levels=c, m_lo=m_lo, m_found=m_found, found_q=found_q, delta_e=delta_e, gamma_rtol=gamma_rtol,
-        rtol=rtol, status=status, converged=converged, boxes=int(n_eval), seconds=seconds, bb_seconds=bb_seconds,
-        message=msg, cell_index=cell_index, extra={"iterations": iters, "final_boxes": int(all_g.size)},
-        max_boxes=int(max_boxes),
+        rtol=rtol, status=status, converged=res.converged, boxes=int(res.evaluated), seconds=seconds,
+        bb_seconds=bb_seconds, message=msg, cell_index=cell_index,
+        extra={"iterations": res.iterations, "final_boxes": int(res.values.shape[0])}, max_boxes=int(max_boxes),
     )
-
-

@@ -79,6 +79,14 @@ profiles other than ``ConstantSpeed`` and ``CornerSlowdown`` (no interval versio
 result is ``unknown`` with ``K_min = inf`` and says so).  In the goal cell the ball
 :math:`|q - q_{goal}| < \delta_g` is excluded (``X`` vanishes at the goal, so the frame is
 undefined there); it is part of the stated domain (``domain["goal_delta"]``).
+
+The search is the shared best-first driver :func:`verify.interval.bnb.best_first` (boxes,
+bounds and splits: :mod:`verify.gain.boxes`; falsifier: :mod:`verify.gain.falsifier`).  Its
+bisection tree is recorded in the result (``tree``: every evaluated box, one byte per node
+breadth-first plus the root boxes, zlib and base64; :func:`verify.interval.bnb.tree_to_dict`,
+format in :mod:`verify.model.certificate_schema`), so that an independent checker can rebuild
+every leaf (:func:`verify.gain.boxes.decode_boxes`), re-evaluate its bound, and confirm that
+``K_min`` is the largest and that every dropped box is outside ``Omega``.
 """
 
 from __future__ import annotations
@@ -91,27 +99,11 @@ from types import MappingProxyType
 import numpy as np
 
 from potnav.arrays import as_real
-from potnav.errors import InputError
-from verify.gain.domain import (
-    check_domain,
-    domain_dict,
-    domain_sectors,
-    empty_domain_error,
-    no_interval_reason,
-    omega_contains,
-)
-from verify.gain import ratio
-from verify.gain.ratio import (
-    pq_coefficients,
-    quad_argmax,
-    ratio_at,
-    reduced_frame,
-    slope_bound,
-    value_bound,
-    velocity_at,
-)
-from verify.interval.arithmetic import GradInterval, Interval, mean_value, round_up, sin_cos, sin_cos_any
-from verify.interval.field import field_pipeline_seeded
+from verify.gain import falsifier
+from verify.gain.boxes import OUTSIDE, BoxSearch, halve
+from verify.gain.domain import check_domain, domain_dict, empty_domain_error, no_interval_reason
+from verify.gain.ratio import ratio_at, velocity_at
+from verify.interval.bnb import LEAF, SPLIT, Problem, best_first, contradicts
 from verify.result import Status, plain
 
 __all__ = ['gain_bound', 'GainBound', 'DEFAULT_MAX_BOXES']
@@ -162,6 +154,10 @@ class GainBound:
         Search statistics.
     max_boxes : int or None
         The work budget of the search (boxes), when known.
+    tree : dict or None
+        Every box the search evaluated, as a bisection tree
+        (:func:`verify.interval.bnb.tree_to_dict`; decoded by :func:`verify.gain.boxes.decode_boxes`):
+        ``K_min`` is the largest bound of its leaves.
     """
 
     K_min: float
@@ -178,12 +174,15 @@ class GainBound:
     cell: int | None = None
     extra: MappingProxyType = field(default_factory=lambda: MappingProxyType({}))
     max_boxes: int | None = None
+    tree: MappingProxyType | None = None
 
     def __post_init__(self):
         """Validate and normalise the fields."""
         object.__setattr__(self, "status", Status.parse(self.status))
         object.__setattr__(self, "domain", MappingProxyType(dict(self.domain)))
         object.__setattr__(self, "extra", MappingProxyType(dict(self.extra)))
+        if self.tree is not None:
+            object.__setattr__(self, "tree", MappingProxyType(dict(self.tree)))
         w = np.array(self.worst_state, dtype=float)
         w.setflags(write=False)
         object.__setattr__(self, "worst_state", w)
@@ -214,7 +213,7 @@ class GainBound:
                    domain=dict(doc["domain"]), method=doc["method"], status=doc["status"], boxes=int(doc["boxes"]),
                    seconds=float(doc["seconds"]), worst_state=np.array([w["q"], w["q_dot"]], dtype=float),
                    rtol=float(doc["rtol"]), message=doc.get("message", ""), cell=doc.get("cell"),
-                   extra=doc.get("extra", {}), max_boxes=doc.get("max_boxes"))
+                   extra=doc.get("extra", {}), max_boxes=doc.get("max_boxes"), tree=doc.get("tree"))
 
     def to_dict(self) -> dict:
         """Plain data: ``K_min, K_found, field, domain{delta, theta_lo, theta_hi, speed_ratio}, ...``."""
@@ -239,290 +238,84 @@ class GainBound:
         )
 
 
-def _iwhere(mask, a: Interval, b: Interval) -> Interval:
-    return Interval(np.where(mask, a.lo, b.lo), np.where(mask, a.hi, b.hi))
+class _Hooks:
+    """The gain search as the hooks of :class:`verify.interval.bnb.Problem`, with its incumbent.
 
-
-class _Search:
-    r"""Vectorized box bounds and midpoint samples for one cell.
-
-    A box is ``(a_lo, a_hi, b_lo, b_hi, theta_lo, theta_hi, owner)``: Cartesian
-    ``[x] x [y]`` for ``owner = -1``, else polar ``[r] x [phi]`` around sector ``owner``
-    (:func:`domain_sectors`), so that no box reaches into an excluded ball.  Per box the field
-    pipeline runs once (mean-value enclosures of the four frame entries ``M`` in the box's
-    own coordinates); the box's orientation range is cut into ``n_sub`` geometric slices,
-    each bounded in interval arithmetic, and the quadratic in ``s`` is maximized per slice.
+    A leaf's values are ``(ub, score_x, score_y, score_theta)`` (:meth:`BoxSearch.bound`).
+    The incumbent is the largest float ``A/B`` sampled in any evaluated box; the initial
+    cover's best samples also seed the falsifier (``top``).
     """
 
-    def __init__(self, cell, kind, s_lo, s_hi, delta, n_sub, goal_delta=None, polar_factor=3.0, *, quad_max=None):
-        self.cell, self.kind, self.s_lo, self.s_hi, self.delta = cell, kind, s_lo, s_hi, delta
-        self.quad_max = ratio.quad_max if quad_max is None else quad_max
-        self.goal_delta = goal_delta
-        self.n_sub = int(n_sub)
-        self.sectors = domain_sectors(cell, delta, goal_delta, polar_factor) if polar_factor > 1 else np.zeros((0, 6))
-        custom = getattr(cell, "interval_pipeline", None)
-        if custom is not None:
-            if kind == "speed":
-                raise InputError("cells with a custom interval_pipeline support kinds 'gradient' and 'unit' only")
-            mult = None if kind == "gradient" else (1.0, None, None)
+    def __init__(self, search: BoxSearch, *, rtol: float, atol: float, sound: bool, starts: int):
+        self.search, self.rtol, self.atol, self.sound, self.starts = search, rtol, atol, sound, starts
+        self.best_val, self.best_state, self.top = -np.inf, None, None
+        self.split_counts = np.zeros(3, dtype=np.int64)
 
-            def pair(xs, ys, xm, ym, coords):
-                return (*custom(xs, ys), mult), (*custom(xm, ym), mult)
+    def problem(self) -> Problem:
+        return Problem(evaluate=self.evaluate, final=self.final, key=self.key, split=self.split)
 
-            self.pipeline = pair
-        else:
+    def evaluate(self, boxes):
+        keep = self.search.meets_omega(boxes)
+        codes = np.where(keep, LEAF, OUTSIDE).astype(np.uint8)
+        boxes = boxes[keep]
+        if boxes.shape[0] == 0:
+            return codes, np.zeros((0, 4)), 0
+        if self.sound:
+            ub, score = self.search.bound(*boxes.T)
+        else:  # no interval version of the field: no bound, no work counted
+            ub, score = np.full(boxes.shape[0], np.inf), np.zeros((boxes.shape[0], 3))
+        kb, kq, kst = self.search.sample(*boxes.T)
+        if self.top is None:
+            self.top = [(float(kb[i]), kq[i].copy(), *kst[i].tolist()) for i in np.argsort(kb)[::-1][:self.starts]]
+        j = int(np.argmax(kb))
+        if self.best_state is None or kb[j] > self.best_val:
+            self.best_val, self.best_state = float(kb[j]), (kq[j].copy(), *kst[j].tolist())
+        return codes, np.column_stack([ub, score]), boxes.shape[0] if self.sound else 0
 
-            def pair(xs, ys, xm, ym, coords):
-                return field_pipeline_seeded(cell, xs, ys, xm, ym, coords, kind=kind, factored=True)
+    def final(self, boxes, values):
+        best = self.best_val
+        thr = best + self.rtol * abs(best) + self.atol if np.isfinite(best) else -np.inf
+        return values[:, 0] <= thr
 
-            self.pipeline = pair
+    def key(self, boxes, values):
+        return -values[:, 0]
 
-    def initial(self, grid: int, gt) -> np.ndarray:
-        """Return the initial cover: a Cartesian grid and a polar grid per sector, times the theta pieces ``gt``."""
-        lo_v, hi_v = self.cell.vertices.min(axis=0), self.cell.vertices.max(axis=0)
-        gx = np.linspace(lo_v[0], hi_v[0], grid + 1)
-        gy = np.linspace(lo_v[1], hi_v[1], grid + 1)
-        I, J = (a.ravel() for a in np.meshgrid(np.arange(grid), np.arange(grid), indexing="ij"))
-        planar = [np.stack([gx[I], gx[I + 1], gy[J], gy[J + 1], np.full(I.size, -1.0)], axis=-1)]
-        for k, (_, _, r0, r1, p0, p1) in enumerate(self.sectors.tolist()):
-            gr = np.geomspace(r0, r1, 5)
-            gr[0], gr[-1] = r0, r1
-            gp = np.linspace(p0, p1, 9)
-            gp[0], gp[-1] = p0, p1
-            I, J = (a.ravel() for a in np.meshgrid(np.arange(4), np.arange(8), indexing="ij"))
-            planar.append(np.stack([gr[I], gr[I + 1], gp[J], gp[J + 1], np.full(I.size, float(k))], axis=-1))
-        planar = np.concatenate(planar)
-        T = np.arange(len(gt) - 1)
-        P, T = (a.ravel() for a in np.meshgrid(np.arange(planar.shape[0]), T, indexing="ij"))
-        boxes = np.concatenate([planar[P, :4], np.stack([gt[T], gt[T + 1]], -1), planar[P, 4:]], axis=1)
-        return boxes[self.meets_omega(boxes)]
-
-    def _xy(self, boxes):
-        """Cartesian interval hulls ``(x, y)`` of the boxes and the polar mask."""
-        U, W = Interval(boxes[:, 0], boxes[:, 1]), Interval(boxes[:, 2], boxes[:, 3])
-        owner = boxes[:, 6].astype(np.int64)
-        pol = owner >= 0
-        if not np.any(pol):
-            return U, W, pol, None
-        C = self.sectors[np.maximum(owner, 0)]
-        S, Co = sin_cos_any(_iwhere(pol, W, Interval.point(np.zeros_like(boxes[:, 2]))))
-        x = _iwhere(pol, U * Co + np.where(pol, C[:, 0], 0.0), U)
-        y = _iwhere(pol, U * S + np.where(pol, C[:, 1], 0.0), W)
-        return x, y, pol, (C, S, Co)
-
-    def meets_omega(self, boxes) -> np.ndarray:
-        """Conservative: False only for boxes provably outside ``Omega`` or covered by a sector."""
-        x, y, pol, _ = self._xy(boxes)
-        keep = np.ones(boxes.shape[0], dtype=bool)
-        for (nx, ny), off in zip(self.cell.normals.tolist(), self.cell.offsets.tolist()):
-            d = x * nx + y * ny - off
-            keep &= d.hi >= 0
-        balls = [(vx, vy, self.delta) for vx, vy in self.cell.vertices.tolist()]
-        if self.cell.is_goal:
-            balls.append((float(self.cell.goal[0]), float(self.cell.goal[1]), self.goal_delta))
-        for k, (vx, vy, r) in enumerate(balls):
-            far = ((x - vx).square() + (y - vy).square()).hi
-            keep &= far >= np.nextafter(r * r, -np.inf)
-            if k < self.sectors.shape[0]:  # Cartesian boxes inside the sector's disk are covered by it
-                R = self.sectors[k, 3]
-                keep &= pol | (far > np.nextafter(R * R, np.inf))
-        return keep
-
-    def _slices(self, tl, th):
-        k = np.arange(self.n_sub + 1) / self.n_sub
-        edges = tl[:, None] * (th / tl)[:, None] ** k[None, :]
-        edges[:, 0], edges[:, -1] = tl, th
-        return edges
-
-    def frame_enclosure(self, boxes):
-        """Mean-value enclosures of ``(M_ee, M_ep, M_pe, M_pp)`` and ``sum |dM/du_a|``, ``(k, 2)``."""
-        al, ah, bl, bh = boxes[:, 0], boxes[:, 1], boxes[:, 2], boxes[:, 3]
-        U, W = Interval(al, ah), Interval(bl, bh)
-        um = np.clip(0.5 * (al + ah), al, ah)
-        wm = np.clip(0.5 * (bl + bh), bl, bh)
-        with np.errstate(over="ignore", divide="ignore", invalid="ignore"):
-            x, y, pol, extra = self._xy(boxes)
-            one, zero = Interval.point(np.ones_like(al)), Interval.point(np.zeros_like(al))
-            if extra is None:
-                xs, ys = GradInterval(U, (one, zero)), GradInterval(W, (zero, one))
-                xm, ym = Interval.point(um), Interval.point(wm)
-            else:
-                C, S, Co = extra
-                xs = GradInterval(x, (_iwhere(pol, Co, one), _iwhere(pol, -(U * S), zero)))
-                ys = GradInterval(y, (_iwhere(pol, S, zero), _iwhere(pol, U * Co, one)))
-                Sm, Cm = sin_cos_any(Interval.point(np.where(pol, wm, 0.0)))
-                xm = _iwhere(pol, Interval.point(um) * Cm + np.where(pol, C[:, 0], 0.0), Interval.point(um))
-                ym = _iwhere(pol, Interval.point(um) * Sm + np.where(pol, C[:, 1], 0.0), Interval.point(wm))
-            (Xb, Db, mb), (Xm, Dm, mm) = self.pipeline(xs, ys, xm, ym, (U, W, um, wm))
-            Mb = reduced_frame(*Xb, *Db[0], *Db[1], mb)
-            Mm = reduced_frame(*Xm, *Dm[0], *Dm[1], mm)
-            M, dsum = [], np.zeros(al.shape + (2,))
-            for fb, fm in zip(Mb, Mm):
-                if not isinstance(fb, GradInterval):  # exact zeros of the unit field
-                    M.append(Interval.point(np.zeros_like(al)))
-                    continue
-                M.append(mean_value(fm, fb, U, W, um, wm))
-                for a in range(2):
-                    dsum[:, a] += np.maximum(np.abs(fb.d[a].lo), np.abs(fb.d[a].hi))
-        return M, dsum
-
-    def bound(self, xl, xh, yl, yh, tl, th, owner=None):
-        r"""Upper bounds ``(k,)`` and split scores ``(k, 3)`` (estimated bound widths) of boxes.
-
-        ``owner`` (default all ``-1``: Cartesian) as in the class notes.  Per orientation
-        slice :math:`[\vartheta_a, \vartheta_b]` with midpoint :math:`\vartheta_m` and
-        half-width ``h``, for every ``s``:
-        :math:`f(\vartheta, s) \le f(\vartheta_m, s) + h \sup|\partial_\vartheta f|`, with
-        :math:`\partial_\vartheta f = sP' + s^2Q'`,
-        :math:`P' = -\varsigma(M_{pp}-M_{ee}) - \sigma c\,((1+\varsigma^2)M_{pe}/\varsigma^2 + M_{ep})`,
-        :math:`Q' = \sigma M_{pe}/\varsigma^2`; both terms are maximized over ``s`` exactly.
-        """
-        owner = np.full(xl.shape, -1.0) if owner is None else np.asarray(owner, dtype=float)
-        boxes = np.stack([xl, xh, yl, yh, tl, th, owner], axis=-1)
-        M, dsum = self.frame_enclosure(boxes)
-        edges = self._slices(tl, th)
-        ta, tb = edges[:, :-1], edges[:, 1:]
-        tm = np.clip(0.5 * (ta + tb), ta, tb)
-        hw = np.maximum(round_up(tb - tm), round_up(tm - ta))  # >= max |theta - theta_m| on the slice
-        hw = round_up(hw + round_up(np.abs(tm) * 2.0**-52))
-        T = Interval(ta, tb)
-        M_ee, M_ep, M_pe, M_pp = (Interval(m.lo[:, None], m.hi[:, None]) for m in M)
-        ub = np.full(xl.shape, -np.inf)
-        tscore = np.zeros(xl.shape)
-        with np.errstate(over="ignore", divide="ignore", invalid="ignore"):
-            snm, cm = sin_cos(Interval.point(tm))
-            sn, c = sin_cos(T)
-            inv_sn2 = sn.square().recip()
-            for sigma in (1.0, -1.0):
-                F = value_bound((M_ee, M_ep, M_pe, M_pp), cm, snm, sigma, self.s_lo, self.s_hi,
-                                quad_max=self.quad_max)
-                D = slope_bound((M_ee, M_ep, M_pe, M_pp), c, sn, inv_sn2, sigma, self.s_lo, self.s_hi)
-                slice_ub = (Interval.point(F) + Interval.point(D) * Interval.point(hw)).hi
-                slice_ub = np.where(np.isnan(slice_ub), np.inf, slice_ub)
-                ub = np.maximum(ub, slice_ub.max(axis=1))
-                tscore = np.maximum(tscore, (D * hw).max(axis=1))
-        sens = (self.s_hi + self.s_hi**2) * np.maximum(1.0, 1.0 / np.tan(tl))
-        with np.errstate(over="ignore", invalid="ignore"):
-            score = np.stack([sens * dsum[:, 0] * (xh - xl), sens * dsum[:, 1] * (yh - yl), 0.5 * tscore], axis=-1)
-        # where the bound is not finite, split the widest side (theta alone keeps bounds finite)
-        fallback = np.stack([xh - xl, (yh - yl) * np.where(owner >= 0, xh, 1.0), np.zeros_like(xl)], axis=-1)
-        bad = ~(np.all(np.isfinite(score), axis=1) & np.isfinite(ub))
-        score[bad] = fallback[bad]
-        return ub, score
-
-    def sample(self, xl, xh, yl, yh, tl, th, owner=None):
-        """Float ``A/B`` at states of ``Omega`` in each box (``-inf`` if none), the points and ``(theta, s, sigma)``.
-
-        Candidates: the box midpoint, its corners (in the box's coordinates), and the
-        midpoint pushed onto the ``delta``-circle of its nearest vertex (and onto the
-        ``goal_delta``-circle); orientations at the slice edges.
-        """
-        k = xl.shape[0]
-        xm, ym = 0.5 * (xl + xh), 0.5 * (yl + yh)
-        cand = [np.stack([xm, ym], -1)] + [np.stack([a, b], -1) for a in (xl, xh) for b in (yl, yh)]
-        if owner is not None and np.any(owner >= 0):
-            pol = owner >= 0
-            C = self.sectors[np.maximum(owner, 0).astype(np.int64)]
-            for c in cand:  # polar (r, phi) -> Cartesian, r nudged outward off the excluded circle
-                r = c[pol, 0] * (1 + 1e-12)
-                c[pol] = C[pol, :2] + r[:, None] * np.stack([np.cos(c[pol, 1]), np.sin(c[pol, 1])], -1)
-        mid = cand[0]
-        dv = mid[:, None, :] - self.cell.vertices
-        nv = np.argmin(np.sum(dv * dv, -1), axis=1)
-        r = dv[np.arange(k), nv]
-        rn = np.maximum(np.hypot(r[:, 0], r[:, 1]), 1e-300)
-        cand.append(self.cell.vertices[nv] + r * (self.delta * (1 + 1e-9) / rn)[:, None])
-        if self.cell.is_goal:  # the midpoint pushed onto the goal_delta-circle
-            r = mid - self.cell.goal
-            rn = np.maximum(np.hypot(r[:, 0], r[:, 1]), 1e-300)
-            cand.append(self.cell.goal + r * (self.goal_delta * (1 + 1e-9) / rn)[:, None])
-        q = np.concatenate(cand)  # (6k or 7k, 2)
-        owner = np.tile(np.arange(k), len(cand))
-        ok = omega_contains(self.cell, q, delta=self.delta, goal_delta=self.goal_delta)
-        best = np.full(k, -np.inf)
-        pts = mid.copy()
-        state = np.zeros((k, 3))
-        if not np.any(ok):
-            return best, pts, state
-        q, owner = q[ok], owner[ok]
-        with np.errstate(all="ignore"):  # Y = 0 (a zero of the speed) gives nan: rejected
-            X, DX = self.cell.field_and_jacobian(q, kind=self.kind)
-            M = reduced_frame(X[:, 0], X[:, 1], DX[:, 0, 0], DX[:, 0, 1], DX[:, 1, 0], DX[:, 1, 1])
-        M = [np.broadcast_to(np.asarray(m, dtype=float), owner.shape)[:, None] for m in M]
-        theta = self._slices(tl[owner], th[owner])[:, :: max(1, self.n_sub // 4)]
-        c, sn = np.cos(theta), np.sin(theta)
-        n = theta.shape[1]
-        vbest = np.full(owner.shape, -np.inf)
-        vstate = np.zeros((owner.size, 3))
-        rr = np.arange(owner.size)
-        for sigma in (1.0, -1.0):
-            P, Q = pq_coefficients(M, c, sn, c / sn, sigma)
-            P, Q = np.broadcast_arrays(P, Q)
-            val, sv = quad_argmax(P.ravel(), Q.ravel(), self.s_lo, self.s_hi)
-            val, sv = val.reshape(-1, n), sv.reshape(-1, n)
-            j = np.argmax(val, axis=1)
-            v = val[rr, j]
-            better = v > vbest
-            vbest[better] = v[better]
-            vstate[better] = np.stack([theta[rr, j], sv[rr, j], np.full(rr.size, sigma)], axis=-1)[better]
-        order = np.lexsort((vbest, owner))  # per owner, the last is its best
-        last = np.r_[owner[order][1:] != owner[order][:-1], True]
-        sel = order[last]
-        best[owner[sel]] = vbest[sel]
-        pts[owner[sel]] = q[sel]
-        state[owner[sel]] = vstate[sel]
-        return best, pts, state
+    def split(self, parent, values):
+        """Halve each box along the coordinate with the largest score (:func:`halve`)."""
+        dim = np.argmax(values[:, 1:], axis=1)
+        self.split_counts += np.bincount(dim, minlength=3)
+        return halve(parent, dim), (SPLIT + dim).astype(np.uint8)
 
 
-def _falsify(cell, kind, seeds, delta, theta_lo, theta_hi, s_lo, s_hi, *, maxiter: int, goal_delta=None):
-    """Local maximization of the symbolic A/B (scipy L-BFGS-B) from seed states.
+def _theta_edges(theta_lo: float, theta_hi: float, theta_grid: int) -> np.ndarray:
+    """Geometric edges of the initial orientation pieces."""
+    if theta_hi <= theta_lo:
+        return np.array([theta_lo, theta_hi])
+    gt = np.geomspace(theta_lo, theta_hi, theta_grid + 1)
+    gt[0], gt[-1] = theta_lo, theta_hi
+    return gt
 
-    Returns the best feasible value and its ``(q, theta, s, sigma)``.
-    """
-    from scipy.optimize import minimize
 
-    xmin, ymin = cell.vertices.min(axis=0)
-    xmax, ymax = cell.vertices.max(axis=0)
-    L = float(max(xmax - xmin, ymax - ymin))
-    best_val, best_state = -np.inf, None
+def _worst(cell, kind, hooks: _Hooks, f_val, f_state):
+    """Return ``(K_found, state)``: the falsifier's value or the incumbent's, re-evaluated symbolically."""
+    q_b, th_b, s_b, sg_b = hooks.best_state
+    b_val = (float(ratio_at(cell, q_b[None], [th_b], [s_b], [sg_b], kind=kind)[0])
+             if np.isfinite(hooks.best_val) else -np.inf)
+    if b_val > f_val or f_state is None:
+        return b_val, (q_b, th_b, s_b, sg_b)
+    return f_val, f_state
 
-    def violation(q):  # (m, 2) -> (m,)
-        d = cell.distances(q)
-        dv = np.sqrt(np.sum((q[:, None, :] - cell.vertices) ** 2, axis=-1))
-        out = np.sum(np.maximum(-d, 0.0) ** 2, axis=-1) + np.sum(np.maximum(delta - dv, 0.0) ** 2, axis=-1)
-        if cell.is_goal:
-            out += np.maximum(goal_delta - np.hypot(*(q - cell.goal).T), 0.0) ** 2
-        return out / L**2
 
-    hi_b = np.array([xmax, ymax, theta_hi, s_hi])
-    for x0, y0, t0, sv0, sg in seeds:
-        scale = [1.0]
-
-        def obj(z, sg=sg):
-            """Objective and its forward-difference gradient from one vectorized evaluation of 5 states."""
-            h = 1.5e-8 * np.maximum(1.0, np.abs(z))
-            h = np.where(z + h > hi_b, -h, h)
-            Z = np.vstack([z, z + np.diag(h)])
-            r = ratio_at(cell, Z[:, :2], Z[:, 2], Z[:, 3], np.full(5, sg), kind=kind)
-            f = np.where(np.isfinite(r), -r / scale[0] + 1e6 * violation(Z[:, :2]), 1e300)
-            if not np.isfinite(r[0]):
-                return 1e300, np.zeros(4)
-            g = np.where(np.isfinite(r[1:]), (f[1:] - f[0]) / h, 0.0)
-            return float(f[0]), g
-
-        r0 = float(ratio_at(cell, np.array([[x0, y0]]), [t0], [sv0], [sg], kind=kind)[0])
-        scale[0] = max(abs(r0), 1e-12) if np.isfinite(r0) else 1.0
-        bounds = [(xmin, xmax), (ymin, ymax), (theta_lo, theta_hi), (s_lo, s_hi)]
-        z0 = np.clip([x0, y0, t0, sv0], [b[0] for b in bounds], [b[1] for b in bounds])
-        res = minimize(obj, z0, method="L-BFGS-B", jac=True, bounds=bounds, options={"maxiter": maxiter})
-        for z in (res.x, z0):
-            q = np.asarray(z[:2], dtype=float)
-            if not omega_contains(cell, q, delta=delta, goal_delta=goal_delta):
-                continue
-            val = float(ratio_at(cell, q[None], [z[2]], [z[3]], [sg], kind=kind)[0])
-            if np.isfinite(val) and val > best_val:
-                best_val, best_state = val, (q.copy(), float(z[2]), float(z[3]), float(sg))
-    return best_val, best_state
+def _verdict(status, K_min, K_found, *, consistency_rtol, atol, rtol, no_interval, max_boxes, n_eval):
+    """Return the final status and message: ``failed`` when the falsifier beats the proven bound."""
+    msg = f"K_min={K_min:.6g} (sound bound), K_found={K_found:.6g}"
+    if contradicts(K_found, K_min, upper=True, rtol=consistency_rtol, atol=atol):
+        return "failed", f"falsifier value {K_found:.17g} exceeds the certified bound {K_min:.17g}: certificate wrong"
+    if status == "proven":
+        return status, msg + f", gap closed to rtol={rtol}"
+    if no_interval:
+        return status, f"no sound bound (K_min = inf): {no_interval}; falsifier K_found={K_found:.6g}"
+    return status, msg + f", budget of {max_boxes} boxes exhausted ({n_eval} evaluated): K_min is the best bound so far"
 
 
 def gain_bound(
@@ -638,113 +431,26 @@ def gain_bound(
     no_interval = no_interval_reason(cell, kind)
     if no_interval:  # no sound bound: say so, and still run the falsifier
         max_boxes = 0
-    search = _Search(cell, kind, s_lo, s_hi, delta, theta_slices, goal_delta, polar_factor, quad_max=quad_max)
-    lo_v = cell.vertices.min(axis=0)
-    hi_v = cell.vertices.max(axis=0)
-    if theta_hi > theta_lo:
-        gt = np.geomspace(theta_lo, theta_hi, theta_grid + 1)
-        gt[0], gt[-1] = theta_lo, theta_hi
-    else:
-        gt = np.array([theta_lo, theta_hi])
-    boxes = search.initial(grid, gt)
+    search = BoxSearch(cell, kind, s_lo, s_hi, delta, theta_slices, goal_delta, polar_factor, quad_max=quad_max)
+    boxes = search.initial(grid, _theta_edges(theta_lo, theta_hi, theta_grid))
     if boxes.shape[0] == 0:
         raise empty_domain_error(delta, goal_delta)
-    if no_interval:
-        ub, score = np.full(boxes.shape[0], np.inf), np.zeros((boxes.shape[0], 3))
-    else:
-        ub, score = search.bound(*boxes.T)
-    n_eval = 0 if no_interval else boxes.shape[0]
-    best, qs, st = search.sample(*boxes.T)
-    k = int(np.argmax(best))
-    best_val = float(best[k])
-    best_state = (qs[k].copy(), *st[k].tolist())
-    top = [(float(best[i]), qs[i].copy(), *st[i].tolist()) for i in np.argsort(best)[::-1][:falsifier_starts]]
-    dropped_max = -np.inf
-    split_counts = np.zeros(3, dtype=np.int64)
-    iters = 0
-    status = "unknown"
-    while True:
-        thr = best_val + rtol * abs(best_val) + atol if np.isfinite(best_val) else -np.inf
-        drop = ub <= thr
-        if np.any(drop):
-            dropped_max = max(dropped_max, float(ub[drop].max()))
-            boxes, ub, score = boxes[~drop], ub[~drop], score[~drop]
-        if boxes.shape[0] == 0:
-            status = "proven"
-            break
-        if n_eval >= max_boxes:
-            break
-        iters += 1
-        if logger.isEnabledFor(logging.DEBUG):
-            fin = np.isfinite(ub)
-            logger.debug("iter %d: %d active, %d unbounded, best %.6g, max finite bound %.6g", iters,
-                         ub.size, int((~fin).sum()), best_val, float(ub[fin].max()) if fin.any() else np.nan)
-        m = min(batch, boxes.shape[0])
-        sel = np.argpartition(-ub, m - 1)[:m] if m < boxes.shape[0] else np.arange(boxes.shape[0])
-        parent = boxes[sel]
-        psc = score[sel]
-        rest = np.ones(boxes.shape[0], dtype=bool)
-        rest[sel] = False
-        boxes, ub, score = boxes[rest], ub[rest], score[rest]
-        dim = np.argmax(psc, axis=1)
-        split_counts += np.bincount(dim, minlength=3)
-        mid_x = 0.5 * (parent[:, 0] + parent[:, 1])
-        mid_y = 0.5 * (parent[:, 2] + parent[:, 3])
-        mid_t = np.sqrt(parent[:, 4] * parent[:, 5])  # geometric: A/B ~ 1/theta
-        a, b = parent.copy(), parent.copy()
-        idx = np.arange(m)
-        mids = np.stack([mid_x, mid_y, mid_t], axis=1)[idx, dim]
-        a[idx, 2 * dim + 1] = mids
-        b[idx, 2 * dim] = mids
-        kids = np.concatenate([a, b])
-        kids = kids[search.meets_omega(kids)]
-        if kids.shape[0]:
-            kub, ksc = search.bound(*kids.T)
-            n_eval += kids.shape[0]
-            kb, kq, kst = search.sample(*kids.T)
-            j = int(np.argmax(kb))
-            if kb[j] > best_val:
-                best_val = float(kb[j])
-                best_state = (kq[j].copy(), *kst[j].tolist())
-            boxes = np.concatenate([boxes, kids])
-            ub = np.concatenate([ub, kub])
-            score = np.concatenate([score, ksc])
-    active_max = float(ub.max()) if ub.size else -np.inf
-    K_min = max(dropped_max, active_max)
-    if status == "proven" and K_min == -np.inf and best_val == -np.inf:  # every box proven outside Omega
+    hooks = _Hooks(search, rtol=rtol, atol=atol, sound=not no_interval, starts=falsifier_starts)
+    res = best_first(hooks.problem(), boxes, max_boxes=max_boxes, batch=batch)
+    K_min = float(res.values[:, 0].max()) if res.values.shape[0] else -np.inf
+    status = "proven" if res.converged else "unknown"
+    if status == "proven" and K_min == -np.inf and hooks.best_val == -np.inf:  # every box proven outside Omega
         raise empty_domain_error(delta, goal_delta)
     bb_seconds = time.perf_counter() - t0
     # falsifier: local optimization from the best samples and random states of Omega
-    rng = np.random.default_rng(seed)
-    seeds = [(q[0], q[1], th, sv, sg) for _, q, th, sv, sg in top if np.isfinite(_)]
-    seeds.append((best_state[0][0], best_state[0][1], *best_state[1:]))
-    n_rand = max(falsifier_starts // 2, 1)
-    pts = rng.uniform(lo_v, hi_v, size=(64 * n_rand, 2))
-    pts = pts[omega_contains(cell, pts, delta=delta, goal_delta=goal_delta)][:n_rand]
-    for p in pts:
-        seeds.append((p[0], p[1], float(rng.uniform(theta_lo, theta_hi)), float(rng.uniform(s_lo, s_hi)),
-                      float(rng.choice([-1.0, 1.0]))))
-    f_val, f_state = _falsify(cell, kind, seeds, delta, theta_lo, theta_hi, s_lo, s_hi, maxiter=falsifier_maxiter,
-                              goal_delta=goal_delta)
-    # the B&B samples are float evaluations of the reduced form; re-evaluate symbolically
-    q_b, th_b, s_b, sg_b = best_state
-    b_val = float(ratio_at(cell, q_b[None], [th_b], [s_b], [sg_b], kind=kind)[0]) if np.isfinite(best_val) else -np.inf
-    if b_val > f_val or f_state is None:
-        f_val, f_state = b_val, (q_b, th_b, s_b, sg_b)
-    K_found = f_val
-    q_w, th_w, s_w, sg_w = f_state
-    X_w = cell.field(q_w, kind=kind)
-    worst = np.stack([q_w, velocity_at(X_w, th_w, s_w, sg_w)])
-    msg = f"K_min={K_min:.6g} (sound bound), K_found={K_found:.6g}"
-    if K_found > K_min + consistency_rtol * abs(K_min) + atol:
-        status = "failed"
-        msg = f"falsifier value {K_found:.17g} exceeds the certified bound {K_min:.17g}: certificate wrong"
-    elif status == "proven":
-        msg += f", gap closed to rtol={rtol}"
-    elif no_interval:
-        msg = f"no sound bound (K_min = inf): {no_interval}; falsifier K_found={K_found:.6g}"
-    else:
-        msg += f", budget of {max_boxes} boxes exhausted ({n_eval} evaluated): K_min is the best bound so far"
+    seeds = falsifier.seeds(cell, hooks.top, hooks.best_state, delta=delta, goal_delta=goal_delta,
+                            theta=(theta_lo, theta_hi), speed=(s_lo, s_hi), starts=falsifier_starts, seed=seed)
+    f_val, f_state = falsifier.falsify(cell, kind, seeds, delta, theta_lo, theta_hi, s_lo, s_hi,
+                                       maxiter=falsifier_maxiter, goal_delta=goal_delta)
+    K_found, (q_w, th_w, s_w, sg_w) = _worst(cell, kind, hooks, f_val, f_state)
+    worst = np.stack([q_w, velocity_at(cell.field(q_w, kind=kind), th_w, s_w, sg_w)])
+    status, msg = _verdict(status, K_min, K_found, consistency_rtol=consistency_rtol, atol=atol, rtol=rtol,
+                           no_interval=no_interval, max_boxes=max_boxes, n_eval=res.evaluated)
     seconds = time.perf_counter() - t0
     logger.info("cell %s %s: %s", cell_index, kind, msg)
     return GainBound(
@@ -755,15 +461,14 @@ def gain_bound(
         method="branch and bound on (q, theta) boxes, mean-value interval enclosures with outward "
         "rounding, exact maximization over speed ratio and sign; falsifier L-BFGS-B on symbolic A/B",
         status=status,
-        boxes=int(n_eval),
+        boxes=int(res.evaluated),
         seconds=float(seconds),
         worst_state=worst,
         rtol=rtol,
         message=msg,
         cell=cell_index,
         max_boxes=int(max_boxes),
-        extra={"iterations": iters, "splits_x_y_theta": split_counts.tolist(), "bb_seconds": bb_seconds, "best_sample": best_val,
+        extra={"iterations": res.iterations, "splits_x_y_theta": hooks.split_counts.tolist(),
+               "bb_seconds": bb_seconds, "best_sample": hooks.best_val,
                "worst_theta": th_w, "worst_s": s_w, "worst_sigma": sg_w},
     )
-
-

@@ -14,6 +14,7 @@ from potnav.errors import InputError
 from verify.edecay import geometry as eg
 from verify.certify.cells import cell_edecay
 from verify.edecay.certificate import edecay_certificate
+from verify.edecay.search import decode_boxes, m_lo_from_leaves
 from verify.edecay.compare import compare_routes, sample_states
 from tests.strategies import outlet_cells
 from verify.gain.bound import gain_bound
@@ -352,3 +353,26 @@ def test_unit_exit_claim_rejects_a_start_that_does_cross_an_inlet():
     assert eg.unit_exit_certified(dep.cells[0], q, qd, K=40.0)[0]  # r = (ln 6 + 5)/40 < 0.2
     res = simulate(dep, q, velocities=qd, dynamic=True, K=40.0, kind="unit", record=False)
     assert res.status[0] == "reached_goal"
+
+
+def test_recorded_tree_decodes_to_boxes_that_reproduce_m_lo(certs):
+    """Re-evaluating the recorded leaves with box_bounds gives m_lo exactly; dropped boxes are outside
+    D_e or above the top level; the evaluated count matches."""
+    cert = certs["pentagon"]
+    doc = json.loads(json.dumps(cert.to_dict()))
+    dec = decode_boxes(doc["tree"])
+    tol = cert.gamma_rtol * cert.V_b
+    g_lo, X_lo, *_ = eg.box_bounds(cert.cell, dec["leaves"], gamma_tol=tol)
+    assert np.array_equal(m_lo_from_leaves(cert.levels, np.stack([g_lo, X_lo], -1)), cert.m_lo)
+    assert not eg.boxes_meet_domain(cert.cell, dec["outside"], cert.delta_e).any()
+    g_above = eg.box_bounds(cert.cell, dec["above"], gamma_tol=tol)[0]
+    assert np.all(g_above > cert.levels[-1])
+    assert dec["nodes"].shape[0] - dec["outside"].shape[0] == doc["boxes"]
+    assert dec["leaves"].shape[0] == doc["extra"]["final_boxes"]
+
+
+def test_falsifier_step_at_a_zero_of_the_field_does_not_crash():
+    """Maze cell 6: a local search ended where X = 0 (ZeroDivisionError in its Newton step before)."""
+    cell = Cell.build([[2.0, 2.5], [3.0, 0.0], [3.0, 5.5], [2.0, 3.5]], outlet=2)
+    cert = edecay_certificate(cell)
+    assert cert.status == "proven" and np.all(cert.m_lo <= cert.m_found)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import math
 
 import numpy as np
@@ -16,7 +17,7 @@ from potnav.errors import InputError
 from potnav.speed import ConstantSpeed, CornerSlowdown
 from tests.strategies import outlet_cells
 from tests.test_symbolic import fd_eta_dot
-from verify.gain.boxes import BoxSearch
+from verify.gain.boxes import BoxSearch, decode_boxes
 from verify.gain import ratio as gr
 from verify.gain.bound import gain_bound
 from verify.gain.curves import gain_curve_delta, gain_curve_theta, required_gain_map
@@ -389,3 +390,28 @@ def test_box_bounds_exceed_symbolic_ratio_at_sampled_states(cv, goal, seed):
             fine = np.isfinite(r)
             assert np.all(r[fine] <= ub[fine] + 1e-9 * np.abs(r[fine]) + 1e-12)
 
+
+@pytest.mark.parametrize("goal", [False, True])
+def test_recorded_tree_decodes_to_boxes_whose_bounds_reproduce_K_min(goal):
+    """The evidence's bisection tree: every leaf re-bounded is <= K_min (the largest equals it), the
+    leaves cover sampled points of Omega, every dropped box is outside Omega, the evaluated count
+    matches (budget exhaustion keeps the open leaves), and a tree with a node missing is rejected."""
+    cell = Cell.build(PENTAGON, goal=[2.0, 1.0]) if goal else Cell.build(PENTAGON, outlet=3)
+    gd = 0.3 if goal else None
+    for budget in (10_000_000, 300):
+        g = gain_bound(cell, delta=0.3, goal_delta=gd, theta_lo=0.3, theta_hi=1.4, speed_ratio=(0.5, 2.0),
+                       kind="unit", rtol=0.1, max_boxes=budget, falsifier_starts=2)
+        doc = json.loads(json.dumps(g.to_dict()))
+        dec = decode_boxes(doc["tree"])
+        search = BoxSearch(cell, "unit", 0.5, 2.0, 0.3, 16, gd)
+        ub, _ = search.bound(*dec["leaves"].T)
+        K_min = float(doc["K_min"])  # "inf" (a string) when some open leaf has no finite bound yet
+        assert float(ub.max()) == K_min == g.K_min and np.all(ub <= K_min)
+        assert not search.meets_omega(dec["outside"]).any()
+        assert dec["nodes"].shape[0] - dec["outside"].shape[0] == doc["boxes"]
+        q = _omega_points(cell, np.random.default_rng(1), 300, 0.3, gd)
+        assert np.all(_in_boxes(search, dec["leaves"], q))  # the leaves cover Omega
+        assert g.status == ("proven" if budget > 300 else "unknown")
+    tree = dict(doc["tree"], nodes=doc["tree"]["nodes"] - 1)
+    with pytest.raises(ValueError):
+        decode_boxes(tree)

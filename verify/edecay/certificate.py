@@ -120,12 +120,12 @@ from types import MappingProxyType
 import numpy as np
 
 from potnav.arrays import as_points, as_real, readonly
-from potnav.errors import InputError
-from potnav.polygon import shortest_face
 from verify.edecay import geometry
 from verify.edecay.geometry import UP_FACTOR, in_domain
-from verify.edecay.search import LevelSamples, LevelSearch, cover, falsify_levels, m_lo_from_leaves
-from verify.interval.bnb import best_first, contradicts
+from verify.edecay.search import (
+    LevelSamples, LevelSearch, check_options, cover, falsify_levels, m_lo_from_leaves, verdict,
+)
+from verify.interval.bnb import best_first, tree_to_dict
 from verify.result import Status, plain
 
 __all__ = ['edecay_certificate', 'EDecayCertificate']
@@ -389,35 +389,9 @@ class EDecayCertificate:
                 "message": self.message,
                 "cell": self.cell_index,
                 "extra": dict(self.extra),
+                "tree": None if self.tree is None else dict(self.tree),
             }
         )
-
-
-def _levels_and_radius(cell, delta_e, delta_e_frac, levels, rtol, gamma_rtol):
-    """Validate the options: ``(delta_e, rtol, gamma_rtol, levels c_j)``."""
-    if getattr(cell, "is_goal", True) or cell.outlet is None:
-        raise InputError("the velocity-error certificate is implemented for outlet cells only")
-    if delta_e is None:
-        delta_e = as_real(delta_e_frac, name="delta_e_frac", positive=True) * shortest_face(cell.vertices)
-    delta_e = as_real(delta_e, name="delta_e", positive=True)
-    rtol = as_real(rtol, name="rtol", positive=True)
-    gamma_rtol = as_real(gamma_rtol, name="gamma_rtol", positive=True)
-    if int(levels) < 1 or not 0 < rtol < 1:
-        raise InputError(f"need levels >= 1 and 0 < rtol < 1, got levels={levels}, rtol={rtol}")
-    V_b = float(cell.V_b)
-    return delta_e, rtol, gamma_rtol, V_b * np.arange(1, int(levels) + 1) / (int(levels) + 1)
-
-
-def _verdict(c, m_lo, m_found, *, consistency_rtol, converged, max_boxes, n_eval):
-    """Return the status and message: ``failed`` when a sample lies below the proven bound."""
-    bad = contradicts(m_found, m_lo, upper=False, rtol=consistency_rtol)
-    if np.any(bad):
-        k = int(np.argmax(bad))
-        return "failed", (f"falsifier |X| = {m_found[k]:.17g} at level {c[k]:.6g} is below the certified bound "
-                          f"{m_lo[k]:.17g}: certificate wrong")
-    return "proven", (f"m_lo in [{m_lo[-1]:.6g}, {m_lo[0]:.6g}] over {c.size} levels (sound), "
-                      + ("every box within rtol" if converged
-                         else f"budget of {max_boxes} boxes exhausted ({n_eval} evaluated): m_lo looser"))
 
 
 def edecay_certificate(
@@ -494,7 +468,7 @@ def edecay_certificate(
     """
     t0 = time.perf_counter()
     bounds = geometry.box_bounds if box_bounds is None else box_bounds
-    delta_e, rtol, gamma_rtol, c = _levels_and_radius(cell, delta_e, delta_e_frac, levels, rtol, gamma_rtol)
+    delta_e, rtol, gamma_rtol, c = check_options(cell, delta_e, delta_e_frac, levels, rtol, gamma_rtol)
     tol = gamma_rtol * float(cell.V_b)
     v = cell.vertices
     scale = float(np.max(v.max(axis=0) - v.min(axis=0)))
@@ -506,7 +480,7 @@ def edecay_certificate(
     bb_seconds = time.perf_counter() - t0
     falsify_levels(cell, samples, delta_e=delta_e, tol=tol, starts=falsifier_starts, maxiter=falsifier_maxiter)
     m_found, found_q = samples.running()
-    status, msg = _verdict(c, m_lo, m_found, consistency_rtol=consistency_rtol, converged=res.converged,
+    status, msg = verdict(c, m_lo, m_found, consistency_rtol=consistency_rtol, converged=res.converged,
                            max_boxes=max_boxes, n_eval=res.evaluated)
     seconds = time.perf_counter() - t0
     logger.info("cell %s edecay: %s (%.2f s)", cell_index, msg, seconds)
@@ -515,4 +489,5 @@ def edecay_certificate(
         rtol=rtol, status=status, converged=res.converged, boxes=int(res.evaluated), seconds=seconds,
         bb_seconds=bb_seconds, message=msg, cell_index=cell_index,
         extra={"iterations": res.iterations, "final_boxes": int(res.values.shape[0])}, max_boxes=int(max_boxes),
+        tree=tree_to_dict(res.tree),
     )

@@ -8,15 +8,20 @@ from __future__ import annotations
 
 import numpy as np
 
+from potnav.arrays import as_real
+from potnav.errors import InputError
+from potnav.polygon import shortest_face
+
 from verify.edecay.geometry import boxes_meet_domain, exit_vertices, in_domain
-from verify.interval.bnb import LEAF, SPLIT, Problem, decode_tree, tree_from_dict
+from verify.interval.bnb import LEAF, SPLIT, Problem, contradicts, decode_tree, tree_from_dict
 
 #: Tree codes (:mod:`verify.interval.bnb`): a box without interior points of ``D_e``
 #: (:func:`verify.edecay.geometry.boxes_meet_domain`), a box with ``gamma_lo`` above the top
 #: level; a split in four is ``SPLIT``.
 OUTSIDE, ABOVE = 1, 2
 
-__all__ = ["cover", "split4", "decode_boxes", "OUTSIDE", "ABOVE", "LevelSamples", "LevelSearch", "local_min", "m_lo_from_leaves", "falsify_levels"]
+__all__ = ["cover", "split4", "decode_boxes", "OUTSIDE", "ABOVE", "LevelSamples", "LevelSearch", "local_min", "m_lo_from_leaves", "falsify_levels",
+           "check_options", "verdict"]
 
 
 def cover(cell, grid: int) -> np.ndarray:
@@ -142,7 +147,10 @@ def local_min(cell, q0, c: float, delta_e: float, tol: float, scale: float, maxi
             if over <= 0:
                 break
             X = cell.field(z, kind="gradient")
-            z = z + (over / float(X @ X)) * X
+            n2 = float(X @ X)
+            if not (n2 > 0 and np.isfinite(n2)):  # at a zero of X (a non-exit vertex): no step; the caller checks z
+                break
+            z = z + (over / n2) * X
     return z
 
 
@@ -308,3 +316,62 @@ def decode_boxes(tree: dict) -> dict:
     nodes, codes = decode_tree(t, lambda boxes, c: split4(boxes))
     return {"leaves": nodes[codes == LEAF], "outside": nodes[codes == OUTSIDE], "above": nodes[codes == ABOVE],
             "nodes": nodes, "codes": codes}
+
+
+def check_options(cell, delta_e, delta_e_frac, levels, rtol, gamma_rtol):
+    """Validate the options of :func:`verify.edecay.certificate.edecay_certificate`.
+
+    Parameters
+    ----------
+    cell : potnav.cell.Cell
+        Must be an outlet cell.
+    delta_e, delta_e_frac, levels, rtol, gamma_rtol
+        As in :func:`verify.edecay.certificate.edecay_certificate`.
+
+    Returns
+    -------
+    (float, float, float, numpy.ndarray)
+        ``delta_e``, ``rtol``, ``gamma_rtol`` and the levels ``c_j = j V_b / (n + 1)``.
+
+    Raises
+    ------
+    InputError
+        A goal cell or bad options.
+    """
+    if getattr(cell, "is_goal", True) or cell.outlet is None:
+        raise InputError("the velocity-error certificate is implemented for outlet cells only")
+    if delta_e is None:
+        delta_e = as_real(delta_e_frac, name="delta_e_frac", positive=True) * shortest_face(cell.vertices)
+    delta_e = as_real(delta_e, name="delta_e", positive=True)
+    rtol = as_real(rtol, name="rtol", positive=True)
+    gamma_rtol = as_real(gamma_rtol, name="gamma_rtol", positive=True)
+    if int(levels) < 1 or not 0 < rtol < 1:
+        raise InputError(f"need levels >= 1 and 0 < rtol < 1, got levels={levels}, rtol={rtol}")
+    V_b = float(cell.V_b)
+    return delta_e, rtol, gamma_rtol, V_b * np.arange(1, int(levels) + 1) / (int(levels) + 1)
+
+
+def verdict(c, m_lo, m_found, *, consistency_rtol, converged, max_boxes, n_eval):
+    """Return the status and message: ``failed`` when a sample lies below the proven bound (:func:`contradicts`).
+
+    Parameters
+    ----------
+    c, m_lo, m_found : numpy.ndarray, shape (n,)
+        Levels, proven bounds, falsifier values.
+    consistency_rtol : float, keyword-only
+    converged : bool, keyword-only
+    max_boxes, n_eval : int, keyword-only
+        Budget and work done (for the message).
+
+    Returns
+    -------
+    (str, str)
+    """
+    bad = contradicts(m_found, m_lo, upper=False, rtol=consistency_rtol)
+    if np.any(bad):
+        k = int(np.argmax(bad))
+        return "failed", (f"falsifier |X| = {m_found[k]:.17g} at level {c[k]:.6g} is below the certified bound "
+                          f"{m_lo[k]:.17g}: certificate wrong")
+    return "proven", (f"m_lo in [{m_lo[-1]:.6g}, {m_lo[0]:.6g}] over {c.size} levels (sound), "
+                      + ("every box within rtol" if converged
+                         else f"budget of {max_boxes} boxes exhausted ({n_eval} evaluated): m_lo looser"))

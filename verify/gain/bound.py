@@ -103,7 +103,7 @@ from verify.gain import falsifier
 from verify.gain.boxes import OUTSIDE, BoxSearch, halve
 from verify.gain.domain import check_domain, domain_dict, empty_domain_error, no_interval_reason
 from verify.gain.ratio import ratio_at, velocity_at
-from verify.interval.bnb import LEAF, SPLIT, Problem, best_first, contradicts
+from verify.interval.bnb import LEAF, SPLIT, Problem, best_first, contradicts, tree_to_dict
 from verify.result import Status, plain
 
 __all__ = ['gain_bound', 'GainBound', 'DEFAULT_MAX_BOXES']
@@ -234,6 +234,7 @@ class GainBound:
                 "message": self.message,
                 "cell": self.cell,
                 "extra": dict(self.extra),
+                "tree": None if self.tree is None else dict(self.tree),
             }
         )
 
@@ -468,6 +469,7 @@ def gain_bound(
         message=msg,
         cell=cell_index,
         max_boxes=int(max_boxes),
+        tree=tree_to_dict(res.tree),
         extra={"iterations": res.iterations, "splits_x_y_theta": hooks.split_counts.tolist(),
                "bb_seconds": bb_seconds, "best_sample": hooks.best_val,
                "worst_theta": th_w, "worst_s": s_w, "worst_sigma": sg_w},

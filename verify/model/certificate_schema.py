@@ -20,7 +20,21 @@ the supremum of A/B over the domain), ``K_found`` (the falsifier's value),
 radius of the excluded ball around the goal), ``method``, ``status``, ``boxes`` (evaluated) and
 ``max_boxes`` (the search's work budget: budgets are counted in work, never in seconds, so the
 same inputs give the same statuses on any machine; ``unknown`` with "budget of N boxes
-exhausted" when it runs out), ``seconds`` (recorded only).
+exhausted" when it runs out), ``seconds`` (recorded only) and ``tree``: every box the search
+evaluated, as its bisection tree, so that a checker can re-evaluate every box
+(:func:`verify.gain.boxes.decode_boxes`).  A tree is ``{encoding, nodes, fanout, root_shape,
+codes, roots}``: ``roots`` the initial cover (``root_shape = [r, d]`` float64 little-endian,
+row-major), ``codes`` one byte per node in breadth-first order (the roots first, then depth by
+depth; children in the order of their parents, each parent's in split order), both
+zlib-compressed and base64-encoded (``encoding`` says so).  A code is 0 for a leaf (bounded,
+never split), 1 ... 7 for a box dropped (gain: 1, provably outside the domain), 8 and above for
+a split (gain: 8, 9, 10 halve the first, second coordinate at the midpoint or theta at
+:math:`\sqrt{\vartheta_{lo}\vartheta_{hi}}`; e-decay: 8 cuts in four quarters, and 2 marks a box
+whose ``gamma`` lower bound is above the top level).  Gain boxes are rows ``(a_lo, a_hi, b_lo,
+b_hi, theta_lo, theta_hi, owner)`` (Cartesian for ``owner = -1``, else polar ``[r] x [phi]``
+around vertex sector ``owner``), e-decay boxes ``(x_lo, x_hi, y_lo, y_hi)``.  ``K_min`` is the
+largest bound of the leaves; ``m_lo`` the running minimum of theirs
+(:func:`verify.edecay.search.decode_boxes`).  An outlet cell's ``edecay`` carries its ``tree`` too.
 
 With limits (``certify --V-max --U-max``) every cell has ``savable``: the sampled savable
 fraction (``savable_fraction`` of the training labels, ``exact_fraction`` of the closed-form
@@ -77,6 +91,22 @@ from verify.result import Status
 from verify.model.schema import validate
 
 __all__ = ["CERTIFICATE_SCHEMA", "validate_certificate", "write_certificate_schema"]
+
+#: A bisection tree (:func:`verify.interval.bnb.tree_to_dict`), inlined where used (the gain
+#: definition is also validated on its own).
+_TREE = {
+    "type": ["object", "null"],
+    "required": ["encoding", "nodes", "fanout", "root_shape", "codes", "roots"],
+    "properties": {
+        "encoding": {"type": "string"},
+        "nodes": {"type": "integer", "minimum": 0},
+        "fanout": {"type": "integer", "minimum": 0},
+        "root_shape": {"type": "array", "items": {"type": "integer", "minimum": 0}, "minItems": 2,
+                       "maxItems": 2},
+        "codes": {"type": "string", "description": "uint8 per node, breadth-first, zlib, base64"},
+        "roots": {"type": "string", "description": "float64 little-endian, zlib, base64"},
+    },
+}
 
 _CHECK = {
     "type": "object",
@@ -227,6 +257,7 @@ CERTIFICATE_SCHEMA = {
                 "boxes": {"type": "integer", "minimum": 0, "description": "boxes evaluated"},
                 "max_boxes": {"type": ["integer", "null"], "minimum": 0,
                               "description": "the search's work budget in boxes (absent in older certificates)"},
+                "tree": _TREE,
                 "domain": {
                     "type": "object",
                     "required": ["delta", "theta_lo", "theta_hi"],
@@ -298,6 +329,7 @@ CERTIFICATE_SCHEMA = {
                             "m_found": {"type": "array", "items": {"type": ["number", "string"]}},
                             "max_boxes": {"type": ["integer", "null"], "minimum": 0,
                                           "description": "the search's work budget in boxes"},
+                            "tree": _TREE,
                         },
                     },
                     "savable": {"$ref": "#/$defs/savable"},

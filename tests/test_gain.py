@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import math
 
 import numpy as np
@@ -16,7 +17,7 @@ from potnav.errors import InputError
 from potnav.speed import ConstantSpeed, CornerSlowdown
 from tests.strategies import outlet_cells
 from tests.test_symbolic import fd_eta_dot
-from verify.gain import bound as gm
+from verify.gain.boxes import BoxSearch, decode_boxes
 from verify.gain import ratio as gr
 from verify.gain.bound import gain_bound
 from verify.gain.curves import gain_curve_delta, gain_curve_theta, required_gain_map
@@ -228,7 +229,7 @@ def test_initial_cover_and_splits_cover_omega(goal):
     cell = Cell.build(V, goal=goal) if goal else Cell.build(V, outlet=2)
     gd = 0.1 if goal else None
     rng = np.random.default_rng(4)
-    search = gm._Search(cell, "gradient", 0.5, 2.0, 0.12, 4, gd)
+    search = BoxSearch(cell, "gradient", 0.5, 2.0, 0.12, 4, gd)
     boxes = search.initial(6, np.array([0.1, 1.5]))
     q = _omega_points(cell, rng, 400, 0.12, gd)
     d = np.hypot(q[:, None, 0] - search.sectors[None, :, 0], q[:, None, 1] - search.sectors[None, :, 1])
@@ -379,7 +380,7 @@ def test_box_bounds_exceed_symbolic_ratio_at_sampled_states(cv, goal, seed):
     else:
         cell = Cell.build(vertices, outlet=outlet, speed_profile=prof)
     for kind in ("gradient", "unit", "speed"):
-        search = gm._Search(cell, kind, 0.5, 2.0, 0.05 * L, 16, 0.05 * L if goal else None)
+        search = BoxSearch(cell, kind, 0.5, 2.0, 0.05 * L, 16, 0.05 * L if goal else None)
         boxes, pts = _random_boxes(search, rng, lo, hi, L, 300)
         ub, _ = search.bound(*boxes.T)
         for q, theta in pts:
@@ -388,3 +389,29 @@ def test_box_bounds_exceed_symbolic_ratio_at_sampled_states(cv, goal, seed):
             r = gr.ratio_at(cell, q, theta, s, sigma, kind=kind)
             fine = np.isfinite(r)
             assert np.all(r[fine] <= ub[fine] + 1e-9 * np.abs(r[fine]) + 1e-12)
+
+
+@pytest.mark.parametrize("goal", [False, True])
+def test_recorded_tree_decodes_to_boxes_whose_bounds_reproduce_K_min(goal):
+    """The evidence's bisection tree: every leaf re-bounded is <= K_min (the largest equals it), the
+    leaves cover sampled points of Omega, every dropped box is outside Omega, the evaluated count
+    matches (budget exhaustion keeps the open leaves), and a tree with a node missing is rejected."""
+    cell = Cell.build(PENTAGON, goal=[2.0, 1.0]) if goal else Cell.build(PENTAGON, outlet=3)
+    gd = 0.3 if goal else None
+    for budget in (10_000_000, 300):
+        g = gain_bound(cell, delta=0.3, goal_delta=gd, theta_lo=0.3, theta_hi=1.4, speed_ratio=(0.5, 2.0),
+                       kind="unit", rtol=0.1, max_boxes=budget, falsifier_starts=2)
+        doc = json.loads(json.dumps(g.to_dict()))
+        dec = decode_boxes(doc["tree"])
+        search = BoxSearch(cell, "unit", 0.5, 2.0, 0.3, 16, gd)
+        ub, _ = search.bound(*dec["leaves"].T)
+        K_min = float(doc["K_min"])  # "inf" (a string) when some open leaf has no finite bound yet
+        assert float(ub.max()) == K_min == g.K_min and np.all(ub <= K_min)
+        assert not search.meets_omega(dec["outside"]).any()
+        assert dec["nodes"].shape[0] - dec["outside"].shape[0] == doc["boxes"]
+        q = _omega_points(cell, np.random.default_rng(1), 300, 0.3, gd)
+        assert np.all(_in_boxes(search, dec["leaves"], q))  # the leaves cover Omega
+        assert g.status == ("proven" if budget > 300 else "unknown")
+    tree = dict(doc["tree"], nodes=doc["tree"]["nodes"] - 1)
+    with pytest.raises(ValueError):
+        decode_boxes(tree)

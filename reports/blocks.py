@@ -8,7 +8,9 @@ Notation
 =============  ============================================================
 ``block``      a tuple: ``("h1"|"h2"|"h3", text)``, ``("p", text)``,
                ``("strong", text)`` (a bold paragraph), ``("table", head, rows,
-               status_cols)``, ``("img", src, alt)``, ``("links", [(href, text)])``
+               status_cols)``, ``("img", src, alt)``, ``("links", [(href, text)])``,
+               ``("linktable", head, rows)`` (a table whose cells are text or
+               ``(href, text)`` links)
 =============  ============================================================
 """
 
@@ -30,6 +32,15 @@ PAGE_CSS = ("body{font-family:sans-serif;max-width:80em;margin:auto;padding:0 1e
 
 def _md_link_text(text: str) -> str:
     return text.replace("[", "\\[").replace("]", "\\]")
+
+
+def _md_cell(x) -> str:
+    return f"[{_md_link_text(x[1])}]({x[0]})" if isinstance(x, tuple) else x
+
+
+def _html_cell(x) -> str:
+    e = html.escape
+    return f"<td><a href='{e(x[0])}'>{e(x[1])}</a></td>" if isinstance(x, tuple) else f"<td>{e(x)}</td>"
 
 
 def to_markdown(blocks) -> str:
@@ -56,6 +67,8 @@ def to_markdown(blocks) -> str:
             out += [f"**{b[1]}**", ""]
         elif kind == "table":
             out += md_table(b[1], b[2]) + [""]
+        elif kind == "linktable":
+            out += md_table(b[1], [[_md_cell(x) for x in r] for r in b[2]]) + [""]
         elif kind == "img":
             out += [f"![{_md_link_text(b[2])}]({b[1]})", ""]
         elif kind == "links":
@@ -86,6 +99,10 @@ def to_html(blocks, *, title: str) -> str:
             body.append(f"<p class='verdict'><b>{e(b[1])}</b></p>")
         elif kind == "table":
             body.append("<div class='tw'>" + html_table(b[1], b[2], status_cols=b[3]) + "</div>")
+        elif kind == "linktable":
+            body.append("<div class='tw'><table><tr>" + "".join(f"<th>{e(h)}</th>" for h in b[1]) + "</tr>\n"
+                        + "".join("<tr>" + "".join(_html_cell(x) for x in r) + "</tr>\n" for r in b[2])
+                        + "</table></div>")
         elif kind == "img":
             body.append(f"<img src='{e(b[1])}' alt='{e(b[2])}' style='max-width:100%;height:auto'>")
         elif kind == "links":

@@ -28,10 +28,13 @@ __all__ = [
     "draw_cells",
     "draw_ids",
     "draw_segments",
+    "id_need_px",
     "label_axes",
     "map_extent",
     "map_figure",
+    "overview_scale",
     "padded",
+    "px_per_unit",
 ]
 
 #: A cell id is drawn when the cell's inscribed size is at least this many pixels.
@@ -85,21 +88,59 @@ def map_extent(P: np.ndarray, *, pad_frac: float = 0.03) -> tuple[np.ndarray, np
     return lo - pad, hi + pad
 
 
-def map_figure(P: np.ndarray, *, base: float = 6.5, extra_width: float = 0.0):
-    """Return a constrained-layout figure for the map of padded cells ``P``, sized to the map.
-
-    The map area grows as the square root of the cell count over 40 cells (so each cell keeps
-    roughly its size on the page), capped at :data:`MAX_INCHES`; ``extra_width`` inches are
-    added for a legend or colour bar beside the axes.
-    """
+def _map_inches(P: np.ndarray, *, base: float, extra_width: float) -> tuple[float, float]:
+    """Return the size (inches) of the map figure of :func:`map_figure`."""
     lo, hi = map_extent(P)
     w, h = hi - lo
     aspect = float(np.clip(w / max(h, 1e-300), 0.25, 4.0))
     side = float(np.clip(base * np.sqrt(max(len(P), 1) / 40.0), base, MAX_INCHES))
     fw, fh = (side, side / aspect) if aspect >= 1 else (side * aspect, side)
     fw, fh = max(fw, 4.0), max(fh, 3.2)
-    fig, (ax,) = new_figure(1, size=(min(fw + extra_width, MAX_INCHES + extra_width), fh + 0.6),
-                            layout="constrained")
+    return min(fw + extra_width, MAX_INCHES + extra_width), fh + 0.6
+
+
+def overview_scale(P: np.ndarray, *, base: float = 6.5, extra_width: float = 0.0, dpi: float = 100.0) -> float:
+    """Return about how many pixels a map unit spans on the figure of :func:`map_figure` (labels and title aside).
+
+    Parameters
+    ----------
+    P : ndarray (m, n, 2)
+        Padded cells.
+    base, extra_width : float, keyword-only
+        As :func:`map_figure`.
+    dpi : float, keyword-only
+        Pixels per inch.
+
+    Examples
+    --------
+    >>> P = padded([[[0, 0], [10, 0], [10, 10], [0, 10]]])
+    >>> 40 < overview_scale(P) < 60
+    True
+    """
+    fw, fh = _map_inches(P, base=base, extra_width=extra_width)
+    lo, hi = map_extent(P)
+    w, h = hi - lo
+    return float(min((fw - extra_width - 1.2) * dpi / w, (fh - 1.1) * dpi / h))
+
+
+def map_figure(P: np.ndarray, *, base: float = 6.5, extra_width: float = 0.0):
+    """Return a constrained-layout figure for the map of padded cells ``P``, sized to the map.
+
+    The map area grows as the square root of the cell count over 40 cells (so each cell keeps
+    roughly its size on the page), capped at :data:`MAX_INCHES`; ``extra_width`` inches are
+    added for a legend or colour bar beside the axes.
+
+    Parameters
+    ----------
+    P : ndarray (m, n, 2)
+        Padded cells (:func:`padded`).
+    base : float, keyword-only
+        Longest side of the map area of a map of at most 40 cells, inches.
+    extra_width : float, keyword-only
+        Inches added beside the map.
+    """
+    lo, hi = map_extent(P)
+    fig, (ax,) = new_figure(1, size=_map_inches(P, base=base, extra_width=extra_width), layout="constrained")
     fig.get_layout_engine().set(w_pad=0.3, h_pad=0.1)  # inches around the axes: labels never touch the edge
     ax.set_xlim(lo[0], hi[0])
     ax.set_ylim(lo[1], hi[1])
@@ -138,7 +179,14 @@ def draw_arrows(ax, start, end, *, color="tab:blue", zorder: float = 3.0, label=
                      width=0.0025, headwidth=4, headlength=4.5, headaxislength=4, zorder=zorder, label=label)
 
 
-def _px_per_unit(ax) -> float:
+def px_per_unit(ax) -> float:
+    """Return the pixels a map unit spans on ``ax`` (the smaller of its two axes).
+
+    Parameters
+    ----------
+    ax : matplotlib.axes.Axes
+        Axes with their limits set (before a constrained layout runs: its first guess).
+    """
     fig = ax.figure
     bbox = ax.get_position()
     x0, x1 = ax.get_xlim()
@@ -177,6 +225,29 @@ def id_paths(ids, *, fontsize: float):
     return out
 
 
+def id_need_px(ids, *, fontsize: float = 10.0, min_px: float = ID_MIN_PX, dpi: float = 100.0) -> np.ndarray:
+    """Return the pixels ``(m,)`` a cell must span (square root of its area) to hold its id.
+
+    Parameters
+    ----------
+    ids : array_like (m,)
+        Cell ids (their digits set the width).
+    fontsize : float, keyword-only
+        Points.
+    min_px : float, keyword-only
+        Never less than this.
+    dpi : float, keyword-only
+        Pixels per inch.
+
+    Examples
+    --------
+    >>> id_need_px([7, 1234]).round(1).tolist()
+    [16.0, 39.3]
+    """
+    digits = np.char.str_len(np.asarray(ids).astype(str))
+    return np.maximum(min_px, 0.636 * fontsize * digits * dpi / 72.0 + 4.0)
+
+
 def draw_ids(ax, C, areas, ids, *, fontsize: float = 10.0, min_px: float = ID_MIN_PX, max_ids: int = ID_MAX,
              color="k") -> int:
     """Write cell ids at the centroids ``C`` of the cells large enough to hold them; return how many.
@@ -184,6 +255,24 @@ def draw_ids(ax, C, areas, ids, *, fontsize: float = 10.0, min_px: float = ID_MI
     A cell holds its id when ``sqrt(area)`` spans at least ``min_px`` pixels and the id's width;
     at most ``max_ids`` ids, largest cells first.  The ids are two path collections (a white halo,
     then the glyphs), not a text artist per cell.
+
+    Parameters
+    ----------
+    ax : matplotlib.axes.Axes
+    C : array_like (m, 2)
+        Where the ids go (cell centroids), map units.
+    areas : array_like (m,)
+        Cell areas.
+    ids : array_like (m,)
+        The ids.
+    fontsize : float, keyword-only
+        Points.
+    min_px : float, keyword-only
+        Smallest cell (square root of its area, pixels) that gets its id.
+    max_ids : int, keyword-only
+        At most this many ids.
+    color : matplotlib colour, keyword-only
+        Of the glyphs.
     """
     from matplotlib.collections import PathCollection
     from matplotlib.transforms import Affine2D
@@ -191,10 +280,8 @@ def draw_ids(ax, C, areas, ids, *, fontsize: float = 10.0, min_px: float = ID_MI
     ids = np.asarray(ids)
     if len(ids) == 0:
         return 0
-    px = np.sqrt(np.asarray(areas, float)) * _px_per_unit(ax)
-    digits = np.char.str_len(ids.astype(str))
-    need = np.maximum(min_px, 0.636 * fontsize * digits * ax.figure.dpi / 72.0 + 4.0)
-    ok = np.flatnonzero(px >= need)
+    px = np.sqrt(np.asarray(areas, float)) * px_per_unit(ax)
+    ok = np.flatnonzero(px >= id_need_px(ids, fontsize=fontsize, min_px=min_px, dpi=ax.figure.dpi))
     ok = ok[np.argsort(-px[ok], kind="stable")][:max_ids]
     ok.sort()
     if len(ok) == 0:

@@ -23,25 +23,17 @@ import fnmatch
 from pathlib import Path
 
 from reports.blocks import to_html, to_markdown
-from reports.cellmap import (
-    centroids,
-    draw_arrows,
-    draw_cells,
-    draw_ids,
-    draw_segments,
-    label_axes,
-    map_figure,
-    padded,
-)
-from reports.figures import save_png
+from reports.cellmap import centroids, draw_arrows, draw_cells, draw_segments, padded
 from reports.io import atomic_write_text
 from reports.text import STATUS_COLORS, num, pct, point
+from reports.tiles import draw_overview, draw_tiles, tile_grid, tile_links
 from reports.verdict import verdict, verdict_lines
 
 __all__ = [
     "ARTEFACT_PATTERNS",
     "RENDERED_FIGURES",
     "STATUS_COLORS",
+    "TILE_STEM",
     "artefacts_in",
     "linked_figures",
     "render_all",
@@ -49,6 +41,7 @@ __all__ = [
     "render_html",
     "render_markdown",
     "report_blocks",
+    "map_tiles",
     "without_figures",
 ]
 
@@ -276,8 +269,22 @@ def report_blocks(doc: dict, *, K: float | None = None, field_kind: str | None =
     if links:
         out += [("h2", "Files beside this report"), ("links", links)]
     if figures:
-        out += [("h2", "Figures"), ("img", RENDERED_FIGURES[0], "decomposition: cell ids, order and outlets"),
-                ("img", RENDERED_FIGURES[1], "per-cell status (worst check of the cell)")]
+        out += [("h2", "Figures")] + _figure_blocks(doc)
+    return out
+
+
+def _figure_blocks(doc: dict) -> list[tuple]:
+    """Return the two figures, then (on a map with tiles) the index of its tiles."""
+    out = [("img", RENDERED_FIGURES[0], "decomposition: cell ids, order and outlets"),
+           ("img", RENDERED_FIGURES[1], "per-cell status (worst check of the cell)")]
+    head, rows = tile_links(map_tiles(doc), TILE_STEM)
+    if rows:
+        n = sum(1 for r in rows for x in r[1:] if x != "-")
+        out += [("h3", "Tiles"),
+                ("p", f"The map in {n} tiles, outlined on both figures above: each tile shows the cells' status "
+                      "colours, outlets and order and names every cell whose centre lies in it (row r0 at the top; "
+                      "a dash: no cell there)."),
+                ("linktable", head, rows)]
     return out
 
 
@@ -323,84 +330,139 @@ def _map_layers(doc: dict):
     return P, C, A, ids, Pfar
 
 
-def _frame(doc: dict, P, Pfar, *, extra_width: float):
-    import numpy as np
-
-    allP = P if Pfar is None else np.concatenate([padded(list(P) + list(Pfar))])
-    fig, ax = map_figure(allP, extra_width=extra_width)
-    label_axes(ax)
-    ax.set_facecolor("0.8")  # outside every cell: obstacles
-    if Pfar is not None:
-        draw_cells(ax, Pfar, facecolors="0.92", edgecolor="0.6", hatch="//")
-    return fig, ax
+#: Inches beside the map of :data:`RENDERED_FIGURES` for their legends.
+_LEGEND_INCHES = 2.6
 
 
-def _decomposition(doc: dict, path: Path) -> None:
-    import numpy as np
-    from matplotlib.lines import Line2D
+#: Stem of the tiles of a large map (``figures/tiles/cells_r{row}c{col}.png``): each tile shows
+#: both figures' layers (status colours, outlets, order) and names its cells.
+TILE_STEM = "cells"
 
-    P, C, A, ids, Pfar = _map_layers(doc)
-    fig, ax = _frame(doc, P, Pfar, extra_width=2.6)
-    draw_cells(ax, P, facecolors="white", edgecolor="0.45")
-    idx = {c["id"]: k for k, c in enumerate(doc["cells"])}
-    segs, src, dst = [], [], []
-    for k, cell in enumerate(doc["cells"]):
-        if cell["outlet"] is not None:
-            v, f = cell["vertices"], cell["outlet"]
-            segs.append([v[f], v[(f + 1) % len(v)]])
-        if cell["target"] is not None and cell["target"] in idx:
-            src.append(C[k])
-            dst.append(C[idx[cell["target"]]])
-    if segs:
-        draw_segments(ax, segs, color="tab:red", lw=2.0)
-    if src:  # shortened so that the ids at both ends stay clear
-        s0, d0 = np.asarray(src), np.asarray(dst)
-        draw_arrows(ax, s0 + 0.18 * (d0 - s0), s0 + 0.82 * (d0 - s0))
-    g = doc["inputs"].get("goal")
-    if g is not None:
-        ax.plot([g[0]], [g[1]], "x", color="k", ms=10, mew=2.2, zorder=7)
-    shown = draw_ids(ax, C, A, ids)
-    handles = [Line2D([], [], color="tab:red", lw=2, label="outlet face"),
-               Line2D([], [], color="tab:blue", lw=1, marker=">", label="order: cell -> target"),
-               Line2D([], [], color="k", ls="none", marker="x", ms=8, mew=2, label="goal"),
-               Line2D([], [], color="0.8", ls="none", marker="s", ms=10, label="obstacle")]
+
+def map_tiles(doc: dict):
+    """Return the tiles of the document's map (:class:`reports.tiles.TileGrid`), or ``None`` when the figures hold every id.
+
+    Parameters
+    ----------
+    doc : dict
+        The certificate document.
+
+    Examples
+    --------
+    >>> map_tiles({"cells": []}) is None
+    True
+    """
+    if not doc["cells"]:
+        return None
+    P, C, A, ids, _ = _map_layers(doc)
+    return tile_grid(P, C, A, ids, extra_width=_LEGEND_INCHES)
+
+
+def _far_layer(ax, Pfar, handles: list) -> None:
+    """Draw the cells not connected to the goal, hatched (and add their legend entry)."""
     if Pfar is not None:
         from matplotlib.patches import Patch
 
+        draw_cells(ax, Pfar, facecolors="0.92", edgecolor="0.6", hatch="//")
         handles.append(Patch(facecolor="0.92", edgecolor="0.6", hatch="//", label="unreachable cell"))
-    fig.legend(handles=handles, loc="outside right upper")
-    ax.set_title("cells, order and outlets" + ("" if shown == len(ids) else f" ({shown} of {len(ids)} ids shown)"))
-    save_png(fig, path)
 
 
-def _status_map(doc: dict, path: Path) -> None:
+def _status_colors(doc: dict):
+    """Return each cell's status colour and the legend entries of the statuses (with their counts)."""
     from matplotlib.patches import Patch
 
-    P, C, A, ids, Pfar = _map_layers(doc)
-    fig, ax = _frame(doc, P, Pfar, extra_width=2.6)
     st = verdict(doc)["cells"]
-    draw_cells(ax, P, facecolors=[STATUS_COLORS[c["status"]] for c in st], edgecolor="0.35")
-    shown = draw_ids(ax, C, A, ids)
     n = {s: sum(1 for c in st if c["status"] == s) for s in STATUS_COLORS}
-    fig.legend(handles=[Patch(facecolor=col, edgecolor="0.35", label=f"{s} ({n[s]})")
-                        for s, col in STATUS_COLORS.items()], loc="outside right upper", title="worst check")
-    ax.set_title("per-cell status" + ("" if shown == len(ids) else f" ({shown} of {len(ids)} ids shown)"))
-    save_png(fig, path)
+    return ([STATUS_COLORS[c["status"]] for c in st],
+            [Patch(facecolor=col, edgecolor="0.35", label=f"{s} ({n[s]})") for s, col in STATUS_COLORS.items()])
+
+
+def _decomposition_draw(doc: dict, P, C, Pfar, *, status: bool = False):
+    """Return ``draw(ax, sel)`` for :mod:`reports.tiles`: cells, outlet faces, order arrows, goal.
+
+    With ``status`` the cells are filled with their status colour (the tiles: both figures in one).
+    """
+    import numpy as np
+    from matplotlib.lines import Line2D
+
+    cells = doc["cells"]
+    idx = {c["id"]: k for k, c in enumerate(cells)}
+    tgt = np.array([idx.get(c["target"], -1) if c["target"] is not None else -1 for c in cells])
+    colors, st_handles = _status_colors(doc) if status else (None, [])
+
+    def draw(ax, sel):
+        draw_cells(ax, P[sel], facecolors="white" if colors is None else [colors[k] for k in sel.tolist()],
+                   edgecolor="0.45")
+        segs = [[cells[k]["vertices"][f], cells[k]["vertices"][(f + 1) % len(cells[k]["vertices"])]]
+                for k in sel.tolist() if (f := cells[k]["outlet"]) is not None]
+        if segs:
+            draw_segments(ax, segs, color="tab:red", lw=2.0)
+        src = sel[tgt[sel] >= 0]
+        if len(src):  # shortened so that the ids at both ends stay clear
+            s0, d0 = C[src], C[tgt[src]]
+            draw_arrows(ax, s0 + 0.18 * (d0 - s0), s0 + 0.82 * (d0 - s0))
+        g = doc["inputs"].get("goal")
+        if g is not None:
+            ax.plot([g[0]], [g[1]], "x", color="k", ms=10, mew=2.2, zorder=7)
+        handles = st_handles + [Line2D([], [], color="tab:red", lw=2, label="outlet face"),
+                                Line2D([], [], color="tab:blue", lw=1, marker=">", label="order: cell -> target"),
+                                Line2D([], [], color="k", ls="none", marker="x", ms=8, mew=2, label="goal"),
+                                Line2D([], [], color="0.8", ls="none", marker="s", ms=10, label="obstacle")]
+        _far_layer(ax, Pfar, handles)
+        return handles, {"title": "worst check"} if status else {}, None
+
+    return draw
+
+
+def _status_draw(doc: dict, P, Pfar):
+    """Return ``draw(ax, sel)`` for :mod:`reports.tiles`: cells coloured by their worst check."""
+    colors, st_handles = _status_colors(doc)
+
+    def draw(ax, sel):
+        draw_cells(ax, P[sel], facecolors=[colors[k] for k in sel.tolist()], edgecolor="0.35")
+        handles = list(st_handles)
+        _far_layer(ax, Pfar, handles)
+        return handles, {"title": "worst check"}, None
+
+    return draw
 
 
 def render_figures(doc: dict, out: Path, *, progress=None) -> list[Path]:
-    """``decomposition.png`` (cell ids, order arrows, outlet faces) and ``cell_status.png``.
+    """``decomposition.png`` (cell ids, order arrows, outlet faces) and ``cell_status.png``, and tiles.
 
-    ``progress(done, total, name)`` is called after each figure.
+    On a map too large for its ids (:func:`map_tiles`), the tiles
+    ``figures/tiles/cells_r{row}c{col}.png`` show both figures' layers and name every cell.
+
+    Parameters
+    ----------
+    doc : dict
+        The certificate document.
+    out : path-like
+        The report's folder.
+    progress : callable, optional, keyword-only
+        ``progress(done, total, name)`` after each file.
     """
     out = Path(out)
-    paths = []
-    for k, (name, draw) in enumerate(zip(RENDERED_FIGURES, (_decomposition, _status_map))):
-        if doc["cells"]:
-            draw(doc, out / name)
-            paths.append(out / name)
+    if not doc["cells"]:
         if progress is not None:
-            progress(k + 1, len(RENDERED_FIGURES), name)
+            progress(len(RENDERED_FIGURES), len(RENDERED_FIGURES), RENDERED_FIGURES[-1])
+        return []
+    P, C, A, ids, Pfar = _map_layers(doc)
+    grid = map_tiles(doc)
+    total = len(RENDERED_FIGURES) + (len(grid.tiles) if grid is not None else 0)
+    paths: list[Path] = []
+
+    def step(name):
+        if progress is not None:
+            progress(len(paths) + (name.startswith(TILE_STEM + "_")), total, name)
+
+    for name, draw, title in ((RENDERED_FIGURES[0], _decomposition_draw(doc, P, C, Pfar), "cells, order and outlets"),
+                              (RENDERED_FIGURES[1], _status_draw(doc, P, Pfar), "per-cell status")):
+        paths.append(draw_overview(P, C, A, ids, draw, path=out / name, title=title, extra_width=_LEGEND_INCHES,
+                                   grid=grid))
+        step(name)
+    paths += draw_tiles(C, A, ids, _decomposition_draw(doc, P, C, Pfar, status=True), out=out, stem=TILE_STEM,
+                        title="cells: status, outlets, order (legends: decomposition.png, cell_status.png)", grid=grid, progress=step)
     return paths
 
 

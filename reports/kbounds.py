@@ -16,20 +16,16 @@ from pathlib import Path
 import numpy as np
 from matplotlib.colors import LogNorm
 
-from reports.cellmap import (
-    centroids,
-    draw_cells,
-    draw_ids,
-    label_axes,
-    map_figure,
-    padded,
-)
+from reports.blocks import to_markdown
+from reports.cellmap import centroids, draw_cells, label_axes, padded, px_per_unit
 from reports.figures import new_figure, save_png
 from reports.io import atomic_write_text
 from reports.text import md_table, num
+from reports.tiles import draw_overview, draw_tiles, tile_grid, tile_links
 from reports.verdict import verdict, verdict_lines
 
 __all__ = [
+    "KMIN_TILE_STEM",
     "plot_edecay",
     "plot_gain_curves",
     "plot_gain_map",
@@ -191,38 +187,77 @@ def plot_edecay(doc: dict, path, *, max_cells: int = 8) -> None:
     save_png(fig, path)
 
 
-def plot_kmin_cells(doc: dict, path, *, K: float | None = None) -> None:
-    """Cells coloured by K_min (log scale) with their ids; hatched: no numeric bound; red outline: K <= K_min."""
+def _kmin_layers(doc: dict):
+    """Return the map of a K-bounds document: padded cells, centroids, areas, ids and the tiles (or ``None``)."""
+    P = padded([c["vertices"] for c in doc["cells"]])
+    C, A = centroids(P)
+    ids = [c["id"] for c in doc["cells"]]
+    return P, C, A, ids, tile_grid(P, C, A, ids, extra_width=_KMIN_INCHES)
+
+
+#: Inches beside the map of ``kmin_cells.png`` for its colour bar; stem of its tiles.
+_KMIN_INCHES, KMIN_TILE_STEM = 3.2, "kmin_cells"
+
+
+def _kmin_draw(doc: dict, P, A, *, K: float | None):
+    """Return ``draw(ax, sel)`` for :mod:`reports.tiles`: cells coloured by K_min, hatched without a bound."""
     import matplotlib as mpl
     from matplotlib.patches import Patch
 
-    cells = doc["cells"]
-    P = padded([c["vertices"] for c in cells])
-    C, A = centroids(P)
     k = np.array([c["gain"]["K_min"] if c.get("gain") and isinstance(c["gain"]["K_min"], (int, float)) else np.nan
-                  for c in cells], dtype=float)
+                  for c in doc["cells"]], dtype=float)
     ok = np.isfinite(k) & (k > 0)
-    fig, ax = map_figure(P, extra_width=3.2)
-    label_axes(ax)
-    ax.set_facecolor("0.8")
-    handles = [Patch(facecolor="white", edgecolor="0.3", hatch="//", label="not covered")]
     cmap = mpl.colormaps["magma_r"]
-    if ok.any():
-        lo, hi = float(k[ok].min()), float(k[ok].max())
-        norm = LogNorm(vmin=lo, vmax=max(hi, lo * 1.0001))
-        draw_cells(ax, P[ok], facecolors=cmap(norm(k[ok])), edgecolor="0.3", lw=0.5)
-        fig.colorbar(mpl.cm.ScalarMappable(norm=norm, cmap=cmap), ax=ax, label="K_min (log scale)", shrink=0.8)
-        if K is not None:
-            bad = ok & (k >= K)
-            if bad.any():
-                draw_cells(ax, P[bad], facecolors="none", edgecolor="tab:red", lw=2.0, zorder=2)
-                handles.append(Patch(facecolor="none", edgecolor="tab:red", lw=2, label=f"K = {num(K)} <= K_min"))
-    if (~ok).any():
-        draw_cells(ax, P[~ok], facecolors="white", edgecolor="0.3", lw=0.5, hatch="//")
-    draw_ids(ax, C, A, [c["id"] for c in cells])
-    fig.legend(handles=handles, loc="outside lower center", ncols=len(handles))
-    ax.set_title("sound minimum gain K_min per cell")
-    save_png(fig, path)
+    norm = LogNorm(vmin=float(k[ok].min()), vmax=max(float(k[ok].max()), float(k[ok].min()) * 1.0001)) \
+        if ok.any() else None
+    bad = ok & (k >= K) if K is not None else np.zeros(len(k), bool)
+    handles = [Patch(facecolor="white", edgecolor="0.3", hatch="//", label="not covered")]
+    if bad.any():
+        handles.append(Patch(facecolor="none", edgecolor="tab:red", lw=2, label=f"K = {num(K)} <= K_min"))
+
+    def draw(ax, sel):
+        good, none, red = sel[ok[sel]], sel[~ok[sel]], sel[bad[sel]]
+        if len(good):
+            draw_cells(ax, P[good], facecolors=cmap(norm(k[good])), edgecolor="0.3", lw=0.5)
+        if len(red):  # an outline a tenth of a cell wide at most: on a large map it must not hide the colours
+            lw = float(np.clip(0.1 * np.sqrt(np.median(A[red])) * px_per_unit(ax), 0.5, 2.0))
+            draw_cells(ax, P[red], facecolors="none", edgecolor="tab:red", lw=lw, zorder=2)
+        if len(none):
+            draw_cells(ax, P[none], facecolors="white", edgecolor="0.3", lw=0.5, hatch="//")
+        cbar = None if norm is None else (mpl.cm.ScalarMappable(norm=norm, cmap=cmap), "K_min (log scale)")
+        return handles, {"loc": "outside lower center", "ncols": len(handles)}, cbar
+
+    return draw
+
+
+def plot_kmin_cells(doc: dict, path, *, K: float | None = None, tiles: bool = False) -> list[Path]:
+    """Cells coloured by K_min (log scale) with their ids; hatched: no numeric bound; red outline: K <= K_min.
+
+    Parameters
+    ----------
+    doc : dict
+        A certificate document with ``gain`` entries.
+    path : path-like
+        PNG output.
+    K : float, optional, keyword-only
+        The deployment's gain: cells with ``K <= K_min`` are outlined red.
+    tiles : bool, keyword-only
+        On a map too large for its ids, also the tiles ``figures/tiles/kmin_cells_r{row}c{col}.png``
+        beside ``path`` (:mod:`reports.tiles`).
+
+    Returns
+    -------
+    list of Path
+        The files written.
+    """
+    P, C, A, ids, grid = _kmin_layers(doc)
+    draw = _kmin_draw(doc, P, A, K=K)
+    out = [draw_overview(P, C, A, ids, draw, path=Path(path), title="sound minimum gain K_min per cell",
+                         extra_width=_KMIN_INCHES, grid=grid if tiles else None)]
+    if tiles:
+        out += draw_tiles(C, A, ids, draw, out=Path(path).parent, stem=KMIN_TILE_STEM, grid=grid, colorbar=True,
+                          title="K_min per cell (legend: kmin_cells.png)")
+    return out
 
 
 def plot_gain_map(vertices, x, y, K, *, worst=None, path, title: str = "") -> None:
@@ -330,15 +365,24 @@ def render_kbounds(doc: dict, out: Path, *, gain_maps=(), curves=(), K: float | 
     if ed:
         md += ed
         jobs.append(("edecay_routes.png", lambda p: plot_edecay(doc, p)))
-    if doc["cells"]:
-        jobs.append(("kmin_cells.png", lambda p: plot_kmin_cells(doc, p, K=verdict(doc, K=K)["K"])))
+    n_tiles = 0
+    if doc["cells"] and figures:
+        grid = _kmin_layers(doc)[4]
+        head, rows = tile_links(grid, KMIN_TILE_STEM)
+        if rows:
+            n_tiles = len(grid.tiles)
+            md += "\n" + to_markdown([
+                ("h2", "Tiles of kmin_cells.png"),
+                ("p", f"The map in {n_tiles} tiles, outlined on kmin_cells.png: each names every cell whose centre "
+                      "lies in it (row r0 at the top; a dash: no cell there)."), ("linktable", head, rows)])
+        jobs.append(("kmin_cells.png", lambda p: plot_kmin_cells(doc, p, K=verdict(doc, K=K)["K"], tiles=True)))
     if not figures:
         md = "\n".join(line for line in md.split("\n") if not line.startswith("!["))
         jobs = []
     paths = [atomic_write_text(out / "kbounds.md", md)]
     for k, (name, draw) in enumerate(jobs):
-        draw(out / name)
-        paths.append(out / name)
+        written = draw(out / name)
+        paths += written if isinstance(written, list) else [out / name]
         if progress is not None:
-            progress(k + 1, len(jobs), name)
+            progress(k + 1 + (n_tiles if name == "kmin_cells.png" else 0), len(jobs) + n_tiles, name)
     return paths

@@ -1,4 +1,6 @@
+import io
 import json
+import re
 import subprocess
 import sys
 
@@ -125,12 +127,82 @@ def test_version_and_verbosity_after_every_subcommand(capsys):
     assert p.parse_args(["-q", "bench"]).quiet and not p.parse_args(["bench"]).quiet
 
 
-def test_quiet_silences_progress(wkt_file, capsys):
+def test_verbosity_before_and_after_the_subcommand_adds_up():
+    from verify.cli import build_parser, given_options
+
+    p = build_parser()
+    for argv, level in ((["-v", "certify", "m.wkt", "-v"], 2), (["-vv", "report", "c.json", "--verbose"], 3),
+                        (["certify", "-v", "m.wkt"], 1), (["-v", "certify", "m.wkt"], 1), (["certify", "m.wkt"], 0)):
+        assert p.parse_args(argv).verbose == level, argv
+        assert ("verbose" in given_options(argv)) == (level > 0), argv
+    args = p.parse_args(["-q", "certify", "m.wkt", "-v"])
+    assert (args.verbose, args.quiet) == (1, True)
+    assert not hasattr(args, "verbose_after") and not hasattr(args, "quiet_after")
+
+
+def test_progress_is_quiet_off_a_terminal_unless_verbose(wkt_file, capsys):
     args = ["simulate", str(wkt_file), "--goal", "3.5,0.5", "--start", "0.5,2.5"]
-    assert main(args) == 0
-    assert "simulate" in capsys.readouterr().err
-    assert main([*args, "-q"]) == 0
+    assert main(args) == 0  # stderr is not a terminal here
     assert capsys.readouterr().err == ""
+    assert main([*args, "-v"]) == 0
+    assert "simulate: 1/1" in capsys.readouterr().err
+    assert main([*args, "-v", "-q"]) == 0
+    assert capsys.readouterr().err == ""
+
+
+class _Terminal(io.StringIO):
+    def isatty(self) -> bool:
+        return True
+
+
+def test_progress_on_a_terminal_shows_counts_elapsed_time_and_eta():
+    from verify.progress import Progress
+
+    term = _Terminal()
+    with Progress("hybrid runs", total=4, stream=term) as bar:
+        bar.update(1, 4)
+        bar.update(2, 4)  # within 0.1 s of the last redraw: skipped
+        bar.update(4, 4)  # the end is always drawn
+    lines = term.getvalue().split("\r")[1:]
+    assert len(lines) == 2, lines
+    assert re.fullmatch(r"hybrid runs \[#{7} +\] 1/4 \(\d+ s, ETA \d+ s\)\x1b\[K", lines[0]), lines[0]
+    assert re.fullmatch(r"hybrid runs \[#{30}\] 4/4 \(\d+ s\)\x1b\[K\n", lines[1]), lines[1]
+
+
+def test_phases_are_one_bar_after_another(capsys):
+    from verify.cli import _Phases, build_parser
+
+    args = build_parser().parse_args(["-v", "certify", "m.wkt"])
+    with _Phases(args, delay=0.0) as phases:
+        phases("hand-offs", 1, 2)
+        phases.bind("hand-offs")(2, 2)
+        phases("hybrid runs", 3, 10)
+    err = capsys.readouterr().err.splitlines()
+    assert [e.split(" (")[0] for e in err] == ["hand-offs: 1/2", "hand-offs: 2/2", "hybrid runs: 3/10"], err
+    assert "ETA" in err[0] and "ETA" not in err[1]
+    with _Phases(build_parser().parse_args(["certify", "m.wkt"]), delay=0.0) as phases:
+        phases("hand-offs", 1, 2)  # not a terminal and no -v: nothing
+    assert capsys.readouterr().err == ""
+
+
+@pytest.mark.slow
+def test_certify_reports_progress_in_the_phases_after_the_cells(tmp_path):
+    """Hand-offs per outlet, hybrid runs as they end, savable-set figures one by one (about 12 s CPU)."""
+    from concurrent.futures import ThreadPoolExecutor
+
+    from verify.certify import certify
+
+    p = tmp_path / "room.wkt"
+    p.write_text("POLYGON ((0 0, 4 0, 4 1, 2 1, 2 3, 0 3, 0 0))\n")
+    seen = []
+    certify(p, goal=(3.5, 0.5), V_max=1.0, U_max=2.0, executor=ThreadPoolExecutor(2), fields=False, hybrid_runs=10,
+            out=tmp_path / "out", phase_progress=lambda *a: seen.append(a))
+    phases = list(dict.fromkeys(s[0] for s in seen))
+    assert phases == ["hand-offs", "hybrid runs", "savable-set figures"], phases
+    by = {ph: [s[1:] for s in seen if s[0] == ph] for ph in phases}
+    assert by["hand-offs"] == [(1, 1)] and by["savable-set figures"] == [(1, 2), (2, 2)]
+    runs = by["hybrid runs"]
+    assert runs[-1] == (10, 10) and all(t == 10 for _, t in runs) and [d for d, _ in runs] == sorted(d for d, _ in runs)
 
 
 def _all_actions():

@@ -155,24 +155,66 @@ def version() -> str:
 
 
 def _common() -> argparse.ArgumentParser:
-    """``-v``/``-q`` accepted after every subcommand too (same dests as the global options).
+    """``-v``/``-q`` accepted after every subcommand too.
 
-    Their default is ``SUPPRESS``, so a subcommand that is not given them keeps the global values.
+    They count into their own dests (``verbose_after``, ``quiet_after``; default ``SUPPRESS``),
+    which :class:`_TopParser` adds to the global ones: ``potnav -v certify -v`` is verbosity 2.
     """
     common = argparse.ArgumentParser(add_help=False)
-    common.add_argument("-v", "--verbose", action="count", default=argparse.SUPPRESS,
-                        help="more log output (repeat for more)")
-    common.add_argument("-q", "--quiet", action="store_true", default=argparse.SUPPRESS,
+    common.add_argument("-v", "--verbose", dest="verbose_after", action="count", default=argparse.SUPPRESS,
+                        help="more log output (repeat for more; adds to a -v before the subcommand)")
+    common.add_argument("-q", "--quiet", dest="quiet_after", action="store_true", default=argparse.SUPPRESS,
                         help="no progress bars on stderr")
     return common
 
 
 def _progress(args, label: str, **kw):
-    """Make a :class:`verify.progress.Progress` that ``--quiet`` silences."""
+    """Make a :class:`verify.progress.Progress` on stderr: shown on a terminal, elsewhere only with ``-v``.
+
+    ``--quiet`` silences it everywhere.
+    """
     from verify.progress import Progress
 
+    shown = sys.stderr.isatty() or getattr(args, "verbose", 0) >= 1
+    return Progress(label, enabled=shown and not getattr(args, "quiet", False), **kw)
 
-    return Progress(label, enabled=not getattr(args, "quiet", False), **kw)
+
+class _Phases:
+    """One progress bar per phase, one after the other: ``phases(name, done, total)``.
+
+    A bar starts (and its clock) at its phase's first call and ends at the next phase's; a
+    phase that ends within ``delay`` seconds prints nothing.  ``bind(name)`` is the
+    ``(done, total)`` callback of one phase.
+    """
+
+    def __init__(self, args, *, delay: float = 2.0) -> None:
+        self._args, self._delay = args, delay
+        self._name, self._bar = None, None
+
+    def __call__(self, name: str, done: int, total: int) -> None:
+        """Record ``done`` of ``total`` in the phase ``name`` (a new name ends the previous phase)."""
+        if name != self._name:
+            self.close()
+            self._name, self._bar = name, _progress(self._args, name, total=total, delay=self._delay)
+        self._bar.update(done, total)
+
+    def bind(self, name: str):
+        """Return the ``(done, total)`` callback of the phase ``name``."""
+        return lambda done, total: self(name, done, total)
+
+    def close(self) -> None:
+        """End the current phase's bar."""
+        if self._bar is not None:
+            self._bar.__exit__(None, None, None)
+        self._name, self._bar = None, None
+
+    def __enter__(self) -> "_Phases":
+        """Return the phases."""
+        return self
+
+    def __exit__(self, *exc) -> None:
+        """End the last phase's bar."""
+        self.close()
 
 
 class _HelpFormatter(argparse.HelpFormatter):
@@ -203,9 +245,22 @@ class _Parser(argparse.ArgumentParser):
         self.exit(2, f"potnav: error: {message}\n")
 
 
+class _TopParser(_Parser):
+    """The ``potnav`` parser: ``-v``/``-q`` given after the subcommand add to those given before it."""
+
+    def parse_known_args(self, args=None, namespace=None):
+        ns, rest = super().parse_known_args(args, namespace)
+        extra = vars(ns)
+        if "verbose_after" in extra:
+            ns.verbose = (getattr(ns, "verbose", 0) or 0) + extra.pop("verbose_after")
+        if extra.pop("quiet_after", False):
+            ns.quiet = True
+        return ns, rest
+
+
 def build_parser() -> argparse.ArgumentParser:
     """Return the argument parser of the ``potnav`` command."""
-    p = _Parser(prog="potnav", description="Build and verify composed local potential-field controllers.")
+    p = _TopParser(prog="potnav", description="Build and verify composed local potential-field controllers.")
     p.add_argument("--version", action="version", version=f"potnav {version()}")
     p.add_argument("-v", "--verbose", action="count", default=0, help="more log output (repeat for more)")
     p.add_argument("-q", "--quiet", action="store_true", help="no progress bars on stderr")
@@ -669,31 +724,16 @@ def _cmd_certify(args, *, kbounds: bool = False) -> int:
         if not kbounds:
             opts.update(V_max=args.V_max, U_max=args.U_max, speed_profile=args.speed_profile,
                         hybrid_runs=args.hybrid_runs)
-        with (_progress(args, "building cells", total=1, delay=2.0) as build,
-              _progress(args, "per-cell checks", total=1) as bar):
-            doc = certify(source, goal=args.goal, method=args.method, fields=not kbounds, progress=bar.update,
-                          build_progress=build.update, geometry_atol=args.geometry_atol,
-                          figures=not args.no_figures, **opts)
-        written = []
-        if gain is not None or args.edecay:
-            from reports.kbounds import render_kbounds
-
-            from verify.gain.kbounds import gain_curves, gain_maps
-
-            n_curves = getattr(args, "curves", 0)
-            n_maps = getattr(args, "maps", 1)
-            curves = gain_curves(doc, max_cells=n_curves) if n_curves else ()
-            with _progress(args, "heat maps", total=max(n_maps, 1)) as bar:
-                maps = gain_maps(doc, max_cells=n_maps, progress=bar.update) if n_maps else ()
-            with _progress(args, "K-bounds report", total=1, delay=2.0) as bar:
-                written = render_kbounds(doc, out, gain_maps=maps, curves=curves, K=args.K, field_kind=args.kind,
-                                         figures=not args.no_figures,
-                                         progress=lambda done, total, name: bar.update(done, total))
-        if not kbounds:
-            atomic_write_text(out / "deployment.json", deployment_json(doc))
-            with _progress(args, "figures and reports", total=1, delay=2.0) as bar:
+        with _Phases(args) as phases:
+            doc = certify(source, goal=args.goal, method=args.method, fields=not kbounds,
+                          progress=phases.bind("per-cell checks"), build_progress=phases.bind("building cells"),
+                          phase_progress=phases, geometry_atol=args.geometry_atol, figures=not args.no_figures,
+                          **opts)
+            written = _kbounds_outputs(args, doc, out, gain=gain, phases=phases)
+            if not kbounds:
+                atomic_write_text(out / "deployment.json", deployment_json(doc))
                 render_all(doc, out, K=args.K, field_kind=args.kind, figures=not args.no_figures, artefacts="all",
-                           progress=lambda done, total, name: bar.update(done, total))
+                           progress=lambda done, total, name: phases("figures and reports", done, total))
         lines, rc = _certify_lines(doc, args, kbounds=kbounds, written=written)
     v = verdict(doc, K=args.K, field_kind=args.kind)
     if args.json:
@@ -703,6 +743,23 @@ def _cmd_certify(args, *, kbounds: bool = False) -> int:
     else:
         print("\n".join([*verdict_lines(v), *lines]))
     return max(rc, v["exit_code"])
+
+
+def _kbounds_outputs(args, doc: dict, out: Path, *, gain, phases) -> list:
+    """With ``--gain``/``--edecay`` (or ``kbounds``): the heat maps, curves and ``kbounds.md``; the files written."""
+    if gain is None and not args.edecay:
+        return []
+    from reports.kbounds import render_kbounds
+
+    from verify.gain.kbounds import gain_curves, gain_maps
+
+    n_curves = getattr(args, "curves", 0)
+    n_maps = getattr(args, "maps", 1)
+    curves = gain_curves(doc, max_cells=n_curves) if n_curves else ()
+    maps = gain_maps(doc, max_cells=n_maps, progress=phases.bind("heat maps")) if n_maps else ()
+    return render_kbounds(doc, out, gain_maps=maps, curves=curves, K=args.K, field_kind=args.kind,
+                          figures=not args.no_figures,
+                          progress=lambda done, total, name: phases("K-bounds report", done, total))
 
 
 def _cmd_report(args) -> int:

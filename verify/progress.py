@@ -38,6 +38,7 @@ class Progress:
         self._last_decile = -1
         self._t0 = time.monotonic()
         self._done = 0
+        self._drawn = -1.0
 
     def __enter__(self) -> "Progress":
         """Return this progress display."""
@@ -51,15 +52,20 @@ class Progress:
         if not self.enabled or time.monotonic() - self._t0 < self.delay:
             return
         frac = min(self._done / self.total, 1.0)
+        elapsed = time.monotonic() - self._t0
+        eta = f", ETA {elapsed * (1.0 - frac) / frac:.0f} s" if 0 < frac < 1 else ""
         if self.tty:
+            if self._done < self.total and elapsed - self._drawn < 0.1:
+                return  # at most ten redraws a second
+            self._drawn = elapsed
             bar = "#" * int(30 * frac)
-            self.stream.write(f"\r{self.label} [{bar:<30}] {self._done}/{self.total}")
+            self.stream.write(f"\r{self.label} [{bar:<30}] {self._done}/{self.total} ({elapsed:.0f} s{eta})\x1b[K")
             self.stream.flush()
         else:
             dec = int(10 * frac)
             if dec > self._last_decile:
                 self._last_decile = dec
-                self.stream.write(f"{self.label}: {self._done}/{self.total} ({time.monotonic() - self._t0:.1f} s)\n")
+                self.stream.write(f"{self.label}: {self._done}/{self.total} ({elapsed:.1f} s{eta})\n")
 
     def __exit__(self, *exc) -> None:
         """End the progress line (a newline on a terminal)."""

@@ -196,8 +196,11 @@ def _handoff_entry(r: CheckResult) -> dict:
     return plain(doc)
 
 
-def _write_slice_figures(spec, slice_data, doc: dict, out: Path, *, max_cells: int) -> dict:
-    """Write ``savable_cell<i>.png`` per cell (at most ``max_cells`` cells); the doc's ``limits.figures`` part."""
+def _write_slice_figures(spec, slice_data, doc: dict, out: Path, *, max_cells: int, progress=None) -> dict:
+    """Write ``savable_cell<i>.png`` per cell (at most ``max_cells`` cells); the doc's ``limits.figures`` part.
+
+    ``progress(done, total)`` after each figure.
+    """
     from reports.figures import plot_savable_slices
 
     n = len(spec.cells)
@@ -212,6 +215,8 @@ def _write_slice_figures(spec, slice_data, doc: dict, out: Path, *, max_cells: i
                             title=f"cell {i}: savable-set slices (U_max = {sl['U_max']:g}, V_max = {sl['V_max']:g})")
         doc["cells"][i]["savable"]["figure"] = name
         names.append(name)
+        if progress is not None:
+            progress(len(names), sum(sl is not None for sl in slice_data))
     return {"figures": names, "figures_note": f"{len(names)} slice figures written"}
 
 
@@ -258,7 +263,7 @@ def certify(path, *, goal=None, method: str = "auto", K: float = 20.0, V_max: fl
             jobs: int | None = None, out=None, progress=None, savable_figures: int = SAVABLE_FIGURES_MAX_CELLS,
             speed_profile: str | None = None, hybrid_runs: int = 200, geometry_atol: float = 0.0,
             build_progress=None, map_options: dict | None = None, figures: bool = True,
-            deploy_options: dict | None = None) -> dict:
+            deploy_options: dict | None = None, phase_progress=None) -> dict:
     r"""Run every check on ``path`` and return the certificate document (plain data).
 
     Parameters
@@ -332,6 +337,9 @@ def certify(path, *, goal=None, method: str = "auto", K: float = 20.0, V_max: fl
     deploy_options : dict, optional, keyword-only
         Keywords of :func:`potnav.deployment.deploy` for a free space (``goal_radius``, ``V_b``,
         ``eps_frac``); a deployment file carries its own parameters.
+    phase_progress : callable, optional, keyword-only
+        ``phase_progress(phase, done, total)`` in the phases after the cells: ``"hand-offs"``
+        (per outlet), ``"hybrid runs"`` (runs ended), ``"savable-set figures"`` (per figure).
     """
     path = Path(path)
     if not figures:
@@ -375,7 +383,8 @@ def certify(path, *, goal=None, method: str = "auto", K: float = 20.0, V_max: fl
 
             # with a speed profile the nominal robot leaves at the field's own speed (it slows at the corners)
             handoffs = check_handoffs(dep, U_max=U_max, V_max=V_max, K=K, kind=field_kind,
-                                      speed_bound="field" if profile is not None else "V_max")
+                                      speed_bound="field" if profile is not None else "V_max",
+                                      progress=_phase(phase_progress, "hand-offs"))
             checks += _merge_cell_checks([[r] for r in handoffs], stored_in="handoff")
             for r in handoffs:
                 entries[r.cells[0]]["handoff"] = _handoff_entry(r)
@@ -383,7 +392,8 @@ def certify(path, *, goal=None, method: str = "auto", K: float = 20.0, V_max: fl
                 from verify.checks.hybrid_check import check_hybrid_runs
 
                 hyb, hybrid_plot = check_hybrid_runs(dep, K=K, U_max=U_max, V_max=V_max, kind=field_kind,
-                                                     n=int(hybrid_runs), record=out is not None)
+                                                     n=int(hybrid_runs), record=out is not None,
+                                                     progress=_phase(phase_progress, "hybrid runs"))
                 checks.append(hyb)
     else:
         checks.append(CheckResult("field.construction", "unknown", "skipped",
@@ -414,7 +424,8 @@ def certify(path, *, goal=None, method: str = "auto", K: float = 20.0, V_max: fl
                             "spaceex": refusal or SPACEEX_SEMANTICS}
     if limits is not None and structural_ok:
         _add_limits_part(doc, dep, spec, slice_data, hybrid_plot if figures else None, K=K, V_max=V_max, U_max=U_max,
-                         field_kind=field_kind, profile=profile, out=out, savable_figures=savable_figures)
+                         field_kind=field_kind, profile=profile, out=out, savable_figures=savable_figures,
+                         progress=_phase(phase_progress, "savable-set figures"))
     validate_certificate(doc)
     if out is not None:
         _write_outputs(doc, Path(out), automaton, None if automaton is None else dep, refusal)
@@ -434,8 +445,13 @@ def _check_limits(V_max, U_max, speed_profile, field_kind) -> tuple | None:
     return limits
 
 
+def _phase(phase_progress, name: str):
+    """Return the ``(done, total)`` callback of one phase of ``phase_progress(name, done, total)``, or ``None``."""
+    return None if phase_progress is None else (lambda done, total: phase_progress(name, done, total))
+
+
 def _add_limits_part(doc: dict, dep, spec, slice_data, hybrid_plot, *, K, V_max, U_max, field_kind, profile, out,
-                     savable_figures) -> None:
+                     savable_figures, progress=None) -> None:
     """Add the certificate's ``limits`` part; with an output folder, the slice and hybrid-run figures."""
     doc["limits"] = {"V_max": float(V_max), "U_max": float(U_max), "K": float(K), "field_kind": field_kind,
                      "savable_sampling": plain(dict(SAVABLE_DEFAULTS)), "figures": [],
@@ -444,7 +460,8 @@ def _add_limits_part(doc: dict, dep, spec, slice_data, hybrid_plot, *, K, V_max,
         doc["limits"]["speed_profile"] = _profile_entry(dep)
     if out is None:
         return
-    doc["limits"].update(_write_slice_figures(spec, slice_data, doc, Path(out), max_cells=savable_figures))
+    doc["limits"].update(_write_slice_figures(spec, slice_data, doc, Path(out), max_cells=savable_figures,
+                                              progress=progress))
     if hybrid_plot is not None:
         from reports.figures import plot_mode_paths
 

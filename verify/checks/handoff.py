@@ -471,7 +471,8 @@ def check_handoffs(deployment, *, U_max: float, V_max: float, K: float = 20.0, k
                    n_samples: int = 2000, n_excluded: int | None = None,
                    seed: int = 0, confidence: float = 0.99, angle_slack: float = 0.0,
                    directions: dict | None = None, speed_bound: str = "V_max",
-                   n_pieces: int = 16, exclude_max: float = 0.01, tol: float = 1e-9) -> list[CheckResult]:
+                   n_pieces: int = 16, exclude_max: float = 0.01, tol: float = 1e-9,
+                   progress=None) -> list[CheckResult]:
     r"""Decide whether states leaving each cell through its outlet lie in the target's braking savable set.
 
     For cell ``i`` with target ``j``: the states are ``q`` on the outlet segment
@@ -544,6 +545,8 @@ def check_handoffs(deployment, *, U_max: float, V_max: float, K: float = 20.0, k
     tol : float, keyword-only
         Length slack of the proof (roundoff): ``proven`` means every state of the product
         sets satisfies the braking inequalities within ``-tol``.
+    progress : callable, optional, keyword-only
+        ``progress(done, total)`` after each outlet.
 
     Returns
     -------
@@ -580,5 +583,10 @@ def check_handoffs(deployment, *, U_max: float, V_max: float, K: float = 20.0, k
                 n_excluded=int(n_samples if n_excluded is None else n_excluded), confidence=confidence,
                 angle_slack=float(angle_slack), directions=directions, speed_bound=speed_bound,
                 n_pieces=int(n_pieces), exclude_max=float(exclude_max), tol=tol)
-    return [_outlet_result(deployment, i, rng, **opts)
-            for i in range(len(deployment.cells)) if deployment.successor[i] is not None]
+    outlets = [i for i in range(len(deployment.cells)) if deployment.successor[i] is not None]
+    results = []
+    for i in outlets:
+        results.append(_outlet_result(deployment, i, rng, **opts))
+        if progress is not None:
+            progress(len(results), len(outlets))
+    return results

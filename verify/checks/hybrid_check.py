@@ -82,7 +82,8 @@ def check_hybrid_runs(deployment, *, K: float, U_max: float, V_max: float, kind:
     record : bool, keyword-only
         Keep the paths for a figure (the check itself does not need them).
     **options
-        Passed to :func:`potnav.hybrid.simulate_hybrid` (``save``, ``t_max``, ...).
+        Passed to :func:`potnav.hybrid.simulate_hybrid` (``save``, ``t_max``, ``progress``: called
+        ``progress(runs ended, n)`` after every batched step, ...).
 
     Returns
     -------

@@ -134,7 +134,7 @@ def tile_grid(P: np.ndarray, C: np.ndarray, A: np.ndarray, ids, *, extra_width: 
     W, H = (float(v) for v in hi - lo)
     root = np.sqrt(np.maximum(np.asarray(A, float), 1e-300))
     need = id_need_px(ids, fontsize=fontsize, min_px=min_px, dpi=_DPI) / root  # pixels per unit per cell
-    s = min(float(need.max()), _best_scale(W, H, tile_px=tile_px, max_tiles=max_tiles))
+    s = min(1.01 * float(need.max()), _best_scale(W, H, tile_px=tile_px, max_tiles=max_tiles))  # 1 %: roundoff
     if np.sum(need <= s) <= np.sum(need <= overview_scale(P, extra_width=extra_width)):
         return None  # the tiles would show no id more than the overview
     cols, rows = math.ceil(W * s / tile_px[0] - 1e-9), math.ceil(H * s / tile_px[1] - 1e-9)

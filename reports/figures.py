@@ -168,7 +168,7 @@ def plot_paths(components, cells, paths, *, starts=(), goal=None, background=(),
     path_color, background_color : matplotlib colour, keyword-only
         Colours of ``paths`` and of ``background``.
     """
-    fig, (ax,) = new_figure(1, size=(8.6, 5.8), layout="constrained")
+    fig, (ax,) = new_figure(1, size=_paths_size(components), layout="constrained")
     draw_free_space(ax, components, cells)
     bg = [np.asarray(b, float)[:, :2] for b in background if len(b) > 1]
     if bg:
@@ -179,9 +179,31 @@ def plot_paths(components, cells, paths, *, starts=(), goal=None, background=(),
         ax.add_collection(LineCollection(ps, colors=path_color, linewidths=1.6, zorder=3, label="trajectories"))
     _starts_goal(ax, starts, goal)
     _outside_legend(ax)
-    if title:
-        ax.set_title(title)
+    _wrapped_title(ax, title)
     save_png(fig, path)
+
+
+#: Height of the map in the trajectory figures, inches; room for the legend beside it.
+_PATHS_MAP_INCHES, _PATHS_LEGEND_INCHES = 5.0, 2.5
+
+
+def _paths_size(components) -> tuple[float, float]:
+    """Return the size (inches) of a trajectory figure: the map at its own aspect, labels and the legend beside it."""
+    allv = np.concatenate([np.asarray(c[0], dtype=float) for c in components])
+    w, h = np.ptp(allv, axis=0)
+    aspect = float(np.clip(w / max(h, 1e-300), 0.5, 3.0))
+    mw = min(_PATHS_MAP_INCHES * aspect, 10.0)
+    return mw + 1.0 + _PATHS_LEGEND_INCHES, mw / aspect + 1.1
+
+
+def _wrapped_title(ax, title: str) -> None:
+    """Set a title wrapped to the width of the axes (12 pt: about 7 characters an inch)."""
+    if title:
+        import textwrap
+
+        fig = ax.figure
+        width = max(fig.get_figwidth() - 1.0 - _PATHS_LEGEND_INCHES, 3.0)
+        ax.set_title("\n".join(textwrap.wrap(title, width=max(int(7.0 * width), 20))))
 
 
 def _starts_goal(ax, starts, goal) -> None:
@@ -224,7 +246,7 @@ def plot_mode_paths(components, cells, paths, ranks, *, statuses=(), starts=(), 
         End status per trajectory; ends other than ``reached_goal`` are marked and labelled.
     starts, goal, path, title : as :func:`plot_paths`
     """
-    fig, (ax,) = new_figure(1, size=(8.8, 5.8), layout="constrained")
+    fig, (ax,) = new_figure(1, size=_paths_size(components), layout="constrained")
     draw_free_space(ax, components, cells)
     segs, cols = [], []
     for p, r in zip(paths, ranks):
@@ -249,8 +271,7 @@ def plot_mode_paths(components, cells, paths, ranks, *, statuses=(), starts=(), 
     _starts_goal(ax, starts, goal)
     modes = [Line2D([0], [0], color=c, lw=2, label=f"mode: {n}") for c, n in zip(MODE_COLORS, MODE_NAMES)]
     _outside_legend(ax, modes)
-    if title:
-        ax.set_title(title)
+    _wrapped_title(ax, title)
     save_png(fig, path)
 
 
@@ -282,11 +303,7 @@ def plot_savable_slices(vertices, outlet, slices: dict, *, path, title: str = ""
     panels = slices["panels"]
     heads = sorted({p["heading"] for p in panels}, key=[p["heading"] for p in panels].index)
     ncols = len(panels) // len(heads)
-    ext = np.ptp(v, axis=0)
-    aspect = float(np.clip(ext[0] / max(ext[1], 1e-300), 0.4, 2.0))  # subplots follow the cell's shape
-    w, h = max(2.1, 0.8 + 2.6 * aspect), 3.0
-    shrink = min(1.0, SLICES_MAX_INCHES / (w * ncols))  # bounded width: at most SLICES_MAX_INCHES
-    fig, axes = new_figure(ncols, nrows=len(heads), size=(w * shrink, h * shrink + 0.35), layout="constrained")
+    fig, axes = new_figure(ncols, nrows=len(heads), size=_slices_size(v, ncols, len(heads)), layout="constrained")
     gx, gy = np.asarray(slices["grid_x"]), np.asarray(slices["grid_y"])
     inside = np.asarray(slices["inside"], dtype=bool)
     vv = np.vstack([v, v[:1]])
@@ -330,10 +347,31 @@ def plot_savable_slices(vertices, outlet, slices: dict, *, path, title: str = ""
     if all(p["sos"] is None for p in panels):
         axes[0].text(0.02, 0.02, "SOS estimate not certified:\nno contour", transform=axes[0].transAxes,
                      fontsize=8, color="tab:red")
-    fw = fig.get_figwidth()
-    fig.legend(handles=_slice_legend(), loc="outside lower center", ncols=4 if fw >= 10 else (2 if fw >= 5.5 else 1),
+    fig.legend(handles=_slice_legend(), loc="outside lower center", ncols=_legend_columns(fig.get_figwidth()),
                fontsize=9)
     save_png(fig, path)
+
+
+def _legend_columns(width: float) -> int:
+    """Columns of the slice legend in a figure ``width`` inches wide."""
+    return 4 if width >= 10 else (2 if width >= 5.5 else 1)
+
+
+def _slices_size(v: np.ndarray, ncols: int, nrows: int) -> tuple[float, float]:
+    """Return the size (inches) of one subplot of the slice figure of the cell ``v`` ``(n, 2)``.
+
+    The map follows the cell's shape inside a 2.6 x 2.4 in box (smaller when ``ncols`` of them
+    would be wider than :data:`SLICES_MAX_INCHES`); around it, fixed room for the two-line
+    title, the ticks and labels, and a share of the suptitle and the legend (whose rows depend
+    on the figure's width).
+    """
+    ext = np.ptp(v, axis=0)
+    aspect = float(np.clip(ext[0] / max(ext[1], 1e-300), 0.1, 6.0))
+    map_w = min(2.6, 2.4 * aspect)
+    map_w = min(map_w, SLICES_MAX_INCHES / ncols - 0.75)  # bounded width
+    w = max(1.45, map_w + 0.75)
+    legend_rows = -(-len(_slice_legend()) // _legend_columns(w * ncols))
+    return w, map_w / aspect + 1.05 + (0.4 + 0.22 * legend_rows) / nrows
 
 
 #: The widest savable-slice figure, inches (pixels / 100).

@@ -173,10 +173,9 @@ def _progress(args, label: str, **kw):
 
     ``--quiet`` silences it everywhere.
     """
-    from verify.progress import Progress
+    from verify.progress import Progress, shown_for
 
-    shown = sys.stderr.isatty() or getattr(args, "verbose", 0) >= 1
-    return Progress(label, enabled=shown and not getattr(args, "quiet", False), **kw)
+    return Progress(label, enabled=shown_for(args), **kw)
 
 
 class _Phases:
@@ -582,7 +581,8 @@ def _dispatch(args) -> int:
         from verify.demo import run_demo
 
         with _output(args, args.out) as tmp:
-            rc = run_demo(out=tmp, K=args.K, shown=args.out)
+            rc = run_demo(out=tmp, K=args.K, shown=args.out,
+                          progress=lambda label, total: _progress(args, label, total=total))
         return rc
     if args.command == "simulate":
         return _cmd_simulate(args)

@@ -79,12 +79,23 @@ def _seeds(dep, per_cell: int = 3) -> np.ndarray:
     return np.concatenate(pts)
 
 
-def run_demo(*, out: Path, K: float = 20.0, shown: Path | None = None) -> int:
+def run_demo(*, out: Path, K: float = 20.0, shown: Path | None = None, progress=None) -> int:
     """Deploy the maze, simulate, write figures and ``summary.json`` to ``out``.
 
-    ``shown`` is the folder named in the printed lines (default ``out``; the CLI writes
-    into a temporary folder that becomes ``shown``).
+    Parameters
+    ----------
+    out : path-like, keyword-only
+        Folder of the figures and ``summary.json``.
+    K : float, keyword-only
+        Velocity-regulation gain of the dynamic runs.
+    shown : path-like, optional, keyword-only
+        The folder named in the printed lines (default ``out``; the CLI writes into a
+        temporary folder that becomes ``shown``).
+    progress : callable, optional, keyword-only
+        ``progress(label, total)`` makes the progress bar of each simulation (a
+        :class:`verify.progress.Progress` or alike; default ``Progress(label, total=total)``).
     """
+    bar_of = progress or (lambda label, total: Progress(label, total=total))
     out = Path(out)
     shown = out if shown is None else Path(shown)
     ex = maze()
@@ -98,16 +109,16 @@ def run_demo(*, out: Path, K: float = 20.0, shown: Path | None = None) -> int:
     plot_cell_levels(cell.vertices, *figure2_data(cell), outlet=cell.outlet, path=out / "fig2_cell_potential.png",
                      title="pentagon, outlet (3, 2.5)-(0, 2): pullback of the disk potential")
 
-    with Progress("kinematic", total=1) as bar:
+    with bar_of("kinematic", 1) as bar:
         kin = simulate(dep, ex.starts[:1], kind="unit", progress=bar.update)
     plot_paths(comps, polys, [kin.states[0]], starts=ex.starts[:1], goal=ex.goal,
                path=out / "fig3_kinematic.png", title="kinematic path (unit field)")
 
     vel = demo_initial_velocities(dep, ex.starts)
     seeds = _seeds(dep)
-    with Progress("integral curves", total=len(seeds)) as bar:
+    with bar_of("integral curves", len(seeds)) as bar:
         bg = simulate(dep, seeds, kind="unit", progress=bar.update)
-    with Progress("dynamic", total=len(ex.starts)) as bar:
+    with bar_of("dynamic", len(ex.starts)) as bar:
         dyn = simulate(dep, ex.starts, velocities=vel, dynamic=True, K=K, kind="unit", progress=bar.update)
     plot_paths(comps, polys, [s[:, :2] for s in dyn.states], starts=ex.starts, goal=ex.goal,
                background=[s for s in bg.states], path=out / "fig4_dynamic.png",

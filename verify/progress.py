@@ -9,7 +9,28 @@ from __future__ import annotations
 import sys
 import time
 
-__all__ = ["Progress"]
+__all__ = ["Progress", "shown_for"]
+
+
+def shown_for(args, stream=None) -> bool:
+    """Return whether a command's progress is shown: on a terminal, elsewhere only with ``-v``; never with ``-q``.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The parsed command line (``verbose``, ``quiet``; missing ones count as not given).
+    stream : file, optional
+        Where the progress goes (default ``sys.stderr``).
+
+    Examples
+    --------
+    >>> import argparse, io
+    >>> [shown_for(argparse.Namespace(verbose=v, quiet=q), io.StringIO()) for v, q in ((0, False), (1, False), (1, True))]
+    [False, True, False]
+    """
+    stream = sys.stderr if stream is None else stream
+    tty = bool(getattr(stream, "isatty", lambda: False)())
+    return (tty or getattr(args, "verbose", 0) >= 1) and not getattr(args, "quiet", False)
 
 
 class Progress:

@@ -42,7 +42,7 @@ def run(args, out) -> int:
     from potnav.errors import InputError
     from potnav.geometry import FreeSpace
     from potnav.scenario import read_scenarios, run_scenarios
-    from verify.progress import Progress
+    from verify.progress import Progress, shown_for
 
     if args.start or args.goal is not None or args.velocity:
         raise InputError("--scen gives the starts and goals: drop --goal/--start/--velocity")
@@ -52,7 +52,7 @@ def run(args, out) -> int:
     if args.scen_first is not None:
         scen = scen.head(args.scen_first)
     fs = FreeSpace.load(args.map, unknown=args.unknown, simplify=args.simplify, robot_radius=args.robot_radius)
-    with Progress("scenario goals", total=1, delay=2.0, enabled=not getattr(args, "quiet", False)) as bar:
+    with Progress("scenario goals", total=1, delay=2.0, enabled=shown_for(args)) as bar:
         res = run_scenarios(fs, scen, frame=args.scen_frame, K=args.K, kind=args.kind, dynamic=args.dynamic,
                             U_max=args.U_max, V_max=args.V_max, method=args.method, t_max=args.t_max,
                             progress=bar.update)

@@ -181,6 +181,7 @@ def run(args, *, output=None) -> int:
         output = contextlib.nullcontext
     from reports.fuzz import write_fuzz_report
     from verify.lemmas.claims import CLAIMS
+    from verify.progress import shown_for
 
     if args.list:
         for c in CLAIMS.values():
@@ -190,7 +191,7 @@ def run(args, *, output=None) -> int:
     try:
         with output(args.out) if args.out is not None else contextlib.nullcontext() as folder:
             report = fuzz(lemmas=args.lemma, examples=args.examples, seed=args.seed, cell_from=args.cell_from,
-                          mutant=args.mutant, shrink_calls=args.shrink_calls, quiet=getattr(args, "quiet", False))
+                          mutant=args.mutant, shrink_calls=args.shrink_calls, quiet=not shown_for(args))
             if folder is not None:
                 write_fuzz_report(report, folder)
     except PotnavError as exc:

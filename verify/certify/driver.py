@@ -28,6 +28,7 @@ import dataclasses
 import hashlib
 import json
 import logging
+from collections.abc import Mapping
 from concurrent.futures import Executor
 from pathlib import Path
 
@@ -222,7 +223,7 @@ def _write_slice_figures(spec, slice_data, doc: dict, out: Path, *, max_cells: i
 
 def _largest_K_min(r: CheckResult) -> float:
     """Return a per-cell result's proven ``K_min`` (0 when it has none): the worst cell of a gain check needs most."""
-    k = r.evidence.get("K_min") if isinstance(r.evidence, dict) else None
+    k = r.evidence.get("K_min") if isinstance(r.evidence, Mapping) else None  # results hold a read-only mapping
     return float(k) if isinstance(k, (int, float)) and k == k else 0.0
 
 
@@ -240,6 +241,10 @@ def _merge_cell_checks(per_cell: list[list[CheckResult]], *, stored_in: str = "c
     >>> r = _merge_cell_checks(rs)[0]
     >>> r.status.value, dict(r.evidence)
     ('falsified', {'stored_in': 'cells[i].checks', 'n_cells': 2, 'failing': [1], 'worst_cell': 1})
+    >>> gs = [[CheckResult("gain.orientation", "proven", "bb", f"K_min = {k}", {"K_min": k}, cells=(i,))]
+    ...       for i, k in enumerate((200.5, 1763.3, 9.0))]
+    >>> _merge_cell_checks(gs)[0].message  # the cell that needs the largest gain is the worst
+    'holds in every one of 3 cells; worst cell 1: K_min = 1763.3'
     """
     rank = {"falsified": 0, "failed": 1, "unknown": 2, "estimated": 3, "proven": 4}
     merged = []

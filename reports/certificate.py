@@ -142,7 +142,7 @@ def _outlet(cell: dict, goal_cell) -> str:
 def _header_rows(doc: dict, v: dict) -> list[tuple]:
     inp = doc["inputs"]
     lim = v["limits"]
-    rows = [("input", f"{inp['path']} ({inp['kind']})"), ("input sha256", inp["sha256"]),
+    rows = [("input", f"{inp['path']}: {inp['kind']}"), ("input sha256", inp["sha256"]),
             ("goal", point(inp.get("goal"))), ("goal cell", num(doc.get("goal_cell"))),
             ("cells", str(len(doc["cells"]))),
             ("K (velocity-regulation gain)", "not recorded in the certificate" if v["K"] is None else num(v["K"])),

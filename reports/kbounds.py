@@ -20,7 +20,7 @@ from reports.blocks import to_markdown
 from reports.cellmap import centroids, draw_cells, label_axes, padded, px_per_unit
 from reports.figures import new_figure, save_png
 from reports.io import atomic_write_text
-from reports.text import md_table, num
+from reports.text import md_table, num, plural
 from reports.tiles import draw_overview, draw_tiles, tile_grid, tile_links
 from reports.verdict import verdict, verdict_lines
 
@@ -321,7 +321,8 @@ def _maps_markdown(gain_maps, n_gain: int) -> str:
     md += ("Heat maps of the pointwise required gain (the largest A/B over the orientation and speed "
            "ranges at each grid point: a sampled estimate, below K_min), with the falsifier's worst state "
            "(dot and velocity arrow)")
-    md += f"; the {len(gain_maps)} cells with the largest K_min of {n_gain}.\n\n" if len(gain_maps) < n_gain else ".\n\n"
+    md += (f"; the {plural(len(gain_maps), 'cell')} with the largest K_min of {n_gain}.\n\n"
+           if len(gain_maps) < n_gain else ".\n\n")
     return md + "".join(f"![cell {m['cell']}](gain_map_c{m['cell']}.png)\n" for m in gain_maps)
 
 

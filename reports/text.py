@@ -23,6 +23,7 @@ __all__ = [
     "md_table",
     "num",
     "pct",
+    "plural",
     "point",
     "worst_status",
 ]
@@ -65,6 +66,28 @@ def num(x, unit: str = "", *, digits: int = 4) -> str:
         xf = float(x)
         s = format(xf, f".{digits}g") if math.isfinite(xf) else str(xf)
     return f"{s} {unit}" if unit else s
+
+
+def plural(n: int, noun: str, *, every: bool = False) -> str:
+    """Return ``n noun`` with the noun's plural when ``n != 1`` (``every``: "all n nouns" / "the one noun").
+
+    Parameters
+    ----------
+    n : int
+        How many.
+    noun : str
+        Singular; its plural adds an ``s``.
+    every : bool, keyword-only
+        Say "all" (or "the one").
+
+    Examples
+    --------
+    >>> plural(1, "cell"), plural(3, "cell"), plural(1, "cell", every=True), plural(2, "cell", every=True)
+    ('1 cell', '3 cells', 'the one cell', 'all 2 cells')
+    """
+    if every:
+        return f"the one {noun}" if n == 1 else f"all {n} {noun}s"
+    return f"{n} {noun}" + ("" if n == 1 else "s")
 
 
 def pct(x) -> str:

@@ -22,7 +22,7 @@ Notation
 
 from __future__ import annotations
 
-from reports.text import STATUS_RANK, num, worst_status
+from reports.text import STATUS_RANK, num, plural, worst_status
 
 __all__ = ["cell_status", "gain_verdict", "verdict", "verdict_lines"]
 
@@ -163,14 +163,16 @@ def _headline(v: dict) -> str:
     if g is not None:
         K = "K not recorded" if g["K"] is None else f"K = {num(g['K'])}"
         if g["verdict"] == "insufficient":
-            bits.append(f"{K} is insufficient in {len(g['insufficient'])} of {g['cells']} cells "
+            bits.append(f"{K} is insufficient in {len(g['insufficient'])} of {plural(g['cells'], 'cell')} "
                         f"(largest K_min = {num(g['K_min_max'])} in cell {g['cell']})")
         elif g["verdict"] == "sufficient":
-            bits.append(f"{K} > K_min in all {g['cells']} cells (largest {num(g['K_min_max'])}, cell {g['cell']})")
+            bits.append(f"{K} > K_min in {plural(g['cells'], 'cell', every=True)} (largest {num(g['K_min_max'])}, "
+                        f"cell {g['cell']})")
         else:
-            bits.append(f"{K}: sufficiency unknown in {len(g['unknown'])} of {g['cells']} cells")
-    head = {"proven": f"YES, proven in all {n} cells", "estimated": f"YES, but only estimated ({n} cells)",
-            "unknown": f"NOT DECIDED ({n} cells)", "no": f"NO ({n} cells)"}[v["answer"]]
+            bits.append(f"{K}: sufficiency unknown in {len(g['unknown'])} of {plural(g['cells'], 'cell')}")
+    cells = plural(n, "cell")
+    head = {"proven": f"YES, proven in {plural(n, 'cell', every=True)}", "estimated": f"YES, but only estimated ({cells})",
+            "unknown": f"NOT DECIDED ({cells})", "no": f"NO ({cells})"}[v["answer"]]
     return head + (": " + "; ".join(bits) if bits else "")
 
 
@@ -242,7 +244,7 @@ def verdict_lines(v: dict) -> list[str]:
     >>> v = verdict({"summary": {"holds": True}, "checks": [],
     ...              "cells": [{"id": 0, "checks": [{"name": "a", "status": "proven"}]}]}, K=20.0)
     >>> verdict_lines(v)[0]
-    'Verdict: YES, proven in all 1 cells.'
+    'Verdict: YES, proven in the one cell.'
     """
     lines = [f"Verdict: {v['headline']}."]
     K = "not recorded" if v["K"] is None else num(v["K"])

@@ -98,7 +98,7 @@ def test_all_proven_is_a_plain_yes():
     doc = {"summary": {"holds": True}, "checks": [{"name": "g", "status": "proven", "cells": []}],
            "cells": [{"id": 0, "checks": [{"name": "a", "status": "proven"}]}]}
     v = verdict(doc, K=20.0, field_kind="unit")
-    assert v["answer"] == "proven" and v["exit_code"] == 0 and v["headline"] == "YES, proven in all 1 cells"
+    assert v["answer"] == "proven" and v["exit_code"] == 0 and v["headline"] == "YES, proven in the one cell"
 
 
 def test_the_verdict_is_plain_data_and_leaves_the_document_alone():

@@ -249,7 +249,7 @@ def id_need_px(ids, *, fontsize: float = 10.0, min_px: float = ID_MIN_PX, dpi: f
 
 
 def draw_ids(ax, C, areas, ids, *, fontsize: float = 10.0, min_px: float = ID_MIN_PX, max_ids: int = ID_MAX,
-             color="k") -> int:
+             color="k", dark=None) -> int:
     """Write cell ids at the centroids ``C`` of the cells large enough to hold them; return how many.
 
     A cell holds its id when ``sqrt(area)`` spans at least ``min_px`` pixels and the id's width;
@@ -273,6 +273,8 @@ def draw_ids(ax, C, areas, ids, *, fontsize: float = 10.0, min_px: float = ID_MI
         At most this many ids.
     color : matplotlib colour, keyword-only
         Of the glyphs.
+    dark : array_like (m,) of bool, optional, keyword-only
+        Cells with a dark fill: their ids are white on a black halo.
     """
     from matplotlib.collections import PathCollection
     from matplotlib.transforms import Affine2D
@@ -288,9 +290,13 @@ def draw_ids(ax, C, areas, ids, *, fontsize: float = 10.0, min_px: float = ID_MI
         return 0
     paths = id_paths(ids[ok], fontsize=fontsize)
     pts = Affine2D().scale(ax.figure.dpi / 72.0)
-    for fc, ec, lw, z in (("white", "white", 2.4, 6.0), (color, "none", 0.0, 6.1)):
-        pc = PathCollection(paths, offsets=np.asarray(C, float)[ok], offset_transform=ax.transData,
-                            facecolors=fc, edgecolors=ec, linewidths=lw, zorder=z)
-        pc.set_transform(pts)
-        ax.add_collection(pc, autolim=False)
+    on_dark = np.zeros(len(ok), bool) if dark is None else np.asarray(dark, bool)[ok]
+    for group, halo, glyph in ((~on_dark, "white", color), (on_dark, "black", "white")):
+        if not group.any():
+            continue
+        for fc, ec, lw, z in ((halo, halo, 2.4, 6.0), (glyph, "none", 0.0, 6.1)):
+            pc = PathCollection([paths[k] for k in np.flatnonzero(group)], offsets=np.asarray(C, float)[ok[group]],
+                                offset_transform=ax.transData, facecolors=fc, edgecolors=ec, linewidths=lw, zorder=z)
+            pc.set_transform(pts)
+            ax.add_collection(pc, autolim=False)
     return len(ok)

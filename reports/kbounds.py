@@ -211,6 +211,10 @@ def _kmin_draw(doc: dict, P, A, *, K: float | None):
     norm = LogNorm(vmin=float(k[ok].min()), vmax=max(float(k[ok].max()), float(k[ok].min()) * 1.0001)) \
         if ok.any() else None
     bad = ok & (k >= K) if K is not None else np.zeros(len(k), bool)
+    dark = np.zeros(len(k), bool)
+    if norm is not None:  # luminance of the fill: white ids on the dark end of the map
+        rgb = cmap(norm(np.where(ok, k, 1.0)))[:, :3]
+        dark = ok & (rgb @ np.array([0.299, 0.587, 0.114]) < 0.45)
     handles = [Patch(facecolor="white", edgecolor="0.3", hatch="//", label="not covered")]
     if bad.any():
         handles.append(Patch(facecolor="none", edgecolor="tab:red", lw=2, label=f"K = {num(K)} <= K_min"))
@@ -225,7 +229,7 @@ def _kmin_draw(doc: dict, P, A, *, K: float | None):
         if len(none):
             draw_cells(ax, P[none], facecolors="white", edgecolor="0.3", lw=0.5, hatch="//")
         cbar = None if norm is None else (mpl.cm.ScalarMappable(norm=norm, cmap=cmap), "K_min (log scale)")
-        return handles, {"loc": "outside lower center", "ncols": len(handles)}, cbar
+        return handles, {"loc": "outside lower center", "ncols": len(handles)}, cbar, dark
 
     return draw
 

@@ -221,7 +221,8 @@ def draw_overview(P, C, A, ids, draw, *, path, title: str, extra_width: float, g
     draw : callable
         ``draw(ax, sel)`` draws the layers of the cells ``sel`` ``(k,)`` (ids excepted) and
         returns ``(handles, legend_kw, colorbar)``: the legend entries, keywords of the legend
-        and ``None`` or ``(mappable, label)``.
+        and ``None`` or ``(mappable, label)``; or ``(handles, legend_kw, colorbar, dark)``
+        with ``dark`` ``(m,)`` bool over all cells: those filled dark get white ids.
     path : path-like, keyword-only
         PNG output.
     title : str, keyword-only
@@ -285,9 +286,9 @@ def _finish(ax, draw, sel, C, A, ids, *, title, facecolor, path: Path, own=None,
     """Draw the layers, the ids, the legend and colour bar and the title of one figure, and save it."""
     label_axes(ax)
     ax.set_facecolor(facecolor)
-    handles, legend_kw, cbar = draw(ax, sel)
+    handles, legend_kw, cbar, *dark = draw(ax, sel)
     own = sel if own is None else own
-    shown = draw_ids(ax, C[own], A[own], np.asarray(ids)[own])
+    shown = draw_ids(ax, C[own], A[own], np.asarray(ids)[own], dark=np.asarray(dark[0])[own] if dark else None)
     if grid is not None:
         _outline_tiles(ax, grid)
     note = "" if shown == len(own) else f" ({shown} of {len(own)} ids shown" + (

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from potnav.examples import grid_maze
-from reports.cellmap import centroids, id_need_px, padded, px_per_unit
+from reports.cellmap import centroids, draw_ids, id_need_px, padded, px_per_unit
 from reports.certificate import TILE_STEM, map_tiles, render_all, render_html, render_markdown
 from reports.kbounds import KMIN_TILE_STEM, render_kbounds
 from reports.tiles import TILE_DIR, TILE_MAX, TILE_PX, TileGrid, draw_tiles, tile_grid
@@ -123,3 +123,19 @@ def test_tiles_are_capped_and_skip_empty_parts_of_the_map():
     assert grid is not None and grid.rows * grid.cols <= 12
     assert len(grid.tiles) < grid.rows * grid.cols  # the gap between the blocks
     assert sum(len(t.own) for t in grid.tiles) == len(sq)
+
+
+def test_ids_on_dark_cells_are_white_on_a_black_halo():
+    from matplotlib.collections import PathCollection
+    from matplotlib.colors import to_hex
+
+    from reports.figures import new_figure
+
+    fig, (ax,) = new_figure(1, size=(4, 4))
+    ax.set_xlim(0, 2)
+    ax.set_ylim(0, 1)
+    C, A = np.array([[0.5, 0.5], [1.5, 0.5]]), np.array([1.0, 1.0])
+    assert draw_ids(ax, C, A, [0, 1], dark=[False, True]) == 2
+    glyphs = {to_hex(pc.get_facecolor()[0]): pc.get_offsets().tolist() for pc in ax.collections
+              if isinstance(pc, PathCollection) and pc.get_zorder() > 6.05}
+    assert glyphs == {"#000000": [[0.5, 0.5]], "#ffffff": [[1.5, 0.5]]}

@@ -121,7 +121,10 @@ def plot_cell_levels(vertices, grid_x, grid_y, gamma, disk_x, disk_y, gamma_d, *
     o = [v[outlet], v[(outlet + 1) % len(v)]]
     a0.plot([o[0][0], o[1][0]], [o[0][1], o[1][1]], "-", color="tab:red", lw=3, label="outlet")
     a0.legend(loc="best", fontsize=8)
-    a0.margins(0.06)
+    lo, hi = v.min(axis=0), v.max(axis=0)
+    pad = 0.06 * float((hi - lo).max())  # explicit: the contours' sticky edges would hide the cell's outline
+    a0.set_xlim(lo[0] - pad, hi[0] + pad)
+    a0.set_ylim(lo[1] - pad, hi[1] + pad)
     a0.set_aspect("equal")
     a0.set_title(r"$\gamma_d\circ\varphi$ on the cell")
     a0.set_xlabel("x (m)")

@@ -369,3 +369,34 @@ def test_scenario_batch_json(capsys):
                  "--json", "-q"]) == 0
     doc = json.loads(capsys.readouterr().out)
     assert doc["summary"]["problems"] == doc["summary"]["reached"] == 2 and doc["scen"].endswith("arena.scen")
+
+
+def test_per_cell_progress_advances_as_cells_end_whatever_their_order(tmp_path):
+    """A slow first cell does not hold back the count of the others (the results stay in cell order)."""
+    import threading
+    from concurrent.futures import Executor, ThreadPoolExecutor
+
+    from verify.certify import certify
+
+    class FirstCellLast(Executor):
+        def __init__(self):
+            self.pool, self.release, self.n = ThreadPoolExecutor(2), threading.Event(), 0
+
+        def submit(self, fn, /, *args, **kwargs):
+            self.n += 1
+            if self.n == 1:  # cell 0 ends only once the others are counted (or after 60 s)
+                return self.pool.submit(lambda: (self.release.wait(60), fn(*args, **kwargs))[1])
+            return self.pool.submit(fn, *args, **kwargs)
+
+    p = tmp_path / "room.wkt"
+    p.write_text("POLYGON ((0 0, 4 0, 4 1, 2 1, 2 3, 0 3, 0 0))\n")
+    ex, seen = FirstCellLast(), []
+
+    def progress(done, total):
+        seen.append((done, total, ex.release.is_set()))
+        if done == total - 1:
+            ex.release.set()
+
+    doc = certify(p, goal=(3.5, 0.5), executor=ex, fields=False, progress=progress)
+    assert seen == [(1, 2, False), (2, 2, True)]
+    assert [c["id"] for c in doc["cells"]] == [0, 1]

@@ -29,7 +29,7 @@ import hashlib
 import json
 import logging
 from collections.abc import Mapping
-from concurrent.futures import Executor
+from concurrent.futures import Executor, as_completed
 from pathlib import Path
 
 import numpy as np
@@ -152,9 +152,14 @@ def _run_cells(spec, executor: Executor, progress=None, limits=None, gain=None, 
             i, limits=limits, gain=gain, kind=kind, fields=fields, slices=slices, edecay=edecay, K=K))
         for i, (c, o) in enumerate(zip(spec.cells, spec.outlet))
     ]
+    results: list = [None] * len(futures)
+    index = {f: i for i, f in enumerate(futures)}
+    for done, f in enumerate(as_completed(futures)):  # progress as cells end, results kept in cell order
+        results[index[f]] = f.result()
+        if progress is not None:
+            progress(done + 1, len(futures))
     checks, entries, slice_data = [], [], []
-    for i, f in enumerate(futures):
-        res = f.result()
+    for i, res in enumerate(results):
         cs = [CheckResult(d["name"], d["status"], d["method"], d["message"], d["evidence"], cells=(i,))
               for d in res["checks"]]
         g = res.get("gain")
@@ -165,8 +170,6 @@ def _run_cells(spec, executor: Executor, progress=None, limits=None, gain=None, 
         checks.append(cs)
         entries.append(res["entry"])
         slice_data.append(res.get("slices"))
-        if progress is not None:
-            progress(i + 1, len(futures))
     return checks, entries, slice_data
 
 

@@ -380,23 +380,29 @@ def test_per_cell_progress_advances_as_cells_end_whatever_their_order(tmp_path):
 
     class FirstCellLast(Executor):
         def __init__(self):
-            self.pool, self.release, self.n = ThreadPoolExecutor(2), threading.Event(), 0
+            self.pool, self.release, self.first_done, self.n = ThreadPoolExecutor(2), threading.Event(), False, 0
 
         def submit(self, fn, /, *args, **kwargs):
             self.n += 1
-            if self.n == 1:  # cell 0 ends only once the others are counted (or after 60 s)
-                return self.pool.submit(lambda: (self.release.wait(60), fn(*args, **kwargs))[1])
+            if self.n == 1:  # cell 0 ends only once the others are counted (or after 20 s)
+                return self.pool.submit(self._first, fn, *args, **kwargs)
             return self.pool.submit(fn, *args, **kwargs)
+
+        def _first(self, fn, *args, **kwargs):
+            self.release.wait(20)
+            out = fn(*args, **kwargs)
+            self.first_done = True
+            return out
 
     p = tmp_path / "room.wkt"
     p.write_text("POLYGON ((0 0, 4 0, 4 1, 2 1, 2 3, 0 3, 0 0))\n")
     ex, seen = FirstCellLast(), []
 
     def progress(done, total):
-        seen.append((done, total, ex.release.is_set()))
+        seen.append((done, total, ex.first_done))
         if done == total - 1:
             ex.release.set()
 
     doc = certify(p, goal=(3.5, 0.5), executor=ex, fields=False, progress=progress)
-    assert seen == [(1, 2, False), (2, 2, True)]
+    assert seen == [(1, 2, False), (2, 2, True)]  # cell 1 counted while cell 0 still ran
     assert [c["id"] for c in doc["cells"]] == [0, 1]

@@ -94,12 +94,14 @@ def _best_scale(W: float, H: float, *, tile_px, max_tiles: int) -> float:
 
 def tile_grid(P: np.ndarray, C: np.ndarray, A: np.ndarray, ids, *, extra_width: float = 0.0,
               fontsize: float = 10.0, min_px: float = ID_MIN_PX, tile_px=TILE_PX,
-              max_tiles: int = TILE_MAX) -> TileGrid | None:
+              max_tiles: int = TILE_MAX, min_named: float = 0.5) -> TileGrid | None:
     """Return the tiles on which more ids are legible than on the overview, or ``None``.
 
     The scale is the one at which every id holds in its cell, lowered until the map needs at
     most ``max_tiles`` tiles of at most ``tile_px`` pixels.  A tile keeps the cells whose
-    bounding box meets it (drawn, clipped) and names those whose centroid lies in it.
+    bounding box meets it (drawn, clipped) and names those whose centroid lies in it.  No
+    tiles when, at that scale, fewer than ``min_named`` of the ids would be legible (a map
+    too large for ``max_tiles``: tens of drawings for a few ids are not worth their time).
 
     Parameters
     ----------
@@ -114,6 +116,8 @@ def tile_grid(P: np.ndarray, C: np.ndarray, A: np.ndarray, ids, *, extra_width: 
     tile_px : (float, float), keyword-only
         Largest map area of a tile, pixels.
     max_tiles : int, keyword-only
+    min_named : float, keyword-only
+        Smallest fraction of the ids the tiles must name legibly.
 
     Examples
     --------
@@ -135,8 +139,9 @@ def tile_grid(P: np.ndarray, C: np.ndarray, A: np.ndarray, ids, *, extra_width: 
     root = np.sqrt(np.maximum(np.asarray(A, float), 1e-300))
     need = id_need_px(ids, fontsize=fontsize, min_px=min_px, dpi=_DPI) / root  # pixels per unit per cell
     s = min(1.01 * float(need.max()), _best_scale(W, H, tile_px=tile_px, max_tiles=max_tiles))  # 1 %: roundoff
-    if np.sum(need <= s) <= np.sum(need <= overview_scale(P, extra_width=extra_width)):
-        return None  # the tiles would show no id more than the overview
+    legible = int(np.sum(need <= s))
+    if legible <= np.sum(need <= overview_scale(P, extra_width=extra_width)) or legible < min_named * len(ids):
+        return None  # the tiles would show no id more than the overview, or too few
     cols, rows = math.ceil(W * s / tile_px[0] - 1e-9), math.ceil(H * s / tile_px[1] - 1e-9)
     size = np.array([W / cols, H / rows])
     bmin, bmax = P.min(axis=1), P.max(axis=1)

@@ -53,9 +53,14 @@ def test_a_5000_cell_map_gets_tiles_that_name_every_cell_once_legibly():
         assert set(t.own.tolist()) <= set(t.cells.tolist())
 
 
-def test_no_tiles_where_the_overview_names_every_cell():
+def test_no_tiles_where_the_overview_names_every_cell_or_the_tiles_would_name_few():
     assert map_tiles(_maze_doc(40)) is None
     assert map_tiles({"cells": []}) is None
+    P, C, A, ids = _layout(BIG)
+    assert tile_grid(P, C, A, ids, max_tiles=TILE_MAX) is not None
+    few = tile_grid(P, C, A, ids, max_tiles=12, min_named=0.0)  # 12 tiles: the scale too small for most ids
+    assert few is not None and np.mean(few.scale * np.sqrt(A) >= id_need_px(ids)) < 0.5
+    assert tile_grid(P, C, A, ids, max_tiles=12) is None
 
 
 def test_a_tile_is_drawn_at_its_scale_and_fits_a_laptop_screen(tmp_path):
@@ -119,7 +124,7 @@ def test_tiles_are_capped_and_skip_empty_parts_of_the_map():
           for dx in (0, 300) for i in range(30) for j in range(30)]
     P = padded(sq)
     C, A = centroids(P)
-    grid = tile_grid(P, C, A, np.arange(len(sq)), max_tiles=12)
+    grid = tile_grid(P, C, A, np.arange(len(sq)), max_tiles=12, min_named=0.0)
     assert grid is not None and grid.rows * grid.cols <= 12
     assert len(grid.tiles) < grid.rows * grid.cols  # the gap between the blocks
     assert sum(len(t.own) for t in grid.tiles) == len(sq)

@@ -17,10 +17,11 @@ Notation
 from __future__ import annotations
 
 import html
+import re
 
 from reports.text import html_table, md_table
 
-__all__ = ["PAGE_CSS", "to_html", "to_markdown"]
+__all__ = ["PAGE_CSS", "markdown_blocks", "to_html", "to_markdown"]
 
 #: Images never wider than the page; wide tables scroll inside their box.
 PAGE_CSS = ("body{font-family:sans-serif;max-width:80em;margin:auto;padding:0 1em;line-height:1.35}"
@@ -113,3 +114,80 @@ def to_html(blocks, *, title: str) -> str:
             "<meta name='viewport' content='width=device-width, initial-scale=1'>"
             f"<title>{e(title)}</title><style>{PAGE_CSS}</style></head><body>\n"
             + "\n".join(body) + "\n</body></html>\n")
+
+
+_LINK = re.compile(r"^\[(.*)\]\(([^()\s]+)\)$")
+_IMG = re.compile(r"^!\[(.*)\]\(([^()\s]+)\)$")
+
+
+def _md_cells(line: str) -> list:
+    """Return the cells of a Markdown table row: split on unescaped ``|``, unescaped, links as ``(href, text)``."""
+    cells = [c.strip().replace("\\|", "|") for c in re.split(r"(?<!\\)\|", line.strip())[1:-1]]
+    return [(m.group(2), m.group(1).replace("\\[", "[").replace("\\]", "]")) if (m := _LINK.match(c)) else c
+            for c in cells]
+
+
+def _md_table(lines: list[str]) -> tuple:
+    head = tuple(_md_cells(lines[0]))
+    rows = [_md_cells(x) for x in lines[2:]]
+    if any(isinstance(x, tuple) for r in rows for x in r):
+        return ("linktable", head, rows)
+    return ("table", head, rows, tuple(i for i, h in enumerate(head) if h == "status"))
+
+
+def markdown_blocks(md: str) -> list[tuple]:
+    r"""Return the blocks of Markdown written by :func:`to_markdown` or alike (the kbounds report), for :func:`to_html`.
+
+    Headings, bold paragraphs, tables (a column named ``status`` coloured), images, list items
+    (links, or paragraphs) and paragraphs (consecutive lines joined).
+
+    Parameters
+    ----------
+    md : str
+        The Markdown.
+
+    Examples
+    --------
+    >>> markdown_blocks("# T\n\n**yes**\n\n| a | status |\n| --- | --- |\n| 1 \\| 2 | proven |\n\n![f](f.png)\n")
+    [('h1', 'T'), ('strong', 'yes'), ('table', ('a', 'status'), [['1 | 2', 'proven']], (1,)), ('img', 'f.png', 'f')]
+    """
+    out: list[tuple] = []
+    lines = md.split("\n")
+    k = 0
+    while k < len(lines):
+        line = lines[k].rstrip()
+        if not line:
+            k += 1
+        elif line.startswith("|"):
+            j = k
+            while j < len(lines) and lines[j].startswith("|"):
+                j += 1
+            out.append(_md_table(lines[k:j]))
+            k = j
+        else:
+            out.append(_md_line(line, out))
+            k += 1
+    return [b for b in out if b is not None]
+
+
+def _md_line(line: str, out: list) -> tuple | None:
+    """Return one line that is not a table row as a block (``None`` when it continues the paragraph before it)."""
+    heading = re.match(r"^(#{1,3}) (.*)$", line)
+    if heading:
+        return (f"h{len(heading.group(1))}", heading.group(2))
+    if line.startswith("**") and line.endswith("**") and len(line) > 4:
+        return ("strong", line[2:-2])
+    if (m := _IMG.match(line)):
+        return ("img", m.group(2), m.group(1))
+    if line.startswith("- "):
+        m = _LINK.match(line[2:])
+        if m:
+            if out and out[-1][0] == "links":
+                out[-1][1].append((m.group(2), m.group(1)))
+                return None
+            return ("links", [(m.group(2), m.group(1))])
+        return ("p", line[2:])
+    if out and out[-1][0] == "p" and not line.startswith(("Method:", "Not covered")):
+        out[-1] = ("p", out[-1][1] + " " + line)
+        return None
+    return ("p", line)

@@ -16,7 +16,7 @@ from pathlib import Path
 import numpy as np
 from matplotlib.colors import LogNorm
 
-from reports.blocks import to_markdown
+from reports.blocks import markdown_blocks, to_html, to_markdown
 from reports.cellmap import centroids, draw_cells, label_axes, padded, px_per_unit
 from reports.figures import new_figure, save_png
 from reports.io import atomic_write_text
@@ -344,7 +344,7 @@ def _curves_markdown(curves) -> str:
 
 def render_kbounds(doc: dict, out: Path, *, gain_maps=(), curves=(), K: float | None = None,
                    field_kind: str | None = None, figures: bool = True, progress=None) -> list[Path]:
-    """Write ``kbounds.md`` (verdict first) and, with ``figures``, its figures into ``out``.
+    """Write ``kbounds.md`` and ``kbounds.html`` (the same content, verdict first) and, with ``figures``, its figures.
 
     The figures: ``kmin_cells.png``, one heat map ``gain_map_c{cell}.png`` per entry of
     ``gain_maps`` (dicts with ``cell, vertices, x, y, K, worst, title``), one curve figure
@@ -384,7 +384,9 @@ def render_kbounds(doc: dict, out: Path, *, gain_maps=(), curves=(), K: float | 
     if not figures:
         md = "\n".join(line for line in md.split("\n") if not line.startswith("!["))
         jobs = []
-    paths = [atomic_write_text(out / "kbounds.md", md)]
+    paths = [atomic_write_text(out / "kbounds.md", md),
+             atomic_write_text(out / "kbounds.html", to_html(markdown_blocks(md),
+                                                               title=f"Minimum gain K per cell: {doc['inputs']['path']}"))]
     for k, (name, draw) in enumerate(jobs):
         written = draw(out / name)
         paths += written if isinstance(written, list) else [out / name]

@@ -120,7 +120,8 @@ def test_without_figures_nothing_is_drawn_or_linked(tmp_path):
     assert not any((tmp_path / n).exists() for n in RENDERED_FIGURES)
     assert ".png" not in (tmp_path / "report.md").read_text()
     paths = render_kbounds(room, tmp_path, K=20.0, figures=False)
-    assert [p.name for p in paths] == ["kbounds.md"] and "![" not in paths[0].read_text()
+    assert [p.name for p in paths] == ["kbounds.md", "kbounds.html"] and "![" not in paths[0].read_text()
+    assert "<img" not in paths[1].read_text()
 
 
 def test_progress_names_every_figure_as_it_goes(tmp_path):
@@ -139,6 +140,21 @@ def test_kbounds_opens_with_the_verdict():
     assert [r[5] for r in gain[2:]] == ["insufficient", "insufficient"]
     assert "computed on the gradient field inside a unit-field certificate" in md
     check_markdown(md)
+
+
+def test_kbounds_html_has_everything_the_markdown_has(tmp_path):
+    render_kbounds(room, tmp_path, K=20.0)
+    md, page = (tmp_path / "kbounds.md").read_text(), (tmp_path / "kbounds.html").read_text()
+    md_tables = tables(md)
+    html_tables = re.findall(r"<table>(.*?)</table>", page, re.DOTALL)
+    assert len(html_tables) == len(md_tables) >= 2
+    for t, h in zip(md_tables, html_tables):
+        assert h.count("<tr>") == len(t) - 1  # the separator row is Markdown's only
+        assert len(re.findall(r"<t[dh][ >]", h)) == sum(len(r) for r in t) - len(t[1])
+    assert page.count("<td style='background:") >= 2  # the status column coloured
+    imgs = re.findall(r"\]\(([^)]+\.png)\)", md)
+    assert imgs and all(f"<img src='{i}'" in page for i in imgs)
+    assert "<b>Verdict: NO" in page and "| ---" not in page and "![" not in page  # no Markdown left over
 
 
 def test_every_image_is_scaled_and_of_bounded_width(tmp_path):

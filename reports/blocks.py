@@ -139,7 +139,7 @@ def markdown_blocks(md: str) -> list[tuple]:
     r"""Return the blocks of Markdown written by :func:`to_markdown` or alike (the kbounds report), for :func:`to_html`.
 
     Headings, bold paragraphs, tables (a column named ``status`` coloured), images, list items
-    (links, or paragraphs) and paragraphs (consecutive lines joined).
+    (links, or paragraphs) and paragraphs (consecutive lines joined; a blank line ends one).
 
     Parameters
     ----------
@@ -150,13 +150,16 @@ def markdown_blocks(md: str) -> list[tuple]:
     --------
     >>> markdown_blocks("# T\n\n**yes**\n\n| a | status |\n| --- | --- |\n| 1 \\| 2 | proven |\n\n![f](f.png)\n")
     [('h1', 'T'), ('strong', 'yes'), ('table', ('a', 'status'), [['1 | 2', 'proven']], (1,)), ('img', 'f.png', 'f')]
+    >>> markdown_blocks("one\ntwo\n\nthree")
+    [('p', 'one two'), ('p', 'three')]
     """
     out: list[tuple] = []
     lines = md.split("\n")
     k = 0
     while k < len(lines):
         line = lines[k].rstrip()
-        if not line:
+        if not line:  # a paragraph ends here
+            out.append(("sep",))
             k += 1
         elif line.startswith("|"):
             j = k
@@ -167,7 +170,7 @@ def markdown_blocks(md: str) -> list[tuple]:
         else:
             out.append(_md_line(line, out))
             k += 1
-    return [b for b in out if b is not None]
+    return [b for b in out if b is not None and b[0] != "sep"]
 
 
 def _md_line(line: str, out: list) -> tuple | None:
@@ -187,7 +190,7 @@ def _md_line(line: str, out: list) -> tuple | None:
                 return None
             return ("links", [(m.group(2), m.group(1))])
         return ("p", line[2:])
-    if out and out[-1][0] == "p" and not line.startswith(("Method:", "Not covered")):
+    if out and out[-1][0] == "p":
         out[-1] = ("p", out[-1][1] + " " + line)
         return None
     return ("p", line)

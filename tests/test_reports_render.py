@@ -155,6 +155,8 @@ def test_kbounds_html_has_everything_the_markdown_has(tmp_path):
     imgs = re.findall(r"\]\(([^)]+\.png)\)", md)
     assert imgs and all(f"<img src='{i}'" in page for i in imgs)
     assert "<b>Verdict: NO" in page and "| ---" not in page and "![" not in page  # no Markdown left over
+    paragraphs = [b for b in md.split("\n\n") if b and b[0] not in "#|!*-"]
+    assert len(re.findall(r"<p>", page)) == len(paragraphs)  # a blank line ends a paragraph
 
 
 def test_every_image_is_scaled_and_of_bounded_width(tmp_path):

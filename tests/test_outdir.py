@@ -19,7 +19,9 @@ from verify.outdir import MANIFEST, check_output_folder, is_output_folder, outpu
 
 REPO = Path(__file__).resolve().parents[1]
 SQUARE = "POLYGON ((0 0, 2 0, 2 1, 0 1, 0 0))\n"
-PROGRESS = re.compile(r"^[\w .-]+: \d+/\d+ \([\d.]+ s\)$")
+PROGRESS = re.compile(r"^[\w .-]+: \d+/\d+ \([\d.]+ s(, ETA \d+ s)?\)$")
+#: With -v (progress off a terminal) the INFO log lines come too.
+LOG = re.compile(r"^(INFO|DEBUG) [\w.]+: ")
 
 
 def _tree(root: Path) -> dict:
@@ -174,8 +176,8 @@ def _interrupt_when(argv, cwd, ready) -> tuple[int, list[str]]:
 
 
 @pytest.mark.parametrize("argv, ready", [
-    (["demo", "--out", "X"], lambda line: line.startswith("kinematic")),  # in the simulations
-    (["certify", "--example", "--out", "X"], lambda line: line.startswith("per-cell checks: 11/11")),  # the reports
+    (["-v", "demo", "--out", "X"], lambda line: line.startswith("kinematic")),  # in the simulations
+    (["-v", "certify", "--example", "--out", "X"], lambda line: line.startswith("per-cell checks: 11/11")),  # reports
 ], ids=["demo", "certify"])
 def test_sigint_is_one_line_exit_130_and_leaves_the_old_run(tmp_path, argv, ready):
     old = _old_run(tmp_path / "X")
@@ -183,7 +185,7 @@ def test_sigint_is_one_line_exit_130_and_leaves_the_old_run(tmp_path, argv, read
     text = "\n".join(lines)
     assert rc == 130, text
     assert "Traceback" not in text + out
-    assert [line for line in lines if not PROGRESS.match(line)] == ["potnav: interrupted"], text
+    assert [line for line in lines if not PROGRESS.match(line) and not LOG.match(line)] == ["potnav: interrupted"], text
     assert _tree(tmp_path / "X") == old and _leftovers(tmp_path) == []
 
 

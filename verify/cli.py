@@ -182,19 +182,21 @@ class _Phases:
     """One progress bar per phase, one after the other: ``phases(name, done, total)``.
 
     A bar starts (and its clock) at its phase's first call and ends at the next phase's; a
-    phase that ends within ``delay`` seconds prints nothing.  ``bind(name)`` is the
-    ``(done, total)`` callback of one phase.
+    phase that ends within ``delay`` seconds prints nothing (but those named in ``immediate``,
+    the per-cell checks, the main phase).  ``bind(name)`` is the ``(done, total)`` callback of
+    one phase.
     """
 
-    def __init__(self, args, *, delay: float = 2.0) -> None:
-        self._args, self._delay = args, delay
+    def __init__(self, args, *, delay: float = 2.0, immediate=("per-cell checks",)) -> None:
+        self._args, self._delay, self._immediate = args, delay, frozenset(immediate)
         self._name, self._bar = None, None
 
     def __call__(self, name: str, done: int, total: int) -> None:
         """Record ``done`` of ``total`` in the phase ``name`` (a new name ends the previous phase)."""
         if name != self._name:
             self.close()
-            self._name, self._bar = name, _progress(self._args, name, total=total, delay=self._delay)
+            delay = 0.0 if name in self._immediate else self._delay
+            self._name, self._bar = name, _progress(self._args, name, total=total, delay=delay)
         self._bar.update(done, total)
 
     def bind(self, name: str):

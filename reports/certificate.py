@@ -23,25 +23,17 @@ import fnmatch
 from pathlib import Path
 
 from reports.blocks import to_html, to_markdown
-from reports.cellmap import (
-    centroids,
-    draw_arrows,
-    draw_cells,
-    draw_ids,
-    draw_segments,
-    label_axes,
-    map_figure,
-    padded,
-)
-from reports.figures import save_png
+from reports.cellfigures import RENDERED_FIGURES, TILE_STEM, map_tiles, render_figures
 from reports.io import atomic_write_text
 from reports.text import STATUS_COLORS, num, pct, point
+from reports.tiles import tile_links
 from reports.verdict import verdict, verdict_lines
 
 __all__ = [
     "ARTEFACT_PATTERNS",
     "RENDERED_FIGURES",
     "STATUS_COLORS",
+    "TILE_STEM",
     "artefacts_in",
     "linked_figures",
     "render_all",
@@ -49,6 +41,7 @@ __all__ = [
     "render_html",
     "render_markdown",
     "report_blocks",
+    "map_tiles",
     "without_figures",
 ]
 
@@ -132,7 +125,6 @@ _HYBRID_NOTE = ("Check hybrid.runs: the whole deployment simulated under the lim
                 "coloured by the mode in force; ends other than reaching the goal are marked with their status.")
 
 
-
 #: Units of the deployment parameters (``V_b`` is a level of the potential, ``eps_frac`` a fraction).
 _PARAM_UNITS = {"goal_radius": "m", "goal_a": "m^2", "V_b": "", "eps_frac": ""}
 
@@ -149,7 +141,7 @@ def _outlet(cell: dict, goal_cell) -> str:
 def _header_rows(doc: dict, v: dict) -> list[tuple]:
     inp = doc["inputs"]
     lim = v["limits"]
-    rows = [("input", f"{inp['path']} ({inp['kind']})"), ("input sha256", inp["sha256"]),
+    rows = [("input", f"{inp['path']}: {inp['kind']}"), ("input sha256", inp["sha256"]),
             ("goal", point(inp.get("goal"))), ("goal cell", num(doc.get("goal_cell"))),
             ("cells", str(len(doc["cells"]))),
             ("K (velocity-regulation gain)", "not recorded in the certificate" if v["K"] is None else num(v["K"])),
@@ -214,7 +206,8 @@ ARTEFACT_PATTERNS = (("certificate.json", "the certificate (JSON)"),
                      ("certificate.schema.json", "its JSON Schema"),
                      ("deployment.json", "the deployment (potnav certify reads it back)"),
                      ("report.md", "this report in Markdown"), ("report.html", "this report in HTML"),
-                     ("kbounds.md", "minimum gain K per cell"), ("kmin_cells.png", "K_min per cell (figure)"),
+                     ("kbounds.md", "minimum gain K per cell"), ("kbounds.html", "the same in HTML"),
+                     ("kmin_cells.png", "K_min per cell (figure)"),
                      ("gain_map_c*.png", "required-gain heat map"), ("gain_curves_c*.png", "K_min curves"),
                      ("edecay_routes.png", "Lemma 3.4 routes (figure)"),
                      ("automaton.json", "the hybrid automaton (JSON)"),
@@ -276,8 +269,22 @@ def report_blocks(doc: dict, *, K: float | None = None, field_kind: str | None =
     if links:
         out += [("h2", "Files beside this report"), ("links", links)]
     if figures:
-        out += [("h2", "Figures"), ("img", RENDERED_FIGURES[0], "decomposition: cell ids, order and outlets"),
-                ("img", RENDERED_FIGURES[1], "per-cell status (worst check of the cell)")]
+        out += [("h2", "Figures")] + _figure_blocks(doc)
+    return out
+
+
+def _figure_blocks(doc: dict) -> list[tuple]:
+    """Return the two figures, then (on a map with tiles) the index of its tiles."""
+    out = [("img", RENDERED_FIGURES[0], "decomposition: cell ids, order and outlets"),
+           ("img", RENDERED_FIGURES[1], "per-cell status (worst check of the cell)")]
+    head, rows = tile_links(map_tiles(doc), TILE_STEM)
+    if rows:
+        n = sum(1 for r in rows for x in r[1:] if x != "-")
+        out += [("h3", "Tiles"),
+                ("p", f"The map in {n} tiles, outlined on both figures above: each tile shows the cells' status "
+                      "colours, outlets and order and names every cell whose centre lies in it (row r0 at the top; "
+                      "a dash: no cell there)."),
+                ("linktable", head, rows)]
     return out
 
 
@@ -311,101 +318,6 @@ def render_html(doc: dict, *, K: float | None = None, field_kind: str | None = N
     """
     blocks = report_blocks(doc, K=K, field_kind=field_kind, artefacts=artefacts, figures=figures)
     return to_html(blocks, title=f"potnav certificate: {doc['inputs']['path']}")
-
-
-def _map_layers(doc: dict):
-    cells = doc["cells"]
-    P = padded([c["vertices"] for c in cells])
-    C, A = centroids(P)
-    ids = [c["id"] for c in cells]
-    far = doc.get("unreachable_cells") or []
-    Pfar = padded([c["vertices"] for c in far]) if far else None
-    return P, C, A, ids, Pfar
-
-
-def _frame(doc: dict, P, Pfar, *, extra_width: float):
-    import numpy as np
-
-    allP = P if Pfar is None else np.concatenate([padded(list(P) + list(Pfar))])
-    fig, ax = map_figure(allP, extra_width=extra_width)
-    label_axes(ax)
-    ax.set_facecolor("0.8")  # outside every cell: obstacles
-    if Pfar is not None:
-        draw_cells(ax, Pfar, facecolors="0.92", edgecolor="0.6", hatch="//")
-    return fig, ax
-
-
-def _decomposition(doc: dict, path: Path) -> None:
-    import numpy as np
-    from matplotlib.lines import Line2D
-
-    P, C, A, ids, Pfar = _map_layers(doc)
-    fig, ax = _frame(doc, P, Pfar, extra_width=2.6)
-    draw_cells(ax, P, facecolors="white", edgecolor="0.45")
-    idx = {c["id"]: k for k, c in enumerate(doc["cells"])}
-    segs, src, dst = [], [], []
-    for k, cell in enumerate(doc["cells"]):
-        if cell["outlet"] is not None:
-            v, f = cell["vertices"], cell["outlet"]
-            segs.append([v[f], v[(f + 1) % len(v)]])
-        if cell["target"] is not None and cell["target"] in idx:
-            src.append(C[k])
-            dst.append(C[idx[cell["target"]]])
-    if segs:
-        draw_segments(ax, segs, color="tab:red", lw=2.0)
-    if src:  # shortened so that the ids at both ends stay clear
-        s0, d0 = np.asarray(src), np.asarray(dst)
-        draw_arrows(ax, s0 + 0.18 * (d0 - s0), s0 + 0.82 * (d0 - s0))
-    g = doc["inputs"].get("goal")
-    if g is not None:
-        ax.plot([g[0]], [g[1]], "x", color="k", ms=10, mew=2.2, zorder=7)
-    shown = draw_ids(ax, C, A, ids)
-    handles = [Line2D([], [], color="tab:red", lw=2, label="outlet face"),
-               Line2D([], [], color="tab:blue", lw=1, marker=">", label="order: cell -> target"),
-               Line2D([], [], color="k", ls="none", marker="x", ms=8, mew=2, label="goal"),
-               Line2D([], [], color="0.8", ls="none", marker="s", ms=10, label="obstacle")]
-    if Pfar is not None:
-        from matplotlib.patches import Patch
-
-        handles.append(Patch(facecolor="0.92", edgecolor="0.6", hatch="//", label="unreachable cell"))
-    fig.legend(handles=handles, loc="outside right upper")
-    ax.set_title("cells, order and outlets" + ("" if shown == len(ids) else f" ({shown} of {len(ids)} ids shown)"))
-    save_png(fig, path)
-
-
-def _status_map(doc: dict, path: Path) -> None:
-    from matplotlib.patches import Patch
-
-    P, C, A, ids, Pfar = _map_layers(doc)
-    fig, ax = _frame(doc, P, Pfar, extra_width=2.6)
-    st = verdict(doc)["cells"]
-    draw_cells(ax, P, facecolors=[STATUS_COLORS[c["status"]] for c in st], edgecolor="0.35")
-    shown = draw_ids(ax, C, A, ids)
-    n = {s: sum(1 for c in st if c["status"] == s) for s in STATUS_COLORS}
-    fig.legend(handles=[Patch(facecolor=col, edgecolor="0.35", label=f"{s} ({n[s]})")
-                        for s, col in STATUS_COLORS.items()], loc="outside right upper", title="worst check")
-    ax.set_title("per-cell status" + ("" if shown == len(ids) else f" ({shown} of {len(ids)} ids shown)"))
-    save_png(fig, path)
-
-
-def render_figures(doc: dict, out: Path, *, progress=None) -> list[Path]:
-    """``decomposition.png`` (cell ids, order arrows, outlet faces) and ``cell_status.png``.
-
-    ``progress(done, total, name)`` is called after each figure.
-    """
-    out = Path(out)
-    paths = []
-    for k, (name, draw) in enumerate(zip(RENDERED_FIGURES, (_decomposition, _status_map))):
-        if doc["cells"]:
-            draw(doc, out / name)
-            paths.append(out / name)
-        if progress is not None:
-            progress(k + 1, len(RENDERED_FIGURES), name)
-    return paths
-
-
-#: The figures that :func:`render_figures` draws from the document alone.
-RENDERED_FIGURES = ("decomposition.png", "cell_status.png")
 
 
 def linked_figures(doc: dict) -> list[str]:

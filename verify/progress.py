@@ -9,7 +9,28 @@ from __future__ import annotations
 import sys
 import time
 
-__all__ = ["Progress"]
+__all__ = ["Progress", "shown_for"]
+
+
+def shown_for(args, stream=None) -> bool:
+    """Return whether a command's progress is shown: on a terminal, elsewhere only with ``-v``; never with ``-q``.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The parsed command line (``verbose``, ``quiet``; missing ones count as not given).
+    stream : file, optional
+        Where the progress goes (default ``sys.stderr``).
+
+    Examples
+    --------
+    >>> import argparse, io
+    >>> [shown_for(argparse.Namespace(verbose=v, quiet=q), io.StringIO()) for v, q in ((0, False), (1, False), (1, True))]
+    [False, True, False]
+    """
+    stream = sys.stderr if stream is None else stream
+    tty = bool(getattr(stream, "isatty", lambda: False)())
+    return (tty or getattr(args, "verbose", 0) >= 1) and not getattr(args, "quiet", False)
 
 
 class Progress:
@@ -38,6 +59,7 @@ class Progress:
         self._last_decile = -1
         self._t0 = time.monotonic()
         self._done = 0
+        self._drawn = -1.0
 
     def __enter__(self) -> "Progress":
         """Return this progress display."""
@@ -51,15 +73,20 @@ class Progress:
         if not self.enabled or time.monotonic() - self._t0 < self.delay:
             return
         frac = min(self._done / self.total, 1.0)
+        elapsed = time.monotonic() - self._t0
+        eta = f", ETA {elapsed * (1.0 - frac) / frac:.0f} s" if 0 < frac < 1 else ""
         if self.tty:
+            if self._done < self.total and elapsed - self._drawn < 0.1:
+                return  # at most ten redraws a second
+            self._drawn = elapsed
             bar = "#" * int(30 * frac)
-            self.stream.write(f"\r{self.label} [{bar:<30}] {self._done}/{self.total}")
+            self.stream.write(f"\r{self.label} [{bar:<30}] {self._done}/{self.total} ({elapsed:.0f} s{eta})\x1b[K")
             self.stream.flush()
         else:
             dec = int(10 * frac)
             if dec > self._last_decile:
                 self._last_decile = dec
-                self.stream.write(f"{self.label}: {self._done}/{self.total} ({time.monotonic() - self._t0:.1f} s)\n")
+                self.stream.write(f"{self.label}: {self._done}/{self.total} ({elapsed:.1f} s{eta})\n")
 
     def __exit__(self, *exc) -> None:
         """End the progress line (a newline on a terminal)."""

@@ -110,3 +110,25 @@ def test_region_of_attraction_2d():
     Vdot = {(2, 0): -2.0, (4, 0): 2.0, (0, 2): -2.0}
     r = lyapunov_level(V, Vdot, nvars=2, gamma_max=4.0, gamma_tol=1e-2)
     assert 0.95 < r.gamma <= 1.0
+
+
+def test_solver_comparison_certifies_only_what_the_exact_recheck_confirms():
+    """Every solver setting on one small savable-set program: certified => optimal and exactly rechecked.
+
+    SCS at its default accuracy (1e-4) cannot meet the Gram residual tolerance (1e-6), so its
+    "optimal" must stay uncertified; at tightened accuracy it agrees with Clarabel's objective.
+    """
+    from potnav.cell import Cell
+    from verify.bench.savable_bench import compare_solvers, format_solver_table
+
+    cell = Cell.build([[0, 0], [1, 0], [1, 1], [0, 1]], outlet=2)
+    rows = compare_solvers(cell, U_max=1.0, V_max=1.0, degree=2, n_train=80)
+    assert [r["label"] for r in rows] == ["CLARABEL", "SCS", "SCS eps 1e-9"]
+    for r in rows:
+        assert (r["status"] == "certified") == (r["recheck"] == "confirmed"), r
+        assert r["status"] != "certified" or r["solver_status"] == "optimal"
+    certified = [r["objective"] for r in rows if r["status"] == "certified"]
+    assert rows[0]["status"] == "certified" and len(certified) >= 2
+    assert max(certified) - min(certified) <= 1e-5 * max(1.0, abs(certified[0]))
+    assert rows[0]["ratio"] == 1.0
+    assert format_solver_table([dict(r, program="square") for r in rows]).count("| square |") == 3

@@ -238,7 +238,7 @@ def bench_growth(sizes=(1_000, 10_000, 100_000, 200_000)) -> dict:
             "met": last["seconds"] < 60.0 and ours < 1.3}
 
 
-SUITES = ("core", "maps", "scale", "controller")
+SUITES = ("core", "maps", "scale", "controller", "savable")
 
 
 def _suite_results(suite: str, quick: bool) -> list[dict]:
@@ -254,6 +254,9 @@ def _suite_results(suite: str, quick: bool) -> list[dict]:
     if suite == "scale":
         from verify.bench.scale import QUICK_SIZES, SIZES, bench_scale
         return [bench_scale(QUICK_SIZES if quick else SIZES)]
+    if suite == "savable":
+        from verify.bench.savable_bench import solver_rows
+        return solver_rows(quick=quick)
     from verify.bench.controller import run_bench_controller
     return run_bench_controller(quick=quick)
 
@@ -304,7 +307,8 @@ def run_bench(*, quick: bool = False, out: Path | None = None, shown: Path | Non
     suites : sequence of str, keyword-only
         Among :data:`SUITES`: ``core`` (field, simulation, decomposition, growth), ``maps``
         (occupancy tracing, a SLAM map certified), ``scale`` (generated maps, per-phase growth),
-        ``controller`` (latency, loop agreement, sampled data).
+        ``controller`` (latency, loop agreement, sampled data), ``savable`` (SOS solvers timed
+        against Clarabel on certify's programs).
 
     Returns
     -------

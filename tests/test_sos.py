@@ -123,7 +123,7 @@ def test_solver_comparison_certifies_only_what_the_exact_recheck_confirms():
 
     cell = Cell.build([[0, 0], [1, 0], [1, 1], [0, 1]], outlet=2)
     rows = compare_solvers(cell, U_max=1.0, V_max=1.0, degree=2, n_train=80)
-    assert [r["label"] for r in rows] == ["CLARABEL", "SCS", "SCS eps 1e-9"]
+    assert [r["label"] for r in rows] == ["CLARABEL", "SCS", "SCS eps 1e-7"]
     for r in rows:
         assert (r["status"] == "certified") == (r["recheck"] == "confirmed"), r
         assert r["status"] != "certified" or r["solver_status"] == "optimal"

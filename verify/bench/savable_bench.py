@@ -134,7 +134,7 @@ def format_bench(out: dict, *, U_max: float, V_max: float, n_train: int) -> str:
 #: default accuracy (``eps_abs = eps_rel = 1e-4``) cannot meet the Gram recheck's ``res_tol = 1e-6``, so it
 #: is also timed at the tightened accuracy it would need to certify.
 SOLVER_VARIANTS = (("CLARABEL", "CLARABEL", None), ("SCS", "SCS", None),
-                   ("SCS eps 1e-9", "SCS", {"eps_abs": 1e-9, "eps_rel": 1e-9}))
+                   ("SCS eps 1e-7", "SCS", {"eps_abs": 1e-7, "eps_rel": 1e-7}))
 
 
 def _exact_recheck(cell, report, est) -> str:
@@ -148,7 +148,8 @@ def _exact_recheck(cell, report, est) -> str:
 
 
 def compare_solvers(cell, *, U_max: float, V_max: float, degree: int = 4, n_train: int = 600,
-                    label_margin: float = 0.2, seed: int = 0, variants=SOLVER_VARIANTS) -> list[dict]:
+                    label_margin: float = 0.2, margin: float = 0.1, seed: int = 0,
+                    variants=SOLVER_VARIANTS) -> list[dict]:
     r"""Solve one cell's SOS program (as ``certify`` builds it) with every solver setting; CPU time each.
 
     The training samples and labels are drawn once (:func:`verify.savable.estimate.estimate_savable`
@@ -160,6 +161,8 @@ def compare_solvers(cell, *, U_max: float, V_max: float, degree: int = 4, n_trai
     U_max, V_max : float, keyword-only
     degree, n_train : int, keyword-only
     label_margin : float, keyword-only
+    margin : float, keyword-only
+        As in :func:`verify.savable.estimate.estimate_savable` (its default, which ``certify`` uses).
     seed : int, keyword-only
     variants : sequence of (str, str, dict or None), keyword-only
         ``(label, solver, solver options)``, the first is the baseline of the ratios.
@@ -175,13 +178,13 @@ def compare_solvers(cell, *, U_max: float, V_max: float, degree: int = 4, n_trai
         (CPU seconds over the first variant's).
     """
     rep = estimate_savable(cell, U_max=U_max, V_max=V_max, degree=degree, n_train=n_train, n_fresh=100,
-                           label_margin=label_margin, seed=seed, solver=variants[0][1])
+                           label_margin=label_margin, margin=margin, seed=seed, solver=variants[0][1])
     lab = np.asarray(rep.labels)
     rows = []
     for label, solver, options in variants:
         t0 = time.process_time()
-        est = fit_savable_sos(cell, rep.q, rep.qdot, lab, V_max=V_max, degree=degree, solver=solver,
-                              solver_options=options)
+        est = fit_savable_sos(cell, rep.q, rep.qdot, lab, V_max=V_max, degree=degree, margin=margin,
+                              solver=solver, solver_options=options)
         cpu = time.process_time() - t0
         pv = None if est.coefficients is None else est.value(rep.q, rep.qdot)[lab]
         rows.append({"label": label, "solver": solver, "cpu_seconds": cpu, "solver_status": est.solver_status,

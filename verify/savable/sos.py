@@ -66,6 +66,12 @@ __all__ = [
 
 log = logging.getLogger(__name__)
 
+#: Supported solvers, in the order ``certify`` tries them (``verify.certify.cells.SAVABLE_DEFAULTS``).
+#: Measured on certify's own savable-set programs (``potnav bench --suite savable``,
+#: :func:`verify.bench.savable_bench.compare_solvers`): Clarabel certifies in 1.5-2 CPU s; SCS at its
+#: default accuracy (1e-4) is 0.5-4.7x Clarabel's time but its Gram residuals never meet ``res_tol = 1e-6``
+#: (status optimal, never certified); tightened to the accuracy the recheck needs it is slower than
+#: Clarabel or stops at its iteration limit.  So Clarabel stays first and SCS is the fallback.
 SOLVERS = ("CLARABEL", "SCS")
 
 

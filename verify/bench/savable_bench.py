@@ -132,7 +132,7 @@ def format_bench(out: dict, *, U_max: float, V_max: float, n_train: int) -> str:
 
 #: Solver settings compared by :func:`compare_solvers`: ``(label, solver, solver options)``.  SCS at its
 #: default accuracy (``eps_abs = eps_rel = 1e-4``) cannot meet the Gram recheck's ``res_tol = 1e-6``, so it
-#: is also timed at the tightened accuracy it would need to certify.
+#: is also timed at a tightened accuracy (``1e-7``; at ``1e-9`` it mostly stops at its iteration limit).
 SOLVER_VARIANTS = (("CLARABEL", "CLARABEL", None), ("SCS", "SCS", None),
                    ("SCS eps 1e-7", "SCS", {"eps_abs": 1e-7, "eps_rel": 1e-7}))
 

@@ -198,7 +198,7 @@ def compare_solvers(cell, *, U_max: float, V_max: float, degree: int = 4, n_trai
 
 #: The programs of :func:`solver_rows`: ``(example, cell indices)`` with ``certify``'s limits
 #: ``--V-max 1.5 --U-max 40`` (the maze; ``arena-merged.mesh`` with the goal in cell 31).
-SOLVER_PROGRAMS = {"maze": (0, 1, 5), "arena-merged": (3, 10, 31)}
+SOLVER_PROGRAMS = {"maze": (0, 1), "arena-merged": (3, 10, 31)}
 QUICK_SOLVER_PROGRAMS = {"arena-merged": (3,)}
 
 

@@ -68,11 +68,12 @@ log = logging.getLogger(__name__)
 
 #: Supported solvers, in the order ``certify`` tries them (``verify.certify.cells.SAVABLE_DEFAULTS``).
 #: Measured on certify's own savable-set programs (``potnav bench --suite savable``,
-#: :func:`verify.bench.savable_bench.compare_solvers`; maze and arena-merged cells, degree 4,
-#: ``--V-max 1.5 --U-max 40``): Clarabel certifies in 1.4-1.8 CPU s, each confirmed by the exact recheck;
-#: SCS at its default accuracy (1e-4) takes 0.5-4.7x Clarabel's time for the same objective (to ~1e-5)
-#: but its Gram residuals never meet ``res_tol = 1e-6`` (optimal, never certified); at ``eps 1e-7`` it
-#: certified 1 of 3 cells (0.9x) and took up to 9x, at ``eps 1e-9`` it hit its iteration limit (~30x).
+#: :func:`verify.bench.savable_bench.compare_solvers`; maze cells 0, 1 and arena-merged cells 3, 10, 31,
+#: degree 4, ``--V-max 1.5 --U-max 40``): Clarabel takes 1.4-1.9 CPU s and certified 4 of 5, each confirmed
+#: by the exact recheck (maze cell 0: optimal_inaccurate, not certified); SCS at its default accuracy
+#: (1e-4) takes 0.5-11x Clarabel's time for the same objective (to ~1e-3 relative) but its Gram
+#: residuals never meet ``res_tol = 1e-6`` (optimal, never certified); at ``eps 1e-7`` it certified
+#: 1 of 5 (0.9x) and took up to 28x, at ``eps 1e-9`` it mostly hit its iteration limit (~30x).
 #: So Clarabel stays first and SCS is the fallback.
 SOLVERS = ("CLARABEL", "SCS")
 

@@ -53,113 +53,33 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-import sympy as sp
-from sympy.printing.precedence import PRECEDENCE
-from sympy.printing.str import StrPrinter
 
 from potnav.errors import InputError
 from potnav.speed import ConstantSpeed, CornerSlowdown
+from verify.model.sxtext import (
+    Text,
+    combine,
+    div,
+    mul,
+    number,
+    poly_add,
+    poly_diff,
+    poly_mul,
+    poly_scale,
+    poly_text,
+    power,
+    spaceex_number,
+    sqrt,
+)
+from verify.model.sxtext import horner as _horner_in
 
 __all__ = [
-    "MAX_FACE_LINES", "PIECES", "SpaceExPrinter", "CellForms", "cell_forms", "closed_form_refusal", "piece_condition",
-    "spaceex_number",
+    "MAX_FACE_LINES", "PIECES", "CellForms", "cell_forms", "closed_form_refusal", "piece_condition", "spaceex_number",
 ]
 
 #: Pieces of a cell: outside and inside the centre blend radius.
 PIECES = ("outer", "centre")
-
-_x, _y, _vx, _vy = sp.symbols("x y vx vy", real=True)
-_STATE = (_x, _y, _vx, _vy)
-_GROUP = 12
-_POW = PRECEDENCE["Pow"]
-
-
-def spaceex_number(v) -> str:
-    """Return a float as exact SpaceEx text (``repr``; negative numbers in parentheses).
-
-    Examples
-    --------
-    >>> spaceex_number(0.1), spaceex_number(-2.0)
-    ('0.1', '(-2.0)')
-    """
-    f = float(v)
-    if not math.isfinite(f):
-        raise InputError(f"cannot write the non-finite number {f!r}")
-    return repr(f) if f >= 0 else f"({f!r})"
-
-
-class SpaceExPrinter(StrPrinter):
-    r"""sympy printer for SpaceEx syntax: ``^``, ``sqrt``, ``repr`` floats, inlined named symbols.
-
-    Parameters
-    ----------
-    texts : dict, optional
-        Symbol -> SpaceEx text printed (in parentheses) in place of the symbol.
-
-    Examples
-    --------
-    >>> a = sp.Symbol("a")
-    >>> SpaceExPrinter({a: "x + 1"}).doprint(sp.sqrt(a) / 3 + _x**2 - sp.Rational(1, 4))
-    '-0.25 + x^2 + sqrt((x + 1))/3'
-    """
-
-    printmethod = "_spaceex"
-
-    def __init__(self, texts: dict | None = None) -> None:
-        super().__init__({"order": "none"})
-        self.texts = {} if texts is None else texts
-
-    def _print_Symbol(self, expr):
-        t = self.texts.get(expr)
-        if t is None:
-            return expr.name
-        return t if _atomic(t) else f"({t})"
-
-    def _print_Float(self, expr):
-        return repr(float(expr))
-
-    def _print_Rational(self, expr):
-        return repr(float(expr)) if expr.q != 1 else str(expr.p)
-
-    def _print_Integer(self, expr):
-        return str(expr.p)
-
-    def _print_Pow(self, expr, rational=False):
-        b, e = expr.as_base_exp()
-        if e == sp.Rational(1, 2):
-            return f"sqrt({self._print(b)})"
-        if e == -sp.Rational(1, 2):
-            return f"1/sqrt({self._print(b)})"
-        if e.is_Integer and e < 0:
-            inner = self._print(sp.Pow(b, -e, evaluate=False)) if e != -1 else self.parenthesize(b, _POW)
-            return f"1/{inner}" if _atomic(inner) or e == -1 else f"1/({inner})"
-        if e.is_Rational and not e.is_Integer:
-            return f"{self.parenthesize(b, _POW)}^({float(e)!r})"
-        return f"{self.parenthesize(b, _POW)}^{self._print(e)}"
-
-    def _print_Add(self, expr, order=None):
-        args = list(expr.args)
-        if len(args) > _GROUP:
-            half = len(args) // 2
-            return f"({self._print(sp.Add(*args[:half], evaluate=False))}) + " \
-                   f"({self._print(sp.Add(*args[half:], evaluate=False))})"
-        return super()._print_Add(expr, order=order)
-
-    def _print_Mul(self, expr):
-        args = list(expr.args)
-        if len(args) > _GROUP:
-            half = len(args) // 2
-            return f"({self._print(sp.Mul(*args[:half], evaluate=False))})*" \
-                   f"({self._print(sp.Mul(*args[half:], evaluate=False))})"
-        return super()._print_Mul(expr)
-
-
-def _atomic(text: str) -> bool:
-    return all(ch.isalnum() or ch in "._" for ch in text)
-
-
-def _F(v) -> sp.Float:
-    return sp.Float(float(v))
+_VX, _VY = Text("vx"), Text("vy")
 
 
 @dataclass(frozen=True)
@@ -198,6 +118,11 @@ class CellForms:
 def piece_condition(cell, piece: str) -> str:
     """Return the closed piece of a cell as a condition in ``x, y``.
 
+    Parameters
+    ----------
+    cell : potnav.cell.Cell
+    piece : {"outer", "centre"}
+
     Examples
     --------
     >>> from potnav.cell import Cell
@@ -209,41 +134,15 @@ def piece_condition(cell, piece: str) -> str:
     cx, cy = (float(c) for c in cell.diskmap.center)
     e2 = float(cell.diskmap.epsilon) ** 2
     rel = ">=" if piece == "outer" else "<="
-    return f"({_shift('x', cx)})^2 + ({_shift('y', cy)})^2 {rel} {spaceex_number(e2)}"
+    return f"{power(_shift('x', cx), 2).text} + {power(_shift('y', cy), 2).text} {rel} {spaceex_number(e2)}"
 
 
-def _shift(v: str, c: float) -> str:
-    return f"{v} - {c!r}" if c >= 0 else f"{v} + {-c!r}"
+def _shift(v: str, c: float) -> Text:
+    return combine([(1.0, Text(v))], -float(c))
 
 
-class _Builder:
-    """Named intermediates with their text and their directional derivative along ``v``."""
-
-    def __init__(self) -> None:
-        self.texts: dict = {}
-        self.dirs: dict = {}
-        self.printer = SpaceExPrinter(self.texts)
-
-    def name(self, label: str, expr, d=None) -> sp.Symbol:
-        s = sp.Symbol(f"{label}_{len(self.texts)}")
-        self.texts[s] = self.printer.doprint(expr)
-        if d is not None:
-            self.dirs[s] = d
-        return s
-
-    def dir(self, expr):
-        r"""Directional derivative :math:`\partial_v` of an expression in ``x, y`` and named symbols."""
-        out = sp.diff(expr, _x) * _vx + sp.diff(expr, _y) * _vy
-        for s in expr.free_symbols & set(self.dirs):
-            out = out + sp.diff(expr, s) * self.dirs[s]
-        return out
-
-    def text(self, expr) -> str:
-        return self.printer.doprint(expr)
-
-
-#: Most face lines of a cell whose field is written out: the expressions (with ``D_qX v``) grow
-#: with the product of the face distances: one 24-line cell took 18 s and 15 MB, a 512-line one minutes.
+#: Most face lines of a cell whose field is written out: the products of the face distances and
+#: their derivatives grow with the square and the cube of the lines.
 MAX_FACE_LINES = 16
 
 
@@ -252,6 +151,12 @@ def closed_form_refusal(cell, kind: str, *, max_lines: int = MAX_FACE_LINES) -> 
 
     A cell with more than ``max_lines`` face lines is refused too (its expressions would be
     too large to write or to read).
+
+    Parameters
+    ----------
+    cell : potnav.cell.Cell
+    kind : {"gradient", "unit", "speed"}
+    max_lines : int, keyword-only
 
     Examples
     --------
@@ -268,112 +173,205 @@ def closed_form_refusal(cell, kind: str, *, max_lines: int = MAX_FACE_LINES) -> 
     return None
 
 
-def _speed_factor(cell, kind: str, b: _Builder):
-    """Return the multiplier ``m`` of the ``speed`` kind (1 otherwise), as an expression in ``x, y``."""
+def _dot_v(a: Text | None, b: Text | None) -> Text | None:
+    """``a vx + b vy``."""
+    terms = [(1.0, mul(a, _VX) if a is not None else None), (1.0, mul(b, _VY) if b is not None else None)]
+    return None if all(t is None for _, t in terms) else combine(terms)
+
+
+def _affine(a: float, b: float, c: float) -> Text:
+    return combine([(a, Text("x")), (b, Text("y"))], c)
+
+
+def _beta_parts(dm):
+    r"""``beta~``, its gradient, ``dir beta~`` and ``dir grad beta~`` (forward mode over the factors)."""
+    m = dm.normals / dm.center_distances[:, None]
+    qx = np.asarray(dm.center, dtype=float)
+    g = number(math.exp(float(np.mean(np.log(dm.center_distances)))))
+    T = dT = None
+    grad = [None, None]
+    dgrad = [None, None]
+    for (a, c) in m.tolist():
+        f = _affine(a, c, 1.0 - (a * qx[0] + c * qx[1]))
+        fv = _dot_v(number(a) if a else None, number(c) if c else None)
+        if T is None:
+            T, dT, grad, dgrad = f, fv, [number(a), number(c)], [None, None]
+            continue
+        mk = (a, c)
+        dgrad = [combine([(1.0, mul(dgrad[k], f) if dgrad[k] is not None else None),
+                          (1.0, mul(grad[k], fv)), (mk[k], dT)]) for k in range(2)]
+        grad = [combine([(1.0, mul(grad[k], f)), (mk[k], T)]) for k in range(2)]
+        dT = combine([(1.0, mul(dT, f)), (1.0, mul(T, fv))])
+        T = mul(T, f)
+    return mul(g, T), [mul(g, t) for t in grad], mul(g, dT), [None if t is None else mul(g, t) for t in dgrad]
+
+
+def _map_parts(cell, piece: str):
+    """Texts of ``w``, ``grad w``, ``dir w``, ``dir grad w``, ``s``, ``dir s`` (module notes)."""
+    dm = cell.diskmap
+    cx, cy = (float(c) for c in dm.center)
+    rx, ry = _shift("x", cx), _shift("y", cy)
+    beta, B, dbeta, dB = _beta_parts(dm)
+    e = float(dm.epsilon)
+    u = combine([(1.0, power(rx, 2)), (1.0, power(ry, 2))])
+    rv = _dot_v(rx, ry)
+    if piece == "outer":
+        rho = sqrt(u)
+        grad_rho = [div(rx, rho), div(ry, rho)]
+        drho = div(rv, rho)
+        urho = mul(u, rho)
+        hv = [div(combine([(1.0, mul(_VX, u)), (-1.0, mul(rx, rv))]), urho),
+              div(combine([(1.0, mul(_VY, u)), (-1.0, mul(ry, rv))]), urho)]
+    else:
+        a = combine([(-0.5 / e**3, u)], 1.5 / e)
+        rho = combine([(1.0, mul(u, combine([(-0.125 / e**3, u)], 0.75 / e)))], 0.375 * e)
+        grad_rho = [mul(a, rx), mul(a, ry)]
+        drho = mul(a, rv)
+        hv = [combine([(1.0, mul(a, _VX)), (-1.0 / e**3, mul(rx, rv))]),
+              combine([(1.0, mul(a, _VY)), (-1.0 / e**3, mul(ry, rv))])]
+    W = [combine([(1.0, grad_rho[k]), (1.0, B[k])]) for k in range(2)]
+    dW = [combine([(1.0, hv[k]), (1.0, dB[k])]) for k in range(2)]
+    w = combine([(1.0, rho), (1.0, beta)])
+    dw = combine([(1.0, drho), (1.0, dbeta)])
+    (r00, r01), (r10, r11) = (float(v) for v in dm.rotation[0]), (float(v) for v in dm.rotation[1])
+    R = ((r00, r01), (r10, r11))
+    s = [combine([(R[k][0], rx), (R[k][1], ry)]) for k in range(2)]
+    ds = [combine([(R[k][0], _VX), (R[k][1], _VY)]) for k in range(2)]
+    return w, W, dw, dW, s, ds, R
+
+
+def _cpoly_mul(a, b):
+    """Product of complex polynomials ``(re, im)``."""
+    return (poly_add(poly_mul(a[0], b[0]), poly_scale(poly_mul(a[1], b[1]), -1.0)),
+            poly_add(poly_mul(a[0], b[1]), poly_mul(a[1], b[0])))
+
+
+_P0, _P1, _ONE = {(1, 0): 1.0}, {(0, 1): 1.0}, {(0, 0): 1.0}
+
+
+def _disk_gradient(cell):
+    """``G(p)`` (two polynomials in ``p``), ``Q(p) > 0`` and ``kappa > 0``: grad gamma_d = kappa G/Q."""
+    if cell.is_goal:
+        c0, c1 = (float(v) for v in cell.disk_potential.c)
+        D = (poly_add(_ONE, poly_scale(_P0, -c0), poly_scale(_P1, -c1)), poly_add(poly_scale(_P0, c1),
+                                                                                 poly_scale(_P1, -c0)))
+        G = _cpoly_mul((poly_add(_P0, {(0, 0): -c0}), poly_add(_P1, {(0, 0): -c1})), D)
+        D2 = poly_add(poly_mul(D[0], D[0]), poly_mul(D[1], D[1]))
+        return G, poly_mul(D2, D2), 1.0 - (c0 * c0 + c1 * c1)
+    E = [(math.cos(a), math.sin(a)) for a in cell.alpha]
+    A = _cpoly_mul(*[(poly_add({(0, 0): ex}, poly_scale(_P0, -1.0)), poly_add({(0, 0): ey}, poly_scale(_P1, -1.0)))
+                     for ex, ey in E])
+    F = _cpoly_mul(({(0, 0): E[1][0] - E[0][0]}, {(0, 0): E[1][1] - E[0][1]}), (A[0], poly_scale(A[1], -1.0)))
+    return (F[1], F[0]), poly_add(poly_mul(A[0], A[0]), poly_mul(A[1], A[1])), cell.V_b / math.pi
+
+
+def _homogenised(p: dict, deg: int) -> dict:
+    """``{k: part of degree deg - k}``: ``w^deg p(s / w) = sum_k part_k(s) w^k``."""
+    out: dict = {}
+    for (i, j), c in p.items():
+        out.setdefault(deg - i - j, {})[(i, j)] = c
+    return out
+
+
+def _hw(parts: dict, s, w, ds=None, dw=None):
+    """``T = sum_k part_k(s) w^k`` and, with ``ds, dw``, its derivative along ``v``."""
+    T = _horner_in({k: poly_text(p, *s) for k, p in parts.items()}, w)
+    if ds is None:
+        return T
+    lower = _horner_in({k - 1: poly_text(poly_scale(p, float(k)), *s) for k, p in parts.items() if k}, w)
+    along = _horner_in({k: combine([(1.0, _times(poly_text(poly_diff(p, 0), *s), ds[0])),
+                                    (1.0, _times(poly_text(poly_diff(p, 1), *s), ds[1]))])
+                        for k, p in parts.items() if poly_diff(p, 0) or poly_diff(p, 1)}, w)
+    return T, combine([(1.0, None if lower is None else mul(dw, lower)), (1.0, along)])
+
+
+def _times(a, b):
+    return None if a is None or b is None else mul(a, b)
+
+
+def _direction(cell, piece: str):
+    r"""``N``, ``P = dir N`` and, for the gradient kind, ``kappa``, ``Qt = w^4 Q(p)``, ``dir Qt``.
+
+    ``N_i = W_i C~ - D~_i`` with ``C~ = w^3 (p.G)(s/w)``, ``D~_i = w^3 (R^T G)_i(s/w)``, each
+    homogeneous in ``(s, w)`` and written in nested form in ``w``.
+    """
+    w, W, dw, dW, s, ds, R = _map_parts(cell, piece)
+    G, Q, kappa = _disk_gradient(cell)
+    C, dC = _hw(_homogenised(poly_add(poly_mul(_P0, G[0]), poly_mul(_P1, G[1])), 3), s, w, ds, dw)
+    N, P = [], []
+    for i in range(2):
+        Dp = poly_add(poly_scale(G[0], R[0][i]), poly_scale(G[1], R[1][i]))
+        D, dD = _hw(_homogenised(Dp, 3), s, w, ds, dw)
+        N.append(combine([(1.0, mul(W[i], C)), (-1.0, D)]))
+        P.append(combine([(1.0, mul(dW[i], C)), (1.0, mul(W[i], dC)), (-1.0, dD)]))
+    Qt, dQt = _hw(_homogenised(Q, 4), s, w, ds, dw)
+    return N, P, kappa, Qt, dQt
+
+
+def _speed_factor(cell, kind: str):
+    """``mu`` and ``dir mu`` (``None`` for 1 and 0): the speed profile times the goal shaping."""
     why = closed_form_refusal(cell, kind)
     if why is not None:
         raise InputError(why)
-    if kind != "speed":
-        return sp.Integer(1)
-    prof = cell.speed_profile
-    if isinstance(prof, ConstantSpeed):
-        return _F(prof.v)
-    r2 = _F(prof.radius**2)
-    m = _F(prof.v_max)
-    for vx_, vy_ in prof.vertices.tolist():
-        d2 = (_x - _F(vx_)) ** 2 + (_y - _F(vy_)) ** 2
-        m = m * d2 / (d2 + r2)
-    return m
+    const, factors = 1.0, []  # factors d2 / (d2 + a) about points
+    if kind == "speed":
+        prof = cell.speed_profile
+        if isinstance(prof, ConstantSpeed):
+            const = float(prof.v)
+        else:
+            const = float(prof.v_max)
+            factors += [(vx_, vy_, float(prof.radius**2)) for vx_, vy_ in prof.vertices.tolist()]
+    if cell.is_goal and kind != "gradient":
+        factors.append((*(float(c) for c in cell.goal), float(cell.goal_a)))
+    hs, dhs = [], []
+    for px, py, a in factors:
+        dx, dy = _shift("x", px), _shift("y", py)
+        d2 = combine([(1.0, power(dx, 2)), (1.0, power(dy, 2))])
+        den = combine([(1.0, d2)], a)
+        hs.append(div(d2, den))
+        dhs.append(div(mul(number(2.0 * a), _dot_v(dx, dy)), power(den, 2)))
+    mu = mul(number(const) if const != 1.0 else None, *hs) if (hs or const != 1.0) else None
+    dmu = combine([(const, mul(dhs[k], *(hs[:k] + hs[k + 1:]))) for k in range(len(hs))]) if hs else None
+    return mu, dmu
 
 
-def _horner(poly: sp.Poly, gens):
-    """Return a polynomial in nested (Horner) form, each generator written as few times as possible."""
-    return sp.polys.polyfuncs.horner(poly.as_expr(), *gens) if not poly.is_zero else sp.Integer(0)
+def _unit_forms(N, P, mu, dmu, K: float):
+    """``X``, ``DXv``, ``u_nom``, ``|u_nom|^2`` and ``X - v`` up to a positive factor (unit and speed kinds).
 
-
-def _map_parts(cell, piece: str, b: _Builder):
-    """Named ``w``, ``grad w`` and the disk point ``p = phi(q)`` with ``dir p = (D phi) v`` (module notes)."""
-    dm = cell.diskmap
-    cx, cy = (float(c) for c in dm.center)
-    rx, ry = _x - _F(cx), _y - _F(cy)
-    (r00, r01), (r10, r11) = dm.rotation.tolist()
-    m = dm.normals / dm.center_distances[:, None]
-    g = math.exp(float(np.mean(np.log(dm.center_distances))))
-    beta = _F(g) * sp.Mul(*[1 + _F(a) * rx + _F(c) * ry for a, c in m.tolist()])
-    grad = (sp.diff(beta, _x), sp.diff(beta, _y))
-    B = [b.name("B", grad[k], sp.diff(grad[k], _x) * _vx + sp.diff(grad[k], _y) * _vy) for k in range(2)]
-    e = float(dm.epsilon)
-    rv = rx * _vx + ry * _vy
-    if piece == "outer":
-        rho = b.name("rho", sp.sqrt(rx**2 + ry**2))
-        b.dirs[rho] = rv / rho
-        grad_rho = (rx / rho, ry / rho)
-        hv = (_vx / rho - rx * rv / rho**3, _vy / rho - ry * rv / rho**3)
-    else:
-        u = rx**2 + ry**2
-        a = _F(1.5 / e) - u * _F(0.5 / e**3)
-        rho = u * (_F(0.75 / e) - u * _F(0.125 / e**3)) + _F(0.375 * e)
-        grad_rho = (a * rx, a * ry)
-        hv = (a * _vx - _F(1.0 / e**3) * rx * rv, a * _vy - _F(1.0 / e**3) * ry * rv)
-    W = [b.name("W", grad_rho[k] + B[k], hv[k] + b.dirs[B[k]]) for k in range(2)]
-    w = b.name("w", rho + beta, b.dir(rho) + B[0] * _vx + B[1] * _vy)
-    R = ((_F(r00), _F(r01)), (_F(r10), _F(r11)))
-    s = [b.name("s", sp.expand(R[k][0] * rx + R[k][1] * ry), R[k][0] * _vx + R[k][1] * _vy) for k in range(2)]
-    p = [b.name("p", s[k] / w) for k in range(2)]
-    Wv = W[0] * _vx + W[1] * _vy
-    for k in range(2):
-        b.dirs[p[k]] = b.name("jv", (R[k][0] * _vx + R[k][1] * _vy - p[k] * Wv) / w)
-    return w, W, p, R, s
-
-
-def _complex_mul(a, c):
-    return (a[0] * c[0] - a[1] * c[1], a[0] * c[1] + a[1] * c[0])
-
-
-def _disk_gradient(cell, p):
-    """``G(p)`` (two polynomials in ``p``), ``Q(p) > 0`` and ``kappa > 0``: grad gamma_d = kappa G/Q."""
-    if cell.is_goal:
-        c = [float(v) for v in cell.disk_potential.c]
-        D = (1 - _F(c[0]) * p[0] - _F(c[1]) * p[1], _F(c[1]) * p[0] - _F(c[0]) * p[1])  # 1 - conj(c) p
-        G = _complex_mul((p[0] - _F(c[0]), p[1] - _F(c[1])), D)
-        return G, (D[0] ** 2 + D[1] ** 2) ** 2, 1.0 - (c[0] ** 2 + c[1] ** 2)
-    a0, a1 = cell.alpha
-    E = [(_F(math.cos(a)), _F(math.sin(a))) for a in (a0, a1)]
-    A = _complex_mul((E[0][0] - p[0], E[0][1] - p[1]), (E[1][0] - p[0], E[1][1] - p[1]))
-    F = _complex_mul((E[1][0] - E[0][0], E[1][1] - E[0][1]), (A[0], -A[1]))  # (E1 - E0) conj(A)
-    return (F[1], F[0]), A[0] ** 2 + A[1] ** 2, cell.V_b / math.pi
-
-
-def _homogeneous_parts(poly: sp.Poly, s) -> dict:
-    """``{j: part of total degree j}`` of a polynomial in ``p``, written in ``s`` (Horner)."""
-    parts: dict = {}
-    for (a, c), coeff in poly.terms():
-        parts.setdefault(a + c, []).append(_F(coeff) * s[0] ** a * s[1] ** c)
-    return {j: _horner(sp.Poly(sp.Add(*t), *s), s) for j, t in parts.items()}
-
-
-def _direction(cell, piece: str, b: _Builder):
-    """Named ``N`` and ``P = dir N`` with :math:`X_{grad} = Z N`, and the expression ``Z``.
-
-    ``N = w^3 (W (p.G) - R^T G)`` with ``p = s/w`` written homogeneously in ``(s, w)``,
-    Horner in ``w``: ``N = sum_k w^(3-j) (W C_j(s) - D_j(s))`` over the parts of degree ``j``
-    of ``C = p.G`` and ``D = R^T G``; ``w`` is written three times, ``s`` is short.
+    With ``m = |N|^2``, ``n = sqrt(m)``, ``c = N_1 P_0 - N_0 P_1`` and ``nu = (N_1, -N_0)``:
+    ``X = mu N/n``, ``DXv = dmu N/n + mu c nu/(m n)``, ``u = ((K mu + dmu) m N + mu c nu)/(m n) - K v``;
+    in the frame ``(N, nu)/n``: ``|u|^2 = (K mu + dmu - K v.N/n)^2 + (mu c/m - K (v x N)/n)^2``.
     """
-    w, W, p, R, s = _map_parts(cell, piece, b)
-    G, Q, kappa = _disk_gradient(cell, p)
-    C = _homogeneous_parts(sp.Poly(sp.expand(p[0] * G[0] + p[1] * G[1]), *p), s)
-    N, P = [], []
-    for i in range(2):
-        D = _homogeneous_parts(sp.Poly(sp.expand(R[0][i] * G[0] + R[1][i] * G[1]), *p), s)
-        Ni = sp.Integer(0)
-        for j in range(4):  # Horner in w, highest power of w (lowest degree j in s) outermost
-            Ni = Ni * w + W[i] * C.get(j, 0) - D.get(j, 0)
-        N.append(b.name("N", Ni))
-        P.append(b.name("P", b.dir(Ni)))
-    Qp = sp.Poly(sp.expand(Q), *p)
-    Qs = b.name("Q", _horner(Qp, p), sum(_horner(Qp.diff(pk), p) * b.dirs[pk] for pk in p))
-    Zexpr = _F(kappa) / (w**4 * Qs)
-    return N, P, Zexpr
+    m = combine([(1.0, power(N[0], 2)), (1.0, power(N[1], 2))])
+    n = sqrt(m)
+    c = combine([(1.0, mul(N[1], P[0])), (-1.0, mul(N[0], P[1]))])
+    nu = [(1.0, N[1]), (-1.0, N[0])]
+    mc = mul(mu, c)
+    mn = mul(m, n)
+    v = (_VX, _VY)
+    X = [div(mul(mu, N[i]), n) for i in range(2)]
+    DXv = [combine([(1.0, None if dmu is None else div(mul(dmu, N[i]), n)),
+                    (nu[i][0], div(mul(mc, nu[i][1]), mn))]) for i in range(2)]
+    k0 = combine([(K, mu if mu is not None else number(1.0)), (1.0, dmu)])
+    u = [combine([(1.0, div(combine([(1.0, mul(k0, m, N[i])), (nu[i][0], mul(mc, nu[i][1]))]), mn)), (-K, v[i])])
+         for i in range(2)]
+    tang = combine([(1.0, k0), (-K, div(combine([(1.0, mul(_VX, N[0])), (1.0, mul(_VY, N[1]))]), n))])
+    nrm = combine([(1.0, div(mc, m)), (-K, div(combine([(1.0, mul(_VX, N[1])), (-1.0, mul(_VY, N[0]))]), n))])
+    norm2 = combine([(1.0, power(tang, 2)), (1.0, power(nrm, 2))])
+    e = [combine([(1.0, mul(mu, N[i])), (-1.0, mul(n, v[i]))]) for i in range(2)]
+    return X, DXv, u, norm2, e
+
+
+def _gradient_forms(N, P, kappa: float, Qt, dQt, K: float):
+    """The same for the gradient kind: ``X = kappa N/Qt``, ``DXv = kappa (P Qt - N dQt)/Qt^2``."""
+    v = (_VX, _VY)
+    X = [div(mul(number(kappa), N[i]), Qt) for i in range(2)]
+    DXv = [div(mul(number(kappa), combine([(1.0, mul(P[i], Qt)), (-1.0, mul(N[i], dQt))])), power(Qt, 2))
+           for i in range(2)]
+    u = [combine([(K, X[i]), (-K, v[i]), (1.0, DXv[i])]) for i in range(2)]
+    norm2 = combine([(1.0, power(u[0], 2)), (1.0, power(u[1], 2))])
+    e = [combine([(kappa, N[i]), (-1.0, mul(Qt, v[i]))]) for i in range(2)]
+    return X, DXv, u, norm2, e
 
 
 def cell_forms(cell, *, piece: str, kind: str = "unit", K: float = 1.0, U_max: float | None = None) -> CellForms:
@@ -403,44 +401,17 @@ def cell_forms(cell, *, piece: str, kind: str = "unit", K: float = 1.0, U_max: f
         raise InputError(f"piece must be one of {PIECES}, got {piece!r}")
     if kind not in ("gradient", "unit", "speed"):
         raise InputError(f"kind must be 'gradient', 'unit' or 'speed', got {kind!r}")
-    b = _Builder()
-    N, P, Zexpr = _direction(cell, piece, b)
-    v = (_vx, _vy)
+    mu, dmu = _speed_factor(cell, kind)
+    N, P, kappa, Qt, dQt = _direction(cell, piece)
+    K = float(K)
     if kind == "gradient":
-        Z = b.name("Z", Zexpr)
-        dZ = b.name("dZ", b.dir(Zexpr))
-        X = [Z * N[i] for i in range(2)]
-        DXv = [P[i] * Z + N[i] * dZ for i in range(2)]
-        num, den = [N[0], N[1]], 1 / Z
-        norm2 = None
+        X, DXv, u, norm2, e = _gradient_forms(N, P, kappa, Qt, dQt, K)
     else:
-        mexpr = _speed_factor(cell, kind, b)
-        if cell.is_goal:
-            gx, gy = (float(c) for c in cell.goal)
-            d2 = (_x - _F(gx)) ** 2 + (_y - _F(gy)) ** 2
-            mexpr = mexpr * d2 / (d2 + _F(cell.goal_a))
-        mu = b.name("mu", mexpr) if mexpr.free_symbols else mexpr
-        dmu = b.name("dmu", b.dir(mexpr)) if mexpr.free_symbols else sp.Integer(0)
-        n = b.name("n", sp.sqrt(N[0] ** 2 + N[1] ** 2))
-        c = N[1] * P[0] - N[0] * P[1]
-        nu = (N[1], -N[0])
-        X = [mu * N[i] / n for i in range(2)]
-        DXv = [dmu * N[i] / n + mu * c * nu[i] / n**3 for i in range(2)]
-        num, den = [mu * N[0], mu * N[1]], n
-        # |u|^2 in the orthonormal frame (N/n, nu/n): tangential and normal components
-        tang = _F(K) * (mu - (_vx * N[0] + _vy * N[1]) / n) + dmu
-        norm = mu * c / n**2 - _F(K) * (_vx * N[1] - _vy * N[0]) / n
-        norm2 = tang**2 + norm**2
-    u_nom = [_F(K) * (X[i] - v[i]) + DXv[i] for i in range(2)]
-    if norm2 is None:
-        norm2 = u_nom[0] ** 2 + u_nom[1] ** 2
+        X, DXv, u, norm2, e = _unit_forms(N, P, mu, dmu, K)
     if U_max is None:
         u_int = (None, None)
     else:
-        e = [num[i] - den * v[i] for i in range(2)]
-        en = sp.sqrt(e[0] ** 2 + e[1] ** 2)
-        u_int = tuple(b.text(_F(U_max) * e[i] / en) for i in range(2))
-    return CellForms(
-        piece, kind, piece_condition(cell, piece), tuple(b.text(t) for t in X), tuple(b.text(t) for t in DXv),
-        tuple(b.text(t) for t in u_nom), b.text(norm2), u_int,
-    )
+        en = sqrt(combine([(1.0, power(e[0], 2)), (1.0, power(e[1], 2))]))
+        u_int = tuple(div(mul(number(U_max), e[i]), en).text for i in range(2))
+    return CellForms(piece, kind, piece_condition(cell, piece), tuple(t.text for t in X), tuple(t.text for t in DXv),
+                     tuple(t.text for t in u), norm2.text, u_int)

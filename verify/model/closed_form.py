@@ -184,25 +184,32 @@ def _affine(a: float, b: float, c: float) -> Text:
 
 
 def _beta_parts(dm):
-    r"""``beta~``, its gradient, ``dir beta~`` and ``dir grad beta~`` (forward mode over the factors)."""
+    r"""``beta~``, its gradient, ``dir beta~`` and ``dir grad beta~`` (forward mode over the factors).
+
+    Each factor ``1 + m_i.(q - q_x)`` is written ``a (x + b y + c)`` (or in ``y`` first) with the
+    larger coefficient ``a`` taken out into the constant in front.
+    """
     m = dm.normals / dm.center_distances[:, None]
     qx = np.asarray(dm.center, dtype=float)
-    g = number(math.exp(float(np.mean(np.log(dm.center_distances)))))
+    scale = math.exp(float(np.mean(np.log(dm.center_distances))))
     T = dT = None
     grad = [None, None]
     dgrad = [None, None]
     for (a, c) in m.tolist():
-        f = _affine(a, c, 1.0 - (a * qx[0] + c * qx[1]))
-        fv = _dot_v(number(a) if a else None, number(c) if c else None)
+        lead = a if abs(a) >= abs(c) else c
+        scale *= lead
+        mk = (a / lead, c / lead)
+        f = _affine(mk[0], mk[1], (1.0 - (a * qx[0] + c * qx[1])) / lead)
+        fv = _dot_v(number(mk[0]) if mk[0] else None, number(mk[1]) if mk[1] else None)
         if T is None:
-            T, dT, grad, dgrad = f, fv, [number(a), number(c)], [None, None]
+            T, dT, grad, dgrad = f, fv, [number(mk[0]), number(mk[1])], [None, None]
             continue
-        mk = (a, c)
         dgrad = [combine([(1.0, mul(dgrad[k], f) if dgrad[k] is not None else None),
                           (1.0, mul(grad[k], fv)), (mk[k], dT)]) for k in range(2)]
         grad = [combine([(1.0, mul(grad[k], f)), (mk[k], T)]) for k in range(2)]
         dT = combine([(1.0, mul(dT, f)), (1.0, mul(T, fv))])
         T = mul(T, f)
+    g = number(scale)
     return mul(g, T), [mul(g, t) for t in grad], mul(g, dT), [None if t is None else mul(g, t) for t in dgrad]
 
 
@@ -235,7 +242,7 @@ def _map_parts(cell, piece: str):
     dw = combine([(1.0, drho), (1.0, dbeta)])
     (r00, r01), (r10, r11) = (float(v) for v in dm.rotation[0]), (float(v) for v in dm.rotation[1])
     R = ((r00, r01), (r10, r11))
-    s = [combine([(R[k][0], rx), (R[k][1], ry)]) for k in range(2)]
+    s = [_affine(R[k][0], R[k][1], -(R[k][0] * cx + R[k][1] * cy)) for k in range(2)]
     ds = [combine([(R[k][0], _VX), (R[k][1], _VY)]) for k in range(2)]
     return w, W, dw, dW, s, ds, R
 

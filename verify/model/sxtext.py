@@ -41,6 +41,7 @@ class Text:
 
     text: str
     prec: int = ATOM
+    neg: Text | None = None  # set when the text is ``-neg`` (a sum writes it as ``- neg``)
 
     def wrap(self, prec: int) -> str:
         """The text, in parentheses if it binds looser than ``prec``."""
@@ -73,7 +74,7 @@ def spaceex_number(v) -> str:
 def number(v) -> Text:
     """A number as text (negative numbers bind like a sum)."""
     f = _finite(v)
-    return Text(repr(f)) if f >= 0 else Text(repr(f), ADD)
+    return Text(repr(f)) if f >= 0 else Text(repr(f), ADD, Text(repr(-f)))
 
 
 def combine(terms, const: float = 0.0) -> Text:
@@ -85,7 +86,8 @@ def combine(terms, const: float = 0.0) -> Text:
         Coefficients and expressions (``None`` entries are zero and dropped).
     const : float
     """
-    live = [(_finite(c), t) for c, t in terms if t is not None and float(c) != 0.0]
+    live = [(-_finite(c), t.neg) if t.neg is not None else (_finite(c), t)
+            for c, t in terms if t is not None and float(c) != 0.0]
     const = _finite(const)
     if not live:
         return number(const)
@@ -100,18 +102,23 @@ def combine(terms, const: float = 0.0) -> Text:
         parts.append(("-" if c < 0 else "+", body))
     if const != 0.0:
         parts.append(("-" if const < 0 else "+", repr(abs(const))))
-    if len(parts) == 1 and parts[0][0] == "+":
-        return Text(parts[0][1], MUL)
+    if len(parts) == 1:
+        if parts[0][0] == "+":
+            return Text(parts[0][1], MUL)
+        return Text("-" + parts[0][1], ADD, Text(parts[0][1], MUL))
     return Text(("-" if parts[0][0] == "-" else "") + parts[0][1] + "".join(f" {s} {b}" for s, b in parts[1:]), ADD)
 
 
 def mul(*factors) -> Text:
     """Product; ``None`` factors are 1."""
-    fs = [f for f in factors if f is not None]
+    fs = [f for f in factors if f is not None and f.text != "1.0"]
     if not fs:
         return Text("1.0")
     if len(fs) == 1:
         return fs[0]
+    if fs[0].neg is not None:  # -a*b*... (a sum then writes "- a*b*...")
+        body = mul(fs[0].neg, *fs[1:])
+        return Text("-" + body.text, ADD, body)
     return Text("*".join(f.wrap(MUL) for f in fs), MUL)
 
 
@@ -188,5 +195,22 @@ def poly_text(p: dict, s0: Text, s1: Text) -> Text | None:
     rows: dict = {}
     for (i, j), c in p.items():
         if c != 0.0:
-            rows.setdefault(i, {})[j] = number(c)
-    return horner({i: horner(r, s1) for i, r in rows.items()}, s0)
+            rows.setdefault(i, {})[j] = c
+    return horner({i: _number_horner(r, s1) for i, r in rows.items()}, s0)
+
+
+def _number_horner(coeffs: dict, t: Text) -> Text:
+    """``sum_k coeffs[k] t^k`` (float coefficients, signs written as operators)."""
+    top = max(coeffs)
+    a, T, pending = coeffs[top], None, 0  # the value so far is a * T * t^pending
+
+    def times_power(T, pending):
+        return T if pending == 0 else (power(t, pending) if T is None else mul(T, power(t, pending)))
+
+    for k in range(top - 1, -1, -1):
+        pending += 1
+        c = coeffs.get(k, 0.0)
+        if c != 0.0:
+            a, T, pending = 1.0, combine([(a, times_power(T, pending))], c), 0
+    T = times_power(T, pending)
+    return number(a) if T is None else combine([(a, T)])

@@ -256,3 +256,18 @@ def test_cells_with_many_face_lines_are_refused_in_one_line():
     assert closed_form_refusal(Cell.build(ngon(MAX_FACE_LINES), outlet=0), "unit") is None
     why = closed_form_refusal(Cell.build(ngon(MAX_FACE_LINES + 1), outlet=0), "unit")
     assert why == f"{MAX_FACE_LINES + 1} face lines: the closed-form field is written for cells of at most 16"
+
+
+@pytest.mark.parametrize("limits", [{}, {"V_max": 1.5, "U_max": 20.0}])
+def test_exports_carry_no_python_reprs(ell, limits):
+    """Issue 14: no ``None``/``True``/``nan``/``array(`` in the XML or cfg (the goal cell and absent limits included)."""
+    A = build_automaton(ell, K=5.0, **limits)
+    ex = to_spaceex(A, ell, time_horizon=5.0)
+    for text in (ex.xml, ex.cfg):
+        found = re.findall(r"\b(None|True|False|nan|inf|array)\b", text)
+        assert found == [], found
+    meta = dict(parse_spaceex(ex.xml, ex.cfg).meta)
+    assert meta["goal_cell"] == str(ell.goal_cell)
+    assert ("V_max" in meta) == bool(limits) and ("U_max" in meta) == bool(limits)
+    if not limits:
+        assert "# not set: potnav.V_max, potnav.U_max" in ex.cfg

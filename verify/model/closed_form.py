@@ -174,7 +174,7 @@ def closed_form_refusal(cell, kind: str, *, max_lines: int = MAX_FACE_LINES) -> 
 
 
 def _dot_v(a: Text | None, b: Text | None) -> Text | None:
-    """``a vx + b vy``."""
+    """Return ``a vx + b vy`` (``None`` terms are zero)."""
     terms = [(1.0, mul(a, _VX) if a is not None else None), (1.0, mul(b, _VY) if b is not None else None)]
     return None if all(t is None for _, t in terms) else combine(terms)
 
@@ -370,7 +370,7 @@ def _unit_forms(N, P, mu, dmu, K: float):
 
 
 def _gradient_forms(N, P, kappa: float, Qt, dQt, K: float):
-    """The same for the gradient kind: ``X = kappa N/Qt``, ``DXv = kappa (P Qt - N dQt)/Qt^2``."""
+    """Return the same for the gradient kind: ``X = kappa N/Qt``, ``DXv = kappa (P Qt - N dQt)/Qt^2``."""
     v = (_VX, _VY)
     X = [div(mul(number(kappa), N[i]), Qt) for i in range(2)]
     DXv = [div(mul(number(kappa), combine([(1.0, mul(P[i], Qt)), (-1.0, mul(N[i], dQt))])), power(Qt, 2))

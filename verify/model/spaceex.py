@@ -179,8 +179,6 @@ def _conj(parts) -> str:
 
 
 def _cfg_value(v) -> str:
-    if v is None:
-        return "None"
     if isinstance(v, tuple):
         return " ".join(repr(float(c)) for c in v)
     if isinstance(v, float):
@@ -543,7 +541,10 @@ def to_spaceex(
         f"# time-horizon: {why}",
     ]
     meta = {k: getattr(A, k) for k in _META}
-    lines += [f"# potnav.{k} = {_cfg_value(meta[k])}" for k in _META]
+    lines += [f"# potnav.{k} = {_cfg_value(meta[k])}" for k in _META if meta[k] is not None]
+    unset = [k for k in _META if meta[k] is None]
+    if unset:
+        lines.append(f"# not set: {', '.join(f'potnav.{k}' for k in unset)}")
     lines += [
         f'system = "{A.name}_sys"',
         f'initially = "{initially}"',

@@ -44,7 +44,7 @@ class Text:
     neg: Text | None = None  # set when the text is ``-neg`` (a sum writes it as ``- neg``)
 
     def wrap(self, prec: int) -> str:
-        """The text, in parentheses if it binds looser than ``prec``."""
+        """Return the text, in parentheses if it binds looser than ``prec``."""
         return self.text if self.prec >= prec else f"({self.text})"
 
 
@@ -72,7 +72,7 @@ def spaceex_number(v) -> str:
 
 
 def number(v) -> Text:
-    """A number as text (negative numbers bind like a sum)."""
+    """Return a number as text (negative numbers bind like a sum)."""
     f = _finite(v)
     return Text(repr(f)) if f >= 0 else Text(repr(f), ADD, Text(repr(-f)))
 
@@ -191,7 +191,7 @@ def horner(coeffs: dict, t: Text) -> Text | None:
 
 
 def poly_text(p: dict, s0: Text, s1: Text) -> Text | None:
-    """A polynomial in ``(s0, s1)`` in nested form (Horner in ``s0``, then ``s1``); ``None`` if zero."""
+    """Return a polynomial in ``(s0, s1)`` in nested form (Horner in ``s0``, then ``s1``); ``None`` if zero."""
     rows: dict = {}
     for (i, j), c in p.items():
         if c != 0.0:

@@ -59,25 +59,27 @@ from __future__ import annotations
 
 import logging
 import math
-import re
 import xml.etree.ElementTree as ET
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
-from potnav.errors import FormatError, InputError
+from potnav.errors import InputError
 from reports.io import atomic_write_text
 from verify.model.automaton import Automaton
-from verify.model.expressions import (
-    CELL_FUNCTIONS,
-    VARIABLES,
-    evaluate_condition,
-    evaluate_expression,
-    parse_condition,
-    parse_expression,
-)
 from verify.model.closed_form import PIECES, cell_forms, closed_form_refusal, piece_condition, spaceex_number
+from verify.model.expressions import VARIABLES
+from verify.model.spaceex_cfg import (
+    cfg_text,
+    default_initial,
+    forbidden_set,
+    point_state,
+    start_locations,
+    time_horizon_of,
+)
+from verify.model.spaceex_names import CELL_CALL, SCENARIOS, SPACEEX_NS, SPACEEX_SEMANTICS, location_name
+from verify.model.spaceex_read import SpaceExModel, SxLocation, SxTransition, compare_models, parse_spaceex
 
 __all__ = [
     "SPACEEX_NS",
@@ -96,21 +98,6 @@ __all__ = [
 ]
 
 log = logging.getLogger(__name__)
-
-#: XML namespace of the SX format.
-SPACEEX_NS = "http://www-verimag.imag.fr/xml-namespaces/sspaceex"
-#: Accepted ``scenario`` values of the ``.cfg``.
-SCENARIOS = ("supp", "phaver")
-_META = ("name", "field_kind", "K", "V_max", "U_max", "V_b", "goal", "goal_radius", "goal_cell", "n_cells")
-_LOC = re.compile(r"c(0|[1-9][0-9]*)_(save|intermediate|nominal|goal)(_centre)?")
-_CALL = re.compile(r"\b(" + "|".join(CELL_FUNCTIONS) + r")\s*\(")
-#: What the export encodes of potnav's semantics (also in the XML note, the cfg and certificates).
-SPACEEX_SEMANTICS = _SEMANTICS = (
-    "urgency (switch up as soon as a higher domain holds) and priority (first enabled transition) of "
-    "potnav's automaton are encoded through invariants: save holds while |v|^2 >= V_max^2, intermediate "
-    "while |u_nom|^2 >= U_max^2; not encoded: on those closed boundaries both successors are allowed, and "
-    "a run may stop on an outlet guard; transitions are listed in priority order per source"
-)
 
 
 @dataclass(frozen=True)
@@ -139,11 +126,17 @@ class SpaceExExport:
     n_locations: int
     n_transitions: int
     time_horizon: float
-    semantics: str = _SEMANTICS
+    semantics: str = SPACEEX_SEMANTICS
 
 
 def spaceex_refusal(automaton: Automaton, deployment) -> str | None:
     """Why the automaton's fields have no closed form (one line), or ``None`` if they have.
+
+    Parameters
+    ----------
+    automaton : Automaton
+    deployment : potnav.deployment.Deployment
+        The deployment the automaton was built from.
 
     Examples
     --------
@@ -161,29 +154,9 @@ def spaceex_refusal(automaton: Automaton, deployment) -> str | None:
     return None
 
 
-def location_name(mode_id: str, piece: str | None) -> str:
-    """SX location name of a mode piece (``"c3.nominal", "centre"`` -> ``"c3_nominal_centre"``).
-
-    Examples
-    --------
-    >>> location_name("c3.nominal", "outer"), location_name("c0.save", None)
-    ('c3_nominal', 'c0_save')
-    """
-    base = mode_id.replace(".", "_")
-    return base + "_centre" if piece == "centre" else base
-
-
 def _conj(parts) -> str:
     parts = [p for p in parts if p and p != "true"]
     return " & ".join(parts) if parts else "true"
-
-
-def _cfg_value(v) -> str:
-    if isinstance(v, tuple):
-        return " ".join(repr(float(c)) for c in v)
-    if isinstance(v, float):
-        return repr(v)
-    return str(v)
 
 
 _FORMS_CACHE: dict = {}
@@ -218,7 +191,7 @@ def _domain(mode, piece, forms: _Forms) -> str:
     for part in (p.strip() for p in mode.domain.split("&")):
         if part == "true":
             continue
-        if _CALL.search(part) is None:
+        if CELL_CALL.search(part) is None:
             out.append(part)
             continue
         if mode.policy not in ("nominal", "goal") or forms.A.U_max is None:
@@ -240,7 +213,7 @@ def _urgency(mode, piece, forms: _Forms) -> str:
 
 
 def _flow(mode, piece, forms: _Forms) -> tuple:
-    if not any(_CALL.search(e) for e in mode.flow):
+    if not any(CELL_CALL.search(e) for e in mode.flow):
         return tuple(mode.flow)
     f = forms.get(mode.cell, piece)
     u = f.u_intermediate if mode.policy == "intermediate" else f.u_nominal
@@ -311,105 +284,6 @@ def _transitions(forms: _Forms, locs: list) -> list:
             out.append((src.name, location_name(src.mode.id, other), piece_condition(cell, other)))
     return out
 
-
-# ----------------------------------------------------------------- initial, forbidden, horizon
-def _starts(starts, velocities, dep, A: Automaton):
-    """Return the validated starts ``(M, 2)``, velocities ``(M, 2)`` and the location of each."""
-    from potnav.hybrid import highest_mode, mode_policy
-
-    try:
-        q = np.array(starts, dtype=float)
-        v = np.zeros_like(q) if velocities is None else np.array(velocities, dtype=float)
-    except (TypeError, ValueError):
-        raise InputError("starts and start velocities must be numeric arrays of shape (M, 2)") from None
-    q, v = np.atleast_2d(q), np.atleast_2d(v)
-    if q.ndim != 2 or q.shape[1] != 2 or len(q) == 0 or v.shape != q.shape:
-        raise InputError(f"starts must have shape (M, 2) with velocities of the same shape, got {q.shape}, {v.shape}")
-    if not (np.all(np.isfinite(q)) and np.all(np.isfinite(v))):
-        raise InputError("starts and start velocities must be finite")
-    cells = dep.locate(q)
-    names = []
-    for k, (ci, qk, vk) in enumerate(zip(cells.tolist(), q, v)):
-        if ci < 0:
-            raise InputError(f"start {qk.tolist()} is not in a cell of the deployment")
-        cell = dep.cells[ci]
-        if A.U_max is None:
-            pol = A.modes_of(ci)[-1].policy
-        else:
-            r = int(highest_mode(cell, qk, vk, K=A.K, kind=A.field_kind, U_max=A.U_max, V_max=A.V_max))
-            if r < 0:
-                raise InputError(f"start state {qk.tolist() + vk.tolist()} lies in no domain of cell {ci}")
-            pol = mode_policy(cell, r)
-        piece = None if pol == "save" else (
-            "centre" if float(np.hypot(*(qk - cell.diskmap.center))) <= cell.diskmap.epsilon else "outer")
-        names.append(location_name(f"c{ci}.{pol}", piece))
-    return q, v, names
-
-
-def _point(inst: str, loc: str, state) -> str:
-    vals = " & ".join(f"{n} == {spaceex_number(c)}" for n, c in zip(VARIABLES, state))
-    return f"loc({inst}) == {loc} & {vals}"
-
-
-def _default_initial(inst: str, locs: list, dep, V_max) -> str:
-    """Return the default initial set: each cell's box in every location.
-
-    Each cell's bounding box in every location (the invariants select): at rest, or in Save
-    with ``|vx|, |vy| <= 2 V_max`` (at rest the intermediate domain holds).
-    """
-    parts = []
-    for loc in locs:
-        lo, hi = np.min(dep.cells[loc.mode.cell].vertices, axis=0), np.max(dep.cells[loc.mode.cell].vertices, axis=0)
-        box = (f"x >= {spaceex_number(lo[0])} & x <= {spaceex_number(hi[0])} & y >= {spaceex_number(lo[1])} & "
-               f"y <= {spaceex_number(hi[1])}")
-        if loc.mode.policy == "save":
-            b = spaceex_number(2.0 * V_max)
-            vel = f"vx >= -{b} & vx <= {b} & vy >= -{b} & vy <= {b}"
-        else:
-            vel = "vx == 0.0 & vy == 0.0"
-        parts.append(f"loc({inst}) == {loc.name} & {box} & {vel}")
-    return " | ".join(parts)
-
-
-def _forbidden(inst: str, locs: list, dep, modes) -> str:
-    """On a face other than the outlet: leaving the free space (boundary) or crossing back (inlet)."""
-    parts = []
-    for loc in locs:
-        if loc.piece == "centre" or (modes is not None and loc.mode.id not in modes):
-            continue
-        cell = dep.cells[loc.mode.cell]
-        V = np.asarray(cell.vertices, dtype=float)
-        for f in range(len(V)):
-            if f == cell.outlet:
-                continue
-            a, b = V[f], V[(f + 1) % len(V)]
-            line = int(cell.face_line[f])
-            n, o = np.asarray(cell.normals[line], dtype=float), float(cell.offsets[line])
-            t = (b - a) / np.linalg.norm(b - a)
-            conds = [f"{spaceex_number(n[0])}*x + {spaceex_number(n[1])}*y + {spaceex_number(-o)} <= 0",
-                     f"{spaceex_number(t[0])}*x + {spaceex_number(t[1])}*y + {spaceex_number(-t @ a)} >= 0",
-                     f"{spaceex_number(-t[0])}*x + {spaceex_number(-t[1])}*y + {spaceex_number(t @ b)} >= 0"]
-            parts.append(f"loc({inst}) == {loc.name} & " + " & ".join(conds))
-    return " | ".join(parts)
-
-
-def _horizon(A: Automaton, dep, q, v, *, margin: float) -> tuple[float, str]:
-    """Return the simulated worst arrival time from the starts times ``margin``, else a crossing-time bound."""
-    from potnav.hybrid import simulate_hybrid
-    from potnav.simulation import default_t_max, simulate
-
-    if q is not None:
-        if A.U_max is None:
-            res = simulate(dep, q, velocities=v, dynamic=True, K=A.K, kind=A.field_kind, record=False)
-        else:
-            res = simulate_hybrid(dep, q, v, K=A.K, U_max=A.U_max, V_max=A.V_max, kind=A.field_kind, record=False)
-        ok = res.status == "reached_goal"
-        if np.any(ok):
-            worst = float(np.max(res.time[ok]))
-            return margin * worst, (f"{margin:g} x the worst simulated arrival time {worst:.6g} of the "
-                                    f"{int(ok.sum())}/{len(ok)} starts that reach the goal")
-    t = default_t_max(dep, kind=A.field_kind, factor=margin)
-    return t, f"{margin:g} x the time to cross every cell once at the field's speed (no simulated arrival)"
 
 
 # ----------------------------------------------------------------- export
@@ -509,56 +383,26 @@ def to_spaceex(
     trans = _transitions(forms, locs)
     inst = A.name
     if starts is not None:
-        q, v, names = _starts(starts, start_velocities, dep, A)
-        initially = " | ".join(_point(inst, nm, np.concatenate([qk, vk])) for nm, qk, vk in zip(names, q, v))
+        q, v, names = start_locations(starts, start_velocities, dep, A)
+        initially = " | ".join(point_state(inst, nm, np.concatenate([qk, vk])) for nm, qk, vk in zip(names, q, v))
     else:
         q = v = None
-        initially = _default_initial(inst, locs, dep, A.V_max)
+        initially = default_initial(inst, locs, dep, A.V_max)
     if time_horizon is None:
-        time_horizon, why = _horizon(A, dep, q, v, margin=float(horizon_margin))
+        time_horizon, why = time_horizon_of(A, dep, q, v, margin=float(horizon_margin))
     else:
         why = "given"
-    forbidden = _forbidden(inst, locs, dep, modes)
+    forbidden = forbidden_set(inst, locs, dep, modes)
     jumps = int(iter_max) if iter_max is not None else len(locs) + 10 * A.n_cells
     analysable = scenario == "supp" and all(a in A.analyses for a in ("spaceex-lgg", "spaceex-supp")) or (
         scenario == "phaver" and "phaver" in A.analyses)
     header = (f"potnav hybrid automaton {A.name} (Conner, Rizzi, Choset 2003; MATH 5), written by verify.spaceex; "
-              f"flows, invariants and guards in closed form (verify.closed_form); semantics: {_SEMANTICS}")
-    lines = [
-        "# potnav hybrid automaton (Conner, Rizzi, Choset 2003; MATH §5), written by verify.spaceex",
-        f"# {len(locs)} locations ({len(A.modes)} modes; the field's centre blend is a location of its own), "
-        f"{len(trans)} transitions",
-        f"# flow classes: {', '.join(A.flow_classes)}",
-        "# flows are closed form in x, y, vx, vy (+ - * / ^ sqrt): nonlinear, so SpaceEx LGG/supp and PHAVer "
-        "(affine only) do not apply; Flow* (nonpoly ode), dReach, HyComp, HyST's pysim take them"
-        if not analysable else "# flows are affine",
-        f"# analyses admitted by every flow: {', '.join(A.analyses) or 'none'}",
-        f"# semantics: {_SEMANTICS}",
-        "# initially: " + ("the given start states, each in the location potnav starts in" if q is not None else
-                           "each cell's bounding box in every location, at rest (Save: |vx|, |vy| <= 2 V_max)"),
-        "# forbidden: on a face other than the outlet (a boundary face: leaving the free space; an inlet: "
-        "crossing back)" + ("" if modes is None else f", in the locations of {', '.join(modes)} only"),
-        f"# time-horizon: {why}",
-    ]
-    meta = {k: getattr(A, k) for k in _META}
-    lines += [f"# potnav.{k} = {_cfg_value(meta[k])}" for k in _META if meta[k] is not None]
-    unset = [k for k in _META if meta[k] is None]
-    if unset:
-        lines.append(f"# not set: {', '.join(f'potnav.{k}' for k in unset)}")
-    lines += [
-        f'system = "{A.name}_sys"',
-        f'initially = "{initially}"',
-        f'forbidden = "{forbidden}"',
-        f'scenario = "{scenario}"',
-        'directions = "oct"',
-        f"sampling-time = {float(sampling_time)!r}",
-        f"time-horizon = {float(time_horizon)!r}",
-        f"iter-max = {jumps}",
-        'output-variables = "x,y"',
-        'output-format = "GEN"',
-    ]
+              f"flows, invariants and guards in closed form (verify.closed_form); semantics: {SPACEEX_SEMANTICS}")
+    cfg = cfg_text(A, n_locs=len(locs), n_trans=len(trans), analysable=analysable, given_starts=q is not None,
+                   modes=modes, why=why, initially=initially, forbidden=forbidden, scenario=scenario,
+                   sampling_time=sampling_time, time_horizon=time_horizon, jumps=jumps)
     xml = _xml(A, locs, trans, header)
-    return SpaceExExport(xml, "\n".join(lines) + "\n", A.flow_classes, A.analyses, analysable, len(locs),
+    return SpaceExExport(xml, cfg, A.flow_classes, A.analyses, analysable, len(locs),
                          len(trans), float(time_horizon))
 
 
@@ -605,293 +449,3 @@ def write_spaceex(automaton: Automaton, deployment, stem, *, starts=None, start_
     return xml_path, cfg_path
 
 
-# ----------------------------------------------------------------- reading
-@dataclass(frozen=True)
-class SxLocation:
-    """A location read from SX: name, invariant text, flow right-hand sides ``(x', y', vx', vy')``."""
-
-    name: str
-    invariant: str
-    flow: tuple
-
-
-@dataclass(frozen=True)
-class SxTransition:
-    """A transition read from SX (identity reset): source and target location names, guard text."""
-
-    source: str
-    target: str
-    guard: str
-
-
-@dataclass(frozen=True)
-class SpaceExModel:
-    r"""An SX model over ``x, y, vx, vy`` as read by :func:`parse_spaceex`.
-
-    Attributes
-    ----------
-    component : str
-        Id of the base component (the one with locations).
-    instance : str or None
-        Its instance name in the network (what ``loc(...)`` names), if bound.
-    locations : tuple of SxLocation
-    transitions : tuple of SxTransition
-        In document order (priority order per source for potnav's exports).
-    settings : tuple of (str, str)
-        ``.cfg`` settings (``system``, ``initially``, ``forbidden``, ...).
-    meta : tuple of (str, str)
-        ``# potnav.<key> = <value>`` lines, if any.
-    """
-
-    component: str
-    instance: str | None
-    locations: tuple
-    transitions: tuple
-    settings: tuple = ()
-    meta: tuple = ()
-
-    def location(self, name: str) -> SxLocation:
-        """Return the location with this name (``InputError`` if none)."""
-        for loc in self.locations:
-            if loc.name == name:
-                return loc
-        raise InputError(f"no location {name!r}")
-
-    def setting(self, key: str, default: str | None = None) -> str | None:
-        """Return a ``.cfg`` setting."""
-        return dict(self.settings).get(key, default)
-
-    @staticmethod
-    def mode_of(name: str) -> tuple[str, str | None]:
-        """Mode id and piece of a potnav location name (``FormatError`` if it is not one).
-
-        Examples
-        --------
-        >>> SpaceExModel.mode_of("c3_nominal_centre"), SpaceExModel.mode_of("c0_save")
-        (('c3.nominal', 'centre'), ('c0.save', None))
-        """
-        m = _LOC.fullmatch(name)
-        if m is None:
-            raise FormatError(f"spaceex: location {name!r} is not a potnav mode (c<cell>_<policy>[_centre])")
-        return f"c{m.group(1)}.{m.group(2)}", ("centre" if m.group(3) else (None if m.group(2) == "save" else "outer"))
-
-
-def _local(tag: str) -> str:
-    return tag.rsplit("}", 1)[-1]
-
-
-def _children(el, tag: str) -> list:
-    return [c for c in el if _local(c.tag) == tag]
-
-
-def _text(el, tag: str, where: str, default: str | None = None) -> str:
-    found = _children(el, tag)
-    if len(found) > 1:
-        raise FormatError(f"spaceex xml: {where}: more than one <{tag}>")
-    text = re.sub(r"\s+", " ", (found[0].text or "") if found else "").strip()
-    if not text:
-        if default is None:
-            raise FormatError(f"spaceex xml: {where}: missing or empty <{tag}>")
-        return default
-    return text
-
-
-def _self_contained(text: str, where: str) -> None:
-    m = _CALL.search(text)
-    if m is not None:
-        raise FormatError(f"spaceex xml: {where}: calls {m.group(1)}, which SpaceEx does not define")
-
-
-def _condition(text: str, where: str) -> str:
-    try:
-        parse_condition(text)
-    except FormatError as exc:
-        raise FormatError(f"spaceex xml: {where}: {exc}") from None
-    _self_contained(text, where)
-    return text
-
-
-def _read_flow(text: str, where: str) -> tuple:
-    out = {}
-    for part in (p.strip() for p in text.split("&")):
-        m = re.fullmatch(r"(x|y|vx|vy)\s*'\s*==\s*(.+)", part)
-        if m is None or m.group(1) in out:
-            raise FormatError(f"spaceex xml: {where}: bad flow conjunct {part[:60]!r}")
-        try:
-            parse_expression(m.group(2))
-        except FormatError as exc:
-            raise FormatError(f"spaceex xml: {where}: {exc}") from None
-        _self_contained(m.group(2), where)
-        out[m.group(1)] = m.group(2).strip()
-    if set(out) != set(VARIABLES):
-        raise FormatError(f"spaceex xml: {where}: flow must define {', '.join(VARIABLES)}")
-    return tuple(out[v] for v in VARIABLES)
-
-
-def _read_assignment(text: str, where: str) -> None:
-    for part in (p.strip() for p in text.split("&")):
-        m = re.fullmatch(r"(x|y|vx|vy)\s*'\s*==\s*(x|y|vx|vy)", part)
-        if m is None or m.group(1) != m.group(2):
-            raise FormatError(f"spaceex xml: {where}: assignment must be the identity, got {part[:60]!r}")
-
-
-def _read_cfg(cfg_text: str) -> tuple[dict, dict]:
-    meta, settings = {}, {}
-    for no, raw in enumerate(cfg_text.splitlines(), 1):
-        line = raw.strip()
-        m = re.fullmatch(r"#\s*potnav\.([A-Za-z_]+)\s*=\s*(.*)", line)
-        if m:
-            meta[m.group(1)] = m.group(2).strip()
-            continue
-        if not line or line.startswith("#"):
-            continue
-        m = re.fullmatch(r"([A-Za-z][A-Za-z0-9_-]*)\s*=\s*(.*)", line)
-        if m is None:
-            raise FormatError(f"spaceex cfg: line {no}: expected 'key = value', got {raw[:60]!r}")
-        val = m.group(2).strip()
-        if len(val) >= 2 and val[0] == val[-1] == '"':
-            val = val[1:-1]
-        settings[m.group(1)] = val
-    if settings.get("scenario", "supp") not in SCENARIOS:
-        raise FormatError(f"spaceex cfg: scenario must be one of {SCENARIOS}, got {settings['scenario']!r}")
-    return meta, settings
-
-
-def _base_and_instance(root, system: str | None) -> tuple:
-    comps = {c.get("id"): c for c in _children(root, "component")}
-    bases = [c for c in comps.values() if _children(c, "location")]
-    if len(bases) != 1:
-        raise FormatError(f"spaceex xml: expected one component with locations, found {len(bases)}")
-    base = bases[0]
-    if system is not None and system not in comps:
-        raise FormatError(f"spaceex xml: the cfg's system {system!r} is not a component")
-    top = comps.get(system) if system is not None else None
-    instance = None
-    for c in ([top] if top is not None else comps.values()):
-        for b in _children(c, "bind"):
-            if b.get("component") == base.get("id"):
-                instance = b.get("as")
-    if top is not None and top is not base and instance is None:
-        raise FormatError(f"spaceex xml: system {system!r} does not bind {base.get('id')!r}")
-    return base, instance
-
-
-def parse_spaceex(xml_text: str, cfg_text: str = "") -> SpaceExModel:
-    """Read an SX model over ``x, y, vx, vy`` (potnav's or another tool's, e.g. HyST's re-print).
-
-    Parameters
-    ----------
-    xml_text : str
-    cfg_text : str, optional
-        The ``.cfg``; its ``system`` picks the network.
-
-    Returns
-    -------
-    SpaceExModel
-
-    Raises
-    ------
-    FormatError
-        Malformed XML or cfg; not exactly one component with locations; a missing state
-        variable; a flow not defining every variable; a reset that is not the identity;
-        a transition naming no location; an expression outside the grammar or calling a
-        function SpaceEx does not define (``X1``, ...).
-
-    Examples
-    --------
-    >>> parse_spaceex("<sspaceex/>")
-    Traceback (most recent call last):
-    ...
-    potnav.errors.FormatError: spaceex xml: expected one component with locations, found 0
-    """
-    meta, settings = _read_cfg(cfg_text)
-    try:
-        root = ET.fromstring(xml_text)
-    except ET.ParseError as exc:
-        raise FormatError(f"spaceex xml: not well-formed: {exc}") from None
-    if _local(root.tag) != "sspaceex":
-        raise FormatError(f"spaceex xml: root must be <sspaceex>, got <{_local(root.tag)}>")
-    base, instance = _base_and_instance(root, settings.get("system"))
-    real = {p.get("name") for p in _children(base, "param") if p.get("type") == "real"}
-    for v in VARIABLES:
-        if v not in real:
-            raise FormatError(f"spaceex xml: missing real parameter {v!r}")
-    names, locs = {}, []
-    for loc in _children(base, "location"):
-        lid, name = loc.get("id"), loc.get("name") or ""
-        if lid in names or not name or name in names.values():
-            raise FormatError(f"spaceex xml: location {lid!r} ({name!r}): duplicate or missing id or name")
-        names[lid] = name
-        where = f"location {name}"
-        locs.append(SxLocation(name, _condition(_text(loc, "invariant", where, "true"), where),
-                               _read_flow(_text(loc, "flow", where), where)))
-    trans = []
-    for k, tr in enumerate(_children(base, "transition")):
-        where = f"transition {k}"
-        src, dst = tr.get("source"), tr.get("target")
-        if src not in names or dst not in names:
-            raise FormatError(f"spaceex xml: {where}: source {src!r} / target {dst!r} is not a location id")
-        _read_assignment(_text(tr, "assignment", where, "x' == x"), where)
-        trans.append(SxTransition(names[src], names[dst], _condition(_text(tr, "guard", where, "true"), where)))
-    return SpaceExModel(base.get("id"), instance, tuple(locs), tuple(trans), tuple(sorted(settings.items())),
-                        tuple(sorted(meta.items())))
-
-
-def _location_differences(loc, other, s: np.ndarray, *, rtol: float, atol: float) -> list[str]:
-    """Return how two locations' flows and invariants differ at the states ``s`` ``(m, 4)``."""
-    out = []
-    fa = np.stack([evaluate_expression(e, s) for e in loc.flow], axis=-1)
-    fb = np.stack([evaluate_expression(e, s) for e in other.flow], axis=-1)
-    err = np.linalg.norm(fa - fb, axis=-1) - (rtol * np.linalg.norm(fb, axis=-1) + atol)
-    if not np.all(err <= 0):
-        k = int(np.argmax(np.where(np.isnan(err), np.inf, err)))
-        out.append(f"flow of {loc.name} differs at {s[k].tolist()}: {fa[k].tolist()} vs {fb[k].tolist()}")
-    if not np.array_equal(evaluate_condition(loc.invariant, s), evaluate_condition(other.invariant, s)):
-        out.append(f"invariant of {loc.name} differs")
-    return out
-
-
-def compare_models(a: SpaceExModel, b: SpaceExModel, states, *, rtol: float = 1e-9, atol: float = 1e-12) -> tuple:
-    r"""Where two SX models differ in meaning; empty if they agree.
-
-    Compares the location names, the transitions (source, target), and at the given
-    states the values of every flow (``|f_a - f_b| <= rtol |f_b| + atol``, the 4-vector
-    norm), invariant and guard (truth values).
-
-    Parameters
-    ----------
-    a, b : SpaceExModel
-    states : array_like (M, 4) or dict
-        States ``(x, y, vx, vy)``, or per location name (guards use their source's).
-    rtol, atol : float, keyword-only
-
-    Returns
-    -------
-    tuple of str
-        One line per difference found.
-    """
-    out = []
-    na, nb = [loc.name for loc in a.locations], [loc.name for loc in b.locations]
-    if sorted(na) != sorted(nb):
-        out.append(f"locations differ: {sorted(set(na) ^ set(nb))[:5]}")
-    ta = {(t.source, t.target): t for t in a.transitions}
-    tb = {(t.source, t.target): t for t in b.transitions}
-    if len(ta) != len(a.transitions) or len(tb) != len(b.transitions):
-        out.append("a model has two transitions between the same locations")
-    if set(ta) != set(tb):
-        out.append(f"transitions differ: {sorted(set(ta) ^ set(tb))[:5]}")
-
-    def at(name):
-        s = states.get(name) if isinstance(states, dict) else states
-        return None if s is None else np.asarray(s, dtype=float)
-
-    for loc in a.locations:
-        s = at(loc.name)
-        if loc.name in nb and s is not None:
-            out += _location_differences(loc, b.location(loc.name), s, rtol=rtol, atol=atol)
-    for key, t in ta.items():
-        s = at(key[0])
-        if key in tb and s is not None and not np.array_equal(
-                evaluate_condition(t.guard, s), evaluate_condition(tb[key].guard, s)):
-            out.append(f"guard {key[0]} -> {key[1]} differs")
-    return tuple(out)

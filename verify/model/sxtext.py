@@ -29,8 +29,9 @@ from dataclasses import dataclass
 
 from potnav.errors import InputError
 
-__all__ = ["Text", "number", "spaceex_number", "combine", "mul", "div", "power", "sqrt", "poly_mul", "poly_add",
-           "poly_scale", "poly_diff", "poly_text", "horner"]
+#: The documented API; the other functions (number, mul, div, power, sqrt, horner and the
+#: polynomial helpers) are building blocks of :mod:`verify.model.closed_form`.
+__all__ = ["Text", "spaceex_number", "combine"]
 
 ADD, MUL, POW, ATOM = 1, 2, 3, 4
 
@@ -44,7 +45,13 @@ class Text:
     neg: Text | None = None  # set when the text is ``-neg`` (a sum writes it as ``- neg``)
 
     def wrap(self, prec: int) -> str:
-        """Return the text, in parentheses if it binds looser than ``prec``."""
+        """Return the text, in parentheses if it binds looser than ``prec``.
+
+        Parameters
+        ----------
+        prec : int
+            Precedence the context needs.
+        """
         return self.text if self.prec >= prec else f"({self.text})"
 
 

@@ -11,8 +11,7 @@ expressions in the state ``x, y, vx, vy`` that use only ``+ - * / ^`` and ``sqrt
   piece of its own: ``outer`` (:math:`|r| \ge \varepsilon`, :math:`\rho = |r|`, written
   ``sqrt((x - a)^2 + (y - b)^2)``) and ``centre`` (:math:`|r| \le \varepsilon`, the quartic,
   polynomial), each exact on its closed piece;
-* :math:`\lambda w^2 D\varphi = M = \lambda wR - s W^T` with :math:`W = \lambda\nabla w`
-  (:math:`\lambda = \rho` outside, 1 in the centre), a polynomial in ``x, y, rho``;
+* :math:`w D\varphi = R - \varphi W^T` with :math:`W = \nabla w`;
 * outlet cells: with :math:`A_k = E_k w - s` (complex, :math:`E_k = e^{i\alpha_k}`),
   :math:`f' = 1/(E_0-\varphi) - 1/(E_1-\varphi) = (E_1 - E_0)w^2\,\overline{A_0A_1}/Q`,
   :math:`Q = |A_0|^2|A_1|^2`, so :math:`\nabla\gamma_d = (V_b/\pi)(w^2/Q)\,G` with
@@ -20,20 +19,33 @@ expressions in the state ``x, y, vx, vy`` that use only ``+ - * / ^`` and ``sqrt
 * goal cell: :math:`\nabla F = M\overline{M'} = (1-|c|^2)w^2 H/|D|^4` with
   :math:`D = w - \bar c s` and :math:`G = (\operatorname{Re} H, \operatorname{Im} H)`,
   :math:`H = (s - cw)D`;
-* then :math:`X_{grad} = -D\varphi^T\nabla\gamma_d = Z\,N`, :math:`N = -M^TG` (polynomial),
-  :math:`Z = \kappa/(\lambda Q) > 0`.  The ``unit`` field is :math:`\mu N/|N|` with
+* then :math:`X_{grad} = -D\varphi^T\nabla\gamma_d = Z\,N`, :math:`N = w^3(W\,(p\cdot G) - R^TG)`,
+  :math:`Z = \kappa/(w^4 Q) > 0`.  The ``unit`` field is :math:`\mu N/|N|` with
   :math:`\mu = 1` (outlet) or the goal shaping :math:`S = D_g^2/(D_g^2 + a)`; ``speed``
   multiplies by the speed profile (constant or :class:`potnav.speed.CornerSlowdown`;
   the envelope profile has no closed form and is refused).
 
-Derivatives are exact (sympy, never finite differences).  The product :math:`DX\,v`
-needs only the directional derivative :math:`P = \partial_v N`:
+Derivatives are exact, derived by hand (never finite differences), and the text is written
+straight from the cell's numbers through :mod:`verify.model.sxtext` (no computer algebra:
+the arena's export takes well under a second).  The product :math:`DX\,v` needs only the
+directional derivative :math:`P = \partial_v N`:
 :math:`\partial_v(N/|N|) = c\,(N_2, -N_1)/|N|^3` with :math:`c = N_2P_1 - N_1P_2`.
-Text size is kept in check by printing through named intermediates (``rho``, ``w``,
-:math:`\nabla\tilde\beta`, ``N``, ``P``, ...) whose text is inlined (SpaceEx has no
-let-binding), chosen so that each is a short polynomial in ``w``; long sums and
-products are printed as balanced parenthesised groups, so that the nesting depth of the
-text stays logarithmic in its length.
+SpaceEx has no let-binding, so every reference to a part inlines its text; the forms keep
+references few and parts short:
+
+* :math:`\tilde\beta`, its gradient and :math:`\partial_v` of both are accumulated factor by
+  factor (forward mode, as :class:`potnav.diskmap.DiskMap` does): no division by a face
+  distance, so no singularity on the faces; each factor is written ``x + b y + c`` with its
+  leading coefficient moved into the constant in front;
+* :math:`N_i = W_i\tilde C - \tilde D_i` with :math:`\tilde C = w^3 (p\cdot G)(s/w)`,
+  :math:`\tilde D = w^3 (R^TG)(s/w)` homogeneous in :math:`(r, w)` (the polynomials composed
+  with :math:`s = Rr`), nested (Horner) in ``w`` and in ``r``, so ``W`` is written once and
+  ``w`` five times per component;
+* ``unit``/``speed``: :math:`u_{nom} = ((K\mu + \partial_v\mu)|N|^2 N + \mu c\,\nu)/|N|^3 - Kv`
+  and :math:`|u_{nom}|^2 = (K\mu + \partial_v\mu - K v\cdot N/|N|)^2 +
+  (\mu c/|N|^2 - K v\times N/|N|)^2` (the frame :math:`(N, \nu)/|N|`, :math:`\nu = (N_2, -N_1)`):
+  ``c`` once, ``N`` twelve times;
+* numbers are ``repr`` (exact, shortest), signs written as operators.
 
 Examples
 --------
@@ -242,9 +254,7 @@ def _map_parts(cell, piece: str):
     dw = combine([(1.0, drho), (1.0, dbeta)])
     (r00, r01), (r10, r11) = (float(v) for v in dm.rotation[0]), (float(v) for v in dm.rotation[1])
     R = ((r00, r01), (r10, r11))
-    s = [_affine(R[k][0], R[k][1], -(R[k][0] * cx + R[k][1] * cy)) for k in range(2)]
-    ds = [combine([(R[k][0], _VX), (R[k][1], _VY)]) for k in range(2)]
-    return w, W, dw, dW, s, ds, R
+    return w, W, dw, dW, (rx, ry), (_VX, _VY), R
 
 
 def _cpoly_mul(a, b):
@@ -300,19 +310,33 @@ def _direction(cell, piece: str):
     r"""``N``, ``P = dir N`` and, for the gradient kind, ``kappa``, ``Qt = w^4 Q(p)``, ``dir Qt``.
 
     ``N_i = W_i C~ - D~_i`` with ``C~ = w^3 (p.G)(s/w)``, ``D~_i = w^3 (R^T G)_i(s/w)``, each
-    homogeneous in ``(s, w)`` and written in nested form in ``w``.
+    homogeneous in ``(s, w)`` and written in nested form in ``w``; the polynomials are composed
+    with ``s = R r`` and written in ``r = q - q_x`` (shorter text than ``s``; ``dir r = v``).
     """
-    w, W, dw, dW, s, ds, R = _map_parts(cell, piece)
+    w, W, dw, dW, r, dr, R = _map_parts(cell, piece)
     G, Q, kappa = _disk_gradient(cell)
-    C, dC = _hw(_homogenised(poly_add(poly_mul(_P0, G[0]), poly_mul(_P1, G[1])), 3), s, w, ds, dw)
+    lin = ({(1, 0): R[0][0], (0, 1): R[0][1]}, {(1, 0): R[1][0], (0, 1): R[1][1]})
+    C, dC = _hw(_homogenised(_compose(poly_add(poly_mul(_P0, G[0]), poly_mul(_P1, G[1])), lin), 3), r, w, dr, dw)
     N, P = [], []
     for i in range(2):
         Dp = poly_add(poly_scale(G[0], R[0][i]), poly_scale(G[1], R[1][i]))
-        D, dD = _hw(_homogenised(Dp, 3), s, w, ds, dw)
+        D, dD = _hw(_homogenised(_compose(Dp, lin), 3), r, w, dr, dw)
         N.append(combine([(1.0, mul(W[i], C)), (-1.0, D)]))
         P.append(combine([(1.0, mul(dW[i], C)), (1.0, mul(W[i], dC)), (-1.0, dD)]))
-    Qt, dQt = _hw(_homogenised(Q, 4), s, w, ds, dw)
+    Qt, dQt = _hw(_homogenised(_compose(Q, lin), 4), r, w, dr, dw)
     return N, P, kappa, Qt, dQt
+
+
+def _compose(p: dict, lin) -> dict:
+    """``p(L_0, L_1)`` for two polynomials ``L_0, L_1`` (here linear: ``s = R r``)."""
+    out: dict = {}
+    powers = [[_ONE], [_ONE]]
+    for (i, j), c in p.items():
+        for k, e in ((0, i), (1, j)):
+            while len(powers[k]) <= e:
+                powers[k].append(poly_mul(powers[k][-1], lin[k]))
+        out = poly_add(out, poly_scale(poly_mul(powers[0][i], powers[1][j]), c))
+    return out
 
 
 def _speed_factor(cell, kind: str):

@@ -17,6 +17,7 @@ import importlib.machinery
 import importlib.util
 import os
 import re
+import resource
 import shutil
 import subprocess
 import sys
@@ -83,16 +84,20 @@ def run_hyst(jobs: list[list[str]], workdir: Path, *, timeout: float = 1800.0) -
     """Run HyST once per job (its command-line arguments) in one JVM; the exit codes.
 
     ``<workdir>/hyst.log`` keeps HyST's output with one ``HYSTBATCH rc=.. ms=.. cpu_ms=..`` line per
-    job (wall and the batch thread's CPU milliseconds; :func:`hyst_times` reads them).
+    job (wall and the batch thread's CPU milliseconds; :func:`hyst_times` reads them) and a last
+    ``HYSTBATCH jvm_cpu_s=..`` line: the whole JVM's CPU seconds (compiler and GC threads included).
     """
     workdir = Path(workdir)
     src = workdir / "HystBatch.java"
     src.write_text(_BATCH)
     (workdir / "jobs.txt").write_text("".join("\t".join(j) + "\n" for j in jobs))
     jar = hyst_dir() / "Hyst.jar"
+    before = resource.getrusage(resource.RUSAGE_CHILDREN)
     res = subprocess.run(["java", "-Xss256m", HEAP, "-cp", str(jar), str(src), str(workdir / "jobs.txt")], cwd=workdir,
                          capture_output=True, text=True, timeout=timeout, check=False)
-    (workdir / "hyst.log").write_text(res.stdout + res.stderr)
+    after = resource.getrusage(resource.RUSAGE_CHILDREN)
+    cpu = (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
+    (workdir / "hyst.log").write_text(res.stdout + res.stderr + f"HYSTBATCH jvm_cpu_s={cpu:.1f}\n")
     codes = [int(m) for m in re.findall(r"^HYSTBATCH rc=(-?\d+)", res.stdout, re.MULTILINE)]
     if len(codes) != len(jobs):
         raise RuntimeError(f"HyST batch ended early: {res.stdout[-2000:]}{res.stderr[-2000:]}")

@@ -271,3 +271,27 @@ def test_exports_carry_no_python_reprs(ell, limits):
     assert ("V_max" in meta) == bool(limits) and ("U_max" in meta) == bool(limits)
     if not limits:
         assert "# not set: potnav.V_max, potnav.U_max" in ex.cfg
+
+
+def test_text_algebra_writes_what_it_means():
+    """verify.model.sxtext: signs, precedence and nested forms, evaluated by our parser against floats."""
+    from verify.model import sxtext as T
+
+    x, y = T.Text("x"), T.Text("y")
+    a, b = T.combine([(-2.5, x), (1.0, y)], -0.75), T.combine([(1.0, T.number(-3.0))])
+    cases = [
+        (T.mul(b, a, x), lambda x, y: -3.0 * (-2.5 * x + y - 0.75) * x),
+        (T.combine([(1.0, T.number(-1.5)), (-1.0, T.mul(b, y))], 2.0), lambda x, y: -1.5 + 3.0 * y + 2.0),
+        (T.div(a, T.combine([(1.0, T.power(a, 2))], 4.0)), lambda x, y: (-2.5 * x + y - 0.75) / ((-2.5 * x + y - 0.75) ** 2 + 4)),
+        (T.power(T.combine([(-1.0, x)]), 3), lambda x, y: (-x) ** 3),
+        (T.sqrt(T.combine([(1.0, T.power(x, 2)), (1.0, T.power(y, 2))])), lambda x, y: (x * x + y * y) ** 0.5),
+        (T.poly_text({(0, 0): -1.0, (2, 1): 3.0, (0, 3): -0.5, (1, 0): 1.0}, a, y),
+         lambda x, y: -1.0 + 3.0 * (-2.5 * x + y - 0.75) ** 2 * y - 0.5 * y**3 + (-2.5 * x + y - 0.75)),
+        (T.horner({0: T.number(-2.0), 3: x}, a), lambda x, y: -2.0 + x * (-2.5 * x + y - 0.75) ** 3),
+    ]
+    rng = np.random.default_rng(5)
+    s = np.concatenate([rng.normal(size=(50, 2)), np.zeros((50, 2))], axis=1)
+    for text, want in cases:
+        assert "--" not in text.text and "+ -" not in text.text and "*-" not in text.text, text.text
+        got = evaluate_expression(text.text, s)
+        assert np.allclose(got, want(s[:, 0], s[:, 1]), rtol=1e-13, atol=1e-13), text.text

@@ -22,14 +22,13 @@ from verify.model.automaton import build_automaton
 from verify.model.spaceex import SpaceExModel, compare_models, parse_spaceex, write_spaceex
 
 pytestmark = pytest.mark.skipif(hyst_missing() is not None, reason=f"HyST cannot run: {hyst_missing()}")
-#: The suite runs the L-shaped map with and without limits through every printer, the maze without limits
-#: through pysim and SpaceEx (SUITE_ONLY),
-#: the pysim comparisons and re-print read-backs of the maze (no limits) and the L-shape (limits), and the
-#: pysim runs of the maze with limits; the maze with limits and arena-merged (15-75 MB exports, HyST
-#: minutes per printer on 2 cores) run on request.
+#: The suite runs the L-shaped map with and without limits and the maze without limits through every
+#: printer (one HyST batch: 24 s of thread CPU, 1.5 MB for the maze), the pysim comparisons and re-print
+#: read-backs of the maze (no limits) and the L-shape (limits), and the L-shape's pysim runs; the maze with
+#: limits and arena-merged (7-32 MB exports, HyST 1-3 min of CPU per printer on the arena) run on request.
 full_matrix = pytest.mark.skipif(os.environ.get("POTNAV_HYST_FULL") != "1",
-                                 reason="the maze with limits and arena-merged through every printer (15-75 MB "
-                                        "exports, 10-20 min) run with POTNAV_HYST_FULL=1")
+                                 reason="the maze with limits and arena-merged through every printer (7-32 MB "
+                                        "exports, HyST minutes per printer) run with POTNAV_HYST_FULL=1")
 
 PRINTERS = ("flowstar", "dreach", "hycreate", "hycomp", "spaceex", "pysim")
 #: HyST's dReach and HyComp printers take one initial mode: those get the one-start export,
@@ -165,12 +164,6 @@ def reference_guard(A, dep, src, dst, s):
 #: resident in 6 minutes and was killed by the kernel (out of memory): a HyST limitation, so that
 #: one print is not asked for (test_hycreate_cannot_print_the_arena_with_limits says so).
 TOO_BIG = {("arena", "limits", "hycreate")}
-#: To keep the suite within its time budget, the maze (no limits) goes through pysim and SpaceEx only
-#: (what its pysim comparison and re-print read-back need; the four other printers cost ~80 s of HyST on
-#: 2 cores); the L-shape with and without limits goes through all six, and POTNAV_HYST_FULL=1 prints the
-#: maze with every printer too.
-SUITE_ONLY = set() if os.environ.get("POTNAV_HYST_FULL") == "1" else {
-    ("maze", "free", p) for p in ("flowstar", "dreach", "hycreate", "hycomp")}
 ELL = [[0, 0], [3, 0], [3, 1], [1, 1], [1, 3], [0, 3]]
 
 
@@ -183,7 +176,7 @@ def _exports(tmp, name, dep, starts, tags):
         one = write_spaceex(A, dep, tmp / f"{name}_{tag}_start", starts=starts[:1],
                             forbidden_modes=[f"c{dep.goal_cell}.goal"])
         for p in PRINTERS:
-            if (name, tag, p) not in TOO_BIG | SUITE_ONLY:
+            if (name, tag, p) not in TOO_BIG:
                 xml, cfg = one if p in SINGLE_START else box
                 jobs.append(hyst_job(xml, cfg, tmp / f"{name}_{tag}.{p}", p))
         out[(name, tag)] = (dep, A, box, one)
@@ -251,7 +244,7 @@ def test_hyst_prints_every_location_and_transition(request, name, tag, fixture):
     one = parse_spaceex(ox.read_text(), oc.read_text())
     start = re.match(r"loc\(\w+\) == (\w+)", one.setting("initially")).group(1)
     for p in PRINTERS:
-        if (name, tag, p) in TOO_BIG | SUITE_ONLY:
+        if (name, tag, p) in TOO_BIG:
             continue
         out = tmp / f"{name}_{tag}.{p}"
         assert codes[str(out)] == 0, (p, tag, (tmp / "hyst.log").read_text()[-3000:])

@@ -41,6 +41,7 @@ public class HystBatch {
             int rc = Hyst.runWithArguments(line.split("\\t", -1));
             long cpu = ManagementFactory.getThreadMXBean().getCurrentThreadCpuTime() - c0;
             System.out.println("HYSTBATCH rc=" + rc + " ms=" + (System.nanoTime() - t0) / 1000000 + " cpu_ms=" + cpu / 1000000);
+            System.out.flush();
         }
     }
 }
@@ -80,7 +81,7 @@ def hyst_missing() -> str | None:
 HEAP = "-Xmx8g"
 
 
-def run_hyst(jobs: list[list[str]], workdir: Path, *, timeout: float = 1800.0) -> list[int]:
+def run_hyst(jobs: list[list[str]], workdir: Path, *, timeout: float = 7200.0) -> list[int]:
     """Run HyST once per job (its command-line arguments) in one JVM; the exit codes.
 
     ``<workdir>/hyst.log`` keeps HyST's output with one ``HYSTBATCH rc=.. ms=.. cpu_ms=..`` line per
@@ -92,15 +93,20 @@ def run_hyst(jobs: list[list[str]], workdir: Path, *, timeout: float = 1800.0) -
     src.write_text(_BATCH)
     (workdir / "jobs.txt").write_text("".join("\t".join(j) + "\n" for j in jobs))
     jar = hyst_dir() / "Hyst.jar"
+    log = workdir / "hyst.log"
     before = resource.getrusage(resource.RUSAGE_CHILDREN)
-    res = subprocess.run(["java", "-Xss256m", HEAP, "-cp", str(jar), str(src), str(workdir / "jobs.txt")], cwd=workdir,
-                         capture_output=True, text=True, timeout=timeout, check=False)
-    after = resource.getrusage(resource.RUSAGE_CHILDREN)
-    cpu = (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
-    (workdir / "hyst.log").write_text(res.stdout + res.stderr + f"HYSTBATCH jvm_cpu_s={cpu:.1f}\n")
-    codes = [int(m) for m in re.findall(r"^HYSTBATCH rc=(-?\d+)", res.stdout, re.MULTILINE)]
+    with open(log, "w") as out:  # streamed: the times of the jobs done survive a timeout
+        try:
+            subprocess.run(["java", "-Xss256m", HEAP, "-cp", str(jar), str(src), str(workdir / "jobs.txt")],
+                           cwd=workdir, stdout=out, stderr=subprocess.STDOUT, timeout=timeout, check=False)
+        finally:
+            after = resource.getrusage(resource.RUSAGE_CHILDREN)
+            cpu = (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
+            out.write(f"HYSTBATCH jvm_cpu_s={cpu:.1f}\n")
+    text = log.read_text(errors="replace")
+    codes = [int(m) for m in re.findall(r"^HYSTBATCH rc=(-?\d+)", text, re.MULTILINE)]
     if len(codes) != len(jobs):
-        raise RuntimeError(f"HyST batch ended early: {res.stdout[-2000:]}{res.stderr[-2000:]}")
+        raise RuntimeError(f"HyST batch ended early: {text[-4000:]}")
     return codes
 
 

@@ -212,16 +212,23 @@ def hyst_suite(tmp_path_factory):
 
 @pytest.fixture(scope="session")
 def hyst_full(tmp_path_factory):
-    """The costly rest of the matrix (POTNAV_HYST_FULL=1): the maze with limits, arena-merged with and without."""
+    """The maze with limits through every printer (POTNAV_HYST_FULL=1), and the export of its runs."""
     tmp = tmp_path_factory.mktemp("hyst_full")
     ex = maze()
     models, jobs = _exports(tmp, "maze", deploy(ex.free_space, ex.goal), ex.starts, {"limits": LIMITS})
+    codes = run_hyst(jobs, tmp)
+    return tmp, models, dict(zip([j[4] for j in jobs], codes)), _runs(tmp, "maze", models)
+
+
+@pytest.fixture(scope="session")
+def hyst_arena(tmp_path_factory):
+    """arena-merged with and without limits through every printer (POTNAV_HYST_FULL=1; its own batch)."""
+    tmp = tmp_path_factory.mktemp("hyst_arena")
     shutil.copy(data_path("arena-merged.mesh"), tmp / "arena-merged.mesh")
     arena = deploy(FreeSpace.from_mesh(tmp / "arena-merged.mesh"), (24.5, 24.5))
-    more, more_jobs = _exports(tmp, "arena", arena, np.array([[40.5, 40.5]]), {"free": {}, "limits": LIMITS})
-    models.update(more)
-    codes = run_hyst(jobs + more_jobs, tmp)
-    return tmp, models, dict(zip([j[4] for j in jobs + more_jobs], codes)), _runs(tmp, "maze", models)
+    models, jobs = _exports(tmp, "arena", arena, np.array([[40.5, 40.5]]), {"free": {}, "limits": LIMITS})
+    codes = run_hyst(jobs, tmp)
+    return tmp, models, dict(zip([j[4] for j in jobs], codes)), {}
 
 
 def _gated(*values):
@@ -230,8 +237,8 @@ def _gated(*values):
 
 #: (map, limits tag, fixture): the suite's share and the gated rest.
 MATRIX = [("maze", "free", "hyst_suite"), ("ell", "free", "hyst_suite"), ("ell", "limits", "hyst_suite"),
-          _gated("maze", "limits", "hyst_full"), _gated("arena", "free", "hyst_full"),
-          _gated("arena", "limits", "hyst_full")]
+          _gated("maze", "limits", "hyst_full"), _gated("arena", "free", "hyst_arena"),
+          _gated("arena", "limits", "hyst_arena")]
 
 
 @pytest.mark.slow

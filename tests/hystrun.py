@@ -76,9 +76,9 @@ def hyst_missing() -> str | None:
     return None
 
 
-#: JVM heap (8 GiB; the default is a quarter of the memory): HyST's HyCreate printer expands nonlinear invariants
-#: into large trees; on arena-merged with limits it outgrew 11 GB and was killed, so that print is not asked for.
-HEAP = "-Xmx8g"
+#: JVM heap (10 GiB; the default is a quarter of the memory): HyST's HyCreate printer expands nonlinear invariants
+#: into large trees; on arena-merged with limits (32 MB) its JVM reached 10.8 GB resident and printed 524 MB.
+HEAP = "-Xmx10g"
 
 
 def run_hyst(jobs: list[list[str]], workdir: Path, *, timeout: float = 7200.0) -> list[int]:

@@ -158,12 +158,11 @@ def reference_guard(A, dep, src, dst, s):
 
 
 # ----------------------------------------------------------------- fixtures
-#: HyST's HyCreate printer expands every nonlinear invariant into min/max points: on the maze
-#: with limits it writes 228 MB from 15 MB; on arena-merged with limits (72 MB) it ran out of the
-#: JVM's default heap (java.lang.OutOfMemoryError), and with -Xmx12g its JVM grew past 11 GB
-#: resident in 6 minutes and was killed by the kernel (out of memory): a HyST limitation, so that
-#: one print is not asked for (test_hycreate_cannot_print_the_arena_with_limits says so).
-TOO_BIG = {("arena", "limits", "hycreate")}
+#: Prints not asked for (none): HyST's HyCreate printer expands every nonlinear invariant into min/max
+#: points; with the 72 MB export of arena-merged with limits it ran out of memory, with today's 32 MB one
+#: it prints it (524 MB, 10 min wall, 114 s thread CPU, in hystrun.HEAP = 10 GiB), every location and
+#: transition preserved.
+TOO_BIG: set = set()
 ELL = [[0, 0], [3, 0], [3, 1], [1, 1], [1, 3], [0, 3]]
 
 
@@ -362,9 +361,3 @@ def test_pysim_follows_the_same_cells_as_simulate_hybrid(request, name, fixture)
         assert [m for m, _ in got] == [m for m, _ in want], k
         for (_, tg), (_, tw) in zip(got[1:], want[1:]):
             assert abs(tg - tw) <= 1e-3 * tw, (k, tg, tw)
-
-@pytest.mark.skip(reason="HyST's HyCreate printer cannot print arena-merged with limits (72 MB): it ran out of "
-                         "the JVM's default heap (java.lang.OutOfMemoryError), and with -Xmx12g the JVM grew past "
-                         "11 GB resident and was killed (out of memory); the other five printers print it")
-def test_hycreate_cannot_print_the_arena_with_limits():
-    """The one print of the matrix not asked for, stated (see TOO_BIG)."""

@@ -22,14 +22,13 @@ from verify.model.automaton import build_automaton
 from verify.model.spaceex import SpaceExModel, compare_models, parse_spaceex, write_spaceex
 
 pytestmark = pytest.mark.skipif(hyst_missing() is not None, reason=f"HyST cannot run: {hyst_missing()}")
-#: The suite runs the L-shaped map with and without limits through every printer, the maze without limits
-#: through pysim and SpaceEx (SUITE_ONLY),
-#: the pysim comparisons and re-print read-backs of the maze (no limits) and the L-shape (limits), and the
-#: pysim runs of the maze with limits; the maze with limits and arena-merged (15-75 MB exports, HyST
-#: minutes per printer on 2 cores) run on request.
+#: The suite runs the L-shaped map with and without limits and the maze without limits through every
+#: printer (one HyST batch: 24 s of thread CPU, 1.5 MB for the maze), the pysim comparisons and re-print
+#: read-backs of the maze (no limits) and the L-shape (limits), and the L-shape's pysim runs; the maze with
+#: limits and arena-merged (7-32 MB exports, HyST 1-3 min of CPU per printer on the arena) run on request.
 full_matrix = pytest.mark.skipif(os.environ.get("POTNAV_HYST_FULL") != "1",
-                                 reason="the maze with limits and arena-merged through every printer (15-75 MB "
-                                        "exports, 10-20 min) run with POTNAV_HYST_FULL=1")
+                                 reason="the maze with limits and arena-merged through every printer (7-32 MB "
+                                        "exports, HyST minutes per printer) run with POTNAV_HYST_FULL=1")
 
 PRINTERS = ("flowstar", "dreach", "hycreate", "hycomp", "spaceex", "pysim")
 #: HyST's dReach and HyComp printers take one initial mode: those get the one-start export,
@@ -159,18 +158,11 @@ def reference_guard(A, dep, src, dst, s):
 
 
 # ----------------------------------------------------------------- fixtures
-#: HyST's HyCreate printer expands every nonlinear invariant into min/max points: on the maze
-#: with limits it writes 228 MB from 15 MB; on arena-merged with limits (72 MB) it ran out of the
-#: JVM's default heap (java.lang.OutOfMemoryError), and with -Xmx12g its JVM grew past 11 GB
-#: resident in 6 minutes and was killed by the kernel (out of memory): a HyST limitation, so that
-#: one print is not asked for (test_hycreate_cannot_print_the_arena_with_limits says so).
-TOO_BIG = {("arena", "limits", "hycreate")}
-#: To keep the suite within its time budget, the maze (no limits) goes through pysim and SpaceEx only
-#: (what its pysim comparison and re-print read-back need; the four other printers cost ~80 s of HyST on
-#: 2 cores); the L-shape with and without limits goes through all six, and POTNAV_HYST_FULL=1 prints the
-#: maze with every printer too.
-SUITE_ONLY = set() if os.environ.get("POTNAV_HYST_FULL") == "1" else {
-    ("maze", "free", p) for p in ("flowstar", "dreach", "hycreate", "hycomp")}
+#: Prints not asked for (none): HyST's HyCreate printer expands every nonlinear invariant into min/max
+#: points; with the 72 MB export of arena-merged with limits it ran out of memory, with today's 32 MB one
+#: it prints it (524 MB, 10 min wall, 114 s thread CPU, in hystrun.HEAP = 10 GiB), every location and
+#: transition preserved.
+TOO_BIG: set = set()
 ELL = [[0, 0], [3, 0], [3, 1], [1, 1], [1, 3], [0, 3]]
 
 
@@ -183,7 +175,7 @@ def _exports(tmp, name, dep, starts, tags):
         one = write_spaceex(A, dep, tmp / f"{name}_{tag}_start", starts=starts[:1],
                             forbidden_modes=[f"c{dep.goal_cell}.goal"])
         for p in PRINTERS:
-            if (name, tag, p) not in TOO_BIG | SUITE_ONLY:
+            if (name, tag, p) not in TOO_BIG:
                 xml, cfg = one if p in SINGLE_START else box
                 jobs.append(hyst_job(xml, cfg, tmp / f"{name}_{tag}.{p}", p))
         out[(name, tag)] = (dep, A, box, one)
@@ -219,16 +211,23 @@ def hyst_suite(tmp_path_factory):
 
 @pytest.fixture(scope="session")
 def hyst_full(tmp_path_factory):
-    """The costly rest of the matrix (POTNAV_HYST_FULL=1): the maze with limits, arena-merged with and without."""
+    """The maze with limits through every printer (POTNAV_HYST_FULL=1), and the export of its runs."""
     tmp = tmp_path_factory.mktemp("hyst_full")
     ex = maze()
     models, jobs = _exports(tmp, "maze", deploy(ex.free_space, ex.goal), ex.starts, {"limits": LIMITS})
+    codes = run_hyst(jobs, tmp)
+    return tmp, models, dict(zip([j[4] for j in jobs], codes)), _runs(tmp, "maze", models)
+
+
+@pytest.fixture(scope="session")
+def hyst_arena(tmp_path_factory):
+    """arena-merged with and without limits through every printer (POTNAV_HYST_FULL=1; its own batch)."""
+    tmp = tmp_path_factory.mktemp("hyst_arena")
     shutil.copy(data_path("arena-merged.mesh"), tmp / "arena-merged.mesh")
     arena = deploy(FreeSpace.from_mesh(tmp / "arena-merged.mesh"), (24.5, 24.5))
-    more, more_jobs = _exports(tmp, "arena", arena, np.array([[40.5, 40.5]]), {"free": {}, "limits": LIMITS})
-    models.update(more)
-    codes = run_hyst(jobs + more_jobs, tmp)
-    return tmp, models, dict(zip([j[4] for j in jobs + more_jobs], codes)), _runs(tmp, "maze", models)
+    models, jobs = _exports(tmp, "arena", arena, np.array([[40.5, 40.5]]), {"free": {}, "limits": LIMITS})
+    codes = run_hyst(jobs, tmp)
+    return tmp, models, dict(zip([j[4] for j in jobs], codes)), {}
 
 
 def _gated(*values):
@@ -237,8 +236,8 @@ def _gated(*values):
 
 #: (map, limits tag, fixture): the suite's share and the gated rest.
 MATRIX = [("maze", "free", "hyst_suite"), ("ell", "free", "hyst_suite"), ("ell", "limits", "hyst_suite"),
-          _gated("maze", "limits", "hyst_full"), _gated("arena", "free", "hyst_full"),
-          _gated("arena", "limits", "hyst_full")]
+          _gated("maze", "limits", "hyst_full"), _gated("arena", "free", "hyst_arena"),
+          _gated("arena", "limits", "hyst_arena")]
 
 
 @pytest.mark.slow
@@ -251,7 +250,7 @@ def test_hyst_prints_every_location_and_transition(request, name, tag, fixture):
     one = parse_spaceex(ox.read_text(), oc.read_text())
     start = re.match(r"loc\(\w+\) == (\w+)", one.setting("initially")).group(1)
     for p in PRINTERS:
-        if (name, tag, p) in TOO_BIG | SUITE_ONLY:
+        if (name, tag, p) in TOO_BIG:
             continue
         out = tmp / f"{name}_{tag}.{p}"
         assert codes[str(out)] == 0, (p, tag, (tmp / "hyst.log").read_text()[-3000:])
@@ -362,9 +361,3 @@ def test_pysim_follows_the_same_cells_as_simulate_hybrid(request, name, fixture)
         assert [m for m, _ in got] == [m for m, _ in want], k
         for (_, tg), (_, tw) in zip(got[1:], want[1:]):
             assert abs(tg - tw) <= 1e-3 * tw, (k, tg, tw)
-
-@pytest.mark.skip(reason="HyST's HyCreate printer cannot print arena-merged with limits (72 MB): it ran out of "
-                         "the JVM's default heap (java.lang.OutOfMemoryError), and with -Xmx12g the JVM grew past "
-                         "11 GB resident and was killed (out of memory); the other five printers print it")
-def test_hycreate_cannot_print_the_arena_with_limits():
-    """The one print of the matrix not asked for, stated (see TOO_BIG)."""

@@ -1,7 +1,9 @@
-"""A small progress bar on stderr for long work.
+"""Progress on stderr for long work: one bar (:class:`Progress`) or a run of named phases (:class:`Phases`).
 
-On a terminal it redraws one line; elsewhere (logs, CI) it prints a line at
-each tenth of the work, so a long run still shows that it advances.
+On a terminal a bar redraws one line with the elapsed time and an ETA; elsewhere (logs, CI)
+it prints a line at each tenth of the work, so a long run still shows that it advances.
+:class:`Phases` gives every phase its own bar whose clock starts when the phase does, and
+is quiet when not on a terminal unless asked (``potnav certify -v``).
 """
 
 from __future__ import annotations
@@ -9,14 +11,27 @@ from __future__ import annotations
 import sys
 import time
 
-__all__ = ["Progress"]
+__all__ = ["Phases", "Progress", "eta_text"]
+
+
+def eta_text(elapsed: float, done: int, total: int) -> str:
+    """Return ``"12.3 s, ETA 4.5 s"``: the elapsed seconds and, once some work is done, the time left at that rate.
+
+    Examples
+    --------
+    >>> eta_text(10.0, 5, 20), eta_text(1.0, 0, 3), eta_text(2.0, 3, 3)
+    ('10.0 s, ETA 30.0 s', '1.0 s', '2.0 s')
+    """
+    if 0 < done < total:
+        return f"{elapsed:.1f} s, ETA {elapsed * (total - done) / done:.1f} s"
+    return f"{elapsed:.1f} s"
 
 
 class Progress:
     """Context manager; call :meth:`update` with ``(done, total)``.
 
     With ``delay`` it stays silent for that many seconds, so a phase that ends sooner prints
-    nothing (no noise beside a one-line error).
+    nothing (no noise beside a one-line error).  The clock starts when the bar is made.
 
     Examples
     --------
@@ -38,6 +53,7 @@ class Progress:
         self._last_decile = -1
         self._t0 = time.monotonic()
         self._done = 0
+        self._shown = False
 
     def __enter__(self) -> "Progress":
         """Return this progress display."""
@@ -48,21 +64,79 @@ class Progress:
         if total is not None:
             self.total = max(int(total), 1)
         self._done = int(done)
-        if not self.enabled or time.monotonic() - self._t0 < self.delay:
+        elapsed = time.monotonic() - self._t0
+        if not self.enabled or elapsed < self.delay:
             return
         frac = min(self._done / self.total, 1.0)
         if self.tty:
             bar = "#" * int(30 * frac)
-            self.stream.write(f"\r{self.label} [{bar:<30}] {self._done}/{self.total}")
+            self.stream.write(f"\r{self.label} [{bar:<30}] {self._done}/{self.total} "
+                              f"({eta_text(elapsed, self._done, self.total)})\033[K")
             self.stream.flush()
+            self._shown = True
         else:
             dec = int(10 * frac)
             if dec > self._last_decile:
                 self._last_decile = dec
-                self.stream.write(f"{self.label}: {self._done}/{self.total} ({time.monotonic() - self._t0:.1f} s)\n")
+                self.stream.write(f"{self.label}: {self._done}/{self.total} "
+                                  f"({eta_text(elapsed, self._done, self.total)})\n")
 
-    def __exit__(self, *exc) -> None:
-        """End the progress line (a newline on a terminal)."""
-        if self.enabled and self.tty and time.monotonic() - self._t0 >= self.delay:
+    def close(self) -> None:
+        """End the progress line (a newline on a terminal, once something was drawn)."""
+        if self._shown:
             self.stream.write("\n")
             self.stream.flush()
+            self._shown = False
+
+    def __exit__(self, *exc) -> None:
+        """End the progress line (:meth:`close`)."""
+        self.close()
+
+
+class Phases:
+    """Progress over the named phases of one run; call it at each phase's start.
+
+    ``phases(name, total)`` ends the previous phase's bar and starts a :class:`Progress`
+    for ``name`` (its clock starts now) and returns its ``update(done, total)``.  Silent
+    when ``enabled`` is false, and when the stream is not a terminal unless ``verbose``.
+
+    Examples
+    --------
+    >>> import io
+    >>> buf = io.StringIO()
+    >>> with Phases(stream=buf, verbose=True) as phase:
+    ...     phase("load")(1, 1)
+    ...     update = phase("cells", 2)
+    ...     update(2, 2)
+    >>> [line.split(" (")[0] for line in buf.getvalue().splitlines()]
+    ['load: 0/1', 'load: 1/1', 'cells: 0/2', 'cells: 2/2']
+    """
+
+    def __init__(self, *, stream=None, enabled: bool = True, verbose: bool = False) -> None:
+        self.stream = sys.stderr if stream is None else stream
+        tty = bool(getattr(self.stream, "isatty", lambda: False)())
+        self.enabled = bool(enabled and (tty or verbose))
+        self.names: list[str] = []
+        self._bar: Progress | None = None
+
+    def __call__(self, name: str, total: int = 1):
+        """Start phase ``name`` of ``total`` units; return its ``update(done, total=None)``."""
+        self.close()
+        self.names.append(name)
+        self._bar = Progress(name, total=total, stream=self.stream, enabled=self.enabled)
+        self._bar.update(0)
+        return self._bar.update
+
+    def close(self) -> None:
+        """End the current phase's bar."""
+        if self._bar is not None:
+            self._bar.close()
+            self._bar = None
+
+    def __enter__(self) -> "Phases":
+        """Return this display."""
+        return self
+
+    def __exit__(self, *exc) -> None:
+        """End the last phase's bar."""
+        self.close()

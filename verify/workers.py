@@ -29,11 +29,11 @@ import sys
 import threading
 import time
 from collections.abc import Iterator
-from concurrent.futures import ProcessPoolExecutor
+from concurrent.futures import Executor, Future, ProcessPoolExecutor
 
 from potnav.errors import InputError
 
-__all__ = ["WATCHDOG_INTERVAL", "init_worker", "process_pool", "worker_count"]
+__all__ = ["WATCHDOG_INTERVAL", "InlineExecutor", "cell_executor", "init_worker", "process_pool", "worker_count"]
 
 log = logging.getLogger(__name__)
 
@@ -186,3 +186,52 @@ def process_pool(jobs: int | None, tasks: int) -> Iterator[ProcessPoolExecutor]:
             process.terminate()
         raise
     pool.shutdown(wait=True)
+
+
+class InlineExecutor(Executor):
+    """An executor that runs each task in this process when it is submitted (no pickling, no worker).
+
+    Examples
+    --------
+    >>> InlineExecutor().submit(divmod, 7, 2).result()
+    (3, 1)
+    """
+
+    def submit(self, fn, /, *args, **kwargs) -> Future:
+        """Run ``fn(*args, **kwargs)`` now; return a done future with its result or exception."""
+        f = Future()
+        try:
+            f.set_result(fn(*args, **kwargs))
+        except Exception as exc:  # the caller's f.result() raises it, as a pool's future would
+            f.set_exception(exc)
+        return f
+
+
+@contextlib.contextmanager
+def cell_executor(executor: Executor | None, jobs: int | None, tasks: int) -> Iterator[Executor]:
+    r"""Yield ``executor`` when given; else this process for one worker, else a :func:`process_pool`.
+
+    Parameters
+    ----------
+    executor : concurrent.futures.Executor or None
+        An executor of the caller's (a ``dask.distributed`` client's included), used as is.
+    jobs : int or None
+        Requested workers (None: one a CPU), :func:`worker_count`.
+    tasks : int
+        Number of tasks (cells).
+
+    Yields
+    ------
+    concurrent.futures.Executor
+        One worker runs :class:`InlineExecutor`: a single worker process would only add the
+        pickling and the start-up to the same CPU time.
+    """
+    if executor is not None:
+        yield executor
+        return
+    n = worker_count(jobs, tasks)
+    if n == 1:
+        yield InlineExecutor()
+    else:
+        with process_pool(n, tasks) as pool:  # n, not jobs: the cap is logged once
+            yield pool

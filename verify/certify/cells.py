@@ -18,6 +18,7 @@ Notation
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -28,11 +29,17 @@ from verify.gain.bound import DEFAULT_MAX_BOXES
 from verify.model.cells import build_cell
 from verify.result import CheckResult, Status, plain
 
-__all__ = ["CellTask", "run_cell_task", "cell_field_checks", "cell_savable_check", "cell_gain", "cell_edecay",
+__all__ = ["CellTask", "run_cell_task", "run_cell_chunk", "cell_field_checks", "cell_savable_check", "cell_gain", "cell_edecay",
            "gain_check", "edecay_check", "check_gain_options", "GAIN_DEFAULTS", "MAX_DELTA_FRAC", "SAVABLE_DEFAULTS"]
 
 
-def cell_field_checks(vertices, outlet, goal, params: dict, *, n_samples: int = 256, seed: int = 0) -> list[dict]:
+def _cell(vertices, outlet, goal, params: dict, cell):
+    """Return ``cell`` when given (built once by the parent), else the cell rebuilt from the plain data."""
+    return build_cell(vertices, outlet, goal, params) if cell is None else cell
+
+
+def cell_field_checks(vertices, outlet, goal, params: dict, *, n_samples: int = 256, seed: int = 0,
+                      cell=None) -> list[dict]:
     r"""Return the sampled construction checks of one cell's field (run in a worker).
 
     * ``field.boundary_orthogonal``: on points of every face (away from vertices)
@@ -40,12 +47,13 @@ def cell_field_checks(vertices, outlet, goal, params: dict, *, n_samples: int = 
       the outlet;
     * ``field.no_critical_point``: :math:`X \ne 0` at interior samples.
 
-    Both are *estimated*: a finite sample supports them, it proves nothing.
+    Both are *estimated*: a finite sample supports them, it proves nothing.  ``cell``: the
+    prebuilt :class:`potnav.cell.Cell` of these data (else rebuilt, :func:`verify.model.cells.build_cell`).
 
     Returns plain dicts (picklable, JSON-ready).
     """
     v = np.asarray(vertices, dtype=float)
-    cell = build_cell(v, outlet, goal, params)
+    cell = _cell(v, outlet, goal, params, cell)
     rng = np.random.default_rng(seed)
     n = len(v)
     nin, _, e, _ = face_frame(v)
@@ -86,7 +94,7 @@ def cell_field_checks(vertices, outlet, goal, params: dict, *, n_samples: int = 
 
 
 def cell_savable_check(vertices, outlet, goal, params: dict, *, U_max: float, V_max: float, degree: int = 4,
-                       seed: int = 0, slices: bool = True) -> dict:
+                       seed: int = 0, slices: bool = True, cell=None) -> dict:
     r"""Return the savable-set estimate of one cell (run in a worker): SOS containment, sampled savability.
 
     Returns
@@ -99,7 +107,7 @@ def cell_savable_check(vertices, outlet, goal, params: dict, *, U_max: float, V_
     from verify.savable.estimate import estimate_savable
     from verify.savable.slices import savable_slices
 
-    cell = build_cell(vertices, outlet, goal, params)
+    cell = _cell(vertices, outlet, goal, params, cell)
     rep = estimate_savable(cell, U_max=U_max, V_max=V_max, degree=degree, seed=seed,
                            **{k: (list(v) if isinstance(v, tuple) else v) for k, v in SAVABLE_DEFAULTS.items()})
     return {"checks": [rep.check().to_dict()], "savable": plain(rep.entry()),
@@ -187,7 +195,7 @@ def check_gain_options(gain: dict) -> dict:
     return opts
 
 
-def cell_gain(vertices, outlet, goal, params: dict, *, kind: str, seed: int = 0, **gain) -> dict:
+def cell_gain(vertices, outlet, goal, params: dict, *, kind: str, seed: int = 0, cell=None, **gain) -> dict:
     r"""Return the sound minimum gain of one cell (run in a worker), as plain data.
 
     The goal cell's domain also excludes the ball of radius ``goal_delta_frac`` times the
@@ -196,7 +204,7 @@ def cell_gain(vertices, outlet, goal, params: dict, *, kind: str, seed: int = 0,
     from verify.gain.bound import gain_bound
 
     opts = check_gain_options(gain)
-    cell = build_cell(vertices, outlet, goal, params)
+    cell = _cell(vertices, outlet, goal, params, cell)
     v = cell.vertices
     shortest = shortest_face(v)
     extra = {"goal_delta": opts["goal_delta_frac"] * shortest} if cell.is_goal else {}
@@ -256,6 +264,9 @@ class CellTask:
         Options of :func:`cell_edecay`: certify Lemma 3.4 by the velocity-error route.
     K : float
         The velocity-regulation gain.
+    cell : potnav.cell.Cell or None
+        The cell built once by the parent (its speed profile included; picklable, about 2 kB):
+        the worker uses it instead of rebuilding the cell from the plain data.
     """
 
     vertices: list
@@ -270,6 +281,19 @@ class CellTask:
     slices: bool = False
     edecay: dict | None = None
     K: float = 20.0
+    cell: Any = None
+
+
+def run_cell_chunk(tasks) -> list[dict]:
+    """Run several :class:`CellTask` in one worker call (one pickling and one scheduling round trip a chunk).
+
+    Examples
+    --------
+    >>> sq = [[0, 0], [1, 0], [1, 1], [0, 1]]
+    >>> [len(r["checks"]) for r in run_cell_chunk([CellTask(sq, 2, [0.5, 2.0], {}, 0), CellTask(sq, 1, [2.0, .5], {}, 1)])]
+    [2, 2]
+    """
+    return [run_cell_task(t) for t in tasks]
 
 
 def run_cell_task(task: CellTask) -> dict:
@@ -282,17 +306,18 @@ def run_cell_task(task: CellTask) -> dict:
     (['checks', 'entry'], ['estimated', 'estimated'])
     """
     vertices, outlet, goal, params, seed = task.vertices, task.outlet, task.goal, task.params, task.seed
-    out = {"checks": cell_field_checks(vertices, outlet, goal, params, seed=seed) if task.fields else [],
+    cell = _cell(vertices, outlet, goal, params, task.cell)  # built once here when the parent sent none
+    out = {"checks": cell_field_checks(vertices, outlet, goal, params, seed=seed, cell=cell) if task.fields else [],
            "entry": {}}
     if task.limits is not None:
         V_max, U_max = task.limits
         sv = cell_savable_check(vertices, outlet, goal, params, U_max=U_max, V_max=V_max, seed=seed,
-                                slices=task.slices)
+                                slices=task.slices, cell=cell)
         out["checks"] += sv["checks"]
         out["entry"]["savable"] = sv["savable"]
         out["slices"] = sv["slices"]
     if task.gain is not None:
-        out["gain"] = cell_gain(vertices, outlet, goal, params, kind=task.kind, seed=seed, **task.gain)
+        out["gain"] = cell_gain(vertices, outlet, goal, params, kind=task.kind, seed=seed, cell=cell, **task.gain)
         if out["gain"] is not None:
             out["entry"]["gain"] = out["gain"]
     if task.edecay is not None:
@@ -300,13 +325,14 @@ def run_cell_task(task: CellTask) -> dict:
         g = out.get("gain")
         if g is not None and g["field"] == "gradient" and isinstance(g["K_min"], float) and "gain" not in opts:
             opts["gain_entry"] = g  # compare with the orientation route just certified, no second search
-        out["edecay"] = cell_edecay(vertices, outlet, goal, params, K=task.K, seed=seed, **opts)
+        out["edecay"] = cell_edecay(vertices, outlet, goal, params, K=task.K, seed=seed, cell=cell, **opts)
         if out["edecay"] is not None:
             out["entry"]["edecay"] = out["edecay"]
     return out
 
 
-def cell_edecay(vertices, outlet, goal, params: dict, *, K: float, seed: int = 0, **options) -> dict | None:
+def cell_edecay(vertices, outlet, goal, params: dict, *, K: float, seed: int = 0, cell=None,
+                **options) -> dict | None:
     r"""Return the velocity-error certificate of one cell as plain data (run in a worker); ``None`` for the goal cell.
 
     Parameters
@@ -355,14 +381,14 @@ def cell_edecay(vertices, outlet, goal, params: dict, *, K: float, seed: int = 0
     speed_ratio = options.pop("speed_ratio", (0.25, 4.0))
     gain_opts = options.pop("gain", {})
     gain_entry = options.pop("gain_entry", None)
-    cell = build_cell(vertices, outlet, goal, params)
+    cell = _cell(vertices, outlet, goal, params, cell)
     cert = edecay_certificate(cell, **options)
     doc = cert.to_dict()
     doc["K"] = K
     if compare:
         g = None
         if gain_entry is None and gain_opts is not False:  # the orientation route, as certify runs it
-            gain_entry = cell_gain(vertices, outlet, goal, params, kind="gradient", seed=seed, **gain_opts)
+            gain_entry = cell_gain(vertices, outlet, goal, params, kind="gradient", seed=seed, cell=cell, **gain_opts)
         if gain_entry is not None:
             if gain_entry.get("field") != "gradient":
                 raise InputError(f"the comparison needs the gradient field's gain entry, got {gain_entry.get('field')!r}")

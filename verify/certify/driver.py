@@ -24,12 +24,12 @@ Notation
 from __future__ import annotations
 
 import dataclasses
-
 import hashlib
 import json
 import logging
 from concurrent.futures import Executor
 from pathlib import Path
+from typing import NamedTuple
 
 import numpy as np
 import shapely
@@ -45,14 +45,14 @@ from verify.model.automaton_json import automaton_to_json, write_schema
 from verify.checks.order import check_guards, check_mode_order, run_order_checks
 from verify.model.spaceex import SPACEEX_SEMANTICS, spaceex_refusal, write_spaceex
 from verify.certify.cells import (
-    SAVABLE_DEFAULTS, CellTask, check_gain_options, edecay_check, gain_check, run_cell_task,
+    SAVABLE_DEFAULTS, CellTask, check_gain_options, edecay_check, gain_check, run_cell_chunk,
 )
 from verify.model.cells import profile_fields
 from verify.result import CheckResult, Status, plain
-from verify.workers import process_pool
+from verify.workers import cell_executor
 
-__all__ = ["certify", "CERTIFICATE_FORMAT", "SAVABLE_FIGURES_MAX_CELLS", "SPEED_PROFILES", "load_input",
-           "write_certificate"]
+__all__ = ["certify", "CERTIFICATE_FORMAT", "CHUNKS", "CHUNK_MAX", "SAVABLE_FIGURES_MAX_CELLS", "SPEED_PROFILES",
+           "chunk_size", "load_input", "write_certificate"]
 
 log = logging.getLogger(__name__)
 
@@ -68,18 +68,24 @@ def load_input(path, *, goal=None, method: str = "auto") -> tuple[DeploymentSpec
     return _load(path, goal=goal, method=method)[:2]
 
 
-def _load(path, *, goal=None, method: str = "auto", progress=None, map_options=None, deploy_options=None):
-    """Load a deployment spec with its unreachable cells and the map's provenance.
+def _load(path, *, goal=None, method: str = "auto", progress=None, map_options=None, deploy_options=None,
+          phase=None):
+    """Load a deployment spec with its unreachable cells, the map's provenance and the deployment built.
 
-    :func:`load_input`, the cells of the components not connected to the goal (a free space's), and the
-    map's provenance (:func:`potnav.mapload.load_map`; None unless a grid or ``map_options`` were read).
+    :func:`load_input`, the cells of the components not connected to the goal (a free space's), the
+    map's provenance (:func:`potnav.mapload.load_map`; None unless a grid or ``map_options`` were read)
+    and the :class:`potnav.deployment.Deployment` (None for a deployment file: it is built once its
+    structure is checked).  ``phase(name, total)`` (optional) is called as ``load``, ``decompose`` and
+    ``build cells`` begin.
     """
     path = Path(path)
+    phase = phase or _no_phase
+    phase("load")
     map_options = {k: v for k, v in (map_options or {}).items() if v is not None}
     if looks_like_deployment_file(path):
         if map_options:
             raise InputError(f"{', '.join(map_options)} apply to a map, not to a deployment file")
-        return DeploymentSpec.load(path), "deployment file", (), None
+        return DeploymentSpec.load(path), "deployment file", (), None, None
     if goal is None:
         if path.suffix.lower() == ".json":  # a .json INPUT that does not parse: say why, not "needs --goal"
             from potnav.textio import parse_json, read_text
@@ -87,9 +93,26 @@ def _load(path, *, goal=None, method: str = "auto", progress=None, map_options=N
             parse_json(read_text(path, what="deployment file or GeoJSON"), source=str(path))
         raise InputError("a free-space INPUT needs --goal X,Y (a deployment file carries its goal)")
     loaded = load_map(path, **map_options)
-    dep = deploy(loaded.free_space, goal, method=method, progress=progress, **(deploy_options or {}))
+    phase("decompose")
+    dep = deploy(loaded.free_space, goal, method=method, progress=_build_progress(progress, phase),
+                 **(deploy_options or {}))
     provenance = loaded.provenance if map_options or is_grid_path(path) else None
-    return DeploymentSpec.from_deployment(dep), f"free space ({dep.method} decomposition)", dep.unreachable, provenance
+    spec = DeploymentSpec.from_deployment(dep)
+    return spec, f"free space ({dep.method} decomposition)", dep.unreachable, provenance, dep
+
+
+def _build_progress(progress, phase):
+    """Return deploy's ``progress``: the ``build cells`` phase starts at its first call, ``progress`` follows."""
+    update = []
+
+    def build(done, total):
+        if not update:
+            update.append(phase("build cells", total) or (lambda done, total: None))
+        update[0](done, total)
+        if progress is not None:
+            progress(done, total)
+
+    return build
 
 
 def _components_part(checks, unreachable, n_spec: int) -> tuple[list, list, dict]:
@@ -138,34 +161,56 @@ SPEED_PROFILES = ("envelope",)
 PROFILE_SEED = 0
 
 
-def _run_cells(spec, executor: Executor, progress=None, limits=None, gain=None, kind="unit", fields=True,
-               slices=False, edecay=None, K=20.0, profile=None):
-    """Per-cell tasks through ``executor``.
+#: Cells per task: about :data:`CHUNKS` tasks a run, at most :data:`CHUNK_MAX` cells each (one
+#: pickling and one scheduling round trip a chunk, yet enough chunks to balance the workers).
+CHUNKS = 64
+CHUNK_MAX = 256
 
+
+def chunk_size(n: int) -> int:
+    """Return the cells per task for ``n`` cells: ``ceil(n / CHUNKS)`` within ``[1, CHUNK_MAX]``.
+
+    Examples
+    --------
+    >>> chunk_size(10), chunk_size(1000), chunk_size(20000)
+    (1, 16, 256)
+    """
+    return max(1, min(CHUNK_MAX, -(-int(n) // CHUNKS)))
+
+
+def _cell_results(i: int, res: dict) -> list[CheckResult]:
+    """Return cell ``i``'s check results from its task's plain-data result."""
+    cs = [CheckResult(d["name"], d["status"], d["method"], d["message"], d["evidence"], cells=(i,))
+          for d in res["checks"]]
+    if res.get("gain") is not None:
+        cs.append(gain_check(i, res["gain"]))
+    if res.get("edecay") is not None:
+        cs.append(edecay_check(res["edecay"], i))
+    return cs
+
+
+def _run_cells(spec, dep, executor: Executor, progress=None, limits=None, gain=None, kind="unit", fields=True,
+               slices=False, edecay=None, K=20.0):
+    """Per-cell tasks through ``executor``, :func:`chunk_size` cells a task.
+
+    Each task carries its cell as built once by the parent (``dep.cells[i]``, speed profile included).
     Returns (checks per cell, certificate-entry additions per cell such as ``gain`` and
     ``savable``, slice-figure data per cell or ``None``).
     """
-    futures = [
-        executor.submit(run_cell_task, CellTask(
-            c.tolist(), o, spec.goal.tolist(), {**spec.parameters, **({"speed_profile": profile[i]} if profile else {})},
-            i, limits=limits, gain=gain, kind=kind, fields=fields, slices=slices, edecay=edecay, K=K))
-        for i, (c, o) in enumerate(zip(spec.cells, spec.outlet))
-    ]
+    goal, n = spec.goal.tolist(), len(spec.cells)
+    tasks = [CellTask(c.tolist(), o, goal, spec.parameters, i, limits=limits, gain=gain, kind=kind, fields=fields,
+                      slices=slices, edecay=edecay, K=K, cell=dep.cells[i])
+             for i, (c, o) in enumerate(zip(spec.cells, spec.outlet))]
+    step = chunk_size(n)
+    futures = [executor.submit(run_cell_chunk, tasks[k:k + step]) for k in range(0, n, step)]
     checks, entries, slice_data = [], [], []
-    for i, f in enumerate(futures):
-        res = f.result()
-        cs = [CheckResult(d["name"], d["status"], d["method"], d["message"], d["evidence"], cells=(i,))
-              for d in res["checks"]]
-        g = res.get("gain")
-        if g is not None:
-            cs.append(gain_check(i, g))
-        if res.get("edecay") is not None:
-            cs.append(edecay_check(res["edecay"], i))
-        checks.append(cs)
-        entries.append(res["entry"])
-        slice_data.append(res.get("slices"))
+    for f in futures:
+        for res in f.result():
+            checks.append(_cell_results(len(checks), res))
+            entries.append(res["entry"])
+            slice_data.append(res.get("slices"))
         if progress is not None:
-            progress(i + 1, len(futures))
+            progress(len(checks), n)
     return checks, entries, slice_data
 
 
@@ -258,7 +303,7 @@ def certify(path, *, goal=None, method: str = "auto", K: float = 20.0, V_max: fl
             jobs: int | None = None, out=None, progress=None, savable_figures: int = SAVABLE_FIGURES_MAX_CELLS,
             speed_profile: str | None = None, hybrid_runs: int = 200, geometry_atol: float = 0.0,
             build_progress=None, map_options: dict | None = None, figures: bool = True,
-            deploy_options: dict | None = None) -> dict:
+            deploy_options: dict | None = None, phase=None) -> dict:
     r"""Run every check on ``path`` and return the certificate document (plain data).
 
     Parameters
@@ -274,11 +319,12 @@ def certify(path, *, goal=None, method: str = "auto", K: float = 20.0, V_max: fl
     method : {"auto", "given", "hm", "optimal", "triangles"}, keyword-only
         Decomposition of a free space (auto: the mesh's own cells, else hm).
     executor : concurrent.futures.Executor, optional
-        Runs the per-cell checks (default: :func:`verify.workers.process_pool`).
+        Runs the per-cell checks, :func:`chunk_size` cells a task (default:
+        :func:`verify.workers.cell_executor`: a process pool, or this process for one job).
     jobs : int, optional, keyword-only
         Worker processes of the default pool (None: one a CPU); capped at the number
         of cells and of CPUs (:func:`verify.workers.worker_count`, logged at INFO when
-        capped). The workers ignore SIGINT and die with this process, however it ends;
+        capped); one job runs the cells in this process. The workers ignore SIGINT and die with this process, however it ends;
         an interrupt cancels the queued cells.
     K : float, keyword-only
         Velocity-regulation gain of the nominal modes.
@@ -319,6 +365,12 @@ def certify(path, *, goal=None, method: str = "auto", K: float = 20.0, V_max: fl
     build_progress : callable, optional, keyword-only
         ``progress(done, total)`` while a free space's cells are built
         (:func:`potnav.deployment.deploy`).
+    phase : callable, optional, keyword-only
+        ``phase(name, total)`` as each phase begins (``load``, ``decompose``, ``build cells``,
+        ``order checks``, ``automaton``, ``cells``, ``certificate``, ``writing``, and with limits
+        ``speed profiles``, ``hand-offs``, ``hybrid runs``); it may return an ``update(done, total)``
+        for the phase's progress (:class:`verify.progress.Phases` does).  The cells are built
+        once, here, and each task carries its cell (no worker rebuilds it).
     geometry_atol : float, keyword-only
         Tolerance of ``geometry.decomposition`` in map units (default 0: only an exact
         partition is proven; see :func:`verify.checks.order.check_decomposition`).
@@ -334,65 +386,125 @@ def certify(path, *, goal=None, method: str = "auto", K: float = 20.0, V_max: fl
         ``eps_frac``); a deployment file carries its own parameters.
     """
     path = Path(path)
-    if not figures:
-        savable_figures = 0
+    limits = _check_limits(V_max, U_max, speed_profile, field_kind)
     if gain is not None:
         check_gain_options(gain)
-    spec, kind, unreachable, map_source = _load(path, goal=goal, method=method, progress=build_progress,
-                                                map_options=map_options, deploy_options=deploy_options)
+    phase = phase or _no_phase
+    spec, kind, unreachable, map_source, dep = _load(path, goal=goal, method=method, progress=build_progress,
+                                                     map_options=map_options, deploy_options=deploy_options,
+                                                     phase=phase)
+    phase("order checks")
     checks = list(run_order_checks(spec, atol=geometry_atol, unreachable_cells=unreachable))
     components, unreachable_cells, far = _components_part(checks, unreachable, len(spec.cells))
-    structural_ok = all(r.holds for r in checks)
-    per_cell: list[list[CheckResult]] = [[] for _ in spec.cells]
-    entries: list[dict] = [{} for _ in spec.cells]
-    slice_data: list = [None] * len(spec.cells)
-    automaton = None
-    hybrid_plot = None
-    limits = _check_limits(V_max, U_max, speed_profile, field_kind)
-    profile = None
-    if structural_ok:
-        dep = spec.to_deployment()
-        if speed_profile is not None:
-            from potnav.envelope import EnvelopeSpeed
-
-            built = [EnvelopeSpeed.build(c, U_max=float(U_max), V_max=float(V_max), seed=PROFILE_SEED)
-                     for c in dep.cells]
-            dep = dataclasses.replace(dep, cells=tuple(c.with_speed_profile(p) for c, p in zip(dep.cells, built)))
-            profile = [profile_fields(p) for p in built]
-        automaton = build_automaton(dep, K=K, V_max=V_max, U_max=U_max, field_kind=field_kind)
-        checks += [check_mode_order(automaton), check_guards(automaton, spec)]
-        run = dict(progress=progress, limits=limits, gain=gain, kind=field_kind, fields=fields,
-                   edecay=edecay, K=K, profile=profile,
-                   slices=out is not None and len(spec.cells) <= savable_figures)
-        if executor is None:
-            with process_pool(jobs, len(spec.cells)) as pool:
-                per_cell, entries, slice_data = _run_cells(spec, pool, **run)
-        else:
-            per_cell, entries, slice_data = _run_cells(spec, executor, **run)
-        checks += _merge_cell_checks(per_cell)
-        if limits is not None:
-            from verify.checks.handoff import check_handoffs
-
-            # with a speed profile the nominal robot leaves at the field's own speed (it slows at the corners)
-            handoffs = check_handoffs(dep, U_max=U_max, V_max=V_max, K=K, kind=field_kind,
-                                      speed_bound="field" if profile is not None else "V_max")
-            checks += _merge_cell_checks([[r] for r in handoffs], stored_in="handoff")
-            for r in handoffs:
-                entries[r.cells[0]]["handoff"] = _handoff_entry(r)
-            if hybrid_runs:
-                from verify.checks.hybrid_check import check_hybrid_runs
-
-                hyb, hybrid_plot = check_hybrid_runs(dep, K=K, U_max=U_max, V_max=V_max, kind=field_kind,
-                                                     n=int(hybrid_runs), record=out is not None)
-                checks.append(hyb)
+    opts = dict(K=K, V_max=V_max, U_max=U_max, limits=limits, field_kind=field_kind, gain=gain, edecay=edecay,
+                fields=fields, speed_profile=speed_profile, hybrid_runs=hybrid_runs, out=out, figures=figures,
+                savable_figures=savable_figures if figures else 0)
+    part = None
+    if all(r.holds for r in checks):
+        part = _verify_cells(spec, dep if dep is not None else spec.to_deployment(), checks, executor=executor,
+                             jobs=jobs, progress=progress, phase=phase, **opts)
     else:
         checks.append(CheckResult("field.construction", "unknown", "skipped",
                                   "per-cell field checks skipped: the deployment's structure is not valid", {}))
-    doc = {
+    phase("certificate")
+    doc = _document(path, spec, kind, map_source, checks, part, components, unreachable_cells, far, K=K,
+                    field_kind=field_kind)
+    refusal = None if part is None else spaceex_refusal(part.automaton, part.dep)
+    if part is not None:
+        doc["automaton"] = _automaton_part(part.automaton, refusal)
+        if limits is not None:
+            _add_limits_part(doc, part.dep, spec, part.slice_data, part.hybrid_plot if figures else None, K=K,
+                             V_max=V_max, U_max=U_max, field_kind=field_kind, profile=part.profile, out=out,
+                             savable_figures=opts["savable_figures"])
+    validate_certificate(doc)
+    if out is not None:
+        phase("writing")
+        _write_outputs(doc, Path(out), None if part is None else part.automaton, None if part is None else part.dep,
+                       refusal)
+    return doc
+
+
+def _no_phase(name: str, total: int = 1):
+    """Show nothing (the default ``phase`` of :func:`certify`)."""
+    return None
+
+
+class _CellsPart(NamedTuple):
+    """What the per-cell phase gives the document: results, entries, figures' data, the automaton."""
+
+    per_cell: list
+    entries: list
+    slice_data: list
+    automaton: object
+    dep: object
+    profile: list | None
+    hybrid_plot: dict | None
+
+
+def _verify_cells(spec, dep, checks: list, *, executor, jobs, progress, phase, K, V_max, U_max, limits, field_kind,
+                  gain, edecay, fields, speed_profile, hybrid_runs, out, figures, savable_figures) -> _CellsPart:
+    """Run the automaton, per-cell, hand-off and hybrid checks of a structurally valid deployment.
+
+    Appends the merged results to ``checks``; returns the per-cell part of the document.
+    """
+    profile = None
+    if speed_profile is not None:
+        from potnav.envelope import EnvelopeSpeed
+
+        phase("speed profiles", len(dep.cells))
+        built = [EnvelopeSpeed.build(c, U_max=float(U_max), V_max=float(V_max), seed=PROFILE_SEED) for c in dep.cells]
+        dep = dataclasses.replace(dep, cells=tuple(c.with_speed_profile(p) for c, p in zip(dep.cells, built)))
+        profile = [profile_fields(p) for p in built]
+    phase("automaton")
+    automaton = build_automaton(dep, K=K, V_max=V_max, U_max=U_max, field_kind=field_kind)
+    checks += [check_mode_order(automaton), check_guards(automaton, spec)]
+    n = len(spec.cells)
+    update = phase("cells", n)
+    run = dict(progress=_both(progress, update), limits=limits, gain=gain, kind=field_kind, fields=fields,
+               edecay=edecay, K=K, slices=out is not None and n <= savable_figures)
+    with cell_executor(executor, jobs, n) as pool:
+        per_cell, entries, slice_data = _run_cells(spec, dep, pool, **run)
+    checks += _merge_cell_checks(per_cell)
+    hybrid_plot = None
+    if limits is not None:
+        from verify.checks.handoff import check_handoffs
+
+        phase("hand-offs")
+        # with a speed profile the nominal robot leaves at the field's own speed (it slows at the corners)
+        handoffs = check_handoffs(dep, U_max=U_max, V_max=V_max, K=K, kind=field_kind,
+                                  speed_bound="field" if profile is not None else "V_max")
+        checks += _merge_cell_checks([[r] for r in handoffs], stored_in="handoff")
+        for r in handoffs:
+            entries[r.cells[0]]["handoff"] = _handoff_entry(r)
+        if hybrid_runs:
+            from verify.checks.hybrid_check import check_hybrid_runs
+
+            phase("hybrid runs")
+            hyb, hybrid_plot = check_hybrid_runs(dep, K=K, U_max=U_max, V_max=V_max, kind=field_kind,
+                                                 n=int(hybrid_runs), record=out is not None)
+            checks.append(hyb)
+    return _CellsPart(per_cell, entries, slice_data, automaton, dep, profile, hybrid_plot)
+
+
+def _both(*callbacks):
+    """Return one ``progress(done, total)`` calling every given callback (``None`` when none is given)."""
+    given = [c for c in callbacks if c is not None]
+    if not given:
+        return None
+    return lambda done, total: [c(done, total) for c in given] and None
+
+
+def _document(path: Path, spec, kind: str, map_source, checks, part, components, unreachable_cells, far, *, K,
+              field_kind) -> dict:
+    """Return the certificate document but its ``automaton`` and ``limits`` parts."""
+    per_cell = part.per_cell if part is not None else [[] for _ in spec.cells]
+    entries = part.entries if part is not None else [{} for _ in spec.cells]
+    return {
         "format": CERTIFICATE_FORMAT,
         "version": 1,
         "inputs": {"path": path.name, "sha256": _sha256(path), "kind": kind,
-                   "goal": plain(spec.goal), "K": float(K), "field_kind": field_kind, **({"map": plain(map_source)} if map_source else {})},
+                   "goal": plain(spec.goal), "K": float(K), "field_kind": field_kind,
+                   **({"map": plain(map_source)} if map_source else {})},
         "parameters": dict(sorted(spec.parameters.items())),
         "cells": [
             {"id": i, "vertices": plain(c), "outlet": o, "target": s,
@@ -406,19 +518,14 @@ def certify(path, *, goal=None, method: str = "auto", K: float = 20.0, V_max: fl
         "checks": [r.to_dict() for r in checks],
         "summary": _summary(checks, far),
     }
-    refusal = None if automaton is None else spaceex_refusal(automaton, dep)
-    if automaton is not None:
-        doc["automaton"] = {"modes": len(automaton.modes), "transitions": len(automaton.transitions),
-                            "flow_classes": list(automaton.flow_classes), "analyses": list(automaton.analyses),
-                            "files": ["automaton.json"] + ([] if refusal else ["automaton.xml", "automaton.cfg"]),
-                            "spaceex": refusal or SPACEEX_SEMANTICS}
-    if limits is not None and structural_ok:
-        _add_limits_part(doc, dep, spec, slice_data, hybrid_plot if figures else None, K=K, V_max=V_max, U_max=U_max,
-                         field_kind=field_kind, profile=profile, out=out, savable_figures=savable_figures)
-    validate_certificate(doc)
-    if out is not None:
-        _write_outputs(doc, Path(out), automaton, None if automaton is None else dep, refusal)
-    return doc
+
+
+def _automaton_part(automaton, refusal) -> dict:
+    """Return the document's ``automaton`` part: its size, classes, files and the SpaceEx semantics (or refusal)."""
+    return {"modes": len(automaton.modes), "transitions": len(automaton.transitions),
+            "flow_classes": list(automaton.flow_classes), "analyses": list(automaton.analyses),
+            "files": ["automaton.json"] + ([] if refusal else ["automaton.xml", "automaton.cfg"]),
+            "spaceex": refusal or SPACEEX_SEMANTICS}
 
 
 def _check_limits(V_max, U_max, speed_profile, field_kind) -> tuple | None:

@@ -19,7 +19,7 @@ from verify.outdir import MANIFEST, check_output_folder, is_output_folder, outpu
 
 REPO = Path(__file__).resolve().parents[1]
 SQUARE = "POLYGON ((0 0, 2 0, 2 1, 0 1, 0 0))\n"
-PROGRESS = re.compile(r"^[\w .-]+: \d+/\d+ \([\d.]+ s\)$")
+PROGRESS = re.compile(r"^[\w .-]+: \d+/\d+ \([\d.]+ s(, ETA [\d.]+ s)?\)$")
 
 
 def _tree(root: Path) -> dict:
@@ -175,7 +175,7 @@ def _interrupt_when(argv, cwd, ready) -> tuple[int, list[str]]:
 
 @pytest.mark.parametrize("argv, ready", [
     (["demo", "--out", "X"], lambda line: line.startswith("kinematic")),  # in the simulations
-    (["certify", "--example", "--out", "X"], lambda line: line.startswith("per-cell checks: 11/11")),  # the reports
+    (["certify", "--example", "--out", "X", "-v"], lambda line: line.startswith("figures and reports: 0/1")),
 ], ids=["demo", "certify"])
 def test_sigint_is_one_line_exit_130_and_leaves_the_old_run(tmp_path, argv, ready):
     old = _old_run(tmp_path / "X")
@@ -183,7 +183,9 @@ def test_sigint_is_one_line_exit_130_and_leaves_the_old_run(tmp_path, argv, read
     text = "\n".join(lines)
     assert rc == 130, text
     assert "Traceback" not in text + out
-    assert [line for line in lines if not PROGRESS.match(line)] == ["potnav: interrupted"], text
+    # -v shows the phases off a terminal, and the INFO log lines beside them
+    assert [line for line in lines if not PROGRESS.match(line) and not line.startswith("INFO ")] == [
+        "potnav: interrupted"], text
     assert _tree(tmp_path / "X") == old and _leftovers(tmp_path) == []
 
 

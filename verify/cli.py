@@ -669,11 +669,12 @@ def _cmd_certify(args, *, kbounds: bool = False) -> int:
         if not kbounds:
             opts.update(V_max=args.V_max, U_max=args.U_max, speed_profile=args.speed_profile,
                         hybrid_runs=args.hybrid_runs)
-        with (_progress(args, "building cells", total=1, delay=2.0) as build,
-              _progress(args, "per-cell checks", total=1) as bar):
-            doc = certify(source, goal=args.goal, method=args.method, fields=not kbounds, progress=bar.update,
-                          build_progress=build.update, geometry_atol=args.geometry_atol,
-                          figures=not args.no_figures, **opts)
+        from verify.progress import Phases
+
+        phases = Phases(enabled=not getattr(args, "quiet", False), verbose=getattr(args, "verbose", 0) > 0)
+        with phases:  # every phase its own line and clock: load, decompose, build cells, ..., cells, writing
+            doc = certify(source, goal=args.goal, method=args.method, fields=not kbounds, phase=phases,
+                          geometry_atol=args.geometry_atol, figures=not args.no_figures, **opts)
         written = []
         if gain is not None or args.edecay:
             from reports.kbounds import render_kbounds
@@ -691,9 +692,10 @@ def _cmd_certify(args, *, kbounds: bool = False) -> int:
                                          progress=lambda done, total, name: bar.update(done, total))
         if not kbounds:
             atomic_write_text(out / "deployment.json", deployment_json(doc))
-            with _progress(args, "figures and reports", total=1, delay=2.0) as bar:
+            with phases:
+                update = phases("figures and reports")
                 render_all(doc, out, K=args.K, field_kind=args.kind, figures=not args.no_figures, artefacts="all",
-                           progress=lambda done, total, name: bar.update(done, total))
+                           progress=lambda done, total, name: update(done, total))
         lines, rc = _certify_lines(doc, args, kbounds=kbounds, written=written)
     v = verdict(doc, K=args.K, field_kind=args.kind)
     if args.json:

@@ -188,8 +188,29 @@ def process_pool(jobs: int | None, tasks: int) -> Iterator[ProcessPoolExecutor]:
     pool.shutdown(wait=True)
 
 
+class _Deferred(Future):
+    """A future that runs its task in this process when its result is first asked for."""
+
+    def __init__(self, fn, args, kwargs) -> None:
+        super().__init__()
+        self._task = (fn, args, kwargs)
+
+    def result(self, timeout=None):
+        """Run the task now unless it has run; return its result (or raise its exception)."""
+        if self._task is not None and self.set_running_or_notify_cancel():
+            fn, args, kwargs = self._task
+            try:
+                self.set_result(fn(*args, **kwargs))
+            except Exception as exc:  # raised by result() below, as a pool's future would
+                self.set_exception(exc)
+        self._task = None
+        return super().result(timeout)
+
+
 class InlineExecutor(Executor):
-    """An executor that runs each task in this process when it is submitted (no pickling, no worker).
+    """An executor that runs each task in this process, when its result is asked for (no pickling, no worker).
+
+    Results are asked for in order, so a progress display after each one advances as the work does.
 
     Examples
     --------
@@ -198,13 +219,8 @@ class InlineExecutor(Executor):
     """
 
     def submit(self, fn, /, *args, **kwargs) -> Future:
-        """Run ``fn(*args, **kwargs)`` now; return a done future with its result or exception."""
-        f = Future()
-        try:
-            f.set_result(fn(*args, **kwargs))
-        except Exception as exc:  # the caller's f.result() raises it, as a pool's future would
-            f.set_exception(exc)
-        return f
+        """Return a future of ``fn(*args, **kwargs)``, run on its first ``result()``."""
+        return _Deferred(fn, args, kwargs)
 
 
 @contextlib.contextmanager

@@ -26,9 +26,15 @@ Notation
 
 from __future__ import annotations
 
+import contextlib
+import hashlib
 import json
+import os
+import subprocess
 import sys
+import tempfile
 import time
+from pathlib import Path
 
 import numpy as np
 import shapely
@@ -37,7 +43,8 @@ from potnav.decomposition import decompose
 from potnav.deployment import deploy
 from potnav.examples import corridor, grid_maze
 
-__all__ = ["QUICK_SIZES", "SIZES", "bench_scale", "fit_exponent", "scale_rows"]
+__all__ = ["QUICK_SIZES", "SIZES", "bench_certify_scale", "bench_scale", "certify_rows", "certify_run", "fit_exponent",
+           "scale_rows"]
 
 #: Sizes of the full run and of ``--quick``.
 SIZES = (1_000, 5_000, 20_000)
@@ -133,6 +140,129 @@ def bench_scale(sizes=SIZES, *, seed: int = 0) -> dict:
             "target": f"every potnav phase linear over {sizes[0]}...{sizes[-1]} cells (exponent <= {MAX_EXPONENT}; "
                       "GEOS's triangulation, in decompose_s, reported apart)",
             "met": worst <= MAX_EXPONENT}
+
+
+#: Targets of the certify benchmark (issue 16): CPU seconds and peak memory of the largest map,
+#: and the per-cell phase's two-job rate over the one-job rate.
+CERTIFY_MAX_CPU = 60.0
+CERTIFY_MAX_MB = 1024.0
+MIN_JOBS_SPEEDUP = 1.7
+
+
+def _cpu_all() -> float:
+    """CPU seconds of this process and its waited-for children (the pool's workers once joined)."""
+    t = os.times()
+    return t.user + t.system + t.children_user + t.children_system
+
+
+def certify_run(n: int, *, seed: int = 0, jobs: int = 1, figures: bool = True, cluster: bool = False) -> dict:
+    """Certify (plain checks) a :func:`~potnav.examples.grid_maze` of about ``n`` cells into a folder, CPU s per phase.
+
+    The phases are those of :func:`verify.certify.certify` (its ``phase`` callback), then
+    ``figures and reports`` (:func:`reports.certificate.render_all`, as ``potnav certify``
+    writes them).  ``cluster``: the cells through a ``dask.distributed`` ``LocalCluster`` of
+    ``jobs`` worker processes.  Run it in a fresh process for its memory peak (:func:`certify_rows`).
+    """
+    from reports.certificate import render_all
+    from reports.io import atomic_write_text
+    from verify.certify import certify
+
+    ex = grid_maze(n, seed=seed)
+    marks = []
+
+    def phase(name, total=1):
+        marks.append((name, _cpu_all(), time.process_time(), time.perf_counter()))
+
+    with tempfile.TemporaryDirectory() as tmp:
+        src = atomic_write_text(Path(tmp) / "maze.wkt", shapely.to_wkt(ex.free_space.geometry) + "\n")
+        out = Path(tmp) / "out"
+        out.mkdir()
+        with _cell_executor(cluster, jobs) as executor:
+            t0, w0 = _cpu_all(), time.perf_counter()
+            doc = certify(src, goal=ex.goal, out=out, jobs=jobs, executor=executor, figures=figures, phase=phase)
+            phase("figures and reports")
+            render_all(doc, out, figures=figures, artefacts="all")
+            phase("end")
+        size = sum(f.stat().st_size for f in out.iterdir())
+        files = {f.name: f.stat().st_size for f in out.iterdir()}
+    seconds, own, wall = {}, {}, {}
+    for (name, c, p, w), (_, c1, p1, w1) in zip(marks, marks[1:]):
+        seconds[name] = seconds.get(name, 0.0) + c1 - c
+        own[name] = own.get(name, 0.0) + p1 - p
+        wall[name] = wall.get(name, 0.0) + w1 - w
+    return {"N": int(n), "cells": len(doc["cells"]), "jobs": jobs, "cluster": cluster, "holds": doc["summary"]["holds"],
+            "cpu_s": marks[-1][1] - t0, "wall_s": marks[-1][3] - w0, "phases_cpu_s": seconds, "phases_wall_s": wall,
+            "cells_parent_cpu_s": own.get("cells", 0.0),
+            "max_rss_mb": _max_rss_mb(), "folder_mb": size / 2**20, "files": files,
+            "sha256": hashlib.sha256(json.dumps(doc, sort_keys=True).encode()).hexdigest(),
+            "loadavg": os.getloadavg()[0]}
+
+
+@contextlib.contextmanager
+def _cell_executor(cluster: bool, jobs: int):
+    """``None`` (certify's own pool), or a ``dask.distributed`` LocalCluster's executor with ``jobs`` workers."""
+    if not cluster:
+        yield None
+        return
+    from dask.distributed import Client, LocalCluster
+
+    with LocalCluster(n_workers=jobs, threads_per_worker=1, processes=True, dashboard_address=None) as lc, \
+            Client(lc) as client:
+        yield client.get_executor()
+
+
+def _max_rss_mb() -> float:
+    """Peak resident memory of this process and of its largest waited-for child, MiB."""
+    import resource
+
+    return max(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss,
+               resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss) / 1024
+
+
+def certify_rows(sizes=SIZES, *, seed: int = 0, jobs: int = 1, figures: bool = True, cluster: bool = False) -> list[dict]:
+    """Return :func:`certify_run` for each size, each in a fresh Python process (its own memory peak)."""
+    rows = []
+    for n in sizes:
+        code = (f"import json; from verify.bench.scale import certify_run; "
+                f"print(json.dumps(certify_run({int(n)}, seed={int(seed)}, jobs={int(jobs)}, figures={bool(figures)}, "
+                f"cluster={bool(cluster)})))")
+        proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+        rows.append(json.loads(proc.stdout.strip().splitlines()[-1]))
+    return rows
+
+
+def bench_certify_scale(sizes=SIZES, *, seed: int = 0) -> dict:
+    """Certify mazes of ``sizes`` cells (one job, figures on): CPU s, memory, folder size, exponent per phase.
+
+    The largest size is also certified with two jobs: the per-cell phase's rate (CPU-time based:
+    the one-job phase's CPU seconds over the two-job phase's own plus half its workers', i.e. the
+    time two equally loaded cores need) is compared with the one-job rate.
+    """
+    rows = certify_rows(sizes, seed=seed)
+    ns = [r["cells"] for r in rows]
+    names = list(rows[-1]["phases_cpu_s"])
+    exponents = {p: fit_exponent(ns, [r["phases_cpu_s"].get(p, 0.0) for r in rows]) for p in names}
+    exponents["total"] = fit_exponent(ns, [r["cpu_s"] for r in rows])
+    last = rows[-1]
+    two = certify_rows([sizes[-1]], seed=seed, jobs=2)[0]
+    speedup = _jobs_speedup(last, two)
+    met = (last["cpu_s"] <= CERTIFY_MAX_CPU and last["max_rss_mb"] <= CERTIFY_MAX_MB
+           and max(exponents.values()) <= MAX_EXPONENT and speedup >= MIN_JOBS_SPEEDUP and last["holds"])
+    return {"name": "generated maze certified (plain checks, figures on)", "sizes": rows, "jobs2": two,
+            "seconds": last["cpu_s"], "cells": last["cells"], "exponents": exponents, "max_rss_mb": last["max_rss_mb"],
+            "folder_mb": last["folder_mb"], "jobs2_speedup": speedup, "same_bytes_jobs2": two["sha256"] == last["sha256"],
+            "clock": "CPU s (os.times of the process and its joined workers)",
+            "target": f"{sizes[-1]} cells in <= {CERTIFY_MAX_CPU:g} CPU s and <= {CERTIFY_MAX_MB:g} MiB, every phase "
+                      f"exponent <= {MAX_EXPONENT}, --jobs 2 >= {MIN_JOBS_SPEEDUP}x on the per-cell phase",
+            "met": bool(met)}
+
+
+def _jobs_speedup(one: dict, two: dict) -> float:
+    """Per-cell phase: one job's CPU s over two jobs' (the parent's share plus half the workers', balanced chunks)."""
+    t1 = one["phases_cpu_s"]["cells"]
+    t2 = two["phases_cpu_s"]["cells"]
+    parent = two.get("cells_parent_cpu_s", 0.0)
+    return t1 / max(parent + (t2 - parent) / 2, 1e-9)
 
 
 def main(argv=None) -> int:

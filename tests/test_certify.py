@@ -247,3 +247,78 @@ def test_huge_coordinates_exit_2_at_entry(tmp_path, capsys, kind):
     err = capsys.readouterr().err
     assert err.startswith(f"potnav: error: {where} has the coordinate 1e+")
     assert "within +-1e+12" in err and "Traceback" not in err
+
+
+class _Recording:
+    """An in-process executor that keeps every submitted chunk of cell tasks."""
+
+    def __init__(self):
+        from verify.workers import InlineExecutor
+
+        self.inner, self.chunks = InlineExecutor(), []
+
+    def submit(self, fn, tasks):
+        self.chunks.append(list(tasks))
+        return self.inner.submit(fn, tasks)
+
+
+def test_one_deploy_per_run_and_tasks_carry_their_cells(maze_wkt, monkeypatch):
+    import dataclasses
+
+    import potnav.deployment
+    import verify.certify.driver as driver
+    from verify.certify.cells import run_cell_task
+    from verify.certify.driver import chunk_size
+
+    calls = []
+    real = potnav.deployment.deploy
+
+    def counting(*args, **kwargs):
+        calls.append(kwargs.get("method"))
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(potnav.deployment, "deploy", counting)  # to_deployment's import
+    monkeypatch.setattr(driver, "deploy", counting)  # certify's own
+    rec = _Recording()
+    doc = certify(maze_wkt, goal=(9, 7), executor=rec)
+    assert calls == ["auto"] and doc["summary"]["holds"]  # loaded once, not again in to_deployment
+    tasks = [t for chunk in rec.chunks for t in chunk]
+    n = len(doc["cells"])
+    assert [t.seed for t in tasks] == list(range(n)) and all(t.cell is not None for t in tasks)
+    assert len(rec.chunks) == -(-n // chunk_size(n))
+    # the cell a task carries gives what a worker rebuilding it from the plain data gets
+    assert [run_cell_task(dataclasses.replace(t, cell=None)) for t in tasks] == [run_cell_task(t) for t in tasks]
+
+
+def test_deployment_file_is_deployed_once_after_its_checks(tmp_path, monkeypatch):
+    import potnav.deployment
+
+    spec = DeploymentSpec.from_parts(SQ, successor=[1, 2, None], outlet=[1, 1, None], goal=(2.5, 0.5), goal_cell=2)
+    path = tmp_path / "dep.json"
+    path.write_text(spec.to_json())
+    calls = []
+    real = potnav.deployment.deploy
+    monkeypatch.setattr(potnav.deployment, "deploy", lambda *a, **k: calls.append(k["method"]) or real(*a, **k))
+    doc = certify(path, jobs=1)
+    assert calls == ["given"] and doc["summary"]["holds"]
+
+
+def test_spaceex_export_is_skipped_above_its_cell_limit(tmp_path):
+    spec = DeploymentSpec.from_parts(SQ, successor=[1, 2, None], outlet=[1, 1, None], goal=(2.5, 0.5), goal_cell=2)
+    path = tmp_path / "dep.json"
+    path.write_text(spec.to_json())
+    small = certify(path, jobs=1, out=tmp_path / "a", spaceex_cells=3)
+    large = certify(path, jobs=1, out=tmp_path / "b", spaceex_cells=2)
+    assert small["automaton"]["files"] == ["automaton.json", "automaton.xml", "automaton.cfg"]
+    assert (tmp_path / "a" / "automaton.xml").is_file() and not (tmp_path / "b" / "automaton.xml").exists()
+    assert large["automaton"]["files"] == ["automaton.json"]
+    assert large["automaton"]["spaceex"].startswith("SpaceEx export skipped: 3 cells > 2")
+    assert {k: v for k, v in large.items() if k != "automaton"} == {k: v for k, v in small.items() if k != "automaton"}
+
+
+def test_certify_phases_are_announced_in_order(maze_wkt):
+    seen = []
+    certify(maze_wkt, goal=(9, 7), jobs=1, phase=lambda name, total=1: seen.append((name, total)))
+    names = [n for n, _ in seen]
+    assert names == ["load", "decompose", "build cells", "order checks", "automaton", "cells", "certificate"]
+    assert dict(seen)["cells"] == dict(seen)["build cells"] > 1

@@ -9,6 +9,7 @@ import signal
 import stat
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import pytest
@@ -241,3 +242,24 @@ def test_deep_json_and_bom_through_the_loaders(tmp_path, caplog):
     assert "byte-order mark" in caplog.text
     with pytest.raises(FileNotFoundError):  # an OSError passes through, for the CLI
         DeploymentSpec.load(tmp_path / "missing.json")
+
+
+def test_phases_are_quiet_off_a_terminal_unless_verbose_and_each_has_its_own_clock():
+    import io
+
+    from verify.progress import Phases
+
+    quiet = io.StringIO()
+    with Phases(stream=quiet) as phase:
+        phase("load")(1, 1)
+    assert quiet.getvalue() == ""
+    loud = io.StringIO()
+    with Phases(stream=loud, verbose=True) as phase:
+        phase("load")
+        time.sleep(0.2)
+        update = phase("cells", 4)
+        update(2, 4)
+    lines = loud.getvalue().splitlines()
+    assert all(PROGRESS.match(line) for line in lines), lines
+    assert lines[:2] == ["load: 0/1 (0.0 s)", "cells: 0/4 (0.0 s)"]  # the clock restarts with the phase
+    assert re.fullmatch(r"cells: 2/4 \([\d.]+ s, ETA [\d.]+ s\)", lines[-1]), lines

@@ -178,3 +178,53 @@ def test_ctrl_c_ends_the_run_without_worker_tracebacks(tmp_path):
         assert not alive, f"workers {sorted(alive)} outlived their parent"
     finally:
         _kill_leftovers(parent, workers, marker)
+
+
+def test_inline_executor_runs_each_task_when_asked_and_keeps_its_exception():
+    from verify.workers import InlineExecutor
+
+    ran = []
+    ex = InlineExecutor()
+    futures = [ex.submit(lambda k: ran.append(k) or k * k, k) for k in range(3)]
+    assert ran == [] and not futures[0].done()  # nothing runs before its result is asked for
+    assert [f.result() for f in futures] == [0, 1, 4] and ran == [0, 1, 2]
+    bad = ex.submit(divmod, 1, 0)
+    with pytest.raises(ZeroDivisionError):
+        bad.result()
+    assert isinstance(bad.exception(), ZeroDivisionError)
+
+
+def test_cell_executor_runs_one_job_in_this_process():
+    from concurrent.futures import ProcessPoolExecutor, ThreadPoolExecutor
+
+    from verify.workers import InlineExecutor, cell_executor
+
+    with cell_executor(None, 1, 50) as ex:
+        assert isinstance(ex, InlineExecutor)
+    with cell_executor(None, 5, 1) as ex:  # capped at one task: no pool either
+        assert isinstance(ex, InlineExecutor)
+    given = ThreadPoolExecutor(1)
+    with cell_executor(given, 4, 50) as ex:
+        assert ex is given
+    given.shutdown()
+    if (os.cpu_count() or 1) > 1:
+        with cell_executor(None, 2, 50) as ex:
+            assert isinstance(ex, ProcessPoolExecutor)
+
+
+@pytest.mark.slow  # starts a two-process dask cluster (several seconds)
+def test_certify_through_a_two_worker_local_cluster_gives_the_same_bytes(tmp_path):
+    distributed = pytest.importorskip("distributed")
+    from potnav.examples import grid_maze
+    from verify.certify.driver import chunk_size
+
+    ex = grid_maze(200, seed=3)
+    src = tmp_path / "maze.wkt"
+    src.write_text(__import__("shapely").to_wkt(ex.free_space.geometry) + "\n")
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
+                                  dashboard_address=None) as cluster, distributed.Client(cluster) as client:
+        doc = certify(src, goal=ex.goal, executor=client.get_executor(), out=tmp_path / "a")
+    local = certify(src, goal=ex.goal, jobs=1, out=tmp_path / "b")
+    assert chunk_size(len(doc["cells"])) > 1  # chunked tasks
+    assert (tmp_path / "a" / "certificate.json").read_bytes() == (tmp_path / "b" / "certificate.json").read_bytes()
+    assert doc == local and doc["summary"]["holds"]

@@ -51,7 +51,8 @@ from verify.model.cells import profile_fields
 from verify.result import CheckResult, Status, plain
 from verify.workers import cell_executor
 
-__all__ = ["certify", "CERTIFICATE_FORMAT", "CHUNKS", "CHUNK_MAX", "SAVABLE_FIGURES_MAX_CELLS", "SPEED_PROFILES",
+__all__ = ["certify", "CERTIFICATE_FORMAT", "CHUNKS", "CHUNK_MAX", "SAVABLE_FIGURES_MAX_CELLS", "SPACEEX_MAX_CELLS",
+           "SPEED_PROFILES",
            "chunk_size", "load_input", "write_certificate"]
 
 log = logging.getLogger(__name__)
@@ -149,6 +150,20 @@ def _summary(checks, unreachable: dict) -> dict:
                 "not certified")
     return {"holds": holds, "counts": {s.value: sum(r.status == s for r in checks) for s in Status},
             "message": msg, "unreachable": unreachable}
+
+
+#: The SpaceEx export (closed forms derived with sympy, about a CPU second a cell) is written for at
+#: most this many cells; a larger map's certificate says why it has none (``automaton.spaceex``).
+SPACEEX_MAX_CELLS = 200
+
+
+def _spaceex_refusal(automaton, dep, max_cells: int) -> str | None:
+    """Why no SpaceEx export is written (too many cells, or :func:`verify.model.spaceex.spaceex_refusal`), else None."""
+    n = len(dep.cells)
+    if n > max_cells:
+        return (f"SpaceEx export skipped: {n} cells > {max_cells} (its closed forms cost about a CPU second a cell; "
+                "certify(spaceex_cells=...) raises the limit); automaton.json is the lossless automaton")
+    return spaceex_refusal(automaton, dep)
 
 
 #: Slice figures (``savable_cell<i>.png``) are written for at most this many cells.
@@ -303,7 +318,7 @@ def certify(path, *, goal=None, method: str = "auto", K: float = 20.0, V_max: fl
             jobs: int | None = None, out=None, progress=None, savable_figures: int = SAVABLE_FIGURES_MAX_CELLS,
             speed_profile: str | None = None, hybrid_runs: int = 200, geometry_atol: float = 0.0,
             build_progress=None, map_options: dict | None = None, figures: bool = True,
-            deploy_options: dict | None = None, phase=None) -> dict:
+            deploy_options: dict | None = None, phase=None, spaceex_cells: int = SPACEEX_MAX_CELLS) -> dict:
     r"""Run every check on ``path`` and return the certificate document (plain data).
 
     Parameters
@@ -365,6 +380,9 @@ def certify(path, *, goal=None, method: str = "auto", K: float = 20.0, V_max: fl
     build_progress : callable, optional, keyword-only
         ``progress(done, total)`` while a free space's cells are built
         (:func:`potnav.deployment.deploy`).
+    spaceex_cells : int, keyword-only
+        The SpaceEx export is written for at most this many cells (:data:`SPACEEX_MAX_CELLS`); a larger
+        map's ``automaton.spaceex`` says it was skipped and ``automaton.files`` lists ``automaton.json`` only.
     phase : callable, optional, keyword-only
         ``phase(name, total)`` as each phase begins (``load``, ``decompose``, ``build cells``,
         ``order checks``, ``automaton``, ``cells``, ``certificate``, ``writing``, and with limits
@@ -409,7 +427,7 @@ def certify(path, *, goal=None, method: str = "auto", K: float = 20.0, V_max: fl
     phase("certificate")
     doc = _document(path, spec, kind, map_source, checks, part, components, unreachable_cells, far, K=K,
                     field_kind=field_kind)
-    refusal = None if part is None else spaceex_refusal(part.automaton, part.dep)
+    refusal = None if part is None else _spaceex_refusal(part.automaton, part.dep, spaceex_cells)
     if part is not None:
         doc["automaton"] = _automaton_part(part.automaton, refusal)
         if limits is not None:

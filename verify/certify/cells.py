@@ -59,7 +59,11 @@ def cell_field_checks(vertices, outlet, goal, params: dict, *, n_samples: int = 
     nin, _, e, _ = face_frame(v)
     fr = rng.uniform(0.05, 0.95, size=(n_samples // n + 1, n))
     pts = v[None] + fr[..., None] * e[None]
-    X = cell.field(pts, kind="gradient")
+    inner = rng.dirichlet(np.ones(n), size=n_samples) @ v
+    if outlet is None:  # the goal itself is the field's zero
+        inner = inner[np.hypot(*(inner - goal).T) > 1e-6 * np.sqrt(polygon_area(v))]
+    both = cell.field(np.concatenate([pts.reshape(-1, 2), inner]), kind="gradient")  # one call: pointwise
+    X, X_inner = both[:pts.size // 2].reshape(pts.shape), both[pts.size // 2:]
     norm = np.linalg.norm(X, axis=-1)
     usable = np.isfinite(norm) & (norm > 0)  # X underflowing to 0 (or overflowing) decides nothing
     sign = np.ones(n)
@@ -79,11 +83,7 @@ def cell_field_checks(vertices, outlet, goal, params: dict, *, n_samples: int = 
                             "X is orthogonal to every face, inward on inlets, outward on the outlet"),
                 "evidence": {"samples": int(pts.shape[0] * n), "not_evaluable": int((~usable).sum()),
                              "min_alignment": worst if align.size else None, "tolerance": tol}})
-    bary = rng.dirichlet(np.ones(n), size=n_samples)
-    inner = bary @ v
-    if outlet is None:  # the goal itself is the field's zero
-        inner = inner[np.hypot(*(inner - goal).T) > 1e-6 * np.sqrt(polygon_area(v))]
-    speed = np.hypot(*cell.field(inner, kind="gradient").T)
+    speed = np.hypot(*X_inner.T)
     smin = float(speed.min())
     ok = smin > 0 and np.all(np.isfinite(speed))
     res.append({"name": "field.no_critical_point", "status": "estimated" if ok else "falsified",

@@ -53,7 +53,7 @@ from verify.workers import cell_executor
 
 __all__ = ["certify", "CERTIFICATE_FORMAT", "CHUNKS", "CHUNK_MAX", "SAVABLE_FIGURES_MAX_CELLS", "SPACEEX_MAX_CELLS",
            "SPEED_PROFILES",
-           "chunk_size", "load_input", "write_certificate"]
+           "certificate_text", "chunk_size", "load_input", "write_certificate"]
 
 log = logging.getLogger(__name__)
 
@@ -594,6 +594,37 @@ def _write_outputs(doc: dict, out: Path, automaton, dep, refusal) -> None:
             write_spaceex(automaton, dep, out / "automaton")
 
 
+def certificate_text(doc: dict) -> str:
+    r"""Return the canonical text of ``certificate.json``: a top-level key a line, and a cell a line.
+
+    Keys sorted, no spaces, floats as ``repr``: deterministic bytes, written by the C encoder
+    (an indented dump of a 20,000-cell document goes through the pure-Python one).
+
+    Examples
+    --------
+    >>> print(certificate_text({"version": 1, "cells": [{"id": 0, "b": [1.5, 2]}, {"id": 1}]}), end="")
+    {
+    "cells":[
+    {"b":[1.5,2],"id":0},
+    {"id":1}
+    ],
+    "version":1
+    }
+    """
+    def dump(v) -> str:
+        return json.dumps(v, sort_keys=True, separators=(",", ":"))
+
+    lines = []
+    for key in sorted(doc):
+        value = doc[key]
+        if key == "cells" and isinstance(value, list):
+            text = "[\n" + ",\n".join(dump(c) for c in value) + ("\n]" if value else "]")
+        else:
+            text = dump(value)
+        lines.append(f"{dump(key)}:{text}")
+    return "{\n" + ",\n".join(lines) + "\n}\n"
+
+
 def write_certificate(doc: dict, out: Path) -> Path:
-    """Write ``certificate.json`` (canonical, atomic)."""
-    return atomic_write_text(Path(out) / "certificate.json", json.dumps(doc, indent=1, sort_keys=True) + "\n")
+    """Write ``certificate.json`` (:func:`certificate_text`: canonical, a cell a line; atomic)."""
+    return atomic_write_text(Path(out) / "certificate.json", certificate_text(doc))

@@ -252,8 +252,9 @@ def _suite_results(suite: str, quick: bool) -> list[dict]:
         from verify.bench.maps import map_rows
         return map_rows(quick=quick)
     if suite == "scale":
-        from verify.bench.scale import QUICK_SIZES, SIZES, bench_scale
-        return [bench_scale(QUICK_SIZES if quick else SIZES)]
+        from verify.bench.scale import QUICK_SIZES, SIZES, bench_certify_scale, bench_scale
+        sizes = QUICK_SIZES if quick else SIZES
+        return [bench_scale(sizes), bench_certify_scale(sizes)]
     from verify.bench.controller import run_bench_controller
     return run_bench_controller(quick=quick)
 

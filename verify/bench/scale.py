@@ -14,7 +14,8 @@ target is exponent <= 1.1 (issue 16).
 
 Rows are plain dicts like those of :mod:`verify.bench` (``name``, ``seconds``, ``target``,
 ``met``, ...), for ``potnav bench`` to print.  Run alone: ``python -m verify.bench.scale``
-(``--quick``: sizes 300, 1000, 3000).
+(``--quick``: sizes 300, 1000, 3000; ``--certify``: the whole ``certify`` of those mazes,
+:func:`bench_certify_scale`: CPU seconds per phase, memory, folder size, ``--jobs 2``).
 
 Notation
 --------
@@ -266,9 +267,13 @@ def _jobs_speedup(one: dict, two: dict) -> float:
 
 
 def main(argv=None) -> int:
-    """Print the benchmark as JSON (``--quick`` for small sizes); exit 1 when the target is not met."""
+    """Print the benchmark as JSON (``--quick``: small sizes; ``--certify``: :func:`bench_certify_scale`); exit 1 when not met."""
     argv = sys.argv[1:] if argv is None else argv
-    out = bench_scale(QUICK_SIZES if "--quick" in argv else SIZES)
+    if "-h" in argv or "--help" in argv:
+        print("usage: python -m verify.bench.scale [--quick] [--certify]\n\n" + __doc__.split("\n\n")[0])
+        return 0
+    sizes = QUICK_SIZES if "--quick" in argv else SIZES
+    out = bench_certify_scale(sizes) if "--certify" in argv else bench_scale(sizes)
     print(json.dumps(out, indent=2, default=float))
     return 0 if out["met"] else 1
 

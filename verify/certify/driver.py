@@ -9,8 +9,11 @@ included::
     with Client(n_workers=4) as client:
         cert = certify("map.mesh", goal=(1.5, 2.5), executor=client.get_executor())
 
-Workers receive plain data (vertices, outlet, goal, parameters) and rebuild
-their cell, so nothing but numbers crosses process boundaries.
+The deployment is built once (loaded, or from a deployment file once its structure
+is checked); each task carries its cell as built there (a frozen, picklable
+:class:`~verify.certify.cells.CellTask` of about 2 kB), :func:`chunk_size` cells a
+task, so no worker rebuilds a cell and a cluster schedules few tasks.  One job runs
+the cells in this process (:func:`verify.workers.cell_executor`).
 
 Notation
 --------

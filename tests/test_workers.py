@@ -188,7 +188,7 @@ def test_inline_executor_runs_each_task_when_asked_and_keeps_its_exception():
     futures = [ex.submit(lambda k: ran.append(k) or k * k, k) for k in range(3)]
     assert ran == [] and not futures[0].done()  # nothing runs before its result is asked for
     assert [f.result() for f in futures] == [0, 1, 4] and ran == [0, 1, 2]
-    bad = ex.submit(divmod, 1, 0)
+    bad = ex.submit(lambda k: 1 // k, 0)
     with pytest.raises(ZeroDivisionError):
         bad.result()
     assert isinstance(bad.exception(), ZeroDivisionError)

@@ -17,6 +17,13 @@ __all__ = ["Phases", "Progress", "eta_text"]
 def eta_text(elapsed: float, done: int, total: int) -> str:
     """Return ``"12.3 s, ETA 4.5 s"``: the elapsed seconds and, once some work is done, the time left at that rate.
 
+    Parameters
+    ----------
+    elapsed : float
+        Seconds since the phase began.
+    done, total : int
+        Units finished and in all.
+
     Examples
     --------
     >>> eta_text(10.0, 5, 20), eta_text(1.0, 0, 3), eta_text(2.0, 3, 3)
@@ -99,6 +106,15 @@ class Phases:
     ``phases(name, total)`` ends the previous phase's bar and starts a :class:`Progress`
     for ``name`` (its clock starts now) and returns its ``update(done, total)``.  Silent
     when ``enabled`` is false, and when the stream is not a terminal unless ``verbose``.
+
+    Parameters
+    ----------
+    stream : file-like, optional, keyword-only
+        Where to write (default stderr).
+    enabled : bool, keyword-only
+        False: silent (``--quiet``).
+    verbose : bool, keyword-only
+        Also show the phases when ``stream`` is not a terminal (``-v``).
 
     Examples
     --------

@@ -214,13 +214,21 @@ class InlineExecutor(Executor):
 
     Examples
     --------
-    >>> InlineExecutor().submit(divmod, 7, 2).result()
-    (3, 1)
+    >>> InlineExecutor().submit(sorted, [3, 1, 2]).result()  # one argument, as run_cell_chunk takes
+    [1, 2, 3]
     """
 
-    def submit(self, fn, /, *args, **kwargs) -> Future:
-        """Return a future of ``fn(*args, **kwargs)``, run on its first ``result()``."""
-        return _Deferred(fn, args, kwargs)
+    def submit(self, fn, task) -> Future:
+        """Return a future of ``fn(task)``, run on its first ``result()``.
+
+        Parameters
+        ----------
+        fn : callable
+            The work, one argument (:func:`verify.certify.cells.run_cell_chunk`).
+        task : object
+            Its argument (a chunk of cell tasks).
+        """
+        return _Deferred(fn, (task,), {})
 
 
 @contextlib.contextmanager

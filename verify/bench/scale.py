@@ -163,6 +163,19 @@ def certify_run(n: int, *, seed: int = 0, jobs: int = 1, figures: bool = True, c
     ``figures and reports`` (:func:`reports.certificate.render_all`, as ``potnav certify``
     writes them).  ``cluster``: the cells through a ``dask.distributed`` ``LocalCluster`` of
     ``jobs`` worker processes.  Run it in a fresh process for its memory peak (:func:`certify_rows`).
+
+    Parameters
+    ----------
+    n : int
+        Cells asked of the maze.
+    seed : int, keyword-only
+        The maze's seed.
+    jobs : int, keyword-only
+        Worker processes (1: this process).
+    figures : bool, keyword-only
+        Draw the figures.
+    cluster : bool, keyword-only
+        Through a ``dask.distributed`` LocalCluster of ``jobs`` workers.
     """
     from reports.certificate import render_all
     from reports.io import atomic_write_text
@@ -221,7 +234,14 @@ def _max_rss_mb() -> float:
 
 
 def certify_rows(sizes=SIZES, *, seed: int = 0, jobs: int = 1, figures: bool = True, cluster: bool = False) -> list[dict]:
-    """Return :func:`certify_run` for each size, each in a fresh Python process (its own memory peak)."""
+    """Return :func:`certify_run` for each size, each in a fresh Python process (its own memory peak).
+
+    Parameters
+    ----------
+    sizes : sequence of int
+    seed, jobs, figures, cluster : keyword-only
+        As :func:`certify_run`.
+    """
     rows = []
     for n in sizes:
         code = (f"import json; from verify.bench.scale import certify_run; "
@@ -238,6 +258,13 @@ def bench_certify_scale(sizes=SIZES, *, seed: int = 0) -> dict:
     The largest size is also certified with two jobs: the per-cell phase's rate (CPU-time based:
     the one-job phase's CPU seconds over the two-job phase's own plus half its workers', i.e. the
     time two equally loaded cores need) is compared with the one-job rate.
+
+    Parameters
+    ----------
+    sizes : sequence of int
+        Cells asked of the mazes.
+    seed : int, keyword-only
+        The mazes' seed.
     """
     rows = certify_rows(sizes, seed=seed)
     ns = [r["cells"] for r in rows]

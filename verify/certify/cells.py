@@ -47,10 +47,26 @@ def cell_field_checks(vertices, outlet, goal, params: dict, *, n_samples: int = 
       the outlet;
     * ``field.no_critical_point``: :math:`X \ne 0` at interior samples.
 
-    Both are *estimated*: a finite sample supports them, it proves nothing.  ``cell``: the
-    prebuilt :class:`potnav.cell.Cell` of these data (else rebuilt, :func:`verify.model.cells.build_cell`).
+    Both are *estimated*: a finite sample supports them, it proves nothing.
 
-    Returns plain dicts (picklable, JSON-ready).
+    Parameters
+    ----------
+    vertices : array_like, shape (n, 2)
+    outlet : int or None
+        Outlet face; ``None`` for the goal cell.
+    goal : array_like, shape (2,)
+    params : dict
+        Deployment parameters (``V_b``, ``eps_frac``, ``goal_a``, ``speed_profile``).
+    n_samples : int, keyword-only
+        Interior samples (and about as many face samples).
+    seed : int, keyword-only
+    cell : potnav.cell.Cell, optional, keyword-only
+        The prebuilt cell of these data (else rebuilt, :func:`verify.model.cells.build_cell`).
+
+    Returns
+    -------
+    list of dict
+        Plain dicts (picklable, JSON-ready).
     """
     v = np.asarray(vertices, dtype=float)
     cell = _cell(v, outlet, goal, params, cell)
@@ -96,6 +112,24 @@ def cell_field_checks(vertices, outlet, goal, params: dict, *, n_samples: int = 
 def cell_savable_check(vertices, outlet, goal, params: dict, *, U_max: float, V_max: float, degree: int = 4,
                        seed: int = 0, slices: bool = True, cell=None) -> dict:
     r"""Return the savable-set estimate of one cell (run in a worker): SOS containment, sampled savability.
+
+    Parameters
+    ----------
+    vertices : array_like, shape (n, 2)
+    outlet : int or None
+        Outlet face; ``None`` for the goal cell.
+    goal : array_like, shape (2,)
+    params : dict
+        Deployment parameters (``V_b``, ``eps_frac``, ``goal_a``, ``speed_profile``).
+    U_max, V_max : float, keyword-only
+        Acceleration and speed limits.
+    degree : int, keyword-only
+        Degree of the SOS certificate.
+    seed : int, keyword-only
+    slices : bool, keyword-only
+        Also compute the slice-figure data.
+    cell : potnav.cell.Cell, optional, keyword-only
+        The prebuilt cell of these data (else rebuilt, :func:`verify.model.cells.build_cell`).
 
     Returns
     -------
@@ -200,6 +234,22 @@ def cell_gain(vertices, outlet, goal, params: dict, *, kind: str, seed: int = 0,
 
     The goal cell's domain also excludes the ball of radius ``goal_delta_frac`` times the
     shortest face around the goal (``domain["goal_delta"]``), where its field vanishes.
+
+    Parameters
+    ----------
+    vertices : array_like, shape (n, 2)
+    outlet : int or None
+        Outlet face; ``None`` for the goal cell.
+    goal : array_like, shape (2,)
+    params : dict
+        Deployment parameters (``V_b``, ``eps_frac``, ``goal_a``, ``speed_profile``).
+    kind : str, keyword-only
+        Field variant.
+    seed : int, keyword-only
+    cell : potnav.cell.Cell, optional, keyword-only
+        The prebuilt cell of these data (else rebuilt, :func:`verify.model.cells.build_cell`).
+    **gain
+        Options over :data:`GAIN_DEFAULTS`.
     """
     from verify.gain.bound import gain_bound
 
@@ -287,6 +337,15 @@ class CellTask:
 def run_cell_chunk(tasks) -> list[dict]:
     """Run several :class:`CellTask` in one worker call (one pickling and one scheduling round trip a chunk).
 
+    Parameters
+    ----------
+    tasks : sequence of CellTask
+
+    Returns
+    -------
+    list of dict
+        :func:`run_cell_task` of each, in order.
+
     Examples
     --------
     >>> sq = [[0, 0], [1, 0], [1, 1], [0, 1]]
@@ -342,6 +401,8 @@ def cell_edecay(vertices, outlet, goal, params: dict, *, K: float, seed: int = 0
     goal : array_like, shape (2,)
     params : dict
         Deployment parameters (``V_b``, ``eps_frac``, ``goal_a``).
+    cell : potnav.cell.Cell, optional, keyword-only
+        The prebuilt cell of these data (else rebuilt, :func:`verify.model.cells.build_cell`).
     K : float, keyword-only
         The deployment's gain; the comparison runs at ``K * K_factors`` and, when the
         orientation route gives a finite ``K_min``, at ``1.01 K_min`` and ``2 K_min``.

@@ -188,6 +188,11 @@ CHUNK_MAX = 256
 def chunk_size(n: int) -> int:
     """Return the cells per task for ``n`` cells: ``ceil(n / CHUNKS)`` within ``[1, CHUNK_MAX]``.
 
+    Parameters
+    ----------
+    n : int
+        Number of cells.
+
     Examples
     --------
     >>> chunk_size(10), chunk_size(1000), chunk_size(20000)
@@ -602,6 +607,11 @@ def certificate_text(doc: dict) -> str:
 
     Keys sorted, no spaces, floats as ``repr``: deterministic bytes, written by the C encoder
     (an indented dump of a 20,000-cell document goes through the pure-Python one).
+
+    Parameters
+    ----------
+    doc : dict
+        The certificate document (plain data).
 
     Examples
     --------

@@ -115,12 +115,8 @@ def cell_savable_check(vertices, outlet, goal, params: dict, *, U_max: float, V_
 
     Parameters
     ----------
-    vertices : array_like, shape (n, 2)
-    outlet : int or None
-        Outlet face; ``None`` for the goal cell.
-    goal : array_like, shape (2,)
-    params : dict
-        Deployment parameters (``V_b``, ``eps_frac``, ``goal_a``, ``speed_profile``).
+    vertices, outlet, goal, params
+        The cell as plain data, as :func:`cell_field_checks`.
     U_max, V_max : float, keyword-only
         Acceleration and speed limits.
     degree : int, keyword-only
@@ -129,7 +125,7 @@ def cell_savable_check(vertices, outlet, goal, params: dict, *, U_max: float, V_
     slices : bool, keyword-only
         Also compute the slice-figure data.
     cell : potnav.cell.Cell, optional, keyword-only
-        The prebuilt cell of these data (else rebuilt, :func:`verify.model.cells.build_cell`).
+        As :func:`cell_field_checks`.
 
     Returns
     -------
@@ -237,17 +233,13 @@ def cell_gain(vertices, outlet, goal, params: dict, *, kind: str, seed: int = 0,
 
     Parameters
     ----------
-    vertices : array_like, shape (n, 2)
-    outlet : int or None
-        Outlet face; ``None`` for the goal cell.
-    goal : array_like, shape (2,)
-    params : dict
-        Deployment parameters (``V_b``, ``eps_frac``, ``goal_a``, ``speed_profile``).
+    vertices, outlet, goal, params
+        The cell as plain data, as :func:`cell_field_checks`.
     kind : str, keyword-only
         Field variant.
     seed : int, keyword-only
     cell : potnav.cell.Cell, optional, keyword-only
-        The prebuilt cell of these data (else rebuilt, :func:`verify.model.cells.build_cell`).
+        As :func:`cell_field_checks`.
     **gain
         Options over :data:`GAIN_DEFAULTS`.
     """
@@ -402,7 +394,7 @@ def cell_edecay(vertices, outlet, goal, params: dict, *, K: float, seed: int = 0
     params : dict
         Deployment parameters (``V_b``, ``eps_frac``, ``goal_a``).
     cell : potnav.cell.Cell, optional, keyword-only
-        The prebuilt cell of these data (else rebuilt, :func:`verify.model.cells.build_cell`).
+        As :func:`cell_field_checks`.
     K : float, keyword-only
         The deployment's gain; the comparison runs at ``K * K_factors`` and, when the
         orientation route gives a finite ``K_min``, at ``1.01 K_min`` and ``2 K_min``.

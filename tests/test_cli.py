@@ -169,20 +169,25 @@ def test_progress_on_a_terminal_shows_counts_elapsed_time_and_eta():
     assert re.fullmatch(r"hybrid runs \[#{30}\] 4/4 \(\d+ s\)\x1b\[K\n", lines[1]), lines[1]
 
 
-def test_phases_are_one_bar_after_another(capsys):
-    from verify.cli import _Phases, build_parser
+def test_phases_are_one_bar_after_another():
+    import io
 
-    args = build_parser().parse_args(["-v", "certify", "m.wkt"])
-    with _Phases(args, delay=0.0) as phases:
-        phases("hand-offs", 1, 2)
-        phases.bind("hand-offs")(2, 2)
-        phases("hybrid runs", 3, 10)
-    err = capsys.readouterr().err.splitlines()
-    assert [e.split(" (")[0] for e in err] == ["hand-offs: 1/2", "hand-offs: 2/2", "hybrid runs: 3/10"], err
-    assert "ETA" in err[0] and "ETA" not in err[1]
-    with _Phases(build_parser().parse_args(["certify", "m.wkt"]), delay=0.0) as phases:
-        phases("hand-offs", 1, 2)  # not a terminal and no -v: nothing
-    assert capsys.readouterr().err == ""
+    from verify.progress import Phases
+
+    buf = io.StringIO()
+    with Phases(stream=buf, verbose=True) as phase:
+        update = phase("hand-offs", 2)
+        update(1, 2)
+        update(2, 2)
+        phase("hybrid runs", 10)(3, 10)
+    lines = buf.getvalue().splitlines()
+    assert [e.split(" (")[0] for e in lines] == ["hand-offs: 0/2", "hand-offs: 1/2", "hand-offs: 2/2",
+                                                 "hybrid runs: 0/10", "hybrid runs: 3/10"], lines
+    assert "ETA" in lines[1] and "ETA" not in lines[2]
+    quiet = io.StringIO()
+    with Phases(stream=quiet) as phase:
+        phase("hand-offs", 2)(1, 2)  # not a terminal and no -v: nothing
+    assert quiet.getvalue() == ""
 
 
 @pytest.mark.slow
@@ -195,9 +200,14 @@ def test_certify_reports_progress_in_the_phases_after_the_cells(tmp_path):
     p = tmp_path / "room.wkt"
     p.write_text("POLYGON ((0 0, 4 0, 4 1, 2 1, 2 3, 0 3, 0 0))\n")
     seen = []
+
+    def phase(name, total=1):
+        return lambda done, total=total: seen.append((name, done, total))
+
     certify(p, goal=(3.5, 0.5), V_max=1.0, U_max=2.0, executor=ThreadPoolExecutor(2), fields=False, hybrid_runs=10,
-            out=tmp_path / "out", phase_progress=lambda *a: seen.append(a))
-    phases = list(dict.fromkeys(s[0] for s in seen))
+            out=tmp_path / "out", phase=phase)
+    later = ("hand-offs", "hybrid runs", "savable-set figures")
+    phases = [ph for ph in dict.fromkeys(s[0] for s in seen) if ph in later]
     assert phases == ["hand-offs", "hybrid runs", "savable-set figures"], phases
     by = {ph: [s[1:] for s in seen if s[0] == ph] for ph in phases}
     assert by["hand-offs"] == [(1, 1)] and by["savable-set figures"] == [(1, 2), (2, 2)]

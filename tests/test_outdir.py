@@ -9,6 +9,7 @@ import signal
 import stat
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import pytest
@@ -19,8 +20,7 @@ from verify.outdir import MANIFEST, check_output_folder, is_output_folder, outpu
 
 REPO = Path(__file__).resolve().parents[1]
 SQUARE = "POLYGON ((0 0, 2 0, 2 1, 0 1, 0 0))\n"
-PROGRESS = re.compile(r"^[\w .-]+: \d+/\d+ \([\d.]+ s(, ETA \d+ s)?\)$")
-#: With -v (progress off a terminal) the INFO log lines come too.
+PROGRESS = re.compile(r"^[\w .-]+: \d+/\d+ \([\d.]+ s(, ETA [\d.]+ s)?\)$")
 LOG = re.compile(r"^(INFO|DEBUG) [\w.]+: ")
 
 
@@ -176,8 +176,8 @@ def _interrupt_when(argv, cwd, ready) -> tuple[int, list[str]]:
 
 
 @pytest.mark.parametrize("argv, ready", [
-    (["-v", "demo", "--out", "X"], lambda line: line.startswith("kinematic")),  # in the simulations
-    (["-v", "certify", "--example", "--out", "X"], lambda line: line.startswith("per-cell checks: 11/11")),  # reports
+    (["demo", "--out", "X"], lambda line: line.startswith("kinematic")),  # in the simulations
+    (["certify", "--example", "--out", "X", "-v"], lambda line: line.startswith("figures and reports: 0/1")),
 ], ids=["demo", "certify"])
 def test_sigint_is_one_line_exit_130_and_leaves_the_old_run(tmp_path, argv, ready):
     old = _old_run(tmp_path / "X")
@@ -241,3 +241,24 @@ def test_deep_json_and_bom_through_the_loaders(tmp_path, caplog):
     assert "byte-order mark" in caplog.text
     with pytest.raises(FileNotFoundError):  # an OSError passes through, for the CLI
         DeploymentSpec.load(tmp_path / "missing.json")
+
+
+def test_phases_are_quiet_off_a_terminal_unless_verbose_and_each_has_its_own_clock():
+    import io
+
+    from verify.progress import Phases
+
+    quiet = io.StringIO()
+    with Phases(stream=quiet) as phase:
+        phase("load")(1, 1)
+    assert quiet.getvalue() == ""
+    loud = io.StringIO()
+    with Phases(stream=loud, verbose=True) as phase:
+        phase("load")
+        time.sleep(0.2)
+        update = phase("cells", 4)
+        update(2, 4)
+    lines = loud.getvalue().splitlines()
+    assert all(PROGRESS.match(line) for line in lines), lines
+    assert lines[:2] == ["load: 0/1 (0.0 s)", "cells: 0/4 (0.0 s)"]  # the clock restarts with the phase
+    assert re.fullmatch(r"cells: 2/4 \([\d.]+ s, ETA [\d.]+ s\)", lines[-1]), lines

@@ -178,46 +178,6 @@ def _progress(args, label: str, **kw):
     return Progress(label, enabled=shown_for(args), **kw)
 
 
-class _Phases:
-    """One progress bar per phase, one after the other: ``phases(name, done, total)``.
-
-    A bar starts (and its clock) at its phase's first call and ends at the next phase's; a
-    phase that ends within ``delay`` seconds prints nothing (but those named in ``immediate``,
-    the per-cell checks, the main phase).  ``bind(name)`` is the ``(done, total)`` callback of
-    one phase.
-    """
-
-    def __init__(self, args, *, delay: float = 2.0, immediate=("per-cell checks",)) -> None:
-        self._args, self._delay, self._immediate = args, delay, frozenset(immediate)
-        self._name, self._bar = None, None
-
-    def __call__(self, name: str, done: int, total: int) -> None:
-        """Record ``done`` of ``total`` in the phase ``name`` (a new name ends the previous phase)."""
-        if name != self._name:
-            self.close()
-            delay = 0.0 if name in self._immediate else self._delay
-            self._name, self._bar = name, _progress(self._args, name, total=total, delay=delay)
-        self._bar.update(done, total)
-
-    def bind(self, name: str):
-        """Return the ``(done, total)`` callback of the phase ``name``."""
-        return lambda done, total: self(name, done, total)
-
-    def close(self) -> None:
-        """End the current phase's bar."""
-        if self._bar is not None:
-            self._bar.__exit__(None, None, None)
-        self._name, self._bar = None, None
-
-    def __enter__(self) -> "_Phases":
-        """Return the phases."""
-        return self
-
-    def __exit__(self, *exc) -> None:
-        """End the last phase's bar."""
-        self.close()
-
-
 class _HelpFormatter(argparse.HelpFormatter):
     """Every option's default after its help: ``(default: X)`` unless the help already says it.
 
@@ -727,16 +687,18 @@ def _cmd_certify(args, *, kbounds: bool = False) -> int:
         if not kbounds:
             opts.update(V_max=args.V_max, U_max=args.U_max, speed_profile=args.speed_profile,
                         hybrid_runs=args.hybrid_runs)
-        with _Phases(args) as phases:
-            doc = certify(source, goal=args.goal, method=args.method, fields=not kbounds,
-                          progress=phases.bind("per-cell checks"), build_progress=phases.bind("building cells"),
-                          phase_progress=phases, geometry_atol=args.geometry_atol, figures=not args.no_figures,
-                          **opts)
+        from verify.progress import Phases
+
+        phases = Phases(enabled=not getattr(args, "quiet", False), verbose=getattr(args, "verbose", 0) > 0)
+        with phases:  # every phase its own line and clock: load, decompose, build cells, ..., cells, writing
+            doc = certify(source, goal=args.goal, method=args.method, fields=not kbounds, phase=phases,
+                          geometry_atol=args.geometry_atol, figures=not args.no_figures, **opts)
             written = _kbounds_outputs(args, doc, out, gain=gain, phases=phases)
             if not kbounds:
                 atomic_write_text(out / "deployment.json", deployment_json(doc))
+                update = phases("figures and reports")
                 render_all(doc, out, K=args.K, field_kind=args.kind, figures=not args.no_figures, artefacts="all",
-                           progress=lambda done, total, name: phases("figures and reports", done, total))
+                           progress=lambda done, total, name: update(done, total))
         lines, rc = _certify_lines(doc, args, kbounds=kbounds, written=written)
     v = verdict(doc, K=args.K, field_kind=args.kind)
     if args.json:
@@ -759,10 +721,10 @@ def _kbounds_outputs(args, doc: dict, out: Path, *, gain, phases) -> list:
     n_curves = getattr(args, "curves", 0)
     n_maps = getattr(args, "maps", 1)
     curves = gain_curves(doc, max_cells=n_curves) if n_curves else ()
-    maps = gain_maps(doc, max_cells=n_maps, progress=phases.bind("heat maps")) if n_maps else ()
+    maps = gain_maps(doc, max_cells=n_maps, progress=phases("heat maps", max(n_maps, 1))) if n_maps else ()
+    update = phases("K-bounds report")
     return render_kbounds(doc, out, gain_maps=maps, curves=curves, K=args.K, field_kind=args.kind,
-                          figures=not args.no_figures,
-                          progress=lambda done, total, name: phases("K-bounds report", done, total))
+                          figures=not args.no_figures, progress=lambda done, total, name: update(done, total))
 
 
 def _cmd_report(args) -> int:

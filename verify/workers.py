@@ -29,11 +29,11 @@ import sys
 import threading
 import time
 from collections.abc import Iterator
-from concurrent.futures import ProcessPoolExecutor
+from concurrent.futures import Executor, Future, ProcessPoolExecutor
 
 from potnav.errors import InputError
 
-__all__ = ["WATCHDOG_INTERVAL", "init_worker", "process_pool", "worker_count"]
+__all__ = ["WATCHDOG_INTERVAL", "InlineExecutor", "cell_executor", "init_worker", "process_pool", "worker_count"]
 
 log = logging.getLogger(__name__)
 
@@ -186,3 +186,76 @@ def process_pool(jobs: int | None, tasks: int) -> Iterator[ProcessPoolExecutor]:
             process.terminate()
         raise
     pool.shutdown(wait=True)
+
+
+class _Deferred(Future):
+    """A future that runs its task in this process when its result is first asked for."""
+
+    def __init__(self, fn, args, kwargs) -> None:
+        super().__init__()
+        self._task = (fn, args, kwargs)
+
+    def result(self, timeout=None):
+        """Run the task now unless it has run; return its result (or raise its exception)."""
+        if self._task is not None and self.set_running_or_notify_cancel():
+            fn, args, kwargs = self._task
+            try:
+                self.set_result(fn(*args, **kwargs))
+            except Exception as exc:  # raised by result() below, as a pool's future would
+                self.set_exception(exc)
+        self._task = None
+        return super().result(timeout)
+
+
+class InlineExecutor(Executor):
+    """An executor that runs each task in this process, when its result is asked for (no pickling, no worker).
+
+    Results are asked for in order, so a progress display after each one advances as the work does.
+
+    Examples
+    --------
+    >>> InlineExecutor().submit(sorted, [3, 1, 2]).result()  # one argument, as run_cell_chunk takes
+    [1, 2, 3]
+    """
+
+    def submit(self, fn, task) -> Future:
+        """Return a future of ``fn(task)``, run on its first ``result()``.
+
+        Parameters
+        ----------
+        fn : callable
+            The work, one argument (:func:`verify.certify.cells.run_cell_chunk`).
+        task : object
+            Its argument (a chunk of cell tasks).
+        """
+        return _Deferred(fn, (task,), {})
+
+
+@contextlib.contextmanager
+def cell_executor(executor: Executor | None, jobs: int | None, tasks: int) -> Iterator[Executor]:
+    r"""Yield ``executor`` when given; else this process for one worker, else a :func:`process_pool`.
+
+    Parameters
+    ----------
+    executor : concurrent.futures.Executor or None
+        An executor of the caller's (a ``dask.distributed`` client's included), used as is.
+    jobs : int or None
+        Requested workers (None: one a CPU), :func:`worker_count`.
+    tasks : int
+        Number of tasks (cells).
+
+    Yields
+    ------
+    concurrent.futures.Executor
+        One worker runs :class:`InlineExecutor`: a single worker process would only add the
+        pickling and the start-up to the same CPU time.
+    """
+    if executor is not None:
+        yield executor
+        return
+    n = worker_count(jobs, tasks)
+    if n == 1:
+        yield InlineExecutor()
+    else:
+        with process_pool(n, tasks) as pool:  # n, not jobs: the cap is logged once
+            yield pool

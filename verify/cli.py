@@ -38,6 +38,7 @@ import numpy as np
 
 from potnav.errors import InputError, PotnavError
 from verify.outdir import output_folder
+from reports.text import plural
 
 __all__ = ["build_parser", "deployment_json", "given_options", "main", "parse_point", "read_starts", "version"]
 
@@ -626,7 +627,7 @@ def _certify_lines(doc: dict, args, *, kbounds: bool, written: list) -> tuple[li
     for c in doc["checks"]:
         lines.append(f"{c['status']:>9}  {c['name']}: {c['message']}")
     verdict = doc["summary"]["message"]
-    lines.append(f"{len(doc['cells'])} cells; {verdict}; wrote {args.out}/certificate.json, deployment.json, "
+    lines.append(f"{plural(len(doc['cells']), 'cell')}; {verdict}; wrote {args.out}/certificate.json, deployment.json, "
                  "report.md, report.html")
     return lines, (0 if doc["summary"]["holds"] else 1)
 
@@ -866,8 +867,8 @@ def read_starts(path) -> list[tuple[float, float]]:
 
 def _simulate_summary(args, dep, starts, res, cells, *, hybrid: bool) -> None:
     """Print the outcome per start: lines, or with ``--json`` one JSON document."""
-    runs, lines = [], [(f"{len(dep.cells)} cells ({dep.method}), goal cell {dep.goal_cell}, "
-                        f"{len(dep.unreachable)} cells not connected to the goal")]
+    runs, lines = [], [(f"{plural(len(dep.cells), 'cell')} ({dep.method}), goal cell {dep.goal_cell}, "
+                        f"{plural(len(dep.unreachable), 'cell')} not connected to the goal")]
     for k, st in enumerate(starts):
         run = {"start": st, "status": str(res.status[k]), "time": res.time[k], "cells": cells[k]}
         lines.append(f"start ({st[0]:g}, {st[1]:g}): {res.status[k]} at t={res.time[k]:.4g} through cells {cells[k]}")

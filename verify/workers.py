@@ -29,11 +29,11 @@ import sys
 import threading
 import time
 from collections.abc import Iterator
-from concurrent.futures import Executor, Future, ProcessPoolExecutor
+from concurrent.futures import Executor, Future, ProcessPoolExecutor, as_completed
 
 from potnav.errors import InputError
 
-__all__ = ["WATCHDOG_INTERVAL", "InlineExecutor", "cell_executor", "init_worker", "process_pool", "worker_count"]
+__all__ = ["WATCHDOG_INTERVAL", "InlineExecutor", "cell_executor", "completed", "init_worker", "process_pool", "worker_count"]
 
 log = logging.getLogger(__name__)
 
@@ -229,6 +229,29 @@ class InlineExecutor(Executor):
             Its argument (a chunk of cell tasks).
         """
         return _Deferred(fn, (task,), {})
+
+
+def completed(futures: list) -> Iterator[Future]:
+    """Yield ``futures`` as they finish; those of an :class:`InlineExecutor` in order, each run when reached.
+
+    :func:`concurrent.futures.as_completed` would wait forever on an in-process future, which
+    runs only when its result is asked for.
+
+    Parameters
+    ----------
+    futures : list of concurrent.futures.Future
+        Submitted tasks, of one executor.
+
+    Examples
+    --------
+    >>> ex = InlineExecutor()
+    >>> [f.result() for f in completed([ex.submit(len, "ab"), ex.submit(len, "abc")])]
+    [2, 3]
+    """
+    if all(isinstance(f, _Deferred) for f in futures):
+        yield from futures
+    else:
+        yield from as_completed(futures)
 
 
 @contextlib.contextmanager

@@ -31,7 +31,7 @@ import hashlib
 import json
 import logging
 from collections.abc import Mapping
-from concurrent.futures import Executor, as_completed
+from concurrent.futures import Executor
 from pathlib import Path
 from typing import NamedTuple
 
@@ -53,7 +53,7 @@ from verify.certify.cells import (
 )
 from verify.model.cells import profile_fields
 from verify.result import CheckResult, Status, plain
-from verify.workers import cell_executor
+from verify.workers import cell_executor, completed
 
 __all__ = ["certify", "CERTIFICATE_FORMAT", "CHUNKS", "CHUNK_MAX", "SAVABLE_FIGURES_MAX_CELLS", "SPACEEX_MAX_CELLS",
            "SPEED_PROFILES",
@@ -230,7 +230,7 @@ def _run_cells(spec, dep, executor: Executor, progress=None, limits=None, gain=N
     start = {f: k * step for k, f in enumerate(futures)}
     results: list = [None] * n
     done = 0
-    for f in as_completed(futures):  # progress as chunks end, whatever their order; results kept in cell order
+    for f in completed(futures):  # progress as chunks end, whatever their order; results kept in cell order
         chunk = f.result()
         results[start[f]:start[f] + len(chunk)] = chunk
         done += len(chunk)

@@ -536,7 +536,7 @@ class _Run:
         self.u_max[idx] = np.maximum(self.u_max[idx], np.where(np.isnan(un), np.inf, un))
         self.v_max[idx] = np.maximum(self.v_max[idx], np.hypot(*yy[:, 2:].T))
         if self.rec is not None:
-            self.rec.add(idx, tt, yy, uu, self.cell[idx], self.rank[idx])
+            self.rec.add(idx, (tt, yy, uu, self.cell[idx], self.rank[idx]))
 
     def _switch(self, k: int, ci: int, r: int, tt) -> None:
         self.cell[k], self.rank[k] = ci, r

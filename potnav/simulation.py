@@ -272,11 +272,11 @@ def simulate(
 
     rec = Recorder(M, 2) if record else None
     if rec is not None:
-        rec.add(np.arange(M), np.zeros(M), y)
+        rec.add(np.arange(M), (np.zeros(M), y))
     t, nsteps = integrate_batch(
         rhs, event, resolve, y, status, t_max=t_max, size=cell_sizes(deployment, cell), rtol=rtol, atol=atol,
         max_steps=max_steps, timeout=_TIMEOUT, stalled=_STALLED, progress=progress,
-        observe=None if rec is None else (lambda idx, tt, yy, ff: rec.add(idx, tt[idx], yy[idx])),
+        observe=None if rec is None else (lambda idx, tt, yy, ff: rec.add(idx, (tt[idx], yy[idx]))),
         describe=lambda k: f"in cell {int(cell[k])}",
     )
     names = np.array(TRAJECTORY_STATUSES)[status]
@@ -355,20 +355,37 @@ class Recorder:
     Examples
     --------
     >>> r = Recorder(2, 1)
-    >>> r.add(np.array([0, 1]), np.array([0.0, 0.0]))
-    >>> r.add(np.array([1]), np.array([0.5]))
+    >>> r.add(np.array([0, 1]), (np.array([0.0, 0.0]),))
+    >>> r.add(np.array([1]), (np.array([0.5]),))
     >>> [a.tolist() for a in r.split()[0]]
     [[0.0], [0.0, 0.5]]
     """
 
     def __init__(self, M: int, n_columns: int) -> None:
+        """Set up an empty recorder.
+
+        Parameters
+        ----------
+        M : int
+            Number of trajectories (indices ``0 .. M-1``).
+        n_columns : int
+            Number of columns of every row (e.g. time and state).
+        """
         self.M = M
         self.rows: list[np.ndarray] = [np.zeros(0, dtype=np.int64)]
         self.cols: list[tuple] = []
         self.n_columns = n_columns
 
-    def add(self, idx, *columns) -> None:
-        """Append one row per trajectory in ``idx`` ``(m,)``; ``n_columns`` columns ``(m, ...)`` (copied)."""
+    def add(self, idx, columns) -> None:
+        """Append one row per trajectory in ``idx``, the ``n_columns`` columns copied.
+
+        Parameters
+        ----------
+        idx : array_like of int, shape (m,)
+            Trajectory indices of the rows, in ``[0, M)``.
+        columns : sequence of array_like, each of shape (m, ...)
+            ``n_columns`` arrays, row ``j`` of each belonging to trajectory ``idx[j]``.
+        """
         if len(columns) != self.n_columns:
             raise InputError(f"expected {self.n_columns} columns, got {len(columns)}")
         self.rows.append(np.asarray(idx, dtype=np.int64).copy())
@@ -473,6 +490,7 @@ def integrate_batch(rhs, event, resolve, y, status, *, t_max: float, size, rtol:
     active = np.flatnonzero(status == _RUNNING)
     h, k1 = _first_steps(rhs, y, active, size, t_max)
     hmin = 1e-12 * h
+    batch = _Batch(y=y, t=t, h=h, k1=k1, nsteps=nsteps, status=status)
     while len(active):
         ya, ha = y[active], np.minimum(h[active], t_max - t[active])
         y1, f1, err = dormand_prince_step(rhs, ya, k1[active], ha, active, rtol=rtol, atol=atol)
@@ -480,40 +498,60 @@ def integrate_batch(rhs, event, resolve, y, status, *, t_max: float, size, rtol:
         h_new = ha * np.clip(0.9 * np.power(np.clip(err, 1e-10, 1e10), -0.2), 0.2, 5.0)
         rej = active[~ok]  # rejected steps: shrink and retry
         h[rej] = h_new[~ok]
-        under = rej[h[rej] < hmin[rej]]
-        for k in under.tolist():
-            where = f" {describe(k)}" if describe is not None else ""
-            msg = f"step size underflow for trajectory {k} at t={t[k]:.6g}{where}: the field is not finite or too stiff there"
-            if stalled is None:
-                raise NumericalError(msg)
-            log.warning("%s; the trajectory ends as stalled", msg)
-            status[k] = stalled
+        _stall(rej[h[rej] < hmin[rej]], t, status, stalled=stalled, describe=describe)
         acc_idx = active[ok]
         if len(acc_idx):
-            hh = ha[ok]
-            theta, y_ev, hit = first_event(ya[ok], y1[ok], k1[acc_idx], f1[ok], hh, acc_idx, event,
-                                           n_grid=n_grid)
-            t[acc_idx] += theta * hh
-            y[acc_idx] = np.where(hit[:, None], y_ev, y1[ok])
-            nsteps[acc_idx] += 1
-            h[acc_idx] = h_new[ok]
-            k1[acc_idx] = f1[ok]
-            ev = acc_idx[hit]
-            if len(ev):
-                k1[ev] = rhs(y[ev], ev)
-            if observe is not None:
-                observe(acc_idx, t, y, k1)
-            if len(ev):
-                resolve(ev, y, t)
-                sw = ev[status[ev] == _RUNNING]
-                if len(sw):
-                    k1[sw] = rhs(y[sw], sw)
+            _accept(batch, acc_idx, ya[ok], y1[ok], f1[ok], ha[ok], h_new[ok],
+                    rhs=rhs, event=event, resolve=resolve, observe=observe, n_grid=n_grid)
             run = acc_idx[status[acc_idx] == _RUNNING]
             status[run[(t[run] >= t_max * (1 - 1e-12)) | (nsteps[run] >= max_steps)]] = timeout
         active = np.flatnonzero(status == _RUNNING)
         if progress is not None:
             progress(M - len(active), M)
     return t, nsteps
+
+
+@dataclass(frozen=True, eq=False)
+class _Batch:
+    """The per-trajectory arrays of :func:`integrate_batch` (private), updated in place."""
+
+    y: np.ndarray
+    t: np.ndarray
+    h: np.ndarray
+    k1: np.ndarray
+    nsteps: np.ndarray
+    status: np.ndarray
+
+
+def _stall(under: np.ndarray, t: np.ndarray, status: np.ndarray, *, stalled, describe) -> None:
+    """End the trajectories ``under`` whose step underflowed as ``stalled``; raise without it."""
+    for k in under.tolist():
+        where = f" {describe(k)}" if describe is not None else ""
+        msg = f"step size underflow for trajectory {k} at t={t[k]:.6g}{where}: the field is not finite or too stiff there"
+        if stalled is None:
+            raise NumericalError(msg)
+        log.warning("%s; the trajectory ends as stalled", msg)
+        status[k] = stalled
+
+
+def _accept(b: _Batch, acc_idx, ya, y1, f1, hh, h_next, *, rhs, event, resolve, observe, n_grid: int) -> None:
+    """Take the accepted steps of rows ``acc_idx``, cut at their first event, and resolve the events."""
+    theta, y_ev, hit = first_event(ya, y1, b.k1[acc_idx], f1, hh, acc_idx, event, n_grid=n_grid)
+    b.t[acc_idx] += theta * hh
+    b.y[acc_idx] = np.where(hit[:, None], y_ev, y1)
+    b.nsteps[acc_idx] += 1
+    b.h[acc_idx] = h_next
+    b.k1[acc_idx] = f1
+    ev = acc_idx[hit]
+    if len(ev):
+        b.k1[ev] = rhs(b.y[ev], ev)
+    if observe is not None:
+        observe(acc_idx, b.t, b.y, b.k1)
+    if len(ev):
+        resolve(ev, b.y, b.t)
+        sw = ev[b.status[ev] == _RUNNING]
+        if len(sw):
+            b.k1[sw] = rhs(b.y[sw], sw)
 
 
 def dormand_prince_step(rhs, y0, f0, h, idx, *, rtol: float, atol: float):

@@ -162,7 +162,7 @@ def test_orientation_is_exact_where_floats_round():
         det = (A[0] - C[0]) * (B[1] - C[1]) - (A[1] - C[1]) * (B[0] - C[0])
         assert orient_sign(a, b, c) == (det > 0) - (det < 0)
     assert orient_sign([0, 0], [1e-200, 0], [0, 1e-200]) == 1  # products underflow: decided exactly
-    assert [x.tolist() for x in exact_ints([0.75, -2.0])] == [[3, -8]]
+    assert [x.tolist() for x in exact_ints(([0.75, -2.0],))] == [[3, -8]]
 
 
 def test_exact_area_and_point_location():

@@ -27,15 +27,25 @@ __all__ = ["bench_maze", "main"]
 logger = logging.getLogger(__name__)
 
 
-def bench_maze(*, max_cells: int | None = None, **options) -> dict:
+def bench_maze(*, max_cells: int | None = None, levels: int = 32, rtol: float = 0.1, max_boxes: int = 400_000,
+               falsifier_starts: int = 1) -> dict:
     """Certify every outlet cell of the deployed maze; a summary dict with one row per cell.
+
+    The options are passed to :func:`verify.edecay.certificate.edecay_certificate` (the
+    defaults are its own).
 
     Parameters
     ----------
     max_cells : int or None, keyword-only
         Only the first ``max_cells`` outlet cells.
-    **options
-        Passed to :func:`verify.edecay.certificate.edecay_certificate`.
+    levels : int, keyword-only
+        Number of potential levels certified per cell.
+    rtol : float, keyword-only
+        Relative gap at which a box is final.
+    max_boxes : int, keyword-only
+        Work budget of each cell's branch and bound, in boxes.
+    falsifier_starts : int, keyword-only
+        Local searches of the falsifier per cell (``0``: none).
 
     Returns
     -------
@@ -58,7 +68,8 @@ def bench_maze(*, max_cells: int | None = None, **options) -> dict:
     rows = []
     t0 = time.process_time()
     for i in idx:
-        c = edecay_certificate(dep.cells[i], cell_index=i, **options)
+        c = edecay_certificate(dep.cells[i], cell_index=i, levels=levels, rtol=rtol, max_boxes=max_boxes,
+                               falsifier_starts=falsifier_starts)
         rows.append({"cell": i, "status": c.status, "converged": c.converged, "seconds": c.seconds,
                      "boxes": c.boxes, "gap": c.gap, "m_lo_top": float(c.m_lo[-1]), "m_lo_bottom": float(c.m_lo[0])})
         logger.info("cell %d: %s %.2f s gap %.3f", i, c.status, c.seconds, c.gap)

@@ -118,11 +118,29 @@ def _arena_goal() -> np.ndarray:
     return np.array([float(line[6]), float(line[7])]) + 0.5
 
 
-def bench_deployment(name: str, *, max_cells: int | None = None, seed: int = 0, **options) -> dict:
+def bench_deployment(name: str, *, max_cells: int | None = None, seed: int = 0, delta_frac: float = 0.1,
+                     theta_lo: float = 0.1, theta_hi: float = 1.5, speed_ratio=(0.5, 2.0), kind: str = "gradient",
+                     rtol: float = 0.05, max_boxes: int = DEFAULT_MAX_BOXES) -> dict:
     """Benchmark the maze (``"maze"``) or the arena mesh (``"arena"``); a summary dict with the rows.
 
-    ``max_cells`` picks a fixed random subset (``seed``) of the cells, the goal cell always
-    included.
+    Parameters
+    ----------
+    name : {"maze", "arena"}
+        The built-in maze (:func:`potnav.examples.maze`) or the arena mesh, deployed toward
+        its first scenario's goal.
+    max_cells : int or None, keyword-only
+        Run a fixed random subset of this many cells (the goal cell always included);
+        default every cell.
+    seed : int, keyword-only
+        Seed of that subset.
+    delta_frac, theta_lo, theta_hi, speed_ratio, kind, rtol, max_boxes : keyword-only
+        The domain and the search of every cell, as in :func:`bench_cells`.
+
+    Returns
+    -------
+    dict
+        ``name``, ``of_cells`` (cells of the deployment), the :func:`summarize` fields,
+        ``wall_s`` and ``rows`` (one :func:`bench_cells` row per cell run).
 
     Examples
     --------
@@ -147,8 +165,9 @@ def bench_deployment(name: str, *, max_cells: int | None = None, seed: int = 0, 
         pick = np.random.default_rng(seed).choice(len(rest), size=max_cells - len(goal), replace=False)
         idx = sorted(goal + [rest[j] for j in pick])
     t0 = time.perf_counter()
-    rows = bench_cells(dep.cells, indices=idx, **options)
-    out = {"name": name, "of_cells": len(dep.cells), **summarize(rows, rtol=options.get("rtol", 0.05))}
+    rows = bench_cells(dep.cells, indices=idx, delta_frac=delta_frac, theta_lo=theta_lo, theta_hi=theta_hi,
+                       speed_ratio=speed_ratio, kind=kind, rtol=rtol, max_boxes=max_boxes)
+    out = {"name": name, "of_cells": len(dep.cells), **summarize(rows, rtol=rtol)}
     out["wall_s"] = time.perf_counter() - t0
     out["rows"] = rows
     return out

@@ -94,13 +94,13 @@ def _ints_and_scale(arrays) -> tuple[tuple[np.ndarray, ...], int]:
     return tuple(out), k
 
 
-def exact_ints(*arrays) -> tuple[np.ndarray, ...]:
+def exact_ints(arrays) -> tuple[np.ndarray, ...]:
     r"""Return the arrays scaled by one common power of two to exact Python integers.
 
     Parameters
     ----------
-    *arrays : array_like of float
-        Finite values, any shapes.
+    arrays : sequence of array_like of float
+        The arrays (a tuple or list; one array is ``(a,)``), finite values, any shapes.
 
     Returns
     -------
@@ -109,15 +109,17 @@ def exact_ints(*arrays) -> tuple[np.ndarray, ...]:
 
     Examples
     --------
-    >>> a, b = exact_ints([0.5, 3.0], [0.25])
+    >>> a, b = exact_ints(([0.5, 3.0], [0.25]))
     >>> a.tolist(), b.tolist()
     ([2, 12], [1])
     """
+    if isinstance(arrays, np.ndarray):
+        raise ValueError("exact_ints takes a sequence of arrays: (a,) for one array")
     return _ints_and_scale(arrays)[0]
 
 
 def _exact_orient(a, b, c) -> np.ndarray:
-    A, B, C = exact_ints(a, b, c)
+    A, B, C = exact_ints((a, b, c))
     det = (A[..., 0] - C[..., 0]) * (B[..., 1] - C[..., 1]) - (A[..., 1] - C[..., 1]) * (B[..., 0] - C[..., 0])
     return np.sign(det).astype(np.int8)
 
@@ -204,7 +206,7 @@ def convexity_defects_exact(cells) -> list[dict]:
     coll = np.flatnonzero((turn == 0) & ~zero_edge & ~zero_edge[prv])
     back = np.zeros(len(v), bool)
     if len(coll):
-        (P, V, N) = exact_ints(v[prv[coll]], v[coll], v[nxt[coll]])
+        (P, V, N) = exact_ints((v[prv[coll]], v[coll], v[nxt[coll]]))
         dot = ((V[:, 0] - P[:, 0]) * (N[:, 0] - V[:, 0]) + (V[:, 1] - P[:, 1]) * (N[:, 1] - V[:, 1]))
         back[coll] = np.array([d <= 0 for d in dot.tolist()], bool)
     bad = {}
@@ -311,7 +313,7 @@ def _cancel_identical(p, q, owner):
 
 def _line_groups(p, q):
     """Per segment: its exact line key and integer positions ``t0 < t1`` with the direction sign."""
-    P, Q = exact_ints(p, q)
+    P, Q = exact_ints((p, q))
     groups: dict = {}
     for k, (x1, y1, x2, y2) in enumerate(zip(P[:, 0].tolist(), P[:, 1].tolist(), Q[:, 0].tolist(),
                                               Q[:, 1].tolist())):

@@ -68,21 +68,34 @@ def random_starts(deployment, n: int, *, V_max: float, seed: int = 0) -> tuple[n
 
 
 def check_hybrid_runs(deployment, *, K: float, U_max: float, V_max: float, kind: str = "unit", n: int = 200,
-                      seed: int = 0, confidence: float = 0.99, record: bool = True,
-                      **options) -> tuple[CheckResult, dict | None]:
+                      seed: int = 0, confidence: float = 0.99, record: bool = True, save: str = "braking",
+                      t_max: float | None = None) -> tuple[CheckResult, dict | None]:
     r"""Simulate the hybrid automaton from ``n`` random starts: the ``hybrid.runs`` check and plot data.
 
     Parameters
     ----------
     deployment : potnav.deployment.Deployment
-    K, U_max, V_max : float, keyword-only
+        The deployment whose hybrid automaton is run (its cells connected to the goal).
+    K : float, keyword-only
+        Velocity-regulation gain of the nominal modes, 1/s.
+    U_max : float, keyword-only
+        Acceleration limit, map units/s^2.
+    V_max : float, keyword-only
+        Speed limit, map units/s; the start speeds are drawn in ``[0, V_max]``.
     kind : str, keyword-only
-        Field of the nominal modes.
-    n, seed, confidence : keyword-only
+        Field of the nominal modes (``"gradient"``, ``"unit"`` or ``"speed"``).
+    n : int, keyword-only
+        Number of random starts (:func:`random_starts`).
+    seed : int, keyword-only
+        Seed of the starts.
+    confidence : float, keyword-only
+        Confidence level, in (0, 1), of the Clopper-Pearson bound on the failure rate.
     record : bool, keyword-only
         Keep the paths for a figure (the check itself does not need them).
-    **options
-        Passed to :func:`potnav.hybrid.simulate_hybrid` (``save``, ``t_max``, ...).
+    save : {"braking", "steering"}, keyword-only
+        Save policy of the runs (:func:`potnav.hybrid.simulate_hybrid`).
+    t_max : float or None, keyword-only
+        Time limit per run, seconds (default: :func:`potnav.hybrid.simulate_hybrid`'s).
 
     Returns
     -------
@@ -94,7 +107,8 @@ def check_hybrid_runs(deployment, *, K: float, U_max: float, V_max: float, kind:
     from potnav.hybrid import simulate_hybrid
 
     q0, v0 = random_starts(deployment, n, V_max=V_max, seed=seed)
-    res = simulate_hybrid(deployment, q0, v0, K=K, U_max=U_max, V_max=V_max, kind=kind, record=record, **options)
+    res = simulate_hybrid(deployment, q0, v0, K=K, U_max=U_max, V_max=V_max, kind=kind, record=record, save=save,
+                          t_max=t_max)
     status = np.asarray(res.status)
     counts = {s: int(np.sum(status == s)) for s in sorted(set(status.tolist()))}
     inside = status != "blocked_start"

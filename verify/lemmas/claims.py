@@ -47,6 +47,7 @@ from hypothesis import strategies as st
 
 from verify.lemmas.cases import Case
 from verify.lemmas.fuzz import (
+    cells,
     exit_position_params,
     gains,
     grazing_velocity_params,
@@ -94,11 +95,11 @@ def case_strategy(pool=None, *, velocity=None, gain=None, extra=None, point=None
     >>> c.k
     2.0
     """
-    cell_options = cell_options or {}
+    polygons = cells(**(cell_options or {}))
 
     @st.composite
     def build(draw):
-        v, o = draw(outlet_cells(pool=pool, **cell_options))
+        v, o = draw(outlet_cells(pool=pool, polygons=polygons))
         pt = draw(point if point is not None else position_params())
         vel = draw(velocity) if velocity is not None else None
         k = draw(gain) if gain is not None else None

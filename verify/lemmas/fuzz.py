@@ -169,15 +169,16 @@ def _turn(pts: np.ndarray, i: int) -> float:
 
 
 @st.composite
-def outlet_cells(draw, *, pool=None, **cell_options) -> tuple[np.ndarray, int]:
+def outlet_cells(draw, *, pool=None, polygons=None) -> tuple[np.ndarray, int]:
     """``(vertices, outlet)``: a random cell (or one of ``pool``) and an outlet face.
 
     Parameters
     ----------
     pool : sequence of (ndarray (n, 2), int), optional
         Cells with their outlets (e.g. :func:`cells_from_map`); drawn from instead.
-    **cell_options
-        Passed to :func:`cells`.
+    polygons : SearchStrategy of ndarray (n, 2), optional
+        Strategy of the cell's vertices (CCW, convex) when there is no ``pool``; default
+        :func:`cells` with its defaults (``cells(max_vertices=6)`` etc. for others).
 
     Examples
     --------
@@ -189,7 +190,7 @@ def outlet_cells(draw, *, pool=None, **cell_options) -> tuple[np.ndarray, int]:
     """
     if pool:
         return draw(st.sampled_from(list(pool)))
-    v = draw(cells(**cell_options))
+    v = draw(cells() if polygons is None else polygons)
     return v, draw(st.integers(0, len(v) - 1))
 
 

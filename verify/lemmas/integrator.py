@@ -134,14 +134,82 @@ def integrate(
     >>> tr.status, tr.outlet_exit, bool(abs(tr.q[-1, 1] - 1) < 1e-9)
     ('exited', True, True)
     """
-    L = cell_length(cell.vertices)
     dyn = e0 is not None
-
     verts = cell.vertices
-    width = float(np.min(cell.distances(cell.diskmap.center)))  # slivers: thinner than L
-    ends = verts[[cell.outlet, (cell.outlet + 1) % len(verts)]]
-    inlet_lines = np.flatnonzero(np.arange(len(cell.normals)) != cell.face_line[cell.outlet])
+    s = _Setup(
+        f=_rhs(construction, cell, K=K, dyn=dyn), cell=cell, L=cell_length(verts),
+        width=float(np.min(cell.distances(cell.diskmap.center))),  # slivers: thinner than L
+        ends=verts[[cell.outlet, (cell.outlet + 1) % len(verts)]],
+        inlet_lines=np.flatnonzero(np.arange(len(cell.normals)) != cell.face_line[cell.outlet]),
+        dyn=dyn, K=K, step_frac=step_frac, gain_step=gain_step, settled=settled, exit_tol=exit_tol,
+        vertex_tol=vertex_tol, max_turn=max_turn, min_fac=min_fac,
+    )
+    y = np.concatenate([np.asarray(q0, float), np.asarray(e0, float)]) if dyn else np.asarray(q0, float).copy()
+    if not np.all(np.isfinite(y)):
+        raise InputError("initial state must be finite")
+    d = cell.distances(y[:2])
+    with np.errstate(all="ignore"):
+        k1, X = s.f(y)
+        run = _Run(y=y, t=0.0, k1=k1, X=X, d=d, ts=[0.0], ys=[y.copy()], Xs=[X])
+        status, line = _steps(s, run, t_max=t_max, max_steps=max_steps)
+    Y = np.array(run.ys)
+    return Trajectory(
+        t=np.array(run.ts),
+        q=Y[:, :2],
+        e=Y[:, 2:] if dyn else None,
+        X=np.array(run.Xs),
+        status=status,
+        exit_face=line,
+        outlet_exit=status == "exited" and line == cell.outlet,
+    )
 
+
+@dataclass(frozen=True, eq=False)
+class _Setup:
+    """Per-run constants of :func:`integrate` (private): the cell's geometry, the options."""
+
+    f: object
+    cell: Cell
+    L: float
+    width: float
+    ends: np.ndarray
+    inlet_lines: np.ndarray
+    dyn: bool
+    K: float | None
+    step_frac: float
+    gain_step: float
+    settled: float
+    exit_tol: float
+    vertex_tol: float
+    max_turn: float
+    min_fac: float
+
+
+@dataclass(eq=False)
+class _Run:
+    """The mutable state of one :func:`integrate` run (private) and what it recorded."""
+
+    y: np.ndarray
+    t: float
+    k1: np.ndarray
+    X: np.ndarray
+    d: np.ndarray
+    ts: list
+    ys: list
+    Xs: list
+    fac: float = 1.0
+    accepted: int = 0
+
+    def record(self, y: np.ndarray, t: float, X: np.ndarray) -> None:
+        """Move to state ``y`` ``(d,)`` at time ``t`` with field ``X`` ``(2,)`` and record it."""
+        self.y, self.t, self.X = y, t, X
+        self.ts.append(t)
+        self.ys.append(y.copy())
+        self.Xs.append(X)
+
+
+def _rhs(construction: Construction, cell: Cell, *, K: float | None, dyn: bool):
+    """Return ``f(y) -> (ydot, X)`` of the kinematic (``dyn`` false) or dynamic system."""
     def f(y):
         if construction.feedforward:  # eq. 3's error rate needs no Jacobian
             X, DX = construction.field(cell, y[:2]), None
@@ -151,77 +219,74 @@ def integrate(
             return X, X
         e = y[2:]
         return np.concatenate([X + e, construction.error_rate(X, DX, e, K=K)]), X
+    return f
 
-    y = np.concatenate([np.asarray(q0, float), np.asarray(e0, float)]) if dyn else np.asarray(q0, float).copy()
-    ts, ys, Xs = [0.0], [y.copy()], []
-    if not np.all(np.isfinite(y)):
-        raise InputError("initial state must be finite")
-    t = 0.0
-    status, line = "timed_out", -1
-    d_old = cell.distances(y[:2])
-    with np.errstate(all="ignore"):
-        k1, X = f(y)
-        Xs.append(X)
-        fac, accepted = 1.0, 0
-        for _ in range(4 * max_steps):
-            if accepted >= max_steps or t >= t_max:
-                break
-            sp = float(np.hypot(*k1[:2]))
-            if not np.all(np.isfinite(k1)):
-                status = "nonfinite"
-                break
-            h = t_max - t
-            if sp > 0:
-                r_v = float(np.min(np.hypot(*(verts - y[:2]).T)))
-                d_in = float(np.min(d_old[inlet_lines])) if len(inlet_lines) else width
-                scale = min(width, max(r_v, 1e-9 * L), max(d_in, 1e-9 * width))
-                h = min(h, fac * step_frac * scale / sp)
-            if dyn:
-                big = float(np.hypot(*y[2:])) > settled * float(np.hypot(*X))
-                h = min(h, (gain_step if big else 2.0) / K)
-            if h <= 0:
-                break
-            y_new = rk4_step(lambda z: f(z)[0], y, h, k1)
-            d_new = cell.distances(y_new[:2])
-            out = d_new < -exit_tol * L
-            if np.any(out):
-                lam = np.where(out, d_old / (d_old - d_new), np.inf)
-                lt = float(np.clip(lam.min(), 0.0, 1.0))
-                y_c = y + lt * (y_new - y)
-                k_c, X_c = f(y_c)
-                if turn_angle(X, X_c) > max_turn and fac > min_fac:
-                    fac *= 0.25
-                    continue
-                y, t = y_c, t + lt * h
-                line = nearest_face(verts, y[:2], prefer=cell.outlet, tol=vertex_tol * L)
-                ts.append(t)
-                ys.append(y.copy())
-                Xs.append(X_c)
-                status = "exited"
-                break
-            k_new, X_new = f(y_new)
-            if turn_angle(X, X_new) > max_turn and fac > min_fac:
-                fac *= 0.25
-                continue
-            y, d_old, t, k1, X = y_new, d_new, t + h, k_new, X_new
-            ts.append(t)
-            ys.append(y.copy())
-            Xs.append(X)
-            accepted += 1
-            fac = min(1.0, 2.0 * fac)
-            if float(np.min(np.hypot(*(ends - y[:2]).T))) <= vertex_tol * L:
-                status, line = "exited", int(cell.outlet)  # reached an exit vertex: in the exit zone
-                break
-    Y = np.array(ys)
-    return Trajectory(
-        t=np.array(ts),
-        q=Y[:, :2],
-        e=Y[:, 2:] if dyn else None,
-        X=np.array(Xs),
-        status=status,
-        exit_face=line,
-        outlet_exit=status == "exited" and line == cell.outlet,
-    )
+
+def _step_length(s: _Setup, run: _Run, t_max: float) -> float:
+    """Return the next step's length: the bounds of :func:`integrate`'s ``step_frac``, ``gain_step``."""
+    sp = float(np.hypot(*run.k1[:2]))
+    h = t_max - run.t
+    y = run.y
+    if sp > 0:
+        r_v = float(np.min(np.hypot(*(s.cell.vertices - y[:2]).T)))
+        d_in = float(np.min(run.d[s.inlet_lines])) if len(s.inlet_lines) else s.width
+        scale = min(s.width, max(r_v, 1e-9 * s.L), max(d_in, 1e-9 * s.width))
+        h = min(h, run.fac * s.step_frac * scale / sp)
+    if s.dyn:
+        big = float(np.hypot(*y[2:])) > s.settled * float(np.hypot(*run.X))
+        h = min(h, (s.gain_step if big else 2.0) / s.K)
+    return h
+
+
+def _retry(s: _Setup, run: _Run, X_new: np.ndarray) -> bool:
+    """Whether to retry the step with a quarter of it (``X`` turned too far); shrinks ``run.fac``."""
+    if turn_angle(run.X, X_new) > s.max_turn and run.fac > s.min_fac:
+        run.fac *= 0.25
+        return True
+    return False
+
+
+def _advance(s: _Setup, run: _Run, h: float) -> str | None:
+    """Try one step of length ``h``: return ``"exited"``, ``"retry"`` or None (accepted, inside)."""
+    y_new = rk4_step(lambda z: s.f(z)[0], run.y, h, run.k1)
+    d_new = s.cell.distances(y_new[:2])
+    out = d_new < -s.exit_tol * s.L
+    if np.any(out):
+        lam = np.where(out, run.d / (run.d - d_new), np.inf)
+        lt = float(np.clip(lam.min(), 0.0, 1.0))
+        y_c = run.y + lt * (y_new - run.y)
+        _, X_c = s.f(y_c)
+        if _retry(s, run, X_c):
+            return "retry"
+        run.record(y_c, run.t + lt * h, X_c)
+        return "exited"
+    k_new, X_new = s.f(y_new)
+    if _retry(s, run, X_new):
+        return "retry"
+    run.d, run.k1 = d_new, k_new
+    run.record(y_new, run.t + h, X_new)
+    run.accepted += 1
+    run.fac = min(1.0, 2.0 * run.fac)
+    return None
+
+
+def _steps(s: _Setup, run: _Run, *, t_max: float, max_steps: int) -> tuple[str, int]:
+    """Step ``run`` until it exits, times out or turns non-finite; return ``(status, exit_face)``."""
+    cell = s.cell
+    for _ in range(4 * max_steps):
+        if run.accepted >= max_steps or run.t >= t_max:
+            break
+        if not np.all(np.isfinite(run.k1)):
+            return "nonfinite", -1
+        h = _step_length(s, run, t_max)
+        if h <= 0:
+            break
+        outcome = _advance(s, run, h)
+        if outcome == "exited":
+            return "exited", nearest_face(cell.vertices, run.y[:2], prefer=cell.outlet, tol=s.vertex_tol * s.L)
+        if outcome is None and float(np.min(np.hypot(*(s.ends - run.y[:2]).T))) <= s.vertex_tol * s.L:
+            return "exited", int(cell.outlet)  # reached an exit vertex: in the exit zone
+    return "timed_out", -1
 
 
 def turn_angle(a: np.ndarray, b: np.ndarray) -> float:

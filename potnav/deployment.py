@@ -401,6 +401,11 @@ class Deployment:
     def outlet_segment(self, i: int) -> np.ndarray:
         """Endpoints ``(2, 2)`` of cell ``i``'s outlet face.
 
+        Parameters
+        ----------
+        i : int
+            Index of a non-goal cell.
+
         Examples
         --------
         >>> dep = deploy(FreeSpace.from_vertices([[0, 0], [2, 0], [2, 1], [0, 1]]), (1.5, 0.5), method="triangles")
@@ -449,7 +454,15 @@ class Deployment:
         return out.reshape(q.shape[:-1])
 
     def candidates(self, q, *, tol: float = 0.0) -> np.ndarray:
-        """Sorted indices of the cells whose closure is within ``tol`` of one point ``q`` (2,)."""
+        """Sorted indices of the cells whose closure is within ``tol`` of one point ``q`` (2,).
+
+        Parameters
+        ----------
+        q : array_like, shape (2,)
+            One point, map units.
+        tol : float, keyword-only
+            Distance, map units, within which a cell's closure counts.
+        """
         q = as_finite_points(q)
         if q.shape != (2,):
             raise InputError(f"candidates takes one point (x, y), got shape {q.shape}")
@@ -475,6 +488,29 @@ def build_cells(polys, successor, outlet, goal_cell, attractor, *, V_b, eps_frac
     A numerical or geometric failure of one cell is raised again with the cell's index
     and first vertex in front of the message (same exception type).  ``progress``, when
     given, is called as ``progress(done, total)`` after every 1000 cells and at the end.
+
+    Parameters
+    ----------
+    polys : sequence of array_like, shape (n_i, 2)
+        The cells' vertices, counter-clockwise.
+    successor : sequence of int
+        Each cell's target cell (``-1`` for the goal cell).
+    outlet : sequence of int
+        Each cell's outlet face index (ignored for the goal cell).
+    goal_cell : int
+        Index of the cell that holds the goal.
+    attractor : array_like, shape (2,)
+        The goal point, map units.
+    V_b : float, keyword-only
+        Inlet boundary potential of every cell.
+    eps_frac : float, keyword-only
+        Centre-blend radius as a fraction, in (0, 1), of the centre's distance to the boundary.
+    goal_a : float, keyword-only
+        Parameter of the goal cell's potential (:meth:`potnav.cell.Cell.build`).
+    collinear_tol : float, keyword-only
+        Tolerance under which consecutive faces count as collinear.
+    progress : callable ``(done, total)``, optional, keyword-only
+        Called after every 1000 cells and at the end.
     """
     cells = []
     for i, p in enumerate(polys):

@@ -99,6 +99,11 @@ def corners(cell) -> np.ndarray:
     Consecutive collinear vertices (T-junction splits) are not corners, unless they end the
     outlet face (the boundary data of the potential jumps there).
 
+    Parameters
+    ----------
+    cell : potnav.cell.Cell
+        The cell (its vertices, CCW, and its outlet face).
+
     Examples
     --------
     >>> from potnav.cell import Cell
@@ -365,6 +370,11 @@ class EnvelopeSpeed:
 
         :math:`\nabla\rho = \sum_j (\rho/h_j)^{p+1}\nabla h_j`; both are 0 at a corner.
 
+        Parameters
+        ----------
+        q : array_like, shape (..., 2)
+            Positions in the cell, map units.
+
         Examples
         --------
         >>> from potnav.cell import Cell
@@ -400,7 +410,13 @@ class EnvelopeSpeed:
         return tuple(chunked_apply(q, kernel, [(), (2,)], chunk=_CHUNK))
 
     def curvature_ratio(self, q) -> np.ndarray:
-        r""":math:`\rho\kappa` ``(...,)``: the bound needs it :math:`\le 1` (``inf`` where ``X = 0``)."""
+        r""":math:`\rho\kappa` ``(...,)``: the bound needs it :math:`\le 1` (``inf`` where ``X = 0``).
+
+        Parameters
+        ----------
+        q : array_like, shape (..., 2)
+            Positions in the cell, map units.
+        """
         q = as_points(q)
         kappa = bending(self.cell, q, indicator="curvature")[0]
         with np.errstate(invalid="ignore"):
@@ -412,6 +428,11 @@ class EnvelopeSpeed:
         :math:`(U_{\max}/c)\sqrt{L^2/4 + (\rho\kappa)^2}` (module notes).
 
         For the outlet cell's ``speed`` field :math:`Y = v\hat X`; ``inf`` where ``X = 0``.
+
+        Parameters
+        ----------
+        q : array_like, shape (..., 2)
+            Positions in the cell, map units.
         """
         return (self.U_max / self.c) * np.hypot(0.5 * self.L, self.curvature_ratio(q))
 
@@ -420,6 +441,11 @@ class EnvelopeSpeed:
 
         :math:`\nabla v = \nabla w/(2v)`,
         :math:`\nabla w = U_{\max}cV_{\max}^4\nabla\rho/(cV_{\max}^2 + U_{\max}\rho)^2`.
+
+        Parameters
+        ----------
+        q : array_like, shape (..., 2)
+            Positions in the cell, map units.
         """
         rho, g = self.radius(q)
         U, V, c = self.U_max, self.V_max, self.c
@@ -429,9 +455,21 @@ class EnvelopeSpeed:
         return v, scale[..., None] * g
 
     def value(self, q) -> np.ndarray:
-        """Speed ``(...,)``."""
+        """Speed ``(...,)``.
+
+        Parameters
+        ----------
+        q : array_like, shape (..., 2)
+            Positions in the cell, map units.
+        """
         return self.evaluate(q)[0]
 
     def gradient(self, q) -> np.ndarray:
-        """Exact gradient ``(..., 2)``."""
+        """Exact gradient ``(..., 2)``.
+
+        Parameters
+        ----------
+        q : array_like, shape (..., 2)
+            Positions in the cell, map units.
+        """
         return self.evaluate(q)[1]

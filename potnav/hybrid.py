@@ -113,6 +113,13 @@ _CONDITIONS = ("braking set S", "|v| <= V_max", "|u_nom| <= U_max")
 def mode_policy(cell, rank: int) -> str:
     """Policy name of a rank in a cell (``"goal"`` for rank 2 of the goal cell).
 
+    Parameters
+    ----------
+    cell : potnav.cell.Cell
+        The cell of the mode (the goal cell names rank 2 ``"goal"``).
+    rank : int
+        The mode's rank, 0, 1 or 2.
+
     Examples
     --------
     >>> from potnav.cell import Cell
@@ -182,6 +189,23 @@ def domain_margins(cell, q, qdot, *, K: float, kind: str = "unit", U_max: float,
 def highest_mode(cell, q, qdot, *, K: float, kind: str = "unit", U_max: float, V_max: float) -> np.ndarray:
     """Highest rank whose domain holds each state, ``-1`` if none; ``(...,)`` int.
 
+    Parameters
+    ----------
+    cell : potnav.cell.Cell
+        The cell whose field is used.
+    q : array_like, shape (..., 2)
+        Positions in the cell, map units.
+    qdot : array_like, shape (..., 2)
+        Velocities, map units/s (broadcast against ``q``).
+    K : float, keyword-only
+        Velocity-regulation gain of the nominal law, 1/s.
+    kind : {"gradient", "unit", "speed"}, keyword-only
+        Field variant of the nominal modes.
+    U_max : float, keyword-only
+        Acceleration limit, map units/s^2.
+    V_max : float, keyword-only
+        Speed limit, map units/s.
+
     Examples
     --------
     >>> from potnav.cell import Cell
@@ -223,6 +247,21 @@ def hybrid_policies(*, K: float, U_max: float, V_max: float, kind: str = "unit",
 
     Parameters are those of :func:`simulate_hybrid` (``e_small`` default ``1e-3 V_max``).
 
+    Parameters
+    ----------
+    K : float, keyword-only
+        Velocity-regulation gain of the nominal law, 1/s.
+    U_max : float, keyword-only
+        Acceleration limit, map units/s^2.
+    V_max : float, keyword-only
+        Speed limit, map units/s.
+    kind : {"gradient", "unit", "speed"}, keyword-only
+        Field variant of the nominal modes.
+    save : {"braking", "steering"} or SavePolicy or SteeringSavePolicy, keyword-only
+        Law of the Save mode.
+    e_small : float or None, keyword-only
+        Linear zone of the intermediate law, map units/s; default ``1e-3 V_max``.
+
     Examples
     --------
     >>> [type(p).__name__ for p in hybrid_policies(K=5.0, U_max=20.0, V_max=1.5)]
@@ -243,6 +282,19 @@ def mode_control(policies, cell, rank: int, q, qdot) -> np.ndarray:
 
     ``policies`` from :func:`hybrid_policies`; rank 2 of the goal cell is the goal law.
     Non-finite values are passed through (no warnings), for the caller to judge.
+
+    Parameters
+    ----------
+    policies : tuple
+        ``(save, intermediate, nominal, goal)`` from :func:`hybrid_policies`.
+    cell : potnav.cell.Cell
+        The cell of the mode.
+    rank : int
+        The mode's rank in the cell: 0 save, 1 intermediate, 2 nominal (goal law in the goal cell).
+    q : numpy.ndarray, shape (m, 2)
+        Positions, map units.
+    qdot : numpy.ndarray, shape (m, 2)
+        Velocities, map units/s.
 
     Examples
     --------

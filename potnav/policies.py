@@ -88,11 +88,27 @@ class KinematicPolicy:
         _check_kind(self.kind)
 
     def velocity(self, cell, q) -> np.ndarray:
-        """Commanded velocity ``(..., 2)`` at positions ``q`` ``(..., 2)``."""
+        """Commanded velocity ``(..., 2)`` at positions ``q`` ``(..., 2)``.
+
+        Parameters
+        ----------
+        cell : potnav.cell.Cell
+            The cell whose field is used.
+        q : array_like, shape (..., 2)
+            Positions in the cell, map units.
+        """
         return cell.field(q, kind=self.kind)
 
     def rhs(self, cell, y) -> np.ndarray:
-        """Right-hand side ``(m, 2)`` for states ``y`` ``(m, 2)``."""
+        """Right-hand side ``(m, 2)`` for states ``y`` ``(m, 2)``.
+
+        Parameters
+        ----------
+        cell : potnav.cell.Cell
+            The cell whose field is used.
+        y : numpy.ndarray, shape (m, 2)
+            Positions ``q``, map units (the kinematic state).
+        """
         return self.velocity(cell, y)
 
 
@@ -127,12 +143,30 @@ class NominalPolicy:
             raise InputError(f"K must be positive and finite, got {self.K}")
 
     def control(self, cell, q, qdot) -> np.ndarray:
-        r"""Acceleration ``u`` ``(..., 2)`` at states ``(q, qdot)``."""
+        r"""Acceleration ``u`` ``(..., 2)`` at states ``(q, qdot)``.
+
+        Parameters
+        ----------
+        cell : potnav.cell.Cell
+            The cell whose field is used.
+        q : array_like, shape (..., 2)
+            Positions in the cell, map units.
+        qdot : array_like, shape (..., 2)
+            Velocities, map units/s (broadcast against ``q``).
+        """
         X, DX = cell.field_and_jacobian(q, kind=self.kind)
         return velocity_reference(X, DX, np.asarray(qdot, dtype=float), K=self.K)
 
     def rhs(self, cell, y) -> np.ndarray:
-        """Right-hand side ``(m, 4)`` for states ``y = (q, qdot)`` ``(m, 4)``."""
+        """Right-hand side ``(m, 4)`` for states ``y = (q, qdot)`` ``(m, 4)``.
+
+        Parameters
+        ----------
+        cell : potnav.cell.Cell
+            The cell whose field is used.
+        y : numpy.ndarray, shape (m, 4)
+            States ``(q, qdot)``: positions, map units, and velocities, map units/s.
+        """
         q, v = y[..., :2], y[..., 2:]
         return np.concatenate([v, self.control(cell, q, v)], axis=-1)
 
@@ -148,7 +182,17 @@ class GoalPolicy(NominalPolicy):
     """
 
     def control(self, cell, q, qdot) -> np.ndarray:
-        """Acceleration ``u`` ``(..., 2)`` at states ``(q, qdot)``; the goal cell only, else :class:`InputError`."""
+        """Acceleration ``u`` ``(..., 2)`` at states ``(q, qdot)``; the goal cell only, else :class:`InputError`.
+
+        Parameters
+        ----------
+        cell : potnav.cell.Cell
+            The goal cell.
+        q : array_like, shape (..., 2)
+            Positions in the cell, map units.
+        qdot : array_like, shape (..., 2)
+            Velocities, map units/s (broadcast against ``q``).
+        """
         if not cell.is_goal:
             raise InputError("GoalPolicy applies only to the goal cell")
         return super().control(cell, q, qdot)

@@ -19,6 +19,11 @@ __all__ = ["polygon_area", "face_frame", "shortest_face"]
 def polygon_area(vertices) -> float:
     """Area of a simple polygon ``(n, 2)`` (shoelace, about the vertex mean).
 
+    Parameters
+    ----------
+    vertices : array_like, shape (n, 2)
+        The polygon's vertices, in order, without the closing vertex.
+
     Examples
     --------
     >>> polygon_area([[0, 0], [2, 0], [2, 1], [0, 1]])
@@ -34,6 +39,11 @@ def face_frame(vertices) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray
 
     The signed distance of ``q`` to face ``f``'s line is :math:`n_f\cdot q - o_f`
     (positive inside).
+
+    Parameters
+    ----------
+    vertices : array_like, shape (n, 2)
+        The polygon's vertices, counter-clockwise, without the closing vertex.
 
     Returns
     -------
@@ -57,6 +67,11 @@ def face_frame(vertices) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray
 
 def shortest_face(vertices) -> float:
     """Length of the shortest face of a polygon ``(n, 2)``.
+
+    Parameters
+    ----------
+    vertices : array_like, shape (n, 2)
+        The polygon's vertices, in order, without the closing vertex.
 
     Examples
     --------

@@ -117,6 +117,11 @@ def inlet_lines(cell) -> np.ndarray:
     A line that supports the outlet face and also another (collinear) face counts as an
     inlet line.  In the goal cell every line is an inlet line.
 
+    Parameters
+    ----------
+    cell : potnav.cell.Cell
+        The cell (its supporting lines and its outlet face).
+
     Examples
     --------
     >>> from potnav.cell import Cell
@@ -158,6 +163,17 @@ def braking_margin(cell, q, qdot, *, U_max: float) -> np.ndarray:
 
     Nonnegative exactly on the MATH §5 braking set ``B`` (module notes); ``+inf`` when the
     cell has no inlet line.
+
+    Parameters
+    ----------
+    cell : potnav.cell.Cell
+        The cell whose inlet lines bound the braking set.
+    q : array_like, shape (..., 2)
+        Positions in the cell, map units.
+    qdot : array_like, shape (..., 2)
+        Velocities, map units/s (broadcast against ``q``).
+    U_max : float, keyword-only
+        Acceleration limit, map units/s^2.
 
     Examples
     --------
@@ -218,6 +234,17 @@ def braking_outcome(cell, q, qdot, *, U_max: float) -> np.ndarray:
     Savable (leaving through the outlet allowed) is ``outcome != INLET``;
     :func:`braking_savable` is true exactly for ``STOPS`` and for the ``OUTLET`` states whose
     stopping point lies in every inlet half-plane.
+
+    Parameters
+    ----------
+    cell : potnav.cell.Cell
+        The cell whose lines the braking path may cross.
+    q : array_like, shape (..., 2)
+        Positions in the cell, map units.
+    qdot : array_like, shape (..., 2)
+        Velocities, map units/s (broadcast against ``q``).
+    U_max : float, keyword-only
+        Acceleration limit, map units/s^2.
 
     Examples
     --------
@@ -309,7 +336,17 @@ class SavePolicy(_SecondOrder):
         object.__setattr__(self, "rest_speed", eps)
 
     def control(self, cell, q, qdot) -> np.ndarray:
-        """Acceleration ``(..., 2)`` at states ``(q, qdot)`` (``cell`` and ``q`` unused)."""
+        """Acceleration ``(..., 2)`` at states ``(q, qdot)`` (``cell`` and ``q`` unused).
+
+        Parameters
+        ----------
+        cell : potnav.cell.Cell
+            The current cell (unused: braking needs only ``qdot``).
+        q : array_like, shape (..., 2)
+            Positions, map units (unused).
+        qdot : array_like, shape (..., 2)
+            Velocities, map units/s (broadcast against ``q``).
+        """
         w, _ = _unit(as_points(qdot, name="qdot"), self.rest_speed)
         return -self.U_max * w
 
@@ -370,7 +407,17 @@ class SteeringSavePolicy(_SecondOrder):
             object.__setattr__(self, name, val)
 
     def control(self, cell, q, qdot) -> np.ndarray:
-        """Acceleration ``(..., 2)`` at states ``(q, qdot)``."""
+        """Acceleration ``(..., 2)`` at states ``(q, qdot)``.
+
+        Parameters
+        ----------
+        cell : potnav.cell.Cell
+            The cell whose field is used.
+        q : array_like, shape (..., 2)
+            Positions in the cell, map units.
+        qdot : array_like, shape (..., 2)
+            Velocities, map units/s (broadcast against ``q``).
+        """
         q, qdot = _state(q, qdot)
         w, speed = _unit(qdot, 0.0)
         brake = -self.U_max * _unit(qdot, self.rest_speed)[0]
@@ -427,7 +474,17 @@ class IntermediatePolicy(_SecondOrder):
             raise InputError(f"kind must be one of {FIELD_KINDS}, got {self.kind!r}")
 
     def control(self, cell, q, qdot) -> np.ndarray:
-        """Acceleration ``(..., 2)`` at states ``(q, qdot)``."""
+        """Acceleration ``(..., 2)`` at states ``(q, qdot)``.
+
+        Parameters
+        ----------
+        cell : potnav.cell.Cell
+            The cell whose field is used.
+        q : array_like, shape (..., 2)
+            Positions in the cell, map units.
+        qdot : array_like, shape (..., 2)
+            Velocities, map units/s (broadcast against ``q``).
+        """
         q, qdot = _state(q, qdot)
         X = cell.field(q, kind=self.kind)
         w, _ = _unit(X - qdot, self.e_small)
@@ -503,6 +560,13 @@ def unit_field(cell, q) -> tuple[np.ndarray, np.ndarray]:
     r"""Direction field :math:`\hat X = X/\|X\|` of the gradient field and its exact Jacobian.
 
     :math:`D\hat X = (I - \hat X\hat X^T)\,DX/\|X\|`; both are ``0`` where ``X = 0``.
+
+    Parameters
+    ----------
+    cell : potnav.cell.Cell
+        The cell whose gradient field is normalised.
+    q : array_like, shape (..., 2)
+        Positions in the cell, map units.
 
     Returns
     -------
@@ -659,7 +723,13 @@ class CurvatureSpeed:
             object.__setattr__(self, "h", as_real(self.h, name="h", positive=True))
 
     def curvature(self, q) -> np.ndarray:
-        r""":math:`\kappa(q)`, ``(...,)`` (``inf`` where ``X = 0``)."""
+        r""":math:`\kappa(q)`, ``(...,)`` (``inf`` where ``X = 0``).
+
+        Parameters
+        ----------
+        q : array_like, shape (..., 2)
+            Positions in the cell, map units.
+        """
         q = as_points(q)
         Xh, DXh = unit_field(self.cell, q)
         k = np.linalg.norm(np.einsum("...ik,...k->...i", DXh, Xh), axis=-1)
@@ -676,15 +746,33 @@ class CurvatureSpeed:
         return bending(self.cell, q, indicator=self.indicator, kappa0=self.kappa0)[0]
 
     def value(self, q) -> np.ndarray:
-        """Speed ``(...,)``."""
+        """Speed ``(...,)``.
+
+        Parameters
+        ----------
+        q : array_like, shape (..., 2)
+            Positions in the cell, map units.
+        """
         return self._value(self._indicator(as_points(q)))
 
     def gradient(self, q) -> np.ndarray:
-        """Gradient ``(..., 2)`` (differences or exact, see ``grad_method``)."""
+        """Gradient ``(..., 2)`` (differences or exact, see ``grad_method``).
+
+        Parameters
+        ----------
+        q : array_like, shape (..., 2)
+            Positions in the cell, map units.
+        """
         return self.evaluate(q)[1]
 
     def evaluate(self, q) -> tuple[np.ndarray, np.ndarray]:
-        """Speed ``(...,)`` and gradient ``(..., 2)``."""
+        """Speed ``(...,)`` and gradient ``(..., 2)``.
+
+        Parameters
+        ----------
+        q : array_like, shape (..., 2)
+            Positions in the cell, map units.
+        """
         q = as_points(q)
         if self.grad_method == "exact":
             kap, gk = bending(self.cell, q, indicator=self.indicator, kappa0=self.kappa0)

@@ -133,6 +133,15 @@ def default_t_max(deployment, *, kind: str = "unit", factor: float = 20.0) -> fl
 
     The crossing time of a cell is its diameter divided by the field's speed
     at its centroid.
+
+    Parameters
+    ----------
+    deployment : potnav.deployment.Deployment
+        The deployment whose cells are simulated.
+    kind : {"gradient", "unit", "speed"}, keyword-only
+        Field variant whose centroid speeds set the crossing times.
+    factor : float, keyword-only
+        Multiple of the time to cross every cell once.
     """
     total = 0.0
     for cell in deployment.cells:
@@ -294,7 +303,15 @@ def simulate(
 
 # ------------------------------------------------------------------ reusable pieces
 def check_starts(deployment, starts: np.ndarray) -> None:
-    """Raise unless ``starts`` is a finite ``(M, 2)`` array of points in the free space."""
+    """Raise unless ``starts`` is a finite ``(M, 2)`` array of points in the free space.
+
+    Parameters
+    ----------
+    deployment : potnav.deployment.Deployment
+        The deployment whose cells are simulated.
+    starts : numpy.ndarray, shape (M, 2)
+        Start positions, map units.
+    """
     if starts.ndim != 2 or starts.shape[1] != 2:
         raise InputError(f"starts must have shape (M, 2), got {starts.shape}")
     if not np.all(np.isfinite(starts)):
@@ -304,13 +321,26 @@ def check_starts(deployment, starts: np.ndarray) -> None:
 
 
 def event_tolerance(deployment, event_tol: float | None) -> float:
-    """How far past a face a crossing is placed: ``event_tol``, default ``1e-10`` times the extent."""
+    """How far past a face a crossing is placed: ``event_tol``, default ``1e-10`` times the extent.
+
+    Parameters
+    ----------
+    deployment : potnav.deployment.Deployment
+        The deployment whose cells are simulated.
+    event_tol : float or None
+        Explicit tolerance, map units; ``None`` for ``1e-10`` times the free space's extent.
+    """
     x0, y0, x1, y1 = deployment.free_space.geometry.bounds
     return 1e-10 * max(x1 - x0, y1 - y0) if event_tol is None else float(event_tol)
 
 
 def groups(keys):
     """Pairs ``(key, rows)`` of the rows of ``keys`` ``(m,)`` sharing one value, sorted by key.
+
+    Parameters
+    ----------
+    keys : numpy.ndarray of int, shape (m,)
+        One key per row (e.g. each trajectory's cell).
 
     Examples
     --------
@@ -327,7 +357,13 @@ def groups(keys):
 
 
 def face_frames(deployment) -> list:
-    """Per cell ``(normals, offsets, vertices, edges, lengths)`` of its faces (:func:`face_frame`)."""
+    """Per cell ``(normals, offsets, vertices, edges, lengths)`` of its faces (:func:`face_frame`).
+
+    Parameters
+    ----------
+    deployment : potnav.deployment.Deployment
+        The deployment whose cells are simulated.
+    """
     return [_faces(c) for c in deployment.cells]
 
 
@@ -337,6 +373,20 @@ def face_margin(deployment, faces, q, cc, *, etol: float) -> np.ndarray:
     :math:`\min_f d_f(q) + \mathrm{etol}` over the faces of each row's cell ``cc``, and in the
     goal cell also :math:`\|q - q_{goal}\| - r_{goal}`; negative once the position has left
     the cell (by more than ``etol``) or entered the goal ball.
+
+    Parameters
+    ----------
+    deployment : potnav.deployment.Deployment
+        The deployment whose cells are simulated.
+    faces : list of tuple
+        Per cell ``(normals (f, 2), offsets (f,), vertices (f, 2), edges (f, 2), lengths (f,))``,
+        as :func:`face_frames` returns.
+    q : numpy.ndarray, shape (m, 2)
+        Positions, map units.
+    cc : numpy.ndarray of int, shape (m,)
+        Each row's current cell.
+    etol : float, keyword-only
+        Event tolerance, map units (:func:`event_tolerance`): how far past a face the event fires.
     """
     gmin = np.full(len(q), np.inf)
     goal = np.asarray(deployment.goal)
@@ -404,7 +454,15 @@ class Recorder:
 
 
 def cell_sizes(deployment, cell) -> np.ndarray:
-    """Square root of the area of each trajectory's cell (``nan`` outside), ``(M,)``."""
+    """Square root of the area of each trajectory's cell (``nan`` outside), ``(M,)``.
+
+    Parameters
+    ----------
+    deployment : potnav.deployment.Deployment
+        The deployment whose cells are simulated.
+    cell : numpy.ndarray of int, shape (M,)
+        Each trajectory's cell index (``-1``: in no cell).
+    """
     areas = np.array([np.sqrt(polygon_area(c.vertices)) for c in deployment.cells])
     return np.where(cell >= 0, areas[np.maximum(cell, 0)], np.nan)
 
@@ -557,6 +615,21 @@ def _accept(b: _Batch, acc_idx, ya, y1, f1, hh, h_next, *, rhs, event, resolve, 
 def dormand_prince_step(rhs, y0, f0, h, idx, *, rtol: float, atol: float):
     r"""One Dormand-Prince 5(4) step of every row, ``y0`` ``(m, d)``, steps ``h`` ``(m,)``.
 
+    Parameters
+    ----------
+    rhs : callable ``(y (m, d), idx (m,)) -> (m, d)``
+        Right-hand side of ``y' = rhs(y)``.
+    y0 : numpy.ndarray, shape (m, d)
+        States at the start of the step.
+    f0 : numpy.ndarray, shape (m, d)
+        ``rhs`` at ``y0`` (the first stage, reused).
+    h : numpy.ndarray, shape (m,)
+        Step sizes, seconds.
+    idx : numpy.ndarray of int, shape (m,)
+        Global trajectory indices of the rows, passed to ``rhs``.
+    rtol, atol : float, keyword-only
+        Relative and absolute error tolerances of the error norm.
+
     Returns
     -------
     y1 : ndarray (m, d)
@@ -605,6 +678,17 @@ def _rhs_finite(rhs, y, idx):
 def hermite(y0, y1, f0, f1, h, theta):
     r"""Cubic Hermite interpolant of a step at fractions ``theta`` ``(m,)``; ``(m, d)``.
 
+    Parameters
+    ----------
+    y0, y1 : numpy.ndarray, shape (m, d)
+        States at the start and the end of each step.
+    f0, f1 : numpy.ndarray, shape (m, d)
+        Right-hand side at ``y0`` and ``y1``.
+    h : numpy.ndarray, shape (m,)
+        Step sizes, seconds.
+    theta : numpy.ndarray, shape (m,)
+        Fractions of each step, in ``[0, 1]``.
+
     Examples
     --------
     >>> y = hermite(np.zeros((1, 1)), np.ones((1, 1)), np.ones((1, 1)), np.ones((1, 1)),
@@ -629,6 +713,25 @@ def first_event(y0, y1, f0, f1, h, idx, event, *, n_grid: int = 8, n_split: int 
 
     Returns ``theta`` ``(m,)``, the interpolated state there ``(m, d)`` (``y1`` without an
     event) and the event mask ``(m,)``; at the located state the event function is negative.
+
+    Parameters
+    ----------
+    y0, y1 : numpy.ndarray, shape (m, d)
+        States at the start and the end of each step.
+    f0, f1 : numpy.ndarray, shape (m, d)
+        Right-hand side at ``y0`` and ``y1``.
+    h : numpy.ndarray, shape (m,)
+        Step sizes, seconds.
+    idx : numpy.ndarray of int, shape (m,)
+        Global trajectory indices, passed to ``event``.
+    event : callable ``(y (k, d), idx (k,)) -> (k,)``
+        Event function, nonnegative at ``y0``; the event is where it turns negative.
+    n_grid : int, keyword-only
+        Grid points per step of the first search.
+    n_split : int, keyword-only
+        Interior points per bracket in each refinement round.
+    width : float, keyword-only
+        Bracket width, as a fraction of the step, at which the search stops.
 
     Examples
     --------
@@ -675,7 +778,18 @@ def _negative_at(y0, y1, f0, f1, h, idx, event, theta):
 
 
 def crossed_face(faces, ci: int, q) -> int | None:
-    """Return the face of cell ``ci`` that ``q`` (just outside it) has crossed, or ``None`` if inside."""
+    """Return the face of cell ``ci`` that ``q`` (just outside it) has crossed, or ``None`` if inside.
+
+    Parameters
+    ----------
+    faces : list of tuple
+        Per cell ``(normals (f, 2), offsets (f,), vertices (f, 2), edges (f, 2), lengths (f,))``,
+        as :func:`face_frames` returns.
+    ci : int
+        The cell the position has left.
+    q : numpy.ndarray, shape (2,)
+        The position just past the crossing, map units.
+    """
     n, o, v, e, L = faces[ci]
     d = n @ q - o
     s = np.einsum("fk,fk->f", q - v, e) / L**2
@@ -714,7 +828,22 @@ def _resolve_events(deployment, faces, idx, y, cell, status, seqs, etol, goal, r
 
 
 def best_other_cell(deployment, faces, q, ci, tol):
-    """Return the cell other than ``ci`` holding ``q`` most deeply (within ``tol``), or -1."""
+    """Return the cell other than ``ci`` holding ``q`` most deeply (within ``tol``), or -1.
+
+    Parameters
+    ----------
+    deployment : potnav.deployment.Deployment
+        The deployment whose cells are simulated.
+    faces : list of tuple
+        Per cell ``(normals (f, 2), offsets (f,), vertices (f, 2), edges (f, 2), lengths (f,))``,
+        as :func:`face_frames` returns.
+    q : numpy.ndarray, shape (2,)
+        The position, map units.
+    ci : int
+        The cell to skip (the one ``q`` is leaving).
+    tol : float
+        Slack, map units: a cell counts when ``q`` is at most ``tol`` outside it.
+    """
     best, depth = -1, -np.inf
     for j in deployment.candidates(q, tol=tol).tolist():
         if j == ci:

@@ -48,13 +48,31 @@ class SpeedProfile(Protocol):
     """
 
     def value(self, q) -> np.ndarray:  # pragma: no cover - protocol
-        """Speed, shape ``(...,)``."""
+        """Speed, shape ``(...,)``.
+
+        Parameters
+        ----------
+        q : array_like, shape (..., 2)
+            Positions in the cell, map units.
+        """
 
     def gradient(self, q) -> np.ndarray:  # pragma: no cover - protocol
-        """Gradient, shape ``(..., 2)``."""
+        """Gradient, shape ``(..., 2)``.
+
+        Parameters
+        ----------
+        q : array_like, shape (..., 2)
+            Positions in the cell, map units.
+        """
 
     def evaluate(self, q) -> tuple[np.ndarray, np.ndarray]:  # pragma: no cover - protocol
-        """``(value, gradient)`` in one pass."""
+        """``(value, gradient)`` in one pass.
+
+        Parameters
+        ----------
+        q : array_like, shape (..., 2)
+            Positions in the cell, map units.
+        """
 
 
 class _FromEvaluate:
@@ -92,7 +110,13 @@ class ConstantSpeed(_FromEvaluate):
         object.__setattr__(self, "v", as_real(self.v, name="v", positive=True))
 
     def evaluate(self, q) -> tuple[np.ndarray, np.ndarray]:
-        """Speed ``(...,)`` and gradient ``(..., 2)`` at ``q`` ``(..., 2)``."""
+        """Speed ``(...,)`` and gradient ``(..., 2)`` at ``q`` ``(..., 2)``.
+
+        Parameters
+        ----------
+        q : array_like, shape (..., 2)
+            Positions in the cell, map units.
+        """
         q = as_points(q)
         return np.full(q.shape[:-1], self.v), np.zeros(q.shape)
 
@@ -138,7 +162,13 @@ class CornerSlowdown(_FromEvaluate):
         object.__setattr__(self, "vertices", v)
 
     def evaluate(self, q) -> tuple[np.ndarray, np.ndarray]:
-        """Speed ``(...,)`` and exact gradient ``(..., 2)`` at ``q`` ``(..., 2)``."""
+        """Speed ``(...,)`` and exact gradient ``(..., 2)`` at ``q`` ``(..., 2)``.
+
+        Parameters
+        ----------
+        q : array_like, shape (..., 2)
+            Positions in the cell, map units.
+        """
         q = as_points(q)
         x, y = q[..., 0], q[..., 1]
         r2 = self.radius**2

@@ -255,6 +255,11 @@ def twice_area_exact(rings) -> list:
 def oriented_rings(polygons) -> list[tuple[np.ndarray, int]]:
     r"""Return the rings of shapely polygons, outer counter-clockwise and holes clockwise (exactly).
 
+    Parameters
+    ----------
+    polygons : sequence of shapely.Polygon
+        The polygons (e.g. the free space's parts).
+
     Returns
     -------
     list of (ndarray (n, 2), int)
@@ -553,6 +558,13 @@ def point_location(point, rings) -> str:
     Exact crossing-number test (inside means a nonzero winding of the rings,
     outer counter-clockwise and holes clockwise).
 
+    Parameters
+    ----------
+    point : array_like, shape (2,)
+        The point, map units.
+    rings : list of (ndarray (n, 2), int)
+        Oriented rings, as :func:`oriented_rings` returns.
+
     Examples
     --------
     >>> sq = np.array([[0, 0], [1, 0], [1, 1], [0, 1]], float)
@@ -580,6 +592,11 @@ def point_location(point, rings) -> str:
 
 def convex_overlap(a, b) -> bool:
     r"""Whether two convex counter-clockwise polygons' interiors meet (exact separating-axis test).
+
+    Parameters
+    ----------
+    a, b : array_like, shape (n, 2)
+        The two polygons' vertices, convex, counter-clockwise.
 
     Examples
     --------

@@ -73,6 +73,25 @@ def handoff_domains(cell, q, qdot, *, U_max: float, V_max: float, K: float, kind
     ``kind``).  The domains nest, so rank ``r`` means every domain up to :data:`DOMAINS` ``[r]``
     holds.  ``tol`` is the slack of every inequality (roundoff).
 
+    Parameters
+    ----------
+    cell : potnav.cell.Cell
+        The cell whose domains are tested.
+    q : array_like, shape (..., 2)
+        Positions, map units.
+    qdot : array_like, shape (..., 2)
+        Velocities, map units/s.
+    U_max : float, keyword-only
+        Acceleration limit, map units/s^2.
+    V_max : float, keyword-only
+        Speed limit, map units/s.
+    K : float, keyword-only
+        Velocity-regulation gain of the nominal law, 1/s.
+    kind : {"gradient", "unit", "speed"}, keyword-only
+        Field variant of the nominal law.
+    tol : float, keyword-only
+        Slack of every inequality of the domain tests (roundoff).
+
     Examples
     --------
     >>> from potnav.cell import Cell
@@ -246,6 +265,19 @@ class OutletProof:
         parameters (``U_max``, ``V_max``, ``tol``, ``angle_slack``), the pieces (``edges``), their field
         enclosures ``X`` (``X0 lo, X0 hi, X1 lo, X1 hi``) and margin bounds.  The arcs and the target's
         lines are not recorded: :mod:`verify.recheck` re-derives both (from ``X`` and the target's vertices).
+
+        Parameters
+        ----------
+        a, b : array_like, shape (2,)
+            End points of the outlet face, map units.
+        U_max : float, keyword-only
+            Acceleration limit of the claim, map units/s^2.
+        V_max : float, keyword-only
+            Speed limit of the claim, map units/s.
+        tol : float, keyword-only
+            Roundoff slack of the claim's inequalities, as given to the proof.
+        angle_slack : float, keyword-only
+            Angular slack of the claim, radians, as given to the proof.
         """
         ends = [np.asarray(a, dtype=float).tolist(), np.asarray(b, dtype=float).tolist()]
         t_ends = (self.t_excluded[0], 1.0 - self.t_excluded[1])

@@ -47,6 +47,17 @@ def random_starts(deployment, n: int, *, V_max: float, seed: int = 0) -> tuple[n
     probability proportional to its area, then uniform in it); velocities uniform in the
     disk of radius ``V_max``, except the first half of the starts, at rest.
 
+    Parameters
+    ----------
+    deployment : potnav.deployment.Deployment
+        The deployment whose cells connected to the goal are sampled.
+    n : int
+        Number of starts.
+    V_max : float, keyword-only
+        Speed limit, map units/s: the radius of the velocity disk.
+    seed : int, keyword-only
+        Seed of the generator.
+
     Examples
     --------
     >>> from potnav import FreeSpace, deploy

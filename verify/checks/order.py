@@ -53,7 +53,13 @@ __all__ = [
 
 
 def prepares_graph(spec) -> nx.DiGraph:
-    """Directed graph with an edge ``i -> successor[i]`` for every cell that has one."""
+    """Directed graph with an edge ``i -> successor[i]`` for every cell that has one.
+
+    Parameters
+    ----------
+    spec : verify.model.deployfile.DeploymentSpec
+        The deployment as plain data (cells, successors, outlets, goal).
+    """
     g = nx.DiGraph()
     g.add_nodes_from(range(len(spec.cells)))
     g.add_edges_from((i, s) for i, s in enumerate(spec.successor) if s is not None)
@@ -64,6 +70,11 @@ def adjacency_graph(spec) -> nx.Graph:
     """Cells sharing a segment of positive length, decided exactly (edge attribute ``length``).
 
     See :func:`verify.checks.exact_geometry.face_contacts` (complete on a partition of the free space).
+
+    Parameters
+    ----------
+    spec : verify.model.deployfile.DeploymentSpec
+        The deployment as plain data (cells, successors, outlets, goal).
 
     Examples
     --------
@@ -115,6 +126,11 @@ def check_in_tree(spec) -> CheckResult:
     The goal cell has no successor, every other cell exactly one, and the
     graph has no cycle (a cycle would let a robot circulate forever).
 
+    Parameters
+    ----------
+    spec : verify.model.deployfile.DeploymentSpec
+        The deployment as plain data (cells, successors, outlets, goal).
+
     Examples
     --------
     >>> from verify.model.deployfile import DeploymentSpec
@@ -153,6 +169,11 @@ def check_complete(spec) -> CheckResult:
     successors are listed as ``stranded``; cells in other components as
     ``other_component`` (reported, not a failure: no chain of cells connects
     them to the goal).
+
+    Parameters
+    ----------
+    spec : verify.model.deployfile.DeploymentSpec
+        The deployment as plain data (cells, successors, outlets, goal).
     """
     name = "order.complete"
     method = "networkx: exact face-sharing component of the goal cell vs ancestors in the prepares graph"
@@ -190,6 +211,11 @@ def check_outlets(spec) -> CheckResult:
     The outlet face must lie wholly on edges of the target, and no other face
     of the cell may share a segment of positive length with it (collinearity
     and overlaps on exact rationals, :func:`verify.checks.exact_geometry.shared_lengths`).
+
+    Parameters
+    ----------
+    spec : verify.model.deployfile.DeploymentSpec
+        The deployment as plain data (cells, successors, outlets, goal).
     """
     name, method = "order.outlets", "exact: outlet face vs the faces shared with the target (rational arithmetic)"
     bad, pairs, rows = [], [], []
@@ -412,7 +438,13 @@ def _decomposition_result(name, method, ev, defects, pieces, overlaps, comps) ->
 
 
 def check_goal(spec) -> CheckResult:
-    r"""Return the goal lies in the free space (not on its boundary) and in the closure of the goal cell (exactly)."""
+    r"""Return the goal lies in the free space (not on its boundary) and in the closure of the goal cell (exactly).
+
+    Parameters
+    ----------
+    spec : verify.model.deployfile.DeploymentSpec
+        The deployment as plain data (cells, successors, outlets, goal).
+    """
     name, method = "geometry.goal", "exact point location (rational crossing number) in the free space and goal cell"
     rings = [r for r, _ in oriented_rings(shapely.get_parts(spec.free_space))]
     ev = {"goal": spec.goal.tolist(), "goal_cell": spec.goal_cell}
@@ -430,7 +462,17 @@ def check_goal(spec) -> CheckResult:
 
 
 def run_order_checks(spec, *, atol: float = 0.0, unreachable_cells=()) -> tuple[CheckResult, ...]:
-    """All graph and geometry checks, in a fixed order (``atol``: see :func:`check_decomposition`)."""
+    """All graph and geometry checks, in a fixed order (``atol``: see :func:`check_decomposition`).
+
+    Parameters
+    ----------
+    spec : verify.model.deployfile.DeploymentSpec
+        The deployment as plain data (cells, successors, outlets, goal).
+    atol : float, keyword-only
+        Gap and overlap tolerance of the partition check, map units (:func:`check_decomposition`).
+    unreachable_cells : sequence of array_like (n_i, 2), keyword-only
+        Cells not connected to the goal, checked with the partition.
+    """
     return (
         check_goal(spec),
         check_decomposition(spec, atol=atol, unreachable_cells=unreachable_cells),
@@ -445,6 +487,11 @@ def check_mode_order(automaton) -> CheckResult:
 
     A cycle among a cell's modes would permit infinitely fast switching; the
     paper rules it out by the partial order (§I, §III-D).
+
+    Parameters
+    ----------
+    automaton : verify.model.automaton.Automaton
+        The hybrid automaton of the deployment.
     """
     name, method = "automaton.partial_order", "networkx: in-cell switch graph is a DAG with increasing rank"
     rank = {m.id: m.rank for m in automaton.modes}
@@ -469,7 +516,15 @@ def check_mode_order(automaton) -> CheckResult:
 
 
 def check_guards(automaton, spec=None) -> CheckResult:
-    r"""Every transition leads from and to modes that exist; outlet jumps go to the target cell."""
+    r"""Every transition leads from and to modes that exist; outlet jumps go to the target cell.
+
+    Parameters
+    ----------
+    automaton : verify.model.automaton.Automaton
+        The hybrid automaton of the deployment.
+    spec : verify.model.deployfile.DeploymentSpec, optional
+        When given, outlet jumps must go to the cell's successor in it.
+    """
     name, method = "automaton.guards", "mode lookup for every transition; outlet jumps vs the prepares graph"
     ids = {m.id for m in automaton.modes}
     cell_of = {m.id: m.cell for m in automaton.modes}

@@ -88,7 +88,13 @@ def invalid(reason: str) -> ClaimResult:
 
 
 def nonfinite_names(numbers: dict) -> list[str]:
-    """Keys of ``numbers`` whose value (a number, or a list of numbers) is NaN or infinite."""
+    """Keys of ``numbers`` whose value (a number, or a list of numbers) is NaN or infinite.
+
+    Parameters
+    ----------
+    numbers : dict
+        Name -> number or list of numbers (a result's ``numbers``).
+    """
     bad = []
     for key, value in numbers.items():
         if isinstance(value, (bool, str)) or value is None:
@@ -111,6 +117,11 @@ def evaluable(check: Callable[..., ClaimResult]) -> Callable[..., ClaimResult]:
     silenced; a result that fails while one of its ``numbers`` is not finite becomes
     ``valid=False`` with a ``reason`` naming those numbers.  (``no-critical-point`` is not
     decorated: a non-finite field is exactly what that claim rules out.)
+
+    Parameters
+    ----------
+    check : callable ``(case, **options) -> ClaimResult``
+        The claim check to wrap.
 
     Examples
     --------

@@ -53,7 +53,15 @@ class Construction:
     eps_frac: float = 0.5
 
     def cell(self, vertices, outlet: int) -> Cell:
-        """Return the cell of ``vertices`` ``(n, 2)`` with face ``outlet`` as outlet."""
+        """Return the cell of ``vertices`` ``(n, 2)`` with face ``outlet`` as outlet.
+
+        Parameters
+        ----------
+        vertices : array_like, shape (n, 2)
+            The cell's vertices, counter-clockwise.
+        outlet : int
+            Index of the outlet face.
+        """
         cell = Cell.build(vertices, outlet=int(outlet), V_b=self.V_b, eps_frac=self.eps_frac)
         if self.alpha_shift == 0.0:
             return cell
@@ -63,7 +71,15 @@ class Construction:
         return dataclasses.replace(cell, disk_potential=pot, alpha=(a0 + d, a1 + d))
 
     def phi(self, cell: Cell, q) -> tuple[np.ndarray, np.ndarray]:
-        r""":math:`\varphi(q)` ``(..., 2)`` and :math:`D\varphi` ``(..., 2, 2)``."""
+        r""":math:`\varphi(q)` ``(..., 2)`` and :math:`D\varphi` ``(..., 2, 2)``.
+
+        Parameters
+        ----------
+        cell : potnav.cell.Cell
+            A cell built by :meth:`cell`.
+        q : array_like, shape (..., 2)
+            Positions, map units.
+        """
         p, J = cell.phi(q), cell.phi_jacobian(q)
         if self.fold == 0.0:
             return p, J
@@ -75,11 +91,27 @@ class Construction:
         return g * p, Jg
 
     def field(self, cell: Cell, q) -> np.ndarray:
-        """Return the field ``(..., 2)``."""
+        """Return the field ``(..., 2)``.
+
+        Parameters
+        ----------
+        cell : potnav.cell.Cell
+            A cell built by :meth:`cell`.
+        q : array_like, shape (..., 2)
+            Positions, map units.
+        """
         return cell.field(q, kind=self.kind)
 
     def field_and_jacobian(self, cell: Cell, q) -> tuple[np.ndarray, np.ndarray]:
-        """Return the field ``(..., 2)`` and its Jacobian ``(..., 2, 2)``."""
+        """Return the field ``(..., 2)`` and its Jacobian ``(..., 2, 2)``.
+
+        Parameters
+        ----------
+        cell : potnav.cell.Cell
+            A cell built by :meth:`cell`.
+        q : array_like, shape (..., 2)
+            Positions, map units.
+        """
         return cell.field_and_jacobian(q, kind=self.kind)
 
     def error_rate(self, X, DX, e, *, K: float) -> np.ndarray:
@@ -87,6 +119,17 @@ class Construction:
 
         Eq. 3 gives :math:`u - D_qX\dot q = K(X - \dot q) = -Ke` exactly; without the
         feed-forward term it is :math:`-Ke - D_qX(X + e)`.
+
+        Parameters
+        ----------
+        X : numpy.ndarray, shape (2,)
+            Field at the position.
+        DX : numpy.ndarray, shape (2, 2) or None
+            Its Jacobian (unused with feed-forward).
+        e : numpy.ndarray, shape (2,)
+            Velocity error ``qdot - X``, map units/s.
+        K : float, keyword-only
+            Gain, 1/s.
         """
         if self.feedforward:
             return -K * e

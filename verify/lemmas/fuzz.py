@@ -66,6 +66,11 @@ _unit = st.floats(0.0, 1.0, allow_nan=False, allow_infinity=False)
 def cell_length(vertices) -> float:
     """Square root of the polygon's area (shoelace), a length scale ``L``.
 
+    Parameters
+    ----------
+    vertices : array_like, shape (n, 2)
+        The polygon's vertices.
+
     Examples
     --------
     >>> cell_length([[0, 0], [2, 0], [2, 2], [0, 2]])
@@ -329,6 +334,13 @@ def velocity_params(*, max_angle: float = math.pi / 2, speed_exponents=(-2.0, 1.
     :math:`\dot q^T X > 0`, the hypothesis of Lemmas 3.3 and 3.4; ``psi = 0``, ``s = 1``
     is the integral curve itself.
 
+    Parameters
+    ----------
+    max_angle : float, keyword-only
+        Bound of ``|psi|``, radians.
+    speed_exponents : (float, float), keyword-only
+        Range of ``e`` in the speed ratio ``s = 10**e``.
+
     Examples
     --------
     >>> from hypothesis import find, settings
@@ -349,6 +361,13 @@ def grazing_velocity_params(*, max_angle: float = math.pi / 2, speed_exponents=(
     Velocities almost orthogonal to ``X`` that still satisfy :math:`\dot q^T X > 0`
     (``max_angle = pi/2``); ``u = 0`` (the shrink target) is the farthest from ``max_angle``.
 
+    Parameters
+    ----------
+    max_angle : float, keyword-only
+        Bound of ``|psi|``, radians.
+    speed_exponents : (float, float), keyword-only
+        Range of ``e`` in the speed ratio ``s = 10**e``.
+
     Examples
     --------
     >>> from hypothesis import find, settings
@@ -366,6 +385,11 @@ def grazing_velocity_params(*, max_angle: float = math.pi / 2, speed_exponents=(
 
 def gains(*, exponents=(-2.0, 2.0)) -> st.SearchStrategy[float]:
     """Dimensionless gains ``k = 10**e`` (the gain is ``K = k / T``).
+
+    Parameters
+    ----------
+    exponents : (float, float), keyword-only
+        Range of ``e`` in ``k = 10**e``.
 
     Examples
     --------

@@ -174,6 +174,13 @@ def run(args, *, output=None) -> int:
     ``output(path)`` is a context manager that yields the folder to write ``--out``'s
     files into (the CLI's :func:`verify.outdir.output_folder`; default: ``path`` itself).
     It is entered before the fuzzing starts, so a bad ``--out`` fails before any work.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        Parsed ``potnav fuzz`` arguments.
+    output : callable, optional, keyword-only
+        ``output(path)``: a context manager yielding the folder for ``--out``.
     """
     import contextlib
 

@@ -56,6 +56,17 @@ def rk4_step(f, y: np.ndarray, h: float, k1: np.ndarray) -> np.ndarray:
     The one integrator step of the lemma checks (:func:`integrate` and the finite difference
     of the certified Lemma 3.3).
 
+    Parameters
+    ----------
+    f : callable ``(y (d,)) -> (d,)``
+        Right-hand side.
+    y : numpy.ndarray, shape (d,)
+        State at the start of the step.
+    h : float
+        Step, seconds (may be negative).
+    k1 : numpy.ndarray, shape (d,)
+        ``f(y)``, reused.
+
     Examples
     --------
     >>> y = rk4_step(lambda y: -y, np.array([1.0]), 0.1, np.array([-1.0]))
@@ -290,7 +301,13 @@ def _steps(s: _Setup, run: _Run, *, t_max: float, max_steps: int) -> tuple[str, 
 
 
 def turn_angle(a: np.ndarray, b: np.ndarray) -> float:
-    """Return the turning angle between vectors ``a`` and ``b`` ``(2,)``, or ``|log(|b|/|a|)|`` if larger."""
+    """Return the turning angle between vectors ``a`` and ``b`` ``(2,)``, or ``|log(|b|/|a|)|`` if larger.
+
+    Parameters
+    ----------
+    a, b : numpy.ndarray, shape (2,)
+        The vectors (the field before and after a step).
+    """
     na, nb = float(np.hypot(*a)), float(np.hypot(*b))
     if na == 0 or nb == 0:
         return 0.0 if na == nb else math.inf
@@ -299,7 +316,19 @@ def turn_angle(a: np.ndarray, b: np.ndarray) -> float:
 
 
 def nearest_face(vertices: np.ndarray, q: np.ndarray, *, prefer: int, tol: float) -> int:
-    """Return the face (segment) of ``vertices`` ``(n, 2)`` nearest to ``q`` ``(2,)``; ``prefer`` if within ``tol``."""
+    """Return the face (segment) of ``vertices`` ``(n, 2)`` nearest to ``q`` ``(2,)``; ``prefer`` if within ``tol``.
+
+    Parameters
+    ----------
+    vertices : numpy.ndarray, shape (n, 2)
+        The cell's vertices; face ``f`` runs from vertex ``f`` to ``f + 1``.
+    q : numpy.ndarray, shape (2,)
+        Position, map units.
+    prefer : int, keyword-only
+        Face returned whenever ``q`` is within ``tol`` of it (the outlet).
+    tol : float, keyword-only
+        Distance, map units.
+    """
     a = vertices
     e = np.roll(vertices, -1, axis=0) - a
     s = np.clip(np.einsum("fk,fk->f", q - a, e) / np.einsum("fk,fk->f", e, e), 0.0, 1.0)
@@ -308,14 +337,30 @@ def nearest_face(vertices: np.ndarray, q: np.ndarray, *, prefer: int, tol: float
 
 
 def inlet_distance(cell: Cell, q: np.ndarray) -> float:
-    """Distance from ``q`` ``(2,)`` to the nearest inlet line."""
+    """Distance from ``q`` ``(2,)`` to the nearest inlet line.
+
+    Parameters
+    ----------
+    cell : potnav.cell.Cell
+        The cell (its inlet lines).
+    q : numpy.ndarray, shape (2,)
+        Position, map units.
+    """
     d = cell.distances(q)
     inlet = np.arange(len(cell.normals)) != cell.face_line[cell.outlet]
     return float(np.min(d[inlet])) if np.any(inlet) else math.inf
 
 
 def exit_vertex_distance(cell: Cell, q: np.ndarray) -> float:
-    """Distance from ``q`` ``(2,)`` to the nearer outlet end vertex."""
+    """Distance from ``q`` ``(2,)`` to the nearer outlet end vertex.
+
+    Parameters
+    ----------
+    cell : potnav.cell.Cell
+        The cell (its outlet face's end vertices).
+    q : numpy.ndarray, shape (2,)
+        Position, map units.
+    """
     n = len(cell.vertices)
     ends = cell.vertices[[cell.outlet, (cell.outlet + 1) % n]]
     return float(np.min(np.hypot(*(ends - q).T)))

@@ -101,6 +101,17 @@ def check_lemma_3_1(case: Case, *, construction: Construction = PAPER, t_factor:
     r"""Lemma 3.1: the integral curve of ``X`` from an interior or inlet point exits through the outlet.
 
     A start on the outlet face itself is outside the hypothesis.
+
+    Parameters
+    ----------
+    case : verify.lemmas.cases.Case
+        The fuzz input: cell, outlet, point (and velocity, gain, extra where the claim uses them).
+    construction : verify.lemmas.construction.Construction, keyword-only
+        The construction under test (the paper's, or a mutant).
+    t_factor : float, keyword-only
+        Time limit of the run, in crossing times ``T = L / |X(centroid)|``.
+    max_steps : int, keyword-only
+        Step limit of the run (:func:`verify.lemmas.integrator.integrate`).
     """
     try:
         cell, L, T, q0, X0 = _start(case, construction, interior=False)
@@ -142,6 +153,21 @@ def check_lemma_3_2(case: Case, *, construction: Construction = PAPER, rel_tol: 
 
     Checks :math:`\big||e(t)| - |e_0|e^{-Kt}\big| \le` ``rel_tol`` :math:`|e_0|e^{-Kt}` ``+``
     ``abs_tol`` :math:`|X(q(t))|` along the run (the cell boundary only ends the run).
+
+    Parameters
+    ----------
+    case : verify.lemmas.cases.Case
+        The fuzz input: cell, outlet, point (and velocity, gain, extra where the claim uses them).
+    construction : verify.lemmas.construction.Construction, keyword-only
+        The construction under test (the paper's, or a mutant).
+    rel_tol : float, keyword-only
+        Tolerance relative to the predicted ``|e_0| exp(-K t)``.
+    abs_tol : float, keyword-only
+        Absolute tolerance, in units of ``|X(q(t))|``.
+    t_factor : float, keyword-only
+        Time limit of the run, in crossing times ``T = L / |X(centroid)|``.
+    max_steps : int, keyword-only
+        Step limit of the run (:func:`verify.lemmas.integrator.integrate`).
     """
     try:
         cell, L, T, q0, X0, v0 = _dynamic_start(case, construction)
@@ -191,14 +217,44 @@ def _theta_run(case, construction, k, *, theta_tol, t_factor, max_steps):
 @evaluable
 def check_lemma_3_3(case: Case, *, construction: Construction = PAPER, k_big: float = 200.0,
                     theta_tol: float = 1e-6, t_factor: float = 20.0, max_steps: int = 4000) -> ClaimResult:
-    r"""Lemma 3.3 at the very large gain ``K = k_big / T``: theta non-increasing until exit."""
+    r"""Lemma 3.3 at the very large gain ``K = k_big / T``: theta non-increasing until exit.
+
+    Parameters
+    ----------
+    case : verify.lemmas.cases.Case
+        The fuzz input: cell, outlet, point (and velocity, gain, extra where the claim uses them).
+    construction : verify.lemmas.construction.Construction, keyword-only
+        The construction under test (the paper's, or a mutant).
+    k_big : float, keyword-only
+        Dimensionless large gain: ``K = k_big / T``.
+    theta_tol : float, keyword-only
+        Allowed rise of the orientation error theta above its running minimum, radians.
+    t_factor : float, keyword-only
+        Time limit of the run, in crossing times ``T = L / |X(centroid)|``.
+    max_steps : int, keyword-only
+        Step limit of the run (:func:`verify.lemmas.integrator.integrate`).
+    """
     return _theta_run(case, construction, k_big, theta_tol=theta_tol, t_factor=t_factor, max_steps=max_steps)
 
 
 @evaluable
 def check_lemma_3_3_K(case: Case, *, construction: Construction = PAPER, theta_tol: float = 1e-6,
                       t_factor: float = 20.0, max_steps: int = 4000) -> ClaimResult:
-    r"""Lemma 3.3 for the case's own gain ``K = k / T`` (expected to fail for small ``k``)."""
+    r"""Lemma 3.3 for the case's own gain ``K = k / T`` (expected to fail for small ``k``).
+
+    Parameters
+    ----------
+    case : verify.lemmas.cases.Case
+        The fuzz input: cell, outlet, point (and velocity, gain, extra where the claim uses them).
+    construction : verify.lemmas.construction.Construction, keyword-only
+        The construction under test (the paper's, or a mutant).
+    theta_tol : float, keyword-only
+        Allowed rise of the orientation error theta above its running minimum, radians.
+    t_factor : float, keyword-only
+        Time limit of the run, in crossing times ``T = L / |X(centroid)|``.
+    max_steps : int, keyword-only
+        Step limit of the run (:func:`verify.lemmas.integrator.integrate`).
+    """
     return _theta_run(case, construction, case.k, theta_tol=theta_tol, t_factor=t_factor, max_steps=max_steps)
 
 
@@ -226,14 +282,40 @@ def _exit_run(case, construction, k, *, t_factor, max_steps):
 @evaluable
 def check_lemma_3_4(case: Case, *, construction: Construction = PAPER, k_big: float = 200.0,
                     t_factor: float = 20.0, max_steps: int = 4000) -> ClaimResult:
-    r"""Lemma 3.4 at ``K = k_big / T``: from :math:`\dot q^TX > 0` the run leaves only via the outlet."""
+    r"""Lemma 3.4 at ``K = k_big / T``: from :math:`\dot q^TX > 0` the run leaves only via the outlet.
+
+    Parameters
+    ----------
+    case : verify.lemmas.cases.Case
+        The fuzz input: cell, outlet, point (and velocity, gain, extra where the claim uses them).
+    construction : verify.lemmas.construction.Construction, keyword-only
+        The construction under test (the paper's, or a mutant).
+    k_big : float, keyword-only
+        Dimensionless large gain: ``K = k_big / T``.
+    t_factor : float, keyword-only
+        Time limit of the run, in crossing times ``T = L / |X(centroid)|``.
+    max_steps : int, keyword-only
+        Step limit of the run (:func:`verify.lemmas.integrator.integrate`).
+    """
     return _exit_run(case, construction, k_big, t_factor=t_factor, max_steps=max_steps)
 
 
 @evaluable
 def check_lemma_3_4_K(case: Case, *, construction: Construction = PAPER, t_factor: float = 20.0,
                       max_steps: int = 4000) -> ClaimResult:
-    r"""Lemma 3.4 for the case's own gain ``K = k / T``."""
+    r"""Lemma 3.4 for the case's own gain ``K = k / T``.
+
+    Parameters
+    ----------
+    case : verify.lemmas.cases.Case
+        The fuzz input: cell, outlet, point (and velocity, gain, extra where the claim uses them).
+    construction : verify.lemmas.construction.Construction, keyword-only
+        The construction under test (the paper's, or a mutant).
+    t_factor : float, keyword-only
+        Time limit of the run, in crossing times ``T = L / |X(centroid)|``.
+    max_steps : int, keyword-only
+        Step limit of the run (:func:`verify.lemmas.integrator.integrate`).
+    """
     return _exit_run(case, construction, case.k, t_factor=t_factor, max_steps=max_steps)
 
 
@@ -265,7 +347,23 @@ def certified_gain(vertices: tuple, outlet: int, kind: str):
 
 
 def eta_fd(cell, q, qd, *, K: float, h: float, kind: str) -> float:
-    """Central difference of sin^2(theta) along the exact closed loop (RK4 steps of -h and +h)."""
+    """Central difference of sin^2(theta) along the exact closed loop (RK4 steps of -h and +h).
+
+    Parameters
+    ----------
+    cell : potnav.cell.Cell
+        The cell.
+    q : numpy.ndarray, shape (2,)
+        Position, map units.
+    qd : numpy.ndarray, shape (2,)
+        Velocity, map units/s.
+    K : float, keyword-only
+        Gain of the closed loop, 1/s.
+    h : float, keyword-only
+        Time step of the central difference, seconds.
+    kind : {"gradient", "unit", "speed"}, keyword-only
+        Field variant of the loop.
+    """
     def f(y):
         X, DX = cell.field_and_jacobian(y[:2], kind=kind)
         u = K * (X - y[2:]) + DX @ y[2:]
@@ -302,6 +400,20 @@ def check_lemma_3_3_certified(case: Case, *, construction: Construction = PAPER,
     claim; an infinite ``K_min`` is inconclusive.  ``gain`` (keyword-only, default
     :func:`certified_gain`) maps ``(vertices, outlet, kind)`` to ``(cell, delta, bound)``: an
     injection point for tests, which pass a failed bound.
+
+    Parameters
+    ----------
+    case : verify.lemmas.cases.Case
+        The fuzz input: cell, outlet, point (and velocity, gain, extra where the claim uses them).
+    construction : verify.lemmas.construction.Construction, keyword-only
+        Must be the paper's (a mutant is an invalid case).
+    margin : float, keyword-only
+        The gain checked is ``K = margin * K_min``, ``margin > 1``.
+    kind : {"gradient", "unit", "speed"}, keyword-only
+        Field variant whose ``K_min`` is certified.
+    gain : callable, optional, keyword-only
+        ``(vertices, outlet, kind) -> (cell, delta, bound)``; default :func:`certified_gain` (an
+        injection point for tests).
     """
     if construction is not PAPER:
         return invalid("the certified variant is checked on the paper's construction")
@@ -356,6 +468,21 @@ def check_phi_diffeomorphism(case: Case, *, construction: Construction = PAPER, 
     ``unit_tol``; along the ray from the centre through the interior point to the boundary,
     :math:`\varphi` stays on one ray of the disk (cross product ``<= ray_tol``) and moves
     outward (increments ``>= -ray_tol``): injective.
+
+    Parameters
+    ----------
+    case : verify.lemmas.cases.Case
+        The fuzz input: cell, outlet, point (and velocity, gain, extra where the claim uses them).
+    construction : verify.lemmas.construction.Construction, keyword-only
+        The construction under test (the paper's, or a mutant).
+    n_ray : int, keyword-only
+        Points on the ray from the centre through the case's point to the boundary.
+    unit_tol : float, keyword-only
+        Allowed excess of ``|phi|`` over 1 inside, and of ``||phi| - 1|`` on a face.
+    ray_tol : float, keyword-only
+        Allowed cross product (leaving the disk's ray) and decrease of ``|phi|`` along it.
+    det_tol : float, keyword-only
+        Allowed negative ``det Dphi``, relative to ``|Dphi|_F**2``.
     """
     try:
         cell, L, T = _setup(case, construction)
@@ -403,7 +530,15 @@ def check_phi_diffeomorphism(case: Case, *, construction: Construction = PAPER, 
 
 
 def check_no_critical_point(case: Case, *, construction: Construction = PAPER) -> ClaimResult:
-    r"""Return the pulled-back potential has no critical point inside: :math:`X(q) \ne 0`, finite."""
+    r"""Return the pulled-back potential has no critical point inside: :math:`X(q) \ne 0`, finite.
+
+    Parameters
+    ----------
+    case : verify.lemmas.cases.Case
+        The fuzz input: cell, outlet, point (and velocity, gain, extra where the claim uses them).
+    construction : verify.lemmas.construction.Construction, keyword-only
+        The construction under test (the paper's, or a mutant).
+    """
     try:
         cell, L, T = _setup(case, construction)
     except PotnavError as exc:
@@ -430,6 +565,19 @@ def check_boundary_orthogonal(case: Case, *, construction: Construction = PAPER,
     ``c = |Dphi| |grad gamma_d| / |X|`` (slivers and near-exit-vertex points cancel badly).
     Points where ``allowed > max_allowed`` are inconclusive: double precision cannot tell
     the direction of ``X`` there.
+
+    Parameters
+    ----------
+    case : verify.lemmas.cases.Case
+        The fuzz input: cell, outlet, point (and velocity, gain, extra where the claim uses them).
+    construction : verify.lemmas.construction.Construction, keyword-only
+        The construction under test (the paper's, or a mutant).
+    angle_tol : float, keyword-only
+        Base angle tolerance, radians.
+    round_factor : float, keyword-only
+        Multiple of ``eps * c`` (machine epsilon times the cancellation) added to it.
+    max_allowed : float, keyword-only
+        Largest tolerance, radians; a point needing more is inconclusive.
     """
     try:
         cell, L, T = _setup(case, construction)
@@ -469,6 +617,19 @@ def check_harmonic(case: Case, *, construction: Construction = PAPER, h_frac: fl
     The disk point is ``r (cos t, sin t)`` with ``(r, t) = extra``; second differences with
     ``h = h_frac (1 - r)`` and ``h/2`` combined by Richardson extrapolation (error ``O(h^4)``);
     holds if ``|lap| <= rel_tol * (|d_xx| + |d_yy|) + abs_tol * V_b / (1 - r)**2``.
+
+    Parameters
+    ----------
+    case : verify.lemmas.cases.Case
+        The fuzz input: cell, outlet, point (and velocity, gain, extra where the claim uses them).
+    construction : verify.lemmas.construction.Construction, keyword-only
+        The construction under test (the paper's, or a mutant).
+    h_frac : float, keyword-only
+        Difference step as a fraction of the distance ``1 - r`` to the circle.
+    rel_tol : float, keyword-only
+        Tolerance relative to ``|d_xx| + |d_yy|``.
+    abs_tol : float, keyword-only
+        Absolute tolerance, in units of ``V_b / (1 - r)**2``.
     """
     try:
         cell, L, T = _setup(case, construction)
@@ -494,7 +655,15 @@ def check_harmonic(case: Case, *, construction: Construction = PAPER, h_frac: fl
 
 @evaluable
 def check_alpha_intervals(case: Case, *, construction: Construction = PAPER) -> ClaimResult:
-    r"""Return the paper's :math:`\alpha_0 \in (-\pi, -\pi/2)`, :math:`\alpha_1 \in (\pi/2, \pi)` (MATH §2 rotation)."""
+    r"""Return the paper's :math:`\alpha_0 \in (-\pi, -\pi/2)`, :math:`\alpha_1 \in (\pi/2, \pi)` (MATH §2 rotation).
+
+    Parameters
+    ----------
+    case : verify.lemmas.cases.Case
+        The fuzz input: cell, outlet, point (and velocity, gain, extra where the claim uses them).
+    construction : verify.lemmas.construction.Construction, keyword-only
+        The construction under test (the paper's, or a mutant).
+    """
     try:
         cell, L, T = _setup(case, construction)
     except PotnavError as exc:

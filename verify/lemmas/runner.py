@@ -95,6 +95,13 @@ def search_settings(*, max_examples: int, shrink: bool = True) -> settings:
     setting Hypothesis has is also given here, so a profile loaded by the caller (the test
     suite's ``ci``, with ``derandomize=True``) changes nothing.
 
+    Parameters
+    ----------
+    max_examples : int, keyword-only
+        Valid examples to try.
+    shrink : bool, keyword-only
+        Shrink a counterexample found (phases ``shrink`` on).
+
     Examples
     --------
     >>> s = search_settings(max_examples=7)

@@ -126,6 +126,11 @@ _ID = re.compile(r"c(0|[1-9][0-9]*)\.(save|intermediate|nominal|goal)")
 def policy_flow_class(policy: str) -> str:
     """Flow class of a policy's closed loop (see :data:`FLOW_ANALYSES`).
 
+    Parameters
+    ----------
+    policy : str
+        Policy name: ``"save"``, ``"intermediate"``, ``"nominal"`` or ``"goal"``.
+
     Examples
     --------
     >>> policy_flow_class("save"), policy_flow_class("nominal")
@@ -191,11 +196,25 @@ class Linear:
         return f"{' + '.join(terms)} {self.rel} 0"
 
     def value(self, state) -> np.ndarray:
-        """``coeffs . s + const`` at states ``(..., 4)``; shape ``(...,)``."""
+        """``coeffs . s + const`` at states ``(..., 4)``; shape ``(...,)``.
+
+        Parameters
+        ----------
+        state : array_like, shape (..., 4)
+            States ``(x, y, vx, vy)``: position, map units, and velocity, map units/s.
+        """
         return np.asarray(state, dtype=float) @ np.asarray(self.coeffs) + self.const
 
     def holds(self, state, *, tol: float = 0.0) -> np.ndarray:
-        """Whether the constraint holds (relaxed by ``tol``) at states ``(..., 4)``."""
+        """Whether the constraint holds (relaxed by ``tol``) at states ``(..., 4)``.
+
+        Parameters
+        ----------
+        state : array_like, shape (..., 4)
+            States ``(x, y, vx, vy)``: position, map units, and velocity, map units/s.
+        tol : float, keyword-only
+            Slack of every comparison (``>=`` holds down to ``-tol``).
+        """
         return relation_holds(self.value(state), self.rel, tol)
 
 
@@ -204,6 +223,11 @@ def linear_from_text(text: str) -> Linear | None:
 
     The relation is kept and the comparison rewritten as ``lhs - rhs REL 0``;
     text written by :meth:`Linear.text` comes back exactly.
+
+    Parameters
+    ----------
+    text : str
+        A condition in the automaton's grammar.
 
     Examples
     --------
@@ -269,7 +293,18 @@ class Mode:
     analyses: tuple
 
     def holds(self, state, *, functions: dict | None = None, tol: float = 0.0) -> np.ndarray:
-        """Invariant and domain at states ``(..., 4)``; bool ``(...,)``."""
+        """Invariant and domain at states ``(..., 4)``; bool ``(...,)``.
+
+        Parameters
+        ----------
+        state : array_like, shape (..., 4)
+            States ``(x, y, vx, vy)``: position, map units, and velocity, map units/s.
+        functions : dict or None, keyword-only
+            Cell functions by name (:func:`verify.model.expressions.cell_functions`), needed
+            only when the conditions use them.
+        tol : float, keyword-only
+            Slack of every comparison (``>=`` holds down to ``-tol``).
+        """
         return _all_hold(self.invariant, self.domain, state, functions=functions, tol=tol)
 
 
@@ -318,7 +353,18 @@ class Transition:
         return np.stack([base - bounds[0].const * t, base + bounds[1].const * t])
 
     def holds(self, state, *, functions: dict | None = None, tol: float = 0.0) -> np.ndarray:
-        """Guard (linear part and target domain) at states ``(..., 4)``."""
+        """Guard (linear part and target domain) at states ``(..., 4)``.
+
+        Parameters
+        ----------
+        state : array_like, shape (..., 4)
+            States ``(x, y, vx, vy)``: position, map units, and velocity, map units/s.
+        functions : dict or None, keyword-only
+            Cell functions by name (:func:`verify.model.expressions.cell_functions`), needed
+            only when the conditions use them.
+        tol : float, keyword-only
+            Slack of every comparison (``>=`` holds down to ``-tol``).
+        """
         return _all_hold(self.guard, self.guard_domain, state, functions=functions, tol=tol)
 
 
@@ -358,18 +404,36 @@ class Automaton:
     transitions: tuple
 
     def mode(self, mode_id: str) -> Mode:
-        """Return the mode with this id (``InputError`` if none)."""
+        """Return the mode with this id (``InputError`` if none).
+
+        Parameters
+        ----------
+        mode_id : str
+            A mode's id (e.g. ``"c3.nominal"``).
+        """
         for m in self.modes:
             if m.id == mode_id:
                 return m
         raise InputError(f"no mode {mode_id!r}")
 
     def modes_of(self, cell: int) -> tuple:
-        """Modes of one cell, lowest rank first."""
+        """Modes of one cell, lowest rank first.
+
+        Parameters
+        ----------
+        cell : int
+            A cell index.
+        """
         return tuple(sorted((m for m in self.modes if m.cell == cell), key=lambda m: m.rank))
 
     def transitions_from(self, mode_id: str) -> tuple:
-        """Transitions leaving a mode, in priority order."""
+        """Transitions leaving a mode, in priority order.
+
+        Parameters
+        ----------
+        mode_id : str
+            A mode's id (e.g. ``"c3.nominal"``).
+        """
         return tuple(t for t in self.transitions if t.source == mode_id)
 
     @property

@@ -153,6 +153,11 @@ def _to_doc(A: Automaton) -> dict:
 def automaton_to_json(automaton: Automaton) -> str:
     """Deterministic JSON text (sorted keys, indent 2, ``repr`` floats, final newline).
 
+    Parameters
+    ----------
+    automaton : verify.model.automaton.Automaton
+        The automaton to write.
+
     Examples
     --------
     >>> from potnav.geometry import FreeSpace
@@ -232,6 +237,13 @@ def check_automaton(automaton: Automaton, *, name: str = "automaton") -> None:
     are ``0..k-1`` with policies in chain order and one top policy (``goal``
     exactly in the goal cell); transitions reference existing modes; switches go
     up the order; every expression and condition parses.
+
+    Parameters
+    ----------
+    automaton : verify.model.automaton.Automaton
+        The automaton to check.
+    name : str, keyword-only
+        Its name in error messages (a file name).
 
     Examples
     --------
@@ -330,6 +342,11 @@ def schema_json() -> str:
 
 def write_schema(path) -> Path:
     """Write :func:`schema_json` to ``path``; returns the path.
+
+    Parameters
+    ----------
+    path : str or path-like
+        File to write the JSON Schema to (atomically).
 
     Examples
     --------

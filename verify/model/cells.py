@@ -28,6 +28,13 @@ def with_profile(cell: Cell, profile: dict | None) -> Cell:
 
     The parent process calibrates each profile once (:meth:`EnvelopeSpeed.build`); workers
     get its fields and rebuild the same object without calibrating again.  ``None``: unchanged.
+
+    Parameters
+    ----------
+    cell : potnav.cell.Cell
+        The cell (without a profile).
+    profile : dict or None
+        The profile's fields but ``cell`` (:func:`profile_fields`); ``None`` leaves ``cell`` unchanged.
     """
     if profile is None:
         return cell
@@ -37,7 +44,13 @@ def with_profile(cell: Cell, profile: dict | None) -> Cell:
 
 
 def profile_fields(profile) -> dict:  # noqa: D103 (one line says it)
-    """Return the fields of a built profile but its cell (picklable plain values and arrays)."""
+    """Return the fields of a built profile but its cell (picklable plain values and arrays).
+
+    Parameters
+    ----------
+    profile : potnav.envelope.EnvelopeSpeed
+        A built (calibrated) speed profile.
+    """
     return {f.name: getattr(profile, f.name) for f in dataclasses.fields(profile) if f.name != "cell"}
 
 

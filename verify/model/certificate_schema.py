@@ -391,6 +391,13 @@ CERTIFICATE_SCHEMA = {
 def validate_certificate(doc, *, name: str = "certificate.json") -> None:
     """Raise :class:`~potnav.errors.FormatError` (one line) unless ``doc`` follows the schema.
 
+    Parameters
+    ----------
+    doc : dict
+        A certificate document (parsed ``certificate.json``).
+    name : str, keyword-only
+        Its name in error messages.
+
     Examples
     --------
     >>> validate_certificate({"format": "potnav-certificate"})
@@ -402,5 +409,11 @@ def validate_certificate(doc, *, name: str = "certificate.json") -> None:
 
 
 def write_certificate_schema(path):
-    """Write the schema as JSON (sorted keys) to ``path``."""
+    """Write the schema as JSON (sorted keys) to ``path``.
+
+    Parameters
+    ----------
+    path : str or path-like
+        File to write the JSON Schema to (atomically).
+    """
     return atomic_write_text(path, json.dumps(CERTIFICATE_SCHEMA, indent=1, sort_keys=True) + "\n")

@@ -77,6 +77,11 @@ _POW = PRECEDENCE["Pow"]
 def spaceex_number(v) -> str:
     """Return a float as exact SpaceEx text (``repr``; negative numbers in parentheses).
 
+    Parameters
+    ----------
+    v : float
+        A finite float.
+
     Examples
     --------
     >>> spaceex_number(0.1), spaceex_number(-2.0)
@@ -198,6 +203,13 @@ class CellForms:
 def piece_condition(cell, piece: str) -> str:
     """Return the closed piece of a cell as a condition in ``x, y``.
 
+    Parameters
+    ----------
+    cell : potnav.cell.Cell
+        The cell (its centre and blend radius).
+    piece : str
+        One of :data:`PIECES` (``"outer"`` or ``"centre"``).
+
     Examples
     --------
     >>> from potnav.cell import Cell
@@ -252,6 +264,15 @@ def closed_form_refusal(cell, kind: str, *, max_lines: int = MAX_FACE_LINES) -> 
 
     A cell with more than ``max_lines`` face lines is refused too (its expressions would be
     too large to write or to read).
+
+    Parameters
+    ----------
+    cell : potnav.cell.Cell
+        The cell.
+    kind : {"gradient", "unit", "speed"}
+        Field variant.
+    max_lines : int, keyword-only
+        Most face lines a cell may have.
 
     Examples
     --------

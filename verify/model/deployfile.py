@@ -59,6 +59,11 @@ def exact_wkt(geometry) -> str:
     move a free space off the cells that were built on it; here every
     coordinate is Python's shortest round-trip ``repr``.
 
+    Parameters
+    ----------
+    geometry : shapely geometry
+        The geometry (e.g. the free space).
+
     Examples
     --------
     >>> p = shapely.Polygon([(0.1 + 0.2, 0), (1, 0), (1, 1e-20)])
@@ -135,7 +140,25 @@ class DeploymentSpec:
 
     @classmethod
     def from_parts(cls, cells, *, successor, outlet, goal, goal_cell, free_space=None, parameters=None):
-        """Build from Python data, validating as :meth:`from_json` does."""
+        """Build from Python data, validating as :meth:`from_json` does.
+
+        Parameters
+        ----------
+        cells : sequence of array_like, shape (n_i, 2)
+            The cells' vertices, counter-clockwise.
+        successor : sequence of int or None, keyword-only
+            Each cell's target (``None`` for the goal cell).
+        outlet : sequence of int or None, keyword-only
+            Each cell's outlet face (``None`` for the goal cell).
+        goal : array_like, shape (2,), keyword-only
+            The goal point, map units.
+        goal_cell : int, keyword-only
+            Index of the goal's cell.
+        free_space : shapely Polygon or MultiPolygon, optional, keyword-only
+            Default: the union of the cells.
+        parameters : dict, optional, keyword-only
+            Deployment parameters (``V_b``, ``eps_frac``, ``goal_a``, ``goal_radius``).
+        """
         doc = {
             "format": FORMAT,
             "version": VERSION,
@@ -151,7 +174,13 @@ class DeploymentSpec:
 
     @classmethod
     def from_deployment(cls, dep) -> DeploymentSpec:
-        """Return the plain-data form of a :class:`potnav.deployment.Deployment`."""
+        """Return the plain-data form of a :class:`potnav.deployment.Deployment`.
+
+        Parameters
+        ----------
+        dep : potnav.deployment.Deployment
+            A deployment (its cells, order, goal and parameters).
+        """
         params = {k: dep.parameters[k] for k in ("V_b", "eps_frac") if k in dep.parameters}
         params["goal_radius"] = dep.goal_radius
         params["goal_a"] = dep.cells[dep.goal_cell].goal_a
@@ -167,17 +196,37 @@ class DeploymentSpec:
 
     @classmethod
     def from_json(cls, text: str, *, source: str = "deployment file") -> DeploymentSpec:
-        """Parse and validate a deployment document (nesting depth checked first: :func:`potnav.textio.parse_json`)."""
+        """Parse and validate a deployment document (nesting depth checked first: :func:`potnav.textio.parse_json`).
+
+        Parameters
+        ----------
+        text : str
+            The JSON text.
+        source : str, keyword-only
+            Its name in error messages.
+        """
         return cls.from_dict(parse_json(text, source=source))
 
     @classmethod
     def load(cls, path) -> DeploymentSpec:
-        """Read a deployment file (:func:`potnav.textio.read_text`; an OSError passes through)."""
+        """Read a deployment file (:func:`potnav.textio.read_text`; an OSError passes through).
+
+        Parameters
+        ----------
+        path : str or path-like
+            A JSON file.
+        """
         return cls.from_json(read_text(path, what="deployment file"), source=str(path))
 
     @classmethod
     def from_dict(cls, doc: Any) -> DeploymentSpec:
-        """Validate a parsed document (types, shapes, ranges)."""
+        """Validate a parsed document (types, shapes, ranges).
+
+        Parameters
+        ----------
+        doc : Any
+            The parsed JSON document (validated).
+        """
         _check_header(doc)
         raw = doc["cells"]
         if not isinstance(raw, list) or not raw:
@@ -215,6 +264,11 @@ class DeploymentSpec:
         """Build the :class:`potnav.deployment.Deployment` with exactly this order.
 
         Call it only after :func:`verify.checks.order.run_order_checks` hold.
+
+        Parameters
+        ----------
+        tol : float, keyword-only
+            Geometric tolerance passed to :func:`potnav.deployment.deploy`.
         """
         from potnav.deployment import deploy
 
@@ -283,7 +337,13 @@ def _free_space(doc: dict, cells: list):
 
 
 def looks_like_deployment_file(path) -> bool:
-    """Return True when ``path`` is a JSON file whose ``format`` is a potnav deployment."""
+    """Return True when ``path`` is a JSON file whose ``format`` is a potnav deployment.
+
+    Parameters
+    ----------
+    path : str or path-like
+        A file that may be a deployment file or a free-space file.
+    """
     p = Path(path)
     if p.suffix.lower() != ".json":
         return False

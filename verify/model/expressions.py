@@ -230,6 +230,13 @@ def parse_condition(text: str, *, max_depth: int = MAX_EXPRESSION_DEPTH) -> tupl
     ``"true"`` gives the empty tuple; ``max_depth`` bounds each comparison as in
     :func:`parse_expression`.
 
+    Parameters
+    ----------
+    text : str
+        The condition.
+    max_depth : int, keyword-only
+        Deepest nesting allowed in each comparison.
+
     Examples
     --------
     >>> len(parse_condition("x >= 0 & y < 1.5"))
@@ -304,6 +311,17 @@ def evaluate_condition(text: str, state, *, functions: dict | None = None, tol: 
     Each comparison ``lhs REL rhs`` is tested as ``lhs - rhs REL 0`` relaxed by
     ``tol`` (``>=``: ``>= -tol``; ``==``: ``|.| <= tol``; ...).  NaN fails.
 
+    Parameters
+    ----------
+    text : str
+        A condition (comparisons joined by ``&``) in the grammar.
+    state : array_like, shape (..., 4)
+        States ``(x, y, vx, vy)``.
+    functions : dict or None, keyword-only
+        Cell functions by name (:func:`cell_functions`), needed only if used.
+    tol : float, keyword-only
+        Slack of every comparison.
+
     Examples
     --------
     >>> evaluate_condition("x >= 0 & vy < 1", [[1, 0, 0, 0], [-1, 0, 0, 0]]).tolist()
@@ -342,7 +360,13 @@ def relation_holds(d, rel: str, tol: float):
 
 
 def linear_of(node):
-    """(coeffs dict, const) if ``node`` is affine in the variables, else None."""
+    """(coeffs dict, const) if ``node`` is affine in the variables, else None.
+
+    Parameters
+    ----------
+    node : tuple
+        A parsed expression tree (:func:`parse_expression`).
+    """
     tag = node[0]
     if tag == "num":
         return {}, node[1]

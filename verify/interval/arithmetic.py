@@ -72,7 +72,13 @@ _TINY = 2.0**-1074  # smallest subnormal: covers underflow
 
 
 def round_down(x):
-    """Return a float strictly below ``x`` by at least one ulp (``nan`` at ``+inf``; see :func:`_fix`)."""
+    """Return a float strictly below ``x`` by at least one ulp (``nan`` at ``+inf``; see :func:`_fix`).
+
+    Parameters
+    ----------
+    x : array_like of float
+        Values, any shape (``+inf`` gives ``nan``, which interval bounds widen to the whole line).
+    """
     t = np.abs(x)
     t *= _EPS
     t += _TINY
@@ -80,7 +86,13 @@ def round_down(x):
 
 
 def round_up(x):
-    """Return a float strictly above ``x`` by at least one ulp."""
+    """Return a float strictly above ``x`` by at least one ulp.
+
+    Parameters
+    ----------
+    x : array_like of float
+        Values, any shape (``-inf`` gives ``nan``, which interval bounds widen to the whole line).
+    """
     t = np.abs(x)
     t *= _EPS
     t += _TINY
@@ -134,6 +146,11 @@ class Interval:
     def of(cls, lo, hi) -> Interval:
         """Interval from bounds (copied; ``lo <= hi`` checked).
 
+        Parameters
+        ----------
+        lo, hi : array_like
+            Lower and upper bounds, same shape.
+
         Raises
         ------
         InputError
@@ -147,7 +164,13 @@ class Interval:
 
     @classmethod
     def point(cls, x) -> Interval:
-        """Degenerate interval ``[x, x]`` (exact)."""
+        """Degenerate interval ``[x, x]`` (exact).
+
+        Parameters
+        ----------
+        x : array_like
+            The exact values (floats are exact: no rounding).
+        """
         x = np.array(x, dtype=float)
         return cls(x, x.copy())
 
@@ -171,12 +194,26 @@ class Interval:
         return self.hi - self.lo
 
     def contains(self, x, *, slack: float = 0.0) -> np.ndarray:
-        """Whether ``lo - slack <= x <= hi + slack`` elementwise."""
+        """Whether ``lo - slack <= x <= hi + slack`` elementwise.
+
+        Parameters
+        ----------
+        x : array_like
+            Values (broadcast against the bounds).
+        slack : float, keyword-only
+            Absolute widening of both ends.
+        """
         x = np.asarray(x, dtype=float)
         return (self.lo - slack <= x) & (x <= self.hi + slack)
 
     def take(self, index) -> Interval:
-        """Sub-array of boxes, ``Interval(lo[index], hi[index])``."""
+        """Sub-array of boxes, ``Interval(lo[index], hi[index])``.
+
+        Parameters
+        ----------
+        index : int, slice or array_like
+            NumPy index of the boxes to keep.
+        """
         return Interval(self.lo[index], self.hi[index])
 
     # ---------------------------------------------------------- arithmetic
@@ -273,7 +310,13 @@ class Interval:
         return Interval(np.maximum(round_down(np.sqrt(lo)), 0.0), round_up(np.sqrt(hi)))
 
     def intersect(self, other) -> Interval:
-        """Intersection; callers guarantee it is non-empty where it is used."""
+        """Intersection; callers guarantee it is non-empty where it is used.
+
+        Parameters
+        ----------
+        other : Interval
+            The other enclosure (same shape).
+        """
         o = self._coerce(other)
         lo = np.maximum(self.lo, o.lo)
         hi = np.minimum(self.hi, o.hi)
@@ -315,7 +358,15 @@ class GradInterval:
 
     @classmethod
     def variable(cls, box: Interval, axis: int) -> GradInterval:
-        """Coordinate ``axis`` (0 or 1) over ``box``: derivative 1 along it, 0 along the other."""
+        """Coordinate ``axis`` (0 or 1) over ``box``: derivative 1 along it, 0 along the other.
+
+        Parameters
+        ----------
+        box : Interval, shape (k,)
+            The coordinate's range on each box.
+        axis : int
+            0 for ``x``, 1 for ``y``.
+        """
         one = _const_like(box, 1.0)
         zero = _const_like(box, 0.0)
         return cls(box, (one, zero) if axis == 0 else (zero, one))
@@ -390,12 +441,26 @@ class GradInterval:
         return GradInterval(t, (self.d[0] * h, self.d[1] * h))
 
     def intersect(self, other):
-        """Restrict the value (the derivative enclosure stays valid on any sub-domain)."""
+        """Restrict the value (the derivative enclosure stays valid on any sub-domain).
+
+        Parameters
+        ----------
+        other : Interval
+            Enclosure of the value to intersect with (same shape).
+        """
         return GradInterval(self.v.intersect(other), self.d)
 
 
 def select_branches(inner, outer, vi, vo):
-    """Hull of two branch enclosures where both branches occur, else the one that does."""
+    """Hull of two branch enclosures where both branches occur, else the one that does.
+
+    Parameters
+    ----------
+    inner, outer : numpy.ndarray of bool, shape (k,)
+        Where each branch occurs on the box.
+    vi, vo : Interval or GradInterval, shape (k,)
+        The inner and outer branch's enclosures.
+    """
 
     def pick(a: Interval, b: Interval) -> Interval:
         lo = np.where(inner & outer, np.minimum(a.lo, b.lo), np.where(inner, a.lo, b.lo))

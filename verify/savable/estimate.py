@@ -150,14 +150,30 @@ class SOSEstimate:
         return self.status == "certified"
 
     def value(self, q, qdot) -> np.ndarray:
-        """:math:`p` at states ``(q, qdot)`` ``(..., 2)`` each; ``(...,)`` (``nan`` without a solution)."""
+        """:math:`p` at states ``(q, qdot)`` ``(..., 2)`` each; ``(...,)`` (``nan`` without a solution).
+
+        Parameters
+        ----------
+        q : array_like, shape (..., 2)
+            Positions, map units.
+        qdot : array_like, shape (..., 2)
+            Velocities, map units/s.
+        """
         z = _normalise(q, qdot, (self.center, self.scale, self.V_max))
         if self.coefficients is None:
             return np.full(z.shape[:-1], np.nan)
         return monomial_values(self.exponents, z) @ self.coefficients
 
     def contains(self, q, qdot) -> np.ndarray:
-        r"""Membership in :math:`\{p \ge \mathrm{level}\}`, ``(...,)`` bool (``False`` if uncertified)."""
+        r"""Membership in :math:`\{p \ge \mathrm{level}\}`, ``(...,)`` bool (``False`` if uncertified).
+
+        Parameters
+        ----------
+        q : array_like, shape (..., 2)
+            Positions, map units.
+        qdot : array_like, shape (..., 2)
+            Velocities, map units/s.
+        """
         val = self.value(q, qdot)
         return (val >= max(self.level, 0.0)) & self.certified
 
@@ -305,6 +321,24 @@ def validate_estimate(est: SOSEstimate, cell, *, U_max: float, n: int, rng: np.r
 
     ``labeller(cell, q, qdot, U_max=...)`` returns savable labels (e.g.
     :func:`label_by_simulation` for other Save policies).
+
+    Parameters
+    ----------
+    est : SOSEstimate
+        The estimate to validate.
+    cell : potnav.cell.Cell
+        Its cell.
+    U_max : float, keyword-only
+        Acceleration limit, map units/s^2.
+    n : int, keyword-only
+        Number of fresh samples.
+    rng : numpy.random.Generator, keyword-only
+        Source of the samples.
+    confidence : float, keyword-only
+        Confidence level of the Clopper-Pearson bound, in (0, 1).
+    labeller : callable, optional, keyword-only
+        ``labeller(cell, q, qdot, U_max=...)`` -> bool labels; default
+        :func:`verify.savable.labels.label_closed_form`.
     """
     labeller = label_closed_form if labeller is None else labeller
     q, v = sample_states(cell, n, V_max=est.V_max, rng=rng)
@@ -375,7 +409,13 @@ class SavableReport:
     attempts: tuple = ()
 
     def check(self, *, cell_index: int = 0) -> CheckResult:
-        """Return the result as a :class:`verify.result.CheckResult` (``savable.sos``)."""
+        """Return the result as a :class:`verify.result.CheckResult` (``savable.sos``).
+
+        Parameters
+        ----------
+        cell_index : int, keyword-only
+            Index of the cell, recorded in the result.
+        """
         est, val = self.estimate, self.validation
         ev = {"degree": est.degree, "solver": est.solver, "solver_status": est.solver_status,
               "min_eigs": est.min_eigs, "residuals": est.residuals, "eig_tol": est.eig_tol,
@@ -548,6 +588,17 @@ def goal_safe_error(cell, q, *, K: float, delta: float) -> np.ndarray:
     :math:`\|e\|/K - \min(\delta, \min_i d_i(q))` below ``0`` is safe).  The strip width
     :math:`\delta` is a property of the field that the caller supplies (it is estimated by
     sampling in the tests).
+
+    Parameters
+    ----------
+    cell : potnav.cell.Cell
+        The goal cell.
+    q : array_like, shape (..., 2)
+        Positions, map units.
+    K : float, keyword-only
+        Gain of the goal law, 1/s.
+    delta : float, keyword-only
+        Width, map units, of the face strips on which the field points inward (the caller's).
 
     Examples
     --------

@@ -20,6 +20,15 @@ __all__ = ['clopper_pearson_upper', 'label_by_simulation', 'label_closed_form', 
 def clopper_pearson_upper(k: int, n: int, *, confidence: float = 0.99) -> float:
     r"""One-sided Clopper-Pearson upper bound on a rate from ``k`` events in ``n`` trials.
 
+    Parameters
+    ----------
+    k : int
+        Number of events.
+    n : int
+        Number of trials, ``n >= 1``.
+    confidence : float, keyword-only
+        One-sided confidence level, in (0, 1).
+
     Examples
     --------
     >>> round(clopper_pearson_upper(0, 1000, confidence=0.99), 5)   # about -ln(0.01)/n
@@ -39,6 +48,17 @@ def sample_states(cell, n: int, *, V_max: float, rng: np.random.Generator) -> tu
 
     Positions: a triangle fan on the (convex) cell, triangles chosen by area, then uniform
     barycentric coordinates.  Velocities: uniform in the disk.
+
+    Parameters
+    ----------
+    cell : potnav.cell.Cell
+        The (convex) cell.
+    n : int
+        Number of states.
+    V_max : float, keyword-only
+        Radius of the speed disk, map units/s.
+    rng : numpy.random.Generator, keyword-only
+        Source of the samples.
 
     Returns
     -------
@@ -68,6 +88,17 @@ def sample_states(cell, n: int, *, V_max: float, rng: np.random.Generator) -> tu
 def label_closed_form(cell, q, qdot, *, U_max: float) -> np.ndarray:
     """Exact braking labels (savable, outlet allowed), ``(...,)`` bool.
 
+    Parameters
+    ----------
+    cell : potnav.cell.Cell
+        The cell.
+    q : array_like, shape (..., 2)
+        Positions, map units.
+    qdot : array_like, shape (..., 2)
+        Velocities, map units/s.
+    U_max : float, keyword-only
+        Acceleration limit, map units/s^2.
+
     Examples
     --------
     >>> from potnav.cell import Cell
@@ -83,6 +114,11 @@ def sim_deployment(cell):
 
     Returns the deployment, the index of ``cell`` in it, and whether leaving into the
     triangle is allowed (the outlet).
+
+    Parameters
+    ----------
+    cell : potnav.cell.Cell
+        The cell to simulate in.
     """
     from potnav.deployment import deploy
     from potnav.geometry import FreeSpace
@@ -115,7 +151,15 @@ class OnCell:
         return self.policy.order
 
     def rhs(self, cell, y):
-        """Right-hand side ``(m, 4)`` of the policy at states ``y`` ``(m, 4)``, ``twin`` read as ``cell``."""
+        """Right-hand side ``(m, 4)`` of the policy at states ``y`` ``(m, 4)``, ``twin`` read as ``cell``.
+
+        Parameters
+        ----------
+        cell : potnav.cell.Cell
+            The cell the simulator passes; ``twin`` is replaced by the caller's ``cell``.
+        y : numpy.ndarray, shape (m, 4)
+            States ``(q, qdot)``.
+        """
         return self.policy.rhs(self.cell if cell is self.twin else cell, y)
 
 

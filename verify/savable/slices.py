@@ -38,6 +38,11 @@ def slice_headings(cell) -> tuple[float, float]:
     The reference face is the outlet (face 0 in the goal cell); the first heading is its
     outward normal (toward the outlet), the second the opposite one (toward the inlets).
 
+    Parameters
+    ----------
+    cell : potnav.cell.Cell
+        The cell (its reference face: the outlet, face 0 in the goal cell).
+
     Examples
     --------
     >>> from potnav.cell import Cell

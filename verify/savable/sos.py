@@ -72,6 +72,13 @@ SOLVERS = ("CLARABEL", "SCS")
 def monomials(nvars: int, degree: int) -> np.ndarray:
     """Exponents of every monomial of total degree ``<= degree``, graded order, ``(M, nvars)``.
 
+    Parameters
+    ----------
+    nvars : int
+        Number of variables ``n``.
+    degree : int
+        Largest total degree.
+
     Examples
     --------
     >>> monomials(2, 2).tolist()
@@ -104,6 +111,13 @@ def _index(E) -> dict:
 def monomial_values(E, x) -> np.ndarray:
     r"""Values of the monomials ``E`` ``(M, n)`` at points ``x`` ``(..., n)``: ``(..., M)``.
 
+    Parameters
+    ----------
+    E : numpy.ndarray of int, shape (M, n)
+        Monomial exponents (:func:`monomials`).
+    x : array_like, shape (..., n)
+        Points.
+
     Examples
     --------
     >>> monomial_values(monomials(2, 1), [[2.0, 3.0]]).tolist()
@@ -121,6 +135,13 @@ def monomial_values(E, x) -> np.ndarray:
 
 def poly_vector(terms: dict, E) -> np.ndarray:
     """Coefficient vector over ``E`` of a polynomial given as ``{exponent tuple: coefficient}``.
+
+    Parameters
+    ----------
+    terms : dict
+        The polynomial, ``{exponent tuple: coefficient}``.
+    E : numpy.ndarray of int, shape (M, n)
+        Monomial exponents (:func:`monomials`).
 
     Raises
     ------
@@ -145,6 +166,11 @@ def poly_vector(terms: dict, E) -> np.ndarray:
 def poly_product(a: dict, b: dict) -> dict:
     """Product of two polynomials given as ``{exponent tuple: coefficient}``.
 
+    Parameters
+    ----------
+    a, b : dict
+        The factors, ``{exponent tuple: coefficient}``.
+
     Examples
     --------
     >>> poly_product({(1,): 1.0, (0,): 1.0}, {(1,): 1.0, (0,): -1.0})
@@ -163,6 +189,13 @@ def gram_map(basis, E) -> sp.csr_matrix:
 
     ``vec`` may be either order because ``Q`` is symmetric and ``A`` treats ``(a, b)`` and
     ``(b, a)`` alike.  Every product :math:`z_a z_b` must be in ``E``.
+
+    Parameters
+    ----------
+    basis : numpy.ndarray of int, shape (N, n)
+        Exponents of the Gram basis ``z``.
+    E : numpy.ndarray of int, shape (M, n)
+        Monomial exponents (:func:`monomials`).
 
     Examples
     --------
@@ -304,6 +337,19 @@ def sos_feasible(terms: dict, *, nvars: int, solver: str = "CLARABEL", eig_tol: 
     Solves the Gram feasibility problem on the full basis of degree ``<= deg/2`` (odd
     degree: infeasible without solving) and rechecks the answer.
 
+    Parameters
+    ----------
+    terms : dict
+        The polynomial, ``{exponent tuple: coefficient}``.
+    nvars : int, keyword-only
+        Number of variables.
+    solver : str, keyword-only
+        CVXPY solver name.
+    eig_tol : float, keyword-only
+        Smallest eigenvalue of the Gram matrix accepted, ``>= -eig_tol``.
+    res_tol : float, keyword-only
+        Largest coefficient residual accepted.
+
     Examples
     --------
     >>> sos_feasible({(4, 0): 1.0, (2, 2): 2.0, (0, 4): 1.0}, nvars=2).status  # (x^2+y^2)^2
@@ -370,6 +416,29 @@ def lyapunov_level(V: dict, Vdot: dict, *, nvars: int, multiplier_degree: int = 
     so that :math:`\dot V \le -\varepsilon\|x\|^2 < 0` wherever :math:`0 < V \le \gamma`.  The
     level is found by bisection on :math:`\gamma \in [0, \gamma_{\max}]`; only rechecked
     optimal solutions count.
+
+    Parameters
+    ----------
+    V : dict
+        ``{exponent tuple: coefficient}`` of the Lyapunov candidate.
+    Vdot : dict
+        ``{exponent tuple: coefficient}`` of its derivative along the flow.
+    nvars : int, keyword-only
+        Number of variables.
+    multiplier_degree : int, keyword-only
+        Degree of the SOS multiplier ``s``.
+    eps : float, keyword-only
+        Margin: :math:`\dot V \le -\varepsilon\|x\|^2` is certified.
+    gamma_max : float, keyword-only
+        Upper end of the bisection on :math:`\gamma`.
+    gamma_tol : float, keyword-only
+        Bisection stops when the bracket is narrower.
+    solver : str, keyword-only
+        CVXPY solver name.
+    eig_tol : float, keyword-only
+        Smallest eigenvalue of the Gram matrix accepted, ``>= -eig_tol``.
+    res_tol : float, keyword-only
+        Largest coefficient residual accepted.
 
     Examples
     --------

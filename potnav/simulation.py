@@ -402,6 +402,13 @@ def face_margin(deployment, faces, q, cc, *, etol: float) -> np.ndarray:
 class Recorder:
     """Collects per-step rows of many trajectories and splits them per trajectory.
 
+    Parameters
+    ----------
+    M : int
+        Number of trajectories (indices ``0 .. M-1``).
+    n_columns : int
+        Number of columns of every row (e.g. time and state).
+
     Examples
     --------
     >>> r = Recorder(2, 1)
@@ -412,15 +419,6 @@ class Recorder:
     """
 
     def __init__(self, M: int, n_columns: int) -> None:
-        """Set up an empty recorder.
-
-        Parameters
-        ----------
-        M : int
-            Number of trajectories (indices ``0 .. M-1``).
-        n_columns : int
-            Number of columns of every row (e.g. time and state).
-        """
         self.M = M
         self.rows: list[np.ndarray] = [np.zeros(0, dtype=np.int64)]
         self.cols: list[tuple] = []

@@ -58,7 +58,17 @@ def _best(fn, repeat: int = 3) -> float:
 
 
 def bench_field(n: int = 1_000_000, n_loop: int = 2000, *, seed: int = 0) -> dict:
-    """Vectorized ``field_and_jacobian`` at ``n`` points vs a per-point loop."""
+    """Vectorized ``field_and_jacobian`` at ``n`` points vs a per-point loop.
+
+    Parameters
+    ----------
+    n : int
+        Points of the vectorized call.
+    n_loop : int
+        Points of the per-point loop (the baseline).
+    seed : int, keyword-only
+        Seed of the points.
+    """
     dep = deploy(maze().free_space, maze().goal)
     i = max(range(len(dep.cells)), key=lambda k: (len(dep.cells[k].vertices), -k) if k != dep.goal_cell else (-1, 0))
     cell = dep.cells[i]
@@ -83,6 +93,21 @@ def solve_ivp_trajectory(dep, q0, *, kind: str, rtol: float, atol: float, t_max:
     """One kinematic trajectory with ``solve_ivp`` and terminal face/goal events.
 
     Returns the status and the end time (the reference for the batched run).
+
+    Parameters
+    ----------
+    dep : potnav.deployment.Deployment
+        The deployment.
+    q0 : array_like, shape (2,)
+        Start position, map units.
+    kind : {"gradient", "unit", "speed"}, keyword-only
+        Field variant.
+    rtol, atol : float, keyword-only
+        Error tolerances of ``solve_ivp`` (RK45).
+    t_max : float, keyword-only
+        Time limit, seconds.
+    max_switches : int, keyword-only
+        Most cell switches before giving up.
     """
     q = np.asarray(q0, dtype=float)
     c = int(dep.locate(q))
@@ -124,7 +149,19 @@ def solve_ivp_trajectory(dep, q0, *, kind: str, rtol: float, atol: float, t_max:
 
 def bench_simulation(M: int = 10_000, n_ref: int = 20, *, rtol: float = 1e-6, atol: float = 1e-9,
                      seed: int = 0) -> dict:
-    """Batched kinematic simulation of ``M`` trajectories vs per-trajectory ``solve_ivp``."""
+    """Batched kinematic simulation of ``M`` trajectories vs per-trajectory ``solve_ivp``.
+
+    Parameters
+    ----------
+    M : int
+        Trajectories of the batched run.
+    n_ref : int
+        Trajectories run one by one with ``solve_ivp`` (the baseline).
+    rtol, atol : float, keyword-only
+        Error tolerances of both integrators.
+    seed : int, keyword-only
+        Seed of the starts.
+    """
     ex = maze()
     dep = deploy(ex.free_space, ex.goal)
     rng = np.random.default_rng(seed)
@@ -158,7 +195,17 @@ def bench_simulation(M: int = 10_000, n_ref: int = 20, *, rtol: float = 1e-6, at
 
 
 def holey_free_space(n_vertices: int = 10_000, *, n_holes: int = 48, seed: int = 0) -> FreeSpace:
-    """Return a wiggly star-shaped outer boundary with a grid of polygonal holes, ``n_vertices`` in all."""
+    """Return a wiggly star-shaped outer boundary with a grid of polygonal holes, ``n_vertices`` in all.
+
+    Parameters
+    ----------
+    n_vertices : int
+        Vertices in all (outer boundary and holes).
+    n_holes : int, keyword-only
+        Number of holes, 12 vertices each.
+    seed : int, keyword-only
+        Seed of the boundary's wiggle.
+    """
     rng = np.random.default_rng(seed)
     per_hole = 12
     n_outer = n_vertices - n_holes * per_hole
@@ -177,7 +224,13 @@ def holey_free_space(n_vertices: int = 10_000, *, n_holes: int = 48, seed: int =
 
 
 def bench_decomposition(n_vertices: int = 10_000) -> dict:
-    """CDT + Hertel-Mehlhorn on ``n_vertices`` vertices with holes vs the bare CDT."""
+    """CDT + Hertel-Mehlhorn on ``n_vertices`` vertices with holes vs the bare CDT.
+
+    Parameters
+    ----------
+    n_vertices : int
+        Vertices of the free space (:func:`holey_free_space`).
+    """
     fs = holey_free_space(n_vertices)
     t_hm = _best(lambda: decompose(fs.geometry, method="hm"), repeat=2)
     t_cdt = _best(lambda: shapely.constrained_delaunay_triangles(fs.geometry), repeat=2)
@@ -191,6 +244,13 @@ def bench_decomposition(n_vertices: int = 10_000) -> dict:
 
 def growth_exponent(sizes, seconds) -> float:
     """Least-squares slope of ``log(seconds)`` against ``log(sizes)``.
+
+    Parameters
+    ----------
+    sizes : sequence of float
+        Problem sizes.
+    seconds : sequence of float
+        CPU seconds per size.
 
     Examples
     --------
@@ -219,7 +279,13 @@ def _cpu(fn) -> float:
 
 
 def bench_growth(sizes=(1_000, 10_000, 100_000, 200_000)) -> dict:
-    """CPU seconds of decomposition + deployment checks per size, and the fitted growth exponent."""
+    """CPU seconds of decomposition + deployment checks per size, and the fitted growth exponent.
+
+    Parameters
+    ----------
+    sizes : sequence of int
+        Vertex counts of the free spaces timed.
+    """
     rows = []
     for n in sizes:
         fs = holey_free_space(n)

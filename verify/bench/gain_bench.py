@@ -86,6 +86,13 @@ def bench_cells(cells, *, delta_frac: float = 0.1, theta_lo: float = 0.1, theta_
 def summarize(rows, *, rtol: float = 0.05) -> dict:
     """Per-cell seconds (median, p90, max, total; wall and CPU) and the fraction of cells whose gap reached ``rtol``.
 
+    Parameters
+    ----------
+    rows : sequence of dict
+        Rows of :func:`bench_cells` (``seconds``, ``cpu_seconds``, ``gap``, ``status``).
+    rtol : float, keyword-only
+        Target relative gap.
+
     Examples
     --------
     >>> s = summarize([{"seconds": 1.0, "cpu_seconds": 0.9, "gap": 0.01, "status": "proven"},
@@ -177,6 +184,11 @@ def main(argv=None) -> None:  # pragma: no cover - manual benchmark
     """Print the maze and arena benchmark summaries for kinds unit and gradient.
 
     ``python -m verify.bench.gain_bench [ARENA_CELLS]`` (default 24: a fixed random subset).
+
+    Parameters
+    ----------
+    argv : sequence of str, optional
+        Command-line arguments (default ``sys.argv[1:]``): ``[ARENA_CELLS]``.
     """
     import sys
 

@@ -70,7 +70,17 @@ def row_run_union(free: np.ndarray):
 
 
 def bench_trace(n: int = 4000, n_base: int = 1000, *, seed: int = 0) -> dict:
-    """Trace an ``n x n`` SLAM-style grid; baseline: the row-run union on an ``n_base`` crop."""
+    """Trace an ``n x n`` SLAM-style grid; baseline: the row-run union on an ``n_base`` crop.
+
+    Parameters
+    ----------
+    n : int
+        Grid size, pixels per side.
+    n_base : int
+        Side of the crop the baseline runs on.
+    seed : int, keyword-only
+        Seed of the map.
+    """
     free = slam_image(n, seed=seed) == FREE_VALUE
     t0 = time.process_time()
     g = trace_free(free)
@@ -95,7 +105,21 @@ def bench_trace(n: int = 4000, n_base: int = 1000, *, seed: int = 0) -> dict:
 
 def bench_slam_certify(n: int = 400, *, robot_radius: float = 0.2, simplify: float | None = None,
                        seed: int = 0, jobs: int | None = 2) -> dict:
-    """Read, trace, erode, deploy and certify (plain checks) an ``n x n`` SLAM-style map."""
+    """Read, trace, erode, deploy and certify (plain checks) an ``n x n`` SLAM-style map.
+
+    Parameters
+    ----------
+    n : int
+        Map size, pixels per side (20 map units across).
+    robot_radius : float, keyword-only
+        Disk robot radius, map units.
+    simplify : float or None, keyword-only
+        Simplification tolerance, map units (``None``: none).
+    seed : int, keyword-only
+        Seed of the map.
+    jobs : int or None, keyword-only
+        Worker processes of :func:`verify.certify.certify`.
+    """
     from verify.certify import certify
 
     img = slam_image(n, seed=seed)
@@ -117,7 +141,13 @@ def bench_slam_certify(n: int = 400, *, robot_radius: float = 0.2, simplify: flo
 
 
 def map_rows(*, quick: bool = False) -> list[dict]:
-    """Return the rows of both benchmarks (``quick``: 1000 x 1000 tracing, a 200 x 200 map), for ``potnav bench``."""
+    """Return the rows of both benchmarks (``quick``: 1000 x 1000 tracing, a 200 x 200 map), for ``potnav bench``.
+
+    Parameters
+    ----------
+    quick : bool, keyword-only
+        Smaller sizes (for ``potnav bench --quick``).
+    """
     if quick:
         return [bench_trace(1000, 400), bench_slam_certify(200)]
     return [bench_trace(), bench_slam_certify(), bench_slam_certify(simplify=0.1)]

@@ -103,6 +103,17 @@ def bench_savable(deployment, *, U_max: float, V_max: float, degrees=(4, 6), n_l
 def format_bench(out: dict, *, U_max: float, V_max: float, n_train: int) -> str:
     """Return the benchmark as a Markdown section (rates, then per degree the SOS time per cell and outcomes).
 
+    Parameters
+    ----------
+    out : dict
+        The result of :func:`bench_savable`.
+    U_max : float, keyword-only
+        Acceleration limit used, map units/s^2.
+    V_max : float, keyword-only
+        Speed limit used, map units/s.
+    n_train : int, keyword-only
+        Training samples per cell used.
+
     Examples
     --------
     >>> out = {"closed_form_per_s": 2e6, "simulation_per_s": 150.0, "sos": [

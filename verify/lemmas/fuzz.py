@@ -66,6 +66,11 @@ _unit = st.floats(0.0, 1.0, allow_nan=False, allow_infinity=False)
 def cell_length(vertices) -> float:
     """Square root of the polygon's area (shoelace), a length scale ``L``.
 
+    Parameters
+    ----------
+    vertices : array_like, shape (n, 2)
+        The polygon's vertices.
+
     Examples
     --------
     >>> cell_length([[0, 0], [2, 0], [2, 2], [0, 2]])
@@ -169,15 +174,16 @@ def _turn(pts: np.ndarray, i: int) -> float:
 
 
 @st.composite
-def outlet_cells(draw, *, pool=None, **cell_options) -> tuple[np.ndarray, int]:
+def outlet_cells(draw, *, pool=None, polygons=None) -> tuple[np.ndarray, int]:
     """``(vertices, outlet)``: a random cell (or one of ``pool``) and an outlet face.
 
     Parameters
     ----------
     pool : sequence of (ndarray (n, 2), int), optional
         Cells with their outlets (e.g. :func:`cells_from_map`); drawn from instead.
-    **cell_options
-        Passed to :func:`cells`.
+    polygons : SearchStrategy of ndarray (n, 2), optional
+        Strategy of the cell's vertices (CCW, convex) when there is no ``pool``; default
+        :func:`cells` with its defaults (``cells(max_vertices=6)`` etc. for others).
 
     Examples
     --------
@@ -189,7 +195,7 @@ def outlet_cells(draw, *, pool=None, **cell_options) -> tuple[np.ndarray, int]:
     """
     if pool:
         return draw(st.sampled_from(list(pool)))
-    v = draw(cells(**cell_options))
+    v = draw(cells() if polygons is None else polygons)
     return v, draw(st.integers(0, len(v) - 1))
 
 
@@ -328,6 +334,13 @@ def velocity_params(*, max_angle: float = math.pi / 2, speed_exponents=(-2.0, 1.
     :math:`\dot q^T X > 0`, the hypothesis of Lemmas 3.3 and 3.4; ``psi = 0``, ``s = 1``
     is the integral curve itself.
 
+    Parameters
+    ----------
+    max_angle : float, keyword-only
+        Bound of ``|psi|``, radians.
+    speed_exponents : (float, float), keyword-only
+        Range of ``e`` in the speed ratio ``s = 10**e``.
+
     Examples
     --------
     >>> from hypothesis import find, settings
@@ -348,6 +361,13 @@ def grazing_velocity_params(*, max_angle: float = math.pi / 2, speed_exponents=(
     Velocities almost orthogonal to ``X`` that still satisfy :math:`\dot q^T X > 0`
     (``max_angle = pi/2``); ``u = 0`` (the shrink target) is the farthest from ``max_angle``.
 
+    Parameters
+    ----------
+    max_angle : float, keyword-only
+        Bound of ``|psi|``, radians.
+    speed_exponents : (float, float), keyword-only
+        Range of ``e`` in the speed ratio ``s = 10**e``.
+
     Examples
     --------
     >>> from hypothesis import find, settings
@@ -365,6 +385,11 @@ def grazing_velocity_params(*, max_angle: float = math.pi / 2, speed_exponents=(
 
 def gains(*, exponents=(-2.0, 2.0)) -> st.SearchStrategy[float]:
     """Dimensionless gains ``k = 10**e`` (the gain is ``K = k / T``).
+
+    Parameters
+    ----------
+    exponents : (float, float), keyword-only
+        Range of ``e`` in ``k = 10**e``.
 
     Examples
     --------

@@ -165,8 +165,8 @@ def test_progress_on_a_terminal_shows_counts_elapsed_time_and_eta():
         bar.update(4, 4)  # the end is always drawn
     lines = term.getvalue().split("\r")[1:]
     assert len(lines) == 2, lines
-    assert re.fullmatch(r"hybrid runs \[#{7} +\] 1/4 \(\d+ s, ETA \d+ s\)\x1b\[K", lines[0]), lines[0]
-    assert re.fullmatch(r"hybrid runs \[#{30}\] 4/4 \(\d+ s\)\x1b\[K\n", lines[1]), lines[1]
+    assert re.fullmatch(r"hybrid runs \[#{7} +\] 1/4 \([\d.]+ s, ETA [\d.]+ s\)\x1b\[K", lines[0]), lines[0]
+    assert re.fullmatch(r"hybrid runs \[#{30}\] 4/4 \([\d.]+ s\)\x1b\[K\n", lines[1]), lines[1]
 
 
 def test_phases_are_one_bar_after_another():

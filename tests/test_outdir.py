@@ -176,7 +176,7 @@ def _interrupt_when(argv, cwd, ready) -> tuple[int, list[str]]:
 
 
 @pytest.mark.parametrize("argv, ready", [
-    (["demo", "--out", "X"], lambda line: line.startswith("kinematic")),  # in the simulations
+    (["-v", "demo", "--out", "X"], lambda line: line.startswith("kinematic")),  # in the simulations
     (["certify", "--example", "--out", "X", "-v"], lambda line: line.startswith("figures and reports: 0/1")),
 ], ids=["demo", "certify"])
 def test_sigint_is_one_line_exit_130_and_leaves_the_old_run(tmp_path, argv, ready):

@@ -541,7 +541,7 @@ def _document(path: Path, spec, kind: str, map_source, checks, part, components,
         "format": CERTIFICATE_FORMAT,
         "version": 1,
         "inputs": {"path": path.name, "sha256": _sha256(path), "kind": kind,
-                   "goal": plain(spec.goal), "K": float(K), "field_kind": field_kind,
+                   "goal": plain(spec.goal), **_attractor(spec, part), "K": float(K), "field_kind": field_kind,
                    **({"map": plain(map_source)} if map_source else {})},
         "parameters": dict(sorted(spec.parameters.items())),
         "cells": [
@@ -556,6 +556,13 @@ def _document(path: Path, spec, kind: str, map_source, checks, part, components,
         "checks": [r.to_dict() for r in checks],
         "summary": _summary(checks, far),
     }
+
+
+def _attractor(spec, part) -> dict:
+    """Return ``{"attractor": point}`` where deploy moved the goal inside its cell (on a face, or too near one), else ``{}``."""
+    if part is None or np.array_equal(np.asarray(part.dep.attractor), np.asarray(spec.goal)):
+        return {}
+    return {"attractor": plain(part.dep.attractor)}
 
 
 def _automaton_part(automaton, refusal) -> dict:

@@ -33,7 +33,8 @@ def gain_cells(doc: dict) -> list[dict]:
 def _cell_of(doc: dict, entry: dict):
     from verify.model.cells import build_cell
 
-    return build_cell(entry["vertices"], entry["outlet"], doc["inputs"]["goal"], doc["parameters"])
+    return build_cell(entry["vertices"], entry["outlet"], doc["inputs"].get("attractor", doc["inputs"]["goal"]),
+                      doc["parameters"])
 
 
 def _domain_options(entry: dict) -> dict:

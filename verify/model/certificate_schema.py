@@ -304,6 +304,9 @@ CERTIFICATE_SCHEMA = {
                 "sha256": {"type": "string", "pattern": "^[0-9a-f]{64}$"},
                 "kind": {"type": "string"},
                 "goal": {"$ref": "#/$defs/point"},
+                "attractor": {"$ref": "#/$defs/point",
+                              "description": "the goal cell's attractor, where deploy moved the goal (on or too near "
+                                             "a face of its cell) strictly inside; the goal cell is built with it"},
                 "K": {"type": "number", "description": "the deployment's gain K of the dynamic policy"},
                 "field_kind": {"type": "string", "description": "the field the per-cell checks are for"},
                 "map": {"type": "object"},

@@ -322,3 +322,21 @@ def test_certify_phases_are_announced_in_order(maze_wkt):
     names = [n for n, _ in seen]
     assert names == ["load", "decompose", "build cells", "order checks", "automaton", "cells", "certificate"]
     assert dict(seen)["cells"] == dict(seen)["build cells"] > 1
+
+
+def test_goal_on_a_face_records_the_attractor_that_builds_the_goal_cell(tmp_path):
+    """A goal on the face between the L-room's two cells: deploy moves it inside its cell; the certificate
+    records where (``inputs.attractor``), and the goal cell rebuilt from the record (as kbounds does) builds."""
+    from verify.model.cells import build_cell
+
+    p = tmp_path / "room.wkt"
+    p.write_text("POLYGON ((0 0, 4 0, 4 1, 2 1, 2 3, 0 3, 0 0))\n")
+    doc = certify(p, goal=(1.0, 0.5), fields=False)
+    assert all(c["status"] != "failed" for c in doc["checks"]), doc["checks"]
+    entry = doc["cells"][doc["goal_cell"]]
+    attractor = doc["inputs"]["attractor"]
+    assert attractor != doc["inputs"]["goal"] == [1.0, 0.5]
+    cell = build_cell(entry["vertices"], entry["outlet"], attractor, doc["parameters"])
+    assert cell.is_goal
+    with pytest.raises(InputError, match="not strictly inside"):
+        build_cell(entry["vertices"], entry["outlet"], doc["inputs"]["goal"], doc["parameters"])

@@ -243,6 +243,7 @@ def cell_gain(vertices, outlet, goal, params: dict, *, kind: str, seed: int = 0,
     **gain
         Options over :data:`GAIN_DEFAULTS`.
     """
+    from verify.checks.handoff import field_parameters
     from verify.gain.bound import gain_bound
 
     opts = check_gain_options(gain)
@@ -255,6 +256,7 @@ def cell_gain(vertices, outlet, goal, params: dict, *, kind: str, seed: int = 0,
                        rtol=opts["rtol"], max_boxes=opts["max_boxes"], seed=seed, **extra)
     doc = bound.to_dict()
     doc["domain"]["delta_frac"] = opts["delta_frac"]
+    doc["field_parameters"] = field_parameters(cell)  # what verify.recheck re-evaluates the leaves with
     if cell.is_goal:
         doc["domain"]["goal_delta_frac"] = opts["goal_delta_frac"]
     return doc

@@ -147,17 +147,18 @@ def _arc_min_cos(normal, lo, hi):
 
 # ------------------------------------------------------------------ the interval proof
 def field_parameters(cell) -> dict:
-    r"""Return the floats an outlet cell's gradient field is evaluated from, for :mod:`verify.recheck`.
+    r"""Return the floats a cell's gradient field is evaluated from, for :mod:`verify.recheck`.
 
     The same the interval pipeline (:mod:`verify.interval.field`) and the float field use: ``center``
     :math:`q_x`, ``rotation`` ``[r00, r01, r10, r11]``, ``m`` (per supporting line :math:`n_i/d_i(q_x)`),
     ``g`` (:math:`\beta(q_x)^{1/N}`), ``epsilon``, ``E`` (:math:`(\cos\alpha_k, \sin\alpha_k)`) and
-    ``k`` (:math:`V_b/\pi`).
+    ``k`` (:math:`V_b/\pi`); for the goal cell, instead of ``E`` and ``k``: ``c`` (:math:`\varphi(q_{goal})`,
+    the Moebius potential's minimum), ``goal`` and ``goal_a`` (the shaping :math:`S`).
 
     Parameters
     ----------
     cell : potnav.cell.Cell
-        An outlet cell.
+        An outlet cell or the goal cell.
 
     Examples
     --------
@@ -168,11 +169,14 @@ def field_parameters(cell) -> dict:
     """
     dm, pot = cell.diskmap, cell.disk_potential
     dc = np.asarray(dm.center_distances, dtype=float)
-    return {"center": np.asarray(dm.center, dtype=float).tolist(),
-            "rotation": np.asarray(dm.rotation, dtype=float).ravel().tolist(),
-            "m": (np.asarray(dm.normals) / dc[:, None]).tolist(), "g": math.exp(float(np.mean(np.log(dc)))),
-            "epsilon": float(dm.epsilon), "E": [[math.cos(a), math.sin(a)] for a in (pot.alpha0, pot.alpha1)],
-            "k": pot.V_b / math.pi}
+    out = {"center": np.asarray(dm.center, dtype=float).tolist(),
+           "rotation": np.asarray(dm.rotation, dtype=float).ravel().tolist(),
+           "m": (np.asarray(dm.normals) / dc[:, None]).tolist(), "g": math.exp(float(np.mean(np.log(dc)))),
+           "epsilon": float(dm.epsilon)}
+    if cell.is_goal:  # the goal cell: the Moebius potential's centre c = phi(goal) and the shaping
+        return {**out, "c": np.asarray(pot.c, dtype=float).tolist(), "goal": np.asarray(cell.goal, dtype=float).tolist(),
+                "goal_a": float(cell.goal_a)}
+    return {**out, "E": [[math.cos(a), math.sin(a)] for a in (pot.alpha0, pot.alpha1)], "k": pot.V_b / math.pi}
 
 
 def _segment_points(a, b, t: Interval) -> tuple[Interval, Interval]:

@@ -124,7 +124,8 @@ def domain_sectors(cell, delta, goal_delta, polar_factor):
     r"""Polar sectors ``(k, 6)``: centre ``(cx, cy)``, radii ``[r_in, R]``, angles ``[phi0, phi1]``.
 
     One per vertex (the cell's interior wedge there, widened by 1e-9 rad; ``r_in = delta``)
-    and, in the goal cell, one around the goal (all angles; ``r_in = goal_delta``), with
+    and, in the goal cell, one around the goal (all angles: ``[-pi, pi]`` widened by 1e-9, as the float
+    ``pi`` is below pi; ``r_in = goal_delta``), with
     ``R = polar_factor * r_in``.  The cell is convex, so its part within ``R`` of a vertex
     lies in the wedge: the sectors cover ``Omega`` within ``R`` of every centre, and
     Cartesian boxes within ``R`` of a centre are dropped.
@@ -141,5 +142,5 @@ def domain_sectors(cell, delta, goal_delta, polar_factor):
             psi += 2.0 * math.pi
         rows.append((v[j, 0], v[j, 1], delta, polar_factor * delta, phi0 - 1e-9, phi0 + psi + 1e-9))
     if cell.is_goal:
-        rows.append((cell.goal[0], cell.goal[1], goal_delta, polar_factor * goal_delta, -math.pi, math.pi))
+        rows.append((cell.goal[0], cell.goal[1], goal_delta, polar_factor * goal_delta, -math.pi - 1e-9, math.pi + 1e-9))
     return np.array(rows, dtype=float).reshape(-1, 6)

@@ -40,7 +40,7 @@ import json
 import sys
 from pathlib import Path
 
-from verify.recheck import geometry, handoff, order
+from verify.recheck import gain, geometry, handoff, order
 from verify.recheck.base import CONFIRMED, NOT_RECHECKABLE, REJECTED, BadCertificate, Geo, Verdict
 from verify.recheck.handoff import handoff_outlets
 from verify.recheck.sos import sos_verdicts
@@ -48,9 +48,7 @@ from verify.recheck.sos import sos_verdicts
 __all__ = ["recheck", "recheck_file", "format_table", "add_arguments", "run", "main"]
 
 _CHECKS = {
-    **geometry.CLAIMS, **order.CLAIMS, **handoff.CLAIMS,
-    "gain.orientation": order.not_recorded("boxes not recorded: the branch-and-bound leaves and their interval "
-                                           "bounds are not in the certificate (only their count)"),
+    **geometry.CLAIMS, **order.CLAIMS, **handoff.CLAIMS, **gain.CLAIMS,
     "gain.edecay": order.not_recorded("boxes not recorded: the branch-and-bound leaves and their interval "
                                       "bounds are not in the certificate"),
 }

@@ -13,7 +13,7 @@ import math
 
 from verify.recheck.base import CONFIRMED, NOT_RECHECKABLE, REJECTED, BadCertificate, Geo, cell_index
 
-__all__ = ["CLAIMS"]
+__all__ = ["CLAIMS", "convexity_defect", "cross"]
 
 def cross(o, a, b) -> int:
     """Twice the signed area of the triangle ``o a b`` (exact integers)."""
@@ -36,7 +36,7 @@ def _angle_less(a, b) -> bool:
     return a[0] * b[1] - a[1] * b[0] > 0
 
 
-def _convexity_defect(ring) -> str | None:
+def convexity_defect(ring) -> str | None:
     """Why ``ring`` is not a convex counter-clockwise polygon turning once (every turn >= 0), or ``None``."""
     n = len(ring)
     e = [(ring[(i + 1) % n][0] - ring[i][0], ring[(i + 1) % n][1] - ring[i][1]) for i in range(n)]
@@ -167,7 +167,7 @@ def _area(twice: int, geo: Geo) -> str:
 def _decomposition(geo: Geo, doc: dict, claim: dict) -> tuple[str, str]:
     if geo.rings is None:
         return NOT_RECHECKABLE, "the certificate does not carry the free space's rings (free_space)"
-    bad = [(i, why) for i, c in enumerate(geo.cells) if (why := _convexity_defect(c)) is not None]
+    bad = [(i, why) for i, c in enumerate(geo.cells) if (why := convexity_defect(c)) is not None]
     if bad:
         return REJECTED, f"cell {bad[0][0]} is not convex: {bad[0][1]} ({len(bad)} non-convex cells)"
     rings = _claimed_rings(geo, doc)

@@ -96,20 +96,20 @@ def _close(a, b, tol: float) -> bool:
     return abs(a - b) <= tol * max(1.0, abs(a), abs(b))
 
 
-def _field_params(F) -> tuple:
-    """``(c, R, m, g, eps, E, k)`` of the recorded field, validated."""
+def _field_params(F, *, goal: bool = False) -> tuple:
+    """``(c, R, m, g, eps, E, k)`` of the recorded field, validated (``goal``: no ``E``, ``k``)."""
     if not isinstance(F, dict):
         raise BadCertificate("proof.field: expected an object")
     c, R = ([num(x, f"proof.field {key}") for x in F[key]] for key in ("center", "rotation"))
-    E = [[num(x, "proof.field E") for x in e] for e in F["E"]]
+    E = [[1.0, 0.0], [1.0, 0.0]] if goal else [[num(x, "proof.field E") for x in e] for e in F["E"]]
     m = [[num(x, "proof.field m") for x in row] for row in F["m"]]
-    g, eps, k = (num(F[key], f"proof.field {key}") for key in ("g", "epsilon", "k"))
+    g, eps, k = (num(F[key], f"proof.field {key}") if key in F or not goal else 1.0 for key in ("g", "epsilon", "k"))
     if len(c) != 2 or len(R) != 4 or len(E) != 2 or len(m) < 3 or any(len(r) != 2 for r in m + E):
         raise BadCertificate("proof.field: wrong shapes")
     return c, R, m, g, eps, E, k
 
 
-def field_defect(F: dict, verts: list, f: int, *, tol: float = 1e-9) -> str | None:
+def field_defect(F: dict, verts: list, f: int | None, *, tol: float = 1e-9) -> str | None:
     r"""Why the recorded field ``F`` is not the MATH §2-3 field of the cell ``verts`` with outlet ``f``, or ``None``.
 
     Within ``tol`` (relative): ``R`` is a rotation; every face lies on a line ``1 + m_i^T(q - c) = 0``
@@ -124,12 +124,12 @@ def field_defect(F: dict, verts: list, f: int, *, tol: float = 1e-9) -> str | No
         The recorded ``proof.field`` (:func:`verify.recheck.enclosure.segment_field`).
     verts : list of (float, float)
         The cell's vertices.
-    f : int
-        Its outlet face.
+    f : int or None
+        Its outlet face (``None``: the goal cell, whose exit points and blend radius are not checked).
     tol : float, keyword-only
         Relative tolerance of the comparisons.
     """
-    c, (r00, r01, r10, r11), m, g, eps, E, k = _field_params(F)
+    c, (r00, r01, r10, r11), m, g, eps, E, k = _field_params(F, goal=f is None)
     if not (_close(r00, r11, tol) and _close(r01, -r10, tol) and _close(r00 ** 2 + r10 ** 2, 1.0, tol)):
         return "its rotation is not a rotation"
     d = [[1.0 + mx * (x - c[0]) + my * (y - c[1]) for mx, my in m] for x, y in verts]
@@ -144,6 +144,8 @@ def field_defect(F: dict, verts: list, f: int, *, tol: float = 1e-9) -> str | No
     if g <= 0 or k <= 0 or min(map(math.hypot, *zip(*m))) <= 0 or not _close(
             math.log(g), -sum(math.log(math.hypot(*r)) for r in m) / len(m), tol):
         return "its scale g (or k) is not the cell's"
+    if f is None:  # the goal cell: no outlet, no exit points
+        return None
     out = next(i for i in range(len(m)) if abs(d[f][i]) <= tol and abs(d[(f + 1) % n][i]) <= tol)
     if not 0 < eps * math.hypot(*m[out]) < 1:
         return f"its blend radius {eps:g} reaches the outlet"

@@ -19,7 +19,8 @@ from verify.checks.handoff import check_handoffs
 from verify.result import plain
 
 SQ = [[[0, 0], [1, 0], [1, 1], [0, 1]], [[1, 0], [2, 0], [2, 1], [1, 1]], [[2, 0], [3, 0], [3, 1], [2, 1]]]
-ALLOWED = {"__future__", "argparse", "dataclasses", "fractions", "itertools", "json", "math", "pathlib", "sys", "numpy"}
+ALLOWED = {"__future__", "argparse", "base64", "binascii", "dataclasses", "fractions", "itertools", "json", "math", "pathlib",
+           "sys", "zlib", "numpy"}
 
 
 @pytest.fixture(scope="module")
@@ -222,14 +223,14 @@ def test_potnav_recheck_exits_1_on_a_rejected_claim(maze_dir, tmp_path, capsys):
 
 
 @pytest.mark.slow
-def test_gain_claims_are_not_recheckable_and_stay_so_when_broken(tmp_path):
+def test_gain_claims_of_three_squares_are_confirmed_and_rejected_when_broken(tmp_path):
+    """More in tests/test_recheck_gain.py (the L-room: an outlet cell and the goal cell)."""
     doc = certify(_sq_deployment(tmp_path), gain={}, fields=False, executor=ThreadPoolExecutor(2))
-    assert _verdicts(doc)["gain.orientation"].verdict == rc.NOT_RECHECKABLE
-    for c in doc["cells"]:
-        c["gain"]["K_min"] *= 0.99  # a K_min lowered by 1 %: not confirmed (the boxes are not recorded)
-        c["gain"]["boxes"] -= 1  # a box removed: likewise
     v = _verdicts(doc)["gain.orientation"]
-    assert v.verdict == rc.NOT_RECHECKABLE and "boxes not recorded" in v.reason
+    assert v.verdict == rc.CONFIRMED, v.reason
+    doc["cells"][0]["gain"]["K_min"] *= 0.99  # a K_min lowered by 1 %: its check and gap disagree
+    v = _verdicts(doc)["gain.orientation"]
+    assert v.verdict == rc.REJECTED and "cell 0" in v.reason
 
 
 @pytest.fixture(scope="module")

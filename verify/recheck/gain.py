@@ -43,7 +43,7 @@ from verify.recheck.geometry import convexity_defect
 from verify.recheck.handoff import field_defect
 from verify.recheck.series import frame
 
-__all__ = ["CLAIMS", "decode_tree", "leaf_bounds", "theta_bound"]
+__all__ = ["CLAIMS", "bound_leaves", "decode_tree", "hulls", "leaf_bounds", "prepare", "refine", "theta_bound"]
 
 ENCODING = ("codes: uint8 per node, breadth-first, zlib, base64; roots: float64 little-endian, "
             "row-major (root_shape), zlib, base64")
@@ -164,10 +164,24 @@ def _outside_one(h, verts, balls) -> bool:
     return any(all((x - cx) ** 2 + (y - cy) ** 2 < r2 for x, y in P) for cx, cy, r2 in balls)
 
 
+def _maybe(H: np.ndarray, verts, balls) -> np.ndarray:
+    """Boxes ``(N, 4)`` that floats cannot rule out of :func:`_outside_one` (the rest are surely not outside)."""
+    X, Y = H[:, [0, 0, 1, 1]], H[:, [2, 3, 2, 3]]
+    v = np.array(verts, dtype=float)
+    tol = 1e-9 * (1.0 + np.abs(v).max() + np.abs(H).max(initial=0.0)) ** 2
+    out = np.zeros(H.shape[0], dtype=bool)
+    for (ax, ay), (bx, by) in zip(v, np.roll(v, -1, axis=0)):
+        out |= np.all((bx - ax) * (Y - ay) - (by - ay) * (X - ax) < tol, axis=1)
+    for cx, cy, r2 in balls:
+        out |= np.all((X - float(cx)) ** 2 + (Y - float(cy)) ** 2 < float(r2) * (1 + 1e-9) + tol, axis=1)
+    return out
+
+
 def _outside(H: np.ndarray, verts, balls, disks=()) -> np.ndarray:
     """Per Cartesian box of ``H`` ``(N, 4)``: outside ``Omega``, or (``disks``) inside a closed checked disk."""
     ok = np.zeros(H.shape[0], dtype=bool)
-    for j, h in enumerate(H):
+    for j in np.flatnonzero(_maybe(H, verts, list(balls) + [(x, y, r2 * (1 + 1e-9)) for x, y, r2 in disks])):
+        h = H[j]
         P = _corners(h)
         ok[j] = _outside_one(h, verts, balls) or any(all((x - cx) ** 2 + (y - cy) ** 2 <= r2 for x, y in P)
                                                      for cx, cy, r2 in disks)
@@ -346,7 +360,7 @@ def _box_bounds(F, kind, H, tl, th, s_lo, s_hi, *, chunk: int = 8192) -> np.ndar
     return out
 
 
-def refine(F, kind, H, tl, th, s, K: float, verts, balls, *, depth: int = 4, cap: int = 400_000) -> np.ndarray:
+def refine(F, kind, H, tl, th, s, K: float, verts, balls, *, depth: int = 4, cap: int = 40_000) -> np.ndarray:
     """Return the indices of the boxes ``H`` ``(N, 4)`` x ``[tl, th]`` not shown ``<= K`` after ``depth`` subdivisions.
 
     Each failing piece is cut in eight (``x``, ``y`` at the midpoint, ``theta`` geometrically);
@@ -415,8 +429,11 @@ def _domain(geo: Geo, i: int, g: dict, goal) -> dict:
     return dom
 
 
-def cell_gain(geo: Geo, doc: dict, i: int, g: dict) -> str:
-    """Re-derive cell ``i``'s gain bound (module notes); return a summary or raise :class:`_Reject`."""
+def prepare(geo: Geo, doc: dict, i: int, g: dict) -> dict:
+    """Check cell ``i``'s field, domain, tree and cover (module notes, 1.-3.); return what the bounds need.
+
+    Raises :class:`_Reject` with the reason.
+    """
     verts = [(num(x, "vertex"), num(y, "vertex")) for x, y in doc["cells"][i]["vertices"]]
     if convexity_defect(geo.cells[i]):
         raise _Reject(f"cell {i} is not convex: {convexity_defect(geo.cells[i])}")
@@ -427,30 +444,94 @@ def cell_gain(geo: Geo, doc: dict, i: int, g: dict) -> str:
     if why:
         raise _Reject(f"cell {i}: the recorded field is not the cell's: {why}")
     dom = _domain(geo, i, g, goal)
-    roots, nodes, codes = decode_tree(g["tree"])
-    centres = np.array(verts + ([goal] if goal else []), dtype=float)
-    radii = [dom["delta"]] * len(verts) + ([dom["goal_delta"]] if goal else [])
-    _cover(roots, nodes[codes == OUTSIDE], verts, centres, radii, dom)
-    K = num(g["K_min"], f"cell {i} K_min")
-    leaves = nodes[codes == LEAF]
-    ub = leaf_bounds(g["field_parameters"], g["field"], leaves, centres, *dom["s"])
+    try:
+        roots, nodes, codes = decode_tree(g["tree"])
+        centres = np.array(verts + ([goal] if goal else []), dtype=float)
+        radii = [dom["delta"]] * len(verts) + ([dom["goal_delta"]] if goal else [])
+        _cover(roots, nodes[codes == OUTSIDE], verts, centres, radii, dom)
+    except _Reject as exc:
+        raise _Reject(f"cell {i}: {exc}") from None
+    balls = [(Fraction(x), Fraction(y), Fraction(r) ** 2) for (x, y), r in zip(centres.tolist(), radii)]
+    return {"i": i, "F": g["field_parameters"], "kind": g["field"], "leaves": nodes[codes == LEAF], "verts": verts,
+            "centres": centres, "balls": balls, "s": dom["s"], "theta": (dom["theta_lo"], dom["theta_hi"]),
+            "K": num(g["K_min"], f"cell {i} K_min")}
+
+
+def _in_omega(q, verts, balls) -> bool:
+    """Whether the float point ``q`` is in the closed cell and outside every open ball (exact)."""
+    x, y = Fraction(float(q[0])), Fraction(float(q[1]))
+    n = len(verts)
+    if any((verts[(k + 1) % n][0] - verts[k][0]) * (y - Fraction(verts[k][1]))
+           - (verts[(k + 1) % n][1] - verts[k][1]) * (x - Fraction(verts[k][0])) < 0 for k in range(n)):
+        return False
+    return all((x - cx) ** 2 + (y - cy) ** 2 >= r2 for cx, cy, r2 in balls)
+
+
+def witness(p: dict, L) -> tuple | None:
+    r"""Return a state of ``Omega`` in the leaves ``L`` whose :math:`A/B` is provably above ``K_min``, or ``None``.
+
+    Candidates: each leaf's midpoint (in its own coordinates), its theta ends, seven speed ratios
+    and both signs; :math:`sP + s^2Q` enclosed from this package's frame at the point, its lower
+    end compared.
+    """
+    C = p["centres"][np.maximum(L[:, 6], 0).astype(np.int64)]
+    u, w = 0.5 * (L[:, 0] + L[:, 1]), 0.5 * (L[:, 2] + L[:, 3])
+    q = np.where((L[:, 6] >= 0)[:, None], C + u[:, None] * np.c_[np.cos(w), np.sin(w)], np.c_[u, w])
+    M = [Iv(m.lo[:, None], m.hi[:, None]) for m in frame(p["F"], np.c_[q[:, 0], q[:, 0], q[:, 1], q[:, 1]], p["kind"])]
+    best = (-np.inf, None)
+    for theta in (np.maximum(L[:, 4], p["theta"][0]), np.minimum(L[:, 5], p["theta"][1])):
+        c, sn = (Iv(_dn(f(theta))[:, None], _up(f(theta))[:, None]) for f in (np.cos, np.sin))
+        for sigma in (1.0, -1.0):
+            P = (M[3] - M[0]) * c + (c.square() * M[2] - sn.square() * M[1]) * sn.recip() * sigma
+            Q = -(c * M[2] * sn.recip() * sigma) - M[3]
+            S = Iv(np.linspace(*p["s"], 7)[None, :])
+            f = (S * P + S.square() * Q).lo
+            j = np.unravel_index(np.argmax(np.where(np.isnan(f), -np.inf, f)), f.shape)
+            if f[j] > best[0]:
+                best = (float(f[j]), (j, float(theta[j[0]]), float(S.lo[0, j[1]]), sigma))
+    if best[0] > p["K"]:
+        (j, _), theta, s, sigma = best[1]
+        if _in_omega(q[j], p["verts"], p["balls"]):
+            return best[0], q[j].tolist(), theta, s, sigma
+    return None
+
+
+def bound_leaves(p: dict) -> str:
+    """Show every leaf of a cell (:func:`prepare`) ``<= K_min`` (module notes, 4.); return a summary or raise."""
+    i, K, leaves, centres = p["i"], p["K"], p["leaves"], p["centres"]
+    ub = leaf_bounds(p["F"], p["kind"], leaves, centres, *p["s"])
     bad = np.flatnonzero(ub > K)
     if bad.size:
         L = leaves[bad]
+        w = witness(p, L)
+        if w:
+            raise _Reject(f"cell {i}: A/B >= {w[0]:.9g} > K_min = {K:.9g} at the state q = {w[1]}, theta = {w[2]!r}, "
+                          f"s = {w[3]!r}, sigma = {w[4]:+g} of Omega (a counterexample, enclosed here)")
         tl, th = np.minimum(L[:, 4], L[:, 5]), np.maximum(L[:, 4], L[:, 5])
-        balls = [(Fraction(x), Fraction(y), Fraction(r) ** 2) for (x, y), r in zip(centres.tolist(), radii)]
-        left = bad[refine(g["field_parameters"], g["field"], hulls(L, centres), tl, th, dom["s"], K, verts, balls)]
+        left = bad[refine(p["F"], p["kind"], hulls(L, centres), tl, th, p["s"], K, p["verts"], p["balls"])]
         if left.size:
             j = int(left[np.argmax(ub[left])])
             raise _Reject(f"cell {i}: leaf {leaves[j].tolist()} has the bound {ub[j]:.9g} > K_min = {K:.9g}, "
                           f"not shown <= K_min after subdividing it ({left.size} such leaves of {leaves.shape[0]})")
-    return (f"{leaves.shape[0]} leaves ({bad.size} subdivided here), largest bound {np.max(ub, where=ub <= K, initial=-np.inf):.6g}"
-            f" <= K_min {K:.6g}")
+    top = np.max(ub, where=ub <= K, initial=-np.inf)
+    return f"{leaves.shape[0]} leaves ({bad.size} subdivided here), largest bound {top:.6g} <= K_min {K:.6g}"
 
 
 def _per_cell_k(doc: dict, i: int) -> list:
     return [num((c.get("evidence") or {}).get("K_min"), f"cell {i} gain check K_min")
             for c in doc["cells"][i].get("checks") or [] if c.get("name") == "gain.orientation"]
+
+
+def _bookkeeping(doc: dict, i: int, g: dict) -> str | None:
+    """Why cell ``i``'s recorded status, ``K_min``, ``K_found`` and ``gap`` do not agree with each other."""
+    if g.get("status") != "proven":
+        return f"cell {i}'s gain bound is {g.get('status')}, not proven"
+    K, found, gap = (num(g[k], f"cell {i} gain {k}") for k in ("K_min", "K_found", "gap"))
+    if any(k != K for k in _per_cell_k(doc, i)) or found > K:
+        return f"cell {i}: its check states another K_min, or the falsifier's K_found {found!r} > K_min {K!r}"
+    if abs(gap - (K - found) / max(abs(found), 1e-300)) > 1e-12 * max(1.0, abs(gap)):
+        return f"cell {i}: K_min {K!r}, K_found {found!r} and gap {gap!r} disagree"
+    return None
 
 
 def gain_verdict(geo: Geo, doc: dict, claim: dict) -> tuple[str, str]:
@@ -465,16 +546,16 @@ def gain_verdict(geo: Geo, doc: dict, claim: dict) -> tuple[str, str]:
     cells = [i for i, g in entries if g.get("field") not in ("gradient", "unit")]
     if cells:
         return NOT_RECHECKABLE, f"no enclosure here of the {entries[0][1].get('field')!r} field (cells {cells[:10]})"
-    out = []
-    for i, g in entries:
-        if g.get("status") != "proven" or any(k != g.get("K_min") for k in _per_cell_k(doc, i)):
-            return REJECTED, f"cell {i}'s gain bound is {g.get('status')} (or its check states another K_min)"
-        try:
-            out.append(f"cell {i}: {cell_gain(geo, doc, i, g)}")
-        except _Reject as exc:
-            return REJECTED, str(exc)
-        except (KeyError, TypeError) as exc:
-            raise BadCertificate(f"cell {i} gain: malformed ({type(exc).__name__}: {exc})") from None
+    try:
+        why = next(filter(None, (_bookkeeping(doc, i, g) for i, g in entries)), None)
+        if why:
+            return REJECTED, why
+        cells = [prepare(geo, doc, i, g) for i, g in entries]  # the cheap checks of every cell first
+        out = [f"cell {p['i']}: {bound_leaves(p)}" for p in cells]
+    except _Reject as exc:
+        return REJECTED, str(exc)
+    except (KeyError, TypeError) as exc:
+        raise BadCertificate(f"gain: malformed ({type(exc).__name__}: {exc})") from None
     return CONFIRMED, (f"{len(entries)} cells: the decoded leaves cover Omega (roots checked, dropped boxes shown "
                        "outside) and each leaf's bound, re-enclosed here, is <= K_min; " + "; ".join(out[:3]))
 

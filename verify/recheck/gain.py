@@ -43,7 +43,7 @@ from verify.recheck.geometry import convexity_defect
 from verify.recheck.handoff import field_defect
 from verify.recheck.series import frame
 
-__all__ = ["CLAIMS", "bound_leaves", "decode_tree", "hulls", "leaf_bounds", "prepare", "refine", "theta_bound"]
+__all__ = ["CLAIMS", "bound_leaves", "decode_tree", "hulls", "leaf_bounds", "prepare", "theta_bound"]
 
 ENCODING = ("codes: uint8 per node, breadth-first, zlib, base64; roots: float64 little-endian, "
             "row-major (root_shape), zlib, base64")
@@ -136,7 +136,15 @@ def _trig_iv(a, b, fn, shift: float):
 
 
 def hulls(boxes: np.ndarray, centres: np.ndarray) -> np.ndarray:
-    """Cartesian hulls ``(N, 4)`` of the planar parts of boxes ``(N, 7)`` (polar ones about ``centres[owner]``)."""
+    """Return the Cartesian hulls ``(N, 4)`` of the planar parts of boxes (polar ones about ``centres[owner]``).
+
+    Parameters
+    ----------
+    boxes : numpy.ndarray, shape (N, 7)
+        Gain boxes ``(a_lo, a_hi, b_lo, b_hi, theta_lo, theta_hi, owner)``.
+    centres : numpy.ndarray, shape (k, 2)
+        The sectors' centres.
+    """
     lo, hi = np.minimum(boxes[:, [0, 2]], boxes[:, [1, 3]]), np.maximum(boxes[:, [0, 2]], boxes[:, [1, 3]])
     out = np.stack([lo[:, 0], hi[:, 0], lo[:, 1], hi[:, 1]], axis=1)
     pol = boxes[:, 6] >= 0
@@ -360,7 +368,7 @@ def _box_bounds(F, kind, H, tl, th, s_lo, s_hi, *, chunk: int = 8192) -> np.ndar
     return out
 
 
-def refine(F, kind, H, tl, th, s, K: float, verts, balls, *, depth: int = 4, cap: int = 40_000) -> np.ndarray:
+def _refine(F, kind, H, tl, th, s, K: float, verts, balls, *, depth: int = 4, cap: int = 40_000) -> np.ndarray:
     """Return the indices of the boxes ``H`` ``(N, 4)`` x ``[tl, th]`` not shown ``<= K`` after ``depth`` subdivisions.
 
     Each failing piece is cut in eight (``x``, ``y`` at the midpoint, ``theta`` geometrically);
@@ -432,7 +440,21 @@ def _domain(geo: Geo, i: int, g: dict, goal) -> dict:
 def prepare(geo: Geo, doc: dict, i: int, g: dict) -> dict:
     """Check cell ``i``'s field, domain, tree and cover (module notes, 1.-3.); return what the bounds need.
 
-    Raises :class:`_Reject` with the reason.
+    Parameters
+    ----------
+    geo : verify.recheck.base.Geo
+        The certificate's exact geometry.
+    doc : dict
+        The certificate.
+    i : int
+        The cell.
+    g : dict
+        Its ``gain`` entry.
+
+    Raises
+    ------
+    _Reject
+        With the reason.
     """
     verts = [(num(x, "vertex"), num(y, "vertex")) for x, y in doc["cells"][i]["vertices"]]
     if convexity_defect(geo.cells[i]):
@@ -497,7 +519,13 @@ def witness(p: dict, L) -> tuple | None:
 
 
 def bound_leaves(p: dict) -> str:
-    """Show every leaf of a cell (:func:`prepare`) ``<= K_min`` (module notes, 4.); return a summary or raise."""
+    """Show every leaf of a cell ``<= K_min`` (module notes, 4.); return a summary or raise ``_Reject``.
+
+    Parameters
+    ----------
+    p : dict
+        What :func:`prepare` returned.
+    """
     i, K, leaves, centres = p["i"], p["K"], p["leaves"], p["centres"]
     ub = leaf_bounds(p["F"], p["kind"], leaves, centres, *p["s"])
     bad = np.flatnonzero(ub > K)
@@ -508,7 +536,7 @@ def bound_leaves(p: dict) -> str:
             raise _Reject(f"cell {i}: A/B >= {w[0]:.9g} > K_min = {K:.9g} at the state q = {w[1]}, theta = {w[2]!r}, "
                           f"s = {w[3]!r}, sigma = {w[4]:+g} of Omega (a counterexample, enclosed here)")
         tl, th = np.minimum(L[:, 4], L[:, 5]), np.maximum(L[:, 4], L[:, 5])
-        left = bad[refine(p["F"], p["kind"], hulls(L, centres), tl, th, p["s"], K, p["verts"], p["balls"])]
+        left = bad[_refine(p["F"], p["kind"], hulls(L, centres), tl, th, p["s"], K, p["verts"], p["balls"])]
         if left.size:
             j = int(left[np.argmax(ub[left])])
             raise _Reject(f"cell {i}: leaf {leaves[j].tolist()} has the bound {ub[j]:.9g} > K_min = {K:.9g}, "

@@ -13,7 +13,7 @@ import math
 
 from verify.recheck.base import CONFIRMED, NOT_RECHECKABLE, REJECTED, BadCertificate, Geo, cell_index
 
-__all__ = ["CLAIMS", "convexity_defect", "cross"]
+__all__ = ["CLAIMS", "convexity_defect"]
 
 def cross(o, a, b) -> int:
     """Twice the signed area of the triangle ``o a b`` (exact integers)."""
@@ -37,7 +37,13 @@ def _angle_less(a, b) -> bool:
 
 
 def convexity_defect(ring) -> str | None:
-    """Why ``ring`` is not a convex counter-clockwise polygon turning once (every turn >= 0), or ``None``."""
+    """Why ``ring`` is not a convex counter-clockwise polygon turning once (every turn >= 0), or ``None``.
+
+    Parameters
+    ----------
+    ring : list of (int, int)
+        The polygon's exact integer vertices (:class:`verify.recheck.base.Geo`).
+    """
     n = len(ring)
     e = [(ring[(i + 1) % n][0] - ring[i][0], ring[(i + 1) % n][1] - ring[i][1]) for i in range(n)]
     for i in range(n):

@@ -55,7 +55,14 @@ def _sum(terms):
 class Ser:
     """Taylor coefficients (module notes) at the midpoint (``m``) and over the box (``b``), order ``n``.
 
-    ``off`` is ``(x - x_mid, y - y_mid)`` over the box, shared by the series of one evaluation.
+    Parameters
+    ----------
+    m, b : list of Iv
+        The coefficients (in the order of ``IDX``) at the midpoint and over the box.
+    n : int
+        The order.
+    off : tuple of 2 Iv
+        ``(x - x_mid, y - y_mid)`` over the box, shared by the series of one evaluation.
     """
 
     __slots__ = ("m", "b", "n", "off")
@@ -68,7 +75,15 @@ class Ser:
 
     @staticmethod
     def variables(lo, hi, n: int = 3):
-        """Return the series of ``x`` and ``y`` over the boxes ``lo <= (x, y) <= hi`` ``(N, 2)``."""
+        """Return the series of ``x`` and ``y`` over the boxes ``lo <= (x, y) <= hi``.
+
+        Parameters
+        ----------
+        lo, hi : numpy.ndarray, shape (N, 2)
+            The boxes' corners.
+        n : int
+            The order.
+        """
         mid = np.clip(0.5 * lo + 0.5 * hi, lo, hi)
         z, one = Iv(np.zeros(lo.shape[0])), Iv(np.ones(lo.shape[0]))
         off = tuple(Iv(np.nextafter(lo[:, a] - mid[:, a], -np.inf), np.nextafter(hi[:, a] - mid[:, a], np.inf))
@@ -126,11 +141,23 @@ class Ser:
         return Ser(s.m, s.b, s.n, self.off)
 
     def truncate(self, n: int) -> Ser:
-        """Return the series to order ``n``."""
+        """Return the series to order ``n``.
+
+        Parameters
+        ----------
+        n : int
+            At most the series' order.
+        """
         return self._map(lambda c: c, n)
 
     def d(self, a: int) -> Ser:
-        """Return the series of the derivative along ``a`` (0: ``x``, 1: ``y``), one order lower."""
+        """Return the series of the derivative along ``a``, one order lower.
+
+        Parameters
+        ----------
+        a : int
+            0: ``x``, 1: ``y``.
+        """
         n = self.n - 1
         ix = [_POS[(i + 1 - a, k + a)] for i, k in IDX[:_NC[n]]]
         w = [float((i + 1) if a == 0 else (k + 1)) for i, k in IDX[:_NC[n]]]

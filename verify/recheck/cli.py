@@ -16,8 +16,10 @@ and answers per claim
 The claims: :mod:`~verify.recheck.geometry` (partition and goal, exact), :mod:`~verify.recheck.order`
 (prepares graph, outlets, automaton), :mod:`~verify.recheck.sos` (SOS containment from the Gram
 matrices, exact ``LDL^T``), :mod:`~verify.recheck.handoff` (hand-offs: the field re-enclosed, the
-braking margins in exact rationals).  ``gain.*`` claims are not re-checkable (their boxes are not
-recorded).
+braking margins in exact rationals), :mod:`~verify.recheck.gain` (``gain.orientation``: the recorded
+bisection tree decoded, its cover of ``Omega`` checked, every leaf re-bounded with the interval Taylor
+field of :mod:`~verify.recheck.series`).  ``gain.edecay`` is not re-checkable (its ``gamma`` bounds
+rest on a float ``gamma`` at an anchor, an assumption the certificate states).
 
 Examples
 --------
@@ -49,8 +51,8 @@ __all__ = ["recheck", "recheck_file", "format_table", "add_arguments", "run", "m
 
 _CHECKS = {
     **geometry.CLAIMS, **order.CLAIMS, **handoff.CLAIMS, **gain.CLAIMS,
-    "gain.edecay": order.not_recorded("boxes not recorded: the branch-and-bound leaves and their interval "
-                                      "bounds are not in the certificate"),
+    "gain.edecay": order.not_recorded("its gamma lower bounds rest on a float gamma at an anchor widened by "
+                                      "gamma_rtol * V_b, an assumption the certificate states, not an enclosure"),
 }
 
 

@@ -1,8 +1,9 @@
 r"""An outward-rounded interval evaluator of an outlet cell's gradient field along a segment (MATH §2-3).
 
 Self-contained: numpy and the standard library only (no solver, nothing of potnav or of the rest of
-:mod:`verify`).  Every operation rounds to nearest and then moves each end one ulp outward
-(``np.nextafter``), which holds the exact result of the operation on the exact inputs.
+:mod:`verify`).  Every operation rounds to nearest and then moves each end one to two ulps outward
+(``x -+ (|x| 2^-52 + 2^-1074)``), which holds the exact result of the operation on the exact inputs;
+a NaN end (``0 * inf``, ``inf - inf``) means the whole line.
 
 The field is the one of the parameters the certificate records per outlet cell (``proof.field``;
 the floats the controller runs with): centre ``c``, rotation ``R``, per supporting line
@@ -45,12 +46,21 @@ __all__ = ["segment_field"]
 _INF = np.inf
 
 
+_EPS, _TINY = 2.0 ** -52, 5e-324
+
+
 def _dn(x):
-    return np.nextafter(x, -_INF)
+    """``x`` moved down by one to two ulps (a round-to-nearest result is at most half an ulp off).
+
+    ``x - (|x| 2^-52 + 2^-1074)``: cheaper than ``np.nextafter``; ``+inf`` gives NaN, which every
+    caller treats as the whole line.
+    """
+    return x - (np.abs(x) * _EPS + _TINY)
 
 
 def _up(x):
-    return np.nextafter(x, _INF)
+    """``x`` moved up by one to two ulps (:func:`_dn`)."""
+    return x + (np.abs(x) * _EPS + _TINY)
 
 
 class Iv:
@@ -90,9 +100,10 @@ class Iv:
         """Return the product."""
         o = Iv.of(o)
         with np.errstate(invalid="ignore"):
-            p = np.stack([self.lo * o.lo, self.lo * o.hi, self.hi * o.lo, self.hi * o.hi])
-        bad = np.isnan(p).any(axis=0)  # 0 * inf: the whole line
-        return Iv(np.where(bad, -_INF, _dn(p.min(axis=0))), np.where(bad, _INF, _up(p.max(axis=0))))
+            a, b, c, d = self.lo * o.lo, self.lo * o.hi, self.hi * o.lo, self.hi * o.hi
+            lo, hi = np.minimum(np.minimum(a, b), np.minimum(c, d)), np.maximum(np.maximum(a, b), np.maximum(c, d))
+        bad = np.isnan(lo)  # 0 * inf (NaN propagates through minimum): the whole line
+        return Iv(np.where(bad, -_INF, _dn(lo)), np.where(bad, _INF, _up(hi)))
 
     __rmul__ = __mul__
 

@@ -15,6 +15,7 @@ from verify.certify.driver import certify
 from verify.gain.ratio import ratio_at, reduced_frame
 from verify.recheck import gain as rg
 from verify.recheck.base import Geo
+from verify.recheck.cover import hulls
 from verify.recheck.series import frame
 
 L_ROOM = "POLYGON ((0 0, 4 0, 4 1, 2 1, 2 3, 0 3, 0 0))"
@@ -181,7 +182,7 @@ def test_the_enclosure_holds_potnavs_frame_and_ratio_inside_leaves(lroom, i):
     goal = [tuple(lroom["inputs"]["goal"])] if i == lroom["goal_cell"] else []
     centres = np.array([tuple(v) for v in lroom["cells"][i]["vertices"]] + goal)
     ub = rg.leaf_bounds(g["field_parameters"], g["field"], L, centres, *g["domain"]["speed_ratio"])
-    M = frame(g["field_parameters"], rg.hulls(L, centres), g["field"])
+    M = frame(g["field_parameters"], hulls(L, centres), g["field"])
     for _ in range(4):
         u, w = (L[:, 2 * a] + rng.random(len(L)) * (L[:, 2 * a + 1] - L[:, 2 * a]) for a in range(2))
         pol = L[:, 6] >= 0

@@ -38,29 +38,17 @@ from fractions import Fraction
 import numpy as np
 
 from verify.recheck.base import CONFIRMED, NOT_RECHECKABLE, REJECTED, BadCertificate, Geo, num
+from verify.recheck.cover import Reject, cover, dn2, hulls, in_omega, outside, up2
 from verify.recheck.enclosure import Iv
 from verify.recheck.geometry import convexity_defect
 from verify.recheck.handoff import field_defect
 from verify.recheck.series import frame
 
-__all__ = ["CLAIMS", "bound_leaves", "decode_tree", "hulls", "leaf_bounds", "prepare", "theta_bound"]
+__all__ = ["CLAIMS", "bound_leaves", "decode_tree", "leaf_bounds", "prepare", "theta_bound"]
 
 ENCODING = ("codes: uint8 per node, breadth-first, zlib, base64; roots: float64 little-endian, "
             "row-major (root_shape), zlib, base64")
 LEAF, OUTSIDE, SPLIT = 0, 1, 8
-_MARGIN = 1e-12
-
-
-class _Reject(Exception):
-    """The recorded data does not show the claim (the message says where)."""
-
-
-def _dn(x):
-    return np.nextafter(np.nextafter(x, -np.inf), -np.inf)
-
-
-def _up(x):
-    return np.nextafter(np.nextafter(x, np.inf), np.inf)
 
 
 # ---------------------------------------------------------------- the tree
@@ -69,7 +57,7 @@ def _unpack(text, what):
     try:
         return zlib.decompress(base64.b64decode(str(text).encode("ascii"), validate=True))
     except (binascii.Error, zlib.error, UnicodeEncodeError, ValueError) as exc:
-        raise _Reject(f"the tree's {what} do not decode ({exc})") from None
+        raise Reject(f"the tree's {what} do not decode ({exc})") from None
 
 
 def halve(boxes: np.ndarray, dim: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -92,21 +80,21 @@ def decode_tree(tree: dict) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         ``{encoding, nodes, fanout, root_shape, codes, roots}``.
     """
     if tree.get("encoding") != ENCODING:
-        raise _Reject(f"unknown tree encoding {tree.get('encoding')!r}")
+        raise Reject(f"unknown tree encoding {tree.get('encoding')!r}")
     codes = np.frombuffer(_unpack(tree["codes"], "codes"), dtype=np.uint8)
     flat = np.frombuffer(_unpack(tree["roots"], "roots"), dtype="<f8").astype(float)
     shape = tree["root_shape"]
     if (not isinstance(shape, list) or len(shape) != 2 or shape[1] != 7 or shape[0] * 7 != flat.size
             or codes.size != tree.get("nodes") or not np.all(np.isfinite(flat))):
-        raise _Reject(f"the tree's sizes do not match its data (root_shape {shape}, {codes.size} codes)")
+        raise Reject(f"the tree's sizes do not match its data (root_shape {shape}, {codes.size} codes)")
     roots = flat.reshape(-1, 7)
     bad = sorted(set(codes[(codes > OUTSIDE) & ((codes < SPLIT) | (codes > SPLIT + 2))].tolist()))
     if bad:
-        raise _Reject(f"unknown tree codes {bad}")
+        raise Reject(f"unknown tree codes {bad}")
     out, level, at = [], roots, 0
     while level.shape[0]:
         if at + level.shape[0] > codes.size:
-            raise _Reject(f"the tree's codes end after {codes.size} nodes, inside depth {len(out)}")
+            raise Reject(f"the tree's codes end after {codes.size} nodes, inside depth {len(out)}")
         c = codes[at:at + level.shape[0]]
         out.append(level)
         at += level.shape[0]
@@ -114,172 +102,8 @@ def decode_tree(tree: dict) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         lo, hi = halve(par, c[c >= SPLIT].astype(np.int64) - SPLIT)
         level = np.stack([lo, hi], axis=1).reshape(-1, 7)  # each parent's children together
     if at != codes.size:
-        raise _Reject(f"{codes.size - at} tree codes left over after the last depth")
+        raise Reject(f"{codes.size - at} tree codes left over after the last depth")
     return roots, np.concatenate(out), codes
-
-
-# ---------------------------------------------------------------- boxes in the plane
-
-def _trig_iv(a, b, fn, shift: float):
-    """Enclosure of ``fn`` (``np.cos``, or ``np.sin`` with ``shift = pi/2``) over ``[a, b]`` (arrays).
-
-    The ends' values widened by two ulps, and +-1 where a maximum (``shift + 2k pi``) or a
-    minimum (``shift + (2k + 1) pi``) may lie inside (tested with a 1e-9 slack).
-    """
-    k0 = np.ceil((a - shift - 1e-9) / math.pi)
-    hit0, hit1 = k0 * math.pi <= b - shift + 1e-9, (k0 + 1) * math.pi <= b - shift + 1e-9
-    odd = np.mod(k0, 2) == 1
-    top, bottom = (hit0 & ~odd) | (hit1 & odd), (hit0 & odd) | (hit1 & ~odd)
-    fa, fb = fn(a), fn(b)
-    return (np.where(bottom, -1.0, np.maximum(_dn(np.minimum(fa, fb)), -1.0)),
-            np.where(top, 1.0, np.minimum(_up(np.maximum(fa, fb)), 1.0)))
-
-
-def hulls(boxes: np.ndarray, centres: np.ndarray) -> np.ndarray:
-    """Return the Cartesian hulls ``(N, 4)`` of the planar parts of boxes (polar ones about ``centres[owner]``).
-
-    Parameters
-    ----------
-    boxes : numpy.ndarray, shape (N, 7)
-        Gain boxes ``(a_lo, a_hi, b_lo, b_hi, theta_lo, theta_hi, owner)``.
-    centres : numpy.ndarray, shape (k, 2)
-        The sectors' centres.
-    """
-    lo, hi = np.minimum(boxes[:, [0, 2]], boxes[:, [1, 3]]), np.maximum(boxes[:, [0, 2]], boxes[:, [1, 3]])
-    out = np.stack([lo[:, 0], hi[:, 0], lo[:, 1], hi[:, 1]], axis=1)
-    pol = boxes[:, 6] >= 0
-    if np.any(pol):
-        C = centres[boxes[pol, 6].astype(np.int64)]
-        R = Iv(lo[pol, 0], hi[pol, 0])
-        for j, (fn, shift) in enumerate(((np.cos, 0.0), (np.sin, math.pi / 2))):
-            v = R * Iv(*_trig_iv(lo[pol, 1], hi[pol, 1], fn, shift)) + C[:, j]
-            out[pol, 2 * j], out[pol, 2 * j + 1] = v.lo, v.hi
-    return out
-
-
-def _corners(h) -> list:
-    return [(Fraction(float(x)), Fraction(float(y))) for x in h[:2] for y in h[2:]]
-
-
-def _outside_one(h, verts, balls) -> bool:
-    """Whether the Cartesian box ``h`` is provably outside the closed cell or inside one open ball (exact)."""
-    P = _corners(h)
-    n = len(verts)
-    for i in range(n):
-        (ax, ay), (bx, by) = verts[i], verts[(i + 1) % n]
-        if all((bx - ax) * (y - ay) - (by - ay) * (x - ax) < 0 for x, y in P):
-            return True
-    return any(all((x - cx) ** 2 + (y - cy) ** 2 < r2 for x, y in P) for cx, cy, r2 in balls)
-
-
-def _maybe(H: np.ndarray, verts, balls) -> np.ndarray:
-    """Boxes ``(N, 4)`` that floats cannot rule out of :func:`_outside_one` (the rest are surely not outside)."""
-    X, Y = H[:, [0, 0, 1, 1]], H[:, [2, 3, 2, 3]]
-    v = np.array(verts, dtype=float)
-    tol = 1e-9 * (1.0 + np.abs(v).max() + np.abs(H).max(initial=0.0)) ** 2
-    out = np.zeros(H.shape[0], dtype=bool)
-    for (ax, ay), (bx, by) in zip(v, np.roll(v, -1, axis=0)):
-        out |= np.all((bx - ax) * (Y - ay) - (by - ay) * (X - ax) < tol, axis=1)
-    for cx, cy, r2 in balls:
-        out |= np.all((X - float(cx)) ** 2 + (Y - float(cy)) ** 2 < float(r2) * (1 + 1e-9) + tol, axis=1)
-    return out
-
-
-def _outside(H: np.ndarray, verts, balls, disks=()) -> np.ndarray:
-    """Per Cartesian box of ``H`` ``(N, 4)``: outside ``Omega``, or (``disks``) inside a closed checked disk."""
-    ok = np.zeros(H.shape[0], dtype=bool)
-    for j in np.flatnonzero(_maybe(H, verts, list(balls) + [(x, y, r2 * (1 + 1e-9)) for x, y, r2 in disks])):
-        h = H[j]
-        P = _corners(h)
-        ok[j] = _outside_one(h, verts, balls) or any(all((x - cx) ** 2 + (y - cy) ** 2 <= r2 for x, y in P)
-                                                     for cx, cy, r2 in disks)
-    return ok
-
-
-def _tiles(lo, hi, A_lo, A_hi, B_lo, B_hi):
-    """Return the tiles of the grid of all ends ``(T, 4)`` and whether some box ``[A] x [B]`` holds each."""
-    ea, eb = np.unique(np.r_[A_lo, A_hi]), np.unique(np.r_[B_lo, B_hi])
-    if ea[0] > lo[0] or ea[-1] < hi[0] or eb[0] > lo[1] or eb[-1] < hi[1]:
-        raise _Reject(f"the roots span [{ea[0]:.17g}, {ea[-1]:.17g}] x [{eb[0]:.17g}, {eb[-1]:.17g}], not "
-                      f"[{lo[0]:.17g}, {hi[0]:.17g}] x [{lo[1]:.17g}, {hi[1]:.17g}]")
-    I, J = (g.ravel() for g in np.meshgrid(np.arange(ea.size - 1), np.arange(eb.size - 1), indexing="ij"))
-    T = np.stack([ea[I], ea[I + 1], eb[J], eb[J + 1]], axis=1)
-    held = np.zeros(T.shape[0], dtype=bool)
-    for a0, a1, b0, b1 in zip(A_lo, A_hi, B_lo, B_hi):
-        held |= (a0 <= T[:, 0]) & (T[:, 1] <= a1) & (b0 <= T[:, 2]) & (T[:, 3] <= b1)
-    return T, held
-
-
-def _theta_cover(roots, lo: float, hi: float) -> None:
-    """Every planar footprint's theta pieces cover ``[lo, hi]``."""
-    feet = {}
-    for r in roots.tolist():
-        feet.setdefault((*r[:4], r[6]), []).append((r[4], r[5]))
-    for foot, pieces in feet.items():
-        reach = lo
-        for a, b in sorted(pieces):
-            if a > reach:
-                break
-            reach = max(reach, b)
-        if reach < hi:
-            raise _Reject(f"the roots at {list(foot)} cover theta only up to {reach:.17g} of [{lo:.17g}, {hi:.17g}]")
-
-
-def _corner_ok(verts, j: int, p0: float, p1: float) -> bool:
-    """Whether ``[p0, p1]`` holds the angles of the cell's corner at vertex ``j`` (margin 1e-12)."""
-    n = len(verts)
-    a = (verts[(j + 1) % n][0] - verts[j][0], verts[(j + 1) % n][1] - verts[j][1])
-    b = (verts[j - 1][0] - verts[j][0], verts[j - 1][1] - verts[j][1])
-    psi = math.atan2(a[0] * b[1] - a[1] * b[0], a[0] * b[0] + a[1] * b[1])
-    psi = psi + 2 * math.pi if psi <= 0 else psi
-    start = math.atan2(a[1], a[0])
-    return any(p0 + _MARGIN <= start + t and start + t + psi + _MARGIN <= p1 for t in (-2 * math.pi, 0.0, 2 * math.pi))
-
-
-def _polar_cover(roots, k: int, verts, centre, r_ex: float, balls, full: bool) -> tuple:
-    """Check sector ``k``'s polar roots (module notes, 3.); return its closed disk ``(cx, cy, R^2)``."""
-    P = roots[roots[:, 6] == k]
-    ea, eb = np.unique(np.r_[P[:, 0], P[:, 1]]), np.unique(np.r_[P[:, 2], P[:, 3]])
-    if ea[0] > r_ex:
-        raise _Reject(f"sector {k}'s boxes start at radius {ea[0]:.17g} > the excluded radius {r_ex:.17g}")
-    if not (eb[-1] - eb[0] >= 2 * math.pi + _MARGIN if full else _corner_ok(verts, k, eb[0], eb[-1])):
-        raise _Reject(f"sector {k}'s angles [{eb[0]:.17g}, {eb[-1]:.17g}] do not hold the cell's corner there")
-    T, held = _tiles((ea[0], eb[0]), (ea[-1], eb[-1]), P[:, 0], P[:, 1], P[:, 2], P[:, 3])
-    miss = T[~held]
-    boxes = np.c_[miss, np.zeros((miss.shape[0], 2)), np.full(miss.shape[0], 0.0)]
-    ok = miss[:, 1] < r_ex
-    ok[~ok] = _outside(hulls(boxes[~ok], np.array([centre])), verts, balls)
-    if not ok.all():
-        raise _Reject(f"sector {k}: the polar piece {miss[~ok][0].tolist()} meets Omega and no root holds it")
-    return Fraction(centre[0]), Fraction(centre[1]), Fraction(float(ea[-1])) ** 2
-
-
-def _cover(roots, out_nodes, verts, centres, radii, dom) -> None:
-    """Raise :class:`_Reject` unless the roots minus the dropped boxes cover ``Omega`` (module notes, 3.)."""
-    _theta_cover(roots, dom["theta_lo"], dom["theta_hi"])
-    n = len(verts)
-    owners = set(roots[:, 6].tolist()) | set(out_nodes[:, 6].tolist())
-    if not owners <= {-1.0} | {float(k) for k in range(len(centres))}:
-        raise _Reject(f"box owners {sorted(owners)} are not -1 (Cartesian) or a sector 0 ... {len(centres) - 1}")
-    balls = [(Fraction(cx), Fraction(cy), Fraction(r) ** 2) for (cx, cy), r in zip(centres.tolist(), radii)]
-    disks = [_polar_cover(roots, k, verts, centres[k], radii[k], balls, k == n)
-             for k in sorted(int(o) for o in owners if o >= 0 and np.any(roots[:, 6] == o))]
-    C = roots[roots[:, 6] == -1]
-    if not C.shape[0]:
-        raise _Reject("no Cartesian root boxes")
-    v = np.array(verts)
-    T, held = _tiles(v.min(axis=0), v.max(axis=0), C[:, 0], C[:, 1], C[:, 2], C[:, 3])
-    miss = T[~held]
-    bad = ~_outside(miss, verts, balls, disks)
-    if bad.any():
-        raise _Reject(f"the piece {miss[bad][0].tolist()} of the bounding box meets Omega and no root holds it")
-    H, pol = hulls(out_nodes, centres), out_nodes[:, 6] >= 0
-    ok = np.zeros(H.shape[0], dtype=bool)
-    own = np.array([radii[int(o)] for o in out_nodes[pol, 6]])
-    ok[pol] = (np.maximum(out_nodes[pol, 0], out_nodes[pol, 1]) < own) | _outside(H[pol], verts, balls)
-    ok[~pol] = _outside(H[~pol], verts, balls, disks)
-    if not ok.all():
-        raise _Reject(f"a box coded outside Omega, {out_nodes[~ok][0].tolist()}, meets it ({int((~ok).sum())} such)")
 
 
 # ---------------------------------------------------------------- the bound of a leaf
@@ -321,8 +145,8 @@ def theta_bound(M, tl, th, s_lo: float, s_hi: float, *, n_sub: int = 32) -> np.n
         edges = np.maximum.accumulate(tl[:, None] * (th / tl)[:, None] ** k[None, :], axis=1)
     edges[:, 0], edges[:, -1] = tl, th
     ta, tb = edges[:, :-1], edges[:, 1:]
-    c = Iv(np.maximum(_dn(np.cos(tb)), -1.0), np.minimum(_up(np.cos(ta)), 1.0))
-    sn = Iv(_dn(np.sin(ta)), np.where(tb >= 1.5707963267948966, 1.0, np.minimum(_up(np.sin(tb)), 1.0)))
+    c = Iv(np.maximum(dn2(np.cos(tb)), -1.0), np.minimum(up2(np.cos(ta)), 1.0))
+    sn = Iv(dn2(np.sin(ta)), np.where(tb >= 1.5707963267948966, 1.0, np.minimum(up2(np.sin(tb)), 1.0)))
     cot = c * sn.recip()
     M_ee, M_ep, M_pe, M_pp = (Iv(m.lo[:, None], m.hi[:, None]) for m in M)
     ub = np.full(ta.shape, -np.inf)
@@ -384,7 +208,7 @@ def _refine(F, kind, H, tl, th, s, K: float, verts, balls, *, depth: int = 4, ca
         H, tl, th = (np.concatenate([p[k] for p in parts]) for k in range(3))
         own = np.tile(own, 8)
         bad = _box_bounds(F, kind, H, tl, th, *s) > K
-        bad[bad] = ~_outside(H[bad], verts, balls)
+        bad[bad] = ~outside(H[bad], verts, balls)
         H, tl, th, own = H[bad], tl[bad], th[bad], own[bad]
     return np.unique(own)
 
@@ -427,13 +251,13 @@ def _domain(geo: Geo, i: int, g: dict, goal) -> dict:
     dom["goal_delta"] = None if goal is None else num(d["goal_delta"], f"cell {i} gain goal_delta")
     if not (0 < dom["theta_lo"] <= dom["theta_hi"] <= math.pi / 2 + 1e-15 and 0 < dom["s"][0] <= dom["s"][1]
             and dom["delta"] > 0 and len(dom["s"]) == 2):
-        raise _Reject(f"cell {i}: the gain domain {d} is not a valid domain")
+        raise Reject(f"cell {i}: the gain domain {d} is not a valid domain")
     v = geo.cells[i]
     shortest = min(math.hypot(p[0] - q[0], p[1] - q[1]) for p, q in zip(v, v[1:] + v[:1])) / geo.S
     for key, r in (("delta", dom["delta"]), ("goal_delta", dom["goal_delta"])):
         frac = d.get(f"{key}_frac")
         if r is not None and frac is not None and abs(r - num(frac, key) * shortest) > 1e-12 * r:
-            raise _Reject(f"cell {i}: the stated {key} {r!r} is not {key}_frac x the shortest face")
+            raise Reject(f"cell {i}: the stated {key} {r!r} is not {key}_frac x the shortest face")
     return dom
 
 
@@ -453,40 +277,30 @@ def prepare(geo: Geo, doc: dict, i: int, g: dict) -> dict:
 
     Raises
     ------
-    _Reject
+    Reject
         With the reason.
     """
     verts = [(num(x, "vertex"), num(y, "vertex")) for x, y in doc["cells"][i]["vertices"]]
     if convexity_defect(geo.cells[i]):
-        raise _Reject(f"cell {i} is not convex: {convexity_defect(geo.cells[i])}")
+        raise Reject(f"cell {i} is not convex: {convexity_defect(geo.cells[i])}")
     inputs = doc.get("inputs") or {}
     goal = None if i != doc.get("goal_cell") else tuple(num(x, "goal") for x in inputs.get("attractor",
                                                                                               inputs.get("goal")))
     why = _field_defect(doc, i, g["field_parameters"], goal)
     if why:
-        raise _Reject(f"cell {i}: the recorded field is not the cell's: {why}")
+        raise Reject(f"cell {i}: the recorded field is not the cell's: {why}")
     dom = _domain(geo, i, g, goal)
     try:
         roots, nodes, codes = decode_tree(g["tree"])
         centres = np.array(verts + ([goal] if goal else []), dtype=float)
         radii = [dom["delta"]] * len(verts) + ([dom["goal_delta"]] if goal else [])
-        _cover(roots, nodes[codes == OUTSIDE], verts, centres, radii, dom)
-    except _Reject as exc:
-        raise _Reject(f"cell {i}: {exc}") from None
+        cover(roots, nodes[codes == OUTSIDE], verts, centres, radii, dom)
+    except Reject as exc:
+        raise Reject(f"cell {i}: {exc}") from None
     balls = [(Fraction(x), Fraction(y), Fraction(r) ** 2) for (x, y), r in zip(centres.tolist(), radii)]
     return {"i": i, "F": g["field_parameters"], "kind": g["field"], "leaves": nodes[codes == LEAF], "verts": verts,
             "centres": centres, "balls": balls, "s": dom["s"], "theta": (dom["theta_lo"], dom["theta_hi"]),
             "K": num(g["K_min"], f"cell {i} K_min")}
-
-
-def _in_omega(q, verts, balls) -> bool:
-    """Whether the float point ``q`` is in the closed cell and outside every open ball (exact)."""
-    x, y = Fraction(float(q[0])), Fraction(float(q[1]))
-    n = len(verts)
-    if any((verts[(k + 1) % n][0] - verts[k][0]) * (y - Fraction(verts[k][1]))
-           - (verts[(k + 1) % n][1] - verts[k][1]) * (x - Fraction(verts[k][0])) < 0 for k in range(n)):
-        return False
-    return all((x - cx) ** 2 + (y - cy) ** 2 >= r2 for cx, cy, r2 in balls)
 
 
 def witness(p: dict, L) -> tuple | None:
@@ -502,7 +316,7 @@ def witness(p: dict, L) -> tuple | None:
     M = [Iv(m.lo[:, None], m.hi[:, None]) for m in frame(p["F"], np.c_[q[:, 0], q[:, 0], q[:, 1], q[:, 1]], p["kind"])]
     best = (-np.inf, None)
     for theta in (np.maximum(L[:, 4], p["theta"][0]), np.minimum(L[:, 5], p["theta"][1])):
-        c, sn = (Iv(_dn(f(theta))[:, None], _up(f(theta))[:, None]) for f in (np.cos, np.sin))
+        c, sn = (Iv(dn2(f(theta))[:, None], up2(f(theta))[:, None]) for f in (np.cos, np.sin))
         for sigma in (1.0, -1.0):
             P = (M[3] - M[0]) * c + (c.square() * M[2] - sn.square() * M[1]) * sn.recip() * sigma
             Q = -(c * M[2] * sn.recip() * sigma) - M[3]
@@ -513,13 +327,13 @@ def witness(p: dict, L) -> tuple | None:
                 best = (float(f[j]), (j, float(theta[j[0]]), float(S.lo[0, j[1]]), sigma))
     if best[0] > p["K"]:
         (j, _), theta, s, sigma = best[1]
-        if _in_omega(q[j], p["verts"], p["balls"]):
+        if in_omega(q[j], p["verts"], p["balls"]):
             return best[0], q[j].tolist(), theta, s, sigma
     return None
 
 
 def bound_leaves(p: dict) -> str:
-    """Show every leaf of a cell ``<= K_min`` (module notes, 4.); return a summary or raise ``_Reject``.
+    """Show every leaf of a cell ``<= K_min`` (module notes, 4.); return a summary or raise ``Reject``.
 
     Parameters
     ----------
@@ -533,13 +347,13 @@ def bound_leaves(p: dict) -> str:
         L = leaves[bad]
         w = witness(p, L)
         if w:
-            raise _Reject(f"cell {i}: A/B >= {w[0]:.9g} > K_min = {K:.9g} at the state q = {w[1]}, theta = {w[2]!r}, "
+            raise Reject(f"cell {i}: A/B >= {w[0]:.9g} > K_min = {K:.9g} at the state q = {w[1]}, theta = {w[2]!r}, "
                           f"s = {w[3]!r}, sigma = {w[4]:+g} of Omega (a counterexample, enclosed here)")
         tl, th = np.minimum(L[:, 4], L[:, 5]), np.maximum(L[:, 4], L[:, 5])
         left = bad[_refine(p["F"], p["kind"], hulls(L, centres), tl, th, p["s"], K, p["verts"], p["balls"])]
         if left.size:
             j = int(left[np.argmax(ub[left])])
-            raise _Reject(f"cell {i}: leaf {leaves[j].tolist()} has the bound {ub[j]:.9g} > K_min = {K:.9g}, "
+            raise Reject(f"cell {i}: leaf {leaves[j].tolist()} has the bound {ub[j]:.9g} > K_min = {K:.9g}, "
                           f"not shown <= K_min after subdividing it ({left.size} such leaves of {leaves.shape[0]})")
     top = np.max(ub, where=ub <= K, initial=-np.inf)
     return f"{leaves.shape[0]} leaves ({bad.size} subdivided here), largest bound {top:.6g} <= K_min {K:.6g}"
@@ -580,7 +394,7 @@ def gain_verdict(geo: Geo, doc: dict, claim: dict) -> tuple[str, str]:
             return REJECTED, why
         cells = [prepare(geo, doc, i, g) for i, g in entries]  # the cheap checks of every cell first
         out = [f"cell {p['i']}: {bound_leaves(p)}" for p in cells]
-    except _Reject as exc:
+    except Reject as exc:
         return REJECTED, str(exc)
     except (KeyError, TypeError) as exc:
         raise BadCertificate(f"gain: malformed ({type(exc).__name__}: {exc})") from None

@@ -22,7 +22,8 @@ radius of the excluded ball around the goal), ``method``, ``status``, ``boxes`` 
 same inputs give the same statuses on any machine; ``unknown`` with "budget of N boxes
 exhausted" when it runs out), ``seconds`` (recorded only) and ``tree``: every box the search
 evaluated, as its bisection tree, so that a checker can re-evaluate every box
-(:func:`verify.gain.boxes.decode_boxes`).  A tree is ``{encoding, nodes, fanout, root_shape,
+(:func:`verify.gain.boxes.decode_boxes`; ``field_parameters`` holds the field's floats for
+:mod:`verify.recheck.gain`).  A tree is ``{encoding, nodes, fanout, root_shape,
 codes, roots}``: ``roots`` the initial cover (``root_shape = [r, d]`` float64 little-endian,
 row-major), ``codes`` one byte per node in breadth-first order (the roots first, then depth by
 depth; children in the order of their parents, each parent's in split order), both
@@ -260,6 +261,8 @@ CERTIFICATE_SCHEMA = {
                 "max_boxes": {"type": ["integer", "null"], "minimum": 0,
                               "description": "the search's work budget in boxes (absent in older certificates)"},
                 "tree": _TREE,
+                "field_parameters": {"type": "object", "description": "the floats the field is evaluated from "
+                                     "(verify.checks.handoff.field_parameters), for verify.recheck"},
                 "domain": {
                     "type": "object",
                     "required": ["delta", "theta_lo", "theta_hi"],

@@ -315,7 +315,7 @@ def witness(p: dict, L) -> tuple | None:
     q = np.where((L[:, 6] >= 0)[:, None], C + u[:, None] * np.c_[np.cos(w), np.sin(w)], np.c_[u, w])
     M = [Iv(m.lo[:, None], m.hi[:, None]) for m in frame(p["F"], np.c_[q[:, 0], q[:, 0], q[:, 1], q[:, 1]], p["kind"])]
     best = (-np.inf, None)
-    for theta in (np.maximum(L[:, 4], p["theta"][0]), np.minimum(L[:, 5], p["theta"][1])):
+    for theta in (np.clip(L[:, k], *p["theta"]) for k in (4, 5)):  # states of the stated domain only
         c, sn = (Iv(dn2(f(theta))[:, None], up2(f(theta))[:, None]) for f in (np.cos, np.sin))
         for sigma in (1.0, -1.0):
             P = (M[3] - M[0]) * c + (c.square() * M[2] - sn.square() * M[1]) * sn.recip() * sigma

@@ -1,4 +1,4 @@
-r"""The cover of ``Omega`` by a gain tree's roots, and boxes shown outside it (exact rationals).
+r"""The cover of ``Omega`` by a gain tree's roots, and boxes shown to hold no interior point of it (exact).
 
 See :mod:`verify.recheck.gain` (module notes, 3.).  Self-contained: numpy, :mod:`fractions` and
 :class:`verify.recheck.enclosure.Iv`.
@@ -13,7 +13,7 @@ import numpy as np
 
 from verify.recheck.enclosure import Iv
 
-__all__ = ["Reject", "cover", "dn2", "hulls", "in_omega", "outside", "up2"]
+__all__ = ["Reject", "cover", "dn2", "hulls", "in_omega", "local_boxes", "outside", "up2"]
 
 _MARGIN = 1e-12
 
@@ -81,19 +81,63 @@ def hulls(boxes: np.ndarray, centres: np.ndarray) -> np.ndarray:
     return out
 
 
+def local_boxes(boxes: np.ndarray, centres: np.ndarray):
+    r"""Return boxes in local coordinates ``(N, 4)`` and ``(O, c, s)`` (:func:`verify.recheck.series.frame`).
+
+    Cartesian boxes stay (``O = 0``, ``R = I``).  A polar box about ``C`` is put in the frame of
+    the exact rotation by :math:`\psi = 2\arctan t + k\pi` (``c``, ``s`` enclosing
+    :math:`(1 - t^2, 2t)/(1 + t^2)`, ``t = tan((phi_m - k pi)/2)``, ``k`` the nearest integer to
+    ``phi_m/pi``): ``u = r cos(phi - psi)``, ``v = r sin(phi - psi)`` over the box, with
+    :math:`\psi` taken within 1e-12.  Its hull there hugs the thin polar box (an axis-aligned hull
+    does not).
+
+    Parameters
+    ----------
+    boxes : numpy.ndarray, shape (N, 7)
+    centres : numpy.ndarray, shape (k, 2)
+    """
+    H = hulls(boxes, centres)
+    N = boxes.shape[0]
+    O, c, s = np.zeros((N, 2)), Iv(np.ones(N)), Iv(np.zeros(N))
+    pol = boxes[:, 6] >= 0
+    if not np.any(pol):
+        return H, (O, c, s)
+    lo, hi = np.minimum(boxes[pol, :4:2], boxes[pol, 1:4:2]), np.maximum(boxes[pol, :4:2], boxes[pol, 1:4:2])
+    pm = 0.5 * (lo[:, 1] + hi[:, 1])
+    k = np.round(pm / math.pi)
+    t = np.tan(0.5 * (pm - k * math.pi))
+    T = Iv(t)
+    inv = (T.square() + 1.0).recip()
+    sign = np.where(np.mod(k, 2) == 1, -1.0, 1.0)
+    cp, sp = (1.0 - T.square()) * inv * sign, T * inv * (2.0 * sign)
+    psi = 2.0 * np.arctan(t) + k * math.pi
+    R = Iv(lo[:, 0], hi[:, 0])
+    a, b = lo[:, 1] - psi - 1e-12, hi[:, 1] - psi + 1e-12
+    u, v = (R * Iv(*_trig_iv(a, b, fn, shift)) for fn, shift in ((np.cos, 0.0), (np.sin, math.pi / 2)))
+    H[pol] = np.stack([u.lo, u.hi, v.lo, v.hi], axis=1)
+    O[pol] = centres[boxes[pol, 6].astype(np.int64)]
+    c.lo[pol], c.hi[pol], s.lo[pol], s.hi[pol] = cp.lo, cp.hi, sp.lo, sp.hi
+    return H, (O, c, s)
+
+
 def _corners(h) -> list:
     return [(Fraction(float(x)), Fraction(float(y))) for x in h[:2] for y in h[2:]]
 
 
 def _outside_one(h, verts, balls) -> bool:
-    """Whether the Cartesian box ``h`` is provably outside the closed cell or inside one open ball (exact)."""
+    """Whether no interior point of the box ``h`` is in ``Omega`` (exact).
+
+    ``h`` lies in the closed outer half-plane of a face line or in the closed disk of an excluded
+    ball: it meets ``Omega`` at most on that line or circle, a set without interior points, and
+    :math:`A/B` is continuous on ``Omega``, so its supremum is that over the rest of ``Omega``.
+    """
     P = _corners(h)
     n = len(verts)
     for i in range(n):
         (ax, ay), (bx, by) = verts[i], verts[(i + 1) % n]
-        if all((bx - ax) * (y - ay) - (by - ay) * (x - ax) < 0 for x, y in P):
+        if all((bx - ax) * (y - ay) - (by - ay) * (x - ax) <= 0 for x, y in P):
             return True
-    return any(all((x - cx) ** 2 + (y - cy) ** 2 < r2 for x, y in P) for cx, cy, r2 in balls)
+    return any(all((x - cx) ** 2 + (y - cy) ** 2 <= r2 for x, y in P) for cx, cy, r2 in balls)
 
 
 def _maybe(H: np.ndarray, verts, balls) -> np.ndarray:
@@ -183,7 +227,7 @@ def _polar_cover(roots, k: int, verts, centre, r_ex: float, balls, full: bool) -
     T, held = _tiles((ea[0], eb[0]), (ea[-1], eb[-1]), P[:, 0], P[:, 1], P[:, 2], P[:, 3])
     miss = T[~held]
     boxes = np.c_[miss, np.zeros((miss.shape[0], 2)), np.full(miss.shape[0], 0.0)]
-    ok = miss[:, 1] < r_ex
+    ok = miss[:, 1] <= r_ex
     ok[~ok] = outside(hulls(boxes[~ok], np.array([centre])), verts, balls)
     if not ok.all():
         raise Reject(f"sector {k}: the polar piece {miss[~ok][0].tolist()} meets Omega and no root holds it")
@@ -228,7 +272,7 @@ def cover(roots, out_nodes, verts, centres, radii, dom) -> None:
     H, pol = hulls(out_nodes, centres), out_nodes[:, 6] >= 0
     ok = np.zeros(H.shape[0], dtype=bool)
     own = np.array([radii[int(o)] for o in out_nodes[pol, 6]])
-    ok[pol] = (np.maximum(out_nodes[pol, 0], out_nodes[pol, 1]) < own) | outside(H[pol], verts, balls)
+    ok[pol] = (np.maximum(out_nodes[pol, 0], out_nodes[pol, 1]) <= own) | outside(H[pol], verts, balls)
     ok[~pol] = outside(H[~pol], verts, balls, disks)
     if not ok.all():
         raise Reject(f"a box coded outside Omega, {out_nodes[~ok][0].tolist()}, meets it ({int((~ok).sum())} such)")

@@ -13,9 +13,11 @@ Per cell (MATH §6; :math:`A/B = sP_\sigma + s^2Q_\sigma` in the frame entries `
    sector ``[r] x [phi]`` about a vertex (or the goal) tiles ``[r_in, R] x`` its angles, with
    ``r_in`` at most the excluded radius and the angles holding the cell's corner there (the
    cell is convex: it lies in that corner) or the whole circle; every tile that is missing, and
-   every box coded "outside", is shown outside :math:`\Omega` here: beyond a face line or inside
-   an excluded open ball (exact rationals), or (a Cartesian one) inside the closed disk of a
-   checked sector;
+   every box coded "outside", is shown here to hold no interior point of :math:`\Omega`: in the
+   closed outer half-plane of a face line or the closed disk of an excluded ball (exact rationals;
+   it may touch :math:`\Omega` on that line or circle, and :math:`A/B` is continuous on
+   :math:`\Omega`, so the supremum over the rest is the supremum), or (a Cartesian one) inside the
+   closed disk of a checked sector;
 4. every leaf's bound, from this package's own enclosure (:func:`verify.recheck.series.frame`,
    the leaf's Cartesian hull) and its own maximization over ``theta`` slices, ``s`` and
    ``sigma`` (:func:`theta_bound`), is at most the recorded ``K_min``.
@@ -38,7 +40,7 @@ from fractions import Fraction
 import numpy as np
 
 from verify.recheck.base import CONFIRMED, NOT_RECHECKABLE, REJECTED, BadCertificate, Geo, num
-from verify.recheck.cover import Reject, cover, dn2, hulls, in_omega, outside, up2
+from verify.recheck.cover import Reject, cover, dn2, hulls, in_omega, local_boxes, outside, up2
 from verify.recheck.enclosure import Iv
 from verify.recheck.geometry import convexity_defect
 from verify.recheck.handoff import field_defect
@@ -179,37 +181,33 @@ def leaf_bounds(F: dict, kind: str, leaves, centres, s_lo: float, s_hi: float, *
     chunk : int, keyword-only
         Leaves per evaluation.
     """
-    H = hulls(leaves, centres)
+    B, (O, c, s) = local_boxes(leaves, centres)
     tl, th = np.minimum(leaves[:, 4], leaves[:, 5]), np.maximum(leaves[:, 4], leaves[:, 5])
-    return _box_bounds(F, kind, H, tl, th, s_lo, s_hi, chunk=chunk)
-
-
-def _box_bounds(F, kind, H, tl, th, s_lo, s_hi, *, chunk: int = 8192) -> np.ndarray:
-    out = np.empty(H.shape[0])
-    for j in range(0, H.shape[0], chunk):
+    out = np.empty(leaves.shape[0])
+    for j in range(0, leaves.shape[0], chunk):
         sl = slice(j, j + chunk)
-        out[sl] = theta_bound(frame(F, H[sl], kind), tl[sl], th[sl], s_lo, s_hi)
+        loc = (O[sl], Iv(c.lo[sl], c.hi[sl]), Iv(s.lo[sl], s.hi[sl]))
+        out[sl] = theta_bound(frame(F, B[sl], kind, loc), tl[sl], th[sl], s_lo, s_hi)
     return out
 
 
-def _refine(F, kind, H, tl, th, s, K: float, verts, balls, *, depth: int = 4, cap: int = 40_000) -> np.ndarray:
-    """Return the indices of the boxes ``H`` ``(N, 4)`` x ``[tl, th]`` not shown ``<= K`` after ``depth`` subdivisions.
+def _refine(p: dict, L, *, depth: int = 5, cap: int = 40_000) -> np.ndarray:
+    """Return the indices of the leaves ``L`` ``(N, 7)`` not shown ``<= K_min`` after ``depth`` subdivisions.
 
-    Each failing piece is cut in eight (``x``, ``y`` at the midpoint, ``theta`` geometrically);
-    pieces shown outside ``Omega`` are dropped; at most ``cap`` pieces a round (then the rest fail).
+    Each failing piece is cut in eight in its own coordinates (``x``/``r``, ``y``/``phi`` at the
+    midpoint, ``theta`` geometrically), so a polar piece's hull hugs it; pieces holding no
+    interior point of ``Omega`` are dropped; at most ``cap`` pieces a round (then the rest fail).
     """
-    own = np.arange(H.shape[0])
+    own = np.arange(L.shape[0])
     for _ in range(depth):
         if not own.size or 8 * own.size > cap:
             break
-        xm, ym, tm = 0.5 * (H[:, 0] + H[:, 1]), 0.5 * (H[:, 2] + H[:, 3]), np.sqrt(tl * th)
-        parts = [(np.c_[x0, x1, y0, y1], t0, t1) for x0, x1 in ((H[:, 0], xm), (xm, H[:, 1]))
-                 for y0, y1 in ((H[:, 2], ym), (ym, H[:, 3])) for t0, t1 in ((tl, tm), (tm, th))]
-        H, tl, th = (np.concatenate([p[k] for p in parts]) for k in range(3))
+        for dim in (0, 1, 2):
+            L = np.concatenate(halve(L, np.full(L.shape[0], dim)))
         own = np.tile(own, 8)
-        bad = _box_bounds(F, kind, H, tl, th, *s) > K
-        bad[bad] = ~outside(H[bad], verts, balls)
-        H, tl, th, own = H[bad], tl[bad], th[bad], own[bad]
+        bad = leaf_bounds(p["F"], p["kind"], L, p["centres"], *p["s"]) > p["K"]
+        bad[bad] = ~outside(hulls(L[bad], p["centres"]), p["verts"], p["balls"])
+        L, own = L[bad], own[bad]
     return np.unique(own)
 
 
@@ -349,8 +347,7 @@ def bound_leaves(p: dict) -> str:
         if w:
             raise Reject(f"cell {i}: A/B >= {w[0]:.9g} > K_min = {K:.9g} at the state q = {w[1]}, theta = {w[2]!r}, "
                           f"s = {w[3]!r}, sigma = {w[4]:+g} of Omega (a counterexample, enclosed here)")
-        tl, th = np.minimum(L[:, 4], L[:, 5]), np.maximum(L[:, 4], L[:, 5])
-        left = bad[_refine(p["F"], p["kind"], hulls(L, centres), tl, th, p["s"], K, p["verts"], p["balls"])]
+        left = bad[_refine(p, L)]
         if left.size:
             j = int(left[np.argmax(ub[left])])
             raise Reject(f"cell {i}: leaf {leaves[j].tolist()} has the bound {ub[j]:.9g} > K_min = {K:.9g}, "

@@ -252,7 +252,7 @@ def gradient_field(F: dict, x: Ser, y: Ser):
     return tuple(-(p0.d(a) * g0 + p1.d(a) * g1) for a in range(2))
 
 
-def frame(F: dict, boxes, kind: str):
+def frame(F: dict, boxes, kind: str, local=None):
     r"""Enclosures ``(M_ee, M_ep, M_pe, M_pp)`` (``Iv``, shape ``(N,)``) over Cartesian boxes ``(N, 4)``.
 
     Parameters
@@ -264,9 +264,16 @@ def frame(F: dict, boxes, kind: str):
         ``x_lo, x_hi, y_lo, y_hi``.
     kind : {"gradient", "unit"}
         The field variant (``unit``: :math:`m\hat X`, ``m`` the goal shaping in the goal cell, else 1).
+    local : tuple or None
+        ``(O, c, s)``: the boxes are in coordinates ``(u, v)`` with ``q = O + R (u, v)``, ``O`` ``(N, 2)``,
+        ``R = [[c, -s], [s, c]]`` (``Iv``, enclosing an exact rotation); the frame entries do not
+        depend on the (orthonormal) coordinates.
     """
     with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
         x, y = Ser.variables(boxes[:, [0, 2]], boxes[:, [1, 3]])
+        if local is not None:
+            O, c, sn = local
+            x, y = x * c - y * sn + O[:, 0], x * sn + y * c + O[:, 1]
         X0, X1 = gradient_field(F, x, y)
         D = [[X.d(a) for a in range(2)] for X in (X0, X1)]
         X0, X1 = X0.truncate(1), X1.truncate(1)

@@ -217,3 +217,27 @@ def test_theta_bound_holds_the_ratio_on_a_grid():
                 P = (Mpp - Mee) * c + sg * (c * c * Mpe - sn * sn * Mep) / sn
                 Q = -sg * c * Mpe / sn - Mpp
                 assert np.all(s * P + s * s * Q <= ub + 1e-12 * np.abs(ub))
+
+
+def test_a_goal_sector_of_exactly_minus_pi_to_pi_is_rejected(lroom):
+    """The float pi is below pi: [-pi, pi] leaves a wedge of 2.4e-16 rad about the goal uncovered."""
+    doc = copy.deepcopy(lroom)
+    i = doc["goal_cell"]
+    roots, _, _ = _decoded(doc, i)
+    roots = roots.copy()
+    goal = roots[:, 6] == len(doc["cells"][i]["vertices"])
+    assert goal.any() and roots[goal, 2].min() < -np.pi and roots[goal, 3].max() > np.pi  # widened by certify
+    roots[goal, 2:4] = np.clip(roots[goal, 2:4], -np.pi, np.pi)
+    _retree(doc, i, roots=roots)
+    v = _gain(doc)
+    assert v.verdict == rc.REJECTED and "sector" in v.reason and "corner" in v.reason
+
+
+def test_a_box_touching_omega_only_on_a_face_line_holds_none_of_it():
+    from fractions import Fraction
+
+    from verify.recheck.cover import outside
+    square = [(0.0, 0.0), (1.0, 0.0), (1.0, 1.0), (0.0, 1.0)]
+    balls = [(Fraction(0), Fraction(0), Fraction(1, 100))]
+    H = np.array([[0.2, 0.8, -1.0, 0.0], [0.2, 0.8, -1.0, 1e-12], [0.0, 0.1, 0.0, 0.0], [0.05, 0.1, 0.0, 0.05]])
+    assert outside(H, square, balls).tolist() == [True, False, True, False]

@@ -51,8 +51,9 @@ __all__ = ["recheck", "recheck_file", "format_table", "add_arguments", "run", "m
 
 _CHECKS = {
     **geometry.CLAIMS, **order.CLAIMS, **handoff.CLAIMS, **gain.CLAIMS,
-    "gain.edecay": order.not_recorded("its gamma lower bounds rest on a float gamma at an anchor widened by "
-                                      "gamma_rtol * V_b, an assumption the certificate states, not an enclosure"),
+    "gain.edecay": order.not_recorded("its gamma lower bounds start from a float gamma at an anchor, widened by "
+                                      "gamma_rtol * V_b (an assumption the certificate states), and this checker "
+                                      "encloses X, not gamma itself"),
 }
 
 

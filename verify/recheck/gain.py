@@ -389,8 +389,9 @@ def gain_verdict(geo: Geo, doc: dict, claim: dict) -> tuple[str, str]:
         why = next(filter(None, (_bookkeeping(doc, i, g) for i, g in entries)), None)
         if why:
             return REJECTED, why
-        cells = [prepare(geo, doc, i, g) for i, g in entries]  # the cheap checks of every cell first
-        out = [f"cell {p['i']}: {bound_leaves(p)}" for p in cells]
+        with np.errstate(all="ignore"):  # a non-finite end is the whole line (never a warning)
+            cells = [prepare(geo, doc, i, g) for i, g in entries]  # the cheap checks of every cell first
+            out = [f"cell {p['i']}: {bound_leaves(p)}" for p in cells]
     except Reject as exc:
         return REJECTED, str(exc)
     except (KeyError, TypeError) as exc:

@@ -306,46 +306,57 @@ def _optimal(polygonal: Polygon | MultiPolygon, tol: float) -> tuple[np.ndarray,
     xy = shapely.get_coordinates(polygonal.exterior)[:-1]
     n = len(xy)
     chords = _Chords.of(polygonal, xy)
-    valid = chords.valid
     fronts: dict[tuple[int, int], _Front] = {}
     limit = math.pi + tol
-
-    def count(i: int, j: int) -> int:
-        return 0 if j == i + 1 else fronts[i, j].count
-
-    def side(i: int, t: int) -> int:
-        chain = chords.straight.get((i, t), [i, t])
-        return sum(count(p, q) for p, q in zip(chain, chain[1:]))
-
     for length in range(2, n):
         for i in range(0, n - length):
-            j = i + length
-            if not valid[i, j]:
-                continue
-            ts = np.arange(i + 1, j)
-            ts = ts[(valid[i, ts] | [(i, t) in chords.straight for t in ts.tolist()]) & valid[ts, j]]
-            e1, e2 = xy[ts] - xy[i], xy[j] - xy[i]
-            cross = e1[:, 0] * e2[1] - e1[:, 1] * e2[0]
-            tri_i, tri_j, tri_t = _angle(xy, i, ts, j), _angle(xy, j, i, ts), _angle(xy, ts, i, j)
-            options: list[tuple[int, float, float, int, int]] = []
-            columns = (ts, cross, tri_i, tri_j, tri_t)
-            for t, c, ai, aj, at in zip(*(column.tolist() for column in columns)):
-                if c < 0:
-                    continue
-                if valid[i, t] and t > i + 1:
-                    below = fronts[i, t]
-                    # entries with a_t small enough form a suffix; its first has the least a_i
-                    s = bisect_left(below.minus_a_j, at - limit)
-                    if s < len(below.a_i) and below.a_i[s] + ai <= limit:
-                        options.append((count(i, t) + count(t, j), below.a_i[s] + ai, aj, t, s))
-                        continue
-                if c > 0:
-                    options.append((1 + side(i, t) + count(t, j), ai, aj, t, -1))
-            if not options:
-                raise DecompositionError(f"no convex piece fits on chord ({i}, {j}) of the polygon")
-            best = min(o[0] for o in options)
-            fronts[i, j] = _pareto(best, [o[1:] for o in options if o[0] == best])
+            if chords.valid[i, i + length]:
+                fronts[i, i + length] = _chord_front(i, i + length, xy, chords, fronts, limit)
     return _cells(xy, _rebuild(fronts, chords, n))
+
+
+def _count(fronts: dict, i: int, j: int) -> int:
+    """Minimum number of pieces on chord (i, j) (none on a polygon edge)."""
+    return 0 if j == i + 1 else fronts[i, j].count
+
+
+def _side(fronts: dict, chords: _Chords, i: int, t: int) -> int:
+    """Pieces below side (i, t) of a base triangle: a chord's, or the sum along a straight chain."""
+    chain = chords.straight.get((i, t), [i, t])
+    return sum(_count(fronts, p, q) for p, q in zip(chain, chain[1:]))
+
+
+def _chord_front(i: int, j: int, xy: np.ndarray, chords: _Chords, fronts: dict, limit: float) -> _Front:
+    """Return the minimum count and Pareto front of chord (i, j), from those of the shorter chords (see :func:`_optimal`)."""
+    valid = chords.valid
+    ts = np.arange(i + 1, j)
+    ts = ts[(valid[i, ts] | [(i, t) in chords.straight for t in ts.tolist()]) & valid[ts, j]]
+    e1, e2 = xy[ts] - xy[i], xy[j] - xy[i]
+    cross = e1[:, 0] * e2[1] - e1[:, 1] * e2[0]
+    tri_i, tri_j, tri_t = _angle(xy, i, ts, j), _angle(xy, j, i, ts), _angle(xy, ts, i, j)
+    options: list[tuple[int, float, float, int, int]] = []
+    for t, c, ai, aj, at in zip(*(column.tolist() for column in (ts, cross, tri_i, tri_j, tri_t))):
+        if c < 0:
+            continue
+        merged = _merge_option(i, j, t, ai, aj, at, fronts, limit) if valid[i, t] and t > i + 1 else None
+        if merged is not None:
+            options.append(merged)
+        elif c > 0:
+            options.append((1 + _side(fronts, chords, i, t) + _count(fronts, t, j), ai, aj, t, -1))
+    if not options:
+        raise DecompositionError(f"no convex piece fits on chord ({i}, {j}) of the polygon")
+    best = min(o[0] for o in options)
+    return _pareto(best, [o[1:] for o in options if o[0] == best])
+
+
+def _merge_option(i: int, j: int, t: int, ai: float, aj: float, at: float, fronts: dict, limit: float):
+    """Return the option of merging triangle (i, t, j) into the best piece on chord (i, t), or None if no angle fits."""
+    below = fronts[i, t]
+    # entries with a_t small enough form a suffix; its first has the least a_i
+    s = bisect_left(below.minus_a_j, at - limit)
+    if s < len(below.a_i) and below.a_i[s] + ai <= limit:
+        return (_count(fronts, i, t) + _count(fronts, t, j), below.a_i[s] + ai, aj, t, s)
+    return None
 
 
 def _rebuild(fronts: dict[tuple[int, int], _Front], chords: _Chords, n: int) -> list[list[int]]:

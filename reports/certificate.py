@@ -211,6 +211,7 @@ ARTEFACT_PATTERNS = (("certificate.json", "the certificate (JSON)"),
                      ("gain_map_c*.png", "required-gain heat map"), ("gain_curves_c*.png", "K_min curves"),
                      ("edecay_routes.png", "Lemma 3.4 routes (figure)"),
                      ("automaton.json", "the hybrid automaton (JSON)"),
+                     ("automaton.json.gz", "the hybrid automaton (JSON, gzip)"),
                      ("automaton.schema.json", "its JSON Schema"), ("automaton.xml", "SpaceEx model"),
                      ("automaton.cfg", "SpaceEx configuration"), ("*.wkt", "the input map"))
 

@@ -19,7 +19,7 @@ from verify.checks.handoff import check_handoffs
 from verify.result import plain
 
 SQ = [[[0, 0], [1, 0], [1, 1], [0, 1]], [[1, 0], [2, 0], [2, 1], [1, 1]], [[2, 0], [3, 0], [3, 1], [2, 1]]]
-ALLOWED = {"__future__", "argparse", "dataclasses", "fractions", "itertools", "json", "math", "pathlib", "sys", "numpy"}
+ALLOWED = {"__future__", "argparse", "dataclasses", "fractions", "gzip", "itertools", "json", "math", "pathlib", "sys", "numpy"}
 
 
 @pytest.fixture(scope="module")

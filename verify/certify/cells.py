@@ -225,7 +225,11 @@ def check_gain_options(gain: dict) -> dict:
     return opts
 
 
-def cell_gain(vertices, outlet, goal, params: dict, *, kind: str, seed: int = 0, cell=None, **gain) -> dict:
+def cell_gain(vertices, outlet, goal, params: dict, *, kind: str, seed: int = 0, cell=None,
+              delta_frac: float = GAIN_DEFAULTS["delta_frac"], goal_delta_frac: float = GAIN_DEFAULTS["goal_delta_frac"],
+              theta_lo: float = GAIN_DEFAULTS["theta_lo"], theta_hi: float = GAIN_DEFAULTS["theta_hi"],
+              speed_ratio: tuple = GAIN_DEFAULTS["speed_ratio"], rtol: float = GAIN_DEFAULTS["rtol"],
+              max_boxes: int = GAIN_DEFAULTS["max_boxes"]) -> dict:
     r"""Return the sound minimum gain of one cell (run in a worker), as plain data.
 
     The goal cell's domain also excludes the ball of radius ``goal_delta_frac`` times the
@@ -238,14 +242,27 @@ def cell_gain(vertices, outlet, goal, params: dict, *, kind: str, seed: int = 0,
     kind : str, keyword-only
         Field variant.
     seed : int, keyword-only
+        Seed of the falsifier's starts.
     cell : potnav.cell.Cell, optional, keyword-only
         As :func:`cell_field_checks`.
-    **gain
-        Options over :data:`GAIN_DEFAULTS`.
+    delta_frac, goal_delta_frac : float, keyword-only
+        Radii of the discs excluded around the vertices and (goal cell) the goal, as fractions
+        of the cell's shortest face, in ``(0, MAX_DELTA_FRAC)``.
+    theta_lo, theta_hi : float, keyword-only
+        Orientation-error range of the domain Omega, radians.
+    speed_ratio : (float, float), keyword-only
+        Range of ``|q_dot| / |X|`` on Omega.
+    rtol : float, keyword-only
+        Relative gap at which the search stops.
+    max_boxes : int, keyword-only
+        The search's work budget in boxes.  (Every default is :data:`GAIN_DEFAULTS`'s;
+        :func:`check_gain_options` checks the values.)
     """
     from verify.gain.bound import gain_bound
 
-    opts = check_gain_options(gain)
+    opts = check_gain_options({"delta_frac": delta_frac, "goal_delta_frac": goal_delta_frac, "theta_lo": theta_lo,
+                               "theta_hi": theta_hi, "speed_ratio": speed_ratio, "rtol": rtol,
+                               "max_boxes": max_boxes})
     cell = _cell(vertices, outlet, goal, params, cell)
     v = cell.vertices
     shortest = shortest_face(v)
@@ -382,8 +399,19 @@ def run_cell_task(task: CellTask) -> dict:
     return out
 
 
+#: Keywords of :func:`verify.edecay.certificate.edecay_certificate` that :func:`cell_edecay` passes on
+#: (``None``: that function's default).
+EDECAY_OPTIONS = ("delta_e", "delta_e_frac", "levels", "rtol", "gamma_rtol", "grid", "batch", "max_boxes",
+                  "falsifier_starts", "falsifier_maxiter", "consistency_rtol")
+
+
 def cell_edecay(vertices, outlet, goal, params: dict, *, K: float, seed: int = 0, cell=None,
-                **options) -> dict | None:
+                K_factors: tuple = (0.25, 0.5, 1.0, 2.0, 4.0), compare: bool = True, n_states: int = 2000,
+                speed_ratio: tuple = (0.25, 4.0), gain: dict | bool | None = None, gain_entry: dict | None = None,
+                delta_e: float | None = None, delta_e_frac: float | None = None, levels: int | None = None,
+                rtol: float | None = None, gamma_rtol: float | None = None, grid: int | None = None,
+                batch: int | None = None, max_boxes: int | None = None, falsifier_starts: int | None = None,
+                falsifier_maxiter: int | None = None, consistency_rtol: float | None = None) -> dict | None:
     r"""Return the velocity-error certificate of one cell as plain data (run in a worker); ``None`` for the goal cell.
 
     Parameters
@@ -399,13 +427,24 @@ def cell_edecay(vertices, outlet, goal, params: dict, *, K: float, seed: int = 0
         The deployment's gain; the comparison runs at ``K * K_factors`` and, when the
         orientation route gives a finite ``K_min``, at ``1.01 K_min`` and ``2 K_min``.
     seed : int, keyword-only
-    **options
-        ``K_factors`` (default ``(0.25, 0.5, 1, 2, 4)``), ``compare`` (default True),
-        ``n_states`` (2000), ``speed_ratio`` ((0.25, 4)), ``gain`` (options over
-        :data:`verify.certify.driver.GAIN_DEFAULTS` for the orientation route, gradient field;
-        ``False`` to skip it), ``gain_entry`` (a gradient-field :meth:`verify.gain.bound.GainBound.to_dict`
-        already computed for this cell, used instead of a new search); the rest go to
-        :func:`edecay_certificate`.
+        Seed of the falsifier and of the compared states.
+    K_factors : tuple of float, keyword-only
+        The comparison's gains, as multiples of ``K``.
+    compare : bool, keyword-only
+        Compare the velocity-error route with the orientation route on sampled states.
+    n_states : int, keyword-only
+        States of the comparison.
+    speed_ratio : (float, float), keyword-only
+        Range of ``|q_dot| / |X|`` of the compared states.
+    gain : dict or False or None, keyword-only
+        Options of :func:`cell_gain` (over :data:`GAIN_DEFAULTS`) for the orientation route,
+        gradient field; ``False`` skips it.
+    gain_entry : dict or None, keyword-only
+        A gradient-field :meth:`verify.gain.bound.GainBound.to_dict` already computed for this
+        cell, used instead of a new search.
+    delta_e, delta_e_frac, levels, rtol, gamma_rtol, grid, batch, max_boxes, falsifier_starts, falsifier_maxiter, consistency_rtol : keyword-only
+        Options of :func:`verify.edecay.certificate.edecay_certificate` (:data:`EDECAY_OPTIONS`;
+        ``None``: its default).
 
     Returns
     -------
@@ -428,14 +467,12 @@ def cell_edecay(vertices, outlet, goal, params: dict, *, K: float, seed: int = 0
     if outlet is None:
         return None
     K = as_real(K, name="K", positive=True)
-    factors = options.pop("K_factors", (0.25, 0.5, 1.0, 2.0, 4.0))
-    compare = options.pop("compare", True)
-    n_states = options.pop("n_states", 2000)
-    speed_ratio = options.pop("speed_ratio", (0.25, 4.0))
-    gain_opts = options.pop("gain", {})
-    gain_entry = options.pop("gain_entry", None)
+    given = dict(delta_e=delta_e, delta_e_frac=delta_e_frac, levels=levels, rtol=rtol, gamma_rtol=gamma_rtol,
+                 grid=grid, batch=batch, max_boxes=max_boxes, falsifier_starts=falsifier_starts,
+                 falsifier_maxiter=falsifier_maxiter, consistency_rtol=consistency_rtol)
+    gain_opts = {} if gain is None else gain
     cell = _cell(vertices, outlet, goal, params, cell)
-    cert = edecay_certificate(cell, **options)
+    cert = edecay_certificate(cell, **{k: v for k, v in given.items() if v is not None})
     doc = cert.to_dict()
     doc["K"] = K
     if compare:
@@ -446,7 +483,7 @@ def cell_edecay(vertices, outlet, goal, params: dict, *, K: float, seed: int = 0
             if gain_entry.get("field") != "gradient":
                 raise InputError(f"the comparison needs the gradient field's gain entry, got {gain_entry.get('field')!r}")
             g = GainBound.from_dict(gain_entry)
-        Ks = [K * float(f) for f in factors]
+        Ks = [K * float(f) for f in K_factors]
         if g is not None and np.isfinite(g.K_min) and g.K_min > 0:
             Ks += [1.01 * g.K_min, 2.0 * g.K_min]  # where the orientation route starts to certify
         doc["comparison"] = compare_routes(cert, K_values=sorted(Ks), gain=g, n_states=n_states,

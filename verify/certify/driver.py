@@ -41,11 +41,11 @@ import shapely
 from potnav.deployment import deploy
 from potnav.errors import InputError
 from potnav.mapload import is_grid_path, load_map
-from reports.io import atomic_write_text
-from verify.model.certificate_schema import validate_certificate, write_certificate_schema
+from reports.io import atomic_write_bytes, atomic_write_text
+from verify.model.certificate_schema import compact_cell_checks, validate_certificate, write_certificate_schema
 from verify.model.deployfile import DeploymentSpec, looks_like_deployment_file
 from verify.model.automaton import build_automaton
-from verify.model.automaton_json import automaton_to_json, write_schema
+from verify.model.automaton_json import automaton_file, write_schema
 from verify.checks.order import check_guards, check_mode_order, run_order_checks
 from verify.model.spaceex import SPACEEX_SEMANTICS, spaceex_refusal, write_spaceex
 from verify.certify.cells import (
@@ -448,8 +448,9 @@ def certify(path, *, goal=None, method: str = "auto", K: float = 20.0, V_max: fl
     doc = _document(path, spec, kind, map_source, checks, part, components, unreachable_cells, far, K=K,
                     field_kind=field_kind)
     refusal = None if part is None else _spaceex_refusal(part.automaton, part.dep, spaceex_cells)
+    a_file = None if part is None else automaton_file(part.automaton)
     if part is not None:
-        doc["automaton"] = _automaton_part(part.automaton, refusal)
+        doc["automaton"] = _automaton_part(part.automaton, refusal, a_file)
         if limits is not None:
             _add_limits_part(doc, part.dep, spec, part.slice_data, part.hybrid_plot if figures else None, K=K,
                              V_max=V_max, U_max=U_max, field_kind=field_kind, profile=part.profile, out=out,
@@ -458,7 +459,7 @@ def certify(path, *, goal=None, method: str = "auto", K: float = 20.0, V_max: fl
     if out is not None:
         phase("writing")
         _write_outputs(doc, Path(out), None if part is None else part.automaton, None if part is None else part.dep,
-                       refusal)
+                       refusal, a_file)
     return doc
 
 
@@ -537,6 +538,7 @@ def _document(path: Path, spec, kind: str, map_source, checks, part, components,
     """Return the certificate document but its ``automaton`` and ``limits`` parts."""
     per_cell = part.per_cell if part is not None else [[] for _ in spec.cells]
     entries = part.entries if part is not None else [{} for _ in spec.cells]
+    cell_checks, shared = compact_cell_checks([[r.to_dict() for r in rs] for rs in per_cell])
     return {
         "format": CERTIFICATE_FORMAT,
         "version": 1,
@@ -546,9 +548,10 @@ def _document(path: Path, spec, kind: str, map_source, checks, part, components,
         "parameters": dict(sorted(spec.parameters.items())),
         "cells": [
             {"id": i, "vertices": plain(c), "outlet": o, "target": s,
-             "checks": [r.to_dict() for r in per_cell[i]], **entries[i]}
+             "checks": cell_checks[i], **entries[i]}
             for i, (c, o, s) in enumerate(zip(spec.cells, spec.outlet, spec.successor))
         ],
+        "cell_checks": shared,
         "goal_cell": spec.goal_cell,
         "free_space": _free_space_part(spec.free_space),
         "components": components,
@@ -565,11 +568,17 @@ def _attractor(spec, part) -> dict:
     return {"attractor": plain(part.dep.attractor)}
 
 
-def _automaton_part(automaton, refusal) -> dict:
-    """Return the document's ``automaton`` part: its size, classes, files and the SpaceEx semantics (or refusal)."""
+def _automaton_part(automaton, refusal, a_file: tuple[str, bytes]) -> dict:
+    """Return the document's ``automaton`` part: size, classes, files (the JSON's sha256) and the SpaceEx semantics.
+
+    ``a_file``: the JSON file's name and bytes (:func:`verify.model.automaton_json.automaton_file`);
+    without limits no SpaceEx semantics but the refusal.
+    """
+    name, data = a_file
     return {"modes": len(automaton.modes), "transitions": len(automaton.transitions),
             "flow_classes": list(automaton.flow_classes), "analyses": list(automaton.analyses),
-            "files": ["automaton.json"] + ([] if refusal else ["automaton.xml", "automaton.cfg"]),
+            "files": [name] + ([] if refusal else ["automaton.xml", "automaton.cfg"]),
+            "sha256": {name: hashlib.sha256(data).hexdigest()},
             "spaceex": refusal or SPACEEX_SEMANTICS}
 
 
@@ -611,12 +620,12 @@ def _add_limits_part(doc: dict, dep, spec, slice_data, hybrid_plot, *, K, V_max,
         doc["limits"]["hybrid_figure"] = "hybrid_runs.png"
 
 
-def _write_outputs(doc: dict, out: Path, automaton, dep, refusal) -> None:
-    """``certificate.json`` and its schema; the automaton's JSON, schema and (unless refused) SpaceEx files."""
+def _write_outputs(doc: dict, out: Path, automaton, dep, refusal, a_file) -> None:
+    """``certificate.json`` and its schema; the automaton's JSON (``a_file``: name, bytes), schema and SpaceEx files."""
     write_certificate(doc, out)
     write_certificate_schema(out / "certificate.schema.json")
     if automaton is not None:
-        atomic_write_text(out / "automaton.json", automaton_to_json(automaton))
+        atomic_write_bytes(out / a_file[0], a_file[1])
         write_schema(out / "automaton.schema.json")
         if refusal is None:
             write_spaceex(automaton, dep, out / "automaton")

@@ -1,10 +1,21 @@
 r"""``automaton.json``: the lossless JSON form of a hybrid automaton, its schema and its reader.
 
 Notation as in :mod:`verify.model.automaton`, whose docstring holds the table and the notes.
+
+Files (:func:`write_automaton`, :func:`read_automaton`): an automaton of at most
+:data:`GZIP_CELLS` cells is written as ``automaton.json`` (:func:`automaton_to_json`: indented,
+for reading); a larger one as ``automaton.json.gz``: the same document in one line
+(:func:`automaton_to_json` with ``compact=True``: no spaces, sorted keys, ``repr`` floats),
+gzip-compressed with a zero timestamp and no file name, so that the bytes depend on the
+automaton only (for a given zlib).  The per-mode texts repeat (every nominal mode carries the
+same flow, every jump the target's domain): gzip stores them once, 20x smaller than the
+indented text (a 20,000-cell maze: about 1 MB against 40 MB).  Both read back exactly.
 """
 
 from __future__ import annotations
 
+import gzip
+import hashlib
 import json
 import math
 import re
@@ -13,7 +24,7 @@ from pathlib import Path
 from potnav.errors import FormatError
 from potnav.policies import FIELD_KINDS
 from potnav.textio import parse_json
-from reports.io import atomic_write_text
+from reports.io import atomic_write_bytes, atomic_write_text
 from verify.model.automaton import POLICY_ORDER, FLOW_ANALYSES, POLICIES, Automaton, Linear, Mode, Transition
 from verify.model.expressions import (
     RELATIONS,
@@ -23,7 +34,11 @@ from verify.model.expressions import (
 )
 from verify.model.schema import validate
 
-__all__ = ['automaton_from_json', 'AUTOMATON_SCHEMA', 'automaton_to_json', 'check_automaton', 'schema_json', 'write_schema']
+__all__ = ['automaton_from_json', 'AUTOMATON_SCHEMA', 'automaton_file', 'automaton_to_json', 'check_automaton', 'GZIP_CELLS',
+           'read_automaton', 'schema_json', 'write_automaton', 'write_schema']
+
+#: Automata of more cells are written gzip-compressed (``automaton.json.gz``).
+GZIP_CELLS = 1000
 
 
 # ----------------------------------------------------------------- JSON
@@ -150,13 +165,16 @@ def _to_doc(A: Automaton) -> dict:
     }
 
 
-def automaton_to_json(automaton: Automaton) -> str:
+def automaton_to_json(automaton: Automaton, *, compact: bool = False) -> str:
     """Deterministic JSON text (sorted keys, indent 2, ``repr`` floats, final newline).
 
     Parameters
     ----------
     automaton : verify.model.automaton.Automaton
         The automaton to write.
+    compact : bool, keyword-only
+        One line without spaces (the same document; written by the C encoder, which an
+        indented dump of a large automaton does not use).
 
     Examples
     --------
@@ -168,7 +186,83 @@ def automaton_to_json(automaton: Automaton) -> str:
     >>> json.loads(text)["format"]
     'potnav.automaton'
     """
+    if compact:
+        return json.dumps(_to_doc(automaton), separators=(",", ":"), sort_keys=True, allow_nan=False) + "\n"
     return json.dumps(_to_doc(automaton), indent=2, sort_keys=True, allow_nan=False) + "\n"
+
+
+def automaton_file(automaton: Automaton, *, gzip_cells: int = GZIP_CELLS) -> tuple[str, bytes]:
+    """Return the automaton's file name and bytes: ``automaton.json``, or ``automaton.json.gz`` above ``gzip_cells`` cells.
+
+    See the module docstring; :func:`write_automaton` writes them.
+
+    Parameters
+    ----------
+    automaton : verify.model.automaton.Automaton
+        The automaton to write.
+    gzip_cells : int, keyword-only
+        Largest number of cells written uncompressed.
+    """
+    if automaton.n_cells <= gzip_cells:
+        return "automaton.json", automaton_to_json(automaton).encode("utf-8")
+    text = automaton_to_json(automaton, compact=True)
+    return "automaton.json.gz", gzip.compress(text.encode("utf-8"), compresslevel=6, mtime=0)
+
+
+def write_automaton(automaton: Automaton, folder, *, gzip_cells: int = GZIP_CELLS) -> tuple[str, str]:
+    """Write :func:`automaton_file` into ``folder`` (atomically); return the file's name and its sha256.
+
+    Parameters
+    ----------
+    automaton : verify.model.automaton.Automaton
+        The automaton to write.
+    folder : str or path-like
+        An existing folder.
+    gzip_cells : int, keyword-only
+        Largest number of cells written uncompressed.
+
+    Examples
+    --------
+    >>> import tempfile
+    >>> from potnav.geometry import FreeSpace
+    >>> from potnav.deployment import deploy
+    >>> from verify.model.automaton import build_automaton
+    >>> A = build_automaton(deploy(FreeSpace.from_vertices([[0, 0], [2, 0], [2, 1], [0, 1]]), (1.0, 0.5)), K=3.0)
+    >>> with tempfile.TemporaryDirectory() as d:
+    ...     name, sha = write_automaton(A, d, gzip_cells=0)
+    ...     name, read_automaton(Path(d) / name) == A
+    ('automaton.json.gz', True)
+    """
+    name, data = automaton_file(automaton, gzip_cells=gzip_cells)
+    atomic_write_bytes(Path(folder) / name, data)
+    return name, hashlib.sha256(data).hexdigest()
+
+
+def read_automaton(path) -> Automaton:
+    """Read and validate ``automaton.json`` or ``automaton.json.gz`` (by its suffix).
+
+    Parameters
+    ----------
+    path : str or path-like
+        The file (:func:`write_automaton`).
+
+    Raises
+    ------
+    FormatError
+        Not gzip, not UTF-8, or as :func:`automaton_from_json`.
+    """
+    path = Path(path)
+    data = path.read_bytes()
+    if path.suffix == ".gz":
+        try:
+            data = gzip.decompress(data)
+        except (OSError, EOFError) as exc:
+            raise FormatError(f"{path.name}: not gzip: {exc}") from None
+    try:
+        text = data.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise FormatError(f"{path.name}: not UTF-8: {exc}") from None
+    return automaton_from_json(text)
 
 
 def _f(v) -> float | None:

@@ -10,7 +10,8 @@ Top level::
     components [{component, status, area, cells, unreachable_cells}]   (the free space's parts)
     free_space {parts: [{component, rings}]}   (each part's exterior ring, then its holes)
     unreachable_cells [{id, vertices, component}]   (cells of parts not connected to the goal)
-    automaton {modes, transitions, flow_classes, analyses, files, spaceex}   (when built)
+    automaton {modes, transitions, flow_classes, analyses, files, sha256, spaceex}   (when built; sha256
+              of automaton.json, or of automaton.json.gz above 1000 cells)
     limits    {V_max, U_max, K, field_kind, savable_sampling, figures, figures_note}   (with limits)
 
 A cell's ``gain`` (with ``certify --gain``) holds ``K_min`` (sound upper bound on
@@ -62,6 +63,9 @@ per-cell result, evidence included, in ``cells[i].checks``, and the hand-off's i
 ``evidence`` only points there: ``stored_in`` (``"cells[i].checks"`` or ``"cells[i].handoff"``),
 ``n_cells``, ``failing`` (cell ids) and ``worst_cell``.  (Certificates written before this kept a
 copy of every cell's evidence in the merged check's ``evidence.per_cell``; readers accept both.)
+A per-cell check leaves out what is the same in every cell: its ``cells`` (the cell's own id) and
+its ``method`` and ``message`` where they are ``cell_checks[name]`` (the text most cells share,
+written once at the top level); :func:`cell_checks` puts them back.
 
 ``components`` lists the parts of the free space (``status`` ``reachable`` for the goal's,
 ``unreachable`` for the others, with their ``area``, the deployment's ``cells`` in them and the
@@ -91,7 +95,8 @@ from reports.io import atomic_write_text
 from verify.result import Status
 from verify.model.schema import validate
 
-__all__ = ["CERTIFICATE_SCHEMA", "validate_certificate", "write_certificate_schema"]
+__all__ = ["CERTIFICATE_SCHEMA", "cell_checks", "compact_cell_checks", "validate_certificate",
+           "write_certificate_schema"]
 
 #: A bisection tree (:func:`verify.interval.bnb.tree_to_dict`), inlined where used (the gain
 #: definition is also validated on its own).
@@ -121,6 +126,15 @@ _CHECK = {
         "cells": {"type": "array", "items": {"type": "integer", "minimum": 0}},
         "evidence": {"type": "object"},
     },
+}
+
+#: A per-cell check (``cells[i].checks``): its ``method`` and ``message`` are left out where they
+#: are the document's ``cell_checks[name]`` text, and ``cells`` where it is ``[i]``.
+_CELL_CHECK = {
+    "type": "object",
+    "required": ["name", "status", "evidence"],
+    "additionalProperties": False,
+    "properties": dict(_CHECK["properties"]),
 }
 
 _NUM = {"type": ["number", "string"]}  # non-finite numbers are strings
@@ -240,6 +254,7 @@ CERTIFICATE_SCHEMA = {
     "$defs": {
         "point": {"type": "array", "items": {"type": "number"}, "minItems": 2, "maxItems": 2},
         "check": _CHECK,
+        "cell_check": _CELL_CHECK,
         "savable": _SAVABLE,
         "handoff": _HANDOFF,
         "domain": _DOMAIN,
@@ -343,9 +358,15 @@ CERTIFICATE_SCHEMA = {
                     "vertices": {"type": "array", "minItems": 3, "items": {"$ref": "#/$defs/point"}},
                     "outlet": {"type": ["integer", "null"], "minimum": 0},
                     "target": {"type": ["integer", "null"], "minimum": 0},
-                    "checks": {"type": "array", "items": {"$ref": "#/$defs/check"}},
+                    "checks": {"type": "array", "items": {"$ref": "#/$defs/cell_check"}},
                 },
             },
+        },
+        "cell_checks": {
+            "type": "object",
+            "description": "per check name, the method and message its per-cell results share (written once)",
+            "additionalProperties": {"type": "object", "required": ["method", "message"], "additionalProperties": False,
+                                     "properties": {"method": {"type": "string"}, "message": {"type": "string"}}},
         },
         "checks": {"type": "array", "items": {"$ref": "#/$defs/check"}},
         "summary": {
@@ -416,6 +437,9 @@ CERTIFICATE_SCHEMA = {
                 "flow_classes": {"type": "array", "items": {"type": "string"}},
                 "analyses": {"type": "array", "items": {"type": "string"}},
                 "files": {"type": "array", "items": {"type": "string"}},
+                "sha256": {"type": "object", "additionalProperties": {"type": "string", "pattern": "^[0-9a-f]{64}$"},
+                           "description": "file name -> sha256 of automaton.json (or automaton.json.gz: the "
+                                          "gzip-compressed one-line JSON of a map above 1000 cells)"},
                 "spaceex": {"type": "string", "minLength": 1,
                             "description": "what the SpaceEx export encodes of the automaton's semantics, "
                                            "or why it was not written"},
@@ -443,6 +467,63 @@ def validate_certificate(doc, *, name: str = "certificate.json") -> None:
     potnav.errors.FormatError: certificate.json: $: missing required key 'version'
     """
     validate(doc, CERTIFICATE_SCHEMA, name=name)
+
+
+def compact_cell_checks(cells: list[list[dict]]) -> tuple[list[list[dict]], dict]:
+    """Return the per-cell checks without their shared text, and that text (``cell_checks``).
+
+    ``cells[i]`` are cell ``i``'s checks as :meth:`verify.result.CheckResult.to_dict` gives them.
+    Per name, the shared ``method`` and ``message`` are the most frequent ones (ties: the
+    smallest text), so the result depends on the checks only.
+
+    Parameters
+    ----------
+    cells : list of list of dict
+        Per cell, its checks (``name``, ``status``, ``method``, ``message``, ``cells``, ``evidence``).
+
+    Examples
+    --------
+    >>> a = {"name": "f.x", "status": "proven", "method": "m", "message": "ok", "cells": [0], "evidence": {}}
+    >>> b = dict(a, message="odd", cells=[1])
+    >>> per, shared = compact_cell_checks([[a], [b], [dict(a, cells=[2])]])
+    >>> shared, per[1]
+    ({'f.x': {'method': 'm', 'message': 'ok'}}, [{'name': 'f.x', 'status': 'proven', 'message': 'odd', 'evidence': {}}])
+    >>> cell_checks({"cell_checks": shared, "cells": [{"id": 1, "checks": per[1]}]}, 0) == [b]
+    True
+    """
+    counts: dict = {}
+    for checks in cells:
+        for c in checks:
+            for key in ("method", "message"):
+                tally = counts.setdefault(c["name"], {"method": {}, "message": {}})[key]
+                tally[c[key]] = tally.get(c[key], 0) + 1
+    shared = {name: {key: min(t[key], key=lambda v, t=t[key]: (-t[v], v)) for key in ("method", "message")}
+              for name, t in sorted(counts.items())}
+    out = []
+    for i, checks in enumerate(cells):
+        out.append([{k: v for k, v in c.items()
+                     if not (k == "cells" and v == [i]) and not (k in ("method", "message") and v == shared[c["name"]][k])}
+                    for c in checks])
+    return out, shared
+
+
+def cell_checks(doc: dict, k: int) -> list[dict]:
+    """Return the checks of ``doc["cells"][k]`` whole (``method``, ``message`` and ``cells`` put back).
+
+    Parameters
+    ----------
+    doc : dict
+        A certificate document.
+    k : int
+        Position of the cell in ``doc["cells"]``.
+    """
+    cell = doc["cells"][k]
+    shared = doc.get("cell_checks") or {}
+    out = []
+    for c in cell.get("checks", []):
+        full = {"cells": [cell["id"]], **shared.get(c["name"], {}), **c}
+        out.append({key: full[key] for key in ("name", "status", "method", "message", "cells", "evidence") if key in full})
+    return out
 
 
 def write_certificate_schema(path):

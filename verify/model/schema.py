@@ -128,9 +128,8 @@ def _fail(name: str, path: str, msg: str) -> None:
 
 
 def _validate(x: Any, s: dict, root: dict, path: str, name: str) -> None:
-    unknown = set(s) - SUPPORTED_KEYWORDS
-    if unknown:
-        raise InputError(f"schema: unsupported keywords {sorted(unknown)} at {path}")
+    if not SUPPORTED_KEYWORDS.issuperset(s):
+        raise InputError(f"schema: unsupported keywords {sorted(set(s) - SUPPORTED_KEYWORDS)} at {path}")
     if "$ref" in s:
         _validate(x, _resolve(s["$ref"], root), root, path, name)
     _check_type(x, s, path, name)
@@ -181,8 +180,53 @@ def _check_array(x, s: dict, root: dict, path: str, name: str) -> None:
     if "maxItems" in s and len(x) > s["maxItems"]:
         _fail(name, path, f"expected at most {s['maxItems']} items, got {len(x)}")
     if "items" in s:
+        fast = _fast_check(s["items"], root)
+        if fast is not None and all(map(fast, x)):
+            return  # every item valid: the slow walk below only runs to name the first bad one
         for i, item in enumerate(x):
             _validate(item, s["items"], root, f"{path}[{i}]", name)
+
+
+_ANNOTATIONS = frozenset({"$schema", "$id", "title", "description"})
+_FAST: dict[int, tuple] = {}  # id(schema) -> (schema, predicate or None); the schema kept alive: ids stay unique
+
+
+def _fast_check(s: dict, root: dict):
+    """Return a predicate deciding ``s`` for a homogeneous array's items, or None where ``s`` is not simple.
+
+    Simple: a number or integer with bounds, or an array of those with a length range (after a
+    ``$ref``).  The predicate accepts exactly what :func:`_validate` accepts.
+    """
+    hit = _FAST.get(id(s))
+    if hit is None or hit[0] is not s:
+        hit = _FAST[id(s)] = (s, _compile_fast(s, root))
+    return hit[1]
+
+
+def _compile_fast(s: dict, root: dict):
+    """Build the predicate of :func:`_fast_check` (None where ``s`` is not simple)."""
+    keys = set(s) - _ANNOTATIONS
+    if keys == {"$ref"}:
+        return _fast_check(_resolve(s["$ref"], root), root)
+    if keys <= {"type", "minimum", "maximum", "exclusiveMinimum"} and s.get("type") in ("number", "integer"):
+        return _scalar_predicate(s)
+    if not keys <= {"type", "items", "minItems", "maxItems"} or s.get("type") != "array" or "items" not in s:
+        return None
+    item = _fast_check(s["items"], root)
+    if item is None:
+        return None
+    lo, hi = s.get("minItems", 0), s.get("maxItems", math.inf)
+    return lambda x: type(x) in (list, tuple) and lo <= len(x) <= hi and all(map(item, x))
+
+
+def _scalar_predicate(s: dict):
+    """Return the predicate of a number (or integer) schema with its bounds."""
+    lo, hi = s.get("minimum", -math.inf), s.get("maximum", math.inf)
+    above = s.get("exclusiveMinimum", -math.inf)
+    isfinite = math.isfinite
+    if s["type"] == "integer":
+        return lambda x: type(x) is int and lo <= x <= hi and x > above
+    return lambda x: (type(x) is int or (type(x) is float and isfinite(x))) and lo <= x <= hi and x > above
 
 
 def _check_object(x: dict, s: dict, root: dict, path: str, name: str) -> None:

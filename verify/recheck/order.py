@@ -6,6 +6,7 @@ The prepares graph is walked in linear time; shared segments are the exact colli
 
 from __future__ import annotations
 
+import gzip
 import json
 from pathlib import Path
 
@@ -108,15 +109,18 @@ def _outlets(geo: Geo, doc: dict, claim: dict) -> tuple[str, str]:
 
 
 def _automaton_doc(doc: dict, base) -> dict | None:
+    """Return the automaton file the certificate lists (``automaton.json``, or ``automaton.json.gz``), parsed."""
     files = (doc.get("automaton") or {}).get("files") or []
-    if base is None or "automaton.json" not in files or not (Path(base) / "automaton.json").is_file():
+    name = next((f for f in ("automaton.json", "automaton.json.gz") if f in files), None)
+    if base is None or name is None or not (Path(base) / name).is_file():
         return None
     try:
-        a = json.loads((Path(base) / "automaton.json").read_text(encoding="utf-8"))
-    except (OSError, ValueError, RecursionError) as exc:
-        raise BadCertificate(f"automaton.json: {exc}") from None
+        data = (Path(base) / name).read_bytes()
+        a = json.loads(gzip.decompress(data) if name.endswith(".gz") else data)
+    except (OSError, EOFError, ValueError, RecursionError) as exc:
+        raise BadCertificate(f"{name}: {exc}") from None
     if not isinstance(a, dict) or not isinstance(a.get("modes"), list) or not isinstance(a.get("transitions"), list):
-        raise BadCertificate("automaton.json: not a potnav automaton")
+        raise BadCertificate(f"{name}: not a potnav automaton")
     return a
 
 

@@ -31,7 +31,7 @@ from importlib import import_module
 
 _WHERE = {
     "load_input": "verify.certify.driver",
-    "write_certificate": "verify.certify.driver",
+    "write_certificate": "verify.certify.document",
     "CellTask": "verify.certify.cells",
     "gain_bound": "verify.gain.bound",
     "GainBound": "verify.gain.bound",

@@ -15,7 +15,8 @@ target is exponent <= 1.1 (issue 16).
 Rows are plain dicts like those of :mod:`verify.bench` (``name``, ``seconds``, ``target``,
 ``met``, ...), for ``potnav bench`` to print.  Run alone: ``python -m verify.bench.scale``
 (``--quick``: sizes 300, 1000, 3000; ``--certify``: the whole ``certify`` of those mazes,
-:func:`bench_certify_scale`: CPU seconds per phase, memory, folder size, ``--jobs 2``).
+:func:`bench_certify_scale`: CPU seconds per phase, memory, folder size (subfolders included),
+``--jobs 2``; ``--cluster``: also through a dask LocalCluster of two workers).
 
 Notation
 --------
@@ -197,8 +198,8 @@ def certify_run(n: int, *, seed: int = 0, jobs: int = 1, figures: bool = True, c
             phase("figures and reports")
             render_all(doc, out, figures=figures, artefacts="all")
             phase("end")
-        size = sum(f.stat().st_size for f in out.iterdir())
-        files = {f.name: f.stat().st_size for f in out.iterdir()}
+        files = {f.relative_to(out).as_posix(): f.stat().st_size for f in sorted(out.rglob("*")) if f.is_file()}
+        size = sum(files.values())  # the figures' tiles (figures/tiles/) included
     seconds, own, wall = {}, {}, {}
     for (name, c, p, w), (_, c1, p1, w1) in zip(marks, marks[1:]):
         seconds[name] = seconds.get(name, 0.0) + c1 - c
@@ -252,7 +253,7 @@ def certify_rows(sizes=SIZES, *, seed: int = 0, jobs: int = 1, figures: bool = T
     return rows
 
 
-def bench_certify_scale(sizes=SIZES, *, seed: int = 0) -> dict:
+def bench_certify_scale(sizes=SIZES, *, seed: int = 0, cluster: bool = False) -> dict:
     """Certify mazes of ``sizes`` cells (one job, figures on): CPU s, memory, folder size, exponent per phase.
 
     The largest size is also certified with two jobs: the per-cell phase's rate (CPU-time based:
@@ -265,6 +266,9 @@ def bench_certify_scale(sizes=SIZES, *, seed: int = 0) -> dict:
         Cells asked of the mazes.
     seed : int, keyword-only
         The mazes' seed.
+    cluster : bool, keyword-only
+        Also certify the largest size through a ``dask.distributed`` LocalCluster of two workers
+        (``dask``: its CPU and wall seconds, and whether its certificate is the process pool's).
     """
     rows = certify_rows(sizes, seed=seed)
     ns = [r["cells"] for r in rows]
@@ -274,11 +278,13 @@ def bench_certify_scale(sizes=SIZES, *, seed: int = 0) -> dict:
     last = rows[-1]
     two = certify_rows([sizes[-1]], seed=seed, jobs=2)[0]
     speedup = _jobs_speedup(last, two)
+    dask = certify_rows([sizes[-1]], seed=seed, jobs=2, cluster=True)[0] if cluster else None
     met = (last["cpu_s"] <= CERTIFY_MAX_CPU and last["max_rss_mb"] <= CERTIFY_MAX_MB
            and max(exponents.values()) <= MAX_EXPONENT and speedup >= MIN_JOBS_SPEEDUP and last["holds"])
     return {"name": "generated maze certified (plain checks, figures on)", "sizes": rows, "jobs2": two,
             "seconds": last["cpu_s"], "cells": last["cells"], "exponents": exponents, "max_rss_mb": last["max_rss_mb"],
             "folder_mb": last["folder_mb"], "jobs2_speedup": speedup, "same_bytes_jobs2": two["sha256"] == last["sha256"],
+            **({"dask": dask, "same_bytes_dask": dask["sha256"] == two["sha256"]} if dask else {}),
             "clock": "CPU s (os.times of the process and its joined workers)",
             "target": f"{sizes[-1]} cells in <= {CERTIFY_MAX_CPU:g} CPU s and <= {CERTIFY_MAX_MB:g} MiB, every phase "
                       f"exponent <= {MAX_EXPONENT}, --jobs 2 >= {MIN_JOBS_SPEEDUP}x on the per-cell phase",
@@ -297,10 +303,10 @@ def main(argv=None) -> int:
     """Print the benchmark as JSON (``--quick``: small sizes; ``--certify``: :func:`bench_certify_scale`); exit 1 when not met."""
     argv = sys.argv[1:] if argv is None else argv
     if "-h" in argv or "--help" in argv:
-        print("usage: python -m verify.bench.scale [--quick] [--certify]\n\n" + __doc__.split("\n\n")[0])
+        print("usage: python -m verify.bench.scale [--quick] [--certify [--cluster]]\n\n" + __doc__.split("\n\n")[0])
         return 0
     sizes = QUICK_SIZES if "--quick" in argv else SIZES
-    out = bench_certify_scale(sizes) if "--certify" in argv else bench_scale(sizes)
+    out = bench_certify_scale(sizes, cluster="--cluster" in argv) if "--certify" in argv else bench_scale(sizes)
     print(json.dumps(out, indent=2, default=float))
     return 0 if out["met"] else 1
 

@@ -1,8 +1,9 @@
 """``potnav certify``: build or load a deployment, run every check, write the certificate.
 
-Modules: :mod:`verify.certify.driver` (loading, the run over cells through an executor, the
-certificate document and its files) and :mod:`verify.certify.cells` (the per-cell work: one
-frozen :class:`CellTask` in, plain data out).
+Modules: :mod:`verify.certify.driver` (loading, the phases, the files),
+:mod:`verify.certify.cellrun` (the run over cells through an executor, in chunks, and the merge
+per check), :mod:`verify.certify.document` (the certificate document and its canonical text) and
+:mod:`verify.certify.cells` (the per-cell work: one frozen :class:`CellTask` in, plain data out).
 """
 
 from verify.certify.driver import (  # noqa: F401

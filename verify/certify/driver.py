@@ -27,45 +27,36 @@ Notation
 from __future__ import annotations
 
 import dataclasses
-import hashlib
-import json
 import logging
-from collections.abc import Mapping
 from concurrent.futures import Executor
 from pathlib import Path
 from typing import NamedTuple
 
-import numpy as np
-import shapely
-
 from potnav.deployment import deploy
 from potnav.errors import InputError
 from potnav.mapload import is_grid_path, load_map
-from reports.io import atomic_write_bytes, atomic_write_text
-from verify.model.certificate_schema import compact_cell_checks, validate_certificate, write_certificate_schema
+from reports.io import atomic_write_bytes
+from verify.model.certificate_schema import validate_certificate, write_certificate_schema
 from verify.model.deployfile import DeploymentSpec, looks_like_deployment_file
 from verify.model.automaton import build_automaton
 from verify.model.automaton_json import automaton_file, write_schema
 from verify.checks.order import check_guards, check_mode_order, run_order_checks
-from verify.model.spaceex import SPACEEX_SEMANTICS, spaceex_refusal, write_spaceex
-from verify.certify.cells import (
-    SAVABLE_DEFAULTS, CellTask, check_gain_options, edecay_check, gain_check, run_cell_chunk,
+from verify.model.spaceex import spaceex_refusal, write_spaceex
+from verify.certify.cells import SAVABLE_DEFAULTS, check_gain_options
+from verify.certify.cellrun import CHUNK_MAX, CHUNKS, chunk_size, merge_cell_checks, run_cells
+from verify.certify.document import (
+    CERTIFICATE_FORMAT, automaton_part, certificate_document, certificate_text, components_part, write_certificate,
 )
 from verify.model.cells import profile_fields
-from verify.result import CheckResult, Status, plain
-from verify.workers import cell_executor, completed
+from verify.result import CheckResult, plain
+from verify.workers import cell_executor
 
+# re-exported: CERTIFICATE_FORMAT, CHUNKS, CHUNK_MAX, certificate_text, chunk_size, write_certificate
 __all__ = ["certify", "CERTIFICATE_FORMAT", "CHUNKS", "CHUNK_MAX", "SAVABLE_FIGURES_MAX_CELLS", "SPACEEX_MAX_CELLS",
            "SPEED_PROFILES",
            "certificate_text", "chunk_size", "load_input", "write_certificate"]
 
 log = logging.getLogger(__name__)
-
-CERTIFICATE_FORMAT = "potnav-certificate"
-
-
-def _sha256(path: Path) -> str:
-    return hashlib.sha256(path.read_bytes()).hexdigest()
 
 
 def load_input(path, *, goal=None, method: str = "auto") -> tuple[DeploymentSpec, str]:
@@ -120,42 +111,6 @@ def _build_progress(progress, phase):
     return build
 
 
-def _components_part(checks, unreachable, n_spec: int) -> tuple[list, list, dict]:
-    """Return the document's ``components`` and ``unreachable_cells``, and the summary's ``unreachable``.
-
-    From the ``geometry.decomposition`` evidence: the free space's parts, the goal's marked
-    ``reachable``; the others are unreachable (not a failure: no chain of cells leads to the goal).
-    The cells of ``unreachable`` get the ids after the deployment's ``n_spec`` cells.
-    """
-    dec = next(r for r in checks if r.name == "geometry.decomposition")
-    comps = plain(dec.evidence["components"])
-    owner = {i: c["component"] for c in comps for i in c["unreachable_cells"]}
-    extra = [{"id": i, "vertices": plain(v), "component": owner[i]} for i, v in enumerate(unreachable, start=n_spec)]
-    far = [c for c in comps if c["status"] == "unreachable"]
-    return comps, extra, {"components": [c["component"] for c in far], "area": float(sum(c["area"] for c in far)),
-                          "cells": sorted(i for c in far for i in c["cells"] + c["unreachable_cells"])}
-
-
-def _free_space_part(free_space) -> dict:
-    """Return the certificate's ``free_space``: every part's rings (exterior, then holes; input floats, no closing vertex)."""
-    return {"parts": [{"component": k, "rings": [plain(np.asarray(r.coords, dtype=float)[:-1])
-                                                  for r in (p.exterior, *p.interiors)]}
-                      for k, p in enumerate(shapely.get_parts(free_space))]}
-
-
-def _summary(checks, unreachable: dict) -> dict:
-    holds = all(r.holds for r in checks)
-    msg = "every check holds" if holds else "NOT every check holds"
-    if unreachable["components"]:
-        k = len(unreachable["components"])
-        msg += (f" (on the goal's component); {k} component{'s' if k > 1 else ''} of the free space "
-                f"(components {unreachable['components']}, area {unreachable['area']:g}, cells "
-                f"{unreachable['cells']}) {'are' if k > 1 else 'is'} not connected to the goal: unreachable, "
-                "not certified")
-    return {"holds": holds, "counts": {s.value: sum(r.status == s for r in checks) for s in Status},
-            "message": msg, "unreachable": unreachable}
-
-
 #: The SpaceEx export (closed forms derived with sympy, about a CPU second a cell) is written for at
 #: most this many cells; a larger map's certificate says why it has none (``automaton.spaceex``).
 SPACEEX_MAX_CELLS = 200
@@ -178,66 +133,6 @@ SAVABLE_FIGURES_MAX_CELLS = 16
 #: and the seed of their calibration samples.
 SPEED_PROFILES = ("envelope",)
 PROFILE_SEED = 0
-
-
-#: Cells per task: about :data:`CHUNKS` tasks a run, at most :data:`CHUNK_MAX` cells each (one
-#: pickling and one scheduling round trip a chunk, yet enough chunks to balance the workers).
-CHUNKS = 64
-CHUNK_MAX = 256
-
-
-def chunk_size(n: int) -> int:
-    """Return the cells per task for ``n`` cells: ``ceil(n / CHUNKS)`` within ``[1, CHUNK_MAX]``.
-
-    Parameters
-    ----------
-    n : int
-        Number of cells.
-
-    Examples
-    --------
-    >>> chunk_size(10), chunk_size(1000), chunk_size(20000)
-    (1, 16, 256)
-    """
-    return max(1, min(CHUNK_MAX, -(-int(n) // CHUNKS)))
-
-
-def _cell_results(i: int, res: dict) -> list[CheckResult]:
-    """Return cell ``i``'s check results from its task's plain-data result."""
-    cs = [CheckResult(d["name"], d["status"], d["method"], d["message"], d["evidence"], cells=(i,))
-          for d in res["checks"]]
-    if res.get("gain") is not None:
-        cs.append(gain_check(i, res["gain"]))
-    if res.get("edecay") is not None:
-        cs.append(edecay_check(res["edecay"], i))
-    return cs
-
-
-def _run_cells(spec, dep, executor: Executor, progress=None, limits=None, gain=None, kind="unit", fields=True,
-               slices=False, edecay=None, K=20.0):
-    """Per-cell tasks through ``executor``, :func:`chunk_size` cells a task.
-
-    Each task carries its cell as built once by the parent (``dep.cells[i]``, speed profile included).
-    Returns (checks per cell, certificate-entry additions per cell such as ``gain`` and
-    ``savable``, slice-figure data per cell or ``None``).
-    """
-    goal, n = spec.goal.tolist(), len(spec.cells)
-    tasks = [CellTask(c.tolist(), o, goal, spec.parameters, i, limits=limits, gain=gain, kind=kind, fields=fields,
-                      slices=slices, edecay=edecay, K=K, cell=dep.cells[i])
-             for i, (c, o) in enumerate(zip(spec.cells, spec.outlet))]
-    step = chunk_size(n)
-    futures = [executor.submit(run_cell_chunk, tasks[k:k + step]) for k in range(0, n, step)]
-    start = {f: k * step for k, f in enumerate(futures)}
-    results: list = [None] * n
-    done = 0
-    for f in completed(futures):  # progress as chunks end, whatever their order; results kept in cell order
-        chunk = f.result()
-        results[start[f]:start[f] + len(chunk)] = chunk
-        done += len(chunk)
-        if progress is not None:
-            progress(done, n)
-    checks = [_cell_results(i, res) for i, res in enumerate(results)]
-    return checks, [res["entry"] for res in results], [res.get("slices") for res in results]
 
 
 def _profile_entry(dep) -> dict:
@@ -289,47 +184,6 @@ def _write_slice_figures(spec, slice_data, doc: dict, out: Path, *, max_cells: i
         if progress is not None:
             progress(len(names), sum(sl is not None for sl in slice_data))
     return {"figures": names, "figures_note": f"{len(names)} slice figures written"}
-
-
-def _largest_K_min(r: CheckResult) -> float:
-    """Return a per-cell result's proven ``K_min`` (0 when it has none): the worst cell of a gain check needs most."""
-    k = r.evidence.get("K_min") if isinstance(r.evidence, Mapping) else None  # results hold a read-only mapping
-    return float(k) if isinstance(k, (int, float)) and k == k else 0.0
-
-
-def _merge_cell_checks(per_cell: list[list[CheckResult]], *, stored_in: str = "checks") -> list[CheckResult]:
-    """One result per check name over all cells: the worst status wins.
-
-    The per-cell evidence is stored once, in each cell's entry (``cells[i].checks``, or
-    ``cells[i].handoff`` for the hand-offs: ``stored_in``); the merged result's evidence
-    names the cells, the failing ones and the worst, and points there.
-
-    Examples
-    --------
-    >>> rs = [[CheckResult("x", "proven", "m", "ok", {"v": 1}, cells=(0,))],
-    ...       [CheckResult("x", "falsified", "m", "bad", {"v": 2}, cells=(1,))]]
-    >>> r = _merge_cell_checks(rs)[0]
-    >>> r.status.value, dict(r.evidence)
-    ('falsified', {'stored_in': 'cells[i].checks', 'n_cells': 2, 'failing': [1], 'worst_cell': 1})
-    >>> gs = [[CheckResult("gain.orientation", "proven", "bb", f"K_min = {k}", {"K_min": k}, cells=(i,))]
-    ...       for i, k in enumerate((200.5, 1763.3, 9.0))]
-    >>> _merge_cell_checks(gs)[0].message  # the cell that needs the largest gain is the worst
-    'holds in every one of 3 cells; worst cell 1: K_min = 1763.3'
-    """
-    rank = {"falsified": 0, "failed": 1, "unknown": 2, "estimated": 3, "proven": 4}
-    merged = []
-    for name in sorted({r.name for rs in per_cell for r in rs}):
-        rs = [r for rs_ in per_cell for r in rs_ if r.name == name]
-        worst = min(rs, key=lambda r: (rank[r.status], -_largest_K_min(r)))
-        bad = [r.cells[0] for r in rs if not r.holds]
-        n = f"{len(rs)} cell{'s' if len(rs) != 1 else ''}"
-        msg = (f"fails in {len(bad)} of {n}; worst cell {worst.cells[0]}: {worst.message}" if bad
-               else f"holds in every one of {n}; worst cell {worst.cells[0]}: {worst.message}")
-        merged.append(CheckResult(name, worst.status, rs[0].method, msg,
-                                  {"stored_in": f"cells[i].{stored_in}", "n_cells": len(rs), "failing": bad,
-                                   "worst_cell": worst.cells[0]},
-                                  cells=bad))
-    return merged
 
 
 def certify(path, *, goal=None, method: str = "auto", K: float = 20.0, V_max: float | None = None,
@@ -433,7 +287,7 @@ def certify(path, *, goal=None, method: str = "auto", K: float = 20.0, V_max: fl
                                                      phase=phase)
     phase("order checks")
     checks = list(run_order_checks(spec, atol=geometry_atol, unreachable_cells=unreachable))
-    components, unreachable_cells, far = _components_part(checks, unreachable, len(spec.cells))
+    components, unreachable_cells, far = components_part(checks, unreachable, len(spec.cells))
     opts = dict(K=K, V_max=V_max, U_max=U_max, limits=limits, field_kind=field_kind, gain=gain, edecay=edecay,
                 fields=fields, speed_profile=speed_profile, hybrid_runs=hybrid_runs, out=out, figures=figures,
                 savable_figures=savable_figures if figures else 0)
@@ -445,12 +299,12 @@ def certify(path, *, goal=None, method: str = "auto", K: float = 20.0, V_max: fl
         checks.append(CheckResult("field.construction", "unknown", "skipped",
                                   "per-cell field checks skipped: the deployment's structure is not valid", {}))
     phase("certificate")
-    doc = _document(path, spec, kind, map_source, checks, part, components, unreachable_cells, far, K=K,
+    doc = certificate_document(path, spec, kind, map_source, checks, part, components, unreachable_cells, far, K=K,
                     field_kind=field_kind)
     refusal = None if part is None else _spaceex_refusal(part.automaton, part.dep, spaceex_cells)
     a_file = None if part is None else automaton_file(part.automaton)
     if part is not None:
-        doc["automaton"] = _automaton_part(part.automaton, refusal, a_file)
+        doc["automaton"] = automaton_part(part.automaton, refusal, a_file)
         if limits is not None:
             _add_limits_part(doc, part.dep, spec, part.slice_data, part.hybrid_plot if figures else None, K=K,
                              V_max=V_max, U_max=U_max, field_kind=field_kind, profile=part.profile, out=out,
@@ -502,8 +356,8 @@ def _verify_cells(spec, dep, checks: list, *, executor, jobs, progress, phase, K
     run = dict(progress=_both(progress, update), limits=limits, gain=gain, kind=field_kind, fields=fields,
                edecay=edecay, K=K, slices=out is not None and n <= savable_figures)
     with cell_executor(executor, jobs, n) as pool:
-        per_cell, entries, slice_data = _run_cells(spec, dep, pool, **run)
-    checks += _merge_cell_checks(per_cell)
+        per_cell, entries, slice_data = run_cells(spec, dep, pool, **run)
+    checks += merge_cell_checks(per_cell)
     hybrid_plot = None
     if limits is not None:
         from verify.checks.handoff import check_handoffs
@@ -512,7 +366,7 @@ def _verify_cells(spec, dep, checks: list, *, executor, jobs, progress, phase, K
         # with a speed profile the nominal robot leaves at the field's own speed (it slows at the corners)
         handoffs = check_handoffs(dep, U_max=U_max, V_max=V_max, K=K, kind=field_kind,
                                   speed_bound="field" if profile is not None else "V_max", progress=update)
-        checks += _merge_cell_checks([[r] for r in handoffs], stored_in="handoff")
+        checks += merge_cell_checks([[r] for r in handoffs], stored_in="handoff")
         for r in handoffs:
             entries[r.cells[0]]["handoff"] = _handoff_entry(r)
         if hybrid_runs:
@@ -531,55 +385,6 @@ def _both(*callbacks):
     if not given:
         return None
     return lambda done, total: [c(done, total) for c in given] and None
-
-
-def _document(path: Path, spec, kind: str, map_source, checks, part, components, unreachable_cells, far, *, K,
-              field_kind) -> dict:
-    """Return the certificate document but its ``automaton`` and ``limits`` parts."""
-    per_cell = part.per_cell if part is not None else [[] for _ in spec.cells]
-    entries = part.entries if part is not None else [{} for _ in spec.cells]
-    cell_checks, shared = compact_cell_checks([[r.to_dict() for r in rs] for rs in per_cell])
-    return {
-        "format": CERTIFICATE_FORMAT,
-        "version": 1,
-        "inputs": {"path": path.name, "sha256": _sha256(path), "kind": kind,
-                   "goal": plain(spec.goal), **_attractor(spec, part), "K": float(K), "field_kind": field_kind,
-                   **({"map": plain(map_source)} if map_source else {})},
-        "parameters": dict(sorted(spec.parameters.items())),
-        "cells": [
-            {"id": i, "vertices": plain(c), "outlet": o, "target": s,
-             "checks": cell_checks[i], **entries[i]}
-            for i, (c, o, s) in enumerate(zip(spec.cells, spec.outlet, spec.successor))
-        ],
-        "cell_checks": shared,
-        "goal_cell": spec.goal_cell,
-        "free_space": _free_space_part(spec.free_space),
-        "components": components,
-        "unreachable_cells": unreachable_cells,
-        "checks": [r.to_dict() for r in checks],
-        "summary": _summary(checks, far),
-    }
-
-
-def _attractor(spec, part) -> dict:
-    """Return ``{"attractor": point}`` where deploy moved the goal inside its cell (on a face, or too near one), else ``{}``."""
-    if part is None or np.array_equal(np.asarray(part.dep.attractor), np.asarray(spec.goal)):
-        return {}
-    return {"attractor": plain(part.dep.attractor)}
-
-
-def _automaton_part(automaton, refusal, a_file: tuple[str, bytes]) -> dict:
-    """Return the document's ``automaton`` part: size, classes, files (the JSON's sha256) and the SpaceEx semantics.
-
-    ``a_file``: the JSON file's name and bytes (:func:`verify.model.automaton_json.automaton_file`);
-    without limits no SpaceEx semantics but the refusal.
-    """
-    name, data = a_file
-    return {"modes": len(automaton.modes), "transitions": len(automaton.transitions),
-            "flow_classes": list(automaton.flow_classes), "analyses": list(automaton.analyses),
-            "files": [name] + ([] if refusal else ["automaton.xml", "automaton.cfg"]),
-            "sha256": {name: hashlib.sha256(data).hexdigest()},
-            "spaceex": refusal or SPACEEX_SEMANTICS}
 
 
 def _check_limits(V_max, U_max, speed_profile, field_kind) -> tuple | None:
@@ -631,42 +436,3 @@ def _write_outputs(doc: dict, out: Path, automaton, dep, refusal, a_file) -> Non
             write_spaceex(automaton, dep, out / "automaton")
 
 
-def certificate_text(doc: dict) -> str:
-    r"""Return the canonical text of ``certificate.json``: a top-level key a line, and a cell a line.
-
-    Keys sorted, no spaces, floats as ``repr``: deterministic bytes, written by the C encoder
-    (an indented dump of a 20,000-cell document goes through the pure-Python one).
-
-    Parameters
-    ----------
-    doc : dict
-        The certificate document (plain data).
-
-    Examples
-    --------
-    >>> print(certificate_text({"version": 1, "cells": [{"id": 0, "b": [1.5, 2]}, {"id": 1}]}), end="")
-    {
-    "cells":[
-    {"b":[1.5,2],"id":0},
-    {"id":1}
-    ],
-    "version":1
-    }
-    """
-    def dump(v) -> str:
-        return json.dumps(v, sort_keys=True, separators=(",", ":"))
-
-    lines = []
-    for key in sorted(doc):
-        value = doc[key]
-        if key == "cells" and isinstance(value, list):
-            text = "[\n" + ",\n".join(dump(c) for c in value) + ("\n]" if value else "]")
-        else:
-            text = dump(value)
-        lines.append(f"{dump(key)}:{text}")
-    return "{\n" + ",\n".join(lines) + "\n}\n"
-
-
-def write_certificate(doc: dict, out: Path) -> Path:
-    """Write ``certificate.json`` (:func:`certificate_text`: canonical, a cell a line; atomic)."""
-    return atomic_write_text(Path(out) / "certificate.json", certificate_text(doc))

@@ -7,6 +7,7 @@ Top level::
     goal_cell integer                        cells     [{id, vertices, outlet, target, checks, gain?,
                                                          savable?, handoff?}]
     checks    [check]                        summary   {holds, counts, message?, unreachable?}
+    cell_checks {name: {method, message}}    (the text the per-cell checks of that name share)
     components [{component, status, area, cells, unreachable_cells}]   (the free space's parts)
     free_space {parts: [{component, rings}]}   (each part's exterior ring, then its holes)
     unreachable_cells [{id, vertices, component}]   (cells of parts not connected to the goal)

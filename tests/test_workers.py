@@ -222,9 +222,36 @@ def test_certify_through_a_two_worker_local_cluster_gives_the_same_bytes(tmp_pat
     src = tmp_path / "maze.wkt"
     src.write_text(__import__("shapely").to_wkt(ex.free_space.geometry) + "\n")
     with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
-                                  dashboard_address=None) as cluster, distributed.Client(cluster) as client:
+                                  dashboard_address=":0") as cluster, distributed.Client(cluster) as client:
         doc = certify(src, goal=ex.goal, executor=client.get_executor(), out=tmp_path / "a")
     local = certify(src, goal=ex.goal, jobs=1, out=tmp_path / "b")
     assert chunk_size(len(doc["cells"])) > 1  # chunked tasks
     assert (tmp_path / "a" / "certificate.json").read_bytes() == (tmp_path / "b" / "certificate.json").read_bytes()
     assert doc == local and doc["summary"]["holds"]
+
+
+def _shared_len(k):
+    from verify.workers import shared
+
+    return k, len(shared())
+
+
+def test_pool_workers_get_the_shared_data_once_and_tasks_name_their_cell(tmp_path):
+    import dataclasses
+
+    from potnav.deployment import deploy
+    from potnav.examples import grid_maze
+    from verify.certify.cells import CellTask, run_cell_task
+    from verify.workers import shared
+
+    with process_pool(2, 4, data=list(range(7))) as pool:
+        assert sorted(pool.map(_shared_len, range(4))) == [(k, 7) for k in range(4)]
+    assert shared() is None  # the parent's own is untouched
+    ex = grid_maze(12, seed=3)
+    dep = deploy(ex.free_space, ex.goal)
+    i = 1
+    c = dep.cells[i]
+    task = CellTask(c.vertices.tolist(), c.outlet, list(ex.goal), dict(dep.parameters), i, cell=c)
+    with process_pool(2, 2, data=dep.cells) as pool:
+        named = pool.submit(run_cell_task, dataclasses.replace(task, cell=None, shared_cell=True)).result()
+    assert named == run_cell_task(task)

@@ -33,7 +33,8 @@ from concurrent.futures import Executor, Future, ProcessPoolExecutor, as_complet
 
 from potnav.errors import InputError
 
-__all__ = ["WATCHDOG_INTERVAL", "InlineExecutor", "cell_executor", "completed", "init_worker", "process_pool", "worker_count"]
+__all__ = ["WATCHDOG_INTERVAL", "InlineExecutor", "cell_executor", "completed", "init_worker", "process_pool", "shared",
+           "worker_count"]
 
 log = logging.getLogger(__name__)
 
@@ -114,7 +115,21 @@ def _watch(parent: int, origin: int, interval: float) -> None:
     os._exit(1)
 
 
-def init_worker(origin: int, interval: float = WATCHDOG_INTERVAL) -> None:
+_SHARED: list = [None]  # what the pool's parent gave its workers (process_pool(shared=...))
+
+
+def shared() -> object:
+    """Return the object the pool's parent shares with this worker (:func:`process_pool`'s ``shared``), else None.
+
+    Examples
+    --------
+    >>> shared() is None  # not a worker of a pool given one
+    True
+    """
+    return _SHARED[0]
+
+
+def init_worker(origin: int, interval: float = WATCHDOG_INTERVAL, data=None) -> None:
     r"""Pool initializer: make this worker ignore SIGINT and end with its parent.
 
     Parameters
@@ -124,7 +139,10 @@ def init_worker(origin: int, interval: float = WATCHDOG_INTERVAL) -> None:
         even if the worker's own parent is another process (a fork server).
     interval : float
         Seconds between the watchdog's looks at the parent.
+    data : object, optional
+        What :func:`shared` returns in this worker (forked workers inherit it: no pickling).
     """
+    _SHARED[0] = data
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     _die_with_parent()
     parent = os.getppid()
@@ -160,7 +178,7 @@ def _start_workers(pool: ProcessPoolExecutor) -> None:
 
 
 @contextlib.contextmanager
-def process_pool(jobs: int | None, tasks: int) -> Iterator[ProcessPoolExecutor]:
+def process_pool(jobs: int | None, tasks: int, *, data=None) -> Iterator[ProcessPoolExecutor]:
     r"""Yield a process pool of :func:`worker_count` guarded workers (see the module docstring).
 
     Parameters
@@ -169,6 +187,9 @@ def process_pool(jobs: int | None, tasks: int) -> Iterator[ProcessPoolExecutor]:
         Requested workers (None: one a CPU).
     tasks : int
         Number of tasks that will be submitted.
+    data : object, optional, keyword-only
+        Given to every worker once, as it starts (:func:`shared`): forked workers inherit it,
+        where tasks carrying it would pickle it again and again.
 
     Yields
     ------
@@ -176,7 +197,7 @@ def process_pool(jobs: int | None, tasks: int) -> Iterator[ProcessPoolExecutor]:
     """
     before = set(multiprocessing.active_children())
     pool = ProcessPoolExecutor(max_workers=worker_count(jobs, tasks), initializer=init_worker,
-                               initargs=(os.getpid(),))
+                               initargs=(os.getpid(), WATCHDOG_INTERVAL, data))
     try:
         _start_workers(pool)
         yield pool
@@ -255,7 +276,7 @@ def completed(futures: list) -> Iterator[Future]:
 
 
 @contextlib.contextmanager
-def cell_executor(executor: Executor | None, jobs: int | None, tasks: int) -> Iterator[Executor]:
+def cell_executor(executor: Executor | None, jobs: int | None, tasks: int, *, data=None) -> Iterator[Executor]:
     r"""Yield ``executor`` when given; else this process for one worker, else a :func:`process_pool`.
 
     Parameters
@@ -266,6 +287,9 @@ def cell_executor(executor: Executor | None, jobs: int | None, tasks: int) -> It
         Requested workers (None: one a CPU), :func:`worker_count`.
     tasks : int
         Number of tasks (cells).
+    data : object, optional, keyword-only
+        Given once to each worker of the process pool (:func:`process_pool`); not to another
+        executor.
 
     Yields
     ------
@@ -280,5 +304,5 @@ def cell_executor(executor: Executor | None, jobs: int | None, tasks: int) -> It
     if n == 1:
         yield InlineExecutor()
     else:
-        with process_pool(n, tasks) as pool:  # n, not jobs: the cap is logged once
+        with process_pool(n, tasks, data=data) as pool:  # n, not jobs: the cap is logged once
             yield pool

@@ -220,8 +220,8 @@ def _cell_executor(cluster: bool, jobs: int):
         yield None
         return
     from dask.distributed import Client, LocalCluster
-
-    with LocalCluster(n_workers=jobs, threads_per_worker=1, processes=True, dashboard_address=None) as lc, \
+    # the dashboard on a free port (None still binds 8787, which another run may hold)
+    with LocalCluster(n_workers=jobs, threads_per_worker=1, processes=True, dashboard_address=":0") as lc, \
             Client(lc) as client:
         yield client.get_executor()
 

@@ -52,7 +52,7 @@ def _cell_results(i: int, res: dict) -> list[CheckResult]:
 
 
 def run_cells(spec, dep, executor: Executor, *, progress=None, limits=None, gain=None, kind="unit", fields=True,
-              slices=False, edecay=None, K=20.0):
+              slices=False, edecay=None, K=20.0, shared: bool = False):
     """Run the per-cell tasks through ``executor``, :func:`chunk_size` cells a task.
 
     Each task carries its cell as built once by the parent (``dep.cells[i]``, speed profile included).
@@ -79,6 +79,9 @@ def run_cells(spec, dep, executor: Executor, *, progress=None, limits=None, gain
         Return the savable-set slices for the figures.
     K : float, keyword-only
         The deployment's gain (the e-decay comparison).
+    shared : bool, keyword-only
+        The executor's workers hold ``dep.cells`` (:func:`verify.workers.shared`, given once to
+        each worker of certify's own pool): the tasks name their cell instead of carrying it.
 
     Returns
     -------
@@ -88,7 +91,7 @@ def run_cells(spec, dep, executor: Executor, *, progress=None, limits=None, gain
     """
     goal, n = spec.goal.tolist(), len(spec.cells)
     tasks = [CellTask(c.tolist(), o, goal, spec.parameters, i, limits=limits, gain=gain, kind=kind, fields=fields,
-                      slices=slices, edecay=edecay, K=K, cell=dep.cells[i])
+                      slices=slices, edecay=edecay, K=K, cell=None if shared else dep.cells[i], shared_cell=shared)
              for i, (c, o) in enumerate(zip(spec.cells, spec.outlet))]
     step = chunk_size(n)
     futures = [executor.submit(run_cell_chunk, tasks[k:k + step]) for k in range(0, n, step)]

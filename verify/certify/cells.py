@@ -28,6 +28,7 @@ from potnav.polygon import face_frame, polygon_area, shortest_face
 from verify.gain.bound import DEFAULT_MAX_BOXES
 from verify.model.cells import build_cell
 from verify.result import CheckResult, Status, plain
+from verify.workers import shared
 
 __all__ = ["CellTask", "run_cell_task", "run_cell_chunk", "cell_field_checks", "cell_savable_check", "cell_gain", "cell_edecay",
            "gain_check", "edecay_check", "check_gain_options", "GAIN_DEFAULTS", "MAX_DELTA_FRAC", "SAVABLE_DEFAULTS"]
@@ -326,6 +327,9 @@ class CellTask:
     cell : potnav.cell.Cell or None
         The cell built once by the parent (its speed profile included; picklable, about 2 kB):
         the worker uses it instead of rebuilding the cell from the plain data.
+    shared_cell : bool
+        The cell is the worker's ``verify.workers.shared()[seed]`` (the deployment's cells, given
+        once to each worker of certify's own process pool) instead of ``cell``.
     """
 
     vertices: list
@@ -341,6 +345,7 @@ class CellTask:
     edecay: dict | None = None
     K: float = 20.0
     cell: Any = None
+    shared_cell: bool = False
 
 
 def run_cell_chunk(tasks) -> list[dict]:
@@ -374,7 +379,8 @@ def run_cell_task(task: CellTask) -> dict:
     (['checks', 'entry'], ['estimated', 'estimated'])
     """
     vertices, outlet, goal, params, seed = task.vertices, task.outlet, task.goal, task.params, task.seed
-    cell = _cell(vertices, outlet, goal, params, task.cell)  # built once here when the parent sent none
+    cell = shared()[seed] if task.shared_cell else task.cell
+    cell = _cell(vertices, outlet, goal, params, cell)  # built once here when the parent sent none
     out = {"checks": cell_field_checks(vertices, outlet, goal, params, seed=seed, cell=cell) if task.fields else [],
            "entry": {}}
     if task.limits is not None:

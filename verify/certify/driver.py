@@ -49,7 +49,7 @@ from verify.certify.document import (
 )
 from verify.model.cells import profile_fields
 from verify.result import CheckResult, plain
-from verify.workers import cell_executor
+from verify.workers import InlineExecutor, cell_executor
 
 # re-exported: CERTIFICATE_FORMAT, CHUNKS, CHUNK_MAX, certificate_text, chunk_size, write_certificate
 __all__ = ["certify", "CERTIFICATE_FORMAT", "CHUNKS", "CHUNK_MAX", "SAVABLE_FIGURES_MAX_CELLS", "SPACEEX_MAX_CELLS",
@@ -355,8 +355,9 @@ def _verify_cells(spec, dep, checks: list, *, executor, jobs, progress, phase, K
     update = phase("cells", n)
     run = dict(progress=_both(progress, update), limits=limits, gain=gain, kind=field_kind, fields=fields,
                edecay=edecay, K=K, slices=out is not None and n <= savable_figures)
-    with cell_executor(executor, jobs, n) as pool:
-        per_cell, entries, slice_data = run_cells(spec, dep, pool, **run)
+    with cell_executor(executor, jobs, n, data=dep.cells) as pool:  # its own pool's workers get the cells once
+        own_pool = pool is not executor and not isinstance(pool, InlineExecutor)
+        per_cell, entries, slice_data = run_cells(spec, dep, pool, shared=own_pool, **run)
     checks += merge_cell_checks(per_cell)
     hybrid_plot = None
     if limits is not None:

@@ -107,6 +107,9 @@ def plain(value: Any) -> Any:
     >>> plain({"a": np.float64(1.5), "b": (np.int64(2), np.array([3.0, np.inf]))})
     {'a': 1.5, 'b': [2, [3.0, 'inf']]}
     """
+    kind = type(value)
+    if kind is str or kind is int or kind is bool or value is None or (kind is float and math.isfinite(value)):
+        return value  # already plain (most leaves): what the conversions below would return
     if isinstance(value, (MappingProxyType, dict)):
         return {str(k): plain(v) for k, v in value.items()}
     if isinstance(value, np.ndarray):
@@ -122,8 +125,6 @@ def plain(value: Any) -> Any:
         if math.isfinite(v):
             return v
         return "nan" if math.isnan(v) else ("inf" if v > 0 else "-inf")
-    if value is None:
-        return value
     if isinstance(value, str):
         return str(value)  # a Status becomes its plain value
     raise InputError(f"cannot serialise {type(value).__name__} in a check result")

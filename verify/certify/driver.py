@@ -12,7 +12,9 @@ included::
 The deployment is built once (loaded, or from a deployment file once its structure
 is checked); each task carries its cell as built there (a frozen, picklable
 :class:`~verify.certify.cells.CellTask` of about 2 kB), :func:`chunk_size` cells a
-task, so no worker rebuilds a cell and a cluster schedules few tasks.  One job runs
+task, so no worker rebuilds a cell and a cluster schedules few tasks.  The workers of
+certify's own process pool get the deployment's cells once, as they start (forked: nothing
+pickled, :func:`verify.workers.shared`), and its tasks only name their cell.  One job runs
 the cells in this process (:func:`verify.workers.cell_executor`).
 
 Notation

@@ -24,12 +24,11 @@ from verify.model.deployfile import DeploymentSpec
 from verify.checks.exact_geometry import (
     convexity_defects_exact,
     exact_ints,
-    face_contacts,
     orient_sign,
-    partition_residual,
     point_location,
     twice_area_exact,
 )
+from verify.checks.exact_partition import face_contacts, partition_residual
 from verify.checks.order import check_decomposition, check_goal, check_outlets, run_order_checks
 
 SQ = [[[0, 0], [1, 0], [1, 1], [0, 1]], [[1, 0], [2, 0], [2, 1], [1, 1]], [[2, 0], [3, 0], [3, 1], [2, 1]]]

@@ -177,7 +177,7 @@ def test_phi_diffeomorphism_at_square_centre_is_inconclusive_not_falsified():
     """At the disk map's centre the ray test has no ray (NaN): a sample the check cannot
     evaluate, which was reported as a counterexample."""
     from verify.lemmas.fuzz import place_point
-    from verify.lemmas.predicates import check_phi_diffeomorphism
+    from verify.lemmas.field_claims import check_phi_diffeomorphism
 
     case = Case(vertices=SQUARE, outlet=2, point=("interior", 0, 0.0, 0.0, -1.0), extra=("face", 0, 0.5, 0.0, -3.0))
     centre = PAPER.cell(np.array(SQUARE), 2).diskmap.center

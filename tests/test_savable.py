@@ -220,7 +220,7 @@ def test_handoff_with_slow_exit_vertices():
 
 
 def test_arc_minimum_matches_brute_force():
-    from verify.checks.handoff import _arc_min_cos
+    from verify.checks.outlet_proof import _arc_min_cos
 
     rng = np.random.default_rng(0)
     n = rng.normal(size=(7, 2))

@@ -2,7 +2,8 @@
 
 Modules: :mod:`verify.lemmas.construction` (the paper's construction and its mutants),
 :mod:`verify.lemmas.cases` (cases, results), :mod:`verify.lemmas.integrator` (the RK4 step and
-runs in a cell), :mod:`verify.lemmas.predicates` (the ``check_*`` predicates),
+runs in a cell), :mod:`verify.lemmas.predicates` (the lemmas' ``check_*`` predicates; their starts in
+:mod:`verify.lemmas.starts`), :mod:`verify.lemmas.field_claims` (the construction's ``check_*``),
 :mod:`verify.lemmas.claims` (claims: statement, strategy, predicate), :mod:`verify.lemmas.runner`
 (:func:`run_claim`), :mod:`verify.lemmas.fuzz` (Hypothesis strategies of cells),
 :mod:`verify.lemmas.hypothesis_hook` (the one hook into Hypothesis internals),

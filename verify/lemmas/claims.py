@@ -55,11 +55,15 @@ from verify.lemmas.fuzz import (
     position_params,
     velocity_params,
 )
-from verify.lemmas.predicates import (
-    CERTIFIED_STATES,
+from verify.lemmas.field_claims import (
     check_alpha_intervals,
     check_boundary_orthogonal,
     check_harmonic,
+    check_no_critical_point,
+    check_phi_diffeomorphism,
+)
+from verify.lemmas.predicates import (
+    CERTIFIED_STATES,
     check_lemma_3_1,
     check_lemma_3_2,
     check_lemma_3_3,
@@ -67,8 +71,6 @@ from verify.lemmas.predicates import (
     check_lemma_3_3_K,
     check_lemma_3_4,
     check_lemma_3_4_K,
-    check_no_critical_point,
-    check_phi_diffeomorphism,
 )
 
 __all__ = ['case_strategy', 'Claim', 'claim_ids', 'CLAIMS', 'targeted_case_strategy']

@@ -26,6 +26,18 @@ _CHUNK = 16384
 def readonly(a, dtype=None) -> np.ndarray:
     """Return a read-only copy of ``a``.
 
+    Parameters
+    ----------
+    a : array_like
+        The data.
+    dtype : data-type, optional
+        The copy's dtype (default: inferred from ``a``).
+
+    Returns
+    -------
+    numpy.ndarray
+        The copy, not writeable.
+
     Examples
     --------
     >>> readonly([1.0, 2.0]).flags.writeable
@@ -38,6 +50,18 @@ def readonly(a, dtype=None) -> np.ndarray:
 
 def as_finite_points(q, *, name: str = "points") -> np.ndarray:
     """:func:`as_points`, also rejecting NaN and infinite coordinates.
+
+    Parameters
+    ----------
+    q : array_like, shape (..., 2)
+        Points.
+    name : str, keyword-only, optional
+        What the points are, for the error message (default ``"points"``).
+
+    Returns
+    -------
+    numpy.ndarray, shape (..., 2)
+        The points as floats.
 
     Examples
     --------

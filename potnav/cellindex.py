@@ -94,6 +94,18 @@ class CellIndex:
     def margin(self, q, cells) -> np.ndarray:
         r""":math:`\min_f d_f(q)` of each point in its given cell, ``(m,)``; ``q`` ``(m, 2)``, ``cells`` ``(m,)``.
 
+        Parameters
+        ----------
+        q : numpy.ndarray, shape (m, 2)
+            Points.
+        cells : numpy.ndarray of int, shape (m,)
+            The cell of each point.
+
+        Returns
+        -------
+        numpy.ndarray, shape (m,)
+            The smallest face-line distance, negative outside the cell.
+
         Examples
         --------
         >>> from potnav.cell import Cell
@@ -181,6 +193,16 @@ class CellIndex:
 
         For points outside every cell (e.g. a noisy measurement): the cell they are closest
         to entering, by face-line distance.
+
+        Parameters
+        ----------
+        q : array_like, shape (m, 2)
+            Points.
+
+        Returns
+        -------
+        numpy.ndarray of int, shape (m,)
+            The cell of each point.
         """
         q = np.asarray(q, dtype=float)
         n = self.normals[None]

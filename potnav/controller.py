@@ -267,6 +267,16 @@ class Controller:
         """Kinematic command :math:`X(q)` in each robot's cell, ``(2,)`` or ``(..., 2)``.
 
         Updates the cells (and the events) as :meth:`step` does; the modes are not used.
+
+        Parameters
+        ----------
+        q : array_like, shape (2,) or (..., 2)
+            The robots' positions.
+
+        Returns
+        -------
+        numpy.ndarray, shape (2,) or (..., 2)
+            The field in each robot's cell (NaN where a robot is in no cell).
         """
         one = self._one_point(q)
         if one is not None:

@@ -185,6 +185,16 @@ class ExitFrame:
         direction depends on the way in: no value of ``X`` or ``DX`` is right (:class:`potnav.cell.Cell`
         returns NaN there, without dividing by zero).
 
+        Parameters
+        ----------
+        x, y : numpy.ndarray, shape (k,)
+            Coordinates of the points.
+
+        Returns
+        -------
+        numpy.ndarray of bool, shape (k,)
+            True at an exit vertex (exact float equality).
+
         Examples
         --------
         >>> from potnav.diskmap import DiskMap
@@ -201,6 +211,16 @@ class ExitFrame:
         """Mask, shape ``(k,)``, of the points within :attr:`radius` of a vertex, in the closed cell.
 
         Points outside, and the vertices themselves (on two face lines), keep the composition.
+
+        Parameters
+        ----------
+        x, y : numpy.ndarray, shape (k,)
+            The points' coordinates, map units.
+
+        Returns
+        -------
+        mask : numpy.ndarray of bool, shape (k,)
+            True within the radius of a vertex, in the closed cell and not on two face lines.
         """
         out = np.zeros(np.shape(x), dtype=bool)
         for (a, b), r in zip(self.vertices.tolist(), self.radius.tolist()):

@@ -46,7 +46,18 @@ __all__ = ["Erosion", "erode", "polygon_parts", "simplify_inside"]
 
 
 def polygon_parts(geometry) -> list[Polygon]:
-    """Return the non-empty polygons of a shapely geometry (collections flattened; points and lines dropped)."""
+    """Return the non-empty polygons of a shapely geometry (collections flattened; points and lines dropped).
+
+    Parameters
+    ----------
+    geometry : shapely.Geometry
+        Any geometry (a polygon, a multi-polygon, a collection).
+
+    Returns
+    -------
+    list of shapely.Polygon
+        Its polygons of positive area.
+    """
     parts = shapely.get_parts(geometry)
     polygons = []
     for part in parts:

@@ -58,7 +58,18 @@ class LoadedMap:
 
 
 def is_grid_path(path: str | os.PathLike[str]) -> bool:
-    """Whether ``path`` names an occupancy grid by its extension."""
+    """Whether ``path`` names an occupancy grid by its extension.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        A file name.
+
+    Returns
+    -------
+    bool
+        True for the extensions of :data:`GRID_SUFFIXES`.
+    """
     return Path(path).suffix.lower() in GRID_SUFFIXES
 
 

@@ -143,6 +143,16 @@ class OccupancyGrid:
     def free_mask(self, *, unknown: str = "obstacle") -> np.ndarray:
         r"""``(H, W)`` bool: the free cells (and unknown ones with ``unknown="free"``).
 
+        Parameters
+        ----------
+        unknown : {"obstacle", "free"}, keyword-only, optional
+            How unknown cells count (default ``"obstacle"``).
+
+        Returns
+        -------
+        numpy.ndarray of bool, shape (H, W)
+            The free cells.
+
         Examples
         --------
         >>> g = OccupancyGrid(np.array([[0, -1, 100, 50]], dtype=np.int8))
@@ -155,7 +165,18 @@ class OccupancyGrid:
         return free | (self.cells == UNKNOWN) if unknown == "free" else free
 
     def to_map(self, XY) -> np.ndarray:
-        r"""Grid-frame points ``(X, Y)`` (:mod:`potnav.tracing`) to map coordinates, shape ``(..., 2)``."""
+        r"""Grid-frame points ``(X, Y)`` (:mod:`potnav.tracing`) to map coordinates, shape ``(..., 2)``.
+
+        Parameters
+        ----------
+        XY : array_like, shape (..., 2)
+            Points in the grid frame (:mod:`potnav.tracing`: pixel corners at integers).
+
+        Returns
+        -------
+        numpy.ndarray, shape (..., 2)
+            Map points.
+        """
         XY = np.asarray(XY, dtype=float)
         if self.y_down:
             return np.stack([XY[..., 0], self.shape[0] - XY[..., 1]], axis=-1) * self.resolution
@@ -167,7 +188,18 @@ class OccupancyGrid:
         return np.stack([x0 + c * u - s * v, y0 + s * u + c * v], axis=-1)
 
     def pixel_of(self, q) -> np.ndarray:
-        r"""Map points ``(..., 2)`` to fractional ``(row, col)`` indices: pixel ``(floor(row), floor(col))``."""
+        r"""Map points ``(..., 2)`` to fractional ``(row, col)`` indices: pixel ``(floor(row), floor(col))``.
+
+        Parameters
+        ----------
+        q : array_like, shape (..., 2)
+            Map points.
+
+        Returns
+        -------
+        numpy.ndarray, shape (..., 2)
+            Fractional ``(row, col)`` indices.
+        """
         q = np.asarray(q, dtype=float)
         if self.y_down:
             return np.stack([q[..., 1], q[..., 0]], axis=-1) / self.resolution
@@ -179,6 +211,16 @@ class OccupancyGrid:
 
     def free_space(self, *, unknown: str = "obstacle") -> shapely.Polygon | shapely.MultiPolygon:
         r"""Return the exact union of the free cells in map coordinates (valid, oriented).
+
+        Parameters
+        ----------
+        unknown : {"obstacle", "free"}, keyword-only, optional
+            Unknown cells are obstacles (the default) or free space, as in :meth:`free_mask`.
+
+        Returns
+        -------
+        shapely.Polygon or shapely.MultiPolygon
+            The free space, map units.
 
         Raises
         ------
@@ -237,6 +279,16 @@ def classify(channels: np.ndarray, has_alpha: bool, settings: MapYaml) -> np.nda
 def read_map_yaml(path: str | os.PathLike[str]) -> OccupancyGrid:
     r"""Read a map_server / Nav2 map: the YAML file and the image it names.
 
+    Parameters
+    ----------
+    path : str or os.PathLike
+        The YAML file; a relative image path is relative to its folder.
+
+    Returns
+    -------
+    OccupancyGrid
+        The grid, with the YAML's resolution and origin.
+
     Raises
     ------
     OSError
@@ -281,6 +333,16 @@ def _movingai_header(lines: list[str], where: str) -> tuple[int, int, int]:
 def read_movingai(path: str | os.PathLike[str]) -> OccupancyGrid:
     r"""Read a MovingAI ``.map`` grid (grid units, ``y`` down; see the module docstring).
 
+    Parameters
+    ----------
+    path : str or os.PathLike
+        The ``.map`` file.
+
+    Returns
+    -------
+    OccupancyGrid
+        The grid (resolution 1, ``y`` down).
+
     Raises
     ------
     FormatError
@@ -320,7 +382,18 @@ def read_movingai(path: str | os.PathLike[str]) -> OccupancyGrid:
 
 
 def load_grid(path: str | os.PathLike[str]) -> OccupancyGrid:
-    r"""Read a grid by extension: ``.yaml``/``.yml`` (map_server) or ``.map`` (MovingAI)."""
+    r"""Read a grid by extension: ``.yaml``/``.yml`` (map_server) or ``.map`` (MovingAI).
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        The grid file.
+
+    Returns
+    -------
+    OccupancyGrid
+        The grid.
+    """
     suffix = Path(path).suffix.lower()
     if suffix in (".yaml", ".yml"):
         return read_map_yaml(path)

@@ -49,10 +49,34 @@ class DiskPotential(Protocol):
     """
 
     def value(self, p) -> np.ndarray:  # pragma: no cover - protocol
-        """Potential at ``p`` ``(..., 2)``, shape ``(...,)``."""
+        """Potential at ``p`` ``(..., 2)``, shape ``(...,)``.
+
+        Parameters
+        ----------
+        p : array_like, shape (..., 2)
+            Disk points.
+
+        Returns
+        -------
+        numpy.ndarray, shape (...)
+            The potential.
+        """
 
     def derivatives(self, x: np.ndarray, y: np.ndarray, *, order: int = 2) -> tuple:  # pragma: no cover
-        """``(g_x, g_y, h_xx, h_xy, h_yy)`` on component arrays (Hessian ``None`` if order 1)."""
+        """``(g_x, g_y, h_xx, h_xy, h_yy)`` on component arrays (Hessian ``None`` if order 1).
+
+        Parameters
+        ----------
+        x, y : numpy.ndarray, shape (k,)
+            Disk points' components.
+        order : {1, 2}, keyword-only, optional
+            1: the gradient only; 2: also the Hessian (default 2).
+
+        Returns
+        -------
+        tuple of numpy.ndarray
+            ``(g_x, g_y, h_xx, h_xy, h_yy)``, each of shape (k,).
+        """
 
 
 class _PointMethods:
@@ -236,6 +260,16 @@ class OutletPotential(_PointMethods):
 
         ``x, y`` are the disk points' component arrays ``(k,)``; each entry has shape ``(k,)``.
         Harmonic: :math:`\gamma_{xxx} + \gamma_{xyy} = 0 = \gamma_{xxy} + \gamma_{yyy}`.
+
+        Parameters
+        ----------
+        x, y : numpy.ndarray, shape (k,)
+            Disk points' components.
+
+        Returns
+        -------
+        tuple of numpy.ndarray
+            The four third derivatives, each of shape (k,).
 
         Examples
         --------

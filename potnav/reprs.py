@@ -28,6 +28,16 @@ _SHORT = 4
 def point_text(p) -> str:
     """Return a point ``(2,)`` as ``(x, y)`` with 6 significant digits.
 
+    Parameters
+    ----------
+    p : array_like, shape (2,)
+        The point.
+
+    Returns
+    -------
+    str
+        ``(x, y)``, each with ``.6g``.
+
     Examples
     --------
     >>> point_text([9.0, 7.123456789])
@@ -39,6 +49,19 @@ def point_text(p) -> str:
 
 def brief(value) -> str:
     """Return a short text of ``value``: scalars rounded, arrays and long sequences by their size.
+
+    Parameters
+    ----------
+    value : object
+        Any attribute value: arrays by their shape (a 0-d array by its value), booleans,
+        integers, floats to 6 significant digits, strings up to 40 characters, short tuples
+        and lists item by item, longer ones (or holding arrays) by their length, mappings by
+        their size, anything else by its type.
+
+    Returns
+    -------
+    str
+        The text.
 
     Examples
     --------
@@ -69,11 +92,26 @@ def brief(value) -> str:
     return f"<{type(value).__name__}>"
 
 
-def brief_repr(obj, names=None, **items) -> str:
-    """``Name(a=..., b=...)`` from attributes ``names`` (default: every dataclass field) and ``items``.
+def brief_repr(obj, names=None, *, extra=None) -> str:
+    """Return ``Name(a=..., b=...)`` from the attributes ``names`` of ``obj``, then the items of ``extra``.
 
-    ``items`` are pre-formatted texts (or values, passed through :func:`brief`) shown after
-    the attributes.
+    Used as a dataclass's ``__repr__`` (``__repr__ = brief_repr``): every field, each by
+    :func:`brief`.
+
+    Parameters
+    ----------
+    obj : object
+        The object; its type's name starts the text.
+    names : sequence of str, optional
+        The attributes shown, in order (default: every dataclass field with ``repr=True``).
+    extra : mapping of str to object, keyword-only, optional
+        More ``name=value`` items shown after the attributes: a string as it is (pre-formatted),
+        any other value through :func:`brief` (default: none).
+
+    Returns
+    -------
+    str
+        The text, one line.
 
     Examples
     --------
@@ -84,11 +122,11 @@ def brief_repr(obj, names=None, **items) -> str:
     ...     __repr__ = brief_repr
     >>> R(np.array(["reached_goal"] * 100))
     R(status=<array (100,)>, K=20)
-    >>> brief_repr(R(np.zeros(3)), ["K"], trajectories=3)
-    'R(K=20, trajectories=3)'
+    >>> brief_repr(R(np.zeros(3)), ["K"], extra={"trajectories": 3, "note": "ok"})
+    'R(K=20, trajectories=3, note=ok)'
     """
     if names is None:
         names = [f.name for f in dataclasses.fields(obj) if f.repr]
     parts = [f"{n}={brief(getattr(obj, n))}" for n in names]
-    parts += [f"{k}={v if isinstance(v, str) else brief(v)}" for k, v in items.items()]
+    parts += [f"{k}={v if isinstance(v, str) else brief(v)}" for k, v in (extra or {}).items()]
     return f"{type(obj).__name__}({', '.join(parts)})"

@@ -75,6 +75,20 @@ class SampledRun:
 def disk_noise(rng, shape, radius: float) -> np.ndarray:
     """Points uniform in the disk of ``radius``, ``shape + (2,)``; zeros when ``radius == 0``.
 
+    Parameters
+    ----------
+    rng : numpy.random.Generator
+        The random source.
+    shape : tuple of int
+        The shape of the batch of points.
+    radius : float
+        The disk's radius (0: no noise).
+
+    Returns
+    -------
+    numpy.ndarray, shape ``shape + (2,)``
+        The offsets.
+
     Examples
     --------
     >>> e = disk_noise(np.random.default_rng(0), (1000,), 0.1)

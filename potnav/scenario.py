@@ -83,6 +83,17 @@ class Scenarios:
     def points(self, *, frame: str = "grid") -> tuple[np.ndarray, np.ndarray]:
         r"""Start and goal points in the map's frame (cell centres), each ``(M, 2)``.
 
+        Parameters
+        ----------
+        frame : {"grid", "y-up"}, keyword-only, optional
+            ``grid``: ``(x + 0.5, y + 0.5)``, MovingAI axes (y down); ``y-up``: ``(x + 0.5, height - y - 0.5)``
+            (default ``"grid"``).
+
+        Returns
+        -------
+        starts, goals : numpy.ndarray, shape (M, 2)
+            The points.
+
         Examples
         --------
         >>> sc = parse_scenarios("version 1\n0\tm.map\t4\t3\t0\t0\t3\t2\t3.4")
@@ -102,7 +113,18 @@ class Scenarios:
         return out[0], out[1]
 
     def head(self, n: int) -> Scenarios:
-        """Return the first ``n`` problems."""
+        """Return the first ``n`` problems.
+
+        Parameters
+        ----------
+        n : int
+            How many problems (all when there are fewer).
+
+        Returns
+        -------
+        Scenarios
+            The first ``n``, same source.
+        """
         return Scenarios(self.bucket[:n], self.map_name[:n], self.size[:n], self.start[:n], self.goal[:n],
                          self.optimal[:n], self.source)
 
@@ -131,6 +153,18 @@ def _fields(line: str, where: str) -> tuple:
 
 def parse_scenarios(text: str, *, source: str = "<scen>") -> Scenarios:
     r"""Parse the text of a MovingAI ``.scen`` file (module notes); blank lines are skipped.
+
+    Parameters
+    ----------
+    text : str
+        The file's text.
+    source : str, keyword-only, optional
+        Its name, for the error messages (default ``"<scen>"``).
+
+    Returns
+    -------
+    Scenarios
+        The problems.
 
     Raises
     ------
@@ -169,7 +203,18 @@ def parse_scenarios(text: str, *, source: str = "<scen>") -> Scenarios:
 
 
 def read_scenarios(path: str | os.PathLike[str]) -> Scenarios:
-    """Read a MovingAI ``.scen`` file (:func:`parse_scenarios`); unreadable files raise ``FormatError``."""
+    """Read a MovingAI ``.scen`` file (:func:`parse_scenarios`); unreadable files raise ``FormatError``.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        The ``.scen`` file.
+
+    Returns
+    -------
+    Scenarios
+        The problems.
+    """
     p = Path(path)
     try:
         text = p.read_text(encoding="utf-8")

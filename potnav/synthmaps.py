@@ -108,6 +108,16 @@ def slam_image(n: int = 400, *, seed: int = 0) -> np.ndarray:
 def pgm_bytes(img: np.ndarray) -> bytes:
     r"""Return a binary (P5) 8-bit PGM of a uint8 image.
 
+    Parameters
+    ----------
+    img : numpy.ndarray of uint8, shape (H, W)
+        The image, row 0 at the top.
+
+    Returns
+    -------
+    bytes
+        The PGM file's bytes.
+
     Examples
     --------
     >>> pgm_bytes(np.array([[0, 254]], dtype=np.uint8))
@@ -119,6 +129,20 @@ def pgm_bytes(img: np.ndarray) -> bytes:
 
 def map_yaml_text(image: str, *, resolution: float = 0.05, origin=(-10.0, -10.0, 0.0)) -> str:
     r"""Return a map_server YAML for ``image`` with the default thresholds.
+
+    Parameters
+    ----------
+    image : str
+        The image file name the YAML points to.
+    resolution : float, keyword-only, optional
+        Map units a pixel (default 0.05).
+    origin : tuple of float, keyword-only, optional
+        ``(x, y, yaw)`` of the lower-left pixel (default ``(-10, -10, 0)``).
+
+    Returns
+    -------
+    str
+        The YAML text.
 
     Examples
     --------

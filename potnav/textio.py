@@ -96,6 +96,16 @@ def json_depth(text: str) -> int:
     Strings are removed first (a regular expression), then the brackets are counted
     (a cumulative sum); no recursion, and valid JSON is not required.
 
+    Parameters
+    ----------
+    text : str
+        JSON text (valid or not).
+
+    Returns
+    -------
+    int
+        The depth (0 for a scalar).
+
     Examples
     --------
     >>> json_depth('{"a": [1, [2, "]]]"]]}')

@@ -47,6 +47,16 @@ def _html_cell(x) -> str:
 def to_markdown(blocks) -> str:
     r"""Return the blocks as Markdown (tables escaped; see :func:`reports.text.md_table`).
 
+    Parameters
+    ----------
+    blocks : list of tuple
+        The document (the module's Notation lists the kinds of block).
+
+    Returns
+    -------
+    str
+        The Markdown text, ending in a newline.
+
     Examples
     --------
     >>> print(to_markdown([("h1", "T"), ("table", ("a", "b"), [("1", "2 | 3")], ())]))
@@ -81,6 +91,18 @@ def to_markdown(blocks) -> str:
 
 def to_html(blocks, *, title: str) -> str:
     """Return the blocks as a standalone HTML page (images scaled to the page width).
+
+    Parameters
+    ----------
+    blocks : list of tuple
+        The document (the module's Notation lists the kinds of block).
+    title : str, keyword-only
+        The page's ``<title>``.
+
+    Returns
+    -------
+    str
+        The HTML page (with :data:`PAGE_CSS`).
 
     Examples
     --------

@@ -48,6 +48,16 @@ MAX_INCHES = 14.0
 def padded(cells) -> np.ndarray:
     """Return the cells as one ``(m, n_max, 2)`` array, each padded by repeating its last vertex.
 
+    Parameters
+    ----------
+    cells : sequence of array_like, each of shape (n_k, 2)
+        The cells' vertices.
+
+    Returns
+    -------
+    numpy.ndarray, shape (m, n_max, 2)
+        The cells (shape (0, 1, 2) without cells).
+
     Examples
     --------
     >>> padded([[[0, 0], [1, 0], [0, 1]], [[0, 0], [1, 0], [1, 1], [0, 1]]])[0].tolist()
@@ -65,6 +75,18 @@ def padded(cells) -> np.ndarray:
 def centroids(P: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Area centroids ``(m, 2)`` and areas ``(m,)`` of padded cells ``(m, n, 2)`` (shoelace).
 
+    Parameters
+    ----------
+    P : numpy.ndarray, shape (m, n, 2)
+        Padded cells (:func:`padded`).
+
+    Returns
+    -------
+    C : numpy.ndarray, shape (m, 2)
+        Area centroids (the vertex mean of a cell of zero area).
+    A : numpy.ndarray, shape (m,)
+        Signed areas (positive for counter-clockwise cells).
+
     Examples
     --------
     >>> C, A = centroids(padded([[[0, 0], [2, 0], [2, 2], [0, 2]]]))
@@ -81,7 +103,20 @@ def centroids(P: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 
 def map_extent(P: np.ndarray, *, pad_frac: float = 0.03) -> tuple[np.ndarray, np.ndarray]:
-    """Return the padded lower-left and upper-right corners ``(2,)`` of the map."""
+    """Return the padded lower-left and upper-right corners ``(2,)`` of the map.
+
+    Parameters
+    ----------
+    P : numpy.ndarray, shape (m, n, 2)
+        Padded cells (:func:`padded`).
+    pad_frac : float, keyword-only, optional
+        Margin on every side, a fraction of the larger side of the bounding box (default 0.03).
+
+    Returns
+    -------
+    lo, hi : numpy.ndarray, shape (2,)
+        The corners.
+    """
     flat = P.reshape(-1, 2)
     lo, hi = flat.min(axis=0), flat.max(axis=0)
     pad = pad_frac * float((hi - lo).max() or 1.0)
@@ -149,14 +184,47 @@ def map_figure(P: np.ndarray, *, base: float = 6.5, extra_width: float = 0.0):
 
 
 def label_axes(ax, unit: str = "m") -> None:
-    """Axis labels with the map unit."""
+    """Axis labels with the map unit.
+
+    Parameters
+    ----------
+    ax : matplotlib.axes.Axes
+        The axes.
+    unit : str, optional
+        The map unit (default ``"m"``).
+    """
     ax.set_xlabel(f"x ({unit})")
     ax.set_ylabel(f"y ({unit})")
 
 
 def draw_cells(ax, P: np.ndarray, *, facecolors="none", edgecolor="0.4", lw: float = 0.6, hatch=None,
                zorder: float = 1.0, alpha=None) -> PolyCollection:
-    """All cells as one :class:`~matplotlib.collections.PolyCollection`."""
+    """All cells as one :class:`~matplotlib.collections.PolyCollection`.
+
+    Parameters
+    ----------
+    ax : matplotlib.axes.Axes
+        The axes.
+    P : numpy.ndarray, shape (m, n, 2)
+        Padded cells (:func:`padded`).
+    facecolors : color or sequence of colors, keyword-only, optional
+        Fill, one colour or one a cell (default ``"none"``).
+    edgecolor : color, keyword-only, optional
+        Edge colour (default ``"0.4"``).
+    lw : float, keyword-only, optional
+        Edge width, points (default 0.6).
+    hatch : str, keyword-only, optional
+        Matplotlib hatch pattern (default: none).
+    zorder : float, keyword-only, optional
+        Drawing order (default 1).
+    alpha : float, keyword-only, optional
+        Opacity (default: opaque).
+
+    Returns
+    -------
+    matplotlib.collections.PolyCollection
+        The cells, added to ``ax``.
+    """
     pc = PolyCollection(P, closed=True, facecolors=facecolors, edgecolors=edgecolor, linewidths=lw,
                         hatch=hatch, zorder=zorder, alpha=alpha)
     ax.add_collection(pc)
@@ -164,7 +232,28 @@ def draw_cells(ax, P: np.ndarray, *, facecolors="none", edgecolor="0.4", lw: flo
 
 
 def draw_segments(ax, segs, *, color, lw: float, zorder: float = 2.0, label=None) -> LineCollection:
-    """Segments ``(k, 2, 2)`` as one :class:`~matplotlib.collections.LineCollection`."""
+    """Segments ``(k, 2, 2)`` as one :class:`~matplotlib.collections.LineCollection`.
+
+    Parameters
+    ----------
+    ax : matplotlib.axes.Axes
+        The axes.
+    segs : array_like, shape (k, 2, 2)
+        Segments, each two points in map units.
+    color : color, keyword-only
+        Matplotlib colour.
+    lw : float, keyword-only
+        Line width, points.
+    zorder : float, keyword-only, optional
+        Drawing order (default 2).
+    label : str, keyword-only, optional
+        Legend label (default: none).
+
+    Returns
+    -------
+    matplotlib.collections.LineCollection
+        The segments, added to ``ax``.
+    """
     lc = LineCollection(np.asarray(segs, dtype=float).reshape(-1, 2, 2), colors=color, linewidths=lw,
                         zorder=zorder, label=label)
     ax.add_collection(lc)
@@ -172,7 +261,26 @@ def draw_segments(ax, segs, *, color, lw: float, zorder: float = 2.0, label=None
 
 
 def draw_arrows(ax, start, end, *, color="tab:blue", zorder: float = 3.0, label=None):
-    """Arrows from ``start`` to ``end`` (both ``(k, 2)``) as one quiver."""
+    """Arrows from ``start`` to ``end`` (both ``(k, 2)``) as one quiver.
+
+    Parameters
+    ----------
+    ax : matplotlib.axes.Axes
+        The axes.
+    start, end : array_like, shape (k, 2)
+        Tails and heads of the arrows, map units.
+    color : color, keyword-only, optional
+        Matplotlib colour (default ``"tab:blue"``).
+    zorder : float, keyword-only, optional
+        Drawing order (default 3).
+    label : str, keyword-only, optional
+        Legend label (default: none).
+
+    Returns
+    -------
+    matplotlib.quiver.Quiver
+        The arrows.
+    """
     s, e = np.asarray(start, float).reshape(-1, 2), np.asarray(end, float).reshape(-1, 2)
     d = e - s
     return ax.quiver(s[:, 0], s[:, 1], d[:, 0], d[:, 1], angles="xy", scale_units="xy", scale=1.0, color=color,

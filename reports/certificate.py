@@ -216,7 +216,20 @@ ARTEFACT_PATTERNS = (("certificate.json", "the certificate (JSON)"),
 
 
 def artefacts_in(folder, *, extra=()) -> list[str]:
-    """Return the files of ``folder`` (plus the names ``extra``) that match :data:`ARTEFACT_PATTERNS`, in its order."""
+    """Return the files of ``folder`` (plus the names ``extra``) that match :data:`ARTEFACT_PATTERNS`, in its order.
+
+    Parameters
+    ----------
+    folder : path-like
+        The folder (a missing folder has no files).
+    extra : iterable of str, keyword-only, optional
+        More file names, as if they were in ``folder`` (default: none).
+
+    Returns
+    -------
+    list of str
+        The matching names, in the order of :data:`ARTEFACT_PATTERNS`.
+    """
     folder = Path(folder)
     names = sorted({p.name for p in folder.iterdir() if p.is_file()} | set(extra)) if folder.is_dir() else sorted(
         set(extra))
@@ -325,6 +338,16 @@ def linked_figures(doc: dict) -> list[str]:
 
     The savable-set slices of every cell and the hybrid-runs figure, in the report's order.
 
+    Parameters
+    ----------
+    doc : dict
+        A certificate document.
+
+    Returns
+    -------
+    list of str
+        The figure file names.
+
     Examples
     --------
     >>> linked_figures({"cells": [{"savable": {"figure": "savable_cell0.png"}}, {}],
@@ -340,6 +363,18 @@ def linked_figures(doc: dict) -> list[str]:
 
 def without_figures(doc: dict, names) -> dict:
     """Return a copy of ``doc`` whose report does not link the figures ``names`` (``doc`` is unchanged).
+
+    Parameters
+    ----------
+    doc : dict
+        A certificate document.
+    names : iterable of str
+        Figure file names the report must not link.
+
+    Returns
+    -------
+    dict
+        The copy (only the parts that change are copied).
 
     Examples
     --------

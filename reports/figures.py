@@ -49,6 +49,24 @@ def new_figure(ncols: int = 1, *, nrows: int = 1, size=(6.4, 4.8), layout=None):
     ``size`` is per subplot; the DPI is fixed (100) so that the bytes do not depend on
     the machine; ``layout`` is matplotlib's (``"constrained"`` keeps labels, legends and
     colour bars placed outside the axes inside the figure).
+
+    Parameters
+    ----------
+    ncols : int, optional
+        Subplot columns (default 1).
+    nrows : int, keyword-only, optional
+        Subplot rows (default 1).
+    size : tuple of float, keyword-only, optional
+        Width and height of one subplot, inches (default (6.4, 4.8)).
+    layout : str, keyword-only, optional
+        Matplotlib layout engine, e.g. ``"constrained"`` (default: none).
+
+    Returns
+    -------
+    fig : matplotlib.figure.Figure
+        The figure, with an Agg canvas.
+    axes : list of matplotlib.axes.Axes
+        Its axes, row by row.
     """
     fig = Figure(figsize=(size[0] * ncols, size[1] * nrows), dpi=100, layout=layout)
     FigureCanvasAgg(fig)
@@ -57,7 +75,15 @@ def new_figure(ncols: int = 1, *, nrows: int = 1, size=(6.4, 4.8), layout=None):
 
 
 def save_png(fig, path) -> None:
-    """Render ``fig`` to PNG bytes (no timestamp) and write them atomically."""
+    """Render ``fig`` to PNG bytes (no timestamp) and write them atomically.
+
+    Parameters
+    ----------
+    fig : matplotlib.figure.Figure
+        The figure.
+    path : path-like
+        The PNG file written.
+    """
     buf = io.BytesIO()
     fig.savefig(buf, format="png", metadata=_PNG_META)
     atomic_write_bytes(path, buf.getvalue())
@@ -68,6 +94,19 @@ def draw_free_space(ax, components, cells=(), *, cell_style=":", obstacle_color=
 
     ``components`` is a list of polygons, each a list ``[exterior, *holes]``
     of ``(k, 2)`` rings.
+
+    Parameters
+    ----------
+    ax : matplotlib.axes.Axes
+        The axes.
+    components : list of list of array_like
+        The free space's polygons, each ``[exterior, *holes]`` of rings of shape (k, 2).
+    cells : sequence of array_like, each of shape (n, 2), optional
+        Cells whose edges are drawn (default: none).
+    cell_style : str, keyword-only, optional
+        Line style of the cell edges (default ``":"``).
+    obstacle_color : color, keyword-only, optional
+        Colour of the obstacles (default ``"0.25"``).
     """
     comps = [[np.asarray(r, dtype=float) for r in comp] for comp in components]
     allv = np.concatenate([c[0] for c in comps])

@@ -106,6 +106,17 @@ def _fmt(x) -> str:
 def fuzz_markdown(report: dict) -> str:
     """Return the Markdown text of a fuzz report ``{"command", "seed", "claims": [entry, ...]}``.
 
+    Parameters
+    ----------
+    report : dict
+        The fuzz report: ``command``, ``seed`` and ``claims``, one entry a claim (``id``,
+        ``statement``, ``falsified``, ``examples``, ``counterexample``, ...).
+
+    Returns
+    -------
+    str
+        The Markdown text.
+
     Examples
     --------
     >>> md = fuzz_markdown({"command": "potnav fuzz", "seed": 0, "claims": [
@@ -145,6 +156,13 @@ def write_fuzz_report(report: dict, out_dir) -> dict:
 
     The figure names are recorded in each entry (``figure``); the traces are kept out of
     the JSON to keep it small.  Output bytes depend only on ``report``.
+
+    Parameters
+    ----------
+    report : dict
+        The fuzz report (as :func:`fuzz_markdown` takes it).
+    out_dir : path-like
+        The folder the files are written into.
 
     Returns
     -------

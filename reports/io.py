@@ -24,6 +24,18 @@ def _umask() -> int:
 def atomic_write_bytes(path, data: bytes) -> Path:
     """Write ``data`` to ``path`` atomically (mode ``0666 & ~umask``); return the path.
 
+    Parameters
+    ----------
+    path : path-like
+        The file (its folder is created when missing).
+    data : bytes
+        The content.
+
+    Returns
+    -------
+    pathlib.Path
+        ``path``.
+
     Examples
     --------
     >>> import tempfile, pathlib
@@ -51,5 +63,18 @@ def atomic_write_bytes(path, data: bytes) -> Path:
 
 
 def atomic_write_text(path, text: str) -> Path:
-    r"""Write UTF-8 ``text`` to ``path`` atomically (newline ``\n``); return the path."""
+    r"""Write UTF-8 ``text`` to ``path`` atomically (newline ``\n``); return the path.
+
+    Parameters
+    ----------
+    path : path-like
+        The file (its folder is created when missing).
+    text : str
+        The content, written as UTF-8.
+
+    Returns
+    -------
+    pathlib.Path
+        ``path``.
+    """
     return atomic_write_bytes(path, text.encode("utf-8"))

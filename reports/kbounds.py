@@ -67,6 +67,20 @@ def _gain_row(cell: dict, doc: dict, verdicts: dict) -> tuple:
 def render_kbounds_markdown(doc: dict, *, K: float | None = None, field_kind: str | None = None) -> str:
     """Return the verdict, then a per-cell table: K_min, falsifier value, gap, K verdict, domain, method, time.
 
+    Parameters
+    ----------
+    doc : dict
+        The certificate document.
+    K : float, keyword-only, optional
+        The deployment's gain, when the document does not record it.
+    field_kind : str, keyword-only, optional
+        The field variant, when the document does not record it.
+
+    Returns
+    -------
+    str
+        The Markdown text.
+
     Examples
     --------
     >>> doc = {"inputs": {"path": "m.wkt"}, "summary": {"holds": True}, "checks": [], "cells": [{"id": 0,
@@ -118,6 +132,16 @@ def _edecay_row(c: dict) -> tuple:
 def render_edecay_markdown(doc: dict) -> str:
     """Section comparing the two routes to Lemma 3.4 (velocity-error decay vs orientation error), per cell.
 
+    Parameters
+    ----------
+    doc : dict
+        A certificate document whose cells may carry ``edecay`` entries.
+
+    Returns
+    -------
+    str
+        The Markdown section, or ``""`` when no cell has an e-decay entry.
+
     Examples
     --------
     >>> e = {"status": "proven", "K": 20.0, "gap": 0.05, "m_lo": [2.0, 1.0], "m_found": [2.1, 1.05],
@@ -151,7 +175,17 @@ def render_edecay_markdown(doc: dict) -> str:
 
 
 def plot_edecay(doc: dict, path, *, max_cells: int = 8) -> None:
-    """Left: m_lo(c) and m_found(c) per cell; right: certified fractions against K for the cell of largest K_min."""
+    """Left: m_lo(c) and m_found(c) per cell; right: certified fractions against K for the cell of largest K_min.
+
+    Parameters
+    ----------
+    doc : dict
+        A certificate document whose cells carry ``edecay`` entries.
+    path : path-like
+        The PNG file written.
+    max_cells : int, keyword-only, optional
+        At most this many cells in the left panel (default 8).
+    """
     cells = [c for c in doc["cells"] if c.get("edecay")]
     fig, (a1, a2) = new_figure(2, size=(6.0, 5.0), layout="constrained")
     for c in cells[:max_cells]:
@@ -268,6 +302,21 @@ def plot_gain_map(vertices, x, y, K, *, worst=None, path, title: str = "") -> No
     """Heat map of the pointwise required gain (an estimate) over one cell, with the worst state.
 
     The figure follows the cell's shape; the colour bar lies under a wide cell, beside a tall one.
+
+    Parameters
+    ----------
+    vertices : array_like, shape (n, 2)
+        The cell.
+    x, y : array_like, shape (m, k)
+        The grid, map units.
+    K : array_like, shape (m, k)
+        The required gain at each grid point (NaN outside the domain).
+    worst : array_like, shape (2,), keyword-only, optional
+        The worst state's position, marked (default: none).
+    path : path-like, keyword-only
+        The PNG file written.
+    title : str, keyword-only, optional
+        The figure's title (default: none).
     """
     v = np.asarray(vertices, float)
     ext = np.ptp(v, axis=0)
@@ -303,6 +352,15 @@ def plot_gain_curves(curves: list, *, path, title: str = "") -> None:
     """``K_min`` (and ``K_found``) against each shrinking domain limit, log-log, with the fitted rate.
 
     ``curves`` is a list of dicts ``{limit, values, K_min, K_found, rate, unbounded}``.
+
+    Parameters
+    ----------
+    curves : list of dict
+        One curve a panel: ``limit``, ``values``, ``K_min``, ``K_found``, ``rate``, ``unbounded``.
+    path : path-like, keyword-only
+        The PNG file written.
+    title : str, keyword-only, optional
+        The figure's title (default: none).
     """
     fig, axes = new_figure(len(curves), size=(5.0, 4.4), layout="constrained")
     for ax, c in zip(axes, curves):
@@ -353,6 +411,30 @@ def render_kbounds(doc: dict, out: Path, *, gain_maps=(), curves=(), K: float | 
     ``field_kind`` are the deployment's when the document does not record them;
     ``progress(done, total, name)`` is called after each figure.  Without ``figures`` the
     Markdown links none.
+
+    Parameters
+    ----------
+    doc : dict
+        The certificate document.
+    out : pathlib.Path
+        The folder written into.
+    gain_maps : sequence of dict, keyword-only, optional
+        Heat maps to draw (default: none).
+    curves : sequence of dict, keyword-only, optional
+        Curve figures to draw (default: none).
+    K : float, keyword-only, optional
+        The deployment's gain, when the document does not record it.
+    field_kind : str, keyword-only, optional
+        The field variant, when the document does not record it.
+    figures : bool, keyword-only, optional
+        Draw the figures (default True).
+    progress : callable, keyword-only, optional
+        ``progress(done, total, name)``, called after each figure (default: none).
+
+    Returns
+    -------
+    list of pathlib.Path
+        The files written.
     """
     out = Path(out)
     md = render_kbounds_markdown(doc, K=K, field_kind=field_kind)

@@ -15,7 +15,17 @@ __all__ = ["plot_sampled"]
 
 
 def plot_sampled(results, *, path, units: str = "map units") -> None:
-    """Two panels against the rate (Hz, log axis): success rate (%) and worst excursions (log axis)."""
+    """Two panels against the rate (Hz, log axis): success rate (%) and worst excursions (log axis).
+
+    Parameters
+    ----------
+    results : list of dict
+        One entry a sampled run (its ``rows`` by rate and noise level).
+    path : path-like, keyword-only
+        The PNG file written.
+    units : str, keyword-only, optional
+        The map unit of the excursions (default ``"map units"``).
+    """
     fig, (ax, bx) = new_figure(2, size=(5.4, 4.2))
     colors = ["tab:blue", "tab:orange", "tab:green", "tab:red"]
     n = 0

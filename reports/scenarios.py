@@ -33,6 +33,23 @@ def _num(x, fmt: str = ".4g") -> str:
 def scenario_markdown(summary: dict, rows, *, title: str = "Scenario batch", units: str = "map units") -> str:
     """Return the summary and a per-problem table, as Markdown.
 
+    Parameters
+    ----------
+    summary : dict
+        The batch summary (``problems``, ``reached``, ``success_rate``, ``goals``, ``mode``,
+        ``counts``, time and ratio statistics).
+    rows : iterable of tuple
+        One row a problem: bucket, start, goal, optimal length, status, time, length, ratio.
+    title : str, keyword-only, optional
+        The heading (default ``"Scenario batch"``).
+    units : str, keyword-only, optional
+        The map unit (default ``"map units"``).
+
+    Returns
+    -------
+    str
+        The Markdown text.
+
     Examples
     --------
     >>> s = {"problems": 1, "reached": 1, "success_rate": 1.0, "goals": 1, "mode": "kinematic",

@@ -37,6 +37,18 @@ STATUS_RANK = {"falsified": 0, "failed": 1, "unknown": 2, "estimated": 3, "prove
 def worst_status(statuses, *, empty: str = "unknown") -> str:
     """Return the worst of ``statuses`` (``empty`` when there is none).
 
+    Parameters
+    ----------
+    statuses : iterable of str
+        Statuses of :data:`STATUS_RANK`.
+    empty : str, keyword-only, optional
+        The result without statuses (default ``"unknown"``).
+
+    Returns
+    -------
+    str
+        The worst status.
+
     Examples
     --------
     >>> worst_status(["proven", "estimated"]), worst_status([])
@@ -48,6 +60,20 @@ def worst_status(statuses, *, empty: str = "unknown") -> str:
 
 def num(x, unit: str = "", *, digits: int = 4) -> str:
     """``x`` with ``digits`` significant digits and its unit; ``None`` is a dash.
+
+    Parameters
+    ----------
+    x : float, int, bool, str or None
+        The value (a string is shown as it is, a bool as yes/no).
+    unit : str, optional
+        Appended after a space (default: none).
+    digits : int, keyword-only, optional
+        Significant digits (default 4).
+
+    Returns
+    -------
+    str
+        The text.
 
     Examples
     --------
@@ -93,6 +119,16 @@ def plural(n: int, noun: str, *, every: bool = False) -> str:
 def pct(x) -> str:
     """Return a fraction as a percentage with one decimal; ``None`` is a dash.
 
+    Parameters
+    ----------
+    x : float, str or None
+        A fraction (a string or ``None`` is a dash).
+
+    Returns
+    -------
+    str
+        The percentage.
+
     Examples
     --------
     >>> pct(0.05), pct(None)
@@ -103,6 +139,18 @@ def pct(x) -> str:
 
 def point(p, unit: str = "m") -> str:
     """Return a point ``(x, y)`` with 4 significant digits.
+
+    Parameters
+    ----------
+    p : array_like, shape (2,), or None
+        The point.
+    unit : str, optional
+        Appended after a space (default ``"m"``; empty for none).
+
+    Returns
+    -------
+    str
+        ``(x, y) unit``, or a dash for ``None``.
 
     Examples
     --------
@@ -115,6 +163,16 @@ def point(p, unit: str = "m") -> str:
 def md_escape(text) -> str:
     r"""``text`` safe inside a Markdown table cell: ``|`` escaped, line breaks as spaces.
 
+    Parameters
+    ----------
+    text : object
+        The cell's content (converted with ``str``).
+
+    Returns
+    -------
+    str
+        The escaped text.
+
     Examples
     --------
     >>> md_escape("a | b\nc")
@@ -125,6 +183,18 @@ def md_escape(text) -> str:
 
 def md_table(head, rows) -> list[str]:
     r"""Return a Markdown table, every cell escaped (the same column count on every row).
+
+    Parameters
+    ----------
+    head : sequence of str
+        Column names.
+    rows : iterable of sequence
+        The rows, each as many cells as ``head`` (``ValueError`` otherwise).
+
+    Returns
+    -------
+    list of str
+        The table's lines.
 
     Examples
     --------
@@ -143,6 +213,20 @@ def md_table(head, rows) -> list[str]:
 
 def html_table(head, rows, *, status_cols=()) -> str:
     """Return an HTML table; the cells of ``status_cols`` are coloured by their status.
+
+    Parameters
+    ----------
+    head : sequence of str
+        Column names.
+    rows : iterable of sequence
+        The rows, each as many cells as ``head``.
+    status_cols : iterable of int, keyword-only, optional
+        Columns whose cells are statuses, coloured (default: none).
+
+    Returns
+    -------
+    str
+        The ``<table>`` element.
 
     Examples
     --------

@@ -37,6 +37,16 @@ def cell_status(doc: dict) -> dict[int, tuple[str, str | None]]:
     ``savable.handoff``) unless the cell has its own entry of that name (a merged check carries
     the worst status over all cells). A cell without any check is ``unknown``.
 
+    Parameters
+    ----------
+    doc : dict
+        The certificate document.
+
+    Returns
+    -------
+    dict
+        Cell id -> ``(status, check name)``; the name is ``None`` for a cell without checks.
+
     Examples
     --------
     >>> doc = {"cells": [{"id": 0, "checks": [{"name": "a", "status": "estimated"}],
@@ -68,6 +78,18 @@ def gain_verdict(gain: dict | None, K: float | None) -> str | None:
     """``sufficient`` (K > a proven K_min), ``insufficient`` (K <= a proven K_min) or ``unknown``.
 
     ``None`` when the cell has no gain entry.
+
+    Parameters
+    ----------
+    gain : dict or None
+        The cell's ``gain`` entry (``K_min``, ``status``, ...).
+    K : float or None
+        The deployment's gain.
+
+    Returns
+    -------
+    str or None
+        The verdict.
 
     Examples
     --------
@@ -238,6 +260,16 @@ def verdict(certificate: dict, *, K: float | None = None, field_kind: str | None
 
 def verdict_lines(v: dict) -> list[str]:
     """Return the verdict as plain text lines (the CLI summary and the report's opening).
+
+    Parameters
+    ----------
+    v : dict
+        The verdict (:func:`verdict`).
+
+    Returns
+    -------
+    list of str
+        The lines.
 
     Examples
     --------

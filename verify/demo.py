@@ -33,6 +33,13 @@ PENTAGON = ((0.0, 0.0), (2.5, -0.5), (4.0, 1.0), (3.0, 2.5), (0.0, 2.0))
 def figure2_data(cell, *, n: int = 160):
     """Grids for paper Fig. 2: the pulled-back potential on ``cell`` and ``gamma_d`` on the disk.
 
+    Parameters
+    ----------
+    cell : potnav.cell.Cell
+        The cell.
+    n : int, keyword-only, optional
+        Grid points a side (default 160).
+
     Returns
     -------
     tuple
@@ -58,6 +65,23 @@ def demo_initial_velocities(dep, starts, *, speed: float = 0.8, angles=(0.0, 0.6
 
     Every one has :math:`\dot q^T X > 0` (angles below :math:`\pi/2`), the
     hypothesis of Lemmas 3.3 and 3.4.
+
+    Parameters
+    ----------
+    dep : potnav.deployment.Deployment
+        The deployment.
+    starts : numpy.ndarray, shape (k, 2)
+        Start positions.
+    speed : float, keyword-only, optional
+        Speed of every initial velocity, map units/s (default 0.8).
+    angles : sequence of float, keyword-only, optional
+        Turn of the field direction at each start, radians, used in turn (default
+        ``(0, 0.6, -0.6, 1, -1)``).
+
+    Returns
+    -------
+    numpy.ndarray, shape (k, 2)
+        The initial velocities.
     """
     out = np.zeros_like(starts)
     cells = dep.locate(starts)

@@ -75,7 +75,18 @@ def potnav_version() -> str:
 
 
 def read_manifest(folder) -> dict | None:
-    """Return the manifest of ``folder`` as a dict, or ``None`` if it has none that parses."""
+    """Return the manifest of ``folder`` as a dict, or ``None`` if it has none that parses.
+
+    Parameters
+    ----------
+    folder : path-like
+        The folder.
+
+    Returns
+    -------
+    dict or None
+        The manifest, or ``None`` when there is none or it does not parse.
+    """
     from potnav.textio import parse_json, read_text
 
     path = Path(folder) / MANIFEST
@@ -87,7 +98,18 @@ def read_manifest(folder) -> dict | None:
 
 
 def is_output_folder(folder) -> bool:
-    """Whether ``folder`` is a folder that a potnav command wrote (it has a valid manifest)."""
+    """Whether ``folder`` is a folder that a potnav command wrote (it has a valid manifest).
+
+    Parameters
+    ----------
+    folder : path-like
+        Any path (a file or a missing path is not an output folder).
+
+    Returns
+    -------
+    bool
+        True when it is a folder with a manifest that parses.
+    """
     return Path(folder).is_dir() and read_manifest(folder) is not None
 
 
@@ -95,6 +117,18 @@ def add_to_manifest(folder, names) -> bool:
     """Add the files ``names`` (written in place into ``folder``) to its manifest, if it has one.
 
     Returns whether there was a manifest.
+
+    Parameters
+    ----------
+    folder : path-like
+        An output folder written by a potnav command.
+    names : iterable of str
+        File names inside ``folder``, written there in place.
+
+    Returns
+    -------
+    bool
+        Whether there was a manifest (only then are the names added).
     """
     folder = Path(folder)
     doc = read_manifest(folder)
@@ -111,6 +145,16 @@ def check_output_folder(path) -> Path:
     """Check that ``path`` may receive a run's output; return it as a Path.
 
     It may be missing, an empty folder, or a potnav output folder (which a run replaces).
+
+    Parameters
+    ----------
+    path : path-like
+        The ``--out`` folder of a run.
+
+    Returns
+    -------
+    pathlib.Path
+        ``path``.
 
     Raises
     ------

@@ -61,6 +61,19 @@ class Progress:
     With ``delay`` it stays silent for that many seconds, so a phase that ends sooner prints
     nothing (no noise beside a one-line error).  The clock starts when the bar is made.
 
+    Parameters
+    ----------
+    label : str
+        What is counted, printed before the bar.
+    total : int, keyword-only
+        The number of units (at least 1 is used).
+    stream : file-like, keyword-only, optional
+        Where the bar goes (default: ``sys.stderr``).
+    enabled : bool, keyword-only, optional
+        Draw the bar at all (default True).
+    delay : float, keyword-only, optional
+        Seconds of silence first: a run shorter than this prints nothing (default 0).
+
     Examples
     --------
     >>> import io
@@ -89,7 +102,15 @@ class Progress:
         return self
 
     def update(self, done: int, total: int | None = None) -> None:
-        """Record that ``done`` of ``total`` units are finished."""
+        """Record that ``done`` of ``total`` units are finished.
+
+        Parameters
+        ----------
+        done : int
+            Units finished so far.
+        total : int, optional
+            A new total (default: keep the current one).
+        """
         if total is not None:
             self.total = max(int(total), 1)
         self._done = int(done)

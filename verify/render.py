@@ -18,6 +18,17 @@ __all__ = ["free_space_rings"]
 def free_space_rings(free_space) -> list[list[np.ndarray]]:
     """Rings of every component of a free space, exterior first.
 
+    Parameters
+    ----------
+    free_space : potnav.geometry.FreeSpace
+        The free space (one polygon or several).
+
+    Returns
+    -------
+    list of list of numpy.ndarray
+        One list a component: its exterior ring, then its holes, each of shape (n, 2), closed
+        (first point repeated).
+
     Examples
     --------
     >>> from potnav.geometry import FreeSpace

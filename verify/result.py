@@ -70,7 +70,18 @@ class Status(StrEnum):
 
     @classmethod
     def parse(cls, value) -> "Status":
-        """Return the member of ``value`` (a member or its string); :class:`InputError` otherwise."""
+        """Return the member of ``value`` (a member or its string); :class:`InputError` otherwise.
+
+        Parameters
+        ----------
+        value : Status or str
+            A member, or its string (``"proven"``, ``"estimated"``, ...).
+
+        Returns
+        -------
+        Status
+            The member.
+        """
         try:
             return cls(value)
         except ValueError:
@@ -101,6 +112,16 @@ def plain(value: Any) -> Any:
     """Convert numpy scalars/arrays, tuples and mappings to JSON-ready plain data.
 
     Non-finite floats become the strings ``"inf"``, ``"-inf"`` and ``"nan"``.
+
+    Parameters
+    ----------
+    value : object
+        Nested mappings, sequences, numpy scalars and arrays, numbers, strings.
+
+    Returns
+    -------
+    object
+        The same data as dicts (string keys), lists, ints, floats, strings, bools and ``None``.
 
     Examples
     --------

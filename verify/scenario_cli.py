@@ -16,7 +16,13 @@ __all__ = ["add_arguments", "run"]
 
 
 def add_arguments(s) -> None:
-    """Add the ``--scen`` options of the ``simulate`` parser ``s``."""
+    """Add the ``--scen`` options of the ``simulate`` parser ``s``.
+
+    Parameters
+    ----------
+    s : argparse.ArgumentParser
+        The ``simulate`` subcommand's parser.
+    """
     s.add_argument("--scen", type=str, default=None, metavar="FILE.scen",
                    help="MovingAI scenario file: run every (start, goal) pair instead of --goal/--start (default: none)")
     s.add_argument("--scen-frame", choices=("grid", "y-up"), default="grid",
@@ -36,7 +42,21 @@ def _fmt(x) -> str:
 
 
 def run(args, out) -> int:
-    """Run the batch of ``args.scen`` on ``args.map``; write the report into ``out`` (or not, when ``None``)."""
+    """Run the batch of ``args.scen`` on ``args.map``; write the report into ``out`` (or not, when ``None``).
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The parsed ``simulate`` command line (``map``, ``scen``, ``scen_frame``, ``scen_first``, ...).
+    out : pathlib.Path or None
+        The folder to write ``scenarios.md``, ``scenarios.json`` and ``scenarios.png`` into, or
+        ``None`` to write nothing.
+
+    Returns
+    -------
+    int
+        0 when every problem reaches its goal, 1 otherwise.
+    """
     from pathlib import Path
 
     from potnav.errors import InputError

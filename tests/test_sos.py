@@ -8,9 +8,9 @@ import numpy as np
 import pytest
 
 from potnav.errors import InputError
+from verify.savable.levels import lyapunov_level
 from verify.savable.sos import (
     gram_map,
-    lyapunov_level,
     monomial_values,
     monomials,
     poly_product,

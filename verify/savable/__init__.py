@@ -1,8 +1,10 @@
 """Savable sets under speed and acceleration limits.
 
 Modules: :mod:`verify.savable.labels` (labels of sampled states, the sampling bound),
-:mod:`verify.savable.estimate` (SOS inner estimates and their validation), :mod:`verify.savable.sos`
-(the SOS machinery), :mod:`verify.savable.slices` (figure slices).  Hand-offs between cells are
+:mod:`verify.savable.fit` (the SOS inner estimate of a cell and its validation),
+:mod:`verify.savable.estimate` (the per-cell report, the goal-cell closed form),
+:mod:`verify.savable.sos` (the SOS machinery), :mod:`verify.savable.levels` (SOS-certified
+sublevel sets), :mod:`verify.savable.slices` (figure slices).  Hand-offs between cells are
 in :mod:`verify.checks.handoff`.
 """
 

@@ -16,7 +16,7 @@ symbol      meaning
 ``z``       Gram basis: the monomials of degree ``<= d``, ``(N, n)``
 ``Q``       Gram matrix ``(N, N)``, symmetric PSD
 ``A``       Gram map: ``coef = A @ vec(Q)``, ``(M, N*N)``
-``p, g_i``  polynomials as coefficient vectors over ``E`` (see :mod:`verify.savable.estimate`)
+``p, g_i``  polynomials as coefficient vectors over ``E`` (see :mod:`verify.savable.fit`)
 ==========  ===============================================================
 
 Certificates
@@ -52,6 +52,7 @@ from potnav.errors import InputError
 __all__ = [
     "SOLVERS",
     "monomials",
+    "monomial_index",
     "monomial_values",
     "poly_vector",
     "poly_product",
@@ -60,8 +61,6 @@ __all__ = [
     "solve_problem",
     "SOSResult",
     "sos_feasible",
-    "LevelResult",
-    "lyapunov_level",
 ]
 
 log = logging.getLogger(__name__)
@@ -113,7 +112,19 @@ def monomials(nvars: int, degree: int) -> np.ndarray:
     return out
 
 
-def _index(E) -> dict:
+def monomial_index(E) -> dict:
+    """Return the row of every exponent tuple of an exponent table.
+
+    Parameters
+    ----------
+    E : array_like of int, shape (M, n)
+        Exponent table (:func:`monomials`).
+
+    Returns
+    -------
+    dict
+        Exponent tuple -> its row in ``E``.
+    """
     return {tuple(int(v) for v in e): i for i, e in enumerate(np.asarray(E))}
 
 
@@ -162,7 +173,7 @@ def poly_vector(terms: dict, E) -> np.ndarray:
     >>> poly_vector({(0, 0): 1.0, (1, 1): -2.0}, monomials(2, 2)).tolist()
     [1.0, 0.0, 0.0, 0.0, -2.0, 0.0]
     """
-    idx = _index(E)
+    idx = monomial_index(E)
     out = np.zeros(len(idx))
     for e, c in terms.items():
         key = tuple(int(v) for v in e)
@@ -214,7 +225,7 @@ def gram_map(basis, E) -> sp.csr_matrix:
     [1.0, 4.0, 3.0]
     """
     basis = np.asarray(basis)
-    idx = _index(E)
+    idx = monomial_index(E)
     N = len(basis)
     prod = basis[:, None, :] + basis[None, :, :]
     rows = np.empty(N * N, dtype=np.int64)
@@ -386,120 +397,3 @@ def sos_feasible(terms: dict, *, nvars: int, solver: str = "CLARABEL", eig_tol: 
                          readonly(Q.value), secs)
     return SOSResult(_classify(status, False), solver, status, math.nan, math.nan, eig_tol, res_tol,
                      None, secs)
-
-
-@dataclass(frozen=True)
-class LevelResult:
-    r"""Outcome of :func:`lyapunov_level`.
-
-    Attributes
-    ----------
-    gamma : float
-        Largest certified level (``0`` if none): :math:`\{V \le \gamma\}` lies in the region
-        where :math:`\dot V \le -\varepsilon\|x\|^2`.
-    gamma_upper : float
-        Smallest level tried that was not certified (bisection bracket).
-    n_solves : int
-    statuses : tuple of str
-        Solver status of every bisection step.
-    seconds : float
-    """
-
-    gamma: float
-    gamma_upper: float
-    n_solves: int
-    statuses: tuple
-    seconds: float
-
-
-def lyapunov_level(V: dict, Vdot: dict, *, nvars: int, multiplier_degree: int = 2,
-                   eps: float = 1e-3, gamma_max: float = 10.0, gamma_tol: float = 1e-3,
-                   solver: str = "CLARABEL", eig_tol: float = 1e-7, res_tol: float = 1e-6) -> LevelResult:
-    r"""Largest sublevel set :math:`\{V \le \gamma\}` on which :math:`\dot V` is negative (S-procedure).
-
-    For a fixed :math:`\gamma` the certificate is: :math:`s` SOS (degree ``multiplier_degree``)
-    and
-
-    .. math:: -\dot V - \varepsilon\|x\|^2 - s\,(\gamma - V) \quad \text{SOS},
-
-    so that :math:`\dot V \le -\varepsilon\|x\|^2 < 0` wherever :math:`0 < V \le \gamma`.  The
-    level is found by bisection on :math:`\gamma \in [0, \gamma_{\max}]`; only rechecked
-    optimal solutions count.
-
-    Parameters
-    ----------
-    V : dict
-        ``{exponent tuple: coefficient}`` of the Lyapunov candidate.
-    Vdot : dict
-        ``{exponent tuple: coefficient}`` of its derivative along the flow.
-    nvars : int, keyword-only
-        Number of variables.
-    multiplier_degree : int, keyword-only
-        Degree of the SOS multiplier ``s``.
-    eps : float, keyword-only
-        Margin: :math:`\dot V \le -\varepsilon\|x\|^2` is certified.
-    gamma_max : float, keyword-only
-        Upper end of the bisection on :math:`\gamma`.
-    gamma_tol : float, keyword-only
-        Bisection stops when the bracket is narrower.
-    solver : str, keyword-only
-        CVXPY solver name.
-    eig_tol : float, keyword-only
-        Smallest eigenvalue of the Gram matrix accepted, ``>= -eig_tol``.
-    res_tol : float, keyword-only
-        Largest coefficient residual accepted.
-
-    Examples
-    --------
-    >>> # xdot = -x + x^3, V = x^2: Vdot = -2x^2 + 2x^4; the region of attraction is (-1, 1)
-    >>> r = lyapunov_level({(2,): 1.0}, {(2,): -2.0, (4,): 2.0}, nvars=1, gamma_max=4.0)
-    >>> bool(0.99 < r.gamma <= 1.0)
-    True
-    """
-    import cvxpy as cp
-
-    t0 = time.perf_counter()
-    degs = [sum(e) for e in list(V) + list(Vdot)]
-    deg = max(max(degs), max(sum(e) for e in V) + multiplier_degree)
-    deg += deg % 2
-    E = monomials(nvars, deg)
-    z = monomials(nvars, deg // 2)
-    zs = monomials(nvars, multiplier_degree // 2)
-    A = gram_map(z, E)
-    As = gram_map(zs, monomials(nvars, multiplier_degree))
-    Es = monomials(nvars, multiplier_degree)
-    gamma_p = cp.Parameter(nonneg=True)
-    Qs = cp.Variable((len(zs), len(zs)), symmetric=True)
-    Q = cp.Variable((len(z), len(z)), symmetric=True)
-    s_coef = As @ cp.vec(Qs, order="F")  # coefficients of s over Es
-    # coef of s * V and s over E, linear in s_coef
-    idx = _index(E)
-    SV = np.zeros((len(E), len(Es)))
-    S1 = np.zeros((len(E), len(Es)))
-    for j, es in enumerate(Es):
-        S1[idx[tuple(int(v) for v in es)], j] = 1.0
-        for ev, cv in V.items():
-            SV[idx[tuple(int(a) + int(b) for a, b in zip(es, ev))], j] += float(cv)
-    sq = {tuple(2 * int(i == k) for i in range(nvars)): 1.0 for k in range(nvars)}
-    base = -poly_vector(Vdot, E) - eps * poly_vector(sq, E)
-    target = base - gamma_p * (S1 @ s_coef) + SV @ s_coef
-    prob = cp.Problem(cp.Minimize(0), [Q >> 0, Qs >> 0, A @ cp.vec(Q, order="F") == target])
-    lo, hi = 0.0, float(gamma_max)
-    statuses = []
-    while hi - lo > gamma_tol:
-        mid = 0.5 * (lo + hi)
-        gamma_p.value = mid
-        status, _ = solve_problem(prob, solver=solver)
-        statuses.append(status)
-        ok = False
-        if status == "optimal" and Q.value is not None and Qs.value is not None:
-            sc = As @ (0.5 * (Qs.value + Qs.value.T)).reshape(-1)
-            tv = base - mid * (S1 @ sc) + SV @ sc
-            me, res = recheck_gram(Q.value, tv, A)
-            me_s = float(np.linalg.eigvalsh(0.5 * (Qs.value + Qs.value.T))[0])
-            ok = me >= -eig_tol and res <= res_tol and me_s >= -eig_tol
-        if ok:
-            lo = mid
-        else:
-            hi = mid
-    return LevelResult(lo, hi, len(statuses), tuple(statuses), time.perf_counter() - t0)

@@ -104,9 +104,9 @@ def run_certify(args, *, kbounds: bool = False) -> int:
             ex = maze()
             source = atomic_write_text(out / "maze.wkt", shapely.to_wkt(ex.free_space.geometry) + "\n")
             args.goal = args.goal or tuple(ex.goal.tolist())
+        map_options, deploy_options = load_options(args)
         opts = dict(field_kind=args.kind, gain=gain, jobs=args.jobs, out=out, K=args.K,
-                    edecay={} if args.edecay else None, map_options=load_options(args)[0],
-                    deploy_options=load_options(args)[1])
+                    edecay={} if args.edecay else None, map_options=map_options, deploy_options=deploy_options)
         if not kbounds:
             opts.update(V_max=args.V_max, U_max=args.U_max, speed_profile=args.speed_profile,
                         hybrid_runs=args.hybrid_runs)

@@ -92,7 +92,7 @@ def test_certify_builtin_example(tmp_path, capsys):
 def test_certify_through_a_dask_executor():
     distributed = pytest.importorskip("distributed")
     with distributed.LocalCluster(n_workers=1, threads_per_worker=2, processes=False,
-                                  dashboard_address=None) as cluster, distributed.Client(cluster) as client:
+                                  dashboard_address=":0") as cluster, distributed.Client(cluster) as client:
         doc = certify(DATA / "arena.mesh", goal=(24.5, 24.5), executor=client.get_executor())
     local = certify(DATA / "arena.mesh", goal=(24.5, 24.5), executor=ThreadPoolExecutor(1))
     assert doc == local and doc["summary"]["holds"]

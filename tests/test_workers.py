@@ -222,7 +222,7 @@ def test_certify_through_a_two_worker_local_cluster_gives_the_same_bytes(tmp_pat
     src = tmp_path / "maze.wkt"
     src.write_text(__import__("shapely").to_wkt(ex.free_space.geometry) + "\n")
     with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
-                                  dashboard_address=None) as cluster, distributed.Client(cluster) as client:
+                                  dashboard_address=":0") as cluster, distributed.Client(cluster) as client:
         doc = certify(src, goal=ex.goal, executor=client.get_executor(), out=tmp_path / "a")
     local = certify(src, goal=ex.goal, jobs=1, out=tmp_path / "b")
     assert chunk_size(len(doc["cells"])) > 1  # chunked tasks

@@ -19,8 +19,8 @@ from verify.checks.handoff import check_handoffs
 from verify.result import plain
 
 SQ = [[[0, 0], [1, 0], [1, 1], [0, 1]], [[1, 0], [2, 0], [2, 1], [1, 1]], [[2, 0], [3, 0], [3, 1], [2, 1]]]
-ALLOWED = {"__future__", "argparse", "base64", "binascii", "dataclasses", "fractions", "itertools", "json", "math", "pathlib",
-           "sys", "zlib", "numpy"}
+ALLOWED = {"__future__", "argparse", "base64", "binascii", "dataclasses", "fractions", "gzip", "itertools", "json", "math",
+           "pathlib", "sys", "zlib", "numpy"}
 
 
 @pytest.fixture(scope="module")

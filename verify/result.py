@@ -70,7 +70,18 @@ class Status(StrEnum):
 
     @classmethod
     def parse(cls, value) -> "Status":
-        """Return the member of ``value`` (a member or its string); :class:`InputError` otherwise."""
+        """Return the member of ``value`` (a member or its string); :class:`InputError` otherwise.
+
+        Parameters
+        ----------
+        value : Status or str
+            A member, or its string (``"proven"``, ``"estimated"``, ...).
+
+        Returns
+        -------
+        Status
+            The member.
+        """
         try:
             return cls(value)
         except ValueError:
@@ -102,11 +113,24 @@ def plain(value: Any) -> Any:
 
     Non-finite floats become the strings ``"inf"``, ``"-inf"`` and ``"nan"``.
 
+    Parameters
+    ----------
+    value : object
+        Nested mappings, sequences, numpy scalars and arrays, numbers, strings.
+
+    Returns
+    -------
+    object
+        The same data as dicts (string keys), lists, ints, floats, strings, bools and ``None``.
+
     Examples
     --------
     >>> plain({"a": np.float64(1.5), "b": (np.int64(2), np.array([3.0, np.inf]))})
     {'a': 1.5, 'b': [2, [3.0, 'inf']]}
     """
+    kind = type(value)
+    if kind is str or kind is int or kind is bool or value is None or (kind is float and math.isfinite(value)):
+        return value  # already plain (most leaves): what the conversions below would return
     if isinstance(value, (MappingProxyType, dict)):
         return {str(k): plain(v) for k, v in value.items()}
     if isinstance(value, np.ndarray):
@@ -122,8 +146,6 @@ def plain(value: Any) -> Any:
         if math.isfinite(v):
             return v
         return "nan" if math.isnan(v) else ("inf" if v > 0 else "-inf")
-    if value is None:
-        return value
     if isinstance(value, str):
         return str(value)  # a Status becomes its plain value
     raise InputError(f"cannot serialise {type(value).__name__} in a check result")

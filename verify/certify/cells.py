@@ -259,6 +259,7 @@ def cell_gain(vertices, outlet, goal, params: dict, *, kind: str, seed: int = 0,
         The search's work budget in boxes.  (Every default is :data:`GAIN_DEFAULTS`'s;
         :func:`check_gain_options` checks the values.)
     """
+    from verify.checks.outlet_proof import field_parameters
     from verify.gain.bound import gain_bound
 
     opts = check_gain_options({"delta_frac": delta_frac, "goal_delta_frac": goal_delta_frac, "theta_lo": theta_lo,
@@ -273,6 +274,7 @@ def cell_gain(vertices, outlet, goal, params: dict, *, kind: str, seed: int = 0,
                        rtol=opts["rtol"], max_boxes=opts["max_boxes"], seed=seed, **extra)
     doc = bound.to_dict()
     doc["domain"]["delta_frac"] = opts["delta_frac"]
+    doc["field_parameters"] = field_parameters(cell)  # what verify.recheck re-evaluates the leaves with
     if cell.is_goal:
         doc["domain"]["goal_delta_frac"] = opts["goal_delta_frac"]
     return doc

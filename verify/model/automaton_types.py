@@ -163,16 +163,35 @@ def linear_from_text(text: str) -> Linear | None:
     return Linear(tuple(lin[0].get(v, 0.0) for v in VARIABLES), lin[1], rel)
 
 
-def _all_hold(linears, condition: str, state, *, functions: dict | None, tol: float) -> np.ndarray:
-    """Every linear constraint and the condition text at states ``(..., 4)``."""
-    ok = evaluate_condition(condition, state, functions=functions, tol=tol)
-    for c in linears:
-        ok &= c.holds(state, tol=tol)
-    return ok
+class _Conditions:
+    """What modes and transitions share: their conditions evaluated on states."""
+
+    def holds(self, state, *, functions: dict | None = None, tol: float = 0.0) -> np.ndarray:
+        """Evaluate a mode's invariant and domain, a transition's guard and target domain, at states ``(..., 4)``.
+
+        Parameters
+        ----------
+        state : array_like, shape (..., 4)
+            States ``(x, y, vx, vy)``: position, map units, and velocity, map units/s.
+        functions : dict or None, keyword-only
+            Cell functions by name (:func:`verify.model.expressions.cell_functions`), needed
+            only when the conditions use them.
+        tol : float, keyword-only
+            Slack of every comparison (``>=`` holds down to ``-tol``).
+
+        Returns
+        -------
+        numpy.ndarray of bool, shape (...,)
+        """
+        linears, condition = self._conditions()
+        ok = evaluate_condition(condition, state, functions=functions, tol=tol)
+        for c in linears:
+            ok &= c.holds(state, tol=tol)
+        return ok
 
 
 @dataclass(frozen=True)
-class Mode:
+class Mode(_Conditions):
     r"""One (cell, policy) mode.
 
     Attributes
@@ -204,24 +223,12 @@ class Mode:
     flow_class: str
     analyses: tuple
 
-    def holds(self, state, *, functions: dict | None = None, tol: float = 0.0) -> np.ndarray:
-        """Invariant and domain at states ``(..., 4)``; bool ``(...,)``.
-
-        Parameters
-        ----------
-        state : array_like, shape (..., 4)
-            States ``(x, y, vx, vy)``: position, map units, and velocity, map units/s.
-        functions : dict or None, keyword-only
-            Cell functions by name (:func:`verify.model.expressions.cell_functions`), needed
-            only when the conditions use them.
-        tol : float, keyword-only
-            Slack of every comparison (``>=`` holds down to ``-tol``).
-        """
-        return _all_hold(self.invariant, self.domain, state, functions=functions, tol=tol)
+    def _conditions(self):
+        return self.invariant, self.domain
 
 
 @dataclass(frozen=True)
-class Transition:
+class Transition(_Conditions):
     r"""A guarded jump with identity reset.
 
     Attributes
@@ -264,20 +271,8 @@ class Transition:
         t = np.array(bounds[0].coeffs[:2])
         return np.stack([base - bounds[0].const * t, base + bounds[1].const * t])
 
-    def holds(self, state, *, functions: dict | None = None, tol: float = 0.0) -> np.ndarray:
-        """Guard (linear part and target domain) at states ``(..., 4)``.
-
-        Parameters
-        ----------
-        state : array_like, shape (..., 4)
-            States ``(x, y, vx, vy)``: position, map units, and velocity, map units/s.
-        functions : dict or None, keyword-only
-            Cell functions by name (:func:`verify.model.expressions.cell_functions`), needed
-            only when the conditions use them.
-        tol : float, keyword-only
-            Slack of every comparison (``>=`` holds down to ``-tol``).
-        """
-        return _all_hold(self.guard, self.guard_domain, state, functions=functions, tol=tol)
+    def _conditions(self):
+        return self.guard, self.guard_domain
 
 
 @dataclass(frozen=True)

@@ -28,20 +28,80 @@ import numpy as np
 
 REPO = Path(__file__).resolve().parents[1]
 
-_BATCH = """
+_CLIENT = """
+import com.verivital.hyst.grammar.formula.Expression;
+import com.verivital.hyst.importer.ConfigurationMaker;
+import com.verivital.hyst.importer.SpaceExImporter;
+import com.verivital.hyst.importer.TemplateImporter;
+import com.verivital.hyst.ir.Configuration;
 import com.verivital.hyst.main.Hyst;
+import com.verivital.hyst.printers.*;
+import com.verivital.hyst.printers.hycreate2.HyCreate2Printer;
 import java.lang.management.ManagementFactory;
+import java.lang.management.ThreadMXBean;
 import java.nio.file.*;
+import java.util.*;
 
-public class HystBatch {
+/** Jobs (HyST's arguments, one line each): a model is parsed once for the consecutive jobs reading it. */
+public class HystClient {
+    static final ThreadMXBean T = ManagementFactory.getThreadMXBean();
+
+    static ToolPrinter printer(String flag) {
+        ToolPrinter[] all = {new FlowstarPrinter(), new DReachPrinter(), new HyCreate2Printer(),
+                             new HyCompPrinter(), new SpaceExPrinter(), new PySimPrinter()};
+        for (ToolPrinter p : all) if (p.getCommandLineFlag().equals(flag)) return p;
+        return null;
+    }
+
+    static void times(String what, String out, int rc, long t0, long c0) {
+        System.out.println(what + " rc=" + rc + " ms=" + (System.nanoTime() - t0) / 1000000 + " cpu_ms="
+                           + (T.getCurrentThreadCpuTime() - c0) / 1000000 + " out=" + out);
+        System.out.flush();
+    }
+
     public static void main(String[] a) throws Exception {
+        String model = null;
+        Configuration config = null;
         for (String line : Files.readAllLines(Paths.get(a[0]))) {
             if (line.isEmpty()) continue;
-            long t0 = System.nanoTime(), c0 = ManagementFactory.getThreadMXBean().getCurrentThreadCpuTime();
-            int rc = Hyst.runWithArguments(line.split("\\t", -1));
-            long cpu = ManagementFactory.getThreadMXBean().getCurrentThreadCpuTime() - c0;
-            System.out.println("HYSTBATCH rc=" + rc + " ms=" + (System.nanoTime() - t0) / 1000000 + " cpu_ms=" + cpu / 1000000);
-            System.out.flush();
+            String[] f = line.split("\\\\t", -1);  // -i XML CFG -o OUT -t PRINTER PARAMS
+            ToolPrinter p = f.length == 8 && f[0].equals("-i") && f[3].equals("-o") && f[5].equals("-t")
+                            ? printer(f[6]) : null;
+            long t0 = System.nanoTime(), c0 = T.getCurrentThreadCpuTime();
+            if (p == null) {  // anything else: HyST's own command line
+                times("HYSTBATCH", f.length > 4 ? f[4] : "", Hyst.runWithArguments(f), t0, c0);
+                continue;
+            }
+            String key = f[1] + "\\\\t" + f[2];
+            if (!key.equals(model)) {
+                model = key;
+                config = null;
+                int rc = 0;
+                try {
+                    var doc = SpaceExImporter.importModels(f[2], f[1]);
+                    config = ConfigurationMaker.fromSpaceEx(doc, TemplateImporter.createComponentTemplates(doc));
+                } catch (Exception e) {
+                    e.printStackTrace(System.out);
+                    rc = 1;
+                }
+                times("HYSTPARSE", f[1], rc, t0, c0);
+                t0 = System.nanoTime();
+                c0 = T.getCurrentThreadCpuTime();
+            }
+            int rc = 1;
+            if (config != null) {
+                try {
+                    Hyst.programArguments = Hyst.makeSingleArgument(f);
+                    Expression.expressionPrinter = null;
+                    p.setOutputFile(f[4]);
+                    p.print(config.copy(), f[7], f[1]);
+                    p.flush();
+                    rc = 0;
+                } catch (Exception e) {
+                    e.printStackTrace(System.out);
+                }
+            }
+            times("HYSTBATCH", f[4], rc, t0, c0);
         }
     }
 }
@@ -81,39 +141,92 @@ def hyst_missing() -> str | None:
 HEAP = "-Xmx10g"
 
 
-def run_hyst(jobs: list[list[str]], workdir: Path, *, timeout: float = 7200.0) -> list[int]:
-    """Run HyST once per job (its command-line arguments) in one JVM; the exit codes.
+def _groups(jobs: list[list[str]]) -> list[list[int]]:
+    """Indices of the jobs per model read (``-i XML CFG``), in order of first appearance."""
+    out: dict = {}
+    for k, j in enumerate(jobs):
+        out.setdefault(tuple(j[1:3]), []).append(k)
+    return list(out.values())
 
-    ``<workdir>/hyst.log`` keeps HyST's output with one ``HYSTBATCH rc=.. ms=.. cpu_ms=..`` line per
-    job (wall and the batch thread's CPU milliseconds; :func:`hyst_times` reads them) and a last
-    ``HYSTBATCH jvm_cpu_s=..`` line: the whole JVM's CPU seconds (compiler and GC threads included).
+
+def _shares(jobs: list[list[str]], processes: int) -> list[list[int]]:
+    """The jobs split into at most ``processes`` lists of whole models, balanced by bytes read x prints."""
+    weight = lambda g: len(g) * Path(jobs[g[0]][1]).stat().st_size  # noqa: E731
+    shares: list = [[] for _ in range(max(1, min(processes, len(jobs))))]
+    load = [0] * len(shares)
+    for g in sorted(_groups(jobs), key=weight, reverse=True):
+        k = load.index(min(load))
+        shares[k] += g
+        load[k] += weight(g)
+    return [sorted(s) for s in shares if s]
+
+
+def _client(workdir: Path, jar: Path) -> list[str]:
+    """The java command running the client (compiled once with javac, else from source)."""
+    src = workdir / "HystClient.java"
+    src.write_text(_CLIENT)
+    java = ["java", "-Xss256m", HEAP, "-XX:+UseSerialGC"]
+    if shutil.which("javac") is not None:
+        subprocess.run(["javac", "-nowarn", "-cp", str(jar), "-d", str(workdir / "classes"), str(src)],
+                       check=True, capture_output=True)
+        return java + ["-cp", f"{jar}{os.pathsep}{workdir / 'classes'}", "HystClient"]
+    return java + ["-cp", str(jar), str(src)]
+
+
+def run_hyst(jobs: list[list[str]], workdir: Path, *, processes: int | None = None,
+             timeout: float = 7200.0) -> list[int]:
+    """Run HyST's printers for the jobs (HyST's command-line arguments each); the exit codes, in order.
+
+    A small client (``_CLIENT``, compiled here against the jar; HyST's public API, none of its
+    code) parses each model once and runs every printer reading it on a copy of the parsed
+    configuration (the outputs are byte for byte those of ``java -jar Hyst.jar`` with the same
+    arguments).  ``processes`` JVMs (default ``$POTNAV_HYST_PROCESSES``, else 1) share the models
+    and run at once.  ``<workdir>/hyst.log`` keeps HyST's output with a ``HYSTPARSE`` line per
+    model and a ``HYSTBATCH rc=.. ms=.. cpu_ms=.. out=..`` line per job (wall and the client
+    thread's CPU milliseconds of the print alone; :func:`hyst_times` reads them), and a last
+    ``HYSTBATCH jvm_cpu_s=..`` line: the JVMs' whole CPU seconds (compiler and GC threads included).
     """
     workdir = Path(workdir)
-    src = workdir / "HystBatch.java"
-    src.write_text(_BATCH)
-    (workdir / "jobs.txt").write_text("".join("\t".join(j) + "\n" for j in jobs))
-    jar = hyst_dir() / "Hyst.jar"
+    if any(len(j) != 8 or j[0] != "-i" for j in jobs):
+        raise ValueError("every job is hyst_job(...)'s arguments")
+    if processes is None:
+        processes = int(os.environ.get("POTNAV_HYST_PROCESSES", "1"))
+    cmd = _client(workdir, hyst_dir() / "Hyst.jar")
+    shares = _shares(jobs, processes)
     log = workdir / "hyst.log"
     before = resource.getrusage(resource.RUSAGE_CHILDREN)
-    with open(log, "w") as out:  # streamed: the times of the jobs done survive a timeout
-        try:
-            subprocess.run(["java", "-Xss256m", HEAP, "-cp", str(jar), str(src), str(workdir / "jobs.txt")],
-                           cwd=workdir, stdout=out, stderr=subprocess.STDOUT, timeout=timeout, check=False)
-        finally:
-            after = resource.getrusage(resource.RUSAGE_CHILDREN)
-            cpu = (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
-            out.write(f"HYSTBATCH jvm_cpu_s={cpu:.1f}\n")
+    procs, logs = [], []
+    try:
+        for k, share in enumerate(shares):
+            (workdir / f"jobs{k}.txt").write_text("".join("\t".join(jobs[i]) + "\n" for i in share))
+            logs.append(open(workdir / f"hyst{k}.log", "w"))  # streamed: the jobs done survive a timeout
+            procs.append(subprocess.Popen(cmd + [str(workdir / f"jobs{k}.txt")], cwd=workdir, stdout=logs[-1],
+                                          stderr=subprocess.STDOUT))
+        for p in procs:
+            p.wait(timeout=timeout)
+    finally:
+        for p in procs:
+            if p.poll() is None:
+                p.kill()
+                p.wait()
+        for f in logs:
+            f.close()
+        after = resource.getrusage(resource.RUSAGE_CHILDREN)
+        cpu = (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
+        log.write_text("".join((workdir / f"hyst{k}.log").read_text(errors="replace") for k in range(len(logs)))
+                       + f"HYSTBATCH jvm_cpu_s={cpu:.1f} processes={len(shares)}\n")
     text = log.read_text(errors="replace")
-    codes = [int(m) for m in re.findall(r"^HYSTBATCH rc=(-?\d+)", text, re.MULTILINE)]
-    if len(codes) != len(jobs):
+    done = dict((out, int(rc)) for rc, out in re.findall(r"^HYSTBATCH rc=(-?\d+) .*? out=(.*)$", text, re.MULTILINE))
+    if any(j[4] not in done for j in jobs):
         raise RuntimeError(f"HyST batch ended early: {text[-4000:]}")
-    return codes
+    return [done[j[4]] for j in jobs]
 
 
-def hyst_times(workdir: Path) -> list[tuple[int, int]]:
-    """(wall ms, CPU ms) of each job of the last batch run in ``workdir``."""
+def hyst_times(workdir: Path) -> dict[str, tuple[int, int]]:
+    """(wall ms, CPU ms) per output file of the last batch run in ``workdir`` (the print, not the parse)."""
     text = (Path(workdir) / "hyst.log").read_text(errors="replace")
-    return [(int(a), int(b)) for a, b in re.findall(r"^HYSTBATCH rc=-?\d+ ms=(\d+) cpu_ms=(\d+)", text, re.MULTILINE)]
+    return {out: (int(a), int(b)) for a, b, out in
+            re.findall(r"^HYSTBATCH rc=-?\d+ ms=(\d+) cpu_ms=(\d+) out=(.*)$", text, re.MULTILINE)}
 
 
 def hyst_job(xml: Path, cfg: Path, out: Path, printer: str, *params: str) -> list[str]:

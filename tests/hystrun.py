@@ -141,24 +141,28 @@ def hyst_missing() -> str | None:
 HEAP = "-Xmx10g"
 
 
-def _groups(jobs: list[list[str]]) -> list[list[int]]:
-    """Indices of the jobs per model read (``-i XML CFG``), in order of first appearance."""
-    out: dict = {}
-    for k, j in enumerate(jobs):
-        out.setdefault(tuple(j[1:3]), []).append(k)
-    return list(out.values())
+#: Relative cost of a print per byte read (HyCreate writes each nonlinear condition 16 times) and of a parse.
+_PRINT_COST, _PARSE_COST = {"hycreate": 3.0}, 0.5
 
 
 def _shares(jobs: list[list[str]], processes: int) -> list[list[int]]:
-    """The jobs split into at most ``processes`` lists of whole models, balanced by bytes read x prints."""
-    weight = lambda g: len(g) * Path(jobs[g[0]][1]).stat().st_size  # noqa: E731
-    shares: list = [[] for _ in range(max(1, min(processes, len(jobs))))]
-    load = [0] * len(shares)
-    for g in sorted(_groups(jobs), key=weight, reverse=True):
-        k = load.index(min(load))
-        shares[k] += g
-        load[k] += weight(g)
-    return [sorted(s) for s in shares if s]
+    """The jobs split into at most ``processes`` lists, balanced by estimated cost (longest first).
+
+    A list runs the jobs of one model one after the other, so it parses that model once; a model
+    whose prints go to two lists is parsed in both.
+    """
+    size = {j[1]: Path(j[1]).stat().st_size for j in jobs}
+    cost = [size[j[1]] * _PRINT_COST.get(j[6], 1.0) for j in jobs]
+    shares: list = [{} for _ in range(max(1, min(processes, len(jobs))))]
+    load = [0.0] * len(shares)
+    for k in sorted(range(len(jobs)), key=lambda k: -cost[k]):
+        key = tuple(jobs[k][1:3])
+        total = [load[i] + cost[k] + (0.0 if key in shares[i] else _PARSE_COST * size[key[0]])
+                 for i in range(len(shares))]
+        i = total.index(min(total))
+        shares[i].setdefault(key, []).append(k)
+        load[i] = total[i]
+    return [[k for group in s.values() for k in sorted(group)] for s in shares if s]
 
 
 def _client(workdir: Path, jar: Path) -> list[str]:

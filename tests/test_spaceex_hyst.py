@@ -8,10 +8,11 @@ import collections
 import os
 import re
 import shutil
+import subprocess
 
 import numpy as np
 import pytest
-from hystrun import PysimModel, hyst_job, hyst_missing, run_hyst
+from hystrun import PysimModel, hyst_dir, hyst_job, hyst_missing, run_hyst
 
 from potnav import FreeSpace, deploy
 from potnav.examples import data_path, maze
@@ -361,3 +362,19 @@ def test_pysim_follows_the_same_cells_as_simulate_hybrid(request, name, fixture)
         assert [m for m, _ in got] == [m for m, _ in want], k
         for (_, tg), (_, tw) in zip(got[1:], want[1:]):
             assert abs(tg - tw) <= 1e-3 * tw, (k, tg, tw)
+
+
+@pytest.mark.slow
+def test_the_batch_client_prints_what_hyst_prints(hyst_suite):
+    """The client parsing once (hystrun) writes HyST's own bytes: ``java -jar Hyst.jar`` on the same job."""
+    tmp, models, codes, _ = hyst_suite
+    ours = tmp / "ell_free.pysim"
+    assert codes[str(ours)] == 0
+    theirs = tmp / "jar" / ours.name
+    theirs.parent.mkdir()
+    _, _, (xml, cfg), _ = models[("ell", "free")]
+    job = hyst_job(xml, cfg, theirs, "pysim")
+    done = subprocess.run(["java", "-jar", str(hyst_dir() / "Hyst.jar"), *job], capture_output=True, timeout=600)
+    assert done.returncode == 0, done.stdout[-2000:]
+    assert theirs.read_bytes() == ours.read_bytes().replace(str(ours).encode(), str(theirs).encode())
+    assert b"Command Line arguments: -i " in theirs.read_bytes()

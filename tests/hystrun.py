@@ -2,8 +2,9 @@
 
 HyST is located beside the repository (``<repo>/../shared/tools/hyst/Hyst.jar``) or under
 ``$POTNAV_SHARED/tools/hyst`` (the maps are the package's, :func:`potnav.examples.data_path`).  Every
-call of the jar costs seconds of start-up, so calls are batched in one JVM through
-HyST's own ``Hyst.runWithArguments`` (a single-file Java launcher, compiled on the fly).
+JVM start and every parse of a large model costs seconds, so :func:`run_hyst` runs the jobs through a
+small client on HyST's public API (``_CLIENT``, compiled with ``javac`` at test time): each model is
+parsed once and printed by every printer asked for, in one or a few JVMs.
 
 A pysim model (Python printed by HyST) is evaluated vectorised: the lambdas HyST wrote are
 recompiled from the file's syntax tree with ``and`` turned into ``&`` and ``math`` bound

@@ -24,9 +24,11 @@ from verify.model.spaceex import SpaceExModel, compare_models, parse_spaceex, wr
 
 pytestmark = pytest.mark.skipif(hyst_missing() is not None, reason=f"HyST cannot run: {hyst_missing()}")
 #: The suite runs the L-shaped map with and without limits and the maze without limits through every
-#: printer (one HyST batch: 24 s of thread CPU, 1.5 MB for the maze), the pysim comparisons and re-print
+#: printer (one HyST batch: 35 s of JVM CPU, 1.5 MB for the maze), the pysim comparisons and re-print
 #: read-backs of the maze (no limits) and the L-shape (limits), and the L-shape's pysim runs; the maze with
-#: limits and arena-merged (7-32 MB exports, HyST 1-3 min of CPU per printer on the arena) run on request.
+#: limits and arena-merged (7-32 MB exports, HyST 9-90 s of thread CPU per print on the arena with limits,
+#: about 8 minutes of CPU for the gated matrix) run on request (README, "Handing the automaton to other
+#: verifiers").
 full_matrix = pytest.mark.skipif(os.environ.get("POTNAV_HYST_FULL") != "1",
                                  reason="the maze with limits and arena-merged through every printer (7-32 MB "
                                         "exports, HyST minutes per printer) run with POTNAV_HYST_FULL=1")
@@ -159,10 +161,10 @@ def reference_guard(A, dep, src, dst, s):
 
 
 # ----------------------------------------------------------------- fixtures
-#: Prints not asked for (none): HyST's HyCreate printer expands every nonlinear invariant into min/max
-#: points; with the 72 MB export of arena-merged with limits it ran out of memory, with today's 32 MB one
-#: it prints it (524 MB, 10 min wall, 114 s thread CPU, in hystrun.HEAP = 10 GiB), every location and
-#: transition preserved.
+#: Prints not asked for (none): HyST's HyCreate printer writes every nonlinear invariant and guard once per
+#: min/max corner (16 times); with the 72 MB export of arena-merged with limits it ran out of memory, with
+#: today's 32 MB one it prints it (524 MB, 85-99 s thread CPU, within hystrun.HEAP = 10 GiB), every
+#: location and transition preserved.
 TOO_BIG: set = set()
 ELL = [[0, 0], [3, 0], [3, 1], [1, 1], [1, 3], [0, 3]]
 

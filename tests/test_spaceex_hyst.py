@@ -9,6 +9,7 @@ import os
 import re
 import shutil
 import subprocess
+import xml.etree.ElementTree as ET
 
 import numpy as np
 import pytest
@@ -54,8 +55,7 @@ def printed(printer: str, path) -> tuple[set, collections.Counter]:
         names = set(var.values())
         pairs = [(var[a], var[b]) for a, b in re.findall(r"= ha\.new_transition\((\w+), (\w+)\)", text)]
     elif printer == "spaceex":
-        m = parse_spaceex(text, path.with_name(path.name + ".cfg").read_text())
-        names, pairs = {loc.name for loc in m.locations}, [(t.source, t.target) for t in m.transitions]
+        names, pairs = outline(text)
     elif printer == "flowstar":
         modes, jumps = text.split("\n    jumps\n")
         names = set(re.findall(r"^ {8}(c\w+)\n {8}\{", modes, re.MULTILINE))
@@ -74,16 +74,30 @@ def printed(printer: str, path) -> tuple[set, collections.Counter]:
     return names, _pairs(pairs, names)
 
 
-def reachable(model: SpaceExModel, start: str) -> tuple[set, collections.Counter]:
-    """Locations reachable from ``start`` along transitions, and the transitions among them."""
+def outline(xml_text: str) -> tuple[set, list]:
+    """Location names and transitions (source, target) of an SX model, read with ElementTree alone.
+
+    For counting: :func:`parse_spaceex` also parses every expression (24 s of CPU for a 32 MB model),
+    which the re-print tests exercise.
+    """
+    names, pairs = {}, []
+    for comp in ET.fromstring(xml_text):
+        ids = {el.get("id"): el.get("name") for el in comp if el.tag.endswith("location")}
+        names.update(ids)
+        pairs += [(ids[el.get("source")], ids[el.get("target")]) for el in comp if el.tag.endswith("transition")]
+    return set(names.values()), pairs
+
+
+def reachable(pairs: list, start: str) -> tuple[set, collections.Counter]:
+    """Locations reachable from ``start`` along transitions ``(source, target)``, and the transitions among them."""
     seen, todo = {start}, [start]
     while todo:
         a = todo.pop()
-        for t in model.transitions:
-            if t.source == a and t.target not in seen:
-                seen.add(t.target)
-                todo.append(t.target)
-    return seen, _pairs(((t.source, t.target) for t in model.transitions), seen)
+        for src, dst in pairs:
+            if src == a and dst not in seen:
+                seen.add(dst)
+                todo.append(dst)
+    return seen, _pairs(pairs, seen)
 
 
 # ----------------------------------------------------------------- potnav's side
@@ -248,22 +262,20 @@ MATRIX = [("maze", "free", "hyst_suite"), ("ell", "free", "hyst_suite"), ("ell",
 def test_hyst_prints_every_location_and_transition(request, name, tag, fixture):
     """Every printer: HyST exits 0 and its output has our locations and transitions (counted)."""
     tmp, models, codes, _ = request.getfixturevalue(fixture)
-    _, A, (bx, bc), (ox, oc) = models[(name, tag)]
-    box = parse_spaceex(bx.read_text(), bc.read_text())
-    one = parse_spaceex(ox.read_text(), oc.read_text())
-    start = re.match(r"loc\(\w+\) == (\w+)", one.setting("initially")).group(1)
+    _, A, (bx, _), (ox, oc) = models[(name, tag)]
+    box, one = outline(bx.read_text()), outline(ox.read_text())
+    start = re.search(r'^initially = "loc\(\w+\) == (\w+)', oc.read_text(), re.MULTILINE).group(1)
     for p in PRINTERS:
         if (name, tag, p) in TOO_BIG:
             continue
         out = tmp / f"{name}_{tag}.{p}"
         assert codes[str(out)] == 0, (p, tag, (tmp / "hyst.log").read_text()[-3000:])
-        want = reachable(one, start) if p in SINGLE_START else (
-            {loc.name for loc in box.locations}, _pairs(((t.source, t.target) for t in box.transitions),
-                                                        {loc.name for loc in box.locations}))
+        want = reachable(one[1], start) if p in SINGLE_START else (box[0], _pairs(box[1], box[0]))
         got = printed(p, out)
         assert got[0] == want[0], (p, tag, sorted(got[0] ^ want[0])[:5])
         assert got[1] == want[1], (p, tag, sorted((got[1] - want[1]) + (want[1] - got[1]))[:5])
-    assert len(box.locations) == sum(1 if m.policy == "save" else 2 for m in A.modes)
+    assert len(box[0]) == sum(1 if m.policy == "save" else 2 for m in A.modes)
+    assert sum(_pairs(box[1], box[0]).values()) == len(box[1]) > 0
 
 
 FAITHFUL = [("maze", "free", "hyst_suite"), ("ell", "limits", "hyst_suite"), _gated("maze", "limits", "hyst_full")]

@@ -1,7 +1,7 @@
 """The SpaceEx export read by another verifier: HyST (v1.6) parses, prints and simulates it.
 
 HyST is an external client located beside the repository (see ``hystrun``); without Java or
-HyST these tests skip, saying which is absent.  HyST calls are batched per model (one JVM).
+HyST these tests skip, saying which is absent.  HyST calls are batched (each model parsed once; ``hystrun.run_hyst``).
 """
 
 import collections
@@ -32,7 +32,7 @@ pytestmark = pytest.mark.skipif(hyst_missing() is not None, reason=f"HyST cannot
 #: verifiers").
 full_matrix = pytest.mark.skipif(os.environ.get("POTNAV_HYST_FULL") != "1",
                                  reason="the maze with limits and arena-merged through every printer (7-32 MB "
-                                        "exports, HyST minutes per printer) run with POTNAV_HYST_FULL=1")
+                                        "exports, about 12 min of CPU for the file) run with POTNAV_HYST_FULL=1")
 
 PRINTERS = ("flowstar", "dreach", "hycreate", "hycomp", "spaceex", "pysim")
 #: HyST's dReach and HyComp printers take one initial mode: those get the one-start export,

@@ -1,17 +1,19 @@
 """The SpaceEx export read by another verifier: HyST (v1.6) parses, prints and simulates it.
 
 HyST is an external client located beside the repository (see ``hystrun``); without Java or
-HyST these tests skip, saying which is absent.  HyST calls are batched per model (one JVM).
+HyST these tests skip, saying which is absent.  HyST calls are batched (each model parsed once; ``hystrun.run_hyst``).
 """
 
 import collections
 import os
 import re
 import shutil
+import subprocess
+import xml.etree.ElementTree as ET
 
 import numpy as np
 import pytest
-from hystrun import PysimModel, hyst_job, hyst_missing, run_hyst
+from hystrun import PysimModel, hyst_dir, hyst_job, hyst_missing, run_hyst
 
 from potnav import FreeSpace, deploy
 from potnav.examples import data_path, maze
@@ -23,12 +25,14 @@ from verify.model.spaceex import SpaceExModel, compare_models, parse_spaceex, wr
 
 pytestmark = pytest.mark.skipif(hyst_missing() is not None, reason=f"HyST cannot run: {hyst_missing()}")
 #: The suite runs the L-shaped map with and without limits and the maze without limits through every
-#: printer (one HyST batch: 24 s of thread CPU, 1.5 MB for the maze), the pysim comparisons and re-print
+#: printer (one HyST batch: 35 s of JVM CPU, 1.5 MB for the maze), the pysim comparisons and re-print
 #: read-backs of the maze (no limits) and the L-shape (limits), and the L-shape's pysim runs; the maze with
-#: limits and arena-merged (7-32 MB exports, HyST 1-3 min of CPU per printer on the arena) run on request.
+#: limits and arena-merged (7-32 MB exports, HyST 9-90 s of thread CPU per print on the arena with limits,
+#: about 8 minutes of CPU for the gated matrix) run on request (README, "Handing the automaton to other
+#: verifiers").
 full_matrix = pytest.mark.skipif(os.environ.get("POTNAV_HYST_FULL") != "1",
                                  reason="the maze with limits and arena-merged through every printer (7-32 MB "
-                                        "exports, HyST minutes per printer) run with POTNAV_HYST_FULL=1")
+                                        "exports, about 12 min of CPU for the file) run with POTNAV_HYST_FULL=1")
 
 PRINTERS = ("flowstar", "dreach", "hycreate", "hycomp", "spaceex", "pysim")
 #: HyST's dReach and HyComp printers take one initial mode: those get the one-start export,
@@ -51,8 +55,7 @@ def printed(printer: str, path) -> tuple[set, collections.Counter]:
         names = set(var.values())
         pairs = [(var[a], var[b]) for a, b in re.findall(r"= ha\.new_transition\((\w+), (\w+)\)", text)]
     elif printer == "spaceex":
-        m = parse_spaceex(text, path.with_name(path.name + ".cfg").read_text())
-        names, pairs = {loc.name for loc in m.locations}, [(t.source, t.target) for t in m.transitions]
+        names, pairs = outline(text)
     elif printer == "flowstar":
         modes, jumps = text.split("\n    jumps\n")
         names = set(re.findall(r"^ {8}(c\w+)\n {8}\{", modes, re.MULTILINE))
@@ -71,16 +74,30 @@ def printed(printer: str, path) -> tuple[set, collections.Counter]:
     return names, _pairs(pairs, names)
 
 
-def reachable(model: SpaceExModel, start: str) -> tuple[set, collections.Counter]:
-    """Locations reachable from ``start`` along transitions, and the transitions among them."""
+def outline(xml_text: str) -> tuple[set, list]:
+    """Location names and transitions (source, target) of an SX model, read with ElementTree alone.
+
+    For counting: :func:`parse_spaceex` also parses every expression (24 s of CPU for a 32 MB model),
+    which the re-print tests exercise.
+    """
+    names, pairs = {}, []
+    for comp in ET.fromstring(xml_text):
+        ids = {el.get("id"): el.get("name") for el in comp if el.tag.endswith("location")}
+        names.update(ids)
+        pairs += [(ids[el.get("source")], ids[el.get("target")]) for el in comp if el.tag.endswith("transition")]
+    return set(names.values()), pairs
+
+
+def reachable(pairs: list, start: str) -> tuple[set, collections.Counter]:
+    """Locations reachable from ``start`` along transitions ``(source, target)``, and the transitions among them."""
     seen, todo = {start}, [start]
     while todo:
         a = todo.pop()
-        for t in model.transitions:
-            if t.source == a and t.target not in seen:
-                seen.add(t.target)
-                todo.append(t.target)
-    return seen, _pairs(((t.source, t.target) for t in model.transitions), seen)
+        for src, dst in pairs:
+            if src == a and dst not in seen:
+                seen.add(dst)
+                todo.append(dst)
+    return seen, _pairs(pairs, seen)
 
 
 # ----------------------------------------------------------------- potnav's side
@@ -158,10 +175,10 @@ def reference_guard(A, dep, src, dst, s):
 
 
 # ----------------------------------------------------------------- fixtures
-#: Prints not asked for (none): HyST's HyCreate printer expands every nonlinear invariant into min/max
-#: points; with the 72 MB export of arena-merged with limits it ran out of memory, with today's 32 MB one
-#: it prints it (524 MB, 10 min wall, 114 s thread CPU, in hystrun.HEAP = 10 GiB), every location and
-#: transition preserved.
+#: Prints not asked for (none): HyST's HyCreate printer writes every nonlinear invariant and guard once per
+#: min/max corner (16 times); with the 72 MB export of arena-merged with limits it ran out of memory, with
+#: today's 32 MB one it prints it (524 MB, 85-99 s thread CPU, within hystrun.HEAP = 10 GiB), every
+#: location and transition preserved.
 TOO_BIG: set = set()
 ELL = [[0, 0], [3, 0], [3, 1], [1, 1], [1, 3], [0, 3]]
 
@@ -245,22 +262,20 @@ MATRIX = [("maze", "free", "hyst_suite"), ("ell", "free", "hyst_suite"), ("ell",
 def test_hyst_prints_every_location_and_transition(request, name, tag, fixture):
     """Every printer: HyST exits 0 and its output has our locations and transitions (counted)."""
     tmp, models, codes, _ = request.getfixturevalue(fixture)
-    _, A, (bx, bc), (ox, oc) = models[(name, tag)]
-    box = parse_spaceex(bx.read_text(), bc.read_text())
-    one = parse_spaceex(ox.read_text(), oc.read_text())
-    start = re.match(r"loc\(\w+\) == (\w+)", one.setting("initially")).group(1)
+    _, A, (bx, _), (ox, oc) = models[(name, tag)]
+    box, one = outline(bx.read_text()), outline(ox.read_text())
+    start = re.search(r'^initially = "loc\(\w+\) == (\w+)', oc.read_text(), re.MULTILINE).group(1)
     for p in PRINTERS:
         if (name, tag, p) in TOO_BIG:
             continue
         out = tmp / f"{name}_{tag}.{p}"
         assert codes[str(out)] == 0, (p, tag, (tmp / "hyst.log").read_text()[-3000:])
-        want = reachable(one, start) if p in SINGLE_START else (
-            {loc.name for loc in box.locations}, _pairs(((t.source, t.target) for t in box.transitions),
-                                                        {loc.name for loc in box.locations}))
+        want = reachable(one[1], start) if p in SINGLE_START else (box[0], _pairs(box[1], box[0]))
         got = printed(p, out)
         assert got[0] == want[0], (p, tag, sorted(got[0] ^ want[0])[:5])
         assert got[1] == want[1], (p, tag, sorted((got[1] - want[1]) + (want[1] - got[1]))[:5])
-    assert len(box.locations) == sum(1 if m.policy == "save" else 2 for m in A.modes)
+    assert len(box[0]) == sum(1 if m.policy == "save" else 2 for m in A.modes)
+    assert sum(_pairs(box[1], box[0]).values()) == len(box[1]) > 0
 
 
 FAITHFUL = [("maze", "free", "hyst_suite"), ("ell", "limits", "hyst_suite"), _gated("maze", "limits", "hyst_full")]
@@ -361,3 +376,19 @@ def test_pysim_follows_the_same_cells_as_simulate_hybrid(request, name, fixture)
         assert [m for m, _ in got] == [m for m, _ in want], k
         for (_, tg), (_, tw) in zip(got[1:], want[1:]):
             assert abs(tg - tw) <= 1e-3 * tw, (k, tg, tw)
+
+
+@pytest.mark.slow
+def test_the_batch_client_prints_what_hyst_prints(hyst_suite):
+    """The client parsing once (hystrun) writes HyST's own bytes: ``java -jar Hyst.jar`` on the same job."""
+    tmp, models, codes, _ = hyst_suite
+    ours = tmp / "ell_free.pysim"
+    assert codes[str(ours)] == 0
+    theirs = tmp / "jar" / ours.name
+    theirs.parent.mkdir()
+    _, _, (xml, cfg), _ = models[("ell", "free")]
+    job = hyst_job(xml, cfg, theirs, "pysim")
+    done = subprocess.run(["java", "-jar", str(hyst_dir() / "Hyst.jar"), *job], capture_output=True, timeout=600)
+    assert done.returncode == 0, done.stdout[-2000:]
+    assert theirs.read_bytes() == ours.read_bytes().replace(str(ours).encode(), str(theirs).encode())
+    assert b"Command Line arguments: -i " in theirs.read_bytes()

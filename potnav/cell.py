@@ -313,6 +313,21 @@ class Cell:
     def with_speed_profile(self, speed_profile: SpeedProfile) -> Cell:
         """Return the same cell with another speed profile for ``kind="speed"`` (nothing is rebuilt).
 
+        Parameters
+        ----------
+        speed_profile : SpeedProfile
+            The speed ``v`` (:mod:`potnav.speed`) of the ``kind="speed"`` field, length per unit time.
+
+        Returns
+        -------
+        Cell
+            A new cell sharing this one's map, potential and exit frame.
+
+        Raises
+        ------
+        InputError
+            ``speed_profile`` is not a :class:`~potnav.speed.SpeedProfile`.
+
         Examples
         --------
         >>> cell = Cell.build([[0, 0], [1, 0], [1, 1], [0, 1]], outlet=2)
@@ -346,11 +361,35 @@ class Cell:
         return self.diskmap.face_line
 
     def distances(self, q) -> np.ndarray:
-        """Signed distances to the supporting lines, ``(..., L)``, positive inside."""
+        """Signed distances to the supporting lines, ``(..., L)``, positive inside.
+
+        Parameters
+        ----------
+        q : array_like, shape (..., 2)
+            Points (finite), in the cell's length units.
+
+        Returns
+        -------
+        numpy.ndarray, shape (..., L)
+            ``d_i(q) = normals[i] @ q - offsets[i]``, one column per supporting line (same
+            length units as ``q``).
+        """
         return self.diskmap.distances(as_finite_points(q))
 
     def contains(self, q, *, tol: float = 0.0) -> np.ndarray:
         """Whether ``q`` ``(..., 2)`` lies in the closed cell grown by ``tol``; shape ``(...,)``.
+
+        Parameters
+        ----------
+        q : array_like, shape (..., 2)
+            Points (finite).
+        tol : float, keyword-only
+            Distance (length units) by which every supporting line is pushed outward: a point
+            counts as inside when every signed distance is ``>= -tol``.  Default 0: the closed cell.
+
+        Returns
+        -------
+        numpy.ndarray of bool, shape (...,)
 
         Examples
         --------
@@ -361,15 +400,49 @@ class Cell:
         return np.all(self.distances(q) >= -tol, axis=-1)
 
     def phi(self, q) -> np.ndarray:
-        r""":math:`\varphi(q)`, shape ``(..., 2)``."""
+        r""":math:`\varphi(q)`, shape ``(..., 2)``.
+
+        Parameters
+        ----------
+        q : array_like, shape (..., 2)
+            Points to map (finite, length units of the cell's vertices).
+
+        Returns
+        -------
+        numpy.ndarray, shape (..., 2)
+            Their images in the closed unit disk.
+        """
         return self.diskmap.phi(as_finite_points(q))
 
     def phi_jacobian(self, q) -> np.ndarray:
-        r""":math:`D_q\varphi`, shape ``(..., 2, 2)``, row ``k`` the gradient of :math:`\varphi_k`."""
+        r""":math:`D_q\varphi`, shape ``(..., 2, 2)``, row ``k`` the gradient of :math:`\varphi_k`.
+
+        Parameters
+        ----------
+        q : array_like, shape (..., 2)
+            Points at which :math:`\varphi` is differentiated (finite).
+
+        Returns
+        -------
+        numpy.ndarray, shape (..., 2, 2)
+            ``[..., k, a]`` :math:`= \partial\varphi_k/\partial q_a` (per unit length).
+        """
         return self.diskmap.jacobian(as_finite_points(q))
 
     def potential(self, q) -> np.ndarray:
-        r"""Pullback potential :math:`\gamma_d(\varphi(q))` (``F(phi(q))`` in the goal cell), ``(...,)``."""
+        r"""Pullback potential :math:`\gamma_d(\varphi(q))` (``F(phi(q))`` in the goal cell), ``(...,)``.
+
+        Parameters
+        ----------
+        q : array_like, shape (..., 2)
+            The finite points where :math:`\gamma` is evaluated, in the length units of the vertices.
+
+        Returns
+        -------
+        numpy.ndarray, shape (...,)
+            :math:`\gamma(q)` (dimensionless; in ``[0, V_b]`` in an outlet cell).  Within
+            :attr:`ExitFrame.radius` of an exit vertex it is evaluated by :attr:`exit_frame`.
+        """
         q = as_finite_points(q)
         if self.exit_frame is None:
             return self.disk_potential.value(self.diskmap.phi(q))
@@ -381,7 +454,18 @@ class Cell:
         return gamma[()]
 
     def potential_gradient(self, q) -> np.ndarray:
-        r"""Gradient of the pullback potential, ``(..., 2)`` (``= -field(q, kind="gradient")``)."""
+        r"""Gradient of the pullback potential, ``(..., 2)`` (``= -field(q, kind="gradient")``).
+
+        Parameters
+        ----------
+        q : array_like, shape (..., 2)
+            Finite points; the exit vertices themselves give NaN.
+
+        Returns
+        -------
+        numpy.ndarray, shape (..., 2)
+            :math:`\nabla_q\gamma` (per unit length).
+        """
         return -self.field(q, kind="gradient")
 
     # ------------------------------------------------------------- fields
@@ -609,6 +693,23 @@ class Cell:
 
         See :meth:`field_jet`; shape ``(..., 2, 2, 2)``.
 
+        Parameters
+        ----------
+        q : array_like, shape (..., 2)
+            Finite points where the second derivatives are wanted.
+        kind : {"gradient", "unit"}, default "unit"
+            Field variant (:data:`JET_KINDS`; ``speed`` has no second derivative here).
+
+        Returns
+        -------
+        numpy.ndarray, shape (..., 2, 2, 2)
+            ``D2X[..., i, a, b]``, symmetric in ``a, b``.
+
+        Raises
+        ------
+        InputError
+            ``kind`` not in :data:`JET_KINDS`.
+
         Examples
         --------
         >>> cell = Cell.build([[0, 0], [1, 0], [1, 1], [0, 1]], outlet=2)
@@ -619,6 +720,19 @@ class Cell:
 
     def field_jacobian(self, q, *, kind: str = DEFAULT_KIND) -> np.ndarray:
         """Exact Jacobian of :meth:`field`, shape ``(..., 2, 2)``, row ``i`` the gradient of ``X_i``.
+
+        Parameters
+        ----------
+        q : array_like, shape (..., 2)
+            Finite points where the Jacobian is wanted.
+        kind : {"gradient", "unit", "speed"}, default "unit"
+            Field variant (:data:`FIELD_KINDS`).
+
+        Returns
+        -------
+        numpy.ndarray, shape (..., 2, 2)
+            ``DX[..., i, a]`` = derivative of ``X_i`` along ``q_a``; 0 where ``X = 0`` for the
+            ``unit``/``speed`` kinds, NaN at the exit vertices.
 
         Examples
         --------

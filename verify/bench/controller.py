@@ -58,7 +58,20 @@ RATES = (2, 3, 5, 10, 20, 50, 100, 200)
 
 
 def grid_map(n: int = 32):
-    """Return an ``n x n`` room of unit-square cells (``n^2`` cells, given), goal in a corner: ``(deployment, starts)``."""
+    """Return an ``n x n`` room of unit-square cells (``n^2`` cells, given), goal in a corner: ``(deployment, starts)``.
+
+    Parameters
+    ----------
+    n : int
+        Cells along each side; the room is the square ``[0, n]^2`` (unit length cells).
+
+    Returns
+    -------
+    deployment : potnav.deployment.Deployment
+        The ``n^2`` squares as given cells (``method="given"``), goal ``(0.5, 0.5)``.
+    starts : numpy.ndarray, shape (3, 2)
+        Centres of the three other corner squares.
+    """
     sq = tuple(np.array([[i, j], [i + 1, j], [i + 1, j + 1], [i, j + 1]], dtype=float)
                for i in range(n) for j in range(n))
     dep = deploy(FreeSpace(shapely.box(0, 0, n, n), cells=sq), (0.5, 0.5), method="given")
@@ -85,6 +98,27 @@ def bench_latency(dep, start, *, n: int = 2000, dt: float = 0.01, name: str = ""
 
     Each call is timed by ``time.perf_counter_ns`` (wall: what a control loop sees, so it depends on
     the machine's load, recorded as ``load_average``) and ``time.thread_time_ns`` (CPU).
+
+    Parameters
+    ----------
+    dep : potnav.deployment.Deployment
+        The deployment the :class:`potnav.Controller` runs on (gains and limits :data:`LIMITS`).
+    start : array_like, shape (2,)
+        The robot's start, at rest, in the free space.
+    n : int, keyword-only
+        Calls of ``step`` timed (one per sample of the run).
+    dt : float, keyword-only
+        Sample period of the zero-order-hold run, seconds.
+    name : str, keyword-only
+        Label of the map in the row's ``name``.
+
+    Returns
+    -------
+    dict
+        Median and p99 wall and CPU microseconds per call, those of one point's field and
+        Jacobian (floats and arrays) and of ``locate`` (STRtree and :class:`CellIndex`, one
+        point and per point of a batch of 10^5), the load average, the target and ``met``
+        (``None`` below 1,000 cells).
     """
     ctrl = Controller(dep, **LIMITS)
     q, v = np.asarray(start, dtype=float), np.zeros(2)
@@ -132,7 +166,20 @@ def bench_latency(dep, start, *, n: int = 2000, dt: float = 0.01, name: str = ""
 
 
 def bench_agreement(dts=(1e-2, 2.5e-3)) -> dict:
-    """Return the maze's starts: controller loop at each ``dt`` against ``simulate_hybrid``."""
+    """Return the maze's starts: controller loop at each ``dt`` against ``simulate_hybrid``.
+
+    Parameters
+    ----------
+    dts : sequence of float
+        Sample periods of the controller loop (zero-order hold), seconds.
+
+    Returns
+    -------
+    dict
+        ``name``, ``starts``, ``hybrid_reached`` and ``rows``: per ``dt`` the largest distance
+        between the two paths (length units), the largest arrival-time difference (seconds),
+        the starts reached and the starts with the same mode sequence.
+    """
     ex = maze()
     dep = deploy(ex.free_space, ex.goal)
     res = simulate_hybrid(dep, ex.starts, **LIMITS)
@@ -163,7 +210,25 @@ def _dedupe(ids) -> list:
 
 
 def excursions(dep, run, *, sub: int = 4) -> tuple[np.ndarray, np.ndarray]:
-    """Worst ``e_fs`` and ``e_cell`` per robot over the exact hold trajectory, ``sub`` points per sample."""
+    """Worst ``e_fs`` and ``e_cell`` per robot over the exact hold trajectory, ``sub`` points per sample.
+
+    Parameters
+    ----------
+    dep : potnav.deployment.Deployment
+        The deployment the run's controller ran on (its free space, cells and successors).
+    run : potnav.sampled.SampledRun
+        The recorded run of ``M`` robots (:func:`potnav.sampled.run_sampled`).
+    sub : int, keyword-only
+        Points per sample period at which the exact hold trajectory (constant command from each
+        sample to the next) is checked, the sample itself included.
+
+    Returns
+    -------
+    e_fs : numpy.ndarray, shape (M,)
+        Largest distance outside the free space (length units, 0 inside).
+    e_cell : numpy.ndarray, shape (M,)
+        Largest distance outside the controller's cell and its successor.
+    """
     geom = dep.free_space.geometry
     index = CellIndex(dep.cells)
     succ = np.array([-1 if s is None else s for s in dep.successor])
@@ -189,7 +254,33 @@ def excursions(dep, run, *, sub: int = 4) -> tuple[np.ndarray, np.ndarray]:
 
 def bench_sampled(dep, starts, *, rates=RATES, noise=((0.0, 0.0), (0.02, 0.05)), seeds: int = 2,
                   t_max: float = 60.0, name: str = "") -> dict:
-    """Success and worst excursions against the control rate, per noise level."""
+    """Success and worst excursions against the control rate, per noise level.
+
+    Parameters
+    ----------
+    dep : potnav.deployment.Deployment
+        The map's deployment.
+    starts : array_like, shape (m, 2)
+        Start points, at rest.
+    rates : sequence of int, keyword-only
+        Control rates, Hz (sample period ``1/rate`` seconds).
+    noise : sequence of (float, float), keyword-only
+        Noise levels ``(noise_q, noise_v)``: radii of the uniform disk noise on the measured
+        position (length units) and velocity (length per second).
+    seeds : int, keyword-only
+        Runs per start (each start repeated ``seeds`` times, noise seeded by the rate).
+    t_max : float, keyword-only
+        Length of each run, seconds.
+    name : str, keyword-only
+        Label of the map.
+
+    Returns
+    -------
+    dict
+        ``rows``: per noise level and rate the success rate (reached the goal, never outside the
+        free space), the worst excursions (:func:`excursions`), ``left_domain`` events, median
+        arrival and CPU seconds; ``min_ok_rate`` per noise level (:func:`min_ok_rate`).
+    """
     rows = []
     q0 = np.repeat(np.asarray(starts, dtype=float), seeds, axis=0)
     for nq, nv in noise:
@@ -214,6 +305,17 @@ def bench_sampled(dep, starts, *, rates=RATES, noise=((0.0, 0.0), (0.02, 0.05)),
 def min_ok_rate(rows) -> float | None:
     """Return the lowest rate at and above which every run succeeded (``None`` if the highest rate fails).
 
+    Parameters
+    ----------
+    rows : iterable of dict
+        Rows of one noise level of :func:`bench_sampled`, each with ``rate_hz`` (Hz) and
+        ``success_rate`` (fraction in [0, 1]).
+
+    Returns
+    -------
+    int or float or None
+        The ``rate_hz`` of that row.
+
     Examples
     --------
     >>> min_ok_rate([{"rate_hz": 5, "success_rate": 0.5}, {"rate_hz": 10, "success_rate": 1.0},
@@ -229,7 +331,19 @@ def min_ok_rate(rows) -> float | None:
 
 
 def run_bench_controller(*, quick: bool = False) -> list[dict]:
-    """Every benchmark of this module, as plain dicts (the quick run: fewer calls and rates)."""
+    """Every benchmark of this module, as plain dicts (the quick run: fewer calls and rates).
+
+    Parameters
+    ----------
+    quick : bool, keyword-only
+        Fewer calls (300 instead of 2,000), one ``dt``, rates 5, 20 and 100 Hz, one seed, three
+        arena starts.
+
+    Returns
+    -------
+    list of dict
+        Latency (maze, 32 x 32 grid), agreement, and sampled data on the maze and the arena.
+    """
     ex = maze()
     mdep = deploy(ex.free_space, ex.goal)
     gdep, gstarts = grid_map(32)
@@ -244,7 +358,18 @@ def run_bench_controller(*, quick: bool = False) -> list[dict]:
 
 
 def format_row(r: dict) -> str:
-    """Return the printed text of one result of :func:`run_bench_controller` (lines joined)."""
+    """Return the printed text of one result of :func:`run_bench_controller` (lines joined).
+
+    Parameters
+    ----------
+    r : dict
+        One result: of :func:`bench_latency`, :func:`bench_agreement` or :func:`bench_sampled`
+        (told apart by their keys).
+
+    Returns
+    -------
+    str
+    """
     if "median_us" in r:
         met = {True: "met", False: "NOT met", None: "n/a"}[r["met"]]
         return (f"{r['name']}: {r['cells']} cells, median {r['median_us']:.0f} us, p99 {r['p99_us']:.0f} us per call "
@@ -266,7 +391,19 @@ def format_row(r: dict) -> str:
 
 
 def main(argv=None) -> int:
-    """``python -m verify.bench.controller``: print the results; ``--out`` writes JSON, ``--figure`` the curve."""
+    """``python -m verify.bench.controller``: print the results; ``--out`` writes JSON, ``--figure`` the curve.
+
+    Parameters
+    ----------
+    argv : list of str or None
+        Command-line arguments (``--quick``, ``--out DIR``, ``--figure PNG``); ``None``:
+        ``sys.argv[1:]``.
+
+    Returns
+    -------
+    int
+        Exit status, 0.
+    """
     p = argparse.ArgumentParser(prog="python -m verify.bench.controller")
     p.add_argument("--quick", action="store_true")
     p.add_argument("--out", type=Path, default=None, help="write bench_controller.json into this folder")

@@ -58,6 +58,19 @@ MAX_EXPONENT = 1.1
 def fit_exponent(sizes, seconds) -> float:
     """Least-squares slope of ``log(seconds)`` against ``log(sizes)``.
 
+    Parameters
+    ----------
+    sizes : array_like, shape (k,)
+        Problem sizes (cells), positive, at least two distinct.
+    seconds : array_like, shape (k,)
+        Time of each size (CPU seconds); values below 1e-6 count as 1e-6 (the clock's
+        resolution).
+
+    Returns
+    -------
+    float
+        The growth exponent (1: linear).
+
     Examples
     --------
     >>> round(fit_exponent([1e3, 1e4], [0.5, 5.0]), 6)
@@ -90,6 +103,21 @@ def _deploy_phases(fs, goal) -> dict:
 def scale_rows(sizes=SIZES, *, seed: int = 0) -> list[dict]:
     """One dict per size: CPU seconds of each phase on the maze and of the corridor deploy.
 
+    Parameters
+    ----------
+    sizes : sequence of int
+        Cells asked of each generated map (:func:`~potnav.examples.grid_maze`,
+        :func:`~potnav.examples.corridor`).
+    seed : int, keyword-only
+        The mazes' seed.
+
+    Returns
+    -------
+    list of dict
+        Per size ``N``, the cells of both maps and the CPU seconds (``*_s`` keys) of generation,
+        decomposition (``cdt_s`` GEOS's triangulation, ``hm_s`` the rest), deploy and its phases,
+        and the corridor deploy; ``ms_per_cell`` of the maze deploy.
+
     Examples
     --------
     >>> row = scale_rows([30])[0]
@@ -121,6 +149,13 @@ def scale_rows(sizes=SIZES, *, seed: int = 0) -> list[dict]:
 
 def bench_scale(sizes=SIZES, *, seed: int = 0) -> dict:
     """Return the scale benchmark as one row: the largest size's deploy, every phase's exponent.
+
+    Parameters
+    ----------
+    sizes : sequence of int
+        Cells asked of the generated maps, increasing (at least two), as :func:`scale_rows`.
+    seed : int, keyword-only
+        The mazes' seed.
 
     Returns
     -------

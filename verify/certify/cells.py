@@ -190,6 +190,19 @@ def check_gain_options(gain: dict) -> dict:
     ``0 < theta_lo <= theta_hi <= pi/2``, ``0 < speed_ratio lo <= hi < inf``,
     ``rtol > 0`` (finite) and ``max_boxes`` a positive integer.
 
+    Parameters
+    ----------
+    gain : dict
+        Gain options, a subset of the keys of :data:`GAIN_DEFAULTS` (``delta_frac``,
+        ``goal_delta_frac``: fractions of the cell's shortest face; ``theta_lo``, ``theta_hi``:
+        radians; ``speed_ratio``: a pair; ``rtol``; ``max_boxes``).
+
+    Returns
+    -------
+    dict
+        Every key of :data:`GAIN_DEFAULTS`, the values converted (floats, an int
+        ``max_boxes``, a tuple ``speed_ratio``) and the others at their defaults.
+
     Raises
     ------
     InputError
@@ -374,6 +387,19 @@ def run_cell_chunk(tasks) -> list[dict]:
 def run_cell_task(task: CellTask) -> dict:
     """Run one :class:`CellTask`: ``{"checks": [...], "entry": {...}}`` plus ``slices``, ``gain``, ``edecay``.
 
+    Parameters
+    ----------
+    task : CellTask
+        The cell (plain data, its prebuilt cell or the worker's shared one) and the work asked.
+
+    Returns
+    -------
+    dict
+        ``checks``: plain check dicts (the field checks, ``savable.sos`` with limits);
+        ``entry``: the cell's certificate entry (``savable``, ``gain``, ``edecay`` as run);
+        ``slices`` (with limits), ``gain`` (:func:`cell_gain`) and ``edecay``
+        (:func:`cell_edecay`) when asked.
+
     Examples
     --------
     >>> out = run_cell_task(CellTask([[0, 0], [1, 0], [1, 1], [0, 1]], 2, [0.5, 2.0], {}, 0))
@@ -503,6 +529,19 @@ def cell_edecay(vertices, outlet, goal, params: dict, *, K: float, seed: int = 0
 
 def edecay_check(doc: dict, i: int) -> CheckResult:
     r"""Return the :class:`verify.result.CheckResult` ``gain.edecay`` of cell ``i`` from :func:`cell_edecay`'s dict.
+
+    Parameters
+    ----------
+    doc : dict
+        :func:`cell_edecay`'s result (not ``None``): ``status``, ``method``, ``m_lo``,
+        ``m_found``, ``gap``, ``domain``, ``converged``, ``seconds`` and, unless proven,
+        ``message``.
+    i : int
+        The cell's index.
+
+    Returns
+    -------
+    CheckResult
 
     Examples
     --------

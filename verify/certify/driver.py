@@ -62,7 +62,32 @@ log = logging.getLogger(__name__)
 
 
 def load_input(path, *, goal=None, method: str = "auto") -> tuple[DeploymentSpec, str]:
-    """Return a deployment spec from a deployment file, or built from a free space and a goal."""
+    """Return a deployment spec from a deployment file, or built from a free space and a goal.
+
+    Parameters
+    ----------
+    path : str or path-like
+        A deployment file (JSON, :mod:`verify.model.deployfile`) or a map: any
+        :meth:`potnav.FreeSpace.load` format or an occupancy grid (:func:`potnav.mapload.load_map`).
+    goal : array_like, shape (2,), or None, keyword-only
+        The goal, needed for a map (in its length units); a deployment file carries its own.
+    method : {"auto", "given", "hm", "optimal", "triangles"}, keyword-only
+        Decomposition of a map (:func:`potnav.deployment.deploy`).
+
+    Returns
+    -------
+    spec : DeploymentSpec
+    source : str
+        ``"deployment file"`` or ``"free space (<method> decomposition)"``.
+
+    Raises
+    ------
+    InputError
+        A map without ``goal``.
+    FormatError, GeometryError, OSError
+        As :meth:`DeploymentSpec.load`, the map readers and :func:`potnav.deployment.deploy`
+        raise them.
+    """
     return _load(path, goal=goal, method=method)[:2]
 
 

@@ -3,7 +3,7 @@
 Modules: :mod:`verify.edecay.certificate` (the certificate and its branch and bound),
 :mod:`verify.edecay.geometry` (inlet distances, the domain D_e, enclosures on boxes),
 :mod:`verify.edecay.compare` (beside the orientation route on sampled states).  The per-cell glue
-(:func:`verify.certify.cells.cell_edecay`, ``edecay_check``) lives with the other per-cell work,
+(:func:`verify.certify.searches.cell_edecay`, ``edecay_check``) lives with the other per-cell work,
 so this package imports nothing of :mod:`verify.certify`.
 """
 

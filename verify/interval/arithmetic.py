@@ -107,13 +107,54 @@ def _fix(lo, hi):
     return lo, hi
 
 
+_new = object.__new__
+_MAX = np.maximum.reduce
+_setattr = object.__setattr__
+
+
+def _iv(lo, hi) -> Interval:
+    """Return an :class:`Interval` of fresh bound arrays, without the public constructor's checks."""
+    if type(lo) is not np.ndarray or type(hi) is not np.ndarray:
+        return Interval(lo, hi)
+    lo.setflags(write=False)
+    hi.setflags(write=False)
+    obj = _new(Interval)
+    _setattr(obj, "lo", lo)
+    _setattr(obj, "hi", hi)
+    return obj
+
+
+def _outward(lo, hi) -> Interval:
+    """Interval ``[round_down(lo), round_up(hi)]`` of freshly computed bounds (rounded in place), ``nan`` widened.
+
+    The same floats as ``Interval(*_fix(round_down(lo), round_up(hi)))``; ``nan`` is looked
+    for through the largest rounding step of each bound (``nan`` exactly where a bound is:
+    a maximum propagates ``nan``, and a comparison pays no subnormal penalty).
+    """
+    if type(lo) is not np.ndarray or type(hi) is not np.ndarray or lo.ndim == 0:
+        return Interval(*_fix(round_down(lo), round_up(hi)))
+    t = np.abs(lo)
+    t *= _EPS
+    t += _TINY
+    lo -= t
+    bad = _MAX(t, axis=None)
+    t = np.abs(hi, out=t)
+    t *= _EPS
+    t += _TINY
+    hi += t
+    if bad != bad or np.isnan(_MAX(t, axis=None)):
+        lo, hi = _fix(lo, hi)
+    return _iv(lo, hi)
+
+
 @dataclass(frozen=True)
 class Interval:
     r"""Intervals ``[lo, hi]`` elementwise over arrays of one shape (read-only).
 
     Supports ``+ - *`` with intervals and floats, ``/`` (an interval divisor containing 0
     gives the whole line), unary minus, :meth:`square`, :meth:`sqrt`, :meth:`recip`,
-    :meth:`hull`, :meth:`intersect`, :meth:`cube`.
+    :meth:`intersect`, :meth:`cube`.  Any shape (broadcast elementwise): a
+    :class:`GradInterval` keeps its value and gradient as one interval of shape ``(3, ...)``.
 
     Attributes
     ----------
@@ -214,53 +255,68 @@ class Interval:
         index : int, slice or array_like
             NumPy index of the boxes to keep.
         """
-        return Interval(self.lo[index], self.hi[index])
+        return _iv(self.lo[index], self.hi[index])
 
     # ---------------------------------------------------------- arithmetic
     def __neg__(self) -> Interval:
         """Return the negation."""
-        return Interval(-self.hi, -self.lo)
+        return _iv(-self.hi, -self.lo)
 
     def __add__(self, other) -> Interval:
         """Return the sum with ``other``."""
+        if isinstance(other, Interval):
+            return _outward(self.lo + other.lo, self.hi + other.hi)
         if isinstance(other, GradInterval):
             return NotImplemented
-        o = self._coerce(other)
-        return Interval(*_fix(round_down(self.lo + o.lo), round_up(self.hi + o.hi)))
+        x = np.asarray(other, dtype=float)
+        return _outward(self.lo + x, self.hi + x)
 
     __radd__ = __add__
 
     def __sub__(self, other) -> Interval:
         """Return the difference ``self - other``."""
+        if isinstance(other, Interval):
+            return _outward(self.lo - other.hi, self.hi - other.lo)
         if isinstance(other, GradInterval):
             return NotImplemented
-        o = self._coerce(other)
-        return Interval(*_fix(round_down(self.lo - o.hi), round_up(self.hi - o.lo)))
+        x = np.asarray(other, dtype=float)
+        return _outward(self.lo - x, self.hi - x)
 
     def __rsub__(self, other) -> Interval:
         """Return the difference ``other - self``."""
         if isinstance(other, GradInterval):
             return NotImplemented
-        return self._coerce(other) - self
+        x = np.asarray(other, dtype=float)
+        return _outward(x - self.hi, x - self.lo)
 
     def __mul__(self, other) -> Interval:
         """Return the product with ``other``."""
         if isinstance(other, GradInterval):
             return NotImplemented
-        if not isinstance(other, Interval) and np.ndim(other) == 0:
-            c = float(other)
-            if c >= 0:
-                return Interval(*_fix(round_down(self.lo * c), round_up(self.hi * c)))
-            return Interval(*_fix(round_down(self.hi * c), round_up(self.lo * c)))
-        o = self._coerce(other)
+        if not isinstance(other, Interval):
+            if np.ndim(other) == 0:
+                c = float(other)
+                if c >= 0:
+                    return _outward(self.lo * c, self.hi * c)
+                return _outward(self.hi * c, self.lo * c)
+            other = self._coerce(other)
         with np.errstate(invalid="ignore", over="ignore"):
-            p1 = self.lo * o.lo
-            p2 = self.lo * o.hi
-            p3 = self.hi * o.lo
-            p4 = self.hi * o.hi
-        lo = np.minimum(np.minimum(p1, p2), np.minimum(p3, p4))
-        hi = np.maximum(np.maximum(p1, p2), np.maximum(p3, p4))
-        return Interval(*_fix(round_down(lo), round_up(hi)))
+            p1 = self.lo * other.lo
+            p2 = self.lo * other.hi
+            p3 = self.hi * other.lo
+            p4 = self.hi * other.hi
+        if type(p1) is not np.ndarray or p1.ndim == 0:
+            lo = np.minimum(np.minimum(p1, p2), np.minimum(p3, p4))
+            hi = np.maximum(np.maximum(p1, p2), np.maximum(p3, p4))
+            return _outward(lo, hi)
+        # min and max are exact: any association gives the same floats (and nan if any is nan)
+        lo = np.minimum(p1, p2)
+        hi = np.maximum(p1, p2, out=p1)
+        np.minimum(lo, p3, out=lo)
+        np.maximum(hi, p3, out=hi)
+        np.minimum(lo, p4, out=lo)
+        np.maximum(hi, p4, out=hi)
+        return _outward(lo, hi)
 
     __rmul__ = __mul__
 
@@ -270,7 +326,7 @@ class Interval:
         with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
             lo = np.where(ok, round_down(1.0 / self.hi), -_INF)
             hi = np.where(ok, round_up(1.0 / self.lo), _INF)
-        return Interval(*_fix(lo, hi))
+        return _iv(*_fix(lo, hi))
 
     def __truediv__(self, other) -> Interval:
         """Return the quotient ``self / other``."""
@@ -281,8 +337,8 @@ class Interval:
             if c == 0:
                 raise InputError("division of an interval by zero")
             if c > 0:
-                return Interval(*_fix(round_down(self.lo / c), round_up(self.hi / c)))
-            return Interval(*_fix(round_down(self.hi / c), round_up(self.lo / c)))
+                return _outward(self.lo / c, self.hi / c)
+            return _outward(self.hi / c, self.lo / c)
         return self * self._coerce(other).recip()
 
     def __rtruediv__(self, other) -> Interval:
@@ -297,7 +353,7 @@ class Interval:
         b = self.hi * self.hi
         lo = np.where(self.lo >= 0, a, np.where(self.hi <= 0, b, 0.0))
         hi = np.maximum(a, b)
-        return Interval(*_fix(np.where(lo > 0, round_down(lo), lo), round_up(hi)))
+        return _iv(*_fix(np.where(lo > 0, round_down(lo), lo), round_up(hi)))
 
     def cube(self) -> Interval:
         """``x**3`` (monotone)."""
@@ -307,7 +363,7 @@ class Interval:
         """``sqrt(max(x, 0))``: callers use it only where the exact values are >= 0."""
         lo = np.maximum(self.lo, 0.0)
         hi = np.maximum(self.hi, 0.0)
-        return Interval(np.maximum(round_down(np.sqrt(lo)), 0.0), round_up(np.sqrt(hi)))
+        return _iv(np.maximum(round_down(np.sqrt(lo)), 0.0), round_up(np.sqrt(hi)))
 
     def intersect(self, other) -> Interval:
         """Intersection; callers guarantee it is non-empty where it is used.
@@ -320,7 +376,7 @@ class Interval:
         o = self._coerce(other)
         lo = np.maximum(self.lo, o.lo)
         hi = np.minimum(self.hi, o.hi)
-        return Interval(lo, np.maximum(hi, lo))
+        return _iv(lo, np.maximum(hi, lo, out=hi))
 
 
 def _const_like(v: Interval, c) -> Interval:
@@ -328,7 +384,29 @@ def _const_like(v: Interval, c) -> Interval:
     return Interval(c, c)
 
 
-@dataclass(frozen=True)
+def _stack3(v: Interval, d0: Interval, d1: Interval, shape=None):
+    """``(lo, hi)`` arrays of shape ``(3,) + shape`` holding ``v, d0, d1`` (broadcast)."""
+    if shape is None:
+        shape = np.broadcast_shapes(np.shape(v.lo), np.shape(d0.lo), np.shape(d1.lo))
+    lo = np.empty((3,) + tuple(shape))
+    hi = np.empty((3,) + tuple(shape))
+    for k, part in enumerate((v, d0, d1)):
+        lo[k] = part.lo
+        hi[k] = part.hi
+    return lo, hi
+
+
+def _grad(g: Interval) -> GradInterval:
+    obj = _new(GradInterval)
+    _setattr(obj, "g", g)
+    return obj
+
+
+def _join(v: Interval, d: Interval) -> GradInterval:
+    """Return the :class:`GradInterval` of a value ``(...)`` and a gradient ``(2, ...)`` (fresh arrays)."""
+    return _grad(_iv(np.concatenate((v.lo[None], d.lo)), np.concatenate((v.hi[None], d.hi))))
+
+
 class GradInterval:
     r"""An :class:`Interval` value with interval enclosures of its gradient in ``(x, y)``.
 
@@ -338,11 +416,23 @@ class GradInterval:
     :math:`f(\text{box}) \subset f(m) + \sum_a d_a\,([q_a] - m_a)` is much tighter than
     ``v`` on small boxes (see :func:`mean_value`).  Works for piecewise-C1 continuous
     functions whose pieces are all enclosed (the hull of their derivatives is used).
+    Value and gradient are stored as one interval ``g`` of shape ``(3, ...)``, so that each
+    rule (sum, product, quotient, chain) is a few interval operations on all three at once,
+    with the same floats as operating on each.
+
+    Parameters
+    ----------
+    v : Interval
+        Enclosure of the value.
+    d : tuple of 2 Interval
+        Enclosures of the two partial derivatives (broadcast against ``v``).
 
     Attributes
     ----------
     v : Interval
     d : tuple of 2 Interval
+    g : Interval, shape (3, ...)
+        ``v, d[0], d[1]`` stacked.
 
     Examples
     --------
@@ -353,8 +443,30 @@ class GradInterval:
     (True, 1.0, 3.0)
     """
 
-    v: Interval
-    d: tuple
+    __slots__ = ("g",)
+
+    def __init__(self, v: Interval, d: tuple):
+        object.__setattr__(self, "g", _iv(*_stack3(v, d[0], d[1])))
+
+    def __setattr__(self, name, value):
+        """Refuse: the enclosures are read-only."""
+        raise AttributeError("GradInterval is read-only")
+
+    @property
+    def v(self) -> Interval:
+        """Enclosure of the value."""
+        return _iv(self.g.lo[0], self.g.hi[0])
+
+    @property
+    def d(self) -> tuple:
+        """Enclosures of the two partial derivatives."""
+        g = self.g
+        return _iv(g.lo[1], g.hi[1]), _iv(g.lo[2], g.hi[2])
+
+    @property
+    def dd(self) -> Interval:
+        """The gradient as one interval of shape ``(2, ...)``."""
+        return _iv(self.g.lo[1:], self.g.hi[1:])
 
     @classmethod
     def variable(cls, box: Interval, axis: int) -> GradInterval:
@@ -371,41 +483,54 @@ class GradInterval:
         zero = _const_like(box, 0.0)
         return cls(box, (one, zero) if axis == 0 else (zero, one))
 
+    def with_value(self, v: Interval) -> GradInterval:
+        """Return the same gradient with another value enclosure ``v`` (same shape).
+
+        Parameters
+        ----------
+        v : Interval
+            The new enclosure of the value.
+        """
+        lo, hi = self.g.lo.copy(), self.g.hi.copy()
+        lo[0], hi[0] = v.lo, v.hi
+        return _grad(_iv(lo, hi))
+
     def _c(self, other) -> GradInterval:
+        """``other`` as a :class:`GradInterval` (zero gradient) of this one's shape."""
         if isinstance(other, GradInterval):
             return other
         v = other if isinstance(other, Interval) else Interval.point(other)
-        z = _const_like(v, 0.0)
-        return GradInterval(v, (z, z))
+        shape = np.broadcast_shapes(self.g.lo.shape[1:], np.shape(v.lo))
+        z = Interval.point(0.0)
+        return _grad(_iv(*_stack3(v, z, z, shape)))
 
     def __neg__(self):
         """Return the negation."""
-        return GradInterval(-self.v, (-self.d[0], -self.d[1]))
+        return _grad(-self.g)
 
     def __add__(self, other):
         """Return the sum with ``other``."""
-        o = self._c(other)
-        return GradInterval(self.v + o.v, (self.d[0] + o.d[0], self.d[1] + o.d[1]))
+        return _grad(self.g + self._c(other).g)
 
     __radd__ = __add__
 
     def __sub__(self, other):
         """Return the difference ``self - other``."""
-        o = self._c(other)
-        return GradInterval(self.v - o.v, (self.d[0] - o.d[0], self.d[1] - o.d[1]))
+        return _grad(self.g - self._c(other).g)
 
     def __rsub__(self, other):
         """Return the difference ``other - self``."""
-        return self._c(other) - self
+        return _grad(self._c(other).g - self.g)
 
     def __mul__(self, other):
         """Return the product with ``other``."""
         if not isinstance(other, (GradInterval, Interval)) and np.ndim(other) == 0:
-            return GradInterval(self.v * other, (self.d[0] * other, self.d[1] * other))
+            return _grad(self.g * other)
         o = self._c(other)
-        return GradInterval(
-            self.v * o.v, (self.d[0] * o.v + self.v * o.d[0], self.d[1] * o.v + self.v * o.d[1])
-        )
+        ov = o.v
+        w = self.g * ov  # v * o.v, d * o.v
+        dd = _iv(w.lo[1:], w.hi[1:]) + self.v * o.dd
+        return _join(_iv(w.lo[0], w.hi[0]), dd)
 
     __rmul__ = __mul__
 
@@ -413,12 +538,12 @@ class GradInterval:
         """``1/f``, derivative :math:`-f'/f^2`."""
         r = self.v.recip()
         r2 = -(r.square())
-        return GradInterval(r, (self.d[0] * r2, self.d[1] * r2))
+        return _join(r, self.dd * r2)
 
     def __truediv__(self, other):
         """Return the quotient ``self / other``."""
         if not isinstance(other, (GradInterval, Interval)) and np.ndim(other) == 0:
-            return GradInterval(self.v / other, (self.d[0] / other, self.d[1] / other))
+            return _grad(self.g / other)
         return self * self._c(other).recip()
 
     def __rtruediv__(self, other):
@@ -427,8 +552,9 @@ class GradInterval:
 
     def square(self):
         """``f**2``, derivative :math:`2ff'`."""
-        two_v = self.v * 2.0
-        return GradInterval(self.v.square(), (self.d[0] * two_v, self.d[1] * two_v))
+        v = self.v
+        two_v = v * 2.0
+        return _join(v.square(), self.dd * two_v)
 
     def cube(self):
         """``f**3``."""
@@ -438,7 +564,7 @@ class GradInterval:
         r"""``sqrt(f)`` for ``f > 0`` on the box, derivative :math:`f'/(2\sqrt f)`."""
         t = self.v.sqrt()
         h = (t * 2.0).recip()
-        return GradInterval(t, (self.d[0] * h, self.d[1] * h))
+        return _join(t, self.dd * h)
 
     def intersect(self, other):
         """Restrict the value (the derivative enclosure stays valid on any sub-domain).
@@ -448,7 +574,7 @@ class GradInterval:
         other : Interval
             Enclosure of the value to intersect with (same shape).
         """
-        return GradInterval(self.v.intersect(other), self.d)
+        return self.with_value(self.v.intersect(other))
 
 
 def select_branches(inner, outer, vi, vo):
@@ -465,10 +591,10 @@ def select_branches(inner, outer, vi, vo):
     def pick(a: Interval, b: Interval) -> Interval:
         lo = np.where(inner & outer, np.minimum(a.lo, b.lo), np.where(inner, a.lo, b.lo))
         hi = np.where(inner & outer, np.maximum(a.hi, b.hi), np.where(inner, a.hi, b.hi))
-        return Interval(lo, hi)
+        return _iv(lo, hi)
 
     if isinstance(vi, GradInterval):
-        return GradInterval(pick(vi.v, vo.v), (pick(vi.d[0], vo.d[0]), pick(vi.d[1], vo.d[1])))
+        return _grad(pick(vi.g, vo.g))
     return pick(vi, vo)
 
 

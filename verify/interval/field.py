@@ -88,7 +88,7 @@ class _Tape:
         if not isinstance(v, GradInterval):
             return v
         x, y, xm, ym = self.box
-        return GradInterval(mean_value(mid, v, x, y, xm, ym), v.d)
+        return v.with_value(mean_value(mid, v, x, y, xm, ym))
 
 
 def _no_tape(v):

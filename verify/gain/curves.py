@@ -11,7 +11,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from potnav.errors import InputError
-from verify.gain.bound import gain_bound
+from verify.gain.bound import DEFAULT_MAX_BOXES, gain_bound
 from verify.gain.domain import check_domain, omega_contains
 from verify.gain.ratio import pq_coefficients, quad_argmax, reduced_frame
 
@@ -75,7 +75,16 @@ def _curve(cell, limit, values, base, rate_tol, fit_points):
     return GainCurve(limit, values, Kmin, Kf, tuple(r.status for r in res), rate, unbounded)
 
 
-def gain_curve_delta(cell, deltas, *, rate_tol: float = 0.25, fit_points: int = 3, **options) -> GainCurve:
+def _search_options(theta_hi, speed_ratio, kind, goal_delta, rtol, max_boxes, falsifier_starts) -> dict:
+    """Return the :func:`gain_bound` options shared by the points of a curve."""
+    return dict(theta_hi=float(theta_hi), speed_ratio=tuple(speed_ratio), kind=kind, goal_delta=goal_delta, rtol=rtol,
+                max_boxes=max_boxes, falsifier_starts=falsifier_starts)
+
+
+def gain_curve_delta(cell, deltas, *, theta_lo: float, theta_hi: float = np.pi / 2, speed_ratio=(0.5, 2.0),
+                     kind: str = "gradient", goal_delta: float | None = None, rtol: float = 0.05,
+                     max_boxes: int = DEFAULT_MAX_BOXES, falsifier_starts: int = 12, rate_tol: float = 0.25,
+                     fit_points: int = 3) -> GainCurve:
     r"""``K_min(delta)`` for shrinking vertex neighbourhoods, with the growth rate.
 
     Parameters
@@ -83,12 +92,14 @@ def gain_curve_delta(cell, deltas, *, rate_tol: float = 0.25, fit_points: int = 
     cell : potnav.cell.Cell
     deltas : array_like, shape (m,)
         Positive radii, ``m >= 2``.
+    theta_lo : float, keyword-only
+        Lower end of the orientation range (fixed along the curve).
+    theta_hi, speed_ratio, kind, goal_delta, rtol, max_boxes, falsifier_starts : keyword-only
+        The domain and the search of every point, as in :func:`gain_bound`.
     rate_tol : float, keyword-only
         A fitted rate above this (with ``K_found`` increasing) reports unbounded growth.
     fit_points : int, keyword-only
         Number of smallest values used in the log-log fit.
-    **options
-        Passed to :func:`gain_bound` (``theta_lo`` required).
 
     Returns
     -------
@@ -103,10 +114,14 @@ def gain_curve_delta(cell, deltas, *, rate_tol: float = 0.25, fit_points: int = 
     >>> c.K_min.shape, bool(c.K_min[1] > c.K_min[0])
     ((2,), True)
     """
-    return _curve(cell, "delta", deltas, options, rate_tol, fit_points)
+    base = _search_options(theta_hi, speed_ratio, kind, goal_delta, rtol, max_boxes, falsifier_starts)
+    return _curve(cell, "delta", deltas, {**base, "theta_lo": float(theta_lo)}, rate_tol, fit_points)
 
 
-def gain_curve_theta(cell, theta_los, *, rate_tol: float = 0.25, fit_points: int = 3, **options) -> GainCurve:
+def gain_curve_theta(cell, theta_los, *, delta: float, theta_hi: float = np.pi / 2, speed_ratio=(0.5, 2.0),
+                     kind: str = "gradient", goal_delta: float | None = None, rtol: float = 0.05,
+                     max_boxes: int = DEFAULT_MAX_BOXES, falsifier_starts: int = 12, rate_tol: float = 0.25,
+                     fit_points: int = 3) -> GainCurve:
     r"""``K_min(theta_lo)`` for a shrinking orientation bound, with the growth rate.
 
     The reduction predicts rate 1 (:math:`K \sim 1/\vartheta_{lo}`) unless the speed range
@@ -116,10 +131,13 @@ def gain_curve_theta(cell, theta_los, *, rate_tol: float = 0.25, fit_points: int
     ----------
     cell : potnav.cell.Cell
     theta_los : array_like, shape (m,)
+        Positive lower ends of the orientation range, ``m >= 2``.
+    delta : float, keyword-only
+        Radius of the excluded vertex neighbourhoods (fixed along the curve).
+    theta_hi, speed_ratio, kind, goal_delta, rtol, max_boxes, falsifier_starts : keyword-only
+        As :func:`gain_curve_delta`.
     rate_tol, fit_points : keyword-only
         As :func:`gain_curve_delta`.
-    **options
-        Passed to :func:`gain_bound` (``delta`` required).
 
     Returns
     -------
@@ -134,7 +152,8 @@ def gain_curve_theta(cell, theta_los, *, rate_tol: float = 0.25, fit_points: int
     >>> c.unbounded, bool(0.5 < c.rate < 1.5)
     (True, True)
     """
-    return _curve(cell, "theta_lo", theta_los, options, rate_tol, fit_points)
+    base = _search_options(theta_hi, speed_ratio, kind, goal_delta, rtol, max_boxes, falsifier_starts)
+    return _curve(cell, "theta_lo", theta_los, {**base, "delta": float(delta)}, rate_tol, fit_points)
 
 
 # ------------------------------------------------------------------- heat map

@@ -61,7 +61,8 @@ import numpy as np
 
 from potnav.errors import InputError
 
-__all__ = ["GradInterval", "Interval", "mean_value", "round_down", "round_up", "select_branches", "sin_cos",
+__all__ = ["GradInterval", "Interval", "box_offsets", "mean_value", "mean_value_offsets", "round_down", "round_up",
+           "select_branches", "sin_cos",
            "sin_cos_any"]
 
 _INF = np.inf
@@ -625,10 +626,54 @@ def mean_value(f_mid: Interval, f_box: GradInterval, x: Interval, y: Interval, x
     >>> bool(e.lo[0] <= 1.0 and e.hi[0] >= 1.21 and e.width[0] < fb.v.width[0] + 1e-12)
     True
     """
-    mv = f_mid + f_box.d[0] * (x - xm) + f_box.d[1] * (y - ym)
-    lo = np.maximum(mv.lo, f_box.v.lo)
-    hi = np.minimum(mv.hi, f_box.v.hi)
-    return Interval(lo, np.maximum(hi, lo))
+    return mean_value_offsets(f_mid, f_box, box_offsets(x, y, xm, ym))
+
+
+def box_offsets(x: Interval, y: Interval, xm, ym) -> Interval:
+    """Enclosures of ``[x] - x_m`` and ``[y] - y_m`` as one interval of shape ``(2, k)`` (for :func:`mean_value_offsets`).
+
+    Parameters
+    ----------
+    x, y : Interval, shape (k,)
+        The boxes.
+    xm, ym : numpy.ndarray, shape (k,)
+        Points inside the boxes.
+
+    Returns
+    -------
+    Interval, shape (2, k)
+    """
+    shape = np.shape(x.lo)
+    lo, hi = np.empty((2,) + shape), np.empty((2,) + shape)
+    np.subtract(x.lo, xm, out=lo[0])
+    np.subtract(y.lo, ym, out=lo[1])
+    np.subtract(x.hi, xm, out=hi[0])
+    np.subtract(y.hi, ym, out=hi[1])
+    return _outward(lo, hi)
+
+
+def mean_value_offsets(f_mid: Interval, f_box: GradInterval, offsets: Interval) -> Interval:
+    """:func:`mean_value` with the box offsets of :func:`box_offsets` computed once (the same floats).
+
+    Parameters
+    ----------
+    f_mid : Interval, shape (k,)
+        Enclosure of ``f`` at the points.
+    f_box : GradInterval, shape (k,)
+        Enclosure of ``f`` and its gradient over the boxes.
+    offsets : Interval, shape (2, k)
+        :func:`box_offsets` of the boxes and the points.
+
+    Returns
+    -------
+    Interval, shape (k,)
+    """
+    a = f_box.dd * offsets
+    mv = f_mid + _iv(a.lo[0], a.hi[0]) + _iv(a.lo[1], a.hi[1])
+    v = f_box.v
+    lo = np.maximum(mv.lo, v.lo)
+    hi = np.minimum(mv.hi, v.hi)
+    return _iv(lo, np.maximum(hi, lo, out=hi))
 
 
 def sin_cos(theta: Interval) -> tuple[Interval, Interval]:

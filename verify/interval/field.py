@@ -15,7 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from potnav.errors import InputError
-from verify.interval.arithmetic import GradInterval, Interval, mean_value, select_branches
+from verify.interval.arithmetic import GradInterval, Interval, box_offsets, mean_value, mean_value_offsets, select_branches
 
 __all__ = ["enclose", "field_enclosure", "field_pipeline", "field_pipeline_pair", "field_pipeline_seeded", "FieldEnclosure",
            "multiplier_pipeline", "scaled_unit", "speed_pipeline"]
@@ -87,8 +87,7 @@ class _Tape:
         self.index += 1
         if not isinstance(v, GradInterval):
             return v
-        x, y, xm, ym = self.box
-        return v.with_value(mean_value(mid, v, x, y, xm, ym))
+        return v.with_value(mean_value_offsets(mid, v, self.box))
 
 
 def _no_tape(v):
@@ -157,7 +156,7 @@ def field_pipeline_seeded(cell, xs: GradInterval, ys: GradInterval, x_mid: Inter
     tape = _Tape()
     run = dict(kind=kind, factored=factored, _tape=tape)
     mid = field_pipeline(cell, x_mid, y_mid, **run)
-    tape.box = coords
+    tape.box = box_offsets(*coords)
     box = field_pipeline(cell, xs, ys, **run)
     return box, mid
 

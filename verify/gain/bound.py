@@ -115,6 +115,9 @@ __all__ = ['gain_bound', 'GainBound', 'DEFAULT_MAX_BOXES']
 #: changes a status.
 DEFAULT_MAX_BOXES = 10_000_000
 
+#: Default ``round_boxes`` of :func:`gain_bound` (deep rounds below this many boxes).
+DEFAULT_ROUND_BOXES = 512
+
 logger = logging.getLogger(__name__)
 
 
@@ -253,7 +256,7 @@ class _Hooks:
         self.split_counts = np.zeros(3, dtype=np.int64)
 
     def problem(self) -> Problem:
-        return Problem(evaluate=self.evaluate, final=self.final, key=self.key, split=self.split)
+        return Problem(evaluate=self.evaluate, final=self.final, key=self.key, split=self.split, inherit=self.inherit)
 
     def evaluate(self, boxes):
         keep = self.search.meets_omega(boxes)
@@ -280,6 +283,12 @@ class _Hooks:
 
     def key(self, boxes, values):
         return -values[:, 0]
+
+    def inherit(self, values, codes):
+        """Estimated values of both halves (child-major): the parent's, the split side's score halved."""
+        kid = values.copy()
+        kid[np.arange(len(codes)), 1 + codes.astype(np.int64) - SPLIT] *= 0.5
+        return np.concatenate([kid, kid])
 
     def split(self, parent, values):
         """Halve each box along the coordinate with the largest score (:func:`halve`)."""
@@ -332,6 +341,7 @@ def gain_bound(
     atol: float = 1e-9,
     max_boxes: int = DEFAULT_MAX_BOXES,
     batch: int = 4096,
+    round_boxes: int = DEFAULT_ROUND_BOXES,
     grid: int = 8,
     theta_grid: int = 1,
     polar_factor: float = 3.0,
@@ -379,6 +389,12 @@ def gain_bound(
         recorded (``seconds``).
     batch : int, keyword-only
         Boxes split per iteration.
+    round_boxes : int, keyword-only
+        Deep rounds: while an iteration would evaluate fewer boxes than this, the halves are
+        halved again before the evaluation (up to three levels; the second split of each
+        half along the side its parent's scores then favour), so that the fixed cost of each
+        vectorized evaluation is paid less often (:func:`verify.interval.bnb.best_first`).
+        Counted in boxes, so the result does not depend on the machine; 0 turns it off.
     grid, theta_grid : int, keyword-only
         Initial subdivision of the bounding box and of the orientation range (geometric).
     polar_factor : float, keyword-only
@@ -437,7 +453,7 @@ def gain_bound(
     if boxes.shape[0] == 0:
         raise empty_domain_error(delta, goal_delta)
     hooks = _Hooks(search, rtol=rtol, atol=atol, sound=not no_interval, starts=falsifier_starts)
-    res = best_first(hooks.problem(), boxes, max_boxes=max_boxes, batch=batch)
+    res = best_first(hooks.problem(), boxes, max_boxes=max_boxes, batch=batch, round_boxes=round_boxes)
     K_min = float(res.values[:, 0].max()) if res.values.shape[0] else -np.inf
     status = "proven" if res.converged else "unknown"
     if status == "proven" and K_min == -np.inf and hooks.best_val == -np.inf:  # every box proven outside Omega

@@ -58,12 +58,17 @@ class Problem:
         ``split(boxes (m, d), values (m, c)) -> (children (f*m, d), codes (m,) uint8)``: ``f``
         children per parent covering it, child-major (all first children, then all second
         ones, ...), and each parent's split code (``>= SPLIT``).
+    inherit : callable or None
+        ``inherit(values (m, c), codes (m,)) -> values (f*m, c)``: estimated values of the
+        children (child-major) before they are evaluated, for :func:`best_first`'s deep rounds
+        (``None``: no deep rounds).
     """
 
     evaluate: Callable
     final: Callable
     key: Callable
     split: Callable
+    inherit: Callable | None = None
 
 
 #: Node code of a leaf (kept and bounded, never split) in :attr:`Search.tree`; drop reasons
@@ -161,7 +166,45 @@ class _Nodes:
         return Tree(codes=codes[order], roots=self.roots, fanout=int(self.fanout))
 
 
-def best_first(problem: Problem, initial: np.ndarray, *, max_boxes: int, batch: int) -> Search:
+def _levels(problem: Problem, m: int, round_boxes: int) -> int:
+    """Levels of a round that splits ``m`` leaves: deeper (at most 3) while it would evaluate fewer than ``round_boxes``."""
+    if problem.inherit is None:
+        return 1
+    levels = 1
+    while levels < 3 and m * (2 ** (levels + 1) - 2) < round_boxes:
+        levels += 1
+    return levels
+
+
+def _expand(problem: Problem, nodes: _Nodes, splits: list, parents, pvals, pids, levels: int):
+    """Split ``parents`` ``levels`` times (every child of a deep round is split again, whatever it holds), evaluate once.
+
+    Returns the new leaves (the last level's kept boxes), their values and node ids, and the work.
+    """
+    layers, codes_of, cur, cvals = [], [], parents, pvals
+    for _ in range(levels):
+        kids, pcodes = problem.split(cur, cvals)
+        layers.append(kids)
+        codes_of.append(pcodes)
+        if len(layers) < levels:
+            cvals = problem.inherit(cvals, pcodes)
+        cur = kids
+    allb = np.concatenate(layers) if levels > 1 else layers[0]
+    kcodes, kvals, n = problem.evaluate(allb)
+    base, prev = nodes.n, pids
+    all_ids = nodes.add(kcodes)
+    at = 0
+    for kids, pcodes in zip(layers, codes_of):
+        splits.append((prev, pcodes, base + at, kids.shape[0] // prev.size))
+        prev = all_ids[at:at + kids.shape[0]]
+        at += kids.shape[0]
+    kept = kcodes == LEAF
+    last = np.zeros(allb.shape[0], dtype=bool)
+    last[allb.shape[0] - layers[-1].shape[0]:] = True
+    return allb[kept & last], kvals[last[kept]], all_ids[kept & last], n
+
+
+def best_first(problem: Problem, initial: np.ndarray, *, max_boxes: int, batch: int, round_boxes: int = 0) -> Search:
     """Run the best-first loop of :class:`Problem` from the ``initial`` boxes.
 
     Parameters
@@ -174,6 +217,13 @@ def best_first(problem: Problem, initial: np.ndarray, *, max_boxes: int, batch: 
         work done.
     batch : int, keyword-only
         Leaves split per round.
+    round_boxes : int, keyword-only
+        Deep rounds (with :attr:`Problem.inherit`): while a round would evaluate fewer than
+        this many boxes, the children are split again before the evaluation (at most three
+        levels), whatever they hold; every box split this way is still an evaluated node of
+        the tree (its own bound or drop code replaced by its split), so the leaves still
+        cover every kept box.  Each round's evaluation has a fixed cost (one run of the
+        vectorized pipeline), so fewer, larger rounds cost less.  0: one level per round.
 
     Returns
     -------
@@ -217,14 +267,12 @@ def best_first(problem: Problem, initial: np.ndarray, *, max_boxes: int, batch: 
         sel = np.argpartition(problem.key(boxes, values), m - 1)[:m] if m < boxes.shape[0] else np.arange(m)
         rest = np.ones(boxes.shape[0], dtype=bool)
         rest[sel] = False
-        kids, pcodes = problem.split(boxes[sel], values[sel])
-        kcodes, kvals, n = problem.evaluate(kids)
-        splits.append((ids[sel], pcodes, nodes.n, kids.shape[0] // m))
-        kids_ids = nodes.add(kcodes)
+        kids, kvals, kids_ids, n = _expand(problem, nodes, splits, boxes[sel], values[sel], ids[sel],
+                                           _levels(problem, m, round_boxes))
         evaluated += n
-        boxes = np.concatenate([boxes[rest], kids[kcodes == LEAF]])
+        boxes = np.concatenate([boxes[rest], kids])
         values = np.concatenate([values[rest], kvals])
-        ids = np.concatenate([ids[rest], kids_ids[kcodes == LEAF]])
+        ids = np.concatenate([ids[rest], kids_ids])
     finished = int(sum(b.shape[0] for b in done_b))
     return Search(boxes=np.concatenate(done_b + [boxes]), values=np.concatenate(done_v + [values]),
                   finished=finished, evaluated=int(evaluated), iterations=iterations, converged=converged,

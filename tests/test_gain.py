@@ -91,8 +91,10 @@ def test_rotation_unit_field_closed_form():
     g = gain_bound(cell, delta=0.05, theta_lo=0.2, theta_hi=0.5, speed_ratio=(0.3, 0.7), kind="unit",
                    rtol=0.02, falsifier_starts=3)
     # M_ee = M_ep = M_pp = 0, M_pe = 1/r: A/B = sigma c s (c - s)/(r sn), max at s = c/2, theta_lo,
-    # and at the box point nearest the centre
-    r_min = np.hypot(*(np.array([1.0, 1.0]) - cell.c0))
+    # and at the point of Omega nearest the centre: (1, 1 + delta), where the vertex ball meets the
+    # face x = 1 (the vertex itself is excluded; a search fine enough goes below its value)
+    r_min = np.hypot(*(np.array([1.0, 1.05]) - cell.c0))
+    assert r_min < np.hypot(*(np.array([1.05, 1.0]) - cell.c0))
     exact = math.cos(0.2) ** 3 / (4 * r_min * math.sin(0.2))
     assert g.status == "proven"
     assert exact * (1 - 1e-9) <= g.K_min <= exact * 1.02 + 1e-9

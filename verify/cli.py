@@ -361,9 +361,9 @@ def build_parser() -> argparse.ArgumentParser:
 
     b = sub.add_parser("bench", help="benchmarks (ratios against baselines run alongside)")
     b.add_argument("--quick", action="store_true", help="smaller sizes (a smoke run; targets not judged)")
-    b.add_argument("--suite", action="append", choices=("core", "maps", "scale", "controller", "savable"),
+    b.add_argument("--suite", action="append", choices=("core", "maps", "scale", "controller", "savable", "gain"),
                    default=None,
-                   help="run only these suites (repeatable; default: all of core, maps, scale, controller, savable)")
+                   help="run only these suites (repeatable; default: all of core, maps, scale, controller, savable, gain)")
     b.add_argument("--out", type=Path, default=None, help="also write bench.json here (default: print only)")
     return p
 

@@ -304,7 +304,7 @@ def bench_growth(sizes=(1_000, 10_000, 100_000, 200_000)) -> dict:
             "met": last["seconds"] < 60.0 and ours < 1.3}
 
 
-SUITES = ("core", "maps", "scale", "controller", "savable")
+SUITES = ("core", "maps", "scale", "controller", "savable", "gain")
 
 
 def _suite_results(suite: str, quick: bool) -> list[dict]:
@@ -324,6 +324,9 @@ def _suite_results(suite: str, quick: bool) -> list[dict]:
     if suite == "savable":
         from verify.bench.savable_bench import solver_rows
         return solver_rows(quick=quick)
+    if suite == "gain":
+        from verify.bench.gain_bench import gain_rows
+        return gain_rows(quick=quick)
     from verify.bench.controller import run_bench_controller
     return run_bench_controller(quick=quick)
 
@@ -375,7 +378,8 @@ def run_bench(*, quick: bool = False, out: Path | None = None, shown: Path | Non
         Among :data:`SUITES`: ``core`` (field, simulation, decomposition, growth), ``maps``
         (occupancy tracing, a SLAM map certified), ``scale`` (generated maps, per-phase growth),
         ``controller`` (latency, loop agreement, sampled data), ``savable`` (SOS solvers timed
-        against Clarabel on certify's programs).
+        against Clarabel on certify's programs), ``gain`` (the sound K_min search per arena
+        cell, against bounding its boxes one per call).
 
     Returns
     -------

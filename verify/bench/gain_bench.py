@@ -31,7 +31,7 @@ from potnav.examples import data_path
 from potnav.polygon import shortest_face
 from verify.gain.bound import DEFAULT_MAX_BOXES, gain_bound
 
-__all__ = ["bench_cells", "bench_deployment", "summarize", "main"]
+__all__ = ["bench_cells", "bench_deployment", "gain_rows", "one_box_at_a_time", "summarize", "main"]
 
 logger = logging.getLogger(__name__)
 
@@ -84,19 +84,19 @@ def bench_cells(cells, *, delta_frac: float = 0.1, theta_lo: float = 0.1, theta_
 
 
 def summarize(rows, *, rtol: float = 0.05) -> dict:
-    """Per-cell seconds (median, p90, max, total; wall and CPU) and the fraction of cells whose gap reached ``rtol``.
+    """Per-cell seconds (median, p90, max, total; wall and CPU), boxes, and the fraction of cells whose gap reached ``rtol``.
 
     Parameters
     ----------
     rows : sequence of dict
-        Rows of :func:`bench_cells` (``seconds``, ``cpu_seconds``, ``gap``, ``status``).
+        Rows of :func:`bench_cells` (``seconds``, ``cpu_seconds``, ``gap``, ``status``, ``boxes``).
     rtol : float, keyword-only
         Target relative gap.
 
     Examples
     --------
-    >>> s = summarize([{"seconds": 1.0, "cpu_seconds": 0.9, "gap": 0.01, "status": "proven"},
-    ...                {"seconds": 3.0, "cpu_seconds": 2.5, "gap": 0.2, "status": "unknown"}])
+    >>> s = summarize([{"seconds": 1.0, "cpu_seconds": 0.9, "gap": 0.01, "status": "proven", "boxes": 10},
+    ...                {"seconds": 3.0, "cpu_seconds": 2.5, "gap": 0.2, "status": "unknown", "boxes": 30}])
     >>> s["cells"], s["median_s"], s["max_s"], s["cpu_max_s"], s["gap_reached"]
     (2, 2.0, 3.0, 2.5, 0.5)
     """
@@ -114,6 +114,8 @@ def summarize(rows, *, rtol: float = 0.05) -> dict:
         "cpu_max_s": float(cpu.max()),
         "cpu_total_s": float(cpu.sum()),
         "gap_reached": float(np.mean(gaps <= rtol * (1 + 1e-9))),
+        "boxes_median": float(np.median([r["boxes"] for r in rows])),
+        "boxes_max": int(max(r["boxes"] for r in rows)),
         "proven": int(sum(r["status"] == "proven" for r in rows)),
         "failed": int(sum(r["status"] == "failed" for r in rows)),
     }
@@ -161,23 +163,103 @@ def bench_deployment(name: str, *, max_cells: int | None = None, seed: int = 0, 
 
         ex = maze()
         dep = deploy(ex.free_space, ex.goal)
+        cells = dep.cells
     else:
-        from potnav.geometry import FreeSpace
-
-        dep = deploy(FreeSpace.from_mesh(ARENA), _arena_goal())
-    idx = list(range(len(dep.cells)))
+        cells = _arena_cells()
+    idx = list(range(len(cells)))
     if max_cells is not None and max_cells < len(idx):
-        goal = [i for i in idx if dep.cells[i].is_goal]
-        rest = [i for i in idx if not dep.cells[i].is_goal]
+        goal = [i for i in idx if cells[i].is_goal]
+        rest = [i for i in idx if not cells[i].is_goal]
         pick = np.random.default_rng(seed).choice(len(rest), size=max_cells - len(goal), replace=False)
         idx = sorted(goal + [rest[j] for j in pick])
     t0 = time.perf_counter()
-    rows = bench_cells(dep.cells, indices=idx, delta_frac=delta_frac, theta_lo=theta_lo, theta_hi=theta_hi,
+    rows = bench_cells(cells, indices=idx, delta_frac=delta_frac, theta_lo=theta_lo, theta_hi=theta_hi,
                        speed_ratio=speed_ratio, kind=kind, rtol=rtol, max_boxes=max_boxes)
-    out = {"name": name, "of_cells": len(dep.cells), **summarize(rows, rtol=rtol)}
+    out = {"name": name, "of_cells": len(cells), **summarize(rows, rtol=rtol)}
     out["wall_s"] = time.perf_counter() - t0
     out["rows"] = rows
     return out
+
+
+def one_box_at_a_time(cell, row: dict, *, n: int = 24) -> tuple[float, float, bool]:
+    """CPU seconds per box of the vectorized bound and of a Python loop bounding one box per call.
+
+    Both bound the first ``n`` leaves of the row's recorded tree (:func:`verify.gain.boxes.decode_boxes`)
+    with the row's domain; the loop is the baseline the vectorized evaluation replaces.
+
+    Parameters
+    ----------
+    cell : potnav.cell.Cell
+    row : dict
+        A :func:`bench_cells` row (``tree``, ``domain``, ``field``).
+    n : int, keyword-only
+        Leaves timed.
+
+    Returns
+    -------
+    (float, float, bool)
+        Vectorized and one-at-a-time CPU seconds per box, and whether both gave the same floats.
+    """
+    from verify.gain.boxes import BoxSearch, decode_boxes
+
+    d = row["domain"]
+    leaves = decode_boxes(row["tree"])["leaves"][:n]
+    search = BoxSearch(cell, row["field"], d["speed_ratio"][0], d["speed_ratio"][1], d["delta"], 16, d.get("goal_delta"))
+    t0 = time.process_time()
+    ub, _ = search.bound(*leaves.T)
+    t1 = time.process_time()
+    one = np.concatenate([search.bound(*b[:, None])[0] for b in leaves])
+    t2 = time.process_time()
+    m = max(len(leaves), 1)
+    return (t1 - t0) / m, (t2 - t1) / m, bool(np.array_equal(ub, one))
+
+
+def gain_rows(*, quick: bool = False) -> list[dict]:
+    """Return the ``gain`` rows of ``potnav bench``: the sound K_min search per arena cell, CPU seconds.
+
+    A fixed subset of the arena's cells (24; 4 with ``quick``), the certify defaults
+    (:data:`verify.certify.cells.GAIN_DEFAULTS`), kind ``gradient``.  Baseline: the same
+    leaves bounded one box per call (:func:`one_box_at_a_time`, scaled to each cell's boxes).
+
+    Parameters
+    ----------
+    quick : bool, keyword-only
+        Four cells.
+
+    Returns
+    -------
+    list of dict
+        One row (``seconds`` the median CPU seconds per cell; ``cpu_max_s``, ``boxes_median``,
+        ``boxes_max``, ``proven``, ``cells``; ``ratio`` = baseline / ours).
+    """
+    from verify.certify.cells import GAIN_DEFAULTS
+    from verify.gain.symbolic import derivation
+
+    derivation()
+    opts = {k: GAIN_DEFAULTS[k] for k in ("delta_frac", "theta_lo", "theta_hi", "rtol", "max_boxes")}
+    out = bench_deployment("arena", max_cells=4 if quick else 24, kind="gradient",
+                           speed_ratio=tuple(GAIN_DEFAULTS["speed_ratio"]), **opts)
+    cells = _arena_cells()
+    r = out["rows"][len(out["rows"]) // 2]
+    vec, loop, same = one_box_at_a_time(cells[r["cell"]], r)
+    base = float(np.median([loop * row["boxes"] for row in out["rows"]]))
+    med = out["cpu_median_s"]
+    return [{"name": "gain bound (sound K_min search), arena cells", "seconds": med, "cpu_max_s": out["cpu_max_s"],
+             "boxes_median": out["boxes_median"], "boxes_max": out["boxes_max"], "cells": out["cells"],
+             "proven": out["proven"], "vectorized_s_per_box": vec, "one_box_s_per_box": loop, "same_floats": same,
+             "baseline_seconds_scaled": base,
+             "baseline": "the same boxes bounded one per call (a Python loop over boxes), median CPU s per cell",
+             "ratio": base / med if med > 0 else float("inf"),
+             "target": "median <= 0.3 s CPU per cell, every cell proven",
+             "met": bool(med <= 0.3 and out["proven"] == out["cells"] and same)}]
+
+
+def _arena_cells():
+    """Return the cells of the arena deployment of :func:`bench_deployment`."""
+    from potnav.deployment import deploy
+    from potnav.geometry import FreeSpace
+
+    return deploy(FreeSpace.from_mesh(ARENA), _arena_goal()).cells
 
 
 def main(argv=None) -> None:  # pragma: no cover - manual benchmark

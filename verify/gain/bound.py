@@ -256,7 +256,8 @@ class _Hooks:
         self.split_counts = np.zeros(3, dtype=np.int64)
 
     def problem(self) -> Problem:
-        return Problem(evaluate=self.evaluate, final=self.final, key=self.key, split=self.split, inherit=self.inherit)
+        return Problem(evaluate=self.evaluate, final=self.final, key=self.key, split=self.split, inherit=self.inherit,
+                       prune=self.search.meets_omega)
 
     def evaluate(self, boxes):
         keep = self.search.meets_omega(boxes)

@@ -62,6 +62,9 @@ class Problem:
         ``inherit(values (m, c), codes (m,)) -> values (f*m, c)``: estimated values of the
         children (child-major) before they are evaluated, for :func:`best_first`'s deep rounds
         (``None``: no deep rounds).
+    prune : callable or None
+        ``prune(boxes (m, d)) -> mask (m,)``: exactly the boxes ``evaluate`` keeps (code
+        :data:`LEAF`); in a deep round only those are split again (``None``: no deep rounds).
     """
 
     evaluate: Callable
@@ -69,6 +72,7 @@ class Problem:
     key: Callable
     split: Callable
     inherit: Callable | None = None
+    prune: Callable | None = None
 
 
 #: Node code of a leaf (kept and bounded, never split) in :attr:`Search.tree`; drop reasons
@@ -168,7 +172,7 @@ class _Nodes:
 
 def _levels(problem: Problem, m: int, round_boxes: int) -> int:
     """Levels of a round that splits ``m`` leaves: deeper (at most 3) while it would evaluate fewer than ``round_boxes``."""
-    if problem.inherit is None:
+    if problem.inherit is None or problem.prune is None:
         return 1
     levels = 1
     while levels < 3 and m * (2 ** (levels + 1) - 2) < round_boxes:
@@ -176,27 +180,44 @@ def _levels(problem: Problem, m: int, round_boxes: int) -> int:
     return levels
 
 
-def _expand(problem: Problem, nodes: _Nodes, splits: list, parents, pvals, pids, levels: int):
-    """Split ``parents`` ``levels`` times (every child of a deep round is split again, whatever it holds), evaluate once.
-
-    Returns the new leaves (the last level's kept boxes), their values and node ids, and the work.
-    """
-    layers, codes_of, cur, cvals = [], [], parents, pvals
-    for _ in range(levels):
+def _layers(problem: Problem, parents, pvals, levels: int):
+    """Return the children of ``parents`` over ``levels`` levels: each kept child (:attr:`Problem.prune`) split again."""
+    layers, codes_of, kept_of = [], [], []
+    cur, cvals = parents, pvals
+    for level in range(levels):
         kids, pcodes = problem.split(cur, cvals)
         layers.append(kids)
         codes_of.append(pcodes)
-        if len(layers) < levels:
-            cvals = problem.inherit(cvals, pcodes)
-        cur = kids
+        if level + 1 < levels:
+            keep = np.asarray(problem.prune(kids), dtype=bool)
+            kept_of.append(keep)
+            cvals = problem.inherit(cvals, pcodes)[keep]
+            cur = kids[keep]
+    return layers, codes_of, kept_of
+
+
+def _expand(problem: Problem, nodes: _Nodes, splits: list, parents, pvals, pids, levels: int):
+    """Split ``parents`` ``levels`` times (kept children split again before any bound), evaluate all at once.
+
+    Returns the new leaves (the kept boxes of the last level), their values and node ids, and the work.
+
+    Raises
+    ------
+    ValueError
+        ``evaluate`` dropped a box that ``prune`` kept (the tree would not match the work).
+    """
+    layers, codes_of, kept_of = _layers(problem, parents, pvals, levels)
     allb = np.concatenate(layers) if levels > 1 else layers[0]
     kcodes, kvals, n = problem.evaluate(allb)
     base, prev = nodes.n, pids
     all_ids = nodes.add(kcodes)
     at = 0
-    for kids, pcodes in zip(layers, codes_of):
+    for j, (kids, pcodes) in enumerate(zip(layers, codes_of)):
         splits.append((prev, pcodes, base + at, kids.shape[0] // prev.size))
-        prev = all_ids[at:at + kids.shape[0]]
+        if j < len(kept_of):
+            if np.any(kcodes[at:at + kids.shape[0]][kept_of[j]] != LEAF):
+                raise ValueError("evaluate dropped a box that prune kept")
+            prev = all_ids[at:at + kids.shape[0]][kept_of[j]]
         at += kids.shape[0]
     kept = kcodes == LEAF
     last = np.zeros(allb.shape[0], dtype=bool)
@@ -218,11 +239,11 @@ def best_first(problem: Problem, initial: np.ndarray, *, max_boxes: int, batch: 
     batch : int, keyword-only
         Leaves split per round.
     round_boxes : int, keyword-only
-        Deep rounds (with :attr:`Problem.inherit`): while a round would evaluate fewer than
-        this many boxes, the children are split again before the evaluation (at most three
-        levels), whatever they hold; every box split this way is still an evaluated node of
-        the tree (its own bound or drop code replaced by its split), so the leaves still
-        cover every kept box.  Each round's evaluation has a fixed cost (one run of the
+        Deep rounds (with :attr:`Problem.inherit` and :attr:`Problem.prune`): while a round
+        would evaluate fewer than this many boxes, the kept children are split again before
+        the evaluation (at most three levels); every box split this way is still an evaluated
+        (and counted) node of the tree, its bound replaced by its split, so the leaves still
+        cover every kept box and the work counts the tree's kept nodes.  Each round's evaluation has a fixed cost (one run of the
         vectorized pipeline), so fewer, larger rounds cost less.  0: one level per round.
 
     Returns

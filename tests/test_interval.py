@@ -11,7 +11,8 @@ from potnav.cell import Cell
 from potnav.errors import InputError
 from potnav.speed import ConstantSpeed, CornerSlowdown
 from tests.strategies import outlet_cells
-from verify.interval.arithmetic import GradInterval, Interval, round_down, round_up, sin_cos, sin_cos_any
+from verify.interval.arithmetic import Interval, round_down, round_up, sin_cos, sin_cos_any
+from verify.interval.gradient import GradInterval
 from verify.interval.field import field_enclosure, field_pipeline, speed_pipeline
 from helpers import PENTAGON
 

@@ -18,7 +18,8 @@ import numpy as np
 from potnav.cell import Cell
 from verify.gain.boxes import BoxSearch, halve
 from verify.gain.ratio import reduced_frame
-from verify.interval.arithmetic import GradInterval, Interval
+from verify.interval.arithmetic import Interval
+from verify.interval.gradient import GradInterval
 from verify.interval.bnb import LEAF, SPLIT, Problem, best_first, decode_tree
 from helpers import PENTAGON
 

@@ -16,7 +16,8 @@ import numpy as np
 
 from potnav.arrays import as_real
 from potnav.save import inlet_lines
-from verify.interval.arithmetic import GradInterval, Interval, mean_value
+from verify.interval.arithmetic import Interval
+from verify.interval.gradient import GradInterval, mean_value
 from verify.interval.field import field_pipeline_seeded
 
 __all__ = ["ANGLE_ROUND", "COS_ROUND", "OutletProof", "field_parameters", "prove_outlet"]

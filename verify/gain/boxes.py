@@ -13,7 +13,8 @@ from potnav.errors import InputError
 from verify.gain import ratio
 from verify.gain.domain import domain_sectors, omega_contains
 from verify.gain.ratio import pq_coefficients, quad_argmax, reduced_frame, slope_bound, value_bound
-from verify.interval.arithmetic import GradInterval, Interval, mean_value, round_up, sin_cos, sin_cos_any
+from verify.interval.arithmetic import Interval, round_up, sin_cos, sin_cos_any
+from verify.interval.gradient import GradInterval, mean_value
 from verify.interval.bnb import SPLIT, decode_tree, tree_from_dict
 from verify.interval.field import field_pipeline_seeded
 

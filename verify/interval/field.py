@@ -15,7 +15,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from potnav.errors import InputError
-from verify.interval.arithmetic import GradInterval, Interval, box_offsets, mean_value, mean_value_offsets, select_branches
+from verify.interval.arithmetic import Interval
+from verify.interval.gradient import GradInterval, box_offsets, mean_value, mean_value_offsets, select_branches
 
 __all__ = ["enclose", "field_enclosure", "field_pipeline", "field_pipeline_pair", "field_pipeline_seeded", "FieldEnclosure",
            "multiplier_pipeline", "scaled_unit", "speed_pipeline"]

@@ -170,3 +170,13 @@ def test_deep_rounds_record_exactly_the_boxes_evaluated():
         assert cover[order[0], 0] == 0.0 and cover[order[-1], 1] == 1.0
         assert np.array_equal(cover[order[1:], 0], cover[order[:-1], 1])  # a partition of [0, 1]
         assert np.array_equal(np.sort(leaves[:, 0]), np.sort(s.boxes[:, 0]))
+
+
+def test_gain_bench_baseline_bounds_the_recorded_leaves_one_per_call_with_the_same_floats():
+    from verify.bench.gain_bench import one_box_at_a_time
+    from verify.gain.bound import gain_bound
+
+    cell = Cell.build(PENTAGON, outlet=3)
+    g = gain_bound(cell, delta=0.3, theta_lo=0.4, theta_hi=1.2, speed_ratio=(0.8, 1.2), rtol=0.2, falsifier_starts=1)
+    vec, loop, same = one_box_at_a_time(cell, g.to_dict(), n=6)
+    assert same and vec > 0 and loop > 0

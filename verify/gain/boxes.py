@@ -208,7 +208,9 @@ class BoxSearch:
         owner = np.full(xl.shape, -1.0) if owner is None else np.asarray(owner, dtype=float)
         boxes = np.stack([xl, xh, yl, yh, tl, th, owner], axis=-1)
         M, dsum = self.frame_enclosure(boxes)
-        edges = self._slices(tl, th)
+        # one row of slices when every box has the same orientation range (the usual case): it broadcasts
+        one = tl.size > 0 and bool(np.all(tl == tl[0]) and np.all(th == th[0]))
+        edges = self._slices(tl[:1], th[:1]) if one else self._slices(tl, th)
         ta, tb = edges[:, :-1], edges[:, 1:]
         tm = np.clip(0.5 * (ta + tb), ta, tb)
         hw = np.maximum(round_up(tb - tm), round_up(tm - ta))  # >= max |theta - theta_m| on the slice

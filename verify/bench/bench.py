@@ -353,6 +353,9 @@ def _line(r: dict, quick: bool) -> str:
         per = ", ".join(f"{x['vertices']}: {x['seconds']:.2f} s (CDT {x['cdt_seconds']:.2f} s)" for x in r["sizes"])
         extra = (f"; CPU s per size {per}; fitted growth exponent {r['exponent']:.2f} "
                  f"(bare CDT {r['cdt_exponent']:.2f})")
+    if "boxes_median" in r:
+        extra = (f"; max {r['cpu_max_s']:.2f} s per cell; boxes median {r['boxes_median']:.0f}, max {r['boxes_max']}; "
+                 f"{r['proven']}/{r['cells']} cells proven; one-box bounds the same floats: {r['same_floats']}")
     if "exponents" in r:
         extra = "; exponents " + ", ".join(f"{k} {v:.2f}" for k, v in r["exponents"].items())
     if "baseline_seconds_scaled" in r:

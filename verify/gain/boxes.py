@@ -13,7 +13,8 @@ from potnav.errors import InputError
 from verify.gain import ratio
 from verify.gain.domain import domain_sectors, omega_contains
 from verify.gain.ratio import pq_coefficients, quad_argmax, reduced_frame, slope_bound, value_bound
-from verify.interval.arithmetic import GradInterval, Interval, mean_value, round_up, sin_cos, sin_cos_any
+from verify.interval.arithmetic import Interval, round_up, sin_cos, sin_cos_any
+from verify.interval.gradient import GradInterval, mean_value
 from verify.interval.bnb import SPLIT, decode_tree, tree_from_dict
 from verify.interval.field import field_pipeline_seeded
 
@@ -207,7 +208,9 @@ class BoxSearch:
         owner = np.full(xl.shape, -1.0) if owner is None else np.asarray(owner, dtype=float)
         boxes = np.stack([xl, xh, yl, yh, tl, th, owner], axis=-1)
         M, dsum = self.frame_enclosure(boxes)
-        edges = self._slices(tl, th)
+        # one row of slices when every box has the same orientation range (the usual case): it broadcasts
+        one = tl.size > 0 and bool(np.all(tl == tl[0]) and np.all(th == th[0]))
+        edges = self._slices(tl[:1], th[:1]) if one else self._slices(tl, th)
         ta, tb = edges[:, :-1], edges[:, 1:]
         tm = np.clip(0.5 * (ta + tb), ta, tb)
         hw = np.maximum(round_up(tb - tm), round_up(tm - ta))  # >= max |theta - theta_m| on the slice

@@ -61,8 +61,7 @@ import numpy as np
 
 from potnav.errors import InputError
 
-__all__ = ["GradInterval", "Interval", "mean_value", "round_down", "round_up", "select_branches", "sin_cos",
-           "sin_cos_any"]
+__all__ = ["Interval", "fresh_interval", "round_down", "round_up", "sin_cos", "sin_cos_any"]
 
 _INF = np.inf
 
@@ -107,13 +106,62 @@ def _fix(lo, hi):
     return lo, hi
 
 
+_new = object.__new__
+_MAX = np.maximum.reduce
+_setattr = object.__setattr__
+# operands an Interval combines with; anything else (a GradInterval) gets NotImplemented, so its reflected rule runs
+_OPERANDS = (int, float, np.ndarray, np.generic, list, tuple)
+
+
+def fresh_interval(lo, hi) -> Interval:
+    """Return an :class:`Interval` of fresh bound arrays (made read-only), without the public constructor's checks.
+
+    Parameters
+    ----------
+    lo, hi : numpy.ndarray
+        Bounds just computed, owned by no one else, ``lo <= hi``.
+    """
+    if type(lo) is not np.ndarray or type(hi) is not np.ndarray:
+        return Interval(lo, hi)
+    lo.setflags(write=False)
+    hi.setflags(write=False)
+    obj = _new(Interval)
+    _setattr(obj, "lo", lo)
+    _setattr(obj, "hi", hi)
+    return obj
+
+
+def _outward(lo, hi) -> Interval:
+    """Interval ``[round_down(lo), round_up(hi)]`` of freshly computed bounds (rounded in place), ``nan`` widened.
+
+    The same floats as ``Interval(*_fix(round_down(lo), round_up(hi)))``; ``nan`` is looked
+    for through the largest rounding step of each bound (``nan`` exactly where a bound is:
+    a maximum propagates ``nan``, and a comparison pays no subnormal penalty).
+    """
+    if type(lo) is not np.ndarray or type(hi) is not np.ndarray or lo.ndim == 0:
+        return Interval(*_fix(round_down(lo), round_up(hi)))
+    t = np.abs(lo)
+    t *= _EPS
+    t += _TINY
+    lo -= t
+    bad = _MAX(t, axis=None)
+    t = np.abs(hi, out=t)
+    t *= _EPS
+    t += _TINY
+    hi += t
+    if bad != bad or np.isnan(_MAX(t, axis=None)):
+        lo, hi = _fix(lo, hi)
+    return fresh_interval(lo, hi)
+
+
 @dataclass(frozen=True)
 class Interval:
     r"""Intervals ``[lo, hi]`` elementwise over arrays of one shape (read-only).
 
     Supports ``+ - *`` with intervals and floats, ``/`` (an interval divisor containing 0
     gives the whole line), unary minus, :meth:`square`, :meth:`sqrt`, :meth:`recip`,
-    :meth:`hull`, :meth:`intersect`, :meth:`cube`.
+    :meth:`intersect`, :meth:`cube`.  Any shape (broadcast elementwise): a
+    :class:`GradInterval` keeps its value and gradient as one interval of shape ``(3, ...)``.
 
     Attributes
     ----------
@@ -214,53 +262,68 @@ class Interval:
         index : int, slice or array_like
             NumPy index of the boxes to keep.
         """
-        return Interval(self.lo[index], self.hi[index])
+        return fresh_interval(self.lo[index], self.hi[index])
 
     # ---------------------------------------------------------- arithmetic
     def __neg__(self) -> Interval:
         """Return the negation."""
-        return Interval(-self.hi, -self.lo)
+        return fresh_interval(-self.hi, -self.lo)
 
     def __add__(self, other) -> Interval:
         """Return the sum with ``other``."""
-        if isinstance(other, GradInterval):
+        if isinstance(other, Interval):
+            return _outward(self.lo + other.lo, self.hi + other.hi)
+        if not isinstance(other, (Interval, *_OPERANDS)):
             return NotImplemented
-        o = self._coerce(other)
-        return Interval(*_fix(round_down(self.lo + o.lo), round_up(self.hi + o.hi)))
+        x = np.asarray(other, dtype=float)
+        return _outward(self.lo + x, self.hi + x)
 
     __radd__ = __add__
 
     def __sub__(self, other) -> Interval:
         """Return the difference ``self - other``."""
-        if isinstance(other, GradInterval):
+        if isinstance(other, Interval):
+            return _outward(self.lo - other.hi, self.hi - other.lo)
+        if not isinstance(other, (Interval, *_OPERANDS)):
             return NotImplemented
-        o = self._coerce(other)
-        return Interval(*_fix(round_down(self.lo - o.hi), round_up(self.hi - o.lo)))
+        x = np.asarray(other, dtype=float)
+        return _outward(self.lo - x, self.hi - x)
 
     def __rsub__(self, other) -> Interval:
         """Return the difference ``other - self``."""
-        if isinstance(other, GradInterval):
+        if not isinstance(other, (Interval, *_OPERANDS)):
             return NotImplemented
-        return self._coerce(other) - self
+        x = np.asarray(other, dtype=float)
+        return _outward(x - self.hi, x - self.lo)
 
     def __mul__(self, other) -> Interval:
         """Return the product with ``other``."""
-        if isinstance(other, GradInterval):
+        if not isinstance(other, (Interval, *_OPERANDS)):
             return NotImplemented
-        if not isinstance(other, Interval) and np.ndim(other) == 0:
-            c = float(other)
-            if c >= 0:
-                return Interval(*_fix(round_down(self.lo * c), round_up(self.hi * c)))
-            return Interval(*_fix(round_down(self.hi * c), round_up(self.lo * c)))
-        o = self._coerce(other)
+        if not isinstance(other, Interval):
+            if np.ndim(other) == 0:
+                c = float(other)
+                if c >= 0:
+                    return _outward(self.lo * c, self.hi * c)
+                return _outward(self.hi * c, self.lo * c)
+            other = self._coerce(other)
         with np.errstate(invalid="ignore", over="ignore"):
-            p1 = self.lo * o.lo
-            p2 = self.lo * o.hi
-            p3 = self.hi * o.lo
-            p4 = self.hi * o.hi
-        lo = np.minimum(np.minimum(p1, p2), np.minimum(p3, p4))
-        hi = np.maximum(np.maximum(p1, p2), np.maximum(p3, p4))
-        return Interval(*_fix(round_down(lo), round_up(hi)))
+            p1 = self.lo * other.lo
+            p2 = self.lo * other.hi
+            p3 = self.hi * other.lo
+            p4 = self.hi * other.hi
+        if type(p1) is not np.ndarray or p1.ndim == 0:
+            lo = np.minimum(np.minimum(p1, p2), np.minimum(p3, p4))
+            hi = np.maximum(np.maximum(p1, p2), np.maximum(p3, p4))
+            return _outward(lo, hi)
+        # min and max are exact: any association gives the same floats (and nan if any is nan)
+        lo = np.minimum(p1, p2)
+        hi = np.maximum(p1, p2, out=p1)
+        np.minimum(lo, p3, out=lo)
+        np.maximum(hi, p3, out=hi)
+        np.minimum(lo, p4, out=lo)
+        np.maximum(hi, p4, out=hi)
+        return _outward(lo, hi)
 
     __rmul__ = __mul__
 
@@ -270,24 +333,24 @@ class Interval:
         with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
             lo = np.where(ok, round_down(1.0 / self.hi), -_INF)
             hi = np.where(ok, round_up(1.0 / self.lo), _INF)
-        return Interval(*_fix(lo, hi))
+        return fresh_interval(*_fix(lo, hi))
 
     def __truediv__(self, other) -> Interval:
         """Return the quotient ``self / other``."""
-        if isinstance(other, GradInterval):
+        if not isinstance(other, (Interval, *_OPERANDS)):
             return NotImplemented
         if not isinstance(other, Interval) and np.ndim(other) == 0:
             c = float(other)
             if c == 0:
                 raise InputError("division of an interval by zero")
             if c > 0:
-                return Interval(*_fix(round_down(self.lo / c), round_up(self.hi / c)))
-            return Interval(*_fix(round_down(self.hi / c), round_up(self.lo / c)))
+                return _outward(self.lo / c, self.hi / c)
+            return _outward(self.hi / c, self.lo / c)
         return self * self._coerce(other).recip()
 
     def __rtruediv__(self, other) -> Interval:
         """Return the quotient ``other / self``."""
-        if isinstance(other, GradInterval):
+        if not isinstance(other, (Interval, *_OPERANDS)):
             return NotImplemented
         return self._coerce(other) * self.recip()
 
@@ -297,7 +360,7 @@ class Interval:
         b = self.hi * self.hi
         lo = np.where(self.lo >= 0, a, np.where(self.hi <= 0, b, 0.0))
         hi = np.maximum(a, b)
-        return Interval(*_fix(np.where(lo > 0, round_down(lo), lo), round_up(hi)))
+        return fresh_interval(*_fix(np.where(lo > 0, round_down(lo), lo), round_up(hi)))
 
     def cube(self) -> Interval:
         """``x**3`` (monotone)."""
@@ -307,7 +370,7 @@ class Interval:
         """``sqrt(max(x, 0))``: callers use it only where the exact values are >= 0."""
         lo = np.maximum(self.lo, 0.0)
         hi = np.maximum(self.hi, 0.0)
-        return Interval(np.maximum(round_down(np.sqrt(lo)), 0.0), round_up(np.sqrt(hi)))
+        return fresh_interval(np.maximum(round_down(np.sqrt(lo)), 0.0), round_up(np.sqrt(hi)))
 
     def intersect(self, other) -> Interval:
         """Intersection; callers guarantee it is non-empty where it is used.
@@ -320,189 +383,7 @@ class Interval:
         o = self._coerce(other)
         lo = np.maximum(self.lo, o.lo)
         hi = np.minimum(self.hi, o.hi)
-        return Interval(lo, np.maximum(hi, lo))
-
-
-def _const_like(v: Interval, c) -> Interval:
-    c = np.broadcast_to(np.asarray(c, dtype=float), np.broadcast_shapes(np.shape(v.lo), np.shape(c)))
-    return Interval(c, c)
-
-
-@dataclass(frozen=True)
-class GradInterval:
-    r"""An :class:`Interval` value with interval enclosures of its gradient in ``(x, y)``.
-
-    Forward-mode differentiation over boxes: ``v`` encloses :math:`f` and ``d[a]``
-    encloses :math:`\partial f/\partial q_a` over the whole box.  With the value
-    :math:`f(m)` at the box midpoint, the mean-value form
-    :math:`f(\text{box}) \subset f(m) + \sum_a d_a\,([q_a] - m_a)` is much tighter than
-    ``v`` on small boxes (see :func:`mean_value`).  Works for piecewise-C1 continuous
-    functions whose pieces are all enclosed (the hull of their derivatives is used).
-
-    Attributes
-    ----------
-    v : Interval
-    d : tuple of 2 Interval
-
-    Examples
-    --------
-    >>> x = GradInterval.variable(Interval.of([1.0], [2.0]), 0)
-    >>> f = x * x - x
-    >>> lo, hi = float(f.d[0].lo[0]), float(f.d[0].hi[0])  # encloses 2x - 1 over [1, 2]
-    >>> bool(lo <= 1.0 and hi >= 3.0), round(lo, 9), round(hi, 9)
-    (True, 1.0, 3.0)
-    """
-
-    v: Interval
-    d: tuple
-
-    @classmethod
-    def variable(cls, box: Interval, axis: int) -> GradInterval:
-        """Coordinate ``axis`` (0 or 1) over ``box``: derivative 1 along it, 0 along the other.
-
-        Parameters
-        ----------
-        box : Interval, shape (k,)
-            The coordinate's range on each box.
-        axis : int
-            0 for ``x``, 1 for ``y``.
-        """
-        one = _const_like(box, 1.0)
-        zero = _const_like(box, 0.0)
-        return cls(box, (one, zero) if axis == 0 else (zero, one))
-
-    def _c(self, other) -> GradInterval:
-        if isinstance(other, GradInterval):
-            return other
-        v = other if isinstance(other, Interval) else Interval.point(other)
-        z = _const_like(v, 0.0)
-        return GradInterval(v, (z, z))
-
-    def __neg__(self):
-        """Return the negation."""
-        return GradInterval(-self.v, (-self.d[0], -self.d[1]))
-
-    def __add__(self, other):
-        """Return the sum with ``other``."""
-        o = self._c(other)
-        return GradInterval(self.v + o.v, (self.d[0] + o.d[0], self.d[1] + o.d[1]))
-
-    __radd__ = __add__
-
-    def __sub__(self, other):
-        """Return the difference ``self - other``."""
-        o = self._c(other)
-        return GradInterval(self.v - o.v, (self.d[0] - o.d[0], self.d[1] - o.d[1]))
-
-    def __rsub__(self, other):
-        """Return the difference ``other - self``."""
-        return self._c(other) - self
-
-    def __mul__(self, other):
-        """Return the product with ``other``."""
-        if not isinstance(other, (GradInterval, Interval)) and np.ndim(other) == 0:
-            return GradInterval(self.v * other, (self.d[0] * other, self.d[1] * other))
-        o = self._c(other)
-        return GradInterval(
-            self.v * o.v, (self.d[0] * o.v + self.v * o.d[0], self.d[1] * o.v + self.v * o.d[1])
-        )
-
-    __rmul__ = __mul__
-
-    def recip(self):
-        """``1/f``, derivative :math:`-f'/f^2`."""
-        r = self.v.recip()
-        r2 = -(r.square())
-        return GradInterval(r, (self.d[0] * r2, self.d[1] * r2))
-
-    def __truediv__(self, other):
-        """Return the quotient ``self / other``."""
-        if not isinstance(other, (GradInterval, Interval)) and np.ndim(other) == 0:
-            return GradInterval(self.v / other, (self.d[0] / other, self.d[1] / other))
-        return self * self._c(other).recip()
-
-    def __rtruediv__(self, other):
-        """Return the quotient ``other / self``."""
-        return self._c(other) * self.recip()
-
-    def square(self):
-        """``f**2``, derivative :math:`2ff'`."""
-        two_v = self.v * 2.0
-        return GradInterval(self.v.square(), (self.d[0] * two_v, self.d[1] * two_v))
-
-    def cube(self):
-        """``f**3``."""
-        return self.square() * self
-
-    def sqrt(self):
-        r"""``sqrt(f)`` for ``f > 0`` on the box, derivative :math:`f'/(2\sqrt f)`."""
-        t = self.v.sqrt()
-        h = (t * 2.0).recip()
-        return GradInterval(t, (self.d[0] * h, self.d[1] * h))
-
-    def intersect(self, other):
-        """Restrict the value (the derivative enclosure stays valid on any sub-domain).
-
-        Parameters
-        ----------
-        other : Interval
-            Enclosure of the value to intersect with (same shape).
-        """
-        return GradInterval(self.v.intersect(other), self.d)
-
-
-def select_branches(inner, outer, vi, vo):
-    """Hull of two branch enclosures where both branches occur, else the one that does.
-
-    Parameters
-    ----------
-    inner, outer : numpy.ndarray of bool, shape (k,)
-        Where each branch occurs on the box.
-    vi, vo : Interval or GradInterval, shape (k,)
-        The inner and outer branch's enclosures.
-    """
-
-    def pick(a: Interval, b: Interval) -> Interval:
-        lo = np.where(inner & outer, np.minimum(a.lo, b.lo), np.where(inner, a.lo, b.lo))
-        hi = np.where(inner & outer, np.maximum(a.hi, b.hi), np.where(inner, a.hi, b.hi))
-        return Interval(lo, hi)
-
-    if isinstance(vi, GradInterval):
-        return GradInterval(pick(vi.v, vo.v), (pick(vi.d[0], vo.d[0]), pick(vi.d[1], vo.d[1])))
-    return pick(vi, vo)
-
-
-def mean_value(f_mid: Interval, f_box: GradInterval, x: Interval, y: Interval, xm, ym) -> Interval:
-    r"""Mean-value enclosure :math:`f(m) + f_x([x]-x_m) + f_y([y]-y_m)`, intersected with ``f_box.v``.
-
-    Parameters
-    ----------
-    f_mid : Interval, shape (k,)
-        Enclosure of ``f`` at the midpoints ``(xm, ym)`` (also over any other parameter box).
-    f_box : GradInterval, shape (k,)
-        Enclosure of ``f`` and its gradient over the boxes.
-    x, y : Interval, shape (k,)
-        The boxes.
-    xm, ym : numpy.ndarray, shape (k,)
-        Points inside the boxes where ``f_mid`` was evaluated.
-
-    Returns
-    -------
-    Interval, shape (k,)
-
-    Examples
-    --------
-    >>> x = Interval.of([1.0], [1.1]); y = Interval.of([0.0], [0.0])
-    >>> fb = GradInterval.variable(x, 0).square()
-    >>> fm = Interval.point([1.05]).square()
-    >>> e = mean_value(fm, fb, x, y, np.array([1.05]), np.array([0.0]))
-    >>> bool(e.lo[0] <= 1.0 and e.hi[0] >= 1.21 and e.width[0] < fb.v.width[0] + 1e-12)
-    True
-    """
-    mv = f_mid + f_box.d[0] * (x - xm) + f_box.d[1] * (y - ym)
-    lo = np.maximum(mv.lo, f_box.v.lo)
-    hi = np.minimum(mv.hi, f_box.v.hi)
-    return Interval(lo, np.maximum(hi, lo))
+        return fresh_interval(lo, np.maximum(hi, lo, out=hi))
 
 
 def sin_cos(theta: Interval) -> tuple[Interval, Interval]:

@@ -291,8 +291,20 @@ class EDecayCertificate:
         r"""Claim (b): :math:`|e_0| < m_{lo}(\gamma(q_0))`, so :math:`\dot q^TX > 0` up to the exit, any ``K >= 0``.
 
         "Up to the exit": until the trajectory leaves the cell (through the outlet) or
-        enters an exit ball.  Arguments ``q, qdot`` are arrays ``(..., 2)``; the result is
-        a boolean array ``(...,)``.
+        enters an exit ball.  No gain is needed: the claim holds for every ``K >= 0``.
+
+        Parameters
+        ----------
+        q : array_like, shape (..., 2)
+            Initial positions :math:`q_0`; states outside ``D_e`` are never certified.
+        qdot : array_like, shape (..., 2)
+            Initial velocities :math:`\dot q_0`, broadcast against ``q``.
+
+        Returns
+        -------
+        numpy.ndarray of bool, shape (...,)
+            True where the gradient closed loop is proven aligned (sound: :math:`|e_0|`
+            rounded up, :math:`\gamma(q_0)` widened by ``gamma_rtol * V_b``).
         """
         return self._claims(q, qdot, None)[2]
 
@@ -304,7 +316,20 @@ class EDecayCertificate:
         and :math:`\dot\gamma = -|X|\,\hat X^T\dot q < 0` wherever :math:`X \ne 0`; the
         trajectory stays in :math:`\{\gamma \le \gamma(q_0)\}`, where ``m_lo > 0`` proves
         :math:`X \ne 0` on ``D_e``.  So :math:`\dot q^T\hat X > 0` until it leaves through the
-        outlet or enters an exit ball.  ``q, qdot``: arrays ``(..., 2)``; result ``(...,)``.
+        outlet or enters an exit ball.
+
+        Parameters
+        ----------
+        q : array_like, shape (..., 2)
+            Initial positions, in ``D_e`` to be certified.
+        qdot : array_like, shape (..., 2)
+            Initial velocities of the ``unit`` closed loop, broadcast with ``q``.
+
+        Returns
+        -------
+        numpy.ndarray of bool, shape (...,)
+            True where :math:`|\dot q_0 - \hat X(q_0)|` (rounded up) is below 1 with a
+            small margin and ``m_lo`` is positive at the widened :math:`\gamma(q_0)`.
         """
         ok, _, g = self._state(q, qdot)
         q, qdot = np.broadcast_arrays(as_points(q, name="q"), as_points(qdot, name="qdot"))
@@ -317,7 +342,20 @@ class EDecayCertificate:
 
         ``0`` for the states of :meth:`certified_aligned`; otherwise
         :math:`\max(0, \ln(|e_0|/m_{lo}(c^*))/K)` where :math:`c^* < V_b`, and ``inf``
-        where neither applies.  ``q, qdot``: arrays ``(..., 2)``; result ``(...,)``.
+        where neither applies.
+
+        Parameters
+        ----------
+        q, qdot : array_like, shape (..., 2)
+            Initial position and velocity of the gradient closed loop (broadcast together).
+        K : float, keyword-only
+            Positive velocity-regulation gain (1/time).
+
+        Returns
+        -------
+        numpy.ndarray, shape (...,)
+            Upper bound of :math:`t^*`, in the time units of ``1/K``, rounded up; ``inf``
+            where no bound is proven.
         """
         e, _, aligned, cs = self._claims(q, qdot, K)
         m = self.m_lo_at(cs)
@@ -332,7 +370,21 @@ class EDecayCertificate:
         :math:`T = t_2 + c/m^2 + \min(|e_0|, 2m)/(mK)` with
         :math:`t_2 = \max(0, \ln(|e_0|/(2m))/K)`, ``c`` = :math:`\gamma(q_0)` under (b),
         else :math:`c^*` (which must be below ``V_b``), and :math:`m = m_{lo}(c) > 0`.
-        ``q, qdot``: arrays ``(..., 2)``; result ``(...,)``.
+
+        Parameters
+        ----------
+        q : array_like, shape (..., 2)
+            Initial positions (outside ``D_e``: no bound).
+        qdot : array_like, shape (..., 2)
+            Initial velocities, broadcast with ``q``.
+        K : float, keyword-only
+            The gain of :math:`\ddot q = K(X - \dot q) + DX\,\dot q`, positive.
+
+        Returns
+        -------
+        numpy.ndarray, shape (...,)
+            Sound upper bound of the exit time :math:`T_{exit}` (every term rounded up),
+            ``inf`` where neither (a) nor (b) holds or :math:`m_{lo}(c) = 0`.
         """
         e, g, b, cs = self._claims(q, qdot, K)
         c = np.where(b, g, cs)

@@ -20,13 +20,41 @@ UP_FACTOR = 1.0 + 2.0**-50  # a few ulps: round a positive float result up
 
 # ------------------------------------------------------------------ geometry
 def segment_feet(p, a, e) -> np.ndarray:
-    """Nearest points to ``p`` ``(..., 2)`` on the segments ``a + t e``, ``t`` in ``[0, 1]`` (``(m, 2)`` each): ``(..., m, 2)``."""
+    """Nearest points to ``p`` ``(..., 2)`` on the segments ``a + t e``, ``t`` in ``[0, 1]`` (``(m, 2)`` each): ``(..., m, 2)``.
+
+    Parameters
+    ----------
+    p : numpy.ndarray (..., 2)
+        Query points (float array, not validated).
+    a : numpy.ndarray (m, 2)
+        Start point of each segment.
+    e : numpy.ndarray (m, 2)
+        Direction of each segment (end minus start); nonzero, or the foot is NaN.
+
+    Returns
+    -------
+    numpy.ndarray (..., m, 2)
+        For each point and each segment, the point of the segment nearest to it.
+    """
     t = np.einsum("...mi,mi->...m", p[..., None, :] - a, e) / np.einsum("mi,mi->m", e, e)
     return a + np.clip(t, 0.0, 1.0)[..., None] * e
 
 
 def inlet_distance(cell, q) -> np.ndarray:
-    """Distance from ``q`` ``(..., 2)`` to the union of the inlet faces (every face but the outlet), ``(...,)``."""
+    """Distance from ``q`` ``(..., 2)`` to the union of the inlet faces (every face but the outlet), ``(...,)``.
+
+    Parameters
+    ----------
+    cell : potnav.cell.Cell
+        An outlet cell (``cell.outlet`` names the face that is left out).
+    q : numpy.ndarray (..., 2)
+        Points, as floats (not validated here).
+
+    Returns
+    -------
+    numpy.ndarray (...,)
+        Euclidean distance to the nearest inlet face, float (not rounded up).
+    """
     v = np.asarray(cell.vertices, dtype=float)
     keep = np.arange(len(v)) != cell.outlet
     foot = segment_feet(q, v[keep], (np.roll(v, -1, axis=0) - v)[keep])
@@ -93,13 +121,40 @@ def unit_exit_certified(cell, q, qdot, *, K: float, rel_margin: float = 1e-9) ->
 
 
 def exit_vertices(cell) -> np.ndarray:
-    """Return the two endpoints of the outlet face, ``(2, 2)``."""
+    """Return the two endpoints of the outlet face, ``(2, 2)``.
+
+    Parameters
+    ----------
+    cell : potnav.cell.Cell
+        An outlet cell: face ``cell.outlet`` runs from vertex ``outlet`` to vertex ``outlet + 1``.
+
+    Returns
+    -------
+    numpy.ndarray (2, 2)
+        The vertices ``outlet`` and ``outlet + 1`` (cyclically), in that order.
+    """
     n = len(cell.vertices)
     return cell.vertices[[cell.outlet, (cell.outlet + 1) % n]]
 
 
 def in_domain(cell, q, delta_e: float) -> np.ndarray:
-    """``q`` in the closed cell and at least ``delta_e`` from both exit vertices, ``(...,)``."""
+    """``q`` in the closed cell and at least ``delta_e`` from both exit vertices, ``(...,)``.
+
+    Parameters
+    ----------
+    cell : potnav.cell.Cell
+        The outlet cell whose domain :math:`D_e` is tested.
+    q : numpy.ndarray (..., 2)
+        Points to test, floats.
+    delta_e : float
+        Radius (length units of the cell) of the balls around the two exit vertices that
+        :math:`D_e` leaves out; distance exactly ``delta_e`` counts as in.
+
+    Returns
+    -------
+    numpy.ndarray (...,) bool
+        True where ``q`` lies in :math:`D_e` (float test, not rounded outward).
+    """
     ex = exit_vertices(cell)
     d2 = np.sum((q[..., None, :] - ex) ** 2, axis=-1)
     return cell.contains(q) & np.all(d2 >= delta_e * delta_e, axis=-1)
@@ -111,6 +166,21 @@ def boxes_meet_domain(cell, boxes: np.ndarray, delta_e: float) -> np.ndarray:
     A box whose enclosure of some :math:`d_i` has ``hi <= 0`` has no interior point; every
     point of the closed cell lies in a box of the cover that has interior points, so the
     kept boxes still cover :math:`D_e` (the tests round outward).
+
+    Parameters
+    ----------
+    cell : potnav.cell.Cell
+        The outlet cell (its face normals, offsets and exit vertices are used).
+    boxes : numpy.ndarray (k, 4)
+        Axis-aligned boxes as rows ``(x_lo, x_hi, y_lo, y_hi)``.
+    delta_e : float
+        Radius of the excluded balls around the exit vertices, as in :func:`in_domain`.
+
+    Returns
+    -------
+    numpy.ndarray (k,) bool
+        False for a box proven to miss the cell interior or to lie inside an exit ball;
+        True otherwise (kept: it may meet :math:`D_e`).
     """
     x, y = Interval(boxes[:, 0], boxes[:, 1]), Interval(boxes[:, 2], boxes[:, 3])
     keep = np.ones(boxes.shape[0], dtype=bool)
@@ -123,7 +193,20 @@ def boxes_meet_domain(cell, boxes: np.ndarray, delta_e: float) -> np.ndarray:
 
 
 def closest_in_cell(cell, p: np.ndarray) -> np.ndarray:
-    """Return the point of the closed cell nearest to each ``p`` ``(k, 2)`` (``p`` itself inside), ``(k, 2)``."""
+    """Return the point of the closed cell nearest to each ``p`` ``(k, 2)`` (``p`` itself inside), ``(k, 2)``.
+
+    Parameters
+    ----------
+    cell : potnav.cell.Cell
+        A convex cell (goal or outlet).
+    p : numpy.ndarray (k, 2)
+        Points, floats; a flat batch (the leading axis is indexed).
+
+    Returns
+    -------
+    numpy.ndarray (k, 2)
+        ``p`` where it lies in the closed cell, else its nearest point on the boundary.
+    """
     v = cell.vertices
     foot = segment_feet(p, v, np.roll(v, -1, axis=0) - v)  # (k, n, 2)
     d2 = np.sum((foot - p[:, None, :]) ** 2, axis=-1)
@@ -141,6 +224,27 @@ def box_bounds(cell, boxes: np.ndarray, *, gamma_tol: float):
     around an interior centre), so the segment from ``a`` to any point of the box in the
     cell lies in the grown box and in the cell.  Returns ``(gamma_lo, X_lo, a, gamma_a,
     X_a)``; the last two are float values of :math:`\gamma` and :math:`|X|` at ``a``.
+
+    Parameters
+    ----------
+    cell : potnav.cell.Cell
+        The outlet cell whose potential :math:`\gamma` and gradient :math:`X` are bounded.
+    boxes : numpy.ndarray (k, 4)
+        Boxes as rows ``(x_lo, x_hi, y_lo, y_hi)``.
+    gamma_tol : float, keyword-only
+        Nonnegative allowance added on both sides of the float value of :math:`\gamma` at the
+        anchor, to cover its rounding error (same units as :math:`\gamma`).
+
+    Returns
+    -------
+    gamma_lo : numpy.ndarray (k,)
+        Lower bound of :math:`\gamma` over the box part in the cell, clipped at 0 (0 when unknown).
+    X_lo : numpy.ndarray (k,)
+        Lower bound of :math:`|X|` over the grown box (0 when it cannot be bounded away from 0).
+    a : numpy.ndarray (k, 2)
+        The anchor points.
+    gamma_a, X_a : numpy.ndarray (k,)
+        Float (not sound) values of :math:`\gamma` and :math:`|X|` at ``a``.
     """
     a = closest_in_cell(cell, np.stack([0.5 * (boxes[:, 0] + boxes[:, 1]), 0.5 * (boxes[:, 2] + boxes[:, 3])], -1))
     x = Interval(np.minimum(boxes[:, 0], a[:, 0]), np.maximum(boxes[:, 1], a[:, 0]))

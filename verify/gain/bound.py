@@ -204,6 +204,18 @@ class GainBound:
     def from_dict(cls, doc: dict) -> "GainBound":
         """Return the bound of :meth:`to_dict`'s plain data (non-finite numbers written as strings).
 
+        Parameters
+        ----------
+        doc : dict
+            A mapping as written by :meth:`to_dict` (e.g. parsed JSON): keys ``K_min``,
+            ``K_found``, ``field``, ``domain``, ``method``, ``status``, ``boxes``, ``seconds``,
+            ``worst_state`` (``{"q", "q_dot"}``) and ``rtol``; ``message``, ``cell``,
+            ``extra``, ``max_boxes`` and ``tree`` are optional.
+
+        Returns
+        -------
+        GainBound
+
         Examples
         --------
         >>> g = GainBound(2.0, 1.9, "gradient", {"delta": 0.1}, "bb", "proven", 3, 0.5,

@@ -57,10 +57,37 @@ def omega_contains(cell, q, *, delta: float, goal_delta: float | None = None) ->
 
 
 def check_domain(cell, delta, theta_lo, theta_hi, speed_ratio, kind, goal_delta=None):
-    """Validate the domain parameters.
+    r"""Validate the domain parameters.
 
     The validated ``(delta, theta_lo, theta_hi, s_lo, s_hi, goal_delta)``; ``goal_delta`` is ``None``
     for outlet cells and defaults to ``delta`` in the goal cell.
+
+    Parameters
+    ----------
+    cell : potnav.cell.Cell
+        The cell the domain belongs to (only ``is_goal`` is read).
+    delta : float
+        Radius of the balls excluded around the vertices, positive (length).
+    theta_lo, theta_hi : float
+        Range of the orientation error :math:`\vartheta` in radians; need
+        ``0 < theta_lo <= theta_hi <= pi/2``.
+    speed_ratio : pair of float
+        ``(s_lo, s_hi)``, the range of :math:`|\dot q|/|X|`, with ``0 < s_lo <= s_hi < inf``.
+    kind : str
+        The field, ``'gradient'``, ``'unit'`` or ``'speed'``.
+    goal_delta : float or None, optional
+        Radius of the ball excluded around the goal; goal cell only (``None``: ``delta``).
+
+    Returns
+    -------
+    tuple
+        ``(delta, theta_lo, theta_hi, s_lo, s_hi, goal_delta)`` as floats (``goal_delta``
+        ``None`` in an outlet cell).
+
+    Raises
+    ------
+    potnav.errors.InputError
+        On any invalid value.
     """
     if kind not in ("gradient", "unit", "speed"):
         raise InputError(f"kind must be 'gradient', 'unit' or 'speed', got {kind!r}")
@@ -83,14 +110,41 @@ def check_domain(cell, delta, theta_lo, theta_hi, speed_ratio, kind, goal_delta=
 
 
 def empty_domain_error(delta, goal_delta) -> InputError:
-    """Return the error for a domain ``Omega`` that is empty: the excluded discs cover the cell."""
+    """Return the error for a domain ``Omega`` that is empty: the excluded discs cover the cell.
+
+    Parameters
+    ----------
+    delta : float
+        The vertex-ball radius, quoted in the message.
+    goal_delta : float or None
+        The goal-ball radius, quoted when not ``None``.
+
+    Returns
+    -------
+    potnav.errors.InputError
+        The error to raise (not raised here).
+    """
     goal = "" if goal_delta is None else f" and goal_delta={goal_delta:g} around the goal"
     return InputError(f"the domain Omega is empty: the discs of radius delta={delta:g} around the vertices{goal} "
                       "cover the whole cell; use a smaller delta")
 
 
 def no_interval_reason(cell, kind) -> str:
-    """Why the field of ``kind`` has no interval version ('' if it has one)."""
+    """Why the field of ``kind`` has no interval version ('' if it has one).
+
+    Parameters
+    ----------
+    cell : potnav.cell.Cell
+        The cell; for ``kind='speed'`` its ``speed_profile`` is tried on a point interval
+        unless it carries an ``interval_pipeline``.
+    kind : str
+        ``'gradient'``, ``'unit'`` or ``'speed'``; only ``'speed'`` can lack one.
+
+    Returns
+    -------
+    str
+        The message of the failure, or ``''`` when an interval version exists.
+    """
     if kind != "speed" or getattr(cell, "interval_pipeline", None) is not None:
         return ""
     try:
@@ -129,6 +183,23 @@ def domain_sectors(cell, delta, goal_delta, polar_factor):
     ``R = polar_factor * r_in``.  The cell is convex, so its part within ``R`` of a vertex
     lies in the wedge: the sectors cover ``Omega`` within ``R`` of every centre, and
     Cartesian boxes within ``R`` of a centre are dropped.
+
+    Parameters
+    ----------
+    cell : potnav.cell.Cell
+        A convex cell, goal or outlet.
+    delta : float
+        Inner radius ``r_in`` of the vertex sectors.
+    goal_delta : float or None
+        Inner radius of the goal sector (used only in the goal cell).
+    polar_factor : float
+        Ratio ``R / r_in`` of outer to inner radius, ``> 1``.
+
+    Returns
+    -------
+    numpy.ndarray (k, 6)
+        Rows ``(cx, cy, r_in, R, phi0, phi1)``, angles in radians; ``k`` is the number of
+        vertices, plus one in the goal cell.
     """
     v = cell.vertices
     n = len(v)

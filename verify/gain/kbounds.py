@@ -25,7 +25,19 @@ log = logging.getLogger(__name__)
 
 
 def gain_cells(doc: dict) -> list[dict]:
-    """Cell entries of ``doc`` that carry a numeric ``K_min``, largest ``K_min`` first (ties: lower id)."""
+    """Cell entries of ``doc`` that carry a numeric ``K_min``, largest ``K_min`` first (ties: lower id).
+
+    Parameters
+    ----------
+    doc : dict
+        A certificate document (plain data) with a ``cells`` list; entries without a
+        ``gain`` entry or with a non-float ``K_min`` (e.g. ``"inf"``) are left out.
+
+    Returns
+    -------
+    list of dict
+        The kept cell entries themselves (not copies), sorted.
+    """
     cells = [c for c in doc["cells"] if c.get("gain") and isinstance(c["gain"]["K_min"], float)]
     return sorted(cells, key=lambda c: (-c["gain"]["K_min"], c["id"]))
 
@@ -51,6 +63,24 @@ def gain_maps(doc: dict, *, max_cells: int = 24, n: int = 48, n_theta: int = 24,
     Each dict has ``cell``, ``vertices``, ``x``, ``y``, ``K`` (``(n, n)``, ``nan`` outside
     ``Omega``), ``worst`` (``(q, q_dot)`` of the falsifier) and ``title``.  ``progress(done,
     total)`` is called after each cell.
+
+    Parameters
+    ----------
+    doc : dict
+        A certificate document with gain entries (:func:`gain_cells`).
+    max_cells : int, keyword-only
+        How many cells to map, those of largest ``K_min``.
+    n : int, keyword-only
+        Grid points per axis of each map.
+    n_theta : int, keyword-only
+        Samples of the orientation error per grid point (the map is an estimate).
+    progress : callable or None, keyword-only
+        Called as ``progress(done, total)`` after each cell; ``None``: silent.
+
+    Returns
+    -------
+    list of dict
+        One map per chosen cell, in :func:`gain_cells` order.
     """
     from verify.gain.curves import required_gain_map
 
@@ -77,6 +107,24 @@ def gain_curves(doc: dict, *, max_cells: int = 1, steps: int = 3, rtol: float = 
     bound's search has a work budget of ``max_boxes`` boxes (never seconds).
     Returns one dict per cell: ``cell``, ``title`` and ``curves`` (``limit``, ``values``,
     ``K_min``, ``K_found``, ``rate``, ``unbounded``).
+
+    Parameters
+    ----------
+    doc : dict
+        The certificate document; each cell's ``domain`` gives the starting limits.
+    max_cells : int, keyword-only
+        Number of cells (largest ``K_min`` first) to compute curves for.
+    steps : int, keyword-only
+        Points per curve: the limits ``v, v/2, ..., v/2**(steps-1)``.
+    rtol : float, keyword-only
+        Requested relative gap ``(K_min - K_found) / |K_found|`` of each bound (:attr:`GainBound.gap`).
+    max_boxes : int, keyword-only
+        Work budget of each bound's branch and bound, in boxes.
+
+    Returns
+    -------
+    list of dict
+        Two curves per cell (``delta`` then ``theta_lo``), as plain lists and floats.
     """
     from verify.gain.curves import gain_curve_delta, gain_curve_theta
 

@@ -101,12 +101,41 @@ class ReferenceField:
         return mp.mpf(float(q[0])), mp.mpf(float(q[1]))
 
     def potential(self, q) -> float:
-        r""":math:`\gamma(q)` rounded to a float; ``q`` of shape ``(2,)``."""
+        r""":math:`\gamma(q)` rounded to a float; ``q`` of shape ``(2,)``.
+
+        Parameters
+        ----------
+        q : array_like, shape (2,)
+            One point, outside the centre blend (radius ``epsilon`` about the disk-map centre).
+
+        Returns
+        -------
+        float
+            The potential, evaluated with ``dps`` decimal digits and rounded to nearest.
+
+        Raises
+        ------
+        potnav.errors.InputError
+            For a wrong shape or a point inside the centre blend.
+        """
         with mp.workdps(self.dps):
             return float(self._gamma(*self._point(q)))
 
     def field(self, q) -> tuple[np.ndarray, np.ndarray]:
-        """``X(q)`` ``(2,)`` and ``DX(q)`` ``(2, 2)`` of the gradient field, rounded to floats."""
+        r"""``X(q)`` ``(2,)`` and ``DX(q)`` ``(2, 2)`` of the gradient field, rounded to floats.
+
+        Parameters
+        ----------
+        q : array_like, shape (2,)
+            A single point of the cell, away from the centre blend (else ``InputError``).
+
+        Returns
+        -------
+        X : numpy.ndarray, shape (2,)
+            :math:`-\nabla\gamma(q)`, by mpmath numerical differentiation.
+        DX : numpy.ndarray, shape (2, 2)
+            The Jacobian of ``X`` (minus the Hessian of :math:`\gamma`, symmetric).
+        """
         with mp.workdps(self.dps):
             x, y = self._point(q)
             d = {o: mp.diff(self._gamma, (x, y), o) for o in ((1, 0), (0, 1), (2, 0), (1, 1), (0, 2))}

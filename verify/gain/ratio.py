@@ -22,6 +22,21 @@ def reduced_frame(X0, X1, D00, D01, D10, D11, mult=None):
     frame of ``Y`` is the frame of ``X``).  ``mult = (m, m_x, m_y)`` as
     :func:`verify.interval.arithmetic.multiplier_pipeline` (``m_x = None``: constant ``m``, and then
     :math:`M_{ee} = M_{ep} = 0` exactly).  Works on numpy arrays and on the interval types.
+
+    Parameters
+    ----------
+    X0, X1 : numpy.ndarray or Interval, shape (...,)
+        Components of the field :math:`X` (nonzero: the frame needs :math:`\hat X`).
+    D00, D01, D10, D11 : numpy.ndarray or Interval, shape (...,)
+        Entries of the Jacobian :math:`DX`, ``D01`` being :math:`\partial X_0/\partial y`.
+    mult : tuple or None, optional
+        ``(m, m_x, m_y)``: the speed multiplier and its gradient (``m_x = None`` for a
+        constant ``m``); ``None`` for the gradient field itself.
+
+    Returns
+    -------
+    tuple of 4
+        ``(M_ee, M_ep, M_pe, M_pp)``, of the input's type (``0.0`` entries for constant ``m``).
     """
     n2 = X0 * X0 + X1 * X1
     inv_n = n2.sqrt().recip() if hasattr(n2, "sqrt") else 1.0 / np.sqrt(n2)
@@ -43,7 +58,26 @@ def reduced_frame(X0, X1, D00, D01, D10, D11, mult=None):
 
 
 def pq_coefficients(M, c, sn, cot, sigma):
-    r"""``P_sigma, Q_sigma`` from the frame entries and :math:`c, \varsigma, \cot\vartheta`."""
+    r"""``P_sigma, Q_sigma`` from the frame entries and :math:`c, \varsigma, \cot\vartheta`.
+
+    Parameters
+    ----------
+    M : tuple of 4
+        ``(M_ee, M_ep, M_pe, M_pp)`` from :func:`reduced_frame` (arrays or intervals).
+    c : numpy.ndarray or Interval
+        :math:`\cos\vartheta`.
+    sn : numpy.ndarray or Interval
+        :math:`\varsigma = \sin\vartheta`.
+    cot : numpy.ndarray or Interval
+        :math:`\cot\vartheta`, passed in so that callers compute it once.
+    sigma : float
+        Turn sign, ``+1`` or ``-1``.
+
+    Returns
+    -------
+    P, Q
+        The coefficients of :math:`sP_\sigma + s^2Q_\sigma`, same type as the inputs.
+    """
     M_ee, M_ep, M_pe, M_pp = M
     P = (M_pp - M_ee) * c + (M_pe * (c * cot) - M_ep * sn) * float(sigma)
     Q = M_pe * (cot * (-float(sigma))) - M_pp
@@ -58,6 +92,18 @@ def quad_max(P, Q, s_lo: float, s_hi: float) -> np.ndarray:
     Every candidate is rounded upward: each IEEE result (at most half an ulp off) is moved
     up by at least one ulp (:func:`verify.interval.arithmetic.round_up`), ``s**2`` is taken at the end of
     its enclosure that the sign of ``Q`` selects, and ``4|Q|`` is exact.
+
+    Parameters
+    ----------
+    P, Q : array_like, shape (...,)
+        Upper bounds of the linear and quadratic coefficients (floats).
+    s_lo, s_hi : float or array_like, shape (...,)
+        The speed-ratio range, ``0 < s_lo <= s_hi`` (broadcast with ``P``).
+
+    Returns
+    -------
+    numpy.ndarray, shape (...,)
+        A sound upper bound of the maximum; ``inf`` where a NaN arose.
     """
     P = np.asarray(P, dtype=float)
     Q = np.asarray(Q, dtype=float)
@@ -90,6 +136,26 @@ def value_bound(M, c, sn, sigma: float, s_lo: float, s_hi: float, *, quad_max=qu
     keeps the correlation between ``P`` and ``Q`` that bounding them separately loses.
     ``quad_max`` (keyword-only, default :func:`quad_max`) bounds each quadratic: an injection
     point for tests, which pass a wrong one to see the falsifier catch it.
+
+    Parameters
+    ----------
+    M : tuple of 4 Interval
+        Enclosures of ``(M_ee, M_ep, M_pe, M_pp)`` over a box.
+    c : Interval
+        Tight enclosure of :math:`\cos\vartheta` over the box's angle slice.
+    sn : Interval
+        Enclosure of :math:`\sin\vartheta`, positive.
+    sigma : float
+        The turn sign :math:`\sigma = \pm 1`.
+    s_lo, s_hi : float
+        Bounds of the speed ratio ``s``.
+    quad_max : callable, keyword-only
+        ``quad_max(P, Q, s_lo, s_hi)``, the sound maximizer of each quadratic.
+
+    Returns
+    -------
+    numpy.ndarray
+        Upper bound per box (``-inf`` only if every ``s`` range is empty).
     """
     M_ee, M_ep, M_pe, M_pp = M
     cot = c / sn
@@ -110,7 +176,24 @@ def value_bound(M, c, sn, sigma: float, s_lo: float, s_hi: float, *, quad_max=qu
 
 
 def dpq_coefficients(M, c, sn, inv_sn2, sigma):
-    r""":math:`\partial_\vartheta P_\sigma`, :math:`\partial_\vartheta Q_\sigma` (checked by :func:`verify.gain.symbolic.derived_facts`)."""
+    r""":math:`\partial_\vartheta P_\sigma`, :math:`\partial_\vartheta Q_\sigma` (checked by :func:`verify.gain.symbolic.derived_facts`).
+
+    Parameters
+    ----------
+    M : tuple of 4 Interval
+        The frame entries, as :func:`reduced_frame` returns them.
+    c, sn : Interval
+        Cosine and sine of the orientation error; ``sn`` needs ``square()``.
+    inv_sn2 : Interval
+        Enclosure of :math:`1/\varsigma^2`.
+    sigma : float
+        ``+1`` or ``-1``, the side the velocity is turned to.
+
+    Returns
+    -------
+    Pd, Qd : Interval
+        Enclosures of the two derivatives.
+    """
     M_ee, M_ep, M_pe, M_pp = M
     Pd = -(sn * (M_pp - M_ee)) - (c * ((1.0 + sn.square()) * inv_sn2 * M_pe + M_ep)) * sigma
     return Pd, M_pe * inv_sn2 * sigma
@@ -122,6 +205,23 @@ def slope_bound(M, c, sn, inv_sn2, sigma: float, s_lo: float, s_hi: float) -> np
     Interval bounds of :math:`P'`, :math:`Q'`, each end maximized over ``s`` (splitting at
     the sign changes as :func:`value_bound` does was measured slower: this term is
     multiplied by the slice half-width).
+
+    Parameters
+    ----------
+    M : tuple of 4 Interval
+        Frame enclosures over the box.
+    c, sn, inv_sn2 : Interval
+        :math:`\cos\vartheta`, :math:`\sin\vartheta` and :math:`1/\sin^2\vartheta` over
+        the angle slice.
+    sigma : float
+        Turn sign (``+1``/``-1``).
+    s_lo, s_hi : float
+        Speed-ratio interval over which the slope is maximized.
+
+    Returns
+    -------
+    numpy.ndarray
+        Nonnegative sound bound of the slope in :math:`\vartheta` (per radian).
     """
     Pd, Qd = dpq_coefficients(M, c, sn, inv_sn2, sigma)
     D = np.maximum(quad_max(Pd.hi, Qd.hi, s_lo, s_hi), quad_max(-Pd.lo, -Qd.lo, s_lo, s_hi))
@@ -129,7 +229,22 @@ def slope_bound(M, c, sn, inv_sn2, sigma: float, s_lo: float, s_hi: float) -> np
 
 
 def quad_argmax(P, Q, s_lo: float, s_hi: float):
-    """Float ``(max, argmax)`` of :math:`sP + s^2Q` over ``[s_lo, s_hi]`` (for samples)."""
+    """Float ``(max, argmax)`` of :math:`sP + s^2Q` over ``[s_lo, s_hi]`` (for samples).
+
+    Parameters
+    ----------
+    P, Q : numpy.ndarray, shape (...,)
+        Float coefficients at sampled states.
+    s_lo, s_hi : float
+        Ends of the range of ``s``.
+
+    Returns
+    -------
+    value : numpy.ndarray, shape (...,)
+        The maximum, not rounded (an estimate); ``-inf`` where it is NaN.
+    s : numpy.ndarray, shape (...,)
+        Where it is attained (an end or the vertex :math:`-P/(2Q)`).
+    """
     with np.errstate(invalid="ignore", divide="ignore"):
         sv = np.clip(np.where(Q < 0, -P / np.where(Q < 0, 2.0 * Q, -1.0), s_lo), s_lo, s_hi)
     v_lo = s_lo * P + s_lo * s_lo * Q

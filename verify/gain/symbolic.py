@@ -213,6 +213,21 @@ def A_numeric(X, DX, qd) -> np.ndarray:
 def B_numeric(X, DX, qd) -> np.ndarray:
     r"""``B`` of :math:`\dot\eta_u = A - KB`; shapes as :func:`A_numeric`.
 
+    Parameters
+    ----------
+    X : array_like, shape (..., 2)
+        The field at the states.
+    DX : array_like, shape (..., 2, 2)
+        Its Jacobian, ``DX[..., i, j]`` :math:`= \partial X_i/\partial q_j` (``B`` does not
+        depend on it, but the generated function takes it).
+    qd : array_like, shape (..., 2)
+        Velocities :math:`\dot q`; all three broadcast.
+
+    Returns
+    -------
+    numpy.ndarray, shape (...,)
+        ``B`` (``>= 0``, 0 where :math:`\dot q` is parallel to ``X``), float.
+
     Examples
     --------
     >>> round(float(B_numeric([2.0, 0.0], np.zeros((2, 2)), [1.0, 1.0])), 12)  # 2 (2/sqrt2) / (2 sqrt2)
@@ -224,6 +239,20 @@ def B_numeric(X, DX, qd) -> np.ndarray:
 
 def eta_dot_numeric(X, DX, qd, *, K: float) -> np.ndarray:
     r""":math:`\dot\eta_u` at gain ``K``; shapes as :func:`A_numeric`.
+
+    Parameters
+    ----------
+    X, qd : array_like, shape (..., 2)
+        Field vector and velocity at each state.
+    DX : array_like, shape (..., 2, 2)
+        Jacobian of the field.
+    K : float, keyword-only
+        The velocity-regulation gain (1/time).
+
+    Returns
+    -------
+    numpy.ndarray, shape (...,)
+        :math:`A - KB`, the rate of :math:`\eta_u = \sin^2\vartheta` (1/time).
 
     Examples
     --------
@@ -238,6 +267,20 @@ def eta_dot_numeric(X, DX, qd, *, K: float) -> np.ndarray:
 
 def ratio_numeric(X, DX, qd) -> np.ndarray:
     r""":math:`A/B` from the generated functions (``nan`` where ``B <= 0``).
+
+    Parameters
+    ----------
+    X : array_like, shape (..., 2)
+        Field values.
+    DX : array_like, shape (..., 2, 2)
+        Field Jacobians, broadcast with ``X``.
+    qd : array_like, shape (..., 2)
+        The velocity of each state.
+
+    Returns
+    -------
+    numpy.ndarray, shape (...,)
+        The gain the state requires, a float estimate; ``nan`` where ``B <= 0``.
 
     Examples
     --------

@@ -117,7 +117,7 @@ def gain_curves(doc: dict, *, max_cells: int = 1, steps: int = 3, rtol: float = 
     steps : int, keyword-only
         Points per curve: the limits ``v, v/2, ..., v/2**(steps-1)``.
     rtol : float, keyword-only
-        Requested relative gap ``(K_min - K_found) / |K_found|`` of each bound (:attr:`GainBound.gap`).
+        Requested relative gap ``(K_min - K_found) / |K_found|`` of each bound (:attr:`verify.gain.bound.GainBound.gap`).
     max_boxes : int, keyword-only
         Work budget of each bound's branch and bound, in boxes.
 

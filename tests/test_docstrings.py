@@ -6,10 +6,8 @@ parameter of its signature in a ``Parameters`` section (keyword-only ones includ
 in the signature), documents no parameter it does not have, and takes no ``*args`` /
 ``**kwargs`` (no ``**options`` sinks: every option is named).
 
-Gaps that predate the gate are listed in ``tests/docstring_gaps.txt`` (one ``name: problems``
-a line): the test fails on any gap not listed there, and on any listed line that no longer
-matches (fixed, or changed), so the list can only shrink.  To list today's gaps (after fixing
-some, or to review a merge): ``python -c "from tests.test_docstrings import gaps, _lines;
+No gap is allowed (the frozen list of gaps that predated the gate is empty and gone).  To list
+the gaps a change makes: ``python -c "from tests.test_docstrings import gaps, _lines;
 print(*sorted(_lines(gaps())), sep=chr(10))"``.  Parameters whose names start with an
 underscore are private hooks (``_tape``) and are not required.
 
@@ -25,7 +23,6 @@ import inspect
 import pkgutil
 import re
 
-from pathlib import Path
 
 import potnav
 import reports
@@ -33,7 +30,6 @@ import verify
 
 PACKAGES = (potnav, verify, reports)
 _HEADER = re.compile(r"^([A-Z][A-Za-z ]*)\n-{3,}$", re.MULTILINE)
-KNOWN = Path(__file__).with_name("docstring_gaps.txt")
 _ENTRY = re.compile(r"^(\*{0,2}[A-Za-z_][\w, *]*?)(?:\s*:.*)?$")
 
 
@@ -173,8 +169,5 @@ def _lines(found: dict) -> set[str]:
 
 
 def test_every_public_callable_documents_its_parameters():
-    known = {line for line in KNOWN.read_text(encoding="utf-8").splitlines() if line.strip()}
-    now = _lines(gaps())
-    new, stale = sorted(now - known), sorted(known - now)
-    assert not new, "public callables whose parameters are not documented:\n" + "\n".join(new)
-    assert not stale, f"fixed or changed; remove from {KNOWN.name}:\n" + "\n".join(stale)
+    found = sorted(_lines(gaps()))
+    assert not found, "public callables whose parameters are not documented:\n" + "\n".join(found)

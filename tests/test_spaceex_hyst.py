@@ -5,7 +5,6 @@ HyST these tests skip, saying which is absent.  HyST calls are batched (each mod
 """
 
 import collections
-import os
 import re
 import shutil
 import subprocess
@@ -24,15 +23,11 @@ from verify.model.automaton import build_automaton
 from verify.model.spaceex import SpaceExModel, compare_models, parse_spaceex, write_spaceex
 
 pytestmark = pytest.mark.skipif(hyst_missing() is not None, reason=f"HyST cannot run: {hyst_missing()}")
-#: The suite runs the L-shaped map with and without limits and the maze without limits through every
-#: printer (one HyST batch: 35 s of JVM CPU, 1.5 MB for the maze), the pysim comparisons and re-print
-#: read-backs of the maze (no limits) and the L-shape (limits), and the L-shape's pysim runs; the maze with
-#: limits and arena-merged (7-32 MB exports, HyST 9-90 s of thread CPU per print on the arena with limits,
-#: about 8 minutes of CPU for the gated matrix) run on request (README, "Handing the automaton to other
-#: verifiers").
-full_matrix = pytest.mark.skipif(os.environ.get("POTNAV_HYST_FULL") != "1",
-                                 reason="the maze with limits and arena-merged through every printer (7-32 MB "
-                                        "exports, about 12 min of CPU for the file) run with POTNAV_HYST_FULL=1")
+#: The whole matrix runs in the suite: the L-shaped map with and without limits, the maze with and
+#: without limits and arena-merged with and without limits through every printer (three HyST batches,
+#: each model parsed once; 7-32 MB exports for the maze with limits and the arena, about 5 minutes of
+#: wall on 2 cores), the pysim comparisons and re-print read-backs, and the pysim runs from three
+#: starts (README, "Handing the automaton to other verifiers").  conftest.py starts this file first.
 
 PRINTERS = ("flowstar", "dreach", "hycreate", "hycomp", "spaceex", "pysim")
 #: HyST's dReach and HyComp printers take one initial mode: those get the one-start export,
@@ -228,7 +223,7 @@ def hyst_suite(tmp_path_factory):
 
 @pytest.fixture(scope="session")
 def hyst_full(tmp_path_factory):
-    """The maze with limits through every printer (POTNAV_HYST_FULL=1), and the export of its runs."""
+    """The maze with limits through every printer, and the export of its runs."""
     tmp = tmp_path_factory.mktemp("hyst_full")
     ex = maze()
     models, jobs = _exports(tmp, "maze", deploy(ex.free_space, ex.goal), ex.starts, {"limits": LIMITS})
@@ -238,7 +233,7 @@ def hyst_full(tmp_path_factory):
 
 @pytest.fixture(scope="session")
 def hyst_arena(tmp_path_factory):
-    """arena-merged with and without limits through every printer (POTNAV_HYST_FULL=1; its own batch)."""
+    """arena-merged with and without limits through every printer (its own batch)."""
     tmp = tmp_path_factory.mktemp("hyst_arena")
     shutil.copy(data_path("arena-merged.mesh"), tmp / "arena-merged.mesh")
     arena = deploy(FreeSpace.from_mesh(tmp / "arena-merged.mesh"), (24.5, 24.5))
@@ -247,14 +242,10 @@ def hyst_arena(tmp_path_factory):
     return tmp, models, dict(zip([j[4] for j in jobs], codes)), {}
 
 
-def _gated(*values):
-    return pytest.param(*values, marks=[pytest.mark.slow, full_matrix])
-
-
-#: (map, limits tag, fixture): the suite's share and the gated rest.
+#: (map, limits tag, fixture): the first batch and the larger models' batches.
 MATRIX = [("maze", "free", "hyst_suite"), ("ell", "free", "hyst_suite"), ("ell", "limits", "hyst_suite"),
-          _gated("maze", "limits", "hyst_full"), _gated("arena", "free", "hyst_arena"),
-          _gated("arena", "limits", "hyst_arena")]
+          ("maze", "limits", "hyst_full"), ("arena", "free", "hyst_arena"),
+          ("arena", "limits", "hyst_arena")]
 
 
 @pytest.mark.slow
@@ -278,7 +269,7 @@ def test_hyst_prints_every_location_and_transition(request, name, tag, fixture):
     assert sum(_pairs(box[1], box[0]).values()) == len(box[1]) > 0
 
 
-FAITHFUL = [("maze", "free", "hyst_suite"), ("ell", "limits", "hyst_suite"), _gated("maze", "limits", "hyst_full")]
+FAITHFUL = [("maze", "free", "hyst_suite"), ("ell", "limits", "hyst_suite"), ("maze", "limits", "hyst_full")]
 
 
 @pytest.mark.slow
@@ -355,7 +346,7 @@ def _pysim_run(pm, mode_name, state, t_end):
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("name, fixture", [("ell", "hyst_suite"), _gated("maze", "hyst_full")])
+@pytest.mark.parametrize("name, fixture", [("ell", "hyst_suite"), ("maze", "hyst_full")])
 def test_pysim_follows_the_same_cells_as_simulate_hybrid(request, name, fixture):
     """HyST's pysim model from three starts: same modes as simulate_hybrid, hand-off times equal to 1e-3.
 

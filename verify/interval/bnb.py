@@ -213,6 +213,8 @@ def _expand(problem: Problem, nodes: _Nodes, splits: list, parents, pvals, pids,
     all_ids = nodes.add(kcodes)
     at = 0
     for j, (kids, pcodes) in enumerate(zip(layers, codes_of)):
+        if prev.size == 0:  # prune dropped every box of the layer above: the layers below are empty
+            break
         splits.append((prev, pcodes, base + at, kids.shape[0] // prev.size))
         if j < len(kept_of):
             if np.any(kcodes[at:at + kids.shape[0]][kept_of[j]] != LEAF):

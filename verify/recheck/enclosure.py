@@ -41,7 +41,7 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["segment_field"]
+__all__ = ["outlet_disk_gradient", "segment_field"]
 
 _INF = np.inf
 
@@ -248,12 +248,30 @@ def _field(F: dict, x: Jet, y: Jet) -> tuple[Jet, Jet]:
     wx, wy = rx * inv_t + gx, ry * inv_t + gy
     j00, j01 = (float(r00) - p0 * wx) * inv_w, (float(r01) - p0 * wy) * inv_w
     j10, j11 = (float(r10) - p1 * wx) * inv_w, (float(r11) - p1 * wy) * inv_w
-    k = float(F["k"])
+    ggx, ggy = outlet_disk_gradient(F, p0, p1)
+    return -(j00 * ggx + j10 * ggy), -(j01 * ggx + j11 * ggy)
+
+
+def outlet_disk_gradient(F: dict, p0, p1):
+    r"""Return :math:`\nabla\gamma_d(p)` of an outlet cell on the disk, from its exit points ``E`` and ``k``.
+
+    :math:`f'(p) = 1/(E_0 - p) - 1/(E_1 - p)` (MATH §3), so the gradient is
+    :math:`k\,(\operatorname{Im}, \operatorname{Re})` of the difference; works on any enclosure type
+    with ``square``, ``recip`` and the arithmetic operators (:class:`Iv`, or the series of
+    :mod:`verify.recheck.series`).
+
+    Parameters
+    ----------
+    F : dict
+        The cell's recorded field parameters (``E``: the two exit points on the circle, ``k``).
+    p0, p1 : enclosure
+        The disk point's coordinates.
+    """
     re, im = [], []
     for ex, ey in F["E"]:
         zx, zy = float(ex) - p0, float(ey) - p1
         mm = (zx.square() + zy.square()).recip()  # 1 / (E - p) = conj(z) / |z|^2
         re.append(zx * mm)
         im.append(-(zy * mm))
-    ggx, ggy = (im[0] - im[1]) * k, (re[0] - re[1]) * k
-    return -(j00 * ggx + j10 * ggy), -(j01 * ggx + j11 * ggy)
+    k = float(F["k"])
+    return (im[0] - im[1]) * k, (re[0] - re[1]) * k

@@ -34,7 +34,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from verify.recheck.enclosure import Iv
+from verify.recheck.enclosure import Iv, outlet_disk_gradient
 
 __all__ = ["Ser", "frame"]
 
@@ -227,14 +227,7 @@ def _disk_gradient(F: dict, p0: Ser, p1: Ser):
         kc = 1.0 - (Iv(cx).square() + Iv(cy).square())
         w = inv2.square() * kc
         return num[0] * w, num[1] * w
-    re, im = [], []
-    for ex, ey in F["E"]:
-        zx, zy = float(ex) - p0, float(ey) - p1
-        mm = (zx.square() + zy.square()).recip()  # 1 / (E - p) = conj(z) / |z|^2
-        re.append(zx * mm)
-        im.append(-(zy * mm))
-    k = float(F["k"])
-    return (im[0] - im[1]) * k, (re[0] - re[1]) * k
+    return outlet_disk_gradient(F, p0, p1)
 
 
 def gradient_field(F: dict, x: Ser, y: Ser):
